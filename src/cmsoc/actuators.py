@@ -1,0 +1,102 @@
+"""Actuators: how a set of actuator forces F_a enters the model, B (2.9b).
+
+Each actuator is a column of B over the independent DOFs, F = B F_a.  Kinds
+(interface spec): an axial pair ``between`` two nodes (equal and opposite
+forces along the line joining them, positive pushing the nodes apart), a
+point force at a ``node`` along a unit ``direction``, an explicit DOF
+``vector``, and a ``position`` on the analytic simply supported beam.
+Actuators add no mass or stiffness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+from .modal import Modes
+from .model.base import FEModel
+from .model.beam import SimplySupportedBeam
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A resolved actuator: weights on full DOFs, or a beam position."""
+
+    name: str
+    kind: str                               # between | point | vector | position
+    dofs: tuple[int, ...] = ()              # full DOF indices
+    weights: tuple[float, ...] = ()
+    nodes: tuple[int, ...] = ()             # between: the two end nodes
+    position: float | None = None           # ss_beam
+
+
+def between(model: FEModel, name: str, a, b, field: str = "") -> Actuator:
+    field = field or f"actuators.{name}.between"
+    na, nb = model.node_id(a, field), model.node_id(b, field)
+    xa, xb = model.mesh.coords[na - 1], model.mesh.coords[nb - 1]
+    d = xb - xa
+    L = float(np.linalg.norm(d))
+    if na == nb or L <= 1e-12 * model.mesh.size:
+        raise InputError(field, f"the two nodes ({na}, {nb}) coincide")
+    e = d / L
+    dim = model.mesh.dim
+    dofs = [model.full_dof(f"{nb}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
+    dofs += [model.full_dof(f"{na}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
+    return Actuator(name, "between", tuple(dofs), tuple(np.concatenate([e, -e]).tolist()), nodes=(na, nb))
+
+
+def point_force(model: FEModel, name: str, node, direction, field: str = "") -> Actuator:
+    field = field or f"actuators.{name}"
+    n = model.node_id(node, f"{field}.node")
+    dim = model.mesh.dim
+    try:
+        d = np.asarray(direction, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{field}.direction", f"must be {dim} numbers") from None
+    if d.shape != (dim,) or not np.linalg.norm(d) > 0:
+        raise InputError(f"{field}.direction", f"must be a non-zero vector of {dim} numbers")
+    d = d / np.linalg.norm(d)
+    dofs = [model.full_dof(f"{n}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
+    return Actuator(name, "point", tuple(dofs), tuple(d.tolist()))
+
+
+def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Actuator:
+    field = field or f"actuators.{name}.vector"
+    if not isinstance(weights, dict) or not weights:
+        raise InputError(field, "must be a table of DOF = weight")
+    dofs, w = [], []
+    for ref, val in weights.items():
+        if isinstance(val, bool) or not isinstance(val, (int, float)):
+            raise InputError(f"{field}.{ref}", f"weight must be a number, got {val!r}")
+        dofs.append(model.full_dof(ref, f"{field}.{ref}"))
+        w.append(float(val))
+    if not any(w):
+        raise InputError(field, "all weights are zero")
+    return Actuator(name, "vector", tuple(dofs), tuple(w))
+
+
+def beam_position(model: SimplySupportedBeam, name: str, x, field: str = "") -> Actuator:
+    field = field or f"actuators.{name}.position"
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x <= model.length:
+        raise InputError(field, f"must be a number between 0 and the beam length {model.length}, got {x!r}")
+    return Actuator(name, "position", position=float(x))
+
+
+def input_matrix(model: FEModel, actuators) -> np.ndarray:
+    """B over the independent DOFs, (n_dof, n_a): F = B F_a."""
+    n_full = model.n_full
+    Bf = np.zeros((n_full, len(actuators)))
+    for j, act in enumerate(actuators):
+        np.add.at(Bf[:, j], list(act.dofs), act.weights)
+    return model.to_independent(Bf)
+
+
+def modal_input_matrix(model, modes: Modes, actuators, n_modes: int | None = None) -> np.ndarray:
+    """B̂ = Φᵀ B over the first ``n_modes`` modes, (n_m, n_a) (2.9b)."""
+    n_modes = modes.count if n_modes is None else n_modes
+    if isinstance(model, SimplySupportedBeam):
+        x = [a.position for a in actuators]
+        return model.shapes(x, n_modes).T
+    return modes.shapes[:, :n_modes].T @ input_matrix(model, actuators)

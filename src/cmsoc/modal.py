@@ -1,0 +1,141 @@
+"""Modal analysis: mass-normalised modes Φ with Φᵀ M Φ = I, Φᵀ K Φ = Ω (2.10).
+
+Small models are solved densely (LAPACK ``eigh`` on the generalised problem);
+large ones by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) with a
+negative shift σ, so K − σM is positive definite even when K is singular
+(rigid-body modes).  Zero-frequency modes are detected against the scale of
+the problem and reported; with supports present they mean a mechanism.
+
+Sign rule (interface spec): mode i's component at ``sign_dofs[i]`` is made
+positive ("-" prefix: negative); without it, the largest translational
+component of the mode (over the full DOF vector) is made positive, ties
+(within 1e-6 relative) going to the lowest DOF index.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse.linalg as sla
+
+from .errors import InputError
+from .model.base import FEModel
+from .model.beam import SimplySupportedBeam
+
+DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
+RIGID_TOL = 1e-10         # ω² below RIGID_TOL·max(diag K / diag M) counts as zero
+TIE_TOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Modes:
+    """The first ``count`` modes of a model."""
+
+    omega: np.ndarray            # (n,) rad/s, ascending
+    shapes: np.ndarray | None    # (n_dof, n) over the independent DOFs; None for ss_beam
+    n_rigid: int = 0
+    solver: str = "dense"
+    residual: float = 0.0        # max_i ‖Kφ − ω²Mφ‖ / (‖Kφ‖ + ω²‖Mφ‖)
+    orthogonality: float = 0.0   # ‖ΦᵀMΦ − I‖_max
+
+    @property
+    def count(self) -> int:
+        return len(self.omega)
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        return self.omega / (2 * np.pi)
+
+
+def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=None,
+                   solver: str = "auto") -> Modes:
+    """Mass-normalised modes of ``model`` with the spec's sign rule."""
+    if isinstance(model, SimplySupportedBeam):
+        if count < 1:
+            raise InputError("modes.count", f"must be at least 1, got {count}")
+        return Modes(omega=model.omega(count), shapes=None, solver="analytic")
+    n = model.n_dof
+    if not 1 <= count <= n:
+        raise InputError("modes.count", f"must be between 1 and the number of free DOFs ({n}), got {count}")
+    if solver == "auto":
+        solver = "dense" if n <= DENSE_LIMIT or count >= n - 1 else "lanczos"
+    K, M = model.stiffness, model.mass
+    if solver == "dense":
+        w2, phi = la.eigh(K.toarray(), M.toarray(), subset_by_index=[0, count - 1])
+    elif solver == "lanczos":
+        w2, phi = _lanczos(K, M, count)
+    else:
+        raise InputError("modes.solver", f"unknown solver {solver!r} (auto, dense, lanczos)")
+
+    scale = float(np.max(K.diagonal() / M.diagonal()))
+    rigid = w2 < RIGID_TOL * scale
+    n_rigid = int(rigid.sum())
+    _check_rigid_modes(model, n_rigid)
+    w2 = np.where(rigid, 0.0, w2)
+    # re-normalise against M (Lanczos returns M-orthonormal vectors only approximately)
+    phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, M @ phi))
+    phi = _apply_signs(model, phi, sign_dofs)
+    omega = np.sqrt(w2)
+
+    Kphi, Mphi = K @ phi, M @ phi
+    res = np.linalg.norm(Kphi - Mphi * w2, axis=0) / (np.linalg.norm(Kphi, axis=0) + w2 * np.linalg.norm(Mphi, axis=0))
+    ortho = float(np.abs(phi.T @ Mphi - np.eye(count)).max())
+    return Modes(omega=omega, shapes=phi, n_rigid=n_rigid, solver=solver,
+                 residual=float(res.max()), orthogonality=ortho)
+
+
+def _lanczos(K, M, count: int):
+    # σ < 0 keeps K − σM positive definite; its size sets where Lanczos
+    # converges fastest, so take a small fraction of the stiffest DOF's ω².
+    sigma = -1e-6 * float(np.min(K.diagonal()[K.diagonal() > 0] / M.diagonal()[K.diagonal() > 0]))
+    w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
+    order = np.argsort(w2)
+    return w2[order], phi[:, order]
+
+
+def _check_rigid_modes(model: FEModel, n_rigid: int) -> None:
+    if n_rigid == 0 or model.rigid_body_limit is None:
+        return
+    if model.supported:
+        raise InputError("supports", f"the model is a mechanism: {n_rigid} zero-frequency mode(s) although it is "
+                                     "supported (add supports or connect the loose parts)")
+    if n_rigid > model.rigid_body_limit:
+        raise InputError("model", f"the model is a mechanism: {n_rigid} zero-frequency modes, more than the "
+                                  f"{model.rigid_body_limit} rigid-body modes of a free body")
+
+
+def _apply_signs(model: FEModel, phi: np.ndarray, sign_dofs) -> np.ndarray:
+    full = model.to_full(phi)
+    signs = np.ones(phi.shape[1])
+    trans = model.translational
+    for i in range(phi.shape[1]):
+        if sign_dofs is not None and i < len(sign_dofs):
+            ref = sign_dofs[i]
+            want = -1.0 if ref.startswith("-") else 1.0
+            j = model.full_dof(ref.lstrip("+-"), f"modes.sign_dofs[{i}]")
+            v = full[j, i]
+            if abs(v) <= 1e-9 * np.abs(full[:, i]).max():
+                raise InputError(f"modes.sign_dofs[{i}]", f"mode {i + 1} has no component at {ref.lstrip('+-')}; "
+                                                          "choose a DOF that moves in this mode")
+            signs[i] = want * np.sign(v)
+        else:
+            a = np.abs(np.where(trans, full[:, i], 0.0))
+            j = int(np.flatnonzero(a >= a.max() * (1 - TIE_TOL))[0])
+            signs[i] = np.sign(full[j, i]) or 1.0
+    return phi * signs
+
+
+def strain_energy_percent(model: FEModel, modes: Modes, elements: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
+    """Percentage of each mode's strain energy ½φᵀKφ = ½ω² held by groups of elements.
+
+    ``elements`` maps a name (a member actuator) to element indices.  Rigid
+    modes (no strain energy) give 0.
+    """
+    full = model.to_full(modes.shapes)                    # (n_full, n)
+    ue = full[model.element_dofs]                          # (n_e, d, n)
+    energy = 0.5 * np.einsum("edn,edf,efn->en", ue, model.element_stiffness, ue)
+    total = energy.sum(axis=0)
+    total = np.where(total > 0, total, np.inf)
+    return {name: 100.0 * energy[list(idx)].sum(axis=0) / total for name, idx in elements.items()}

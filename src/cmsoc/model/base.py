@@ -1,0 +1,178 @@
+"""The finite-element model shared by all model types.
+
+A model is a pair of sparse symmetric matrices M, K over its *independent*
+DOFs (free DOFs, after supports and rigid links are applied), plus what is
+needed to talk about it in the user's terms: DOF labels ("27.ux"), nodes,
+keypoints, members.  Node-based models (frame2d, frame3d) also carry a full
+DOF space (every DOF of every node) and a sparse transformation ``T`` with
+``q_full = T q``: fixed DOFs are zero rows, slave DOFs of a rigid body are
+rows combining their master's DOFs.  Then M = Tᵀ M_full T, K = Tᵀ K_full T
+and a nodal force vector f_full maps to Tᵀ f_full.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from .mesh import Mesh
+
+TRANSLATIONS = ("ux", "uy", "uz")
+
+
+@dataclass(frozen=True, eq=False)
+class FEModel:
+    """Mass, stiffness (and damping) over the independent DOFs."""
+
+    kind: str
+    mass: sp.csr_matrix
+    stiffness: sp.csr_matrix
+    full_dof_labels: tuple[str, ...]
+    transform: sp.csr_matrix                  # (n_full, n): q_full = T q
+    dof_owner: np.ndarray                     # full DOF index of each independent DOF
+    damping: sp.csr_matrix | None = None
+    mesh: Mesh | None = None
+    node_dofs: tuple[str, ...] = ()           # DOF names per node (frames)
+    translational: np.ndarray | None = None   # bool per full DOF
+    element_stiffness: np.ndarray | None = None   # (n_e, d, d) global frame
+    element_dofs: np.ndarray | None = None        # (n_e, d) full DOF indices
+    supported: bool = False                   # any support present
+    rigid_body_limit: int | None = None       # max zero modes without supports
+    title: str = ""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n_dof(self) -> int:
+        return self.mass.shape[0]
+
+    @property
+    def n_full(self) -> int:
+        return len(self.full_dof_labels)
+
+    @cached_property
+    def _full_index(self) -> dict[str, int]:
+        return {lab: i for i, lab in enumerate(self.full_dof_labels)}
+
+    @cached_property
+    def dof_labels(self) -> tuple[str, ...]:
+        """Labels of the independent DOFs (the columns of T)."""
+        return tuple(self.full_dof_labels[i] for i in self.dof_owner)
+
+    # -- references ---------------------------------------------------------
+    def node_id(self, ref, field: str) -> int:
+        """Resolve a node reference: id, keypoint name or coordinates."""
+        if self.mesh is None:
+            raise InputError(field, f"a {self.kind} model has no nodes; refer to DOFs by label")
+        return self.mesh.node_id(ref, field)
+
+    def full_dof(self, ref: str, field: str) -> int:
+        """Index in the full DOF vector of ``"<node>.<dof>"`` or a DOF label."""
+        if not isinstance(ref, str):
+            raise InputError(field, f"a DOF is a string like '27.ux', got {ref!r}")
+        if self.mesh is None:
+            if ref in self._full_index:
+                return self._full_index[ref]
+            raise InputError(field, f"unknown DOF {ref!r} (DOFs: {', '.join(self.full_dof_labels)})")
+        node, sep, dof = ref.rpartition(".")
+        if not sep or dof not in self.node_dofs:
+            raise InputError(field, f"not a DOF reference: {ref!r} (use '<node>.<dof>' with dof one of {', '.join(self.node_dofs)})")
+        n = self.node_id(node, field)
+        return (n - 1) * len(self.node_dofs) + self.node_dofs.index(dof)
+
+    def dof_vector(self, ref: str, field: str) -> np.ndarray:
+        """Row of T for a DOF: q_full[dof] = row @ q (independent DOFs)."""
+        i = self.full_dof(ref, field)
+        return self.transform[i].toarray().ravel()
+
+    def to_independent(self, f_full: np.ndarray) -> np.ndarray:
+        """Nodal force vector(s) over the full DOFs -> independent DOFs (Tᵀ f)."""
+        return np.asarray(self.transform.T @ f_full)
+
+    def to_full(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(self.transform @ q)
+
+
+def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model") -> None:
+    """Shapes, symmetry and obvious singularity of M and K."""
+    n = len(labels)
+    for name, A in (("mass", M), ("stiffness", K)):
+        if A.shape != (n, n):
+            raise InputError(f"{field}.{name}", f"matrix is {A.shape[0]}x{A.shape[1]}, expected {n}x{n} (one row per DOF)")
+        if not np.all(np.isfinite(A.data)):
+            raise InputError(f"{field}.{name}", "matrix has non-finite entries")
+        asym = abs(A - A.T).max() if A.nnz else 0.0
+        scale = abs(A).max() if A.nnz else 0.0
+        if asym > 1e-10 * max(scale, 1e-300):
+            raise InputError(f"{field}.{name}", "matrix is not symmetric")
+    dM = M.diagonal()
+    bad = np.flatnonzero(dM <= 0)
+    if bad.size:
+        raise InputError(f"{field}.mass", f"singular mass matrix: no positive mass on DOF {labels[bad[0]]}")
+    if n <= 3000:
+        ev = np.linalg.eigvalsh(M.toarray())
+        if ev[0] <= 1e-12 * ev[-1]:
+            raise InputError(f"{field}.mass", "singular mass matrix: it is not positive definite")
+    dK = K.diagonal()
+    if np.any(dK < -1e-12 * max(abs(dK).max(), 1e-300)):
+        raise InputError(f"{field}.stiffness", "stiffness matrix has a negative diagonal entry")
+
+
+def assemble(n_full: int, element_dofs: np.ndarray, ke: np.ndarray, me: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Vectorised COO assembly of element matrices (n_e, d, d)."""
+    d = element_dofs.shape[1]
+    rows = np.repeat(element_dofs, d, axis=1).ravel()
+    cols = np.tile(element_dofs, (1, d)).ravel()
+    K = sp.coo_matrix((ke.ravel(), (rows, cols)), shape=(n_full, n_full)).tocsr()
+    M = sp.coo_matrix((me.ravel(), (rows, cols)), shape=(n_full, n_full)).tocsr()
+    return K, M
+
+
+def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.ndarray,
+                         slaves: dict[int, tuple[int, np.ndarray]]) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Build T (n_full x n_independent) from fixed DOFs and rigid links.
+
+    ``slaves[node] = (master, r)`` with ``r = x_slave - x_master``: the slave
+    moves with the master as a rigid body, u_s = u_m + θ_m × r, θ_s = θ_m
+    (small rotations).  Fixed master DOFs drop out of the slave rows.
+    """
+    nd = len(node_dofs)
+    n_full = n_nodes * nd
+    fixed = np.asarray(fixed, dtype=bool)
+    slave_dof = np.zeros(n_full, dtype=bool)
+    for s in slaves:
+        slave_dof[(s - 1) * nd:(s - 1) * nd + nd] = True
+    independent = ~fixed & ~slave_dof
+    col = -np.ones(n_full, dtype=np.int64)
+    col[independent] = np.arange(int(independent.sum()))
+    rows, cols, vals = [np.flatnonzero(independent)], [col[independent]], [np.ones(int(independent.sum()))]
+    idx = {name: k for k, name in enumerate(node_dofs)}
+    for s, (m, r) in slaves.items():
+        terms = _rigid_rows(node_dofs, idx, r)
+        for dof_s, combo in terms.items():
+            for dof_m, w in combo:
+                j = (m - 1) * nd + idx[dof_m]
+                if w != 0.0 and independent[j]:
+                    rows.append(np.array([(s - 1) * nd + idx[dof_s]]))
+                    cols.append(np.array([col[j]]))
+                    vals.append(np.array([w]))
+    T = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(n_full, int(independent.sum()))).tocsr()
+    return T, np.flatnonzero(independent)
+
+
+def _rigid_rows(node_dofs, idx, r):
+    """Slave DOF -> [(master DOF, weight)] for u_s = u_m + θ_m × r."""
+    if len(node_dofs) == 3:     # plane: ux, uy, rz
+        rx, ry = r
+        return {"ux": [("ux", 1.0), ("rz", -ry)], "uy": [("uy", 1.0), ("rz", rx)], "rz": [("rz", 1.0)]}
+    rx, ry, rz = r
+    return {
+        "ux": [("ux", 1.0), ("ry", rz), ("rz", -ry)],
+        "uy": [("uy", 1.0), ("rz", rx), ("rx", -rz)],
+        "uz": [("uz", 1.0), ("rx", ry), ("ry", -rx)],
+        "rx": [("rx", 1.0)], "ry": [("ry", 1.0)], "rz": [("rz", 1.0)],
+    }

@@ -1,0 +1,142 @@
+"""Frame models (frame2d, frame3d): sections, supports, point masses, rigid bodies.
+
+Rigid bodies are master–slave constraints: every slave node follows its
+master node as a rigid body (small rotations), u_s = u_m + θ_m × (x_s − x_m),
+θ_s = θ_m.  The slave DOFs disappear from the independent DOFs; forces and
+outputs at slave nodes still work through the transformation T (see
+:mod:`cmsoc.model.base`).  A rigid plate is a master node at its centre
+carrying the plate's mass and rotary inertia as a point mass, linked to the
+nodes the plate is attached to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from . import frame2d, frame3d
+from .base import FEModel, assemble, constraint_transform
+from .mesh import Mesh
+
+
+@dataclass(frozen=True)
+class Section:
+    E: float
+    density: float
+    area: float
+    Iz: float
+    Iy: float = 0.0
+    J: float = 0.0
+    G: float = 0.0
+    orientation: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Support:
+    node: int
+    dofs: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class PointMass:
+    node: int
+    mass: float
+    inertia: tuple[float, ...] = ()     # frame2d: (Izz,); frame3d: (Ixx, Iyy, Izz)
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    master: int
+    slaves: tuple[int, ...]
+
+
+def element_module(kind: str):
+    return {"frame2d": frame2d, "frame3d": frame3d}[kind]
+
+
+def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=(), point_masses=(),
+                rigid_bodies=(), title: str = "") -> FEModel:
+    mod = element_module(kind)
+    nd = len(mod.NODE_DOFS)
+    n_full = mesh.n_nodes * nd
+    conn = mesh.elements - 1
+    element_dofs = (conn[:, :, None] * nd + np.arange(nd)).reshape(len(conn), 2 * nd)
+    xa, xb = mesh.coords[conn[:, 0]], mesh.coords[conn[:, 1]]
+
+    ke = np.empty((len(conn), 2 * nd, 2 * nd))
+    me = np.empty_like(ke)
+    by_section: dict[str, list[int]] = {}
+    for e, name in enumerate(mesh.element_section):
+        by_section.setdefault(name, []).append(e)
+    for name, idx in by_section.items():
+        sec = sections[name]
+        idx = np.array(idx)
+        if kind == "frame2d":
+            k, m = mod.element_matrices(xa[idx], xb[idx], sec.E, sec.area, sec.Iz, sec.density)
+        else:
+            try:
+                k, m = mod.element_matrices(xa[idx], xb[idx], sec.E, sec.G, sec.area, sec.Iy, sec.Iz, sec.J,
+                                            sec.density, sec.orientation)
+            except ValueError as err:
+                raise InputError(f"sections.{name}.orientation", str(err)) from None
+        ke[idx], me[idx] = k, m
+    K, M = assemble(n_full, element_dofs, ke, me)
+    M = M + _point_mass_matrix(mod, mesh.n_nodes, point_masses)
+
+    fixed = np.zeros(n_full, dtype=bool)
+    for s in supports:
+        for dof in s.dofs:
+            fixed[(s.node - 1) * nd + mod.NODE_DOFS.index(dof)] = True
+    slaves: dict[int, tuple[int, np.ndarray]] = {}
+    for i, body in enumerate(rigid_bodies):
+        for s in body.slaves:
+            if s == body.master:
+                continue
+            if s in slaves:
+                raise InputError(f"rigid_bodies[{i}].nodes", f"node {s} is already a slave of node {slaves[s][0]}")
+            if np.any(fixed[(s - 1) * nd:s * nd]):
+                raise InputError(f"rigid_bodies[{i}].nodes", f"node {s} is supported; support the master node instead")
+            slaves[s] = (body.master, mesh.coords[s - 1] - mesh.coords[body.master - 1])
+    masters = {b.master for b in rigid_bodies}
+    if masters & set(slaves):
+        raise InputError("rigid_bodies", f"node {sorted(masters & set(slaves))[0]} is both a master and a slave")
+    T, owner = constraint_transform(mesh.n_nodes, mod.NODE_DOFS, fixed, slaves)
+
+    Kr = (T.T @ K @ T).tocsr()
+    Mr = (T.T @ M @ T).tocsr()
+    labels = tuple(f"{n + 1}.{d}" for n in range(mesh.n_nodes) for d in mod.NODE_DOFS)
+    _check_connected(Kr, Mr, [labels[i] for i in owner])
+    return FEModel(kind=kind, mass=Mr, stiffness=Kr, full_dof_labels=labels, transform=T, dof_owner=owner,
+                   mesh=mesh, node_dofs=mod.NODE_DOFS,
+                   translational=np.tile(np.array(mod.TRANSLATIONAL), mesh.n_nodes),
+                   element_stiffness=ke, element_dofs=element_dofs, supported=bool(fixed.any()),
+                   rigid_body_limit=3 if kind == "frame2d" else 6, title=title)
+
+
+def _point_mass_matrix(mod, n_nodes: int, point_masses) -> sp.csr_matrix:
+    nd = len(mod.NODE_DOFS)
+    rows, vals = [], []
+    n_tr = sum(mod.TRANSLATIONAL)
+    rot = [i for i, t in enumerate(mod.TRANSLATIONAL) if not t]
+    for pm in point_masses:
+        base = (pm.node - 1) * nd
+        rows += [base + i for i in range(n_tr)]
+        vals += [pm.mass] * n_tr
+        for r, inertia in zip(rot, pm.inertia):
+            rows.append(base + r)
+            vals.append(inertia)
+    n = n_nodes * nd
+    return sp.coo_matrix((vals, (rows, rows)), shape=(n, n)).tocsr()
+
+
+def _check_connected(K: sp.csr_matrix, M: sp.csr_matrix, labels) -> None:
+    """A DOF with neither stiffness nor mass is a mechanism the solver cannot see."""
+    dk = K.diagonal()
+    scale = max(float(np.abs(dk).max()), 1e-300)
+    loose = np.flatnonzero(np.abs(dk) <= 1e-14 * scale)
+    if loose.size:
+        raise InputError("model", f"mechanism: DOF {labels[loose[0]]} has no stiffness "
+                                  "(a node on no element and in no rigid body, or a free hinge)")

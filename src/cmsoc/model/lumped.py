@@ -1,0 +1,44 @@
+"""Lumped models: mass, stiffness (and damping) matrices given inline.
+
+The gantry crane of §4.1 is the example: q = [x, Lθ], M = [[M+m, mL], ...].
+Every DOF counts as translational for the sign rule.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from .base import FEModel, check_matrices
+
+
+def build_lumped(mass, stiffness, damping=None, dofs=None, title: str = "", kind: str = "lumped",
+                 field: str = "model") -> FEModel:
+    M = _as_sparse(mass, f"{field}.mass")
+    K = _as_sparse(stiffness, f"{field}.stiffness")
+    n = M.shape[0]
+    labels = tuple(str(d) for d in dofs) if dofs is not None else tuple(str(i) for i in range(n))
+    if len(set(labels)) != len(labels):
+        raise InputError(f"{field}.dofs", "duplicate DOF labels")
+    check_matrices(M, K, labels, field)
+    C = None
+    if damping is not None:
+        C = _as_sparse(damping, f"{field}.damping")
+        if C.shape != M.shape:
+            raise InputError(f"{field}.damping", f"matrix is {C.shape[0]}x{C.shape[1]}, expected {n}x{n}")
+    return FEModel(kind=kind, mass=M, stiffness=K, damping=C, full_dof_labels=labels,
+                   transform=sp.identity(n, format="csr"), dof_owner=np.arange(n),
+                   translational=np.ones(n, dtype=bool), title=title)
+
+
+def _as_sparse(a, field: str) -> sp.csr_matrix:
+    if sp.issparse(a):
+        return sp.csr_matrix(a, dtype=float)
+    try:
+        arr = np.array(a, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, "must be a square matrix of numbers (a list of rows)") from None
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
+        raise InputError(field, f"must be a square matrix, got shape {arr.shape}")
+    return sp.csr_matrix(arr)

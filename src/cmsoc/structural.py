@@ -1,0 +1,189 @@
+"""Structural stage (§3.2): B̂, the normalised constraints Ā, B̄a, λ and κ.
+
+For U = B̂ F_a (2.9b) with B̂ of size n_m × n_a, n_c = n_m − n_a:
+
+* B̄a (3.4) maps U_a = (u_1..u_{n_a}) to F_a.  Since the first n_a rows give
+  U_a = B̂[:n_a] F_a, B̄a = B̂[:n_a]⁻¹ and κ = |det B̄a| = 1/|det B̂[:n_a]| (3.5b).
+* Ā (3.3) spans the left null space of B̂ (ĀB̂ = 0, i.e. ĀU = 0 (3.2)) in
+  banded form: row k is non-zero only in columns k..k+n_a, with Ā[k,k] = 1.
+  It is the left null vector of the (n_a+1) × n_a block B̂[k:k+n_a+1]
+  scaled to a leading 1.
+* λ = |det Ā_r| (3.5a), Ā_r = the last n_c columns, lower triangular, so λ is
+  the product of Ā[k, k+n_a].  That product telescopes to
+  λ = |det B̂[:n_a]| / |det B̂[n_c:]| (first and last n_a rows of B̂), which is
+  what the placement search evaluates in bulk.
+
+The dummy-actuator route of (3.1)–(3.4) is implemented too
+(:func:`dummy_actuator_route`) and must agree for any non-singular dummy
+placement.
+
+Degenerate sets get ``None`` and a diagnostic, never inf or nan.  A minor
+counts as vanishing when |det X| / Π‖x_j‖ (the Hadamard ratio, 1 for
+orthogonal columns) is below ``rtol`` (default 1e-10).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+
+RTOL = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class StructuralResult:
+    """Structural-stage quantities of one actuator set."""
+
+    actuators: tuple[str, ...]
+    B_hat: np.ndarray                  # (n_m, n_a)
+    A_bar: np.ndarray | None           # (n_c, n_m) normalised banded constraints (3.3)
+    B_a_bar: np.ndarray | None         # (n_a, n_a) pseudo-transfer matrix (3.4)
+    rate_parameter: float | None       # λ (3.5a)
+    effort_parameter: float | None     # κ (3.5b)
+    diagnostics: tuple[str, ...] = ()
+
+    @property
+    def n_modes(self) -> int:
+        return self.B_hat.shape[0]
+
+    @property
+    def n_actuators(self) -> int:
+        return self.B_hat.shape[1]
+
+    @property
+    def n_constraints(self) -> int:
+        return self.n_modes - self.n_actuators
+
+    @property
+    def diagnostic(self) -> str | None:
+        return "; ".join(self.diagnostics) or None
+
+
+def hadamard_ratio(X: np.ndarray) -> np.ndarray:
+    """|det X| / Π‖x_j‖ for stacks (..., n, n): 0 singular, 1 orthogonal columns."""
+    norms = np.prod(np.linalg.norm(X, axis=-2), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(norms > 0, np.abs(np.linalg.det(X)) / np.where(norms > 0, norms, 1.0), 0.0)
+
+
+def effort_parameter(B_hat: np.ndarray) -> np.ndarray:
+    """κ = 1/|det B̂[:n_a]| for stacks (..., n_m, n_a); inf where the minor vanishes."""
+    n_a = B_hat.shape[-1]
+    with np.errstate(divide="ignore"):
+        return 1.0 / np.abs(np.linalg.det(B_hat[..., :n_a, :]))
+
+
+def rate_parameter(B_hat: np.ndarray) -> np.ndarray:
+    """λ = |det B̂[:n_a]| / |det B̂[n_c:]| (telescoped (3.5a)) for stacks (..., n_m, n_a)."""
+    n_a = B_hat.shape[-1]
+    top = np.abs(np.linalg.det(B_hat[..., :n_a, :]))
+    bottom = np.abs(np.linalg.det(B_hat[..., -n_a:, :]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return top / bottom
+
+
+def banded_constraints(B_hat: np.ndarray, rtol: float = RTOL) -> tuple[np.ndarray | None, str | None]:
+    """Ā of (3.3), built row by row from left null vectors of B̂'s (n_a+1)-row blocks."""
+    n_m, n_a = B_hat.shape
+    n_c = n_m - n_a
+    A = np.zeros((n_c, n_m))
+    for k in range(n_c):
+        block = B_hat[k:k + n_a + 1]
+        U, s, _ = la.svd(block)
+        if s[-1] <= rtol * s[0]:
+            return None, (f"Ā cannot be formed: modes {k + 1}..{k + n_a + 1} see the actuators in a "
+                          "dependent way (rank-deficient block of B̂)")
+        v = U[:, -1]                     # unit left null vector of the block
+        if abs(v[0]) <= rtol:
+            return None, (f"Ā cannot be normalised: the minor of B̂ over modes {k + 2}..{k + n_a + 1} "
+                          "vanishes (Ā[k,k] = 1 is impossible)")
+        A[k, k:k + n_a + 1] = v / v[0]
+    return A, None
+
+
+def dummy_actuator_route(B_hat: np.ndarray, dummies: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ā and B̄a by the thesis' route (3.1)–(3.4) with dummy actuator columns.
+
+    ``dummies`` (n_m, n_c) must make [B̂ dummies] non-singular.  The inverse is
+    partitioned into [[B̃a, B̃r], [A_a, A_r]]; A = [A_a A_r] is brought to the
+    banded form (3.3) by combining its rows; B̄a = B̃a − B̃r A_r⁻¹ A_a.
+    """
+    n_m, n_a = B_hat.shape
+    n_c = n_m - n_a
+    inv = la.solve(np.hstack([B_hat, dummies]), np.eye(n_m))
+    Bt_a, Bt_r = inv[:n_a, :n_a], inv[:n_a, n_a:]
+    A = inv[n_a:]
+    A_a, A_r = A[:, :n_a], A[:, n_a:]
+    B_a_bar = Bt_a - Bt_r @ la.solve(A_r, A_a)
+    A_bar = np.zeros((n_c, n_m))
+    for k in range(n_c):
+        # combination c of A's rows that is 1 in column k and 0 outside k..k+n_a
+        cols = [k] + list(range(k)) + list(range(k + n_a + 1, n_m))
+        rhs = np.zeros(n_c)
+        rhs[0] = 1.0
+        c = la.solve(A[:, cols].T, rhs)
+        A_bar[k] = c @ A
+        A_bar[k, cols[1:]] = 0.0          # exact zeros where the solve put rounding
+    return A_bar, B_a_bar
+
+
+def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> StructuralResult:
+    """λ, κ, Ā and B̄a of one actuator set from its B̂ (n_m × n_a)."""
+    B_hat = np.atleast_2d(np.asarray(B_hat, dtype=float))
+    n_m, n_a = B_hat.shape
+    names = tuple(actuators) if actuators is not None else tuple(f"F{j + 1}" for j in range(n_a))
+    diag: list[str] = []
+
+    def result(A_bar=None, B_a_bar=None, lam=None, kap=None):
+        return StructuralResult(names, B_hat, A_bar, B_a_bar, lam, kap, tuple(diag))
+
+    if n_a == 0:
+        diag.append("no actuators")
+        return result()
+    if not np.all(np.isfinite(B_hat)):
+        diag.append("B̂ has non-finite entries")
+        return result()
+    if n_m < n_a:
+        diag.append(f"more actuators ({n_a}) than modes ({n_m}): B̄a and Ā are not defined (need n_m ≥ n_a)")
+        return result()
+    scale = float(np.abs(B_hat).max())
+    blind = [i + 1 for i in range(n_m) if np.abs(B_hat[i]).max() <= rtol * scale] if scale > 0 else list(range(1, n_m + 1))
+    if blind:
+        diag.append(f"mode(s) {', '.join(map(str, blind))} not seen by any actuator (B̂ row vanishes): "
+                    "uncontrollable")
+        return result()
+    idle = [names[j] for j in range(n_a) if np.abs(B_hat[:, j]).max() <= rtol * scale]
+    if idle:
+        diag.append(f"actuator(s) {', '.join(idle)} see none of the retained modes")
+        return result()
+    cols = B_hat / np.linalg.norm(B_hat, axis=0)
+    s = la.svd(cols, compute_uv=False)
+    if s[-1] <= rtol * s[0]:
+        diag.append(f"actuators are linearly dependent on the retained modes (σ_min/σ_max = {s[-1] / s[0]:.1e} "
+                    f"≤ {rtol:g})")
+        return result()
+
+    top = B_hat[:n_a]
+    kap = B_a_bar = None
+    if hadamard_ratio(top) <= rtol:
+        diag.append(f"the leading minor det B̂[modes 1..{n_a}] vanishes: κ is unbounded (the first "
+                    f"{n_a} modes cannot be driven independently)")
+    else:
+        B_a_bar = la.solve(top, np.eye(n_a))
+        kap = float(1.0 / abs(np.linalg.det(top)))
+
+    if n_m == n_a:
+        diag.append("fully actuated (n_m = n_a): λ does not apply")
+        return result(np.zeros((0, n_m)), B_a_bar, None, kap)
+    A_bar, why = banded_constraints(B_hat, rtol)
+    lam = None
+    if why:
+        diag.append(why)
+    else:
+        lam = float(abs(np.prod(np.diag(A_bar[:, n_a:]))))
+        if lam == 0.0:
+            diag.append("λ = 0: a constraint decouples the first modes from the last")
+            lam = None
+    return result(A_bar, B_a_bar, lam, kap)
