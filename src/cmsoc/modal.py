@@ -25,7 +25,7 @@ from .model.base import FEModel
 from .model.beam import SimplySupportedBeam
 
 DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
-RIGID_TOL = 1e-10         # ω² below RIGID_TOL·max(diag K / diag M) counts as zero
+RIGID_TOL = 1e-13         # ω² below RIGID_TOL·max(diag K / diag M) counts as zero (≈ 500 ε)
 TIE_TOL = 1e-6
 
 
@@ -37,7 +37,7 @@ class Modes:
     shapes: np.ndarray | None    # (n_dof, n) over the independent DOFs; None for ss_beam
     n_rigid: int = 0
     solver: str = "dense"
-    residual: float = 0.0        # max_i ‖Kφ − ω²Mφ‖ / (‖Kφ‖ + ω²‖Mφ‖)
+    residual: float = 0.0        # max_i ‖Kφ − ω²Mφ‖ / ((‖K‖ + ω²‖M‖)‖φ‖)
     orthogonality: float = 0.0   # ‖ΦᵀMΦ − I‖_max
 
     @property
@@ -80,7 +80,10 @@ def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=N
     omega = np.sqrt(w2)
 
     Kphi, Mphi = K @ phi, M @ phi
-    res = np.linalg.norm(Kphi - Mphi * w2, axis=0) / (np.linalg.norm(Kphi, axis=0) + w2 * np.linalg.norm(Mphi, axis=0))
+    # backward-error style residual: ‖Kφ − ω²Mφ‖ / ((‖K‖ + ω²‖M‖)‖φ‖), ‖·‖ the ∞-norm
+    norm_k, norm_m = abs(K).sum(axis=1).max(), abs(M).sum(axis=1).max()
+    res = (np.linalg.norm(Kphi - Mphi * w2, axis=0)
+           / ((norm_k + w2 * norm_m) * np.linalg.norm(phi, axis=0)))
     ortho = float(np.abs(phi.T @ Mphi - np.eye(count)).max())
     return Modes(omega=omega, shapes=phi, n_rigid=n_rigid, solver=solver,
                  residual=float(res.max()), orthogonality=ortho)

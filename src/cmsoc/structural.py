@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
+from .actuators import modal_input_matrix
+
 RTOL = 1e-10
 
 
@@ -37,20 +39,15 @@ class StructuralResult:
     """Structural-stage quantities of one actuator set."""
 
     actuators: tuple[str, ...]
-    B_hat: np.ndarray                  # (n_m, n_a)
+    B_hat: np.ndarray | None           # (n_m, n_a); None when it cannot be formed
     A_bar: np.ndarray | None           # (n_c, n_m) normalised banded constraints (3.3)
     B_a_bar: np.ndarray | None         # (n_a, n_a) pseudo-transfer matrix (3.4)
     rate_parameter: float | None       # λ (3.5a)
     effort_parameter: float | None     # κ (3.5b)
     diagnostics: tuple[str, ...] = ()
 
-    @property
-    def n_modes(self) -> int:
-        return self.B_hat.shape[0]
-
-    @property
-    def n_actuators(self) -> int:
-        return self.B_hat.shape[1]
+    n_modes: int = 0
+    n_actuators: int = 0
 
     @property
     def n_constraints(self) -> int:
@@ -137,7 +134,7 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
     diag: list[str] = []
 
     def result(A_bar=None, B_a_bar=None, lam=None, kap=None):
-        return StructuralResult(names, B_hat, A_bar, B_a_bar, lam, kap, tuple(diag))
+        return StructuralResult(names, B_hat, A_bar, B_a_bar, lam, kap, tuple(diag), n_m, n_a)
 
     if n_a == 0:
         diag.append("no actuators")
@@ -187,3 +184,14 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
             diag.append("λ = 0: a constraint decouples the first modes from the last")
             lam = None
     return result(A_bar, B_a_bar, lam, kap)
+
+
+def actuator_set(model, modes, actuators, n_modes: int, rtol: float = RTOL) -> StructuralResult:
+    """Structural stage of ``actuators`` (resolved) over the first ``n_modes`` modes."""
+    names = tuple(a.name for a in actuators)
+    if n_modes > modes.count:
+        why = (f"n_m = {n_modes} exceeds the number of free DOFs ({modes.count})"
+               if modes.shapes is not None and modes.count == modes.shapes.shape[0]
+               else f"n_m = {n_modes} exceeds the {modes.count} computed modes")
+        return StructuralResult(names, None, None, None, None, None, (why,), n_modes, len(names))
+    return structural_stage(modal_input_matrix(model, modes, actuators, n_modes), names, rtol)

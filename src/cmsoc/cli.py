@@ -1,0 +1,135 @@
+"""``cmsoc-place``: a thin command line over the public API.
+
+Exit status: 0 done, 2 bad input (one message naming the file and the field),
+1 anything else.  With ``--json`` exactly one JSON object goes to stdout.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import jsonout
+from .config import Study, load_study
+from .errors import InputError
+from .modal import strain_energy_percent
+from .model.base import FEModel
+from .structural import StructuralResult, actuator_set
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="CMSOC design tool: modes, structural stage (λ, κ) and more.")
+
+ConfigArg = typer.Argument(..., help="TOML configuration file", show_default=False)
+JsonOpt = typer.Option(False, "--json", help="print one JSON object on stdout")
+
+
+def _emit(obj: dict, as_json: bool, table: str) -> None:
+    if as_json:
+        sys.stdout.write(jsonout.dumps(obj) + "\n")
+    else:
+        sys.stdout.write(table.rstrip() + "\n")
+
+
+@app.command()
+def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "--count", help="modes to compute"),
+          as_json: bool = JsonOpt):
+    """Natural frequencies, mass-normalised modes and strain-energy shares of member actuators."""
+    study = load_study(config)
+    if count is not None and count < 1:
+        raise InputError("--count", f"must be a positive integer, got {count}")
+    m = study.compute_modes(count) if count is not None else study.modes
+    out = {"title": study.title, "n_dof": study.model.n_dof if isinstance(study.model, FEModel) else None,
+           "solver": m.solver, "n_rigid": m.n_rigid, "residual": m.residual,
+           "modes": [{"index": i + 1, "omega": w, "frequency_hz": f} for i, (w, f) in
+                     enumerate(zip(m.omega, m.frequency_hz))]}
+    shares, skipped = member_strain_energy(study, m)
+    out["strain_energy"] = shares
+    out["diagnostic"] = (f"not members of the model, no strain-energy share: {', '.join(skipped)}"
+                         if skipped else None)
+    lines = [f"{study.title or config.name}: {out['n_dof'] or 'analytic'} DOFs, {m.count} modes "
+             f"({m.solver}, max residual {m.residual:.1e})", f"{'mode':>4} {'omega [rad/s]':>14} {'f [Hz]':>10}"]
+    lines += [f"{i + 1:>4} {w:>14.4f} {f:>10.4f}" for i, (w, f) in enumerate(zip(m.omega, m.frequency_hz))]
+    if shares:
+        lines.append("strain energy [% of mode]: " + "  ".join(f"m{i + 1}" for i in range(m.count)))
+        lines += [f"  {n:<10} " + "  ".join(f"{p:.4g}" for p in v) for n, v in shares.items()]
+    if out["diagnostic"]:
+        lines.append(out["diagnostic"])
+    _emit(out, as_json, "\n".join(lines))
+
+
+def member_strain_energy(study: Study, m) -> tuple[dict, list[str]]:
+    """Strain-energy percentages for actuators that replace a member (a line)."""
+    model = study.model
+    if not isinstance(model, FEModel) or model.mesh is None:
+        return {}, []
+    groups, skipped = {}, []
+    for name, a in study.actuators.items():
+        line = model.mesh.line_between(*a.nodes) if a.kind == "between" else None
+        if line is None:
+            skipped.append(name)
+        else:
+            groups[name] = line.elements
+    return {k: v for k, v in strain_energy_percent(model, m, groups).items()}, skipped
+
+
+@app.command()
+def structural(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "--case", help="one case"),
+               as_json: bool = JsonOpt):
+    """λ, κ, B̂, Ā and B̄a of each case's actuator set (structural stage, §3.2)."""
+    study = load_study(config)
+    cases = [study.case(case)] if case else list(study.cases)
+    if not cases:
+        raise InputError("cases", "the configuration has no [[cases]]", file=config.name)
+    results = []
+    for c in cases:
+        r = actuator_set(study.model, study.modes, study.actuator_list(c.actuators), c.modes)
+        results.append((c, r))
+    out = {"cases": [_structural_json(c.name, r) for c, r in results]}
+    lines = [f"{'case':<10} {'n_m':>3} {'n_a':>3} {'lambda':>12} {'kappa':>12}  actuators / diagnostic"]
+    for c, r in results:
+        fmt = lambda v: f"{v:12.4g}" if v is not None else f"{'-':>12}"
+        lines.append(f"{c.name:<10} {r.n_modes:>3} {r.n_actuators:>3} {fmt(r.rate_parameter)} "
+                     f"{fmt(r.effort_parameter)}  {' '.join(r.actuators)}" + (f"  [{r.diagnostic}]" if r.diagnostic else ""))
+    _emit(out, as_json, "\n".join(lines))
+
+
+def _structural_json(name: str, r: StructuralResult) -> dict:
+    return {"name": name, "actuators": list(r.actuators), "n_modes": r.n_modes, "n_actuators": r.n_actuators,
+            "lambda": r.rate_parameter, "kappa": r.effort_parameter, "B_hat": r.B_hat, "A_bar": r.A_bar,
+            "B_a_bar": r.B_a_bar, "diagnostic": r.diagnostic}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (see the module docstring)."""
+    try:
+        app(args=argv, standalone_mode=False, prog_name="cmsoc-place")
+    except InputError as err:
+        sys.stderr.write(f"error: {err}\n")
+        return 2
+    except typer.Exit as e:
+        return e.exit_code
+    except typer.Abort:
+        sys.stderr.write("aborted\n")
+        return 1
+    except Exception as err:
+        if getattr(err, "exit_code", None) == 2:      # click usage errors: bad option, missing argument
+            show = getattr(err, "format_message", lambda: str(err))
+            sys.stderr.write(f"error: {show()}\n")
+            return 2
+        import traceback
+        traceback.print_exc()
+        sys.stderr.write(f"error: internal error ({type(err).__name__}: {err}); please report it\n")
+        return 1
+    return 0
+
+
+def run() -> None:
+    """Console-script entry point."""
+    raise SystemExit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    run()
