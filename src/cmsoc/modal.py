@@ -62,15 +62,23 @@ def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=N
     if solver == "auto":
         solver = "dense" if n <= DENSE_LIMIT or count >= n - 1 else "lanczos"
     K, M = model.stiffness, model.mass
+    sigma = _shift(K, M)
     if solver == "dense":
-        w2, phi = la.eigh(K.toarray(), M.toarray(), subset_by_index=[0, count - 1])
+        # the dense analogue of shift-invert: the largest μ = 1/(ω² − σ) of M φ = μ (K − σM) φ.
+        # eigh(K, M) would resolve the low modes only to ε·ω_max², which for frames with short
+        # elements is a relative error of 1e-6 or worse on ω_1.
+        mu, phi = la.eigh(M.toarray(), (K - sigma * M).toarray(), subset_by_index=[n - count, n - 1])
+        w2, phi = sigma + 1.0 / mu[::-1], phi[:, ::-1]
     elif solver == "lanczos":
-        w2, phi = _lanczos(K, M, count)
+        w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
+        order = np.argsort(w2)
+        w2, phi = w2[order], phi[:, order]
     else:
         raise InputError("modes.solver", f"unknown solver {solver!r} (auto, dense, lanczos)")
 
-    scale = float(np.max(K.diagonal() / M.diagonal()))
-    rigid = w2 < RIGID_TOL * scale
+    ratio = K.diagonal() / M.diagonal()
+    scale = float(ratio.max()) if ratio.max() > 0 else 1.0
+    rigid = w2 <= RIGID_TOL * scale
     n_rigid = int(rigid.sum())
     _check_rigid_modes(model, n_rigid)
     w2 = np.where(rigid, 0.0, w2)
@@ -89,13 +97,16 @@ def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=N
                  residual=float(res.max()), orthogonality=ortho)
 
 
-def _lanczos(K, M, count: int):
-    # σ < 0 keeps K − σM positive definite; its size sets where Lanczos
-    # converges fastest, so take a small fraction of the stiffest DOF's ω².
-    sigma = -1e-6 * float(np.min(K.diagonal()[K.diagonal() > 0] / M.diagonal()[K.diagonal() > 0]))
-    w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
-    order = np.argsort(w2)
-    return w2[order], phi[:, order]
+def _shift(K, M) -> float:
+    """σ < 0 for shift-invert: K − σM is positive definite even with rigid-body modes.
+
+    Low modes converge fastest for σ near 0; with rigid modes present the
+    elastic ones lose about ε·ω²/|σ| relative accuracy, hence 1e-4 of the
+    smallest DOF's ω² rather than something smaller.
+    """
+    ratio = K.diagonal() / M.diagonal()
+    positive = ratio[ratio > 0]
+    return -1e-4 * float(positive.min()) if positive.size else -1.0
 
 
 def _check_rigid_modes(model: FEModel, n_rigid: int) -> None:

@@ -149,8 +149,7 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
     blind = [i + 1 for i in range(n_m) if np.abs(B_hat[i]).max() <= rtol * scale] if scale > 0 else list(range(1, n_m + 1))
     if blind:
         diag.append(f"mode(s) {', '.join(map(str, blind))} not seen by any actuator (B̂ row vanishes): "
-                    "uncontrollable")
-        return result()
+                    "uncontrollable, λ undefined")
     idle = [names[j] for j in range(n_a) if np.abs(B_hat[:, j]).max() <= rtol * scale]
     if idle:
         diag.append(f"actuator(s) {', '.join(idle)} see none of the retained modes")
@@ -174,6 +173,8 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
     if n_m == n_a:
         diag.append("fully actuated (n_m = n_a): λ does not apply")
         return result(np.zeros((0, n_m)), B_a_bar, None, kap)
+    if blind:
+        return result(None, B_a_bar, None, kap)
     A_bar, why = banded_constraints(B_hat, rtol)
     lam = None
     if why:

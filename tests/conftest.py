@@ -1,0 +1,24 @@
+from pathlib import Path
+
+import pytest
+
+from cmsoc.config import load_study
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+
+@pytest.fixture(scope="session")
+def frame():
+    """The thesis plane frame of Chapter 5 (configs/frame.toml)."""
+    return load_study(CONFIGS / "frame.toml")
+
+
+@pytest.fixture(scope="session")
+def gantry():
+    return load_study(CONFIGS / "gantry.toml")
+
+
+@pytest.fixture(scope="session")
+def beam():
+    return load_study(CONFIGS / "beam.toml")
