@@ -9,7 +9,9 @@ the problem and reported; with supports present they mean a mechanism.
 Sign rule (interface spec): mode i's component at ``sign_dofs[i]`` is made
 positive ("-" prefix: negative); without it, the largest translational
 component of the mode (over the full DOF vector) is made positive, ties
-(within 1e-6 relative) going to the lowest DOF index.
+(within 1e-6 relative) going to the lowest DOF index.  A mode without
+translations (below 1e-6 of its largest component, e.g. torsion of a straight
+shaft) uses its largest component of any kind instead.
 """
 
 from __future__ import annotations
@@ -90,6 +92,7 @@ def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=N
     Kphi, Mphi = K @ phi, M @ phi
     # backward-error style residual: ‖Kφ − ω²Mφ‖ / ((‖K‖ + ω²‖M‖)‖φ‖), ‖·‖ the ∞-norm
     norm_k, norm_m = abs(K).sum(axis=1).max(), abs(M).sum(axis=1).max()
+    norm_k = norm_k if norm_k > 0 else norm_m          # K = 0: every mode is rigid
     res = (np.linalg.norm(Kphi - Mphi * w2, axis=0)
            / ((norm_k + w2 * norm_m) * np.linalg.norm(phi, axis=0)))
     ortho = float(np.abs(phi.T @ Mphi - np.eye(count)).max())
@@ -136,6 +139,8 @@ def _apply_signs(model: FEModel, phi: np.ndarray, sign_dofs) -> np.ndarray:
             signs[i] = want * np.sign(v)
         else:
             a = np.abs(np.where(trans, full[:, i], 0.0))
+            if a.max() <= 1e-6 * np.abs(full[:, i]).max():
+                a = np.abs(full[:, i])       # a pure rotation mode (torsion of a shaft): use every DOF
             j = int(np.flatnonzero(a >= a.max() * (1 - TIE_TOL))[0])
             signs[i] = np.sign(full[j, i]) or 1.0
     return phi * signs
