@@ -334,10 +334,6 @@ def test_json_flag_does_not_change_errors(tmp_path, capsys):
     assert_bad_input(code, out, err, NAME, "actuators.F1")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "config.py _build (line ~238): `sec['case'] not in {c.name for c in cases}` raises TypeError "
-    "(unhashable type: 'list') when [maneuver]/[search]/[verification] case is a list; status 1 with a "
-    "traceback instead of 2 naming maneuver.case"))
 @COMMANDS
 def test_maneuver_case_not_a_string(tmp_path, capsys, command):
     text = mutate("gantry", ('case = "caseA"', 'case = ["caseA"]'))
@@ -404,9 +400,6 @@ nodes = ["a", "b"]
 """
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "model/frame.py _check_connected (line ~138): `np.abs(dk).max()` on an empty diagonal raises "
-    "ValueError (zero-size array) when every DOF is supported; status 1 with a traceback instead of 2"))
 def test_frame_with_no_free_dof(tmp_path, capsys):
     code, out, err = run_cli(capsys, "modes", write_config(tmp_path, NO_FREE_DOF))
     assert_bad_input(code, out, err, NAME)
@@ -457,10 +450,6 @@ def test_lumped_zero_stiffness_reports_rigid_modes(tmp_path, capsys):
     assert "nan" not in out.lower()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "modal.py modal_analysis (line ~83, `rigid = w2 <= RIGID_TOL * scale`): a negative eigenvalue w2 < 0 of an indefinite stiffness matrix is "
-    "silently counted as a rigid mode and clamped to omega = 0 (status 0, n_rigid = 1); base.py "
-    "check_matrices only rejects negative diagonal entries, so K = [[1, 2], [2, 1]] is accepted"))
 def test_indefinite_stiffness_is_bad_input(tmp_path, capsys):
     text = mutate("gantry", (GANTRY_STIFFNESS, "stiffness = [[1.0, 2.0], [2.0, 1.0]]"))
     code, out, err = run_cli(capsys, "modes", write_config(tmp_path, text))
@@ -495,18 +484,11 @@ def test_modes_count_not_positive(tmp_path, capsys, count):
     assert_bad_input(code, out, err, "--count")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "cli.py modes (line ~42): `raise InputError(\"--count\", ...)` has no file=config.name, so `--count 0` "
-    "prints 'error: --count: must be a positive integer, got 0' without the config file (the --case error "
-    "of study.case() names it)"))
 def test_modes_count_not_positive_names_file(tmp_path, capsys):
     code, out, err = run_cli(capsys, "modes", write_config(tmp_path, GANTRY), "--count", "0")
     assert_bad_input(code, out, err, NAME, "--count")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "cli.py modes: `--count 5` on the 2-DOF gantry is rejected by modal.py modal_analysis (line ~63) with field "
-    "'modes.count', which the user did not write (the config says count = 2); the message should name --count"))
 def test_modes_count_above_dof_count_names_option(tmp_path, capsys):
     code, out, err = run_cli(capsys, "modes", write_config(tmp_path, GANTRY), "--count", "5")
     assert_bad_input(code, out, err, NAME, "--count")
@@ -586,21 +568,35 @@ def test_structural_one_case(capsys):
     assert cases[0]["actuators"] == ["F2", "F3"]
 
 
+def test_weights_per_mode_too_short(tmp_path, capsys):
+    text = mutate("gantry", (GANTRY_CASE_A, GANTRY_CASE_A.replace("modes = 2", "modes = 3")))
+    code, out, err = run_cli(capsys, "structural", write_config(tmp_path, text))
+    assert_bad_input(code, out, err, NAME, "cases[0].Qd")
+
+
+def test_weights_energy_and_explicit_together(tmp_path, capsys):
+    text = mutate("gantry", ('R = [1.0, 1.0]', 'R = [1.0, 1.0]\nweights = { potential = 1.0 }'))
+    code, out, err = run_cli(capsys, "structural", write_config(tmp_path, text))
+    assert_bad_input(code, out, err, NAME, "cases[0].Qd")
+
+
+def test_initial_modal_wrong_length(tmp_path, capsys):
+    text = mutate("frame", ("initial_modal = [0.05, 0.005]", "initial_modal = [0.05]"))
+    code, out, err = run_cli(capsys, "structural", write_config(tmp_path, text))
+    assert_bad_input(code, out, err, NAME, "initial_modal")
+
+
 # -- degenerate physics is not bad input --------------------------------------------------
 DEGENERATE = [
     # modes = 3 on the 2-DOF gantry: more modes than free DOFs
-    pytest.param(mutate("gantry", (GANTRY_CASE_A, GANTRY_CASE_A.replace("modes = 2", "modes = 3"))),
-                 "caseA", True, True, id="gantry-more-modes-than-dofs"),
+    pytest.param(mutate("gantry", append='[[cases]]\nname = "big"\nactuators = ["Fa"]\nmodes = 3\n'
+                                         'Qd = [0.0, 0.0, 0.0]\nQv = [0.0, 0.0, 0.0]\nR = [1.0, 1.0, 1.0]\n'),
+                 "big", True, True, id="gantry-more-modes-than-dofs"),
     # a force on Ltheta only cannot see the rigid trolley mode (B-hat row 1 vanishes)
     pytest.param(mutate("gantry", ('Fa = { vector = { "x" = 1.0 } }',
                                    'Fa = { vector = { "x" = 1.0 } }\nFl = { vector = { "Ltheta" = 1.0 } }'),
                         append='[[cases]]\nname = "blind"\nactuators = ["Fl"]\nmodes = 2\n'),
-                 "blind", True, True, id="gantry-mode-not-seen",
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "structural.py structural_stage (line ~166): mode 1 is flagged 'not seen' (B_hat[0] = -2e-20, below "
-                     "rtol*scale) but the leading-minor test uses the scale-free hadamard_ratio, which is 1 for "
-                     "any non-zero 1x1 minor, so kappa = 1/|B_hat[0]| = 4.7e19 and B_a_bar = -4.7e19 are "
-                     "reported instead of null"))),
+                 "blind", True, True, id="gantry-mode-not-seen"),
     # the beam's midpoint is a node of mode 2: lambda undefined, kappa (mode 1 alone) is fine
     pytest.param(mutate("beam", ("position = 0.3333", "position = 0.5")), "beam", True, False,
                  id="beam-actuator-at-node-of-mode-2"),

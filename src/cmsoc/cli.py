@@ -39,8 +39,8 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     """Natural frequencies, mass-normalised modes and strain-energy shares of member actuators."""
     study = load_study(config)
     if count is not None and count < 1:
-        raise InputError("--count", f"must be a positive integer, got {count}")
-    m = study.compute_modes(count) if count is not None else study.modes
+        raise InputError("--count", f"must be a positive integer, got {count}", file=config.name)
+    m = study.compute_modes(count, field="--count") if count is not None else study.modes
     out = {"title": study.title, "n_dof": study.model.n_dof if isinstance(study.model, FEModel) else None,
            "solver": m.solver, "n_rigid": m.n_rigid, "residual": m.residual,
            "modes": [{"index": i + 1, "omega": w, "frequency_hz": f} for i, (w, f) in

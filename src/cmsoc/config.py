@@ -154,9 +154,9 @@ class Study:
     def modes(self) -> Modes:
         return self.compute_modes(self.mode_count)
 
-    def compute_modes(self, count: int) -> Modes:
+    def compute_modes(self, count: int, field: str = "modes.count") -> Modes:
         try:
-            return modal_analysis(self.model, count, self.sign_dofs)
+            return modal_analysis(self.model, count, self.sign_dofs, field=field)
         except InputError as err:
             raise err.with_file(self.path.name) from None
 
@@ -235,8 +235,10 @@ def _build(raw: dict, path: Path) -> Study:
     maneuver = _section(top, "maneuver", MANEUVER_KEYS)
     verification = _section(top, "verification", VERIFICATION_KEYS)
     for sec, key in ((maneuver, "maneuver"), (search, "search"), (verification, "verification")):
-        if sec and "case" in sec and sec["case"] not in {c.name for c in cases}:
-            raise InputError(f"{key}.case", f"unknown case {sec['case']!r}")
+        if sec and "case" in sec:
+            check(sec["case"], "str", f"{key}.case")
+            if sec["case"] not in {c.name for c in cases}:
+                raise InputError(f"{key}.case", f"unknown case {sec['case']!r}")
     top.finish()
 
     needed = [count or 0] + [c.modes for c in cases]
@@ -410,7 +412,20 @@ def _control(t: Table | None, model, path: str) -> dict:
             continue
         out[key] = _control_value(key, t.get(key, "any"), model, t.field(key))
     t.finish(CONTROL_KEYS)
+    _check_weight_form(out, path)
     return out
+
+
+def _check_weight_form(table: dict, path: str) -> None:
+    """Weights are either the energy form (2.8) or explicit Qd, Qv, R — not both, and not half."""
+    explicit = [k for k in ("Qd", "Qv", "R") if k in table]
+    if "weights" in table and explicit:
+        raise InputError(f"{path}.{explicit[0]}", "give either weights = {...} (energy form) or Qd, Qv, R, not both")
+    if explicit and len(explicit) != 3:
+        missing = [k for k in ("Qd", "Qv", "R") if k not in table]
+        raise InputError(f"{path}.{missing[0]}", "explicit weights need all of Qd, Qv and R")
+    if "damping_ratio" in table and "rayleigh" in table:
+        raise InputError(f"{path}.rayleigh", "give either damping_ratio or rayleigh, not both")
 
 
 def _control_value(key: str, v, model, where: str):
@@ -422,10 +437,18 @@ def _control_value(key: str, v, model, where: str):
             raise InputError(f"{where}.effort", "must be positive (R must be positive definite)")
         return out
     if key in ("Qd", "Qv", "R"):
-        return check(v, "numbers", where)
+        vals = check(v, "numbers", where)
+        if key == "R" and min(vals, default=1.0) <= 0:
+            raise InputError(where, f"R must be positive (one value per mode), got {vals}")
+        if key != "R" and min(vals, default=0.0) < 0:
+            raise InputError(where, f"{key} must not be negative, got {vals}")
+        return vals
     if key == "damping_ratio":
         if isinstance(v, list):
-            return check(v, "numbers", where)
+            vals = check(v, "numbers", where)
+            if min(vals, default=0.0) < 0:
+                raise InputError(where, f"damping ratios must not be negative, got {vals}")
+            return vals
         return check(v, "nonnegative", where)
     if key == "rayleigh":
         r = Table(v, where)
@@ -458,9 +481,26 @@ def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
         if len(set(names)) != len(names):
             raise InputError(t.field("actuators"), "an actuator is listed twice")
         n_m = t.get("modes", "posint")
+        own = {key: _control_value(key, t.get(key, "any"), model, t.field(key)) for key in CONTROL_KEYS & set(t.data)}
+        _check_weight_form(own, t.path)
         merged = dict(control)
-        for key in CONTROL_KEYS & set(t.data):
-            merged[key] = _control_value(key, t.get(key, "any"), model, t.field(key))
+        if {"weights", "Qd", "Qv", "R"} & set(own):      # the case's own weight form replaces [control]'s
+            for key in ("weights", "Qd", "Qv", "R"):
+                merged.pop(key, None)
+        merged.update(own)
+        for key in ("Qd", "Qv", "R", "damping_ratio"):
+            v = merged.get(key)
+            if isinstance(v, list) and len(v) < n_m:
+                where = t.field(key) if key in own else f"control.{key}"
+                raise InputError(where, f"needs one value per mode: {len(v)} given, case {name!r} has {n_m} modes")
+        for key in ("initial_modal", "initial_modal_velocity"):
+            if t.has(key) and len(t.data[key]) != n_m:
+                raise InputError(t.field(key), f"needs {n_m} values (one per mode of the case), got "
+                                               f"{len(t.data[key]) if isinstance(t.data[key], list) else t.data[key]!r}")
+        if t.has("initial_modal") and t.has("initial_displacement"):
+            raise InputError(t.field("initial_displacement"), "give either initial_modal or initial_displacement")
+        if t.has("initial_modal_velocity") and t.has("initial_velocity"):
+            raise InputError(t.field("initial_velocity"), "give either initial_modal_velocity or initial_velocity")
         tup = lambda key: tuple(t.get(key, "numbers")) if t.has(key) else None
         init_q = t.get("initial_displacement", "table", None)
         init_v = t.get("initial_velocity", "table", None)

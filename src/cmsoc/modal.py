@@ -50,36 +50,51 @@ class Modes:
     def frequency_hz(self) -> np.ndarray:
         return self.omega / (2 * np.pi)
 
+    def repeated_groups(self, n: int | None = None, rtol: float = 1e-6) -> list[tuple[int, ...]]:
+        """Groups (0-based) of consecutive modes among the first ``n`` whose ω agree within ``rtol``.
+
+        Rigid-body modes (ω = 0) form a group too.  Within a group the shapes
+        are any orthonormal basis of the eigenspace, so B̂ is not unique.
+        """
+        w = self.omega[: self.count if n is None else n]
+        groups, current = [], [0]
+        for i in range(1, len(w)):
+            if abs(w[i] - w[i - 1]) <= rtol * max(w[i], w[i - 1]):
+                current.append(i)
+            else:
+                groups.append(current)
+                current = [i]
+        groups.append(current)
+        return [tuple(g) for g in groups if len(g) > 1]
+
 
 def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=None,
-                   solver: str = "auto") -> Modes:
-    """Mass-normalised modes of ``model`` with the spec's sign rule."""
+                   solver: str = "auto", field: str = "modes.count") -> Modes:
+    """Mass-normalised modes of ``model`` with the spec's sign rule.
+
+    ``field`` names where ``count`` came from, for the error message.
+    """
     if isinstance(model, SimplySupportedBeam):
         if count < 1:
-            raise InputError("modes.count", f"must be at least 1, got {count}")
+            raise InputError(field, f"must be at least 1, got {count}")
         return Modes(omega=model.omega(count), shapes=None, solver="analytic")
     n = model.n_dof
     if not 1 <= count <= n:
-        raise InputError("modes.count", f"must be between 1 and the number of free DOFs ({n}), got {count}")
+        raise InputError(field, f"must be between 1 and the number of free DOFs ({n}), got {count}")
     if solver == "auto":
         solver = "dense" if n <= DENSE_LIMIT or count >= n - 1 else "lanczos"
     K, M = model.stiffness, model.mass
-    sigma = _shift(K, M)
-    if solver == "dense":
-        # the dense analogue of shift-invert: the largest μ = 1/(ω² − σ) of M φ = μ (K − σM) φ.
-        # eigh(K, M) would resolve the low modes only to ε·ω_max², which for frames with short
-        # elements is a relative error of 1e-6 or worse on ω_1.
-        mu, phi = la.eigh(M.toarray(), (K - sigma * M).toarray(), subset_by_index=[n - count, n - 1])
-        w2, phi = sigma + 1.0 / mu[::-1], phi[:, ::-1]
-    elif solver == "lanczos":
-        w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
-        order = np.argsort(w2)
-        w2, phi = w2[order], phi[:, order]
-    else:
-        raise InputError("modes.solver", f"unknown solver {solver!r} (auto, dense, lanczos)")
+    try:
+        w2, phi = _solve(K, M, count, _shift(K, M), solver)
+    except (la.LinAlgError, RuntimeError) as err:     # K − σM not positive definite, ARPACK failure
+        raise InputError("model.stiffness", f"the eigenvalue problem could not be solved ({err}); is the "
+                                            "stiffness matrix positive semi-definite?") from None
 
     ratio = K.diagonal() / M.diagonal()
     scale = float(ratio.max()) if ratio.max() > 0 else 1.0
+    if w2[0] < -RIGID_TOL * scale:
+        raise InputError("model.stiffness", f"the stiffness matrix is not positive semi-definite "
+                                            f"(eigenvalue ω² = {w2[0]:.3g} < 0)")
     rigid = w2 <= RIGID_TOL * scale
     n_rigid = int(rigid.sum())
     _check_rigid_modes(model, n_rigid)
@@ -98,6 +113,22 @@ def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=N
     ortho = float(np.abs(phi.T @ Mphi - np.eye(count)).max())
     return Modes(omega=omega, shapes=phi, n_rigid=n_rigid, solver=solver,
                  residual=float(res.max()), orthogonality=ortho)
+
+
+def _solve(K, M, count: int, sigma: float, solver: str):
+    """The ``count`` smallest ω² and their vectors, ascending."""
+    n = K.shape[0]
+    if solver == "dense":
+        # the dense analogue of shift-invert: the largest μ = 1/(ω² − σ) of M φ = μ (K − σM) φ.
+        # eigh(K, M) would resolve the low modes only to ε·ω_max², which for frames with short
+        # elements is a relative error of 1e-6 or worse on ω_1.
+        mu, phi = la.eigh(M.toarray(), (K - sigma * M).toarray(), subset_by_index=[n - count, n - 1])
+        return sigma + 1.0 / mu[::-1], phi[:, ::-1]
+    if solver == "lanczos":
+        w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
+        order = np.argsort(w2)
+        return w2[order], phi[:, order]
+    raise InputError("modes.solver", f"unknown solver {solver!r} (auto, dense, lanczos)")
 
 
 def _shift(K, M) -> float:

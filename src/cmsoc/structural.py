@@ -18,13 +18,15 @@ The dummy-actuator route of (3.1)–(3.4) is implemented too
 placement.
 
 Degenerate sets get ``None`` and a diagnostic, never inf or nan.  A minor
-counts as vanishing when |det X| / Π‖x_j‖ (the Hadamard ratio, 1 for
-orthogonal columns) is below ``rtol`` (default 1e-10).
+X = B̂[rows] counts as vanishing when |det X| / Π_j ‖B̂[:, j]‖ is below
+``rtol`` (default 1e-10): the minor measured against the actuators' whole
+columns, so that it is independent of force units and of how well the other
+modes are seen.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as la
@@ -65,6 +67,12 @@ def hadamard_ratio(X: np.ndarray) -> np.ndarray:
         return np.where(norms > 0, np.abs(np.linalg.det(X)) / np.where(norms > 0, norms, 1.0), 0.0)
 
 
+def relative_minor(B_hat: np.ndarray, rows: slice) -> float:
+    """|det B̂[rows]| / Π_j ‖B̂[:, j]‖: in [0, 1], invariant to scaling the actuators."""
+    norms = np.prod(np.linalg.norm(B_hat, axis=0))
+    return float(abs(np.linalg.det(B_hat[rows])) / norms) if norms > 0 else 0.0
+
+
 def effort_parameter(B_hat: np.ndarray) -> np.ndarray:
     """κ = 1/|det B̂[:n_a]| for stacks (..., n_m, n_a); inf where the minor vanishes."""
     n_a = B_hat.shape[-1]
@@ -93,7 +101,7 @@ def banded_constraints(B_hat: np.ndarray, rtol: float = RTOL) -> tuple[np.ndarra
             return None, (f"Ā cannot be formed: modes {k + 1}..{k + n_a + 1} see the actuators in a "
                           "dependent way (rank-deficient block of B̂)")
         v = U[:, -1]                     # unit left null vector of the block
-        if abs(v[0]) <= rtol:
+        if abs(v[0]) <= rtol or relative_minor(B_hat, slice(k + 1, k + n_a + 1)) <= rtol:
             return None, (f"Ā cannot be normalised: the minor of B̂ over modes {k + 2}..{k + n_a + 1} "
                           "vanishes (Ā[k,k] = 1 is impossible)")
         A[k, k:k + n_a + 1] = v / v[0]
@@ -163,8 +171,9 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
 
     top = B_hat[:n_a]
     kap = B_a_bar = None
-    if hadamard_ratio(top) <= rtol:
-        diag.append(f"the leading minor det B̂[modes 1..{n_a}] vanishes: κ is unbounded (the first "
+    top_vanishes = relative_minor(B_hat, slice(0, n_a)) <= rtol
+    if top_vanishes:
+        diag.append(f"the leading minor det B̂[modes 1..{n_a}] vanishes: κ is unbounded and λ = 0 (the first "
                     f"{n_a} modes cannot be driven independently)")
     else:
         B_a_bar = la.solve(top, np.eye(n_a))
@@ -173,7 +182,7 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
     if n_m == n_a:
         diag.append("fully actuated (n_m = n_a): λ does not apply")
         return result(np.zeros((0, n_m)), B_a_bar, None, kap)
-    if blind:
+    if blind or top_vanishes:
         return result(None, B_a_bar, None, kap)
     A_bar, why = banded_constraints(B_hat, rtol)
     lam = None
@@ -181,9 +190,6 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
         diag.append(why)
     else:
         lam = float(abs(np.prod(np.diag(A_bar[:, n_a:]))))
-        if lam == 0.0:
-            diag.append("λ = 0: a constraint decouples the first modes from the last")
-            lam = None
     return result(A_bar, B_a_bar, lam, kap)
 
 
@@ -195,4 +201,11 @@ def actuator_set(model, modes, actuators, n_modes: int, rtol: float = RTOL) -> S
                if modes.shapes is not None and modes.count == modes.shapes.shape[0]
                else f"n_m = {n_modes} exceeds the {modes.count} computed modes")
         return StructuralResult(names, None, None, None, None, None, (why,), n_modes, len(names))
-    return structural_stage(modal_input_matrix(model, modes, actuators, n_modes), names, rtol)
+    result = structural_stage(modal_input_matrix(model, modes, actuators, n_modes), names, rtol)
+    groups = modes.repeated_groups(n_modes)
+    if groups:
+        note = ("modes " + "; ".join(", ".join(str(i + 1) for i in g) for g in groups) +
+                " have (nearly) equal frequencies: their shapes are not unique, so B̂, λ and κ depend on the "
+                "basis the eigensolver picked within each group")
+        result = replace(result, diagnostics=result.diagnostics + (note,))
+    return result

@@ -119,6 +119,11 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
     dK = K.diagonal()
     if np.any(dK < -1e-12 * max(abs(dK).max(), 1e-300)):
         raise InputError(f"{field}.stiffness", "stiffness matrix has a negative diagonal entry")
+    if n <= 3000 and K.nnz:
+        ev = np.linalg.eigvalsh(K.toarray())
+        if ev[0] < -1e-10 * abs(ev).max():
+            raise InputError(f"{field}.stiffness", f"stiffness matrix is not positive semi-definite "
+                                                   f"(eigenvalue {ev[0]:.3g})")
 
 
 def assemble(n_full: int, element_dofs: np.ndarray, ke: np.ndarray, me: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:

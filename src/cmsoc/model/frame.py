@@ -135,6 +135,8 @@ def _point_mass_matrix(mod, n_nodes: int, point_masses) -> sp.csr_matrix:
 def _check_connected(K: sp.csr_matrix, M: sp.csr_matrix, labels) -> None:
     """A DOF with neither stiffness nor mass is a mechanism the solver cannot see."""
     dk = K.diagonal()
+    if dk.size == 0:
+        raise InputError("supports", "every DOF is supported: the model has no free DOFs")
     scale = max(float(np.abs(dk).max()), 1e-300)
     loose = np.flatnonzero(np.abs(dk) <= 1e-14 * scale)
     if loose.size:
