@@ -1,0 +1,190 @@
+"""Running a configured case through the stages: the glue between a
+:class:`~cmsoc.config.Study` and the numerical modules.  Notebooks and the
+command line both call these functions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import control as ctl
+from .actuators import modal_input_matrix
+from .config import Case, Study
+from .errors import InputError
+from .model.base import FEModel
+from .structural import StructuralResult, actuator_set
+
+
+def structural_case(study: Study, case: Case) -> StructuralResult:
+    return actuator_set(study.model, study.modes, study.actuator_list(case.actuators), case.modes)
+
+
+def modal_problem(study: Study, case: Case) -> ctl.ModalProblem:
+    """Weights (explicit or energy form (2.8)), damping and B̂ for a case."""
+    n = case.modes
+    omega = study.modes.omega[:n]
+    c = case.control
+    field = f"cases[{study.cases.index(case)}]"
+    if "Qd" in c:
+        Qd, Qv, R = (np.asarray(c[k][:n], float) for k in ("Qd", "Qv", "R"))
+    else:
+        w = c.get("weights", {"potential": 1.0, "kinetic": 1.0, "effort": 1.0})
+        try:
+            Qd, Qv, R = ctl.energy_weights(omega, w["potential"], w["kinetic"], w["effort"])
+        except InputError as err:
+            raise InputError(f"{field}.weights", err.message, file=study.path.name) from None
+    delta = ctl.modal_damping(omega, c.get("damping_ratio"), c.get("rayleigh"))
+    if isinstance(study.model, FEModel) and study.model.damping is not None and "damping_ratio" not in c \
+            and "rayleigh" not in c:
+        phi = study.modes.shapes[:, :n]
+        delta = phi.T @ (study.model.damping @ phi)
+    B = modal_input_matrix(study.model, study.modes, study.actuator_list(case.actuators), n)
+    return ctl.ModalProblem(omega, B, Qd, Qv, R, delta)
+
+
+def initial_state(study: Study, case: Case) -> tuple[np.ndarray, str | None]:
+    """x0 = (η(0), η̇(0)); from q(0), q̇(0) by (3.6a) η = ΦᵀMq.  Default η(0) = 1, η̇(0) = 0."""
+    n = case.modes
+    note = None
+    if case.initial_modal is not None:
+        eta = np.asarray(case.initial_modal, float)
+    elif case.initial_displacement is not None:
+        eta = _project(study, case.initial_displacement, n)
+    else:
+        eta = np.ones(n)
+        note = "no initial state given: η(0) = (1, ..., 1) assumed for trajectories, peaks and cost"
+    if case.initial_modal_velocity is not None:
+        vel = np.asarray(case.initial_modal_velocity, float)
+    elif case.initial_velocity is not None:
+        vel = _project(study, case.initial_velocity, n)
+    else:
+        vel = np.zeros(n)
+    return np.concatenate([eta, vel]), note
+
+
+def _project(study: Study, values: dict, n: int) -> np.ndarray:
+    model = study.model
+    q_full = np.zeros(model.n_full)
+    for ref, v in values.items():
+        q_full[model.full_dof(ref, ref)] = v
+    # q over the independent DOFs: the DOFs named are independent ones (supports/slaves excluded)
+    q = q_full[model.dof_owner]
+    return study.modes.shapes[:, :n].T @ (model.mass @ q)
+
+
+@dataclass(frozen=True, eq=False)
+class ControlCase:
+    """Everything the control stage reports for one case."""
+
+    name: str
+    structural: StructuralResult
+    problem: ctl.ModalProblem | None
+    law: ctl.ControlLaw | None
+    x0: np.ndarray
+    poles: tuple[ctl.Pole, ...] = ()
+    peak_forces: np.ndarray | None = None
+    peak_times: np.ndarray | None = None
+    cost: float | None = None
+    dof_gains: tuple[np.ndarray, np.ndarray] | None = None     # G_d, G_v (3.22), n_a × n_dof
+    sensor_gains: np.ndarray | None = None                     # G (A.7)
+    observability_rank: int | None = None
+    observability_condition: float | None = None
+    route_agreement: float | None = None                       # max relative pole difference (a) vs (b)
+    diagnostics: tuple[str, ...] = ()
+
+    @property
+    def settling_times(self) -> list[float]:
+        return [p.settling_time for p in self.poles]
+
+    @property
+    def t_ef(self) -> float | None:
+        return max(self.settling_times) if self.poles else None
+
+    @property
+    def diagnostic(self) -> str | None:
+        return "; ".join(self.diagnostics) or None
+
+    @property
+    def flow(self) -> ctl.Flow:
+        return ctl.Flow(self.law.closed_loop, self.x0)
+
+    # time histories, closed form on any grid
+    def states(self, t) -> np.ndarray:
+        return self.flow.states(t)
+
+    def forces(self, t) -> np.ndarray:
+        """F_a(t), (len t, n_a)."""
+        return -self.states(t) @ self.law.gains.T
+
+    def modal_controls(self, t) -> np.ndarray:
+        """U(t) = B̂ F_a(t), (len t, n_m)."""
+        return self.forces(t) @ self.problem.B_hat.T
+
+
+def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True) -> ControlCase:
+    """Solve a case by route "riccati" (b) or "operator" (a); the other route cross-checks the poles."""
+    st = structural_case(study, case)
+    x0, note = initial_state(study, case)
+    diag = [note] if note else []
+    if st.B_hat is None or st.B_a_bar is None or (st.n_modes > st.n_actuators and st.A_bar is None):
+        return ControlCase(case.name, st, None, None, x0, diagnostics=tuple(diag + [st.diagnostic or ""]))
+    problem = modal_problem(study, case)
+    try:
+        law = _solve(problem, st, route)
+        other = _solve(problem, st, "operator" if route == "riccati" else "riccati") if cross_check else None
+    except ctl.ControlError as err:
+        return ControlCase(case.name, st, problem, None, x0, diagnostics=tuple(diag + [str(err)]))
+    agreement = None
+    if other is not None:
+        agreement = ctl.pole_mismatch(law.poles, other.poles)
+    if law.accuracy > 1e-8:
+        diag.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
+    poles = tuple(ctl.assign_poles(law.closed_loop))
+    flow = ctl.Flow(law.closed_loop, x0)
+    peaks, times = ctl.peak_abs(flow, -law.gains)
+    dof_gains = sensor = rank = cond = None
+    model = study.model
+    if isinstance(model, FEModel):
+        PhiTM = (model.mass @ study.modes.shapes[:, :case.modes]).T          # Φᵀ M
+        dof_gains = (law.gd @ PhiTM, law.gv @ PhiTM)
+        if case.sensors is not None:
+            C = _sensor_matrix(study, case)
+            sensor, rank, cond, why = ctl.observability(C, law.gains)
+            if why:
+                diag.append(why)
+    return ControlCase(case.name, st, problem, law, x0, poles, peaks, times, ctl.cost(problem, law, x0),
+                       dof_gains, sensor, rank, cond, agreement, tuple(diag))
+
+
+def _solve(problem, st, route):
+    if route == "riccati":
+        return ctl.riccati_route(problem)
+    if route == "operator":
+        return ctl.operator_route(problem, st.A_bar if st.A_bar is not None else np.zeros((0, problem.n_modes)),
+                                  st.B_a_bar)
+    raise InputError("--route", f"unknown route {route!r} (riccati, operator)")
+
+
+def _sensor_matrix(study: Study, case: Case) -> np.ndarray:
+    """C̃ = [C_dΦ  C_vΦ] of (A.1): one row per position sensor, then one per velocity sensor."""
+    model, phi = study.model, study.modes.shapes[:, :case.modes]
+    rows = []
+    for kind in ("position", "velocity"):
+        for ref in case.sensors.get(kind, []):
+            r = model.dof_vector(ref, ref) @ phi
+            rows.append(np.concatenate([r, np.zeros_like(r)]) if kind == "position" else
+                        np.concatenate([np.zeros_like(r), r]))
+    return np.array(rows).reshape(-1, 2 * case.modes)
+
+
+def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np.ndarray]:
+    """Rows mapping x = (η, η̇) to the displacements at the output DOFs (q = Φη)."""
+    outputs = outputs if outputs is not None else case.control.get("outputs", [])
+    model = study.model
+    if not isinstance(model, FEModel):
+        return [], np.zeros((0, 2 * case.modes))
+    phi = study.modes.shapes[:, :case.modes]
+    C = np.array([np.concatenate([model.dof_vector(o, o) @ phi, np.zeros(case.modes)]) for o in outputs])
+    return list(outputs), C.reshape(-1, 2 * case.modes)

@@ -1,0 +1,421 @@
+"""Control stage (§3.3): the exact time-invariant CMSOC solution.
+
+The problem: minimise J = ½∫₀^∞ (ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt (3.7) subject to
+η̈ + Δη̇ + Ωη = U (2.12) and the under-actuation constraints ĀU = 0 (3.2),
+i.e. U = B̂F_a.  Two independent routes solve it:
+
+(a) :func:`operator_route`, the thesis' route: the matrix differential
+    operator E_p(D) of (3.15)–(3.16), its characteristic roots (3.17) and the
+    integration constants fixed by the initial conditions.  Here E_p(r) is
+    linearised as a block-companion pencil and its stable deflating subspace
+    is computed by an ordered QZ decomposition, which covers repeated and real
+    roots where the form (3.19) does not apply.  The roots are never taken
+    from an expanded scalar polynomial.
+(b) :func:`riccati_route`: with U = B̂F_a the problem is an LQR with state
+    x = (η, η̇) and input F_a.  It is solved for w = R_b F_a with B̂ = Q_b R_b
+    (QR), so the Riccati equation only sees the orthonormal basis Q_b of
+    range(B̂) and the weight Q_bᵀRQ_b; an ill-conditioned actuator set (huge κ)
+    stays in the triangular R_b, applied at the end by back-substitution.
+
+Both give a :class:`ControlLaw`, the closed loop ẋ = A_cl x with
+F_a = −[g_d g_v] x (A.2); :func:`solve_case` evaluates trajectories, forces,
+settling times, peaks and the cost from it in closed form.
+
+Derivation note (the sign of Δ in (3.16b)/(3.16c)).  The Euler–Lagrange
+equations of L = ½(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) + νᵀĀU with U = (D² + ΔD + Ω)η give
+(D² − ΔD + Ω)(RU + Āᵀν) + (Qd − QvD²)η = 0: the multiplier term carries
+(D² − ΔD + Ω)Āᵀ and the constraint ĀU = Ā(D² + ΔD + Ω)η = 0 carries +Δ, so
+the Δ-signs printed in (3.16b) and (3.16c) are swapped with respect to
+(3.13)–(3.14).  It does not matter in the thesis' examples, which have Δ = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as la
+
+from .errors import InputError
+
+
+# -- the modal problem ----------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ModalProblem:
+    """The CMSOC problem in modal space for n_m modes and n_a actuators."""
+
+    omega: np.ndarray           # (n_m,) rad/s
+    B_hat: np.ndarray           # (n_m, n_a)
+    Qd: np.ndarray              # (n_m,) diagonal weights
+    Qv: np.ndarray
+    R: np.ndarray
+    Delta: np.ndarray           # (n_m, n_m) modal damping (2.12), usually diagonal
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.omega)
+
+    @property
+    def n_actuators(self) -> int:
+        return self.B_hat.shape[1]
+
+    @property
+    def state_matrix(self) -> np.ndarray:
+        n = self.n_modes
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(self.omega**2), -self.Delta]])
+
+    @property
+    def state_weight(self) -> np.ndarray:
+        return np.diag(np.concatenate([self.Qd, self.Qv]))
+
+
+def energy_weights(omega: np.ndarray, potential: float, kinetic: float, effort: float):
+    """Qd = aΩ, Qv = bI, R = cΩ⁻¹ of (2.8) (Ω = diag ω²).
+
+    Appendix A's program computes R_ii = 1/(c ω_i²): the same for c = 1
+    (Chapter 5); its c = 0.1 of Chapter 6 is c = 10 here.
+    """
+    if np.any(omega <= 0):
+        raise InputError("control.weights", "the energy form (2.8) is undefined for rigid-body (zero-frequency) "
+                                            "modes: give Qd, Qv and R explicitly, one value per mode")
+    w2 = omega**2
+    return potential * w2, kinetic * np.ones_like(w2), effort / w2
+
+
+def modal_damping(omega: np.ndarray, damping_ratio=None, rayleigh=None) -> np.ndarray:
+    """Δ of (2.12): diag(2ζ_i ω_i), or α + βω_i² for Rayleigh damping C = αM + βK."""
+    n = len(omega)
+    if rayleigh is not None:
+        return np.diag(rayleigh.get("alpha", 0.0) + rayleigh.get("beta", 0.0) * omega**2)
+    zeta = np.zeros(n) if damping_ratio is None else np.broadcast_to(np.asarray(damping_ratio, float)[:n]
+                                                                      if np.ndim(damping_ratio) else damping_ratio, (n,))
+    return np.diag(2.0 * zeta * omega)
+
+
+# -- the control law shared by both routes -------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ControlLaw:
+    """Closed loop ẋ = A_cl x, x = (η, η̇), with F_a = −gains·x (A.2)."""
+
+    route: str
+    closed_loop: np.ndarray     # (2n_m, 2n_m)
+    gains: np.ndarray           # (n_a, 2n_m): [g_d g_v]
+    poles: np.ndarray           # (2n_m,) closed-loop eigenvalues (stable half of the roots)
+    accuracy: float             # route (b): relative Riccati residual; route (a): relative residual of E_p(r)y
+    riccati: np.ndarray | None = None   # P (route b)
+
+    @property
+    def gd(self) -> np.ndarray:
+        return self.gains[:, : self.closed_loop.shape[0] // 2]
+
+    @property
+    def gv(self) -> np.ndarray:
+        return self.gains[:, self.closed_loop.shape[0] // 2:]
+
+
+class ControlError(ValueError):
+    """The problem has no stabilising optimal control (a diagnostic, not bad input)."""
+
+
+def hamiltonian(problem: ModalProblem) -> np.ndarray:
+    """Hamiltonian matrix of the LQR; its eigenvalues are the roots of (3.17)."""
+    A = problem.state_matrix
+    n = problem.n_modes
+    Bx = np.vstack([np.zeros((n, problem.n_actuators)), problem.B_hat])
+    Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
+    S = Bx @ la.solve(Rf, Bx.T, assume_a="pos")
+    return np.block([[A, -S], [-problem.state_weight, -A.T]])
+
+
+def check_solvable(problem: ModalProblem) -> None:
+    """Raise ControlError if a root of (3.17) lies on the imaginary axis.
+
+    That happens when an undamped mode is invisible to the actuators or to
+    the weights (e.g. Q = 0 on a rigid-body mode): no control attenuates it.
+    """
+    n = problem.n_modes
+    blind = [i + 1 for i in range(n) if not np.any(problem.B_hat[i]) and problem.Delta[i, i] == 0.0]
+    unweighted_rigid = [i + 1 for i in range(n) if problem.omega[i] == 0 and problem.Qd[i] == 0]
+    if blind:
+        raise ControlError(f"mode(s) {', '.join(map(str, blind))} are undamped and not seen by the actuators: "
+                           "their poles stay on the imaginary axis and cannot be attenuated")
+    if unweighted_rigid:
+        raise ControlError(f"rigid-body mode(s) {', '.join(map(str, unweighted_rigid))} have Qd = 0: the optimal "
+                           "time-invariant control leaves them at a pole r = 0 (give Qd > 0)")
+    ev = la.eigvals(hamiltonian(problem))
+    scale = max(np.abs(ev).max(), 1.0)
+    close = np.abs(ev.real) <= 1e-9 * scale
+    if np.any(close):
+        raise ControlError(f"{int(close.sum())} root(s) of (3.17) on the imaginary axis (e.g. {ev[close][0]:.4g}): "
+                           "an undamped mode is uncontrollable or unweighted, no stabilising optimal control exists")
+
+
+# -- route (b): Riccati in an orthonormal basis of range(B̂) ------------------------
+def riccati_route(problem: ModalProblem) -> ControlLaw:
+    check_solvable(problem)
+    n = problem.n_modes
+    Qb, Rb = la.qr(problem.B_hat, mode="economic")
+    A = problem.state_matrix
+    Bw = np.vstack([np.zeros_like(Qb), Qb])
+    Rw = Qb.T @ (problem.R[:, None] * Qb)
+    Q = problem.state_weight
+    P = la.solve_continuous_are(A, Bw, Q, Rw)
+    P = 0.5 * (P + P.T)
+    Kw = la.solve(Rw, Bw.T @ P, assume_a="pos")           # w = −Kw x
+    gains = la.solve_triangular(Rb, Kw)                   # F_a = R_b⁻¹ w
+    A_cl = A - Bw @ Kw
+    PB = P @ Bw
+    terms = [A.T @ P, P @ A, PB @ la.solve(Rw, PB.T, assume_a="pos"), Q]
+    res = terms[0] + terms[1] - terms[2] + terms[3]
+    rel = float(np.linalg.norm(res) / max(sum(np.linalg.norm(t) for t in terms), 1e-300))
+    return ControlLaw("riccati", A_cl, gains, la.eigvals(A_cl), rel, P)
+
+
+# -- route (a): the operator E_p(D) of (3.15)–(3.16) --------------------------------
+def operator_coefficients(problem: ModalProblem, A_bar: np.ndarray) -> list[np.ndarray]:
+    """C_0..C_4 with E_p(r) = Σ C_j r^j, unknowns Y = (η, ν) (3.15), n_t = n_m + n_c.
+
+    E  = (D² − ΔD + Ω) R (D² + ΔD + Ω) + Qd − Qv D²    ((3.16a) without the misprinted D)
+    upper right (D² − ΔD + Ω) Āᵀ,  lower left Ā (D² + ΔD + Ω)   (see the module note).
+    """
+    n, n_c = problem.n_modes, A_bar.shape[0]
+    R, D, W = np.diag(problem.R), problem.Delta, np.diag(problem.omega**2)
+    nt = n + n_c
+    C = [np.zeros((nt, nt)) for _ in range(5)]
+    C[4][:n, :n] = R
+    C[3][:n, :n] = R @ D - D @ R
+    C[2][:n, :n] = R @ W + W @ R - D @ R @ D - np.diag(problem.Qv)
+    C[1][:n, :n] = W @ R @ D - D @ R @ W
+    C[0][:n, :n] = W @ R @ W + np.diag(problem.Qd)
+    At = A_bar.T
+    C[2][:n, n:], C[1][:n, n:], C[0][:n, n:] = At, -D @ At, W @ At
+    C[2][n:, :n], C[1][n:, :n], C[0][n:, :n] = A_bar, A_bar @ D, A_bar @ W
+    return C
+
+
+def _companion(C: list[np.ndarray], s: float):
+    """Pencil (L0, L1) of the scaled polynomial Σ C_j s^j ρ^j: L0 z = ρ L1 z, z = (y, ρy, ρ²y, ρ³y)."""
+    nt = C[0].shape[0]
+    Cs = [c * s**j for j, c in enumerate(C)]
+    norm = max(np.abs(c).max() for c in Cs)
+    Cs = [c / norm for c in Cs]
+    I, Z = np.eye(nt), np.zeros((nt, nt))
+    L0 = np.block([[Z, I, Z, Z], [Z, Z, I, Z], [Z, Z, Z, I], [-Cs[0], -Cs[1], -Cs[2], -Cs[3]]])
+    L1 = np.block([[I, Z, Z, Z], [Z, I, Z, Z], [Z, Z, I, Z], [Z, Z, Z, Cs[4]]])
+    return L0, L1, Cs
+
+
+def _scale(problem: ModalProblem) -> float:
+    w = problem.omega[problem.omega > 0]
+    return float(np.sqrt(w.min() * w.max())) if w.size else 1.0
+
+
+def characteristic_roots(problem: ModalProblem, A_bar: np.ndarray) -> np.ndarray:
+    """The 4n_m finite roots of det E_p(r) = 0 (3.17), from the companion pencil."""
+    C = operator_coefficients(problem, A_bar)
+    s = _scale(problem)
+    L0, L1, _ = _companion(C, s)
+    alpha, beta = la.eig(L0, L1, right=False, homogeneous_eigvals=True)
+    finite = np.argsort(-np.abs(beta) / np.hypot(np.abs(alpha), np.abs(beta)))[: 4 * problem.n_modes]
+    return s * alpha[finite] / beta[finite]
+
+
+def operator_route(problem: ModalProblem, A_bar: np.ndarray, B_a_bar: np.ndarray) -> ControlLaw:
+    """Route (a): the stable solutions of E_p(D)Y = 0 for every initial state.
+
+    The stable deflating subspace Z_s of the companion pencil (ordered QZ,
+    left half-plane first) spans all decaying solutions: Y⁽ᵏ⁾(t) = s^k Z_k w(t),
+    ẇ = S w with S = T_ss⁻¹ A_ss.  The 2n_m initial conditions fix w(0); the
+    control F_a = B̄a U_a, U = η̈ + Δη̇ + Ωη (3.4), is then linear in the state,
+    which gives the gains of (A.5) independently of the initial conditions.
+    """
+    check_solvable(problem)
+    n, n_a = problem.n_modes, problem.n_actuators
+    nt = n + A_bar.shape[0]
+    C = operator_coefficients(problem, A_bar)
+    s = _scale(problem)
+    L0, L1, Cs = _companion(C, s)
+    AA, BB, alpha, beta, Qz, Zz = la.ordqz(L0, L1, sort=_stable, output="complex")
+    k = 2 * n
+    n_stable = int(np.sum(_stable(alpha, beta)))
+    if n_stable != k:
+        raise ControlError(f"the operator E_p has {n_stable} stable roots, expected 2n_m = {k}")
+    Zs = Zz[:, :k]
+    S = la.solve_triangular(BB[:k, :k], AA[:k, :k]) * s       # ẇ = S w in unscaled time
+    blocks = [Zs[j * nt:j * nt + n] * s**j for j in range(3)]  # η, η̇, η̈ in terms of w
+    Vx = np.vstack([blocks[0], blocks[1]])                    # x = Vx w
+    U = blocks[2] + problem.Delta @ blocks[1] + np.diag(problem.omega**2) @ blocks[0]
+    Fw = B_a_bar @ U[:n_a]                                    # F_a = Fw w
+    gains = -np.real(la.solve(Vx.T, Fw.T).T)                  # F_a = −gains x
+    A_cl = np.real(la.solve(Vx.T, (Vx @ S).T).T)             # Vx S Vx⁻¹
+    poles = np.diag(AA[:k, :k]) / np.diag(BB[:k, :k]) * s
+    # accuracy: relative residual of E_p(r_k) y_k over the stable eigenvectors
+    res = []
+    for r, y in zip(poles, _eigvecs(Zs, AA[:k, :k], BB[:k, :k], nt)):
+        E = sum(c * (r / s) ** j for j, c in enumerate(Cs))
+        res.append(np.linalg.norm(E @ y) / (sum(np.linalg.norm(c) * abs(r / s) ** j for j, c in enumerate(Cs))
+                                           * np.linalg.norm(y)))
+    return ControlLaw("operator", A_cl, gains, poles, float(max(res)))
+
+
+def _stable(alpha, beta):
+    alpha, beta = np.asarray(alpha), np.asarray(beta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = alpha / beta
+    return (np.abs(beta) > 1e-12 * np.abs(alpha)) & (lam.real < 0)
+
+
+def _eigvecs(Zs, AA, BB, nt):
+    """First blocks (y) of the eigenvectors of the triangular pencil's stable part."""
+    k = AA.shape[0]
+    vecs = []
+    for i in range(k):
+        lam_a, lam_b = AA[i, i], BB[i, i]
+        M = lam_b * AA[: i + 1, : i + 1] - lam_a * BB[: i + 1, : i + 1]
+        v = np.zeros(i + 1, complex)
+        v[i] = 1.0
+        if i:
+            v[:i] = la.solve_triangular(M[:i, :i], -M[:i, i]) if np.all(np.abs(np.diag(M[:i, :i])) > 0) else 0.0
+        full = np.zeros(k, complex)
+        full[: i + 1] = v
+        vecs.append((Zs @ full)[:nt])
+    return vecs
+
+
+# -- evaluating a solution ------------------------------------------------------------
+@dataclass(frozen=True)
+class Pole:
+    mode: int          # 1-based index of the mode it belongs to (eigenvector participation)
+    alpha: float       # −Re > 0
+    beta: float        # |Im|
+
+    @property
+    def settling_time(self) -> float:
+        """3 %-settling time 3.5/α (e^−3.5 ≈ 0.03, §3.3.3)."""
+        return 3.5 / self.alpha
+
+
+def assign_poles(A_cl: np.ndarray) -> list[Pole]:
+    """One entry per conjugate pair or real pole, assigned to modes, in mode order.
+
+    Participation of mode i in an eigenvector v: |η_i| (η̇_i = λη_i carries the
+    same information).  With exactly one entry per mode the assignment is
+    one-to-one (Hungarian method), otherwise each entry takes its largest.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    n = A_cl.shape[0] // 2
+    lam, V = la.eig(A_cl)
+    tol = 1e-9 * max(np.abs(lam).max(), 1.0)
+    keep = [k for k in range(2 * n) if lam[k].imag > tol or abs(lam[k].imag) <= tol]
+    lam, V = lam[keep], V[:n, keep]
+    part = np.abs(V) / np.maximum(np.abs(V).sum(axis=0), 1e-300)       # (n, entries)
+    if len(keep) == n:
+        rows, cols = linear_sum_assignment(-part.T)
+        mode = np.empty(n, int)
+        mode[rows] = cols
+    else:
+        mode = np.argmax(part, axis=0)
+    poles = [Pole(int(m) + 1, float(-l.real), float(abs(l.imag))) for m, l in zip(mode, lam)]
+    return sorted(poles, key=lambda p: (p.mode, p.alpha))
+
+
+@dataclass(frozen=True, eq=False)
+class Flow:
+    """x(t) = exp(A_cl t) x0 in closed form: Σ_k V_k c_k e^{λ_k t}, or expm if A_cl is defective."""
+
+    A: np.ndarray
+    x0: np.ndarray
+    lam: np.ndarray = field(init=False)
+    V: np.ndarray = field(init=False)
+    c: np.ndarray = field(init=False)
+    diagonal: bool = field(init=False)
+
+    def __post_init__(self):
+        lam, V = la.eig(self.A)
+        ok = np.linalg.cond(V) < 1e8
+        object.__setattr__(self, "lam", lam)
+        object.__setattr__(self, "V", V)
+        object.__setattr__(self, "c", la.solve(V, self.x0.astype(complex)) if ok else None)
+        object.__setattr__(self, "diagonal", bool(ok))
+
+    def states(self, t) -> np.ndarray:
+        """(len(t), 2n_m)"""
+        t = np.atleast_1d(np.asarray(t, float))
+        if self.diagonal:
+            return np.real(np.exp(np.outer(t, self.lam)) * self.c @ self.V.T)
+        return np.einsum("tij,j->ti", la.expm(t[:, None, None] * self.A[None]), self.x0)
+
+    def linear(self, C: np.ndarray):
+        """Coefficients a (rows of C·x) and rates: (C x)(t) = Re Σ_k a_k e^{λ_k t}; None if defective."""
+        if not self.diagonal:
+            return None
+        return (C @ self.V) * self.c, self.lam
+
+
+def peak_abs(flow: Flow, C: np.ndarray, t_min_span: float = 0.0):
+    """max_t≥0 |(C x)(t)| per row of C, and where: sampled until the decay envelope
+    falls below the peak found, then refined by a bounded scalar search."""
+    from scipy.optimize import minimize_scalar
+
+    lam = flow.lam
+    rate = max(np.abs(lam).max(), 1e-12)
+    dt = 0.1 / rate
+    alpha_min = max(-lam.real.max(), 1e-12)
+    t_cap = max(50.0 / alpha_min, t_min_span)
+    lin = flow.linear(C)
+    best = np.zeros(C.shape[0])
+    when = np.zeros(C.shape[0])
+    t0, chunk = 0.0, 8192
+    while t0 <= t_cap:
+        t = t0 + dt * np.arange(chunk)
+        y = np.abs(flow.states(t) @ C.T)                          # (chunk, rows)
+        i = np.argmax(y, axis=0)
+        better = y[i, np.arange(C.shape[0])] > best
+        best = np.where(better, y[i, np.arange(C.shape[0])], best)
+        when = np.where(better, t[i], when)
+        t0 = t[-1] + dt
+        if lin is not None:
+            a, _ = lin
+            envelope = (np.abs(a) * np.exp(lam.real * t0)).sum(axis=1)
+            if np.all(envelope < best):
+                break
+    for j in range(C.shape[0]):
+        lo, hi = max(when[j] - dt, 0.0), when[j] + dt
+        f = lambda tt: -abs(float(flow.states([tt])[0] @ C[j]))
+        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12 * max(hi, 1.0)})
+        if -r.fun > best[j]:
+            best[j], when[j] = -r.fun, r.x
+    return best, when
+
+
+def pole_mismatch(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest relative distance between two pole sets, matched one-to-one."""
+    from scipy.optimize import linear_sum_assignment
+
+    d = np.abs(a[:, None] - b[None, :]) / np.maximum(np.abs(b)[None, :], 1e-300)
+    rows, cols = linear_sum_assignment(d)
+    return float(d[rows, cols].max())
+
+
+def cost(problem: ModalProblem, law: ControlLaw, x0: np.ndarray) -> float:
+    """J of (3.7) = ½ x0ᵀ X x0, X from the closed-loop Lyapunov equation (any route)."""
+    Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
+    Qcl = problem.state_weight + law.gains.T @ Rf @ law.gains
+    X = la.solve_continuous_lyapunov(law.closed_loop.T, -Qcl)
+    return float(0.5 * x0 @ X @ x0)
+
+
+def observability(C_tilde: np.ndarray, gains: np.ndarray, rtol: float = 1e-10):
+    """Sensor gains G of (A.7), G = [g_d g_v] C̃⁺, when C̃ (n_s × 2n_m) has full column rank.
+
+    Returns (G or None, rank, condition number, diagnostic or None).
+    """
+    s = la.svdvals(C_tilde)
+    k = C_tilde.shape[1]
+    rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    if rank < k:
+        return None, rank, None, (f"sensors observe rank {rank} of the {k} modal states: (C̃ᵀC̃)⁻¹ of (A.6) does not "
+                                  "exist, constant output-feedback gains G are undefined (add sensors)")
+    G = la.lstsq(C_tilde.T, gains.T)[0].T if C_tilde.shape[0] == k else gains @ la.pinv(C_tilde)
+    return G, rank, float(s[0] / s[k - 1]), None
