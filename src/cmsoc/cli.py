@@ -15,7 +15,11 @@ import typer
 from . import jsonout
 from .config import Study, load_study
 from .errors import InputError
+from .cases import control_case, output_matrix
 from .modal import strain_energy_percent
+from .report.files import save_figure
+from .report.plots import close as close_figures
+from .report.plots import control_figures
 from .model.base import FEModel
 from .structural import StructuralResult, actuator_set
 
@@ -100,6 +104,67 @@ def _structural_json(name: str, r: StructuralResult) -> dict:
     return {"name": name, "actuators": list(r.actuators), "n_modes": r.n_modes, "n_actuators": r.n_actuators,
             "lambda": r.rate_parameter, "kappa": r.effort_parameter, "B_hat": r.B_hat, "A_bar": r.A_bar,
             "B_a_bar": r.B_a_bar, "diagnostic": r.diagnostic}
+
+
+@app.command()
+def control(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "--case", help="one case"),
+            plots: Optional[Path] = typer.Option(None, "--plots", help="write PNG and SVG figures to DIR"),
+            t_end: Optional[float] = typer.Option(None, "--t-end", help="plot horizon [s]"),
+            route: str = typer.Option("riccati", "--route", help="riccati (b) or operator (a); the other cross-checks"),
+            as_json: bool = JsonOpt):
+    """Closed-loop poles, settling times, peak forces, cost and gains (control stage, §3.3)."""
+    study = load_study(config)
+    if t_end is not None and not t_end > 0:
+        raise InputError("--t-end", f"must be positive, got {t_end}", file=config.name)
+    cases = [study.case(case)] if case else list(study.cases)
+    if not cases:
+        raise InputError("cases", "the configuration has no [[cases]]", file=config.name)
+    results = [(c, control_case(study, c, route=route)) for c in cases]
+    if plots is not None:
+        for c, r in results:
+            if r.law is None:
+                continue
+            names, rows = output_matrix(study, c)
+            horizon = t_end or c.control.get("t_end") or min(1.5 * (r.t_ef or 1.0), 1e3)
+            figs = control_figures(r, horizon, names, rows)
+            for key, fig in figs.items():
+                save_figure(fig, plots / f"{c.name}_{key}")
+            close_figures(figs)
+    out = {"cases": [_control_json(r) for _, r in results]}
+    lines = []
+    for c, r in results:
+        lines.append(f"{r.name}: " + ("  ".join(f"mode {p.mode}: α={p.alpha:.4g} β={p.beta:.4g}" for p in r.poles)
+                                      or "no solution"))
+        if r.law is not None:
+            lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g}   peak |F|: " +
+                         ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
+                         f"   (routes agree to {r.route_agreement:.1e})")
+        if r.diagnostic:
+            lines.append(f"  [{r.diagnostic}]")
+    _emit(out, as_json, "\n".join(lines))
+
+
+def _control_json(r) -> dict:
+    st = r.structural
+    solved = r.law is not None
+    acts = list(st.actuators)
+    return {
+        "name": r.name, "actuators": acts, "lambda": st.rate_parameter, "kappa": st.effort_parameter,
+        "poles": [{"mode": p.mode, "alpha": p.alpha, "beta": p.beta} for p in r.poles],
+        "settling_times": r.settling_times, "t_ef": r.t_ef,
+        "peak_forces": dict(zip(acts, r.peak_forces)) if solved else None,
+        "peak_times": dict(zip(acts, r.peak_times)) if solved else None,
+        "cost": r.cost,
+        "modal_gains": {"gd": r.law.gd, "gv": r.law.gv} if solved else None,
+        "gains": {"Gd": r.dof_gains[0], "Gv": r.dof_gains[1]} if solved and r.dof_gains else None,
+        "sensor_gains": r.sensor_gains,
+        "observability": ({"rank": r.observability_rank, "condition": r.observability_condition}
+                          if r.observability_rank is not None else None),
+        "initial_state": r.x0,
+        "route": r.law.route if solved else None, "accuracy": r.law.accuracy if solved else None,
+        "route_agreement": r.route_agreement,
+        "diagnostic": r.diagnostic,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

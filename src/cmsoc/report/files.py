@@ -1,0 +1,41 @@
+"""Atomic file output: write to a temporary file in the same folder, then rename.
+
+An interrupted run leaves either the old file or the new one, never half of it.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from pathlib import Path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
+    """Save a matplotlib figure as ``stem.png`` and ``stem.svg`` (atomically)."""
+    out = []
+    for fmt in formats:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
+        out.append(atomic_write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
+    return out

@@ -1,0 +1,68 @@
+"""Control-stage figures like Figure 5-3 (modal variables, modal controls,
+actuator forces, output responses) and Figure 6-2c (path of a point in the
+xy-plane).  Pure functions returning matplotlib figures; saving is separate.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _panels(t, series, labels, ylabel, title):
+    n = series.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(t, series[:, i], lw=1.2)
+        ax.set_ylabel(labels[i])
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title(title)
+    fig.supylabel(ylabel)
+    fig.tight_layout()
+    return fig
+
+
+def control_figures(cc, t_end: float, outputs: list[str], output_rows: np.ndarray, n_points: int = 2000):
+    """Figures of a :class:`~cmsoc.cases.ControlCase` over [0, t_end]: name -> Figure."""
+    t = np.linspace(0.0, t_end, n_points)
+    x = cc.states(t)
+    n = cc.problem.n_modes
+    F = -x @ cc.law.gains.T
+    U = F @ cc.problem.B_hat.T
+    figs = {
+        "modal_variables": _panels(t, x[:, :n], [f"η{i + 1}" for i in range(n)], "modal variables",
+                                   f"{cc.name}: modal variables"),
+        "modal_controls": _panels(t, U, [f"u{i + 1}" for i in range(n)], "modal controls",
+                                  f"{cc.name}: modal controls"),
+        "forces": _panels(t, F, [f"{a} [N]" for a in cc.structural.actuators], "actuator forces",
+                          f"{cc.name}: actuator forces"),
+    }
+    if len(outputs):
+        q = x @ output_rows.T
+        figs["outputs"] = _panels(t, q, outputs, "displacements", f"{cc.name}: output responses")
+        nodes = {}
+        for j, o in enumerate(outputs):
+            node, _, dof = o.rpartition(".")
+            nodes.setdefault(node, {})[dof] = j
+        for node, dofs in nodes.items():
+            if "ux" in dofs and "uy" in dofs:
+                fig, ax = plt.subplots(figsize=(4.5, 4.5))
+                ax.plot(q[:, dofs["ux"]], q[:, dofs["uy"]], lw=1.0)
+                ax.plot(q[0, dofs["ux"]], q[0, dofs["uy"]], "o", label="t = 0")
+                ax.set_xlabel(f"{node}.ux")
+                ax.set_ylabel(f"{node}.uy")
+                ax.set_aspect("equal", adjustable="datalim")
+                ax.grid(alpha=0.3)
+                ax.legend()
+                ax.set_title(f"{cc.name}: path of node {node} in the xy-plane")
+                figs[f"path_{node}"] = fig
+    return figs
+
+
+def close(figs) -> None:
+    for f in figs.values():
+        plt.close(f)
