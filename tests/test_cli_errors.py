@@ -5,8 +5,9 @@ Bad input exits with status 2 and prints ONE short line on stderr,
 field, never a traceback.  Degenerate physics (a mode no actuator sees, more
 modes than DOFs) is not bad input: status 0, ``null`` and a ``diagnostic``.
 
-Each bad config is a shipped config (configs/frame.toml, configs/gantry.toml,
-configs/beam.toml) with a small textual mutation, written to ``tmp_path``.
+Each bad config is a frozen copy of a shipped config (tests/data/frame.toml,
+gantry.toml, beam.toml, so that editing configs/ does not move the mutation
+targets) with a small textual mutation, written to ``tmp_path``.
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ import pytest
 from cmsoc.cli import main
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-FRAME = (CONFIGS / "frame.toml").read_text(encoding="utf-8")
-GANTRY = (CONFIGS / "gantry.toml").read_text(encoding="utf-8")
-BEAM = (CONFIGS / "beam.toml").read_text(encoding="utf-8")
+DATA = Path(__file__).resolve().parent / "data"
+FRAME = (DATA / "frame.toml").read_text(encoding="utf-8")
+GANTRY = (DATA / "gantry.toml").read_text(encoding="utf-8")
+BEAM = (DATA / "beam.toml").read_text(encoding="utf-8")
 BASES = {"frame": FRAME, "gantry": GANTRY, "beam": BEAM}
 
 NAME = "mutant.toml"          # distinctive, so "names the file" is a real check

@@ -353,6 +353,27 @@ class Flow:
         return (C @ self.V) * self.c, self.lam
 
 
+def damped_sinusoids(flow: Flow, C: np.ndarray, poles: list[Pole]):
+    """Coefficients of the form (3.20): row j of C·x(t) = Σ_k e^{−α_k t}(c¹_kj sin β_k t + c²_kj cos β_k t).
+
+    Returns an array (rows, len(poles), 2) of (c¹, c²), in the order of ``poles``
+    (real poles have c¹ = 0).  Only for a diagonalisable closed loop.
+    """
+    lin = flow.linear(C)
+    if lin is None:
+        raise ControlError("the closed loop has repeated (defective) roots: the form (3.20) does not apply")
+    a, lam = lin
+    out = np.zeros((C.shape[0], len(poles), 2))
+    for k, p in enumerate(poles):
+        target = complex(-p.alpha, p.beta)
+        j = int(np.argmin(np.abs(lam - target)))
+        if p.beta > 0:
+            out[:, k] = np.stack([-2 * a[:, j].imag, 2 * a[:, j].real], axis=-1)
+        else:
+            out[:, k, 1] = a[:, j].real
+    return out
+
+
 def peak_abs(flow: Flow, C: np.ndarray, t_min_span: float = 0.0):
     """max_t≥0 |(C x)(t)| per row of C, and where: sampled until the decay envelope
     falls below the peak found, then refined by a bounded scalar search."""

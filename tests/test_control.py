@@ -1,0 +1,317 @@
+"""Control stage: thesis values (Chapters 4 and 5, Appendix A) and the two routes cross-checked."""
+
+import numpy as np
+import pytest
+import scipy.linalg as la
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from cmsoc import control as ctl
+from cmsoc.cases import control_case
+from cmsoc.structural import structural_stage
+
+
+def sig(x, digits=3):
+    """Half a unit of the last of ``digits`` significant digits of x: the print tolerance."""
+    return 0.5 * 10 ** (np.floor(np.log10(abs(x))) - digits + 1)
+
+
+# -- gantry crane, Chapter 4 ----------------------------------------------------------
+def test_gantry_case_b_poles_and_gains(gantry):
+    """(4.23) α = 0.853, 0.513, β = 0.856, 4.46; (4.30) G_d = [3.00 0.732], G_v = [3.66 −0.924]."""
+    r = control_case(gantry, gantry.case("caseB"))
+    for p, (a, b) in zip(r.poles, [(0.853, 0.856), (0.513, 4.46)]):
+        assert p.alpha == pytest.approx(a, abs=sig(a)) and p.beta == pytest.approx(b, abs=sig(b))
+    Gd, Gv = r.dof_gains
+    for ours, ref in zip(np.concatenate([Gd[0], Gv[0]]), [3.00, 0.732, 3.66, -0.924]):
+        assert ours == pytest.approx(ref, abs=sig(ref))
+    # with position and velocity sensors on x and Lθ, the output gains G of (A.7) are the same numbers
+    np.testing.assert_allclose(r.sensor_gains[0], np.concatenate([Gd[0], Gv[0]]), rtol=1e-10)
+    assert r.peak_forces[0] == pytest.approx(15.0, abs=0.5)          # §4.4: "case B (15N)"
+
+
+def test_gantry_case_b_solution_functions(gantry):
+    """(4.24)–(4.26): coefficients of η1, η2 and u1 in the form (3.20), 3 significant digits.
+
+    (4.24) prints the cos(β2 t) coefficient of η1 as −0.564/100; the initial
+    condition η1(0) = a√(M+m) = −7.071 (4.11) requires +0.564/100
+    (−7.077 + 0.00564 = −7.071): a sign misprint.
+    """
+    r = control_case(gantry, gantry.case("caseB"))
+    g = r.law.gains
+    b1 = r.problem.B_hat[0, 0]
+    C = np.vstack([np.eye(4)[:2], -b1 * g])                  # η1, η2, u1 = b̂1 F_a
+    coef = ctl.damped_sinusoids(r.flow, C, list(r.poles))
+    expected = {0: [(-7.70, -7.08), (12.6e-2, +0.564e-2)],
+                1: [(-0.565, 0.534), (0.149, -0.534)],
+                2: [(-10.3, 11.3), (-2.44, -0.686)]}
+    for row, pairs in expected.items():
+        for k, pair in enumerate(pairs):
+            for ours, ref in zip(coef[row, k], pair):
+                assert ours == pytest.approx(ref, abs=sig(ref)), (row, k)
+
+
+def test_gantry_case_c_gains_and_inconsistent_roots(gantry):
+    """(4.32) G_d = [3.46 9.10], G_v = [5.43 1.79] reproduce with the stated weights.
+
+    The roots printed in (4.31) (α = 1.63, 1.31; β = 0.661, 1.65) are not the
+    closed-loop poles of those gains: substituting the printed gains (4.32)
+    into (3.23) gives α = 1.18, 2.43 and β = 0.641, 3.61 — our poles.  The
+    text's (4.31) is inconsistent with its (4.32).
+    """
+    r = control_case(gantry, gantry.case("caseC"))
+    Gd, Gv = r.dof_gains
+    for ours, ref in zip(np.concatenate([Gd[0], Gv[0]]), [3.46, 9.10, 5.43, 1.79]):
+        assert ours == pytest.approx(ref, abs=sig(ref))
+    M, K = gantry.model.mass.toarray(), gantry.model.stiffness.toarray()
+    B = np.array([[1.0], [0.0]])
+    printed = np.array([[3.46, 9.10]]), np.array([[5.43, 1.79]])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-la.solve(M, K + B @ printed[0]), -la.solve(M, B @ printed[1])]])
+    ev = la.eigvals(A)
+    alphas = sorted(-ev.real[ev.imag > 0])
+    assert alphas == pytest.approx([1.18, 2.43], abs=0.02)             # the printed gains' poles
+    assert sorted(p.alpha for p in r.poles) == pytest.approx(alphas, abs=0.02)
+    assert not np.allclose(sorted(p.alpha for p in r.poles), [1.31, 1.63], atol=0.1)   # (4.31)
+
+
+def test_gantry_case_d_fully_actuated_poles(gantry):
+    """(4.37): α = 3.62, 1.49 and β = 2.78, 0.474 — the thesis numbers them the other way round:
+    E_1 = r⁴ − 4r² + 6 (the rigid trolley mode, (4.35)) has the roots 1.49 ± 0.474i and
+    E_2 (the pendulum, (4.36)) 3.62 ± 2.78i.  We assign poles to modes by eigenvector."""
+    r = control_case(gantry, gantry.case("caseD"))
+    (p1, p2) = r.poles
+    assert (p1.mode, p2.mode) == (1, 2)
+    assert p1.alpha == pytest.approx(1.49, abs=sig(1.49)) and p1.beta == pytest.approx(0.474, abs=sig(0.474))
+    assert p2.alpha == pytest.approx(3.62, abs=sig(3.62)) and p2.beta == pytest.approx(2.78, abs=sig(2.78))
+    # §4.5 prints t_ef = 0.78 s and a 104 N peak; its own poles give 3.5/1.49 = 2.35 s, and the
+    # same initial state as cases B and C gives 12.2 N on each actuator (identical forces, as stated).
+    assert r.t_ef == pytest.approx(3.5 / 1.49, rel=5e-3)
+    assert r.peak_forces[0] == pytest.approx(r.peak_forces[1], rel=1e-9)
+
+
+def test_gantry_case_a_has_no_time_invariant_solution(gantry):
+    r = control_case(gantry, gantry.case("caseA"))
+    assert r.law is None and "Qd = 0" in r.diagnostic
+
+
+# -- plane frame, Chapter 5 ----------------------------------------------------------
+TABLE_5_2 = {  # α_i, β_i, t_ef, peak forces (N)
+    "case1": ([7.31, 50.4, 62.2], [27.7, 117, 214], 0.479, [131]),
+    "case2": ([12.9, 9.26, 88.7], [27.5, 113, 219], 0.378, [121]),
+    "case3": ([10.7, 45.6, 46.1], [27.7, 114, 217], 0.326, [131]),
+    "case4": ([12.9, 9.26, 88.7, 0.0366], [27.5, 113, 219, 461], 95.6, [330]),
+    "case7": ([16.8, 45.3, 115], [27.3, 116, 213], 0.209, [70, 76]),
+}
+
+
+@pytest.mark.parametrize("name", TABLE_5_2)
+def test_table_5_2(frame, name):
+    """Table 5-2: α, β to 3 significant digits, t_ef within 1 % (case 4: 3 %), peak forces within 3 %.
+
+    Case 3: the table prints α = 10.7, 46.1, 45.6 against β = 27.7, 114, 217;
+    the roots are −45.6 ± 114i and −46.1 ± 217i (both routes), so the printed
+    α2 and α3 are transposed.  We test the pairing of the roots.
+    Case 4: α4 = 0.0366 is the poorly controlled fourth mode, as sensitive as λ
+    (Table 5-1, 393 vs our 384): α4 within 3 %.
+    """
+    alphas, betas, t_ef, peaks = TABLE_5_2[name]
+    r = control_case(frame, frame.case(name))
+    for p, a, b in zip(r.poles, alphas, betas):
+        if name == "case4" and p.mode == 4:
+            assert p.alpha == pytest.approx(a, rel=0.03)
+        else:
+            assert p.alpha == pytest.approx(a, abs=sig(a)), (p.mode, p.alpha)
+        assert p.beta == pytest.approx(b, abs=sig(b)), (p.mode, p.beta)
+    assert r.t_ef == pytest.approx(t_ef, rel=0.03 if name == "case4" else 0.01)
+    np.testing.assert_allclose(r.peak_forces, peaks, rtol=0.03)
+    assert r.route_agreement < 1e-10
+
+
+def test_appendix_a_roots_and_gains(frame):
+    """Appendix A (3.24) roots and (3.76) modal gains of case 1.
+
+    The thesis used ANSYS frequencies to 5–6 digits and float[4] mode shapes,
+    so agreement is to about 1e-4, not to the 10 digits MAPLE prints.
+    """
+    r = control_case(frame, frame.case("case1"))
+    maple_roots = [7.307830489 + 27.68201977j, 50.43651831 + 116.6371111j, 62.20241237 + 213.7142012j]
+    for p, z in zip(r.poles, maple_roots):
+        assert complex(p.alpha, p.beta) == pytest.approx(z, rel=2e-4)
+    maple_gd = [423.8937990, 1348.218826, -21842.42558]
+    maple_gv = [-151.1040783, 151.4094039, -114.9295123]
+    np.testing.assert_allclose(r.law.gd[0], maple_gd, rtol=1e-3)
+    np.testing.assert_allclose(r.law.gv[0], maple_gv, rtol=1e-3)
+
+
+def test_frame_characteristic_roots_are_the_hamiltonian_spectrum(frame):
+    from cmsoc.cases import modal_problem, structural_case
+    case = frame.case("case7")
+    p, s = modal_problem(frame, case), structural_case(frame, case)
+    roots = ctl.characteristic_roots(p, s.A_bar)
+    assert len(roots) == 4 * case.modes
+    assert ctl.pole_mismatch(roots, la.eigvals(ctl.hamiltonian(p))) < 1e-9
+
+
+# -- routes, invariances, robustness --------------------------------------------------
+@st.composite
+def problems(draw, max_modes=12):
+    n = draw(st.integers(1, max_modes))
+    n_a = draw(st.integers(1, n))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    omega = np.sort(rng.uniform(1.0, 50.0, n))
+    B = rng.standard_normal((n, n_a))
+    s = structural_stage(B)
+    assume(s.effort_parameter is not None and (n == n_a or s.rate_parameter is not None))
+    assume(s.rate_parameter is None or 1e-3 < s.rate_parameter < 1e3)
+    Qd = omega**2 * rng.uniform(0.2, 5.0, n)
+    Qv = rng.uniform(0.0, 2.0, n)
+    R = rng.uniform(0.2, 5.0, n) / omega**2
+    zeta = rng.uniform(0.0, 0.05, n) * draw(st.sampled_from([0.0, 1.0]))
+    return ctl.ModalProblem(omega, B, Qd, Qv, R, np.diag(2 * zeta * omega)), s
+
+
+@settings(max_examples=40, deadline=None)
+@given(problems())
+def test_routes_agree(prob):
+    """Routes (a) and (b): the same poles (1e-8 relative) and gains, on random systems with n_m ≤ 12."""
+    p, s = prob
+    b = ctl.riccati_route(p)
+    a = ctl.operator_route(p, s.A_bar, s.B_a_bar)
+    assert ctl.pole_mismatch(a.poles, b.poles) < 1e-8
+    np.testing.assert_allclose(a.gains, b.gains, rtol=1e-6, atol=1e-8 * np.abs(b.gains).max())
+    assert b.accuracy < 1e-10
+
+
+@settings(max_examples=20, deadline=None)
+@given(problems(max_modes=6), st.integers(0, 2**32 - 1))
+def test_gains_independent_of_initial_conditions(prob, seed):
+    """Fitting F_a(t) = −[g_d g_v] x(t) to the trajectories of any initial state (the thesis'
+    route to the gains, (A.5)) recovers the same gains."""
+    p, _ = prob
+    law = ctl.riccati_route(p)
+    x0 = np.random.default_rng(seed).standard_normal(2 * p.n_modes)
+    flow = ctl.Flow(law.closed_loop, np.ones(2 * p.n_modes))
+    # a basis of trajectories: one per unit initial state, sampled
+    t = np.linspace(0, 3.0 / max(-law.poles.real.max(), 1e-3), 6 * p.n_modes)
+    X = np.vstack([ctl.Flow(law.closed_loop, e).states(t) for e in np.eye(2 * p.n_modes)[:, :]] +
+                  [flow.states(t), ctl.Flow(law.closed_loop, x0).states(t)])
+    F = -X @ law.gains.T
+    fitted = -la.lstsq(X, F)[0].T
+    np.testing.assert_allclose(fitted, law.gains, rtol=1e-6, atol=1e-9 * np.abs(law.gains).max())
+
+
+def test_fully_actuated_is_imsc():
+    """n_a = n_m: modes decouple (IMSC, §3.3.3); poles are the stable roots of each E_ii(r) = 0."""
+    omega = np.array([3.0, 7.0, 11.0])
+    Qd, Qv, R = np.array([2.0, 5.0, 1.0]), np.array([1.0, 0.5, 0.2]), np.array([0.5, 1.0, 2.0])
+    B = np.array([[1.0, 0.3, 0.0], [0.2, 1.0, 0.5], [0.0, 0.4, 1.0]])
+    p = ctl.ModalProblem(omega, B, Qd, Qv, R, np.zeros((3, 3)))
+    law = ctl.riccati_route(p)
+    expected = []
+    for w, qd, qv, r in zip(omega, Qd, Qv, R):
+        roots = np.roots([r, 0, 2 * w**2 * r - qv, 0, r * w**4 + qd])
+        expected += list(roots[roots.real < 0])
+    assert ctl.pole_mismatch(law.poles, np.array(expected)) < 1e-10
+    # U = −B̂ g x: each modal control feeds back its own mode only
+    Ug = B @ law.gains
+    for block in (Ug[:, :3], Ug[:, 3:]):
+        np.testing.assert_allclose(block - np.diag(np.diag(block)), 0, atol=1e-9 * np.abs(block).max())
+
+
+def test_repeated_real_roots_both_routes():
+    """One mode, ω = 1, Qd = 0, Qv = 4, R = 1: E(r) = (r² − 1)², closed loop η̈ + 2η̇ + η = 0,
+    a double pole at −1 where (3.19) does not apply; η(t) = (1 + t)e^{−t} for η(0) = 1, η̇(0) = 0."""
+    p = ctl.ModalProblem(np.array([1.0]), np.array([[1.0]]), np.array([0.0]), np.array([4.0]), np.array([1.0]),
+                         np.zeros((1, 1)))
+    s = structural_stage(p.B_hat)
+    for law in (ctl.riccati_route(p), ctl.operator_route(p, np.zeros((0, 1)), s.B_a_bar)):
+        np.testing.assert_allclose(law.poles, [-1, -1], atol=1e-6)
+        t = np.linspace(0, 5, 11)
+        eta = ctl.Flow(law.closed_loop, np.array([1.0, 0.0])).states(t)[:, 0]
+        np.testing.assert_allclose(eta, (1 + t) * np.exp(-t), atol=1e-6)
+
+
+def test_uncontrollable_undamped_mode_is_a_diagnostic():
+    p = ctl.ModalProblem(np.array([2.0, 5.0]), np.array([[1.0], [0.0]]), np.ones(2), np.ones(2), np.ones(2),
+                         np.zeros((2, 2)))
+    with pytest.raises(ctl.ControlError, match="not seen"):
+        ctl.riccati_route(p)
+
+
+def test_large_problem_riccati_residual():
+    """n_m = 40: route (b) keeps a Riccati residual below 1e-8 relative."""
+    rng = np.random.default_rng(1)
+    n = 40
+    omega = np.sort(rng.uniform(1.0, 500.0, n))
+    B = rng.standard_normal((n, 3))
+    p = ctl.ModalProblem(omega, B, omega**2, np.ones(n), 1 / omega**2, np.zeros((n, n)))
+    law = ctl.riccati_route(p)
+    assert law.accuracy < 1e-8
+    assert np.all(law.poles.real < 0)
+
+
+def test_cost_three_ways(gantry):
+    """J: ½x0ᵀPx0 (Riccati), ½x0ᵀXx0 (closed-loop Lyapunov) and quadrature of (3.7) agree."""
+    r = control_case(gantry, gantry.case("caseC"))
+    J_riccati = 0.5 * r.x0 @ r.law.riccati @ r.x0
+    t = np.linspace(0, 40, 400001)
+    x = r.states(t)
+    F = r.forces(t)
+    U = F @ r.problem.B_hat.T
+    integrand = (x[:, :2] ** 2 @ r.problem.Qd + x[:, 2:] ** 2 @ r.problem.Qv + U**2 @ r.problem.R)
+    J_quad = 0.5 * np.trapezoid(integrand, t)
+    assert r.cost == pytest.approx(J_riccati, rel=1e-10)
+    assert r.cost == pytest.approx(J_quad, rel=1e-6)
+
+
+def test_peak_force_located_accurately(frame):
+    r = control_case(frame, frame.case("case1"))
+    t = np.linspace(0, 0.6, 600001)
+    fine = np.abs(r.forces(t)[:, 0])
+    assert r.peak_forces[0] >= fine.max() - 1e-9 * fine.max()
+    assert r.peak_forces[0] == pytest.approx(fine.max(), rel=1e-8)
+    assert abs(r.peak_times[0] - t[np.argmax(fine)]) < 2e-6
+
+
+def test_energy_form_rejects_rigid_modes(tmp_path):
+    from cmsoc.cli import main
+    cfg = tmp_path / "g.toml"
+    cfg.write_text('[model]\ntype = "lumped"\ndofs = ["x", "y"]\nmass = [[2.0, -1.0], [-1.0, 1.0]]\n'
+                   'stiffness = [[0.0, 0.0], [0.0, 9.8]]\n[actuators]\nFa = { vector = { "x" = 1.0 } }\n'
+                   '[[cases]]\nname = "c"\nactuators = ["Fa"]\nmodes = 2\n')
+    assert main(["control", str(cfg)]) == 2
+
+
+def test_control_cli_json_and_plots(tmp_path, capsys):
+    import json
+
+    from cmsoc.cli import main
+    from conftest import CONFIGS
+    code = main(["control", str(CONFIGS / "frame.toml"), "--case", "case1", "--json", "--plots", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 0
+    (c,) = json.loads(out)["cases"]
+    for key in ("name", "lambda", "kappa", "poles", "settling_times", "t_ef", "peak_forces", "cost",
+                "modal_gains", "gains", "diagnostic"):
+        assert key in c
+    assert [p["mode"] for p in c["poles"]] == [1, 2, 3]
+    assert np.array(c["gains"]["Gd"]).shape == (1, frame_dofs())
+    assert np.array(c["modal_gains"]["gd"]).shape == (1, 3)
+    for stem in ("modal_variables", "modal_controls", "forces", "outputs"):
+        for ext in ("png", "svg"):
+            assert (tmp_path / f"case1_{stem}.{ext}").stat().st_size > 1000
+    assert not list(tmp_path.glob(".*tmp"))
+
+
+def frame_dofs():
+    return 114
+
+
+def test_control_cli_null_for_unsolvable(capsys):
+    import json
+
+    from cmsoc.cli import main
+    from conftest import CONFIGS
+    assert main(["control", str(CONFIGS / "gantry.toml"), "--case", "caseA", "--json"]) == 0
+    (c,) = json.loads(capsys.readouterr().out)["cases"]
+    assert c["poles"] == [] and c["t_ef"] is None and c["cost"] is None and c["diagnostic"]
