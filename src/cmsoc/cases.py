@@ -17,16 +17,21 @@ from .model.base import FEModel
 from .structural import StructuralResult, actuator_set
 
 
-def structural_case(study: Study, case: Case) -> StructuralResult:
-    return actuator_set(study.model, study.modes, study.actuator_list(case.actuators), case.modes)
+def _actuators(study: Study, case: Case, actuators):
+    return list(actuators) if actuators is not None else study.actuator_list(case.actuators)
 
 
-def modal_problem(study: Study, case: Case) -> ctl.ModalProblem:
+def structural_case(study: Study, case: Case, actuators=None) -> StructuralResult:
+    """Structural stage of a case; ``actuators`` (resolved) replaces the case's named ones."""
+    return actuator_set(study.model, study.modes, _actuators(study, case, actuators), case.modes)
+
+
+def modal_problem(study: Study, case: Case, actuators=None) -> ctl.ModalProblem:
     """Weights (explicit or energy form (2.8)), damping and B̂ for a case."""
     n = case.modes
     omega = study.modes.omega[:n]
     c = case.control
-    field = f"cases[{study.cases.index(case)}]"
+    field = f"cases[{study.cases.index(case)}]" if case in study.cases else "control"
     if "Qd" in c:
         Qd, Qv, R = (np.asarray(c[k][:n], float) for k in ("Qd", "Qv", "R"))
     else:
@@ -40,7 +45,7 @@ def modal_problem(study: Study, case: Case) -> ctl.ModalProblem:
             and "rayleigh" not in c:
         phi = study.modes.shapes[:, :n]
         delta = phi.T @ (study.model.damping @ phi)
-    B = modal_input_matrix(study.model, study.modes, study.actuator_list(case.actuators), n)
+    B = modal_input_matrix(study.model, study.modes, _actuators(study, case, actuators), n)
     return ctl.ModalProblem(omega, B, Qd, Qv, R, delta)
 
 
@@ -123,14 +128,19 @@ class ControlCase:
         return self.forces(t) @ self.problem.B_hat.T
 
 
-def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True) -> ControlCase:
-    """Solve a case by route "riccati" (b) or "operator" (a); the other route cross-checks the poles."""
-    st = structural_case(study, case)
+def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True,
+                 actuators=None) -> ControlCase:
+    """Solve a case by route "riccati" (b) or "operator" (a); the other route cross-checks the poles.
+
+    ``actuators`` (resolved :class:`~cmsoc.actuators.Actuator` objects) replaces the case's
+    named actuators; the placement search uses it for candidate sets.
+    """
+    st = structural_case(study, case, actuators)
     x0, note = initial_state(study, case)
     diag = [note] if note else []
     if st.B_hat is None or st.B_a_bar is None or (st.n_modes > st.n_actuators and st.A_bar is None):
         return ControlCase(case.name, st, None, None, x0, diagnostics=tuple(diag + [st.diagnostic or ""]))
-    problem = modal_problem(study, case)
+    problem = modal_problem(study, case, actuators)
     try:
         law = _solve(problem, st, route)
         other = _solve(problem, st, "operator" if route == "riccati" else "riccati") if cross_check else None

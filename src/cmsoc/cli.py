@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from . import jsonout
@@ -165,6 +166,100 @@ def _control_json(r) -> dict:
         "route_agreement": r.route_agreement,
         "diagnostic": r.diagnostic,
     }
+
+
+@app.command()
+def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--top", help="sets through the control stage"),
+           out: Optional[Path] = typer.Option(None, "--out", help="report folder (default reports/<config name>)"),
+           quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+           as_json: bool = JsonOpt):
+    """Placement search: rank actuator sets by λ and κ, bound κ, run the best through the control stage."""
+    from .placement.search import run_search
+    from .report.search_report import write_search_report
+
+    study = load_study(config)
+    if top is not None and top < 1:
+        raise InputError("--top", f"must be a positive integer, got {top}", file=config.name)
+    bar = None if quiet else _Progress()
+    result = run_search(study, top=top, progress=bar)
+    if bar:
+        bar.done()
+    folder = out if out is not None else Path("reports") / config.stem
+    files = write_search_report(result, folder)
+    payload = _search_json(result)
+    payload["report"] = str(folder)
+    lines = [f"{result.title or config.name}: {result.n_candidates} candidates, {result.n_evaluated:,} sets "
+             f"evaluated ({result.method}); report in {folder}/"]
+    for g in result.groups:
+        lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.n_degenerate:,} degenerate; κ bound "
+                     f"{_num(g.bound.kappa_bound)}, best κ {_num(g.best_kappa.kappa if g.best_kappa else None)}, "
+                     f"gap {_num(g.gap)}")
+        lines.append(f"  {'rank':>4} {'lambda':>10} {'kappa':>10} {'t_ef [s]':>9} {'peak [N]':>10}  actuators")
+        for r in g.top:
+            ok = r.control is not None and r.control.law is not None
+            lines.append(f"  {r.rank:>4} {_num(r.lam):>10} {_num(r.kappa):>10} {_num(r.t_ef):>9} "
+                         f"{_num(float(np.max(r.control.peak_forces)) if ok else None):>10}  {' '.join(r.actuators)}")
+    _emit(payload, as_json, "\n".join(lines))
+
+
+def _num(v) -> str:
+    return "-" if v is None else f"{v:.4g}"
+
+
+class _Progress:
+    """A one-line progress bar on stderr, throttled."""
+
+    def __init__(self):
+        import time
+        self._time, self._last = time.monotonic, 0.0
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        now = self._time()
+        if now - self._last < 0.2 and done < total:
+            return
+        self._last = now
+        frac = done / total if total else 1.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{label}: [{bar:<30}] {100 * frac:5.1f}% {done:,}/{total:,} sets")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        sys.stderr.write("\n")
+
+
+def _search_json(result) -> dict:
+    def row(r, with_control=False):
+        d = {"actuators": list(r.actuators), "n_modes": None, "lambda": r.lam, "kappa": r.kappa, "score": r.score}
+        if with_control:
+            c = r.control
+            ok = c is not None and c.law is not None
+            d.update({"rank": r.rank, "t_ef": c.t_ef if ok else None,
+                      "slowest_mode": max(c.poles, key=lambda p: p.settling_time).mode if ok else None,
+                      "peak_forces": dict(zip(r.actuators, c.peak_forces)) if ok else None,
+                      "cost": c.cost if ok else None, "diagnostic": c.diagnostic if c else None})
+        return d
+
+    groups = []
+    pareto, top = [], []
+    for g in result.groups:
+        p = [dict(row(r), n_modes=g.n_modes) for r in g.pareto]
+        t = [dict(row(r, True), n_modes=g.n_modes) for r in g.top]
+        pareto += p
+        top += t
+        groups.append({"n_modes": g.n_modes, "n_actuators": g.n_actuators, "method": g.method, "n_sets": g.n_sets,
+                       "n_evaluated": g.n_evaluated, "degenerate": g.n_degenerate,
+                       "degenerate_examples": [list(s) for s in g.degenerate_examples],
+                       "kappa_bound": g.bound.kappa_bound, "bound_status": g.bound.status, "gap": g.gap,
+                       "best_kappa": row(g.best_kappa) if g.best_kappa else None,
+                       "rank_correlation": g.rank_correlation, "pareto": p, "top": t,
+                       "cases": [dict(row(r), name=name, rank=r.rank, n_modes=g.n_modes) for name, r in g.reference]})
+    single = len(groups) == 1
+    return {"title": result.title, "candidates": result.candidates_kind, "n_candidates": result.n_candidates,
+            "n_evaluated": result.n_evaluated, "method": result.method, "pareto": pareto, "top": top,
+            "kappa_bound": groups[0]["kappa_bound"] if single else {g.key: g.bound.kappa_bound for g in result.groups},
+            "gap": groups[0]["gap"] if single else {g.key: g.gap for g in result.groups},
+            "degenerate": sum(g["degenerate"] for g in groups),
+            "cases": [c for g in groups for c in g["cases"]], "groups": groups}
 
 
 def main(argv: list[str] | None = None) -> int:

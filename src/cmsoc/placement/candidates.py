@@ -1,0 +1,162 @@
+"""Candidate actuators for the placement search.
+
+Kinds (``[search] candidates``): ``members`` (every line as an axial actuator
+between its end nodes, optionally only lines of ``sections``),
+``node_pairs`` / ``keypoint_pairs`` (every pair of distinct nodes/keypoints,
+not both fully fixed, optionally within ``max_length``), ``positions``
+(``positions = N`` equally spaced interior points of an ss_beam), or a list of
+actuator names from ``[actuators]``.  A candidate that coincides with a named
+actuator (same nodes, same beam position) takes its name, so reports speak the
+user's language (F2 rather than 7-13).
+
+The search needs only each candidate's modal participation b_c = Φᵀ b_c
+(a column of B̂), computed for all candidates at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..actuators import Actuator, between, beam_position, modal_input_matrix
+from ..errors import InputError
+from ..modal import Modes
+from ..model.base import FEModel
+from ..model.beam import SimplySupportedBeam
+
+
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    names: tuple[str, ...]
+    actuators: tuple[Actuator, ...]
+    participation: np.ndarray          # (n_cand, n_modes): row c = B̂[:, c]
+    positions: np.ndarray | None = None   # ss_beam: x of each candidate
+    mirror: np.ndarray | None = None      # index of each candidate's mirror image (−1: none)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_modes: int,
+                     sections=None, max_length=None, positions=None, symmetry=None,
+                     field: str = "search.candidates") -> Candidates:
+    if isinstance(spec, list):
+        unknown = [n for n in spec if n not in named]
+        if unknown:
+            raise InputError(field, f"unknown actuator {unknown[0]!r}")
+        acts = [named[n] for n in spec]
+    elif spec == "positions":
+        if not isinstance(model, SimplySupportedBeam):
+            raise InputError(field, "positions are candidates of an ss_beam model only")
+        count = positions or 99
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise InputError("search.positions", f"must be a positive integer, got {count!r}")
+        xs = model.length * np.arange(1, count + 1) / (count + 1)
+        acts = [beam_position(model, f"x={x / model.length:.4g}L", float(x)) for x in xs]
+    elif spec in ("members", "node_pairs", "keypoint_pairs"):
+        if not isinstance(model, FEModel) or model.mesh is None:
+            raise InputError(field, f"{spec} needs a frame model (frame2d or frame3d)")
+        acts = _node_candidates(model, spec, sections, max_length)
+    else:
+        raise InputError(field, f"unknown candidates {spec!r} (members, node_pairs, keypoint_pairs, positions, "
+                                "or a list of actuator names)")
+    if not acts:
+        raise InputError(field, "no candidates (check sections / max_length)")
+    acts = [_rename(a, named) for a in acts]
+    b = modal_input_matrix(model, modes, acts, n_modes).T
+    pos = np.array([a.position for a in acts]) if spec == "positions" else None
+    mirror = _mirror(model, acts, symmetry) if symmetry is not None else None
+    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror)
+
+
+def _mirror(model, acts, symmetry) -> np.ndarray:
+    """Mirror images under the plane ``axis = at`` (``symmetry = {axis = "x", at = 0.5}``)."""
+    field = "search.symmetry"
+    if not isinstance(symmetry, dict) or set(symmetry) != {"axis", "at"}:
+        raise InputError(field, 'must be a table { axis = "x" | "y" | "z", at = coordinate }')
+    axes = ("x", "y", "z")
+    if symmetry["axis"] not in axes or isinstance(symmetry["at"], bool) or \
+            not isinstance(symmetry["at"], (int, float)):
+        raise InputError(field, 'must be a table { axis = "x" | "y" | "z", at = coordinate }')
+    at = float(symmetry["at"])
+    if isinstance(model, SimplySupportedBeam):
+        key = {round(a.position / model.length, 9): i for i, a in enumerate(acts)}
+        return np.array([key.get(round((2 * at - a.position) / model.length, 9), -1) for a in acts])
+    ax = axes.index(symmetry["axis"])
+    mesh = model.mesh
+    if ax >= mesh.dim:
+        raise InputError(field, f"a {model.kind} model has no {symmetry['axis']} axis")
+    x = mesh.coords.copy()
+    x[:, ax] = 2 * at - x[:, ax]
+    tol = 1e-9 * mesh.size
+    image = {}
+    for n in range(mesh.n_nodes):
+        d = np.linalg.norm(mesh.coords - x[n], axis=1)
+        j = int(np.argmin(d))
+        image[n + 1] = j + 1 if d[j] <= tol else None
+    index = {frozenset(a.nodes): i for i, a in enumerate(acts)}
+    out = []
+    for a in acts:
+        img = [image[n] for n in a.nodes]
+        out.append(index.get(frozenset(img), -1) if None not in img else -1)
+    return np.array(out)
+
+
+def canonical(sets: np.ndarray, mirror: np.ndarray | None) -> np.ndarray:
+    """Mask of sets that are not the mirror image of a lexicographically smaller set."""
+    if mirror is None:
+        return np.ones(len(sets), bool)
+    m = mirror[sets]
+    has = np.all(m >= 0, axis=1)
+    ms = np.sort(m, axis=1)
+    ss = np.sort(sets, axis=1)
+    diff = ss - ms
+    first = np.argmax(diff != 0, axis=1)
+    d = diff[np.arange(len(sets)), first]
+    return ~has | (d <= 0)
+
+
+def _node_candidates(model: FEModel, spec, sections, max_length):
+    mesh = model.mesh
+    if spec == "members":
+        lines = [ln for ln in mesh.lines if sections is None or ln.section in sections]
+        if sections is not None:
+            unknown = set(sections) - {ln.section for ln in mesh.lines}
+            if unknown:
+                raise InputError("search.sections", f"no line has section {sorted(unknown)[0]!r}")
+        return [between(model, f"{ln.start}-{ln.end}", ln.nodes[0], ln.nodes[-1], "search.candidates")
+                for ln in lines]
+    if spec == "keypoint_pairs":
+        labels = {n: kp for kp, n in mesh.keypoint_nodes.items()}
+        nodes = sorted(labels)
+    else:
+        labels = {n: str(n) for n in range(1, mesh.n_nodes + 1)}
+        nodes = list(labels)
+    free = _free_nodes(model)
+    out = []
+    x = mesh.coords
+    for ii, a in enumerate(nodes):
+        for b in nodes[ii + 1:]:
+            if not (free[a - 1] or free[b - 1]):
+                continue
+            if max_length is not None and np.linalg.norm(x[b - 1] - x[a - 1]) > max_length:
+                continue
+            out.append(between(model, f"{labels[a]}-{labels[b]}", a, b, "search.candidates"))
+    return out
+
+
+def _free_nodes(model: FEModel) -> np.ndarray:
+    """True for nodes with at least one DOF that is not fixed."""
+    nd = len(model.node_dofs)
+    moving = np.asarray(abs(model.transform).sum(axis=1)).ravel() > 0
+    return moving.reshape(-1, nd).any(axis=1)
+
+
+def _rename(a: Actuator, named: dict[str, Actuator]) -> Actuator:
+    for name, n in named.items():
+        if a.kind == "between" and n.kind == "between" and set(n.nodes) == set(a.nodes):
+            return Actuator(name, a.kind, a.dofs, a.weights, a.nodes, a.position)
+        if a.kind == "position" and n.kind == "position" and abs(n.position - a.position) <= 1e-9:
+            return Actuator(name, a.kind, a.dofs, a.weights, a.nodes, a.position)
+    return a

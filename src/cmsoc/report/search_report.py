@@ -1,0 +1,169 @@
+"""Placement-search reports: ranking.csv, report.md, a self-contained report.html,
+pareto.png (log–log λ vs κ, the front highlighted, the top sets labelled) and,
+for an ss_beam, λ and κ against x/L (Figure 3-3).  All files are written atomically."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .files import atomic_write_bytes, atomic_write_text  # noqa: E402
+
+
+def ranking_table(result) -> pd.DataFrame:
+    rows = []
+    for g in result.groups:
+        def add(kind, r, name=""):
+            ctl = r.control
+            solved = ctl is not None and ctl.law is not None
+            rows.append({
+                "n_modes": g.n_modes, "n_actuators": g.n_actuators, "kind": kind, "rank": r.rank, "case": name,
+                "actuators": " ".join(r.actuators), "lambda": r.lam, "kappa": r.kappa, "score": r.score,
+                "t_ef": ctl.t_ef if solved else None,
+                "slowest_mode": max(ctl.poles, key=lambda p: p.settling_time).mode if solved else None,
+                "peak_force": float(np.max(ctl.peak_forces)) if solved else None,
+                "cost": ctl.cost if solved else None,
+            })
+        for r in g.top:
+            add("top", r)
+        for r in g.pareto:
+            add("pareto", r)
+        for name, r in g.reference:
+            add("case", r, name)
+    return pd.DataFrame(rows)
+
+
+def pareto_figure(g, top_labels: int = 10):
+    fig, ax = plt.subplots(figsize=(7, 5))
+    if g.sample is not None and len(g.sample.sets):
+        lam = g.sample.lam if g.n_modes > g.n_actuators else np.ones_like(g.sample.lam)
+        ax.scatter(lam, g.sample.kappa, s=4, c="0.7", label=f"sets ({len(g.sample.sets)} of {g.n_evaluated} shown)")
+    front = sorted(g.pareto, key=lambda r: (r.lam or 1.0))
+    ax.plot([r.lam or 1.0 for r in front], [r.kappa for r in front], "o-", c="C3", ms=4, label="Pareto front")
+    for r in g.top[:top_labels]:
+        ax.plot(r.lam or 1.0, r.kappa, "s", c="C0", ms=5)
+        ax.annotate(f"{r.rank}: {' '.join(r.actuators)}", (r.lam or 1.0, r.kappa), fontsize=7,
+                    xytext=(4, 3), textcoords="offset points")
+    ax.axvline(1.0, c="k", lw=0.6, ls=":")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("rate parameter λ (ideal 1)")
+    ax.set_ylabel("effort parameter κ (small is good)")
+    ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: λ vs κ")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    return fig
+
+
+def beam_figure(result, g):
+    """λ and κ against x/L (Figure 3-3) for one-actuator ss_beam searches."""
+    c = result.candidates[g.n_modes]
+    x = c.positions / c.positions.max() * (len(c.positions) / (len(c.positions) + 1))
+    from ..placement.scoring import Scorer
+    s = Scorer(c.participation, 1)(np.arange(len(c))[:, None])
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(x, s.lam, label="λ")
+    ax.plot(x, s.kappa, label="κ (mass-normalised modes)")
+    ax.axhline(1.0, c="k", lw=0.6, ls=":")
+    for v in (1 / 3, 2 / 3):
+        ax.axvline(v, c="0.6", lw=0.6, ls="--")
+    ax.set_ylim(0, 5)
+    ax.set_xlabel("x / L")
+    ax.set_title("Rate and effort parameters along the beam (cf. Figure 3-3)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def write_search_report(result, out: Path) -> list[Path]:
+    out = Path(out)
+    table = ranking_table(result)
+    figures = {}
+    for g in result.groups:
+        name = "pareto.png" if len(result.groups) == 1 else f"pareto_{g.key}.png"
+        figures[name] = _png(pareto_figure(g))
+        if result.candidates_kind == "positions" and g.n_actuators == 1:
+            figures["beam_lambda_kappa.png" if len(result.groups) == 1 else f"beam_{g.key}.png"] = \
+                _png(beam_figure(result, g))
+    written = [atomic_write_text(out / "ranking.csv", table.to_csv(index=False))]
+    for name, data in figures.items():
+        written.append(atomic_write_bytes(out / name, data))
+    md = _markdown(result, table, list(figures))
+    written.append(atomic_write_text(out / "report.md", md))
+    written.append(atomic_write_text(out / "report.html", _html(result, table, figures)))
+    return written
+
+
+def _fmt(v, spec=".4g"):
+    return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def _group_summary(g) -> list[str]:
+    lines = [f"## n_m = {g.n_modes}, n_a = {g.n_actuators}", "",
+             f"- sets: {g.n_sets:,} possible, {g.n_evaluated:,} evaluated ({g.method}); "
+             f"{g.n_degenerate:,} degenerate (dependent actuators, a mode not seen, λ or κ undefined)",
+             f"- κ lower bound (convex relaxation, cvxpy/Clarabel): {_fmt(g.bound.kappa_bound)} ({g.bound.status}); "
+             f"best κ found {_fmt(g.best_kappa.kappa if g.best_kappa else None)} "
+             f"({' '.join(g.best_kappa.actuators) if g.best_kappa else '–'}), gap {_fmt(g.gap, '.2%')}"]
+    if g.rank_correlation:
+        lines.append("- Spearman rank correlation over the top sets: " +
+                     ", ".join(f"{k.replace('_', ' ')} {_fmt(v, '.2f')}" for k, v in g.rank_correlation.items()))
+    if g.degenerate_examples:
+        lines.append("- degenerate examples: " + "; ".join(" ".join(s) for s in g.degenerate_examples[:5]))
+    return lines
+
+
+def _markdown(result, table: pd.DataFrame, figures: list[str]) -> str:
+    lines = [f"# Placement search: {result.title or 'untitled'}", "",
+             f"{result.n_candidates} candidates ({result.candidates_kind}), {result.n_evaluated:,} sets evaluated.",
+             "Ranking score s = |ln λ| + ln κ (small is good; unit-independent order).", ""]
+    for g in result.groups:
+        lines += _group_summary(g) + [""]
+    lines += ["## Ranking", "", _md_table(table), ""]
+    lines += [f"![{f}]({f})" for f in figures]
+    return "\n".join(lines) + "\n"
+
+
+def _md_table(table: pd.DataFrame) -> str:
+    cols = list(table.columns)
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, row in table.iterrows():
+        out.append("| " + " | ".join(_fmt(v) if isinstance(v, float) else ("" if v is None else str(v))
+                                     for v in row.values) + " |")
+    return "\n".join(out)
+
+
+def _html(result, table: pd.DataFrame, figures: dict) -> str:
+    parts = [f"<h1>Placement search: {html.escape(result.title or 'untitled')}</h1>",
+             f"<p>{result.n_candidates} candidates ({html.escape(result.candidates_kind)}), "
+             f"{result.n_evaluated:,} sets evaluated. Ranking score s = |ln λ| + ln κ.</p>"]
+    for g in result.groups:
+        summary = _group_summary(g)
+        parts.append(f"<h2>{html.escape(summary[0][3:])}</h2><ul>" +
+                     "".join(f"<li>{html.escape(s[2:])}</li>" for s in summary[2:]) + "</ul>")
+    parts.append("<h2>Ranking</h2>" + table.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.4g}"))
+    for name, data in figures.items():
+        parts.append(f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+                     f"<figcaption>{name}</figcaption></figure>")
+    style = "body{font-family:sans-serif;max-width:1100px;margin:2em auto}table{border-collapse:collapse;font-size:12px}" \
+            "td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}"
+    return f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cmsoc search</title><style>{style}</style>" \
+           f"</head><body>{''.join(parts)}</body></html>\n"
