@@ -1,0 +1,158 @@
+"""Placement search: bulk scoring = single-set structural stage, enumeration, fronts,
+optimiser vs exhaustive, the κ bound, the thesis frame and beam, reports."""
+
+import json
+from itertools import combinations
+from math import comb
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from cmsoc.placement.bound import kappa_lower_bound
+from cmsoc.placement.candidates import build_candidates, canonical
+from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
+from cmsoc.placement.optimiser import local_search
+from cmsoc.placement.scoring import Scorer
+from cmsoc.placement.search import run_search
+from cmsoc.structural import structural_stage
+
+
+@given(st.integers(1, 4), st.integers(0, 3), st.integers(0, 2**32 - 1))
+@settings(max_examples=40, deadline=None)
+def test_bulk_scores_equal_structural_stage(n_a, extra, seed):
+    """The vectorised window-minor formulas give the λ, κ of :func:`structural_stage` (n_a = 1..4)."""
+    n_m = n_a + extra
+    b = np.random.default_rng(seed).standard_normal((9, n_m))
+    sets = np.array(list(combinations(range(9), n_a)))
+    s = Scorer(b, n_a)(sets)
+    for row, lam, kap, deg in zip(sets, s.lam, s.kappa, s.degenerate):
+        r = structural_stage(b[row].T)
+        assert not deg
+        assert kap == pytest.approx(r.effort_parameter, rel=1e-9)
+        if n_m > n_a:
+            assert lam == pytest.approx(r.rate_parameter, rel=1e-7)
+
+
+@pytest.mark.parametrize("n, k, chunk", [(7, 1, 3), (7, 2, 4), (9, 3, 10), (8, 4, 7), (6, 6, 2), (5, 2, 100)])
+def test_combination_chunks_enumerate_each_subset_once(n, k, chunk):
+    got = np.concatenate(list(combination_chunks(n, k, chunk)))
+    assert max(len(c) for c in combination_chunks(n, k, chunk)) <= chunk
+    np.testing.assert_array_equal(got, np.array(list(combinations(range(n), k))))
+
+
+@given(st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=1, max_size=40))
+def test_pareto_mask_matches_brute_force(points):
+    p = np.array(points, float)
+    mask = pareto_mask(p[:, 0], p[:, 1])
+    for i, (x, y) in enumerate(p):
+        dominated = np.any((p[:, 0] <= x) & (p[:, 1] <= y) & ((p[:, 0] < x) | (p[:, 1] < y)))
+        assert mask[i] == (not dominated and not any(mask[j] and tuple(p[j]) == (x, y) for j in range(i)))
+
+
+def test_degenerate_sets_are_counted_and_never_ranked():
+    """Candidate 1 duplicates candidate 0 (dependent actuators) and candidate 2 cannot see mode 2."""
+    b = np.array([[1.0, 0.5, 0.2], [2.0, 1.0, 0.4], [0.3, 0.0, 0.7], [0.4, -0.3, 0.9], [0.9, 0.2, -0.5]])
+    tally = exhaustive(Scorer(b, 2), Tally(top_k=10))
+    assert tally.n_evaluated == comb(5, 2)
+    assert tally.n_degenerate >= 1 and (0, 1) in tally.degenerate_examples
+    assert not any({0, 1} == set(s) for s in tally.top.sets)
+    assert np.all(np.isfinite(tally.top.score))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 3), st.integers(0, 2), st.integers(0, 2**32 - 1))
+def test_kappa_bound_is_a_lower_bound(n_a, extra, seed):
+    """κ bound ≤ the best κ found by exhaustive search, on random problems; the gap is reported."""
+    b = np.random.default_rng(seed).standard_normal((12, n_a + extra))
+    tally = exhaustive(Scorer(b, n_a), Tally(top_k=3))
+    bound = kappa_lower_bound(b, n_a)
+    assert bound.status.startswith("optimal")
+    assert bound.kappa_bound <= tally.best_kappa.kappa[0] * (1 + 1e-9)
+    if n_a == 1:       # the relaxation is exact: pick the largest |b_1|
+        assert bound.kappa_bound == pytest.approx(tally.best_kappa.kappa[0], rel=1e-5)
+
+
+# -- the shipped configs --------------------------------------------------------------
+def test_beam_lambda_one_at_third_points(beam):
+    """§3.2.2 / Figure 3-3 on a grid containing L/3, L/2, 2L/3: λ = 1 at the third points,
+    κ smallest at the midpoint, where λ → ∞ (degenerate: mode 2 unseen)."""
+    c = build_candidates(beam.model, beam.modes, "positions", beam.actuators, 2, positions=5)
+    x = c.positions / beam.model.length
+    s = Scorer(c.participation, 1)(np.arange(len(c))[:, None])
+    third = np.isclose(x, 1 / 3) | np.isclose(x, 2 / 3)
+    np.testing.assert_allclose(s.lam[third], 1.0, rtol=1e-12)
+    mid = np.isclose(x, 0.5)
+    assert s.degenerate[mid].all() and np.isnan(s.lam[mid]).all()
+    assert np.nanargmin(s.kappa) == np.flatnonzero(mid)[0]
+    np.testing.assert_allclose(s.kappa, 1 / (beam.model.normalisation * np.sin(np.pi * x)), rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def frame_search(frame):
+    return run_search(frame, top=5)
+
+
+def test_frame_search_reports_table_5_1_sets(frame_search):
+    """Candidates F1 (18–27), F2 (7–13), F3 (2–12) are found among the node pairs and carry
+    the Table 5-1 values (3 significant digits; case 3's λ see test_frame_thesis)."""
+    rows = {name: r for g in frame_search.groups for name, r in g.reference}
+    for name, lam, kap in (("case1", 0.147, 7.59), ("case2", 0.171, 4.21), ("case3", 0.2724, 5.53)):
+        assert rows[name].lam == pytest.approx(lam, abs=5e-4)
+        assert rows[name].kappa == pytest.approx(kap, abs=5e-3)
+    assert rows["case7"].actuators == ("F2", "F3")
+
+
+@pytest.mark.slow
+def test_optimiser_finds_the_exhaustive_best(frame):
+    """Two actuators among 779 node pairs (303,031 sets ≥ 1e5): local search = exhaustive optimum."""
+    c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
+    scorer = Scorer(c.participation, 2)
+    ex = exhaustive(scorer, Tally(top_k=1))
+    assert ex.n_evaluated == comb(len(c), 2) >= 100_000
+    op = local_search(scorer, Tally(top_k=1), seed=0)
+    assert op.n_evaluated < ex.n_evaluated
+    assert set(op.top.sets[0]) == set(ex.top.sets[0])
+    assert op.top.score[0] == pytest.approx(ex.top.score[0], rel=1e-12)
+
+
+def test_mirror_images_skipped_keep_the_optimum(frame):
+    c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3,
+                         symmetry={"axis": "x", "at": 0.5})
+    sym = c.mirror
+    assert np.all(sym[sym[sym >= 0]] == np.flatnonzero(sym >= 0))      # an involution
+    plain = exhaustive(Scorer(c.participation, 2), Tally(top_k=1))
+    dedup = exhaustive(Scorer(c.participation, 2), Tally(top_k=1), mirror=sym)
+    assert dedup.n_evaluated + dedup.n_mirrored == plain.n_evaluated
+    assert dedup.n_evaluated < 0.6 * plain.n_evaluated
+    assert dedup.top.score[0] == pytest.approx(plain.top.score[0], rel=1e-12)
+    i, j = np.flatnonzero((sym >= 0) & (sym != np.arange(len(sym))))[:2]
+    pair = np.sort(np.array([[i, j], [sym[i], sym[j]]]), axis=1)
+    assert canonical(pair, sym).sum() == 1            # of a set and its distinct mirror image, one is kept
+
+
+def test_top_sets_run_through_the_control_stage(frame_search):
+    g = frame_search.groups[0]
+    assert all(r.control is not None and r.control.law is not None for r in g.top)
+    assert [r.rank for r in g.top] == list(range(1, len(g.top) + 1))
+    assert set(g.rank_correlation) == {"score_vs_cost", "abs_log_lambda_vs_t_ef", "log_kappa_vs_peak_force"}
+    assert g.gap is not None and g.gap >= 0
+
+
+def test_search_cli_json_and_reports(tmp_path, capsys):
+    from cmsoc.cli import main
+    from conftest import CONFIGS
+    code = main(["search", str(CONFIGS / "beam.toml"), "--out", str(tmp_path), "--json", "--quiet", "--top", "3"])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("n_candidates", "n_evaluated", "method", "pareto", "top", "kappa_bound", "gap", "degenerate"):
+        assert key in out
+    assert out["n_candidates"] == 99 and out["degenerate"] == 1 and out["method"] == "exhaustive"
+    assert [t["rank"] for t in out["top"]] == [1, 2, 3]
+    assert {"actuators", "lambda", "kappa", "t_ef", "peak_forces", "cost"} <= set(out["top"][0])
+    for name in ("ranking.csv", "report.md", "report.html", "pareto.png", "beam_lambda_kappa.png"):
+        assert (tmp_path / name).stat().st_size > 200
+    page = (tmp_path / "report.html").read_text()
+    assert "data:image/png;base64," in page and "http" not in page        # self-contained
+    assert not list(tmp_path.glob(".*.tmp"))
