@@ -235,9 +235,10 @@ def operator_route(problem: ModalProblem, A_bar: np.ndarray, B_a_bar: np.ndarray
     C = operator_coefficients(problem, A_bar)
     s = _scale(problem)
     L0, L1, Cs = _companion(C, s)
-    AA, BB, alpha, beta, Qz, Zz = la.ordqz(L0, L1, sort=_stable, output="complex")
+    select = _stable_finite(4 * n)
+    AA, BB, alpha, beta, Qz, Zz = la.ordqz(L0, L1, sort=select, output="complex")
     k = 2 * n
-    n_stable = int(np.sum(_stable(alpha, beta)))
+    n_stable = int(np.sum(select(alpha, beta)))
     if n_stable != k:
         raise ControlError(f"the operator E_p has {n_stable} stable roots, expected 2n_m = {k}")
     Zs = Zz[:, :k]
@@ -258,11 +259,22 @@ def operator_route(problem: ModalProblem, A_bar: np.ndarray, B_a_bar: np.ndarray
     return ControlLaw("operator", A_cl, gains, poles, float(max(res)))
 
 
-def _stable(alpha, beta):
-    alpha, beta = np.asarray(alpha), np.asarray(beta)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = alpha / beta
-    return (np.abs(beta) > 1e-12 * np.abs(alpha)) & (lam.real < 0)
+def _stable_finite(n_finite: int):
+    """Selector for ordqz: the stable ones among the ``n_finite`` most finite eigenvalues.
+
+    The pencil has exactly 4n_m finite eigenvalues and 4n_c infinite ones; in
+    floating point the infinite ones can surface as huge finite numbers, so they
+    are told apart by rank of |β|/|(α, β)|, not by a threshold.
+    """
+    def select(alpha, beta):
+        alpha, beta = np.asarray(alpha), np.asarray(beta)
+        finiteness = np.abs(beta) / np.maximum(np.hypot(np.abs(alpha), np.abs(beta)), 1e-300)
+        finite = np.zeros(len(alpha), bool)
+        finite[np.argsort(-finiteness, kind="stable")[:n_finite]] = True
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = alpha / beta
+        return finite & (lam.real < 0)
+    return select
 
 
 def _eigvecs(Zs, AA, BB, nt):

@@ -3,6 +3,7 @@ top-K and degenerate bookkeeping (memory bounded by the chunk size)."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from itertools import combinations
 from math import comb
@@ -55,13 +56,59 @@ def pareto_mask(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     order = np.lexsort((y, x))
     ys = y[order]
     best = np.minimum.accumulate(ys)
-    keep = np.empty(len(order), bool)
-    keep[0] = True if len(order) else keep[:0]
-    if len(order):
-        keep[1:] = ys[1:] < best[:-1]
+    keep = np.ones(len(order), bool)
+    keep[1:] = ys[1:] < best[:-1]
     mask = np.zeros(len(x), bool)
     mask[order[keep]] = True
     return mask
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkSummary:
+    """What a chunk of scored sets contributes to the tally: small, so chunks can be
+    summarised in parallel and merged cheaply."""
+
+    n: int
+    n_degenerate: int
+    degenerate_examples: np.ndarray
+    front: Scores
+    top: Scores
+    best_kappa: Scores | None
+    sample: Scores
+
+
+def summarise(s: Scores, top_k: int, sample: int, seed: int) -> ChunkSummary:
+    deg = s.degenerate
+    score = s.score
+    x, y = _axes(s)
+    x, y = np.where(deg, np.inf, x), np.where(deg, np.inf, y)
+    cand = np.flatnonzero(_front_prefilter(x, y))
+    front = _take(s, cand[pareto_mask(x[cand], y[cand])])
+    kk = min(top_k, len(score))
+    idx = np.argpartition(score, kk - 1)[:kk] if kk < len(score) else np.arange(len(score))
+    idx = idx[np.isfinite(score[idx])]
+    kap = np.where(np.isfinite(s.kappa), s.kappa, np.inf)
+    j = int(np.argmin(kap)) if len(kap) else -1
+    best = _take(s, np.array([j])) if j >= 0 and np.isfinite(kap[j]) else None
+    ok = np.flatnonzero(~deg)
+    pick = ok[np.random.default_rng(seed).integers(0, len(ok), size=min(sample, len(ok)))] if len(ok) else ok
+    return ChunkSummary(len(deg), int(deg.sum()), s.sets[deg][:20], front, _take(s, idx), best, _take(s, pick))
+
+
+def _front_prefilter(x: np.ndarray, y: np.ndarray, bins: int = 2048) -> np.ndarray:
+    """Points not dominated by the best point of any bin further left in x (cheap, exact superset)."""
+    finite = np.isfinite(x) & np.isfinite(y)
+    if not finite.any():
+        return finite
+    lo, hi = x[finite].min(), x[finite].max()
+    if hi <= lo:
+        return finite & (y <= y[finite].min())
+    pos = np.where(finite, (x - lo) / (hi - lo) * (bins - 1), 0.0)
+    k = np.clip(pos.astype(np.int64), 0, bins - 1)
+    best = np.full(bins, np.inf)
+    np.minimum.at(best, k[finite], y[finite])
+    left = np.concatenate([[np.inf], np.minimum.accumulate(best)[:-1]])     # best y strictly left of each bin
+    return finite & (y <= left[k])
 
 
 @dataclass
@@ -81,33 +128,25 @@ class Tally:
     best_kappa: Scores | None = None
 
     def add(self, s: Scores) -> None:
-        n = len(s.sets)
-        self.n_evaluated += n
-        deg = s.degenerate
-        self.n_degenerate += int(deg.sum())
-        if deg.any() and len(self.degenerate_examples) < 20:
-            self.degenerate_examples += [tuple(r) for r in s.sets[deg][: 20 - len(self.degenerate_examples)]]
-        ok = _take(s, ~deg)
-        if not len(ok.sets):
-            return
-        self.front = _front(_unique(_cat(self.front, _take(ok, pareto_mask(*_axes(ok))))))
-        score = ok.score
-        kk = min(self.top_k, len(score))
-        idx = np.argpartition(score, kk - 1)[:kk] if kk < len(score) else np.arange(len(score))
-        merged = _unique(_cat(self.top, _take(ok, _mask(len(score), idx))))
-        order = np.lexsort(tuple(merged.sets[:, ::-1].T) + (merged.score,))   # score, then indices
-        self.top = _take_idx(merged, order[: self.top_k])
-        j = int(np.nanargmin(ok.kappa))
-        if self.best_kappa is None or ok.kappa[j] < self.best_kappa.kappa[0]:
-            self.best_kappa = _take_idx(ok, np.array([j]))
-        # plot sample: a deterministic random subset of each chunk, bounded in total
-        rng = np.random.default_rng(self.seed + self.n_evaluated)
-        share = max(1, self.sample_size // 50)
-        pick = rng.choice(len(ok.sets), size=min(share, len(ok.sets)), replace=False)
-        self.sample = _cat(self.sample, _take_idx(ok, pick))
+        self.merge(summarise(s, self.top_k, max(1, self.sample_size // 50), self.seed + self.n_evaluated))
+
+    def merge(self, c: ChunkSummary) -> None:
+        self.n_evaluated += c.n
+        self.n_degenerate += c.n_degenerate
+        room = 20 - len(self.degenerate_examples)
+        self.degenerate_examples += [tuple(int(v) for v in r) for r in c.degenerate_examples[:max(room, 0)]]
+        if len(c.front.sets):
+            self.front = _front(_unique(_cat(self.front, c.front)))
+        if len(c.top.sets):
+            merged = _unique(_cat(self.top, c.top))
+            order = np.lexsort(tuple(merged.sets[:, ::-1].T) + (merged.score,))   # score, then indices
+            self.top = _take(merged, order[: self.top_k])
+        if c.best_kappa is not None and (self.best_kappa is None or c.best_kappa.kappa[0] < self.best_kappa.kappa[0]):
+            self.best_kappa = c.best_kappa
+        self.sample = _cat(self.sample, c.sample)
         if len(self.sample.sets) > self.sample_size:
             keep = np.random.default_rng(self.seed).choice(len(self.sample.sets), self.sample_size, replace=False)
-            self.sample = _take_idx(self.sample, np.sort(keep))
+            self.sample = _take(self.sample, np.sort(keep))
 
 
 def _unique(s: Scores) -> Scores:
@@ -125,12 +164,6 @@ def _front(s: Scores) -> Scores:
     return _take(s, pareto_mask(*_axes(s)))
 
 
-def _mask(n, idx):
-    m = np.zeros(n, bool)
-    m[idx] = True
-    return m
-
-
 def _take(s: Scores, mask) -> Scores:
     return Scores(s.sets[mask], s.lam[mask], s.kappa[mask], s.degenerate[mask])
 
@@ -146,16 +179,45 @@ def _cat(a: Scores | None, b: Scores) -> Scores:
 
 
 def exhaustive(scorer: Scorer, tally: Tally, chunk: int = 1 << 20,
-               progress: Callable[[int, int], None] | None = None, mirror: np.ndarray | None = None) -> Tally:
-    """Score every n_a-subset (mirror images of a smaller set skipped when ``mirror`` is given)."""
+               progress: Callable[[int, int], None] | None = None, mirror: np.ndarray | None = None,
+               workers: int | None = None) -> Tally:
+    """Score every n_a-subset (mirror images of a smaller set skipped when ``mirror`` is given).
+
+    Chunks are scored and summarised on ``workers`` threads (numpy releases the
+    GIL in the heavy loops), at most two chunks ahead, so memory stays bounded
+    by a few chunks; the summaries are merged in order, so the result does not
+    depend on the number of threads.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
     from .candidates import canonical
 
     total = comb(scorer.n_cand, scorer.n_a)
-    for sets in combination_chunks(scorer.n_cand, scorer.n_a, chunk):
+    workers = workers or min(2, os.cpu_count() or 1)
+
+    def work(item):
+        i, sets = item
+        skipped = 0
         if mirror is not None:
-            tally.n_mirrored += int(len(sets) - canonical(sets, mirror).sum())
-            sets = sets[canonical(sets, mirror)]
-        tally.add(scorer(sets))
-        if progress:
-            progress(tally.n_evaluated + tally.n_mirrored, total)
+            keep = canonical(sets, mirror)
+            skipped = int(len(sets) - keep.sum())
+            sets = sets[keep]
+        return skipped, summarise(scorer(sets), tally.top_k, max(1, tally.sample_size // 50), tally.seed + i)
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        pending = []
+        for item in enumerate(combination_chunks(scorer.n_cand, scorer.n_a, chunk)):
+            pending.append(pool.submit(work, item))
+            if len(pending) > workers:
+                _collect(pending.pop(0), tally, progress, total)
+        for f in pending:
+            _collect(f, tally, progress, total)
     return tally
+
+
+def _collect(future, tally: Tally, progress, total: int) -> None:
+    skipped, summary = future.result()
+    tally.n_mirrored += skipped
+    tally.merge(summary)
+    if progress:
+        progress(tally.n_evaluated + tally.n_mirrored, total)
