@@ -671,3 +671,25 @@ def test_console_script_good_input():
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert parse_json(proc.stdout)["n_dof"] == 2
+
+
+# -- found by the docs review -----------------------------------------------------
+@pytest.mark.parametrize("edit, field", [
+    ("initial_modal = 1.0", "initial_modal"),
+    ('initial_displacement = { "k1.ux" = 0.01 }', "initial_displacement.k1.ux"),
+], ids=["scalar-initial-modal", "initial-displacement-on-support"])
+def test_initial_state_errors(tmp_path, capsys, edit, field):
+    text = mutate("frame", append=f'[[cases]]\nname = "extra"\nactuators = ["F1"]\nmodes = 2\n{edit}\n')
+    code, out, err = run_cli(capsys, "structural", write_config(tmp_path, text))
+    assert_bad_input(code, out, err, NAME, field)
+
+
+def test_beam_initial_displacement_rejected(tmp_path, capsys):
+    text = mutate("beam", ("initial_modal = [1.0, 1.0]", 'initial_displacement = { "w" = 1.0 }'))
+    code, out, err = run_cli(capsys, "structural", write_config(tmp_path, text))
+    assert_bad_input(code, out, err, NAME, "initial_displacement")
+
+
+def test_unknown_route(tmp_path, capsys):
+    code, out, err = run_cli(capsys, "control", write_config(tmp_path, FRAME), "--route", "bogus")
+    assert_bad_input(code, out, err, NAME, "--route")

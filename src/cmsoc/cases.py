@@ -135,15 +135,26 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     ``actuators`` (resolved :class:`~cmsoc.actuators.Actuator` objects) replaces the case's
     named actuators; the placement search uses it for candidate sets.
     """
+    if route not in ("riccati", "operator"):
+        raise InputError("--route", f"unknown route {route!r} (riccati, operator)", file=study.path.name)
     st = structural_case(study, case, actuators)
     x0, note = initial_state(study, case)
     diag = [note] if note else []
-    if st.B_hat is None or st.B_a_bar is None or (st.n_modes > st.n_actuators and st.A_bar is None):
-        return ControlCase(case.name, st, None, None, x0, diagnostics=tuple(diag + [st.diagnostic or ""]))
+    diag += list(st.diagnostics)
+    if st.B_hat is None or st.n_modes < st.n_actuators or _rank(st.B_hat) < st.n_actuators:
+        return ControlCase(case.name, st, None, None, x0, diagnostics=tuple(diag or ["no solution"]))
     problem = modal_problem(study, case, actuators)
+    operator_ok = st.B_a_bar is not None and (st.n_modes == st.n_actuators or st.A_bar is not None)
     try:
+        if route == "operator" and not operator_ok:
+            raise ctl.ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
+                                   "route riccati does not")
         law = _solve(problem, st, route)
-        other = _solve(problem, st, "operator" if route == "riccati" else "riccati") if cross_check else None
+        other = None
+        if cross_check and (route == "operator" or operator_ok):
+            other = _solve(problem, st, "operator" if route == "riccati" else "riccati")
+        elif cross_check:
+            diag.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
     except ctl.ControlError as err:
         return ControlCase(case.name, st, problem, None, x0, diagnostics=tuple(diag + [str(err)]))
     agreement = None
@@ -156,6 +167,8 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     peaks, times = ctl.peak_abs(flow, -law.gains)
     dof_gains = sensor = rank = cond = None
     model = study.model
+    if not isinstance(model, FEModel):
+        diag.append("an analytic beam has no DOF space: gains G_d, G_v are not defined (modal gains are)")
     if isinstance(model, FEModel):
         PhiTM = (model.mass @ study.modes.shapes[:, :case.modes]).T          # Φᵀ M
         dof_gains = (law.gd @ PhiTM, law.gv @ PhiTM)
@@ -166,6 +179,11 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
                 diag.append(why)
     return ControlCase(case.name, st, problem, law, x0, poles, peaks, times, ctl.cost(problem, law, x0),
                        dof_gains, sensor, rank, cond, agreement, tuple(diag))
+
+
+def _rank(B: np.ndarray, rtol: float = 1e-10) -> int:
+    s = np.linalg.svd(B / np.maximum(np.linalg.norm(B, axis=0), 1e-300), compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
 
 
 def _solve(problem, st, route):

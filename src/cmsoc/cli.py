@@ -117,6 +117,8 @@ def control(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "
     study = load_study(config)
     if t_end is not None and not t_end > 0:
         raise InputError("--t-end", f"must be positive, got {t_end}", file=config.name)
+    if route not in ("riccati", "operator"):
+        raise InputError("--route", f"unknown route {route!r} (riccati, operator)", file=config.name)
     cases = [study.case(case)] if case else list(study.cases)
     if not cases:
         raise InputError("cases", "the configuration has no [[cases]]", file=config.name)

@@ -457,9 +457,10 @@ def _control_value(key: str, v, model, where: str):
         return out
     if key == "outputs":
         refs = check(v, "strings", where)
-        if isinstance(model, FEModel):
-            for i, ref in enumerate(refs):
-                model.full_dof(ref, f"{where}[{i}]")
+        if refs and not isinstance(model, FEModel):
+            raise InputError(where, f"an {model.kind} model has no DOFs to output")
+        for i, ref in enumerate(refs):
+            model.full_dof(ref, f"{where}[{i}]")
         return refs
     if key == "t_end":
         return check(v, "positive", where)
@@ -484,9 +485,10 @@ def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
         own = {key: _control_value(key, t.get(key, "any"), model, t.field(key)) for key in CONTROL_KEYS & set(t.data)}
         _check_weight_form(own, t.path)
         merged = dict(control)
-        if {"weights", "Qd", "Qv", "R"} & set(own):      # the case's own weight form replaces [control]'s
-            for key in ("weights", "Qd", "Qv", "R"):
-                merged.pop(key, None)
+        for group in (("weights", "Qd", "Qv", "R"), ("damping_ratio", "rayleigh")):
+            if set(group) & set(own):                    # the case's own form replaces [control]'s
+                for key in group:
+                    merged.pop(key, None)
         merged.update(own)
         for key in ("Qd", "Qv", "R", "damping_ratio"):
             v = merged.get(key)
@@ -494,9 +496,9 @@ def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
                 where = t.field(key) if key in own else f"control.{key}"
                 raise InputError(where, f"needs one value per mode: {len(v)} given, case {name!r} has {n_m} modes")
         for key in ("initial_modal", "initial_modal_velocity"):
-            if t.has(key) and len(t.data[key]) != n_m:
+            if t.has(key) and len(check(t.data[key], "numbers", t.field(key))) != n_m:
                 raise InputError(t.field(key), f"needs {n_m} values (one per mode of the case), got "
-                                               f"{len(t.data[key]) if isinstance(t.data[key], list) else t.data[key]!r}")
+                                               f"{len(t.data[key])}")
         if t.has("initial_modal") and t.has("initial_displacement"):
             raise InputError(t.field("initial_displacement"), "give either initial_modal or initial_displacement")
         if t.has("initial_modal_velocity") and t.has("initial_velocity"):
@@ -505,11 +507,19 @@ def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
         init_q = t.get("initial_displacement", "table", None)
         init_v = t.get("initial_velocity", "table", None)
         for key, d in (("initial_displacement", init_q), ("initial_velocity", init_v)):
-            if d is not None and isinstance(model, FEModel):
+            if d is not None and not isinstance(model, FEModel):
+                raise InputError(t.field(key), f"an {model.kind} model has no DOFs: give initial_modal instead")
+            if d is not None:
+                owned = set(model.dof_owner.tolist())
                 for ref, val in d.items():
-                    model.full_dof(ref, f"cases[{i}].{key}.{ref}")
+                    j = model.full_dof(ref, f"cases[{i}].{key}.{ref}")
                     check(val, "number", f"cases[{i}].{key}.{ref}")
+                    if j not in owned:
+                        raise InputError(f"cases[{i}].{key}.{ref}", "this DOF is supported or follows a rigid body: "
+                                                                    "give the initial state on free (master) DOFs")
         sensors = t.get("sensors", "table", None)
+        if sensors is not None and not isinstance(model, FEModel):
+            raise InputError(t.field("sensors"), f"an {model.kind} model has no DOFs to place sensors on")
         if sensors is not None:
             s = Table(sensors, t.field("sensors"))
             for key in ("position", "velocity"):
