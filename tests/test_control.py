@@ -185,19 +185,59 @@ def test_routes_agree(prob):
 @settings(max_examples=20, deadline=None)
 @given(problems(max_modes=6), st.integers(0, 2**32 - 1))
 def test_gains_independent_of_initial_conditions(prob, seed):
-    """Fitting F_a(t) = −[g_d g_v] x(t) to the trajectories of any initial state (the thesis'
-    route to the gains, (A.5)) recovers the same gains."""
-    p, _ = prob
+    """The thesis' route to the gains (A.5): take route (a)'s closed-form trajectory for an
+    initial state, form F_a(t) = B̄a U_a(t) with U = η̈ + Δη̇ + Ωη (3.4), and fit F_a = −g x.
+    Two random initial states give the same gains, equal to route (b)'s."""
+    p, s = prob
+    law_a = ctl.operator_route(p, s.A_bar, s.B_a_bar)
+    law_b = ctl.riccati_route(p)
+    n = p.n_modes
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2.0 / max(-law_a.poles.real.max(), 1e-3), 8 * n)
+    fits = []
+    for _ in range(2):
+        x0 = rng.standard_normal(2 * n)
+        # a trajectory through each unit state too, so the fit is determined (the thesis fits the
+        # coefficients of each e^{r t} term, which is the same span)
+        X = np.vstack([ctl.Flow(law_a.closed_loop, x).states(t) for x in [x0, *np.eye(2 * n)]])
+        xdot = X @ law_a.closed_loop.T
+        U = xdot[:, n:] + X[:, n:] @ p.Delta.T + X[:, :n] * p.omega**2
+        F = U[:, :p.n_actuators] @ s.B_a_bar.T
+        fits.append(-la.lstsq(X, F)[0].T)
+    scale = np.abs(law_b.gains).max()
+    np.testing.assert_allclose(fits[0], fits[1], atol=1e-7 * scale)
+    np.testing.assert_allclose(fits[0], law_b.gains, atol=1e-7 * scale)
+
+
+def test_gains_same_for_different_initial_conditions_in_config(frame):
+    import dataclasses
+    case = frame.case("case7")
+    a = control_case(frame, case)
+    b = control_case(frame, dataclasses.replace(case, initial_modal=(0.3, -0.02, 0.01)))
+    np.testing.assert_allclose(a.law.gains, b.law.gains, rtol=1e-12)
+    assert a.cost != b.cost
+
+
+def test_huge_kappa_stays_accurate():
+    """Two beam actuators 1e-9 L apart (κ ≈ 1.5e8): route (b) keeps a small Riccati residual and
+    the cost ½x0ᵀPx0 agrees with quadrature of (3.7); the Lyapunov route with U_g agrees too."""
+    from cmsoc.model.beam import SimplySupportedBeam
+    beam = SimplySupportedBeam()
+    B = beam.shapes([0.3, 0.3 + 1e-9], 2).T
+    w = beam.omega(2)
+    p = ctl.ModalProblem(w, B, w**2, np.ones(2), 1 / w**2, np.zeros((2, 2)))
+    assert structural_stage(B).effort_parameter > 1e8
     law = ctl.riccati_route(p)
-    x0 = np.random.default_rng(seed).standard_normal(2 * p.n_modes)
-    flow = ctl.Flow(law.closed_loop, np.ones(2 * p.n_modes))
-    # a basis of trajectories: one per unit initial state, sampled
-    t = np.linspace(0, 3.0 / max(-law.poles.real.max(), 1e-3), 6 * p.n_modes)
-    X = np.vstack([ctl.Flow(law.closed_loop, e).states(t) for e in np.eye(2 * p.n_modes)[:, :]] +
-                  [flow.states(t), ctl.Flow(law.closed_loop, x0).states(t)])
-    F = -X @ law.gains.T
-    fitted = -la.lstsq(X, F)[0].T
-    np.testing.assert_allclose(fitted, law.gains, rtol=1e-6, atol=1e-9 * np.abs(law.gains).max())
+    assert law.accuracy < 1e-10
+    x0 = np.array([1.0, 1.0, 0.0, 0.0])
+    J = ctl.cost(p, law, x0)
+    X = ctl.lyapunov_cost_matrix(p, law)
+    assert 0.5 * x0 @ X @ x0 == pytest.approx(J, rel=1e-8)
+    t = np.linspace(0, 20, 200001)
+    x = ctl.Flow(law.closed_loop, x0).states(t)
+    U = -x @ law.modal_gains.T
+    integrand = x[:, :2] ** 2 @ p.Qd + x[:, 2:] ** 2 @ p.Qv + U**2 @ p.R
+    assert J == pytest.approx(0.5 * np.trapezoid(integrand, t), rel=1e-5)
 
 
 def test_fully_actuated_is_imsc():

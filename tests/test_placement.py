@@ -156,3 +156,24 @@ def test_search_cli_json_and_reports(tmp_path, capsys):
     page = (tmp_path / "report.html").read_text()
     assert "data:image/png;base64," in page and "http" not in page        # self-contained
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("spec, kw, count", [
+    ("members", {}, 9),
+    ("members", {"sections": ["top"]}, 1),
+    ("keypoint_pairs", {}, 27),                     # C(8, 2) minus the pair of fixed base keypoints
+    ("node_pairs", {"max_length": 0.25}, None),
+    (["F1", "F2", "F3"], {}, 3),
+])
+def test_candidate_kinds(frame, spec, kw, count):
+    c = build_candidates(frame.model, frame.modes, spec, frame.actuators, 3, **kw)
+    if count is not None:
+        assert len(c) == count
+    if spec == "node_pairs":
+        x = frame.model.mesh.coords
+        assert all(np.linalg.norm(x[a.nodes[0] - 1] - x[a.nodes[1] - 1]) <= 0.25 for a in c.actuators)
+    if isinstance(spec, list):
+        np.testing.assert_allclose(c.participation[0],
+                                   build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
+                                   .participation[list(build_candidates(frame.model, frame.modes, "node_pairs",
+                                                                        frame.actuators, 3).names).index("F1")])

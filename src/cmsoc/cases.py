@@ -125,7 +125,7 @@ class ControlCase:
 
     def modal_controls(self, t) -> np.ndarray:
         """U(t) = B̂ F_a(t), (len t, n_m)."""
-        return self.forces(t) @ self.problem.B_hat.T
+        return -self.states(t) @ self.law.modal_gains.T
 
 
 def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True,
@@ -150,16 +150,20 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
             raise ctl.ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
                                    "route riccati does not")
         law = _solve(problem, st, route)
-        other = None
-        if cross_check and (route == "operator" or operator_ok):
-            other = _solve(problem, st, "operator" if route == "riccati" else "riccati")
-        elif cross_check:
-            diag.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
-    except ctl.ControlError as err:
+    except (ctl.ControlError, np.linalg.LinAlgError) as err:
         return ControlCase(case.name, st, problem, None, x0, diagnostics=tuple(diag + [str(err)]))
     agreement = None
-    if other is not None:
-        agreement = ctl.pole_mismatch(law.poles, other.poles)
+    if cross_check and (route == "operator" or operator_ok):
+        try:       # the cross-check never takes the main result down
+            other = _solve(problem, st, "operator" if route == "riccati" else "riccati")
+            agreement = ctl.pole_mismatch(law.poles, other.poles)
+            if agreement > 1e-6:
+                diag.append(f"routes (a) and (b) disagree on the poles by {agreement:.1e} (relative): "
+                            "the problem is badly conditioned, trust route (b)")
+        except (ctl.ControlError, np.linalg.LinAlgError) as err:
+            diag.append(f"cross-check by the other route failed: {err}")
+    elif cross_check:
+        diag.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
     if law.accuracy > 1e-8:
         diag.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
     poles = tuple(ctl.assign_poles(law.closed_loop))

@@ -141,7 +141,7 @@ def control(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "
         if r.law is not None:
             lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g}   peak |F|: " +
                          ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
-                         f"   (routes agree to {r.route_agreement:.1e})")
+                         (f"   (routes agree to {r.route_agreement:.1e})" if r.route_agreement is not None else ""))
         if r.diagnostic:
             lines.append(f"  [{r.diagnostic}]")
     _emit(out, as_json, "\n".join(lines))

@@ -99,7 +99,8 @@ class ControlLaw:
 
     route: str
     closed_loop: np.ndarray     # (2n_m, 2n_m)
-    gains: np.ndarray           # (n_a, 2n_m): [g_d g_v]
+    gains: np.ndarray           # (n_a, 2n_m): [g_d g_v], F_a = −gains·x
+    modal_gains: np.ndarray     # (n_m, 2n_m): U = B̂F_a = −modal_gains·x, formed without B̂·gains
     poles: np.ndarray           # (2n_m,) closed-loop eigenvalues (stable half of the roots)
     accuracy: float             # route (b): relative Riccati residual; route (a): relative residual of E_p(r)y
     riccati: np.ndarray | None = None   # P (route b)
@@ -117,13 +118,23 @@ class ControlError(ValueError):
     """The problem has no stabilising optimal control (a diagnostic, not bad input)."""
 
 
+def _orthonormal_input(problem: ModalProblem):
+    """B̂ = Q_b R_b; input matrix [0; Q_b] and weight R_w = Q_bᵀ R Q_b of the problem in w = R_b F_a."""
+    Qb, Rb = la.qr(problem.B_hat, mode="economic")
+    Bw = np.vstack([np.zeros_like(Qb), Qb])
+    Rw = Qb.T @ (problem.R[:, None] * Qb)
+    return Qb, Rb, Bw, Rw
+
+
 def hamiltonian(problem: ModalProblem) -> np.ndarray:
-    """Hamiltonian matrix of the LQR; its eigenvalues are the roots of (3.17)."""
+    """Hamiltonian matrix of the LQR; its eigenvalues are the roots of (3.17).
+
+    Built in the orthonormal basis of range(B̂): B̂(B̂ᵀRB̂)⁻¹B̂ᵀ = Q_b R_w⁻¹ Q_bᵀ,
+    so a badly conditioned actuator set (huge κ) does not enter.
+    """
     A = problem.state_matrix
-    n = problem.n_modes
-    Bx = np.vstack([np.zeros((n, problem.n_actuators)), problem.B_hat])
-    Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
-    S = Bx @ la.solve(Rf, Bx.T, assume_a="pos")
+    _, _, Bw, Rw = _orthonormal_input(problem)
+    S = Bw @ la.solve(Rw, Bw.T, assume_a="pos")
     return np.block([[A, -S], [-problem.state_weight, -A.T]])
 
 
@@ -153,11 +164,8 @@ def check_solvable(problem: ModalProblem) -> None:
 # -- route (b): Riccati in an orthonormal basis of range(B̂) ------------------------
 def riccati_route(problem: ModalProblem) -> ControlLaw:
     check_solvable(problem)
-    n = problem.n_modes
-    Qb, Rb = la.qr(problem.B_hat, mode="economic")
+    Qb, Rb, Bw, Rw = _orthonormal_input(problem)
     A = problem.state_matrix
-    Bw = np.vstack([np.zeros_like(Qb), Qb])
-    Rw = Qb.T @ (problem.R[:, None] * Qb)
     Q = problem.state_weight
     P = la.solve_continuous_are(A, Bw, Q, Rw)
     P = 0.5 * (P + P.T)
@@ -168,7 +176,7 @@ def riccati_route(problem: ModalProblem) -> ControlLaw:
     terms = [A.T @ P, P @ A, PB @ la.solve(Rw, PB.T, assume_a="pos"), Q]
     res = terms[0] + terms[1] - terms[2] + terms[3]
     rel = float(np.linalg.norm(res) / max(sum(np.linalg.norm(t) for t in terms), 1e-300))
-    return ControlLaw("riccati", A_cl, gains, la.eigvals(A_cl), rel, P)
+    return ControlLaw("riccati", A_cl, gains, Qb @ Kw, la.eigvals(A_cl), rel, P)
 
 
 # -- route (a): the operator E_p(D) of (3.15)–(3.16) --------------------------------
@@ -248,6 +256,7 @@ def operator_route(problem: ModalProblem, A_bar: np.ndarray, B_a_bar: np.ndarray
     U = blocks[2] + problem.Delta @ blocks[1] + np.diag(problem.omega**2) @ blocks[0]
     Fw = B_a_bar @ U[:n_a]                                    # F_a = Fw w
     gains = -np.real(la.solve(Vx.T, Fw.T).T)                  # F_a = −gains x
+    modal_gains = -np.real(la.solve(Vx.T, U.T).T)             # U = −modal_gains x
     A_cl = np.real(la.solve(Vx.T, (Vx @ S).T).T)             # Vx S Vx⁻¹
     poles = np.diag(AA[:k, :k]) / np.diag(BB[:k, :k]) * s
     # accuracy: relative residual of E_p(r_k) y_k over the stable eigenvectors
@@ -256,7 +265,7 @@ def operator_route(problem: ModalProblem, A_bar: np.ndarray, B_a_bar: np.ndarray
         E = sum(c * (r / s) ** j for j, c in enumerate(Cs))
         res.append(np.linalg.norm(E @ y) / (sum(np.linalg.norm(c) * abs(r / s) ** j for j, c in enumerate(Cs))
                                            * np.linalg.norm(y)))
-    return ControlLaw("operator", A_cl, gains, poles, float(max(res)))
+    return ControlLaw("operator", A_cl, gains, modal_gains, poles, float(max(res)))
 
 
 def _stable_finite(n_finite: int):
@@ -432,11 +441,19 @@ def pole_mismatch(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def cost(problem: ModalProblem, law: ControlLaw, x0: np.ndarray) -> float:
-    """J of (3.7) = ½ x0ᵀ X x0, X from the closed-loop Lyapunov equation (any route)."""
-    Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
-    Qcl = problem.state_weight + law.gains.T @ Rf @ law.gains
+    """J of (3.7) = ½ x0ᵀ P x0 with the Riccati solution P (route b), or with the solution X of
+    the closed-loop Lyapunov equation A_clᵀX + XA_cl + Q + U_gᵀ R U_g = 0 (route a), where
+    U = −U_g x is formed without the (possibly huge) actuator gains."""
+    if law.riccati is not None:
+        return float(0.5 * x0 @ law.riccati @ x0)
+    return float(0.5 * x0 @ lyapunov_cost_matrix(problem, law) @ x0)
+
+
+def lyapunov_cost_matrix(problem: ModalProblem, law: ControlLaw) -> np.ndarray:
+    Ug = law.modal_gains
+    Qcl = problem.state_weight + Ug.T @ (problem.R[:, None] * Ug)
     X = la.solve_continuous_lyapunov(law.closed_loop.T, -Qcl)
-    return float(0.5 * x0 @ X @ x0)
+    return 0.5 * (X + X.T)
 
 
 def observability(C_tilde: np.ndarray, gains: np.ndarray, rtol: float = 1e-10):

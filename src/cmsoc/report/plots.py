@@ -32,7 +32,7 @@ def control_figures(cc, t_end: float, outputs: list[str], output_rows: np.ndarra
     x = cc.states(t)
     n = cc.problem.n_modes
     F = -x @ cc.law.gains.T
-    U = F @ cc.problem.B_hat.T
+    U = -x @ cc.law.modal_gains.T
     figs = {
         "modal_variables": _panels(t, x[:, :n], [f"η{i + 1}" for i in range(n)], "modal variables",
                                    f"{cc.name}: modal variables"),
