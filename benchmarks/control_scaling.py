@@ -61,7 +61,7 @@ def main() -> None:
         t_b, law = best_of(lambda: ctl.riccati_route(p))
         print(f"{n:>4} {1e3 * t_b:>15.2f} {law.accuracy:>10.1e} {t_dof / t_b:>16.1f}")
     print("\nroute (a) (operator E_p, ordered QZ) against route (b): max relative pole difference")
-    print(f"{'n_m':>4} {'route (a) [ms]':>15} {'mismatch':>10} {'E_p residual':>13}")
+    print(f"{'n_m':>4} {'route (a) [ms]':>15} {'mismatch':>10}")
     for n in (3, 5, 10, 15, 20, 30, 40, 60):
         w = modes.omega[:n]
         Bh = modal_input_matrix(model, modes, act, n)
@@ -71,9 +71,22 @@ def main() -> None:
         try:
             t_a, law_a = best_of(lambda: ctl.operator_route(p, s.A_bar, s.B_a_bar), repeat=2)
             mis = ctl.pole_mismatch(law_a.poles, law_b.poles)
-            print(f"{n:>4} {1e3 * t_a:>15.2f} {mis:>10.1e} {law_a.accuracy:>13.1e}   (λ = {s.rate_parameter:.3g})")
+            print(f"{n:>4} {1e3 * t_a:>15.2f} {mis:>10.1e}   (λ = {s.rate_parameter:.3g})")
         except Exception as err:   # route (a) breaking down is what this measures
             print(f"{n:>4} {'-':>15} {'failed':>10}   {type(err).__name__}: {err}   (λ = {s.rate_parameter})")
+
+    print("\nroute (a) against route (b) as κ grows (ss_beam, two actuators at x and x + d, three modes)")
+    from cmsoc.model.beam import SimplySupportedBeam
+    beam = SimplySupportedBeam()
+    w = beam.omega(3)
+    print(f"{'d/L':>8} {'kappa':>10} {'mismatch':>10} {'Riccati residual':>17}")
+    for d in (1e-1, 1e-3, 1e-5, 1e-7, 1e-9):
+        Bh = beam.shapes([0.3, 0.3 + d], 3).T
+        s = structural_stage(Bh)
+        p = ctl.ModalProblem(w, Bh, w**2, np.ones(3), 1 / w**2, np.zeros((3, 3)))
+        b = ctl.riccati_route(p)
+        a = ctl.operator_route(p, s.A_bar, s.B_a_bar)
+        print(f"{d:>8.0e} {s.effort_parameter:>10.2e} {ctl.pole_mismatch(a.poles, b.poles):>10.1e} {b.accuracy:>17.1e}")
 
 
 if __name__ == "__main__":
