@@ -5,12 +5,13 @@ command line both call these functions.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import control as ctl
-from .actuators import modal_input_matrix
+from .actuators import input_matrix, modal_input_matrix
 from .config import Case, Study
 from .errors import InputError
 from .model.base import FEModel
@@ -220,3 +221,205 @@ def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np
     phi = study.modes.shapes[:, :case.modes]
     C = np.array([np.concatenate([model.dof_vector(o, o) @ phi, np.zeros(case.modes)]) for o in outputs])
     return list(outputs), C.reshape(-1, 2 * case.modes)
+
+
+# -- verification stage ---------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class VerificationCase:
+    """The verification stage of one case: the control forces on the n_v-mode or full model."""
+
+    name: str
+    method: str
+    n_modes_model: int
+    outputs: tuple[str, ...]
+    times: np.ndarray
+    control_response: np.ndarray        # (n_t, n_out): the control stage, q = Φ_nm η
+    response: np.ndarray                # (n_t, n_out): the verification model under the control forces
+    passive_response: np.ndarray | None  # same initial state, no control (Figure 5-11's thin line)
+    max_abs_error: float | None
+    max_rel_error: float | None
+    residual_modes: tuple[tuple[int, float, float], ...]   # (mode, f [Hz], free-vibration amplitude of η)
+    closed_loop: object | None          # verify.ClosedLoop on the n_v-mode model
+    closed_loop_full: object | None     # on the full model (small models with sensors)
+    control: ControlCase | None
+    diagnostics: tuple[str, ...] = ()
+
+    @property
+    def diagnostic(self) -> str | None:
+        return "; ".join(self.diagnostics) or None
+
+
+def verify_case(study: Study, case: Case, n_modes: int | None = None, method: str | None = None,
+                dt: float | None = None, t_end: float | None = None, load_step=None,
+                hht_alpha: float | None = None, outputs=None) -> VerificationCase:
+    """Apply the control stage's forces F_a(t) to the model with n_v ≥ n_m modes
+    (``method = "modal"``, exact integration) or to the full model (``"newmark"``)."""
+    from . import verify as vf
+
+    settings = study.verification or {}
+    fname = study.path.name
+    method = method or settings.get("method", "modal")
+    if method not in ("modal", "newmark"):
+        raise InputError("--method", f"must be modal or newmark, got {method!r}", file=fname)
+    model = study.model
+    if not isinstance(model, FEModel):
+        raise InputError("model.type", "the verification stage needs a finite-element model", file=fname)
+    n_m = case.modes
+    n_v = n_modes or settings.get("modes", n_m)
+    if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
+        raise InputError("--modes" if n_modes else "verification.modes",
+                         f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, got {n_v!r}", file=fname)
+    dt = dt or settings.get("dt", 1e-4)
+    t_end = t_end or settings.get("t_end") or case.control.get("t_end") or 0.4
+    load_step = load_step if load_step is not None else settings.get("load_step")
+    alpha = hht_alpha if hht_alpha is not None else settings.get("hht_alpha", 0.0)
+    outputs = tuple(outputs or settings.get("outputs") or case.control.get("outputs") or ())
+    for i, o in enumerate(outputs):
+        model.full_dof(o, f"verification.outputs[{i}]")
+    if not outputs:
+        raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs", file=fname)
+    diag: list[str] = []
+
+    loads = settings.get("initial_loads")
+    q_static = None
+    if loads:
+        f = np.zeros(model.n_full)
+        for ref, val in loads.items():
+            f[model.full_dof(ref, f"verification.initial_loads.{ref}")] = float(val)
+        q_static = sla_spsolve(model.stiffness, model.to_independent(f))
+        eta0 = study.modes.shapes[:, :n_m].T @ (model.mass @ q_static)
+        case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
+        diag.append("initial state: static deformation under verification.initial_loads (F_dist); its "
+                    "components in modes beyond n_m are kept in the verification model")
+
+    cc = control_case(study, case)
+    empty = np.zeros((0, len(outputs)))
+    if cc.law is None:
+        return VerificationCase(case.name, method, n_v, outputs, np.zeros(0), empty, empty, None, None, None, (),
+                                None, None, cc, tuple(diag + [cc.diagnostic or "no control-stage solution"]))
+    modes_v = study.modes if study.modes.count >= n_v else study.compute_modes(n_v)
+    phi_v = modes_v.shapes[:, :n_v]
+    omega_v = modes_v.omega[:n_v]
+    B = input_matrix(model, study.actuator_list(case.actuators))
+    phiB = phi_v.T @ B
+    rows = np.array([model.dof_vector(o, o) for o in outputs])
+    delta_v, C = _verification_damping(study, case, omega_v, method, diag)
+
+    if q_static is not None:
+        x0_v = np.concatenate([phi_v.T @ (model.mass @ q_static), np.zeros(n_v)])
+    else:
+        x0_v = np.zeros(2 * n_v)
+        x0_v[:n_m], x0_v[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
+    exact_force = None
+    if cc.flow.diagonal:
+        exact_force = vf.control_force(cc.flow, cc.law.gains)
+    elif load_step is None:
+        load_step = min(dt, 1e-4)
+        diag.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
+    force = exact_force if load_step is None else vf.sample(lambda t: cc.forces(t), t_end, load_step)
+
+    if method == "modal":
+        times = np.arange(0.0, t_end + 0.5 * dt, dt) if isinstance(force, vf.ExponentialForce) else None
+        resp = vf.modal_transient(omega_v, delta_v, phiB, x0_v, force, times)
+        times = resp.times
+        response = resp.eta @ (rows @ phi_v).T
+        final = resp
+    else:
+        u0 = phi_v @ x0_v[:n_v]
+        v0 = phi_v @ x0_v[n_v:]
+        nm = vf.newmark(model.mass, model.stiffness, C, B, force, u0, v0, dt, t_end, rows, alpha)
+        times, response = nm.times, nm.outputs
+        u, v = nm.final
+        final = vf.ModalResponse(times[-1:], np.concatenate([phi_v.T @ (model.mass @ u),
+                                                             phi_v.T @ (model.mass @ v)])[None])
+    x_c = cc.states(times)
+    control_resp = x_c[:, :n_m] @ (rows @ study.modes.shapes[:, :n_m]).T
+    eta_free, _ = vf.free_response(omega_v, delta_v, x0_v, times)
+    passive = eta_free @ (rows @ phi_v).T
+    err = np.abs(response - control_resp)
+    peak = np.abs(control_resp).max()
+    residual = tuple(vf.residual_amplitudes(final, omega_v, n_m))
+
+    loop, loop_full = _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag)
+    return VerificationCase(case.name, method, n_v, outputs, times, control_resp, response, passive,
+                            float(err.max()), float(err.max() / peak) if peak > 0 else None, residual,
+                            loop, loop_full, cc, tuple(diag))
+
+
+def sla_spsolve(K, f):
+    import scipy.sparse.linalg as sla
+    return sla.spsolve(K.tocsc(), f)
+
+
+def _verification_damping(study, case, omega_v, method, diag):
+    """Δ for the n_v modes and, for Newmark, a damping matrix C."""
+    c = case.control
+    model = study.model
+    C = None
+    if "rayleigh" in c:
+        r = c["rayleigh"]
+        C = r.get("alpha", 0.0) * model.mass + r.get("beta", 0.0) * model.stiffness
+        return r.get("alpha", 0.0) + r.get("beta", 0.0) * omega_v**2, C
+    if model.damping is not None:
+        phi = study.compute_modes(len(omega_v)).shapes if study.modes.count < len(omega_v) else study.modes.shapes
+        d = phi[:, :len(omega_v)].T @ (model.damping @ phi[:, :len(omega_v)])
+        if np.abs(d - np.diag(np.diag(d))).max() > 1e-9 * max(np.abs(d).max(), 1e-300):
+            diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
+        return np.diag(d).copy(), model.damping
+    zeta = c.get("damping_ratio", 0.0)
+    if np.ndim(zeta) == 0:
+        zeta = np.full(len(omega_v), float(zeta))
+    else:
+        z = np.zeros(len(omega_v))
+        z[: min(len(zeta), len(omega_v))] = zeta[: len(omega_v)]
+        if len(zeta) < len(omega_v):
+            diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
+        zeta = z
+    if method == "newmark" and np.any(zeta > 0):
+        raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
+                                                  "give rayleigh = {alpha, beta} instead", file=study.path.name)
+    return 2 * zeta * omega_v, C
+
+
+def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
+    from . import verify as vf
+
+    n_m = case.modes
+    if case.sensors is not None and cc.sensor_gains is not None:
+        sub = dataclasses.replace(case, modes=n_v)
+        C_v = _sensor_matrix_modes(study, sub, modes_v.shapes[:, :n_v])
+        G = cc.sensor_gains
+        loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, C_v, G, n_m)
+        full = None
+        model = study.model
+        if model.n_dof <= 2000:
+            n = model.n_dof
+            all_modes = modes_v if modes_v.count == n else study.compute_modes(n)
+            d_all = np.concatenate([delta_v, np.zeros(n - n_v)]) if n > n_v else delta_v
+            C_all = _sensor_matrix_modes(study, dataclasses.replace(case, modes=n), all_modes.shapes)
+            full = vf.closed_loop_spillover(all_modes.omega, d_all, all_modes.shapes.T @ input_matrix(
+                model, study.actuator_list(case.actuators)), C_all, G, n_m)
+        if not loop.stable and not loop.marginal:
+            diag.append("closed loop with the sensors is unstable on the "
+                        f"{n_v}-mode model: spillover (max Re λ = {loop.max_real_part:.3g})")
+        return loop, full
+    # ideal modal-state feedback: the controlled modes' states measured exactly
+    sel = np.zeros((2 * n_m, 2 * n_v))
+    sel[:n_m, :n_m] = np.eye(n_m)
+    sel[n_m:, n_v:n_v + n_m] = np.eye(n_m)
+    loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, sel, cc.law.gains, n_m)
+    if n_v > n_m:
+        diag.append("no sensors given: closed loop with ideal feedback of the controlled modal states (no "
+                    "observation spillover); residual modes keep their passive damping")
+    return loop, None
+
+
+def _sensor_matrix_modes(study, case, phi):
+    model = study.model
+    rows = []
+    for kind in ("position", "velocity"):
+        for ref in case.sensors.get(kind, []):
+            r = model.dof_vector(ref, ref) @ phi
+            z = np.zeros_like(r)
+            rows.append(np.concatenate([r, z]) if kind == "position" else np.concatenate([z, r]))
+    return np.array(rows).reshape(-1, 2 * phi.shape[1])

@@ -264,6 +264,72 @@ def _search_json(result) -> dict:
             "cases": [c for g in groups for c in g["cases"]], "groups": groups}
 
 
+@app.command()
+def verify(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "--case", help="one case"),
+           modes_nv: Optional[int] = typer.Option(None, "--modes", help="n_v ≥ n_m modes in the transient model"),
+           method: Optional[str] = typer.Option(None, "--method", help="modal (exact) or newmark (full model)"),
+           dt: Optional[float] = typer.Option(None, "--dt", help="time step [s]"),
+           t_end: Optional[float] = typer.Option(None, "--t-end", help="duration [s]"),
+           load_step: Optional[float] = typer.Option(None, "--load-step", help="sample the force every h s (piecewise linear)"),
+           plots: Optional[Path] = typer.Option(None, "--plots", help="write PNG and SVG figures to DIR"),
+           as_json: bool = JsonOpt):
+    """Verification stage: control forces on the n_v-mode or full FE model, errors, spillover."""
+    from .cases import verify_case
+    from .report.plots import verification_figures
+
+    study = load_study(config)
+    for name, v in (("--dt", dt), ("--t-end", t_end), ("--load-step", load_step)):
+        if v is not None and not v > 0:
+            raise InputError(name, f"must be positive, got {v}", file=config.name)
+    settings = study.verification or {}
+    if case:
+        cases = [study.case(case)]
+    elif "case" in settings:
+        cases = [study.case(settings["case"])]
+    else:
+        cases = list(study.cases)
+    if not cases:
+        raise InputError("cases", "the configuration has no [[cases]]", file=config.name)
+    results = [verify_case(study, c, modes_nv, method, dt, t_end, load_step) for c in cases]
+    if plots is not None:
+        for r in results:
+            if len(r.times):
+                figs = verification_figures(r)
+                for key, fig in figs.items():
+                    save_figure(fig, plots / f"{r.name}_{key}")
+                close_figures(figs)
+    out = {"cases": [_verify_json(r) for r in results]}
+    lines = []
+    for r in results:
+        lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; max |error| {_num(r.max_abs_error)} "
+                     f"(relative {_num(r.max_rel_error)}) at {', '.join(r.outputs)}")
+        for mode, f, amp in r.residual_modes:
+            lines.append(f"  residual mode {mode}: {f:.4g} Hz, amplitude {amp:.3g}")
+        if r.closed_loop is not None:
+            status = ("stable" if r.closed_loop.stable else
+                      "marginally stable (undamped residual modes)" if r.closed_loop.marginal else "UNSTABLE")
+            lines.append(f"  closed loop ({r.n_modes_model} modes): {status}, max Re = {r.closed_loop.max_real_part:.4g}")
+        if r.diagnostic:
+            lines.append(f"  [{r.diagnostic}]")
+    _emit(out, as_json, "\n".join(lines))
+
+
+def _loop_json(loop):
+    if loop is None:
+        return None
+    weak = loop.least_damped_residual
+    return {"stable": loop.stable, "marginal": loop.marginal, "max_real_part": loop.max_real_part,
+            "least_damped_residual": ({"mode": weak[0], "alpha": weak[1], "beta": weak[2]} if weak else None)}
+
+
+def _verify_json(r) -> dict:
+    return {"name": r.name, "method": r.method, "n_modes_model": r.n_modes_model, "outputs": list(r.outputs),
+            "max_abs_error": r.max_abs_error, "max_rel_error": r.max_rel_error,
+            "residual_modes": [{"mode": m, "frequency_hz": f, "amplitude": a} for m, f, a in r.residual_modes],
+            "closed_loop": _loop_json(r.closed_loop), "closed_loop_full_model": _loop_json(r.closed_loop_full),
+            "diagnostic": r.diagnostic}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     try:

@@ -34,7 +34,7 @@ CASE_KEYS = {"name", "actuators", "modes", "initial_modal", "initial_modal_veloc
 SEARCH_KEYS = {"modes", "actuators", "candidates", "max_length", "positions", "top", "case", "sections",
                "exhaustive_limit", "seed", "chunk_size", "symmetry", "method"}
 MANEUVER_KEYS = {"horizon", "case", "method", "force_limit", "output_limits", "nodes"}
-VERIFICATION_KEYS = {"modes", "method", "dt", "t_end", "case", "load_step", "hht_alpha", "initial_loads"}
+VERIFICATION_KEYS = {"modes", "method", "dt", "t_end", "case", "load_step", "hht_alpha", "initial_loads", "outputs"}
 _MISSING = object()
 
 

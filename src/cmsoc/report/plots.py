@@ -66,3 +66,33 @@ def control_figures(cc, t_end: float, outputs: list[str], output_rows: np.ndarra
 def close(figs) -> None:
     for f in figs.values():
         plt.close(f)
+
+
+def verification_figures(vc):
+    """Figures 5-10/5-11/C-6 style: each output DOF, verification vs control stage (and passive)."""
+    figs = {}
+    n = len(vc.outputs)
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        if vc.passive_response is not None:
+            ax.plot(vc.times, vc.passive_response[:, j], lw=0.6, c="0.6", label="no control")
+        ax.plot(vc.times, vc.control_response[:, j], lw=1.6, c="C1", label=f"control stage ({vc.control.problem.n_modes} modes)")
+        ax.plot(vc.times, vc.response[:, j], lw=0.9, c="C0", ls="--",
+                label=f"verification ({vc.method}, {vc.n_modes_model} modes)")
+        ax.set_ylabel(vc.outputs[j])
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_title(f"{vc.name}: verification stage")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    figs["verification"] = fig
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n + 0.6), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        ax.plot(vc.times, vc.response[:, j] - vc.control_response[:, j], lw=0.8)
+        ax.set_ylabel(f"Δ {vc.outputs[j]}")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(f"{vc.name}: verification − control stage (spillover, sampling)")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    figs["verification_difference"] = fig
+    return figs

@@ -1,0 +1,295 @@
+"""Verification stage (§3.4, §5.4, Appendix C): the control forces applied to the FE
+model in a transient analysis, compared with the control stage, and spillover.
+
+* :func:`modal_transient` — modal superposition with n_v ≥ n_m modes, each modal
+  equation η̈_i + Δ_ii η̇_i + ω_i² η_i = φ_iᵀ B F_a(t) integrated *exactly*: for
+  the control stage's closed-form force (a sum of exponentials e^{λ_k t}) in closed
+  form, for a piecewise-linear force sampled at a load step by the exact
+  step propagator of a linear load (van Loan's block exponential).  No time-step
+  error is added, so what differs from the control stage is spillover or the
+  load-step sampling (Figure C-4), nothing else.
+* :func:`newmark` — direct integration of the full model M ü + C u̇ + K u = B F_a(t):
+  Newmark average acceleration (HHT-α optional), the sparse factorisation done
+  once, output DOFs stored per step.
+* :func:`closed_loop_spillover` — the control stage's gains fed back through
+  sensors on the n_v-mode model (or the full model): eigenvalues, stability,
+  the least damped residual pole.
+
+Initial state: q0 = Φ_nm η(0) exactly (no ANSYS-style initialising load step),
+or the static deformation q0 = K⁻¹ F_dist under given nodal loads; its modal
+coordinates over all n_v modes are Φ_vᵀ M q0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+
+# -- forces ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ExponentialForce:
+    """F_a(t) = Re Σ_k a[:, k] e^{λ_k t}: the control stage's closed form."""
+
+    amplitudes: np.ndarray      # (n_a, K) complex
+    rates: np.ndarray           # (K,) complex
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        return np.real(np.exp(np.outer(t, self.rates)) @ self.amplitudes.T)
+
+
+@dataclass(frozen=True, eq=False)
+class SampledForce:
+    """Piecewise-linear through samples F(t_j) (what ANSYS does between load steps)."""
+
+    times: np.ndarray           # (n_s,) increasing, from 0
+    values: np.ndarray          # (n_s, n_a)
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        return np.stack([np.interp(t, self.times, self.values[:, j]) for j in range(self.values.shape[1])], axis=1)
+
+
+def control_force(law_flow, gains: np.ndarray) -> ExponentialForce:
+    """F_a(t) = −g x(t) of a diagonalisable closed-loop flow as an :class:`ExponentialForce`."""
+    lin = law_flow.linear(-gains)
+    if lin is None:
+        raise ValueError("the closed loop is defective: sample the force instead")
+    a, lam = lin
+    return ExponentialForce(a, lam)
+
+
+def load_step_grid(t_end: float, steps) -> np.ndarray:
+    """Sample times for a load step ``h`` or a schedule [(h, until), ...] (Appendix C.4)."""
+    if np.isscalar(steps):
+        steps = [(float(steps), t_end)]
+    times, t = [0.0], 0.0
+    for h, until in steps:
+        n = int(round((min(until, t_end) - t) / h))
+        times += list(t + h * np.arange(1, n + 1))
+        t = times[-1]
+    if t < t_end - 1e-12:
+        times.append(t_end)
+    return np.array(times)
+
+
+def sample(force, t_end: float, steps) -> SampledForce:
+    times = load_step_grid(t_end, steps)
+    return SampledForce(times, force(times))
+
+
+# -- exact modal superposition -------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ModalResponse:
+    times: np.ndarray
+    states: np.ndarray          # (n_t, 2 n_v): (η, η̇)
+
+    @property
+    def eta(self) -> np.ndarray:
+        return self.states[:, : self.states.shape[1] // 2]
+
+
+def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: np.ndarray, force,
+                    times: np.ndarray | None = None) -> ModalResponse:
+    """Exact response of n_v uncoupled modal equations to F_a(t).
+
+    ``delta``: (n_v,) diagonal modal damping Δ_ii; ``phiB``: (n_v, n_a) = Φ_vᵀB;
+    ``x0`` = (η(0), η̇(0)).  An :class:`ExponentialForce` is integrated in closed
+    form on ``times``; a :class:`SampledForce` exactly for its piecewise-linear
+    shape, reported at its sample times.
+    """
+    n = len(omega)
+    if isinstance(force, SampledForce):
+        return _piecewise_linear(omega, delta, phiB, x0, force)
+    t = np.atleast_1d(np.asarray(times, float))
+    f_amp = phiB @ force.amplitudes                     # (n_v, K): modal force amplitudes
+    lam = force.rates
+    den = lam[None, :] ** 2 + delta[:, None] * lam[None, :] + (omega**2)[:, None]
+    if np.any(np.abs(den) <= 1e-12 * np.maximum(np.abs(lam) ** 2, omega[:, None] ** 2)):
+        raise ValueError("a forcing exponent coincides with an open-loop modal pole (resonance)")
+    coef = f_amp / den                                   # particular: η_p = Re Σ coef e^{λt}
+    ep = np.exp(np.outer(t, lam))                        # (n_t, K)
+    eta_p = np.real(ep @ coef.T)
+    vel_p = np.real(ep @ (coef * lam).T)
+    xp0 = np.concatenate([np.real(coef.sum(axis=1)), np.real((coef * lam).sum(axis=1))])
+    eta_h, vel_h = free_response(omega, delta, x0 - xp0, t)
+    return ModalResponse(t, np.hstack([eta_p + eta_h, vel_p + vel_h]))
+
+
+def free_response(omega: np.ndarray, delta: np.ndarray, x0: np.ndarray, t: np.ndarray):
+    """η(t), η̇(t) of η̈ + Δη̇ + ω²η = 0 for each mode in closed form (any damping, rigid modes too)."""
+    n = len(omega)
+    e0, v0 = x0[:n], x0[n:]
+    t = t[:, None]
+    disc = (delta / 2) ** 2 - omega**2                   # roots s = −Δ/2 ± sqrt(disc)
+    sig = -delta / 2
+    eta = np.empty((len(t), n))
+    vel = np.empty((len(t), n))
+    scale = np.maximum(omega**2, (delta / 2) ** 2)
+    rep = np.abs(disc) <= 1e-12 * np.maximum(scale, 1e-300)           # repeated root: e^{st}(A + Bt)
+    under = (disc < 0) & ~rep
+    over = (disc > 0) & ~rep
+    if rep.any():
+        s = sig[rep]
+        A, B = e0[rep], v0[rep] - s * e0[rep]
+        ex = np.exp(s * t)
+        eta[:, rep] = ex * (A + B * t)
+        vel[:, rep] = ex * (s * (A + B * t) + B)
+    if under.any():
+        wd = np.sqrt(-disc[under])
+        s = sig[under]
+        A, B = e0[under], (v0[under] - s * e0[under]) / wd
+        ex, c, sn = np.exp(s * t), np.cos(wd * t), np.sin(wd * t)
+        eta[:, under] = ex * (A * c + B * sn)
+        vel[:, under] = ex * ((s * A + wd * B) * c + (s * B - wd * A) * sn)
+    if over.any():
+        r = np.sqrt(disc[over])
+        s1, s2 = sig[over] + r, sig[over] - r
+        c1 = (v0[over] - s2 * e0[over]) / (s1 - s2)
+        c2 = e0[over] - c1
+        eta[:, over] = c1 * np.exp(s1 * t) + c2 * np.exp(s2 * t)
+        vel[:, over] = c1 * s1 * np.exp(s1 * t) + c2 * s2 * np.exp(s2 * t)
+    return eta, vel
+
+
+def _piecewise_linear(omega, delta, phiB, x0, force: SampledForce) -> ModalResponse:
+    """x_{j+1} = E x_j + Γ0 f_j + Γ1 f_{j+1}, exact for a force linear within each step."""
+    n = len(omega)
+    times = force.times
+    f = force.values @ phiB.T                                    # (n_s, n_v) modal forces
+    h_all = np.diff(times)
+    eta, vel = np.empty((len(times), n)), np.empty((len(times), n))
+    eta[0], vel[0] = x0[:n], x0[n:]
+    cache: dict[float, tuple] = {}
+    for j, h in enumerate(h_all):
+        key = round(float(h), 15)
+        if key not in cache:
+            cache[key] = _propagators(omega, delta, float(h))
+        E, G0, G1 = cache[key]
+        x = np.stack([eta[j], vel[j]], axis=1)                   # (n, 2)
+        nxt = np.einsum("nij,nj->ni", E, x) + G0 * f[j][:, None] + G1 * f[j + 1][:, None]
+        eta[j + 1], vel[j + 1] = nxt[:, 0], nxt[:, 1]
+    return ModalResponse(times, np.hstack([eta, vel]))
+
+
+def _propagators(omega, delta, h):
+    """Per mode, E = e^{Ah}, Γ0, Γ1 for ẋ = Ax + b f(t), f linear on [0, h] (van Loan)."""
+    n = len(omega)
+    M = np.zeros((n, 4, 4))
+    M[:, 0, 1] = 1.0
+    M[:, 1, 0] = -omega**2
+    M[:, 1, 1] = -delta
+    M[:, 1, 2] = 1.0             # b = (0, 1) times the force state f
+    M[:, 2, 3] = 1.0 / h          # ḟ = (f_{j+1} − f_j)/h
+    X = la.expm(M * h)
+    E = X[:, :2, :2]
+    g_f = X[:, :2, 2]             # response to f = f_j held (with the ramp state)
+    g_r = X[:, :2, 3]             # response to the ramp term (f_{j+1} − f_j)
+    return E, g_f - g_r, g_r
+
+
+# -- direct integration ------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class NewmarkResponse:
+    times: np.ndarray
+    outputs: np.ndarray          # (n_t, n_out)
+    final: tuple[np.ndarray, np.ndarray]     # u, v at t_end (independent DOFs)
+    seconds_factorise: float
+    seconds_steps: float
+
+
+def newmark(M: sp.spmatrix, K: sp.spmatrix, C: sp.spmatrix | None, B: np.ndarray, force, u0: np.ndarray,
+            v0: np.ndarray, dt: float, t_end: float, output_rows: np.ndarray, alpha: float = 0.0) -> NewmarkResponse:
+    """Newmark average acceleration (α = 0) or HHT-α (−1/3 ≤ α ≤ 0) on the full model.
+
+    M a_{n+1} + (1+α)(C v + K u)_{n+1} − α(C v + K u)_n = (1+α) f_{n+1} − α f_n,
+    γ = ½ − α, β = ¼(1 − α)².  The matrix M + (1+α)(γΔt C + βΔt² K) is
+    factorised once (SuperLU); each step costs two sparse products and a solve.
+    """
+    import time
+
+    if not -1 / 3 <= alpha <= 0:
+        raise ValueError("HHT alpha must lie in [-1/3, 0]")
+    gamma, beta = 0.5 - alpha, 0.25 * (1 - alpha) ** 2
+    n_steps = int(round(t_end / dt))
+    damped = C is not None and C.nnz > 0
+    C = C if C is not None else sp.csr_matrix(M.shape)
+    t0 = time.perf_counter()
+    S = (M + (1 + alpha) * (gamma * dt * C + beta * dt**2 * K)).tocsc()
+    solve = sla.factorized(S)
+    solve_m = sla.factorized(M.tocsc())
+    t1 = time.perf_counter()
+    times = dt * np.arange(n_steps + 1)
+    f = lambda t: B @ force(t)[0]
+    u, v = u0.astype(float).copy(), v0.astype(float).copy()
+    fn = f(0.0)
+    a = solve_m(fn - C @ v - K @ u)
+    out = np.empty((n_steps + 1, output_rows.shape[0]))
+    out[0] = output_rows @ u
+    internal = lambda uu, vv: K @ uu + C @ vv if damped else K @ uu
+    r_old = internal(u, v) if alpha else None
+    for k in range(n_steps):
+        fn1 = f(times[k + 1])
+        u_t = u + dt * v + dt**2 * (0.5 - beta) * a
+        v_t = v + dt * (1 - gamma) * a
+        rhs = (1 + alpha) * (fn1 - internal(u_t, v_t))
+        if alpha:
+            rhs -= alpha * (fn - r_old)
+        a = solve(rhs)
+        u, v = u_t + beta * dt**2 * a, v_t + gamma * dt * a
+        fn = fn1
+        if alpha:
+            r_old = internal(u, v)
+        out[k + 1] = output_rows @ u
+    t2 = time.perf_counter()
+    return NewmarkResponse(times, out, (u, v), t1 - t0, t2 - t1)
+
+
+# -- closed-loop spillover -----------------------------------------------------------
+@dataclass(frozen=True)
+class ClosedLoop:
+    eigenvalues: np.ndarray
+    stable: bool                         # all Re < 0 (asymptotic stability)
+    max_real_part: float
+    marginal: bool                       # not asymptotically stable, but no pole in the right half-plane
+    least_damped_residual: tuple[int, float, float] | None = None   # (mode, α, β) of the weakest residual pole
+
+
+def closed_loop_spillover(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, C_tilde: np.ndarray,
+                          G: np.ndarray, n_controlled: int) -> ClosedLoop:
+    """Eigenvalues of the n_v-mode model under F_a = −G y, y = C̃_v x_v.
+
+    C̃_v (n_s × 2n_v) are the sensors seeing *all* n_v modes (observation
+    spillover) and Φ_vᵀB drives all of them (control spillover).  Residual
+    poles are assigned to modes n_m+1..n_v by eigenvector participation.
+    """
+    n = len(omega)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(omega**2), -np.diag(delta)]])
+    Bx = np.vstack([np.zeros_like(phiB), phiB])
+    Acl = A - Bx @ G @ C_tilde
+    lam, V = la.eig(Acl)
+    part = np.abs(V[:n]) + np.abs(V[n:]) / np.maximum(np.abs(lam), 1e-300)
+    mode = np.argmax(part, axis=0)
+    residual = [(int(m) + 1, float(-l.real), float(abs(l.imag))) for m, l in zip(mode, lam)
+                if m >= n_controlled and l.imag >= 0]
+    weakest = min(residual, key=lambda r: r[1]) if residual else None
+    scale = max(np.abs(lam).max(), 1.0)
+    tol = 1e-12 * scale
+    stable = bool(np.all(lam.real < -tol))
+    return ClosedLoop(lam, stable, float(lam.real.max()), not stable and bool(np.all(lam.real <= tol)), weakest)
+
+
+def residual_amplitudes(response: ModalResponse, omega: np.ndarray, n_controlled: int):
+    """Free-vibration amplitude sqrt(η² + (η̇/ω)²) of each residual mode at the end."""
+    n = len(omega)
+    eta, vel = response.states[-1, :n], response.states[-1, n:]
+    out = []
+    for i in range(n_controlled, n):
+        amp = np.hypot(eta[i], vel[i] / omega[i]) if omega[i] > 0 else abs(eta[i])
+        out.append((i + 1, float(omega[i] / (2 * np.pi)), float(amp)))
+    return out

@@ -1,0 +1,212 @@
+"""Verification stage (§5.4, Appendix C): exact modal superposition, Newmark, load steps, spillover."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.linalg as la
+
+from cmsoc import verify as vf
+from cmsoc.actuators import input_matrix
+from cmsoc.cases import control_case, verify_case
+
+
+@pytest.fixture(scope="module")
+def verify2(frame):
+    return frame.case("verify2")
+
+
+def test_two_mode_model_reproduces_control_stage(frame, verify2):
+    """§5.4 / Figure 5-10: the control force on the same two modes gives the control stage's
+    d_x^7 (to 1e-6 relative; exact integration, so it is at rounding level)."""
+    r = verify_case(frame, verify2, n_modes=2, method="modal", outputs=["7.ux"])
+    assert r.max_rel_error < 1e-6
+    assert r.max_abs_error < 1e-6 * np.abs(r.control_response).max()
+
+
+def test_four_modes_residual_vibration_is_mode_3(frame, verify2):
+    """Figure 5-11 / C-6: with four modes a residual vibration at 35.0 Hz (mode 3) persists and
+    mode 4 is not excited (the actuator and the initial state barely see it)."""
+    r = verify_case(frame, verify2, n_modes=4, method="modal", outputs=["7.ux", "38.uy"])
+    (m3, f3, a3), (m4, f4, a4) = r.residual_modes
+    assert (m3, m4) == (3, 4)
+    assert f3 == pytest.approx(35.0, abs=0.05)
+    assert a4 < 1e-3 * a3
+    # the late response is a 35 Hz oscillation: its dominant frequency after the controlled modes decay
+    late = r.times > 0.25
+    y = r.response[late, 0] - r.control_response[late, 0]
+    spec = np.abs(np.fft.rfft(y * np.hanning(len(y)), n=1 << 16))
+    freq = np.fft.rfftfreq(1 << 16, d=r.times[1] - r.times[0])
+    assert freq[np.argmax(spec)] == pytest.approx(35.0, abs=0.5)
+
+
+def test_exact_and_piecewise_linear_integrations_agree(frame, verify2):
+    """Two independent integrations of the modal equations: closed form for the exponential force
+    and the exact linear-load propagator for the same force sampled finely."""
+    cc = control_case(frame, verify2)
+    modes = frame.compute_modes(6)
+    phiB = modes.shapes.T @ input_matrix(frame.model, frame.actuator_list(["F2"]))
+    x0 = np.zeros(12)
+    x0[:2] = cc.x0[:2]
+    F = vf.control_force(cc.flow, cc.law.gains)
+    sampled = vf.sample(F, 0.2, 1e-5)
+    a = vf.modal_transient(modes.omega, np.zeros(6), phiB, x0, F, sampled.times)
+    b = vf.modal_transient(modes.omega, np.zeros(6), phiB, x0, sampled)
+    np.testing.assert_allclose(b.states[:, :6], a.states[:, :6], atol=1e-7 * np.abs(a.states[:, :6]).max())
+
+
+def test_free_response_closed_form_matches_expm():
+    omega = np.array([0.0, 2.0, 3.0, 1.0, 5.0])
+    delta = np.array([0.0, 0.0, 0.6, 2.0, 14.0])           # rigid, undamped, under-, critically, over-damped
+    x0 = np.array([1.0, -0.5, 0.3, 0.7, 0.2, 0.4, 1.0, -1.0, 0.5, 2.0])
+    t = np.linspace(0, 3, 7)
+    eta, vel = vf.free_response(omega, delta, x0, t)
+    for i in range(5):
+        A = np.array([[0, 1], [-omega[i] ** 2, -delta[i]]])
+        ref = np.array([la.expm(A * tt) @ [x0[i], x0[5 + i]] for tt in t])
+        np.testing.assert_allclose(np.c_[eta[:, i], vel[:, i]], ref, atol=1e-10)
+
+
+def test_newmark_converges_as_dt_squared(frame, verify2):
+    """Newmark (average acceleration) on the full 114-DOF model against exact modal integration of
+    the same model (all 114 modes): the error in the modal coordinates of modes 1–4 falls as Δt²."""
+    cc = control_case(frame, verify2)
+    m = frame.model
+    modes = frame.compute_modes(m.n_dof)
+    phi = modes.shapes
+    B = input_matrix(m, frame.actuator_list(["F2"]))
+    F = vf.control_force(cc.flow, cc.law.gains)
+    x0 = np.zeros(2 * m.n_dof)
+    x0[:2] = cc.x0[:2]
+    T = 0.1
+    ref = vf.modal_transient(modes.omega, np.zeros(m.n_dof), phi.T @ B, x0, F, np.arange(0, T + 1e-12, 2.5e-5))
+    rows = (m.mass @ phi[:, :4]).T
+    errors = []
+    for dt in (4e-4, 2e-4, 1e-4):
+        r = vf.newmark(m.mass, m.stiffness, None, B, F, phi @ x0[:m.n_dof], np.zeros(m.n_dof), dt, T, rows)
+        errors.append(np.abs(r.outputs - ref.eta[:: int(round(dt / 2.5e-5)), :4]).max())
+    rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(rates - 2.0) < 0.1), rates
+
+
+def test_newmark_full_model_matches_all_mode_superposition(frame, verify2):
+    """Δt = 1e-4 s: Newmark on the full model agrees with the exact superposition of all modes
+    to its own time-discretisation error (a few 1e-6 m at d_x^7 over 0.4 s)."""
+    nm = verify_case(frame, verify2, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4)
+    full = verify_case(frame, verify2, n_modes=frame.model.n_dof, method="modal", outputs=["7.ux"], dt=1e-4)
+    assert np.abs(nm.response - full.response).max() < 1e-5
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Figure C-7 / C.6: the thesis finds Newmark (full model) and four-mode superposition within 1e-6 m "
+    "at d_x^7. In our model the modes above 4 respond quasi-statically to the concentrated actuator "
+    "forces: four-mode truncation differs from the all-mode superposition by 1.8e-5 m with the "
+    "Appendix C initial state (7.7e-5 m with (5.11)); Newmark itself is within 4e-6 m of the exact "
+    "all-mode solution, and 20 modes still differ from it by 1.6e-5 m with (5.11)."))
+def test_thesis_claim_newmark_equals_four_modes(frame, verify2):
+    appc = dataclasses.replace(verify2, initial_modal=(0.005, 0.002))
+    nm = verify_case(frame, appc, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4)
+    m4 = verify_case(frame, appc, n_modes=4, method="modal", outputs=["7.ux"], dt=1e-4)
+    assert np.abs(nm.response - m4.response).max() < 1e-6
+
+
+def test_figure_c3_force_samples(frame, verify2):
+    """Figure C-3: F_act(nΔt) for the Appendix C initial state η(0) = (0.005, 0.002), 10 digits
+    printed from single-precision shapes, so 1e-4 relative.  The printed first entry, +8.888535801,
+    has lost its sign: the rest of the column (−8.5146, −8.1413, ...) and the ANSYS input
+    (f,7,fx,...+6.28514394 = F/√2 with F < 0 pulling node 7 towards 13) need −8.8885."""
+    cc = control_case(frame, dataclasses.replace(verify2, initial_modal=(0.005, 0.002)))
+    printed = [-8.888535801, -8.514607567, -8.141345091, -7.768800113, -7.397024102, -7.026068243,
+               -6.655983439, -6.286820299]
+    np.testing.assert_allclose(cc.forces(1e-4 * np.arange(8))[:, 0], printed, rtol=1e-4)
+
+
+def test_load_step_error_trend_figure_c4(frame, verify2):
+    """Figure C-4: sampling F_act at a load step and interpolating linearly (ANSYS) — the error
+    grows with the load step and with time (two modes, exact integration otherwise)."""
+    errs = {}
+    for h in (1e-3, 5e-4, 1e-4):
+        r = verify_case(frame, verify2, n_modes=2, method="modal", outputs=["7.ux"], load_step=h)
+        e = np.abs(r.response - r.control_response)[:, 0]
+        early, late = e[r.times <= 0.03].max(), e[r.times >= 0.2].max()
+        errs[h] = (e.max(), early, late)
+    assert errs[1e-3][0] > errs[5e-4][0] > errs[1e-4][0]
+    # open loop, the sampling error excites free vibration that persists while the exact response decays
+    for h, (total, early, late) in errs.items():
+        assert late > early, h
+
+
+def test_collocated_feedback_stays_stable(frame):
+    """Collocated rate feedback through the actuator's own elongation rate, F = −k bᵀq̇, on the
+    10-mode model with no passive damping: dissipative, so every mode the actuator sees is damped."""
+    m = frame.model
+    modes = frame.compute_modes(10)
+    b = input_matrix(m, frame.actuator_list(["F2"]))
+    phiB = modes.shapes.T @ b
+    C = np.hstack([np.zeros((1, 10)), phiB.T])            # y = bᵀq̇ = (Φᵀb)ᵀ η̇
+    loop = vf.closed_loop_spillover(modes.omega, np.zeros(10), phiB, C, np.array([[50.0]]), 2)
+    assert loop.stable and loop.max_real_part < 0
+
+
+def test_non_collocated_sensors_destabilise_mode_3(frame):
+    """The CMSOC gains of two modes fed back through position and velocity sensors at 27.ux and
+    7.ux (G of (A.7)): observation and control spillover push mode 3 into the right half-plane
+    (no passive damping)."""
+    r = verify_case(frame, frame.case("spill2"), n_modes=4, method="modal", outputs=["7.ux"])
+    assert r.control.sensor_gains is not None
+    assert not r.closed_loop.stable and not r.closed_loop.marginal
+    mode, alpha, beta = r.closed_loop.least_damped_residual
+    assert mode == 3 and alpha < 0
+    assert "spillover" in r.diagnostic
+    # on the 2-mode model the same sensor feedback is the control stage's closed loop: stable
+    r2 = verify_case(frame, frame.case("spill2"), n_modes=2, method="modal", outputs=["7.ux"])
+    assert r2.closed_loop.stable
+
+
+def test_ideal_feedback_leaves_residual_modes_marginal(frame, verify2):
+    r = verify_case(frame, verify2, n_modes=4, method="modal", outputs=["7.ux"])
+    assert r.closed_loop.marginal and not r.closed_loop.stable
+
+
+def test_static_initial_state(frame, tmp_path):
+    """Initial state from nodal loads F_dist (q0 = K⁻¹F): the verification model starts in that
+    deformation, all of its modal components included."""
+    from cmsoc.config import load_study
+    from conftest import CONFIGS
+    text = (CONFIGS / "frame.toml").read_text().replace('outputs = ["7.ux", "38.uy"]',
+                                                        'outputs = ["7.ux", "38.uy"]\ninitial_loads = { "27.ux" = 10.0 }')
+    p = tmp_path / "f.toml"
+    p.write_text(text)
+    study = load_study(p)
+    r = verify_case(study, study.case("verify2"), n_modes=6, outputs=["27.ux"])
+    q0 = np.linalg.solve(study.model.stiffness.toarray(), study.model.to_independent(
+        np.eye(study.model.n_full)[study.model.full_dof("27.ux", "x")] * 10.0))
+    d27 = study.model.dof_vector("27.ux", "x") @ q0
+    # six modes represent the static deflection to within their truncation
+    assert r.response[0, 0] == pytest.approx(d27, rel=2e-3)
+    assert "F_dist" in r.diagnostic
+
+
+def test_verify_cli_json(capsys):
+    import json
+
+    from cmsoc.cli import main
+    from conftest import CONFIGS
+    assert main(["verify", str(CONFIGS / "frame.toml"), "--json"]) == 0
+    (c,) = json.loads(capsys.readouterr().out)["cases"]
+    for key in ("name", "method", "n_modes_model", "max_abs_error", "max_rel_error", "residual_modes", "closed_loop"):
+        assert key in c
+    assert c["residual_modes"][0]["mode"] == 3
+    assert {"stable", "max_real_part"} <= set(c["closed_loop"])
+
+
+def test_hht_alpha_agrees_and_damps_high_modes(frame, verify2):
+    """HHT-α (α = −0.1) stays second-order accurate on the resolved modes."""
+    base = verify_case(frame, verify2, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4, t_end=0.1)
+    hht = verify_case(frame, verify2, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4, t_end=0.1,
+                      hht_alpha=-0.1)
+    assert np.abs(hht.response - base.response).max() < 2e-5
+    with pytest.raises(ValueError):
+        vf.newmark(frame.model.mass, frame.model.stiffness, None, np.zeros((frame.model.n_dof, 1)),
+                   lambda t: np.zeros((1, 1)), np.zeros(frame.model.n_dof), np.zeros(frame.model.n_dof),
+                   1e-3, 1e-2, np.zeros((1, frame.model.n_dof)), alpha=-0.5)
