@@ -177,3 +177,12 @@ def test_candidate_kinds(frame, spec, kw, count):
                                    build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
                                    .participation[list(build_candidates(frame.model, frame.modes, "node_pairs",
                                                                         frame.actuators, 3).names).index("F1")])
+
+
+def test_negligible_candidate_is_degenerate_like_structural_stage():
+    """A candidate seeing the modes at 1e-16 of the others (a pair of mirror nodes under
+    antisymmetric modes) makes its sets degenerate, as structural_stage says."""
+    b = np.array([[1.0, 0.5, 0.2], [0.3, -0.7, 0.9], [1e-16, -2e-16, 1e-16]])
+    s = Scorer(b, 2)(np.array([[0, 2], [0, 1]]))
+    assert s.degenerate[0] and not s.degenerate[1]
+    assert structural_stage(b[[0, 2]].T).effort_parameter is None

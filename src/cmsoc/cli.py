@@ -252,7 +252,8 @@ def _search_json(result) -> dict:
                        "n_evaluated": g.n_evaluated, "degenerate": g.n_degenerate,
                        "degenerate_examples": [list(s) for s in g.degenerate_examples],
                        "kappa_bound": g.bound.kappa_bound, "bound_status": g.bound.status, "gap": g.gap,
-                       "best_kappa": row(g.best_kappa) if g.best_kappa else None,
+                       "n_mirrored": g.n_mirrored,
+                       "best_kappa": dict(row(g.best_kappa), n_modes=g.n_modes) if g.best_kappa else None,
                        "rank_correlation": g.rank_correlation, "pareto": p, "top": t,
                        "cases": [dict(row(r), name=name, rank=r.rank, n_modes=g.n_modes) for name, r in g.reference]})
     single = len(groups) == 1

@@ -242,9 +242,11 @@ def _build(raw: dict, path: Path) -> Study:
     top.finish()
 
     needed = [count or 0] + [c.modes for c in cases]
-    for sec in (search, verification):
-        if sec and isinstance(sec.get("modes"), int):
-            needed.append(sec["modes"])
+    if search is not None:
+        m = search.get("modes", 3)
+        needed += [v for v in (m if isinstance(m, list) else [m]) if isinstance(v, int) and not isinstance(v, bool)]
+    if verification and isinstance(verification.get("modes"), int):
+        needed.append(verification["modes"])
     mode_count = max(needed) or 6
     if isinstance(model, FEModel):
         mode_count = min(mode_count, model.n_dof)

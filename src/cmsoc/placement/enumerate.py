@@ -87,7 +87,7 @@ def summarise(s: Scores, top_k: int, sample: int, seed: int) -> ChunkSummary:
     kk = min(top_k, len(score))
     idx = np.argpartition(score, kk - 1)[:kk] if kk < len(score) else np.arange(len(score))
     idx = idx[np.isfinite(score[idx])]
-    kap = np.where(np.isfinite(s.kappa), s.kappa, np.inf)
+    kap = np.where(np.isfinite(s.kappa) & ~deg, s.kappa, np.inf)       # best κ among usable sets
     j = int(np.argmin(kap)) if len(kap) else -1
     best = _take(s, np.array([j])) if j >= 0 and np.isfinite(kap[j]) else None
     ok = np.flatnonzero(~deg)

@@ -54,6 +54,10 @@ class Scorer:
         self.n_c = self.n_m - n_a
         self.rtol = rtol
         self.norm = np.linalg.norm(self.b, axis=1)
+        # a candidate whose participation is negligible against the best candidate's sees none of
+        # the modes (e.g. a pair of mirror nodes under antisymmetric modes): every set with it is
+        # degenerate, as in structural_stage
+        self.idle = self.norm <= rtol * (self.norm.max() if self.n_cand else 0.0)
         if n_a == 3:
             # P[k][x, y] = 2×2 minor of candidates x, y over modes k+1, k+2
             self.pairs = [np.outer(self.b[:, k + 1], self.b[:, k + 2]) - np.outer(self.b[:, k + 2], self.b[:, k + 1])
@@ -87,7 +91,7 @@ class Scorer:
         scale = np.prod(self.norm[sets], axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             rel = np.abs(m) / scale[:, None]
-        valid = (scale > 0) & ~_duplicates(sets)
+        valid = (scale > 0) & ~_duplicates(sets) & ~np.any(self.idle[sets], axis=1)
         kappa_ok = valid & (rel[:, 0] > self.rtol)               # κ needs the leading minor only
         deg = ~(valid & np.all(rel > self.rtol, axis=1))         # λ (and Ā) need every window
         top, bottom = np.abs(m[:, 0]), np.abs(m[:, -1])

@@ -115,6 +115,11 @@ def search_settings(study: Study) -> dict:
             "case": s.get("case"),
             "symmetry": s.get("symmetry"),
         }
+        kind = out["candidates"]
+        for key, kinds in (("max_length", ("node_pairs", "keypoint_pairs")), ("sections", ("members",)),
+                           ("positions", ("positions",))):
+            if key in s and kind not in kinds:
+                raise InputError(f"search.{key}", f"applies to candidates = {' or '.join(kinds)}, not {kind!r}")
         if out["method"] not in ("auto", "exhaustive", "optimiser"):
             raise InputError("search.method", f"must be auto, exhaustive or optimiser, got {out['method']!r}")
         if not isinstance(out["candidates"], (str, list)):
@@ -227,6 +232,8 @@ def _reference_rows(study, c: Candidates, scorer: Scorer, n_m, n_a, tally):
 
 def _correlations(rows: list[SetRow]) -> dict:
     """Spearman rank correlations between structural and control-stage figures over the top sets."""
+    import warnings
+
     from scipy.stats import spearmanr
 
     ok = [r for r in rows if r.control is not None and r.control.law is not None]
@@ -240,7 +247,9 @@ def _correlations(rows: list[SetRow]) -> dict:
     peak = [float(np.max(r.control.peak_forces)) for r in ok]
 
     def rho(a, b):
-        v = spearmanr(a, b).statistic
+        with warnings.catch_warnings():          # constant input: no correlation to report
+            warnings.simplefilter("ignore")
+            v = spearmanr(a, b).statistic
         return float(v) if np.isfinite(v) else None
     return {"score_vs_cost": rho(score, J), "abs_log_lambda_vs_t_ef": rho(lam, tef),
             "log_kappa_vs_peak_force": rho(kap, peak)}

@@ -39,7 +39,11 @@ def ranking_table(result) -> pd.DataFrame:
             add("pareto", r)
         for name, r in g.reference:
             add("case", r, name)
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    for col in ("rank", "slowest_mode"):
+        if col in table:
+            table[col] = table[col].astype("Int64")          # integers, blank where undefined
+    return table
 
 
 def pareto_figure(g, top_labels: int = 10):
