@@ -315,6 +315,46 @@ def verify(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "-
     _emit(out, as_json, "\n".join(lines))
 
 
+@app.command()
+def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "--case", help="case (default [maneuver].case)"),
+             horizon: Optional[float] = typer.Option(None, "--horizon", help="t_f [s]"),
+             method: Optional[str] = typer.Option(None, "--method", help="exact, collocation or qp"),
+             plots: Optional[Path] = typer.Option(None, "--plots", help="write PNG and SVG figures to DIR"),
+             as_json: bool = JsonOpt):
+    """Finite-horizon open-loop maneuver to rest at t_f (§4.2): exact, CasADi collocation, or QP with limits."""
+    from .cases import maneuver_case
+    from .report.plots import maneuver_figures
+
+    study = load_study(config)
+    if horizon is not None and not horizon > 0:
+        raise InputError("--horizon", f"must be positive, got {horizon}", file=config.name)
+    r = maneuver_case(study, study.case(case) if case else None, horizon, method, sweep=plots is not None)
+    if plots is not None and r.feasible:
+        figs = maneuver_figures(r)
+        for key, fig in figs.items():
+            save_figure(fig, plots / f"{r.name}_{key}")
+        close_figures(figs)
+    out = {"case": r.name, "horizon": r.horizon, "method": r.method, "feasible": r.feasible,
+           "peak_forces": dict(zip(r.actuators, r.peak_forces)) if r.peak_forces is not None else None,
+           "cost": r.cost,
+           "max_abs_outputs": dict(zip(r.outputs, r.max_abs_outputs)) if r.max_abs_outputs is not None else None,
+           "agreement": r.agreement or None, "shortest_horizon": r.shortest_horizon,
+           "exact_route": r.exact.info.get("route") if r.exact is not None else None,
+           "sweep": r.sweep, "diagnostic": r.diagnostic}
+    lines = [f"{r.name}: {r.method} maneuver to rest at t_f = {r.horizon:g} s" + ("" if r.feasible else ": INFEASIBLE")]
+    if r.peak_forces is not None:
+        lines.append("  peak |F|: " + ", ".join(f"{a} = {v:.4g} N" for a, v in zip(r.actuators, r.peak_forces)) +
+                     f"   J = {r.cost:.6g}")
+        lines.append("  max |output|: " + ", ".join(f"{o} = {v:.4g}" for o, v in zip(r.outputs, r.max_abs_outputs)))
+    for k, a in (r.agreement or {}).items():
+        lines.append(f"  vs {k} ({a['intervals']} intervals): peak force {a['peak_force_rel']:.1e}, cost {_num(a['cost_rel'])} (relative)")
+    if r.shortest_horizon is not None:
+        lines.append(f"  shortest feasible t_f for the limits: {r.shortest_horizon:.4g} s")
+    if r.diagnostic:
+        lines.append(f"  [{r.diagnostic}]")
+    _emit(out, as_json, "\n".join(lines))
+
+
 def _loop_json(loop):
     if loop is None:
         return None

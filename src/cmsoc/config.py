@@ -234,6 +234,8 @@ def _build(raw: dict, path: Path) -> Study:
     search = _section(top, "search", SEARCH_KEYS)
     maneuver = _section(top, "maneuver", MANEUVER_KEYS)
     verification = _section(top, "verification", VERIFICATION_KEYS)
+    if maneuver:
+        _check_maneuver(maneuver, model)
     for sec, key in ((maneuver, "maneuver"), (search, "search"), (verification, "verification")):
         if sec and "case" in sec:
             check(sec["case"], "str", f"{key}.case")
@@ -535,6 +537,23 @@ def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
                           init_q, init_v, sensors, horizon))
         t.finish(CASE_KEYS)
     return cases
+
+
+def _check_maneuver(m: dict, model) -> None:
+    if "horizon" in m:
+        check(m["horizon"], "positive", "maneuver.horizon")
+    if "method" in m and m["method"] not in ("exact", "collocation", "qp"):
+        raise InputError("maneuver.method", f"must be exact, collocation or qp, got {m['method']!r}")
+    if "force_limit" in m:
+        check(m["force_limit"], "positive", "maneuver.force_limit")
+    if "nodes" in m:
+        check(m["nodes"], "posint", "maneuver.nodes")
+    if "output_limits" in m:
+        lim = check(m["output_limits"], "table", "maneuver.output_limits")
+        for ref, v in lim.items():
+            check(v, "positive", f"maneuver.output_limits.{ref}")
+            if isinstance(model, FEModel):
+                model.full_dof(ref, f"maneuver.output_limits.{ref}")
 
 
 def _section(top: Table, key: str, allowed: set[str]) -> dict | None:

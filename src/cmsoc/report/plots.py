@@ -96,3 +96,29 @@ def verification_figures(vc):
     fig.tight_layout()
     figs["verification_difference"] = fig
     return figs
+
+
+def maneuver_figures(mc):
+    """Figure 4-2 style: outputs and forces over [0, t_f]; and the horizon sweep (log–log)."""
+    sol = mc.solution
+    figs = {}
+    x, f = (sol.evaluate(np.linspace(0, mc.horizon, 1500)) if sol.evaluate is not None else (sol.states, sol.forces))
+    t = np.linspace(0, mc.horizon, 1500) if sol.evaluate is not None else sol.times
+    series = np.hstack([x @ mc.output_rows.T, f]) if len(mc.outputs) else f
+    labels = list(mc.outputs) + [f"{a} [N]" for a in mc.actuators]
+    figs["maneuver"] = _panels(t, series, labels, "", f"{mc.name}: {mc.method} maneuver, t_f = {mc.horizon:g} s")
+    if mc.sweep:
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        T = np.array(mc.sweep["horizons"])
+        ax.loglog(T, mc.sweep["peak_force"], "o-", label=f"peak force (slope {mc.sweep['slope_force']:.2f})")
+        for name, y, k in zip(mc.outputs, mc.sweep["max_outputs"], mc.sweep["slope_outputs"]):
+            if k is not None:
+                ax.loglog(T, y, "s--", label=f"max |{name}| (slope {k:.2f})")
+        ax.loglog(T, mc.sweep["peak_force"][0] * (T / T[0]) ** -2.0, "k:", lw=0.8, label="t_f^-2")
+        ax.set_xlabel("horizon t_f [s]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+        ax.set_title(f"{mc.name}: peak force and outputs vs t_f")
+        fig.tight_layout()
+        figs["sweep"] = fig
+    return figs

@@ -1,0 +1,314 @@
+"""Finite-horizon maneuvers (§4.2): bring the modal state from x(0) = x0 to rest at t_f
+with minimum ½∫₀^{t_f}(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt, U = B̂F_a (the constraints ĀU = 0).
+
+* :func:`exact_maneuver` — the Hamiltonian two-point boundary value problem in the
+  orthonormal input basis (as :mod:`cmsoc.control`'s route (b)).  When the Hamiltonian
+  has no roots on the imaginary axis the solution is split into the stable and the
+  anti-stable invariant manifolds, z(t) = [I; P₊] e^{A₊t} a + [I; P₋] e^{A₋(t−t_f)} b,
+  with P₊ the stabilising and P₋ the anti-stabilising Riccati solutions: both
+  exponentials decay, so long horizons stay well conditioned.  Otherwise (rigid-body
+  modes, Q = 0: the gantry's roots 0⁴, ±iω₂²) shooting through e^{H t_f} — there
+  is then no exponential growth to fear.  The cost is J = ½ x0ᵀp(0).
+* :func:`closed_form_basis` — the coefficients of the solution in the
+  polynomial–trigonometric basis of (4.17) (t^j e^{rt} for each root r of
+  multiplicity > j), fitted to the exact solution and checked by its residual.
+* :func:`collocation_maneuver` — an independent check by CasADi direct collocation
+  (Opti stack, IPOPT): Legendre–Gauss collocation of degree d on N intervals.
+* :func:`qp_maneuver` — the same problem on a time grid with |F_a| ≤ F_max and bounds
+  on output DOFs, as a convex QP (cvxpy + Clarabel); piecewise-linear control and the
+  exact first-order-hold discretisation, so the limits hold between grid points too.
+* :func:`shortest_horizon` — bisection on t_f for the smallest feasible horizon.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as la
+
+from .control import ModalProblem, _orthonormal_input, hamiltonian
+
+
+@dataclass(frozen=True, eq=False)
+class ManeuverSolution:
+    """A maneuver sampled on a grid; exact solutions can also be evaluated anywhere."""
+
+    method: str
+    horizon: float
+    times: np.ndarray
+    states: np.ndarray          # (n_t, 2n_m) x = (η, η̇)
+    forces: np.ndarray          # (n_t, n_a)
+    cost: float
+    status: str = "optimal"
+    info: dict = field(default_factory=dict)
+    evaluate: object = None     # exact: t -> (states, forces)
+
+    @property
+    def peak_forces(self) -> np.ndarray:
+        return np.abs(self.forces).max(axis=0)
+
+
+# -- exact -------------------------------------------------------------------------------
+def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001) -> ManeuverSolution:
+    n = problem.n_modes
+    T = float(horizon)
+    Qb, Rb, Bw, Rw = _orthonormal_input(problem)
+    A, Q = problem.state_matrix, problem.state_weight
+    S = Bw @ la.solve(Rw, Bw.T, assume_a="pos")
+    H = hamiltonian(problem)
+    ev = la.eigvals(H)
+    scale = max(np.abs(ev).max(), 1.0)
+    hyperbolic = np.abs(ev.real).min() > 1e-8 * scale
+    info = {}
+    if hyperbolic:
+        Pp = la.solve_continuous_are(A, Bw, Q, Rw)
+        Pm = -la.solve_continuous_are(-A, Bw, Q, Rw)
+        Ap, Am = A - S @ Pp, A - S @ Pm
+        I = np.eye(2 * n)
+        E1, E2 = la.expm(Ap * T), la.expm(-Am * T)
+        ab = la.solve(np.block([[I, E2], [E1, I]]), np.concatenate([x0, np.zeros(2 * n)]))
+        a, b = ab[:2 * n], ab[2 * n:]
+        info["route"] = "stable/anti-stable manifolds"
+
+        def z(t):
+            t = np.atleast_1d(np.asarray(t, float))
+            xa = np.einsum("tij,j->ti", la.expm(t[:, None, None] * Ap[None]), a)
+            xb = np.einsum("tij,j->ti", la.expm((t - T)[:, None, None] * Am[None]), b)
+            return xa + xb, xa @ Pp.T + xb @ Pm.T
+    else:
+        E = la.expm(H * T)
+        E11, E12 = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
+        info["condition"] = float(np.linalg.cond(E12))
+        p0 = -la.solve(E12, E11 @ x0)
+        z0 = np.concatenate([x0, p0])
+        info["route"] = "shooting through exp(H t_f)"
+
+        def z(t):
+            t = np.atleast_1d(np.asarray(t, float))
+            zz = np.einsum("tij,j->ti", la.expm(t[:, None, None] * H[None]), z0)
+            return zz[:, :2 * n], zz[:, 2 * n:]
+
+    def evaluate(t):
+        x, p = z(t)
+        w = -la.solve(Rw, Bw.T @ p.T, assume_a="pos").T       # w = R_b F_a
+        return x, la.solve_triangular(Rb, w.T).T
+
+    x_end, p_start = z(np.array([T]))[0][0], z(np.array([0.0]))[1][0]
+    info["terminal_error"] = float(np.linalg.norm(x_end) / max(np.linalg.norm(x0), 1e-300))
+    times = np.linspace(0.0, T, n_points)
+    xs, fs = evaluate(times)
+    return ManeuverSolution("exact", T, times, xs, fs, float(0.5 * x0 @ p_start), info=info, evaluate=evaluate)
+
+
+def peak_abs_exact(sol: ManeuverSolution, rows: np.ndarray | None = None, n_grid: int = 4001):
+    """Peak |F_a| (or |rows·x|) of an exact maneuver, refined between grid points."""
+    from scipy.optimize import minimize_scalar
+
+    t = np.linspace(0, sol.horizon, n_grid)
+    x, f = sol.evaluate(t)
+    y = np.abs(f if rows is None else x @ rows.T)
+    out = np.empty(y.shape[1])
+    for j in range(y.shape[1]):
+        i = int(np.argmax(y[:, j]))
+        lo, hi = t[max(i - 1, 0)], t[min(i + 1, len(t) - 1)]
+
+        def g(tt, j=j):
+            xx, ff = sol.evaluate([tt])
+            return -abs(float((ff if rows is None else xx @ rows.T)[0, j]))
+        r = minimize_scalar(g, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * sol.horizon})
+        out[j] = max(y[i, j], -r.fun)
+    return out
+
+
+def closed_form_basis(sol: ManeuverSolution, problem: ModalProblem, rows: np.ndarray, tol: float = 1e-6):
+    """Coefficients of rows·x(t) (and of F_a) in the basis t^j e^{rt} of the roots of (3.17).
+
+    Roots are the Hamiltonian's eigenvalues, clustered within ``tol`` (relative);
+    a cluster of multiplicity m contributes t^j e^{rt}, j < m, in real form
+    (e^{at}t^j cos bt and sin bt for a pair a ± ib).  Returns (labels, coefficients
+    (rows, n_basis), relative fit residual).  For the gantry of §4.2 the basis is
+    1, t, t², t³, sin ω2t, cos ω2t, t sin ω2t, t cos ω2t — (4.17).
+    """
+    ev = la.eigvals(hamiltonian(problem))
+    scale = max(np.abs(ev).max(), 1.0)
+    clusters: list[list[complex]] = []
+    for r in sorted(ev, key=lambda z: (round(z.real, 6), round(abs(z.imag), 6), z.imag)):
+        for c in clusters:
+            if abs(r - c[0]) <= tol * scale:
+                c.append(r)
+                break
+        else:
+            clusters.append([r])
+    funcs, labels = [], []
+    for c in clusters:
+        r = complex(np.mean(c))
+        r = complex(0.0 if abs(r.real) <= tol * scale else r.real, 0.0 if abs(r.imag) <= tol * scale else r.imag)
+        if r.imag < 0:
+            continue
+        for j in range(len(c)):
+            if r.imag == 0:
+                funcs.append(lambda t, j=j, a=r.real: t**j * np.exp(a * t))
+                labels.append(_label(j, r.real, 0.0, ""))
+            else:
+                funcs.append(lambda t, j=j, a=r.real, b=r.imag: t**j * np.exp(a * t) * np.sin(b * t))
+                labels.append(_label(j, r.real, r.imag, "sin"))
+                funcs.append(lambda t, j=j, a=r.real, b=r.imag: t**j * np.exp(a * t) * np.cos(b * t))
+                labels.append(_label(j, r.real, r.imag, "cos"))
+    t = np.linspace(0, sol.horizon, 1201)
+    x, f = sol.evaluate(t)
+    Y = np.hstack([x @ rows.T, f])
+    Phi = np.stack([fn(t) for fn in funcs], axis=1)
+    coef, *_ = la.lstsq(Phi, Y)
+    resid = float(np.abs(Phi @ coef - Y).max() / max(np.abs(Y).max(), 1e-300))
+    return labels, coef.T, resid
+
+
+def _label(j, a, b, trig):
+    parts = [f"t^{j}" if j > 1 else ("t" if j == 1 else "")]
+    if a:
+        parts.append(f"exp({a:.4g}t)")
+    if trig:
+        parts.append(f"{trig}({b:.4g}t)")
+    return "·".join(p for p in parts if p) or "1"
+
+
+# -- CasADi direct collocation ---------------------------------------------------------
+def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 40,
+                         degree: int = 3) -> ManeuverSolution:
+    """Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check)."""
+    import casadi as ca
+
+    n, n_a = problem.n_modes, problem.n_actuators
+    A = problem.state_matrix
+    Bx = np.vstack([np.zeros((n, n_a)), problem.B_hat])
+    Q = problem.state_weight
+    Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
+    tau = np.append(0.0, ca.collocation_points(degree, "legendre"))
+    # Lagrange basis on tau: derivative matrix D, end-point coefficients Dend, quadrature weights W
+    Dm = np.zeros((degree + 1, degree + 1))
+    Dend = np.zeros(degree + 1)
+    W = np.zeros(degree + 1)
+    for j in range(degree + 1):
+        p = np.poly1d([1.0])
+        for r in range(degree + 1):
+            if r != j:
+                p *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        Dend[j] = p(1.0)
+        dp = np.polyder(p)
+        Dm[j] = [dp(tau[r]) for r in range(degree + 1)]
+        W[j] = np.polyint(p)(1.0)
+    h = horizon / intervals
+    opti = ca.Opti()
+    Xk = opti.variable(2 * n, intervals + 1)
+    Xc = [opti.variable(2 * n, degree) for _ in range(intervals)]
+    Uc = [opti.variable(n_a, degree) for _ in range(intervals)]
+    opti.subject_to(Xk[:, 0] == x0)
+    opti.subject_to(Xk[:, -1] == 0)
+    J = 0
+    for k in range(intervals):
+        pts = ca.horzcat(Xk[:, k], Xc[k])
+        for j in range(1, degree + 1):
+            xp = pts @ Dm[:, j]
+            xj, uj = Xc[k][:, j - 1], Uc[k][:, j - 1]
+            opti.subject_to(xp == h * (A @ xj + Bx @ uj))
+            J += 0.5 * W[j] * h * (ca.bilin(Q, xj, xj) + ca.bilin(Rf, uj, uj))
+        opti.subject_to(Xk[:, k + 1] == pts @ Dend)
+    opti.minimize(J)
+    opti.solver("ipopt", {"print_time": 0}, {"print_level": 0, "sb": "yes", "tol": 1e-12,
+                                             "acceptable_tol": 1e-10, "max_iter": 100})
+    sol = opti.solve()
+    # dense evaluation: the control is the degree-(d−1) interpolant of the collocation values
+    fine = np.linspace(0.0, 1.0, 41)
+    tc = tau[1:]
+    L = np.stack([np.prod([(fine - tc[r]) / (tc[j] - tc[r]) for r in range(degree) if r != j], axis=0)
+                  for j in range(degree)], axis=1)
+    Lx = np.stack([np.prod([(fine - tau[r]) / (tau[j] - tau[r]) for r in range(degree + 1) if r != j], axis=0)
+                   for j in range(degree + 1)], axis=1)
+    times, xs, fs = [], [], []
+    for k in range(intervals):
+        u = np.atleast_2d(sol.value(Uc[k])).reshape(n_a, degree)
+        pts = np.hstack([np.atleast_2d(sol.value(Xk[:, k])).reshape(-1, 1),
+                         np.atleast_2d(sol.value(Xc[k])).reshape(2 * n, degree)])
+        times.append(k * h + h * fine[:-1])
+        fs.append((L @ u.T)[:-1])
+        xs.append((Lx @ pts.T)[:-1])
+    times.append([horizon])
+    xs.append(np.atleast_2d(sol.value(Xk[:, -1])).reshape(1, -1))
+    u_last = np.atleast_2d(sol.value(Uc[-1])).reshape(n_a, degree)
+    fs.append((L[-1:] @ u_last.T))
+    return ManeuverSolution("collocation", horizon, np.concatenate(times), np.vstack(xs), np.vstack(fs),
+                            float(sol.value(J)), info={"intervals": intervals, "degree": degree,
+                                                       "iterations": int(sol.stats()["iter_count"])})
+
+
+# -- convex QP with limits --------------------------------------------------------------
+def foh_discretisation(A: np.ndarray, B: np.ndarray, h: float):
+    """x_{k+1} = Ad x_k + G0 u_k + G1 u_{k+1}, exact for u linear on each step (van Loan)."""
+    n, m = B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n], M[:n, n:n + m] = A, B
+    M[n:n + m, n + m:] = np.eye(m) / h
+    X = la.expm(M * h)
+    Ad, Gf, Gr = X[:n, :n], X[:n, n:n + m], X[:n, n + m:]
+    return Ad, Gf - Gr, Gr
+
+
+def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 200,
+                force_limit=None, output_rows: np.ndarray | None = None, output_limits=None) -> ManeuverSolution:
+    """The maneuver on a grid as a QP (cvxpy + Clarabel), with optional |F_a| ≤ F_max and
+    |rows·x| ≤ limits at the grid points; infeasibility is reported in ``status``."""
+    import cvxpy as cp
+
+    n, n_a = problem.n_modes, problem.n_actuators
+    A = problem.state_matrix
+    Bx = np.vstack([np.zeros((n, n_a)), problem.B_hat])
+    h = horizon / intervals
+    Ad, G0, G1 = foh_discretisation(A, Bx, h)
+    Q = problem.state_weight
+    Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
+    X = cp.Variable((intervals + 1, 2 * n))
+    U = cp.Variable((intervals + 1, n_a))
+    cons = [X[0] == x0, X[-1] == 0,
+            X[1:].T == Ad @ X[:-1].T + G0 @ U[:-1].T + G1 @ U[1:].T]
+    if force_limit is not None:
+        cons.append(cp.abs(U) <= np.broadcast_to(np.asarray(force_limit, float), (n_a,))[None, :])
+    if output_rows is not None and output_limits is not None:
+        cons.append(cp.abs(X @ output_rows.T) <= np.asarray(output_limits, float)[None, :])
+    w = np.full(intervals + 1, h)
+    w[[0, -1]] = h / 2                                    # trapezoid weights
+    Lq = la.cholesky(Q + 1e-300 * np.eye(2 * n), lower=False) if np.any(Q) else None
+    Lr = la.cholesky(Rf, lower=False)
+    terms = [cp.sum_squares(cp.multiply(np.sqrt(w)[:, None], U @ Lr.T))]
+    if Lq is not None:
+        terms.append(cp.sum_squares(cp.multiply(np.sqrt(w)[:, None], X @ Lq.T)))
+    prob = cp.Problem(cp.Minimize(0.5 * sum(terms)), cons)
+    prob.solve(solver=cp.CLARABEL)
+    times = np.linspace(0, horizon, intervals + 1)
+    if prob.status not in ("optimal", "optimal_inaccurate"):
+        return ManeuverSolution("qp", horizon, times, np.full((intervals + 1, 2 * n), np.nan),
+                                np.full((intervals + 1, n_a), np.nan), float("nan"), status=prob.status)
+    return ManeuverSolution("qp", horizon, times, X.value, U.value, float(prob.value), status=prob.status,
+                            info={"intervals": intervals})
+
+
+def shortest_horizon(problem: ModalProblem, x0: np.ndarray, t_lo: float, t_hi: float, rtol: float = 1e-3,
+                     **limits) -> tuple[float, ManeuverSolution]:
+    """Smallest feasible t_f in [t_lo, t_hi] for the limits (bisection on QP feasibility)."""
+    feasible = lambda T: qp_maneuver(problem, x0, T, **limits)
+    hi = feasible(t_hi)
+    grow = 0
+    while hi.status not in ("optimal", "optimal_inaccurate"):
+        t_lo, t_hi = t_hi, 2 * t_hi
+        hi = feasible(t_hi)
+        grow += 1
+        if grow > 20:
+            raise ValueError("no feasible horizon found")
+    while t_hi - t_lo > rtol * t_hi:
+        mid = 0.5 * (t_lo + t_hi)
+        s = feasible(mid)
+        if s.status in ("optimal", "optimal_inaccurate"):
+            t_hi, hi = mid, s
+        else:
+            t_lo = mid
+    return t_hi, hi
