@@ -1,0 +1,166 @@
+"""Finite-horizon maneuvers (§4.2, gantry case A; a frame maneuver): exact, collocation, QP."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cmsoc import maneuver as mv
+from cmsoc import verify as vf
+from cmsoc.cases import initial_state, maneuver_case, modal_problem
+
+
+def sig(x, digits):
+    return 0.5 * 10 ** (np.floor(np.log10(abs(x))) - digits + 1)
+
+
+@pytest.fixture(scope="module")
+def case_a(gantry):
+    c = gantry.case("caseA")
+    p = modal_problem(gantry, c)
+    x0, _ = initial_state(gantry, c)
+    return p, x0, mv.exact_maneuver(p, x0, 4.0)
+
+
+def test_initial_state_case_a(case_a):
+    """notes.md / (4.11): η1(0) = a√(M+m) = −7.071 for a = −5 m."""
+    _, x0, _ = case_a
+    np.testing.assert_allclose(x0, [-5 * np.sqrt(2), 0, 0, 0], atol=1e-12)
+
+
+def test_case_a_closed_form_eq_4_18_to_4_21(gantry, case_a):
+    """(4.18) η1, (4.19) η2 (the thesis prints 100 η2) and (4.21) u1 = F_a/√2 in the basis (4.17),
+    each coefficient to 2 significant digits (the acceptance; all but one also agree to 3)."""
+    p, x0, ex = case_a
+    labels, coef, resid = mv.closed_form_basis(ex, p, np.eye(4)[:2])
+    assert resid < 1e-10
+    assert labels == ["1", "t", "t^2", "t^3", "sin(4.427t)", "cos(4.427t)", "t·sin(4.427t)", "t·cos(4.427t)"]
+    eta1 = [-7.09, -0.104, 1.41, -0.235, 0.0235, 0.0151, 0.0, 0.0]
+    eta2_x100 = [14.4, -7.19, 0.0, 0.0, 0.451, -14.4, -3.33, 5.20]
+    u1 = [2.82, -1.41, 0.0, 0.0, -0.460, -0.295, 0.0, 0.0]
+    for ours, ref in zip(coef[0], eta1):
+        assert ours == pytest.approx(ref, abs=sig(ref, 2) if ref else 1e-9)
+    for ours, ref in zip(100 * coef[1], eta2_x100):
+        assert ours == pytest.approx(ref, abs=sig(ref, 2) if ref else 1e-7)
+    for ours, ref in zip(coef[2] / np.sqrt(2), u1):          # (4.22): F_a = √2 u1
+        assert ours == pytest.approx(ref, abs=sig(ref, 2) if ref else 1e-9)
+
+
+def test_case_a_peak_force_and_swing(case_a):
+    """§4.2: peak trolley force ≈ 3.6 N, largest swing ≈ 0.28 rad (θ = √2 η2, (4.22))."""
+    p, x0, ex = case_a
+    assert mv.peak_abs_exact(ex)[0] == pytest.approx(3.6, abs=0.05)
+    theta = mv.peak_abs_exact(ex, np.array([[0.0, np.sqrt(2), 0.0, 0.0]]))[0]
+    assert theta == pytest.approx(0.28, abs=0.005)
+    assert ex.info["terminal_error"] < 1e-12
+
+
+def test_case_a_six_seconds(gantry):
+    """§4.2: t_f = 6 s gives "≈ 1.6 N and ≈ 7°".  Those are the t_f⁻² scaling of the 4 s figures
+    (3.6·(4/6)² = 1.6 N, 16°·(4/6)² = 7.1°), not a solution: the exact maneuver needs 1.82 N and
+    swings 8.3°, because the local exponent between 4 and 6 s is −1.7, not −2 (the sweep over
+    2–8 s has slope −2.03).  So ±15 % and ±20 %."""
+    r = maneuver_case(gantry, horizon=6.0)
+    assert r.peak_forces[0] == pytest.approx(1.6, rel=0.15)
+    assert np.degrees(r.max_abs_outputs[1]) == pytest.approx(7.0, rel=0.2)
+
+
+def test_cost_is_half_x0_p0_and_matches_quadrature(case_a):
+    p, x0, ex = case_a
+    t = np.linspace(0, 4, 40001)
+    x, f = ex.evaluate(t)
+    U = f @ p.B_hat.T
+    J = 0.5 * np.trapezoid(U**2 @ p.R, t)
+    assert ex.cost == pytest.approx(J, rel=1e-8)
+
+
+def test_collocation_agrees_and_converges(case_a):
+    """CasADi Legendre collocation (degree 3): within 1e-4 relative of the exact peak force and cost
+    on 100 intervals; the peak-force error falls as h³ and the cost error as h⁶ (superconvergence)."""
+    p, x0, ex = case_a
+    pk = mv.peak_abs_exact(ex)[0]
+    errs = []
+    for n in (25, 50, 100):
+        co = mv.collocation_maneuver(p, x0, 4.0, n)
+        errs.append((abs(co.peak_forces[0] - pk) / pk, abs(co.cost - ex.cost) / ex.cost))
+    assert errs[-1][0] < 1e-4 and errs[-1][1] < 1e-4
+    rate_f = np.log2(errs[0][0] / errs[1][0]), np.log2(errs[1][0] / errs[2][0])
+    rate_j = np.log2(errs[0][1] / errs[1][1])
+    assert all(2.5 < r < 3.5 for r in rate_f), rate_f
+    assert 5.0 < rate_j < 7.0, rate_j
+
+
+def test_force_limit_infeasible_then_shortest_horizon(gantry, case_a):
+    """F_max = 2 N: infeasible at t_f = 4 s (the unconstrained optimum needs 3.57 N); the shortest
+    feasible t_f is found by bisection, and its QP force, integrated forward exactly (an independent
+    modal integrator of the piecewise-linear force), brings the crane to rest within the limit."""
+    p, x0, _ = case_a
+    assert mv.qp_maneuver(p, x0, 4.0, 200, force_limit=2.0).status == "infeasible"
+    T, sol = mv.shortest_horizon(p, x0, 1.0, 8.0, intervals=200, force_limit=2.0)
+    assert 4.0 < T < 8.0
+    assert np.abs(sol.forces).max() <= 2.0 * (1 + 1e-7)
+    assert mv.qp_maneuver(p, x0, 0.97 * T, 200, force_limit=2.0).status == "infeasible"
+    force = vf.SampledForce(sol.times, sol.forces)
+    resp = vf.modal_transient(p.omega, np.zeros(2), p.B_hat, x0, force)
+    assert np.linalg.norm(resp.states[-1]) < 1e-6 * np.linalg.norm(x0)
+    r = maneuver_case(gantry, method="qp")
+    assert not r.feasible and r.shortest_horizon == pytest.approx(T, rel=2e-3) and "infeasible" in r.diagnostic
+
+
+def test_output_limit(case_a):
+    """A bound on the swing: |Lθ| ≤ 0.2 m at 4 s is feasible but costs more force."""
+    p, x0, ex = case_a
+    rows = np.array([[0.0, np.sqrt(2), 0.0, 0.0]])             # Lθ = φ_2(Lθ) η2 = √2 η2 (4.3)
+    sol = mv.qp_maneuver(p, x0, 4.0, 300, output_rows=rows, output_limits=[0.2])
+    assert sol.status == "optimal"
+    assert np.abs(sol.states @ rows.T).max() <= 0.2 * (1 + 1e-7)
+    assert sol.cost > ex.cost
+
+
+def test_frame_maneuver_exact_and_collocation(frame):
+    """configs/frame.toml case maneuver1 (F1, n_m = 3, t_f = 0.3 s): exact (stable/anti-stable
+    manifold route) and collocation agree within 1e-4 in peak force and cost."""
+    r = maneuver_case(frame, frame.case("maneuver1"))
+    assert r.exact.info["route"].startswith("stable")
+    a = r.agreement["collocation"]
+    assert a["peak_force_rel"] < 1e-4 and a["cost_rel"] < 1e-4
+    assert r.exact.info["terminal_error"] < 1e-10
+
+
+def test_manifold_route_equals_shooting(frame):
+    """For a short horizon both exact routes are accurate and must agree."""
+    c = frame.case("maneuver1")
+    p = modal_problem(frame, c)
+    x0, _ = initial_state(frame, c)
+    manifold = mv.exact_maneuver(p, x0, 0.05)
+    # force the shooting route on the same problem
+    H = mv.hamiltonian(p)
+    import scipy.linalg as la
+    E = la.expm(H * 0.05)
+    n = 2 * p.n_modes
+    p0 = -la.solve(E[:n, n:], E[:n, :n] @ x0)
+    assert manifold.info["route"].startswith("stable")
+    assert manifold.cost == pytest.approx(0.5 * x0 @ p0, rel=1e-8)
+
+
+def test_fully_actuated_maneuver(gantry):
+    c = dataclasses.replace(gantry.case("caseA"), actuators=("Fa", "Fd"))
+    p = modal_problem(gantry, c)
+    x0, _ = initial_state(gantry, c)
+    ex = mv.exact_maneuver(p, x0, 4.0)
+    co = mv.collocation_maneuver(p, x0, 4.0, 100)
+    assert co.cost == pytest.approx(ex.cost, rel=1e-6)
+    assert ex.cost < mv.exact_maneuver(modal_problem(gantry, gantry.case("caseA")), x0, 4.0).cost
+
+
+def test_maneuver_cli_json(capsys):
+    import json
+
+    from cmsoc.cli import main
+    from conftest import CONFIGS
+    assert main(["maneuver", str(CONFIGS / "gantry.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("horizon", "method", "peak_forces", "cost", "max_abs_outputs", "agreement"):
+        assert key in out
+    assert out["horizon"] == 4.0 and out["method"] == "exact"
+    assert out["max_abs_outputs"]["Ltheta"] == pytest.approx(0.283, abs=1e-3)
