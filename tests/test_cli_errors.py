@@ -693,3 +693,24 @@ def test_beam_initial_displacement_rejected(tmp_path, capsys):
 def test_unknown_route(tmp_path, capsys):
     code, out, err = run_cli(capsys, "control", write_config(tmp_path, FRAME), "--route", "bogus")
     assert_bad_input(code, out, err, NAME, "--route")
+
+
+@pytest.mark.parametrize("block, field", [
+    ("dt = -1e-4", "verification.dt"),
+    ('dt = "x"', "verification.dt"),
+    ("hht_alpha = -0.5", "verification.hht_alpha"),
+    ("load_step = 0.0", "verification.load_step"),
+    ("initial_loads = 3", "verification.initial_loads"),
+    ('method = "euler"', "verification.method"),
+    ("modes = 0", "verification.modes"),
+    ('outputs = ["999.ux"]', "verification.outputs[0]"),
+], ids=lambda v: v if isinstance(v, str) and "." in v and " " not in v else None)
+def test_bad_verification_settings(tmp_path, capsys, block, field):
+    text = mutate("frame", append=f'[verification]\ncase = "verify2"\n{block}\n')
+    code, out, err = run_cli(capsys, "verify", write_config(tmp_path, text))
+    assert_bad_input(code, out, err, NAME, field)
+
+
+def test_verify_modes_zero_option(tmp_path, capsys):
+    code, out, err = run_cli(capsys, "verify", write_config(tmp_path, FRAME), "--case", "verify2", "--modes", "0")
+    assert_bad_input(code, out, err, NAME, "--modes")

@@ -258,24 +258,30 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
 
     settings = study.verification or {}
     fname = study.path.name
+    given = method
     method = method or settings.get("method", "modal")
     if method not in ("modal", "newmark"):
-        raise InputError("--method", f"must be modal or newmark, got {method!r}", file=fname)
+        raise InputError("--method" if given else "verification.method",
+                         f"must be modal or newmark, got {method!r}", file=fname)
     model = study.model
     if not isinstance(model, FEModel):
         raise InputError("model.type", "the verification stage needs a finite-element model", file=fname)
     n_m = case.modes
-    n_v = n_modes or settings.get("modes", n_m)
+    n_v = n_modes if n_modes is not None else settings.get("modes", n_m)
     if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
-        raise InputError("--modes" if n_modes else "verification.modes",
+        raise InputError("--modes" if n_modes is not None else "verification.modes",
                          f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, got {n_v!r}", file=fname)
     dt = dt or settings.get("dt", 1e-4)
     t_end = t_end or settings.get("t_end") or case.control.get("t_end") or 0.4
     load_step = load_step if load_step is not None else settings.get("load_step")
     alpha = hht_alpha if hht_alpha is not None else settings.get("hht_alpha", 0.0)
+    source = "verification.outputs" if settings.get("outputs") and not outputs else "control.outputs"
     outputs = tuple(outputs or settings.get("outputs") or case.control.get("outputs") or ())
-    for i, o in enumerate(outputs):
-        model.full_dof(o, f"verification.outputs[{i}]")
+    try:
+        for i, o in enumerate(outputs):
+            model.full_dof(o, f"{source}[{i}]")
+    except InputError as err:
+        raise err.with_file(fname) from None
     if not outputs:
         raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs", file=fname)
     diag: list[str] = []
@@ -293,6 +299,7 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
                     "components in modes beyond n_m are kept in the verification model")
 
     cc = control_case(study, case)
+    diag += [d for d in cc.diagnostics if d not in diag]
     empty = np.zeros((0, len(outputs)))
     if cc.law is None:
         return VerificationCase(case.name, method, n_v, outputs, np.zeros(0), empty, empty, None, None, None, (),
@@ -307,6 +314,8 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
 
     if q_static is not None:
         x0_v = np.concatenate([phi_v.T @ (model.mass @ q_static), np.zeros(n_v)])
+        diag.append("the modal model starts from the projection of the static deformation on its n_v modes; "
+                    "Newmark from the static deformation itself")
     else:
         x0_v = np.zeros(2 * n_v)
         x0_v[:n_m], x0_v[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
@@ -325,7 +334,7 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
         response = resp.eta @ (rows @ phi_v).T
         final = resp
     else:
-        u0 = phi_v @ x0_v[:n_v]
+        u0 = q_static if q_static is not None else phi_v @ x0_v[:n_v]
         v0 = phi_v @ x0_v[n_v:]
         nm = vf.newmark(model.mass, model.stiffness, C, B, force, u0, v0, dt, t_end, rows, alpha)
         times, response = nm.times, nm.outputs
@@ -352,33 +361,37 @@ def sla_spsolve(K, f):
 
 
 def _verification_damping(study, case, omega_v, method, diag):
-    """Δ for the n_v modes and, for Newmark, a damping matrix C."""
+    """Δ for the n_v modes and, for Newmark, a damping matrix C.
+
+    The same precedence as the control stage (:func:`modal_problem`): the case's
+    ``rayleigh`` or ``damping_ratio`` first, then the model's damping matrix.
+    """
     c = case.control
     model = study.model
-    C = None
+    n_v = len(omega_v)
     if "rayleigh" in c:
         r = c["rayleigh"]
         C = r.get("alpha", 0.0) * model.mass + r.get("beta", 0.0) * model.stiffness
         return r.get("alpha", 0.0) + r.get("beta", 0.0) * omega_v**2, C
-    if model.damping is not None:
-        phi = study.compute_modes(len(omega_v)).shapes if study.modes.count < len(omega_v) else study.modes.shapes
-        d = phi[:, :len(omega_v)].T @ (model.damping @ phi[:, :len(omega_v)])
+    if "damping_ratio" not in c and model.damping is not None:
+        phi = study.compute_modes(n_v).shapes if study.modes.count < n_v else study.modes.shapes
+        d = phi[:, :n_v].T @ (model.damping @ phi[:, :n_v])
         if np.abs(d - np.diag(np.diag(d))).max() > 1e-9 * max(np.abs(d).max(), 1e-300):
             diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
         return np.diag(d).copy(), model.damping
     zeta = c.get("damping_ratio", 0.0)
     if np.ndim(zeta) == 0:
-        zeta = np.full(len(omega_v), float(zeta))
+        zeta = np.full(n_v, float(zeta))
     else:
-        z = np.zeros(len(omega_v))
-        z[: min(len(zeta), len(omega_v))] = zeta[: len(omega_v)]
-        if len(zeta) < len(omega_v):
+        z = np.zeros(n_v)
+        z[: min(len(zeta), n_v)] = zeta[:n_v]
+        if len(zeta) < n_v:
             diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
         zeta = z
     if method == "newmark" and np.any(zeta > 0):
         raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
                                                   "give rayleigh = {alpha, beta} instead", file=study.path.name)
-    return 2 * zeta * omega_v, C
+    return 2 * zeta * omega_v, None
 
 
 def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
@@ -395,7 +408,7 @@ def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
         if model.n_dof <= 2000:
             n = model.n_dof
             all_modes = modes_v if modes_v.count == n else study.compute_modes(n)
-            d_all = np.concatenate([delta_v, np.zeros(n - n_v)]) if n > n_v else delta_v
+            d_all, _ = _verification_damping(study, case, all_modes.omega, "modal", [])
             C_all = _sensor_matrix_modes(study, dataclasses.replace(case, modes=n), all_modes.shapes)
             full = vf.closed_loop_spillover(all_modes.omega, d_all, all_modes.shapes.T @ input_matrix(
                 model, study.actuator_list(case.actuators)), C_all, G, n_m)
@@ -409,8 +422,10 @@ def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
     sel[n_m:, n_v:n_v + n_m] = np.eye(n_m)
     loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, sel, cc.law.gains, n_m)
     if n_v > n_m:
-        diag.append("no sensors given: closed loop with ideal feedback of the controlled modal states (no "
-                    "observation spillover); residual modes keep their passive damping")
+        why = ("the sensors cannot observe the modal state (see the control stage's diagnostic)"
+               if case.sensors is not None else "no sensors given")
+        diag.append(f"{why}: closed loop with ideal feedback of the controlled modal states (no observation "
+                    "spillover); residual modes keep their passive damping")
     return loop, None
 
 

@@ -236,6 +236,8 @@ def _build(raw: dict, path: Path) -> Study:
     verification = _section(top, "verification", VERIFICATION_KEYS)
     if maneuver:
         _check_maneuver(maneuver, model)
+    if verification:
+        _check_verification(verification, model)
     for sec, key in ((maneuver, "maneuver"), (search, "search"), (verification, "verification")):
         if sec and "case" in sec:
             check(sec["case"], "str", f"{key}.case")
@@ -554,6 +556,40 @@ def _check_maneuver(m: dict, model) -> None:
             check(v, "positive", f"maneuver.output_limits.{ref}")
             if isinstance(model, FEModel):
                 model.full_dof(ref, f"maneuver.output_limits.{ref}")
+
+
+def _check_verification(v: dict, model) -> None:
+    if "modes" in v:
+        check(v["modes"], "posint", "verification.modes")
+    if "method" in v and v["method"] not in ("modal", "newmark"):
+        raise InputError("verification.method", f"must be modal or newmark, got {v['method']!r}")
+    for key in ("dt", "t_end"):
+        if key in v:
+            check(v[key], "positive", f"verification.{key}")
+    if "hht_alpha" in v:
+        a = check(v["hht_alpha"], "number", "verification.hht_alpha")
+        if not -1 / 3 <= a <= 0:
+            raise InputError("verification.hht_alpha", f"must lie in [-1/3, 0], got {a}")
+    if "load_step" in v:
+        ls = v["load_step"]
+        if isinstance(ls, list):        # a schedule [[h, until], ...] (Appendix C.4)
+            for i, item in enumerate(ls):
+                pair = check(item, "numbers", f"verification.load_step[{i}]")
+                if len(pair) != 2 or pair[0] <= 0:
+                    raise InputError(f"verification.load_step[{i}]", "must be [step, until] with step > 0")
+        else:
+            check(ls, "positive", "verification.load_step")
+    if "initial_loads" in v:
+        loads = check(v["initial_loads"], "table", "verification.initial_loads")
+        for ref, val in loads.items():
+            check(val, "number", f"verification.initial_loads.{ref}")
+            if isinstance(model, FEModel):
+                model.full_dof(ref, f"verification.initial_loads.{ref}")
+    if "outputs" in v:
+        refs = check(v["outputs"], "strings", "verification.outputs")
+        if isinstance(model, FEModel):
+            for i, ref in enumerate(refs):
+                model.full_dof(ref, f"verification.outputs[{i}]")
 
 
 def _section(top: Table, key: str, allowed: set[str]) -> dict | None:
