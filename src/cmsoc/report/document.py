@@ -1,0 +1,99 @@
+"""A small report document: headings, text, tables and figures, written as Markdown
+(figures beside it as PNG) and as one self-contained HTML page (figures embedded),
+both atomically.  Used by the studies; comparison tables follow one layout:
+quantity, thesis value, ours, relative difference, note.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .files import atomic_write_bytes, atomic_write_text
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, (float, np.floating)):
+        return "–" if not np.isfinite(v) else f"{v:.4g}"
+    return str(v)
+
+
+def relative_difference(ours, thesis) -> float | None:
+    if ours is None or thesis is None or not isinstance(thesis, (int, float)) or thesis == 0:
+        return None
+    return (float(ours) - float(thesis)) / abs(float(thesis))
+
+
+@dataclass
+class Document:
+    title: str
+    blocks: list = field(default_factory=list)       # ("h"|"p"|"table"|"figure", payload)
+
+    def heading(self, text: str) -> None:
+        self.blocks.append(("h", text))
+
+    def text(self, text: str) -> None:
+        self.blocks.append(("p", text))
+
+    def table(self, header: list[str], rows: list[list]) -> None:
+        self.blocks.append(("table", (header, rows)))
+
+    def comparison(self, rows: list[tuple]) -> None:
+        """rows: (quantity, thesis, ours, note) — the relative difference is computed."""
+        out = []
+        for q, thesis, ours, *note in rows:
+            rd = relative_difference(ours, thesis)
+            out.append([q, thesis, ours, None if rd is None else f"{100 * rd:+.2f} %", note[0] if note else ""])
+        self.table(["quantity", "thesis", "ours", "rel. difference", "note"], out)
+
+    def figure(self, name: str, fig, caption: str = "") -> None:
+        import matplotlib.pyplot as plt
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        self.blocks.append(("figure", (name, buf.getvalue(), caption)))
+
+    def write(self, folder: str | Path) -> list[Path]:
+        folder = Path(folder)
+        written = []
+        md = [f"# {self.title}", ""]
+        parts = [f"<h1>{html.escape(self.title)}</h1>"]
+        for kind, payload in self.blocks:
+            if kind == "h":
+                md += [f"## {payload}", ""]
+                parts.append(f"<h2>{html.escape(payload)}</h2>")
+            elif kind == "p":
+                md += [payload, ""]
+                parts.append(f"<p>{html.escape(payload)}</p>")
+            elif kind == "table":
+                header, rows = payload
+                md.append("| " + " | ".join(header) + " |")
+                md.append("|" + "---|" * len(header))
+                for r in rows:
+                    md.append("| " + " | ".join(_fmt(v).replace("|", "\\|") for v in r) + " |")
+                md.append("")
+                parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>" +
+                             "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in r) + "</tr>"
+                                     for r in rows) + "</table>")
+            else:
+                name, data, caption = payload
+                written.append(atomic_write_bytes(folder / f"{name}.png", data))
+                md += [f"![{caption or name}]({name}.png)", "", f"*{caption}*" if caption else "", ""]
+                parts.append(f'<figure><img alt="{html.escape(name)}" src="data:image/png;base64,'
+                             f'{base64.b64encode(data).decode()}"><figcaption>{html.escape(caption)}</figcaption>'
+                             "</figure>")
+        style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+                 "table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;"
+                 "padding:3px 8px;vertical-align:top}th{background:#f3f3f3}img{max-width:100%}")
+        written.append(atomic_write_text(folder / "report.md", "\n".join(md) + "\n"))
+        written.append(atomic_write_text(folder / "report.html", f"<!DOCTYPE html><html><head><meta charset='utf-8'>"
+                                         f"<title>{html.escape(self.title)}</title><style>{style}</style></head>"
+                                         f"<body>{''.join(parts)}</body></html>\n"))
+        return written

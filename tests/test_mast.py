@@ -1,0 +1,269 @@
+"""The mast of Chapter 6 (configs/mast.toml) against §6.1-6.3 of the thesis.
+
+The thesis does not give the mast's bracing, so configs/mast.toml uses its own
+(battens at every level, X-bracing in every other full bay, one diagonal per
+face elsewhere; see the file's header).  The frequencies are therefore checked
+with the tolerances of issue 7 (3 % for the bending modes, 10 % for torsion),
+the strain-energy shares (Table 6-2) and the structural indicators (Table 6-1)
+qualitatively, by the orderings the thesis states, and the control stage
+(Table 6-3) exactly where it does not depend on the bracing: the fully
+actuated cases 1 and 2, whose poles follow from ω and the weights alone.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cmsoc.cases import control_case, structural_case
+from cmsoc.cli import main
+from cmsoc.config import load_study
+from cmsoc.modal import strain_energy_percent
+
+MAST = Path(__file__).resolve().parents[1] / "configs" / "mast.toml"
+
+# §6.1 (Figure 6-1): ω1 = 55.2 rad/s (xz bending), ω2 = 66.7 rad/s (yz bending), ω3 = 426 rad/s (torsion)
+THESIS_OMEGA = (55.2, 66.7, 426.0)
+PLATE_RADIUS = 0.081          # 162 mm diameter plate (§6.1)
+
+# Table 6-2: % of modal strain energy in members A-E, modes 1-3
+TABLE_6_2 = {"A": (2.83, 10.2, 0.125), "B": (12.2, 0.0630, 0.351), "C": (3.95, 9.75, 0.0710),
+             "D": (0.0260, 0.0120, 1.02), "E": (0.00200, 0.102, 3.30)}
+
+# Table 6-1: λ (None: fully actuated) and κ
+TABLE_6_1 = {"case1": (None, 45.0e3), "case2": (None, 783e3), "case3": (0.436, 457.0), "case4": (11.7, 220.0),
+             "case5": (0.527, 386.0), "case6": (0.713, 45.4e3), "case7": (0.637, 457.0)}
+
+# Table 6-3: α_i and t_ef
+TABLE_6_3_ALPHA = {"case1": (12.3, 14.8), "case2": (12.3, 14.8), "case3": (3.79, 13.2), "case4": (12.2, 0.717),
+                   "case5": (4.51, 12.6), "case6": (12.1, 14.5, 25.0), "case7": (3.78, 13.1, 8.98)}
+TABLE_6_3_TEF = {"case1": 0.285, "case2": 0.285, "case3": 0.925, "case4": 4.88, "case5": 0.775, "case6": 0.290,
+                 "case7": 0.926}
+
+
+@pytest.fixture(scope="module")
+def mast():
+    return load_study(MAST)
+
+
+@pytest.fixture(scope="module")
+def controls(mast):
+    return {c.name: control_case(mast, c) for c in mast.cases}
+
+
+def tip(mast, dof: str) -> np.ndarray:
+    """Components of modes 1-3 at a DOF of point p."""
+    return mast.model.dof_vector(f"p.{dof}", dof) @ mast.modes.shapes[:, :3]
+
+
+# -- model --------------------------------------------------------------------------------------
+def test_geometry_and_plate(mast):
+    """§6.1: 1820 mm long (70 mm half-bays + twelve 140 mm bays), 140 x 100 mm triangle, plate at the top."""
+    raw = tomllib.loads(MAST.read_text(encoding="utf-8"))
+    kp = {k: np.array(v) for k, v in raw["keypoints"].items()}
+    z = sorted({round(float(v[2]), 9) for k, v in kp.items() if k != "p"})
+    np.testing.assert_allclose(np.diff(z), [0.07] + [0.14] * 12 + [0.07], atol=1e-12)
+    assert z[-1] == pytest.approx(1.82)
+    s, n, e = kp["s0"], kp["n0"], kp["e0"]
+    assert np.linalg.norm(n - s) == pytest.approx(0.140)                      # base along y
+    assert abs(e[0] - s[0]) == pytest.approx(0.100) and s[0] == n[0]        # height along x
+    assert (s + n + e)[:2] / 3 == pytest.approx([0.0, 0.0], abs=1e-12)      # centroid on the z axis
+    # the plate: 15 mm thick, 162 mm diameter steel; p at its centre (mid-thickness)
+    assert kp["p"] == pytest.approx([0.0, 0.0, 1.82 + 0.0075])
+    pm = raw["point_masses"][0]
+    m = 7800.0 * math.pi * PLATE_RADIUS**2 * 0.015
+    assert pm["node"] == "p" and pm["mass"] == pytest.approx(m, rel=1e-5)
+    assert pm["inertia"] == pytest.approx([m * (3 * PLATE_RADIUS**2 + 0.015**2) / 12] * 2
+                                          + [m * PLATE_RADIUS**2 / 2], rel=1e-5)
+    assert raw["rigid_bodies"][0]["master"] == "p"
+    # the model is small: the dense solver, fast
+    assert mast.modes.solver == "dense" and mast.model.n_dof < 1500
+
+
+@pytest.mark.parametrize("i, tol", [(0, 0.03), (1, 0.03), (2, 0.10)])
+def test_frequencies(mast, i, tol):
+    """§6.1: ω1 = 55.2, ω2 = 66.7 rad/s within 3 %, ω3 = 426 rad/s within 10 % (issue 7: the bracing differs)."""
+    assert mast.modes.omega[i] == pytest.approx(THESIS_OMEGA[i], rel=tol)
+
+
+def test_mode_shapes_at_the_tip(mast):
+    """Figure 6-1: mode 1 bends in the xz-plane, mode 2 in the yz-plane, mode 3 twists the mast.
+
+    The tip rotation is weighed by the plate's radius, so that translations and
+    rotation compare as displacements.  Signs: sign_dofs p.ux, p.uy, p.rz positive.
+    """
+    ux, uy, rz = tip(mast, "ux"), tip(mast, "uy"), PLATE_RADIUS * tip(mast, "rz")
+    assert ux[0] > 0 and abs(ux[0]) > 10 * max(abs(uy[0]), abs(rz[0]))
+    assert uy[1] > 0 and abs(uy[1]) > 10 * max(abs(ux[1]), abs(rz[1]))
+    assert rz[2] > 0 and abs(rz[2]) > 10 * max(abs(ux[2]), abs(uy[2]))
+
+
+def test_initial_state_6_1(mast):
+    """§6.1 after (6.1): p deflected 2.28 mm in x, 2.58 mm in y and rotated 0.548° about z.
+
+    Our mode shapes at p are those of a different bracing: within 10 %
+    (ours 2.20 mm, 2.47 mm, 0.517°).
+    """
+    eta0 = np.array([0.004, 0.004, 0.001])
+    assert tip(mast, "ux") @ eta0 == pytest.approx(2.28e-3, rel=0.10)
+    assert tip(mast, "uy") @ eta0 == pytest.approx(2.58e-3, rel=0.10)
+    assert np.degrees(tip(mast, "rz") @ eta0) == pytest.approx(0.548, rel=0.10)
+
+
+# -- Table 6-2 ----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def shares(mast):
+    mesh = mast.model.mesh
+    groups = {}
+    for name in "ABCDE":
+        line = mesh.line_between(*mast.actuators[name].nodes)
+        assert line is not None, f"{name} must replace a member"
+        groups[name] = line.elements
+    return {k: v[:3] for k, v in strain_energy_percent(mast.model, mast.modes, groups).items()}
+
+
+def test_strain_energy_pattern_table_6_2(shares):
+    """§6.2, Table 6-2, as issue 7 states it: B holds the largest share of mode 1 among A-E; A and C
+    hold the largest shares of mode 2 and B almost none; D and E hold more of mode 3 than of modes 1, 2."""
+    assert max("ABCDE", key=lambda k: shares[k][0]) == "B"
+    assert sorted("ABCDE", key=lambda k: -shares[k][1])[:2] == ["C", "A"] or \
+        sorted("ABCDE", key=lambda k: -shares[k][1])[:2] == ["A", "C"]
+    assert shares["B"][1] < 0.02 * min(shares["A"][1], shares["C"][1])       # thesis: 0.063 vs 10.2, 9.75
+    for k in "DE":
+        assert shares[k][2] > 5 * max(shares[k][0], shares[k][1])
+    # A is the base chord with the smaller share of mode 1 (thesis 2.83 < 3.95)
+    assert shares["A"][0] < shares["C"][0]
+
+
+def test_strain_energy_magnitudes_table_6_2(shares):
+    """Loosely: every share of Table 6-2 above 0.1 % within a factor of 2 of the thesis' value
+    (ours differ by at most 25 %: a different bracing, the same load paths)."""
+    for k, ref in TABLE_6_2.items():
+        for i, r in enumerate(ref):
+            if r > 0.1:
+                assert r / 2 < shares[k][i] < 2 * r, (k, i + 1, shares[k][i], r)
+
+
+def test_cli_modes_reports_the_shares(mast, shares, capsys):
+    """`cmsoc-place modes configs/mast.toml --json`: one strain-energy entry per member actuator A-E."""
+    assert main(["modes", str(MAST), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert sorted(out["strain_energy"]) == list("ABCDE") and out["diagnostic"] is None
+    for k in "ABCDE":
+        np.testing.assert_allclose(out["strain_energy"][k], shares[k], rtol=1e-9)
+    np.testing.assert_allclose([m["omega"] for m in out["modes"]], mast.modes.omega, rtol=1e-12)
+
+
+# -- Table 6-1 ----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def structural(mast):
+    return {c.name: structural_case(mast, c) for c in mast.cases}
+
+
+def test_structural_orderings_table_6_1(structural):
+    """§6.2 with Table 6-1.  Our bracing differs, so the values differ; the orderings the thesis draws hold:
+
+    - cases 1, 2 are fully actuated: λ does not apply;
+    - case 2 (D, E) has a far larger κ than case 1 (A, B);
+    - case 4 (B alone) has a far larger λ than cases 3 (A) and 5 (C);
+    - among cases 3-5, κ orders 4 < 5 < 3 (220 < 386 < 457);
+    - κ depends only on the first n_a modes: cases 6, 7 have the κ of cases 1, 3.
+      (The thesis prints 45.4e3 for case 6 against 45.0e3 for case 1: 1 % apart.)
+    """
+    lam = {k: r.rate_parameter for k, r in structural.items()}
+    kap = {k: r.effort_parameter for k, r in structural.items()}
+    assert lam["case1"] is None and lam["case2"] is None
+    # Thesis: 783e3 / 45.0e3 = 17.  Ours: 7.8e6 / 4.4e4 = 178.  The thesis' own forces (Table 6-3,
+    # about 12 times those of case 1 for each actuator) imply κ2 ≈ 12² κ1 ≈ 6e6, so its 783(10³)
+    # looks like a misprint of 7.83(10⁶); the test asks only for "much larger".
+    assert kap["case2"] > 10 * kap["case1"]
+    assert lam["case4"] > 10 * max(lam["case3"], lam["case5"])
+    assert kap["case4"] < kap["case5"] < kap["case3"]
+    assert lam["case3"] < lam["case5"] < 1.0                      # 0.436 < 0.527
+    assert kap["case6"] == pytest.approx(kap["case1"], rel=1e-12)
+    assert kap["case7"] == pytest.approx(kap["case3"], rel=1e-12)
+    assert 0.5 < lam["case6"] < 1.0 and 0.5 < lam["case7"] < 1.0  # 0.713, 0.637: near unity
+
+
+def test_structural_values_loosely_table_6_1(structural):
+    """Loosely against Table 6-1 (the bracing differs): κ of cases 1, 3-7 and λ of cases 3, 5-7 within
+    25 % (ours are within 8 %); λ of case 4, the ratio of two small participations of B, within 35 %."""
+    for name, (lam_ref, kap_ref) in TABLE_6_1.items():
+        r = structural[name]
+        if name != "case2":
+            assert r.effort_parameter == pytest.approx(kap_ref, rel=0.25), name
+        if lam_ref is not None:
+            assert r.rate_parameter == pytest.approx(lam_ref, rel=0.35 if name == "case4" else 0.25), name
+
+
+# -- Table 6-3 ----------------------------------------------------------------------------------
+def imsc_alpha(omega, a=1.0, b=1.0, c=10.0):
+    """α of one mode controlled alone (fully actuated, undamped), weights (2.8) with c = 10.
+
+    The closed loop of η̈ + ω²η = u with Qd = aω², Qv = b, R = c/ω² is
+    s² + 2αs + ω²√(1 + a/c): 2α = ω√(b/c − 2 + 2√(1 + a/c)).
+    """
+    return 0.5 * omega * math.sqrt(b / c - 2.0 + 2.0 * math.sqrt(1.0 + a / c))
+
+
+def test_closed_form_reproduces_table_6_3():
+    """With the thesis' ω (55.2, 66.7) the closed form gives Table 6-3's α = 12.3, 14.8 to the digits printed."""
+    assert imsc_alpha(55.2) == pytest.approx(12.3, abs=0.05)
+    assert imsc_alpha(66.7) == pytest.approx(14.8, abs=0.05)
+
+
+@pytest.mark.parametrize("name", ["case1", "case2"])
+def test_fully_actuated_alpha_table_6_3(mast, controls, name):
+    """Table 6-3, cases 1 and 2: α1 = 12.3, α2 = 14.8, β = ω, for any actuators.
+
+    Our poles equal the closed form at our ω (1e-8); α/ω equals the thesis' 12.3/55.2 and 14.8/66.7
+    to print precision (0.5 %); α itself differs from the thesis' by our frequency difference
+    (ω1 -2.0 %, ω2 -1.5 %), so within that difference plus 0.5 %.
+    """
+    cc = controls[name]
+    omega = mast.modes.omega[:2]
+    for i, pole in enumerate(cc.poles):
+        assert pole.alpha == pytest.approx(imsc_alpha(omega[i]), rel=1e-8)
+        assert pole.beta == pytest.approx(omega[i] * math.sqrt(math.sqrt(1.1) - (pole.alpha / omega[i])**2),
+                                          rel=1e-8)
+        thesis_alpha = TABLE_6_3_ALPHA[name][i]
+        assert pole.alpha / omega[i] == pytest.approx(thesis_alpha / THESIS_OMEGA[i], rel=0.005)
+        freq_diff = abs(omega[i] / THESIS_OMEGA[i] - 1.0)
+        assert pole.alpha == pytest.approx(thesis_alpha, rel=freq_diff + 0.005)
+
+
+def test_case2_needs_much_larger_forces(controls):
+    """§6.3: same response as case 1, far larger forces (thesis: 17.0, 14.5 kN against 1.45, 1.25 kN)."""
+    c1, c2 = controls["case1"], controls["case2"]
+    np.testing.assert_allclose([p.alpha for p in c2.poles], [p.alpha for p in c1.poles], rtol=1e-9)
+    np.testing.assert_allclose([p.beta for p in c2.poles], [p.beta for p in c1.poles], rtol=1e-9)
+    assert c2.peak_forces.min() > 5 * c1.peak_forces.max()
+    # loosely against the thesis' kN (bracing differs; ours 1.26, 1.33 and 16.9, 13.9 kN)
+    np.testing.assert_allclose(c1.peak_forces, [1450.0, 1250.0], rtol=0.25)
+    np.testing.assert_allclose(c2.peak_forces, [17.0e3, 14.5e3], rtol=0.25)
+
+
+def test_under_actuated_cases_order_as_table_6_3(controls):
+    """§6.3: case 4 (B alone) attenuates mode 2 slowly and takes by far the longest; case 5 (C)
+    settles sooner than case 3 (A); case 6 (A, B, three modes) settles about as fast as case 1 and
+    faster than case 7 (A alone, three modes)."""
+    tef = {k: c.t_ef for k, c in controls.items()}
+    a4 = [p.alpha for p in controls["case4"].poles]
+    assert a4[1] < 0.2 * a4[0]                                    # thesis 0.717 vs 12.2
+    assert tef["case4"] > 3 * max(tef["case3"], tef["case5"])    # 4.88 s vs 0.925, 0.775 s
+    assert tef["case5"] < tef["case3"]
+    assert tef["case6"] == pytest.approx(tef["case1"], rel=0.05)
+    assert tef["case7"] > 2 * tef["case6"]
+    for name, ref in TABLE_6_3_TEF.items():                      # loosely: within 30 % (ours 3.7 s for 4.88)
+        assert tef[name] == pytest.approx(ref, rel=0.30), name
+
+
+def test_search_covers_every_member(mast):
+    """Issue 7: every member is a search candidate; the reference case is case 6."""
+    assert mast.search["candidates"] == "members" and "sections" not in mast.search
+    assert mast.search["case"] == "case6"
