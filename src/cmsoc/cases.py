@@ -430,3 +430,127 @@ def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
         diag.append(f"{why}: closed loop with ideal feedback of the controlled modal states (no observation "
                     "spillover); residual modes keep their passive damping")
     return loop, None
+
+
+# -- finite-horizon maneuvers ------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ManeuverCase:
+    name: str
+    horizon: float
+    method: str
+    solution: object                      # maneuver.ManeuverSolution
+    exact: object | None                  # the exact solution (reference for the checks)
+    outputs: tuple[str, ...]
+    output_rows: np.ndarray
+    actuators: tuple[str, ...]
+    peak_forces: np.ndarray | None
+    max_abs_outputs: np.ndarray | None
+    cost: float | None
+    agreement: dict
+    feasible: bool = True
+    shortest_horizon: float | None = None
+    sweep: dict | None = None
+    diagnostics: tuple[str, ...] = ()
+
+    @property
+    def diagnostic(self) -> str | None:
+        return "; ".join(self.diagnostics) or None
+
+
+def maneuver_case(study: Study, case: Case | None = None, horizon: float | None = None, method: str | None = None,
+                  sweep: bool = False) -> ManeuverCase:
+    """The finite-horizon maneuver of ``[maneuver]`` (or of ``case`` with its ``horizon``)."""
+    from . import maneuver as mv
+
+    settings = study.maneuver or {}
+    fname = study.path.name
+    if case is None:
+        if "case" not in settings:
+            raise InputError("maneuver.case", "missing: name the case that gives actuators, modes and x(0)",
+                             file=fname)
+        case = study.case(settings["case"])
+    method = method or settings.get("method", "exact")
+    if method not in ("exact", "collocation", "qp"):
+        raise InputError("--method", f"must be exact, collocation or qp, got {method!r}", file=fname)
+    horizon = horizon or case.horizon or settings.get("horizon")
+    if horizon is None or not horizon > 0:
+        raise InputError("maneuver.horizon", "give a positive horizon t_f (or --horizon)", file=fname)
+    st = structural_case(study, case)
+    if st.B_hat is None or _rank(st.B_hat) < st.n_actuators:
+        raise InputError(f"cases[{study.cases.index(case)}].actuators",
+                         f"the maneuver needs independent actuators: {st.diagnostic}", file=fname)
+    problem = modal_problem(study, case)
+    x0, note = initial_state(study, case)
+    diag = [note] if note else []
+    names, rows = output_matrix(study, case)
+    acts = tuple(case.actuators)
+    f_max = settings.get("force_limit")
+    limits = settings.get("output_limits") or {}
+    lim_rows = lim_vals = None
+    if limits:
+        lim_names, lim_rows = output_matrix(study, case, list(limits))
+        lim_vals = np.array([float(v) for v in limits.values()])
+    try:
+        exact = mv.exact_maneuver(problem, x0, horizon)
+    except (np.linalg.LinAlgError, ValueError) as err:
+        exact = None
+        diag.append(f"exact solution failed: {err}")
+    w_max = float(problem.omega.max()) if problem.n_modes else 1.0
+    intervals = int(settings.get("nodes") or max(100, np.ceil(20 * horizon * w_max / (2 * np.pi))))
+    agreement: dict = {}
+    feasible, shortest = True, None
+    if method == "exact":
+        sol = exact
+        try:
+            co = mv.collocation_maneuver(problem, x0, horizon, intervals)
+            agreement["collocation"] = _agreement(exact, co, intervals)
+        except Exception as err:          # the check is optional; report, do not fail
+            diag.append(f"collocation check failed: {type(err).__name__}: {err}")
+    elif method == "collocation":
+        sol = mv.collocation_maneuver(problem, x0, horizon, intervals)
+        if exact is not None:
+            agreement["exact"] = _agreement(exact, sol, intervals)
+    else:
+        sol = mv.qp_maneuver(problem, x0, horizon, intervals, f_max, lim_rows, lim_vals)
+        feasible = sol.status in ("optimal", "optimal_inaccurate")
+        if not feasible:
+            diag.append(f"infeasible: no maneuver within the limits reaches rest at t_f = {horizon:g} s ({sol.status})")
+        if f_max is not None or limits:
+            shortest, _ = mv.shortest_horizon(problem, x0, 0.05 * horizon, horizon if feasible else 2 * horizon,
+                                              intervals=intervals, force_limit=f_max, output_rows=lim_rows,
+                                              output_limits=lim_vals)
+        elif exact is not None:
+            agreement["exact"] = _agreement(exact, sol, intervals)
+    if feasible and sol is not None:
+        peaks = mv.peak_abs_exact(sol) if sol.method == "exact" else sol.peak_forces
+        outs = (mv.peak_abs_exact(sol, rows) if sol.method == "exact" else np.abs(sol.states @ rows.T).max(axis=0)) \
+            if len(names) else np.zeros(0)
+        cost = sol.cost
+    else:
+        peaks = outs = cost = None
+    sweep_data = _sweep(problem, x0, horizon, rows) if sweep and exact is not None else None
+    return ManeuverCase(case.name, horizon, method, sol, exact, tuple(names), rows, acts, peaks, outs, cost,
+                        agreement, feasible, shortest, sweep_data, tuple(diag))
+
+
+def _agreement(exact, other, intervals) -> dict:
+    from . import maneuver as mv
+    pk = mv.peak_abs_exact(exact)
+    return {"peak_force_rel": float(np.max(np.abs(other.peak_forces - pk) / pk)),
+            "cost_rel": float(abs(other.cost - exact.cost) / abs(exact.cost)) if exact.cost else None,
+            "intervals": intervals, "method": other.method}
+
+
+def _sweep(problem, x0, horizon, rows) -> dict:
+    """Peak force and largest output for t_f from horizon/2 to 2·horizon; log–log slopes."""
+    from . import maneuver as mv
+    Ts = horizon * np.geomspace(0.5, 2.0, 9)
+    peaks, outs = [], []
+    for T in Ts:
+        s = mv.exact_maneuver(problem, x0, T, n_points=801)
+        peaks.append(float(np.max(mv.peak_abs_exact(s, n_grid=801))))
+        outs.append(np.abs(s.states @ rows.T).max(axis=0).tolist())
+    outs = np.array(outs).reshape(len(Ts), -1)
+    slope = lambda y: float(np.polyfit(np.log(Ts), np.log(y), 1)[0]) if np.all(y > 0) and np.ptp(y) > 1e-9 * y.max() else None
+    return {"horizons": Ts.tolist(), "peak_force": peaks, "max_outputs": outs.T.tolist(),
+            "slope_force": slope(np.array(peaks)), "slope_outputs": [slope(outs[:, j]) for j in range(outs.shape[1])]}

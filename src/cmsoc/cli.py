@@ -262,7 +262,8 @@ def _search_json(result) -> dict:
             "kappa_bound": groups[0]["kappa_bound"] if single else {g.key: g.bound.kappa_bound for g in result.groups},
             "gap": groups[0]["gap"] if single else {g.key: g.gap for g in result.groups},
             "degenerate": sum(g["degenerate"] for g in groups),
-            "cases": [c for g in groups for c in g["cases"]], "groups": groups}
+            "cases": [c for g in groups for c in g["cases"]], "groups": groups,
+            "diagnostic": (f"groups not formed (n_a > n_m): {'; '.join(result.skipped)}" if result.skipped else None)}
 
 
 @app.command()

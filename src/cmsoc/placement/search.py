@@ -77,6 +77,7 @@ class SearchResult:
     n_candidates: int
     groups: tuple[GroupResult, ...]
     candidates: dict                         # n_m -> Candidates
+    skipped: tuple[str, ...] = ()            # (n_m, n_a) groups not formed (n_a > n_m)
 
     @property
     def n_evaluated(self) -> int:
@@ -146,18 +147,19 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
     except InputError as err:
         raise err.with_file(study.path.name) from None
     base = _reference_case(study, cfg["case"])
-    groups = []
+    groups, skipped = [], []
     for n_m in cfg["modes"]:
         c = cands[n_m]
         for n_a in cfg["actuators"]:
-            if n_a > len(c):
+            if n_a > len(c) or n_a > n_m:          # λ and κ need n_a ≤ n_m (§3.2)
+                skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
             groups.append(_group(study, c, n_m, n_a, top, method, cfg, base, progress, with_control))
     if not groups:
-        raise InputError("search.actuators", "no group can be formed: more actuators than candidates",
-                         file=study.path.name)
+        raise InputError("search.actuators", "no group can be formed: every n_a exceeds n_m or the number of "
+                         "candidates", file=study.path.name)
     kind = cfg["candidates"] if isinstance(cfg["candidates"], str) else "list"
-    return SearchResult(study.title, kind, len(next(iter(cands.values()))), tuple(groups), cands)
+    return SearchResult(study.title, kind, len(next(iter(cands.values()))), tuple(groups), cands, tuple(skipped))
 
 
 def _group(study, c: Candidates, n_m, n_a, top, method, cfg, base, progress, with_control) -> GroupResult:
@@ -203,8 +205,10 @@ def _reference_case(study: Study, name) -> Case:
 
 
 def _control(study: Study, base: Case, c: Candidates, row: SetRow, n_m: int) -> ControlCase:
-    init = base.initial_modal if base.initial_modal is not None and len(base.initial_modal) == n_m else None
-    vel = base.initial_modal_velocity if init is not None else None
+    # the reference case's η(0) for the first n_m modes (a 3-mode case serves 2-mode groups too)
+    init = tuple(base.initial_modal[:n_m]) if base.initial_modal is not None and len(base.initial_modal) >= n_m \
+        else None
+    vel = tuple(base.initial_modal_velocity[:n_m]) if init is not None and base.initial_modal_velocity else None
     case = dataclasses.replace(base, name="+".join(row.actuators), actuators=row.actuators, modes=n_m,
                                initial_modal=init, initial_modal_velocity=vel,
                                initial_displacement=None if init is not None else base.initial_displacement)

@@ -58,8 +58,11 @@ def pareto_figure(g, top_labels: int = 10):
         ax.annotate(f"{r.rank}: {' '.join(r.actuators)}", (r.lam or 1.0, r.kappa), fontsize=7,
                     xytext=(4, 3), textcoords="offset points")
     ax.axvline(1.0, c="k", lw=0.6, ls=":")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    if g.pareto or (g.sample is not None and len(g.sample.sets)):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "every set is degenerate", ha="center", transform=ax.transAxes)
     ax.set_xlabel("rate parameter λ (ideal 1)")
     ax.set_ylabel("effort parameter κ (small is good)")
     ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: λ vs κ")
