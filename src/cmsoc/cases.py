@@ -516,9 +516,14 @@ def maneuver_case(study: Study, case: Case | None = None, horizon: float | None 
         if not feasible:
             diag.append(f"infeasible: no maneuver within the limits reaches rest at t_f = {horizon:g} s ({sol.status})")
         if f_max is not None or limits:
-            shortest, _ = mv.shortest_horizon(problem, x0, 0.05 * horizon, horizon if feasible else 2 * horizon,
-                                              intervals=intervals, force_limit=f_max, output_rows=lim_rows,
-                                              output_limits=lim_vals)
+            try:
+                shortest, _ = mv.shortest_horizon(problem, x0, 0.05 * horizon, horizon if feasible else 2 * horizon,
+                                                  intervals=intervals, force_limit=f_max, output_rows=lim_rows,
+                                                  output_limits=lim_vals)
+                if shortest <= 0.05 * horizon * (1 + 1e-9):
+                    diag.append(f"the limits do not bind down to t_f = {shortest:.4g} s (the search's lower end)")
+            except ValueError as err:
+                diag.append(f"shortest feasible horizon not found: {err}")
         elif exact is not None:
             agreement["exact"] = _agreement(exact, sol, intervals)
     if feasible and sol is not None:

@@ -204,6 +204,11 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     _emit(payload, as_json, "\n".join(lines))
 
 
+def _extreme(values, pick):
+    values = [v for v in values if v is not None]
+    return pick(values) if values else None
+
+
 def _num(v) -> str:
     return "-" if v is None else f"{v:.4g}"
 
@@ -259,8 +264,10 @@ def _search_json(result) -> dict:
     single = len(groups) == 1
     return {"title": result.title, "candidates": result.candidates_kind, "n_candidates": result.n_candidates,
             "n_evaluated": result.n_evaluated, "method": result.method, "pareto": pareto, "top": top,
-            "kappa_bound": groups[0]["kappa_bound"] if single else {g.key: g.bound.kappa_bound for g in result.groups},
-            "gap": groups[0]["gap"] if single else {g.key: g.gap for g in result.groups},
+            # one (n_m, n_a) group: its bound and gap; several: the smallest bound (valid for every set
+            # searched) and the largest gap, each group's own in groups[]
+            "kappa_bound": groups[0]["kappa_bound"] if single else _extreme([g.bound.kappa_bound for g in result.groups], min),
+            "gap": groups[0]["gap"] if single else _extreme([g.gap for g in result.groups], max),
             "degenerate": sum(g["degenerate"] for g in groups),
             "cases": [c for g in groups for c in g["cases"]], "groups": groups,
             "diagnostic": (f"groups not formed (n_a > n_m): {'; '.join(result.skipped)}" if result.skipped else None)}
@@ -330,7 +337,7 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     if horizon is not None and not horizon > 0:
         raise InputError("--horizon", f"must be positive, got {horizon}", file=config.name)
     r = maneuver_case(study, study.case(case) if case else None, horizon, method, sweep=plots is not None)
-    if plots is not None and r.feasible:
+    if plots is not None and r.feasible and r.solution is not None:
         figs = maneuver_figures(r)
         for key, fig in figs.items():
             save_figure(fig, plots / f"{r.name}_{key}")
@@ -346,9 +353,11 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     if r.peak_forces is not None:
         lines.append("  peak |F|: " + ", ".join(f"{a} = {v:.4g} N" for a, v in zip(r.actuators, r.peak_forces)) +
                      f"   J = {r.cost:.6g}")
-        lines.append("  max |output|: " + ", ".join(f"{o} = {v:.4g}" for o, v in zip(r.outputs, r.max_abs_outputs)))
+        if len(r.outputs):
+            lines.append("  max |output|: " + ", ".join(f"{o} = {v:.4g}" for o, v in zip(r.outputs, r.max_abs_outputs)))
     for k, a in (r.agreement or {}).items():
-        lines.append(f"  vs {k} ({a['intervals']} intervals): peak force {a['peak_force_rel']:.1e}, cost {_num(a['cost_rel'])} (relative)")
+        cost_rel = "-" if a["cost_rel"] is None else f"{a['cost_rel']:.1e}"
+        lines.append(f"  vs {k} ({a['intervals']} intervals): peak force {a['peak_force_rel']:.1e}, cost {cost_rel} (relative)")
     if r.shortest_horizon is not None:
         lines.append(f"  shortest feasible t_f for the limits: {r.shortest_horizon:.4g} s")
     if r.diagnostic:

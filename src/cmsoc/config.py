@@ -552,6 +552,8 @@ def _check_maneuver(m: dict, model) -> None:
         check(m["nodes"], "posint", "maneuver.nodes")
     if "output_limits" in m:
         lim = check(m["output_limits"], "table", "maneuver.output_limits")
+        if lim and not isinstance(model, FEModel):
+            raise InputError("maneuver.output_limits", f"an {model.kind} model has no DOFs to bound")
         for ref, v in lim.items():
             check(v, "positive", f"maneuver.output_limits.{ref}")
             if isinstance(model, FEModel):

@@ -16,7 +16,8 @@ with minimum ½∫₀^{t_f}(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt, U = B̂F_a (
   (Opti stack, IPOPT): Legendre–Gauss collocation of degree d on N intervals.
 * :func:`qp_maneuver` — the same problem on a time grid with |F_a| ≤ F_max and bounds
   on output DOFs, as a convex QP (cvxpy + Clarabel); piecewise-linear control and the
-  exact first-order-hold discretisation, so the limits hold between grid points too.
+  exact first-order-hold discretisation, so the force limit holds between grid points
+  too (the output bounds are imposed at the grid points).
 * :func:`shortest_horizon` — bisection on t_f for the smallest feasible horizon.
 """
 
@@ -283,8 +284,12 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
     if Lq is not None:
         terms.append(cp.sum_squares(cp.multiply(np.sqrt(w)[:, None], X @ Lq.T)))
     prob = cp.Problem(cp.Minimize(0.5 * sum(terms)), cons)
-    prob.solve(solver=cp.CLARABEL)
     times = np.linspace(0, horizon, intervals + 1)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as err:       # numerical failure (e.g. a tiny horizon): no certificate either way
+        return ManeuverSolution("qp", horizon, times, np.full((intervals + 1, 2 * n), np.nan),
+                                np.full((intervals + 1, n_a), np.nan), float("nan"), status=f"solver_error: {err}")
     if prob.status not in ("optimal", "optimal_inaccurate"):
         return ManeuverSolution("qp", horizon, times, np.full((intervals + 1, 2 * n), np.nan),
                                 np.full((intervals + 1, n_a), np.nan), float("nan"), status=prob.status)
@@ -294,8 +299,15 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
 
 def shortest_horizon(problem: ModalProblem, x0: np.ndarray, t_lo: float, t_hi: float, rtol: float = 1e-3,
                      **limits) -> tuple[float, ManeuverSolution]:
-    """Smallest feasible t_f in [t_lo, t_hi] for the limits (bisection on QP feasibility)."""
+    """Smallest feasible t_f in [t_lo, t_hi] for the limits (bisection on QP feasibility).
+
+    A horizon where the solver fails numerically counts as not feasible (nothing is
+    certified there).  If t_lo itself is feasible it is returned: the limits do not bind.
+    """
     feasible = lambda T: qp_maneuver(problem, x0, T, **limits)
+    lo = feasible(t_lo)
+    if lo.status in ("optimal", "optimal_inaccurate"):
+        return t_lo, lo
     hi = feasible(t_hi)
     grow = 0
     while hi.status not in ("optimal", "optimal_inaccurate"):

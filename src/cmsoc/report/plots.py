@@ -110,7 +110,8 @@ def maneuver_figures(mc):
     if mc.sweep:
         fig, ax = plt.subplots(figsize=(6, 4.5))
         T = np.array(mc.sweep["horizons"])
-        ax.loglog(T, mc.sweep["peak_force"], "o-", label=f"peak force (slope {mc.sweep['slope_force']:.2f})")
+        k = mc.sweep["slope_force"]
+        ax.loglog(T, mc.sweep["peak_force"], "o-", label="peak force" + (f" (slope {k:.2f})" if k is not None else ""))
         for name, y, k in zip(mc.outputs, mc.sweep["max_outputs"], mc.sweep["slope_outputs"]):
             if k is not None:
                 ax.loglog(T, y, "s--", label=f"max |{name}| (slope {k:.2f})")
