@@ -164,3 +164,13 @@ def test_maneuver_cli_json(capsys):
         assert key in out
     assert out["horizon"] == 4.0 and out["method"] == "exact"
     assert out["max_abs_outputs"]["Ltheta"] == pytest.approx(0.283, abs=1e-3)
+
+
+def test_non_binding_force_limit(tmp_path):
+    """A limit that never binds: the QP is feasible and the shortest horizon search says so."""
+    from cmsoc.config import load_study
+    from conftest import CONFIGS
+    p = tmp_path / "g.toml"
+    p.write_text((CONFIGS / "gantry.toml").read_text().replace("force_limit = 2.0", "force_limit = 1000.0"))
+    r = maneuver_case(load_study(p), method="qp")
+    assert r.feasible and r.shortest_horizon is not None and r.shortest_horizon < 4.0

@@ -23,6 +23,7 @@ with minimum ½∫₀^{t_f}(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt, U = B̂F_a (
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -286,7 +287,9 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
     prob = cp.Problem(cp.Minimize(0.5 * sum(terms)), cons)
     times = np.linspace(0, horizon, intervals + 1)
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():       # "may be inaccurate" is reported through the status instead
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError as err:       # numerical failure (e.g. a tiny horizon): no certificate either way
         return ManeuverSolution("qp", horizon, times, np.full((intervals + 1, 2 * n), np.nan),
                                 np.full((intervals + 1, n_a), np.nan), float("nan"), status=f"solver_error: {err}")
