@@ -714,3 +714,8 @@ def test_bad_verification_settings(tmp_path, capsys, block, field):
 def test_verify_modes_zero_option(tmp_path, capsys):
     code, out, err = run_cli(capsys, "verify", write_config(tmp_path, FRAME), "--case", "verify2", "--modes", "0")
     assert_bad_input(code, out, err, NAME, "--modes")
+
+
+def test_verify_dt_longer_than_duration(tmp_path, capsys):
+    code, out, err = run_cli(capsys, "verify", write_config(tmp_path, FRAME), "--case", "verify2", "--dt", "1")
+    assert_bad_input(code, out, err, NAME, "--dt")

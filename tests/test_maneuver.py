@@ -174,3 +174,17 @@ def test_non_binding_force_limit(tmp_path):
     p.write_text((CONFIGS / "gantry.toml").read_text().replace("force_limit = 2.0", "force_limit = 1000.0"))
     r = maneuver_case(load_study(p), method="qp")
     assert r.feasible and r.shortest_horizon is not None and r.shortest_horizon < 4.0
+
+
+def test_long_horizon_with_an_unweighted_mode(case_a):
+    """Qd = [1, 0] leaves the pendulum mode's roots ±iω on the imaginary axis while the trolley's are
+    hyperbolic: plain shooting through e^{Ht_f} blows up by t_f ≈ 80 s.  The stable/centre/anti-stable
+    split keeps the solution exact; the cost settles as t_f grows."""
+    p, x0, _ = case_a
+    p2 = dataclasses.replace(p, Qd=np.array([1.0, 0.0]))
+    sols = [mv.exact_maneuver(p2, x0, T) for T in (40.0, 120.0, 200.0)]
+    for s in sols:
+        assert s.info["terminal_error"] < 1e-10
+        assert mv.peak_abs_exact(s)[0] < 10.0
+    assert sols[1].cost == pytest.approx(sols[2].cost, rel=1e-3)
+    assert sols[0].cost > sols[1].cost > sols[2].cost > 0

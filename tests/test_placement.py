@@ -186,3 +186,15 @@ def test_negligible_candidate_is_degenerate_like_structural_stage():
     s = Scorer(b, 2)(np.array([[0, 2], [0, 1]]))
     assert s.degenerate[0] and not s.degenerate[1]
     assert structural_stage(b[[0, 2]].T).effort_parameter is None
+
+
+def test_optimiser_on_a_tiny_problem_enumerates():
+    b = np.array([[1.0, 0.5, 0.2], [0.3, -0.7, 0.9]])
+    t = local_search(Scorer(b, 2), Tally(top_k=3))
+    assert t.n_evaluated == 1 and len(t.top.sets) == 1
+
+
+def test_optimiser_counts_distinct_sets(frame):
+    c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
+    t = local_search(Scorer(c.participation, 2), Tally(top_k=1), seed=1, sample=2000)
+    assert t.n_evaluated <= comb(len(c), 2)

@@ -277,6 +277,9 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
                          f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, got {n_v!r}", file=fname)
     dt = dt or settings.get("dt", 1e-4)
     t_end = t_end or settings.get("t_end") or case.control.get("t_end") or 0.4
+    if t_end < 10 * dt:
+        raise InputError("--dt", f"the time step {dt:g} s leaves fewer than 10 steps in t_end = {t_end:g} s",
+                         file=fname)
     load_step = load_step if load_step is not None else settings.get("load_step")
     alpha = hht_alpha if hht_alpha is not None else settings.get("hht_alpha", 0.0)
     source = "verification.outputs" if settings.get("outputs") and not outputs else "control.outputs"
@@ -307,7 +310,7 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
     empty = np.zeros((0, len(outputs)))
     if cc.law is None:
         return VerificationCase(case.name, method, n_v, outputs, np.zeros(0), empty, empty, None, None, None, (),
-                                None, None, cc, tuple(diag + [cc.diagnostic or "no control-stage solution"]))
+                                None, None, cc, tuple(diag or ["no control-stage solution"]))
     modes_v = study.modes if study.modes.count >= n_v else study.compute_modes(n_v)
     phi_v = modes_v.shapes[:, :n_v]
     omega_v = modes_v.omega[:n_v]
@@ -354,7 +357,8 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
     residual = tuple(vf.residual_amplitudes(final, omega_v, n_m))
 
     loop, loop_full = _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag)
-    return VerificationCase(case.name, method, n_v, outputs, times, control_resp, response, passive,
+    n_model = n_v if method == "modal" else model.n_dof       # Newmark integrates every DOF
+    return VerificationCase(case.name, method, n_model, outputs, times, control_resp, response, passive,
                             float(err.max()), float(err.max() / peak) if peak > 0 else None, residual,
                             loop, loop_full, cc, tuple(diag))
 
@@ -451,6 +455,7 @@ class ManeuverCase:
     shortest_horizon: float | None = None
     sweep: dict | None = None
     diagnostics: tuple[str, ...] = ()
+    solution_problem: object = None       # the ModalProblem solved
 
     @property
     def diagnostic(self) -> str | None:
@@ -492,18 +497,28 @@ def maneuver_case(study: Study, case: Case | None = None, horizon: float | None 
         lim_vals = np.array([float(v) for v in limits.values()])
     try:
         exact = mv.exact_maneuver(problem, x0, horizon)
+        if exact.info["terminal_error"] > 1e-8:
+            diag.append(f"the exact solution misses rest at t_f by {exact.info['terminal_error']:.1e} (relative): "
+                        "badly conditioned horizon, results inaccurate")
     except (np.linalg.LinAlgError, ValueError) as err:
         exact = None
         diag.append(f"exact solution failed: {err}")
+    if method != "qp" and (f_max is not None or limits):
+        diag.append("force_limit and output_limits apply to --method qp only")
     w_max = float(problem.omega.max()) if problem.n_modes else 1.0
     intervals = int(settings.get("nodes") or max(100, np.ceil(20 * horizon * w_max / (2 * np.pi))))
+    check_intervals = min(intervals, 400)      # the collocation cross-check stays affordable
     agreement: dict = {}
     feasible, shortest = True, None
     if method == "exact":
         sol = exact
         try:
-            co = mv.collocation_maneuver(problem, x0, horizon, intervals)
-            agreement["collocation"] = _agreement(exact, co, intervals)
+            co = mv.collocation_maneuver(problem, x0, horizon, check_intervals)
+            agreement["collocation"] = _agreement(exact, co, check_intervals)
+            if agreement["collocation"]["peak_force_rel"] > 1e-3:
+                diag.append(f"collocation check on {check_intervals} intervals differs by "
+                            f"{agreement['collocation']['peak_force_rel']:.1e} in peak force (mesh too coarse "
+                            "for the horizon; --method collocation with [maneuver] nodes refines it)")
         except Exception as err:          # the check is optional; report, do not fail
             diag.append(f"collocation check failed: {type(err).__name__}: {err}")
     elif method == "collocation":
@@ -517,10 +532,10 @@ def maneuver_case(study: Study, case: Case | None = None, horizon: float | None 
             diag.append(f"infeasible: no maneuver within the limits reaches rest at t_f = {horizon:g} s ({sol.status})")
         if f_max is not None or limits:
             try:
-                shortest, _ = mv.shortest_horizon(problem, x0, 0.05 * horizon, horizon if feasible else 2 * horizon,
+                shortest, _ = mv.shortest_horizon(problem, x0, 0.01 * horizon, horizon if feasible else 2 * horizon,
                                                   intervals=intervals, force_limit=f_max, output_rows=lim_rows,
                                                   output_limits=lim_vals)
-                if shortest <= 0.05 * horizon * (1 + 1e-9):
+                if shortest <= 0.01 * horizon * (1 + 1e-9):
                     diag.append(f"the limits do not bind down to t_f = {shortest:.4g} s (the search's lower end)")
             except ValueError as err:
                 diag.append(f"shortest feasible horizon not found: {err}")
@@ -535,7 +550,7 @@ def maneuver_case(study: Study, case: Case | None = None, horizon: float | None 
         peaks = outs = cost = None
     sweep_data = _sweep(problem, x0, horizon, rows) if sweep and exact is not None else None
     return ManeuverCase(case.name, horizon, method, sol, exact, tuple(names), rows, acts, peaks, outs, cost,
-                        agreement, feasible, shortest, sweep_data, tuple(diag))
+                        agreement, feasible, shortest, sweep_data, tuple(diag), problem)
 
 
 def _agreement(exact, other, intervals) -> dict:

@@ -348,6 +348,7 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
            "max_abs_outputs": dict(zip(r.outputs, r.max_abs_outputs)) if r.max_abs_outputs is not None else None,
            "agreement": r.agreement or None, "shortest_horizon": r.shortest_horizon,
            "exact_route": r.exact.info.get("route") if r.exact is not None else None,
+           "closed_form": _closed_form_json(r),
            "sweep": r.sweep, "diagnostic": r.diagnostic}
     lines = [f"{r.name}: {r.method} maneuver to rest at t_f = {r.horizon:g} s" + ("" if r.feasible else ": INFEASIBLE")]
     if r.peak_forces is not None:
@@ -365,11 +366,23 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     _emit(out, as_json, "\n".join(lines))
 
 
+def _closed_form_json(r):
+    """Coefficients of the outputs and forces in the basis of (4.17) (exact method only)."""
+    if r.exact is None or r.method != "exact":
+        return None
+    from .maneuver import closed_form_basis
+    labels, coef, resid = closed_form_basis(r.exact, r.solution_problem, r.output_rows)
+    names = list(r.outputs) + list(r.actuators)
+    return {"basis": labels, "coefficients": {n: c for n, c in zip(names, coef)}, "fit_residual": resid}
+
+
 def _loop_json(loop):
     if loop is None:
         return None
     weak = loop.least_damped_residual
+    lam = loop.eigenvalues[loop.eigenvalues.imag >= 0]
     return {"stable": loop.stable, "marginal": loop.marginal, "max_real_part": loop.max_real_part,
+            "eigenvalues": [{"alpha": float(-z.real), "beta": float(abs(z.imag))} for z in sorted(lam, key=abs)],
             "least_damped_residual": ({"mode": weak[0], "alpha": weak[1], "beta": weak[2]} if weak else None)}
 
 

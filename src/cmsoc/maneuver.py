@@ -7,8 +7,11 @@ with minimum ½∫₀^{t_f}(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt, U = B̂F_a (
   anti-stable invariant manifolds, z(t) = [I; P₊] e^{A₊t} a + [I; P₋] e^{A₋(t−t_f)} b,
   with P₊ the stabilising and P₋ the anti-stabilising Riccati solutions: both
   exponentials decay, so long horizons stay well conditioned.  Otherwise (rigid-body
-  modes, Q = 0: the gantry's roots 0⁴, ±iω₂²) shooting through e^{H t_f} — there
-  is then no exponential growth to fear.  The cost is J = ½ x0ᵀp(0).
+  modes, Q = 0, unweighted modes: the gantry's roots 0⁴, ±iω₂²) H is split into its
+  stable, centre and anti-stable parts by an ordered Schur form and Sylvester
+  equations; each hyperbolic part is propagated from the end where it decays and
+  only the centre part (polynomial growth at most) across the horizon.  The cost
+  is J = ½ x0ᵀp(0); the terminal error ‖x(t_f)‖/‖x0‖ is reported.
 * :func:`closed_form_basis` — the coefficients of the solution in the
   polynomial–trigonometric basis of (4.17) (t^j e^{rt} for each root r of
   multiplicity > j), fitted to the exact solution and checked by its residual.
@@ -79,17 +82,28 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
             xb = np.einsum("tij,j->ti", la.expm((t - T)[:, None, None] * Am[None]), b)
             return xa + xb, xa @ Pp.T + xb @ Pm.T
     else:
-        E = la.expm(H * T)
-        E11, E12 = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
-        info["condition"] = float(np.linalg.cond(E12))
-        p0 = -la.solve(E12, E11 @ x0)
-        z0 = np.concatenate([x0, p0])
-        info["route"] = "shooting through exp(H t_f)"
+        # roots on the imaginary axis (rigid modes, unweighted modes): split H into its stable,
+        # centre and anti-stable parts (ordered Schur + Sylvester block-diagonalisation) and
+        # propagate each part from the end where it decays; only the centre part, which grows
+        # at most polynomially, is propagated across the whole horizon
+        V, blocks = _block_diagonal(H, tol=1e-8 * scale)
+        (Vs, Ss), (Vc, Sc), (Vu, Su) = blocks
+        ks, kc = Ss.shape[0], Sc.shape[0]
+        top = 2 * n
+        Es, Ec, Eu = la.expm(Ss * T), la.expm(Sc * T), la.expm(-Su * T)
+        M0 = np.hstack([Vs[:top], Vc[:top], Vu[:top] @ Eu])          # x(0)
+        MT = np.hstack([Vs[:top] @ Es, Vc[:top] @ Ec, Vu[:top]])       # x(T)
+        coef = la.solve(np.vstack([M0, MT]), np.concatenate([x0, np.zeros(top)]).astype(complex))
+        cs, cc, cu = coef[:ks], coef[ks:ks + kc], coef[ks + kc:]
+        info["route"] = "stable/centre/anti-stable split (ordered Schur)"
+        info["condition"] = float(np.linalg.cond(np.vstack([M0, MT])))
 
         def z(t):
             t = np.atleast_1d(np.asarray(t, float))
-            zz = np.einsum("tij,j->ti", la.expm(t[:, None, None] * H[None]), z0)
-            return zz[:, :2 * n], zz[:, 2 * n:]
+            zz = (np.einsum("tij,j->ti", la.expm(t[:, None, None] * Ss[None]), cs) @ Vs.T
+                  + np.einsum("tij,j->ti", la.expm(t[:, None, None] * Sc[None]), cc) @ Vc.T
+                  + np.einsum("tij,j->ti", la.expm((t - T)[:, None, None] * Su[None]), cu) @ Vu.T).real
+            return zz[:, :top], zz[:, top:]
 
     def evaluate(t):
         x, p = z(t)
@@ -101,6 +115,34 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
     times = np.linspace(0.0, T, n_points)
     xs, fs = evaluate(times)
     return ManeuverSolution("exact", T, times, xs, fs, float(0.5 * x0 @ p_start), info=info, evaluate=evaluate)
+
+
+def _block_diagonal(H: np.ndarray, tol: float):
+    """H = V diag(S_s, S_c, S_u) V⁻¹ with Re λ(S_s) < −tol, |Re λ(S_c)| ≤ tol, Re λ(S_u) > tol.
+
+    Complex Schur form ordered twice, then the off-diagonal couplings removed by
+    Sylvester equations (the three spectra are disjoint).  Returns V split by block.
+    """
+    T1, Z1, ks = la.schur(H.astype(complex), output="complex", sort=lambda z: z.real < -tol)
+    T22 = T1[ks:, ks:]
+    T2, Z2, kc = la.schur(T22, output="complex", sort=lambda z: abs(z.real) <= tol)
+    Q = np.eye(H.shape[0], dtype=complex)
+    Q[ks:, ks:] = Z2
+    Z = Z1 @ Q
+    Tm = Q.conj().T @ T1 @ Q
+    idx = [slice(0, ks), slice(ks, ks + kc), slice(ks + kc, H.shape[0])]
+    W = np.eye(H.shape[0], dtype=complex)           # Tm W = W diag(blocks)
+    A, C, U = (Tm[i, i] for i in idx)
+    # decouple [[A, B12, B13], [0, C, B23], [0, 0, U]] by W = [[I, X12, X13], [0, I, X23], [0, 0, I]]:
+    # A X12 − X12 C = −B12, C X23 − X23 U = −B23, A X13 − X13 U = −(B13 + B12 X23)
+    ku = U.shape[0]
+    X12 = la.solve_sylvester(A, -C, -Tm[idx[0], idx[1]]) if ks and kc else np.zeros((ks, kc), complex)
+    X23 = la.solve_sylvester(C, -U, -Tm[idx[1], idx[2]]) if kc and ku else np.zeros((kc, ku), complex)
+    X13 = (la.solve_sylvester(A, -U, -(Tm[idx[0], idx[2]] + Tm[idx[0], idx[1]] @ X23)) if ks and ku
+           else np.zeros((ks, ku), complex))
+    W[idx[0], idx[1]], W[idx[1], idx[2]], W[idx[0], idx[2]] = X12, X23, X13
+    V = Z @ W
+    return V, [(V[:, i], Tm[i, i]) for i in idx]
 
 
 def peak_abs_exact(sol: ManeuverSolution, rows: np.ndarray | None = None, n_grid: int = 4001):
@@ -218,7 +260,7 @@ def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, 
         opti.subject_to(Xk[:, k + 1] == pts @ Dend)
     opti.minimize(J)
     opti.solver("ipopt", {"print_time": 0}, {"print_level": 0, "sb": "yes", "tol": 1e-12,
-                                             "acceptable_tol": 1e-10, "max_iter": 100})
+                                             "acceptable_tol": 1e-10, "max_iter": 500})
     sol = opti.solve()
     # dense evaluation: the control is the degree-(d−1) interpolant of the collocation values
     fine = np.linspace(0.0, 1.0, 41)
@@ -308,10 +350,26 @@ def shortest_horizon(problem: ModalProblem, x0: np.ndarray, t_lo: float, t_hi: f
     certified there).  If t_lo itself is feasible it is returned: the limits do not bind.
     """
     feasible = lambda T: qp_maneuver(problem, x0, T, **limits)
-    lo = feasible(t_lo)
-    if lo.status in ("optimal", "optimal_inaccurate"):
-        return t_lo, lo
+    ok = lambda sol: sol.status in ("optimal", "optimal_inaccurate")
     hi = feasible(t_hi)
+    if ok(hi):
+        # bracket from below: halve until infeasible (or the limits do not bind at all)
+        lo_t = t_hi
+        for _ in range(8):
+            lo_t /= 2
+            if lo_t < t_lo:
+                break
+            lo_sol = feasible(lo_t)
+            if not ok(lo_sol):
+                t_lo = lo_t
+                break
+            t_hi, hi = lo_t, lo_sol
+        else:
+            return t_hi, hi
+        if lo_t < t_lo:
+            lo_sol = feasible(t_lo)
+            if ok(lo_sol):
+                return t_lo, lo_sol
     grow = 0
     while hi.status not in ("optimal", "optimal_inaccurate"):
         t_lo, t_hi = t_hi, 2 * t_hi

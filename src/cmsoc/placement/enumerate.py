@@ -128,7 +128,7 @@ class Tally:
     best_kappa: Scores | None = None
 
     def add(self, s: Scores) -> None:
-        self.merge(summarise(s, self.top_k, max(1, self.sample_size // 50), self.seed + self.n_evaluated))
+        self.merge(summarise(s, self.top_k, self.sample_size, self.seed + self.n_evaluated))
 
     def merge(self, c: ChunkSummary) -> None:
         self.n_evaluated += c.n
@@ -202,7 +202,7 @@ def exhaustive(scorer: Scorer, tally: Tally, chunk: int = 1 << 20,
             keep = canonical(sets, mirror)
             skipped = int(len(sets) - keep.sum())
             sets = sets[keep]
-        return skipped, summarise(scorer(sets), tally.top_k, max(1, tally.sample_size // 50), tally.seed + i)
+        return skipped, summarise(scorer(sets), tally.top_k, tally.sample_size, tally.seed + i)
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         pending = []

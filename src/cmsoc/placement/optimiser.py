@@ -19,9 +19,27 @@ from .scoring import Scorer
 
 def local_search(scorer: Scorer, tally: Tally, seed: int = 0, restarts: int = 16, sample: int = 20000,
                  max_steps: int = 200, mirror: np.ndarray | None = None) -> Tally:
+    """Multi-start steepest swap descent; every distinct set is scored (and counted) once."""
+    from math import comb
+
+    from .enumerate import exhaustive
     rng = np.random.default_rng(seed)
     n, k = scorer.n_cand, scorer.n_a
-    pool = np.sort(np.array([rng.choice(n, size=k, replace=False) for _ in range(sample)]), axis=1)
+    if comb(n, k) <= sample:               # small enough: the optimiser would only repeat itself
+        return exhaustive(scorer, tally, mirror=mirror)
+    seen: set[bytes] = set()
+
+    def fresh(sets: np.ndarray) -> np.ndarray:
+        keep = []
+        for i, row in enumerate(sets):
+            key = row.tobytes()
+            if key not in seen:
+                seen.add(key)
+                keep.append(i)
+        return sets[keep]
+
+    pool = fresh(np.unique(np.sort(np.array([rng.choice(n, size=k, replace=False) for _ in range(sample)]),
+                                   axis=1), axis=0))
     s = scorer(pool)
     tally.add(s)
     good = np.argsort(s.score)[: restarts // 2]
@@ -34,8 +52,12 @@ def local_search(scorer: Scorer, tally: Tally, seed: int = 0, restarts: int = 16
             if mirror is not None:
                 from .candidates import canonical
                 cand = cand[canonical(cand, mirror)]
+            if not len(cand):
+                break
             sc = scorer(cand)
-            tally.add(sc)
+            new = fresh(cand)                      # the tally counts each set once
+            if len(new):
+                tally.add(scorer(new))
             j = int(np.argmin(sc.score))
             if not sc.score[j] < current_score:
                 break

@@ -46,7 +46,7 @@ def ranking_table(result) -> pd.DataFrame:
     return table
 
 
-def pareto_figure(g, top_labels: int = 10):
+def pareto_figure(g, top_labels: int = 5):
     fig, ax = plt.subplots(figsize=(7, 5))
     if g.sample is not None and len(g.sample.sets):
         lam = g.sample.lam if g.n_modes > g.n_actuators else np.ones_like(g.sample.lam)
@@ -55,8 +55,9 @@ def pareto_figure(g, top_labels: int = 10):
     ax.plot([r.lam or 1.0 for r in front], [r.kappa for r in front], "o-", c="C3", ms=4, label="Pareto front")
     for r in g.top[:top_labels]:
         ax.plot(r.lam or 1.0, r.kappa, "s", c="C0", ms=5)
+    for i, r in enumerate(g.top[:top_labels]):
         ax.annotate(f"{r.rank}: {' '.join(r.actuators)}", (r.lam or 1.0, r.kappa), fontsize=7,
-                    xytext=(4, 3), textcoords="offset points")
+                    xytext=(6, 4 + 9 * i), textcoords="offset points", arrowprops={"arrowstyle": "-", "lw": 0.4})
     ax.axvline(1.0, c="k", lw=0.6, ls=":")
     if g.pareto or (g.sample is not None and len(g.sample.sets)):
         ax.set_xscale("log")
