@@ -25,6 +25,7 @@ N = 300
 def rate_scoring(b, n_a, n_sets=2_000_000):
     scorer = Scorer(b, n_a)
     sets = next(combination_chunks(len(b), n_a, n_sets))
+    sets = np.tile(sets, (int(np.ceil(n_sets / len(sets))), 1))[:n_sets]   # n_a = 1, 2 have fewer sets
     t0 = time.perf_counter()
     scorer(sets)
     return len(sets) / (time.perf_counter() - t0)

@@ -94,7 +94,7 @@ def run(out=None):
     doc.text("Cases 1 and 2 give identical motion (fully actuated: the poles depend on ω and the weights only) "
              "with forces an order of magnitude larger for D and E (κ), case 4 attenuates mode 2 slowly "
              "(B on its neutral axis), as §6.3 describes.")
-    for name in ("case1", "case3", "case4", "case5", "case6"):
+    for name in ("case1", "case2", "case3", "case4", "case5", "case6", "case7"):
         r = results[name]
         t = np.linspace(0, 0.4, 2000)
         names, rows_ = output_matrix(study, study.case(name))
@@ -141,6 +141,13 @@ def run(out=None):
              "(κ) differ; in our bracing the diagonals' senses make the two base chords unequal, and chord C "
              "carries more of modes 1 and 2 than A (Table 6-2 above), so C with B needs slightly smaller forces. "
              "In the thesis' mast A and C are near mirror images and A, B is as good as C, B.")
+    g32 = next(g for g in result.groups if (g.n_modes, g.n_actuators) == (3, 2))
+    ab3 = next((r for name, r in g32.reference if set(r.actuators) == {"A", "B"}), None)
+    doc.text(f"With three modes and two actuators (case 6) the search again puts {' and '.join(g32.top[0].actuators)} "
+             f"first (λ = {g32.top[0].lam:.3g}, κ = {g32.top[0].kappa:.4g}); A, B (case 6: λ = {ab3.lam:.3g}, "
+             f"κ = {ab3.kappa:.4g}) is rank {ab3.rank if ab3 and ab3.rank else '> ' + str(len(g32.top))}. The ranking "
+             "score |ln λ| + ln κ weighs the two; the top sets' control-stage t_ef and forces are in the search "
+             "report (reports/mast/).")
     doc.figure("pareto_nm3_na1", pareto_figure(next(g for g in result.groups
                                                      if (g.n_modes, g.n_actuators) == (3, 1))),
                "λ vs κ, one actuator, three modes")
