@@ -4,9 +4,6 @@ for an ss_beam, λ and κ against x/L (Figure 3-3).  All files are written atomi
 
 from __future__ import annotations
 
-import base64
-import html
-import io
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .files import atomic_write_bytes, atomic_write_text  # noqa: E402
+from .files import atomic_write_text  # noqa: E402
 
 
 def ranking_table(result) -> pd.DataFrame:
@@ -94,30 +91,39 @@ def beam_figure(result, g):
     return fig
 
 
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return buf.getvalue()
-
-
 def write_search_report(result, out: Path) -> list[Path]:
+    """ranking.csv, report.md, report.html and the figures (pareto.png, ...) in ``out``."""
+    from .document import Document
+
     out = Path(out)
     table = ranking_table(result)
-    figures = {}
+    doc = Document(f"Placement search: {result.title or 'untitled'}")
+    doc.text(f"{result.n_candidates} candidates ({result.candidates_kind}), {result.n_evaluated:,} sets evaluated. "
+             "Ranking score s = |ln λ| + ln κ (small is good; the order does not depend on force units).")
+    if result.skipped:
+        doc.text(f"Groups not formed (n_a > n_m): {'; '.join(result.skipped)}.")
     for g in result.groups:
-        name = "pareto.png" if len(result.groups) == 1 else f"pareto_{g.key}.png"
-        figures[name] = _png(pareto_figure(g))
+        lines = _group_summary(g)
+        doc.heading(lines[0][3:])
+        for line in lines[2:]:
+            doc.text(line[2:])
+    doc.heading("Ranking")
+    doc.table(list(table.columns), [[None if _missing(v) else v for v in row] for row in table.itertuples(index=False)])
+    for g in result.groups:
+        doc.figure("pareto" if len(result.groups) == 1 else f"pareto_{g.key}", pareto_figure(g),
+                   f"λ vs κ, n_m = {g.n_modes}, n_a = {g.n_actuators}")
         if result.candidates_kind == "positions" and g.n_actuators == 1:
-            figures["beam_lambda_kappa.png" if len(result.groups) == 1 else f"beam_{g.key}.png"] = \
-                _png(beam_figure(result, g))
+            doc.figure("beam_lambda_kappa" if len(result.groups) == 1 else f"beam_{g.key}", beam_figure(result, g),
+                       "λ and κ against x/L (cf. Figure 3-3)")
     written = [atomic_write_text(out / "ranking.csv", table.to_csv(index=False))]
-    for name, data in figures.items():
-        written.append(atomic_write_bytes(out / name, data))
-    md = _markdown(result, table, list(figures))
-    written.append(atomic_write_text(out / "report.md", md))
-    written.append(atomic_write_text(out / "report.html", _html(result, table, figures)))
-    return written
+    return written + doc.write(out)
+
+
+def _missing(v) -> bool:
+    try:
+        return bool(pd.isna(v))
+    except (TypeError, ValueError):
+        return False
 
 
 def _fmt(v, spec=".4g"):
@@ -130,48 +136,10 @@ def _group_summary(g) -> list[str]:
              f"{g.n_degenerate:,} degenerate (dependent actuators, a mode not seen, λ or κ undefined)",
              f"- κ lower bound (convex relaxation, cvxpy/Clarabel): {_fmt(g.bound.kappa_bound)} ({g.bound.status}); "
              f"best κ found {_fmt(g.best_kappa.kappa if g.best_kappa else None)} "
-             f"({' '.join(g.best_kappa.actuators) if g.best_kappa else '–'}), gap {_fmt(g.gap, '.2%')}"]
+             f"({' '.join(g.best_kappa.actuators) if g.best_kappa else '–'}), gap {_fmt(g.gap, '.2%')}."]
     if g.rank_correlation:
         lines.append("- Spearman rank correlation over the top sets: " +
-                     ", ".join(f"{k.replace('_', ' ')} {_fmt(v, '.2f')}" for k, v in g.rank_correlation.items()))
+                     ", ".join(f"{k.replace('_', ' ')} {_fmt(v, '.2f')}" for k, v in g.rank_correlation.items()) + ".")
     if g.degenerate_examples:
-        lines.append("- degenerate examples: " + "; ".join(" ".join(s) for s in g.degenerate_examples[:5]))
+        lines.append("- degenerate examples: " + "; ".join(" ".join(s) for s in g.degenerate_examples[:5]) + ".")
     return lines
-
-
-def _markdown(result, table: pd.DataFrame, figures: list[str]) -> str:
-    lines = [f"# Placement search: {result.title or 'untitled'}", "",
-             f"{result.n_candidates} candidates ({result.candidates_kind}), {result.n_evaluated:,} sets evaluated.",
-             "Ranking score s = |ln λ| + ln κ (small is good; unit-independent order).", ""]
-    for g in result.groups:
-        lines += _group_summary(g) + [""]
-    lines += ["## Ranking", "", _md_table(table), ""]
-    lines += [f"![{f}]({f})" for f in figures]
-    return "\n".join(lines) + "\n"
-
-
-def _md_table(table: pd.DataFrame) -> str:
-    cols = list(table.columns)
-    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for _, row in table.iterrows():
-        out.append("| " + " | ".join(_fmt(v) if isinstance(v, float) else ("" if v is None else str(v))
-                                     for v in row.values) + " |")
-    return "\n".join(out)
-
-
-def _html(result, table: pd.DataFrame, figures: dict) -> str:
-    parts = [f"<h1>Placement search: {html.escape(result.title or 'untitled')}</h1>",
-             f"<p>{result.n_candidates} candidates ({html.escape(result.candidates_kind)}), "
-             f"{result.n_evaluated:,} sets evaluated. Ranking score s = |ln λ| + ln κ.</p>"]
-    for g in result.groups:
-        summary = _group_summary(g)
-        parts.append(f"<h2>{html.escape(summary[0][3:])}</h2><ul>" +
-                     "".join(f"<li>{html.escape(s[2:])}</li>" for s in summary[2:]) + "</ul>")
-    parts.append("<h2>Ranking</h2>" + table.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.4g}"))
-    for name, data in figures.items():
-        parts.append(f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
-                     f"<figcaption>{name}</figcaption></figure>")
-    style = "body{font-family:sans-serif;max-width:1100px;margin:2em auto}table{border-collapse:collapse;font-size:12px}" \
-            "td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}"
-    return f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cmsoc search</title><style>{style}</style>" \
-           f"</head><body>{''.join(parts)}</body></html>\n"
