@@ -198,3 +198,16 @@ def test_optimiser_counts_distinct_sets(frame):
     c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
     t = local_search(Scorer(c.participation, 2), Tally(top_k=1), seed=1, sample=2000)
     assert t.n_evaluated <= comb(len(c), 2)
+
+
+def test_merge_equivalent_candidates(frame):
+    """Modes 1–3 of the symmetric frame are antisymmetric, so a node pair and its mirror image have
+    participations b and −b: merged, named actuators kept as representatives, λ and κ unchanged."""
+    plain = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
+    merged = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3, merge_equivalent=True)
+    assert len(merged) < 0.6 * len(plain)
+    assert {"F1", "F2", "F3"} <= set(merged.names)
+    assert "F5" in merged.aliases["F2"]            # F5 mirrors F2 (case 6); the first-named actuator is kept
+    best_plain = exhaustive(Scorer(plain.participation, 2), Tally(top_k=1))
+    best_merged = exhaustive(Scorer(merged.participation, 2), Tally(top_k=1))
+    assert best_merged.top.score[0] == pytest.approx(best_plain.top.score[0], rel=1e-12)

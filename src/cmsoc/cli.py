@@ -262,7 +262,9 @@ def _search_json(result) -> dict:
                        "rank_correlation": g.rank_correlation, "pareto": p, "top": t,
                        "cases": [dict(row(r), name=name, rank=r.rank, n_modes=g.n_modes) for name, r in g.reference]})
     single = len(groups) == 1
+    aliases = {k: list(v) for c in result.candidates.values() for k, v in (c.aliases or {}).items()}
     return {"title": result.title, "candidates": result.candidates_kind, "n_candidates": result.n_candidates,
+            "equivalent": aliases or None,
             "n_evaluated": result.n_evaluated, "method": result.method, "pareto": pareto, "top": top,
             # one (n_m, n_a) group: its bound and gap; several: the smallest bound (valid for every set
             # searched) and the largest gap, each group's own in groups[]

@@ -32,7 +32,7 @@ CONTROL_KEYS = {"weights", "Qd", "Qv", "R", "damping_ratio", "rayleigh", "output
 CASE_KEYS = {"name", "actuators", "modes", "initial_modal", "initial_modal_velocity", "initial_displacement",
              "initial_velocity", "sensors", "horizon"} | CONTROL_KEYS
 SEARCH_KEYS = {"modes", "actuators", "candidates", "max_length", "positions", "top", "case", "sections",
-               "exhaustive_limit", "seed", "chunk_size", "symmetry", "method"}
+               "exhaustive_limit", "seed", "chunk_size", "symmetry", "method", "merge_equivalent"}
 MANEUVER_KEYS = {"horizon", "case", "method", "force_limit", "output_limits", "nodes"}
 VERIFICATION_KEYS = {"modes", "method", "dt", "t_end", "case", "load_step", "hht_alpha", "initial_loads", "outputs"}
 _MISSING = object()

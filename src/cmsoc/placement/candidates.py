@@ -33,6 +33,7 @@ class Candidates:
     participation: np.ndarray          # (n_cand, n_modes): row c = B̂[:, c]
     positions: np.ndarray | None = None   # ss_beam: x of each candidate
     mirror: np.ndarray | None = None      # index of each candidate's mirror image (−1: none)
+    aliases: dict = None                  # representative name -> names merged into it (merge_equivalent)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -40,7 +41,7 @@ class Candidates:
 
 def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_modes: int,
                      sections=None, max_length=None, positions=None, symmetry=None,
-                     field: str = "search.candidates") -> Candidates:
+                     merge_equivalent: bool = False, field: str = "search.candidates") -> Candidates:
     if isinstance(spec, list):
         unknown = [n for n in spec if n not in named]
         if unknown:
@@ -65,9 +66,39 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
         raise InputError(field, "no candidates (check sections / max_length)")
     acts = [_rename(a, named) for a in acts]
     b = modal_input_matrix(model, modes, acts, n_modes).T
+    aliases = {}
+    if merge_equivalent:
+        keep, aliases = _equivalence_classes(b, [a.name for a in acts], named)
+        acts, b = [acts[i] for i in keep], b[keep]
     pos = np.array([a.position for a in acts]) if spec == "positions" else None
     mirror = _mirror(model, acts, symmetry) if symmetry is not None else None
-    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror)
+    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror, aliases)
+
+
+def _equivalence_classes(b: np.ndarray, names: list[str], named: dict, rtol: float = 1e-9):
+    """Candidates whose participation rows are equal up to sign act identically on the retained
+    modes (λ, κ, and every control-stage figure but the force's sign): keep one of each class,
+    a named actuator where there is one.  Negligible rows are left alone (they are degenerate)."""
+    norm = np.linalg.norm(b, axis=1)
+    scale = norm.max() if len(norm) else 1.0
+    big = np.argmax(np.abs(b), axis=1)
+    sign = np.sign(b[np.arange(len(b)), big])
+    key = np.round(b * sign[:, None] / scale / rtol) * rtol
+    live = norm > 1e-6 * scale
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    classes: dict[int, list[int]] = {}
+    for i, k in enumerate(np.ravel(inverse)):
+        classes.setdefault(int(k) if live[i] else -1 - i, []).append(i)
+    keep, aliases = [], {}
+    order = {name: k for k, name in enumerate(named)}         # the user's first-named actuator wins
+    for members in classes.values():
+        named_members = sorted((i for i in members if names[i] in order), key=lambda i: order[names[i]])
+        rep = named_members[0] if named_members else members[0]
+        keep.append(rep)
+        others = [names[i] for i in members if i != rep]
+        if others:
+            aliases[names[rep]] = tuple(others)
+    return sorted(keep), aliases
 
 
 def _mirror(model, acts, symmetry) -> np.ndarray:

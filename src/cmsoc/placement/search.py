@@ -115,7 +115,10 @@ def search_settings(study: Study) -> dict:
             "positions": s.get("positions"),
             "case": s.get("case"),
             "symmetry": s.get("symmetry"),
+            "merge_equivalent": check(s.get("merge_equivalent", False), "any", "search.merge_equivalent"),
         }
+        if not isinstance(out["merge_equivalent"], bool):
+            raise InputError("search.merge_equivalent", "must be true or false")
         kind = out["candidates"]
         for key, kinds in (("max_length", ("node_pairs", "keypoint_pairs")), ("sections", ("members",)),
                            ("positions", ("positions",))):
@@ -142,7 +145,8 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
                          file=study.path.name)
     try:
         cands = {n: build_candidates(study.model, study.modes, cfg["candidates"], study.actuators, n,
-                                     cfg["sections"], cfg["max_length"], cfg["positions"], cfg["symmetry"])
+                                     cfg["sections"], cfg["max_length"], cfg["positions"], cfg["symmetry"],
+                                     cfg["merge_equivalent"])
                  for n in cfg["modes"]}
     except InputError as err:
         raise err.with_file(study.path.name) from None
@@ -221,11 +225,14 @@ def _reference_rows(study, c: Candidates, scorer: Scorer, n_m, n_a, tally):
     """Configured cases whose actuator set is among the candidates (e.g. F1, F2, F3 of Table 5-1)."""
     out = []
     index = {name: i for i, name in enumerate(c.names)}
+    for rep, others in (c.aliases or {}).items():          # a merged actuator is found under its representative
+        for o in others:
+            index[o] = index[rep]
     for case in study.cases:
         if case.modes != n_m or len(case.actuators) != n_a or not all(a in index for a in case.actuators):
             continue
         s = scorer(np.array([[index[a] for a in case.actuators]]))
-        row = _rows(c, s, n_m == n_a)[0]
+        row = dataclasses.replace(_rows(c, s, n_m == n_a)[0], actuators=tuple(case.actuators))
         better = None
         if tally.top is not None and row.score is not None:
             better = int(np.sum(tally.top.score < row.score))

@@ -19,12 +19,16 @@ from .files import atomic_write_text  # noqa: E402
 def ranking_table(result) -> pd.DataFrame:
     rows = []
     for g in result.groups:
+        c = result.candidates[g.n_modes]
+
         def add(kind, r, name=""):
             ctl = r.control
             solved = ctl is not None and ctl.law is not None
             rows.append({
                 "n_modes": g.n_modes, "n_actuators": g.n_actuators, "kind": kind, "rank": r.rank, "case": name,
-                "actuators": " ".join(r.actuators), "lambda": r.lam, "kappa": r.kappa, "score": r.score,
+                "actuators": " ".join(r.actuators),
+                "equivalent": "; ".join(f"{a} ≡ {', '.join(c.aliases[a])}" for a in r.actuators if a in c.aliases),
+                "lambda": r.lam, "kappa": r.kappa, "score": r.score,
                 "t_ef": ctl.t_ef if solved else None,
                 "slowest_mode": max(ctl.poles, key=lambda p: p.settling_time).mode if solved else None,
                 "peak_force": float(np.max(ctl.peak_forces)) if solved else None,
