@@ -9,6 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import spsolve
 
 from . import control as ctl
 from .actuators import input_matrix, modal_input_matrix
@@ -299,7 +300,7 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
         f = np.zeros(model.n_full)
         for ref, val in loads.items():
             f[model.full_dof(ref, f"verification.initial_loads.{ref}")] = float(val)
-        q_static = sla_spsolve(model.stiffness, model.to_independent(f))
+        q_static = spsolve(model.stiffness.tocsc(), model.to_independent(f))
         eta0 = study.modes.shapes[:, :n_m].T @ (model.mass @ q_static)
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
         diag.append("initial state: static deformation under verification.initial_loads (F_dist); its "
@@ -361,11 +362,6 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
     return VerificationCase(case.name, method, n_model, outputs, times, control_resp, response, passive,
                             float(err.max()), float(err.max() / peak) if peak > 0 else None, residual,
                             loop, loop_full, cc, tuple(diag))
-
-
-def sla_spsolve(K, f):
-    import scipy.sparse.linalg as sla
-    return sla.spsolve(K.tocsc(), f)
 
 
 def _verification_damping(study, case, omega_v, method, diag):
