@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.sparse.linalg import spsolve
@@ -113,8 +114,9 @@ class ControlCase:
     def diagnostic(self) -> str | None:
         return "; ".join(self.diagnostics) or None
 
-    @property
+    @cached_property
     def flow(self) -> ctl.Flow:
+        """The closed-loop flow, decomposed once (states, forces and peaks all use it)."""
         return ctl.Flow(self.law.closed_loop, self.x0)
 
     # time histories, closed form on any grid
@@ -169,8 +171,7 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     if law.accuracy > 1e-8:
         diag.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
     poles = tuple(ctl.assign_poles(law.closed_loop))
-    flow = ctl.Flow(law.closed_loop, x0)
-    peaks, times = ctl.peak_abs(flow, -law.gains)
+    peaks, times = ctl.peak_abs(ctl.Flow(law.closed_loop, x0), -law.gains)
     dof_gains = sensor = rank = cond = None
     model = study.model
     if not isinstance(model, FEModel):

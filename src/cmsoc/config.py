@@ -170,10 +170,6 @@ class Study:
     def actuator_list(self, names) -> list[act.Actuator]:
         return [self.actuators[n] for n in names]
 
-    @property
-    def n_free(self) -> int:
-        return self.model.n_dof if isinstance(self.model, FEModel) else 10**9
-
 
 def load_study(path: str | Path) -> Study:
     """Read and validate a configuration file."""

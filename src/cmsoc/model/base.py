@@ -12,7 +12,7 @@ and a nodal force vector f_full maps to Tᵀ f_full.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -43,7 +43,6 @@ class FEModel:
     supported: bool = False                   # any support present
     rigid_body_limit: int | None = None       # max zero modes without supports
     title: str = ""
-    meta: dict = field(default_factory=dict)
 
     @property
     def n_dof(self) -> int:
@@ -156,7 +155,7 @@ def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.nda
     rows, cols, vals = [np.flatnonzero(independent)], [col[independent]], [np.ones(int(independent.sum()))]
     idx = {name: k for k, name in enumerate(node_dofs)}
     for s, (m, r) in slaves.items():
-        terms = _rigid_rows(node_dofs, idx, r)
+        terms = _rigid_rows(node_dofs, r)
         for dof_s, combo in terms.items():
             for dof_m, w in combo:
                 j = (m - 1) * nd + idx[dof_m]
@@ -169,7 +168,7 @@ def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.nda
     return T, np.flatnonzero(independent)
 
 
-def _rigid_rows(node_dofs, idx, r):
+def _rigid_rows(node_dofs, r):
     """Slave DOF -> [(master DOF, weight)] for u_s = u_m + θ_m × r."""
     if len(node_dofs) == 3:     # plane: ux, uy, rz
         rx, ry = r
