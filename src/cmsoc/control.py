@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as la
 
-from .errors import InputError
+from .errors import ControlError, InputError  # noqa: F401  (ControlError re-exported)
 
 
 # -- the modal problem ----------------------------------------------------------
@@ -113,9 +113,6 @@ class ControlLaw:
     def gv(self) -> np.ndarray:
         return self.gains[:, self.closed_loop.shape[0] // 2:]
 
-
-class ControlError(ValueError):
-    """The problem has no stabilising optimal control (a diagnostic, not bad input)."""
 
 
 def _orthonormal_input(problem: ModalProblem):

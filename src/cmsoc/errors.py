@@ -1,15 +1,41 @@
-"""Exceptions that the command line turns into exit status 2 (bad input).
+"""The one exception hierarchy of cmsoc.
 
-Numerical code raises :class:`InputError` with the *field* that is wrong
-(``"lines[3].divisions"``, ``"actuators.F1.between"``); the configuration
-layer adds the *file*.  Everything else that goes wrong is a bug (status 1).
+* :class:`CmsocError` — the base of everything cmsoc raises on purpose.
+* :class:`InputError` — the user's input is wrong: a bad value, an unknown
+  name, an impossible model.  It carries the *field* that is wrong
+  (``"lines[3].divisions"``, ``"actuators.F1.between"``, ``"--dt"``); the
+  configuration layer adds the *file*.  The command line exits with status 2.
+* :class:`SolverError` — the input is valid but the numerics failed or the
+  physics is degenerate (a defective closed loop, a resonance, no feasible
+  horizon).  Stages turn it into a diagnostic in their result.
+* :class:`ControlError` — a :class:`SolverError` of the control stage (an
+  undamped mode the actuators cannot see, roots on the imaginary axis).
+
+Anything else that escapes is a bug (status 1).  ``InputError`` and
+``SolverError`` still derive from :class:`ValueError` so that callers written
+against the first releases keep working, but cmsoc itself catches the narrow
+classes only.
 """
 
 from __future__ import annotations
 
 
-class InputError(ValueError):
-    """A user error: a bad value, an unknown name, an impossible model."""
+class CmsocError(Exception):
+    """Base class of the exceptions cmsoc raises on purpose."""
+
+
+class InputError(CmsocError, ValueError):
+    """A user error: a bad value, an unknown name, an impossible model.
+
+    Parameters
+    ----------
+    field : str or None
+        The configuration field or command-line option that is wrong.
+    message : str
+        What is wrong, in the user's terms.
+    file : str, optional
+        The configuration (or data) file the field belongs to.
+    """
 
     def __init__(self, field: str | None, message: str, file: str | None = None):
         self.field = field
@@ -18,8 +44,17 @@ class InputError(ValueError):
         super().__init__(str(self))
 
     def with_file(self, file: str) -> "InputError":
+        """The same error, naming ``file`` unless it already names one."""
         return InputError(self.field, self.message, file=self.file or file)
 
     def __str__(self) -> str:
         where = ": ".join(p for p in (self.file, self.field) if p)
         return f"{where}: {self.message}" if where else self.message
+
+
+class SolverError(CmsocError, ValueError):
+    """Valid input, but the numerical method failed or the physics is degenerate."""
+
+
+class ControlError(SolverError):
+    """The control stage has no (unique, stabilising) solution for this problem."""

@@ -1,0 +1,77 @@
+"""Named tolerances and size limits, in one place.
+
+Every threshold a stage compares against lives here, with the reason for its
+value.  Relative tolerances are measured against a scale named in the comment
+(never absolute), so results do not depend on units.
+
+================  =========  ==================================================
+name              value      meaning
+================  =========  ==================================================
+RANK_RTOL         1e-10      a singular value below RANK_RTOL·σ_max (of the
+                             column-normalised matrix) counts as zero: the
+                             relative rank of B̂, of C̃, and the vanishing-minor
+                             test of the structural stage
+SYMMETRY_RTOL     1e-10      |A − Aᵀ| ≤ SYMMETRY_RTOL·max|A| for M and K
+DEFINITE_RTOL     1e-12      M's smallest eigenvalue must exceed this × its largest
+SEMIDEFINITE_RTOL 1e-10      K's smallest eigenvalue may fall this × max|λ| below 0
+GEOMETRY_RTOL     1e-9       two points closer than this × the model size coincide
+LENGTH_RTOL       1e-12      a line or actuator shorter than this × the model size
+ROUTE_AGREEMENT   1e-6       routes (a) and (b) may differ this much (relative) in
+                             the poles before a diagnostic says so
+RESIDUAL_WARN     1e-8       a Riccati/operator residual or a maneuver's terminal
+                             error above this is reported as inaccurate
+COUPLING_RTOL     1e-9       off-diagonal modal damping above this × max|Δ|
+                             couples the modes
+IMAG_AXIS_RTOL    1e-9       a Hamiltonian root with |Re| ≤ this × |λ|max lies
+                             on the imaginary axis
+DENSE_EIG_LIMIT   3000       DOFs up to which M and K are checked by a dense
+                             eigenvalue computation
+FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
+                             the full model (all modes)
+================  =========  ==================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RANK_RTOL = 1e-10
+SYMMETRY_RTOL = 1e-10
+DEFINITE_RTOL = 1e-12
+SEMIDEFINITE_RTOL = 1e-10
+GEOMETRY_RTOL = 1e-9
+LENGTH_RTOL = 1e-12
+ROUTE_AGREEMENT = 1e-6
+RESIDUAL_WARN = 1e-8
+COUPLING_RTOL = 1e-9
+IMAG_AXIS_RTOL = 1e-9
+DENSE_EIG_LIMIT = 3000
+FULL_SPILLOVER_LIMIT = 2000
+TINY = 1e-300          # guards divisions by a norm that may be exactly zero
+
+
+def relative_rank(A: np.ndarray, rtol: float = RANK_RTOL, normalise_columns: bool = True) -> int:
+    """Numerical rank of ``A`` relative to its largest singular value.
+
+    Parameters
+    ----------
+    A : (m, n) array_like
+    rtol : float
+        Singular values ``σ ≤ rtol·σ_max`` count as zero.
+    normalise_columns : bool
+        Scale every column to unit norm first, so that the rank does not depend
+        on the units of the columns (actuator forces, sensor types).  Zero
+        columns stay zero.
+
+    Returns
+    -------
+    int
+        The number of singular values above ``rtol·σ_max`` (0 for a zero matrix).
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    if A.size == 0:
+        return 0
+    if normalise_columns:
+        A = A / np.maximum(np.linalg.norm(A, axis=0), TINY)
+    s = np.linalg.svd(A, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
