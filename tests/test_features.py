@@ -88,9 +88,10 @@ def test_damping_forms(shaft):
     p = modal_problem(shaft, case)
     np.testing.assert_allclose(np.diag(p.Delta), 2 * np.array([0.01, 0.02, 0.03]) * shaft.modes.omega[:3])
     import dataclasses
-    ray = dataclasses.replace(case, control={**case.control, "rayleigh": {"alpha": 0.5, "beta": 1e-4}})
-    ray.control.pop("damping_ratio")
-    p2 = modal_problem(shaft, ray)
+
+    from cmsoc.config import Rayleigh
+    control = dataclasses.replace(case.control, rayleigh=Rayleigh(alpha=0.5, beta=1e-4), damping_ratio=None)
+    p2 = modal_problem(shaft, dataclasses.replace(case, control=control))
     np.testing.assert_allclose(np.diag(p2.Delta), 0.5 + 1e-4 * shaft.modes.omega[:3] ** 2)
 
 

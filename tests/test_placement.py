@@ -10,6 +10,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from cmsoc.config import Symmetry
 from cmsoc.placement.bound import kappa_lower_bound
 from cmsoc.placement.candidates import build_candidates, canonical
 from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
@@ -119,7 +120,7 @@ def test_optimiser_finds_the_exhaustive_best(frame):
 
 def test_mirror_images_skipped_keep_the_optimum(frame):
     c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3,
-                         symmetry={"axis": "x", "at": 0.5})
+                         symmetry=Symmetry(axis="x", at=0.5))
     sym = c.mirror
     assert np.all(sym[sym[sym >= 0]] == np.flatnonzero(sym >= 0))      # an involution
     plain = exhaustive(Scorer(c.participation, 2), Tally(top_k=1))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .tolerances import LENGTH_RTOL
 from .modal import Modes
 from .model.base import FEModel
 from .model.beam import SimplySupportedBeam
@@ -38,7 +39,7 @@ def between(model: FEModel, name: str, a, b, field: str = "") -> Actuator:
     xa, xb = model.mesh.coords[na - 1], model.mesh.coords[nb - 1]
     d = xb - xa
     L = float(np.linalg.norm(d))
-    if na == nb or L <= 1e-12 * model.mesh.size:
+    if na == nb or L <= LENGTH_RTOL * model.mesh.size:
         raise InputError(field, f"the two nodes ({na}, {nb}) coincide")
     e = d / L
     dim = model.mesh.dim
@@ -85,18 +86,10 @@ def beam_position(model: SimplySupportedBeam, name: str, x, field: str = "") -> 
 
 
 def input_matrix(model: FEModel, actuators) -> np.ndarray:
-    """B over the independent DOFs, (n_dof, n_a): F = B F_a."""
-    n_full = model.n_full
-    Bf = np.zeros((n_full, len(actuators)))
-    for j, act in enumerate(actuators):
-        np.add.at(Bf[:, j], list(act.dofs), act.weights)
-    return model.to_independent(Bf)
+    """B over the independent DOFs, (n_dof, n_a): F = B F_a (see :meth:`FEModel.input_matrix`)."""
+    return model.input_matrix(actuators)
 
 
 def modal_input_matrix(model, modes: Modes, actuators, n_modes: int | None = None) -> np.ndarray:
-    """B̂ = Φᵀ B over the first ``n_modes`` modes, (n_m, n_a) (2.9b)."""
-    n_modes = modes.count if n_modes is None else n_modes
-    if isinstance(model, SimplySupportedBeam):
-        x = [a.position for a in actuators]
-        return model.shapes(x, n_modes).T
-    return modes.shapes[:, :n_modes].T @ input_matrix(model, actuators)
+    """B̂ = Φᵀ B over the first ``n_modes`` modes, (n_m, n_a) (2.9b), for any model."""
+    return model.modal_input_matrix(modes, actuators, n_modes)

@@ -1,23 +1,29 @@
-"""Running a configured case through the stages: the glue between a
-:class:`~cmsoc.config.Study` and the numerical modules.  Notebooks and the
-command line both call these functions.
+"""A configured case through the stages: orchestration between a
+:class:`~cmsoc.config.Study` (typed settings) and the numerical modules.
+
+Notebooks and the command line call these functions; they read settings
+objects only (never raw configuration tables) and return the result types of
+:mod:`cmsoc.results`.  Damping precedence has its one home in :func:`damping`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from scipy.sparse.linalg import spsolve
 
 from . import control as ctl
-from .actuators import input_matrix, modal_input_matrix
-from .config import Case, Study
-from .errors import InputError
-from .model.base import FEModel
+from .config import (MANEUVER_METHODS, VERIFICATION_METHODS, Case, ManeuverSettings, Study,
+                     VerificationSettings)
+from .errors import ControlError, InputError, SolverError
+from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
+from .tolerances import COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY, relative_rank
+
+__all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
+           "maneuver_case", "output_matrix", "sensor_matrix"]
 
 
 def _actuators(study: Study, case: Case, actuators):
@@ -26,30 +32,63 @@ def _actuators(study: Study, case: Case, actuators):
 
 def structural_case(study: Study, case: Case, actuators=None) -> StructuralResult:
     """Structural stage of a case; ``actuators`` (resolved) replaces the case's named ones."""
-    return actuator_set(study.model, study.modes, _actuators(study, case, actuators), case.modes)
+    return actuator_set(study.model, study.modes_upto(case.modes), _actuators(study, case, actuators), case.modes)
+
+
+@dataclass(frozen=True, eq=False)
+class Damping:
+    """Modal damping Δ (n × n) of the first n modes, and the damping matrix C of the model (or None)."""
+
+    delta: np.ndarray
+    matrix: object | None
+    source: str                  # rayleigh | damping_ratio | model | none
+
+
+def damping(study: Study, case: Case, n: int) -> Damping:
+    """Damping of the first ``n`` modes, by the one precedence of the stages:
+
+    1. the case's (or ``[control]``'s) ``rayleigh``: Δ = αI + βΩ², C = αM + βK;
+    2. ``damping_ratio``: Δ = diag(2ζ_i ω_i) (modes beyond the values given: ζ = 0);
+       no damping matrix exists for it;
+    3. the model's own damping matrix C: Δ = ΦᵀCΦ;
+    4. none.
+    """
+    c = case.control
+    modes = study.modes_upto(n)
+    omega = modes.omega[:n]
+    model = study.model
+    if c.rayleigh is not None:
+        r = c.rayleigh
+        C = r.alpha * model.mass + r.beta * model.stiffness if model.has_dofs else None
+        return Damping(ctl.modal_damping(omega, rayleigh=(r.alpha, r.beta)), C, "rayleigh")
+    if c.damping_ratio is not None:
+        zeta = c.damping_ratio
+        if np.ndim(zeta):
+            z = np.zeros(n)
+            z[:min(len(zeta), n)] = zeta[:n]
+            zeta = z
+        return Damping(ctl.modal_damping(omega, zeta), None, "damping_ratio")
+    if model.damping is not None:
+        phi = modes.shapes[:, :n]
+        return Damping(phi.T @ (model.damping @ phi), model.damping, "model")
+    return Damping(np.zeros((n, n)), None, "none")
 
 
 def modal_problem(study: Study, case: Case, actuators=None) -> ctl.ModalProblem:
     """Weights (explicit or energy form (2.8)), damping and B̂ for a case."""
     n = case.modes
-    omega = study.modes.omega[:n]
+    modes = study.modes_upto(n)
+    omega = modes.omega[:n]
     c = case.control
-    field = f"cases[{study.cases.index(case)}]" if case in study.cases else "control"
-    if "Qd" in c:
-        Qd, Qv, R = (np.asarray(c[k][:n], float) for k in ("Qd", "Qv", "R"))
+    if c.explicit_weights:
+        Qd, Qv, R = (np.asarray(v[:n], float) for v in (c.Qd, c.Qv, c.R))
     else:
-        w = c.get("weights", {"potential": 1.0, "kinetic": 1.0, "effort": 1.0})
         try:
-            Qd, Qv, R = ctl.energy_weights(omega, w["potential"], w["kinetic"], w["effort"])
+            Qd, Qv, R = ctl.energy_weights(omega, c.weights.potential, c.weights.kinetic, c.weights.effort)
         except InputError as err:
-            raise InputError(f"{field}.weights", err.message, file=study.path.name) from None
-    delta = ctl.modal_damping(omega, c.get("damping_ratio"), c.get("rayleigh"))
-    if isinstance(study.model, FEModel) and study.model.damping is not None and "damping_ratio" not in c \
-            and "rayleigh" not in c:
-        phi = study.modes.shapes[:, :n]
-        delta = phi.T @ (study.model.damping @ phi)
-    B = modal_input_matrix(study.model, study.modes, _actuators(study, case, actuators), n)
-    return ctl.ModalProblem(omega, B, Qd, Qv, R, delta)
+            raise InputError(f"{case.field}.weights", err.message, file=study.name) from None
+    B = study.model.modal_input_matrix(modes, _actuators(study, case, actuators), n)
+    return ctl.ModalProblem(omega, B, Qd, Qv, R, damping(study, case, n).delta)
 
 
 def initial_state(study: Study, case: Case) -> tuple[np.ndarray, str | None]:
@@ -72,146 +111,80 @@ def initial_state(study: Study, case: Case) -> tuple[np.ndarray, str | None]:
     return np.concatenate([eta, vel]), note
 
 
-def _project(study: Study, values: dict, n: int) -> np.ndarray:
+def _project(study: Study, values, n: int) -> np.ndarray:
     model = study.model
     q_full = np.zeros(model.n_full)
     for ref, v in values.items():
         q_full[model.full_dof(ref, ref)] = v
-    # q over the independent DOFs: the DOFs named are independent ones (supports/slaves excluded)
-    q = q_full[model.dof_owner]
-    return study.modes.shapes[:, :n].T @ (model.mass @ q)
-
-
-@dataclass(frozen=True, eq=False)
-class ControlCase:
-    """Everything the control stage reports for one case."""
-
-    name: str
-    structural: StructuralResult
-    problem: ctl.ModalProblem | None
-    law: ctl.ControlLaw | None
-    x0: np.ndarray
-    poles: tuple[ctl.Pole, ...] = ()
-    peak_forces: np.ndarray | None = None
-    peak_times: np.ndarray | None = None
-    cost: float | None = None
-    dof_gains: tuple[np.ndarray, np.ndarray] | None = None     # G_d, G_v (3.22), n_a × n_dof
-    sensor_gains: np.ndarray | None = None                     # G (A.7)
-    observability_rank: int | None = None
-    observability_condition: float | None = None
-    route_agreement: float | None = None                       # max relative pole difference (a) vs (b)
-    diagnostics: tuple[str, ...] = ()
-
-    @property
-    def settling_times(self) -> list[float]:
-        return [p.settling_time for p in self.poles]
-
-    @property
-    def t_ef(self) -> float | None:
-        return max(self.settling_times) if self.poles else None
-
-    @property
-    def diagnostic(self) -> str | None:
-        return "; ".join(self.diagnostics) or None
-
-    @cached_property
-    def flow(self) -> ctl.Flow:
-        """The closed-loop flow, decomposed once (states, forces and peaks all use it)."""
-        return ctl.Flow(self.law.closed_loop, self.x0)
-
-    # time histories, closed form on any grid
-    def states(self, t) -> np.ndarray:
-        return self.flow.states(t)
-
-    def forces(self, t) -> np.ndarray:
-        """F_a(t), (len t, n_a)."""
-        return -self.states(t) @ self.law.gains.T
-
-    def modal_controls(self, t) -> np.ndarray:
-        """U(t) = B̂ F_a(t), (len t, n_m)."""
-        return -self.states(t) @ self.law.modal_gains.T
+    q = q_full[model.dof_owner]          # the DOFs named are independent ones (checked on loading)
+    return study.modes_upto(n).shapes[:, :n].T @ (model.mass @ q)
 
 
 def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True,
                  actuators=None) -> ControlCase:
-    """Solve a case by route "riccati" (b) or "operator" (a); the other route cross-checks the poles.
+    """Solve a case by route ``"riccati"`` (b) or ``"operator"`` (a); the other route cross-checks the poles.
 
     ``actuators`` (resolved :class:`~cmsoc.actuators.Actuator` objects) replaces the case's
-    named actuators; the placement search uses it for candidate sets.
+    named actuators; the placement search uses it for candidate sets.  A problem without a
+    solution returns a result with ``law = None`` and a diagnostic, never raises.
     """
-    if route not in ("riccati", "operator"):
-        raise InputError("--route", f"unknown route {route!r} (riccati, operator)", file=study.path.name)
+    if route not in ctl.ROUTES:
+        raise InputError("route", f"unknown route {route!r} ({', '.join(ctl.ROUTES)})", file=study.name)
     st = structural_case(study, case, actuators)
     x0, note = initial_state(study, case)
-    diag = [note] if note else []
-    diag += list(st.diagnostics)
-    if st.B_hat is None or st.n_modes < st.n_actuators or _rank(st.B_hat) < st.n_actuators:
-        return ControlCase(case.name, st, None, None, x0, diagnostics=tuple(diag or ["no solution"]))
+    diag = ([note] if note else []) + list(st.diagnostics)
+    if st.B_hat is None or st.n_modes < st.n_actuators or relative_rank(st.B_hat) < st.n_actuators:
+        return ControlCase(name=case.name, structural=st, x0=x0, diagnostics=tuple(diag or ["no solution"]))
     problem = modal_problem(study, case, actuators)
     operator_ok = st.B_a_bar is not None and (st.n_modes == st.n_actuators or st.A_bar is not None)
     try:
         if route == "operator" and not operator_ok:
-            raise ctl.ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
-                                   "route riccati does not")
-        law = _solve(problem, st, route)
-    except (ctl.ControlError, np.linalg.LinAlgError) as err:
-        return ControlCase(case.name, st, problem, None, x0, diagnostics=tuple(diag + [str(err)]))
+            raise ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
+                               "route riccati does not")
+        law = ctl.solve(problem, route, st.A_bar, st.B_a_bar)
+    except (ControlError, np.linalg.LinAlgError) as err:
+        return ControlCase(name=case.name, structural=st, problem=problem, x0=x0, diagnostics=tuple(diag + [str(err)]))
     agreement = None
     if cross_check and (route == "operator" or operator_ok):
         try:       # the cross-check never takes the main result down
-            other = _solve(problem, st, "operator" if route == "riccati" else "riccati")
+            other = ctl.solve(problem, "operator" if route == "riccati" else "riccati", st.A_bar, st.B_a_bar)
             agreement = ctl.pole_mismatch(law.poles, other.poles)
-            if agreement > 1e-6:
+            if agreement > ROUTE_AGREEMENT:
                 diag.append(f"routes (a) and (b) disagree on the poles by {agreement:.1e} (relative): "
                             "the problem is badly conditioned, trust route (b)")
-        except (ctl.ControlError, np.linalg.LinAlgError) as err:
+        except (ControlError, np.linalg.LinAlgError) as err:
             diag.append(f"cross-check by the other route failed: {err}")
     elif cross_check:
         diag.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
-    if law.accuracy > 1e-8:
+    if law.accuracy > RESIDUAL_WARN:
         diag.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
-    poles = tuple(ctl.assign_poles(law.closed_loop))
     peaks, times = ctl.peak_abs(ctl.Flow(law.closed_loop, x0), -law.gains)
-    dof_gains = sensor = rank = cond = None
     model = study.model
-    if not isinstance(model, FEModel):
-        diag.append("an analytic beam has no DOF space: gains G_d, G_v are not defined (modal gains are)")
-    if isinstance(model, FEModel):
-        PhiTM = (model.mass @ study.modes.shapes[:, :case.modes]).T          # Φᵀ M
-        dof_gains = (law.gd @ PhiTM, law.gv @ PhiTM)
+    extra = {}
+    if not model.has_dofs:
+        diag.append(f"an {model.kind} model has no DOF space: gains G_d, G_v are not defined (modal gains are)")
+    else:
+        PhiTM = (model.mass @ study.modes_upto(case.modes).shapes[:, :case.modes]).T          # Φᵀ M
+        extra["dof_gains"] = (law.gd @ PhiTM, law.gv @ PhiTM)
         if case.sensors is not None:
-            C = _sensor_matrix(study, case)
-            sensor, rank, cond, why = ctl.observability(C, law.gains)
-            if why:
-                diag.append(why)
-    return ControlCase(case.name, st, problem, law, x0, poles, peaks, times, ctl.cost(problem, law, x0),
-                       dof_gains, sensor, rank, cond, agreement, tuple(diag))
+            G, rank, cond, why = ctl.observability(sensor_matrix(study, case), law.gains)
+            extra.update(sensor_gains=G, observability_rank=rank, observability_condition=cond)
+            diag += [why] if why else []
+    return ControlCase(name=case.name, structural=st, problem=problem, law=law, x0=x0,
+                       poles=tuple(ctl.assign_poles(law.closed_loop)), peak_forces=peaks, peak_times=times,
+                       cost=ctl.cost(problem, law, x0), route_agreement=agreement, diagnostics=tuple(diag), **extra)
 
 
-def _rank(B: np.ndarray, rtol: float = 1e-10) -> int:
-    s = np.linalg.svd(B / np.maximum(np.linalg.norm(B, axis=0), 1e-300), compute_uv=False)
-    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
-
-
-def _solve(problem, st, route):
-    if route == "riccati":
-        return ctl.riccati_route(problem)
-    if route == "operator":
-        return ctl.operator_route(problem, st.A_bar if st.A_bar is not None else np.zeros((0, problem.n_modes)),
-                                  st.B_a_bar)
-    raise InputError("--route", f"unknown route {route!r} (riccati, operator)")
-
-
-def _sensor_matrix(study: Study, case: Case, phi: np.ndarray | None = None) -> np.ndarray:
+def sensor_matrix(study: Study, case: Case, phi: np.ndarray | None = None) -> np.ndarray:
     """C̃ = [C_dΦ  C_vΦ] of (A.1): one row per position sensor, then one per velocity sensor.
 
     ``phi`` defaults to the case's n_m modes; the verification stage passes n_v modes.
     """
     model = study.model
-    phi = study.modes.shapes[:, :case.modes] if phi is None else phi
+    phi = study.modes_upto(case.modes).shapes[:, :case.modes] if phi is None else phi
     rows = []
-    for kind in ("position", "velocity"):
-        for ref in case.sensors.get(kind, []):
+    for kind, refs in (("position", case.sensors.position), ("velocity", case.sensors.velocity)):
+        for ref in refs:
             r = model.dof_vector(ref, ref) @ phi
             z = np.zeros_like(r)
             rows.append(np.concatenate([r, z]) if kind == "position" else np.concatenate([z, r]))
@@ -220,107 +193,85 @@ def _sensor_matrix(study: Study, case: Case, phi: np.ndarray | None = None) -> n
 
 def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np.ndarray]:
     """Rows mapping x = (η, η̇) to the displacements at the output DOFs (q = Φη)."""
-    outputs = outputs if outputs is not None else case.control.get("outputs", [])
+    outputs = list(outputs if outputs is not None else case.control.outputs)
     model = study.model
-    if not isinstance(model, FEModel):
+    if not model.has_dofs:
         return [], np.zeros((0, 2 * case.modes))
-    phi = study.modes.shapes[:, :case.modes]
+    phi = study.modes_upto(case.modes).shapes[:, :case.modes]
     C = np.array([np.concatenate([model.dof_vector(o, o) @ phi, np.zeros(case.modes)]) for o in outputs])
-    return list(outputs), C.reshape(-1, 2 * case.modes)
+    return outputs, C.reshape(-1, 2 * case.modes)
 
 
 # -- verification stage ---------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class VerificationCase:
-    """The verification stage of one case: the control forces on the n_v-mode or full model."""
-
-    name: str
-    method: str
-    n_modes_model: int
-    outputs: tuple[str, ...]
-    times: np.ndarray
-    control_response: np.ndarray        # (n_t, n_out): the control stage, q = Φ_nm η
-    response: np.ndarray                # (n_t, n_out): the verification model under the control forces
-    passive_response: np.ndarray | None  # same initial state, no control (Figure 5-11's thin line)
-    max_abs_error: float | None
-    max_rel_error: float | None
-    residual_modes: tuple[tuple[int, float, float], ...]   # (mode, f [Hz], free-vibration amplitude of η)
-    closed_loop: object | None          # verify.ClosedLoop on the n_v-mode model
-    closed_loop_full: object | None     # on the full model (small models with sensors)
-    control: ControlCase | None
-    diagnostics: tuple[str, ...] = ()
-
-    @property
-    def diagnostic(self) -> str | None:
-        return "; ".join(self.diagnostics) or None
-
-
-def verify_case(study: Study, case: Case, n_modes: int | None = None, method: str | None = None,
-                dt: float | None = None, t_end: float | None = None, load_step=None,
-                hht_alpha: float | None = None, outputs=None) -> VerificationCase:
+def verify_case(study: Study, case: Case, settings: VerificationSettings | None = None,
+                **overrides) -> VerificationCase:
     """Apply the control stage's forces F_a(t) to the model with n_v ≥ n_m modes
-    (``method = "modal"``, exact integration) or to the full model (``"newmark"``)."""
+    (``method = "modal"``, exact integration) or to the full model (``"newmark"``).
+
+    ``settings`` defaults to the study's ``[verification]``; keyword ``overrides``
+    replace single fields (``verify_case(study, case, modes=4, method="newmark")``).
+    Errors name the settings field (``verification.dt``).
+    """
+    s = settings if settings is not None else (study.verification or VerificationSettings())
+    s = dataclasses.replace(s, **overrides) if overrides else s
+    if s.method not in VERIFICATION_METHODS:
+        raise InputError("verification.method", f"must be modal or newmark, got {s.method!r}", file=study.name)
+    model = study.model
+    if not model.has_dofs:
+        raise InputError("model.type", "the verification stage needs a finite-element model", file=study.name)
+    n_m = case.modes
+    n_v = s.modes if s.modes is not None else n_m
+    if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
+        raise InputError("verification.modes", f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, "
+                                               f"got {n_v!r}", file=study.name)
+    t_end = s.t_end or case.control.t_end or 0.4
+    if t_end < 10 * s.dt:
+        raise InputError("verification.dt", f"the time step {s.dt:g} s leaves fewer than 10 steps in "
+                                            f"t_end = {t_end:g} s", file=study.name)
+    outputs = tuple(s.outputs or case.control.outputs)
+    if not outputs:
+        raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs",
+                         file=study.name)
+    return _verify(study, case, dataclasses.replace(s, modes=n_v, t_end=t_end, outputs=outputs))
+
+
+def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCase:
     from . import verify as vf
 
-    settings = study.verification or {}
-    fname = study.path.name
-    given = method
-    method = method or settings.get("method", "modal")
-    if method not in ("modal", "newmark"):
-        raise InputError("--method" if given else "verification.method",
-                         f"must be modal or newmark, got {method!r}", file=fname)
-    model = study.model
-    if not isinstance(model, FEModel):
-        raise InputError("model.type", "the verification stage needs a finite-element model", file=fname)
-    n_m = case.modes
-    n_v = n_modes if n_modes is not None else settings.get("modes", n_m)
-    if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
-        raise InputError("--modes" if n_modes is not None else "verification.modes",
-                         f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, got {n_v!r}", file=fname)
-    dt = dt or settings.get("dt", 1e-4)
-    t_end = t_end or settings.get("t_end") or case.control.get("t_end") or 0.4
-    if t_end < 10 * dt:
-        raise InputError("--dt", f"the time step {dt:g} s leaves fewer than 10 steps in t_end = {t_end:g} s",
-                         file=fname)
-    load_step = load_step if load_step is not None else settings.get("load_step")
-    alpha = hht_alpha if hht_alpha is not None else settings.get("hht_alpha", 0.0)
-    source = "verification.outputs" if settings.get("outputs") and not outputs else "control.outputs"
-    outputs = tuple(outputs or settings.get("outputs") or case.control.get("outputs") or ())
-    try:
-        for i, o in enumerate(outputs):
-            model.full_dof(o, f"{source}[{i}]")
-    except InputError as err:
-        raise err.with_file(fname) from None
-    if not outputs:
-        raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs", file=fname)
+    model, n_m, n_v = study.model, case.modes, s.modes
     diag: list[str] = []
-
-    loads = settings.get("initial_loads")
     q_static = None
-    if loads:
+    if s.initial_loads:
         f = np.zeros(model.n_full)
-        for ref, val in loads.items():
-            f[model.full_dof(ref, f"verification.initial_loads.{ref}")] = float(val)
+        for ref, val in s.initial_loads.items():
+            f[model.full_dof(ref, f"verification.initial_loads.{ref}")] = val
         q_static = spsolve(model.stiffness.tocsc(), model.to_independent(f))
-        eta0 = study.modes.shapes[:, :n_m].T @ (model.mass @ q_static)
+        eta0 = study.modes_upto(n_m).shapes[:, :n_m].T @ (model.mass @ q_static)
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
         diag.append("initial state: static deformation under verification.initial_loads (F_dist); its "
                     "components in modes beyond n_m are kept in the verification model")
-
     cc = control_case(study, case)
     diag += [d for d in cc.diagnostics if d not in diag]
-    empty = np.zeros((0, len(outputs)))
     if cc.law is None:
-        return VerificationCase(case.name, method, n_v, outputs, np.zeros(0), empty, empty, None, None, None, (),
-                                None, None, cc, tuple(diag or ["no control-stage solution"]))
-    modes_v = study.modes if study.modes.count >= n_v else study.compute_modes(n_v)
-    phi_v = modes_v.shapes[:, :n_v]
-    omega_v = modes_v.omega[:n_v]
-    B = input_matrix(model, study.actuator_list(case.actuators))
+        empty = np.zeros((0, len(s.outputs)))
+        return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v, outputs=s.outputs,
+                                times=np.zeros(0), control_response=empty, response=empty, control=cc,
+                                diagnostics=tuple(diag or ["no control-stage solution"]))
+    modes_v = study.modes_upto(n_v)
+    phi_v, omega_v = modes_v.shapes[:, :n_v], modes_v.omega[:n_v]
+    B = model.input_matrix(study.actuator_list(case.actuators))
     phiB = phi_v.T @ B
-    rows = np.array([model.dof_vector(o, o) for o in outputs])
-    delta_v, C = _verification_damping(study, case, omega_v, method, diag)
-
+    rows = np.array([model.dof_vector(o, o) for o in s.outputs])
+    damp = damping(study, case, n_v)
+    delta_v = np.diag(damp.delta).copy()
+    if np.abs(damp.delta - np.diag(delta_v)).max() > COUPLING_RTOL * max(np.abs(damp.delta).max(), TINY):
+        diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
+    zeta = case.control.damping_ratio
+    if damp.source == "damping_ratio" and np.ndim(zeta) and len(zeta) < n_v:
+        diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
+    if s.method == "newmark" and damp.source == "damping_ratio" and np.any(delta_v > 0):
+        raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
+                                                  "give rayleigh = {alpha, beta} instead", file=study.name)
     if q_static is not None:
         x0_v = np.concatenate([phi_v.T @ (model.mass @ q_static), np.zeros(n_v)])
         diag.append("the modal model starts from the projection of the static deformation on its n_v modes; "
@@ -328,94 +279,56 @@ def verify_case(study: Study, case: Case, n_modes: int | None = None, method: st
     else:
         x0_v = np.zeros(2 * n_v)
         x0_v[:n_m], x0_v[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
-    exact_force = None
-    if cc.flow.diagonal:
-        exact_force = vf.control_force(cc.flow, cc.law.gains)
-    elif load_step is None:
-        load_step = min(dt, 1e-4)
+    load_step = s.load_step
+    if not cc.flow.diagonal and load_step is None:
+        load_step = min(s.dt, 1e-4)
         diag.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
-    force = exact_force if load_step is None else vf.sample(lambda t: cc.forces(t), t_end, load_step)
-
-    if method == "modal":
-        times = np.arange(0.0, t_end + 0.5 * dt, dt) if isinstance(force, vf.ExponentialForce) else None
-        resp = vf.modal_transient(omega_v, delta_v, phiB, x0_v, force, times)
-        times = resp.times
-        response = resp.eta @ (rows @ phi_v).T
-        final = resp
+    force = vf.control_force(cc.flow, cc.law.gains) if load_step is None else \
+        vf.sample(lambda t: cc.forces(t), s.t_end, load_step)
+    if s.method == "modal":
+        times = np.arange(0.0, s.t_end + 0.5 * s.dt, s.dt) if isinstance(force, vf.ExponentialForce) else None
+        final = vf.modal_transient(omega_v, delta_v, phiB, x0_v, force, times)
+        times, response = final.times, final.eta @ (rows @ phi_v).T
     else:
         u0 = q_static if q_static is not None else phi_v @ x0_v[:n_v]
-        v0 = phi_v @ x0_v[n_v:]
-        nm = vf.newmark(model.mass, model.stiffness, C, B, force, u0, v0, dt, t_end, rows, alpha)
+        nm = vf.newmark(model.mass, model.stiffness, damp.matrix, B, force, u0, phi_v @ x0_v[n_v:], s.dt, s.t_end,
+                        rows, s.hht_alpha)
         times, response = nm.times, nm.outputs
         u, v = nm.final
         final = vf.ModalResponse(times[-1:], np.concatenate([phi_v.T @ (model.mass @ u),
                                                              phi_v.T @ (model.mass @ v)])[None])
-    x_c = cc.states(times)
-    control_resp = x_c[:, :n_m] @ (rows @ study.modes.shapes[:, :n_m]).T
+    control_resp = cc.states(times)[:, :n_m] @ (rows @ phi_v[:, :n_m]).T
     eta_free, _ = vf.free_response(omega_v, delta_v, x0_v, times)
-    passive = eta_free @ (rows @ phi_v).T
     err = np.abs(response - control_resp)
     peak = np.abs(control_resp).max()
-    residual = tuple(vf.residual_amplitudes(final, omega_v, n_m))
-
-    loop, loop_full = _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag)
-    n_model = n_v if method == "modal" else model.n_dof       # Newmark integrates every DOF
-    return VerificationCase(case.name, method, n_model, outputs, times, control_resp, response, passive,
-                            float(err.max()), float(err.max() / peak) if peak > 0 else None, residual,
-                            loop, loop_full, cc, tuple(diag))
-
-
-def _verification_damping(study, case, omega_v, method, diag):
-    """Δ for the n_v modes and, for Newmark, a damping matrix C.
-
-    The same precedence as the control stage (:func:`modal_problem`): the case's
-    ``rayleigh`` or ``damping_ratio`` first, then the model's damping matrix.
-    """
-    c = case.control
-    model = study.model
-    n_v = len(omega_v)
-    if "rayleigh" in c:
-        r = c["rayleigh"]
-        C = r.get("alpha", 0.0) * model.mass + r.get("beta", 0.0) * model.stiffness
-        return r.get("alpha", 0.0) + r.get("beta", 0.0) * omega_v**2, C
-    if "damping_ratio" not in c and model.damping is not None:
-        phi = study.compute_modes(n_v).shapes if study.modes.count < n_v else study.modes.shapes
-        d = phi[:, :n_v].T @ (model.damping @ phi[:, :n_v])
-        if np.abs(d - np.diag(np.diag(d))).max() > 1e-9 * max(np.abs(d).max(), 1e-300):
-            diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
-        return np.diag(d).copy(), model.damping
-    zeta = c.get("damping_ratio", 0.0)
-    if np.ndim(zeta) == 0:
-        zeta = np.full(n_v, float(zeta))
-    else:
-        z = np.zeros(n_v)
-        z[: min(len(zeta), n_v)] = zeta[:n_v]
-        if len(zeta) < n_v:
-            diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
-        zeta = z
-    if method == "newmark" and np.any(zeta > 0):
-        raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
-                                                  "give rayleigh = {alpha, beta} instead", file=study.path.name)
-    return 2 * zeta * omega_v, None
+    loop, loop_full = _spillover(study, case, cc, n_v, delta_v, phiB, diag)
+    return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v if s.method == "modal" else model.n_dof,
+                            outputs=s.outputs, times=times, control_response=control_resp, response=response,
+                            passive_response=eta_free @ (rows @ phi_v).T, max_abs_error=float(err.max()),
+                            max_rel_error=float(err.max() / peak) if peak > 0 else None,
+                            residual_modes=tuple(vf.residual_amplitudes(final, omega_v, n_m)),
+                            closed_loop=loop, closed_loop_full=loop_full, control=cc, diagnostics=tuple(diag))
 
 
-def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
+def _spillover(study: Study, case: Case, cc: ControlCase, n_v: int, delta_v, phiB, diag: list[str]):
+    """Closed loop on the n_v-mode model (and on the full model when small): sensors, or ideal modal feedback."""
     from . import verify as vf
 
-    n_m = case.modes
+    n_m, model = case.modes, study.model
+    modes_v = study.modes_upto(n_v)
+    omega_v = modes_v.omega[:n_v]
     if case.sensors is not None and cc.sensor_gains is not None:
-        C_v = _sensor_matrix(study, case, modes_v.shapes[:, :n_v])
         G = cc.sensor_gains
-        loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, C_v, G, n_m)
+        loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, sensor_matrix(study, case, modes_v.shapes[:, :n_v]),
+                                        G, n_m)
         full = None
-        model = study.model
-        if model.n_dof <= 2000:
+        if model.n_dof <= FULL_SPILLOVER_LIMIT:
             n = model.n_dof
-            all_modes = modes_v if modes_v.count == n else study.compute_modes(n)
-            d_all, _ = _verification_damping(study, case, all_modes.omega, "modal", [])
-            C_all = _sensor_matrix(study, case, all_modes.shapes)
-            full = vf.closed_loop_spillover(all_modes.omega, d_all, all_modes.shapes.T @ input_matrix(
-                model, study.actuator_list(case.actuators)), C_all, G, n_m)
+            all_modes = study.modes_upto(n)
+            d_all = np.diag(damping(study, case, n).delta)
+            B_all = all_modes.shapes.T @ model.input_matrix(study.actuator_list(case.actuators))
+            full = vf.closed_loop_spillover(all_modes.omega, d_all, B_all, sensor_matrix(study, case, all_modes.shapes),
+                                            G, n_m)
         if not loop.stable and not loop.marginal:
             diag.append("closed loop with the sensors is unstable on the "
                         f"{n_v}-mode model: spillover (max Re λ = {loop.max_real_part:.3g})")
@@ -434,80 +347,61 @@ def _spillover(study, case, cc, modes_v, n_v, omega_v, delta_v, phiB, diag):
 
 
 # -- finite-horizon maneuvers ------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class ManeuverCase:
-    name: str
-    horizon: float
-    method: str
-    solution: object                      # maneuver.ManeuverSolution
-    exact: object | None                  # the exact solution (reference for the checks)
-    outputs: tuple[str, ...]
-    output_rows: np.ndarray
-    actuators: tuple[str, ...]
-    peak_forces: np.ndarray | None
-    max_abs_outputs: np.ndarray | None
-    cost: float | None
-    agreement: dict
-    feasible: bool = True
-    shortest_horizon: float | None = None
-    sweep: dict | None = None
-    diagnostics: tuple[str, ...] = ()
-    solution_problem: object = None       # the ModalProblem solved
+def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSettings | None = None, *,
+                  sweep: bool = False, **overrides) -> ManeuverCase:
+    """The finite-horizon maneuver of ``[maneuver]`` (or of ``case`` with its ``horizon``).
 
-    @property
-    def diagnostic(self) -> str | None:
-        return "; ".join(self.diagnostics) or None
+    ``settings`` defaults to the study's ``[maneuver]``; keyword ``overrides``
+    replace single fields (``maneuver_case(study, horizon=6.0, method="qp")``).
+    """
+    s = settings if settings is not None else (study.maneuver or ManeuverSettings())
+    s = dataclasses.replace(s, **overrides) if overrides else s
+    if case is None:
+        if s.case is None:
+            raise InputError("maneuver.case", "missing: name the case that gives actuators, modes and x(0)",
+                             file=study.name)
+        case = study.case(s.case)
+    if s.method not in MANEUVER_METHODS:
+        raise InputError("maneuver.method", f"must be exact, collocation or qp, got {s.method!r}", file=study.name)
+    horizon = overrides.get("horizon") or case.horizon or s.horizon
+    if horizon is None or not horizon > 0:
+        raise InputError("maneuver.horizon", "give a positive horizon t_f", file=study.name)
+    st = structural_case(study, case)
+    if st.B_hat is None or relative_rank(st.B_hat) < st.n_actuators:
+        raise InputError(f"{case.field}.actuators", f"the maneuver needs independent actuators: {st.diagnostic}",
+                         file=study.name)
+    return _maneuver(study, case, dataclasses.replace(s, horizon=horizon), sweep)
 
 
-def maneuver_case(study: Study, case: Case | None = None, horizon: float | None = None, method: str | None = None,
-                  sweep: bool = False) -> ManeuverCase:
-    """The finite-horizon maneuver of ``[maneuver]`` (or of ``case`` with its ``horizon``)."""
+def _maneuver(study: Study, case: Case, s: ManeuverSettings, sweep: bool) -> ManeuverCase:
     from . import maneuver as mv
 
-    settings = study.maneuver or {}
-    fname = study.path.name
-    if case is None:
-        if "case" not in settings:
-            raise InputError("maneuver.case", "missing: name the case that gives actuators, modes and x(0)",
-                             file=fname)
-        case = study.case(settings["case"])
-    method = method or settings.get("method", "exact")
-    if method not in ("exact", "collocation", "qp"):
-        raise InputError("--method", f"must be exact, collocation or qp, got {method!r}", file=fname)
-    horizon = horizon or case.horizon or settings.get("horizon")
-    if horizon is None or not horizon > 0:
-        raise InputError("maneuver.horizon", "give a positive horizon t_f (or --horizon)", file=fname)
-    st = structural_case(study, case)
-    if st.B_hat is None or _rank(st.B_hat) < st.n_actuators:
-        raise InputError(f"cases[{study.cases.index(case)}].actuators",
-                         f"the maneuver needs independent actuators: {st.diagnostic}", file=fname)
+    horizon = s.horizon
     problem = modal_problem(study, case)
     x0, note = initial_state(study, case)
     diag = [note] if note else []
     names, rows = output_matrix(study, case)
-    acts = tuple(case.actuators)
-    f_max = settings.get("force_limit")
-    limits = settings.get("output_limits") or {}
     lim_rows = lim_vals = None
-    if limits:
-        lim_names, lim_rows = output_matrix(study, case, list(limits))
-        lim_vals = np.array([float(v) for v in limits.values()])
+    if s.output_limits:
+        _, lim_rows = output_matrix(study, case, list(s.output_limits))
+        lim_vals = np.array(list(s.output_limits.values()), float)
     try:
         exact = mv.exact_maneuver(problem, x0, horizon)
-        if exact.info["terminal_error"] > 1e-8:
+        if exact.info["terminal_error"] > RESIDUAL_WARN:
             diag.append(f"the exact solution misses rest at t_f by {exact.info['terminal_error']:.1e} (relative): "
                         "badly conditioned horizon, results inaccurate")
-    except (np.linalg.LinAlgError, ValueError) as err:
+    except (np.linalg.LinAlgError, SolverError) as err:
         exact = None
         diag.append(f"exact solution failed: {err}")
-    if method != "qp" and (f_max is not None or limits):
+    limited = s.force_limit is not None or bool(s.output_limits)
+    if s.method != "qp" and limited:
         diag.append("force_limit and output_limits apply to --method qp only")
     w_max = float(problem.omega.max()) if problem.n_modes else 1.0
-    intervals = int(settings.get("nodes") or max(100, np.ceil(20 * horizon * w_max / (2 * np.pi))))
+    intervals = int(s.nodes or max(100, np.ceil(20 * horizon * w_max / (2 * np.pi))))
     check_intervals = min(intervals, 400)      # the collocation cross-check stays affordable
     agreement: dict = {}
     feasible, shortest = True, None
-    if method == "exact":
+    if s.method == "exact":
         sol = exact
         try:
             co = mv.collocation_maneuver(problem, x0, horizon, check_intervals)
@@ -516,38 +410,39 @@ def maneuver_case(study: Study, case: Case | None = None, horizon: float | None 
                 diag.append(f"collocation check on {check_intervals} intervals differs by "
                             f"{agreement['collocation']['peak_force_rel']:.1e} in peak force (mesh too coarse "
                             "for the horizon; --method collocation with [maneuver] nodes refines it)")
-        except Exception as err:          # the check is optional; report, do not fail
+        except Exception as err:          # noqa: BLE001  the check is optional; report, do not fail
             diag.append(f"collocation check failed: {type(err).__name__}: {err}")
-    elif method == "collocation":
+    elif s.method == "collocation":
         sol = mv.collocation_maneuver(problem, x0, horizon, intervals)
         if exact is not None:
             agreement["exact"] = _agreement(exact, sol, intervals)
     else:
-        sol = mv.qp_maneuver(problem, x0, horizon, intervals, f_max, lim_rows, lim_vals)
+        sol = mv.qp_maneuver(problem, x0, horizon, intervals, s.force_limit, lim_rows, lim_vals)
         feasible = sol.status in ("optimal", "optimal_inaccurate")
         if not feasible:
             diag.append(f"infeasible: no maneuver within the limits reaches rest at t_f = {horizon:g} s ({sol.status})")
-        if f_max is not None or limits:
+        if limited:
             try:
                 shortest, _ = mv.shortest_horizon(problem, x0, 0.01 * horizon, horizon if feasible else 2 * horizon,
-                                                  intervals=intervals, force_limit=f_max, output_rows=lim_rows,
-                                                  output_limits=lim_vals)
+                                                  intervals=intervals, force_limit=s.force_limit,
+                                                  output_rows=lim_rows, output_limits=lim_vals)
                 if shortest <= 0.01 * horizon * (1 + 1e-9):
                     diag.append(f"the limits do not bind down to t_f = {shortest:.4g} s (the search's lower end)")
-            except ValueError as err:
+            except ValueError as err:          # SolverError; maneuver.py's older ValueError too
                 diag.append(f"shortest feasible horizon not found: {err}")
         elif exact is not None:
             agreement["exact"] = _agreement(exact, sol, intervals)
+    peaks = outs = cost = None
     if feasible and sol is not None:
         peaks = mv.peak_abs_exact(sol) if sol.method == "exact" else sol.peak_forces
         outs = (mv.peak_abs_exact(sol, rows) if sol.method == "exact" else np.abs(sol.states @ rows.T).max(axis=0)) \
             if len(names) else np.zeros(0)
         cost = sol.cost
-    else:
-        peaks = outs = cost = None
     sweep_data = _sweep(problem, x0, horizon, rows) if sweep and exact is not None else None
-    return ManeuverCase(case.name, horizon, method, sol, exact, tuple(names), rows, acts, peaks, outs, cost,
-                        agreement, feasible, shortest, sweep_data, tuple(diag), problem)
+    return ManeuverCase(name=case.name, horizon=horizon, method=s.method, solution=sol, exact=exact,
+                        outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators), peak_forces=peaks,
+                        max_abs_outputs=outs, cost=cost, agreement=agreement, feasible=feasible,
+                        shortest_horizon=shortest, sweep=sweep_data, diagnostics=tuple(diag), problem=problem)
 
 
 def _agreement(exact, other, intervals) -> dict:
@@ -564,10 +459,11 @@ def _sweep(problem, x0, horizon, rows) -> dict:
     Ts = horizon * np.geomspace(0.5, 2.0, 9)
     peaks, outs = [], []
     for T in Ts:
-        s = mv.exact_maneuver(problem, x0, T, n_points=801)
-        peaks.append(float(np.max(mv.peak_abs_exact(s, n_grid=801))))
-        outs.append(np.abs(s.states @ rows.T).max(axis=0).tolist())
+        sol = mv.exact_maneuver(problem, x0, T, n_points=801)
+        peaks.append(float(np.max(mv.peak_abs_exact(sol, n_grid=801))))
+        outs.append(np.abs(sol.states @ rows.T).max(axis=0).tolist())
     outs = np.array(outs).reshape(len(Ts), -1)
-    slope = lambda y: float(np.polyfit(np.log(Ts), np.log(y), 1)[0]) if np.all(y > 0) and np.ptp(y) > 1e-9 * y.max() else None
+    slope = lambda y: float(np.polyfit(np.log(Ts), np.log(y), 1)[0]) \
+        if np.all(y > 0) and np.ptp(y) > 1e-9 * y.max() else None
     return {"horizons": Ts.tolist(), "peak_force": peaks, "max_outputs": outs.T.tolist(),
             "slope_force": slope(np.array(peaks)), "slope_outputs": [slope(outs[:, j]) for j in range(outs.shape[1])]}

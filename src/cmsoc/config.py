@@ -1,43 +1,46 @@
-"""TOML configuration -> a :class:`Study` (model, actuators, cases, settings).
+"""TOML configuration -> a :class:`Study` of frozen, typed settings.
 
 The format is the interface spec (``docs/config.md`` documents every key).
+Every setting is parsed, defaulted and validated **here, once**, into the
+dataclasses below; the stages take those objects and never read a raw dict.
 Every problem with the input raises :class:`~cmsoc.errors.InputError` naming
 the file and the field, e.g. ``frame.toml: lines[2].divisions: must be a
 positive integer``.  Unknown keys and sections are errors too, so a typo
 never passes silently.
+
+A :class:`Study` can also be built in Python: :func:`study_from_dict` takes
+the same tables as the TOML file, and every settings class can be made
+directly (``ControlSettings(weights=Weights(effort=10.0))``).
 """
 
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from . import actuators as act
 from .errors import InputError
 from .modal import Modes, modal_analysis
-from .model.base import FEModel
+from .model.base import FEModel, StructureModel
 from .model.beam import SimplySupportedBeam
 from .model.frame import PointMass, RigidBody, Section, Support, build_frame, element_module
 from .model.lumped import build_lumped
 from .model.matrices import build_matrices
 from .model.mesh import LineSpec, mesh_lines
+from .tolerances import GEOMETRY_RTOL, TINY
 
 MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
-CONTROL_KEYS = {"weights", "Qd", "Qv", "R", "damping_ratio", "rayleigh", "outputs", "t_end"}
-CASE_KEYS = {"name", "actuators", "modes", "initial_modal", "initial_modal_velocity", "initial_displacement",
-             "initial_velocity", "sensors", "horizon"} | CONTROL_KEYS
-SEARCH_KEYS = {"modes", "actuators", "candidates", "max_length", "positions", "top", "case", "sections",
-               "exhaustive_limit", "seed", "chunk_size", "symmetry", "method", "merge_equivalent"}
-MANEUVER_KEYS = {"horizon", "case", "method", "force_limit", "output_limits", "nodes"}
-VERIFICATION_KEYS = {"modes", "method", "dt", "t_end", "case", "load_step", "hht_alpha", "initial_loads", "outputs"}
+MANEUVER_METHODS = ("exact", "collocation", "qp")
+VERIFICATION_METHODS = ("modal", "newmark")
+SEARCH_METHODS = ("auto", "exhaustive", "optimiser")
+CANDIDATE_KINDS = ("members", "node_pairs", "keypoint_pairs", "positions")
+CONTROL_ROUTES = ("riccati", "operator")
 _MISSING = object()
-
-
 class Table:
     """A TOML table being read: typed getters, unknown keys reported at the end."""
 
@@ -118,75 +121,257 @@ def check(v: Any, kind: str, where: str):
     raise AssertionError(kind)
 
 
-@dataclass(frozen=True)
+
+
+# -- settings ---------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class Weights:
+    """Energy-form weights (2.8): Qd = a·Ω, Qv = b·I, R = c·Ω⁻¹."""
+
+    potential: float = 1.0
+    kinetic: float = 1.0
+    effort: float = 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rayleigh:
+    """Rayleigh damping C = α M + β K, i.e. Δ_ii = α + β ω_i²."""
+
+    alpha: float = 0.0
+    beta: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlSettings:
+    """``[control]`` merged with a case's own control keys.
+
+    Weights are either the energy form (``weights``) or explicit ``Qd``, ``Qv``,
+    ``R`` (one value per mode).  Damping precedence (used by the control and
+    the verification stage alike, :func:`cmsoc.cases.damping`): ``rayleigh``,
+    then ``damping_ratio``, then the model's own damping matrix, else none.
+    """
+
+    weights: Weights = Weights()
+    Qd: tuple[float, ...] | None = None
+    Qv: tuple[float, ...] | None = None
+    R: tuple[float, ...] | None = None
+    damping_ratio: float | tuple[float, ...] | None = None
+    rayleigh: Rayleigh | None = None
+    outputs: tuple[str, ...] = ()
+    t_end: float | None = None
+
+    @property
+    def explicit_weights(self) -> bool:
+        return self.Qd is not None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sensors:
+    """Sensor DOFs of a case (Appendix A): displacement and velocity sensors."""
+
+    position: tuple[str, ...] = ()
+    velocity: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
 class Case:
-    """One [[cases]] entry: an actuator set, n_m, initial state, control overrides."""
+    """One ``[[cases]]`` entry: an actuator set, n_m, initial state, control settings."""
 
     name: str
     actuators: tuple[str, ...]
     modes: int
-    control: dict = field(default_factory=dict)      # [control] merged with the case's overrides
+    control: ControlSettings = ControlSettings()
     initial_modal: tuple[float, ...] | None = None
     initial_modal_velocity: tuple[float, ...] | None = None
-    initial_displacement: dict | None = None
-    initial_velocity: dict | None = None
-    sensors: dict | None = None
+    initial_displacement: Mapping[str, float] | None = None
+    initial_velocity: Mapping[str, float] | None = None
+    sensors: Sensors | None = None
     horizon: float | None = None
+    field: str = "control"            # where the case came from, for messages ("cases[2]")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, kw_only=True)
+class VerificationSettings:
+    """``[verification]``: the transient check of the control stage (§3.4, Appendix C)."""
+
+    modes: int | None = None          # n_v; None: chosen by the stage (more than n_m)
+    method: str = "modal"             # modal | newmark
+    dt: float = 1e-4                  # [s]
+    t_end: float | None = None        # [s]; None: the case's control t_end, else 0.4 s
+    case: str | None = None
+    load_step: float | tuple[tuple[float, float], ...] | None = None
+    hht_alpha: float = 0.0
+    initial_loads: Mapping[str, float] | None = None
+    outputs: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class ManeuverSettings:
+    """``[maneuver]``: the finite-horizon maneuver of §4.2."""
+
+    horizon: float | None = None      # t_f [s]
+    case: str | None = None
+    method: str = "exact"             # exact | collocation | qp
+    force_limit: float | None = None  # [N], qp only
+    output_limits: Mapping[str, float] | None = None
+    nodes: int | None = None          # collocation / QP intervals; None: from the horizon
+
+
+@dataclass(frozen=True, kw_only=True)
+class Symmetry:
+    """A mirror plane ``axis = at`` for the search's mirror-image skipping."""
+
+    axis: str
+    at: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchSettings:
+    """``[search]``: the placement search."""
+
+    modes: tuple[int, ...] = (3,)
+    actuators: tuple[int, ...] = (1,)
+    candidates: str | tuple[str, ...] = "members"
+    max_length: float | None = None
+    sections: tuple[str, ...] | None = None
+    positions: int = 99
+    top: int = 10
+    case: str | None = None
+    exhaustive_limit: int = 5_000_000
+    seed: int = 0
+    chunk_size: int = 1 << 20
+    symmetry: Symmetry | None = None
+    method: str = "auto"              # auto | exhaustive | optimiser
+    merge_equivalent: bool = False
+
+    @property
+    def candidates_kind(self) -> str:
+        return self.candidates if isinstance(self.candidates, str) else "list"
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Study:
-    """Everything one configuration file describes."""
+    """Everything one configuration describes: a model, actuators, cases and settings.
 
-    path: Path
-    title: str
-    model: FEModel | SimplySupportedBeam
-    mode_count: int
-    sign_dofs: tuple[str, ...] | None
-    actuators: dict[str, act.Actuator]
-    control: dict
-    cases: tuple[Case, ...]
-    search: dict | None = None
-    maneuver: dict | None = None
-    verification: dict | None = None
+    Build it with :func:`load_study` (a TOML file), :func:`study_from_dict` (the
+    same tables in Python), or directly.  Modes are computed once, on first use,
+    for the largest count any stage asks for (:meth:`modes_upto`).
+    """
+
+    model: StructureModel
+    actuators: Mapping[str, act.Actuator] = field(default_factory=dict)
+    cases: tuple[Case, ...] = ()
+    control: ControlSettings = ControlSettings()
+    search: SearchSettings | None = None
+    maneuver: ManeuverSettings | None = None
+    verification: VerificationSettings | None = None
+    title: str = ""
+    path: Path = Path("study")
+    mode_count: int = 6
+    sign_dofs: tuple[str, ...] | None = None
+
+    @property
+    def name(self) -> str:
+        """The file name errors are reported against."""
+        return self.path.name
 
     @cached_property
+    def _mode_cache(self) -> dict:
+        return {}
+
+    @property
     def modes(self) -> Modes:
-        return self.compute_modes(self.mode_count)
+        """The first ``mode_count`` modes (computed once)."""
+        return self.modes_upto(self.mode_count).head(self.mode_count)
+
+    def modes_upto(self, count: int, field: str = "modes.count") -> Modes:
+        """At least ``count`` modes (at most the model's DOFs), computed once and kept, so
+        the stages share one solution.
+
+        A request for more modes than computed so far solves the eigenproblem
+        again for the larger count and keeps that; callers that need exactly
+        ``count`` modes check ``.count``.
+        """
+        cache = self._mode_cache
+        cap = self.model.max_modes
+        count = min(count, cap) if cap is not None else count
+        best = cache.get("modes")
+        if best is not None and best.count >= count:
+            return best
+        modes = self.compute_modes(max(count, self.mode_count) if cap is None else
+                                   min(max(count, self.mode_count), cap), field)
+        cache["modes"] = modes
+        return modes
 
     def compute_modes(self, count: int, field: str = "modes.count") -> Modes:
+        """Solve for exactly ``count`` modes (not cached)."""
         try:
             return modal_analysis(self.model, count, self.sign_dofs, field=field)
         except InputError as err:
-            raise err.with_file(self.path.name) from None
+            raise err.with_file(self.name) from None
 
     def case(self, name: str) -> Case:
         for c in self.cases:
             if c.name == name:
                 return c
         raise InputError("--case", f"unknown case {name!r} (cases: {', '.join(c.name for c in self.cases) or 'none'})",
-                         file=self.path.name)
+                         file=self.name)
 
     def actuator_list(self, names) -> list[act.Actuator]:
         return [self.actuators[n] for n in names]
 
 
+# -- loading ---------------------------------------------------------------------------
 def load_study(path: str | Path) -> Study:
-    """Read and validate a configuration file."""
+    """Read and validate a configuration file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file in the format of ``docs/config.md``.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    InputError
+        Naming the file and the field of the first problem found.
+    """
     path = Path(path)
-    name = path.name
-    if not path.is_file():
-        raise InputError(None, "configuration file not found", file=str(path))
+    label = path.name or str(path) or "(empty path)"
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        if not path.is_file():
+            raise InputError(None, "configuration file not found", file=str(path) or "(empty path)")
+        text = path.read_bytes()
+    except OSError as err:
+        raise InputError(None, f"cannot read the configuration file ({err.strerror or err})",
+                         file=label if len(label) < 120 else label[:117] + "...") from None
+    try:
+        raw = tomllib.loads(text.decode("utf-8"))
     except tomllib.TOMLDecodeError as err:
-        raise InputError(None, f"malformed TOML: {err}", file=name) from None
+        raise InputError(None, f"malformed TOML: {err}", file=label) from None
     except UnicodeDecodeError:
-        raise InputError(None, "not a UTF-8 text file", file=name) from None
+        raise InputError(None, "not a UTF-8 text file", file=label) from None
+    except RecursionError:
+        raise InputError(None, "malformed TOML: nested too deeply", file=label) from None
+    return study_from_dict(raw, path)
+
+
+def study_from_dict(raw: Mapping[str, Any], path: str | Path = "study") -> Study:
+    """Build a :class:`Study` from the tables of a configuration (as :func:`tomllib.loads` gives them).
+
+    ``path`` names the study in messages; relative file names of a
+    ``matrices`` model are resolved against its folder.
+    """
+    path = Path(path)
     try:
-        return _build(raw, path)
+        return _build(dict(raw), path)
     except InputError as err:
-        raise err.with_file(name) from None
+        raise err.with_file(path.name) from None
+    except RecursionError:
+        raise InputError(None, "a value is nested too deeply", file=path.name) from None
 
 
 def _build(raw: dict, path: Path) -> Study:
@@ -198,20 +383,17 @@ def _build(raw: dict, path: Path) -> Study:
         raise InputError("model.type", f"unknown model type {kind!r} (one of: {', '.join(MODEL_TYPES)})")
     if kind in ("frame2d", "frame3d"):
         model = _frame(kind, top, title)
-        mt.finish()
     elif kind == "lumped":
         model = build_lumped(mt.get("mass", "list"), mt.get("stiffness", "list"), mt.get("damping", "list", None),
                              mt.get("dofs", "strings", None), title=title)
-        mt.finish()
     elif kind == "matrices":
         base = path.parent
         rel = lambda key: (base / mt.get(key, "str")) if mt.has(key) else None
         model = build_matrices(rel("mass"), rel("stiffness"), rel("dofs"), rel("damping"), title=title)
-        mt.finish()
     else:
         model = SimplySupportedBeam(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
                                     mt.get("mass_per_length", "positive", 1.0), title=title)
-        mt.finish()
+    mt.finish()
 
     modes_t = top.table("modes", None)
     count = sign_dofs = None
@@ -220,36 +402,30 @@ def _build(raw: dict, path: Path) -> Study:
         sd = modes_t.get("sign_dofs", "strings", None)
         sign_dofs = tuple(sd) if sd is not None else None
         modes_t.finish()
-        if sign_dofs is not None and isinstance(model, FEModel):
+        if sign_dofs is not None and model.has_dofs:
             for i, ref in enumerate(sign_dofs):
                 model.full_dof(ref.lstrip("+-"), f"modes.sign_dofs[{i}]")
 
     actuators = _actuators(top.table("actuators", None), model)
-    control = _control(top.table("control", None), model, "control")
+    ct = top.table("control", None)
+    control, _ = _control(ct, model, ControlSettings())
+    if ct is not None:
+        ct.finish(set(CONTROL_KEYS))
     cases = _cases(top.get("cases", "list", []), actuators, control, model)
-    search = _section(top, "search", SEARCH_KEYS)
-    maneuver = _section(top, "maneuver", MANEUVER_KEYS)
-    verification = _section(top, "verification", VERIFICATION_KEYS)
-    if maneuver:
-        _check_maneuver(maneuver, model)
-    if verification:
-        _check_verification(verification, model)
-    for sec, key in ((maneuver, "maneuver"), (search, "search"), (verification, "verification")):
-        if sec and "case" in sec:
-            check(sec["case"], "str", f"{key}.case")
-            if sec["case"] not in {c.name for c in cases}:
-                raise InputError(f"{key}.case", f"unknown case {sec['case']!r}")
+    names = {c.name for c in cases}
+    search = _search(top.table("search", None), model, names)
+    maneuver = _maneuver(top.table("maneuver", None), model, names)
+    verification = _verification(top.table("verification", None), model, names)
     top.finish()
 
     needed = [count or 0] + [c.modes for c in cases]
     if search is not None:
-        m = search.get("modes", 3)
-        needed += [v for v in (m if isinstance(m, list) else [m]) if isinstance(v, int) and not isinstance(v, bool)]
-    if verification and isinstance(verification.get("modes"), int):
-        needed.append(verification["modes"])
+        needed += list(search.modes)
+    if verification is not None and verification.modes is not None:
+        needed.append(verification.modes)
     mode_count = max(needed) or 6
-    if isinstance(model, FEModel):
-        mode_count = min(mode_count, model.n_dof)
+    if model.max_modes is not None:
+        mode_count = min(mode_count, model.max_modes)
     return Study(path=path, title=title, model=model, mode_count=mode_count, sign_dofs=sign_dofs,
                  actuators=actuators, control=control, cases=tuple(cases), search=search, maneuver=maneuver,
                  verification=verification)
@@ -312,9 +488,9 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
     kps.finish()
     names = list(keypoints)
     pts = np.array([keypoints[n] for n in names])
-    size = max(float(np.ptp(pts, axis=0).max()), 1e-300) if len(pts) else 1.0
+    size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
     for i in range(len(pts)):
-        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= 1e-9 * size)
+        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
         if close.size:
             raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
 
@@ -405,71 +581,101 @@ def _actuators(t: Table | None, model) -> dict[str, act.Actuator]:
     return out
 
 
-def _control(t: Table | None, model, path: str) -> dict:
+_WEIGHT_KEYS = ("weights", "Qd", "Qv", "R")
+_DAMPING_KEYS = ("damping_ratio", "rayleigh")
+CONTROL_KEYS = frozenset(_WEIGHT_KEYS + _DAMPING_KEYS + ("outputs", "t_end"))
+
+
+def _control(t: Table | None, model, base: ControlSettings) -> tuple[ControlSettings, set[str]]:
+    """Control keys of table ``t`` over ``base``: a weight form or a damping form given
+    replaces the base's whole form; ``outputs`` and ``t_end`` replace one by one."""
     if t is None:
-        return {}
+        return base, set()
+    given = {k for k in t.data if k in CONTROL_KEYS}
+    explicit = [k for k in ("Qd", "Qv", "R") if k in given]
+    if "weights" in given and explicit:
+        raise InputError(t.field(explicit[0]), "give either weights = {...} (energy form) or Qd, Qv, R, not both")
+    if explicit and len(explicit) != 3:
+        missing = [k for k in ("Qd", "Qv", "R") if k not in given]
+        raise InputError(t.field(missing[0]), "explicit weights need all of Qd, Qv and R")
+    if "damping_ratio" in given and "rayleigh" in given:
+        raise InputError(t.field("rayleigh"), "give either damping_ratio or rayleigh, not both")
+    new: dict[str, Any] = {}
+    if given & set(_WEIGHT_KEYS):
+        new.update(weights=Weights(), Qd=None, Qv=None, R=None)
+        if "weights" in given:
+            w = t.table("weights")
+            new["weights"] = Weights(**{k: w.get(k, "nonnegative", 1.0) for k in ("potential", "kinetic", "effort")})
+            w.finish()
+            if new["weights"].effort <= 0:
+                raise InputError(w.field("effort"), "must be positive (R must be positive definite)")
+        for key in explicit:
+            vals = t.get(key, "numbers")
+            if key == "R" and min(vals, default=1.0) <= 0:
+                raise InputError(t.field(key), f"R must be positive (one value per mode), got {vals}")
+            if key != "R" and min(vals, default=0.0) < 0:
+                raise InputError(t.field(key), f"{key} must not be negative, got {vals}")
+            new[key] = tuple(vals)
+    if given & set(_DAMPING_KEYS):
+        new.update(damping_ratio=None, rayleigh=None)
+        if "damping_ratio" in given:
+            v = t.get("damping_ratio", "any")
+            if isinstance(v, list):
+                vals = check(v, "numbers", t.field("damping_ratio"))
+                if min(vals, default=0.0) < 0:
+                    raise InputError(t.field("damping_ratio"), f"damping ratios must not be negative, got {vals}")
+                new["damping_ratio"] = tuple(vals)
+            else:
+                new["damping_ratio"] = check(v, "nonnegative", t.field("damping_ratio"))
+        if "rayleigh" in given:
+            r = t.table("rayleigh")
+            new["rayleigh"] = Rayleigh(alpha=r.get("alpha", "nonnegative", 0.0), beta=r.get("beta", "nonnegative", 0.0))
+            r.finish()
+    if "outputs" in given:
+        refs = t.get("outputs", "strings")
+        if refs and not model.has_dofs:
+            raise InputError(t.field("outputs"), f"an {model.kind} model has no DOFs to output")
+        for i, ref in enumerate(refs):
+            model.full_dof(ref, f"{t.field('outputs')}[{i}]")
+        new["outputs"] = tuple(refs)
+    if "t_end" in given:
+        new["t_end"] = t.get("t_end", "positive")
+    return replace(base, **new), given
+
+
+def _dof_values(t: Table, key: str, model, free_only: bool = False) -> dict[str, float] | None:
+    """A table ``{dof = number}`` with every DOF checked against the model."""
+    d = t.get(key, "table", None)
+    if d is None:
+        return None
+    if not model.has_dofs:
+        raise InputError(t.field(key), f"an {model.kind} model has no DOFs: give modal values instead")
+    owned = set(model.dof_owner.tolist()) if free_only else None
     out = {}
-    for key in t.data:
-        if key not in CONTROL_KEYS:
-            continue
-        out[key] = _control_value(key, t.get(key, "any"), model, t.field(key))
-    t.finish(CONTROL_KEYS)
-    _check_weight_form(out, path)
+    for ref, val in d.items():
+        where = f"{t.field(key)}.{ref}"
+        j = model.full_dof(ref, where)
+        out[ref] = check(val, "number", where)
+        if owned is not None and j not in owned:
+            raise InputError(where, "this DOF is supported or follows a rigid body: "
+                                    "give the initial state on free (master) DOFs")
     return out
 
 
-def _check_weight_form(table: dict, path: str) -> None:
-    """Weights are either the energy form (2.8) or explicit Qd, Qv, R — not both, and not half."""
-    explicit = [k for k in ("Qd", "Qv", "R") if k in table]
-    if "weights" in table and explicit:
-        raise InputError(f"{path}.{explicit[0]}", "give either weights = {...} (energy form) or Qd, Qv, R, not both")
-    if explicit and len(explicit) != 3:
-        missing = [k for k in ("Qd", "Qv", "R") if k not in table]
-        raise InputError(f"{path}.{missing[0]}", "explicit weights need all of Qd, Qv and R")
-    if "damping_ratio" in table and "rayleigh" in table:
-        raise InputError(f"{path}.rayleigh", "give either damping_ratio or rayleigh, not both")
+def _dof_list(t: Table, key: str, model) -> tuple[str, ...]:
+    refs = t.get(key, "strings", [])
+    if refs and not model.has_dofs:
+        raise InputError(t.field(key), f"an {model.kind} model has no DOFs")
+    for i, ref in enumerate(refs):
+        model.full_dof(ref, f"{t.field(key)}[{i}]")
+    return tuple(refs)
 
 
-def _control_value(key: str, v, model, where: str):
-    if key == "weights":
-        w = Table(v, where)
-        out = {k: w.get(k, "nonnegative", d) for k, d in (("potential", 1.0), ("kinetic", 1.0), ("effort", 1.0))}
-        w.finish()
-        if out["effort"] <= 0:
-            raise InputError(f"{where}.effort", "must be positive (R must be positive definite)")
-        return out
-    if key in ("Qd", "Qv", "R"):
-        vals = check(v, "numbers", where)
-        if key == "R" and min(vals, default=1.0) <= 0:
-            raise InputError(where, f"R must be positive (one value per mode), got {vals}")
-        if key != "R" and min(vals, default=0.0) < 0:
-            raise InputError(where, f"{key} must not be negative, got {vals}")
-        return vals
-    if key == "damping_ratio":
-        if isinstance(v, list):
-            vals = check(v, "numbers", where)
-            if min(vals, default=0.0) < 0:
-                raise InputError(where, f"damping ratios must not be negative, got {vals}")
-            return vals
-        return check(v, "nonnegative", where)
-    if key == "rayleigh":
-        r = Table(v, where)
-        out = {"alpha": r.get("alpha", "nonnegative", 0.0), "beta": r.get("beta", "nonnegative", 0.0)}
-        r.finish()
-        return out
-    if key == "outputs":
-        refs = check(v, "strings", where)
-        if refs and not isinstance(model, FEModel):
-            raise InputError(where, f"an {model.kind} model has no DOFs to output")
-        for i, ref in enumerate(refs):
-            model.full_dof(ref, f"{where}[{i}]")
-        return refs
-    if key == "t_end":
-        return check(v, "positive", where)
-    raise AssertionError(key)
+CASE_KEYS = frozenset({"name", "actuators", "modes", "initial_modal", "initial_modal_velocity",
+                       "initial_displacement", "initial_velocity", "sensors", "horizon"}) | CONTROL_KEYS
 
 
-def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
+def _cases(items: list, actuators: dict, control: ControlSettings, model) -> list[Case]:
     cases: list[Case] = []
     for i, c in enumerate(items):
         t = Table(c, f"cases[{i}]")
@@ -484,115 +690,153 @@ def _cases(items: list, actuators: dict, control: dict, model) -> list[Case]:
         if len(set(names)) != len(names):
             raise InputError(t.field("actuators"), "an actuator is listed twice")
         n_m = t.get("modes", "posint")
-        own = {key: _control_value(key, t.get(key, "any"), model, t.field(key)) for key in CONTROL_KEYS & set(t.data)}
-        _check_weight_form(own, t.path)
-        merged = dict(control)
-        for group in (("weights", "Qd", "Qv", "R"), ("damping_ratio", "rayleigh")):
-            if set(group) & set(own):                    # the case's own form replaces [control]'s
-                for key in group:
-                    merged.pop(key, None)
-        merged.update(own)
+        merged, own = _control(t, model, control)
         for key in ("Qd", "Qv", "R", "damping_ratio"):
-            v = merged.get(key)
-            if isinstance(v, list) and len(v) < n_m:
+            v = getattr(merged, key)
+            if isinstance(v, tuple) and len(v) < n_m:
                 where = t.field(key) if key in own else f"control.{key}"
                 raise InputError(where, f"needs one value per mode: {len(v)} given, case {name!r} has {n_m} modes")
+        modal = {}
         for key in ("initial_modal", "initial_modal_velocity"):
-            if t.has(key) and len(check(t.data[key], "numbers", t.field(key))) != n_m:
-                raise InputError(t.field(key), f"needs {n_m} values (one per mode of the case), got "
-                                               f"{len(t.data[key])}")
+            if t.has(key):
+                vals = t.get(key, "numbers")
+                if len(vals) != n_m:
+                    raise InputError(t.field(key), f"needs {n_m} values (one per mode of the case), got {len(vals)}")
+                modal[key] = tuple(vals)
         if t.has("initial_modal") and t.has("initial_displacement"):
             raise InputError(t.field("initial_displacement"), "give either initial_modal or initial_displacement")
         if t.has("initial_modal_velocity") and t.has("initial_velocity"):
             raise InputError(t.field("initial_velocity"), "give either initial_modal_velocity or initial_velocity")
-        tup = lambda key: tuple(t.get(key, "numbers")) if t.has(key) else None
-        init_q = t.get("initial_displacement", "table", None)
-        init_v = t.get("initial_velocity", "table", None)
-        for key, d in (("initial_displacement", init_q), ("initial_velocity", init_v)):
-            if d is not None and not isinstance(model, FEModel):
-                raise InputError(t.field(key), f"an {model.kind} model has no DOFs: give initial_modal instead")
-            if d is not None:
-                owned = set(model.dof_owner.tolist())
-                for ref, val in d.items():
-                    j = model.full_dof(ref, f"cases[{i}].{key}.{ref}")
-                    check(val, "number", f"cases[{i}].{key}.{ref}")
-                    if j not in owned:
-                        raise InputError(f"cases[{i}].{key}.{ref}", "this DOF is supported or follows a rigid body: "
-                                                                    "give the initial state on free (master) DOFs")
-        sensors = t.get("sensors", "table", None)
-        if sensors is not None and not isinstance(model, FEModel):
-            raise InputError(t.field("sensors"), f"an {model.kind} model has no DOFs to place sensors on")
-        if sensors is not None:
-            s = Table(sensors, t.field("sensors"))
-            for key in ("position", "velocity"):
-                refs = s.get(key, "strings", [])
-                if isinstance(model, FEModel):
-                    for j, ref in enumerate(refs):
-                        model.full_dof(ref, f"{s.field(key)}[{j}]")
-            s.finish()
+        init_q = _dof_values(t, "initial_displacement", model, free_only=True)
+        init_v = _dof_values(t, "initial_velocity", model, free_only=True)
+        sensors = None
+        st = t.table("sensors", None)
+        if st is not None:
+            if not model.has_dofs:
+                raise InputError(t.field("sensors"), f"an {model.kind} model has no DOFs to place sensors on")
+            sensors = Sensors(position=_dof_list(st, "position", model), velocity=_dof_list(st, "velocity", model))
+            st.finish()
         horizon = t.get("horizon", "positive", None)
-        cases.append(Case(name, tuple(names), n_m, merged, tup("initial_modal"), tup("initial_modal_velocity"),
-                          init_q, init_v, sensors, horizon))
         t.finish(CASE_KEYS)
+        cases.append(Case(name=name, actuators=tuple(names), modes=n_m, control=merged, initial_displacement=init_q,
+                          initial_velocity=init_v, sensors=sensors, horizon=horizon, field=t.path, **modal))
     return cases
 
 
-def _check_maneuver(m: dict, model) -> None:
-    if "horizon" in m:
-        check(m["horizon"], "positive", "maneuver.horizon")
-    if "method" in m and m["method"] not in ("exact", "collocation", "qp"):
-        raise InputError("maneuver.method", f"must be exact, collocation or qp, got {m['method']!r}")
-    if "force_limit" in m:
-        check(m["force_limit"], "positive", "maneuver.force_limit")
-    if "nodes" in m:
-        check(m["nodes"], "posint", "maneuver.nodes")
-    if "output_limits" in m:
-        lim = check(m["output_limits"], "table", "maneuver.output_limits")
-        if lim and not isinstance(model, FEModel):
-            raise InputError("maneuver.output_limits", f"an {model.kind} model has no DOFs to bound")
-        for ref, v in lim.items():
-            check(v, "positive", f"maneuver.output_limits.{ref}")
-            if isinstance(model, FEModel):
-                model.full_dof(ref, f"maneuver.output_limits.{ref}")
+# -- stage sections --------------------------------------------------------------------
+def _case_ref(t: Table, cases: set[str]) -> str | None:
+    name = t.get("case", "str", None)
+    if name is not None and name not in cases:
+        raise InputError(t.field("case"), f"unknown case {name!r}")
+    return name
 
 
-def _check_verification(v: dict, model) -> None:
-    if "modes" in v:
-        check(v["modes"], "posint", "verification.modes")
-    if "method" in v and v["method"] not in ("modal", "newmark"):
-        raise InputError("verification.method", f"must be modal or newmark, got {v['method']!r}")
-    for key in ("dt", "t_end"):
-        if key in v:
-            check(v[key], "positive", f"verification.{key}")
-    if "hht_alpha" in v:
-        a = check(v["hht_alpha"], "number", "verification.hht_alpha")
-        if not -1 / 3 <= a <= 0:
-            raise InputError("verification.hht_alpha", f"must lie in [-1/3, 0], got {a}")
-    if "load_step" in v:
-        ls = v["load_step"]
-        if isinstance(ls, list):        # a schedule [[h, until], ...] (Appendix C.4)
-            for i, item in enumerate(ls):
-                pair = check(item, "numbers", f"verification.load_step[{i}]")
-                if len(pair) != 2 or pair[0] <= 0:
-                    raise InputError(f"verification.load_step[{i}]", "must be [step, until] with step > 0")
-        else:
-            check(ls, "positive", "verification.load_step")
-    if "initial_loads" in v:
-        loads = check(v["initial_loads"], "table", "verification.initial_loads")
-        for ref, val in loads.items():
-            check(val, "number", f"verification.initial_loads.{ref}")
-            if isinstance(model, FEModel):
-                model.full_dof(ref, f"verification.initial_loads.{ref}")
-    if "outputs" in v:
-        refs = check(v["outputs"], "strings", "verification.outputs")
-        if isinstance(model, FEModel):
-            for i, ref in enumerate(refs):
-                model.full_dof(ref, f"verification.outputs[{i}]")
+def _choice(t: Table, key: str, choices: tuple[str, ...], default: str) -> str:
+    v = t.get(key, "str", default)
+    if v not in choices:
+        raise InputError(t.field(key), f"must be {', '.join(choices[:-1])} or {choices[-1]}, got {v!r}")
+    return v
 
 
-def _section(top: Table, key: str, allowed: set[str]) -> dict | None:
-    t = top.table(key, None)
+def _int_list(t: Table, key: str, default: int) -> tuple[int, ...]:
+    v = t.get(key, "any", default)
+    vals = v if isinstance(v, list) else [v]
+    if not vals:
+        raise InputError(t.field(key), "must be a positive integer or a non-empty list of them")
+    for x in vals:
+        check(x, "posint", t.field(key))
+    return tuple(sorted(set(vals)))
+
+
+def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
     if t is None:
         return None
-    t.finish(allowed)
-    return dict(t.data)
+    cand = t.get("candidates", "any", "members")
+    if isinstance(cand, list):
+        cand = tuple(check(cand, "strings", t.field("candidates")))
+    elif not isinstance(cand, str):
+        raise InputError(t.field("candidates"), "must be a kind or a list of actuator names")
+    elif cand not in CANDIDATE_KINDS:
+        raise InputError(t.field("candidates"), f"unknown candidates {cand!r} (members, node_pairs, keypoint_pairs, "
+                                                "positions, or a list of actuator names)")
+    kind = cand if isinstance(cand, str) else "list"
+    for key, kinds in (("max_length", ("node_pairs", "keypoint_pairs")), ("sections", ("members",)),
+                       ("positions", ("positions",))):
+        if t.has(key) and kind not in kinds:
+            raise InputError(t.field(key), f"applies to candidates = {' or '.join(kinds)}, not {kind!r}")
+    if kind == "positions" and not isinstance(model, SimplySupportedBeam):
+        raise InputError(t.field("candidates"), "positions are candidates of an ss_beam model only")
+    if kind in ("members", "node_pairs", "keypoint_pairs") and model.mesh is None:
+        raise InputError(t.field("candidates"), f"{kind} needs a frame model (frame2d or frame3d)")
+    sections = t.get("sections", "strings", None)
+    symmetry = None
+    sym = t.get("symmetry", "any", None)
+    if sym is not None:
+        axes = ("x", "y", "z")
+        if not isinstance(sym, dict) or set(sym) != {"axis", "at"} or sym["axis"] not in axes \
+                or isinstance(sym["at"], bool) or not isinstance(sym["at"], (int, float)):
+            raise InputError(t.field("symmetry"), 'must be a table { axis = "x" | "y" | "z", at = coordinate }')
+        if model.mesh is not None and axes.index(sym["axis"]) >= model.mesh.dim:
+            raise InputError(t.field("symmetry"), f"a {model.kind} model has no {sym['axis']} axis")
+        symmetry = Symmetry(axis=sym["axis"], at=float(sym["at"]))
+    merge = t.get("merge_equivalent", "any", False)
+    if not isinstance(merge, bool):
+        raise InputError(t.field("merge_equivalent"), "must be true or false")
+    out = SearchSettings(
+        modes=_int_list(t, "modes", 3), actuators=_int_list(t, "actuators", 1), candidates=cand,
+        max_length=t.get("max_length", "positive", None),
+        sections=tuple(sections) if sections is not None else None,
+        positions=t.get("positions", "posint", 99), top=t.get("top", "posint", 10), case=_case_ref(t, cases),
+        exhaustive_limit=t.get("exhaustive_limit", "posint", 5_000_000), seed=t.get("seed", "int", 0),
+        chunk_size=t.get("chunk_size", "posint", 1 << 20), symmetry=symmetry,
+        method=_choice(t, "method", SEARCH_METHODS, "auto"), merge_equivalent=merge)
+    t.finish()
+    return out
+
+
+def _maneuver(t: Table | None, model, cases: set[str]) -> ManeuverSettings | None:
+    if t is None:
+        return None
+    limits = None
+    if t.has("output_limits"):
+        lt = t.table("output_limits")
+        if lt.data and not model.has_dofs:
+            raise InputError(t.field("output_limits"), f"an {model.kind} model has no DOFs to bound")
+        limits = {}
+        for ref in lt.data:
+            limits[ref] = lt.get(ref, "positive")
+            model.full_dof(ref, lt.field(ref))
+    out = ManeuverSettings(horizon=t.get("horizon", "positive", None), case=_case_ref(t, cases),
+                           method=_choice(t, "method", MANEUVER_METHODS, "exact"),
+                           force_limit=t.get("force_limit", "positive", None), output_limits=limits,
+                           nodes=t.get("nodes", "posint", None))
+    t.finish()
+    return out
+
+
+def _verification(t: Table | None, model, cases: set[str]) -> VerificationSettings | None:
+    if t is None:
+        return None
+    alpha = t.get("hht_alpha", "number", 0.0)
+    if not -1 / 3 <= alpha <= 0:
+        raise InputError(t.field("hht_alpha"), f"must lie in [-1/3, 0], got {alpha}")
+    ls = t.get("load_step", "any", None)
+    if isinstance(ls, list):        # a schedule [[h, until], ...] (Appendix C.4)
+        pairs = []
+        for i, item in enumerate(ls):
+            pair = check(item, "numbers", f"{t.field('load_step')}[{i}]")
+            if len(pair) != 2 or pair[0] <= 0:
+                raise InputError(f"{t.field('load_step')}[{i}]", "must be [step, until] with step > 0")
+            pairs.append((pair[0], pair[1]))
+        ls = tuple(pairs)
+    elif ls is not None:
+        ls = check(ls, "positive", t.field("load_step"))
+    out = VerificationSettings(modes=t.get("modes", "posint", None), case=_case_ref(t, cases),
+                               method=_choice(t, "method", VERIFICATION_METHODS, "modal"),
+                               dt=t.get("dt", "positive", 1e-4), t_end=t.get("t_end", "positive", None),
+                               load_step=ls, hht_alpha=alpha,
+                               initial_loads=_dof_values(t, "initial_loads", model) if model.has_dofs or
+                               t.has("initial_loads") else None,
+                               outputs=_dof_list(t, "outputs", model))
+    t.finish()
+    return out

@@ -82,11 +82,21 @@ def energy_weights(omega: np.ndarray, potential: float, kinetic: float, effort: 
     return potential * w2, kinetic * np.ones_like(w2), effort / w2
 
 
-def modal_damping(omega: np.ndarray, damping_ratio=None, rayleigh=None) -> np.ndarray:
-    """Δ of (2.12): diag(2ζ_i ω_i), or α + βω_i² for Rayleigh damping C = αM + βK."""
+def modal_damping(omega: np.ndarray, damping_ratio=None, rayleigh: tuple[float, float] | None = None) -> np.ndarray:
+    """Δ of (2.12): diag(2ζ_i ω_i), or diag(α + βω_i²) for Rayleigh damping C = αM + βK.
+
+    Parameters
+    ----------
+    omega : (n,) array
+    damping_ratio : float or sequence of float, optional
+        ζ for every mode, or one per mode (at least n values).
+    rayleigh : (alpha, beta), optional
+        Takes precedence over ``damping_ratio``.
+    """
     n = len(omega)
     if rayleigh is not None:
-        return np.diag(rayleigh.get("alpha", 0.0) + rayleigh.get("beta", 0.0) * omega**2)
+        alpha, beta = rayleigh
+        return np.diag(alpha + beta * omega**2)
     zeta = np.zeros(n) if damping_ratio is None else np.broadcast_to(np.asarray(damping_ratio, float)[:n]
                                                                       if np.ndim(damping_ratio) else damping_ratio, (n,))
     return np.diag(2.0 * zeta * omega)
@@ -159,6 +169,27 @@ def check_solvable(problem: ModalProblem) -> None:
 
 
 # -- route (b): Riccati in an orthonormal basis of range(B̂) ------------------------
+ROUTES = ("riccati", "operator")
+
+
+def solve(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | None = None,
+          B_a_bar: np.ndarray | None = None) -> ControlLaw:
+    """The time-invariant optimal control law by route (b) ``"riccati"`` or (a) ``"operator"``.
+
+    Route (a) needs the structural stage's Ā (n_c × n_m; empty when n_m = n_a) and B̄a.
+
+    Raises
+    ------
+    ControlError
+        The problem has no stabilising optimal control (see :func:`check_solvable`).
+    """
+    if route == "riccati":
+        return riccati_route(problem)
+    if route == "operator":
+        return operator_route(problem, A_bar if A_bar is not None else np.zeros((0, problem.n_modes)), B_a_bar)
+    raise InputError("route", f"unknown route {route!r} ({', '.join(ROUTES)})")
+
+
 def riccati_route(problem: ModalProblem) -> ControlLaw:
     check_solvable(problem)
     Qb, Rb, Bw, Rw = _orthonormal_input(problem)

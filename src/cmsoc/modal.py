@@ -24,9 +24,9 @@ import scipy.sparse.linalg as sla
 
 from .errors import InputError
 from .model.base import FEModel
-from .model.beam import SimplySupportedBeam
 
 DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
+MAX_ANALYTIC_MODES = 100_000   # an analytic model's modes are (count,) arrays: keep them to memory
 RIGID_TOL = 1e-13         # ω² below RIGID_TOL·max(diag K / diag M) counts as zero (≈ 500 ε)
 TIE_TOL = 1e-6
 
@@ -45,6 +45,20 @@ class Modes:
     @property
     def count(self) -> int:
         return len(self.omega)
+
+    def head(self, n: int) -> "Modes":
+        """The first ``n`` modes (the same object when there are no more)."""
+        if n >= self.count:
+            return self
+        return Modes(omega=self.omega[:n], shapes=None if self.shapes is None else self.shapes[:, :n],
+                     n_rigid=min(self.n_rigid, n), solver=self.solver, residual=self.residual,
+                     orthogonality=self.orthogonality)
+
+    def to_frame(self):
+        """One row per mode: index, ω [rad/s], f [Hz]."""
+        import pandas as pd
+        return pd.DataFrame({"mode": np.arange(1, self.count + 1), "omega": self.omega,
+                             "frequency_hz": self.frequency_hz})
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -68,15 +82,35 @@ class Modes:
         return [tuple(g) for g in groups if len(g) > 1]
 
 
-def modal_analysis(model: FEModel | SimplySupportedBeam, count: int, sign_dofs=None,
-                   solver: str = "auto", field: str = "modes.count") -> Modes:
+def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", field: str = "modes.count") -> Modes:
     """Mass-normalised modes of ``model`` with the spec's sign rule.
 
-    ``field`` names where ``count`` came from, for the error message.
+    Parameters
+    ----------
+    model : StructureModel
+        A finite-element model, or an analytic one without DOFs (``has_dofs``
+        false), whose ``omega(count)`` gives the frequencies in closed form.
+    count : int
+        Number of modes, 1 ≤ count ≤ n_dof.
+    sign_dofs : sequence of str, optional
+        Mode i is made positive at ``sign_dofs[i]`` ("-" prefix: negative).
+    solver : {"auto", "dense", "lanczos"}
+    field : str
+        Where ``count`` came from, for the error message.
+
+    Returns
+    -------
+    Modes
+        ω ascending and Φ with ΦᵀMΦ = I, ΦᵀKΦ = Ω (2.10).
+
+    Raises
+    ------
+    InputError
+        ``count`` out of range, K not positive semi-definite, a mechanism.
     """
-    if isinstance(model, SimplySupportedBeam):
-        if count < 1:
-            raise InputError(field, f"must be at least 1, got {count}")
+    if not model.has_dofs:
+        if not isinstance(count, (int, np.integer)) or count < 1 or count > MAX_ANALYTIC_MODES:
+            raise InputError(field, f"must be an integer between 1 and {MAX_ANALYTIC_MODES:,}, got {count!r}")
         return Modes(omega=model.omega(count), shapes=None, solver="analytic")
     n = model.n_dof
     if not 1 <= count <= n:
@@ -189,3 +223,22 @@ def strain_energy_percent(model: FEModel, modes: Modes, elements: dict[str, tupl
     total = energy.sum(axis=0)
     total = np.where(total > 0, total, np.inf)
     return {name: 100.0 * energy[list(idx)].sum(axis=0) / total for name, idx in elements.items()}
+
+
+def member_strain_energy(model, modes: Modes, actuators) -> tuple[dict[str, np.ndarray], list[str]]:
+    """Strain-energy percentages of each mode held by the member each actuator replaces.
+
+    An actuator ``between`` the end nodes of a line (a member) of a frame gets that
+    line's share (:func:`strain_energy_percent`); the names of the others are
+    returned as the second item.
+    """
+    if model.mesh is None or not model.has_dofs:
+        return {}, []
+    groups, skipped = {}, []
+    for name, a in actuators.items():
+        line = model.mesh.line_between(*a.nodes) if a.kind == "between" else None
+        if line is None:
+            skipped.append(name)
+        else:
+            groups[name] = line.elements
+    return strain_energy_percent(model, modes, groups), skipped

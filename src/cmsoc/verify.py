@@ -29,6 +29,8 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from .errors import InputError, SolverError
+
 
 # -- forces ---------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
@@ -59,7 +61,7 @@ def control_force(law_flow, gains: np.ndarray) -> ExponentialForce:
     """F_a(t) = −g x(t) of a diagonalisable closed-loop flow as an :class:`ExponentialForce`."""
     lin = law_flow.linear(-gains)
     if lin is None:
-        raise ValueError("the closed loop is defective: sample the force instead")
+        raise SolverError("the closed loop is defective: sample the force instead")
     a, lam = lin
     return ExponentialForce(a, lam)
 
@@ -111,7 +113,7 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
     lam = force.rates
     den = lam[None, :] ** 2 + delta[:, None] * lam[None, :] + (omega**2)[:, None]
     if np.any(np.abs(den) <= 1e-12 * np.maximum(np.abs(lam) ** 2, omega[:, None] ** 2)):
-        raise ValueError("a forcing exponent coincides with an open-loop modal pole (resonance)")
+        raise SolverError("a forcing exponent coincides with an open-loop modal pole (resonance)")
     coef = f_amp / den                                   # particular: η_p = Re Σ coef e^{λt}
     ep = np.exp(np.outer(t, lam))                        # (n_t, K)
     eta_p = np.real(ep @ coef.T)
@@ -214,7 +216,7 @@ def newmark(M: sp.spmatrix, K: sp.spmatrix, C: sp.spmatrix | None, B: np.ndarray
     import time
 
     if not -1 / 3 <= alpha <= 0:
-        raise ValueError("HHT alpha must lie in [-1/3, 0]")
+        raise InputError("verification.hht_alpha", "must lie in [-1/3, 0]")
     gamma, beta = 0.5 - alpha, 0.25 * (1 - alpha) ** 2
     n_steps = int(round(t_end / dt))
     damped = C is not None and C.nnz > 0

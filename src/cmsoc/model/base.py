@@ -14,14 +14,50 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
+from ..tolerances import DEFINITE_RTOL, DENSE_EIG_LIMIT, SEMIDEFINITE_RTOL, SYMMETRY_RTOL, TINY
 from .mesh import Mesh
 
 TRANSLATIONS = ("ux", "uy", "uz")
+
+
+@runtime_checkable
+class StructureModel(Protocol):
+    """What every stage needs of a structural model: the finite-element models
+    (:class:`FEModel`) and the analytic beam (:class:`~cmsoc.model.beam.SimplySupportedBeam`) alike.
+
+    Stages ask the model, never its type: ``has_dofs`` (is there a DOF space
+    for outputs, sensors and gains?), ``mesh`` (geometry, or None),
+    :meth:`modal_input_matrix` (B̂ = ΦᵀB of a set of actuators) and
+    :meth:`full_dof` (a DOF reference, or an :class:`InputError` naming the field).
+    """
+
+    kind: str
+    title: str
+
+    @property
+    def has_dofs(self) -> bool: ...
+
+    @property
+    def mesh(self) -> Mesh | None: ...
+
+    @property
+    def damping(self) -> sp.csr_matrix | None: ...
+
+    @property
+    def n_dof(self) -> int | None: ...
+
+    @property
+    def max_modes(self) -> int | None: ...
+
+    def full_dof(self, ref: str, field: str) -> int: ...
+
+    def modal_input_matrix(self, modes, actuators: Sequence, n_modes: int | None = None) -> np.ndarray: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,9 +80,16 @@ class FEModel:
     rigid_body_limit: int | None = None       # max zero modes without supports
     title: str = ""
 
+    has_dofs = True
+
     @property
     def n_dof(self) -> int:
         return self.mass.shape[0]
+
+    @property
+    def max_modes(self) -> int:
+        """At most as many modes as independent DOFs."""
+        return self.n_dof
 
     @property
     def n_full(self) -> int:
@@ -94,6 +137,23 @@ class FEModel:
     def to_full(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self.transform @ q)
 
+    # -- actuators ----------------------------------------------------------
+    def input_matrix(self, actuators: Sequence) -> np.ndarray:
+        """B over the independent DOFs, (n_dof, n_a): F = B F_a (2.9b).
+
+        Each actuator contributes its ``weights`` on its full ``dofs``; the
+        transformation T maps them to the independent DOFs (Tᵀ f).
+        """
+        Bf = np.zeros((self.n_full, len(actuators)))
+        for j, a in enumerate(actuators):
+            np.add.at(Bf[:, j], list(a.dofs), a.weights)
+        return self.to_independent(Bf)
+
+    def modal_input_matrix(self, modes, actuators: Sequence, n_modes: int | None = None) -> np.ndarray:
+        """B̂ = Φᵀ B over the first ``n_modes`` modes, (n_m, n_a) (2.9b)."""
+        n_modes = modes.count if n_modes is None else n_modes
+        return modes.shapes[:, :n_modes].T @ self.input_matrix(actuators)
+
 
 def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model") -> None:
     """Shapes, symmetry and obvious singularity of M and K."""
@@ -105,22 +165,22 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
             raise InputError(f"{field}.{name}", "matrix has non-finite entries")
         asym = abs(A - A.T).max() if A.nnz else 0.0
         scale = abs(A).max() if A.nnz else 0.0
-        if asym > 1e-10 * max(scale, 1e-300):
+        if asym > SYMMETRY_RTOL * max(scale, TINY):
             raise InputError(f"{field}.{name}", "matrix is not symmetric")
     dM = M.diagonal()
     bad = np.flatnonzero(dM <= 0)
     if bad.size:
         raise InputError(f"{field}.mass", f"singular mass matrix: no positive mass on DOF {labels[bad[0]]}")
-    if n <= 3000:
+    if n <= DENSE_EIG_LIMIT:
         ev = np.linalg.eigvalsh(M.toarray())
-        if ev[0] <= 1e-12 * ev[-1]:
+        if ev[0] <= DEFINITE_RTOL * ev[-1]:
             raise InputError(f"{field}.mass", "singular mass matrix: it is not positive definite")
     dK = K.diagonal()
-    if np.any(dK < -1e-12 * max(abs(dK).max(), 1e-300)):
+    if np.any(dK < -DEFINITE_RTOL * max(abs(dK).max(), TINY)):
         raise InputError(f"{field}.stiffness", "stiffness matrix has a negative diagonal entry")
-    if n <= 3000 and K.nnz:
+    if n <= DENSE_EIG_LIMIT and K.nnz:
         ev = np.linalg.eigvalsh(K.toarray())
-        if ev[0] < -1e-10 * abs(ev).max():
+        if ev[0] < -SEMIDEFINITE_RTOL * abs(ev).max():
             raise InputError(f"{field}.stiffness", f"stiffness matrix is not positive semi-definite "
                                                    f"(eigenvalue {ev[0]:.3g})")
 

@@ -36,6 +36,21 @@ class SimplySupportedBeam:
         i = np.arange(1, count + 1)
         return (i * np.pi / self.length) ** 2 * np.sqrt(self.EI / self.mass_per_length)
 
+    # -- the model protocol (cmsoc.model.base.StructureModel) ----------------
+    has_dofs = False            # no DOF space: no outputs, sensors or DOF-space gains
+    mesh = None
+    damping = None
+    n_dof = None
+    max_modes = None            # as many modes as asked for
+
+    def full_dof(self, ref, field: str) -> int:
+        raise InputError(field, f"an {self.kind} model has no DOFs (refer to positions x along the beam)")
+
+    def modal_input_matrix(self, modes, actuators, n_modes: int | None = None) -> np.ndarray:
+        """B̂[i, j] = φ_i(x_j): a point force at x_j (2.9b)."""
+        n_modes = modes.count if n_modes is None else n_modes
+        return self.shapes([a.position for a in actuators], n_modes).T
+
     def shapes(self, x, count: int) -> np.ndarray:
         """Mass-normalised φ_i(x): array (len(x), count)."""
         x = np.atleast_1d(np.asarray(x, float))

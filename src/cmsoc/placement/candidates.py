@@ -23,7 +23,6 @@ from ..actuators import Actuator, between, beam_position, modal_input_matrix
 from ..errors import InputError
 from ..modal import Modes
 from ..model.base import FEModel
-from ..model.beam import SimplySupportedBeam
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,23 +39,26 @@ class Candidates:
 
 
 def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_modes: int,
-                     sections=None, max_length=None, positions=None, symmetry=None,
+                     sections=None, max_length=None, positions: int = 99, symmetry=None,
                      merge_equivalent: bool = False, field: str = "search.candidates") -> Candidates:
-    if isinstance(spec, list):
+    """The candidates of ``spec`` (a kind or a list of names) and their modal participation.
+
+    ``symmetry`` has attributes ``axis`` ("x", "y", "z") and ``at`` (the
+    settings' :class:`~cmsoc.config.Symmetry`); the settings were validated
+    when the configuration was read.
+    """
+    if not isinstance(spec, str):
         unknown = [n for n in spec if n not in named]
         if unknown:
             raise InputError(field, f"unknown actuator {unknown[0]!r}")
         acts = [named[n] for n in spec]
     elif spec == "positions":
-        if not isinstance(model, SimplySupportedBeam):
+        if model.has_dofs:
             raise InputError(field, "positions are candidates of an ss_beam model only")
-        count = positions or 99
-        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise InputError("search.positions", f"must be a positive integer, got {count!r}")
-        xs = model.length * np.arange(1, count + 1) / (count + 1)
+        xs = model.length * np.arange(1, positions + 1) / (positions + 1)
         acts = [beam_position(model, f"x={x / model.length:.4g}L", float(x)) for x in xs]
     elif spec in ("members", "node_pairs", "keypoint_pairs"):
-        if not isinstance(model, FEModel) or model.mesh is None:
+        if model.mesh is None:
             raise InputError(field, f"{spec} needs a frame model (frame2d or frame3d)")
         acts = _node_candidates(model, spec, sections, max_length)
     else:
@@ -103,21 +105,14 @@ def _equivalence_classes(b: np.ndarray, names: list[str], named: dict, rtol: flo
 
 def _mirror(model, acts, symmetry) -> np.ndarray:
     """Mirror images under the plane ``axis = at`` (``symmetry = {axis = "x", at = 0.5}``)."""
-    field = "search.symmetry"
-    if not isinstance(symmetry, dict) or set(symmetry) != {"axis", "at"}:
-        raise InputError(field, 'must be a table { axis = "x" | "y" | "z", at = coordinate }')
-    axes = ("x", "y", "z")
-    if symmetry["axis"] not in axes or isinstance(symmetry["at"], bool) or \
-            not isinstance(symmetry["at"], (int, float)):
-        raise InputError(field, 'must be a table { axis = "x" | "y" | "z", at = coordinate }')
-    at = float(symmetry["at"])
-    if isinstance(model, SimplySupportedBeam):
+    at = float(symmetry.at)
+    if model.mesh is None:          # an analytic beam: positions
         key = {round(a.position / model.length, 9): i for i, a in enumerate(acts)}
         return np.array([key.get(round((2 * at - a.position) / model.length, 9), -1) for a in acts])
-    ax = axes.index(symmetry["axis"])
+    ax = ("x", "y", "z").index(symmetry.axis)
     mesh = model.mesh
     if ax >= mesh.dim:
-        raise InputError(field, f"a {model.kind} model has no {symmetry['axis']} axis")
+        raise InputError("search.symmetry", f"a {model.kind} model has no {symmetry.axis} axis")
     x = mesh.coords.copy()
     x[:, ax] = 2 * at - x[:, ax]
     tol = 1e-9 * mesh.size

@@ -10,8 +10,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..cases import ControlCase, control_case
-from ..config import Case, Study, check
+from ..cases import control_case
+from ..results import ControlCase
+from ..config import Case, Study
 from ..errors import InputError
 from .bound import KappaBound, kappa_lower_bound
 from .candidates import Candidates, build_candidates
@@ -38,6 +39,18 @@ class SetRow:
     @property
     def t_ef(self):
         return self.control.t_ef if self.control and self.control.law is not None else None
+
+    def to_dict(self, n_modes: int, with_control: bool = False) -> dict:
+        d = {"actuators": list(self.actuators), "n_modes": n_modes, "lambda": self.lam, "kappa": self.kappa,
+             "score": self.score}
+        if with_control:
+            c = self.control
+            ok = c is not None and c.law is not None
+            d.update({"rank": self.rank, "t_ef": c.t_ef if ok else None,
+                      "slowest_mode": max(c.poles, key=lambda p: p.settling_time).mode if ok else None,
+                      "peak_forces": dict(zip(self.actuators, c.peak_forces)) if ok else None,
+                      "cost": c.cost if ok else None, "diagnostic": c.diagnostic if c else None})
+        return d
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +82,18 @@ class GroupResult:
     def key(self) -> str:
         return f"nm{self.n_modes}_na{self.n_actuators}"
 
+    def to_dict(self) -> dict:
+        n = self.n_modes
+        return {"n_modes": n, "n_actuators": self.n_actuators, "method": self.method, "n_sets": self.n_sets,
+                "n_evaluated": self.n_evaluated, "degenerate": self.n_degenerate,
+                "degenerate_examples": [list(s) for s in self.degenerate_examples],
+                "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
+                "n_mirrored": self.n_mirrored,
+                "best_kappa": self.best_kappa.to_dict(n) if self.best_kappa else None,
+                "rank_correlation": self.rank_correlation, "pareto": [r.to_dict(n) for r in self.pareto],
+                "top": [r.to_dict(n, with_control=True) for r in self.top],
+                "cases": [dict(r.to_dict(n), name=name, rank=r.rank) for name, r in self.reference]}
+
 
 @dataclass(frozen=True, eq=False)
 class SearchResult:
@@ -88,73 +113,61 @@ class SearchResult:
         methods = {g.method for g in self.groups}
         return methods.pop() if len(methods) == 1 else "mixed"
 
+    def to_dict(self) -> dict:
+        """Plain data, as ``search --json`` prints it (the interface spec's search object)."""
+        from ..jsonout import plain
 
-def _int_list(v, where) -> list[int]:
-    vals = v if isinstance(v, list) else [v]
-    for x in vals:
-        check(x, "posint", where)
-    return sorted(set(vals))
+        groups = [g.to_dict() for g in self.groups]
+        single = len(groups) == 1
+        aliases = {k: list(v) for c in self.candidates.values() for k, v in (c.aliases or {}).items()}
+        bounds = [g.bound.kappa_bound for g in self.groups if g.bound.kappa_bound is not None]
+        gaps = [g.gap for g in self.groups if g.gap is not None]
+        return plain({
+            "title": self.title, "candidates": self.candidates_kind, "n_candidates": self.n_candidates,
+            "equivalent": aliases or None, "n_evaluated": self.n_evaluated, "method": self.method,
+            "pareto": [r for g in groups for r in g["pareto"]], "top": [r for g in groups for r in g["top"]],
+            # one (n_m, n_a) group: its bound and gap; several: the smallest bound (valid for every set
+            # searched) and the largest gap, each group's own in groups[]
+            "kappa_bound": groups[0]["kappa_bound"] if single else (min(bounds) if bounds else None),
+            "gap": groups[0]["gap"] if single else (max(gaps) if gaps else None),
+            "degenerate": sum(g["degenerate"] for g in groups),
+            "cases": [c for g in groups for c in g["cases"]], "groups": groups,
+            "diagnostic": (f"groups not formed (n_a > n_m): {'; '.join(self.skipped)}" if self.skipped else None)})
 
+    def to_frame(self):
+        """One row per top set of every group: n_m, n_a, rank, actuators, λ, κ, score, t_ef, peak force, cost."""
+        import pandas as pd
 
-def search_settings(study: Study) -> dict:
-    s = study.search
-    if s is None:
-        raise InputError("search", "the configuration has no [search] section", file=study.path.name)
-    try:
-        out = {
-            "modes": _int_list(s.get("modes", 3), "search.modes"),
-            "actuators": _int_list(s.get("actuators", 1), "search.actuators"),
-            "candidates": s.get("candidates", "members"),
-            "top": check(s.get("top", 10), "posint", "search.top"),
-            "exhaustive_limit": check(s.get("exhaustive_limit", EXHAUSTIVE_LIMIT), "posint", "search.exhaustive_limit"),
-            "chunk_size": check(s.get("chunk_size", CHUNK), "posint", "search.chunk_size"),
-            "seed": check(s.get("seed", 0), "int", "search.seed"),
-            "method": s.get("method", "auto"),
-            "max_length": check(s["max_length"], "positive", "search.max_length") if "max_length" in s else None,
-            "sections": check(s["sections"], "strings", "search.sections") if "sections" in s else None,
-            "positions": s.get("positions"),
-            "case": s.get("case"),
-            "symmetry": s.get("symmetry"),
-            "merge_equivalent": check(s.get("merge_equivalent", False), "any", "search.merge_equivalent"),
-        }
-        if not isinstance(out["merge_equivalent"], bool):
-            raise InputError("search.merge_equivalent", "must be true or false")
-        kind = out["candidates"]
-        for key, kinds in (("max_length", ("node_pairs", "keypoint_pairs")), ("sections", ("members",)),
-                           ("positions", ("positions",))):
-            if key in s and kind not in kinds:
-                raise InputError(f"search.{key}", f"applies to candidates = {' or '.join(kinds)}, not {kind!r}")
-        if out["method"] not in ("auto", "exhaustive", "optimiser"):
-            raise InputError("search.method", f"must be auto, exhaustive or optimiser, got {out['method']!r}")
-        if not isinstance(out["candidates"], (str, list)):
-            raise InputError("search.candidates", "must be a kind or a list of actuator names")
-    except InputError as err:
-        raise err.with_file(study.path.name) from None
-    return out
+        return pd.DataFrame([{k: v for k, v in r.items() if k not in ("peak_forces", "diagnostic")} |
+                             {"actuators": " ".join(r["actuators"]),
+                              "peak_force": max(r["peak_forces"].values()) if r["peak_forces"] else None}
+                             for r in self.to_dict()["top"]])
 
 
 def run_search(study: Study, top: int | None = None, progress: Callable[[str, int, int], None] | None = None,
                method: str | None = None, with_control: bool = True) -> SearchResult:
     """Score every (or the optimiser's) actuator set of each (n_m, n_a) group of ``[search]``."""
-    cfg = search_settings(study)
-    top = top or cfg["top"]
-    method = method or cfg["method"]
-    n_max = max(cfg["modes"])
-    if n_max > study.modes.count:
-        raise InputError("search.modes", f"{n_max} modes requested, the model has {study.modes.count}",
-                         file=study.path.name)
+    cfg = study.search
+    if cfg is None:
+        raise InputError("search", "the configuration has no [search] section", file=study.name)
+    top = top or cfg.top
+    method = method or cfg.method
+    n_max = max(cfg.modes)
+    cap = study.model.max_modes
+    if cap is not None and n_max > cap:
+        raise InputError("search.modes", f"{n_max} modes requested, the model has {cap}", file=study.name)
+    modes = study.modes_upto(n_max)
     try:
-        cands = {n: build_candidates(study.model, study.modes, cfg["candidates"], study.actuators, n,
-                                     cfg["sections"], cfg["max_length"], cfg["positions"], cfg["symmetry"],
-                                     cfg["merge_equivalent"])
-                 for n in cfg["modes"]}
+        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg.sections,
+                                     cfg.max_length, cfg.positions, cfg.symmetry, cfg.merge_equivalent)
+                 for n in cfg.modes}
     except InputError as err:
-        raise err.with_file(study.path.name) from None
-    base = _reference_case(study, cfg["case"])
+        raise err.with_file(study.name) from None
+    base = _reference_case(study, cfg.case)
     groups, skipped = [], []
-    for n_m in cfg["modes"]:
+    for n_m in cfg.modes:
         c = cands[n_m]
-        for n_a in cfg["actuators"]:
+        for n_a in cfg.actuators:
             if n_a > len(c) or n_a > n_m:          # λ and κ need n_a ≤ n_m (§3.2)
                 skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
@@ -162,21 +175,20 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
     if not groups:
         raise InputError("search.actuators", "no group can be formed: every n_a exceeds n_m or the number of "
                          "candidates", file=study.path.name)
-    kind = cfg["candidates"] if isinstance(cfg["candidates"], str) else "list"
-    return SearchResult(study.title, kind, len(next(iter(cands.values()))), tuple(groups), cands, tuple(skipped))
+    return SearchResult(study.title, cfg.candidates_kind, len(next(iter(cands.values()))), tuple(groups), cands, tuple(skipped))
 
 
 def _group(study, c: Candidates, n_m, n_a, top, method, cfg, base, progress, with_control) -> GroupResult:
     scorer = Scorer(c.participation, n_a)
-    tally = Tally(top_k=top, seed=cfg["seed"])
+    tally = Tally(top_k=top, seed=cfg.seed)
     n_sets = comb(len(c), n_a)
-    use = method if method != "auto" else ("exhaustive" if n_sets <= cfg["exhaustive_limit"] else "optimiser")
+    use = method if method != "auto" else ("exhaustive" if n_sets <= cfg.exhaustive_limit else "optimiser")
     label = f"n_m={n_m} n_a={n_a}"
     if use == "exhaustive":
-        exhaustive(scorer, tally, cfg["chunk_size"], (lambda d, t: progress(label, d, t)) if progress else None,
+        exhaustive(scorer, tally, cfg.chunk_size, (lambda d, t: progress(label, d, t)) if progress else None,
                    mirror=c.mirror)
     else:
-        local_search(scorer, tally, seed=cfg["seed"], mirror=c.mirror)
+        local_search(scorer, tally, seed=cfg.seed, mirror=c.mirror)
         if progress:
             progress(label, tally.n_evaluated, tally.n_evaluated)
     rows = lambda s: _rows(c, s, n_m == n_a)
@@ -205,7 +217,7 @@ def _rows(c: Candidates, s: Scores, full: bool) -> list[SetRow]:
 def _reference_case(study: Study, name) -> Case:
     if name is not None:
         return study.case(name)
-    return Case("search", (), 1, dict(study.control))
+    return Case(name="search", actuators=(), modes=1, control=study.control)
 
 
 def _control(study: Study, base: Case, c: Candidates, row: SetRow, n_m: int) -> ControlCase:

@@ -54,10 +54,13 @@ class Document:
         self.table(["quantity", "thesis", "ours", "rel. difference", "note"], out)
 
     def figure(self, name: str, fig, caption: str = "") -> None:
-        import matplotlib.pyplot as plt
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-        plt.close(fig)
+        if getattr(fig.canvas, "manager", None) is not None:     # made by pyplot (a study script)
+            import matplotlib.pyplot as plt
+            plt.close(fig)
+        else:
+            fig.clear()
         self.blocks.append(("figure", (name, buf.getvalue(), caption)))
 
     def write(self, folder: str | Path) -> list[Path]:

@@ -5,16 +5,21 @@ xy-plane).  Pure functions returning matplotlib figures; saving is separate.
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+
+def subplots(nrows: int = 1, ncols: int = 1, **kw):
+    """A figure and its axes, made without pyplot: no global state and no backend
+    switch (a notebook keeps its own); saving goes through the Agg canvas."""
+    figsize = kw.pop("figsize", None)
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def _panels(t, series, labels, ylabel, title):
     n = series.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
+    fig, axes = subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(t, series[:, i], lw=1.2)
         ax.set_ylabel(labels[i])
@@ -50,7 +55,7 @@ def control_figures(cc, t_end: float, outputs: list[str], output_rows: np.ndarra
             nodes.setdefault(node, {})[dof] = j
         for node, dofs in nodes.items():
             if "ux" in dofs and "uy" in dofs:
-                fig, ax = plt.subplots(figsize=(4.5, 4.5))
+                fig, ax = subplots(figsize=(4.5, 4.5))
                 ax.plot(q[:, dofs["ux"]], q[:, dofs["uy"]], lw=1.0)
                 ax.plot(q[0, dofs["ux"]], q[0, dofs["uy"]], "o", label="t = 0")
                 ax.set_xlabel(f"{node}.ux")
@@ -64,15 +69,16 @@ def control_figures(cc, t_end: float, outputs: list[str], output_rows: np.ndarra
 
 
 def close(figs) -> None:
+    """Release figures (pyplot-free figures need no closing; kept for callers)."""
     for f in figs.values():
-        plt.close(f)
+        f.clear()
 
 
 def verification_figures(vc):
     """Figures 5-10/5-11/C-6 style: each output DOF, verification vs control stage (and passive)."""
     figs = {}
     n = len(vc.outputs)
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
+    fig, axes = subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         if vc.passive_response is not None:
             ax.plot(vc.times, vc.passive_response[:, j], lw=0.6, c="0.6", label="no control")
@@ -86,7 +92,7 @@ def verification_figures(vc):
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
     figs["verification"] = fig
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n + 0.6), sharex=True, squeeze=False)
+    fig, axes = subplots(n, 1, figsize=(7, 2.0 * n + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(vc.times, vc.response[:, j] - vc.control_response[:, j], lw=0.8)
         ax.set_ylabel(f"Δ {vc.outputs[j]}")
@@ -108,7 +114,7 @@ def maneuver_figures(mc):
     labels = list(mc.outputs) + [f"{a} [N]" for a in mc.actuators]
     figs["maneuver"] = _panels(t, series, labels, "", f"{mc.name}: {mc.method} maneuver, t_f = {mc.horizon:g} s")
     if mc.sweep:
-        fig, ax = plt.subplots(figsize=(6, 4.5))
+        fig, ax = subplots(figsize=(6, 4.5))
         T = np.array(mc.sweep["horizons"])
         k = mc.sweep["slope_force"]
         ax.loglog(T, mc.sweep["peak_force"], "o-", label="peak force" + (f" (slope {k:.2f})" if k is not None else ""))

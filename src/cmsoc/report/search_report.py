@@ -6,14 +6,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .files import atomic_write_text  # noqa: E402
+from .plots import subplots  # noqa: E402
 
 
 def ranking_table(result) -> pd.DataFrame:
@@ -48,7 +45,7 @@ def ranking_table(result) -> pd.DataFrame:
 
 
 def pareto_figure(g, top_labels: int = 5):
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = subplots(figsize=(7, 5))
     if g.sample is not None and len(g.sample.sets):
         lam = g.sample.lam if g.n_modes > g.n_actuators else np.ones_like(g.sample.lam)
         ax.scatter(lam, g.sample.kappa, s=4, c="0.7", label=f"sets ({len(g.sample.sets)} of {g.n_evaluated} shown)")
@@ -80,7 +77,7 @@ def beam_figure(result, g):
     x = c.positions / c.positions.max() * (len(c.positions) / (len(c.positions) + 1))
     from ..placement.scoring import Scorer
     s = Scorer(c.participation, 1)(np.arange(len(c))[:, None])
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     ax.plot(x, s.lam, label="λ")
     ax.plot(x, s.kappa, label="κ (mass-normalised modes)")
     ax.axhline(1.0, c="k", lw=0.6, ls=":")
