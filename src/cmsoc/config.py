@@ -558,7 +558,7 @@ def _actuators(t: Table | None, model) -> dict[str, act.Actuator]:
         return out
     for name in t.data:
         a = Table(t.get(name, "table"), f"actuators.{name}")
-        if isinstance(model, SimplySupportedBeam):
+        if not model.has_dofs:          # the analytic beam: actuators at positions x
             out[name] = act.beam_position(model, name, a.get("position", "any"), a.field("position"))
         elif a.has("between"):
             pair = a.get("between", "list")
@@ -764,7 +764,7 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
                        ("positions", ("positions",))):
         if t.has(key) and kind not in kinds:
             raise InputError(t.field(key), f"applies to candidates = {' or '.join(kinds)}, not {kind!r}")
-    if kind == "positions" and not isinstance(model, SimplySupportedBeam):
+    if kind == "positions" and model.has_dofs:
         raise InputError(t.field("candidates"), "positions are candidates of an ss_beam model only")
     if kind in ("members", "node_pairs", "keypoint_pairs") and model.mesh is None:
         raise InputError(t.field("candidates"), f"{kind} needs a frame model (frame2d or frame3d)")

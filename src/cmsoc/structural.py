@@ -32,8 +32,9 @@ import numpy as np
 import scipy.linalg as la
 
 from .actuators import modal_input_matrix
+from .tolerances import RANK_RTOL
 
-RTOL = 1e-10
+RTOL = RANK_RTOL          # the one relative tolerance for ranks and minors (cmsoc.tolerances)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,7 +136,41 @@ def dummy_actuator_route(B_hat: np.ndarray, dummies: np.ndarray) -> tuple[np.nda
 
 
 def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> StructuralResult:
-    """λ, κ, Ā and B̄a of one actuator set from its B̂ (n_m × n_a)."""
+    """λ, κ, Ā and B̄a of one actuator set from its B̂ (n_m × n_a).
+
+    With U = B̂ F_a (2.9b): B̄a = B̂[:n_a]⁻¹ (3.4), κ = |det B̄a| (3.5b), Ā the
+    banded left null space of B̂ with unit diagonal (3.3), λ = |det Ā_r| (3.5a).
+
+    Parameters
+    ----------
+    B_hat : (n_m, n_a) array_like
+        Modal input matrix Φᵀ B of the actuator set over n_m ≥ n_a modes.
+    actuators : sequence of str, optional
+        Names of the actuators (default F1, F2, ...).
+    rtol : float
+        Relative tolerance for vanishing minors (see the module docstring).
+
+    Returns
+    -------
+    StructuralResult
+        ``None`` for every quantity that is undefined, with a diagnostic.
+
+    Examples
+    --------
+    The gantry crane of Chapter 4 driven at the trolley (case A): both modes see
+    the force equally, so the one constraint is u₁ − u₂ = 0.
+
+    >>> import numpy as np
+    >>> r = structural_stage(np.array([[0.70710678], [0.70710678]]), ["Fa"])
+    >>> r.A_bar
+    array([[ 1., -1.]])
+    >>> round(r.rate_parameter, 6), round(r.effort_parameter, 6)
+    (1.0, 1.414214)
+
+    References
+    ----------
+    .. [1] The reference thesis, §3.2, equations (3.1)–(3.5); full citation in :mod:`cmsoc.thesis`.
+    """
     B_hat = np.atleast_2d(np.asarray(B_hat, dtype=float))
     n_m, n_a = B_hat.shape
     names = tuple(actuators) if actuators is not None else tuple(f"F{j + 1}" for j in range(n_a))

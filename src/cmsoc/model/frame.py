@@ -19,19 +19,8 @@ import scipy.sparse as sp
 from ..errors import InputError
 from . import frame2d, frame3d
 from .base import FEModel, assemble, constraint_transform
+from .section import Section  # noqa: F401  (re-exported)
 from .mesh import Mesh
-
-
-@dataclass(frozen=True)
-class Section:
-    E: float
-    density: float
-    area: float
-    Iz: float
-    Iy: float = 0.0
-    J: float = 0.0
-    G: float = 0.0
-    orientation: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -75,13 +64,9 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
         sec = sections[name]
         idx = np.array(idx)
         if kind == "frame2d":
-            k, m = mod.element_matrices(xa[idx], xb[idx], sec.E, sec.area, sec.Iz, sec.density)
+            k, m = mod.element_matrices(xa[idx], xb[idx], sec)
         else:
-            try:
-                k, m = mod.element_matrices(xa[idx], xb[idx], sec.E, sec.G, sec.area, sec.Iy, sec.Iz, sec.J,
-                                            sec.density, sec.orientation)
-            except ValueError as err:
-                raise InputError(f"sections.{name}.orientation", str(err)) from None
+            k, m = mod.element_matrices(xa[idx], xb[idx], sec, field=f"sections.{name}.orientation")
         ke[idx], me[idx] = k, m
     K, M = assemble(n_full, element_dofs, ke, me)
     M = M + _point_mass_matrix(mod, mesh.n_nodes, point_masses)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .section import Section
+
 NODE_DOFS = ("ux", "uy", "rz")
 TRANSLATIONAL = (True, True, False)
 
@@ -38,15 +40,17 @@ def bending_blocks(L: np.ndarray, EI: np.ndarray, mass: np.ndarray):
     return (EI / L**3)[:, None, None] * BEND_K * lp, (mass / 420)[:, None, None] * BEND_M * lp
 
 
-def element_matrices(xa: np.ndarray, xb: np.ndarray, E, A, I, rho):
-    """Global stiffness and mass of n_e elements, each (n_e, 6, 6).
+def element_matrices(xa: np.ndarray, xb: np.ndarray, section: Section):
+    """Global stiffness and mass of n_e elements of one section, each (n_e, 6, 6).
 
-    ``xa``, ``xb``: (n_e, 2) end coordinates; section data broadcast to (n_e,).
+    ``xa``, ``xb``: (n_e, 2) end coordinates; the section's E, area, Iz and
+    density apply to every element.
     """
     d = xb - xa
     L = np.linalg.norm(d, axis=1)
     n = len(L)
-    E, A, I, rho = (np.broadcast_to(np.asarray(v, float), (n,)) for v in (E, A, I, rho))
+    E, A, I, rho = (np.broadcast_to(np.asarray(v, float), (n,))
+                    for v in (section.E, section.area, section.Iz, section.density))
     c, s = d[:, 0] / L, d[:, 1] / L
     mass = rho * A * L
     k = np.zeros((n, 6, 6))

@@ -14,6 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
+from ..tolerances import GEOMETRY_RTOL
+from .section import Section
+
 from .frame2d import BAR_K, BAR_M, bending_blocks, put, rotate
 
 NODE_DOFS = ("ux", "uy", "uz", "rx", "ry", "rz")
@@ -23,10 +27,10 @@ TRANSLATIONAL = (True, True, True, False, False, False)
 _FLIP = np.array([[1, -1, 1, -1], [-1, 1, -1, 1], [1, -1, 1, -1], [-1, 1, -1, 1]], float)
 
 
-def local_axes(xa: np.ndarray, xb: np.ndarray, orientation=None):
+def local_axes(xa: np.ndarray, xb: np.ndarray, orientation=None, field: str = "orientation"):
     """(n_e, 3, 3) rotations (rows: local x, y, z in global axes) and lengths.
 
-    Raises ``ValueError`` with the element index if ``orientation`` is
+    Raises :class:`InputError` (``field``) with the element index if ``orientation`` is
     parallel to an element.
     """
     d = xb - xa
@@ -40,19 +44,24 @@ def local_axes(xa: np.ndarray, xb: np.ndarray, orientation=None):
         v = np.broadcast_to(np.asarray(orientation, float), (n, 3)).copy()
     ez = np.cross(ex, v)
     nz = np.linalg.norm(ez, axis=1)
-    bad = np.flatnonzero(nz <= 1e-9 * np.linalg.norm(v, axis=1))
+    bad = np.flatnonzero(nz <= GEOMETRY_RTOL * np.linalg.norm(v, axis=1))
     if bad.size:
-        raise ValueError(f"the orientation vector is parallel to element {int(bad[0])}")
+        raise InputError(field, f"the orientation vector is parallel to element {int(bad[0])}")
     ez /= nz[:, None]
     ey = np.cross(ez, ex)
     return np.stack([ex, ey, ez], axis=1), L
 
 
-def element_matrices(xa, xb, E, G, A, Iy, Iz, J, rho, orientation=None):
-    """Global stiffness and mass of n_e elements, each (n_e, 12, 12)."""
-    lam, L = local_axes(xa, xb, orientation)
+def element_matrices(xa, xb, section: Section, field: str = "orientation"):
+    """Global stiffness and mass of n_e elements of one section, each (n_e, 12, 12).
+
+    Raises :class:`InputError` (naming ``field``) when the section's orientation
+    vector is parallel to an element.
+    """
+    lam, L = local_axes(xa, xb, section.orientation, field)
     n = len(L)
-    E, G, A, Iy, Iz, J, rho = (np.broadcast_to(np.asarray(v, float), (n,)) for v in (E, G, A, Iy, Iz, J, rho))
+    E, G, A, Iy, Iz, J, rho = (np.broadcast_to(np.asarray(v, float), (n,)) for v in
+                               (section.E, section.G, section.area, section.Iy, section.Iz, section.J, section.density))
     mass = rho * A * L
     k = np.zeros((n, 12, 12))
     m = np.zeros((n, 12, 12))

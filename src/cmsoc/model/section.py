@@ -1,0 +1,21 @@
+"""Cross-section and material of a frame member."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Section:
+    """Material and section of a beam element: E [Pa], density [kg/m³], area [m²],
+    Iz, Iy [m⁴] (bending about the local z and y axes), J [m⁴] (torsion), G [Pa],
+    and the orientation vector of the local y axis (frame3d)."""
+
+    E: float
+    density: float
+    area: float
+    Iz: float
+    Iy: float = 0.0
+    J: float = 0.0
+    G: float = 0.0
+    orientation: tuple[float, float, float] | None = None
