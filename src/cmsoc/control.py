@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg as la
 
 from .errors import ControlError, InputError  # noqa: F401  (ControlError re-exported)
+from .tolerances import IMAG_AXIS_RTOL, RANK_RTOL, relative_rank
 
 
 # -- the modal problem ----------------------------------------------------------
@@ -162,7 +163,7 @@ def check_solvable(problem: ModalProblem) -> None:
                            "time-invariant control leaves them at a pole r = 0 (give Qd > 0)")
     ev = la.eigvals(hamiltonian(problem))
     scale = max(np.abs(ev).max(), 1.0)
-    close = np.abs(ev.real) <= 1e-9 * scale
+    close = np.abs(ev.real) <= IMAG_AXIS_RTOL * scale
     if np.any(close):
         raise ControlError(f"{int(close.sum())} root(s) of (3.17) on the imaginary axis (e.g. {ev[close][0]:.4g}): "
                            "an undamped mode is uncontrollable or unweighted, no stabilising optimal control exists")
@@ -484,14 +485,14 @@ def lyapunov_cost_matrix(problem: ModalProblem, law: ControlLaw) -> np.ndarray:
     return 0.5 * (X + X.T)
 
 
-def observability(C_tilde: np.ndarray, gains: np.ndarray, rtol: float = 1e-10):
+def observability(C_tilde: np.ndarray, gains: np.ndarray, rtol: float = RANK_RTOL):
     """Sensor gains G of (A.7), G = [g_d g_v] C̃⁺, when C̃ (n_s × 2n_m) has full column rank.
 
     Returns (G or None, rank, condition number, diagnostic or None).
     """
     s = la.svdvals(C_tilde)
     k = C_tilde.shape[1]
-    rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    rank = relative_rank(C_tilde, rtol, normalise_columns=False)
     if rank < k:
         return None, rank, None, (f"sensors observe rank {rank} of the {k} modal states: (C̃ᵀC̃)⁻¹ of (A.6) does not "
                                   "exist, constant output-feedback gains G are undefined (add sensors)")

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg as la
 
 from .actuators import modal_input_matrix
-from .tolerances import RANK_RTOL
+from .tolerances import RANK_RTOL, relative_rank
 
 RTOL = RANK_RTOL          # the one relative tolerance for ranks and minors (cmsoc.tolerances)
 
@@ -197,9 +197,8 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
     if idle:
         diag.append(f"actuator(s) {', '.join(idle)} see none of the retained modes")
         return result()
-    cols = B_hat / np.linalg.norm(B_hat, axis=0)
-    s = la.svd(cols, compute_uv=False)
-    if s[-1] <= rtol * s[0]:
+    if relative_rank(B_hat, rtol) < n_a:
+        s = la.svd(B_hat / np.linalg.norm(B_hat, axis=0), compute_uv=False)
         diag.append(f"actuators are linearly dependent on the retained modes (σ_min/σ_max = {s[-1] / s[0]:.1e} "
                     f"≤ {rtol:g})")
         return result()
