@@ -20,7 +20,8 @@ from .config import (MANEUVER_METHODS, VERIFICATION_METHODS, Case, ManeuverSetti
 from .errors import ControlError, InputError, SolverError
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
-from .tolerances import COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY, relative_rank
+from .tolerances import (COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY,
+                         VERIFY_FREQUENCY_FACTOR, relative_rank)
 
 __all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
            "maneuver_case", "output_matrix", "sensor_matrix"]
@@ -220,7 +221,13 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
     if not model.has_dofs:
         raise InputError("model.type", "the verification stage needs a finite-element model", file=study.name)
     n_m = case.modes
-    n_v = s.modes if s.modes is not None else n_m
+    notes = []
+    if s.modes is None:
+        n_v = default_verification_modes(study, n_m)
+        notes.append(f"n_v = {n_v} modes (default: every mode up to {VERIFY_FREQUENCY_FACTOR:g} × ω_{n_m}, at least "
+                     f"n_m + 2, at most the DOFs; [verification] modes or --modes chooses)")
+    else:
+        n_v = s.modes
     if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
         raise InputError("verification.modes", f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, "
                                                f"got {n_v!r}", file=study.name)
@@ -232,7 +239,25 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
     if not outputs:
         raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs",
                          file=study.name)
-    return _verify(study, case, dataclasses.replace(s, modes=n_v, t_end=t_end, outputs=outputs))
+    if n_v == n_m:
+        notes.append("n_v = n_m: the verification model holds the controlled modes only and checks no spillover")
+    r = _verify(study, case, dataclasses.replace(s, modes=n_v, t_end=t_end, outputs=outputs))
+    return dataclasses.replace(r, diagnostics=tuple(notes) + r.diagnostics)
+
+
+def default_verification_modes(study: Study, n_m: int) -> int:
+    """n_v when none is given: every mode up to VERIFY_FREQUENCY_FACTOR × ω_{n_m}, at least n_m + 2,
+    at most the model's DOFs (the modes are computed once, for this count)."""
+    cap = study.model.n_dof
+    largest = max([n_m] + [c.modes for c in study.cases])      # one eigen-solution serves every case
+    count = min(cap, max(n_m + 2, 4 * largest))
+    while True:
+        modes = study.modes_upto(count)
+        limit = VERIFY_FREQUENCY_FACTOR * modes.omega[n_m - 1]
+        n_below = int(np.sum(modes.omega <= limit))
+        if n_below < modes.count or modes.count >= cap:
+            return int(min(cap, max(n_m + 2, n_below)))
+        count = min(cap, 2 * count)
 
 
 def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCase:
