@@ -3,6 +3,9 @@ from pathlib import Path
 import pytest
 
 from cmsoc.config import load_study
+from cmsoc.threads import single_threaded_blas
+
+single_threaded_blas()      # as the CLI does: the tests' problems are small (tests that need threads ask)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
