@@ -188,3 +188,103 @@ def test_long_horizon_with_an_unweighted_mode(case_a):
         assert mv.peak_abs_exact(s)[0] < 10.0
     assert sols[1].cost == pytest.approx(sols[2].cost, rel=1e-3)
     assert sols[0].cost > sols[1].cost > sols[2].cost > 0
+
+
+def _shooting_reference(p, x0, T, t):
+    """States and forces by plain shooting, one expm per sample: z(t) = e^{Ht}(x0, p0),
+    p0 = −E12⁻¹E11x0 (accurate for horizons where e^{Ht_f} is well conditioned)."""
+    import scipy.linalg as la
+
+    from cmsoc.control import _orthonormal_input
+    _, Rb, Bw, Rw = _orthonormal_input(p)
+    H = mv.hamiltonian(p)
+    n = 2 * p.n_modes
+    E = la.expm(H * T)
+    z0 = np.concatenate([x0, -la.solve(E[:n, n:], E[:n, :n] @ x0)])
+    z = np.einsum("tij,j->ti", la.expm(np.asarray(t)[:, None, None] * H[None]), z0)
+    w = -la.solve(Rw, Bw.T @ z[:, n:].T).T
+    return z[:, :n], la.solve_triangular(Rb, w.T).T
+
+
+@pytest.mark.parametrize("which", ["gantry", "frame"])
+def test_grid_evaluation_matches_per_sample_expm(which, request):
+    """The propagators (anchors + Taylor, two expm per part) against a per-sample expm of the
+    Hamiltonian: the solution's own uniform grid and scattered times, both routes, 1e-10 relative."""
+    st = request.getfixturevalue(which)
+    name, T = ("caseA", 4.0) if which == "gantry" else ("maneuver1", 0.05)
+    p = modal_problem(st, st.case(name))
+    x0, _ = initial_state(st, st.case(name))
+    sol = mv.exact_maneuver(p, x0, T, n_points=801)
+    assert sol.info["route"].startswith("stable/centre" if which == "gantry" else "stable/anti")
+    xr, fr = _shooting_reference(p, x0, T, sol.times)
+    assert np.abs(sol.states - xr).max() <= 1e-10 * np.abs(xr).max()
+    assert np.abs(sol.forces - fr).max() <= 1e-10 * np.abs(fr).max()
+    t = np.sort(np.random.default_rng(1).uniform(0, T, 257))
+    x, f = sol.evaluate(t)
+    xr, fr = _shooting_reference(p, x0, T, t)
+    assert np.abs(x - xr).max() <= 1e-10 * np.abs(xr).max()
+    assert np.abs(f - fr).max() <= 1e-10 * np.abs(fr).max()
+
+
+def test_expm_count_is_per_part_not_per_sample(monkeypatch, gantry, frame):
+    """A full exact maneuver (solution on its grid, peak searches, closed-form fit) exponentiates
+    a handful of matrices, O(invariant parts), whatever the number of samples."""
+    import scipy.linalg as la
+
+    real = la.expm
+    count = [0]
+
+    def counting(A, *a, **k):
+        count[0] += int(np.prod(np.shape(A)[:-2], dtype=int))
+        return real(A, *a, **k)
+    monkeypatch.setattr(la, "expm", counting)
+    for st, name, T in ((gantry, "caseA", 4.0), (frame, "maneuver1", 0.3)):
+        p = modal_problem(st, st.case(name))
+        x0, _ = initial_state(st, st.case(name))
+        for n_points in (201, 8001):
+            count[0] = 0
+            sol = mv.exact_maneuver(p, x0, T, n_points=n_points)
+            mv.peak_abs_exact(sol)
+            mv.peak_abs_exact(sol, np.eye(2 * p.n_modes)[:1])
+            mv.closed_form_basis(sol, p, np.eye(2 * p.n_modes)[:1])
+            assert 0 < count[0] <= 10, (name, n_points, count[0])
+
+
+def test_horizon_sweep_matches_single_maneuvers(gantry, case_a):
+    """horizon_sweep (the Hamiltonian split once) equals exact maneuvers solved one by one; the
+    gantry's peak force falls as t_f^−2.03 over 2–8 s (the rigid-body t_f^−2 and the pendulum)."""
+    p, x0, _ = case_a
+    rows = np.array([[0.0, np.sqrt(2), 0.0, 0.0]])
+    sw = mv.horizon_sweep(p, x0, 4.0, rows)
+    assert set(sw) == {"horizons", "peak_force", "max_outputs", "slope_force", "slope_outputs"}
+    np.testing.assert_allclose(sw["horizons"], 4.0 * np.geomspace(0.5, 2.0, 9))
+    for k in (0, 4, 8):
+        s = mv.exact_maneuver(p, x0, sw["horizons"][k], n_points=801)
+        assert sw["peak_force"][k] == pytest.approx(np.max(mv.peak_abs_exact(s, n_grid=801)), rel=1e-12)
+        assert sw["max_outputs"][0][k] == pytest.approx(np.abs(s.states @ rows.T).max(), rel=1e-12)
+    assert sw["slope_force"] == pytest.approx(-2.03, abs=0.01)
+    assert len(sw["slope_outputs"]) == 1 and sw["slope_outputs"][0] < 0
+
+
+def test_collocation_check_picks_the_mesh(case_a, frame):
+    """The check reaches its tolerance on fewer intervals than the fixed rule (100 for the gantry,
+    211 for the frame) and sees the h³ rate of degree-3 collocation."""
+    p, x0, ex = case_a
+    a = mv.collocation_check(p, x0, ex, tol=1e-4)
+    assert a["method"] == "collocation" and a["peak_force_rel"] <= 1e-4 and a["cost_rel"] < 1e-6
+    assert a["intervals"] < 100 and a["intervals"] == a["meshes"][-1]
+    assert 2.5 < a["rate"] < 3.5
+    c = frame.case("maneuver1")
+    pf = modal_problem(frame, c)
+    xf, _ = initial_state(frame, c)
+    b = mv.collocation_check(pf, xf, mv.exact_maneuver(pf, xf, 0.3), tol=1e-4)
+    assert b["peak_force_rel"] <= 1e-4 and b["cost_rel"] < 1e-8 and b["intervals"] < 211
+    assert 2.5 < b["rate"] < 3.5
+
+
+def test_no_feasible_horizon_is_a_solver_error(case_a):
+    """An output bound that x(0) itself violates: no horizon is feasible, reported as SolverError."""
+    from cmsoc.errors import SolverError
+    p, x0, _ = case_a
+    with pytest.raises(SolverError, match="no feasible horizon"):
+        mv.shortest_horizon(p, x0, 1.0, 2.0, intervals=20, output_rows=np.eye(4)[:1], output_limits=[1.0])

@@ -302,7 +302,25 @@ def _block_diagonal(H: np.ndarray, tol: float):
 
 
 def peak_abs_exact(sol: ManeuverSolution, rows: np.ndarray | None = None, n_grid: int = 4001):
-    """Peak |F_a| (or |rows·x|) of an exact maneuver, refined between grid points."""
+    """Peak |F_a| (or |rows·x|) of an exact maneuver, refined between grid points.
+
+    max_t |y_j(t)| on a uniform grid of ``n_grid`` points (one vectorised evaluation),
+    then a bounded scalar search on the two grid intervals around each maximum.
+
+    Parameters
+    ----------
+    sol : ManeuverSolution
+        An exact solution (with ``evaluate``).
+    rows : (k, 2n_m) array, optional
+        Output rows; default the actuator forces.
+    n_grid : int
+        Points of the search grid.
+
+    Returns
+    -------
+    (k,) or (n_a,) array
+        The peaks.
+    """
     from scipy.optimize import minimize_scalar
 
     t = np.linspace(0, sol.horizon, n_grid)
@@ -319,6 +337,53 @@ def peak_abs_exact(sol: ManeuverSolution, rows: np.ndarray | None = None, n_grid
         r = minimize_scalar(g, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * sol.horizon})
         out[j] = max(y[i, j], -r.fun)
     return out
+
+
+def horizon_sweep(problem: ModalProblem, x0: np.ndarray, horizon: float, rows: np.ndarray,
+                  factors=None, n_points: int = 801) -> dict:
+    r"""Peak force and largest outputs of the exact maneuver for t_f from horizon/2 to 2·horizon.
+
+    The Hamiltonian is split once (Riccati solutions or the ordered Schur form do not
+    depend on t_f); each horizon then costs one boundary-condition solve and the
+    propagators.  The log–log slopes k of peak ∝ t_f^k are least-squares fits
+    (k = −2 for a rigid-body rest-to-rest move).
+
+    Parameters
+    ----------
+    problem, x0
+        As :func:`exact_maneuver`.
+    horizon : float
+        The reference t_f.
+    rows : (k, 2n_m) array
+        Output rows (may have no rows).
+    factors : array, optional
+        t_f / horizon; default ``geomspace(0.5, 2, 9)``.
+    n_points : int
+        Grid of each peak search.
+
+    Returns
+    -------
+    dict
+        ``horizons``, ``peak_force`` (largest over actuators), ``max_outputs`` (per row,
+        per horizon), ``slope_force``, ``slope_outputs`` (None where the quantity is
+        zero or constant).
+    """
+    rows = np.asarray(rows, float).reshape(-1, 2 * problem.n_modes)
+    Ts = float(horizon) * (np.geomspace(0.5, 2.0, 9) if factors is None else np.asarray(factors, float))
+    sp = _split(problem)
+    x0 = np.asarray(x0, float)
+    peaks, outs = [], []
+    for T in Ts:
+        s = _exact(sp, x0, float(T), n_points)
+        peaks.append(float(np.max(peak_abs_exact(s, n_grid=n_points))))
+        outs.append(np.abs(s.states @ rows.T).max(axis=0) if len(rows) else np.zeros(0))
+    outs = np.array(outs).reshape(len(Ts), -1)
+
+    def slope(y):
+        ok = np.all(y > 0) and np.ptp(y) > 1e-9 * y.max()
+        return float(np.polyfit(np.log(Ts), np.log(y), 1)[0]) if ok else None
+    return {"horizons": Ts.tolist(), "peak_force": peaks, "max_outputs": outs.T.tolist(),
+            "slope_force": slope(np.array(peaks)), "slope_outputs": [slope(outs[:, j]) for j in range(outs.shape[1])]}
 
 
 def closed_form_basis(sol: ManeuverSolution, problem: ModalProblem, rows: np.ndarray, tol: float = 1e-6):
@@ -376,70 +441,176 @@ def _label(j, a, b, trig):
 # -- CasADi direct collocation ---------------------------------------------------------
 def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 40,
                          degree: int = 3) -> ManeuverSolution:
-    """Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check)."""
+    r"""Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check).
+
+    On N intervals of length h = t_f/N the state is a polynomial of degree d through
+    x_k and the collocation values x_{k,j} at τ_j (Legendre roots), the control u_{k,j}
+    is interpolated through the same points, and
+
+    .. math:: \sum_r D_{rj} x_{k,r} = h (A x_{k,j} + B u_{k,j}),  x_{k+1} = \sum_r ℓ_r(1) x_{k,r},
+              J = ½ \sum_{k,j} w_j h (x_{k,j}ᵀQx_{k,j} + u_{k,j}ᵀ B̂ᵀRB̂ u_{k,j}).
+
+    The constraints are built for all intervals at once (one matrix constraint per
+    collocation point).  Degree 3: the force converges as h³, the cost as h⁶.
+
+    Parameters
+    ----------
+    problem, x0, horizon
+        As :func:`exact_maneuver`.
+    intervals, degree : int
+        N and d.
+
+    Returns
+    -------
+    ManeuverSolution
+        Sampled at 40 points per interval; ``info`` has intervals, degree, iterations.
+    """
     import casadi as ca
 
     n, n_a = problem.n_modes, problem.n_actuators
+    N, d = int(intervals), int(degree)
     A = problem.state_matrix
     Bx = np.vstack([np.zeros((n, n_a)), problem.B_hat])
     Q = problem.state_weight
     Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
-    tau = np.append(0.0, ca.collocation_points(degree, "legendre"))
+    tau = np.append(0.0, ca.collocation_points(d, "legendre"))
     # Lagrange basis on tau: derivative matrix D, end-point coefficients Dend, quadrature weights W
-    Dm = np.zeros((degree + 1, degree + 1))
-    Dend = np.zeros(degree + 1)
-    W = np.zeros(degree + 1)
-    for j in range(degree + 1):
+    Dm = np.zeros((d + 1, d + 1))
+    Dend = np.zeros(d + 1)
+    W = np.zeros(d + 1)
+    for j in range(d + 1):
         p = np.poly1d([1.0])
-        for r in range(degree + 1):
+        for r in range(d + 1):
             if r != j:
                 p *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
         Dend[j] = p(1.0)
         dp = np.polyder(p)
-        Dm[j] = [dp(tau[r]) for r in range(degree + 1)]
+        Dm[j] = [dp(tau[r]) for r in range(d + 1)]
         W[j] = np.polyint(p)(1.0)
-    h = horizon / intervals
+    h = horizon / N
     opti = ca.Opti()
-    Xk = opti.variable(2 * n, intervals + 1)
-    Xc = [opti.variable(2 * n, degree) for _ in range(intervals)]
-    Uc = [opti.variable(n_a, degree) for _ in range(intervals)]
+    Xk = opti.variable(2 * n, N + 1)
+    Xc = [opti.variable(2 * n, N) for _ in range(d)]          # collocation value j on every interval
+    Uc = [opti.variable(n_a, N) for _ in range(d)]
     opti.subject_to(Xk[:, 0] == x0)
     opti.subject_to(Xk[:, -1] == 0)
+    pts = [Xk[:, :-1]] + Xc
+    Ad, Bd, Qd, Rd = (ca.DM(M) for M in (A, Bx, Q, Rf))
     J = 0
-    for k in range(intervals):
-        pts = ca.horzcat(Xk[:, k], Xc[k])
-        for j in range(1, degree + 1):
-            xp = pts @ Dm[:, j]
-            xj, uj = Xc[k][:, j - 1], Uc[k][:, j - 1]
-            opti.subject_to(xp == h * (A @ xj + Bx @ uj))
-            J += 0.5 * W[j] * h * (ca.bilin(Q, xj, xj) + ca.bilin(Rf, uj, uj))
-        opti.subject_to(Xk[:, k + 1] == pts @ Dend)
+    for j in range(1, d + 1):
+        xp = sum(float(Dm[r, j]) * pts[r] for r in range(d + 1))
+        xj, uj = Xc[j - 1], Uc[j - 1]
+        opti.subject_to(xp == h * (ca.mtimes(Ad, xj) + ca.mtimes(Bd, uj)))
+        J += 0.5 * W[j] * h * (ca.dot(xj, ca.mtimes(Qd, xj)) + ca.dot(uj, ca.mtimes(Rd, uj)))
+    opti.subject_to(Xk[:, 1:] == sum(float(Dend[r]) * pts[r] for r in range(d + 1)))
     opti.minimize(J)
-    opti.solver("ipopt", {"print_time": 0}, {"print_level": 0, "sb": "yes", "tol": 1e-12,
-                                             "acceptable_tol": 1e-10, "max_iter": 500})
-    sol = opti.solve()
+    opti.solver("ipopt", {"print_time": 0, "expand": True},
+                {"print_level": 0, "sb": "yes", "tol": 1e-12, "acceptable_tol": 1e-10, "max_iter": 500,
+                 "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes"})
+    try:
+        sol = opti.solve()
+    except RuntimeError as err:
+        raise SolverError(f"IPOPT failed on the collocation maneuver ({N} intervals): {err}") from None
     # dense evaluation: the control is the degree-(d−1) interpolant of the collocation values
     fine = np.linspace(0.0, 1.0, 41)
     tc = tau[1:]
-    L = np.stack([np.prod([(fine - tc[r]) / (tc[j] - tc[r]) for r in range(degree) if r != j], axis=0)
-                  for j in range(degree)], axis=1)
-    Lx = np.stack([np.prod([(fine - tau[r]) / (tau[j] - tau[r]) for r in range(degree + 1) if r != j], axis=0)
-                   for j in range(degree + 1)], axis=1)
-    times, xs, fs = [], [], []
-    for k in range(intervals):
-        u = np.atleast_2d(sol.value(Uc[k])).reshape(n_a, degree)
-        pts = np.hstack([np.atleast_2d(sol.value(Xk[:, k])).reshape(-1, 1),
-                         np.atleast_2d(sol.value(Xc[k])).reshape(2 * n, degree)])
-        times.append(k * h + h * fine[:-1])
-        fs.append((L @ u.T)[:-1])
-        xs.append((Lx @ pts.T)[:-1])
-    times.append([horizon])
-    xs.append(np.atleast_2d(sol.value(Xk[:, -1])).reshape(1, -1))
-    u_last = np.atleast_2d(sol.value(Uc[-1])).reshape(n_a, degree)
-    fs.append((L[-1:] @ u_last.T))
-    return ManeuverSolution("collocation", horizon, np.concatenate(times), np.vstack(xs), np.vstack(fs),
-                            float(sol.value(J)), info={"intervals": intervals, "degree": degree,
-                                                       "iterations": int(sol.stats()["iter_count"])})
+    L = np.stack([np.prod([(fine - tc[r]) / (tc[j] - tc[r]) for r in range(d) if r != j], axis=0)
+                  for j in range(d)], axis=1)
+    Lx = np.stack([np.prod([(fine - tau[r]) / (tau[j] - tau[r]) for r in range(d + 1) if r != j], axis=0)
+                   for j in range(d + 1)], axis=1)
+    xk = np.asarray(sol.value(Xk)).reshape(2 * n, N + 1)
+    xc = np.stack([xk[:, :-1]] + [np.asarray(sol.value(X)).reshape(2 * n, N) for X in Xc])     # (d+1, 2n, N)
+    uc = np.stack([np.asarray(sol.value(U)).reshape(n_a, N) for U in Uc])                     # (d, n_a, N)
+    xs = np.einsum("fr,rik->kfi", Lx[:-1], xc).reshape(-1, 2 * n)
+    fs = np.einsum("fj,jak->kfa", L[:-1], uc).reshape(-1, n_a)
+    times = (np.arange(N)[:, None] * h + h * fine[None, :-1]).ravel()
+    times = np.append(times, horizon)
+    xs = np.vstack([xs, xk[:, -1]])
+    fs = np.vstack([fs, L[-1] @ uc[:, :, -1]])
+    return ManeuverSolution("collocation", horizon, times, xs, fs, float(sol.value(J)),
+                            info={"intervals": N, "degree": d, "iterations": int(sol.stats()["iter_count"])})
+
+
+def agreement(exact: ManeuverSolution, other: ManeuverSolution, peak: np.ndarray | None = None) -> dict:
+    """Relative differences of another method's solution from the exact one.
+
+    peak_force_rel = max_a |F̂_a − F_a| / F_a over the actuators' peak forces,
+    cost_rel = |Ĵ − J| / |J| (None if J = 0).
+
+    Parameters
+    ----------
+    exact, other : ManeuverSolution
+        The exact solution and the one checked.
+    peak : array, optional
+        The exact peak forces if already known (:func:`peak_abs_exact`).
+
+    Returns
+    -------
+    dict
+        ``peak_force_rel``, ``cost_rel``, ``intervals`` (of ``other``), ``method`` (of ``other``).
+    """
+    pk = peak_abs_exact(exact) if peak is None else peak
+    return {"peak_force_rel": float(np.max(np.abs(other.peak_forces - pk) / pk)),
+            "cost_rel": float(abs(other.cost - exact.cost) / abs(exact.cost)) if exact.cost else None,
+            "intervals": other.info.get("intervals"), "method": other.method}
+
+
+def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolution, tol: float = 1e-4,
+                      degree: int = 3, max_intervals: int = 400, start: int | None = None) -> dict:
+    r"""Cross-check an exact maneuver by collocation on as few intervals as the error estimate allows.
+
+    Degree-3 Legendre collocation has a peak-force error e(N) ≈ C N⁻³ (and a cost
+    error ∝ N⁻⁶).  A coarse mesh N₁ (``start``, default two intervals per period of
+    the fastest mode, at least 8) gives e₁; the mesh for the target is then
+
+    .. math:: N_2 = \lceil N_1 (e_1 / (tol/2))^{1/3} \rceil,
+
+    capped at ``max_intervals``, with one more such step if e₂ still exceeds ``tol``.
+    The observed rate log(e₁/e₂)/log(N₂/N₁) is reported: close to 3 it says both
+    solutions converge to the same maneuver; an error that stalls says the exact one
+    (or the collocation) is wrong.
+
+    Parameters
+    ----------
+    problem, x0
+        As :func:`exact_maneuver`.
+    exact : ManeuverSolution
+        The exact solution being checked.
+    tol : float
+        Target relative peak-force agreement.
+    degree, max_intervals, start : int
+        Collocation degree, the largest mesh, the coarse mesh.
+
+    Returns
+    -------
+    dict
+        ``peak_force_rel``, ``cost_rel``, ``intervals`` (of the final mesh), ``method``
+        ("collocation"), ``rate`` (observed order of the peak-force error, None after one solve)
+        and ``meshes`` (every N solved).
+    """
+    T = exact.horizon
+    w_max = float(np.max(problem.omega)) if problem.n_modes else 0.0
+    n = int(start) if start is not None else max(8, int(np.ceil(2 * T * w_max / (2 * np.pi))))
+    n = min(n, max_intervals)
+    pk = peak_abs_exact(exact)
+    history = []
+    for _ in range(3):
+        co = collocation_maneuver(problem, x0, T, n, degree)
+        a = agreement(exact, co, pk)
+        history.append((n, a))
+        e = a["peak_force_rel"]
+        if e <= tol or n >= max_intervals:
+            break
+        n_next = int(np.ceil(n * (e / (0.5 * tol)) ** (1.0 / 3.0)))
+        n = min(max(n_next, n + 1), max_intervals)
+    rate = None
+    if len(history) > 1:
+        (n1, a1), (n2, a2) = history[-2], history[-1]
+        if a1["peak_force_rel"] > 0 and a2["peak_force_rel"] > 0:
+            rate = float(np.log(a1["peak_force_rel"] / a2["peak_force_rel"]) / np.log(n2 / n1))
+    out = dict(history[-1][1])
+    out.update(rate=rate, meshes=[h[0] for h in history])
+    return out
 
 
 # -- convex QP with limits --------------------------------------------------------------
