@@ -561,7 +561,7 @@ def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolu
 
     Degree-3 Legendre collocation has a peak-force error e(N) ≈ C N⁻³ (and a cost
     error ∝ N⁻⁶).  A coarse mesh N₁ (``start``, default two intervals per period of
-    the fastest mode, at least 8) gives e₁; the mesh for the target is then
+    the fastest mode, at least 20) gives e₁; the mesh for the target is then
 
     .. math:: N_2 = \lceil N_1 (e_1 / (tol/2))^{1/3} \rceil,
 
@@ -590,7 +590,7 @@ def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolu
     """
     T = exact.horizon
     w_max = float(np.max(problem.omega)) if problem.n_modes else 0.0
-    n = int(start) if start is not None else max(8, int(np.ceil(2 * T * w_max / (2 * np.pi))))
+    n = int(start) if start is not None else max(20, int(np.ceil(2 * T * w_max / (2 * np.pi))))
     n = min(n, max_intervals)
     pk = peak_abs_exact(exact)
     history = []
@@ -601,7 +601,7 @@ def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolu
         e = a["peak_force_rel"]
         if e <= tol or n >= max_intervals:
             break
-        n_next = int(np.ceil(n * (e / (0.5 * tol)) ** (1.0 / 3.0)))
+        n_next = int(np.ceil(n * (2.0 * e / tol) ** (1.0 / 3.0)))
         n = min(max(n_next, n + 1), max_intervals)
     rate = None
     if len(history) > 1:
