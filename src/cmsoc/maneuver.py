@@ -33,6 +33,7 @@ import numpy as np
 import scipy.linalg as la
 
 from .control import ModalProblem, _orthonormal_input, hamiltonian
+from .errors import SolverError
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,55 +56,210 @@ class ManeuverSolution:
 
 
 # -- exact -------------------------------------------------------------------------------
-def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001) -> ManeuverSolution:
+class _Propagator:
+    r"""y(s) = e^{Ms} c on 0 ≤ s ≤ span, with two matrix exponentials in all.
+
+    M is balanced first, M = D M_b D⁻¹ (D diagonal, LAPACK ``gebal`` without
+    permutation), so that ‖M_b‖₁ measures the dynamics rather than the units of
+    the state.  The span is cut into N steps Δ = span/N with ‖M_b‖₁Δ ≤ θ, and the
+    anchors y_b(iΔ) are stepped in two levels,
+
+    .. math:: y_b((qm + j)Δ) = E^j (E_m)^q D⁻¹c,  E = e^{M_bΔ},  E_m = e^{M_b mΔ},  m = ⌈√(N+1)⌉,
+
+    so rounding accumulates over about 2√N products, not N.  A sample s is taken
+    from its nearest anchor s_i by the Taylor polynomial of the exponential,
+
+    .. math:: y(s_i + τ) = D \sum_{j=0}^{K} \frac{τ^j}{j!} M_b^j\, y_b(s_i),   |τ| ≤ Δ/2,
+
+    whose truncation error is below (θ/2)^{K+1}/(K+1)! ≈ 2·10⁻¹⁸ (θ = ½, K = 12)
+    relative to ‖y_b(s_i)‖: any time grid, uniform or not, is one vectorised
+    Horner evaluation.  The caller orients M so that it decays (stable modes forward
+    from s = 0, anti-stable ones backward from t_f) or grows at most polynomially
+    (the centre part).  Samples outside [0, span] fall back to one batched expm.
+
+    Parameters
+    ----------
+    M : (k, k) array
+        The generator (real or complex).
+    c : (k,) array
+        The value at s = 0.
+    span : float
+        The interval of s on which samples are wanted.
+    theta, order : float, int
+        Step bound ‖M_b‖₁Δ ≤ θ and Taylor degree K.
+    max_steps : int
+        Above this many steps (an extremely stiff block) every sample takes its own expm.
+    """
+
+    def __init__(self, M, c, span: float, theta: float = 0.5, order: int = 12, max_steps: int = 200_000):
+        M = np.asarray(M)
+        c = np.asarray(c)
+        self.M, self.c, self.span = M, c, float(span)
+        self.k = k = M.shape[0]
+        self.dtype = np.result_type(M, c, float)
+        if k == 0:
+            return
+        Mb, (s, _) = la.matrix_balance(M, permute=False, separate=True)
+        self.scale = s.astype(float)
+        norm = float(np.abs(Mb).sum(axis=0).max())
+        steps = max(1, int(np.ceil(self.span * norm / theta)))
+        self.dense = steps <= max_steps and self.span > 0
+        if not self.dense:
+            return
+        self.steps, self.h = steps, self.span / steps
+        n_anchor = steps + 1
+        m = max(1, int(np.ceil(np.sqrt(n_anchor))))
+        n_big = int(np.ceil(n_anchor / m))
+        E = la.expm(Mb * self.h)
+        P = np.empty((m, k, k), self.dtype)
+        P[0] = np.eye(k)
+        for j in range(1, m):
+            P[j] = E @ P[j - 1]
+        big = np.empty((n_big, k), self.dtype)
+        big[0] = c / s
+        if n_big > 1:
+            Em = la.expm(Mb * (m * self.h))
+            for q in range(1, n_big):
+                big[q] = Em @ big[q - 1]
+        W = np.einsum("jab,qb->qja", P, big).reshape(-1, k)[:n_anchor]
+        D = np.empty((n_anchor, order + 1, k), self.dtype)      # Taylor coefficients M_b^j y_b / j!
+        D[:, 0] = W
+        for j in range(1, order + 1):
+            D[:, j] = D[:, j - 1] @ Mb.T / j
+        self.D = D
+
+    def __call__(self, s) -> np.ndarray:
+        """y(s) for an array of s, shape (len s, k)."""
+        s = np.atleast_1d(np.asarray(s, float))
+        out = np.zeros((len(s), self.k), self.dtype)
+        if self.k == 0:
+            return out
+        inside = (s >= -1e-12 * self.span) & (s <= self.span * (1 + 1e-12)) if self.dense else np.zeros(len(s), bool)
+        if np.any(inside):
+            si = np.clip(s[inside], 0.0, self.span)
+            i = np.clip(np.rint(si / self.h).astype(int), 0, self.steps)
+            tau = (si - i * self.h)[:, None]
+            D = self.D
+            y = D[i, -1]
+            for j in range(D.shape[1] - 2, -1, -1):
+                y = y * tau + D[i, j]
+            out[inside] = y * self.scale
+        if not np.all(inside):
+            so = s[~inside]
+            out[~inside] = np.einsum("tij,j->ti", la.expm(so[:, None, None] * self.M[None]), self.c)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class _Split:
+    """The horizon-independent part of the TPBVP: input basis and the Hamiltonian's invariant subspaces."""
+
+    n: int
+    Rb: np.ndarray
+    Bw: np.ndarray
+    Rw: np.ndarray
+    hyperbolic: bool
+    parts: tuple
+
+
+def _split(problem: ModalProblem) -> _Split:
+    """Riccati solutions P₊, P₋ (no imaginary-axis roots) or the stable/centre/anti-stable Schur split."""
     n = problem.n_modes
-    T = float(horizon)
-    Qb, Rb, Bw, Rw = _orthonormal_input(problem)
+    _, Rb, Bw, Rw = _orthonormal_input(problem)
     A, Q = problem.state_matrix, problem.state_weight
-    S = Bw @ la.solve(Rw, Bw.T, assume_a="pos")
     H = hamiltonian(problem)
     ev = la.eigvals(H)
     scale = max(np.abs(ev).max(), 1.0)
-    hyperbolic = np.abs(ev.real).min() > 1e-8 * scale
+    hyperbolic = bool(np.abs(ev.real).min() > 1e-8 * scale)
+    try:
+        if hyperbolic:
+            S = Bw @ la.solve(Rw, Bw.T, assume_a="pos")
+            Pp = la.solve_continuous_are(A, Bw, Q, Rw)
+            Pm = -la.solve_continuous_are(-A, Bw, Q, Rw)
+            parts = (Pp, Pm, A - S @ Pp, A - S @ Pm)
+        else:
+            parts = tuple(_block_diagonal(H, tol=1e-8 * scale)[1])
+    except (np.linalg.LinAlgError, ValueError) as err:
+        raise SolverError(f"splitting the Hamiltonian of the maneuver failed: {err}") from None
+    return _Split(n, Rb, Bw, Rw, hyperbolic, parts)
+
+
+def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001) -> ManeuverSolution:
+    r"""The minimum-effort maneuver from x(0) = x0 to x(t_f) = 0, solved exactly (the TPBVP).
+
+    With z = (x, p), ż = Hz (H the Hamiltonian), the solution is split into the
+    stable and anti-stable manifolds when H has no imaginary-axis roots,
+
+    .. math:: z(t) = [I; P_+] e^{A_+ t} a + [I; P_-] e^{A_-(t - t_f)} b,
+
+    or otherwise into the stable, centre and anti-stable invariant subspaces of
+    an ordered Schur form, z(t) = V_s e^{S_s t}c_s + V_c e^{S_c t}c_c + V_u e^{S_u(t−t_f)}c_u.
+    The coefficients follow from x(0) = x0, x(t_f) = 0; the control is
+    w = R_b F_a = −R_w⁻¹B_wᵀp.  Each part is evaluated by a :class:`_Propagator`
+    (two matrix exponentials per part, any time grid in one vectorised pass), the
+    decaying parts from the end where they decay.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+        The modal problem (Q = diag(Qd, Qv), R, B̂, Δ).
+    x0 : (2n_m,) array
+        Initial modal state (η, η̇).
+    horizon : float
+        t_f > 0.
+    n_points : int
+        Samples of the uniform grid stored in the solution.
+
+    Returns
+    -------
+    ManeuverSolution
+        ``evaluate(t) -> (states, forces)`` anywhere in [0, t_f]; ``cost`` J = ½x0ᵀp(0);
+        ``info`` has the route, the terminal error ‖x(t_f)‖/‖x0‖ and (Schur route) the
+        condition number of the boundary-condition matrix.
+    """
+    return _exact(_split(problem), np.asarray(x0, float), float(horizon), n_points)
+
+
+def _exact(sp: _Split, x0: np.ndarray, T: float, n_points: int) -> ManeuverSolution:
+    top = 2 * sp.n
     info = {}
-    if hyperbolic:
-        Pp = la.solve_continuous_are(A, Bw, Q, Rw)
-        Pm = -la.solve_continuous_are(-A, Bw, Q, Rw)
-        Ap, Am = A - S @ Pp, A - S @ Pm
-        I = np.eye(2 * n)
-        E1, E2 = la.expm(Ap * T), la.expm(-Am * T)
-        ab = la.solve(np.block([[I, E2], [E1, I]]), np.concatenate([x0, np.zeros(2 * n)]))
-        a, b = ab[:2 * n], ab[2 * n:]
-        info["route"] = "stable/anti-stable manifolds"
+    try:
+        if sp.hyperbolic:
+            Pp, Pm, Ap, Am = sp.parts
+            I = np.eye(top)
+            E1, E2 = la.expm(Ap * T), la.expm(-Am * T)
+            ab = la.solve(np.block([[I, E2], [E1, I]]), np.concatenate([x0, np.zeros(top)]))
+            a, b = ab[:top], ab[top:]
+            info["route"] = "stable/anti-stable manifolds"
+            fa, fb = _Propagator(Ap, a, T), _Propagator(-Am, b, T)      # e^{A₋(t−t_f)} = e^{−A₋(t_f−t)}
 
-        def z(t):
-            t = np.atleast_1d(np.asarray(t, float))
-            xa = np.einsum("tij,j->ti", la.expm(t[:, None, None] * Ap[None]), a)
-            xb = np.einsum("tij,j->ti", la.expm((t - T)[:, None, None] * Am[None]), b)
-            return xa + xb, xa @ Pp.T + xb @ Pm.T
-    else:
-        # roots on the imaginary axis (rigid modes, unweighted modes): split H into its stable,
-        # centre and anti-stable parts (ordered Schur + Sylvester block-diagonalisation) and
-        # propagate each part from the end where it decays; only the centre part, which grows
-        # at most polynomially, is propagated across the whole horizon
-        V, blocks = _block_diagonal(H, tol=1e-8 * scale)
-        (Vs, Ss), (Vc, Sc), (Vu, Su) = blocks
-        ks, kc = Ss.shape[0], Sc.shape[0]
-        top = 2 * n
-        Es, Ec, Eu = la.expm(Ss * T), la.expm(Sc * T), la.expm(-Su * T)
-        M0 = np.hstack([Vs[:top], Vc[:top], Vu[:top] @ Eu])          # x(0)
-        MT = np.hstack([Vs[:top] @ Es, Vc[:top] @ Ec, Vu[:top]])       # x(T)
-        coef = la.solve(np.vstack([M0, MT]), np.concatenate([x0, np.zeros(top)]).astype(complex))
-        cs, cc, cu = coef[:ks], coef[ks:ks + kc], coef[ks + kc:]
-        info["route"] = "stable/centre/anti-stable split (ordered Schur)"
-        info["condition"] = float(np.linalg.cond(np.vstack([M0, MT])))
+            def z(t):
+                t = np.atleast_1d(np.asarray(t, float))
+                xa, xb = fa(t), fb(T - t)
+                return xa + xb, xa @ Pp.T + xb @ Pm.T
+        else:
+            # roots on the imaginary axis (rigid modes, unweighted modes): each hyperbolic part propagated
+            # from the end where it decays; only the centre part (polynomial growth) across the horizon
+            (Vs, Ss), (Vc, Sc), (Vu, Su) = sp.parts
+            ks, kc = Ss.shape[0], Sc.shape[0]
+            Es, Ec, Eu = la.expm(Ss * T), la.expm(Sc * T), la.expm(-Su * T)
+            M0 = np.hstack([Vs[:top], Vc[:top], Vu[:top] @ Eu])          # x(0)
+            MT = np.hstack([Vs[:top] @ Es, Vc[:top] @ Ec, Vu[:top]])       # x(T)
+            Mbc = np.vstack([M0, MT])
+            coef = la.solve(Mbc, np.concatenate([x0, np.zeros(top)]).astype(complex))
+            cs, cc, cu = coef[:ks], coef[ks:ks + kc], coef[ks + kc:]
+            info["route"] = "stable/centre/anti-stable split (ordered Schur)"
+            info["condition"] = float(np.linalg.cond(Mbc))
+            fs, fc, fu = _Propagator(Ss, cs, T), _Propagator(Sc, cc, T), _Propagator(-Su, cu, T)
 
-        def z(t):
-            t = np.atleast_1d(np.asarray(t, float))
-            zz = (np.einsum("tij,j->ti", la.expm(t[:, None, None] * Ss[None]), cs) @ Vs.T
-                  + np.einsum("tij,j->ti", la.expm(t[:, None, None] * Sc[None]), cc) @ Vc.T
-                  + np.einsum("tij,j->ti", la.expm((t - T)[:, None, None] * Su[None]), cu) @ Vu.T).real
-            return zz[:, :top], zz[:, top:]
+            def z(t):
+                t = np.atleast_1d(np.asarray(t, float))
+                zz = (fs(t) @ Vs.T + fc(t) @ Vc.T + fu(T - t) @ Vu.T).real
+                return zz[:, :top], zz[:, top:]
+    except np.linalg.LinAlgError as err:
+        raise SolverError(f"the maneuver's boundary conditions cannot be met (t_f = {T:g} s): {err}") from None
+
+    Rb, Bw, Rw = sp.Rb, sp.Bw, sp.Rw
 
     def evaluate(t):
         x, p = z(t)
@@ -113,8 +269,8 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
     x_end, p_start = z(np.array([T]))[0][0], z(np.array([0.0]))[1][0]
     info["terminal_error"] = float(np.linalg.norm(x_end) / max(np.linalg.norm(x0), 1e-300))
     times = np.linspace(0.0, T, n_points)
-    xs, fs = evaluate(times)
-    return ManeuverSolution("exact", T, times, xs, fs, float(0.5 * x0 @ p_start), info=info, evaluate=evaluate)
+    xs, fs_ = evaluate(times)
+    return ManeuverSolution("exact", T, times, xs, fs_, float(0.5 * x0 @ p_start), info=info, evaluate=evaluate)
 
 
 def _block_diagonal(H: np.ndarray, tol: float):
@@ -146,7 +302,25 @@ def _block_diagonal(H: np.ndarray, tol: float):
 
 
 def peak_abs_exact(sol: ManeuverSolution, rows: np.ndarray | None = None, n_grid: int = 4001):
-    """Peak |F_a| (or |rows·x|) of an exact maneuver, refined between grid points."""
+    """Peak |F_a| (or |rows·x|) of an exact maneuver, refined between grid points.
+
+    max_t |y_j(t)| on a uniform grid of ``n_grid`` points (one vectorised evaluation),
+    then a bounded scalar search on the two grid intervals around each maximum.
+
+    Parameters
+    ----------
+    sol : ManeuverSolution
+        An exact solution (with ``evaluate``).
+    rows : (k, 2n_m) array, optional
+        Output rows; default the actuator forces.
+    n_grid : int
+        Points of the search grid.
+
+    Returns
+    -------
+    (k,) or (n_a,) array
+        The peaks.
+    """
     from scipy.optimize import minimize_scalar
 
     t = np.linspace(0, sol.horizon, n_grid)
@@ -163,6 +337,53 @@ def peak_abs_exact(sol: ManeuverSolution, rows: np.ndarray | None = None, n_grid
         r = minimize_scalar(g, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * sol.horizon})
         out[j] = max(y[i, j], -r.fun)
     return out
+
+
+def horizon_sweep(problem: ModalProblem, x0: np.ndarray, horizon: float, rows: np.ndarray,
+                  factors=None, n_points: int = 801) -> dict:
+    r"""Peak force and largest outputs of the exact maneuver for t_f from horizon/2 to 2·horizon.
+
+    The Hamiltonian is split once (Riccati solutions or the ordered Schur form do not
+    depend on t_f); each horizon then costs one boundary-condition solve and the
+    propagators.  The log–log slopes k of peak ∝ t_f^k are least-squares fits
+    (k = −2 for a rigid-body rest-to-rest move).
+
+    Parameters
+    ----------
+    problem, x0
+        As :func:`exact_maneuver`.
+    horizon : float
+        The reference t_f.
+    rows : (k, 2n_m) array
+        Output rows (may have no rows).
+    factors : array, optional
+        t_f / horizon; default ``geomspace(0.5, 2, 9)``.
+    n_points : int
+        Grid of each peak search.
+
+    Returns
+    -------
+    dict
+        ``horizons``, ``peak_force`` (largest over actuators), ``max_outputs`` (per row,
+        per horizon), ``slope_force``, ``slope_outputs`` (None where the quantity is
+        zero or constant).
+    """
+    rows = np.asarray(rows, float).reshape(-1, 2 * problem.n_modes)
+    Ts = float(horizon) * (np.geomspace(0.5, 2.0, 9) if factors is None else np.asarray(factors, float))
+    sp = _split(problem)
+    x0 = np.asarray(x0, float)
+    peaks, outs = [], []
+    for T in Ts:
+        s = _exact(sp, x0, float(T), n_points)
+        peaks.append(float(np.max(peak_abs_exact(s, n_grid=n_points))))
+        outs.append(np.abs(s.states @ rows.T).max(axis=0) if len(rows) else np.zeros(0))
+    outs = np.array(outs).reshape(len(Ts), -1)
+
+    def slope(y):
+        ok = np.all(y > 0) and np.ptp(y) > 1e-9 * y.max()
+        return float(np.polyfit(np.log(Ts), np.log(y), 1)[0]) if ok else None
+    return {"horizons": Ts.tolist(), "peak_force": peaks, "max_outputs": outs.T.tolist(),
+            "slope_force": slope(np.array(peaks)), "slope_outputs": [slope(outs[:, j]) for j in range(outs.shape[1])]}
 
 
 def closed_form_basis(sol: ManeuverSolution, problem: ModalProblem, rows: np.ndarray, tol: float = 1e-6):
@@ -220,70 +441,176 @@ def _label(j, a, b, trig):
 # -- CasADi direct collocation ---------------------------------------------------------
 def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 40,
                          degree: int = 3) -> ManeuverSolution:
-    """Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check)."""
+    r"""Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check).
+
+    On N intervals of length h = t_f/N the state is a polynomial of degree d through
+    x_k and the collocation values x_{k,j} at τ_j (Legendre roots), the control u_{k,j}
+    is interpolated through the same points, and
+
+    .. math:: \sum_r D_{rj} x_{k,r} = h (A x_{k,j} + B u_{k,j}),  x_{k+1} = \sum_r ℓ_r(1) x_{k,r},
+              J = ½ \sum_{k,j} w_j h (x_{k,j}ᵀQx_{k,j} + u_{k,j}ᵀ B̂ᵀRB̂ u_{k,j}).
+
+    The constraints are built for all intervals at once (one matrix constraint per
+    collocation point).  Degree 3: the force converges as h³, the cost as h⁶.
+
+    Parameters
+    ----------
+    problem, x0, horizon
+        As :func:`exact_maneuver`.
+    intervals, degree : int
+        N and d.
+
+    Returns
+    -------
+    ManeuverSolution
+        Sampled at 40 points per interval; ``info`` has intervals, degree, iterations.
+    """
     import casadi as ca
 
     n, n_a = problem.n_modes, problem.n_actuators
+    N, d = int(intervals), int(degree)
     A = problem.state_matrix
     Bx = np.vstack([np.zeros((n, n_a)), problem.B_hat])
     Q = problem.state_weight
     Rf = problem.B_hat.T @ (problem.R[:, None] * problem.B_hat)
-    tau = np.append(0.0, ca.collocation_points(degree, "legendre"))
+    tau = np.append(0.0, ca.collocation_points(d, "legendre"))
     # Lagrange basis on tau: derivative matrix D, end-point coefficients Dend, quadrature weights W
-    Dm = np.zeros((degree + 1, degree + 1))
-    Dend = np.zeros(degree + 1)
-    W = np.zeros(degree + 1)
-    for j in range(degree + 1):
+    Dm = np.zeros((d + 1, d + 1))
+    Dend = np.zeros(d + 1)
+    W = np.zeros(d + 1)
+    for j in range(d + 1):
         p = np.poly1d([1.0])
-        for r in range(degree + 1):
+        for r in range(d + 1):
             if r != j:
                 p *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
         Dend[j] = p(1.0)
         dp = np.polyder(p)
-        Dm[j] = [dp(tau[r]) for r in range(degree + 1)]
+        Dm[j] = [dp(tau[r]) for r in range(d + 1)]
         W[j] = np.polyint(p)(1.0)
-    h = horizon / intervals
+    h = horizon / N
     opti = ca.Opti()
-    Xk = opti.variable(2 * n, intervals + 1)
-    Xc = [opti.variable(2 * n, degree) for _ in range(intervals)]
-    Uc = [opti.variable(n_a, degree) for _ in range(intervals)]
+    Xk = opti.variable(2 * n, N + 1)
+    Xc = [opti.variable(2 * n, N) for _ in range(d)]          # collocation value j on every interval
+    Uc = [opti.variable(n_a, N) for _ in range(d)]
     opti.subject_to(Xk[:, 0] == x0)
     opti.subject_to(Xk[:, -1] == 0)
+    pts = [Xk[:, :-1]] + Xc
+    Ad, Bd, Qd, Rd = (ca.DM(M) for M in (A, Bx, Q, Rf))
     J = 0
-    for k in range(intervals):
-        pts = ca.horzcat(Xk[:, k], Xc[k])
-        for j in range(1, degree + 1):
-            xp = pts @ Dm[:, j]
-            xj, uj = Xc[k][:, j - 1], Uc[k][:, j - 1]
-            opti.subject_to(xp == h * (A @ xj + Bx @ uj))
-            J += 0.5 * W[j] * h * (ca.bilin(Q, xj, xj) + ca.bilin(Rf, uj, uj))
-        opti.subject_to(Xk[:, k + 1] == pts @ Dend)
+    for j in range(1, d + 1):
+        xp = sum(float(Dm[r, j]) * pts[r] for r in range(d + 1))
+        xj, uj = Xc[j - 1], Uc[j - 1]
+        opti.subject_to(xp == h * (ca.mtimes(Ad, xj) + ca.mtimes(Bd, uj)))
+        J += 0.5 * W[j] * h * (ca.dot(xj, ca.mtimes(Qd, xj)) + ca.dot(uj, ca.mtimes(Rd, uj)))
+    opti.subject_to(Xk[:, 1:] == sum(float(Dend[r]) * pts[r] for r in range(d + 1)))
     opti.minimize(J)
-    opti.solver("ipopt", {"print_time": 0}, {"print_level": 0, "sb": "yes", "tol": 1e-12,
-                                             "acceptable_tol": 1e-10, "max_iter": 500})
-    sol = opti.solve()
+    opti.solver("ipopt", {"print_time": 0, "expand": True},
+                {"print_level": 0, "sb": "yes", "tol": 1e-12, "acceptable_tol": 1e-10, "max_iter": 500,
+                 "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes"})
+    try:
+        sol = opti.solve()
+    except RuntimeError as err:
+        raise SolverError(f"IPOPT failed on the collocation maneuver ({N} intervals): {err}") from None
     # dense evaluation: the control is the degree-(d−1) interpolant of the collocation values
     fine = np.linspace(0.0, 1.0, 41)
     tc = tau[1:]
-    L = np.stack([np.prod([(fine - tc[r]) / (tc[j] - tc[r]) for r in range(degree) if r != j], axis=0)
-                  for j in range(degree)], axis=1)
-    Lx = np.stack([np.prod([(fine - tau[r]) / (tau[j] - tau[r]) for r in range(degree + 1) if r != j], axis=0)
-                   for j in range(degree + 1)], axis=1)
-    times, xs, fs = [], [], []
-    for k in range(intervals):
-        u = np.atleast_2d(sol.value(Uc[k])).reshape(n_a, degree)
-        pts = np.hstack([np.atleast_2d(sol.value(Xk[:, k])).reshape(-1, 1),
-                         np.atleast_2d(sol.value(Xc[k])).reshape(2 * n, degree)])
-        times.append(k * h + h * fine[:-1])
-        fs.append((L @ u.T)[:-1])
-        xs.append((Lx @ pts.T)[:-1])
-    times.append([horizon])
-    xs.append(np.atleast_2d(sol.value(Xk[:, -1])).reshape(1, -1))
-    u_last = np.atleast_2d(sol.value(Uc[-1])).reshape(n_a, degree)
-    fs.append((L[-1:] @ u_last.T))
-    return ManeuverSolution("collocation", horizon, np.concatenate(times), np.vstack(xs), np.vstack(fs),
-                            float(sol.value(J)), info={"intervals": intervals, "degree": degree,
-                                                       "iterations": int(sol.stats()["iter_count"])})
+    L = np.stack([np.prod([(fine - tc[r]) / (tc[j] - tc[r]) for r in range(d) if r != j], axis=0)
+                  for j in range(d)], axis=1)
+    Lx = np.stack([np.prod([(fine - tau[r]) / (tau[j] - tau[r]) for r in range(d + 1) if r != j], axis=0)
+                   for j in range(d + 1)], axis=1)
+    xk = np.asarray(sol.value(Xk)).reshape(2 * n, N + 1)
+    xc = np.stack([xk[:, :-1]] + [np.asarray(sol.value(X)).reshape(2 * n, N) for X in Xc])     # (d+1, 2n, N)
+    uc = np.stack([np.asarray(sol.value(U)).reshape(n_a, N) for U in Uc])                     # (d, n_a, N)
+    xs = np.einsum("fr,rik->kfi", Lx[:-1], xc).reshape(-1, 2 * n)
+    fs = np.einsum("fj,jak->kfa", L[:-1], uc).reshape(-1, n_a)
+    times = (np.arange(N)[:, None] * h + h * fine[None, :-1]).ravel()
+    times = np.append(times, horizon)
+    xs = np.vstack([xs, xk[:, -1]])
+    fs = np.vstack([fs, L[-1] @ uc[:, :, -1]])
+    return ManeuverSolution("collocation", horizon, times, xs, fs, float(sol.value(J)),
+                            info={"intervals": N, "degree": d, "iterations": int(sol.stats()["iter_count"])})
+
+
+def agreement(exact: ManeuverSolution, other: ManeuverSolution, peak: np.ndarray | None = None) -> dict:
+    """Relative differences of another method's solution from the exact one.
+
+    peak_force_rel = max_a |F̂_a − F_a| / F_a over the actuators' peak forces,
+    cost_rel = |Ĵ − J| / |J| (None if J = 0).
+
+    Parameters
+    ----------
+    exact, other : ManeuverSolution
+        The exact solution and the one checked.
+    peak : array, optional
+        The exact peak forces if already known (:func:`peak_abs_exact`).
+
+    Returns
+    -------
+    dict
+        ``peak_force_rel``, ``cost_rel``, ``intervals`` (of ``other``), ``method`` (of ``other``).
+    """
+    pk = peak_abs_exact(exact) if peak is None else peak
+    return {"peak_force_rel": float(np.max(np.abs(other.peak_forces - pk) / pk)),
+            "cost_rel": float(abs(other.cost - exact.cost) / abs(exact.cost)) if exact.cost else None,
+            "intervals": other.info.get("intervals"), "method": other.method}
+
+
+def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolution, tol: float = 1e-4,
+                      degree: int = 3, max_intervals: int = 400, start: int | None = None) -> dict:
+    r"""Cross-check an exact maneuver by collocation on as few intervals as the error estimate allows.
+
+    Degree-3 Legendre collocation has a peak-force error e(N) ≈ C N⁻³ (and a cost
+    error ∝ N⁻⁶).  A coarse mesh N₁ (``start``, default two intervals per period of
+    the fastest mode, at least 20) gives e₁; the mesh for the target is then
+
+    .. math:: N_2 = \lceil N_1 (e_1 / (tol/2))^{1/3} \rceil,
+
+    capped at ``max_intervals``, with one more such step if e₂ still exceeds ``tol``.
+    The observed rate log(e₁/e₂)/log(N₂/N₁) is reported: close to 3 it says both
+    solutions converge to the same maneuver; an error that stalls says the exact one
+    (or the collocation) is wrong.
+
+    Parameters
+    ----------
+    problem, x0
+        As :func:`exact_maneuver`.
+    exact : ManeuverSolution
+        The exact solution being checked.
+    tol : float
+        Target relative peak-force agreement.
+    degree, max_intervals, start : int
+        Collocation degree, the largest mesh, the coarse mesh.
+
+    Returns
+    -------
+    dict
+        ``peak_force_rel``, ``cost_rel``, ``intervals`` (of the final mesh), ``method``
+        ("collocation"), ``rate`` (observed order of the peak-force error, None after one solve)
+        and ``meshes`` (every N solved).
+    """
+    T = exact.horizon
+    w_max = float(np.max(problem.omega)) if problem.n_modes else 0.0
+    n = int(start) if start is not None else max(20, int(np.ceil(2 * T * w_max / (2 * np.pi))))
+    n = min(n, max_intervals)
+    pk = peak_abs_exact(exact)
+    history = []
+    for _ in range(3):
+        co = collocation_maneuver(problem, x0, T, n, degree)
+        a = agreement(exact, co, pk)
+        history.append((n, a))
+        e = a["peak_force_rel"]
+        if e <= tol or n >= max_intervals:
+            break
+        n_next = int(np.ceil(n * (2.0 * e / tol) ** (1.0 / 3.0)))
+        n = min(max(n_next, n + 1), max_intervals)
+    rate = None
+    if len(history) > 1:
+        (n1, a1), (n2, a2) = history[-2], history[-1]
+        if a1["peak_force_rel"] > 0 and a2["peak_force_rel"] > 0:
+            rate = float(np.log(a1["peak_force_rel"] / a2["peak_force_rel"]) / np.log(n2 / n1))
+    out = dict(history[-1][1])
+    out.update(rate=rate, meshes=[h[0] for h in history])
+    return out
 
 
 # -- convex QP with limits --------------------------------------------------------------
@@ -376,7 +703,7 @@ def shortest_horizon(problem: ModalProblem, x0: np.ndarray, t_lo: float, t_hi: f
         hi = feasible(t_hi)
         grow += 1
         if grow > 20:
-            raise ValueError("no feasible horizon found")
+            raise SolverError("no feasible horizon found")
     while t_hi - t_lo > rtol * t_hi:
         mid = 0.5 * (t_lo + t_hi)
         s = feasible(mid)
