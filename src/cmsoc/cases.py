@@ -17,7 +17,7 @@ from scipy.sparse.linalg import spsolve
 from . import control as ctl
 from .config import (MANEUVER_METHODS, VERIFICATION_METHODS, Case, ManeuverSettings, Study,
                      VerificationSettings)
-from .errors import ControlError, InputError, SolverError
+from .errors import ControlError, InputError
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
 from .tolerances import (COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY,
@@ -401,94 +401,17 @@ def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSett
 def _maneuver(study: Study, case: Case, s: ManeuverSettings, sweep: bool) -> ManeuverCase:
     from . import maneuver as mv
 
-    horizon = s.horizon
-    problem = modal_problem(study, case)
     x0, note = initial_state(study, case)
-    diag = [note] if note else []
     names, rows = output_matrix(study, case)
     lim_rows = lim_vals = None
     if s.output_limits:
         _, lim_rows = output_matrix(study, case, list(s.output_limits))
         lim_vals = np.array(list(s.output_limits.values()), float)
-    try:
-        exact = mv.exact_maneuver(problem, x0, horizon)
-        if exact.info["terminal_error"] > RESIDUAL_WARN:
-            diag.append(f"the exact solution misses rest at t_f by {exact.info['terminal_error']:.1e} (relative): "
-                        "badly conditioned horizon, results inaccurate")
-    except (np.linalg.LinAlgError, SolverError) as err:
-        exact = None
-        diag.append(f"exact solution failed: {err}")
-    limited = s.force_limit is not None or bool(s.output_limits)
-    if s.method != "qp" and limited:
-        diag.append("force_limit and output_limits apply to --method qp only")
-    w_max = float(problem.omega.max()) if problem.n_modes else 1.0
-    intervals = int(s.nodes or max(100, np.ceil(20 * horizon * w_max / (2 * np.pi))))
-    check_intervals = min(intervals, 400)      # the collocation cross-check stays affordable
-    agreement: dict = {}
-    feasible, shortest = True, None
-    if s.method == "exact":
-        sol = exact
-        try:
-            co = mv.collocation_maneuver(problem, x0, horizon, check_intervals)
-            agreement["collocation"] = _agreement(exact, co, check_intervals)
-            if agreement["collocation"]["peak_force_rel"] > 1e-3:
-                diag.append(f"collocation check on {check_intervals} intervals differs by "
-                            f"{agreement['collocation']['peak_force_rel']:.1e} in peak force (mesh too coarse "
-                            "for the horizon; --method collocation with [maneuver] nodes refines it)")
-        except Exception as err:          # noqa: BLE001  the check is optional; report, do not fail
-            diag.append(f"collocation check failed: {type(err).__name__}: {err}")
-    elif s.method == "collocation":
-        sol = mv.collocation_maneuver(problem, x0, horizon, intervals)
-        if exact is not None:
-            agreement["exact"] = _agreement(exact, sol, intervals)
-    else:
-        sol = mv.qp_maneuver(problem, x0, horizon, intervals, s.force_limit, lim_rows, lim_vals)
-        feasible = sol.status in ("optimal", "optimal_inaccurate")
-        if not feasible:
-            diag.append(f"infeasible: no maneuver within the limits reaches rest at t_f = {horizon:g} s ({sol.status})")
-        if limited:
-            try:
-                shortest, _ = mv.shortest_horizon(problem, x0, 0.01 * horizon, horizon if feasible else 2 * horizon,
-                                                  intervals=intervals, force_limit=s.force_limit,
-                                                  output_rows=lim_rows, output_limits=lim_vals)
-                if shortest <= 0.01 * horizon * (1 + 1e-9):
-                    diag.append(f"the limits do not bind down to t_f = {shortest:.4g} s (the search's lower end)")
-            except ValueError as err:          # SolverError; maneuver.py's older ValueError too
-                diag.append(f"shortest feasible horizon not found: {err}")
-        elif exact is not None:
-            agreement["exact"] = _agreement(exact, sol, intervals)
-    peaks = outs = cost = None
-    if feasible and sol is not None:
-        peaks = mv.peak_abs_exact(sol) if sol.method == "exact" else sol.peak_forces
-        outs = (mv.peak_abs_exact(sol, rows) if sol.method == "exact" else np.abs(sol.states @ rows.T).max(axis=0)) \
-            if len(names) else np.zeros(0)
-        cost = sol.cost
-    sweep_data = _sweep(problem, x0, horizon, rows) if sweep and exact is not None else None
-    return ManeuverCase(name=case.name, horizon=horizon, method=s.method, solution=sol, exact=exact,
-                        outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators), peak_forces=peaks,
-                        max_abs_outputs=outs, cost=cost, agreement=agreement, feasible=feasible,
-                        shortest_horizon=shortest, sweep=sweep_data, diagnostics=tuple(diag), problem=problem)
-
-
-def _agreement(exact, other, intervals) -> dict:
-    from . import maneuver as mv
-    pk = mv.peak_abs_exact(exact)
-    return {"peak_force_rel": float(np.max(np.abs(other.peak_forces - pk) / pk)),
-            "cost_rel": float(abs(other.cost - exact.cost) / abs(exact.cost)) if exact.cost else None,
-            "intervals": intervals, "method": other.method}
-
-
-def _sweep(problem, x0, horizon, rows) -> dict:
-    """Peak force and largest output for t_f from horizon/2 to 2·horizon; log–log slopes."""
-    from . import maneuver as mv
-    Ts = horizon * np.geomspace(0.5, 2.0, 9)
-    peaks, outs = [], []
-    for T in Ts:
-        sol = mv.exact_maneuver(problem, x0, T, n_points=801)
-        peaks.append(float(np.max(mv.peak_abs_exact(sol, n_grid=801))))
-        outs.append(np.abs(sol.states @ rows.T).max(axis=0).tolist())
-    outs = np.array(outs).reshape(len(Ts), -1)
-    slope = lambda y: float(np.polyfit(np.log(Ts), np.log(y), 1)[0]) \
-        if np.all(y > 0) and np.ptp(y) > 1e-9 * y.max() else None
-    return {"horizons": Ts.tolist(), "peak_force": peaks, "max_outputs": outs.T.tolist(),
-            "slope_force": slope(np.array(peaks)), "slope_outputs": [slope(outs[:, j]) for j in range(outs.shape[1])]}
+    problem = modal_problem(study, case)
+    p = mv.plan(problem, x0, s.horizon, s.method, intervals=s.nodes, output_rows=rows, force_limit=s.force_limit,
+                limit_rows=lim_rows, limit_values=lim_vals, sweep=sweep)
+    return ManeuverCase(name=case.name, horizon=s.horizon, method=s.method, solution=p.solution, exact=p.exact,
+                        outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators),
+                        peak_forces=p.peak_forces, max_abs_outputs=p.max_abs_outputs, cost=p.cost,
+                        agreement=p.agreement, feasible=p.feasible, shortest_horizon=p.shortest_horizon,
+                        sweep=p.sweep, diagnostics=((note,) if note else ()) + p.diagnostics, problem=problem)
