@@ -7,27 +7,24 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from cmsoc import control as ctl
+from cmsoc import thesis as th
 from cmsoc.cases import control_case
 from cmsoc.structural import structural_stage
-
-
-def sig(x, digits=3):
-    """Half a unit of the last of ``digits`` significant digits of x: the print tolerance."""
-    return 0.5 * 10 ** (np.floor(np.log10(abs(x))) - digits + 1)
 
 
 # -- gantry crane, Chapter 4 ----------------------------------------------------------
 def test_gantry_case_b_poles_and_gains(gantry):
     """(4.23) α = 0.853, 0.513, β = 0.856, 4.46; (4.30) G_d = [3.00 0.732], G_v = [3.66 −0.924]."""
     r = control_case(gantry, gantry.case("caseB"))
-    for p, (a, b) in zip(r.poles, [(0.853, 0.856), (0.513, 4.46)]):
-        assert p.alpha == pytest.approx(a, abs=sig(a)) and p.beta == pytest.approx(b, abs=sig(b))
+    for p, a, b in zip(r.poles, th.GANTRY_B.alpha, th.GANTRY_B.beta):
+        a.check(p.alpha, f"α{p.mode}")
+        b.check(p.beta, f"β{p.mode}")
     Gd, Gv = r.dof_gains
-    for ours, ref in zip(np.concatenate([Gd[0], Gv[0]]), [3.00, 0.732, 3.66, -0.924]):
-        assert ours == pytest.approx(ref, abs=sig(ref))
+    for ours, ref in zip(np.concatenate([Gd[0], Gv[0]]), th.GANTRY_B_GAINS):
+        ref.check(ours)
     # with position and velocity sensors on x and Lθ, the output gains G of (A.7) are the same numbers
     np.testing.assert_allclose(r.sensor_gains[0], np.concatenate([Gd[0], Gv[0]]), rtol=1e-10)
-    assert r.peak_forces[0] == pytest.approx(15.0, abs=0.5)          # §4.4: "case B (15N)"
+    th.GANTRY_B_PEAK_FORCE.check(r.peak_forces[0])
 
 
 def test_gantry_case_b_solution_functions(gantry):
@@ -42,13 +39,10 @@ def test_gantry_case_b_solution_functions(gantry):
     b1 = r.problem.B_hat[0, 0]
     C = np.vstack([np.eye(4)[:2], -b1 * g])                  # η1, η2, u1 = b̂1 F_a
     coef = ctl.damped_sinusoids(r.flow, C, list(r.poles))
-    expected = {0: [(-7.70, -7.08), (12.6e-2, +0.564e-2)],
-                1: [(-0.565, 0.534), (0.149, -0.534)],
-                2: [(-10.3, 11.3), (-2.44, -0.686)]}
-    for row, pairs in expected.items():
-        for k, pair in enumerate(pairs):
+    for row, key in enumerate(("eta1", "eta2", "u1")):
+        for k, pair in enumerate(th.GANTRY_B_SOLUTION[key]):
             for ours, ref in zip(coef[row, k], pair):
-                assert ours == pytest.approx(ref, abs=sig(ref)), (row, k)
+                ref.check(ours, f"{key}, e^(−α{k + 1}t) term")
 
 
 def test_gantry_case_c_gains_and_inconsistent_roots(gantry):
@@ -61,17 +55,21 @@ def test_gantry_case_c_gains_and_inconsistent_roots(gantry):
     """
     r = control_case(gantry, gantry.case("caseC"))
     Gd, Gv = r.dof_gains
-    for ours, ref in zip(np.concatenate([Gd[0], Gv[0]]), [3.46, 9.10, 5.43, 1.79]):
-        assert ours == pytest.approx(ref, abs=sig(ref))
+    for ours, ref in zip(np.concatenate([Gd[0], Gv[0]]), th.GANTRY_C_GAINS):
+        ref.check(ours)
     M, K = gantry.model.mass.toarray(), gantry.model.stiffness.toarray()
     B = np.array([[1.0], [0.0]])
-    printed = np.array([[3.46, 9.10]]), np.array([[5.43, 1.79]])
+    g = [v.printed for v in th.GANTRY_C_GAINS]
+    printed = np.array([g[:2]]), np.array([g[2:]])
     A = np.block([[np.zeros((2, 2)), np.eye(2)], [-la.solve(M, K + B @ printed[0]), -la.solve(M, B @ printed[1])]])
     ev = la.eigvals(A)
     alphas = sorted(-ev.real[ev.imag > 0])
-    assert alphas == pytest.approx([1.18, 2.43], abs=0.02)             # the printed gains' poles
-    assert sorted(p.alpha for p in r.poles) == pytest.approx(alphas, abs=0.02)
-    assert not np.allclose(sorted(p.alpha for p in r.poles), [1.31, 1.63], atol=0.1)   # (4.31)
+    # the printed gains' poles are the corrected (4.31)
+    assert alphas == pytest.approx(sorted(v.expected for v in th.GANTRY_C.alpha), abs=0.02)
+    for p, a, b in zip(r.poles, th.GANTRY_C.alpha, th.GANTRY_C.beta):
+        a.check(p.alpha, f"α{p.mode}")
+        b.check(p.beta, f"β{p.mode}")
+        assert abs(p.alpha - a.printed) > 0.1                      # (4.31) as printed is not our pole
 
 
 def test_gantry_case_d_fully_actuated_poles(gantry):
@@ -81,11 +79,12 @@ def test_gantry_case_d_fully_actuated_poles(gantry):
     r = control_case(gantry, gantry.case("caseD"))
     (p1, p2) = r.poles
     assert (p1.mode, p2.mode) == (1, 2)
-    assert p1.alpha == pytest.approx(1.49, abs=sig(1.49)) and p1.beta == pytest.approx(0.474, abs=sig(0.474))
-    assert p2.alpha == pytest.approx(3.62, abs=sig(3.62)) and p2.beta == pytest.approx(2.78, abs=sig(2.78))
+    for p, a, b in zip(r.poles, th.GANTRY_D.alpha, th.GANTRY_D.beta):
+        a.check(p.alpha, f"α{p.mode}")
+        b.check(p.beta, f"β{p.mode}")
     # §4.5 prints t_ef = 0.78 s and a 104 N peak; its own poles give 3.5/1.49 = 2.35 s, and the
     # same initial state as cases B and C gives 12.2 N on each actuator (identical forces, as stated).
-    assert r.t_ef == pytest.approx(3.5 / 1.49, rel=5e-3)
+    th.GANTRY_D_T_EF.check(r.t_ef)
     assert r.peak_forces[0] == pytest.approx(r.peak_forces[1], rel=1e-9)
 
 
@@ -95,35 +94,26 @@ def test_gantry_case_a_has_no_time_invariant_solution(gantry):
 
 
 # -- plane frame, Chapter 5 ----------------------------------------------------------
-TABLE_5_2 = {  # α_i, β_i, t_ef, peak forces (N)
-    "case1": ([7.31, 50.4, 62.2], [27.7, 117, 214], 0.479, [131]),
-    "case2": ([12.9, 9.26, 88.7], [27.5, 113, 219], 0.378, [121]),
-    "case3": ([10.7, 45.6, 46.1], [27.7, 114, 217], 0.326, [131]),
-    "case4": ([12.9, 9.26, 88.7, 0.0366], [27.5, 113, 219, 461], 95.6, [330]),
-    "case7": ([16.8, 45.3, 115], [27.3, 116, 213], 0.209, [70, 76]),
-}
-
-
-@pytest.mark.parametrize("name", TABLE_5_2)
+@pytest.mark.parametrize("name", [n for n in th.TABLE_5_2 if n not in th.FRAME_CASES_NOT_REPRODUCED])
 def test_table_5_2(frame, name):
-    """Table 5-2: α, β to 3 significant digits, t_ef within 1 % (case 4: 3 %), peak forces within 3 %.
+    """Table 5-2: α, β, t_ef and peak forces to the digits printed, except where a value's note says
+    otherwise (cmsoc.thesis): case 4's fourth mode (α4, t_ef, F2: within 3 %) and case 7's F2 = 70 N
+    (2 digits; ours 70.9 N).
 
     Case 3: the table prints α = 10.7, 46.1, 45.6 against β = 27.7, 114, 217;
     the roots are −45.6 ± 114i and −46.1 ± 217i (both routes), so the printed
-    α2 and α3 are transposed.  We test the pairing of the roots.
-    Case 4: α4 = 0.0366 is the poorly controlled fourth mode, as sensitive as λ
-    (Table 5-1, 393 vs our 384): α4 within 3 %.
+    α2 and α3 are transposed: the corrected values are checked.
     """
-    alphas, betas, t_ef, peaks = TABLE_5_2[name]
+    row = th.TABLE_5_2[name]
     r = control_case(frame, frame.case(name))
-    for p, a, b in zip(r.poles, alphas, betas):
-        if name == "case4" and p.mode == 4:
-            assert p.alpha == pytest.approx(a, rel=0.03)
-        else:
-            assert p.alpha == pytest.approx(a, abs=sig(a)), (p.mode, p.alpha)
-        assert p.beta == pytest.approx(b, abs=sig(b)), (p.mode, p.beta)
-    assert r.t_ef == pytest.approx(t_ef, rel=0.03 if name == "case4" else 0.01)
-    np.testing.assert_allclose(r.peak_forces, peaks, rtol=0.03)
+    assert len(r.poles) == len(row.alpha)
+    for p, a, b in zip(r.poles, row.alpha, row.beta):
+        a.check(p.alpha, f"{name} α{p.mode}")
+        b.check(p.beta, f"{name} β{p.mode}")
+    row.t_ef.check(r.t_ef, f"{name} t_ef")
+    assert len(r.peak_forces) == len(row.peak_forces)
+    for f, ref in zip(r.peak_forces, row.peak_forces):
+        ref.check(f, f"{name} peak force")
     assert r.route_agreement < 1e-10
 
 
@@ -134,13 +124,13 @@ def test_appendix_a_roots_and_gains(frame):
     so agreement is to about 1e-4, not to the 10 digits MAPLE prints.
     """
     r = control_case(frame, frame.case("case1"))
-    maple_roots = [7.307830489 + 27.68201977j, 50.43651831 + 116.6371111j, 62.20241237 + 213.7142012j]
-    for p, z in zip(r.poles, maple_roots):
-        assert complex(p.alpha, p.beta) == pytest.approx(z, rel=2e-4)
-    maple_gd = [423.8937990, 1348.218826, -21842.42558]
-    maple_gv = [-151.1040783, 151.4094039, -114.9295123]
-    np.testing.assert_allclose(r.law.gd[0], maple_gd, rtol=1e-3)
-    np.testing.assert_allclose(r.law.gv[0], maple_gv, rtol=1e-3)
+    for p, a, b in zip(r.poles, th.FRAME_CASE1_ROOTS.alpha, th.FRAME_CASE1_ROOTS.beta):
+        a.check(p.alpha, f"α{p.mode}")
+        b.check(p.beta, f"β{p.mode}")
+    for ours, ref in zip(r.law.gd[0], th.FRAME_CASE1_GD):
+        ref.check(ours, "g_d")
+    for ours, ref in zip(r.law.gv[0], th.FRAME_CASE1_GV):
+        ref.check(ours, "g_v")
 
 
 def test_frame_characteristic_roots_are_the_hamiltonian_spectrum(frame):

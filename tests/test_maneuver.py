@@ -6,12 +6,9 @@ import numpy as np
 import pytest
 
 from cmsoc import maneuver as mv
+from cmsoc import thesis as th
 from cmsoc import verify as vf
 from cmsoc.cases import initial_state, maneuver_case, modal_problem
-
-
-def sig(x, digits):
-    return 0.5 * 10 ** (np.floor(np.log10(abs(x))) - digits + 1)
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +22,7 @@ def case_a(gantry):
 def test_initial_state_case_a(case_a):
     """notes.md / (4.11): η1(0) = a√(M+m) = −7.071 for a = −5 m."""
     _, x0, _ = case_a
-    np.testing.assert_allclose(x0, [-5 * np.sqrt(2), 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(x0, [th.GANTRY_ETA1_0.printed, 0, 0, 0], atol=1e-12)
 
 
 def test_case_a_closed_form_eq_4_18_to_4_21(gantry, case_a):
@@ -34,24 +31,19 @@ def test_case_a_closed_form_eq_4_18_to_4_21(gantry, case_a):
     p, x0, ex = case_a
     labels, coef, resid = mv.closed_form_basis(ex, p, np.eye(4)[:2])
     assert resid < 1e-10
-    assert labels == ["1", "t", "t^2", "t^3", "sin(4.427t)", "cos(4.427t)", "t·sin(4.427t)", "t·cos(4.427t)"]
-    eta1 = [-7.09, -0.104, 1.41, -0.235, 0.0235, 0.0151, 0.0, 0.0]
-    eta2_x100 = [14.4, -7.19, 0.0, 0.0, 0.451, -14.4, -3.33, 5.20]
-    u1 = [2.82, -1.41, 0.0, 0.0, -0.460, -0.295, 0.0, 0.0]
-    for ours, ref in zip(coef[0], eta1):
-        assert ours == pytest.approx(ref, abs=sig(ref, 2) if ref else 1e-9)
-    for ours, ref in zip(100 * coef[1], eta2_x100):
-        assert ours == pytest.approx(ref, abs=sig(ref, 2) if ref else 1e-7)
-    for ours, ref in zip(coef[2] / np.sqrt(2), u1):          # (4.22): F_a = √2 u1
-        assert ours == pytest.approx(ref, abs=sig(ref, 2) if ref else 1e-9)
+    assert labels == list(th.GANTRY_A_BASIS)
+    ours = {"eta1": coef[0], "eta2_x100": 100 * coef[1], "u1": coef[2] / np.sqrt(2)}   # (4.22): F_a = √2 u1
+    for key, refs in th.GANTRY_A.items():
+        for lab, o, ref in zip(labels, ours[key], refs):
+            ref.check(o, f"{key}: {lab}")
 
 
 def test_case_a_peak_force_and_swing(case_a):
     """§4.2: peak trolley force ≈ 3.6 N, largest swing ≈ 0.28 rad (θ = √2 η2, (4.22))."""
     p, x0, ex = case_a
-    assert mv.peak_abs_exact(ex)[0] == pytest.approx(3.6, abs=0.05)
+    th.GANTRY_A_PEAK_FORCE.check(mv.peak_abs_exact(ex)[0])
     theta = mv.peak_abs_exact(ex, np.array([[0.0, np.sqrt(2), 0.0, 0.0]]))[0]
-    assert theta == pytest.approx(0.28, abs=0.005)
+    th.GANTRY_A_SWING.check(theta)
     assert ex.info["terminal_error"] < 1e-12
 
 
@@ -61,8 +53,8 @@ def test_case_a_six_seconds(gantry):
     swings 8.3°, because the local exponent between 4 and 6 s is −1.7, not −2 (the sweep over
     2–8 s has slope −2.03).  So ±15 % and ±20 %."""
     r = maneuver_case(gantry, horizon=6.0)
-    assert r.peak_forces[0] == pytest.approx(1.6, rel=0.15)
-    assert np.degrees(r.max_abs_outputs[1]) == pytest.approx(7.0, rel=0.2)
+    th.GANTRY_A_SIX_SECONDS_FORCE.check(r.peak_forces[0])
+    th.GANTRY_A_SIX_SECONDS_SWING_DEG.check(np.degrees(r.max_abs_outputs[1]))
 
 
 def test_cost_is_half_x0_p0_and_matches_quadrature(case_a):

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from cmsoc import thesis as th
 from cmsoc.placement.bound import kappa_lower_bound
 from cmsoc.placement.candidates import build_candidates, canonical
 from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
@@ -81,12 +82,12 @@ def test_beam_lambda_one_at_third_points(beam):
     c = build_candidates(beam.model, beam.modes, "positions", beam.actuators, 2, positions=5)
     x = c.positions / beam.model.length
     s = Scorer(c.participation, 1)(np.arange(len(c))[:, None])
-    third = np.isclose(x, 1 / 3) | np.isclose(x, 2 / 3)
+    third = np.isclose(x, th.BEAM_LAMBDA_ONE_AT[0]) | np.isclose(x, th.BEAM_LAMBDA_ONE_AT[1])
     np.testing.assert_allclose(s.lam[third], 1.0, rtol=1e-12)
     mid = np.isclose(x, 0.5)
     assert s.degenerate[mid].all() and np.isnan(s.lam[mid]).all()
     assert np.nanargmin(s.kappa) == np.flatnonzero(mid)[0]
-    np.testing.assert_allclose(s.kappa, 1 / (beam.model.normalisation * np.sin(np.pi * x)), rtol=1e-12)
+    np.testing.assert_allclose(s.kappa, th.beam_effort_parameter(x) / beam.model.normalisation, rtol=1e-12)
 
 
 @pytest.fixture(scope="module")
@@ -98,9 +99,9 @@ def test_frame_search_reports_table_5_1_sets(frame_search):
     """Candidates F1 (18–27), F2 (7–13), F3 (2–12) are found among the node pairs and carry
     the Table 5-1 values (3 significant digits; case 3's λ see test_frame_thesis)."""
     rows = {name: r for g in frame_search.groups for name, r in g.reference}
-    for name, lam, kap in (("case1", 0.147, 7.59), ("case2", 0.171, 4.21), ("case3", 0.2724, 5.53)):
-        assert rows[name].lam == pytest.approx(lam, abs=5e-4)
-        assert rows[name].kappa == pytest.approx(kap, abs=5e-3)
+    for name in ("case1", "case2", "case3"):
+        th.TABLE_5_1[name].lam.check(rows[name].lam, f"{name} λ")
+        th.TABLE_5_1[name].kappa.check(rows[name].kappa, f"{name} κ")
     assert rows["case7"].actuators == ("F2", "F3")
 
 

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from cmsoc import thesis as th
 from cmsoc.actuators import modal_input_matrix
 from cmsoc.structural import (banded_constraints, dummy_actuator_route, effort_parameter, hadamard_ratio,
                               rate_parameter, structural_stage)
@@ -133,8 +134,8 @@ def test_beam_closed_forms_unnormalised():
     x = np.linspace(0.02, 0.98, 49)
     x = x[np.abs(x - 0.5) > 1e-9]
     B = np.stack([np.sin(np.pi * x), np.sin(2 * np.pi * x)], axis=-1)[..., None]     # (n_x, 2, 1)
-    np.testing.assert_allclose(rate_parameter(B), 1 / np.abs(2 * np.cos(np.pi * x)), rtol=1e-12)
-    np.testing.assert_allclose(effort_parameter(B), 1 / np.sin(np.pi * x), rtol=1e-12)
+    np.testing.assert_allclose(rate_parameter(B), th.beam_rate_parameter(x), rtol=1e-12)
+    np.testing.assert_allclose(effort_parameter(B), th.beam_effort_parameter(x), rtol=1e-12)
 
 
 def test_beam_mass_normalised_factor(beam):
@@ -143,8 +144,8 @@ def test_beam_mass_normalised_factor(beam):
     s = beam.model.normalisation
     for x in (0.2, 1 / 3, 0.45, 2 / 3, 0.9):
         r = structural_stage(modal_input_matrix(beam.model, beam.modes, [beam_position(beam.model, "b", x)], 2))
-        assert r.rate_parameter == pytest.approx(1 / abs(2 * np.cos(np.pi * x)), rel=1e-12)
-        assert r.effort_parameter == pytest.approx(1 / (s * np.sin(np.pi * x)), rel=1e-12)
+        assert r.rate_parameter == pytest.approx(th.beam_rate_parameter(x), rel=1e-12)
+        assert r.effort_parameter == pytest.approx(th.beam_effort_parameter(x) / s, rel=1e-12)
 
 
 def test_beam_midpoint_cannot_see_mode_2(beam):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as la
 
+from cmsoc import thesis as th
 from cmsoc import verify as vf
 from cmsoc.actuators import input_matrix
 from cmsoc.cases import control_case, verify_case
@@ -30,14 +31,14 @@ def test_four_modes_residual_vibration_is_mode_3(frame, verify2):
     r = verify_case(frame, verify2, n_modes=4, method="modal", outputs=["7.ux", "38.uy"])
     (m3, f3, a3), (m4, f4, a4) = r.residual_modes
     assert (m3, m4) == (3, 4)
-    assert f3 == pytest.approx(35.0, abs=0.05)
+    th.APPC_RESIDUAL_HZ.check(f3, "residual frequency")
     assert a4 < 1e-3 * a3
     # the late response is a 35 Hz oscillation: its dominant frequency after the controlled modes decay
     late = r.times > 0.25
     y = r.response[late, 0] - r.control_response[late, 0]
     spec = np.abs(np.fft.rfft(y * np.hanning(len(y)), n=1 << 16))
     freq = np.fft.rfftfreq(1 << 16, d=r.times[1] - r.times[0])
-    assert freq[np.argmax(spec)] == pytest.approx(35.0, abs=0.5)
+    assert freq[np.argmax(spec)] == pytest.approx(th.APPC_RESIDUAL_HZ.expected, abs=0.5)   # the FFT's resolution
 
 
 def test_exact_and_piecewise_linear_integrations_agree(frame, verify2):
@@ -115,10 +116,11 @@ def test_figure_c3_force_samples(frame, verify2):
     printed from single-precision shapes, so 1e-4 relative.  The printed first entry, +8.888535801,
     has lost its sign: the rest of the column (−8.5146, −8.1413, ...) and the ANSYS input
     (f,7,fx,...+6.28514394 = F/√2 with F < 0 pulling node 7 towards 13) need −8.8885."""
-    cc = control_case(frame, dataclasses.replace(verify2, initial_modal=(0.005, 0.002)))
-    printed = [-8.888535801, -8.514607567, -8.141345091, -7.768800113, -7.397024102, -7.026068243,
-               -6.655983439, -6.286820299]
-    np.testing.assert_allclose(cc.forces(1e-4 * np.arange(8))[:, 0], printed, rtol=1e-4)
+    cc = control_case(frame, dataclasses.replace(verify2, initial_modal=th.APPC_ETA0))
+    ours = cc.forces(th.APPC_FORCE_DT * np.arange(len(th.APPC_FORCE_SAMPLES)))[:, 0]
+    for k, (f, ref) in enumerate(zip(ours, th.APPC_FORCE_SAMPLES)):
+        ref.check(f, f"F_act({k}Δt)")
+    assert th.APPC_FORCE_SAMPLES[0].printed > 0 > th.APPC_FORCE_SAMPLES[0].expected
 
 
 def test_load_step_error_trend_figure_c4(frame, verify2):
