@@ -14,36 +14,20 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cmsoc import thesis as th
 from cmsoc.cases import control_case, structural_case
 from cmsoc.cli import main
 from cmsoc.config import load_study
 from cmsoc.modal import strain_energy_percent
 
 MAST = Path(__file__).resolve().parents[1] / "configs" / "mast.toml"
-
-# §6.1 (Figure 6-1): ω1 = 55.2 rad/s (xz bending), ω2 = 66.7 rad/s (yz bending), ω3 = 426 rad/s (torsion)
-THESIS_OMEGA = (55.2, 66.7, 426.0)
-PLATE_RADIUS = 0.081          # 162 mm diameter plate (§6.1)
-
-# Table 6-2: % of modal strain energy in members A-E, modes 1-3
-TABLE_6_2 = {"A": (2.83, 10.2, 0.125), "B": (12.2, 0.0630, 0.351), "C": (3.95, 9.75, 0.0710),
-             "D": (0.0260, 0.0120, 1.02), "E": (0.00200, 0.102, 3.30)}
-
-# Table 6-1: λ (None: fully actuated) and κ
-TABLE_6_1 = {"case1": (None, 45.0e3), "case2": (None, 783e3), "case3": (0.436, 457.0), "case4": (11.7, 220.0),
-             "case5": (0.527, 386.0), "case6": (0.713, 45.4e3), "case7": (0.637, 457.0)}
-
-# Table 6-3: α_i and t_ef
-TABLE_6_3_ALPHA = {"case1": (12.3, 14.8), "case2": (12.3, 14.8), "case3": (3.79, 13.2), "case4": (12.2, 0.717),
-                   "case5": (4.51, 12.6), "case6": (12.1, 14.5, 25.0), "case7": (3.78, 13.1, 8.98)}
-TABLE_6_3_TEF = {"case1": 0.285, "case2": 0.285, "case3": 0.925, "case4": 4.88, "case5": 0.775, "case6": 0.290,
-                 "case7": 0.926}
+PLATE_RADIUS = th.MAST_PLATE_DIAMETER.printed / 2          # 162 mm diameter plate (§6.1)
+PLATE_LINE = 'point_masses = [{ node = "p", mass = 2.4116, inertia = [0.00400085, 0.00400085, 0.00791126] }]'
 
 
 @pytest.fixture(scope="module")
@@ -62,33 +46,83 @@ def tip(mast, dof: str) -> np.ndarray:
 
 
 # -- model --------------------------------------------------------------------------------------
-def test_geometry_and_plate(mast):
-    """§6.1: 1820 mm long (70 mm half-bays + twelve 140 mm bays), 140 x 100 mm triangle, plate at the top."""
-    raw = tomllib.loads(MAST.read_text(encoding="utf-8"))
-    kp = {k: np.array(v) for k, v in raw["keypoints"].items()}
-    z = sorted({round(float(v[2]), 9) for k, v in kp.items() if k != "p"})
-    np.testing.assert_allclose(np.diff(z), [0.07] + [0.14] * 12 + [0.07], atol=1e-12)
-    assert z[-1] == pytest.approx(1.82)
-    s, n, e = kp["s0"], kp["n0"], kp["e0"]
-    assert np.linalg.norm(n - s) == pytest.approx(0.140)                      # base along y
-    assert abs(e[0] - s[0]) == pytest.approx(0.100) and s[0] == n[0]        # height along x
-    assert (s + n + e)[:2] / 3 == pytest.approx([0.0, 0.0], abs=1e-12)      # centroid on the z axis
-    # the plate: 15 mm thick, 162 mm diameter steel; p at its centre (mid-thickness)
-    assert kp["p"] == pytest.approx([0.0, 0.0, 1.82 + 0.0075])
-    pm = raw["point_masses"][0]
-    m = 7800.0 * math.pi * PLATE_RADIUS**2 * 0.015
-    assert pm["node"] == "p" and pm["mass"] == pytest.approx(m, rel=1e-5)
-    assert pm["inertia"] == pytest.approx([m * (3 * PLATE_RADIUS**2 + 0.015**2) / 12] * 2
-                                          + [m * PLATE_RADIUS**2 / 2], rel=1e-5)
-    assert raw["rigid_bodies"][0]["master"] == "p"
+def test_geometry(mast):
+    """§6.1 in the built model: 1820 mm long (70 mm half-bays + twelve 140 mm bays), chords on a
+    140 x 100 mm isosceles triangle centred on the z axis, p at the centre of the plate above the top."""
+    mesh = mast.model.mesh
+    xyz = {k: mesh.coords[n - 1] for k, n in mesh.keypoint_nodes.items()}
+    levels = np.unique(np.round([v[2] for k, v in xyz.items() if k != "p"], 9))
+    half, bay = th.MAST_BAY.printed / 2, th.MAST_BAY.printed
+    np.testing.assert_allclose(np.diff(levels), [half] + [bay] * th.MAST_BAYS + [half], atol=1e-12)
+    th.MAST_LENGTH.check(levels[-1] - levels[0], "length")
+    for i in range(len(levels)):
+        s, n, e = xyz[f"s{i}"], xyz[f"n{i}"], xyz[f"e{i}"]
+        assert s[2] == n[2] == e[2] == pytest.approx(levels[i])
+        th.MAST_TRIANGLE_BASE.check(np.linalg.norm(n - s), "triangle base")      # along y
+        assert abs(n[0] - s[0]) < 1e-12
+        th.MAST_TRIANGLE_HEIGHT.check(e[0] - s[0], "triangle height")           # along x
+        assert np.linalg.norm(e[:2] - 0.5 * (s + n)[:2] - [e[0] - s[0], 0]) < 1e-12   # isosceles: e on the axis
+        assert (s + n + e)[:2] / 3 == pytest.approx([0.0, 0.0], abs=1e-12)       # centroid on the z axis
+    assert xyz["p"] == pytest.approx([0.0, 0.0, levels[-1] + th.MAST_PLATE_THICKNESS.printed / 2])
     # the model is small: the dense solver, fast
     assert mast.modes.solver == "dense" and mast.model.n_dof < 1500
 
 
-@pytest.mark.parametrize("i, tol", [(0, 0.03), (1, 0.03), (2, 0.10)])
-def test_frequencies(mast, i, tol):
+def test_plate_is_rigid(mast):
+    """The plate is rigid: in every mode the top chord nodes move as points of the rigid body of p,
+    u = u_p + θ_p × (x − x_p), to rounding."""
+    m = mast.model
+    mesh = m.mesh
+    xp = mesh.coords[mesh.keypoint_nodes["p"] - 1]
+    phi = mast.modes.shapes
+    comp = lambda ref, d: m.dof_vector(f"{ref}.{d}", d) @ phi
+    up = np.array([comp("p", d) for d in ("ux", "uy", "uz")])          # (3, n_modes)
+    rp = np.array([comp("p", d) for d in ("rx", "ry", "rz")])
+    scale = np.abs(up).max(axis=0)
+    for node in ("s14", "n14", "e14"):
+        r = mesh.coords[mesh.keypoint_nodes[node] - 1] - xp
+        u = np.array([comp(node, d) for d in ("ux", "uy", "uz")])
+        np.testing.assert_allclose(u, up + np.cross(rp.T, r).T, atol=1e-10 * scale.max())
+        np.testing.assert_allclose(np.array([comp(node, d) for d in ("rx", "ry", "rz")]), rp, atol=1e-10 * scale.max())
+    assert np.abs(rp[2, 2]) * PLATE_RADIUS > 10 * np.abs(up[:2, 2]).max()  # mode 3 twists the plate
+
+
+@pytest.fixture(scope="module")
+def bare_mast(tmp_path_factory):
+    """The same mast without the plate's mass and inertia (the rigid links kept)."""
+    text = MAST.read_text(encoding="utf-8")
+    assert PLATE_LINE in text
+    p = tmp_path_factory.mktemp("mast") / "mast.toml"
+    p.write_text(text.replace(PLATE_LINE, 'point_masses = [{ node = "p", mass = 0.0, inertia = [0.0, 0.0, 0.0] }]'),
+                 encoding="utf-8")
+    return load_study(p)
+
+
+def test_plate_mass_and_inertia(mast, bare_mast):
+    """§6.1's 15 mm x 162 mm steel disc: the plate adds to the assembled mass matrix exactly its mass
+    ρπr²t = 2.41 kg in the three translations of p and its centroidal inertia m(3r² + t²)/12,
+    m(3r² + t²)/12, mr²/2 in the rotations, and nothing else; without it the mast is 2.4 times stiffer
+    per mass in bending (ω1 = 127 against 54 rad/s)."""
+    m = mast.model
+    r, t = PLATE_RADIUS, th.MAST_PLATE_THICKNESS.printed
+    mass = th.MAST_RHO.printed * math.pi * r**2 * t
+    inertia = {"rx": mass * (3 * r**2 + t**2) / 12, "ry": mass * (3 * r**2 + t**2) / 12, "rz": mass * r**2 / 2}
+    dM = (m.mass - bare_mast.model.mass).toarray()
+    total = 0.0
+    for d in ("ux", "uy", "uz", "rx", "ry", "rz"):
+        e = m.dof_vector(f"p.{d}", d)
+        ref = inertia.get(d, mass)
+        assert e @ dM @ e == pytest.approx(ref, rel=1e-5), d
+        total += ref
+    assert np.abs(dM).sum() == pytest.approx(total, rel=1e-5)          # nothing elsewhere
+    assert (m.stiffness - bare_mast.model.stiffness).count_nonzero() == 0
+    assert np.all(bare_mast.modes.omega[:3] > 1.5 * mast.modes.omega[:3])
+
+
+@pytest.mark.parametrize("i", range(3))
+def test_frequencies(mast, i):
     """§6.1: ω1 = 55.2, ω2 = 66.7 rad/s within 3 %, ω3 = 426 rad/s within 10 % (issue 7: the bracing differs)."""
-    assert mast.modes.omega[i] == pytest.approx(THESIS_OMEGA[i], rel=tol)
+    th.MAST_OMEGA[i].check(mast.modes.omega[i], f"ω{i + 1}")
 
 
 def test_mode_shapes_at_the_tip(mast):
@@ -109,10 +143,11 @@ def test_initial_state_6_1(mast):
     Our mode shapes at p are those of a different bracing: within 10 %
     (ours 2.20 mm, 2.47 mm, 0.517°).
     """
-    eta0 = np.array([0.004, 0.004, 0.001])
-    assert tip(mast, "ux") @ eta0 == pytest.approx(2.28e-3, rel=0.10)
-    assert tip(mast, "uy") @ eta0 == pytest.approx(2.58e-3, rel=0.10)
-    assert np.degrees(tip(mast, "rz") @ eta0) == pytest.approx(0.548, rel=0.10)
+    eta0 = np.array(th.MAST_ETA0)
+    ref = th.MAST_TIP_INITIAL
+    ref["ux_mm"].check(1e3 * tip(mast, "ux") @ eta0, "p.ux")
+    ref["uy_mm"].check(1e3 * tip(mast, "uy") @ eta0, "p.uy")
+    ref["rz_deg"].check(np.degrees(tip(mast, "rz") @ eta0), "p.rz")
 
 
 # -- Table 6-2 ----------------------------------------------------------------------------------
@@ -143,8 +178,8 @@ def test_strain_energy_pattern_table_6_2(shares):
 def test_strain_energy_magnitudes_table_6_2(shares):
     """Loosely: every share of Table 6-2 above 0.1 % within a factor of 2 of the thesis' value
     (ours differ by at most 25 %: a different bracing, the same load paths)."""
-    for k, ref in TABLE_6_2.items():
-        for i, r in enumerate(ref):
+    for k, ref in th.TABLE_6_2.items():
+        for i, r in enumerate(v.printed for v in ref):
             if r > 0.1:
                 assert r / 2 < shares[k][i] < 2 * r, (k, i + 1, shares[k][i], r)
 
@@ -193,12 +228,14 @@ def test_structural_orderings_table_6_1(structural):
 def test_structural_values_loosely_table_6_1(structural):
     """Loosely against Table 6-1 (the bracing differs): κ of cases 1, 3-7 and λ of cases 3, 5-7 within
     25 % (ours are within 8 %); λ of case 4, the ratio of two small participations of B, within 35 %."""
-    for name, (lam_ref, kap_ref) in TABLE_6_1.items():
+    for name, row in th.TABLE_6_1.items():
         r = structural[name]
         if name != "case2":
-            assert r.effort_parameter == pytest.approx(kap_ref, rel=0.25), name
-        if lam_ref is not None:
-            assert r.rate_parameter == pytest.approx(lam_ref, rel=0.35 if name == "case4" else 0.25), name
+            assert r.effort_parameter == pytest.approx(row.kappa.printed, rel=0.25), name
+        if row.lam is not None:
+            assert r.rate_parameter == pytest.approx(row.lam.printed, rel=0.35 if name == "case4" else 0.25), name
+        else:
+            assert r.rate_parameter is None, name
 
 
 # -- Table 6-3 ----------------------------------------------------------------------------------
@@ -213,8 +250,9 @@ def imsc_alpha(omega, a=1.0, b=1.0, c=10.0):
 
 def test_closed_form_reproduces_table_6_3():
     """With the thesis' ω (55.2, 66.7) the closed form gives Table 6-3's α = 12.3, 14.8 to the digits printed."""
-    assert imsc_alpha(55.2) == pytest.approx(12.3, abs=0.05)
-    assert imsc_alpha(66.7) == pytest.approx(14.8, abs=0.05)
+    for i in range(2):
+        th.TABLE_6_3["case1"].alpha[i].check(imsc_alpha(th.MAST_OMEGA[i].printed), f"α{i + 1}")
+        th.TABLE_6_3["case1"].beta[i].check(th.MAST_OMEGA[i].printed, f"β{i + 1} = ω{i + 1}")
 
 
 @pytest.mark.parametrize("name", ["case1", "case2"])
@@ -231,9 +269,9 @@ def test_fully_actuated_alpha_table_6_3(mast, controls, name):
         assert pole.alpha == pytest.approx(imsc_alpha(omega[i]), rel=1e-8)
         assert pole.beta == pytest.approx(omega[i] * math.sqrt(math.sqrt(1.1) - (pole.alpha / omega[i])**2),
                                           rel=1e-8)
-        thesis_alpha = TABLE_6_3_ALPHA[name][i]
-        assert pole.alpha / omega[i] == pytest.approx(thesis_alpha / THESIS_OMEGA[i], rel=0.005)
-        freq_diff = abs(omega[i] / THESIS_OMEGA[i] - 1.0)
+        thesis_alpha, thesis_omega = th.TABLE_6_3[name].alpha[i].printed, th.MAST_OMEGA[i].printed
+        assert pole.alpha / omega[i] == pytest.approx(thesis_alpha / thesis_omega, rel=0.005)
+        freq_diff = abs(omega[i] / thesis_omega - 1.0)
         assert pole.alpha == pytest.approx(thesis_alpha, rel=freq_diff + 0.005)
 
 
@@ -244,8 +282,9 @@ def test_case2_needs_much_larger_forces(controls):
     np.testing.assert_allclose([p.beta for p in c2.poles], [p.beta for p in c1.poles], rtol=1e-9)
     assert c2.peak_forces.min() > 5 * c1.peak_forces.max()
     # loosely against the thesis' kN (bracing differs; ours 1.26, 1.33 and 16.9, 13.9 kN)
-    np.testing.assert_allclose(c1.peak_forces, [1450.0, 1250.0], rtol=0.25)
-    np.testing.assert_allclose(c2.peak_forces, [17.0e3, 14.5e3], rtol=0.25)
+    kN = lambda name: [1e3 * v.printed for v in th.TABLE_6_3[name].peak_forces]
+    np.testing.assert_allclose(c1.peak_forces, kN("case1"), rtol=0.25)
+    np.testing.assert_allclose(c2.peak_forces, kN("case2"), rtol=0.25)
 
 
 def test_under_actuated_cases_order_as_table_6_3(controls):
@@ -259,11 +298,24 @@ def test_under_actuated_cases_order_as_table_6_3(controls):
     assert tef["case5"] < tef["case3"]
     assert tef["case6"] == pytest.approx(tef["case1"], rel=0.05)
     assert tef["case7"] > 2 * tef["case6"]
-    for name, ref in TABLE_6_3_TEF.items():                      # loosely: within 30 % (ours 3.7 s for 4.88)
-        assert tef[name] == pytest.approx(ref, rel=0.30), name
+    for name, row in th.TABLE_6_3.items():                       # loosely: within 30 % (ours 3.7 s for 4.88)
+        assert tef[name] == pytest.approx(row.t_ef.printed, rel=0.30), name
 
 
 def test_search_covers_every_member(mast):
-    """Issue 7: every member is a search candidate; the reference case is case 6."""
-    assert mast.search["candidates"] == "members" and "sections" not in mast.search
-    assert mast.search["case"] == "case6"
+    """Issue 7: the search takes every member as a candidate (141 single members, C(141, 2) pairs)
+    and ranks the thesis' cases among them: cases 3-5 in (n_m, n_a) = (2, 1), 1-2 in (2, 2), 7 in
+    (3, 1) and case 6 in (3, 2)."""
+    from math import comb
+
+    from cmsoc.placement.search import run_search
+    n_members = len(mast.model.mesh.lines)
+    result = run_search(mast, top=1)
+    groups = {(g.n_modes, g.n_actuators): g for g in result.groups}
+    for (n_m, n_a), g in groups.items():
+        assert g.n_evaluated == comb(n_members, n_a), (n_m, n_a)
+    refs = {(key, name): tuple(r.actuators) for key, g in groups.items() for name, r in g.reference}
+    assert refs == {((2, 1), "case3"): ("A",), ((2, 1), "case4"): ("B",), ((2, 1), "case5"): ("C",),
+                    ((2, 2), "case1"): ("A", "B"), ((2, 2), "case2"): ("D", "E"), ((3, 1), "case7"): ("A",),
+                    ((3, 2), "case6"): ("A", "B")}
+    assert n_members == 141
