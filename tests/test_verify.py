@@ -202,12 +202,54 @@ def test_verify_cli_json(capsys):
     assert {"stable", "max_real_part"} <= set(c["closed_loop"])
 
 
+def _hht_spectral_radius(alpha: float, omega: float, h: float) -> float:
+    """Spectral radius of the HHT-α amplification matrix of the undamped oscillator ü + ω²u = 0
+    (state u, v, a; γ = ½ − α, β = ¼(1 − α)²), written out independently of cmsoc.verify."""
+    g, b = 0.5 - alpha, 0.25 * (1 - alpha) ** 2
+    w2 = omega**2
+    d = 1 + (1 + alpha) * b * h * h * w2
+    cu, cv, ca = (alpha - (1 + alpha)) * w2 / d, -(1 + alpha) * w2 * h / d, -(1 + alpha) * w2 * h * h * (0.5 - b) / d
+    A = np.array([[1 + b * h * h * cu, h + b * h * h * cv, h * h * (0.5 - b) + b * h * h * ca],
+                  [g * h * cu, 1 + g * h * cv, h * (1 - g) + g * h * ca],
+                  [cu, cv, ca]])
+    return float(np.abs(np.linalg.eigvals(A)).max())
+
+
 def test_hht_alpha_agrees_and_damps_high_modes(frame, verify2):
-    """HHT-α (α = −0.1) stays second-order accurate on the resolved modes."""
+    """HHT-α (α = −0.1) stays second-order accurate on the resolved modes and damps the high ones.
+
+    1. verify_case: at Δt = 1e-4 s the HHT response at d_x^7 agrees with average acceleration
+       (α = 0) to 2e-5 m, and differs from it (α reaches the integrator).
+    2. Free vibration of the full model in mode 41 (ω = 11,082 rad/s, ωΔt = 1.11 at Δt = 1e-4 s):
+       average acceleration keeps the amplitude (spectral radius 1; measured window ratio 0.987,
+       the sampling of the peaks), HHT-α with α = −0.1 decays it to 0.21 in 180 steps, at the rate
+       of the HHT amplification matrix's spectral radius, ln ρ = −8.47e-3 per step (measured
+       −8.6e-3: within 5 %).  If α were ignored the amplitude would stay at 1.
+    """
     base = verify_case(frame, verify2, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4, t_end=0.1)
     hht = verify_case(frame, verify2, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4, t_end=0.1,
                       hht_alpha=-0.1)
-    assert np.abs(hht.response - base.response).max() < 2e-5
+    diff = np.abs(hht.response - base.response).max()
+    assert 1e-9 < diff < 2e-5, diff
+
+    m = frame.model
+    k, dt, n, w = 40, 1e-4, 200, 20                      # mode 41, 200 steps, windows of 20 steps
+    modes = frame.compute_modes(k + 1)
+    phi, omega = modes.shapes[:, k], modes.omega[k]
+    assert omega * dt > 1.0                              # a mode the step does not resolve
+    zero_force = np.zeros((m.n_dof, 1))
+    ratios = {}
+    for alpha in (0.0, -0.1):
+        r = vf.newmark(m.mass, m.stiffness, None, zero_force, lambda t: np.zeros((1, 1)), phi, np.zeros(m.n_dof),
+                       dt, n * dt, (m.mass @ phi)[None], alpha=alpha)
+        eta = np.abs(r.outputs[:, 0])
+        ratios[alpha] = eta[-w:].max() / eta[:w].max()
+    assert ratios[0.0] == pytest.approx(1.0, abs=0.02)
+    assert _hht_spectral_radius(0.0, omega, dt) == pytest.approx(1.0, abs=1e-12)
+    assert ratios[-0.1] < 0.5
+    measured = np.log(ratios[-0.1]) / (n - w)
+    assert measured == pytest.approx(np.log(_hht_spectral_radius(-0.1, omega, dt)), rel=0.05)
+
     with pytest.raises(ValueError):
         vf.newmark(frame.model.mass, frame.model.stiffness, None, np.zeros((frame.model.n_dof, 1)),
                    lambda t: np.zeros((1, 1)), np.zeros(frame.model.n_dof), np.zeros(frame.model.n_dof),

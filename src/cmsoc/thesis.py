@@ -30,7 +30,8 @@ Tolerance rule
 A value printed with d significant digits is known to half a unit of its d-th
 digit: ``tolerance = 0.5·10^(floor(log10|x|) − d + 1)`` (absolute; relative to
 |x| it is ``rel_tolerance``).  Digits are counted from the printed text, so
-trailing zeros count ("0.0630" has three).  A value checks with a looser
+trailing zeros count ("0.0630" has three); a corrected value is checked to the
+same number of significant digits.  A value checks with a looser
 tolerance only where its ``note`` says why (model-to-model agreement with
 ANSYS, numbers read off a plot, a quantity very sensitive to a small
 participation, a model that differs from the thesis' …); such a value carries
@@ -89,22 +90,25 @@ class Value:
     def expected(self) -> float:
         return self.printed if self.corrected is None else self.corrected
 
-    @property
-    def print_tolerance(self) -> float:
-        """Half a unit of the last printed digit of the printed value."""
-        x = self.printed
+    def _half_unit(self, x: float) -> float:
         if self.digits is None or x == 0 or not math.isfinite(x):
             return 0.0
         return 0.5 * 10.0 ** (math.floor(math.log10(abs(x))) - self.digits + 1)
 
     @property
+    def print_tolerance(self) -> float:
+        """Half a unit of the last printed digit of the printed value."""
+        return self._half_unit(self.printed)
+
+    @property
     def tolerance(self) -> float:
-        """Absolute tolerance about :attr:`expected`."""
+        """Absolute tolerance about :attr:`expected`: ``abs_tol``, else ``rel_tol``·|expected|, else half a
+        unit of the d-th significant digit of the expected value (d = the digits printed)."""
         if self.abs_tol is not None:
             return self.abs_tol
         if self.rel_tol is not None:
             return self.rel_tol * abs(self.expected)
-        return self.print_tolerance
+        return self._half_unit(self.expected)
 
     @property
     def rel_tolerance(self) -> float:
@@ -289,13 +293,15 @@ FRAME_INITIAL_MM = _freeze({
 _MAPLE = "10 digits printed from single-precision (float[4]) shapes: 1e-3 relative"
 FRAME_CASE1_B_HAT = tuple(V(t, "Appendix A (2.5), column F1", rel_tol=1e-3, note=_MAPLE)
                           for t in ("-0.1317912124", "0.7714011153", "-0.8977846283"))
+_INV = ("the 3 digits (5.3) shows of MAPLE's 10-digit (2.6), computed from float[4] shapes; entries that are "
+        "differences of nearly equal products only to 5e-4: tolerance 2e-3·|x| + 5e-4")
 FRAME_CASE1_B_HAT_INV = tuple(
-    tuple(V(t, "Appendix A (2.6) / (5.3): B̂⁻¹ with F2, F3 as dummies", rel_tol=2e-3, abs_tol=None, note=_MAPLE)
+    tuple(Value(float(t), "Appendix A (2.6) / (5.3): B̂⁻¹ with F2, F3 as dummies", _digits(t), note=_INV,
+                abs_tol=2e-3 * abs(float(t)) + 5e-4)
           for t in row.split())
     for row in ("-1.340734809 0.6895179818 -0.3245856352",
                 "-1.871339370 0.1264563160 0.3833599025",
                 "-2.096995486 -0.6687747870 -0.2667989978"))
-FRAME_CASE1_B_HAT_INV_ATOL = 5e-4     # with rtol 2e-3: the small entries are cancellations of float[4] data
 FRAME_CASE1_A_BAR = _freeze({(0, 1): V("0.171", "(5.4)"), (1, 2): V("0.859", "(5.4)")})
 FRAME_CASE1_B_A_BAR = V("-7.59", "(5.5)")
 # B̂ of case 1 with the dummies, column 3 = F3: λ of case 3 (F3 alone) is |b̂_1|/|b̂_3| of it
