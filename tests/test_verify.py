@@ -98,17 +98,43 @@ def test_newmark_full_model_matches_all_mode_superposition(frame, verify2):
     assert np.abs(nm.response - full.response).max() < 1e-5
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Figure C-7 / C.6: the thesis finds Newmark (full model) and four-mode superposition within 1e-6 m "
-    "at d_x^7. In our model the modes above 4 respond quasi-statically to the concentrated actuator "
-    "forces: four-mode truncation differs from the all-mode superposition by 1.8e-5 m with the "
-    "Appendix C initial state (7.7e-5 m with (5.11)); Newmark itself is within 4e-6 m of the exact "
-    "all-mode solution, and 20 modes still differ from it by 1.6e-5 m with (5.11)."))
-def test_thesis_claim_newmark_equals_four_modes(frame, verify2):
-    appc = dataclasses.replace(verify2, initial_modal=(0.005, 0.002))
-    nm = verify_case(frame, appc, n_modes=4, method="newmark", outputs=["7.ux"], dt=1e-4)
+def test_four_modes_plus_static_correction_match_all_modes(frame, verify2):
+    """Figure C-7 / C.6 claims four-mode superposition within 1e-6 m of the full model at d_x^7.
+    Physics: the modes above 4 respond quasi-statically to the concentrated actuator force, so
+    four modes alone miss their static share; the mode-acceleration correction adds it,
+
+        q ≈ Φ_4 η_4 + (K⁻¹ − Σ_{i≤4} φ_i φ_iᵀ/ω_i²) B F_a(t).
+
+    Appendix C's initial state η(0) = (0.005, 0.002), exact integration, 0.4 s, measured at d_x^7:
+    four modes alone differ from the all-mode (114) solution by 1.83e-5 m; with the correction by
+    4.6e-6 m, and that rest is the undamped free vibration of the truncated modes, which start at
+    rest from zero while F_a(0) = −8.89 N acts at once: its static share at t = 0 is 4.40e-6 m.
+    (Newmark on the full model is within 3.6e-6 m of the all-mode solution.)
+    """
+    from scipy.sparse.linalg import spsolve
+
+    appc = dataclasses.replace(verify2, initial_modal=th.APPC_ETA0)
     m4 = verify_case(frame, appc, n_modes=4, method="modal", outputs=["7.ux"], dt=1e-4)
-    assert np.abs(nm.response - m4.response).max() < 1e-6
+    full = verify_case(frame, appc, n_modes=frame.model.n_dof, method="modal", outputs=["7.ux"], dt=1e-4)
+    np.testing.assert_array_equal(m4.times, full.times)
+    m = frame.model
+    B = input_matrix(m, frame.actuator_list(list(appc.actuators)))
+    modes = frame.compute_modes(4)
+    phi, omega = modes.shapes[:, :4], modes.omega[:4]
+    row = m.dof_vector("7.ux", "7.ux")
+    KinvB = spsolve(m.stiffness.tocsc(), B).reshape(B.shape)
+    static_truncated = row @ KinvB - (row @ phi / omega**2) @ (phi.T @ B)         # (n_a,): modes ≥ 5, static
+    F = m4.control.forces(m4.times)
+    corrected = m4.response[:, 0] + F @ static_truncated
+
+    four_only = np.abs(m4.response[:, 0] - full.response[:, 0]).max()
+    with_correction = np.abs(corrected - full.response[:, 0]).max()
+    assert four_only == pytest.approx(1.83e-5, rel=0.05)
+    assert four_only > 10 * th.APPC_FOUR_MODES_VS_FULL.printed           # C.6's claim does not hold here
+    assert with_correction < 6e-6 and with_correction < 0.3 * four_only   # a few µm
+    start_transient = abs(F[0] @ static_truncated)
+    assert start_transient == pytest.approx(4.40e-6, rel=0.02)
+    assert with_correction < 1.1 * start_transient                        # the rest: modes ≥ 5 ringing from t = 0
 
 
 def test_figure_c3_force_samples(frame, verify2):
