@@ -11,7 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from _common import CONFIGS, out_dir
+from _common import CONFIGS, out_dir, row
+from cmsoc import thesis as th
 from cmsoc.cases import control_case, verify_case
 from cmsoc.config import load_study
 from cmsoc.report.document import Document
@@ -21,20 +22,16 @@ from cmsoc.report.plots import verification_figures
 def run(out=None):
     study = load_study(CONFIGS / "frame.toml")
     v2 = study.case("verify2")
-    appc = dataclasses.replace(v2, name="appC", initial_modal=(0.005, 0.002))
+    appc = dataclasses.replace(v2, name="appC", initial_modal=th.APPC_ETA0)
     doc = Document("Appendix C and §5.4 — verification of the frame's control forces")
     doc.text("The control stage's force F2(t) (actuator between nodes 7 and 13, two modes) applied to the FE model. "
              "cmsoc integrates the modal equations exactly (closed form for the control stage's exponential force, "
              "exact linear-load propagators for a sampled force) and the full model by Newmark; the initial state "
              "is set exactly (q0 = Φη0), so none of ANSYS' initialising load steps are needed.")
     cc = control_case(study, appc)
-    printed = [-8.888535801, -8.514607567, -8.141345091, -7.768800113, -7.397024102, -7.026068243,
-               -6.655983439, -6.286820299]
-    ours = cc.forces(1e-4 * np.arange(8))[:, 0]
-    doc.heading("Figure C-3: the sampled actuator force, η(0) = (0.005, 0.002)")
-    doc.comparison([(f"F_act({k}e-4 s) [N]", p, float(o),
-                     "printed +8.888535801: the sign is lost (the ANSYS input uses −8.8885/√2 per component)"
-                     if k == 0 else "") for k, (p, o) in enumerate(zip(printed, ours))])
+    ours = cc.forces(th.APPC_FORCE_DT * np.arange(len(th.APPC_FORCE_SAMPLES)))[:, 0]
+    doc.heading(f"Figure C-3: the sampled actuator force, η(0) = {th.APPC_ETA0}")
+    doc.comparison([row(f"F_act({k}e-4 s) [N]", v, o) for k, (v, o) in enumerate(zip(th.APPC_FORCE_SAMPLES, ours))])
 
     doc.heading("§5.4: two modes reproduce the control stage; four modes show spillover into mode 3")
     r2 = verify_case(study, v2, n_modes=2, outputs=["7.ux", "38.uy"])
@@ -42,7 +39,7 @@ def run(out=None):
     (m3, f3, a3), (m4, f4, a4) = r4.residual_modes
     doc.comparison([
         ("max |Δd_x^7| / max |d_x^7|, 2-mode model", None, r2.max_rel_error, "Figure 5-10: indistinguishable"),
-        ("residual vibration frequency [Hz]", 35.0, f3, "Figure 5-11: mode 3"),
+        row("residual vibration frequency [Hz]", th.APPC_RESIDUAL_HZ, f3, "mode 3"),
         ("mode 4 amplitude / mode 3 amplitude", None, a4 / a3, "Figure 5-11: mode 4 not excited"),
     ])
     for key, fig in verification_figures(r4).items():
@@ -71,9 +68,8 @@ def run(out=None):
     nm = verify_case(study, appc, n_modes=4, method="newmark", outputs=["7.ux", "38.uy"], dt=1e-4)
     d = lambda a, b, j: float(np.abs(a.response[:, j] - b.response[:, j]).max())
     doc.comparison([
-        ("max |4 modes − full (all 114 modes, exact)|, d_x^7 [m]", 1e-6, d(m4_, full, 0),
-         "C.6 states agreement well below 1e-6 m; in our model modes ≥ 5 respond quasi-statically to the "
-         "concentrated actuator forces (a test records this as an expected failure)"),
+        row("max |4 modes − full (all 114 modes, exact)|, d_x^7 [m]", th.APPC_FOUR_MODES_VS_FULL, d(m4_, full, 0),
+            "tests/test_verify.py checks the mode-acceleration correction"),
         ("max |4 modes − full|, d_y^38 [m]", None, d(m4_, full, 1), "Figure C-7b: higher modes visible"),
         ("max |Newmark (Δt = 1e-4 s) − full exact|, d_x^7 [m]", None, d(nm, full, 0),
          "Newmark's own error; it falls as Δt² (tests/test_verify.py)"),

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from _common import CONFIGS, out_dir
+from cmsoc import thesis as th
 from cmsoc.actuators import beam_position, modal_input_matrix
 from cmsoc.config import load_study
 from cmsoc.placement.search import run_search
@@ -30,7 +31,7 @@ def run(out=None):
     rows = []
     for x in (0.25, 1 / 3, 0.4, 2 / 3, 0.75):
         r = structural_stage(modal_input_matrix(beam, study.modes, [beam_position(beam, "b", x)], 2))
-        lam_t, kap_t = 1 / abs(2 * np.cos(np.pi * x)), 1 / np.sin(np.pi * x)
+        lam_t, kap_t = float(th.beam_rate_parameter(x)), float(th.beam_effort_parameter(x))
         rows.append((f"λ at x/L = {x:.4g}", lam_t, r.rate_parameter, "§3.2.2 closed form"))
         rows.append((f"κ·s at x/L = {x:.4g}", kap_t, r.effort_parameter * s, "mass normalisation factor s removed"))
     doc.heading("λ and κ against the closed forms")
@@ -41,8 +42,8 @@ def run(out=None):
     x = np.linspace(0.005, 0.995, 397)
     B = np.stack([np.sin(np.pi * x), np.sin(2 * np.pi * x)], axis=-1)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.plot(x, 1 / np.abs(2 * np.cos(np.pi * x)), label="λ (thesis, closed form)")
-    ax.plot(x, 1 / np.sin(np.pi * x), label="κ (thesis, unnormalised shapes)")
+    ax.plot(x, th.beam_rate_parameter(x), label="λ (thesis, closed form)")
+    ax.plot(x, th.beam_effort_parameter(x), label="κ (thesis, unnormalised shapes)")
     from cmsoc.structural import effort_parameter, rate_parameter
     ax.plot(x[::12], rate_parameter(B[::12, :, None]), "o", ms=3, label="λ (cmsoc)")
     ax.plot(x[::12], effort_parameter(B[::12, :, None]), "s", ms=3, label="κ (cmsoc, same shapes)")

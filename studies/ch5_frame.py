@@ -6,21 +6,13 @@ import sys
 
 import numpy as np
 
-from _common import CONFIGS, out_dir
+from _common import CONFIGS, out_dir, row
+from cmsoc import thesis as th
 from cmsoc.actuators import modal_input_matrix
 from cmsoc.cases import control_case, output_matrix, structural_case
 from cmsoc.config import load_study
 from cmsoc.report.document import Document
 from cmsoc.report.plots import control_figures
-
-TABLE_5_1 = {"case1": (0.147, 7.59), "case2": (0.171, 4.21), "case3": (0.273, 5.53), "case4": (393, 4.21),
-             "case6": (0.347, 74.5e6), "case7": (0.242, 5.20)}
-TABLE_5_2 = {"case1": ([7.31, 50.4, 62.2], [27.7, 117, 214], 0.479, [131]),
-             "case2": ([12.9, 9.26, 88.7], [27.5, 113, 219], 0.378, [121]),
-             "case3": ([10.7, 46.1, 45.6], [27.7, 114, 217], 0.326, [131]),
-             "case4": ([12.9, 9.26, 88.7, 0.0366], [27.5, 113, 219, 461], 95.6, [330]),
-             "case6": ([18.2, 26.1, 133], [27.1, 115, 214], 0.193, [2e9, 2e9]),
-             "case7": ([16.8, 45.3, 115], [27.3, 116, 213], 0.209, [70, 76])}
 
 
 def run(out=None):
@@ -31,65 +23,51 @@ def run(out=None):
              "rigid 1 kg top member as one stiff element, both base keypoints fixed; 114 free DOFs. Mode signs as in "
              "Appendix A (positive ux at nodes 27, 2, 2; mode 4 from (5.2)).")
     doc.heading("Modes (Appendix A (2.1), (2.4); §5.3)")
-    rows = [(f"ω{i + 1} [rad/s]", w, float(modes.omega[i]), "ANSYS, Appendix A (2.1)")
-            for i, w in enumerate((27.565, 112.306, 219.968))]
-    rows.append(("f4 [Hz]", 73.4, float(modes.frequency_hz[3]), "§5.3"))
-    shapes = {"2.ux": (0.256029993, 0.937929988, 0.938799977), "7.ux": (0.592750013, 0.664830029, -1.02020001),
-              "27.ux": (0.780439973, -0.430579990, 0.253479987)}
-    for dof, vals in shapes.items():
+    rows = [row(f"ω{i + 1} [rad/s]", v, modes.omega[i]) for i, v in enumerate(th.FRAME_OMEGA)]
+    rows.append(row("f4 [Hz]", th.FRAME_F4_HZ, modes.frequency_hz[3]))
+    for dof, vals in th.FRAME_MODE_SHAPES_UX.items():
         ours = m.dof_vector(dof, dof) @ modes.shapes[:, :3]
-        rows += [(f"φ{i + 1} at {dof}", v, float(o), "Appendix A (2.4), single precision") for i, (v, o) in
-                 enumerate(zip(vals, ours))]
-    q0 = modes.shapes[:, :4] @ np.array([0.05, 0.005, 0.0045, 0.004])
-    for dof, mm in (("27.ux", 38.01), ("7.ux", 28.38), ("24.uy", -5.740)):
-        rows.append((f"{dof} at t = 0 [mm]", mm, float(1e3 * m.dof_vector(dof, dof) @ q0), "(5.2) from η(0) of (5.1)"))
+        rows += [row(f"φ{i + 1} at {dof}", v, o) for i, (v, o) in enumerate(zip(vals, ours))]
+    q0 = modes.shapes[:, :4] @ np.array(th.FRAME_ETA0)
+    for dof, mm in th.FRAME_INITIAL_MM.items():
+        rows.append(row(f"{dof} at t = 0 [mm]", mm, 1e3 * m.dof_vector(dof, dof) @ q0, "from η(0) of (5.1)"))
     doc.comparison(rows)
 
     doc.heading("Structural stage: Table 5-1 and case 1 in detail ((5.3)–(5.6), Appendix A)")
     rows = []
-    for name, (lam, kap) in TABLE_5_1.items():
+    for name, ref in th.TABLE_5_1.items():
+        if name in th.FRAME_CASES_NOT_REPRODUCED and name != "case6":
+            continue
         r = structural_case(study, study.case(name))
-        note = {"case3": "the thesis' own B̂ (Appendix A (2.5)) gives 0.1807662/0.6634327 = 0.27247 → 0.272",
-                "case4": "very sensitive to mode 4, which F2 barely sees",
-                "case6": "F5 (2–18) mirrors F2 (7–13); modes 1–3 are antisymmetric, so the two columns of B̂ are "
-                         "exactly opposite: dependent actuators, κ = ∞. The thesis' 7.45e7 is single-precision "
-                         "noise in its mode shapes"}.get(name, "")
-        rows.append((f"{name} λ", lam, r.rate_parameter, note or r.diagnostic or ""))
-        rows.append((f"{name} κ", kap, r.effort_parameter, "" if r.effort_parameter else (r.diagnostic or "")))
+        rows.append(row(f"{name} λ", ref.lam, r.rate_parameter, r.diagnostic or ""))
+        rows.append(row(f"{name} κ", ref.kappa, r.effort_parameter, "" if r.effort_parameter else (r.diagnostic or "")))
     r1 = structural_case(study, study.case("case1"))
-    rows += [("case 1 B̂_1", -0.1317912124, float(r1.B_hat[0, 0]), "Appendix A (2.5)"),
-             ("case 1 B̂_2", 0.7714011153, float(r1.B_hat[1, 0]), "(2.5)"),
-             ("case 1 B̂_3", -0.8977846283, float(r1.B_hat[2, 0]), "(2.5)"),
-             ("case 1 Ā_12", 0.171, float(r1.A_bar[0, 1]), "(5.4)"), ("case 1 Ā_23", 0.859, float(r1.A_bar[1, 2]), "(5.4)"),
-             ("case 1 B̄a", -7.59, float(r1.B_a_bar[0, 0]), "(5.5)")]
+    rows += [row(f"case 1 B̂_{i + 1}", v, r1.B_hat[i, 0]) for i, v in enumerate(th.FRAME_CASE1_B_HAT)]
+    rows += [row(f"case 1 Ā_{i + 1}{j + 1}", v, r1.A_bar[i, j]) for (i, j), v in th.FRAME_CASE1_A_BAR.items()]
+    rows.append(row("case 1 B̄a", th.FRAME_CASE1_B_A_BAR, r1.B_a_bar[0, 0]))
     doc.comparison(rows)
-    doc.text("Case 5 (actuator F4) is not reproduced: Figure 5-2, which shows where F4 sits, is missing from the text.")
+    doc.text("Case 5 (actuator F4) is not reproduced: " + th.FRAME_CASES_NOT_REPRODUCED["case5"] + ".")
 
     doc.heading("Control stage: Table 5-2 ((5.9), (5.10), Appendix A (3.24)–(3.76))")
     rows = []
     results = {}
-    for name, (alphas, betas, t_ef, peaks) in TABLE_5_2.items():
+    for name, ref in th.TABLE_5_2.items():
+        if name == "case5":
+            continue
         r = control_case(study, study.case(name))
         results[name] = r
         if r.law is None:
             rows.append((f"{name}", None, None, f"no solution: {r.diagnostic}"))
             continue
-        for p, a, b in zip(r.poles, alphas, betas):
-            note = ""
-            if name == "case3" and p.mode in (2, 3):
-                note = "printed α2, α3 transposed: the roots are −45.6 ± 114i and −46.1 ± 217i"
-            rows.append((f"{name} α{p.mode}", a if not (name == "case3" and p.mode in (2, 3)) else a, p.alpha, note))
-            rows.append((f"{name} β{p.mode}", b, p.beta, ""))
-        rows.append((f"{name} t_ef [s]", t_ef, r.t_ef, "3.5/α_min"))
-        for act, pk, f in zip(r.structural.actuators, peaks, r.peak_forces):
-            rows.append((f"{name} peak |{act}| [N]", pk, float(f), "located by a refined search, not read off a grid"))
+        for p, a, b in zip(r.poles, ref.alpha, ref.beta):
+            rows.append(row(f"{name} α{p.mode}", a, p.alpha))
+            rows.append(row(f"{name} β{p.mode}", b, p.beta))
+        rows.append(row(f"{name} t_ef [s]", ref.t_ef, r.t_ef, "3.5/α_min"))
+        for act, pk, f in zip(r.structural.actuators, ref.peak_forces, r.peak_forces):
+            rows.append(row(f"{name} peak |{act}| [N]", pk, f, "ours located by a refined search"))
     r = results["case1"]
-    rows += [("case 1 modal gain g_d1", 423.8937990, float(r.law.gd[0, 0]), "Appendix A (3.76)"),
-             ("case 1 modal gain g_d2", 1348.218826, float(r.law.gd[0, 1]), "(3.76)"),
-             ("case 1 modal gain g_d3", -21842.42558, float(r.law.gd[0, 2]), "(3.76)"),
-             ("case 1 modal gain g_v1", -151.1040783, float(r.law.gv[0, 0]), "(3.76)"),
-             ("case 1 modal gain g_v2", 151.4094039, float(r.law.gv[0, 1]), "(3.76)"),
-             ("case 1 modal gain g_v3", -114.9295123, float(r.law.gv[0, 2]), "(3.76)")]
+    rows += [row(f"case 1 modal gain g_d{i + 1}", v, r.law.gd[0, i]) for i, v in enumerate(th.FRAME_CASE1_GD)]
+    rows += [row(f"case 1 modal gain g_v{i + 1}", v, r.law.gv[0, i]) for i, v in enumerate(th.FRAME_CASE1_GV)]
     doc.comparison(rows)
     doc.text("Routes (a) (the thesis' operator E_p(D)) and (b) (Riccati in an orthonormal basis of range(B̂)) agree "
              "on every case's poles to " + f"{max(x.route_agreement or 0 for x in results.values() if x.law):.0e}.")

@@ -10,23 +10,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from _common import CONFIGS, out_dir
+from _common import CONFIGS, out_dir, row
+from cmsoc import thesis as th
 from cmsoc.cases import control_case, output_matrix, structural_case
 from cmsoc.config import load_study
 from cmsoc.modal import strain_energy_percent
 from cmsoc.placement.search import run_search
 from cmsoc.report.document import Document
 from cmsoc.report.search_report import pareto_figure
-
-TABLE_6_1 = {"case1": (None, 45.0e3), "case2": (None, 783e3), "case3": (0.436, 457), "case4": (11.7, 220),
-             "case5": (0.527, 386), "case6": (0.713, 45.4e3), "case7": (0.637, 457)}
-TABLE_6_2 = {"A": (2.83, 10.2, 0.125), "B": (12.2, 0.0630, 0.351), "C": (3.95, 9.75, 0.0710),
-             "D": (0.0260, 0.0120, 1.02), "E": (0.00200, 0.102, 3.30)}
-TABLE_6_3 = {  # α_i, t_ef, peak forces (kN) as printed
-    "case1": ([12.3, 14.8], 0.285, [1.45, 1.25]), "case2": ([12.3, 14.8], 0.285, [17.0, 14.5]),
-    "case3": ([3.79, 13.2], 0.925, [1.15]), "case4": ([12.2, 0.717], 4.88, [1.00]),
-    "case5": ([4.51, 12.6], 0.775, [1.58]), "case6": ([12.1, 14.5, 25.0], 0.290, [2.40, 2.80]),
-    "case7": ([3.78, 13.1, 8.98], 0.926, [2.40])}
 
 
 def run(out=None):
@@ -42,54 +33,51 @@ def run(out=None):
              "the thesis for that reason; the comparison below says where. Weights a = b = 1 and effort c = 10 in "
              "the convention of (2.8) (the thesis' program's c = 0.1, Appendix A computes R = 1/(cω²)).")
     doc.heading("Frequencies (§6.1)")
-    doc.comparison([("ω1 [rad/s], xz bending", 55.2, float(modes.omega[0]), "target ±3 %"),
-                    ("ω2 [rad/s], yz bending", 66.7, float(modes.omega[1]), "target ±3 %"),
-                    ("ω3 [rad/s], torsion", 426, float(modes.omega[2]), "target ±10 %; set by the bracing")])
-    eta0 = np.array([0.004, 0.004, 0.001])
+    doc.comparison([row(f"ω{i + 1} [rad/s], {kind}", th.MAST_OMEGA[i], modes.omega[i])
+                    for i, kind in enumerate(("xz bending", "yz bending", "torsion"))])
+    eta0 = np.array(th.MAST_ETA0)
     q0 = modes.shapes[:, :3] @ eta0
     tip = {d: float(m.dof_vector(f"p.{d}", d) @ q0) for d in ("ux", "uy", "rz")}
-    doc.comparison([("p: x displacement at t = 0 [mm]", 2.28, 1e3 * tip["ux"], "(6.1)"),
-                    ("p: y displacement at t = 0 [mm]", 2.58, 1e3 * tip["uy"], "(6.1)"),
-                    ("p: rotation about z at t = 0 [deg]", 0.548, float(np.degrees(tip["rz"])), "(6.1)")])
+    ref = th.MAST_TIP_INITIAL
+    doc.comparison([row("p: x displacement at t = 0 [mm]", ref["ux_mm"], 1e3 * tip["ux"]),
+                    row("p: y displacement at t = 0 [mm]", ref["uy_mm"], 1e3 * tip["uy"]),
+                    row("p: rotation about z at t = 0 [deg]", ref["rz_deg"], np.degrees(tip["rz"]))])
 
     doc.heading("Strain energy in members A–E (Table 6-2)")
     groups = {n: m.mesh.line_between(*study.actuators[n].nodes).elements for n in "ABCDE"}
     se = strain_energy_percent(m, modes, groups)
     rows = []
-    for n, ref in TABLE_6_2.items():
+    for n, ref in th.TABLE_6_2.items():
         for i in range(3):
-            rows.append((f"{n}, mode {i + 1} [%]", ref[i], float(se[n][i]), ""))
+            rows.append(row(f"{n}, mode {i + 1} [%]", ref[i], se[n][i]))
     doc.comparison(rows)
     doc.text("The pattern the text relies on holds: B carries the largest share of mode 1 and almost none of "
              "mode 2 (it lies on the neutral axis of the yz bending), A and C carry mode 2, D and E mode 3.")
 
     doc.heading("Structural stage (Table 6-1)")
     rows = []
-    for name, (lam, kap) in TABLE_6_1.items():
+    for name, ref in th.TABLE_6_1.items():
         r = structural_case(study, study.case(name))
-        note = {"case2": "printed 783(10³); the thesis' own Table 6-3 forces (≈ 12× case 1's per actuator) imply "
-                         "≈ 6e6 — 7.83e6 is probably meant, within 1 % of ours",
-                "case6": "must equal case 1's κ (same actuators, same first two modes): the thesis prints 45.4e3 "
-                         "and 45.0e3", "case4": "B barely sees mode 2: λ large, as in the thesis"}.get(name, "")
-        if lam is not None:
-            rows.append((f"{name} λ", lam, r.rate_parameter, note if name == "case4" else ""))
-        rows.append((f"{name} κ", kap, r.effort_parameter, note if name != "case4" else ""))
+        if ref.lam is not None:
+            rows.append(row(f"{name} λ", ref.lam, r.rate_parameter))
+        rows.append(row(f"{name} κ", ref.kappa, r.effort_parameter))
     doc.comparison(rows)
 
     doc.heading("Control stage (Table 6-3)")
     rows = []
     results = {}
-    for name, (alphas, t_ef, peaks) in TABLE_6_3.items():
+    for name, ref in th.TABLE_6_3.items():
         r = control_case(study, study.case(name))
         results[name] = r
-        for p, a in zip(r.poles, alphas):
+        for p, a, b in zip(r.poles, ref.alpha, ref.beta):
             note = ""
             if name in ("case1", "case2"):
                 note = "fully actuated: α = 0.2223 ω for a = b = 1, c = 10; ours follows our ω"
-            rows.append((f"{name} α{p.mode}", a, p.alpha, note))
-        rows.append((f"{name} t_ef [s]", t_ef, r.t_ef, ""))
-        for act, pk, f in zip(r.structural.actuators, peaks, r.peak_forces):
-            rows.append((f"{name} peak |F_{act}| [kN]", pk, float(f) / 1e3, ""))
+            rows.append(row(f"{name} α{p.mode}", a, p.alpha, note))
+            rows.append(row(f"{name} β{p.mode}", b, p.beta))
+        rows.append(row(f"{name} t_ef [s]", ref.t_ef, r.t_ef))
+        for act, pk, f in zip(r.structural.actuators, ref.peak_forces, r.peak_forces):
+            rows.append(row(f"{name} peak |F_{act}| [kN]", pk, float(f) / 1e3))
     doc.comparison(rows)
     doc.text("Cases 1 and 2 give identical motion (fully actuated: the poles depend on ω and the weights only) "
              "with forces an order of magnitude larger for D and E (κ), case 4 attenuates mode 2 slowly "

@@ -132,7 +132,8 @@ class Value:
         """A note for a study's side-by-side table: source, correction, reason."""
         parts = [self.source]
         if self.corrected is not None:
-            parts.append(f"corrected to {self.corrected:.6g}")
+            c = self.corrected
+            parts.append("corrected to " + (("−" if c < 0 else "") + "∞" if math.isinf(c) else f"{c:.6g}"))
         if self.note:
             parts.append(self.note)
         if extra:
