@@ -10,6 +10,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from cmsoc import thesis as th
 from cmsoc.config import Symmetry
 from cmsoc.placement.bound import kappa_lower_bound
 from cmsoc.placement.candidates import build_candidates, canonical
@@ -82,12 +83,12 @@ def test_beam_lambda_one_at_third_points(beam):
     c = build_candidates(beam.model, beam.modes, "positions", beam.actuators, 2, positions=5)
     x = c.positions / beam.model.length
     s = Scorer(c.participation, 1)(np.arange(len(c))[:, None])
-    third = np.isclose(x, 1 / 3) | np.isclose(x, 2 / 3)
+    third = np.isclose(x, th.BEAM_LAMBDA_ONE_AT[0]) | np.isclose(x, th.BEAM_LAMBDA_ONE_AT[1])
     np.testing.assert_allclose(s.lam[third], 1.0, rtol=1e-12)
     mid = np.isclose(x, 0.5)
     assert s.degenerate[mid].all() and np.isnan(s.lam[mid]).all()
     assert np.nanargmin(s.kappa) == np.flatnonzero(mid)[0]
-    np.testing.assert_allclose(s.kappa, 1 / (beam.model.normalisation * np.sin(np.pi * x)), rtol=1e-12)
+    np.testing.assert_allclose(s.kappa, th.beam_effort_parameter(x) / beam.model.normalisation, rtol=1e-12)
 
 
 @pytest.fixture(scope="module")
@@ -99,9 +100,9 @@ def test_frame_search_reports_table_5_1_sets(frame_search):
     """Candidates F1 (18–27), F2 (7–13), F3 (2–12) are found among the node pairs and carry
     the Table 5-1 values (3 significant digits; case 3's λ see test_frame_thesis)."""
     rows = {name: r for g in frame_search.groups for name, r in g.reference}
-    for name, lam, kap in (("case1", 0.147, 7.59), ("case2", 0.171, 4.21), ("case3", 0.2724, 5.53)):
-        assert rows[name].lam == pytest.approx(lam, abs=5e-4)
-        assert rows[name].kappa == pytest.approx(kap, abs=5e-3)
+    for name in ("case1", "case2", "case3"):
+        th.TABLE_5_1[name].lam.check(rows[name].lam, f"{name} λ")
+        th.TABLE_5_1[name].kappa.check(rows[name].kappa, f"{name} κ")
     assert rows["case7"].actuators == ("F2", "F3")
 
 
@@ -195,9 +196,40 @@ def test_optimiser_on_a_tiny_problem_enumerates():
     assert t.n_evaluated == 1 and len(t.top.sets) == 1
 
 
+class _RecordingTally(Tally):
+    """A Tally that keeps every set it is given (to check what the optimiser counts)."""
+
+    def add(self, s):
+        self.__dict__.setdefault("recorded", []).append(np.sort(s.sets, axis=1))
+        super().add(s)
+
+
+class _RecordingScorer(Scorer):
+    """A Scorer that keeps every set it scores."""
+
+    def __call__(self, sets):
+        self.__dict__.setdefault("scored", []).append(np.sort(np.asarray(sets), axis=1))
+        return super().__call__(sets)
+
+
 def test_optimiser_counts_distinct_sets(frame):
+    """local_search's n_evaluated is the number of distinct sets it scored: every set handed to the
+    tally is new (no repeats), and they are all the distinct sets the scorer saw except, at most, the
+    random restart sets a descent never left (scored as starts, counted only when met again).
+    Measured (seed 1, 779 candidates, pairs): 127,059 scorings of 41,573 distinct sets; n_evaluated =
+    41,573, none missing.  Without the optimiser's de-duplication the tally gets 87,463 sets."""
     c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
-    t = local_search(Scorer(c.participation, 2), Tally(top_k=1), seed=1, sample=2000)
+    scorer = _RecordingScorer(c.participation, 2)
+    t = local_search(scorer, _RecordingTally(top_k=1), seed=1, sample=2000)
+    tallied = np.concatenate(t.recorded)
+    distinct_tallied = np.unique(tallied, axis=0)
+    assert t.n_evaluated == len(tallied) == len(distinct_tallied)          # each set counted once
+    scored = np.unique(np.concatenate(scorer.scored), axis=0)
+    assert len(scored) > t.n_evaluated / 2 and len(scorer.scored) > 10      # the descent did repeat itself
+    assert sum(len(x) for x in scorer.scored) > 1.5 * t.n_evaluated
+    seen = {r.tobytes() for r in distinct_tallied}
+    missing = [r for r in scored if r.tobytes() not in seen]
+    assert len(missing) <= 16                                                # restarts=16 starts at most
     assert t.n_evaluated <= comb(len(c), 2)
 
 
