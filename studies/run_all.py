@@ -18,6 +18,9 @@ STUDIES = ["ch3_beam", "ch4_gantry", "ch5_frame", "appC_verification", "ch6_mast
 
 
 def main(out_root=None) -> None:
+    from cmsoc.threads import single_threaded_blas
+
+    single_threaded_blas()          # the studies' problems are small: threads only spin
     total = time.perf_counter()
     for name in STUDIES:
         t0 = time.perf_counter()
@@ -25,7 +28,7 @@ def main(out_root=None) -> None:
         out = None if out_root is None else Path(out_root) / name
         files = module.run(out)
         report = next(p for p in files if p.name == "report.html")
-        print(f"{name:<20} {time.perf_counter() - t0:6.1f} s  {report}")
+        print(f"{name:<20} {time.perf_counter() - t0:6.1f} s  {report}", flush=True)
     print(f"{'all':<20} {time.perf_counter() - total:6.1f} s")
 
 
