@@ -14,7 +14,7 @@ import time
 import numpy as np
 from towers import lattice_tower
 
-from cmsoc.verify import newmark
+from cmsoc.verify import SecondOrderSystem, newmark
 
 
 def main() -> None:
@@ -30,7 +30,8 @@ def main() -> None:
     rows = model.transform[(top - 1) * 6].toarray()
     n = model.n_dof
     t0 = time.perf_counter()
-    r = newmark(model.mass, model.stiffness, None, B, force, np.zeros(n), np.zeros(n), 1e-3, steps * 1e-3, rows)
+    system = SecondOrderSystem(M=model.mass, K=model.stiffness, B=B, rows=rows)
+    r = newmark(system, force, np.zeros(n), np.zeros(n), 1e-3, steps * 1e-3)
     total = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
     print(f"DOFs                {n}")

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from cmsoc import thesis as th
 from cmsoc.config import Symmetry
 from cmsoc.placement.bound import kappa_lower_bound
-from cmsoc.placement.candidates import build_candidates, canonical
+from cmsoc.placement.candidates import CandidateOptions, build_candidates, canonical
 from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
 from cmsoc.placement.optimiser import local_search
 from cmsoc.placement.scoring import Scorer
@@ -80,7 +80,7 @@ def test_kappa_bound_is_a_lower_bound(n_a, extra, seed):
 def test_beam_lambda_one_at_third_points(beam):
     """§3.2.2 / Figure 3-3 on a grid containing L/3, L/2, 2L/3: λ = 1 at the third points,
     κ smallest at the midpoint, where λ → ∞ (degenerate: mode 2 unseen)."""
-    c = build_candidates(beam.model, beam.modes, "positions", beam.actuators, 2, positions=5)
+    c = build_candidates(beam.model, beam.modes, "positions", beam.actuators, 2, CandidateOptions(positions=5))
     x = c.positions / beam.model.length
     s = Scorer(c.participation, 1)(np.arange(len(c))[:, None])
     third = np.isclose(x, th.BEAM_LAMBDA_ONE_AT[0]) | np.isclose(x, th.BEAM_LAMBDA_ONE_AT[1])
@@ -121,7 +121,7 @@ def test_optimiser_finds_the_exhaustive_best(frame):
 
 def test_mirror_images_skipped_keep_the_optimum(frame):
     c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3,
-                         symmetry=Symmetry(axis="x", at=0.5))
+                         CandidateOptions(symmetry=Symmetry(axis="x", at=0.5)))
     sym = c.mirror
     assert np.all(sym[sym[sym >= 0]] == np.flatnonzero(sym >= 0))      # an involution
     plain = exhaustive(Scorer(c.participation, 2), Tally(top_k=1))
@@ -168,7 +168,7 @@ def test_search_cli_json_and_reports(tmp_path, capsys):
     (["F1", "F2", "F3"], {}, 3),
 ])
 def test_candidate_kinds(frame, spec, kw, count):
-    c = build_candidates(frame.model, frame.modes, spec, frame.actuators, 3, **kw)
+    c = build_candidates(frame.model, frame.modes, spec, frame.actuators, 3, CandidateOptions(**kw))
     if count is not None:
         assert len(c) == count
     if spec == "node_pairs":
@@ -237,7 +237,7 @@ def test_merge_equivalent_candidates(frame):
     """Modes 1–3 of the symmetric frame are antisymmetric, so a node pair and its mirror image have
     participations b and −b: merged, named actuators kept as representatives, λ and κ unchanged."""
     plain = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
-    merged = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3, merge_equivalent=True)
+    merged = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3, CandidateOptions(merge_equivalent=True))
     assert len(merged) < 0.6 * len(plain)
     assert {"F1", "F2", "F3"} <= set(merged.names)
     assert "F5" in merged.aliases["F2"]            # F5 mirrors F2 (case 6); the first-named actuator is kept

@@ -84,7 +84,8 @@ def test_newmark_converges_as_dt_squared(frame, verify2):
     rows = (m.mass @ phi[:, :4]).T
     errors = []
     for dt in (4e-4, 2e-4, 1e-4):
-        r = vf.newmark(m.mass, m.stiffness, None, B, F, phi @ x0[:m.n_dof], np.zeros(m.n_dof), dt, T, rows)
+        system = vf.SecondOrderSystem(M=m.mass, K=m.stiffness, B=B, rows=rows)
+        r = vf.newmark(system, F, phi @ x0[:m.n_dof], np.zeros(m.n_dof), dt, T)
         errors.append(np.abs(r.outputs - ref.eta[:: int(round(dt / 2.5e-5)), :4]).max())
     rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(np.abs(rates - 2.0) < 0.1), rates
@@ -266,8 +267,8 @@ def test_hht_alpha_agrees_and_damps_high_modes(frame, verify2):
     zero_force = np.zeros((m.n_dof, 1))
     ratios = {}
     for alpha in (0.0, -0.1):
-        r = vf.newmark(m.mass, m.stiffness, None, zero_force, lambda t: np.zeros((1, 1)), phi, np.zeros(m.n_dof),
-                       dt, n * dt, (m.mass @ phi)[None], alpha=alpha)
+        system = vf.SecondOrderSystem(M=m.mass, K=m.stiffness, B=zero_force, rows=(m.mass @ phi)[None])
+        r = vf.newmark(system, lambda t: np.zeros((1, 1)), phi, np.zeros(m.n_dof), dt, n * dt, alpha=alpha)
         eta = np.abs(r.outputs[:, 0])
         ratios[alpha] = eta[-w:].max() / eta[:w].max()
     assert ratios[0.0] == pytest.approx(1.0, abs=0.02)
@@ -277,6 +278,7 @@ def test_hht_alpha_agrees_and_damps_high_modes(frame, verify2):
     assert measured == pytest.approx(np.log(_hht_spectral_radius(-0.1, omega, dt)), rel=0.05)
 
     with pytest.raises(ValueError):
-        vf.newmark(frame.model.mass, frame.model.stiffness, None, np.zeros((frame.model.n_dof, 1)),
-                   lambda t: np.zeros((1, 1)), np.zeros(frame.model.n_dof), np.zeros(frame.model.n_dof),
-                   1e-3, 1e-2, np.zeros((1, frame.model.n_dof)), alpha=-0.5)
+        n_dof = frame.model.n_dof
+        system = vf.SecondOrderSystem(M=frame.model.mass, K=frame.model.stiffness, B=np.zeros((n_dof, 1)),
+                                      rows=np.zeros((1, n_dof)))
+        vf.newmark(system, lambda t: np.zeros((1, 1)), np.zeros(n_dof), np.zeros(n_dof), 1e-3, 1e-2, alpha=-0.5)

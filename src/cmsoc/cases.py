@@ -273,8 +273,8 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
         q_static = spsolve(model.stiffness.tocsc(), model.to_independent(f))
         eta0 = study.modes_upto(n_m).shapes[:, :n_m].T @ (model.mass @ q_static)
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
-        diag.append("initial state: static deformation under verification.initial_loads (F_dist); its "
-                    "components in modes beyond n_m are kept in the verification model")
+        diag.append("initial state: static deformation under verification.initial_loads (F_dist); its components "
+                    "in modes beyond n_m are kept in the verification model; Newmark starts from it exactly")
     cc = control_case(study, case)
     diag += [d for d in cc.diagnostics if d not in diag]
     if cc.law is None:
@@ -282,87 +282,70 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
         return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v, outputs=s.outputs,
                                 times=np.zeros(0), control_response=empty, response=empty, control=cc,
                                 diagnostics=tuple(diag or ["no control-stage solution"]))
-    modes_v = study.modes_upto(n_v)
-    phi_v, omega_v = modes_v.shapes[:, :n_v], modes_v.omega[:n_v]
-    B = model.input_matrix(study.actuator_list(case.actuators))
-    phiB = phi_v.T @ B
-    rows = np.array([model.dof_vector(o, o) for o in s.outputs])
     damp = damping(study, case, n_v)
-    delta_v = np.diag(damp.delta).copy()
-    if np.abs(damp.delta - np.diag(delta_v)).max() > COUPLING_RTOL * max(np.abs(damp.delta).max(), TINY):
-        diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
-    zeta = case.control.damping_ratio
-    if damp.source == "damping_ratio" and np.ndim(zeta) and len(zeta) < n_v:
-        diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
-    if s.method == "newmark" and damp.source == "damping_ratio" and np.any(delta_v > 0):
+    mm = _modal_model(study, case, n_v, s.outputs, damp, diag)
+    if s.method == "newmark" and damp.source == "damping_ratio" and np.any(mm.delta > 0):
         raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
                                                   "give rayleigh = {alpha, beta} instead", file=study.name)
     if q_static is not None:
-        x0_v = np.concatenate([phi_v.T @ (model.mass @ q_static), np.zeros(n_v)])
-        diag.append("the modal model starts from the projection of the static deformation on its n_v modes; "
-                    "Newmark from the static deformation itself")
+        x0 = np.concatenate([mm.coordinates(q_static), np.zeros(n_v)])
     else:
-        x0_v = np.zeros(2 * n_v)
-        x0_v[:n_m], x0_v[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
+        x0 = np.zeros(2 * n_v)
+        x0[:n_m], x0[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
     load_step = s.load_step
     if not cc.flow.diagonal and load_step is None:
         load_step = min(s.dt, 1e-4)
         diag.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
     force = vf.control_force(cc.flow, cc.law.gains) if load_step is None else \
         vf.sample(lambda t: cc.forces(t), s.t_end, load_step)
-    if s.method == "modal":
-        times = np.arange(0.0, s.t_end + 0.5 * s.dt, s.dt) if isinstance(force, vf.ExponentialForce) else None
-        final = vf.modal_transient(omega_v, delta_v, phiB, x0_v, force, times)
-        times, response = final.times, final.eta @ (rows @ phi_v).T
-    else:
-        u0 = q_static if q_static is not None else phi_v @ x0_v[:n_v]
-        nm = vf.newmark(model.mass, model.stiffness, damp.matrix, B, force, u0, phi_v @ x0_v[n_v:], s.dt, s.t_end,
-                        rows, s.hht_alpha)
-        times, response = nm.times, nm.outputs
-        u, v = nm.final
-        final = vf.ModalResponse(times[-1:], np.concatenate([phi_v.T @ (model.mass @ u),
-                                                             phi_v.T @ (model.mass @ v)])[None])
-    control_resp = cc.states(times)[:, :n_m] @ (rows @ phi_v[:, :n_m]).T
-    eta_free, _ = vf.free_response(omega_v, delta_v, x0_v, times)
-    err = np.abs(response - control_resp)
-    peak = np.abs(control_resp).max()
-    loop, loop_full = _spillover(study, case, cc, n_v, delta_v, phiB, diag)
+    run = vf.transient(mm, x0, force, vf.Integration(method=s.method, dt=s.dt, t_end=s.t_end, hht_alpha=s.hht_alpha),
+                       q_static)
+    control_resp = cc.states(run.times)[:, :n_m] @ (mm.system.rows @ mm.shapes[:, :n_m]).T
+    err, peak = np.abs(run.outputs - control_resp), np.abs(control_resp).max()
+    loop, loop_full = _spillover(study, case, cc, mm, diag)
     return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v if s.method == "modal" else model.n_dof,
-                            outputs=s.outputs, times=times, control_response=control_resp, response=response,
-                            passive_response=eta_free @ (rows @ phi_v).T, max_abs_error=float(err.max()),
+                            outputs=s.outputs, times=run.times, control_response=control_resp, response=run.outputs,
+                            passive_response=run.passive, max_abs_error=float(err.max()),
                             max_rel_error=float(err.max() / peak) if peak > 0 else None,
-                            residual_modes=tuple(vf.residual_amplitudes(final, omega_v, n_m)),
+                            residual_modes=tuple(vf.residual_amplitudes(run.final, mm.omega, n_m)),
                             closed_loop=loop, closed_loop_full=loop_full, control=cc, diagnostics=tuple(diag))
 
 
-def _spillover(study: Study, case: Case, cc: ControlCase, n_v: int, delta_v, phiB, diag: list[str]):
+def _modal_model(study: Study, case: Case, n: int, outputs, damp: Damping, diag: list[str]):
+    """The case's n-mode model of the FE model for the verification stage (diagonal modal damping)."""
+    from . import verify as vf
+
+    model, modes = study.model, study.modes_upto(n)
+    system = vf.SecondOrderSystem(M=model.mass, K=model.stiffness, C=damp.matrix,
+                                  B=model.input_matrix(study.actuator_list(case.actuators)),
+                                  rows=np.array([model.dof_vector(o, o) for o in outputs]).reshape(-1, model.n_dof))
+    delta = np.diag(damp.delta).copy()
+    if np.abs(damp.delta - np.diag(delta)).max() > COUPLING_RTOL * max(np.abs(damp.delta).max(), TINY):
+        diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
+    zeta = case.control.damping_ratio
+    if damp.source == "damping_ratio" and np.ndim(zeta) and len(zeta) < n:
+        diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
+    return vf.ModalModel(system=system, omega=modes.omega[:n], delta=delta, shapes=modes.shapes[:, :n])
+
+
+def _spillover(study: Study, case: Case, cc: ControlCase, mm, diag: list[str]):
     """Closed loop on the n_v-mode model (and on the full model when small): sensors, or ideal modal feedback."""
     from . import verify as vf
 
-    n_m, model = case.modes, study.model
-    modes_v = study.modes_upto(n_v)
-    omega_v = modes_v.omega[:n_v]
+    n_m, n_v = case.modes, len(mm.omega)
     if case.sensors is not None and cc.sensor_gains is not None:
-        G = cc.sensor_gains
-        loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, sensor_matrix(study, case, modes_v.shapes[:, :n_v]),
-                                        G, n_m)
+        loop = vf.closed_loop_spillover(mm.omega, mm.delta, mm.phiB, sensor_matrix(study, case, mm.shapes),
+                                        cc.sensor_gains, n_m)
         full = None
-        if model.n_dof <= FULL_SPILLOVER_LIMIT:
-            n = model.n_dof
-            all_modes = study.modes_upto(n)
-            d_all = np.diag(damping(study, case, n).delta)
-            B_all = all_modes.shapes.T @ model.input_matrix(study.actuator_list(case.actuators))
-            full = vf.closed_loop_spillover(all_modes.omega, d_all, B_all, sensor_matrix(study, case, all_modes.shapes),
-                                            G, n_m)
+        if study.model.n_dof <= FULL_SPILLOVER_LIMIT:
+            whole = _modal_model(study, case, study.model.n_dof, (), damping(study, case, study.model.n_dof), [])
+            full = vf.closed_loop_spillover(whole.omega, whole.delta, whole.phiB,
+                                            sensor_matrix(study, case, whole.shapes), cc.sensor_gains, n_m)
         if not loop.stable and not loop.marginal:
-            diag.append("closed loop with the sensors is unstable on the "
-                        f"{n_v}-mode model: spillover (max Re λ = {loop.max_real_part:.3g})")
+            diag.append(f"closed loop with the sensors is unstable on the {n_v}-mode model: spillover "
+                        f"(max Re λ = {loop.max_real_part:.3g})")
         return loop, full
-    # ideal modal-state feedback: the controlled modes' states measured exactly
-    sel = np.zeros((2 * n_m, 2 * n_v))
-    sel[:n_m, :n_m] = np.eye(n_m)
-    sel[n_m:, n_v:n_v + n_m] = np.eye(n_m)
-    loop = vf.closed_loop_spillover(omega_v, delta_v, phiB, sel, cc.law.gains, n_m)
+    loop = vf.closed_loop_spillover(mm.omega, mm.delta, mm.phiB, vf.ideal_feedback(n_m, n_v), cc.law.gains, n_m)
     if n_v > n_m:
         why = ("the sensors cannot observe the modal state (see the control stage's diagnostic)"
                if case.sensors is not None else "no sensors given")
@@ -408,8 +391,8 @@ def _maneuver(study: Study, case: Case, s: ManeuverSettings, sweep: bool) -> Man
         _, lim_rows = output_matrix(study, case, list(s.output_limits))
         lim_vals = np.array(list(s.output_limits.values()), float)
     problem = modal_problem(study, case)
-    p = mv.plan(problem, x0, s.horizon, s.method, intervals=s.nodes, output_rows=rows, force_limit=s.force_limit,
-                limit_rows=lim_rows, limit_values=lim_vals, sweep=sweep)
+    p = mv.plan(problem, x0, mv.Request(horizon=s.horizon, method=s.method, intervals=s.nodes, force_limit=s.force_limit,
+                                        limit_rows=lim_rows, limit_values=lim_vals, sweep=sweep), rows)
     return ManeuverCase(name=case.name, horizon=s.horizon, method=s.method, solution=p.solution, exact=p.exact,
                         outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators),
                         peak_forces=p.peak_forces, max_abs_outputs=p.max_abs_outputs, cost=p.cost,

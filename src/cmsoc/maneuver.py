@@ -731,32 +731,39 @@ class ManeuverPlan:
     diagnostics: tuple[str, ...]
 
 
-def plan(problem: ModalProblem, x0: np.ndarray, horizon: float, method: str = "exact", *,
-         intervals: int | None = None, output_rows: np.ndarray | None = None, force_limit: float | None = None,
-         limit_rows: np.ndarray | None = None, limit_values: np.ndarray | None = None,
-         sweep: bool = False) -> ManeuverPlan:
-    """The maneuver to rest at t_f by ``method`` ("exact", "collocation" or "qp"), checked.
+@dataclass(frozen=True, kw_only=True)
+class Request:
+    """What :func:`plan` is asked: t_f, the method, the grid and the limits."""
+
+    horizon: float                            # t_f [s]
+    method: str = "exact"                     # exact | collocation | qp
+    intervals: int | None = None              # collocation / QP grid; None: 20 per fastest period, ≥ 100
+    force_limit: float | None = None          # |F_a| ≤ force_limit (qp)
+    limit_rows: np.ndarray | None = None      # |limit_rows · x| ≤ limit_values (qp)
+    limit_values: np.ndarray | None = None
+    sweep: bool = False                       # add horizon_sweep of the exact solution
+
+
+def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: np.ndarray | None = None) -> ManeuverPlan:
+    """The maneuver to rest at t_f by ``request.method`` ("exact", "collocation" or "qp"), checked.
 
     The exact solution is always computed as the reference: ``"exact"`` is checked by
     collocation on the mesh :func:`collocation_check` chooses, ``"collocation"`` and an
     unlimited ``"qp"`` are compared with it.  With limits, ``"qp"`` also brackets the
-    shortest feasible horizon.  ``intervals`` (collocation / QP) defaults to 20 per
-    period of the fastest mode over t_f, at least 100.
+    shortest feasible horizon.
 
     Parameters
     ----------
     problem : ModalProblem
     x0 : (2 n_m,) array
         Initial modal state (η, η̇).
-    horizon : float
-        t_f [s].
+    request : Request
+        t_f, method, grid, limits, sweep.
     output_rows : (n_out, 2 n_m) array, optional
         Output map y = C x for the largest outputs.
-    force_limit, limit_rows, limit_values
-        |F_a| ≤ force_limit and |C_lim x| ≤ limit_values (``"qp"`` only).
-    sweep : bool
-        Add :func:`horizon_sweep` of the exact solution.
     """
+    horizon, method, intervals, sweep = request.horizon, request.method, request.intervals, request.sweep
+    force_limit, limit_rows, limit_values = request.force_limit, request.limit_rows, request.limit_values
     rows = np.zeros((0, 2 * problem.n_modes)) if output_rows is None else output_rows
     diag: list[str] = []
     try:

@@ -205,8 +205,19 @@ class NewmarkResponse:
     seconds_steps: float
 
 
-def newmark(M: sp.spmatrix, K: sp.spmatrix, C: sp.spmatrix | None, B: np.ndarray, force, u0: np.ndarray,
-            v0: np.ndarray, dt: float, t_end: float, output_rows: np.ndarray, alpha: float = 0.0) -> NewmarkResponse:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class SecondOrderSystem:
+    """M ü + C u̇ + K u = B F_a(t) over the independent DOFs, outputs y = rows · u."""
+
+    M: sp.spmatrix
+    K: sp.spmatrix
+    C: sp.spmatrix | None = None
+    B: np.ndarray                       # (n_dof, n_a)
+    rows: np.ndarray                    # (n_out, n_dof)
+
+
+def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt: float, t_end: float,
+            alpha: float = 0.0) -> NewmarkResponse:
     """Newmark average acceleration (α = 0) or HHT-α (−1/3 ≤ α ≤ 0) on the full model.
 
     M a_{n+1} + (1+α)(C v + K u)_{n+1} − α(C v + K u)_n = (1+α) f_{n+1} − α f_n,
@@ -215,6 +226,7 @@ def newmark(M: sp.spmatrix, K: sp.spmatrix, C: sp.spmatrix | None, B: np.ndarray
     """
     import time
 
+    M, K, C, B, output_rows = system.M, system.K, system.C, system.B, system.rows
     if not -1 / 3 <= alpha <= 0:
         raise InputError("verification.hht_alpha", "must lie in [-1/3, 0]")
     gamma, beta = 0.5 - alpha, 0.25 * (1 - alpha) ** 2
@@ -250,6 +262,72 @@ def newmark(M: sp.spmatrix, K: sp.spmatrix, C: sp.spmatrix | None, B: np.ndarray
         out[k + 1] = output_rows @ u
     t2 = time.perf_counter()
     return NewmarkResponse(times, out, (u, v), t1 - t0, t2 - t1)
+
+
+# -- the verification run --------------------------------------------------------------
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ModalModel:
+    """The n_v-mode verification model of a :class:`SecondOrderSystem`: ω, diagonal Δ, Φ_v."""
+
+    system: SecondOrderSystem
+    omega: np.ndarray                   # (n_v,)
+    delta: np.ndarray                   # (n_v,) diagonal modal damping
+    shapes: np.ndarray                  # (n_dof, n_v)
+
+    @property
+    def phiB(self) -> np.ndarray:
+        return self.shapes.T @ self.system.B
+
+    def coordinates(self, u: np.ndarray) -> np.ndarray:
+        """η = Φ_vᵀ M u (3.6a)."""
+        return self.shapes.T @ (self.system.M @ u)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Integration:
+    method: str = "modal"               # modal (exact superposition) | newmark (full model)
+    dt: float = 1e-4
+    t_end: float = 0.4
+    hht_alpha: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Transient:
+    times: np.ndarray
+    outputs: np.ndarray                 # (n_t, n_out)
+    passive: np.ndarray                 # (n_t, n_out): the same initial state without control
+    final: ModalResponse                # modal state at t_end (residual amplitudes)
+
+
+def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np.ndarray | None = None) -> Transient:
+    """The response of ``model`` to ``force`` from the modal state ``x0`` (2 n_v).
+
+    ``"modal"``: :func:`modal_transient` (exact, no time-step error).  ``"newmark"``:
+    :func:`newmark` on the full system from u0 (default Φ_v η(0)) and Φ_v η̇(0); its final
+    state is projected on the n_v modes.
+    """
+    n = len(model.omega)
+    out_rows = model.system.rows @ model.shapes
+    if run.method == "modal":
+        times = np.arange(0.0, run.t_end + 0.5 * run.dt, run.dt) if isinstance(force, ExponentialForce) else None
+        final = modal_transient(model.omega, model.delta, model.phiB, x0, force, times)
+        times, outputs = final.times, final.eta @ out_rows.T
+    else:
+        u0 = model.shapes @ x0[:n] if u0 is None else u0
+        nm = newmark(model.system, force, u0, model.shapes @ x0[n:], run.dt, run.t_end, run.hht_alpha)
+        times, outputs = nm.times, nm.outputs
+        u, v = nm.final
+        final = ModalResponse(times[-1:], np.concatenate([model.coordinates(u), model.coordinates(v)])[None])
+    eta_free, _ = free_response(model.omega, model.delta, x0, times)
+    return Transient(times, outputs, eta_free @ out_rows.T, final)
+
+
+def ideal_feedback(n_controlled: int, n_v: int) -> np.ndarray:
+    """C̃ of ideal modal-state feedback: the controlled modes' (η, η̇) measured exactly, no observation spillover."""
+    sel = np.zeros((2 * n_controlled, 2 * n_v))
+    sel[:n_controlled, :n_controlled] = np.eye(n_controlled)
+    sel[n_controlled:, n_v:n_v + n_controlled] = np.eye(n_controlled)
+    return sel
 
 
 # -- closed-loop spillover -----------------------------------------------------------

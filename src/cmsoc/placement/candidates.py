@@ -38,15 +38,26 @@ class Candidates:
         return len(self.names)
 
 
+@dataclass(frozen=True, kw_only=True)
+class CandidateOptions:
+    """How candidates are formed (the [search] keys of the same names; SearchSettings has them too)."""
+
+    sections: tuple[str, ...] | None = None   # members: only lines of these sections
+    max_length: float | None = None           # node/keypoint pairs: at most this far apart
+    positions: int = 99                       # ss_beam: equally spaced interior positions
+    symmetry: object | None = None            # mirror plane (attributes axis, at)
+    merge_equivalent: bool = False            # keep one of each class of equal (±) participation
+
+
 def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_modes: int,
-                     sections=None, max_length=None, positions: int = 99, symmetry=None,
-                     merge_equivalent: bool = False, field: str = "search.candidates") -> Candidates:
+                     options: CandidateOptions = CandidateOptions(), field: str = "search.candidates") -> Candidates:
     """The candidates of ``spec`` (a kind or a list of names) and their modal participation.
 
-    ``symmetry`` has attributes ``axis`` ("x", "y", "z") and ``at`` (the
-    settings' :class:`~cmsoc.config.Symmetry`); the settings were validated
-    when the configuration was read.
+    ``options`` is a :class:`CandidateOptions` or any object with its attributes (the
+    validated :class:`~cmsoc.config.SearchSettings`).
     """
+    sections, max_length, positions = options.sections, options.max_length, options.positions
+    symmetry, merge_equivalent = options.symmetry, options.merge_equivalent
     if not isinstance(spec, str):
         unknown = [n for n in spec if n not in named]
         if unknown:

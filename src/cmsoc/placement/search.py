@@ -150,16 +150,14 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
     cfg = study.search
     if cfg is None:
         raise InputError("search", "the configuration has no [search] section", file=study.name)
-    top = top or cfg.top
-    method = method or cfg.method
+    cfg = dataclasses.replace(cfg, top=top or cfg.top, method=method or cfg.method)
     n_max = max(cfg.modes)
     cap = study.model.max_modes
     if cap is not None and n_max > cap:
         raise InputError("search.modes", f"{n_max} modes requested, the model has {cap}", file=study.name)
     modes = study.modes_upto(n_max)
     try:
-        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg.sections,
-                                     cfg.max_length, cfg.positions, cfg.symmetry, cfg.merge_equivalent)
+        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg)
                  for n in cfg.modes}
     except InputError as err:
         raise err.with_file(study.name) from None
@@ -171,14 +169,15 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
             if n_a > len(c) or n_a > n_m:          # λ and κ need n_a ≤ n_m (§3.2)
                 skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
-            groups.append(_group(study, c, n_m, n_a, top, method, cfg, base, progress, with_control))
+            groups.append(_group(study, c, n_a, cfg, base, progress, with_control))
     if not groups:
         raise InputError("search.actuators", "no group can be formed: every n_a exceeds n_m or the number of "
                          "candidates", file=study.path.name)
     return SearchResult(study.title, cfg.candidates_kind, len(next(iter(cands.values()))), tuple(groups), cands, tuple(skipped))
 
 
-def _group(study, c: Candidates, n_m, n_a, top, method, cfg, base, progress, with_control) -> GroupResult:
+def _group(study, c: Candidates, n_a, cfg, base, progress, with_control) -> GroupResult:
+    n_m, top, method = c.participation.shape[1], cfg.top, cfg.method
     scorer = Scorer(c.participation, n_a)
     tally = Tally(top_k=top, seed=cfg.seed)
     n_sets = comb(len(c), n_a)
