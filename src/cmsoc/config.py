@@ -37,7 +37,9 @@ from .tolerances import GEOMETRY_RTOL, TINY
 MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
 MANEUVER_METHODS = ("exact", "collocation", "qp")
 VERIFICATION_METHODS = ("modal", "newmark")
-SEARCH_METHODS = ("auto", "exhaustive", "optimiser")
+SEARCH_METHODS = ("auto", "exhaustive", "branch_and_bound", "local")
+SEARCH_METHOD_ALIASES = {"optimiser": "local"}          # the first wave's spelling
+SEARCH_OBJECTIVES = ("score", "kappa")
 CANDIDATE_KINDS = ("members", "node_pairs", "keypoint_pairs", "positions")
 CONTROL_ROUTES = ("riccati", "operator")
 _MISSING = object()
@@ -241,8 +243,15 @@ class SearchSettings:
     seed: int = 0
     chunk_size: int = 1 << 20
     symmetry: Symmetry | None = None
-    method: str = "auto"              # auto | exhaustive | optimiser
+    method: str = "auto"              # auto | exhaustive | branch_and_bound | local
     merge_equivalent: bool = False
+    objective: str = "score"          # score = |ln λ| + ln κ | kappa
+    time_limit: float | None = None   # [s] per group (branch and bound)
+    exclude: tuple[str, ...] = ()     # candidate names never used
+    require: tuple[str, ...] = ()     # candidates every set contains
+    force_limit: float | None = None  # [N] per actuator, on the control stage's peak forces
+    scheduler: str | None = None      # Dask scheduler address for the exhaustive route
+    workers: int = 1                  # local Dask worker processes (1: in-process)
 
     @property
     def candidates_kind(self) -> str:
@@ -760,7 +769,7 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
         raise InputError(t.field("candidates"), f"unknown candidates {cand!r} (members, node_pairs, keypoint_pairs, "
                                                 "positions, or a list of actuator names)")
     kind = cand if isinstance(cand, str) else "list"
-    for key, kinds in (("max_length", ("node_pairs", "keypoint_pairs")), ("sections", ("members",)),
+    for key, kinds in (("max_length", ("members", "node_pairs", "keypoint_pairs")), ("sections", ("members",)),
                        ("positions", ("positions",))):
         if t.has(key) and kind not in kinds:
             raise InputError(t.field(key), f"applies to candidates = {' or '.join(kinds)}, not {kind!r}")
@@ -782,14 +791,35 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
     merge = t.get("merge_equivalent", "any", False)
     if not isinstance(merge, bool):
         raise InputError(t.field("merge_equivalent"), "must be true or false")
+    method = t.get("method", "str", "auto")
+    method = SEARCH_METHOD_ALIASES.get(method, method)
+    if method not in SEARCH_METHODS:
+        raise InputError(t.field("method"), f"must be one of {', '.join(SEARCH_METHODS)}, got {method!r}")
+    exclude = tuple(t.get("exclude", "strings", []))
+    require = tuple(t.get("require", "strings", []))
+    for key, names in (("exclude", exclude), ("require", require)):
+        if len(set(names)) != len(names):
+            raise InputError(t.field(key), "a candidate is listed twice")
+    both = sorted(set(exclude) & set(require))
+    if both:
+        raise InputError(t.field("require"), f"{both[0]!r} is both required and excluded")
+    n_a_values = _int_list(t, "actuators", 1)
+    if require and len(require) > min(n_a_values):
+        raise InputError(t.field("require"), f"{len(require)} required candidates, but a group has only "
+                                             f"n_a = {min(n_a_values)} actuators")
+    scheduler = t.get("scheduler", "str", None)
+    if scheduler is not None and "://" not in scheduler:
+        raise InputError(t.field("scheduler"), f"must be an address like tcp://host:8786, got {scheduler!r}")
     out = SearchSettings(
-        modes=_int_list(t, "modes", 3), actuators=_int_list(t, "actuators", 1), candidates=cand,
+        modes=_int_list(t, "modes", 3), actuators=n_a_values, candidates=cand,
         max_length=t.get("max_length", "positive", None),
         sections=tuple(sections) if sections is not None else None,
         positions=t.get("positions", "posint", 99), top=t.get("top", "posint", 10), case=_case_ref(t, cases),
         exhaustive_limit=t.get("exhaustive_limit", "posint", 5_000_000), seed=t.get("seed", "int", 0),
-        chunk_size=t.get("chunk_size", "posint", 1 << 20), symmetry=symmetry,
-        method=_choice(t, "method", SEARCH_METHODS, "auto"), merge_equivalent=merge)
+        chunk_size=t.get("chunk_size", "posint", 1 << 20), symmetry=symmetry, method=method, merge_equivalent=merge,
+        objective=_choice(t, "objective", SEARCH_OBJECTIVES, "score"), time_limit=t.get("time_limit", "positive", None),
+        exclude=exclude, require=require, force_limit=t.get("force_limit", "positive", None), scheduler=scheduler,
+        workers=t.get("workers", "posint", 1))
     t.finish()
     return out
 
