@@ -11,7 +11,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from .scoring import Scorer, Scores
+from .scoring import Scorer, Scores, rounding_bound
 
 
 def combination_chunks(n: int, k: int, chunk: int = 1 << 20) -> Iterator[np.ndarray]:
@@ -84,15 +84,25 @@ def summarise(s: Scores, top_k: int, sample: int, seed: int) -> ChunkSummary:
     x, y = np.where(deg, np.inf, x), np.where(deg, np.inf, y)
     cand = np.flatnonzero(_front_prefilter(x, y))
     front = _take(s, cand[pareto_mask(x[cand], y[cand])])
-    kk = min(top_k, len(score))
-    idx = np.argpartition(score, kk - 1)[:kk] if kk < len(score) else np.arange(len(score))
-    idx = idx[np.isfinite(score[idx])]
+    idx = _top_candidates(score, top_k)
     kap = np.where(np.isfinite(s.kappa) & ~deg, s.kappa, np.inf)       # best κ among usable sets
     j = int(np.argmin(kap)) if len(kap) else -1
     best = _take(s, np.array([j])) if j >= 0 and np.isfinite(kap[j]) else None
     ok = np.flatnonzero(~deg)
     pick = ok[np.random.default_rng(seed).integers(0, len(ok), size=min(sample, len(ok)))] if len(ok) else ok
     return ChunkSummary(len(deg), int(deg.sum()), s.sets[deg][:20], front, _take(s, idx), best, _take(s, pick))
+
+
+def _top_candidates(score: np.ndarray, top_k: int) -> np.ndarray:
+    """Indices of the finite scores ≤ the top_k-th smallest, ties at the boundary included
+    (argpartition alone would pick an arbitrary subset of them, and the merge's
+    lexicographic tie-break would then depend on the chunking)."""
+    if len(score) > top_k:
+        kth = np.partition(score, top_k - 1)[top_k - 1]
+        idx = np.flatnonzero(score <= kth)
+    else:
+        idx = np.arange(len(score))
+    return idx[np.isfinite(score[idx])]
 
 
 def _front_prefilter(x: np.ndarray, y: np.ndarray, bins: int = 2048) -> np.ndarray:
@@ -126,6 +136,7 @@ class Tally:
     top: Scores | None = None
     sample: Scores | None = None
     best_kappa: Scores | None = None
+    sample_keys: np.ndarray | None = field(default=None, repr=False)    # prefix enumeration's sample keys
 
     def add(self, s: Scores) -> None:
         self.merge(summarise(s, self.top_k, self.sample_size, self.seed + self.n_evaluated))
@@ -180,14 +191,31 @@ def _cat(a: Scores | None, b: Scores) -> Scores:
 
 def exhaustive(scorer: Scorer, tally: Tally, chunk: int = 1 << 20,
                progress: Callable[[int, int], None] | None = None, mirror: np.ndarray | None = None,
-               workers: int | None = None) -> Tally:
+               workers: int | None = None, method: str = "prefix", fraction: float | None = None) -> Tally:
     """Score every n_a-subset (mirror images of a smaller set skipped when ``mirror`` is given).
 
-    Chunks are scored and summarised on ``workers`` threads (numpy releases the
-    GIL in the heavy loops), at most two chunks ahead, so memory stays bounded
-    by a few chunks; the summaries are merged in order, so the result does not
-    depend on the number of threads.
+    ``method="prefix"`` (default): blocks of (n_a−1)-prefixes × all later candidates,
+    scored by prefix cofactors and filtered against the running tally (see
+    :func:`_score_block`); ``method="sets"``: the reference path — chunks of explicit
+    sets scored by :meth:`Scorer.__call__` and summarised whole.  Both give the same
+    counts, front, top-K and best κ (ties broken lexicographically); the plot sample
+    is a seeded uniform sample of the usable sets in both, drawn differently.
+
+    Blocks/chunks are scored on ``workers`` threads (numpy releases the GIL in the
+    heavy loops), at most ``workers`` ahead, so memory stays bounded by a few
+    blocks; they are merged in order, so the result does not depend on the number
+    of threads.  ``fraction`` (prefix method, for benchmarks) scores only the first
+    ⌈fraction · C(j, n_a−2)⌉ prefixes ending in each j: a slice of the enumeration
+    with the same shape.
     """
+    if method == "sets":
+        return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
+    if method != "prefix":
+        raise ValueError(f"method must be 'prefix' or 'sets', got {method!r}")
+    return _exhaustive_prefix(scorer, tally, chunk, progress, mirror, workers, fraction)
+
+
+def _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers) -> Tally:
     from concurrent.futures import ThreadPoolExecutor
 
     from .candidates import canonical
@@ -221,3 +249,288 @@ def _collect(future, tally: Tally, progress, total: int) -> None:
     tally.merge(summary)
     if progress:
         progress(tally.n_evaluated + tally.n_mirrored, total)
+
+
+# -- prefix-cofactor enumeration ----------------------------------------------------------
+BLOCK = 1 << 16              # sets per block (≈ 0.5 MiB per float array: cache-sized)
+_SHIFT = 49                  # float64 bits >> 49: 8 buckets per octave of |m_0|
+_NKEY = 1 << (63 - _SHIFT)
+
+
+def _colex(ranks: np.ndarray, t: int, n: int) -> np.ndarray:
+    """The t-subsets of range(n) of the given colexicographic ranks (combinatorial number system);
+    in colex order the subsets of range(j) come first, so a j-group's prefixes are ranks 0..C(j,t)−1."""
+    out = np.empty((len(ranks), t), np.int64)
+    r = np.asarray(ranks, np.int64).copy()
+    for i in range(t - 1, -1, -1):
+        table = np.array([comb(c, i + 1) for c in range(n)], np.int64)
+        c = np.searchsorted(table, r, side="right") - 1
+        out[:, i] = c
+        r -= table[c]
+    return out
+
+
+def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
+    """Blocks (prefix rows (R, k−1), first column, masked) covering every k-subset once: for k ≥ 3
+    all prefixes in a block end at the same j and take every l > j (no mask); for k ≤ 2 the rows
+    are single candidates i (or the empty prefix) and l > i is masked."""
+    if k == 1:
+        yield np.zeros((1, 0), np.int64), 0, False
+        return
+    if k == 2:
+        step = max(1, target // max(n, 1))
+        for r0 in range(0, n - 1, step):
+            yield np.arange(r0, min(r0 + step, n - 1))[:, None], r0 + 1, True
+        return
+    for j in range(k - 2, n - 1):
+        n_q, L = comb(j, k - 2), n - j - 1
+        if fraction is not None:
+            n_q = min(n_q, max(1, int(np.ceil(fraction * n_q))))
+        step = max(1, target // L)
+        for r0 in range(0, n_q, step):
+            q = _colex(np.arange(r0, min(r0 + step, n_q)), k - 2, n)
+            yield np.hstack([q, np.full((len(q), 1), j, np.int64)]), j + 1, False
+
+
+def _block_sets(P: np.ndarray, start: int, L: int, flat: np.ndarray | None = None) -> np.ndarray:
+    """Sets of a block (all, or at row-major positions ``flat``) as (n, n_a) index rows."""
+    if flat is None:
+        flat = np.arange(len(P) * L)
+    r, l = np.divmod(flat, L)
+    return np.hstack([P[r], (l + start)[:, None]])
+
+
+def _lex(sets: np.ndarray) -> np.ndarray:
+    return np.lexsort(sets.T[::-1]) if len(sets) and sets.shape[1] else np.arange(len(sets))
+
+
+@dataclass(frozen=True, eq=False)
+class _Filter:
+    """What a block needs of the running tally: bucket bounds on |m_K| given |m_0| (stage 1), the
+    front staircase and the top-K threshold (stage 2), with margins covering the rounding of the
+    fast minors.  ``None`` tables: nothing known yet, rescore the block exactly."""
+
+    lo: np.ndarray | None
+    hi: np.ndarray | None
+    log_tau: float                  # K-th best score (inf while the top is not full)
+    front_y: np.ndarray             # front ln κ ascending
+    front_x: np.ndarray             # running min of |ln λ| along front_y
+
+
+def _build_filter(tally: Tally, delta: float) -> _Filter:
+    tau = np.inf
+    if tally.top is not None and len(tally.top.sets) >= tally.top_k:
+        tau = float(tally.top.score[tally.top_k - 1])
+    if tally.front is None or not len(tally.front.sets):
+        return _Filter(None, None, tau, np.empty(0), np.empty(0))
+    x, y = _axes(tally.front)
+    o = np.argsort(y, kind="stable")
+    fy, fx = y[o], np.minimum.accumulate(x[o])
+    if not np.isfinite(tau) or not np.isfinite(delta):
+        return _Filter(None, None, tau, fy, fx)
+    keys = np.arange(_NKEY + 1, dtype=np.int64)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        edges = np.where(keys < _NKEY, (np.minimum(keys, _NKEY - 1) << _SHIFT), 0).view(np.float64).copy()
+        edges[-1] = np.inf
+        edges[~np.isfinite(edges)] = np.inf
+        a_lo, a_hi = edges[:-1], edges[1:]
+        # front: sets in the bucket are dominated by every front point with ln κ_i ≤ −ln a_hi − δ, so
+        # they survive only if |ln λ| < X* + δ, X* = the least |ln λ| among those points
+        cnt = np.searchsorted(fy, -np.log(a_hi) - delta, side="right")
+        xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + delta
+        lo = np.where(np.isfinite(xs), a_lo * np.exp(-xs), 0.0)
+        hi = np.where(np.isfinite(xs), a_hi * np.exp(xs), np.inf)
+        # top-K: score = ln max(1/|m_K|, |m_K|/|m_0|²) ≤ τ + δ  ⇔  e^{−τ−δ} ≤ |m_K| ≤ e^{τ+δ} |m_0|²
+        t_lo, t_hi = np.exp(-(tau + delta)), np.exp(tau + delta) * a_hi * a_hi
+        some = t_lo <= t_hi
+        lo = np.where(some, np.minimum(lo, t_lo), lo)
+        hi = np.where(some, np.maximum(hi, t_hi), hi)
+        bad = ~np.isfinite(a_lo) | np.isnan(lo) | np.isnan(hi)     # inf/nan |m_0|: let through
+        lo[bad], hi[bad] = 0.0, np.inf
+    return _Filter(lo, hi, tau, fy, fx)
+
+
+@dataclass(frozen=True, eq=False)
+class _BlockSummary:
+    n: int
+    n_mirrored: int
+    n_degenerate: int
+    degenerate_examples: np.ndarray      # ≤ 20 lexicographically smallest degenerate sets
+    front: Scores
+    top: Scores
+    best_kappa: Scores | None
+    sample: Scores
+    sample_keys: np.ndarray
+
+
+def _reduce(s: Scores, top_k: int):
+    """Exact front (lexicographic first of tied points), top-K (ties included) and best κ of
+    rescored sets (degenerate ones dropped)."""
+    s = _take(s, ~s.degenerate)
+    s = _take(s, _lex(s.sets))
+    front = _take(s, pareto_mask(*_axes(s))) if len(s.sets) else s
+    top = _take(s, _top_candidates(s.score, top_k))
+    best = None
+    if len(s.sets):
+        kap = np.where(np.isfinite(s.kappa), s.kappa, np.inf)
+        j = int(np.argmin(kap))                   # first minimum: lexicographically smallest set
+        best = _take(s, np.array([j])) if np.isfinite(kap[j]) else None
+    return front, top, best
+
+
+def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, tau0, seed, margin):
+    from .candidates import canonical
+
+    band, delta = margin
+    n_a = scorer.n_a
+    L = scorer.n_cand - start
+    R = len(P)
+    M = scorer.prefix_minors(P, start)                       # (W, R, L)
+    np.abs(M, out=M)
+    a, c = M[0], M[-1]
+    mn = M.min(axis=0) if len(M) > 1 else a
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        inv = np.where(scorer.idle | (scorer.norm <= 0), 0.0, 1.0 / scorer.norm)
+        rinv = np.prod(inv[P], axis=1) if n_a > 1 else np.ones(1)
+        rel = mn * rinv[:, None]
+        rel *= inv[start:][None, :]
+    ok = rel > scorer.rtol + band                            # surely non-degenerate (nan: not)
+    valid = None
+    if masked:
+        valid = np.arange(start, scorer.n_cand)[None, :] > P[:, -1][:, None]
+    n_mirrored = 0
+    if mirror is not None:
+        canon = canonical(_block_sets(P, start, L), mirror).reshape(R, L)
+        if valid is not None:
+            n_mirrored = int(np.count_nonzero(valid & ~canon))
+            valid &= canon
+        else:
+            n_mirrored = int(R * L - np.count_nonzero(canon))
+            valid = canon
+    if valid is not None:
+        ok &= valid
+    n_eval = int(np.count_nonzero(valid)) if valid is not None else R * L
+    n_ok = int(np.count_nonzero(ok))
+    deg_examples = np.empty((0, n_a), np.int64)
+    if n_ok < n_eval:                                        # degenerate, or too close to rtol to tell
+        with np.errstate(invalid="ignore"):
+            amb = ~ok & ~(rel <= scorer.rtol - band)
+        if valid is not None:
+            amb &= valid
+        ai = np.flatnonzero(amb)
+        if len(ai):
+            ex = scorer(_block_sets(P, start, L, ai))
+            ok.ravel()[ai[~ex.degenerate]] = True
+            n_ok = int(np.count_nonzero(ok))
+        if n_ok < n_eval:
+            deg = ~ok if valid is None else valid & ~ok
+            rows = np.flatnonzero(deg.any(axis=1))
+            rows = rows[_lex(P[rows])[:20]]
+            r, l = np.nonzero(deg[rows])
+            ds = np.hstack([P[rows][r], (l + start)[:, None]])
+            deg_examples = ds[_lex(ds)[:20]]
+
+    # the sets that may enter the front, the top-K or best κ
+    if flt.lo is None:
+        idx = np.flatnonzero(ok)
+    else:
+        key = a.view(np.int64) >> _SHIFT
+        cand = ok & (c >= flt.lo[key]) & (c <= flt.hi[key])
+        idx = np.flatnonzero(cand)
+        if len(idx):                                         # stage 2: fast values, per-set margins
+            av, cv = a.ravel()[idx], c.ravel()[idx]
+            d = np.minimum(delta, 6.0 * rounding_bound(n_a) / rel.ravel()[idx])
+            la, lc = np.log(av), np.log(cv)
+            keep = np.maximum(-lc, lc - 2 * la) <= flt.log_tau + d
+            x, y = np.abs(la - lc), -la
+            cnt = np.searchsorted(flt.front_y, y - d, side="right")
+            dominated = (cnt > 0) & (flt.front_x[np.maximum(cnt - 1, 0)] <= x - d)
+            idx = idx[keep | ~dominated]
+    s = scorer(_block_sets(P, start, L, idx))
+    front, top, best = _reduce(s, top_k)
+
+    # plot sample: each usable set independently with probability tau0, with a uniform key below tau0
+    rng = np.random.default_rng(seed)
+    k = int(rng.binomial(n_ok, tau0)) if n_ok else 0
+    pick = np.sort(rng.choice(n_ok, size=k, replace=False)) if k else np.empty(0, np.int64)
+    if k and n_ok < R * L:
+        pick = np.flatnonzero(ok)[pick]
+    sample = scorer(_block_sets(P, start, L, pick))
+    keys = rng.random(k) * tau0
+    return _BlockSummary(n_eval, n_mirrored, n_eval - n_ok, deg_examples, front, top, best, sample, keys)
+
+
+def _merge_block(tally: Tally, c: _BlockSummary) -> None:
+    """Merge a block (blocks are not in lexicographic order: ties go to the smaller set)."""
+    tally.n_evaluated += c.n
+    tally.n_mirrored += c.n_mirrored
+    tally.n_degenerate += c.n_degenerate
+    if len(c.degenerate_examples):
+        ex = np.array(tally.degenerate_examples + [tuple(int(v) for v in r) for r in c.degenerate_examples])
+        ex = ex[_lex(ex)]
+        tally.degenerate_examples = [tuple(int(v) for v in r) for r in ex[:20]]
+    if len(c.front.sets):
+        merged = _unique(_cat(tally.front, c.front))
+        merged = _take(merged, _lex(merged.sets))
+        tally.front = _front(merged)
+    if len(c.top.sets):
+        merged = _unique(_cat(tally.top, c.top))
+        order = np.lexsort(tuple(merged.sets[:, ::-1].T) + (merged.score,))
+        tally.top = _take(merged, order[: tally.top_k])
+    if c.best_kappa is not None:
+        b = tally.best_kappa
+        if b is None or c.best_kappa.kappa[0] < b.kappa[0] or (
+                c.best_kappa.kappa[0] == b.kappa[0] and tuple(c.best_kappa.sets[0]) < tuple(b.sets[0])):
+            tally.best_kappa = c.best_kappa
+    if len(c.sample.sets):
+        have = 0 if tally.sample is None else len(tally.sample.sets)
+        if tally.sample_keys is None or len(tally.sample_keys) != have:
+            tally.sample_keys = np.zeros(have)            # a sample merged by Tally.merge: kept first
+        keys = np.concatenate([tally.sample_keys, c.sample_keys])
+        smp = _cat(tally.sample, c.sample)
+        if len(keys) > tally.sample_size:
+            keep = np.argpartition(keys, tally.sample_size - 1)[: tally.sample_size]
+            keep = keep[np.argsort(keys[keep], kind="stable")]
+            smp, keys = _take(smp, keep), keys[keep]
+        tally.sample, tally.sample_keys = smp, keys
+
+
+def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
+    from concurrent.futures import ThreadPoolExecutor
+
+    n, n_a = scorer.n_cand, scorer.n_a
+    total = comb(n, n_a)
+    if n_a < 1 or n_a > n:
+        return tally
+    if scorer.n_c < 0:                                      # n_a > n_m: every set is degenerate
+        return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
+    workers = workers or min(2, os.cpu_count() or 1)
+    target = max(1, min(chunk, BLOCK))
+    rb = rounding_bound(n_a)
+    band = 2.0 * rb
+    slack = scorer.rtol - band
+    delta = 6.0 * rb / slack if slack > 0 else np.inf
+    if not delta < 0.5:
+        delta = np.inf
+    margin = (band, delta)
+    sure = total if fraction is None else max(1, int(total * fraction))
+    tau0 = min(1.0, 3.0 * tally.sample_size / sure)
+    flt = _build_filter(tally, delta)
+
+    def work(i, P, start, masked, f):
+        return _score_block(scorer, P, start, masked, f, mirror, tally.top_k, tau0, (tally.seed, i), margin)
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        pending = []
+        for i, (P, start, masked) in enumerate(_prefix_blocks(n, n_a, target, fraction)):
+            pending.append(pool.submit(work, i, P, start, masked, flt))
+            if len(pending) > workers:
+                _merge_block(tally, pending.pop(0).result())
+                flt = _build_filter(tally, delta)
+                if progress:
+                    progress(tally.n_evaluated + tally.n_mirrored, total)
+        for f in pending:
+            _merge_block(tally, f.result())
+            if progress:
+                progress(tally.n_evaluated + tally.n_mirrored, total)
+    return tally

@@ -17,15 +17,41 @@ Scalar ranking score (documented in docs/search.md): s = |ln λ| + ln κ, small 
 good; λ = 1 and small κ are the ideals of §3.2.2.  A change of force units adds
 the same constant to every ln κ, so the order does not depend on units.
 Fully actuated sets (n_m = n_a, λ undefined) count |ln λ| = 0.
+
+Prefix cofactors (:meth:`Scorer.prefix_minors`, used by the exhaustive
+enumeration).  Expanding m_k along the last column l of the set,
+
+    m_k(p, l) = Σ_r C_k(p)_r · b_l[k + r],
+
+where the cofactors C_k(p)_r = (−1)^{r+n_a−1} det B̂_p[W_k ∖ {k+r}] depend only on
+the (n_a−1)-prefix p.  They are built by the same Laplace recursion column by
+column (minors of the first t prefix columns over the row subsets the windows
+need), so a block of prefixes × all later candidates costs one stacked matrix
+product (prefixes × n_a)·(n_a × candidates) per window.  These minors agree with
+:meth:`Scorer.window_minors` to rounding (|Δm| ≤ :func:`rounding_bound` · Π‖b_c‖),
+not bit for bit: the enumeration uses them only to *filter*, and rescores
+every set that it reports, or whose classification is within the rounding bound
+of a threshold, with :meth:`Scorer.__call__`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from functools import cached_property
+from math import factorial
+
 import numpy as np
 
 from ..structural import RTOL
+
+
+def rounding_bound(n_a: int) -> float:
+    """Generous bound on |m_fast − m_exact| / Π‖b_c‖ between two ways of computing an
+    n_a × n_a window minor (Laplace cofactors vs LU/closed forms): 8 n_a (√n_a! + n_a²) eps.
+    (The Laplace recursion's error is ≲ n_a √n_a! eps Π‖b_c‖ by Hadamard's inequality at
+    every level, LU's ≲ n_a³ eps; measured differences are 1–2 eps Π‖b_c‖.)"""
+    return 8.0 * n_a * (np.sqrt(factorial(n_a)) + n_a ** 2) * np.finfo(float).eps
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,6 +88,48 @@ class Scorer:
             # P[k][x, y] = 2×2 minor of candidates x, y over modes k+1, k+2
             self.pairs = [np.outer(self.b[:, k + 1], self.b[:, k + 2]) - np.outer(self.b[:, k + 2], self.b[:, k + 1])
                           for k in range(self.n_c + 1)]
+
+    @cached_property
+    def _plan(self):
+        """Index plan of the Laplace recursion: per level t = 1..n_a−1 the row subsets it
+        needs and, for each, (child subset index, removed row, sign) per position; and the
+        cofactor indices/signs of every window."""
+        n_a, n_c = self.n_a, self.n_c
+        windows = [tuple(range(k, k + n_a)) for k in range(n_c + 1)]
+        need = {n_a - 1: sorted({tuple(x for x in w if x != r) for w in windows for r in w})}
+        for t in range(n_a - 1, 0, -1):
+            need[t - 1] = sorted({tuple(x for x in S if x != y) for S in need[t] for y in S})
+        index = {t: {S: i for i, S in enumerate(need[t])} for t in need}
+        levels = []
+        for t in range(1, n_a):
+            S = need[t]
+            child = np.array([[index[t - 1][tuple(x for x in s if x != y)] for y in s] for s in S]).T
+            row = np.array([list(s) for s in S]).T
+            sign = np.array([[(-1.0) ** (pos + t - 1) for pos in range(t)] for _ in S]).T
+            levels.append((child, row, sign))             # each (t, |need_t|)
+        top = index[n_a - 1]
+        cof = np.array([[top[tuple(x for x in w if x != w[r])] for r in range(n_a)] for w in windows])
+        csign = np.array([[(-1.0) ** (r + n_a - 1) for r in range(n_a)] for _ in windows])
+        bt = np.ascontiguousarray(np.stack([self.b[:, k:k + n_a].T for k in range(n_c + 1)]))  # (W, n_a, n_cand)
+        return levels, cof, csign, bt
+
+    def prefix_minors(self, prefix: np.ndarray, start: int = 0) -> np.ndarray:
+        """(n_c + 1, n_rows, n_cand − start): m_k of each (n_a−1)-prefix row completed by each
+        candidate l ≥ start as last column (the caller masks l ≤ prefix[-1]); equal to
+        :meth:`window_minors` up to :func:`rounding_bound`."""
+        levels, cof, csign, bt = self._plan
+        prefix = np.asarray(prefix, dtype=np.int64)
+        if prefix.ndim != 2:
+            prefix = prefix.reshape(-1, self.n_a - 1) if self.n_a > 1 else np.zeros((1, 0), np.int64)
+        D = np.ones((len(prefix), 1))
+        for t, (child, row, sign) in enumerate(levels):
+            bc = self.b[prefix[:, t]]                        # (R, n_m)
+            nxt = sign[0] * D[:, child[0]] * bc[:, row[0]]
+            for pos in range(1, t + 1):
+                nxt += sign[pos] * D[:, child[pos]] * bc[:, row[pos]]
+            D = nxt
+        C = D[:, cof] * csign                                # (R, W, n_a)
+        return np.matmul(np.swapaxes(C, 0, 1), bt[:, :, start:])
 
     def window_minors(self, sets: np.ndarray) -> np.ndarray:
         """(n_sets, n_c + 1): m_k = det B̂_S[k : k+n_a]."""
