@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from functools import lru_cache
 from itertools import combinations
 from math import comb
 from typing import Callable, Iterator
@@ -136,7 +137,8 @@ class Tally:
     top: Scores | None = None
     sample: Scores | None = None
     best_kappa: Scores | None = None
-    sample_keys: np.ndarray | None = field(default=None, repr=False)    # prefix enumeration's sample keys
+    _pending: list = field(default_factory=list, repr=False)      # prefix enumeration's sample draws
+    _n_pending: int = field(default=0, repr=False)
 
     def add(self, s: Scores) -> None:
         self.merge(summarise(s, self.top_k, self.sample_size, self.seed + self.n_evaluated))
@@ -257,13 +259,30 @@ _SHIFT = 49                  # float64 bits >> 49: 8 buckets per octave of |m_0|
 _NKEY = 1 << (63 - _SHIFT)
 
 
+@lru_cache(maxsize=32)
+def _binomials(n: int, t: int) -> np.ndarray:
+    return np.array([comb(c, t) for c in range(n)], np.int64)
+
+
+@lru_cache(maxsize=1)
+def _bucket_edges():
+    """|m_0| range [a_lo, a_hi) of each float64-bits bucket, and −ln a_hi, a_hi²."""
+    keys = np.arange(_NKEY + 1, dtype=np.int64)
+    edges = (np.minimum(keys, _NKEY - 1) << _SHIFT).view(np.float64).copy()
+    edges[-1] = np.inf
+    edges[~np.isfinite(edges)] = np.inf
+    a_lo, a_hi = edges[:-1], edges[1:]
+    with np.errstate(divide="ignore", over="ignore"):
+        return a_lo, a_hi, -np.log(a_hi), a_hi * a_hi, ~np.isfinite(a_lo)
+
+
 def _colex(ranks: np.ndarray, t: int, n: int) -> np.ndarray:
     """The t-subsets of range(n) of the given colexicographic ranks (combinatorial number system);
     in colex order the subsets of range(j) come first, so a j-group's prefixes are ranks 0..C(j,t)−1."""
     out = np.empty((len(ranks), t), np.int64)
     r = np.asarray(ranks, np.int64).copy()
     for i in range(t - 1, -1, -1):
-        table = np.array([comb(c, i + 1) for c in range(n)], np.int64)
+        table = _binomials(n, i + 1)
         c = np.searchsorted(table, r, side="right") - 1
         out[:, i] = c
         r -= table[c]
@@ -282,14 +301,27 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
         for r0 in range(0, n - 1, step):
             yield np.arange(r0, min(r0 + step, n - 1))[:, None], r0 + 1, True
         return
+    group, rows, j0 = [], 0, 0          # small consecutive j-groups share a block (l > j masked)
     for j in range(k - 2, n - 1):
         n_q, L = comb(j, k - 2), n - j - 1
         if fraction is not None:
             n_q = min(n_q, max(1, int(np.ceil(fraction * n_q))))
+        if group and ((rows + n_q) * (n - j0 - 1) > target or j - j0 > max(1, (n - j0 - 1) // 8)):
+            yield np.concatenate(group), j0 + 1, len(group) > 1
+            group, rows = [], 0
+        if n_q * L <= target:
+            if not group:
+                j0 = j
+            q = _colex(np.arange(n_q), k - 2, n)
+            group.append(np.hstack([q, np.full((n_q, 1), j, np.int64)]))
+            rows += n_q
+            continue
         step = max(1, target // L)
         for r0 in range(0, n_q, step):
             q = _colex(np.arange(r0, min(r0 + step, n_q)), k - 2, n)
             yield np.hstack([q, np.full((len(q), 1), j, np.int64)]), j + 1, False
+    if group:
+        yield np.concatenate(group), j0 + 1, len(group) > 1
 
 
 def _block_sets(P: np.ndarray, start: int, L: int, flat: np.ndarray | None = None) -> np.ndarray:
@@ -328,25 +360,22 @@ def _build_filter(tally: Tally, delta: float) -> _Filter:
     fy, fx = y[o], np.minimum.accumulate(x[o])
     if not np.isfinite(tau) or not np.isfinite(delta):
         return _Filter(None, None, tau, fy, fx)
-    keys = np.arange(_NKEY + 1, dtype=np.int64)
+    a_lo, a_hi, nlog_hi, a_hi2, bad = _bucket_edges()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        edges = np.where(keys < _NKEY, (np.minimum(keys, _NKEY - 1) << _SHIFT), 0).view(np.float64).copy()
-        edges[-1] = np.inf
-        edges[~np.isfinite(edges)] = np.inf
-        a_lo, a_hi = edges[:-1], edges[1:]
         # front: sets in the bucket are dominated by every front point with ln κ_i ≤ −ln a_hi − δ, so
         # they survive only if |ln λ| < X* + δ, X* = the least |ln λ| among those points
-        cnt = np.searchsorted(fy, -np.log(a_hi) - delta, side="right")
+        cnt = np.searchsorted(fy, nlog_hi - delta, side="right")
         xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + delta
-        lo = np.where(np.isfinite(xs), a_lo * np.exp(-xs), 0.0)
-        hi = np.where(np.isfinite(xs), a_hi * np.exp(xs), np.inf)
+        fin = np.isfinite(xs)
+        lo = np.where(fin, a_lo * np.exp(-xs), 0.0)
+        hi = np.where(fin, a_hi * np.exp(xs), np.inf)
         # top-K: score = ln max(1/|m_K|, |m_K|/|m_0|²) ≤ τ + δ  ⇔  e^{−τ−δ} ≤ |m_K| ≤ e^{τ+δ} |m_0|²
-        t_lo, t_hi = np.exp(-(tau + delta)), np.exp(tau + delta) * a_hi * a_hi
+        t_lo, t_hi = np.exp(-(tau + delta)), np.exp(tau + delta) * a_hi2
         some = t_lo <= t_hi
         lo = np.where(some, np.minimum(lo, t_lo), lo)
         hi = np.where(some, np.maximum(hi, t_hi), hi)
-        bad = ~np.isfinite(a_lo) | np.isnan(lo) | np.isnan(hi)     # inf/nan |m_0|: let through
-        lo[bad], hi[bad] = 0.0, np.inf
+        out = bad | np.isnan(lo) | np.isnan(hi)                # inf/nan |m_0|: let through
+        lo[out], hi[out] = 0.0, np.inf
     return _Filter(lo, hi, tau, fy, fx)
 
 
@@ -359,7 +388,7 @@ class _BlockSummary:
     front: Scores
     top: Scores
     best_kappa: Scores | None
-    sample: Scores
+    sample: np.ndarray               # sets, with uniform keys: the smallest keys form the plot sample
     sample_keys: np.ndarray
 
 
@@ -446,17 +475,19 @@ def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, 
             cnt = np.searchsorted(flt.front_y, y - d, side="right")
             dominated = (cnt > 0) & (flt.front_x[np.maximum(cnt - 1, 0)] <= x - d)
             idx = idx[keep | ~dominated]
-    s = scorer(_block_sets(P, start, L, idx))
-    front, top, best = _reduce(s, top_k)
-
     # plot sample: each usable set independently with probability tau0, with a uniform key below tau0
     rng = np.random.default_rng(seed)
     k = int(rng.binomial(n_ok, tau0)) if n_ok else 0
     pick = np.sort(rng.choice(n_ok, size=k, replace=False)) if k else np.empty(0, np.int64)
     if k and n_ok < R * L:
         pick = np.flatnonzero(ok)[pick]
-    sample = scorer(_block_sets(P, start, L, pick))
     keys = rng.random(k) * tau0
+    sample = _block_sets(P, start, L, pick)                 # scored once, when the sample is final
+    if len(idx):
+        front, top, best = _reduce(scorer(_block_sets(P, start, L, idx)), top_k)
+    else:
+        front = top = Scores(np.empty((0, n_a), np.int64), np.empty(0), np.empty(0), np.empty(0, bool))
+        best = None
     return _BlockSummary(n_eval, n_mirrored, n_eval - n_ok, deg_examples, front, top, best, sample, keys)
 
 
@@ -472,27 +503,46 @@ def _merge_block(tally: Tally, c: _BlockSummary) -> None:
     if len(c.front.sets):
         merged = _unique(_cat(tally.front, c.front))
         merged = _take(merged, _lex(merged.sets))
-        tally.front = _front(merged)
+        front = _front(merged)
+        if tally.front is None or not np.array_equal(front.sets, tally.front.sets):
+            tally.front = front                          # (unchanged: same object, the filter stays)
     if len(c.top.sets):
         merged = _unique(_cat(tally.top, c.top))
         order = np.lexsort(tuple(merged.sets[:, ::-1].T) + (merged.score,))
-        tally.top = _take(merged, order[: tally.top_k])
+        top = _take(merged, order[: tally.top_k])
+        if tally.top is None or not np.array_equal(top.sets, tally.top.sets):
+            tally.top = top
     if c.best_kappa is not None:
         b = tally.best_kappa
         if b is None or c.best_kappa.kappa[0] < b.kappa[0] or (
                 c.best_kappa.kappa[0] == b.kappa[0] and tuple(c.best_kappa.sets[0]) < tuple(b.sets[0])):
             tally.best_kappa = c.best_kappa
-    if len(c.sample.sets):
-        have = 0 if tally.sample is None else len(tally.sample.sets)
-        if tally.sample_keys is None or len(tally.sample_keys) != have:
-            tally.sample_keys = np.zeros(have)            # a sample merged by Tally.merge: kept first
-        keys = np.concatenate([tally.sample_keys, c.sample_keys])
-        smp = _cat(tally.sample, c.sample)
+    if len(c.sample):
+        tally._pending.append((c.sample, c.sample_keys))
+        tally._n_pending += len(c.sample)
+        if tally._n_pending > 4 * tally.sample_size:
+            _flush_sample(tally)
+
+
+def _flush_sample(tally: Tally, scorer: Scorer | None = None) -> None:
+    """Keep the sample_size smallest keys of the blocks' pending samples; with ``scorer``,
+    score them and merge them with tally.sample (whose sets are kept first)."""
+    if tally._pending:
+        sets = np.concatenate([s for s, _ in tally._pending])
+        keys = np.concatenate([k for _, k in tally._pending])
         if len(keys) > tally.sample_size:
             keep = np.argpartition(keys, tally.sample_size - 1)[: tally.sample_size]
-            keep = keep[np.argsort(keys[keep], kind="stable")]
-            smp, keys = _take(smp, keep), keys[keep]
-        tally.sample, tally.sample_keys = smp, keys
+            sets, keys = sets[keep], keys[keep]
+        tally._pending, tally._n_pending = [(sets, keys)], len(keys)
+    if scorer is None or not tally._pending:
+        return
+    sets, keys = tally._pending[0]
+    tally._pending, tally._n_pending = [], 0
+    order = np.argsort(keys, kind="stable")
+    have = 0 if tally.sample is None else len(tally.sample.sets)
+    take = order[: max(tally.sample_size - have, 0)]
+    if len(take):
+        tally.sample = _cat(tally.sample, scorer(sets[np.sort(take)]))
 
 
 def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
@@ -515,7 +565,7 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
     margin = (band, delta)
     sure = total if fraction is None else max(1, int(total * fraction))
     tau0 = min(1.0, 3.0 * tally.sample_size / sure)
-    flt = _build_filter(tally, delta)
+    flt, seen = _build_filter(tally, delta), (id(tally.front), id(tally.top))
 
     def work(i, P, start, masked, f):
         return _score_block(scorer, P, start, masked, f, mirror, tally.top_k, tau0, (tally.seed, i), margin)
@@ -526,11 +576,14 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
             pending.append(pool.submit(work, i, P, start, masked, flt))
             if len(pending) > workers:
                 _merge_block(tally, pending.pop(0).result())
-                flt = _build_filter(tally, delta)
+                state = (id(tally.front), id(tally.top))
+                if state != seen:
+                    flt, seen = _build_filter(tally, delta), state
                 if progress:
                     progress(tally.n_evaluated + tally.n_mirrored, total)
         for f in pending:
             _merge_block(tally, f.result())
             if progress:
                 progress(tally.n_evaluated + tally.n_mirrored, total)
+    _flush_sample(tally, scorer)
     return tally
