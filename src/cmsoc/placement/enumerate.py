@@ -349,7 +349,8 @@ class _Filter:
     front_x: np.ndarray             # running min of |ln λ| along front_y
 
 
-def _build_filter(tally: Tally, delta: float) -> _Filter:
+def _build_filter(tally: Tally, delta: float, exact_x: bool = False) -> _Filter:
+    """``exact_x``: n_m = n_a, λ ≡ 1 exactly, so |ln λ| = 0 needs no margin."""
     tau = np.inf
     if tally.top is not None and len(tally.top.sets) >= tally.top_k:
         tau = float(tally.top.score[tally.top_k - 1])
@@ -365,10 +366,12 @@ def _build_filter(tally: Tally, delta: float) -> _Filter:
         # front: sets in the bucket are dominated by every front point with ln κ_i ≤ −ln a_hi − δ, so
         # they survive only if |ln λ| < X* + δ, X* = the least |ln λ| among those points
         cnt = np.searchsorted(fy, nlog_hi - delta, side="right")
-        xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + delta
+        xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + (0.0 if exact_x else delta)
         fin = np.isfinite(xs)
         lo = np.where(fin, a_lo * np.exp(-xs), 0.0)
         hi = np.where(fin, a_hi * np.exp(xs), np.inf)
+        if exact_x:                                          # |ln λ| = 0 ≥ X* = 0: dominated
+            lo[fin], hi[fin] = np.inf, -np.inf
         # top-K: score = ln max(1/|m_K|, |m_K|/|m_0|²) ≤ τ + δ  ⇔  e^{−τ−δ} ≤ |m_K| ≤ e^{τ+δ} |m_0|²
         t_lo, t_hi = np.exp(-(tau + delta)), np.exp(tau + delta) * a_hi2
         some = t_lo <= t_hi
@@ -473,7 +476,8 @@ def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, 
             keep = np.maximum(-lc, lc - 2 * la) <= flt.log_tau + d
             x, y = np.abs(la - lc), -la
             cnt = np.searchsorted(flt.front_y, y - d, side="right")
-            dominated = (cnt > 0) & (flt.front_x[np.maximum(cnt - 1, 0)] <= x - d)
+            xd = x if scorer.n_c == 0 else x - d                # n_c = 0: λ ≡ 1, |ln λ| = 0 exactly
+            dominated = (cnt > 0) & (flt.front_x[np.maximum(cnt - 1, 0)] <= xd)
             idx = idx[keep | ~dominated]
     # plot sample: each usable set independently with probability tau0, with a uniform key below tau0
     rng = np.random.default_rng(seed)
@@ -565,7 +569,7 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
     margin = (band, delta)
     sure = total if fraction is None else max(1, int(total * fraction))
     tau0 = min(1.0, 3.0 * tally.sample_size / sure)
-    flt, seen = _build_filter(tally, delta), (id(tally.front), id(tally.top))
+    flt, seen = _build_filter(tally, delta, scorer.n_c == 0), (id(tally.front), id(tally.top))
 
     def work(i, P, start, masked, f):
         return _score_block(scorer, P, start, masked, f, mirror, tally.top_k, tau0, (tally.seed, i), margin)
@@ -578,7 +582,7 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
                 _merge_block(tally, pending.pop(0).result())
                 state = (id(tally.front), id(tally.top))
                 if state != seen:
-                    flt, seen = _build_filter(tally, delta), state
+                    flt, seen = _build_filter(tally, delta, scorer.n_c == 0), state
                 if progress:
                     progress(tally.n_evaluated + tally.n_mirrored, total)
         for f in pending:
