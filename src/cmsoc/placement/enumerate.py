@@ -291,35 +291,49 @@ def _colex(ranks: np.ndarray, t: int, n: int) -> np.ndarray:
 
 def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
     """Blocks (prefix rows (R, k−1), first column, masked) covering every k-subset once: for k ≥ 3
-    all prefixes in a block end at the same j and take every l > j (no mask); for k ≤ 2 the rows
-    are single candidates i (or the empty prefix) and l > i is masked."""
+    all prefixes of a j-group end at the same j and take every l > j, small consecutive j-groups
+    share a block (l > j masked); for k ≤ 2 the rows are single candidates i (or the empty prefix)
+    and l > i is masked.  Block sizes ramp up from 1024 sets to ``target``, so that the tally has a
+    front and a top-K to filter with after the first few (small) blocks."""
+    cap = [min(target, 1024)]
+
+    def size():
+        c = cap[0]
+        cap[0] = min(target, 2 * c)
+        return c
+
     if k == 1:
         yield np.zeros((1, 0), np.int64), 0, False
         return
     if k == 2:
-        step = max(1, target // max(n, 1))
-        for r0 in range(0, n - 1, step):
-            yield np.arange(r0, min(r0 + step, n - 1))[:, None], r0 + 1, True
+        r0 = 0
+        while r0 < n - 1:
+            r1 = min(r0 + max(1, size() // max(n - r0 - 1, 1)), n - 1)
+            yield np.arange(r0, r1)[:, None], r0 + 1, True
+            r0 = r1
         return
-    group, rows, j0 = [], 0, 0          # small consecutive j-groups share a block (l > j masked)
+    group, rows, j0 = [], 0, 0
+    limit = size()
     for j in range(k - 2, n - 1):
         n_q, L = comb(j, k - 2), n - j - 1
         if fraction is not None:
             n_q = min(n_q, max(1, int(np.ceil(fraction * n_q))))
-        if group and ((rows + n_q) * (n - j0 - 1) > target or j - j0 > max(1, (n - j0 - 1) // 8)):
+        if group and ((rows + n_q) * (n - j0 - 1) > limit or j - j0 > max(1, (n - j0 - 1) // 8)):
             yield np.concatenate(group), j0 + 1, len(group) > 1
-            group, rows = [], 0
-        if n_q * L <= target:
+            group, rows, limit = [], 0, size()
+        if n_q * L <= limit:
             if not group:
                 j0 = j
             q = _colex(np.arange(n_q), k - 2, n)
             group.append(np.hstack([q, np.full((n_q, 1), j, np.int64)]))
             rows += n_q
             continue
-        step = max(1, target // L)
-        for r0 in range(0, n_q, step):
-            q = _colex(np.arange(r0, min(r0 + step, n_q)), k - 2, n)
+        r0 = 0
+        while r0 < n_q:
+            r1 = min(r0 + max(1, limit // L), n_q)
+            q = _colex(np.arange(r0, r1), k - 2, n)
             yield np.hstack([q, np.full((len(q), 1), j, np.int64)]), j + 1, False
+            r0, limit = r1, size()
     if group:
         yield np.concatenate(group), j0 + 1, len(group) > 1
 
