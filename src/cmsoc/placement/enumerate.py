@@ -574,6 +574,7 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
         return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
     workers = workers or min(2, os.cpu_count() or 1)
     target = max(1, min(chunk, BLOCK))
+    scorer._plan                                            # build the cofactor plan once, before the threads
     rb = rounding_bound(n_a)
     band = 2.0 * rb
     slack = scorer.rtol - band
