@@ -141,7 +141,7 @@ def memory(n, n_a, n_m):
         peaks.append(tracemalloc.get_traced_memory()[1] / 2**20)
         tracemalloc.stop()
     print(f"peak traced memory, exhaustive C({n}, {n_a}), n_m = {n_m}, 2 workers: old {peaks[0]:.0f} MiB "
-          f"(chunks of 2^20 sets), new {peaks[1]:.0f} MiB (blocks of ≤ 2^16 sets)")
+          f"(chunks of 2^20 sets), new {peaks[1]:.0f} MiB (blocks of ≤ 2^18 sets)")
 
 
 def main() -> None:

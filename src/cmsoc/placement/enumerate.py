@@ -254,7 +254,7 @@ def _collect(future, tally: Tally, progress, total: int) -> None:
 
 
 # -- prefix-cofactor enumeration ----------------------------------------------------------
-BLOCK = 1 << 16              # sets per block (≈ 0.5 MiB per float array: cache-sized)
+BLOCK = 1 << 18              # sets per block: 2 MiB per float array, ~40 MiB peak with 2 threads (2^16–2^19 measured)
 _SHIFT = 49                  # float64 bits >> 49: 8 buckets per octave of |m_0|
 _NKEY = 1 << (63 - _SHIFT)
 
