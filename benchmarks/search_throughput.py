@@ -19,6 +19,11 @@ enumeration, new on ``fraction=`` — the first ⌈f·C(j, n_a−2)⌉ prefixes 
 every j, a slice with the whole enumeration's shape (block sizes, columns per
 prefix).  Then two complete exhaustive searches: C(300, 3) and C(141, 4).
 
+BLAS threads (threadpoolctl) are set to 1 and to 2 around each measurement;
+exhaustive(method="prefix") itself pins BLAS to 1 thread while its enumeration
+threads run (2 BLAS × 2 enumeration threads on 2 cores measured 2–6× slower), so
+its "2" rows show that the pin works; the old path and the loop do use 2.
+
 Rates are sets per wall-clock second and (in brackets) per CPU second of the
 process, which is what an idle machine would show on one core; the load average
 is printed because a shared machine slows the wall clock down.

@@ -563,6 +563,20 @@ def _flush_sample(tally: Tally, scorer: Scorer | None = None) -> None:
         tally.sample = _cat(tally.sample, scorer(sets[np.sort(take)]))
 
 
+def _single_threaded_blas(on: bool):
+    """The block products have inner dimension n_a: BLAS threads only oversubscribe the cores the
+    enumeration threads already use (2 BLAS threads × 2 workers measured 2–6× slower).  Uses
+    threadpoolctl when installed; does nothing otherwise."""
+    from contextlib import nullcontext
+    if not on:
+        return nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:                                   # pragma: no cover - optional
+        return nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -589,7 +603,7 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
     def work(i, P, start, masked, f):
         return _score_block(scorer, P, start, masked, f, mirror, tally.top_k, tau0, (tally.seed, i), margin)
 
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    with _single_threaded_blas(workers > 1 and sure >= 1_000_000), ThreadPoolExecutor(max_workers=workers) as pool:
         pending = []
         for i, (P, start, masked) in enumerate(_prefix_blocks(n, n_a, target, fraction)):
             pending.append(pool.submit(work, i, P, start, masked, flt))
