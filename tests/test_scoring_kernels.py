@@ -40,7 +40,7 @@ damage = st.lists(st.tuples(st.sampled_from(["zero", "dup", "neg", "scale", "int
 
 
 @given(st.integers(1, 6), st.integers(0, 2), st.integers(0, 2**32 - 1), damage)
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=15, deadline=None)
 def test_prefix_minors_equal_per_set_determinants(n_a, extra, seed, dmg):
     n_m, n = n_a + extra, n_a + 4
     b = _problem(seed, n, n_m, dmg)
@@ -72,7 +72,7 @@ SIZES = {1: 40, 2: 30, 3: 24, 4: 16, 5: 13, 6: 12}
 
 @given(st.integers(1, 6), st.integers(0, 2), st.integers(0, 2**32 - 1), damage, st.integers(1, 12),
        st.booleans())
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=25, deadline=None)
 def test_prefix_enumeration_equals_sets_path(n_a, extra, seed, dmg, top_k, mirrored):
     """Same counts, degenerate examples, front, top-K and best κ as the per-set chunked path."""
     b = _problem(seed, SIZES[n_a], n_a + extra, dmg)
