@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from functools import lru_cache
 from itertools import combinations
 from math import comb
 from typing import Callable, Iterator
 
 import numpy as np
 
-from .scoring import Scorer, Scores
+from .scoring import Scorer, Scores, rounding_bound
 
 
 def combination_chunks(n: int, k: int, chunk: int = 1 << 20) -> Iterator[np.ndarray]:
@@ -84,15 +85,25 @@ def summarise(s: Scores, top_k: int, sample: int, seed: int) -> ChunkSummary:
     x, y = np.where(deg, np.inf, x), np.where(deg, np.inf, y)
     cand = np.flatnonzero(_front_prefilter(x, y))
     front = _take(s, cand[pareto_mask(x[cand], y[cand])])
-    kk = min(top_k, len(score))
-    idx = np.argpartition(score, kk - 1)[:kk] if kk < len(score) else np.arange(len(score))
-    idx = idx[np.isfinite(score[idx])]
+    idx = _top_candidates(score, top_k)
     kap = np.where(np.isfinite(s.kappa) & ~deg, s.kappa, np.inf)       # best κ among usable sets
     j = int(np.argmin(kap)) if len(kap) else -1
     best = _take(s, np.array([j])) if j >= 0 and np.isfinite(kap[j]) else None
     ok = np.flatnonzero(~deg)
     pick = ok[np.random.default_rng(seed).integers(0, len(ok), size=min(sample, len(ok)))] if len(ok) else ok
     return ChunkSummary(len(deg), int(deg.sum()), s.sets[deg][:20], front, _take(s, idx), best, _take(s, pick))
+
+
+def _top_candidates(score: np.ndarray, top_k: int) -> np.ndarray:
+    """Indices of the finite scores ≤ the top_k-th smallest, ties at the boundary included
+    (argpartition alone would pick an arbitrary subset of them, and the merge's
+    lexicographic tie-break would then depend on the chunking)."""
+    if len(score) > top_k:
+        kth = np.partition(score, top_k - 1)[top_k - 1]
+        idx = np.flatnonzero(score <= kth)
+    else:
+        idx = np.arange(len(score))
+    return idx[np.isfinite(score[idx])]
 
 
 def _front_prefilter(x: np.ndarray, y: np.ndarray, bins: int = 2048) -> np.ndarray:
@@ -126,6 +137,8 @@ class Tally:
     top: Scores | None = None
     sample: Scores | None = None
     best_kappa: Scores | None = None
+    _pending: list = field(default_factory=list, repr=False)      # prefix enumeration's sample draws
+    _n_pending: int = field(default=0, repr=False)
 
     def add(self, s: Scores) -> None:
         self.merge(summarise(s, self.top_k, self.sample_size, self.seed + self.n_evaluated))
@@ -180,14 +193,31 @@ def _cat(a: Scores | None, b: Scores) -> Scores:
 
 def exhaustive(scorer: Scorer, tally: Tally, chunk: int = 1 << 20,
                progress: Callable[[int, int], None] | None = None, mirror: np.ndarray | None = None,
-               workers: int | None = None) -> Tally:
+               workers: int | None = None, method: str = "prefix", fraction: float | None = None) -> Tally:
     """Score every n_a-subset (mirror images of a smaller set skipped when ``mirror`` is given).
 
-    Chunks are scored and summarised on ``workers`` threads (numpy releases the
-    GIL in the heavy loops), at most two chunks ahead, so memory stays bounded
-    by a few chunks; the summaries are merged in order, so the result does not
-    depend on the number of threads.
+    ``method="prefix"`` (default): blocks of (n_a−1)-prefixes × all later candidates,
+    scored by prefix cofactors and filtered against the running tally (see
+    :func:`_score_block`); ``method="sets"``: the reference path — chunks of explicit
+    sets scored by :meth:`Scorer.__call__` and summarised whole.  Both give the same
+    counts, front, top-K and best κ (ties broken lexicographically); the plot sample
+    is a seeded uniform sample of the usable sets in both, drawn differently.
+
+    Blocks/chunks are scored on ``workers`` threads (numpy releases the GIL in the
+    heavy loops), at most ``workers`` ahead, so memory stays bounded by a few
+    blocks; they are merged in order, so the result does not depend on the number
+    of threads.  ``fraction`` (prefix method, for benchmarks) scores only the first
+    ⌈fraction · C(j, n_a−2)⌉ prefixes ending in each j: a slice of the enumeration
+    with the same shape.
     """
+    if method == "sets":
+        return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
+    if method != "prefix":
+        raise ValueError(f"method must be 'prefix' or 'sets', got {method!r}")
+    return _exhaustive_prefix(scorer, tally, chunk, progress, mirror, workers, fraction)
+
+
+def _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers) -> Tally:
     from concurrent.futures import ThreadPoolExecutor
 
     from .candidates import canonical
@@ -221,3 +251,372 @@ def _collect(future, tally: Tally, progress, total: int) -> None:
     tally.merge(summary)
     if progress:
         progress(tally.n_evaluated + tally.n_mirrored, total)
+
+
+# -- prefix-cofactor enumeration ----------------------------------------------------------
+BLOCK = 1 << 18              # sets per block: 2 MiB per float array, ~40 MiB peak with 2 threads (2^16–2^19 measured)
+_SHIFT = 49                  # float64 bits >> 49: 8 buckets per octave of |m_0|
+_NKEY = 1 << (63 - _SHIFT)
+
+
+@lru_cache(maxsize=32)
+def _binomials(n: int, t: int) -> np.ndarray:
+    return np.array([comb(c, t) for c in range(n)], np.int64)
+
+
+@lru_cache(maxsize=1)
+def _bucket_edges():
+    """|m_0| range [a_lo, a_hi) of each float64-bits bucket, and −ln a_hi, a_hi²."""
+    keys = np.arange(_NKEY + 1, dtype=np.int64)
+    edges = (np.minimum(keys, _NKEY - 1) << _SHIFT).view(np.float64).copy()
+    edges[-1] = np.inf
+    edges[~np.isfinite(edges)] = np.inf
+    a_lo, a_hi = edges[:-1], edges[1:]
+    with np.errstate(divide="ignore", over="ignore"):
+        return a_lo, a_hi, -np.log(a_hi), a_hi * a_hi, ~np.isfinite(a_lo)
+
+
+def _colex(ranks: np.ndarray, t: int, n: int) -> np.ndarray:
+    """The t-subsets of range(n) of the given colexicographic ranks (combinatorial number system);
+    in colex order the subsets of range(j) come first, so a j-group's prefixes are ranks 0..C(j,t)−1."""
+    out = np.empty((len(ranks), t), np.int64)
+    r = np.asarray(ranks, np.int64).copy()
+    for i in range(t - 1, -1, -1):
+        table = _binomials(n, i + 1)
+        c = np.searchsorted(table, r, side="right") - 1
+        out[:, i] = c
+        r -= table[c]
+    return out
+
+
+def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
+    """Blocks (prefix rows (R, k−1), first column, masked) covering every k-subset once: for k ≥ 3
+    all prefixes of a j-group end at the same j and take every l > j, small consecutive j-groups
+    share a block (l > j masked); for k ≤ 2 the rows are single candidates i (or the empty prefix)
+    and l > i is masked.  Block sizes ramp up from 1024 sets to ``target``, so that the tally has a
+    front and a top-K to filter with after the first few (small) blocks."""
+    cap = [min(target, 1024)]
+
+    def size():
+        c = cap[0]
+        cap[0] = min(target, 2 * c)
+        return c
+
+    if k == 1:
+        yield np.zeros((1, 0), np.int64), 0, False
+        return
+    if k == 2:
+        r0 = 0
+        while r0 < n - 1:
+            r1 = min(r0 + max(1, size() // max(n - r0 - 1, 1)), n - 1)
+            yield np.arange(r0, r1)[:, None], r0 + 1, True
+            r0 = r1
+        return
+    group, rows, j0 = [], 0, 0
+    limit = size()
+    for j in range(k - 2, n - 1):
+        n_q, L = comb(j, k - 2), n - j - 1
+        if fraction is not None:
+            n_q = min(n_q, max(1, int(np.ceil(fraction * n_q))))
+        if group and ((rows + n_q) * (n - j0 - 1) > limit or j - j0 > max(1, (n - j0 - 1) // 8)):
+            yield np.concatenate(group), j0 + 1, len(group) > 1
+            group, rows, limit = [], 0, size()
+        if n_q * L <= limit:
+            if not group:
+                j0 = j
+            q = _colex(np.arange(n_q), k - 2, n)
+            group.append(np.hstack([q, np.full((n_q, 1), j, np.int64)]))
+            rows += n_q
+            continue
+        r0 = 0
+        while r0 < n_q:
+            r1 = min(r0 + max(1, limit // L), n_q)
+            q = _colex(np.arange(r0, r1), k - 2, n)
+            yield np.hstack([q, np.full((len(q), 1), j, np.int64)]), j + 1, False
+            r0, limit = r1, size()
+    if group:
+        yield np.concatenate(group), j0 + 1, len(group) > 1
+
+
+def _block_sets(P: np.ndarray, start: int, L: int, flat: np.ndarray | None = None) -> np.ndarray:
+    """Sets of a block (all, or at row-major positions ``flat``) as (n, n_a) index rows."""
+    if flat is None:
+        flat = np.arange(len(P) * L)
+    r, l = np.divmod(flat, L)
+    return np.hstack([P[r], (l + start)[:, None]])
+
+
+def _lex(sets: np.ndarray) -> np.ndarray:
+    return np.lexsort(sets.T[::-1]) if len(sets) and sets.shape[1] else np.arange(len(sets))
+
+
+@dataclass(frozen=True, eq=False)
+class _Filter:
+    """What a block needs of the running tally: bucket bounds on |m_K| given |m_0| (stage 1), the
+    front staircase and the top-K threshold (stage 2), with margins covering the rounding of the
+    fast minors.  ``None`` tables: nothing known yet, rescore the block exactly."""
+
+    lo: np.ndarray | None
+    hi: np.ndarray | None
+    log_tau: float                  # K-th best score (inf while the top is not full)
+    front_y: np.ndarray             # front ln κ ascending
+    front_x: np.ndarray             # running min of |ln λ| along front_y
+
+
+def _build_filter(tally: Tally, delta: float, exact_x: bool = False) -> _Filter:
+    """``exact_x``: n_m = n_a, λ ≡ 1 exactly, so |ln λ| = 0 needs no margin."""
+    tau = np.inf
+    if tally.top is not None and len(tally.top.sets) >= tally.top_k:
+        tau = float(tally.top.score[tally.top_k - 1])
+    if tally.front is None or not len(tally.front.sets):
+        return _Filter(None, None, tau, np.empty(0), np.empty(0))
+    x, y = _axes(tally.front)
+    o = np.argsort(y, kind="stable")
+    fy, fx = y[o], np.minimum.accumulate(x[o])
+    if not np.isfinite(tau) or not np.isfinite(delta):
+        return _Filter(None, None, tau, fy, fx)
+    a_lo, a_hi, nlog_hi, a_hi2, bad = _bucket_edges()
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        # front: sets in the bucket are dominated by every front point with ln κ_i ≤ −ln a_hi − δ, so
+        # they survive only if |ln λ| < X* + δ, X* = the least |ln λ| among those points
+        cnt = np.searchsorted(fy, nlog_hi - delta, side="right")
+        xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + (0.0 if exact_x else delta)
+        fin = np.isfinite(xs)
+        lo = np.where(fin, a_lo * np.exp(-xs), 0.0)
+        hi = np.where(fin, a_hi * np.exp(xs), np.inf)
+        if exact_x:                                          # |ln λ| = 0 ≥ X* = 0: dominated
+            lo[fin], hi[fin] = np.inf, -np.inf
+        # top-K: score = ln max(1/|m_K|, |m_K|/|m_0|²) ≤ τ + δ  ⇔  e^{−τ−δ} ≤ |m_K| ≤ e^{τ+δ} |m_0|²
+        t_lo, t_hi = np.exp(-(tau + delta)), np.exp(tau + delta) * a_hi2
+        some = t_lo <= t_hi
+        lo = np.where(some, np.minimum(lo, t_lo), lo)
+        hi = np.where(some, np.maximum(hi, t_hi), hi)
+        out = bad | np.isnan(lo) | np.isnan(hi)                # inf/nan |m_0|: let through
+        lo[out], hi[out] = 0.0, np.inf
+    return _Filter(lo, hi, tau, fy, fx)
+
+
+@dataclass(frozen=True, eq=False)
+class _BlockSummary:
+    n: int
+    n_mirrored: int
+    n_degenerate: int
+    degenerate_examples: np.ndarray      # ≤ 20 lexicographically smallest degenerate sets
+    front: Scores
+    top: Scores
+    best_kappa: Scores | None
+    sample: np.ndarray               # sets, with uniform keys: the smallest keys form the plot sample
+    sample_keys: np.ndarray
+
+
+def _reduce(s: Scores, top_k: int):
+    """Exact front (lexicographic first of tied points), top-K (ties included) and best κ of
+    rescored sets (degenerate ones dropped)."""
+    s = _take(s, ~s.degenerate)
+    s = _take(s, _lex(s.sets))
+    front = _take(s, pareto_mask(*_axes(s))) if len(s.sets) else s
+    top = _take(s, _top_candidates(s.score, top_k))
+    best = None
+    if len(s.sets):
+        kap = np.where(np.isfinite(s.kappa), s.kappa, np.inf)
+        j = int(np.argmin(kap))                   # first minimum: lexicographically smallest set
+        best = _take(s, np.array([j])) if np.isfinite(kap[j]) else None
+    return front, top, best
+
+
+def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, tau0, seed, margin):
+    from .candidates import canonical
+
+    band, delta = margin
+    n_a = scorer.n_a
+    L = scorer.n_cand - start
+    R = len(P)
+    M = scorer.prefix_minors(P, start)                       # (W, R, L)
+    np.abs(M, out=M)
+    a, c = M[0], M[-1]
+    mn = M.min(axis=0) if len(M) > 1 else a
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        inv = np.where(scorer.idle | (scorer.norm <= 0), 0.0, 1.0 / scorer.norm)
+        rinv = np.prod(inv[P], axis=1) if n_a > 1 else np.ones(1)
+        rel = mn * rinv[:, None]
+        rel *= inv[start:][None, :]
+    ok = rel > scorer.rtol + band                            # surely non-degenerate (nan: not)
+    valid = None
+    if masked:
+        valid = np.arange(start, scorer.n_cand)[None, :] > P[:, -1][:, None]
+    n_mirrored = 0
+    if mirror is not None:
+        canon = canonical(_block_sets(P, start, L), mirror).reshape(R, L)
+        if valid is not None:
+            n_mirrored = int(np.count_nonzero(valid & ~canon))
+            valid &= canon
+        else:
+            n_mirrored = int(R * L - np.count_nonzero(canon))
+            valid = canon
+    if valid is not None:
+        ok &= valid
+    n_eval = int(np.count_nonzero(valid)) if valid is not None else R * L
+    n_ok = int(np.count_nonzero(ok))
+    deg_examples = np.empty((0, n_a), np.int64)
+    if n_ok < n_eval:                                        # degenerate, or too close to rtol to tell
+        with np.errstate(invalid="ignore"):
+            amb = ~ok & ~(rel <= scorer.rtol - band)
+        if valid is not None:
+            amb &= valid
+        ai = np.flatnonzero(amb)
+        if len(ai):
+            ex = scorer(_block_sets(P, start, L, ai))
+            ok.ravel()[ai[~ex.degenerate]] = True
+            n_ok = int(np.count_nonzero(ok))
+        if n_ok < n_eval:
+            deg = ~ok if valid is None else valid & ~ok
+            rows = np.flatnonzero(deg.any(axis=1))
+            rows = rows[_lex(P[rows])[:20]]
+            r, l = np.nonzero(deg[rows])
+            ds = np.hstack([P[rows][r], (l + start)[:, None]])
+            deg_examples = ds[_lex(ds)[:20]]
+
+    # the sets that may enter the front, the top-K or best κ
+    if flt.lo is None:
+        idx = np.flatnonzero(ok)
+    else:
+        key = a.view(np.int64) >> _SHIFT
+        cand = ok & (c >= flt.lo[key]) & (c <= flt.hi[key])
+        idx = np.flatnonzero(cand)
+        if len(idx):                                         # stage 2: fast values, per-set margins
+            av, cv = a.ravel()[idx], c.ravel()[idx]
+            d = np.minimum(delta, 6.0 * rounding_bound(n_a) / rel.ravel()[idx])
+            la, lc = np.log(av), np.log(cv)
+            keep = np.maximum(-lc, lc - 2 * la) <= flt.log_tau + d
+            x, y = np.abs(la - lc), -la
+            cnt = np.searchsorted(flt.front_y, y - d, side="right")
+            xd = x if scorer.n_c == 0 else x - d                # n_c = 0: λ ≡ 1, |ln λ| = 0 exactly
+            dominated = (cnt > 0) & (flt.front_x[np.maximum(cnt - 1, 0)] <= xd)
+            idx = idx[keep | ~dominated]
+    # plot sample: each usable set independently with probability tau0, with a uniform key below tau0
+    rng = np.random.default_rng(seed)
+    k = int(rng.binomial(n_ok, tau0)) if n_ok else 0
+    pick = np.sort(rng.choice(n_ok, size=k, replace=False)) if k else np.empty(0, np.int64)
+    if k and n_ok < R * L:
+        pick = np.flatnonzero(ok)[pick]
+    keys = rng.random(k) * tau0
+    sample = _block_sets(P, start, L, pick)                 # scored once, when the sample is final
+    if len(idx):
+        front, top, best = _reduce(scorer(_block_sets(P, start, L, idx)), top_k)
+    else:
+        front = top = Scores(np.empty((0, n_a), np.int64), np.empty(0), np.empty(0), np.empty(0, bool))
+        best = None
+    return _BlockSummary(n_eval, n_mirrored, n_eval - n_ok, deg_examples, front, top, best, sample, keys)
+
+
+def _merge_block(tally: Tally, c: _BlockSummary) -> None:
+    """Merge a block (blocks are not in lexicographic order: ties go to the smaller set)."""
+    tally.n_evaluated += c.n
+    tally.n_mirrored += c.n_mirrored
+    tally.n_degenerate += c.n_degenerate
+    if len(c.degenerate_examples):
+        ex = np.array(tally.degenerate_examples + [tuple(int(v) for v in r) for r in c.degenerate_examples])
+        ex = ex[_lex(ex)]
+        tally.degenerate_examples = [tuple(int(v) for v in r) for r in ex[:20]]
+    if len(c.front.sets):
+        merged = _unique(_cat(tally.front, c.front))
+        merged = _take(merged, _lex(merged.sets))
+        front = _front(merged)
+        if tally.front is None or not np.array_equal(front.sets, tally.front.sets):
+            tally.front = front                          # (unchanged: same object, the filter stays)
+    if len(c.top.sets):
+        merged = _unique(_cat(tally.top, c.top))
+        order = np.lexsort(tuple(merged.sets[:, ::-1].T) + (merged.score,))
+        top = _take(merged, order[: tally.top_k])
+        if tally.top is None or not np.array_equal(top.sets, tally.top.sets):
+            tally.top = top
+    if c.best_kappa is not None:
+        b = tally.best_kappa
+        if b is None or c.best_kappa.kappa[0] < b.kappa[0] or (
+                c.best_kappa.kappa[0] == b.kappa[0] and tuple(c.best_kappa.sets[0]) < tuple(b.sets[0])):
+            tally.best_kappa = c.best_kappa
+    if len(c.sample):
+        tally._pending.append((c.sample, c.sample_keys))
+        tally._n_pending += len(c.sample)
+        if tally._n_pending > 4 * tally.sample_size:
+            _flush_sample(tally)
+
+
+def _flush_sample(tally: Tally, scorer: Scorer | None = None) -> None:
+    """Keep the sample_size smallest keys of the blocks' pending samples; with ``scorer``,
+    score them and merge them with tally.sample (whose sets are kept first)."""
+    if tally._pending:
+        sets = np.concatenate([s for s, _ in tally._pending])
+        keys = np.concatenate([k for _, k in tally._pending])
+        if len(keys) > tally.sample_size:
+            keep = np.argpartition(keys, tally.sample_size - 1)[: tally.sample_size]
+            sets, keys = sets[keep], keys[keep]
+        tally._pending, tally._n_pending = [(sets, keys)], len(keys)
+    if scorer is None or not tally._pending:
+        return
+    sets, keys = tally._pending[0]
+    tally._pending, tally._n_pending = [], 0
+    order = np.argsort(keys, kind="stable")
+    have = 0 if tally.sample is None else len(tally.sample.sets)
+    take = order[: max(tally.sample_size - have, 0)]
+    if len(take):
+        tally.sample = _cat(tally.sample, scorer(sets[np.sort(take)]))
+
+
+def _single_threaded_blas(on: bool):
+    """The block products have inner dimension n_a: BLAS threads only oversubscribe the cores the
+    enumeration threads already use (2 BLAS threads × 2 workers measured 2–6× slower).  Uses
+    threadpoolctl when installed; does nothing otherwise."""
+    from contextlib import nullcontext
+    if not on:
+        return nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:                                   # pragma: no cover - optional
+        return nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
+    from concurrent.futures import ThreadPoolExecutor
+
+    n, n_a = scorer.n_cand, scorer.n_a
+    total = comb(n, n_a)
+    if n_a < 1 or n_a > n:
+        return tally
+    if scorer.n_c < 0:                                      # n_a > n_m: every set is degenerate
+        return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
+    workers = workers or min(2, os.cpu_count() or 1)
+    target = max(1, min(chunk, BLOCK))
+    scorer._plan                                            # build the cofactor plan once, before the threads
+    rb = rounding_bound(n_a)
+    band = 2.0 * rb
+    slack = scorer.rtol - band
+    delta = 6.0 * rb / slack if slack > 0 else np.inf
+    if not delta < 0.5:
+        delta = np.inf
+    margin = (band, delta)
+    sure = total if fraction is None else max(1, int(total * fraction))
+    tau0 = min(1.0, 3.0 * tally.sample_size / sure)
+    flt, seen = _build_filter(tally, delta, scorer.n_c == 0), (id(tally.front), id(tally.top))
+
+    def work(i, P, start, masked, f):
+        return _score_block(scorer, P, start, masked, f, mirror, tally.top_k, tau0, (tally.seed, i), margin)
+
+    with _single_threaded_blas(workers > 1 and sure >= 1_000_000), ThreadPoolExecutor(max_workers=workers) as pool:
+        pending = []
+        for i, (P, start, masked) in enumerate(_prefix_blocks(n, n_a, target, fraction)):
+            pending.append(pool.submit(work, i, P, start, masked, flt))
+            if len(pending) > workers:
+                _merge_block(tally, pending.pop(0).result())
+                state = (id(tally.front), id(tally.top))
+                if state != seen:
+                    flt, seen = _build_filter(tally, delta, scorer.n_c == 0), state
+                if progress:
+                    progress(tally.n_evaluated + tally.n_mirrored, total)
+        for f in pending:
+            _merge_block(tally, f.result())
+            if progress:
+                progress(tally.n_evaluated + tally.n_mirrored, total)
+    _flush_sample(tally, scorer)
+    return tally
