@@ -565,16 +565,11 @@ def _flush_sample(tally: Tally, scorer: Scorer | None = None) -> None:
 
 def _single_threaded_blas(on: bool):
     """The block products have inner dimension n_a: BLAS threads only oversubscribe the cores the
-    enumeration threads already use (2 BLAS threads × 2 workers measured 2–6× slower).  Uses
-    threadpoolctl when installed; does nothing otherwise."""
+    enumeration threads already use (2 BLAS threads × 2 workers measured 2–6× slower)."""
     from contextlib import nullcontext
-    if not on:
-        return nullcontext()
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:                                   # pragma: no cover - optional
-        return nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+
+    from ..threads import blas_threads
+    return blas_threads(1) if on else nullcontext()
 
 
 def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
