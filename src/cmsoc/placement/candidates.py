@@ -162,6 +162,9 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
             unknown = set(sections) - {ln.section for ln in mesh.lines}
             if unknown:
                 raise InputError("search.sections", f"no line has section {sorted(unknown)[0]!r}")
+        if max_length is not None:
+            x = mesh.coords
+            lines = [ln for ln in lines if np.linalg.norm(x[ln.nodes[-1] - 1] - x[ln.nodes[0] - 1]) <= max_length]
         return [between(model, f"{ln.start}-{ln.end}", ln.nodes[0], ln.nodes[-1], "search.candidates")
                 for ln in lines]
     if spec == "keypoint_pairs":

@@ -66,17 +66,35 @@ class GroupResult:
     pareto: tuple[SetRow, ...]
     top: tuple[SetRow, ...]
     best_kappa: SetRow | None
-    bound: KappaBound
+    bound: KappaBound                        # the convex relaxation's κ bound
     sample: Scores | None
     reference: tuple[tuple[str, SetRow], ...] = ()      # configured cases found among the candidates
     rank_correlation: dict = field(default_factory=dict)
+    objective: str = "score"
+    status: str = "exhaustive"               # exhaustive | proven_optimal | time_limit | heuristic
+    best: SetRow | None = None               # the best set for the objective
+    objective_bound: float | None = None     # proven lower bound of the objective over every set
+    n_pruned: int = 0                        # sets excluded by the branch-and-bound bounds, never scored
+    seconds: float = 0.0
+    infeasible: tuple[SetRow, ...] = ()      # top sets over the force limit (with their peak forces)
+    notes: tuple[str, ...] = ()
 
     @property
     def gap(self) -> float | None:
-        """κ_best / κ_bound − 1 ≥ 0: how far the best κ found can be from the best possible."""
-        if self.best_kappa is None or self.bound.kappa_bound is None:
+        """How far the best set may be from the optimum, relative: 0 when exhaustive or proven;
+        κ_best/κ_bound − 1 (objective κ) or e^(score_best − score_bound) − 1 (score) otherwise."""
+        if self.status in ("exhaustive", "proven_optimal"):
+            return 0.0 if self.best is not None else None
+        if self.best is None or self.objective_bound is None:
             return None
-        return self.best_kappa.kappa / self.bound.kappa_bound - 1.0
+        if self.objective == "kappa":
+            return self.best.kappa / self.objective_bound - 1.0 if self.objective_bound > 0 else None
+        return float(np.expm1(self.best.score - self.objective_bound))
+
+    @property
+    def front_exact(self) -> bool:
+        """The Pareto front is exact only where every set was scored."""
+        return self.status == "exhaustive"
 
     @property
     def key(self) -> str:
@@ -84,8 +102,12 @@ class GroupResult:
 
     def to_dict(self) -> dict:
         n = self.n_modes
-        return {"n_modes": n, "n_actuators": self.n_actuators, "method": self.method, "n_sets": self.n_sets,
-                "n_evaluated": self.n_evaluated, "degenerate": self.n_degenerate,
+        return {"n_modes": n, "n_actuators": self.n_actuators, "method": self.method, "status": self.status,
+                "objective": self.objective, "best": self.best.to_dict(n) if self.best else None,
+                "bound": self.objective_bound, "n_sets": self.n_sets, "n_evaluated": self.n_evaluated,
+                "n_pruned": self.n_pruned, "seconds": self.seconds, "front_exact": self.front_exact,
+                "infeasible": [r.to_dict(n, with_control=True) for r in self.infeasible],
+                "notes": list(self.notes), "degenerate": self.n_degenerate,
                 "degenerate_examples": [list(s) for s in self.degenerate_examples],
                 "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
                 "n_mirrored": self.n_mirrored,
@@ -161,6 +183,8 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
                  for n in cfg.modes}
     except InputError as err:
         raise err.with_file(study.name) from None
+    if cfg.exclude:
+        cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude"), study) for n, c in cands.items()}
     base = _reference_case(study, cfg.case)
     groups, skipped = [], []
     for n_m in cfg.modes:
@@ -169,39 +193,196 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
             if n_a > len(c) or n_a > n_m:          # λ and κ need n_a ≤ n_m (§3.2)
                 skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
-            groups.append(_group(study, c, n_a, cfg, base, progress, with_control))
+            try:
+                groups.append(_group(study, c, n_a, cfg, base, progress, with_control))
+            except InputError as err:
+                raise err.with_file(study.name) from None
     if not groups:
         raise InputError("search.actuators", "no group can be formed: every n_a exceeds n_m or the number of "
                          "candidates", file=study.path.name)
     return SearchResult(study.title, cfg.candidates_kind, len(next(iter(cands.values()))), tuple(groups), cands, tuple(skipped))
 
 
+FORCE_LIMIT_CAP = 200           # at most this many top sets go through the control stage under a force limit
+ESTIMATE_ABOVE = 10**8          # exhaustive runs beyond this many sets are timed on a slice first
+
+
+def _note(progress, text: str) -> None:
+    """A line for the user (the estimate of a long run); progress objects with ``note`` show it."""
+    note = getattr(progress, "note", None)
+    if note is not None:
+        note(text)
+
+
+def _without(c: Candidates, drop: list[int], study) -> Candidates:
+    """The candidates without ``drop`` (``exclude``); mirror indices renumbered."""
+    keep = np.setdiff1d(np.arange(len(c)), drop)
+    if not len(keep):
+        raise InputError("search.exclude", "every candidate is excluded", file=study.name)
+    new = -np.ones(len(c), int)
+    new[keep] = np.arange(len(keep))
+    mirror = None if c.mirror is None else np.where(c.mirror[keep] >= 0, new[np.maximum(c.mirror[keep], 0)], -1)
+    return dataclasses.replace(c, names=tuple(c.names[i] for i in keep), actuators=tuple(c.actuators[i] for i in keep),
+                               participation=c.participation[keep],
+                               positions=None if c.positions is None else c.positions[keep], mirror=mirror)
+
+
+def _names_to_indices(c: Candidates, names, key: str) -> list[int]:
+    index = {name: i for i, name in enumerate(c.names)}
+    for rep, others in (c.aliases or {}).items():          # a merged candidate is found under its representative
+        for o in others:
+            index[o] = index[rep]
+    out = []
+    for j, name in enumerate(names):
+        if name not in index:
+            raise InputError(f"search.{key}[{j}]", f"unknown candidate {name!r} (not among the {len(c)} candidates; "
+                                                  "check max_length, sections and exclude)")
+        out.append(index[name])
+    return out
+
+
+def choose_method(method: str, n_sets: int, exhaustive_limit: int) -> str:
+    """``auto``: exhaustive where it is cheap (≤ exhaustive_limit sets), branch and bound beyond."""
+    if method != "auto":
+        return method
+    return "exhaustive" if n_sets <= exhaustive_limit else "branch_and_bound"
+
+
 def _group(study, c: Candidates, n_a, cfg, base, progress, with_control) -> GroupResult:
-    n_m, top, method = c.participation.shape[1], cfg.top, cfg.method
+    import time
+
+    n_m = c.participation.shape[1]
+    t0 = time.perf_counter()
+    req = _names_to_indices(c, cfg.require, "require")
     scorer = Scorer(c.participation, n_a)
-    tally = Tally(top_k=top, seed=cfg.seed)
-    n_sets = comb(len(c), n_a)
-    use = method if method != "auto" else ("exhaustive" if n_sets <= cfg.exhaustive_limit else "optimiser")
+    keep = cfg.top if cfg.force_limit is None else min(max(5 * cfg.top, cfg.top + 20), FORCE_LIMIT_CAP)
+    tally = Tally(top_k=keep, seed=cfg.seed)
+    n_sets = comb(len(c) - len(req), n_a - len(req))
+    use = choose_method(cfg.method, n_sets, cfg.exhaustive_limit)
     label = f"n_m={n_m} n_a={n_a}"
+    report = (lambda d, t: progress(label, d, t)) if progress else None
+    notes: list[str] = []
+    mirror = c.mirror if not req else None
+    if req and c.mirror is not None:
+        notes.append("mirror images are not skipped when candidates are required")
+    status, bound, pruned, scored = "heuristic", None, 0, 0
     if use == "exhaustive":
-        exhaustive(scorer, tally, cfg.chunk_size, (lambda d, t: progress(label, d, t)) if progress else None,
-                   mirror=c.mirror)
+        if n_sets > ESTIMATE_ABOVE:
+            _note(progress, _estimate(scorer, n_sets, label, cfg))
+        if req:
+            _exhaustive_required(scorer, tally, req, cfg.chunk_size, report)
+        elif cfg.scheduler is not None or cfg.workers > 1:
+            from .distributed import exhaustive_distributed
+            exhaustive_distributed(scorer, tally, scheduler=cfg.scheduler, workers=cfg.workers, mirror=mirror,
+                                   progress=report)
+        else:
+            exhaustive(scorer, tally, cfg.chunk_size, report, mirror=mirror)
+        status = "exhaustive"
+    elif use == "branch_and_bound":
+        from .bnb import branch_and_bound
+
+        if not req:
+            local_search(scorer, tally, seed=cfg.seed, mirror=mirror)       # top-K, front and a warm start
+        seeds = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else None
+        res = branch_and_bound(c.participation, n_a, cfg.objective, cfg.time_limit, incumbent=seeds, require=req,
+                               scorer=scorer, progress=_bnb_progress(progress, label))
+        if res.best is not None:
+            tally.add(res.best)
+        status, bound, pruned, scored = res.status, res.bound, res.pruned, res.scored
+        if res.status == "time_limit":
+            notes.append(f"time limit {cfg.time_limit:g} s reached: the best set is proven within the gap only")
     else:
-        local_search(scorer, tally, seed=cfg.seed, mirror=c.mirror)
+        if req:
+            _exhaustive_required(scorer, tally, req, cfg.chunk_size, report, local=True)
+        else:
+            local_search(scorer, tally, seed=cfg.seed, mirror=mirror)
         if progress:
             progress(label, tally.n_evaluated, tally.n_evaluated)
     rows = lambda s: _rows(c, s, n_m == n_a)
-    top_rows = rows(tally.top) if tally.top is not None else []
-    top_rows = [dataclasses.replace(r, rank=i + 1) for i, r in enumerate(top_rows)]
+    top_rows = [dataclasses.replace(r, rank=i + 1) for i, r in enumerate(rows(tally.top) if tally.top is not None else [])]
+    infeasible: list[SetRow] = []
     if with_control:
-        top_rows = [dataclasses.replace(r, control=_control(study, base, c, r, n_m)) for r in top_rows]
+        top_rows, infeasible, more = _control_ranked(study, base, c, top_rows, cfg)
+        notes += more
+    best_k = rows(tally.best_kappa)[0] if tally.best_kappa is not None else None
+    by_score = rows(tally.top)[0] if tally.top is not None and len(tally.top.sets) else None
+    best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
+    if status in ("exhaustive", "proven_optimal") and best is not None:
+        bound = best.kappa if cfg.objective == "kappa" else best.score
+    relax = kappa_lower_bound(c.participation, n_a) if len(c) <= 5000 else KappaBound(None, "skipped (too many candidates)")
+    if status == "heuristic" and cfg.objective == "kappa":
+        bound = relax.kappa_bound
     reference = _reference_rows(study, c, scorer, n_m, n_a, tally)
-    return GroupResult(n_m, n_a, use, n_sets, tally.n_evaluated, tally.n_degenerate, tally.n_mirrored,
+    return GroupResult(n_m, n_a, use, comb(len(c), n_a), tally.n_evaluated + scored, tally.n_degenerate, tally.n_mirrored,
                        tuple(tuple(c.names[i] for i in s) for s in tally.degenerate_examples),
-                       tuple(rows(tally.front)) if tally.front is not None else (), tuple(top_rows),
-                       rows(tally.best_kappa)[0] if tally.best_kappa is not None else None,
-                       kappa_lower_bound(c.participation, n_a), tally.sample, tuple(reference),
-                       _correlations(top_rows))
+                       tuple(rows(tally.front)) if tally.front is not None else (), tuple(top_rows), best_k,
+                       relax, tally.sample, tuple(reference), _correlations(top_rows), objective=cfg.objective,
+                       status=status, best=best, objective_bound=bound, n_pruned=pruned,
+                       seconds=time.perf_counter() - t0, infeasible=tuple(infeasible), notes=tuple(notes))
+
+
+def _bnb_progress(progress, label):
+    if progress is None:
+        return None
+    return lambda p: progress(label, p.pruned + p.scored, p.total)
+
+
+def _estimate(scorer: Scorer, n_sets: int, label: str, cfg) -> str:
+    """Time a slice of the enumeration and extrapolate (the rate of this machine, now)."""
+    import time
+
+    frac = min(1.0, 4e6 / n_sets)
+    t = time.perf_counter()
+    exhaustive(scorer, Tally(top_k=cfg.top, seed=cfg.seed), cfg.chunk_size, fraction=frac)
+    rate = frac * n_sets / max(time.perf_counter() - t, 1e-9)
+    return (f"{label}: {n_sets:,} sets to score exhaustively, about {n_sets / rate:,.0f} s at the measured "
+            f"{rate / 1e6:.1f} M sets/s (method branch_and_bound proves the optimum without scoring them all)")
+
+
+def _exhaustive_required(scorer: Scorer, tally: Tally, req: list[int], chunk: int, progress, local: bool = False):
+    """Every set containing the required candidates: the others' (n_a − |req|)-subsets, scored with them."""
+    from .enumerate import combination_chunks
+
+    others = np.setdiff1d(np.arange(scorer.n_cand), req)
+    k = scorer.n_a - len(req)
+    total = comb(len(others), k)
+    if local and total > 5_000_000:
+        raise InputError("search.method", f"local search with required candidates enumerates the remaining "
+                                          f"{total:,} sets; use branch_and_bound")
+    done = 0
+    if k == 0:
+        tally.add(scorer(np.array([sorted(req)])))
+        return tally
+    for sets in combination_chunks(len(others), k, chunk):
+        full = np.sort(np.hstack([np.broadcast_to(req, (len(sets), len(req))), others[sets]]), axis=1)
+        tally.add(scorer(full))
+        done += len(sets)
+        if progress:
+            progress(done, total)
+    return tally
+
+
+def _control_ranked(study, base, c: Candidates, rows: list[SetRow], cfg):
+    """The top sets through the control stage in score order; with a force limit, until ``top``
+    sets within it are found (those over it are returned as infeasible, with their peak forces)."""
+    out, over, notes = [], [], []
+    for r in rows:
+        if len(out) >= cfg.top:
+            break
+        r = dataclasses.replace(r, control=_control(study, base, c, r, c.participation.shape[1]))
+        peaks = r.control.peak_forces if r.control is not None and r.control.law is not None else None
+        if cfg.force_limit is not None and peaks is not None and float(np.max(peaks)) > cfg.force_limit:
+            over.append(r)
+            continue
+        out.append(dataclasses.replace(r, rank=len(out) + 1))
+    if cfg.force_limit is not None:
+        if over:
+            notes.append(f"{len(over)} of the {len(over) + len(out)} best sets checked exceed force_limit = "
+                         f"{cfg.force_limit:g} N (listed as infeasible)")
+        if len(out) < cfg.top:
+            notes.append(f"only {len(out)} sets within force_limit among the {len(rows)} best by score "
+                         f"(the control stage is run on at most {FORCE_LIMIT_CAP} sets)")
+    return out, over, notes
 
 
 def _rows(c: Candidates, s: Scores, full: bool) -> list[SetRow]:
