@@ -234,6 +234,8 @@ class _Search:
         self.best_row: Scores | None = None
         self.need = _FLOOR            # a subtree must reach this (−f_best − margin) in "val" units
         self.last_report = t0
+        self.use_metric = True
+        self.zw = None
 
     # ---- objective of scored sets -------------------------------------------------------------
     def _f(self, s: Scores) -> np.ndarray:
@@ -332,26 +334,6 @@ class _Search:
             Ps[w] = Pm
         return lv, Ps
 
-    def expand(self, lv, Ps, wn, r):
-        """Children bounds ("val": an upper bound on −f over the child's leaves) of a node
-        with ``r ≥ 2`` members to choose, or, for r = 2, the exact leaf values (matrix)."""
-        m = len(Ps[0])
-        tri = np.arange(m)[:, None] >= np.arange(m)[None, :]        # j ≤ i: not a child's candidate
-        heads, Ls = [], []
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for w in range(self.nw):
-                Pm = Ps[w]
-                n2 = np.einsum("ij,ij->i", Pm, Pm)
-                G = Pm @ Pm.T
-                Q = n2[None, :] - G * G / n2[:, None]
-                Q[n2 <= 0] = n2            # p_i = 0 (to rounding): no projection, still an upper bound
-                s = np.sqrt(np.maximum(Q, 0.0) + 8 * _EPS * n2[None, :]) + self.infl * wn[w][None, :]
-                L = np.log(s)
-                L[tri] = -np.inf
-                heads.append(lv[w] + np.log(np.sqrt(n2) + self.infl * wn[w]))
-                Ls.append(L)
-        return heads, Ls
-
     def run(self, time_limit, incumbent, warm, relaxation) -> BnBResult:
         self.start = (None, np.inf)
         if warm:
@@ -393,28 +375,16 @@ class _Search:
             return float(np.exp(f)) if np.isfinite(f) else (np.inf if f > 0 else 0.0)
         return float(f)
 
-    def _val_children(self, heads, Ls, r):
-        """Children's "val" (upper bound on −f) from the node's matrices; r ≥ 3."""
-        k = r - 1
-        tops = [_topsum(L, k) for L in Ls]
-        if self.nw == 1:
-            return heads[0] + tops[0]
-        joint = 0.5 * (heads[0] + heads[1] + _topsum(Ls[0] + Ls[1], k))
-        return np.minimum(np.minimum(heads[0] + tops[0], heads[1] + tops[1]), joint)
-
-    def _val_leaves(self, heads, Ls):
-        """Exact (inflated) −f of every pair leaf (i < j) of an r = 2 node."""
-        a = heads[0][:, None] + Ls[0]
-        if self.nw == 1:
-            return a
-        bb = heads[1][:, None] + Ls[1]
-        with np.errstate(invalid="ignore"):
-            v = a - np.abs(a - bb)
-        return np.where(np.isfinite(a) & np.isfinite(bb), v, -np.inf)
-
     def _tree(self, deadline) -> float:
         F, lv, idx, Ps, wn = self.root()
         r = self.r
+        self.zw = None
+        if self.use_metric and r >= 3 and len(idx) > r:
+            self.zw = []
+            for w in range(self.nw):
+                z = np.zeros(len(self.b))
+                z[idx] = relaxation_weights(Ps[w], r)
+                self.zw.append(z)
         if r == 0:
             if self.best_set is None:
                 self._offer(np.array([sorted(F)], dtype=np.int64))
@@ -481,37 +451,128 @@ class _Search:
         return F + (int(idx[i]),), lv2, idx[i + 1:], Ps2, [x[i + 1:] for x in wn], r - 1
 
     def _frame(self, F, lv, idx, Ps, wn, r):
-        """Expand a node: score its leaves (r = 2) or return a frame of its children (r ≥ 3)."""
+        """Expand a node with r ≥ 2 members to choose: score its leaves (r = 2) or return a
+        frame of its children and their bounds (r ≥ 3).
+
+        Children are screened first by the cheap bound (each child's candidates projected
+        off F only — with the candidates sorted by that norm, the r − 1 largest after i are
+        the next r − 1), then the survivors by the bound with their candidates projected
+        off the child's new member too (one (s × m) product per window)."""
         self.nodes += 1
-        m = len(idx)
-        # order by projected norm (largest first); for two windows by the product
+        m, k, nw = len(idx), r - 1, self.nw
         n2s = [np.einsum("ij,ij->i", p, p) for p in Ps]
-        key = n2s[0] if self.nw == 1 else n2s[0] * n2s[1]
+        nrms = [np.sqrt(x) for x in n2s]
+        infl = [self.infl * x for x in wn]                  # absolute error allowance of each norm
+        s_up = [nrms[w] + infl[w] for w in range(nw)]       # inflated projected norms
+        key = s_up[0] if nw == 1 else s_up[0] * s_up[1]
         order = np.argsort(-key, kind="stable")
-        idx = idx[order]
+        idx, key = idx[order], key[order]
         Ps = [p[order] for p in Ps]
         wn = [x[order] for x in wn]
-        n2s = [x[order] for x in n2s]
-        heads, Ls = self.expand(lv, Ps, wn, r)
+        n2s, nrms, infl, s_up = ([x[order] for x in y] for y in (n2s, nrms, infl, s_up))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            heads = [lv[w] + np.log(s_up[w]) for w in range(nw)]
+            lk = np.log(key)
+            cs = np.concatenate([[0.0], np.cumsum(lk)])
+            nxt = np.full(m, -np.inf)
+            nxt[: m - k] = cs[k + 1: m + 1] - cs[1: m - k + 1]       # Σ of log key_j, j = i+1 .. i+k
+            nxt = np.nan_to_num(nxt, nan=-np.inf)
+            cheap = heads[0] + nxt if nw == 1 else 0.5 * (heads[0] + heads[1] + nxt)
+        live = np.flatnonzero(cheap >= self.need)
+        # squared norms of the candidates projected off child i's member, inflated (rows: survivors)
+        Qs = []
+        cols = np.arange(m)[None, :]
+        later = cols > live[:, None]
+        for w in range(nw):
+            Pm, n2 = Ps[w], n2s[w]
+            G = Pm[live] @ Pm.T
+            with np.errstate(divide="ignore", invalid="ignore"):
+                Q = n2[None, :] - G * G / n2[live][:, None]
+            Q[n2[live] <= 0] = n2                         # p_i = 0 to rounding: no projection (still a bound)
+            Q = np.maximum(Q, 0.0) + (8 * _EPS * n2 + 2 * infl[w] * nrms[w] + infl[w] ** 2)[None, :]
+            Qs.append(np.where(later, Q, 0.0))
         if r == 2:
-            v = self._val_leaves(heads, Ls)
-            ii, jj = np.nonzero(v >= self.need)
-            sets = np.empty((len(ii), self.n_a), dtype=np.int64)
-            if len(F):
-                sets[:, :len(F)] = F
-            sets[:, -2], sets[:, -1] = idx[ii], idx[jj]
-            self.scored += len(ii)
-            self.pruned += m * (m - 1) // 2 - len(ii)
-            self._offer(np.sort(sets, axis=1))
+            self._pair_leaves(F, idx, live, heads, Qs, m)
             return None
-        vals = self._val_children(heads, Ls, r)
-        leaves = self.binom[m - 1 - np.arange(m), r - 1]
+        vals = np.full(m, -np.inf)
+        with np.errstate(divide="ignore"):
+            fine = [heads[w][live] + 0.5 * np.log(_topk(Qs[w], k)).sum(axis=1) for w in range(nw)]
+            if nw == 1:
+                v = fine[0]
+            else:
+                joint = 0.5 * (heads[0][live] + heads[1][live] + 0.5 * np.log(_topk(Qs[0] * Qs[1], k)).sum(axis=1))
+                v = np.minimum(np.minimum(fine[0], fine[1]), joint)
+        vals[live] = np.minimum(v, cheap[live])
+        if self.zw is not None:
+            alive = live[vals[live] >= self.need]
+            if len(alive):
+                vals[alive] = np.minimum(vals[alive], self._metric_vals(lv, Ps, idx, alive, k, len(F)))
+        leaves = self.binom[m - 1 - np.arange(m), k]
         keep = vals >= self.need
         self.pruned += leaves[~keep].sum()
         live = np.flatnonzero(keep)
         if not len(live):
             return None
         return [F, lv, (idx, Ps, wn, n2s), vals, leaves, live, 0, r]
+
+    def _metric_vals(self, lv, Ps, idx, rows, k, n_fixed):
+        """Children bounds in the metric of M = Y + cI, Y = Σ_j z_j p_j p_jᵀ (the relaxation's
+        weights): vol² ≤ vol(F)² det_c(M) H_ii Π top (H_jj − H_ij²/H_ii), H = P M⁻¹ Pᵀ."""
+        from scipy.linalg import solve_triangular
+
+        fine = []
+        m = len(idx)
+        later = np.arange(m)[None, :] > rows[:, None]
+        for w in range(self.nw):
+            Pm = Ps[w]
+            z = self.zw[w][idx]
+            Y = (Pm.T * z) @ Pm
+            tr = float(np.trace(Y))
+            if not tr > 0:
+                return np.full(len(rows), np.inf)
+            c = 1e-3 * tr / (k + 1)
+            try:
+                Lc = np.linalg.cholesky(Y + c * np.eye(len(Y)))
+            except np.linalg.LinAlgError:
+                return np.full(len(rows), np.inf)
+            logdet = 2 * np.log(np.diag(Lc)).sum() - n_fixed * np.log(c)
+            Pt = solve_triangular(Lc, Pm.T, lower=True).T
+            h = np.einsum("ij,ij->i", Pt, Pt)
+            H = Pt[rows] @ Pt.T
+            with np.errstate(divide="ignore", invalid="ignore"):
+                Q = h[None, :] - H * H / h[rows][:, None]
+                Q = np.where(later, np.maximum(Q, 0.0) + 8 * _EPS * h[None, :], 0.0)
+                head = lv[w] + 0.5 * logdet + 0.5 * np.log(h[rows])
+                fine.append((head, Q))
+        with np.errstate(divide="ignore"):
+            vals = [hd + 0.5 * np.log(_topk(Q, k)).sum(axis=1) for hd, Q in fine]
+            if self.nw == 1:
+                v = vals[0]
+            else:
+                joint = 0.5 * (fine[0][0] + fine[1][0] + 0.5 * np.log(_topk(fine[0][1] * fine[1][1], k)).sum(axis=1))
+                v = np.minimum(np.minimum(vals[0], vals[1]), joint)
+        return np.nan_to_num(v, nan=np.inf) + 1e-7 * (1 + np.abs(v))
+
+    def _pair_leaves(self, F, idx, live, heads, Qs, m):
+        """r = 2: the exact (inflated) objective of every leaf {a_i, a_j}, i < j, of the rows
+        that passed the screen; the leaves that may beat the incumbent go to the scorer."""
+        need = self.need
+        with np.errstate(over="ignore", under="ignore"):
+            if self.nw == 1:          # a = head_i + ½ ln Q_ij ≥ need
+                sel = Qs[0] >= np.exp(2 * (need - heads[0][live]))[:, None]
+            else:                     # −s = min(b, 2a − b) ≥ need
+                ht, hb = heads[0][live][:, None], heads[1][live][:, None]
+                Qt, Qb = Qs
+                sel = (Qb >= np.exp(2 * (need - hb))) & (Qt * Qt >= Qb * np.exp(2 * (need - 2 * ht + hb)))
+        sel &= (Qs[0] > 0) & (Qs[-1] > 0)
+        ii, jj = np.nonzero(sel)
+        sets = np.empty((len(ii), self.n_a), dtype=np.int64)
+        if len(F):
+            sets[:, :len(F)] = F
+        sets[:, -2], sets[:, -1] = idx[live[ii]], idx[jj]
+        self.scored += len(ii)
+        self.pruned += m * (m - 1) // 2 - len(ii)
+        self._offer(np.sort(sets, axis=1))
 
     def _leaves(self, F, chosen, m):
         sets = np.empty((len(chosen), self.n_a), dtype=np.int64)
@@ -523,14 +584,65 @@ class _Search:
         self._offer(np.sort(sets, axis=1))
 
 
-def _topsum(L: np.ndarray, k: int) -> np.ndarray:
-    """Sum of the k largest entries of each row (−∞ where a row has fewer than k finite)."""
-    m = L.shape[1]
-    if k > m:
-        return np.full(L.shape[0], -np.inf)
+def _topk(Q: np.ndarray, k: int) -> np.ndarray:
+    """The k largest entries of each row, (rows, k)."""
+    m = Q.shape[1]
     if k == 1:
-        return L.max(axis=1)
-    return np.partition(L, m - k, axis=1)[:, m - k:].sum(axis=1)
+        return Q.max(axis=1, keepdims=True)
+    return np.partition(Q, m - k, axis=1)[:, m - k:]
+
+
+def relaxation_weights(W: np.ndarray, r: int, iters: int = 60) -> np.ndarray:
+    """Approximate weights z of the relaxation max log det(Σ z_j w_j w_jᵀ), 0 ≤ z ≤ 1, Σ z = r
+    (Frank–Wolfe: the linear step takes the r largest leverages w_jᵀ X⁻¹ w_j, exact line search).
+
+    Only the matrix Σ z_j w_j w_jᵀ is used, as the metric of a bound valid for *any* positive
+    definite matrix, so the weights need not be optimal.
+
+    Parameters
+    ----------
+    W : ndarray, (m, d)
+        Candidate vectors (rows), in a space where the sets of r of them have volume.
+    r : int
+        Set size.
+
+    Returns
+    -------
+    ndarray, (m,)
+    """
+    m, d = W.shape
+    if m <= r:
+        return np.ones(m)
+    z = np.full(m, r / m)
+    ridge = 1e-9 * float(np.einsum("ij,ij->", W, W)) / max(d, 1)
+    for _ in range(iters):
+        X = (W.T * z) @ W + ridge * np.eye(d)
+        try:
+            Lc = np.linalg.cholesky(X)
+        except np.linalg.LinAlgError:
+            break
+        T = np.linalg.solve(Lc, W.T)
+        lev = np.einsum("ij,ij->j", T, T)
+        top = np.argpartition(-lev, r - 1)[:r]
+        s = np.zeros(m)
+        s[top] = 1.0
+        # f(γ) = Σ log(1 + γ μ), μ the eigenvalues of X^{-1/2} (S − X) X^{-1/2}
+        S = (W.T * s) @ W
+        A = np.linalg.solve(Lc, np.linalg.solve(Lc, S - X + ridge * np.eye(d)).T)
+        mu = np.linalg.eigvalsh((A + A.T) / 2)
+        lo, hi = 0.0, 1.0
+        if np.sum(mu / (1 + mu)) <= 0:
+            break
+        for _ in range(40):                      # f is concave: bisect f'(γ) = Σ μ/(1+γμ) = 0
+            g = 0.5 * (lo + hi)
+            if np.sum(mu / (1 + g * mu)) > 0:
+                lo = g
+            else:
+                hi = g
+        z = (1 - lo) * z + lo * s
+        if lo < 1e-6:
+            break
+    return z
 
 
 def _project_out(X: np.ndarray, F: np.ndarray) -> np.ndarray:
