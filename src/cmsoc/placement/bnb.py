@@ -45,6 +45,26 @@ values reported are bit-identical to the exhaustive route.  Degenerate sets
 are never optimal and the bound never needs to know about them: it bounds
 the volume of all sets, degenerate or not.
 
+The metric bound.  Hadamard's inequality holds in any metric: for M ≻ 0 on
+the r-dimensional complement and ℓ_j = p_jᵀ M⁻¹ p_j,
+
+    vol(Π_F R)² = det M · det(Gram of M^{-1/2} p_j, j ∈ R)  ≤  det M · Π_{j∈R} ℓ_j,
+
+so vol(F)² det M times the r largest ℓ_j bounds every leaf — M = I is the
+bound above, and M = X* = Σ z*_j p_j p_jᵀ, the optimum of the log-det
+relaxation (0 ≤ z ≤ 1, Σ z = r; see :mod:`cmsoc.placement.bound`), makes it
+as tight as that relaxation (by its optimality conditions) — on the mast a
+factor ≈ 1.3 above the optimum volume where Hadamard's is ≈ 270.  The bound
+is valid for *every* M, so M needs no exact solver: the weights come from a
+Frank–Wolfe run at the root (:func:`relaxation_weights`), refined by a few
+steps at each node on its projected candidates, with a small ridge c·I
+(det M then counts only the complement: det(Y + cI)/c^{|F|}).  For all
+children at once, with H = P M⁻¹ Pᵀ the compression of M to p_i⊥ has
+det M · H_ii/‖p_i‖² and leverages H_jj − H_ij²/H_ii (Schur complement), so
+child i's bound is vol(F)² · det M · H_ii · Π (the r − 1 largest
+H_jj − H_ij²/H_ii, j > i) — the same one-product form; the smaller of the two
+bounds is used.
+
 The score bound.  With the same bound on both windows, a ≤ ln U^t and
 b ≤ ln U^b over the subtree; moreover |D_t D_b| ≤ vol_t(F) vol_b(F) ·
 Π_{j∈R} ‖Π^t_F w_j‖ ‖Π^b_F v_j‖ (Hadamard in each window, the *same* j), so
@@ -53,7 +73,8 @@ Then min(a, b) ≤ min(ln U^t, ln U^b, ½ ln U^j) and
 
     s ≥ −min(ln U^t, ln U^b, ½ ln U^j).
 
-At r = 2 both windows' leaf volumes are exact, so s itself is screened.
+Both the plain and the metric bound serve, per window and jointly.  At
+r = 2 both windows' leaf volumes are exact, so s itself is screened.
 
 Floating point.  Projected norms are computed by repeated one-vector
 projection (modified Gram–Schmidt); each carries an absolute error of a few
@@ -69,8 +90,10 @@ tally reports).
 Warm start: QR with column pivoting (greedy maximum volume) on the top
 window (for the score also the bottom and the stacked, normalised windows),
 each followed by a steepest swap descent, plus any ``incumbent`` given.
-Optionally the log-det relaxation of :mod:`cmsoc.placement.bound` joins the
-reported κ bound when the time limit stops the search.
+Optionally the log-det relaxation of :mod:`cmsoc.placement.bound` (cvxpy +
+Clarabel) joins the reported κ bound when the time limit stops the search.
+The metric bound carries a relative margin of 1e-7 (its Cholesky and solves);
+a badly conditioned M only weakens it, and the plain bound remains.
 """
 
 from __future__ import annotations
@@ -145,7 +168,7 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", time_lim
                      require: Iterable[int] = (), exclude: Iterable[int] = (),
                      progress: Callable[[BnBProgress], None] | None = None, progress_every: float = 0.5,
                      scorer: Scorer | None = None, warm_start: bool = True,
-                     relaxation: bool = False) -> BnBResult:
+                     relaxation: bool = False, metric: bool = True) -> BnBResult:
     """Best set of ``n_a`` candidates for κ or the score, proven by branch and bound.
 
     Parameters
@@ -176,6 +199,10 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", time_lim
     relaxation : bool
         For ``kappa``, also solve the log-det relaxation (:mod:`.bound`) and use
         it in the reported bound if the time limit stops the search.
+    metric : bool
+        Use the relaxation-metric bound besides the plain projected-norm one
+        (False: the Hadamard bound alone, for comparison).
+
     Returns
     -------
     BnBResult
@@ -185,8 +212,9 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", time_lim
     b = np.asarray(P, float)
     if scorer is None:
         scorer = Scorer(b, n_a)
-    return _Search(b, n_a, objective, scorer, require, exclude, progress, progress_every).run(
-        time_limit, incumbent, warm_start, relaxation)
+    search = _Search(b, n_a, objective, scorer, require, exclude, progress, progress_every)
+    search.use_metric = metric
+    return search.run(time_limit, incumbent, warm_start, relaxation)
 
 
 class _Search:
@@ -235,6 +263,7 @@ class _Search:
         self.need = _FLOOR            # a subtree must reach this (−f_best − margin) in "val" units
         self.last_report = t0
         self.use_metric = True
+        self.node_iters = 3           # Frank–Wolfe steps refining a node's metric from the root's weights
         self.zw = None
 
     # ---- objective of scored sets -------------------------------------------------------------
@@ -278,7 +307,7 @@ class _Search:
         self.need = -self.best_f - d
 
     # ---- warm start ---------------------------------------------------------------------------
-    def warm_start(self, incumbent) -> None:
+    def warm_start(self) -> None:
         req, allowed, r = list(self.require), self.allowed, self.r
         if r == 0 or len(allowed) < r:
             return
@@ -295,7 +324,6 @@ class _Search:
             self._offer(s0[None])
             s1 = swap_descent(self.scorer, s0, self._f, fixed=req, allowed=allowed)
             self._offer(s1[None])
-        self.start = (self.best_set, self.best_f)
 
     def offer_incumbents(self, incumbent) -> None:
         if incumbent is None:
@@ -326,7 +354,8 @@ class _Search:
             for k in range(len(req)):
                 f = F[k]
                 nf = np.sqrt(f @ f)
-                lv[w] += np.log(nf + self.infl * self.norms[w][req[k]]) if nf > 0 else -np.inf
+                with np.errstate(divide="ignore"):
+                    lv[w] += np.log(nf + self.infl * self.norms[w][req[k]])
                 if nf > 0:
                     u = f / nf
                     F[k + 1:] -= np.outer(F[k + 1:] @ u, u)
@@ -335,9 +364,8 @@ class _Search:
         return lv, Ps
 
     def run(self, time_limit, incumbent, warm, relaxation) -> BnBResult:
-        self.start = (None, np.inf)
         if warm:
-            self.warm_start(incumbent)
+            self.warm_start()
         self.offer_incumbents(incumbent)
         start_set, start_f = self.best_set, self.best_f
         t_tree = time.perf_counter()
@@ -526,6 +554,8 @@ class _Search:
         for w in range(self.nw):
             Pm = Ps[w]
             z = self.zw[w][idx]
+            if self.node_iters:
+                z = relaxation_weights(Pm, k + 1, self.node_iters, z)
             Y = (Pm.T * z) @ Pm
             tr = float(np.trace(Y))
             if not tr > 0:
@@ -592,7 +622,7 @@ def _topk(Q: np.ndarray, k: int) -> np.ndarray:
     return np.partition(Q, m - k, axis=1)[:, m - k:]
 
 
-def relaxation_weights(W: np.ndarray, r: int, iters: int = 60) -> np.ndarray:
+def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | None = None) -> np.ndarray:
     """Approximate weights z of the relaxation max log det(Σ z_j w_j w_jᵀ), 0 ≤ z ≤ 1, Σ z = r
     (Frank–Wolfe: the linear step takes the r largest leverages w_jᵀ X⁻¹ w_j, exact line search).
 
@@ -606,6 +636,11 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60) -> np.ndarray:
     r : int
         Set size.
 
+    iters : int
+        Frank–Wolfe steps.
+    z0 : ndarray, optional
+        Starting weights (scaled and capped to the feasible set).
+
     Returns
     -------
     ndarray, (m,)
@@ -613,7 +648,7 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60) -> np.ndarray:
     m, d = W.shape
     if m <= r:
         return np.ones(m)
-    z = np.full(m, r / m)
+    z = np.full(m, r / m) if z0 is None else _feasible(z0, r)
     ridge = 1e-9 * float(np.einsum("ij,ij->", W, W)) / max(d, 1)
     for _ in range(iters):
         X = (W.T * z) @ W + ridge * np.eye(d)
@@ -641,6 +676,16 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60) -> np.ndarray:
                 hi = g
         z = (1 - lo) * z + lo * s
         if lo < 1e-6:
+            break
+    return z
+
+
+def _feasible(z: np.ndarray, r: int) -> np.ndarray:
+    """Scale z ≥ 0 to Σ z = r with z ≤ 1 (water-filling by a few rescalings)."""
+    z = np.maximum(np.asarray(z, float), 0.0) + 1e-12
+    for _ in range(20):
+        z = np.minimum(z * (r / z.sum()), 1.0)
+        if z.sum() >= r * (1 - 1e-9):
             break
     return z
 
