@@ -411,7 +411,7 @@ class _Search:
             self.zw = []
             for w in range(self.nw):
                 z = np.zeros(len(self.b))
-                z[idx] = relaxation_weights(Ps[w], r)
+                z[idx] = relaxation_weights(Ps[w], r, 200)
                 self.zw.append(z)
         if r == 0:
             if self.best_set is None:
@@ -428,7 +428,7 @@ class _Search:
             self._leaves(F, idx[np.flatnonzero(v >= self.need)], len(idx))
             return -np.inf
         stack = []
-        frame = self._frame(F, lv, idx, Ps, wn, r)
+        frame = self._frame(F, lv, idx, Ps, wn, r, self._root_bound(lv, Ps, wn, idx, r))
         if frame is not None:
             stack.append(frame)
         while stack:
@@ -446,7 +446,7 @@ class _Search:
                 fr[6] -= 1
                 return self._open_bound(stack)
             child = self._child(fr, i)
-            c = self._frame(*child)
+            c = self._frame(*child, vals[i])
             if c is not None:
                 stack.append(c)
             if self.progress and time.perf_counter() - self.last_report > self.progress_every:
@@ -478,7 +478,7 @@ class _Search:
             Ps2.append(rest)           # p_i = 0 (to rounding): not projecting keeps the bound valid
         return F + (int(idx[i]),), lv2, idx[i + 1:], Ps2, [x[i + 1:] for x in wn], r - 1
 
-    def _frame(self, F, lv, idx, Ps, wn, r):
+    def _frame(self, F, lv, idx, Ps, wn, r, cap=np.inf):
         """Expand a node with r ≥ 2 members to choose: score its leaves (r = 2) or return a
         frame of its children and their bounds (r ≥ 3).
 
@@ -530,7 +530,7 @@ class _Search:
             else:
                 joint = 0.5 * (heads[0][live] + heads[1][live] + 0.5 * np.log(_topk(Qs[0] * Qs[1], k)).sum(axis=1))
                 v = np.minimum(np.minimum(fine[0], fine[1]), joint)
-        vals[live] = np.minimum(v, cheap[live])
+        vals[live] = np.minimum(np.minimum(v, cheap[live]), cap)      # a child's leaves are the node's too
         if self.zw is not None:
             alive = live[vals[live] >= self.need]
             if len(alive):
@@ -542,6 +542,33 @@ class _Search:
         if not len(live):
             return None
         return [F, lv, (idx, Ps, wn, n2s), vals, leaves, live, 0, r]
+
+    def _root_bound(self, lv, Ps, wn, idx, r) -> float:
+        """The root's own bound (val): plain Hadamard and, with the weights, the metric one."""
+        with np.errstate(divide="ignore"):
+            logs = [np.log(np.linalg.norm(p, axis=1) + self.infl * x) for p, x in zip(Ps, wn)]
+            had = [lv[w] + np.sort(logs[w])[::-1][:r].sum() for w in range(self.nw)]
+            v = min(had) if self.nw == 1 else min(min(had), 0.5 * (lv.sum() + np.sort(logs[0] + logs[1])[::-1][:r].sum()))
+        if self.zw is None:
+            return float(v)
+        mets = []
+        for w in range(self.nw):
+            Pm = Ps[w]
+            Y = (Pm.T * self.zw[w][idx]) @ Pm
+            c = 1e-3 * float(np.trace(Y)) / r
+            try:
+                Lc = np.linalg.cholesky(Y + c * np.eye(len(Y)))
+            except np.linalg.LinAlgError:
+                return float(v)
+            logdet = 2 * np.log(np.diag(Lc)).sum() - len(self.require) * np.log(c)
+            T = np.linalg.solve(Lc, Pm.T)
+            with np.errstate(divide="ignore"):
+                mets.append(0.5 * np.log(np.einsum("ij,ij->j", T, T)))
+            mets[-1] = (lv[w] + 0.5 * logdet, mets[-1])
+        m_v = [hd + np.sort(l)[::-1][:r].sum() for hd, l in mets]
+        mv = m_v[0] if self.nw == 1 else min(min(m_v), 0.5 * (mets[0][0] + mets[1][0] +
+                                                               np.sort(mets[0][1] + mets[1][1])[::-1][:r].sum()))
+        return float(min(v, mv + 1e-7 * (1 + abs(mv))))
 
     def _metric_vals(self, lv, Ps, idx, rows, k, n_fixed):
         """Children bounds in the metric of M = Y + cI, Y = Σ_j z_j p_j p_jᵀ (the relaxation's
@@ -666,7 +693,7 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | 
         A = np.linalg.solve(Lc, np.linalg.solve(Lc, S - X + ridge * np.eye(d)).T)
         mu = np.linalg.eigvalsh((A + A.T) / 2)
         lo, hi = 0.0, 1.0
-        if np.sum(mu / (1 + mu)) <= 0:
+        if np.sum(mu) <= 0:                      # f'(0) ≤ 0: no ascent along the vertex
             break
         for _ in range(40):                      # f is concave: bisect f'(γ) = Σ μ/(1+γμ) = 0
             g = 0.5 * (lo + hi)
