@@ -101,7 +101,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--time-limit", type=float, default=120.0, help="seconds per branch and bound run")
     ap.add_argument("--na", default="4,5,6,7,8")
-    ap.add_argument("--problems", default="mast,beam")
+    ap.add_argument("--problems", default="mast,beam,gauss")
     ap.add_argument("--candidates", type=int, default=400, help="candidates of the synthetic problems")
     args = ap.parse_args()
     nas = [int(v) for v in args.na.split(",")]

@@ -56,12 +56,13 @@ def problems(draw):
     return b, n_a
 
 
-@given(problems(), st.sampled_from(["kappa", "score"]))
+@given(problems(), st.sampled_from(["kappa", "score"]), st.booleans())
 @settings(max_examples=150, deadline=None)
-def test_same_optimum_as_exhaustive(problem, objective):
+def test_same_optimum_as_exhaustive(problem, objective, metric):
+    """Both bounds (projected-norm Hadamard alone, and with the relaxation metric)."""
     b, n_a = problem
     best, best_set, total = reference(b, n_a, objective)
-    r = branch_and_bound(b, n_a, objective)
+    r = branch_and_bound(b, n_a, objective, metric=metric)
     assert r.status == "proven_optimal" and r.gap == 0.0
     assert r.best_value == best                       # bit-identical: both from the scorer
     assert r.best_set == best_set                     # ties: the lexicographically first, as the tally
