@@ -107,7 +107,7 @@ import numpy as np
 
 from .scoring import Scorer, Scores
 
-__all__ = ["BnBProgress", "BnBResult", "branch_and_bound", "qr_greedy", "swap_descent"]
+__all__ = ["BnBProgress", "BnBResult", "branch_and_bound", "qr_greedy", "relaxation_weights", "swap_descent"]
 
 _EPS = np.finfo(float).eps
 _REL_MARGIN = 1e-9          # prune only below the incumbent by this (relative) ...
@@ -548,7 +548,9 @@ class _Search:
         with np.errstate(divide="ignore"):
             logs = [np.log(np.linalg.norm(p, axis=1) + self.infl * x) for p, x in zip(Ps, wn)]
             had = [lv[w] + np.sort(logs[w])[::-1][:r].sum() for w in range(self.nw)]
-            v = min(had) if self.nw == 1 else min(min(had), 0.5 * (lv.sum() + np.sort(logs[0] + logs[1])[::-1][:r].sum()))
+            v = min(had)
+            if self.nw == 2:
+                v = min(v, 0.5 * (lv.sum() + np.sort(logs[0] + logs[1])[::-1][:r].sum()))
         if self.zw is None:
             return float(v)
         mets = []
