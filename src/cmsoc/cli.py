@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from contextlib import contextmanager
+from enum import Enum
 from pathlib import Path
 from typing import Optional
 
@@ -165,48 +166,93 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
     _emit({"cases": [r.to_dict() for _, r in results]}, as_json, "\n".join(lines))
 
 
+class SearchMethod(str, Enum):
+    auto = "auto"
+    exhaustive = "exhaustive"
+    branch_and_bound = "branch_and_bound"
+    local = "local"
+
+
+class Objective(str, Enum):
+    score = "score"
+    kappa = "kappa"
+
+
 @app.command()
 def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--top", help="sets through the control stage"),
            out: Optional[Path] = typer.Option(None, "--out", help="report folder (default reports/<config name>)"),
-           quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+           method: Optional[SearchMethod] = typer.Option(None, "--method", help="how each group is searched"),
+           objective: Optional[Objective] = typer.Option(None, "--objective", help="score = |ln λ| + ln κ, or κ"),
+           time_limit: Optional[float] = typer.Option(None, "--time-limit", help="seconds per group (branch and bound)"),
+           scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler tcp://host:port (exhaustive route)"),
+           workers: Optional[int] = typer.Option(None, "--workers", help="local Dask worker processes (exhaustive route)"),
+           resume: bool = typer.Option(False, "--resume", help="continue an interrupted exhaustive run from its checkpoint"),
+           quiet: bool = typer.Option(False, "--quiet", help="no progress bar (estimates of long runs are still shown)"),
            as_json: bool = JsonOpt):
-    """Placement search: rank actuator sets by λ and κ, bound κ, run the best through the control stage."""
+    """Placement search: rank actuator sets by λ and κ, prove the best (or bound the gap), run the best
+    through the control stage."""
     from .placement.search import run_search
     from .report.search_report import write_search_report
 
     study = _load(config)
+    if study.search is None:
+        raise InputError("search", "the configuration has no [search] section", file=config.name)
     if top is not None and top < 1:
         raise InputError("--top", f"must be a positive integer, got {top}", file=config.name)
-    bar = None if quiet else _Progress()
-    result = run_search(study, top=top, progress=bar)
-    if bar:
-        bar.done()
+    if workers is not None and workers < 1:
+        raise InputError("--workers", f"must be a positive integer, got {workers}", file=config.name)
+    _positive(config, time_limit=time_limit)
+    if scheduler is not None and "://" not in scheduler:
+        raise InputError("--scheduler", f"must be an address like tcp://host:8786, got {scheduler!r}", file=config.name)
+    flags = {"method": method.value if method else None, "objective": objective.value if objective else None,
+             "time_limit": time_limit, "scheduler": scheduler, "workers": workers}
+    given = {k: v for k, v in flags.items() if v is not None}
     folder = out if out is not None else Path("reports") / config.stem
+    study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
+    bar = _Progress(quiet)
+    with _flags({f"search.{k}": f"--{k.replace('_', '-')}" for k in given}):
+        result = run_search(study, top=top, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
+                            study.search.scheduler or study.search.workers > 1 else None, resume=resume)
+    bar.done()
     write_search_report(result, folder)
     payload = result.to_dict()
     payload["report"] = str(folder)
     lines = [f"{result.title or config.name}: {result.n_candidates} candidates, {result.n_evaluated:,} sets "
-             f"evaluated ({result.method}); report in {folder}/"]
+             f"evaluated; report in {folder}/"]
     for g in result.groups:
-        lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.n_degenerate:,} degenerate; κ bound "
-                     f"{_num(g.bound.kappa_bound)}, best κ {_num(g.best_kappa.kappa if g.best_kappa else None)}, "
-                     f"gap {_num(g.gap)}")
+        gap = "" if g.status in ("exhaustive", "proven_optimal") else f", gap {_num(g.gap)}"
+        lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status} ({g.method}, {g.objective}, "
+                     f"{g.n_sets:,} sets, {g.seconds:.1f} s{gap}); {g.n_degenerate:,} degenerate; "
+                     f"best {' '.join(g.best.actuators) if g.best else '-'}")
         lines.append(f"  {'rank':>4} {'lambda':>10} {'kappa':>10} {'t_ef [s]':>9} {'peak [N]':>10}  actuators")
         for r in g.top:
             ok = r.control is not None and r.control.law is not None
             lines.append(f"  {r.rank:>4} {_num(r.lam):>10} {_num(r.kappa):>10} {_num(r.t_ef):>9} "
                          f"{_num(max(r.control.peak_forces) if ok else None):>10}  {' '.join(r.actuators)}")
+        for n in g.notes:
+            lines.append(f"  [{n}]")
     _emit(payload, as_json, "\n".join(lines))
 
 
 class _Progress:
-    """A one-line progress bar on stderr, throttled."""
+    """Progress on stderr: one line per group, redrawn in place (throttled) and kept when the group ends;
+    notes (estimates of long runs) always, the bar unless quiet."""
 
-    def __init__(self):
+    def __init__(self, quiet: bool = False):
         import time
-        self._time, self._last = time.monotonic, 0.0
+        self._time, self._last, self.quiet, self._label = time.monotonic, 0.0, quiet, None
+
+    def note(self, text: str) -> None:
+        self._end_line()
+        sys.stderr.write(text + "\n")
+        sys.stderr.flush()
 
     def __call__(self, label: str, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if label != self._label:
+            self._end_line()
+            self._label = label
         now = self._time()
         if now - self._last < 0.2 and done < total:
             return
@@ -216,8 +262,13 @@ class _Progress:
         sys.stderr.write(f"\r{label}: [{bar:<30}] {100 * frac:5.1f}% {done:,}/{total:,} sets")
         sys.stderr.flush()
 
+    def _end_line(self) -> None:
+        if self._label is not None:
+            sys.stderr.write("\n")
+            self._label = None
+
     def done(self) -> None:
-        sys.stderr.write("\n")
+        self._end_line()
 
 
 @app.command()

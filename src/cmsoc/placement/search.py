@@ -167,12 +167,14 @@ class SearchResult:
 
 
 def run_search(study: Study, top: int | None = None, progress: Callable[[str, int, int], None] | None = None,
-               method: str | None = None, with_control: bool = True) -> SearchResult:
+               method: str | None = None, with_control: bool = True, checkpoint=None,
+               resume: bool = False) -> SearchResult:
     """Score every (or the optimiser's) actuator set of each (n_m, n_a) group of ``[search]``."""
     cfg = study.search
     if cfg is None:
         raise InputError("search", "the configuration has no [search] section", file=study.name)
     cfg = dataclasses.replace(cfg, top=top or cfg.top, method=method or cfg.method)
+    run = _Run(checkpoint, resume)
     n_max = max(cfg.modes)
     cap = study.model.max_modes
     if cap is not None and n_max > cap:
@@ -184,7 +186,10 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
     except InputError as err:
         raise err.with_file(study.name) from None
     if cfg.exclude:
-        cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude"), study) for n, c in cands.items()}
+        try:
+            cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude")) for n, c in cands.items()}
+        except InputError as err:
+            raise err.with_file(study.name) from None
     base = _reference_case(study, cfg.case)
     groups, skipped = [], []
     for n_m in cfg.modes:
@@ -194,7 +199,7 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
                 skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
             try:
-                groups.append(_group(study, c, n_a, cfg, base, progress, with_control))
+                groups.append(_group(study, c, n_a, cfg, base, progress, with_control, run))
             except InputError as err:
                 raise err.with_file(study.name) from None
     if not groups:
@@ -214,17 +219,19 @@ def _note(progress, text: str) -> None:
         note(text)
 
 
-def _without(c: Candidates, drop: list[int], study) -> Candidates:
-    """The candidates without ``drop`` (``exclude``); mirror indices renumbered."""
+def _without(c: Candidates, drop: list[int]) -> Candidates:
+    """The candidates without ``drop`` (``exclude``; a merged candidate goes with its class);
+    mirror indices renumbered."""
     keep = np.setdiff1d(np.arange(len(c)), drop)
     if not len(keep):
-        raise InputError("search.exclude", "every candidate is excluded", file=study.name)
+        raise InputError("search.exclude", "every candidate is excluded")
     new = -np.ones(len(c), int)
     new[keep] = np.arange(len(keep))
     mirror = None if c.mirror is None else np.where(c.mirror[keep] >= 0, new[np.maximum(c.mirror[keep], 0)], -1)
     return dataclasses.replace(c, names=tuple(c.names[i] for i in keep), actuators=tuple(c.actuators[i] for i in keep),
                                participation=c.participation[keep],
-                               positions=None if c.positions is None else c.positions[keep], mirror=mirror)
+                               positions=None if c.positions is None else c.positions[keep], mirror=mirror,
+                               aliases={k: v for k, v in (c.aliases or {}).items() if k not in {c.names[i] for i in drop}})
 
 
 def _names_to_indices(c: Candidates, names, key: str) -> list[int]:
@@ -248,7 +255,15 @@ def choose_method(method: str, n_sets: int, exhaustive_limit: int) -> str:
     return "exhaustive" if n_sets <= exhaustive_limit else "branch_and_bound"
 
 
-def _group(study, c: Candidates, n_a, cfg, base, progress, with_control) -> GroupResult:
+@dataclass(frozen=True)
+class _Run:
+    """Where an exhaustive run keeps its checkpoint, and whether to resume from it."""
+
+    checkpoint: object = None
+    resume: bool = False
+
+
+def _group(study, c: Candidates, n_a, cfg, base, progress, with_control, run: _Run = _Run()) -> GroupResult:
     import time
 
     n_m = c.participation.shape[1]
@@ -271,10 +286,11 @@ def _group(study, c: Candidates, n_a, cfg, base, progress, with_control) -> Grou
             _note(progress, _estimate(scorer, n_sets, label, cfg))
         if req:
             _exhaustive_required(scorer, tally, req, cfg.chunk_size, report)
-        elif cfg.scheduler is not None or cfg.workers > 1:
+        elif cfg.scheduler is not None or cfg.workers > 1 or run.resume:
             from .distributed import exhaustive_distributed
-            exhaustive_distributed(scorer, tally, scheduler=cfg.scheduler, workers=cfg.workers, mirror=mirror,
-                                   progress=report)
+            ckpt = None if run.checkpoint is None else run.checkpoint.with_name(f"{run.checkpoint.name}_{label.replace(' ', '_').replace('=', '')}")
+            exhaustive_distributed(scorer, tally, scheduler=cfg.scheduler, workers=max(cfg.workers, 1), mirror=mirror,
+                                   progress=report, checkpoint=ckpt, resume=run.resume)
         else:
             exhaustive(scorer, tally, cfg.chunk_size, report, mirror=mirror)
         status = "exhaustive"

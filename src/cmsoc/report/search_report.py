@@ -132,12 +132,28 @@ def _fmt(v, spec=".4g"):
 
 
 def _group_summary(g) -> list[str]:
+    claim = {"exhaustive": "every set scored: the best set is the best there is",
+             "proven_optimal": "branch and bound closed: the best set is proven the best there is",
+             "time_limit": f"branch and bound stopped at the time limit: the best set is within {_fmt(g.gap, '.2%')} "
+                           "of the proven bound",
+             "heuristic": "local search: no claim on how far the best set found is from the best there is"}[g.status]
+    objective = "κ" if g.objective == "kappa" else "score |ln λ| + ln κ"
     lines = [f"## n_m = {g.n_modes}, n_a = {g.n_actuators}", "",
-             f"- sets: {g.n_sets:,} possible, {g.n_evaluated:,} evaluated ({g.method}); "
+             f"- status: **{g.status}** — {claim} (objective: {objective}; {g.seconds:.1f} s)",
+             f"- best set: {' '.join(g.best.actuators) if g.best else '–'} (λ {_fmt(g.best.lam if g.best else None)}, "
+             f"κ {_fmt(g.best.kappa if g.best else None)}, score {_fmt(g.best.score if g.best else None)}); "
+             f"proven bound of the objective {_fmt(g.objective_bound)}",
+             f"- sets: {g.n_sets:,} possible, {g.n_evaluated:,} scored, {g.n_pruned:,} excluded by bounds ({g.method}); "
              f"{g.n_degenerate:,} degenerate (dependent actuators, a mode not seen, λ or κ undefined)",
-             f"- κ lower bound (convex relaxation, cvxpy/Clarabel): {_fmt(g.bound.kappa_bound)} ({g.bound.status}); "
+             f"- κ lower bound of the convex relaxation (cvxpy/Clarabel): {_fmt(g.bound.kappa_bound)} ({g.bound.status}); "
              f"best κ found {_fmt(g.best_kappa.kappa if g.best_kappa else None)} "
-             f"({' '.join(g.best_kappa.actuators) if g.best_kappa else '–'}), gap {_fmt(g.gap, '.2%')}."]
+             f"({' '.join(g.best_kappa.actuators) if g.best_kappa else '–'})",
+             "- Pareto front: " + ("exact (every set scored)" if g.front_exact else
+                                   "approximate (the front of the sets evaluated)")]
+    lines += [f"- {n}" for n in g.notes]
+    if g.infeasible:
+        lines.append("- over the force limit: " + "; ".join(
+            f"{' '.join(r.actuators)} (peak {max(r.control.peak_forces):.4g} N)" for r in g.infeasible))
     if g.rank_correlation:
         lines.append("- Spearman rank correlation over the top sets: " +
                      ", ".join(f"{k.replace('_', ' ')} {_fmt(v, '.2f')}" for k, v in g.rank_correlation.items()) + ".")
