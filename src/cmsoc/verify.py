@@ -105,7 +105,6 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
     form on ``times``; a :class:`SampledForce` exactly for its piecewise-linear
     shape, reported at its sample times.
     """
-    n = len(omega)
     if isinstance(force, SampledForce):
         return _piecewise_linear(omega, delta, phiB, x0, force)
     t = np.atleast_1d(np.asarray(times, float))
