@@ -64,3 +64,9 @@ def test_doctests_of_the_public_numerics():
     import cmsoc.structural
     failed, attempted = doctest.testmod(cmsoc.structural)
     assert attempted >= 3 and failed == 0
+
+
+def test_cli_version(capsys):
+    from cmsoc.cli import main
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"cmsoc-place {cmsoc.__version__}"

@@ -28,6 +28,19 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=N
                   help="CMSOC design tool: modes, structural stage (λ, κ), placement search, control, "
                        "maneuvers and verification.")
 
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+        sys.stdout.write(f"cmsoc-place {__version__}\n")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit")):
+    """CMSOC design tool: modes, structural stage (λ, κ), placement search, control, maneuvers and verification."""
+
+
 ConfigArg = typer.Argument(..., help="TOML configuration file", show_default=False)
 JsonOpt = typer.Option(False, "--json", help="print one JSON object on stdout")
 CaseOpt = typer.Option(None, "--case", help="one case (default: every case)")
