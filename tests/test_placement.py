@@ -50,7 +50,21 @@ def test_pareto_mask_matches_brute_force(points):
     mask = pareto_mask(p[:, 0], p[:, 1])
     for i, (x, y) in enumerate(p):
         dominated = np.any((p[:, 0] <= x) & (p[:, 1] <= y) & ((p[:, 0] < x) | (p[:, 1] < y)))
-        assert mask[i] == (not dominated and not any(mask[j] and tuple(p[j]) == (x, y) for j in range(i)))
+        assert mask[i] == (not dominated)          # equal points are alike: all kept
+
+
+def test_pareto_mask_treats_rounding_alike():
+    """Mirror images differ in the last bits (the beam's 0.44L vs 0.56L: λ 3.98936487777973747 vs
+    ...436): on the 1e-9 grid they are one point, both on the front or both off it, in any order."""
+    lam = np.array([3.98936487777973747, 3.98936487777973436, 2.0, 5.0])
+    kap = np.array([10.0, 10.0 * (1 + 1e-15), 50.0, 8.0])
+    x, y = np.abs(np.log(lam)), np.log(kap)
+    for order in ([0, 1, 2, 3], [1, 0, 3, 2], [3, 2, 1, 0]):
+        m = pareto_mask(x[order], y[order])
+        got = dict(zip(order, m))
+        assert got[0] == got[1] == True          # noqa: E712
+    slightly_worse = pareto_mask(np.array([1.0, 1.0]), np.array([2.0, 2.0 + 1e-6]))
+    assert slightly_worse.tolist() == [True, False]      # beyond the tolerance: dominated
 
 
 def test_degenerate_sets_are_counted_and_never_ranked():

@@ -28,6 +28,8 @@ DENSE_EIG_LIMIT   3000       DOFs up to which M and K are checked by a dense
                              eigenvalue computation
 FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
                              the full model (all modes)
+PARETO_RTOL       1e-9       Pareto dominance compares |ln λ| and ln κ on a grid of
+                             this (relative in λ, κ): mirror images stay alike
 VERIFY_FREQUENCY_FACTOR 3    without [verification] modes, the verification
                              model keeps every mode up to this × ω_{n_m}
                              (at least n_m + 2)
@@ -51,6 +53,7 @@ IMAG_AXIS_RTOL = 1e-9
 DENSE_EIG_LIMIT = 3000
 FULL_SPILLOVER_LIMIT = 2000
 VERIFY_FREQUENCY_FACTOR = 3.0
+PARETO_RTOL = 1e-9
 TINY = 1e-300          # guards divisions by a norm that may be exactly zero
 
 

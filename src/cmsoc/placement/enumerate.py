@@ -12,6 +12,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from ..tolerances import PARETO_RTOL
 from .scoring import Scorer, Scores, rounding_bound
 
 
@@ -52,14 +53,28 @@ def _flush(buf, chunk):
         yield allb[s:s + chunk]
 
 
-def pareto_mask(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Non-dominated points when minimising both x and y (ties kept once)."""
-    order = np.lexsort((y, x))
-    ys = y[order]
-    best = np.minimum.accumulate(ys)
-    keep = np.ones(len(order), bool)
-    keep[1:] = ys[1:] < best[:-1]
-    mask = np.zeros(len(x), bool)
+def pareto_mask(x: np.ndarray, y: np.ndarray, rtol: float = PARETO_RTOL) -> np.ndarray:
+    """Non-dominated points when minimising both x = |ln λ| and y = ln κ.
+
+    x and y are logarithms, so they are compared on a grid of ``rtol`` — a
+    relative tolerance on λ and κ: sets equal up to rounding (mirror images,
+    whose minors agree to the last bits) are alike, kept or dropped together.
+    On the grid dominance is exact, hence transitive, and the front of merged
+    chunks does not depend on the chunking.
+    """
+    with np.errstate(invalid="ignore"):
+        xq = np.nan_to_num(np.round(np.asarray(x, float) / rtol), nan=np.inf)
+        yq = np.nan_to_num(np.round(np.asarray(y, float) / rtol), nan=np.inf)
+    mask = np.zeros(len(xq), bool)
+    if not len(xq):
+        return mask
+    order = np.lexsort((yq, xq))
+    xs, ys = xq[order], yq[order]
+    starts = np.flatnonzero(np.r_[True, xs[1:] != xs[:-1]])        # groups of equal x, y ascending within
+    gid = np.cumsum(np.r_[True, xs[1:] != xs[:-1]]) - 1
+    gmin = ys[starts]
+    before = np.r_[np.inf, np.minimum.accumulate(gmin)[:-1]]       # least y of every smaller x
+    keep = (ys == gmin[gid]) & (ys < before[gid])
     mask[order[keep]] = True
     return mask
 
