@@ -45,27 +45,46 @@ def ranking_table(result) -> pd.DataFrame:
 
 
 def pareto_figure(g, top_labels: int = 5):
+    """|ln λ| against κ (log axis) with the Pareto front and the top sets, each named in the legend.
+
+    A fully actuated group (n_m = n_a) has no λ: its sets are shown as κ by rank instead.  Only finite,
+    positive values are drawn (degenerate sets have none)."""
     fig, ax = subplots(figsize=(7, 5))
+    full = g.n_modes == g.n_actuators
+    x_of = lambda lam, kap, rank: (np.asarray(rank, float) if full else np.abs(np.log(np.asarray(lam, float))))
+    drawn = False
     if g.sample is not None and len(g.sample.sets):
-        lam = g.sample.lam if g.n_modes > g.n_actuators else np.ones_like(g.sample.lam)
-        ax.scatter(lam, g.sample.kappa, s=4, c="0.7", label=f"sets ({len(g.sample.sets)} of {g.n_evaluated} shown)")
-    front = sorted(g.pareto, key=lambda r: (r.lam or 1.0))
-    ax.plot([r.lam or 1.0 for r in front], [r.kappa for r in front], "o-", c="C3", ms=4, label="Pareto front")
-    for r in g.top[:top_labels]:
-        ax.plot(r.lam or 1.0, r.kappa, "s", c="C0", ms=5)
-    for i, r in enumerate(g.top[:top_labels]):
-        ax.annotate(f"{r.rank}: {' '.join(r.actuators)}", (r.lam or 1.0, r.kappa), fontsize=7,
-                    xytext=(6, 4 + 9 * i), textcoords="offset points", arrowprops={"arrowstyle": "-", "lw": 0.4})
-    ax.axvline(1.0, c="k", lw=0.6, ls=":")
-    if g.pareto or (g.sample is not None and len(g.sample.sets)):
-        ax.set_xscale("log")
+        kap = np.asarray(g.sample.kappa, float)
+        ok = np.isfinite(kap) & (kap > 0) & ~np.asarray(g.sample.degenerate)
+        if full:
+            kap = np.sort(kap[ok])
+            ax.scatter(np.arange(1, len(kap) + 1), kap, s=4, c="0.7",
+                       label=f"sets by κ ({len(kap):,} of {g.n_evaluated:,} shown)")
+        else:
+            lam = np.asarray(g.sample.lam, float)
+            ok &= np.isfinite(lam) & (lam > 0)
+            ax.scatter(np.abs(np.log(lam[ok])), kap[ok], s=4, c="0.7",
+                       label=f"sets ({int(ok.sum()):,} of {g.n_evaluated:,} shown)")
+        drawn = bool(ok.any())
+    if not full:
+        front = sorted((r for r in g.pareto if r.lam and r.kappa), key=lambda r: abs(np.log(r.lam)))
+        if front:
+            ax.plot([abs(np.log(r.lam)) for r in front], [r.kappa for r in front], "o-", c="C3", ms=4,
+                    label="Pareto front" + ("" if g.front_exact else " (of the sets evaluated)"))
+            drawn = True
+    for k, r in enumerate(g.top[:top_labels]):
+        if r.kappa:
+            x = k + 1 if full else (abs(np.log(r.lam)) if r.lam else 0.0)
+            ax.plot(x, r.kappa, "s", ms=6, c=f"C{k % 10}", label=f"top {r.rank}: {' '.join(r.actuators)}")
+            drawn = True
+    if drawn:
         ax.set_yscale("log")
     else:
         ax.text(0.5, 0.5, "every set is degenerate", ha="center", transform=ax.transAxes)
-    ax.set_xlabel("rate parameter λ (ideal 1)")
-    ax.set_ylabel("effort parameter κ (small is good)")
-    ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: λ vs κ")
-    ax.legend(fontsize=8)
+    ax.set_xlabel("rank by κ (fully actuated: λ undefined)" if full else "|ln λ|  (0: ideal rate parameter λ = 1)")
+    ax.set_ylabel("effort parameter κ (log scale; small is good)")
+    ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: " + ("κ by rank" if full else "|ln λ| vs κ"))
+    ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     return fig
