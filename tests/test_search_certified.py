@@ -160,3 +160,31 @@ def test_bad_search_settings(tmp_path, capsys, line, field):
 def test_bad_search_flags(tmp_path, capsys, args, flag):
     code, out, err = run_cli(capsys, "search", write_config(tmp_path, frame_with()), "--out", tmp_path / "r", *args)
     assert code == 2 and flag in err
+
+
+def test_node_pairs_on_the_mast_skip_coincident_nodes(mast):
+    """The plate's rigid links put nodes on top of each other: those pairs are skipped and counted."""
+    r = run_search(_search(mast, candidates="node_pairs", max_length=0.3, modes=(3,), actuators=(1,)),
+                   with_control=False)
+    assert any("pairs of coincident nodes skipped" in n for n in r.notes)
+    assert r.groups[0].status == "exhaustive" and r.to_dict()["diagnostic"]
+
+
+def test_too_many_positions_is_refused_with_the_number(tmp_path, capsys):
+    from conftest import CONFIGS
+    text = (CONFIGS / "beam.toml").read_text(encoding="utf-8")
+    assert "positions = " in text
+    import re
+    text = re.sub(r"positions = \d+", "positions = 100000000", text, count=1)
+    code, out, err = run_cli(capsys, "search", write_config(tmp_path, text), "--out", tmp_path / "r", "--quiet")
+    assert code == 2 and "search.positions" in err and "100,000,000" in err
+
+
+@pytest.mark.parametrize("out", ["", "file"])
+def test_search_out_must_be_a_folder(tmp_path, capsys, out):
+    target = tmp_path / "a_file"
+    target.write_text("x")
+    code, _, err = run_cli(capsys, "search", write_config(tmp_path, frame_with()), "--out",
+                           "" if out == "" else target, "--quiet")
+    assert code == 2 and "--out" in err and "Traceback" not in err
+    assert target.read_text() == "x"

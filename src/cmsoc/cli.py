@@ -193,7 +193,8 @@ class Objective(str, Enum):
 
 @app.command()
 def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--top", help="sets through the control stage"),
-           out: Optional[Path] = typer.Option(None, "--out", help="report folder (default reports/<config name>)"),
+           out: Optional[str] = typer.Option(None, "--out", help="report folder (default reports/<config name>)",
+                                             metavar="DIR"),
            method: Optional[SearchMethod] = typer.Option(None, "--method", help="how each group is searched"),
            objective: Optional[Objective] = typer.Option(None, "--objective", help="score = |ln λ| + ln κ, or κ"),
            time_limit: Optional[float] = typer.Option(None, "--time-limit", help="seconds per group (branch and bound)"),
@@ -220,7 +221,10 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     flags = {"method": method.value if method else None, "objective": objective.value if objective else None,
              "time_limit": time_limit, "scheduler": scheduler, "workers": workers}
     given = {k: v for k, v in flags.items() if v is not None}
-    folder = out if out is not None else Path("reports") / config.stem
+    if out is not None and (not out.strip() or Path(out).exists() and not Path(out).is_dir()):
+        raise InputError("--out", f"must name a folder, got {out!r}" + (" (an existing file)" if out.strip() else ""),
+                         file=config.name)
+    folder = Path(out) if out is not None else Path("reports") / config.stem
     study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
     bar = _Progress(quiet)
     with _flags({f"search.{k}": f"--{k.replace('_', '-')}" for k in given}):

@@ -32,7 +32,7 @@ from .model.frame import PointMass, RigidBody, Section, Support, build_frame, el
 from .model.lumped import build_lumped
 from .model.matrices import build_matrices
 from .model.mesh import LineSpec, mesh_lines
-from .tolerances import GEOMETRY_RTOL, TINY
+from .tolerances import GEOMETRY_RTOL, MAX_CANDIDATES, TINY
 
 MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
 MANEUVER_METHODS = ("exact", "collocation", "qp")
@@ -810,11 +810,16 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
     scheduler = t.get("scheduler", "str", None)
     if scheduler is not None and "://" not in scheduler:
         raise InputError(t.field("scheduler"), f"must be an address like tcp://host:8786, got {scheduler!r}")
+    positions = t.get("positions", "posint", 99)
+    if positions > MAX_CANDIDATES:
+        raise InputError(t.field("positions"), f"{positions:,} positions exceed the limit of {MAX_CANDIDATES:,} "
+                                               "candidates (their participation alone would take "
+                                               f"{positions * 8 * 8 / 2**30:.2g} GiB per 8 modes)")
     out = SearchSettings(
         modes=_int_list(t, "modes", 3), actuators=n_a_values, candidates=cand,
         max_length=t.get("max_length", "positive", None),
         sections=tuple(sections) if sections is not None else None,
-        positions=t.get("positions", "posint", 99), top=t.get("top", "posint", 10), case=_case_ref(t, cases),
+        positions=positions, top=t.get("top", "posint", 10), case=_case_ref(t, cases),
         exhaustive_limit=t.get("exhaustive_limit", "posint", 5_000_000), seed=t.get("seed", "int", 0),
         chunk_size=t.get("chunk_size", "posint", 1 << 20), symmetry=symmetry, method=method, merge_equivalent=merge,
         objective=_choice(t, "objective", SEARCH_OBJECTIVES, "score"), time_limit=t.get("time_limit", "positive", None),

@@ -28,6 +28,8 @@ DENSE_EIG_LIMIT   3000       DOFs up to which M and K are checked by a dense
                              eigenvalue computation
 FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
                              the full model (all modes)
+MAX_CANDIDATES    200,000    search candidates (node pairs, positions) beyond which
+                             the search refuses with the count (give max_length)
 PARETO_RTOL       1e-9       Pareto dominance compares |ln λ| and ln κ on a grid of
                              this (relative in λ, κ): mirror images stay alike
 VERIFY_FREQUENCY_FACTOR 3    without [verification] modes, the verification
@@ -54,6 +56,7 @@ DENSE_EIG_LIMIT = 3000
 FULL_SPILLOVER_LIMIT = 2000
 VERIFY_FREQUENCY_FACTOR = 3.0
 PARETO_RTOL = 1e-9
+MAX_CANDIDATES = 200_000
 TINY = 1e-300          # guards divisions by a norm that may be exactly zero
 
 

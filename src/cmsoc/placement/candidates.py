@@ -23,6 +23,7 @@ from ..actuators import Actuator, between, beam_position, modal_input_matrix
 from ..errors import InputError
 from ..modal import Modes
 from ..model.base import FEModel
+from ..tolerances import GEOMETRY_RTOL, MAX_CANDIDATES
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,6 +34,7 @@ class Candidates:
     positions: np.ndarray | None = None   # ss_beam: x of each candidate
     mirror: np.ndarray | None = None      # index of each candidate's mirror image (−1: none)
     aliases: dict = None                  # representative name -> names merged into it (merge_equivalent)
+    notes: tuple[str, ...] = ()           # what was left out and why (coincident node pairs)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -57,6 +59,7 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
     validated :class:`~cmsoc.config.SearchSettings`).
     """
     sections, max_length, positions = options.sections, options.max_length, options.positions
+    notes: list[str] = []
     symmetry, merge_equivalent = options.symmetry, options.merge_equivalent
     if not isinstance(spec, str):
         unknown = [n for n in spec if n not in named]
@@ -71,7 +74,9 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
     elif spec in ("members", "node_pairs", "keypoint_pairs"):
         if model.mesh is None:
             raise InputError(field, f"{spec} needs a frame model (frame2d or frame3d)")
-        acts = _node_candidates(model, spec, sections, max_length)
+        acts, n_coincident = _node_candidates(model, spec, sections, max_length)
+        if n_coincident:
+            notes.append(f"{n_coincident} pairs of coincident nodes skipped (rigid links, hinges: no length)")
     else:
         raise InputError(field, f"unknown candidates {spec!r} (members, node_pairs, keypoint_pairs, positions, "
                                 "or a list of actuator names)")
@@ -85,7 +90,7 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
         acts, b = [acts[i] for i in keep], b[keep]
     pos = np.array([a.position for a in acts]) if spec == "positions" else None
     mirror = _mirror(model, acts, symmetry) if symmetry is not None else None
-    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror, aliases)
+    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror, aliases, tuple(notes))
 
 
 def _equivalence_classes(b: np.ndarray, names: list[str], named: dict, rtol: float = 1e-9):
@@ -166,24 +171,34 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
             x = mesh.coords
             lines = [ln for ln in lines if np.linalg.norm(x[ln.nodes[-1] - 1] - x[ln.nodes[0] - 1]) <= max_length]
         return [between(model, f"{ln.start}-{ln.end}", ln.nodes[0], ln.nodes[-1], "search.candidates")
-                for ln in lines]
+                for ln in lines], 0
     if spec == "keypoint_pairs":
         labels = {n: kp for kp, n in mesh.keypoint_nodes.items()}
-        nodes = sorted(labels)
+        nodes = np.array(sorted(labels))
     else:
         labels = {n: str(n) for n in range(1, mesh.n_nodes + 1)}
-        nodes = list(labels)
+        nodes = np.arange(1, mesh.n_nodes + 1)
     free = _free_nodes(model)
-    out = []
-    x = mesh.coords
-    for ii, a in enumerate(nodes):
-        for b in nodes[ii + 1:]:
-            if not (free[a - 1] or free[b - 1]):
-                continue
-            if max_length is not None and np.linalg.norm(x[b - 1] - x[a - 1]) > max_length:
-                continue
-            out.append(between(model, f"{labels[a]}-{labels[b]}", a, b, "search.candidates"))
-    return out
+    x = mesh.coords[nodes - 1]
+    if max_length is not None:
+        from scipy.spatial import cKDTree
+        ij = cKDTree(x).query_pairs(max_length, output_type="ndarray")
+        ij = ij[np.lexsort((ij[:, 1], ij[:, 0]))] if len(ij) else ij.reshape(0, 2)
+    else:
+        n_pairs = len(nodes) * (len(nodes) - 1) // 2
+        if n_pairs > MAX_CANDIDATES:
+            raise InputError("search.candidates", f"{n_pairs:,} node pairs exceed the limit of {MAX_CANDIDATES:,} "
+                                                  "candidates: give max_length (or candidates = \"members\")")
+        ij = np.column_stack(np.triu_indices(len(nodes), 1))
+    ij = ij[free[nodes[ij[:, 0]] - 1] | free[nodes[ij[:, 1]] - 1]]          # not both fully fixed
+    dist = np.linalg.norm(x[ij[:, 1]] - x[ij[:, 0]], axis=1)
+    coincident = dist <= GEOMETRY_RTOL * mesh.size
+    ij = ij[~coincident]
+    if len(ij) > MAX_CANDIDATES:
+        raise InputError("search.max_length", f"{len(ij):,} node pairs exceed the limit of {MAX_CANDIDATES:,} "
+                                              "candidates: give a smaller max_length")
+    out = [between(model, f"{labels[a]}-{labels[b]}", a, b, "search.candidates") for a, b in nodes[ij]]
+    return out, int(coincident.sum())
 
 
 def _free_nodes(model: FEModel) -> np.ndarray:

@@ -154,7 +154,13 @@ class SearchResult:
             "gap": groups[0]["gap"] if single else (max(gaps) if gaps else None),
             "degenerate": sum(g["degenerate"] for g in groups),
             "cases": [c for g in groups for c in g["cases"]], "groups": groups,
-            "diagnostic": (f"groups not formed (n_a > n_m): {'; '.join(self.skipped)}" if self.skipped else None)})
+            "diagnostic": "; ".join(self.notes) or None})
+
+    @property
+    def notes(self) -> list[str]:
+        """Groups not formed and candidates left out."""
+        out = [f"groups not formed (n_a > n_m): {'; '.join(self.skipped)}"] if self.skipped else []
+        return out + sorted({n for c in self.candidates.values() for n in c.notes})
 
     def to_frame(self):
         """One row per top set of every group: n_m, n_a, rank, actuators, λ, κ, score, t_ef, peak force, cost."""
