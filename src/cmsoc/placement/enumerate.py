@@ -294,7 +294,16 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
     all prefixes of a j-group end at the same j and take every l > j, small consecutive j-groups
     share a block (l > j masked); for k ≤ 2 the rows are single candidates i (or the empty prefix)
     and l > i is masked.  Block sizes ramp up from 1024 sets to ``target``, so that the tally has a
-    front and a top-K to filter with after the first few (small) blocks."""
+    front and a top-K to filter with after the first few (small) blocks.  (The blocks of
+    :func:`_prefix_plan`, materialised.)"""
+    for desc in _prefix_plan(n, k, target, fraction):
+        yield _materialise(desc, n, k)
+
+
+def _prefix_plan(n: int, k: int, target: int, fraction: float | None = None):
+    """The blocks of :func:`_prefix_blocks` as cheap descriptors (segments, first column, masked):
+    a block's prefix rows are, segment after segment (j, r0, r1), the colex ranks r0..r1−1 of the
+    (k−2)-subsets of range(j) followed by j (k ≥ 3), or the candidates r0..r1−1 (k = 2, j = −1)."""
     cap = [min(target, 1024)]
 
     def size():
@@ -303,13 +312,13 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
         return c
 
     if k == 1:
-        yield np.zeros((1, 0), np.int64), 0, False
+        yield (), 0, False
         return
     if k == 2:
         r0 = 0
         while r0 < n - 1:
             r1 = min(r0 + max(1, size() // max(n - r0 - 1, 1)), n - 1)
-            yield np.arange(r0, r1)[:, None], r0 + 1, True
+            yield ((-1, r0, r1),), r0 + 1, True
             r0 = r1
         return
     group, rows, j0 = [], 0, 0
@@ -319,23 +328,46 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
         if fraction is not None:
             n_q = min(n_q, max(1, int(np.ceil(fraction * n_q))))
         if group and ((rows + n_q) * (n - j0 - 1) > limit or j - j0 > max(1, (n - j0 - 1) // 8)):
-            yield np.concatenate(group), j0 + 1, len(group) > 1
+            yield tuple(group), j0 + 1, len(group) > 1
             group, rows, limit = [], 0, size()
         if n_q * L <= limit:
             if not group:
                 j0 = j
-            q = _colex(np.arange(n_q), k - 2, n)
-            group.append(np.hstack([q, np.full((n_q, 1), j, np.int64)]))
+            group.append((j, 0, n_q))
             rows += n_q
             continue
         r0 = 0
         while r0 < n_q:
             r1 = min(r0 + max(1, limit // L), n_q)
-            q = _colex(np.arange(r0, r1), k - 2, n)
-            yield np.hstack([q, np.full((len(q), 1), j, np.int64)]), j + 1, False
+            yield ((j, r0, r1),), j + 1, False
             r0, limit = r1, size()
     if group:
-        yield np.concatenate(group), j0 + 1, len(group) > 1
+        yield tuple(group), j0 + 1, len(group) > 1
+
+
+def _materialise(desc, n: int, k: int):
+    segs, start, masked = desc
+    if k == 1:
+        return np.zeros((1, 0), np.int64), start, masked
+    if k == 2:
+        (_, r0, r1), = segs
+        return np.arange(r0, r1)[:, None], start, masked
+    parts = []
+    for j, r0, r1 in segs:
+        q = _colex(np.arange(r0, r1), k - 2, n)
+        parts.append(np.hstack([q, np.full((len(q), 1), j, np.int64)]))
+    return (np.concatenate(parts) if len(parts) > 1 else parts[0]), start, masked
+
+
+def _plan_sets(desc, n: int, k: int) -> int:
+    """Number of k-subsets a block descriptor covers (mirror images included)."""
+    segs, _, _ = desc
+    if k == 1:
+        return n
+    if k == 2:
+        (_, r0, r1), = segs
+        return sum(n - 1 - i for i in range(r0, r1))
+    return sum((r1 - r0) * (n - j - 1) for j, r0, r1 in segs)
 
 
 def _block_sets(P: np.ndarray, start: int, L: int, flat: np.ndarray | None = None) -> np.ndarray:
@@ -511,6 +543,13 @@ def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, 
 
 def _merge_block(tally: Tally, c: _BlockSummary) -> None:
     """Merge a block (blocks are not in lexicographic order: ties go to the smaller set)."""
+    _merge_stats(tally, c)
+    _add_sample(tally, c.sample, c.sample_keys)
+
+
+def _merge_stats(tally: Tally, c) -> None:
+    """Counts, degenerate examples, front, top-K and best κ of a block (or of a chunk's summary):
+    independent of the order of the merges (ties go to the lexicographically smaller set)."""
     tally.n_evaluated += c.n
     tally.n_mirrored += c.n_mirrored
     tally.n_degenerate += c.n_degenerate
@@ -535,9 +574,13 @@ def _merge_block(tally: Tally, c: _BlockSummary) -> None:
         if b is None or c.best_kappa.kappa[0] < b.kappa[0] or (
                 c.best_kappa.kappa[0] == b.kappa[0] and tuple(c.best_kappa.sets[0]) < tuple(b.sets[0])):
             tally.best_kappa = c.best_kappa
-    if len(c.sample):
-        tally._pending.append((c.sample, c.sample_keys))
-        tally._n_pending += len(c.sample)
+
+
+def _add_sample(tally: Tally, sets: np.ndarray, keys: np.ndarray) -> None:
+    """A block's sample draws (the final sample depends on the order: blocks in enumeration order)."""
+    if len(sets):
+        tally._pending.append((sets, keys))
+        tally._n_pending += len(sets)
         if tally._n_pending > 4 * tally.sample_size:
             _flush_sample(tally)
 
@@ -572,6 +615,20 @@ def _single_threaded_blas(on: bool):
     return blas_threads(1) if on else nullcontext()
 
 
+def _prefix_setup(scorer: Scorer, sample_size: int, fraction: float | None):
+    """(band, δ) margins of the fast minors and the sample probability τ0 of the prefix enumeration."""
+    scorer._plan                                            # build the cofactor plan once, before the threads
+    rb = rounding_bound(scorer.n_a)
+    band = 2.0 * rb
+    slack = scorer.rtol - band
+    delta = 6.0 * rb / slack if slack > 0 else np.inf
+    if not delta < 0.5:
+        delta = np.inf
+    total = comb(scorer.n_cand, scorer.n_a)
+    sure = total if fraction is None else max(1, int(total * fraction))
+    return (band, delta), min(1.0, 3.0 * sample_size / sure)
+
+
 def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -583,16 +640,9 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
         return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
     workers = workers or min(2, os.cpu_count() or 1)
     target = max(1, min(chunk, BLOCK))
-    scorer._plan                                            # build the cofactor plan once, before the threads
-    rb = rounding_bound(n_a)
-    band = 2.0 * rb
-    slack = scorer.rtol - band
-    delta = 6.0 * rb / slack if slack > 0 else np.inf
-    if not delta < 0.5:
-        delta = np.inf
-    margin = (band, delta)
+    margin, tau0 = _prefix_setup(scorer, tally.sample_size, fraction)
+    delta = margin[1]
     sure = total if fraction is None else max(1, int(total * fraction))
-    tau0 = min(1.0, 3.0 * tally.sample_size / sure)
     flt, seen = _build_filter(tally, delta, scorer.n_c == 0), (id(tally.front), id(tally.top))
 
     def work(i, P, start, masked, f):
