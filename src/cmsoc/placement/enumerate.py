@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from functools import lru_cache
-from itertools import combinations
+from itertools import combinations, islice
 from math import comb
 from typing import Callable, Iterator
 
@@ -663,5 +663,117 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
             _merge_block(tally, f.result())
             if progress:
                 progress(tally.n_evaluated + tally.n_mirrored, total)
+    _flush_sample(tally, scorer)
+    return tally
+
+
+# -- chunks of the prefix enumeration (parallel and distributed runs) ---------------------
+@dataclass(frozen=True)
+class PrefixChunk:
+    """A contiguous range of the prefix enumeration of ``n_a``-subsets of ``n_cand`` candidates:
+    its blocks ``first … stop−1`` (blocks of ``target`` sets at most, ``fraction`` as in
+    :func:`exhaustive`).  The chunks of one :func:`chunk_plan` cover every set exactly once."""
+
+    index: int                   # position in the plan
+    first: int                   # first block
+    stop: int                    # one past the last block
+    n_sets: int                  # sets covered (mirror images included)
+    n_cand: int
+    n_a: int
+    target: int = BLOCK
+    fraction: float | None = None
+
+
+def chunk_plan(n_cand: int, n_a: int, n_chunks: int, *, chunk: int = 1 << 20,
+               fraction: float | None = None) -> list[PrefixChunk]:
+    """Split the prefix enumeration (the blocks :func:`exhaustive` scores with the same ``chunk``
+    and ``fraction``) into at most ``n_chunks`` contiguous ranges of about equal numbers of sets.
+    No chunks when n_a < 1 or n_a > n_cand (there is no set)."""
+    if n_a < 1 or n_a > n_cand:
+        return []
+    target = max(1, min(chunk, BLOCK))
+    weights = np.array([_plan_sets(d, n_cand, n_a) for d in _prefix_plan(n_cand, n_a, target, fraction)], np.int64)
+    cum = np.cumsum(weights)
+    n_chunks = max(1, min(int(n_chunks), len(weights)))
+    goals = cum[-1] * np.arange(1, n_chunks) / n_chunks
+    cuts = np.unique(np.concatenate([[0], np.searchsorted(cum, goals, side="left") + 1, [len(weights)]]))
+    cuts = cuts[cuts <= len(weights)]
+    out = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        out.append(PrefixChunk(len(out), int(a), int(b), int(weights[a:b].sum()), n_cand, n_a, target, fraction))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PrefixSummary:
+    """What one :class:`PrefixChunk` contributes to the tally (picklable, small): counts, the 20
+    lexicographically smallest degenerate sets, its exact front, top-K (ties included) and best κ,
+    and its blocks' plot-sample draws (in block order; ``sample_counts`` per block)."""
+
+    chunk: PrefixChunk
+    n: int
+    n_mirrored: int
+    n_degenerate: int
+    degenerate_examples: np.ndarray
+    front: Scores
+    top: Scores
+    best_kappa: Scores | None
+    sample_sets: np.ndarray
+    sample_keys: np.ndarray
+    sample_counts: np.ndarray
+
+
+def _empty_scores(n_a: int) -> Scores:
+    return Scores(np.empty((0, n_a), np.int64), np.empty(0), np.empty(0), np.empty(0, bool))
+
+
+def exhaustive_chunk(scorer: Scorer, part: PrefixChunk, top_k: int, seed: int = 0, *,
+                     sample_size: int = 20000, mirror: np.ndarray | None = None) -> PrefixSummary:
+    """Score the sets of one chunk (one thread, blocks filtered against the chunk's own tally).
+
+    ``top_k``, ``seed`` and ``sample_size`` are those of the :class:`Tally` the summaries are
+    merged into by :func:`merge_chunks`; the result then equals :func:`exhaustive`'s."""
+    n, n_a = scorer.n_cand, scorer.n_a
+    if (part.n_cand, part.n_a) != (n, n_a):
+        raise ValueError(f"chunk of C({part.n_cand}, {part.n_a}) given to a scorer of C({n}, {n_a})")
+    if scorer.n_c < 0:
+        raise ValueError("n_a > n_m: every set is degenerate; use exhaustive()")
+    margin, tau0 = _prefix_setup(scorer, sample_size, part.fraction)
+    exact_x = scorer.n_c == 0
+    local = Tally(top_k=top_k, sample_size=sample_size, seed=seed)
+    flt, seen = _build_filter(local, margin[1], exact_x), (id(local.front), id(local.top))
+    sets, keys, counts = [], [], []
+    blocks = islice(_prefix_plan(n, n_a, part.target, part.fraction), part.first, part.stop)
+    for i, desc in enumerate(blocks, part.first):
+        P, start, masked = _materialise(desc, n, n_a)
+        b = _score_block(scorer, P, start, masked, flt, mirror, top_k, tau0, (seed, i), margin)
+        _merge_stats(local, b)
+        sets.append(b.sample)
+        keys.append(b.sample_keys)
+        counts.append(len(b.sample_keys))
+        state = (id(local.front), id(local.top))
+        if state != seen:
+            flt, seen = _build_filter(local, margin[1], exact_x), state
+    empty = _empty_scores(n_a)
+    return PrefixSummary(
+        part, local.n_evaluated, local.n_mirrored, local.n_degenerate,
+        np.array(local.degenerate_examples, np.int64).reshape(-1, n_a),
+        local.front if local.front is not None else empty, local.top if local.top is not None else empty,
+        local.best_kappa,
+        np.concatenate(sets) if sets else np.empty((0, n_a), np.int64),
+        np.concatenate(keys) if keys else np.empty(0), np.array(counts, np.int64))
+
+
+def merge_chunks(tally: Tally, scorer: Scorer, summaries) -> Tally:
+    """Merge the summaries of a whole :func:`chunk_plan` (any order) into ``tally`` and score its
+    plot sample: the same counts, front, top-K, best κ, degenerate examples and sample as
+    :func:`exhaustive` with the plan's ``chunk`` and ``fraction``."""
+    summaries = sorted(summaries, key=lambda c: c.chunk.first)
+    for c in summaries:
+        _merge_stats(tally, c)
+    for c in summaries:                       # the sample depends on the order: enumeration order
+        ends = np.cumsum(c.sample_counts)
+        for a, b in zip(np.concatenate([[0], ends[:-1]]), ends):
+            _add_sample(tally, c.sample_sets[a:b], c.sample_keys[a:b])
     _flush_sample(tally, scorer)
     return tally
