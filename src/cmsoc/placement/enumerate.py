@@ -728,11 +728,15 @@ def _empty_scores(n_a: int) -> Scores:
 
 
 def exhaustive_chunk(scorer: Scorer, part: PrefixChunk, top_k: int, seed: int = 0, *,
-                     sample_size: int = 20000, mirror: np.ndarray | None = None) -> PrefixSummary:
+                     sample_size: int = 20000, mirror: np.ndarray | None = None,
+                     hint: Tally | None = None) -> PrefixSummary:
     """Score the sets of one chunk (one thread, blocks filtered against the chunk's own tally).
 
     ``top_k``, ``seed`` and ``sample_size`` are those of the :class:`Tally` the summaries are
-    merged into by :func:`merge_chunks`; the result then equals :func:`exhaustive`'s."""
+    merged into by :func:`merge_chunks`; the result then equals :func:`exhaustive`'s.
+    ``hint``: a tally of sets of the same enumeration (canonical under ``mirror``) scored by
+    ``scorer`` — e.g. :func:`sample_hint` — whose front and top-K the blocks are also filtered
+    against from the first block on (only thresholds: the summary holds the chunk's sets only)."""
     n, n_a = scorer.n_cand, scorer.n_a
     if (part.n_cand, part.n_a) != (n, n_a):
         raise ValueError(f"chunk of C({part.n_cand}, {part.n_a}) given to a scorer of C({n}, {n_a})")
@@ -741,19 +745,25 @@ def exhaustive_chunk(scorer: Scorer, part: PrefixChunk, top_k: int, seed: int = 
     margin, tau0 = _prefix_setup(scorer, sample_size, part.fraction)
     exact_x = scorer.n_c == 0
     local = Tally(top_k=top_k, sample_size=sample_size, seed=seed)
-    flt, seen = _build_filter(local, margin[1], exact_x), (id(local.front), id(local.top))
+    warm = None                                              # the filter's tally: hint + chunk
+    if hint is not None and (hint.front is not None or hint.top is not None):
+        warm = Tally(top_k=top_k, front=hint.front, top=hint.top, best_kappa=hint.best_kappa)
+    ftally = warm if warm is not None else local
+    flt, seen = _build_filter(ftally, margin[1], exact_x), (id(ftally.front), id(ftally.top))
     sets, keys, counts = [], [], []
     blocks = islice(_prefix_plan(n, n_a, part.target, part.fraction), part.first, part.stop)
     for i, desc in enumerate(blocks, part.first):
         P, start, masked = _materialise(desc, n, n_a)
         b = _score_block(scorer, P, start, masked, flt, mirror, top_k, tau0, (seed, i), margin)
         _merge_stats(local, b)
+        if warm is not None:
+            _merge_stats(warm, b)
         sets.append(b.sample)
         keys.append(b.sample_keys)
         counts.append(len(b.sample_keys))
-        state = (id(local.front), id(local.top))
+        state = (id(ftally.front), id(ftally.top))
         if state != seen:
-            flt, seen = _build_filter(local, margin[1], exact_x), state
+            flt, seen = _build_filter(ftally, margin[1], exact_x), state
     empty = _empty_scores(n_a)
     return PrefixSummary(
         part, local.n_evaluated, local.n_mirrored, local.n_degenerate,
@@ -762,6 +772,39 @@ def exhaustive_chunk(scorer: Scorer, part: PrefixChunk, top_k: int, seed: int = 
         local.best_kappa,
         np.concatenate(sets) if sets else np.empty((0, n_a), np.int64),
         np.concatenate(keys) if keys else np.empty(0), np.array(counts, np.int64))
+
+
+def sample_hint(scorer: Scorer, top_k: int, mirror: np.ndarray | None = None, size: int = 1 << 14,
+                seed: int = 0) -> Tally:
+    """Front, top-K and best κ of ≈ ``size`` seeded random sets (canonical under ``mirror``), scored
+    exactly: a warm filter for :func:`exhaustive_chunk`."""
+    from .candidates import canonical
+
+    n, n_a = scorer.n_cand, scorer.n_a
+    hint = Tally(top_k=top_k, sample_size=1)
+    if n_a < 1 or n_a > n or scorer.n_c < 0:
+        return hint
+    rng = np.random.default_rng(seed)
+    if comb(n, n_a) <= size:
+        sets = next(combination_chunks(n, n_a, size))
+    else:
+        if n_a * n_a <= n:                                   # uniform random n_a-subsets: tuples with
+            sets = np.sort(rng.integers(0, n, (2 * size, n_a)), axis=1)       # repeats rejected (< 1/2)
+            sets = sets[~np.any(sets[:, 1:] == sets[:, :-1], axis=1)][:size]
+        else:                                                # or the first n_a of random permutations
+            rows, batch = [], max(1, (1 << 22) // n)
+            for r0 in range(0, size, batch):
+                u = rng.random((min(batch, size - r0), n))
+                rows.append(np.argpartition(u, n_a - 1, axis=1)[:, :n_a] if n_a < n else np.argsort(u, axis=1))
+            sets = np.sort(np.concatenate(rows), axis=1)
+        sets = np.unique(sets.astype(np.int64), axis=0)
+    sets = sets[canonical(sets, mirror)]
+    s = scorer(sets)
+    front, top, best = _reduce(s, top_k)
+    hint.front, hint.best_kappa = front, best
+    top = _take(top, np.lexsort(tuple(top.sets[:, ::-1].T) + (top.score,))[:top_k])
+    hint.top = top
+    return hint
 
 
 def merge_chunks(tally: Tally, scorer: Scorer, summaries) -> Tally:
