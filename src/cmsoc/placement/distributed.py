@@ -216,7 +216,9 @@ def _local_cluster(LocalCluster, workers: int):
     from distributed.system import MEMORY_LIMIT
 
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                        silence_logs=logging.ERROR, memory_limit=min(WORKER_MEMORY, MEMORY_LIMIT // workers))
+                        silence_logs=logging.ERROR, memory_limit=min(WORKER_MEMORY, MEMORY_LIMIT // workers),
+                        scheduler_kwargs={"dashboard_address": ":0"})     # no dashboard; its HTTP server
+                                                                          # on a free port, not 8787
 
 
 # -- fingerprint and checkpoint file --------------------------------------------------------
