@@ -26,6 +26,11 @@ Where it runs
 ``pip install 'cmsoc[dask]'`` installs ``distributed``; it is imported only when
 this route is used.
 
+When it pays: the in-process kernel does 15–40 M sets/s on 2 threads, so problems
+of a few 10^7 sets finish in seconds in-process; a local cluster costs 1–2.5 s to
+start and ≈ 5–10 ms per chunk (benchmarks/dask_exhaustive.py).  The route is for
+C(n, n_a) of 10^9 and more, on more cores than one machine has.
+
 Checkpoints
 -----------
 With ``checkpoint=PATH`` every finished chunk's summary is added to PATH (rewritten
