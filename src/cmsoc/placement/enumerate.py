@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from functools import lru_cache
-from itertools import combinations
+from itertools import combinations, islice
 from math import comb
 from typing import Callable, Iterator
 
@@ -309,7 +309,16 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
     all prefixes of a j-group end at the same j and take every l > j, small consecutive j-groups
     share a block (l > j masked); for k ≤ 2 the rows are single candidates i (or the empty prefix)
     and l > i is masked.  Block sizes ramp up from 1024 sets to ``target``, so that the tally has a
-    front and a top-K to filter with after the first few (small) blocks."""
+    front and a top-K to filter with after the first few (small) blocks.  (The blocks of
+    :func:`_prefix_plan`, materialised.)"""
+    for desc in _prefix_plan(n, k, target, fraction):
+        yield _materialise(desc, n, k)
+
+
+def _prefix_plan(n: int, k: int, target: int, fraction: float | None = None):
+    """The blocks of :func:`_prefix_blocks` as cheap descriptors (segments, first column, masked):
+    a block's prefix rows are, segment after segment (j, r0, r1), the colex ranks r0..r1−1 of the
+    (k−2)-subsets of range(j) followed by j (k ≥ 3), or the candidates r0..r1−1 (k = 2, j = −1)."""
     cap = [min(target, 1024)]
 
     def size():
@@ -318,13 +327,13 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
         return c
 
     if k == 1:
-        yield np.zeros((1, 0), np.int64), 0, False
+        yield (), 0, False
         return
     if k == 2:
         r0 = 0
         while r0 < n - 1:
             r1 = min(r0 + max(1, size() // max(n - r0 - 1, 1)), n - 1)
-            yield np.arange(r0, r1)[:, None], r0 + 1, True
+            yield ((-1, r0, r1),), r0 + 1, True
             r0 = r1
         return
     group, rows, j0 = [], 0, 0
@@ -334,23 +343,46 @@ def _prefix_blocks(n: int, k: int, target: int, fraction: float | None = None):
         if fraction is not None:
             n_q = min(n_q, max(1, int(np.ceil(fraction * n_q))))
         if group and ((rows + n_q) * (n - j0 - 1) > limit or j - j0 > max(1, (n - j0 - 1) // 8)):
-            yield np.concatenate(group), j0 + 1, len(group) > 1
+            yield tuple(group), j0 + 1, len(group) > 1
             group, rows, limit = [], 0, size()
         if n_q * L <= limit:
             if not group:
                 j0 = j
-            q = _colex(np.arange(n_q), k - 2, n)
-            group.append(np.hstack([q, np.full((n_q, 1), j, np.int64)]))
+            group.append((j, 0, n_q))
             rows += n_q
             continue
         r0 = 0
         while r0 < n_q:
             r1 = min(r0 + max(1, limit // L), n_q)
-            q = _colex(np.arange(r0, r1), k - 2, n)
-            yield np.hstack([q, np.full((len(q), 1), j, np.int64)]), j + 1, False
+            yield ((j, r0, r1),), j + 1, False
             r0, limit = r1, size()
     if group:
-        yield np.concatenate(group), j0 + 1, len(group) > 1
+        yield tuple(group), j0 + 1, len(group) > 1
+
+
+def _materialise(desc, n: int, k: int):
+    segs, start, masked = desc
+    if k == 1:
+        return np.zeros((1, 0), np.int64), start, masked
+    if k == 2:
+        (_, r0, r1), = segs
+        return np.arange(r0, r1)[:, None], start, masked
+    parts = []
+    for j, r0, r1 in segs:
+        q = _colex(np.arange(r0, r1), k - 2, n)
+        parts.append(np.hstack([q, np.full((len(q), 1), j, np.int64)]))
+    return (np.concatenate(parts) if len(parts) > 1 else parts[0]), start, masked
+
+
+def _plan_sets(desc, n: int, k: int) -> int:
+    """Number of k-subsets a block descriptor covers (mirror images included)."""
+    segs, _, _ = desc
+    if k == 1:
+        return n
+    if k == 2:
+        (_, r0, r1), = segs
+        return sum(n - 1 - i for i in range(r0, r1))
+    return sum((r1 - r0) * (n - j - 1) for j, r0, r1 in segs)
 
 
 def _block_sets(P: np.ndarray, start: int, L: int, flat: np.ndarray | None = None) -> np.ndarray:
@@ -526,6 +558,13 @@ def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, 
 
 def _merge_block(tally: Tally, c: _BlockSummary) -> None:
     """Merge a block (blocks are not in lexicographic order: ties go to the smaller set)."""
+    _merge_stats(tally, c)
+    _add_sample(tally, c.sample, c.sample_keys)
+
+
+def _merge_stats(tally: Tally, c) -> None:
+    """Counts, degenerate examples, front, top-K and best κ of a block (or of a chunk's summary):
+    independent of the order of the merges (ties go to the lexicographically smaller set)."""
     tally.n_evaluated += c.n
     tally.n_mirrored += c.n_mirrored
     tally.n_degenerate += c.n_degenerate
@@ -550,9 +589,13 @@ def _merge_block(tally: Tally, c: _BlockSummary) -> None:
         if b is None or c.best_kappa.kappa[0] < b.kappa[0] or (
                 c.best_kappa.kappa[0] == b.kappa[0] and tuple(c.best_kappa.sets[0]) < tuple(b.sets[0])):
             tally.best_kappa = c.best_kappa
-    if len(c.sample):
-        tally._pending.append((c.sample, c.sample_keys))
-        tally._n_pending += len(c.sample)
+
+
+def _add_sample(tally: Tally, sets: np.ndarray, keys: np.ndarray) -> None:
+    """A block's sample draws (the final sample depends on the order: blocks in enumeration order)."""
+    if len(sets):
+        tally._pending.append((sets, keys))
+        tally._n_pending += len(sets)
         if tally._n_pending > 4 * tally.sample_size:
             _flush_sample(tally)
 
@@ -587,6 +630,20 @@ def _single_threaded_blas(on: bool):
     return blas_threads(1) if on else nullcontext()
 
 
+def _prefix_setup(scorer: Scorer, sample_size: int, fraction: float | None):
+    """(band, δ) margins of the fast minors and the sample probability τ0 of the prefix enumeration."""
+    scorer._plan                                            # build the cofactor plan once, before the threads
+    rb = rounding_bound(scorer.n_a)
+    band = 2.0 * rb
+    slack = scorer.rtol - band
+    delta = 6.0 * rb / slack if slack > 0 else np.inf
+    if not delta < 0.5:
+        delta = np.inf
+    total = comb(scorer.n_cand, scorer.n_a)
+    sure = total if fraction is None else max(1, int(total * fraction))
+    return (band, delta), min(1.0, 3.0 * sample_size / sure)
+
+
 def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, workers, fraction) -> Tally:
     from concurrent.futures import ThreadPoolExecutor
 
@@ -598,16 +655,9 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
         return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
     workers = workers or min(2, os.cpu_count() or 1)
     target = max(1, min(chunk, BLOCK))
-    scorer._plan                                            # build the cofactor plan once, before the threads
-    rb = rounding_bound(n_a)
-    band = 2.0 * rb
-    slack = scorer.rtol - band
-    delta = 6.0 * rb / slack if slack > 0 else np.inf
-    if not delta < 0.5:
-        delta = np.inf
-    margin = (band, delta)
+    margin, tau0 = _prefix_setup(scorer, tally.sample_size, fraction)
+    delta = margin[1]
     sure = total if fraction is None else max(1, int(total * fraction))
-    tau0 = min(1.0, 3.0 * tally.sample_size / sure)
     flt, seen = _build_filter(tally, delta, scorer.n_c == 0), (id(tally.front), id(tally.top))
 
     def work(i, P, start, masked, f):
@@ -628,5 +678,160 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
             _merge_block(tally, f.result())
             if progress:
                 progress(tally.n_evaluated + tally.n_mirrored, total)
+    _flush_sample(tally, scorer)
+    return tally
+
+
+# -- chunks of the prefix enumeration (parallel and distributed runs) ---------------------
+@dataclass(frozen=True)
+class PrefixChunk:
+    """A contiguous range of the prefix enumeration of ``n_a``-subsets of ``n_cand`` candidates:
+    its blocks ``first … stop−1`` (blocks of ``target`` sets at most, ``fraction`` as in
+    :func:`exhaustive`).  The chunks of one :func:`chunk_plan` cover every set exactly once."""
+
+    index: int                   # position in the plan
+    first: int                   # first block
+    stop: int                    # one past the last block
+    n_sets: int                  # sets covered (mirror images included)
+    n_cand: int
+    n_a: int
+    target: int = BLOCK
+    fraction: float | None = None
+
+
+def chunk_plan(n_cand: int, n_a: int, n_chunks: int, *, chunk: int = 1 << 20,
+               fraction: float | None = None) -> list[PrefixChunk]:
+    """Split the prefix enumeration (the blocks :func:`exhaustive` scores with the same ``chunk``
+    and ``fraction``) into at most ``n_chunks`` contiguous ranges of about equal numbers of sets.
+    No chunks when n_a < 1 or n_a > n_cand (there is no set)."""
+    if n_a < 1 or n_a > n_cand:
+        return []
+    target = max(1, min(chunk, BLOCK))
+    weights = np.array([_plan_sets(d, n_cand, n_a) for d in _prefix_plan(n_cand, n_a, target, fraction)], np.int64)
+    cum = np.cumsum(weights)
+    n_chunks = max(1, min(int(n_chunks), len(weights)))
+    goals = cum[-1] * np.arange(1, n_chunks) / n_chunks
+    cuts = np.unique(np.concatenate([[0], np.searchsorted(cum, goals, side="left") + 1, [len(weights)]]))
+    cuts = cuts[cuts <= len(weights)]
+    out = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        out.append(PrefixChunk(len(out), int(a), int(b), int(weights[a:b].sum()), n_cand, n_a, target, fraction))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PrefixSummary:
+    """What one :class:`PrefixChunk` contributes to the tally (picklable, small): counts, the 20
+    lexicographically smallest degenerate sets, its exact front, top-K (ties included) and best κ,
+    and its blocks' plot-sample draws (in block order; ``sample_counts`` per block)."""
+
+    chunk: PrefixChunk
+    n: int
+    n_mirrored: int
+    n_degenerate: int
+    degenerate_examples: np.ndarray
+    front: Scores
+    top: Scores
+    best_kappa: Scores | None
+    sample_sets: np.ndarray
+    sample_keys: np.ndarray
+    sample_counts: np.ndarray
+
+
+def _empty_scores(n_a: int) -> Scores:
+    return Scores(np.empty((0, n_a), np.int64), np.empty(0), np.empty(0), np.empty(0, bool))
+
+
+def exhaustive_chunk(scorer: Scorer, part: PrefixChunk, top_k: int, seed: int = 0, *,
+                     sample_size: int = 20000, mirror: np.ndarray | None = None,
+                     hint: Tally | None = None) -> PrefixSummary:
+    """Score the sets of one chunk (one thread, blocks filtered against the chunk's own tally).
+
+    ``top_k``, ``seed`` and ``sample_size`` are those of the :class:`Tally` the summaries are
+    merged into by :func:`merge_chunks`; the result then equals :func:`exhaustive`'s.
+    ``hint``: a tally of sets of the same enumeration (canonical under ``mirror``) scored by
+    ``scorer`` — e.g. :func:`sample_hint` — whose front and top-K the blocks are also filtered
+    against from the first block on (only thresholds: the summary holds the chunk's sets only)."""
+    n, n_a = scorer.n_cand, scorer.n_a
+    if (part.n_cand, part.n_a) != (n, n_a):
+        raise ValueError(f"chunk of C({part.n_cand}, {part.n_a}) given to a scorer of C({n}, {n_a})")
+    if scorer.n_c < 0:
+        raise ValueError("n_a > n_m: every set is degenerate; use exhaustive()")
+    margin, tau0 = _prefix_setup(scorer, sample_size, part.fraction)
+    exact_x = scorer.n_c == 0
+    local = Tally(top_k=top_k, sample_size=sample_size, seed=seed)
+    warm = None                                              # the filter's tally: hint + chunk
+    if hint is not None and (hint.front is not None or hint.top is not None):
+        warm = Tally(top_k=top_k, front=hint.front, top=hint.top, best_kappa=hint.best_kappa)
+    ftally = warm if warm is not None else local
+    flt, seen = _build_filter(ftally, margin[1], exact_x), (id(ftally.front), id(ftally.top))
+    sets, keys, counts = [], [], []
+    blocks = islice(_prefix_plan(n, n_a, part.target, part.fraction), part.first, part.stop)
+    for i, desc in enumerate(blocks, part.first):
+        P, start, masked = _materialise(desc, n, n_a)
+        b = _score_block(scorer, P, start, masked, flt, mirror, top_k, tau0, (seed, i), margin)
+        _merge_stats(local, b)
+        if warm is not None:
+            _merge_stats(warm, b)
+        sets.append(b.sample)
+        keys.append(b.sample_keys)
+        counts.append(len(b.sample_keys))
+        state = (id(ftally.front), id(ftally.top))
+        if state != seen:
+            flt, seen = _build_filter(ftally, margin[1], exact_x), state
+    empty = _empty_scores(n_a)
+    return PrefixSummary(
+        part, local.n_evaluated, local.n_mirrored, local.n_degenerate,
+        np.array(local.degenerate_examples, np.int64).reshape(-1, n_a),
+        local.front if local.front is not None else empty, local.top if local.top is not None else empty,
+        local.best_kappa,
+        np.concatenate(sets) if sets else np.empty((0, n_a), np.int64),
+        np.concatenate(keys) if keys else np.empty(0), np.array(counts, np.int64))
+
+
+def sample_hint(scorer: Scorer, top_k: int, mirror: np.ndarray | None = None, size: int = 1 << 14,
+                seed: int = 0) -> Tally:
+    """Front, top-K and best κ of ≈ ``size`` seeded random sets (canonical under ``mirror``), scored
+    exactly: a warm filter for :func:`exhaustive_chunk`."""
+    from .candidates import canonical
+
+    n, n_a = scorer.n_cand, scorer.n_a
+    hint = Tally(top_k=top_k, sample_size=1)
+    if n_a < 1 or n_a > n or scorer.n_c < 0:
+        return hint
+    rng = np.random.default_rng(seed)
+    if comb(n, n_a) <= size:
+        sets = next(combination_chunks(n, n_a, size))
+    else:
+        if n_a * n_a <= n:                                   # uniform random n_a-subsets: tuples with
+            sets = np.sort(rng.integers(0, n, (2 * size, n_a)), axis=1)       # repeats rejected (< 1/2)
+            sets = sets[~np.any(sets[:, 1:] == sets[:, :-1], axis=1)][:size]
+        else:                                                # or the first n_a of random permutations
+            rows, batch = [], max(1, (1 << 22) // n)
+            for r0 in range(0, size, batch):
+                u = rng.random((min(batch, size - r0), n))
+                rows.append(np.argpartition(u, n_a - 1, axis=1)[:, :n_a] if n_a < n else np.argsort(u, axis=1))
+            sets = np.sort(np.concatenate(rows), axis=1)
+        sets = np.unique(sets.astype(np.int64), axis=0)
+    sets = sets[canonical(sets, mirror)]
+    s = scorer(sets)
+    front, top, best = _reduce(s, top_k)
+    hint.front, hint.best_kappa = front, best
+    top = _take(top, np.lexsort(tuple(top.sets[:, ::-1].T) + (top.score,))[:top_k])
+    hint.top = top
+    return hint
+
+
+def merge_chunks(tally: Tally, scorer: Scorer, summaries) -> Tally:
+    """Merge the summaries of a whole :func:`chunk_plan` (any order) into ``tally`` and score its
+    plot sample: the same counts, front, top-K, best κ, degenerate examples and sample as
+    :func:`exhaustive` with the plan's ``chunk`` and ``fraction``."""
+    summaries = sorted(summaries, key=lambda c: c.chunk.first)
+    for c in summaries:
+        _merge_stats(tally, c)
+    for c in summaries:                       # the sample depends on the order: enumeration order
+        ends = np.cumsum(c.sample_counts)
+        for a, b in zip(np.concatenate([[0], ends[:-1]]), ends):
+            _add_sample(tally, c.sample_sets[a:b], c.sample_keys[a:b])
     _flush_sample(tally, scorer)
     return tally
