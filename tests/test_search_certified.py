@@ -188,3 +188,38 @@ def test_search_out_must_be_a_folder(tmp_path, capsys, out):
                            "" if out == "" else target, "--quiet")
     assert code == 2 and "--out" in err and "Traceback" not in err
     assert target.read_text() == "x"
+
+
+def _without_timings(d):
+    if isinstance(d, dict):
+        return {k: _without_timings(v) for k, v in d.items() if k not in ("seconds", "report")}
+    if isinstance(d, list):
+        return [_without_timings(v) for v in d]
+    return d
+
+
+@pytest.mark.slow
+def test_dask_route_from_the_cli_equals_in_process(tmp_path, capsys):
+    """`search --workers 2 --resume` (a local Dask cluster, a checkpoint) gives the in-process result."""
+    cfg = write_config(tmp_path, frame_with("actuators = [1, 2]", "actuators = [2]"))
+    code, plain, err = run_cli(capsys, "search", cfg, "--json", "--quiet", "--out", tmp_path / "a", "--method",
+                               "exhaustive")
+    assert code == 0, err
+    code, dask, err = run_cli(capsys, "search", cfg, "--json", "--quiet", "--out", tmp_path / "b", "--method",
+                              "exhaustive", "--workers", "2", "--resume")
+    assert code == 0, err
+    assert _without_timings(json.loads(plain)) == _without_timings(json.loads(dask))
+    assert not (tmp_path / ".b.checkpoint").exists()          # removed once the run completed
+
+
+def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
+    import socket
+    import time
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    t = time.monotonic()
+    code, _, err = run_cli(capsys, "search", write_config(tmp_path, frame_with()), "--quiet", "--out", tmp_path / "r",
+                           "--method", "exhaustive", "--scheduler", f"tcp://127.0.0.1:{port}")
+    assert code == 2 and "--scheduler" in err and f"127.0.0.1:{port}" in err
+    assert time.monotonic() - t < 60

@@ -227,11 +227,15 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     folder = Path(out) if out is not None else Path("reports") / config.stem
     study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
     bar = _Progress(quiet)
-    with _flags({f"search.{k}": f"--{k.replace('_', '-')}" for k in given}):
+    with _flags({f"search.{k}": f"--{k.replace('_', '-')}" for k in given} | {"--resume": "--resume"}):
         result = run_search(study, top=top, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
                             study.search.scheduler or study.search.workers > 1 else None, resume=resume)
     bar.done()
     write_search_report(result, folder)
+    ckpt = folder.parent / f".{folder.name}.checkpoint"
+    if ckpt.is_dir():                      # the run completed: its checkpoint has served
+        import shutil
+        shutil.rmtree(ckpt, ignore_errors=True)
     payload = result.to_dict()
     payload["report"] = str(folder)
     lines = [f"{result.title or config.name}: {result.n_candidates} candidates, {result.n_evaluated:,} sets "

@@ -294,9 +294,9 @@ def _group(study, c: Candidates, n_a, cfg, base, progress, with_control, run: _R
             _exhaustive_required(scorer, tally, req, cfg.chunk_size, report)
         elif cfg.scheduler is not None or cfg.workers > 1 or run.resume:
             from .distributed import exhaustive_distributed
-            ckpt = None if run.checkpoint is None else run.checkpoint.with_name(f"{run.checkpoint.name}_{label.replace(' ', '_').replace('=', '')}")
+            ckpt = None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz"
             exhaustive_distributed(scorer, tally, scheduler=cfg.scheduler, workers=max(cfg.workers, 1), mirror=mirror,
-                                   progress=report, checkpoint=ckpt, resume=run.resume)
+                                   progress=report, checkpoint=ckpt, resume=run.resume, chunk=cfg.chunk_size)
         else:
             exhaustive(scorer, tally, cfg.chunk_size, report, mirror=mirror)
         status = "exhaustive"
