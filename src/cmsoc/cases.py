@@ -21,7 +21,7 @@ from .errors import ControlError, InputError
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
 from .tolerances import (COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY,
-                         VERIFY_FREQUENCY_FACTOR, relative_rank)
+                         DEFECTIVE_LOAD_STEP, VERIFY_FREQUENCY_FACTOR, relative_rank)
 
 __all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
            "maneuver_case", "output_matrix", "sensor_matrix"]
@@ -231,7 +231,7 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
     if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
         raise InputError("verification.modes", f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, "
                                                f"got {n_v!r}", file=study.name)
-    t_end = s.t_end or case.control.t_end or 0.4
+    t_end = s.t_end or case.control.t_end or s.FALLBACK_T_END
     if t_end < 10 * s.dt:
         raise InputError("verification.dt", f"the time step {s.dt:g} s leaves fewer than 10 steps in "
                                             f"t_end = {t_end:g} s", file=study.name)
@@ -294,7 +294,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
         x0[:n_m], x0[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
     load_step = s.load_step
     if not cc.flow.diagonal and load_step is None:
-        load_step = min(s.dt, 1e-4)
+        load_step = min(s.dt, DEFECTIVE_LOAD_STEP)
         diag.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
     force = vf.control_force(cc.flow, cc.law.gains) if load_step is None else \
         vf.sample(lambda t: cc.forces(t), s.t_end, load_step)

@@ -19,7 +19,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
@@ -199,12 +199,13 @@ class VerificationSettings:
     modes: int | None = None          # n_v; None: chosen by the stage (more than n_m)
     method: str = "modal"             # modal | newmark
     dt: float = 1e-4                  # [s]
-    t_end: float | None = None        # [s]; None: the case's control t_end, else 0.4 s
+    t_end: float | None = None        # [s]; None: the case's control t_end, else FALLBACK_T_END
     case: str | None = None
     load_step: float | tuple[tuple[float, float], ...] | None = None
     hht_alpha: float = 0.0
     initial_loads: Mapping[str, float] | None = None
     outputs: tuple[str, ...] = ()
+    FALLBACK_T_END: ClassVar[float] = 0.4     # [s] without t_end here or in the case's control settings
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -614,7 +615,7 @@ def _control(t: Table | None, model, base: ControlSettings) -> tuple[ControlSett
         new.update(weights=Weights(), Qd=None, Qv=None, R=None)
         if "weights" in given:
             w = t.table("weights")
-            new["weights"] = Weights(**{k: w.get(k, "nonnegative", 1.0) for k in ("potential", "kinetic", "effort")})
+            new["weights"] = Weights(**{k: w.get(k, "nonnegative", d) for k, d in _defaults(Weights).items()})
             w.finish()
             if new["weights"].effort <= 0:
                 raise InputError(w.field("effort"), "must be positive (R must be positive definite)")
@@ -638,7 +639,7 @@ def _control(t: Table | None, model, base: ControlSettings) -> tuple[ControlSett
                 new["damping_ratio"] = check(v, "nonnegative", t.field("damping_ratio"))
         if "rayleigh" in given:
             r = t.table("rayleigh")
-            new["rayleigh"] = Rayleigh(alpha=r.get("alpha", "nonnegative", 0.0), beta=r.get("beta", "nonnegative", 0.0))
+            new["rayleigh"] = Rayleigh(**{k: r.get(k, "nonnegative", d) for k, d in _defaults(Rayleigh).items()})
             r.finish()
     if "outputs" in given:
         refs = t.get("outputs", "strings")
@@ -757,10 +758,17 @@ def _int_list(t: Table, key: str, default: int) -> tuple[int, ...]:
     return tuple(sorted(set(vals)))
 
 
+def _defaults(cls) -> dict:
+    """The field defaults of a settings class: the one place each default is written."""
+    from dataclasses import MISSING, fields
+    return {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+
+
 def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
     if t is None:
         return None
-    cand = t.get("candidates", "any", "members")
+    D = _defaults(SearchSettings)
+    cand = t.get("candidates", "any", D["candidates"])
     if isinstance(cand, list):
         cand = tuple(check(cand, "strings", t.field("candidates")))
     elif not isinstance(cand, str):
@@ -788,10 +796,10 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
         if model.mesh is not None and axes.index(sym["axis"]) >= model.mesh.dim:
             raise InputError(t.field("symmetry"), f"a {model.kind} model has no {sym['axis']} axis")
         symmetry = Symmetry(axis=sym["axis"], at=float(sym["at"]))
-    merge = t.get("merge_equivalent", "any", False)
+    merge = t.get("merge_equivalent", "any", D["merge_equivalent"])
     if not isinstance(merge, bool):
         raise InputError(t.field("merge_equivalent"), "must be true or false")
-    method = t.get("method", "str", "auto")
+    method = t.get("method", "str", D["method"])
     method = SEARCH_METHOD_ALIASES.get(method, method)
     if method not in SEARCH_METHODS:
         raise InputError(t.field("method"), f"must be one of {', '.join(SEARCH_METHODS)}, got {method!r}")
@@ -803,28 +811,28 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
     both = sorted(set(exclude) & set(require))
     if both:
         raise InputError(t.field("require"), f"{both[0]!r} is both required and excluded")
-    n_a_values = _int_list(t, "actuators", 1)
+    n_a_values = _int_list(t, "actuators", D["actuators"][0])
     if require and len(require) > min(n_a_values):
         raise InputError(t.field("require"), f"{len(require)} required candidates, but a group has only "
                                              f"n_a = {min(n_a_values)} actuators")
     scheduler = t.get("scheduler", "str", None)
     if scheduler is not None and "://" not in scheduler:
         raise InputError(t.field("scheduler"), f"must be an address like tcp://host:8786, got {scheduler!r}")
-    positions = t.get("positions", "posint", 99)
+    positions = t.get("positions", "posint", D["positions"])
     if positions > MAX_CANDIDATES:
         raise InputError(t.field("positions"), f"{positions:,} positions exceed the limit of {MAX_CANDIDATES:,} "
                                                "candidates (their participation alone would take "
                                                f"{positions * 8 * 8 / 2**30:.2g} GiB per 8 modes)")
     out = SearchSettings(
-        modes=_int_list(t, "modes", 3), actuators=n_a_values, candidates=cand,
+        modes=_int_list(t, "modes", D["modes"][0]), actuators=n_a_values, candidates=cand,
         max_length=t.get("max_length", "positive", None),
         sections=tuple(sections) if sections is not None else None,
-        positions=positions, top=t.get("top", "posint", 10), case=_case_ref(t, cases),
-        exhaustive_limit=t.get("exhaustive_limit", "posint", 5_000_000), seed=t.get("seed", "int", 0),
-        chunk_size=t.get("chunk_size", "posint", 1 << 20), symmetry=symmetry, method=method, merge_equivalent=merge,
-        objective=_choice(t, "objective", SEARCH_OBJECTIVES, "score"), time_limit=t.get("time_limit", "positive", None),
+        positions=positions, top=t.get("top", "posint", D["top"]), case=_case_ref(t, cases),
+        exhaustive_limit=t.get("exhaustive_limit", "posint", D["exhaustive_limit"]), seed=t.get("seed", "int", D["seed"]),
+        chunk_size=t.get("chunk_size", "posint", D["chunk_size"]), symmetry=symmetry, method=method, merge_equivalent=merge,
+        objective=_choice(t, "objective", SEARCH_OBJECTIVES, D["objective"]), time_limit=t.get("time_limit", "positive", None),
         exclude=exclude, require=require, force_limit=t.get("force_limit", "positive", None), scheduler=scheduler,
-        workers=t.get("workers", "posint", 1))
+        workers=t.get("workers", "posint", D["workers"]))
     t.finish()
     return out
 
@@ -842,7 +850,7 @@ def _maneuver(t: Table | None, model, cases: set[str]) -> ManeuverSettings | Non
             limits[ref] = lt.get(ref, "positive")
             model.full_dof(ref, lt.field(ref))
     out = ManeuverSettings(horizon=t.get("horizon", "positive", None), case=_case_ref(t, cases),
-                           method=_choice(t, "method", MANEUVER_METHODS, "exact"),
+                           method=_choice(t, "method", MANEUVER_METHODS, _defaults(ManeuverSettings)["method"]),
                            force_limit=t.get("force_limit", "positive", None), output_limits=limits,
                            nodes=t.get("nodes", "posint", None))
     t.finish()
@@ -852,7 +860,8 @@ def _maneuver(t: Table | None, model, cases: set[str]) -> ManeuverSettings | Non
 def _verification(t: Table | None, model, cases: set[str]) -> VerificationSettings | None:
     if t is None:
         return None
-    alpha = t.get("hht_alpha", "number", 0.0)
+    V = _defaults(VerificationSettings)
+    alpha = t.get("hht_alpha", "number", V["hht_alpha"])
     if not -1 / 3 <= alpha <= 0:
         raise InputError(t.field("hht_alpha"), f"must lie in [-1/3, 0], got {alpha}")
     ls = t.get("load_step", "any", None)
@@ -867,8 +876,8 @@ def _verification(t: Table | None, model, cases: set[str]) -> VerificationSettin
     elif ls is not None:
         ls = check(ls, "positive", t.field("load_step"))
     out = VerificationSettings(modes=t.get("modes", "posint", None), case=_case_ref(t, cases),
-                               method=_choice(t, "method", VERIFICATION_METHODS, "modal"),
-                               dt=t.get("dt", "positive", 1e-4), t_end=t.get("t_end", "positive", None),
+                               method=_choice(t, "method", VERIFICATION_METHODS, V["method"]),
+                               dt=t.get("dt", "positive", V["dt"]), t_end=t.get("t_end", "positive", None),
                                load_step=ls, hht_alpha=alpha,
                                initial_loads=_dof_values(t, "initial_loads", model) if model.has_dofs or
                                t.has("initial_loads") else None,

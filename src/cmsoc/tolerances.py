@@ -30,6 +30,8 @@ FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
                              the full model (all modes)
 MAX_CANDIDATES    200,000    search candidates (node pairs, positions) beyond which
                              the search refuses with the count (give max_length)
+DEFECTIVE_LOAD_STEP 1e-4     [s] the verification force of a defective closed loop
+                             (repeated roots) is sampled at most this far apart
 PARETO_RTOL       1e-9       Pareto dominance compares |ln λ| and ln κ on a grid of
                              this (relative in λ, κ): mirror images stay alike
 VERIFY_FREQUENCY_FACTOR 3    without [verification] modes, the verification
@@ -55,6 +57,7 @@ IMAG_AXIS_RTOL = 1e-9
 DENSE_EIG_LIMIT = 3000
 FULL_SPILLOVER_LIMIT = 2000
 VERIFY_FREQUENCY_FACTOR = 3.0
+DEFECTIVE_LOAD_STEP = 1e-4
 PARETO_RTOL = 1e-9
 MAX_CANDIDATES = 200_000
 TINY = 1e-300          # guards divisions by a norm that may be exactly zero

@@ -284,9 +284,11 @@ class ModalModel:
 
 @dataclass(frozen=True, kw_only=True)
 class Integration:
-    method: str = "modal"               # modal (exact superposition) | newmark (full model)
-    dt: float = 1e-4
-    t_end: float = 0.4
+    """How :func:`transient` integrates: the method, the step Δt [s], the duration [s], HHT's α."""
+
+    method: str                         # modal (exact superposition) | newmark (full model)
+    dt: float
+    t_end: float
     hht_alpha: float = 0.0
 
 
