@@ -15,8 +15,7 @@ import numpy as np
 from scipy.sparse.linalg import spsolve
 
 from . import control as ctl
-from .config import (MANEUVER_METHODS, VERIFICATION_METHODS, Case, ManeuverSettings, Study,
-                     VerificationSettings)
+from .config import Case, ManeuverSettings, Study, VerificationSettings
 from .errors import ControlError, InputError
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
@@ -215,8 +214,6 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
     """
     s = settings if settings is not None else (study.verification or VerificationSettings())
     s = dataclasses.replace(s, **overrides) if overrides else s
-    if s.method not in VERIFICATION_METHODS:
-        raise InputError("verification.method", f"must be modal or newmark, got {s.method!r}", file=study.name)
     model = study.model
     if not model.has_dofs:
         raise InputError("model.type", "the verification stage needs a finite-element model", file=study.name)
@@ -369,8 +366,6 @@ def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSett
             raise InputError("maneuver.case", "missing: name the case that gives actuators, modes and x(0)",
                              file=study.name)
         case = study.case(s.case)
-    if s.method not in MANEUVER_METHODS:
-        raise InputError("maneuver.method", f"must be exact, collocation or qp, got {s.method!r}", file=study.name)
     horizon = overrides.get("horizon") or case.horizon or s.horizon
     if horizon is None or not horizon > 0:
         raise InputError("maneuver.horizon", "give a positive horizon t_f", file=study.name)

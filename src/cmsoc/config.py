@@ -126,6 +126,12 @@ def check(v: Any, kind: str, where: str):
 
 
 # -- settings ---------------------------------------------------------------------------
+def _one_of(value, choices: tuple[str, ...], field: str) -> None:
+    """The one check of a setting with a fixed set of values (parsed or given in Python)."""
+    if value not in choices:
+        raise InputError(field, f"must be one of {', '.join(choices)}, got {value!r}")
+
+
 @dataclass(frozen=True, kw_only=True)
 class Weights:
     """Energy-form weights (2.8): Qd = a·Ω, Qv = b·I, R = c·Ω⁻¹."""
@@ -207,6 +213,9 @@ class VerificationSettings:
     outputs: tuple[str, ...] = ()
     FALLBACK_T_END: ClassVar[float] = 0.4     # [s] without t_end here or in the case's control settings
 
+    def __post_init__(self):
+        _one_of(self.method, VERIFICATION_METHODS, "verification.method")
+
 
 @dataclass(frozen=True, kw_only=True)
 class ManeuverSettings:
@@ -218,6 +227,9 @@ class ManeuverSettings:
     force_limit: float | None = None  # [N], qp only
     output_limits: Mapping[str, float] | None = None
     nodes: int | None = None          # collocation / QP intervals; None: from the horizon
+
+    def __post_init__(self):
+        _one_of(self.method, MANEUVER_METHODS, "maneuver.method")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -253,6 +265,10 @@ class SearchSettings:
     force_limit: float | None = None  # [N] per actuator, on the control stage's peak forces
     scheduler: str | None = None      # Dask scheduler address for the exhaustive route
     workers: int = 1                  # local Dask worker processes (1: in-process)
+
+    def __post_init__(self):
+        _one_of(self.method, SEARCH_METHODS, "search.method")
+        _one_of(self.objective, SEARCH_OBJECTIVES, "search.objective")
 
     @property
     def candidates_kind(self) -> str:
@@ -741,13 +757,6 @@ def _case_ref(t: Table, cases: set[str]) -> str | None:
     return name
 
 
-def _choice(t: Table, key: str, choices: tuple[str, ...], default: str) -> str:
-    v = t.get(key, "str", default)
-    if v not in choices:
-        raise InputError(t.field(key), f"must be {', '.join(choices[:-1])} or {choices[-1]}, got {v!r}")
-    return v
-
-
 def _int_list(t: Table, key: str, default: int) -> tuple[int, ...]:
     v = t.get(key, "any", default)
     vals = v if isinstance(v, list) else [v]
@@ -801,8 +810,6 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
         raise InputError(t.field("merge_equivalent"), "must be true or false")
     method = t.get("method", "str", D["method"])
     method = SEARCH_METHOD_ALIASES.get(method, method)
-    if method not in SEARCH_METHODS:
-        raise InputError(t.field("method"), f"must be one of {', '.join(SEARCH_METHODS)}, got {method!r}")
     exclude = tuple(t.get("exclude", "strings", []))
     require = tuple(t.get("require", "strings", []))
     for key, names in (("exclude", exclude), ("require", require)):
@@ -830,7 +837,7 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
         positions=positions, top=t.get("top", "posint", D["top"]), case=_case_ref(t, cases),
         exhaustive_limit=t.get("exhaustive_limit", "posint", D["exhaustive_limit"]), seed=t.get("seed", "int", D["seed"]),
         chunk_size=t.get("chunk_size", "posint", D["chunk_size"]), symmetry=symmetry, method=method, merge_equivalent=merge,
-        objective=_choice(t, "objective", SEARCH_OBJECTIVES, D["objective"]), time_limit=t.get("time_limit", "positive", None),
+        objective=t.get("objective", "str", D["objective"]), time_limit=t.get("time_limit", "positive", None),
         exclude=exclude, require=require, force_limit=t.get("force_limit", "positive", None), scheduler=scheduler,
         workers=t.get("workers", "posint", D["workers"]))
     t.finish()
@@ -850,7 +857,7 @@ def _maneuver(t: Table | None, model, cases: set[str]) -> ManeuverSettings | Non
             limits[ref] = lt.get(ref, "positive")
             model.full_dof(ref, lt.field(ref))
     out = ManeuverSettings(horizon=t.get("horizon", "positive", None), case=_case_ref(t, cases),
-                           method=_choice(t, "method", MANEUVER_METHODS, _defaults(ManeuverSettings)["method"]),
+                           method=t.get("method", "str", _defaults(ManeuverSettings)["method"]),
                            force_limit=t.get("force_limit", "positive", None), output_limits=limits,
                            nodes=t.get("nodes", "posint", None))
     t.finish()
@@ -876,7 +883,7 @@ def _verification(t: Table | None, model, cases: set[str]) -> VerificationSettin
     elif ls is not None:
         ls = check(ls, "positive", t.field("load_step"))
     out = VerificationSettings(modes=t.get("modes", "posint", None), case=_case_ref(t, cases),
-                               method=_choice(t, "method", VERIFICATION_METHODS, V["method"]),
+                               method=t.get("method", "str", V["method"]),
                                dt=t.get("dt", "positive", V["dt"]), t_end=t.get("t_end", "positive", None),
                                load_step=ls, hht_alpha=alpha,
                                initial_loads=_dof_values(t, "initial_loads", model) if model.has_dofs or
