@@ -32,7 +32,7 @@ from .model.frame import PointMass, RigidBody, Section, Support, build_frame, el
 from .model.lumped import build_lumped
 from .model.matrices import build_matrices
 from .model.mesh import LineSpec, mesh_lines
-from .tolerances import GEOMETRY_RTOL, TINY
+from .tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAGNITUDE_LIMIT, MAX_DOFS, TINY, gib, magnitude_ok
 
 MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
 MANEUVER_METHODS = ("exact", "collocation", "qp")
@@ -81,44 +81,61 @@ class Table:
 
 def check(v: Any, kind: str, where: str):
     def num(x):
-        return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+        if not isinstance(x, (int, float)) or isinstance(x, bool):
+            return False
+        try:
+            return bool(np.isfinite(float(x)))
+        except OverflowError:            # an integer beyond the float range
+            return False
+
+    def sized(x):
+        if not magnitude_ok(x):
+            raise InputError(where, f"{x!r} is outside the range cmsoc computes with (0 or 1e-150 ≤ |x| ≤ "
+                                    f"{MAGNITUDE_LIMIT:.0e}): check the units")
+        return float(x)
     if kind == "any":
         return v
     if kind == "str":
         if not isinstance(v, str) or not v:
-            raise InputError(where, f"must be a non-empty string, got {v!r}")
+            raise InputError(where, f"must be a non-empty string, got {_short(v)}")
         return v
     if kind in ("number", "positive", "nonnegative"):
         if not num(v):
-            raise InputError(where, f"must be a number, got {v!r}")
+            raise InputError(where, f"must be a number, got {_short(v)}")
         if kind == "positive" and not v > 0:
-            raise InputError(where, f"must be positive, got {v!r}")
+            raise InputError(where, f"must be positive, got {_short(v)}")
         if kind == "nonnegative" and v < 0:
-            raise InputError(where, f"must not be negative, got {v!r}")
-        return float(v)
+            raise InputError(where, f"must not be negative, got {_short(v)}")
+        return sized(v)
     if kind in ("int", "posint"):
         if not isinstance(v, int) or isinstance(v, bool):
-            raise InputError(where, f"must be an integer, got {v!r}")
+            raise InputError(where, f"must be an integer, got {_short(v)}")
         if kind == "posint" and v < 1:
-            raise InputError(where, f"must be a positive integer, got {v!r}")
+            raise InputError(where, f"must be a positive integer, got {_short(v)}")
         return v
     if kind == "numbers":
         if not isinstance(v, list) or not all(num(x) for x in v):
-            raise InputError(where, f"must be a list of numbers, got {v!r}")
-        return [float(x) for x in v]
+            raise InputError(where, f"must be a list of numbers, got {_short(v)}")
+        return [sized(x) for x in v]
     if kind == "strings":
         if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
-            raise InputError(where, f"must be a list of strings, got {v!r}")
+            raise InputError(where, f"must be a list of strings, got {_short(v)}")
         return v
     if kind == "list":
         if not isinstance(v, list):
-            raise InputError(where, f"must be a list, got {v!r}")
+            raise InputError(where, f"must be a list, got {_short(v)}")
         return v
     if kind == "table":
         if not isinstance(v, dict):
-            raise InputError(where, f"must be a table, got {v!r}")
+            raise InputError(where, f"must be a table, got {_short(v)}")
         return v
     raise AssertionError(kind)
+
+
+def _short(v: Any, limit: int = 80) -> str:
+    """``repr(v)`` cut to ``limit`` characters (a message is one short line)."""
+    text = repr(v)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 
@@ -388,8 +405,8 @@ def _build(raw: dict, path: Path) -> Study:
                              mt.get("dofs", "strings", None), title=title)
     elif kind == "matrices":
         base = path.parent
-        rel = lambda key: (base / mt.get(key, "str")) if mt.has(key) else None
-        model = build_matrices(rel("mass"), rel("stiffness"), rel("dofs"), rel("damping"), title=title)
+        rel = lambda key, required=False: (base / mt.get(key, "str")) if mt.has(key) or required else None
+        model = build_matrices(rel("mass", True), rel("stiffness", True), rel("dofs"), rel("damping"), title=title)
     else:
         model = SimplySupportedBeam(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
                                     mt.get("mass_per_length", "positive", 1.0), title=title)
@@ -510,6 +527,7 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
             raise InputError(f"lines[{i}]", f"duplicate line {a}–{b} (same as lines[{seen[pair]}])")
         seen[pair] = i
         specs.append(LineSpec(a, b, sec, div))
+    _check_mesh_size(kind, specs, len(keypoints))
     mesh = mesh_lines(keypoints, specs)
     node_dofs = element_module(kind).NODE_DOFS
 
@@ -549,6 +567,19 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
         t.finish()
         bodies.append(RigidBody(master, tuple(slaves)))
     return build_frame(kind, mesh, sections, supports, masses, bodies, title=title)
+
+
+def _check_mesh_size(kind: str, specs: list[LineSpec], n_keypoints: int) -> None:
+    """Refuse, before meshing, a mesh whose DOFs exceed MAX_DOFS, quoting the numbers."""
+    nd = 3 if kind == "frame2d" else 6
+    nodes = n_keypoints + sum(s.divisions - 1 for s in specs)
+    dofs = nodes * nd
+    if dofs > MAX_DOFS:
+        worst = max(range(len(specs)), key=lambda i: specs[i].divisions)
+        need = dofs * BYTES_PER_DOF * (1 if kind == "frame2d" else 4)
+        raise InputError(f"lines[{worst}].divisions",
+                         f"the mesh would have {nodes:,} nodes and {dofs:,} DOFs (about {gib(need)} to mesh and "
+                         f"solve), above the limit of {MAX_DOFS:,} DOFs: use fewer divisions")
 
 
 # -- actuators, control, cases -------------------------------------------------

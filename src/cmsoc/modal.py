@@ -24,6 +24,7 @@ import scipy.sparse.linalg as sla
 
 from .errors import InputError
 from .model.base import FEModel
+from .tolerances import MODES_MEMORY_LIMIT, gib
 
 DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
 MAX_ANALYTIC_MODES = 100_000   # an analytic model's modes are (count,) arrays: keep them to memory
@@ -115,14 +116,26 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
     n = model.n_dof
     if not 1 <= count <= n:
         raise InputError(field, f"must be between 1 and the number of free DOFs ({n}), got {count}")
+    need = 8.0 * n * count * 4          # Φ (float64) and the stages' working copies of it
     if solver == "auto":
         solver = "dense" if n <= DENSE_LIMIT or count >= n - 1 else "lanczos"
+    if solver == "dense":
+        need = max(need, 8.0 * n * n * 4)            # M, K − σM, the eigenvectors, LAPACK's workspace
+    if need > MODES_MEMORY_LIMIT:
+        raise InputError(field, f"{count:,} modes of {n:,} DOFs need about {gib(need)}, more than the limit of "
+                                f"{gib(MODES_MEMORY_LIMIT)}: ask for fewer modes")
     K, M = model.stiffness, model.mass
     try:
-        w2, phi = _solve(K, M, count, _shift(K, M), solver)
-    except (la.LinAlgError, RuntimeError) as err:     # K − σM not positive definite, ARPACK failure
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            w2, phi = _solve(K, M, count, _shift(K, M), solver)
+    except (la.LinAlgError, RuntimeError, ValueError) as err:   # K − σM not positive definite, ARPACK failure
+        if isinstance(err, InputError):
+            raise
         raise InputError("model.stiffness", f"the eigenvalue problem could not be solved ({err}); is the "
                                             "stiffness matrix positive semi-definite?") from None
+    if len(w2) < count or not (np.all(np.isfinite(w2)) and np.all(np.isfinite(phi))):
+        raise InputError("model", f"the eigenvalue problem gave {int(np.isfinite(w2).sum())} usable of {count} "
+                                  "eigenvalues: M and K are too badly scaled (check the units and magnitudes)")
 
     ratio = K.diagonal() / M.diagonal()
     scale = float(ratio.max()) if ratio.max() > 0 else 1.0

@@ -31,6 +31,23 @@ FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
 VERIFY_FREQUENCY_FACTOR 3    without [verification] modes, the verification
                              model keeps every mode up to this × ω_{n_m}
                              (at least n_m + 2)
+MAGNITUDE_LIMIT   1e150      a number of the configuration, or the largest
+                             entry of M or K, must lie within
+                             [1/MAGNITUDE_LIMIT, MAGNITUDE_LIMIT] in absolute
+                             value (or be 0): the stages multiply two such
+                             numbers (K − σM, ω²·M, norms), which must stay
+                             inside the float range 1e±308
+MAX_DOFS          1,000,000  a frame mesh with more DOFs is refused before it
+                             is meshed: assembly and the shift-invert
+                             eigen-solution then take minutes and GiBs
+BYTES_PER_DOF     1500       measured peak memory of meshing + eigen-solution
+                             of a frame2d (frame3d: ×4), for the estimate the
+                             refusal quotes
+MODES_MEMORY_LIMIT 8 GiB     the mode shapes Φ (n_dof × count, float64) and
+                             the ~4 working copies the stages make must fit
+                             here (a third of a 24 GiB workstation)
+PEAK_SEARCH_SAMPLES 2e6      samples at most in the closed loop's peak-force
+                             search (a pole with α → 0 would ask for 50/α s)
 ================  =========  ==================================================
 """
 
@@ -51,6 +68,11 @@ IMAG_AXIS_RTOL = 1e-9
 DENSE_EIG_LIMIT = 3000
 FULL_SPILLOVER_LIMIT = 2000
 VERIFY_FREQUENCY_FACTOR = 3.0
+MAGNITUDE_LIMIT = 1e150
+MAX_DOFS = 1_000_000
+BYTES_PER_DOF = 1500
+MODES_MEMORY_LIMIT = 8 * 2**30
+PEAK_SEARCH_SAMPLES = 2_000_000
 TINY = 1e-300          # guards divisions by a norm that may be exactly zero
 
 
@@ -79,3 +101,14 @@ def relative_rank(A: np.ndarray, rtol: float = RANK_RTOL, normalise_columns: boo
         A = A / np.maximum(np.linalg.norm(A, axis=0), TINY)
     s = np.linalg.svd(A, compute_uv=False)
     return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+
+
+def magnitude_ok(x: float) -> bool:
+    """``x`` is 0 or within [1/MAGNITUDE_LIMIT, MAGNITUDE_LIMIT] in absolute value (and finite)."""
+    a = abs(x)
+    return a == 0 or 1.0 / MAGNITUDE_LIMIT <= a <= MAGNITUDE_LIMIT
+
+
+def gib(nbytes: float) -> str:
+    """``nbytes`` in GiB, for messages."""
+    return f"{nbytes / 2**30:,.1f} GiB"

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ..tolerances import DEFINITE_RTOL, DENSE_EIG_LIMIT, SEMIDEFINITE_RTOL, SYMMETRY_RTOL, TINY
+from ..tolerances import DEFINITE_RTOL, DENSE_EIG_LIMIT, MAGNITUDE_LIMIT, SEMIDEFINITE_RTOL, SYMMETRY_RTOL, TINY
 from .mesh import Mesh
 
 TRANSLATIONS = ("ux", "uy", "uz")
@@ -163,6 +163,7 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
             raise InputError(f"{field}.{name}", f"matrix is {A.shape[0]}x{A.shape[1]}, expected {n}x{n} (one row per DOF)")
         if not np.all(np.isfinite(A.data)):
             raise InputError(f"{field}.{name}", "matrix has non-finite entries")
+        check_magnitude(A, f"{field}.{name}")
         asym = abs(A - A.T).max() if A.nnz else 0.0
         scale = abs(A).max() if A.nnz else 0.0
         if asym > SYMMETRY_RTOL * max(scale, TINY):
@@ -183,6 +184,15 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
         if ev[0] < -SEMIDEFINITE_RTOL * abs(ev).max():
             raise InputError(f"{field}.stiffness", f"stiffness matrix is not positive semi-definite "
                                                    f"(eigenvalue {ev[0]:.3g})")
+
+
+def check_magnitude(A: sp.spmatrix, field: str, hint: str = "rescale the units") -> None:
+    """The largest entry of ``A`` is 0 or within [1/MAGNITUDE_LIMIT, MAGNITUDE_LIMIT] (and finite):
+    the eigen-solution multiplies entries, which must stay inside the float range."""
+    scale = float(abs(A).max()) if A.nnz else 0.0
+    if not np.isfinite(scale) or scale > MAGNITUDE_LIMIT or 0 < scale < 1.0 / MAGNITUDE_LIMIT:
+        raise InputError(field, f"matrix entries reach {scale:.3g}, outside the range cmsoc computes with "
+                                f"({1 / MAGNITUDE_LIMIT:.0e} to {MAGNITUDE_LIMIT:.0e}): {hint}")
 
 
 def assemble(n_full: int, element_dofs: np.ndarray, ke: np.ndarray, me: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:

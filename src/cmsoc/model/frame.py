@@ -18,7 +18,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from . import frame2d, frame3d
-from .base import FEModel, assemble, constraint_transform
+from .base import FEModel, assemble, check_magnitude, constraint_transform
 from .section import Section  # noqa: F401  (re-exported)
 from .mesh import Mesh
 
@@ -63,13 +63,19 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
     for name, idx in by_section.items():
         sec = sections[name]
         idx = np.array(idx)
-        if kind == "frame2d":
-            k, m = mod.element_matrices(xa[idx], xb[idx], sec)
-        else:
-            k, m = mod.element_matrices(xa[idx], xb[idx], sec, field=f"sections.{name}.orientation")
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):    # checked below
+            if kind == "frame2d":
+                k, m = mod.element_matrices(xa[idx], xb[idx], sec)
+            else:
+                k, m = mod.element_matrices(xa[idx], xb[idx], sec, field=f"sections.{name}.orientation")
         ke[idx], me[idx] = k, m
+        for what, arr in (("stiffness", k), ("mass", m)):
+            check_magnitude(sp.csr_matrix(arr.reshape(len(idx), -1)), f"sections.{name}",
+                            f"the element {what} matrices of this section are out of range; check the units of "
+                            "E, density, area, the moments of inertia and the coordinates")
     K, M = assemble(n_full, element_dofs, ke, me)
     M = M + _point_mass_matrix(mod, mesh.n_nodes, point_masses)
+    check_magnitude(M, "point_masses", "the point masses and inertias are out of range; check the units")
 
     fixed = np.zeros(n_full, dtype=bool)
     for s in supports:

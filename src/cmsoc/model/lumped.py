@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from .base import FEModel, check_matrices
+from .base import FEModel, check_magnitude, check_matrices
 
 
 def build_lumped(mass, stiffness, damping=None, dofs=None, title: str = "", kind: str = "lumped",
@@ -27,6 +27,9 @@ def build_lumped(mass, stiffness, damping=None, dofs=None, title: str = "", kind
         C = _as_sparse(damping, f"{field}.damping")
         if C.shape != M.shape:
             raise InputError(f"{field}.damping", f"matrix is {C.shape[0]}x{C.shape[1]}, expected {n}x{n}")
+        if not np.all(np.isfinite(C.data)):
+            raise InputError(f"{field}.damping", "matrix has non-finite entries")
+        check_magnitude(C, f"{field}.damping")
     return FEModel(kind=kind, mass=M, stiffness=K, damping=C, full_dof_labels=labels,
                    transform=sp.identity(n, format="csr"), dof_owner=np.arange(n),
                    translational=np.ones(n, dtype=bool), title=title)
@@ -37,7 +40,7 @@ def _as_sparse(a, field: str) -> sp.csr_matrix:
         return sp.csr_matrix(a, dtype=float)
     try:
         arr = np.array(a, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(field, "must be a square matrix of numbers (a list of rows)") from None
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
         raise InputError(field, f"must be a square matrix, got shape {arr.shape}")

@@ -1,8 +1,12 @@
 """M and K of the free DOFs imported from another FE program.
 
-Formats: Matrix Market (``.mtx``, scipy.io.mmread) or ``.npz`` written by
+Formats: Matrix Market (``.mtx``, scipy.io.mmread; real or integer values,
+not ``pattern`` or ``complex``) or ``.npz`` written by
 ``scipy.sparse.save_npz`` (or ``numpy.savez`` with a single dense array).
-Optional DOF labels: a text file, one label per line.
+Optional DOF labels: a UTF-8 text file, one label per line.
+
+Every problem with a file raises :class:`~cmsoc.errors.InputError` naming the
+field (``model.mass``) and the file.
 """
 
 from __future__ import annotations
@@ -14,35 +18,72 @@ import scipy.io
 import scipy.sparse as sp
 
 from ..errors import InputError
+from ..tolerances import MAX_DOFS
 from .base import FEModel
 from .lumped import build_lumped
 
 
+def _name(path: Path) -> str:
+    name = path.name
+    return name if len(name) <= 60 else name[:57] + "..."
+
+
+def _check_file(path: Path, field: str) -> None:
+    try:
+        ok = path.is_file()
+    except OSError as err:                  # a name too long for the file system, say
+        raise InputError(field, f"cannot open {_name(path)}: {err.strerror or err}") from None
+    if not ok:
+        raise InputError(field, f"file not found: {_name(path) if len(str(path)) > 120 else path}")
+
+
 def read_matrix(path: Path, field: str) -> sp.csr_matrix:
-    if not path.is_file():
-        raise InputError(field, f"file not found: {path}")
+    _check_file(path, field)
+    name = _name(path)
     try:
         if path.suffix == ".mtx":
-            return sp.csr_matrix(scipy.io.mmread(str(path)), dtype=float)
+            rows, cols, _, _, kind, _ = scipy.io.mminfo(str(path))
+            if kind in ("complex", "pattern"):
+                raise InputError(field, f"{name}: a {kind} Matrix Market file; M, K and C must be real")
+            if max(rows, cols) > MAX_DOFS:
+                raise InputError(field, f"{name}: {rows:,} × {cols:,} is above the limit of {MAX_DOFS:,} DOFs")
+            return _real(scipy.io.mmread(str(path)), field, name)
         if path.suffix == ".npz":
             try:
-                return sp.load_npz(str(path)).tocsr().astype(float)
+                return _real(sp.load_npz(str(path)), field, name)
             except (ValueError, KeyError):
-                with np.load(str(path)) as data:
+                with np.load(str(path), allow_pickle=False) as data:
                     if len(data.files) != 1:
-                        raise InputError(field, f"{path.name}: expected one array, found {data.files}") from None
-                    return sp.csr_matrix(data[data.files[0]], dtype=float)
+                        raise InputError(field, f"{name}: expected one array, found {data.files}") from None
+                    return _real(data[data.files[0]], field, name)
     except InputError:
         raise
-    except Exception as err:  # a malformed file: say which and why
-        raise InputError(field, f"cannot read {path.name}: {err}") from None
-    raise InputError(field, f"unknown matrix format {path.suffix!r} (use .mtx or .npz)")
+    except Exception as err:  # noqa: BLE001  a malformed file: say which and why
+        text = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise InputError(field, f"cannot read {name}: {text[:120]}") from None
+    raise InputError(field, f"unknown matrix format {path.suffix[:20]!r} (use .mtx or .npz)")
+
+
+def _real(a, field: str, name: str) -> sp.csr_matrix:
+    """A real sparse matrix: complex data is refused (not silently truncated), 2-D only."""
+    if np.iscomplexobj(a.data if sp.issparse(a) else np.asarray(a)):
+        raise InputError(field, f"{name}: complex entries; M, K and C must be real")
+    if not sp.issparse(a) and np.ndim(a) != 2:
+        raise InputError(field, f"{name}: expected a 2-D matrix, got an array of shape {np.shape(a)}")
+    return sp.csr_matrix(a, dtype=float)
 
 
 def read_labels(path: Path, field: str) -> list[str]:
-    if not path.is_file():
-        raise InputError(field, f"file not found: {path}")
-    return [ln.strip() for ln in path.read_text().splitlines() if ln.strip()]
+    _check_file(path, field)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(field, f"{_name(path)}: not a UTF-8 text file (one DOF label per line)") from None
+    except OSError as err:
+        raise InputError(field, f"cannot read {_name(path)}: {err.strerror or err}") from None
+    if "\x00" in text:
+        raise InputError(field, f"{_name(path)}: contains NUL bytes (UTF-16?); save it as UTF-8 text")
+    return [ln.strip() for ln in text.splitlines() if ln.strip()]
 
 
 def build_matrices(mass: Path, stiffness: Path, dofs: Path | None = None, damping: Path | None = None,
