@@ -46,9 +46,11 @@ def _num(v) -> str:
 
 
 def _positive(config: Path, **flags) -> None:
+    from .tolerances import MAGNITUDE_LIMIT
     for name, v in flags.items():
-        if v is not None and not v > 0:
-            raise InputError(f"--{name.replace('_', '-')}", f"must be positive, got {v}", file=config.name)
+        if v is not None and not 1.0 / MAGNITUDE_LIMIT <= v <= MAGNITUDE_LIMIT:
+            raise InputError(f"--{name.replace('_', '-')}", f"must be a finite positive number (at most "
+                                                           f"{MAGNITUDE_LIMIT:.0e}), got {v}", file=config.name)
 
 
 @contextmanager
@@ -81,9 +83,33 @@ def _cases(study, config: Path, name: str | None, default: str | None = None):
 def _save(figs: dict, folder: Path, prefix: str) -> None:
     from .report.files import save_figure
     from .report.plots import close
-    for key, fig in figs.items():
-        save_figure(fig, folder / f"{prefix}_{key}")
-    close(figs)
+    try:
+        for key, fig in figs.items():
+            save_figure(fig, folder / f"{prefix}_{key}")
+    finally:
+        close(figs)
+
+
+def _check_plots(config: Path, plots: Path | None) -> None:
+    """Refuse an unusable --plots folder before any work is done."""
+    if plots is None:
+        return
+    from .report.files import folder_problem
+    problem = folder_problem(plots)
+    if problem:
+        raise InputError("--plots", problem, file=config.name)
+
+
+@contextmanager
+def _plot_folder(config: Path, plots: Path):
+    """A temporary folder for the figures that replaces ``plots`` as a whole when the block ends."""
+    from .report.files import replaced_folder
+    try:
+        with replaced_folder(plots) as tmp:
+            yield tmp
+    except OSError as err:
+        raise InputError("--plots", f"cannot write the figures to {plots}: {err.strerror or err}",
+                         file=config.name) from None
 
 
 @app.command()
@@ -142,16 +168,18 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
 
     study = _load(config)
     _positive(config, t_end=t_end)
+    _check_plots(config, plots)
     if route not in ROUTES:
         raise InputError("--route", f"unknown route {route!r} ({', '.join(ROUTES)})", file=config.name)
     results = [(c, control_case(study, c, route=route)) for c in _cases(study, config, case)]
     if plots is not None:
         from .report.plots import control_figures
-        for c, r in results:
-            if r.law is not None:
-                names, rows = output_matrix(study, c)
-                horizon = t_end or c.control.t_end or min(1.5 * (r.t_ef or 1.0), 1e3)
-                _save(control_figures(r, horizon, names, rows), plots, c.name)
+        with _plot_folder(config, plots) as folder:
+            for c, r in results:
+                if r.law is not None:
+                    names, rows = output_matrix(study, c)
+                    horizon = t_end or c.control.t_end or min(1.5 * (r.t_ef or 1.0), 1e3)
+                    _save(control_figures(r, horizon, names, rows), folder, c.name)
     lines = []
     for _, r in results:
         lines.append(f"{r.name}: " + ("  ".join(f"mode {p.mode}: α={p.alpha:.4g} β={p.beta:.4g}" for p in r.poles)
@@ -234,6 +262,7 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
 
     study = _load(config)
     _positive(config, dt=dt, t_end=t_end, load_step=load_step)
+    _check_plots(config, plots)
     flags = {"modes": modes_nv, "method": method, "dt": dt, "t_end": t_end, "load_step": load_step}
     given = {k: v for k, v in flags.items() if v is not None}
     names = {"modes": "--modes", "method": "--method", "dt": "--dt", "t_end": "--t-end", "load_step": "--load-step"}
@@ -243,9 +272,10 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
                    for c in _cases(study, config, case, (study.verification or VerificationSettings()).case)]
     if plots is not None:
         from .report.plots import verification_figures
-        for r in results:
-            if len(r.times):
-                _save(verification_figures(r), plots, r.name)
+        with _plot_folder(config, plots) as folder:
+            for r in results:
+                if len(r.times):
+                    _save(verification_figures(r), folder, r.name)
     lines = []
     for r in results:
         lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; max |error| {_num(r.max_abs_error)} "
@@ -271,12 +301,14 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
 
     study = _load(config)
     _positive(config, horizon=horizon)
+    _check_plots(config, plots)
     given = {k: v for k, v in (("horizon", horizon), ("method", method)) if v is not None}
     with _flags({f"maneuver.{k}": f"--{k}" for k in given}):
         r = maneuver_case(study, study.case(case) if case else None, sweep=plots is not None, **given)
     if plots is not None and r.feasible and r.solution is not None:
         from .report.plots import maneuver_figures
-        _save(maneuver_figures(r), plots, r.name)
+        with _plot_folder(config, plots) as folder:
+            _save(maneuver_figures(r), folder, r.name)
     lines = [f"{r.name}: {r.method} maneuver to rest at t_f = {r.horizon:g} s" + ("" if r.feasible else ": INFEASIBLE")]
     if r.peak_forces is not None:
         lines.append("  peak |F|: " + ", ".join(f"{a} = {v:.4g} N" for a, v in zip(r.actuators, r.peak_forces)) +
@@ -293,10 +325,18 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     _emit(r.to_dict(), as_json, "\n".join(lines))
 
 
+def _empty_config_argument(argv: list[str]) -> bool:
+    """``cmsoc-place <command> ""``: Path("") would silently mean the working folder."""
+    return len(argv) >= 2 and not argv[0].startswith("-") and argv[1] == ""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
+    args = list(sys.argv[1:] if argv is None else argv)
     try:
-        app(args=argv, standalone_mode=False, prog_name="cmsoc-place")
+        if _empty_config_argument(args):
+            raise InputError(None, "the configuration file name is empty", file="(empty path)")
+        app(args=args, standalone_mode=False, prog_name="cmsoc-place")
     except InputError as err:
         sys.stderr.write(f"error: {err}\n")
         return 2
@@ -308,7 +348,13 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:                   # click turns Ctrl-C at a prompt into Abort
         sys.stderr.write("interrupted\n")
         return 130
+    except RecursionError:
+        sys.stderr.write("error: the input is nested too deeply\n")
+        return 2
     except Exception as err:  # noqa: BLE001  the last line of defence: a bug, reported as one
+        if type(err).__name__ == "NoArgsIsHelpError":  # bare ``cmsoc-place``: the help, no error line
+            sys.stdout.write(err.format_message().rstrip() + "\n")
+            return 0
         if getattr(err, "exit_code", None) == 2:      # click usage errors: bad option, missing argument
             show = getattr(err, "format_message", lambda: str(err))
             sys.stderr.write(f"error: {show()}\n")

@@ -1,14 +1,23 @@
 """Atomic file output: write to a temporary file in the same folder, then rename.
 
 An interrupted run leaves either the old file or the new one, never half of it.
+A folder of figures is written the same way as a whole (:func:`replaced_folder`):
+into a temporary sibling folder that replaces the old one at the end, so an
+interrupted run never leaves a mix of old and new figures.  Figures carry no
+dates and fixed SVG ids: identical runs write identical bytes.
 """
 
 from __future__ import annotations
 
 import io
 import os
+import shutil
+import signal
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
+
+FIGURE_SUFFIXES = (".png", ".svg")
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -39,10 +48,86 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 
 
 def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
-    """Save a matplotlib figure as ``stem.png`` and ``stem.svg`` (atomically)."""
+    """Save a matplotlib figure as ``stem.png`` and ``stem.svg`` (atomically, byte-reproducibly:
+    no dates in the metadata, a fixed salt for the SVG ids)."""
+    import matplotlib
+
     out = []
-    for fmt in formats:
-        buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
-        out.append(atomic_write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
+    metadata = {"svg": {"Date": None}, "png": {"Software": None}, "pdf": {"CreationDate": None}}
+    with matplotlib.rc_context({"svg.hashsalt": "cmsoc"}):
+        for fmt in formats:
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight", metadata=metadata.get(fmt))
+            out.append(atomic_write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
     return out
+
+
+def folder_problem(folder: str | Path) -> str | None:
+    """Why ``folder`` cannot be (re)placed by a folder of figures, or None.
+
+    It must be a new folder, or an existing one that holds figures only (it is
+    replaced as a whole), and neither the working folder nor one above it.
+    """
+    folder = Path(folder)
+    if str(folder) in ("", "."):
+        return "give a folder for the figures, not the working folder"
+    if folder.exists() or folder.is_symlink():
+        if not folder.is_dir():
+            return f"{folder} exists and is not a folder"
+        here, target = Path.cwd().resolve(), folder.resolve()
+        if target == here or target in here.parents:
+            return f"{folder} is the working folder or holds it; give a folder of its own for the figures"
+        try:
+            others = sorted(p.name for p in folder.iterdir() if not (p.is_file() and p.suffix in FIGURE_SUFFIXES))
+        except OSError as err:
+            return f"cannot list {folder}: {err.strerror or err}"
+        if others:
+            return (f"{folder} holds other files than figures ({', '.join(others[:3])}"
+                    f"{', ...' if len(others) > 3 else ''}); it is replaced as a whole: give a new or an empty folder")
+        parent = folder.resolve().parent
+    else:
+        parent = folder.absolute().parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            return f"{parent} is not a folder"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot write in {parent}"
+    return None
+
+
+@contextmanager
+def replaced_folder(folder: str | Path):
+    """Yield a new temporary folder beside ``folder``; on success it replaces ``folder`` as a whole.
+
+    On any error or an interrupt the temporary folder is removed and ``folder``
+    keeps its old contents.  Ctrl-C is held back during the two renames.
+    """
+    folder = Path(folder).absolute()
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".new", dir=folder.parent))
+    old = None
+    try:
+        os.chmod(tmp, 0o777 & ~_umask())
+        yield tmp
+        blocked = hasattr(signal, "pthread_sigmask")
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            if folder.exists():
+                old = folder.parent / f"{tmp.name[:-4]}.old"
+                os.rename(folder, old)
+            os.rename(tmp, folder)
+        finally:
+            if blocked:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists():
+            if folder.exists():              # the swap was done: the interrupt came after it
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.rename(old, folder)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
