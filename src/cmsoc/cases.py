@@ -17,7 +17,7 @@ from scipy.sparse.linalg import spsolve
 from . import control as ctl
 from .config import (MANEUVER_METHODS, VERIFICATION_METHODS, Case, ManeuverSettings, Study,
                      VerificationSettings)
-from .errors import ControlError, InputError
+from .errors import ControlError, InputError, SolverError
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
 from .tolerances import (COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY,
@@ -298,8 +298,14 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
         diag.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
     force = vf.control_force(cc.flow, cc.law.gains) if load_step is None else \
         vf.sample(lambda t: cc.forces(t), s.t_end, load_step)
-    run = vf.transient(mm, x0, force, vf.Integration(method=s.method, dt=s.dt, t_end=s.t_end, hht_alpha=s.hht_alpha),
-                       q_static)
+    try:
+        run = vf.transient(mm, x0, force, vf.Integration(method=s.method, dt=s.dt, t_end=s.t_end,
+                                                         hht_alpha=s.hht_alpha), q_static)
+    except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
+        empty = np.zeros((0, len(s.outputs)))
+        return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v, outputs=s.outputs,
+                                times=np.zeros(0), control_response=empty, response=empty, control=cc,
+                                diagnostics=tuple(diag + [f"the transient could not be computed: {err}"]))
     control_resp = cc.states(run.times)[:, :n_m] @ (mm.system.rows @ mm.shapes[:, :n_m]).T
     err, peak = np.abs(run.outputs - control_resp), np.abs(control_resp).max()
     loop, loop_full = _spillover(study, case, cc, mm, diag)
@@ -391,8 +397,15 @@ def _maneuver(study: Study, case: Case, s: ManeuverSettings, sweep: bool) -> Man
         _, lim_rows = output_matrix(study, case, list(s.output_limits))
         lim_vals = np.array(list(s.output_limits.values()), float)
     problem = modal_problem(study, case)
-    p = mv.plan(problem, x0, mv.Request(horizon=s.horizon, method=s.method, intervals=s.nodes, force_limit=s.force_limit,
-                                        limit_rows=lim_rows, limit_values=lim_vals, sweep=sweep), rows)
+    try:
+        p = mv.plan(problem, x0, mv.Request(horizon=s.horizon, method=s.method, intervals=s.nodes,
+                                            force_limit=s.force_limit, limit_rows=lim_rows, limit_values=lim_vals,
+                                            sweep=sweep), rows)
+    except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
+        return ManeuverCase(name=case.name, horizon=s.horizon, method=s.method, solution=None, exact=None,
+                            outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators), feasible=False,
+                            diagnostics=((note,) if note else ()) + (f"the maneuver could not be computed: {err}",),
+                            problem=problem)
     return ManeuverCase(name=case.name, horizon=s.horizon, method=s.method, solution=p.solution, exact=p.exact,
                         outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators),
                         peak_forces=p.peak_forces, max_abs_outputs=p.max_abs_outputs, cost=p.cost,

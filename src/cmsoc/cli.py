@@ -135,6 +135,10 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     if shares:
         lines.append("strain energy [% of mode]: " + "  ".join(f"m{i + 1}" for i in range(m.count)))
         lines += [f"  {n:<10} " + "  ".join(f"{p:.4g}" for p in v) for n, v in shares.items()]
+    if m.n_rigid:
+        from .structural import rigid_body_note
+        note = rigid_body_note(study.model, range(m.n_rigid))
+        out["diagnostic"] = "; ".join(d for d in (note, out["diagnostic"]) if d)
     if out["diagnostic"]:
         lines.append(out["diagnostic"])
     _emit(out, as_json, "\n".join(lines))

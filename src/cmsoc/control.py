@@ -37,7 +37,7 @@ import numpy as np
 import scipy.linalg as la
 
 from .errors import ControlError, InputError  # noqa: F401  (ControlError re-exported)
-from .tolerances import IMAG_AXIS_RTOL, RANK_RTOL, relative_rank
+from .tolerances import IMAG_AXIS_RTOL, PEAK_SEARCH_SAMPLES, RANK_RTOL, relative_rank
 
 
 # -- the modal problem ----------------------------------------------------------
@@ -185,10 +185,29 @@ def solve(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | Non
         The problem has no stabilising optimal control (see :func:`check_solvable`).
     """
     if route == "riccati":
-        return riccati_route(problem)
+        return check_stable(riccati_route(problem))
     if route == "operator":
-        return operator_route(problem, A_bar if A_bar is not None else np.zeros((0, problem.n_modes)), B_a_bar)
+        return check_stable(operator_route(problem, A_bar if A_bar is not None else np.zeros((0, problem.n_modes)),
+                                          B_a_bar))
     raise InputError("route", f"unknown route {route!r} ({', '.join(ROUTES)})")
+
+
+def check_stable(law: ControlLaw) -> ControlLaw:
+    """Raise ControlError unless every closed-loop pole decays (Re λ < −IMAG_AXIS_RTOL·|λ|max).
+
+    A mode the actuators cannot reach (e.g. one of two equal-frequency modes seen
+    by a single actuator in one combination only) keeps an undamped pole even
+    when the Hamiltonian test of :func:`check_solvable` is blurred by rounding.
+    """
+    lam = np.asarray(law.poles)
+    scale = max(float(np.abs(lam).max()), 1e-300) if lam.size else 1.0
+    slow = lam.real >= -IMAG_AXIS_RTOL * scale
+    if np.any(slow):
+        worst = lam[slow][np.argmax(lam[slow].real)]
+        raise ControlError(f"the closed loop keeps {int(slow.sum())} pole(s) that do not decay (e.g. "
+                           f"{worst:.4g}): a mode is not reachable by the actuators, no stabilising optimal "
+                           "control exists")
+    return law
 
 
 def riccati_route(problem: ModalProblem) -> ControlLaw:
@@ -341,8 +360,8 @@ class Pole:
 
     @property
     def settling_time(self) -> float:
-        """3 %-settling time 3.5/α (e^−3.5 ≈ 0.03, §3.3.3)."""
-        return 3.5 / self.alpha
+        """3 %-settling time 3.5/α (e^−3.5 ≈ 0.03, §3.3.3); inf for a pole that does not decay."""
+        return 3.5 / self.alpha if self.alpha > 0 else float("inf")
 
 
 def assign_poles(A_cl: np.ndarray) -> list[Pole]:
@@ -433,7 +452,7 @@ def peak_abs(flow: Flow, C: np.ndarray, t_min_span: float = 0.0):
     rate = max(np.abs(lam).max(), 1e-12)
     dt = 0.1 / rate
     alpha_min = max(-lam.real.max(), 1e-12)
-    t_cap = max(50.0 / alpha_min, t_min_span)
+    t_cap = min(max(50.0 / alpha_min, t_min_span), dt * PEAK_SEARCH_SAMPLES)
     lin = flow.linear(C)
     best = np.zeros(C.shape[0])
     when = np.zeros(C.shape[0])

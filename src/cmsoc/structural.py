@@ -235,11 +235,46 @@ def actuator_set(model, modes, actuators, n_modes: int, rtol: float = RTOL) -> S
                if modes.shapes is not None and modes.count == modes.shapes.shape[0]
                else f"n_m = {n_modes} exceeds the {modes.count} computed modes")
         return StructuralResult(names, None, None, None, None, None, (why,), n_modes, len(names))
-    result = structural_stage(modal_input_matrix(model, modes, actuators, n_modes), names, rtol)
-    groups = modes.repeated_groups(n_modes)
+    B_hat = np.array(modal_input_matrix(model, modes, actuators, n_modes), dtype=float)
+    rigid = [i for i in range(n_modes) if modes.omega[i] == 0.0]
+    notes = []
+    if rigid:
+        notes.append(rigid_body_note(model, rigid))
+        unseen = _unseen_rigid_modes(model, modes, actuators, B_hat, rigid, rtol)
+        if unseen:
+            B_hat[unseen] = 0.0             # rounding only: exactly unseen, so the stage says so
+            notes.append(f"the actuators exert internal (self-equilibrated) forces and cannot move rigid-body "
+                         f"mode(s) {', '.join(str(i + 1) for i in unseen)}")
+    result = structural_stage(B_hat, names, rtol)
+    result = replace(result, diagnostics=tuple(notes) + result.diagnostics)
+    groups = [g for g in modes.repeated_groups(n_modes) if not all(i in rigid for i in g)]
     if groups:
         note = ("modes " + "; ".join(", ".join(str(i + 1) for i in g) for g in groups) +
                 " have (nearly) equal frequencies: their shapes are not unique, so B̂, λ and κ depend on the "
                 "basis the eigensolver picked within each group")
         result = replace(result, diagnostics=result.diagnostics + (note,))
     return result
+
+
+def rigid_body_note(model, rigid) -> str:
+    """What zero-frequency modes mean: a free body (no supports) or a rigid-body DOF of a lumped model."""
+    which = ", ".join(str(i + 1) for i in rigid)
+    note = f"mode(s) {which} are rigid-body (zero-frequency) modes"
+    if getattr(model, "mesh", None) is not None and not getattr(model, "supported", True):
+        note += ": the structure has no supports (add [[supports]] unless it is meant to float freely)"
+    return note
+
+
+def _unseen_rigid_modes(model, modes, actuators, B_hat, rigid, rtol) -> list[int]:
+    """Rigid modes whose B̂ row is rounding only: |φ_iᵀ b_j| ≤ rtol·‖φ_i‖‖b_j‖ for every actuator j
+    (a member actuator's equal and opposite forces do no work in a rigid-body motion)."""
+    if not getattr(model, "has_dofs", False) or modes.shapes is None or not len(actuators):
+        return []
+    B = model.input_matrix(actuators)
+    cols = np.linalg.norm(B, axis=0)
+    out = []
+    for i in rigid:
+        scale = np.linalg.norm(modes.shapes[:, i]) * cols
+        if np.all(np.abs(B_hat[i]) <= rtol * np.maximum(scale, 1e-300)):
+            out.append(i)
+    return out
