@@ -340,7 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if _empty_config_argument(args):
             raise InputError(None, "the configuration file name is empty", file="(empty path)")
-        app(args=args, standalone_mode=False, prog_name="cmsoc-place")
+        status = app(args=args, standalone_mode=False, prog_name="cmsoc-place")
+        if status == 130:                 # typer turns KeyboardInterrupt into Exit(130) and returns its code
+            sys.stderr.write("interrupted\n")
+            return 130
+        if isinstance(status, int) and not isinstance(status, bool) and status:
+            return status
     except InputError as err:
         sys.stderr.write(f"error: {err}\n")
         return 2
