@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
-from .tolerances import LENGTH_RTOL
+from .tolerances import LENGTH_RTOL, magnitude_ok
 from .modal import Modes
 from .model.base import FEModel
 from .model.beam import SimplySupportedBeam
@@ -54,13 +54,20 @@ def point_force(model: FEModel, name: str, node, direction, field: str = "") -> 
     dim = model.mesh.dim
     try:
         d = np.asarray(direction, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{field}.direction", f"must be {dim} numbers") from None
-    if d.shape != (dim,) or not np.linalg.norm(d) > 0:
+    if d.shape != (dim,) or not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
         raise InputError(f"{field}.direction", f"must be a non-zero vector of {dim} numbers")
     d = d / np.linalg.norm(d)
     dofs = [model.full_dof(f"{n}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
     return Actuator(name, "point", tuple(dofs), tuple(d.tolist()))
+
+
+def _finite(x) -> bool:
+    try:
+        return bool(np.isfinite(float(x)))
+    except OverflowError:
+        return False
 
 
 def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Actuator:
@@ -69,8 +76,10 @@ def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Act
         raise InputError(field, "must be a table of DOF = weight")
     dofs, w = [], []
     for ref, val in weights.items():
-        if isinstance(val, bool) or not isinstance(val, (int, float)):
-            raise InputError(f"{field}.{ref}", f"weight must be a number, got {val!r}")
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not _finite(val):
+            raise InputError(f"{field}.{ref}", f"weight must be a finite number, got {val!r}")
+        if not magnitude_ok(float(val)):
+            raise InputError(f"{field}.{ref}", f"weight {val!r} is outside the range cmsoc computes with")
         dofs.append(model.full_dof(ref, f"{field}.{ref}"))
         w.append(float(val))
     if not any(w):

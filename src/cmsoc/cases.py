@@ -222,6 +222,9 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
         raise InputError("model.type", "the verification stage needs a finite-element model", file=study.name)
     n_m = case.modes
     notes = []
+    if n_m > model.n_dof:
+        raise InputError(f"{case.field}.modes", f"the verification stage needs n_m ≤ the model's {model.n_dof} DOFs, "
+                                                f"got {n_m}", file=study.name)
     if s.modes is None:
         n_v = default_verification_modes(study, n_m)
         notes.append(f"n_v = {n_v} modes (default: every mode up to {VERIFY_FREQUENCY_FACTOR:g} × ω_{n_m}, at least "
