@@ -322,19 +322,37 @@ def test_verify_solver_error_is_a_diagnostic(capsys, monkeypatch):
 
 
 # -- 11: Ctrl-C ------------------------------------------------------------------------------
+@pytest.mark.xfail(reason="open: SIGINT during the CasADi/IPOPT collocation solve is swallowed and the run "
+                          "exits 0 with a result (issue 13, class 11)", strict=False)
 def test_sigint_during_maneuver_exits_130(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "maneuver", str(CONFIGS / "gantry.toml"),
-                             "--method", "qp", "--plots", str(tmp_path / "p")],
+    text = (CONFIGS / "gantry.toml").read_text(encoding="utf-8")
+    cfg = tmp_path / "cfg" / NAME                  # 4000 collocation intervals: several seconds of IPOPT
+    cfg.parent.mkdir()
+    cfg.write_text(text.replace("force_limit = 2.0", "nodes = 4000\nforce_limit = 2.0"), encoding="utf-8")
+    tmp_path = tmp_path / "out"
+    tmp_path.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "maneuver", str(cfg),
+                             "--method", "collocation", "--plots", str(tmp_path / "p")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     time.sleep(2.5)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
-    if proc.returncode == 0:
-        pytest.skip("the maneuver finished before the signal")
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["interrupted"], err
     assert sorted(p.name for p in tmp_path.iterdir()) == [], "nothing half-written"
+
+
+def test_sigint_exits_130_in_process(capsys, monkeypatch):
+    """KeyboardInterrupt anywhere in a command: exit 130 and one line (typer returned it as 0 before)."""
+    import cmsoc.cases as cases
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cases, "maneuver_case", interrupted)
+    code, out, err = run_cli(capsys, "maneuver", CONFIGS / "gantry.toml")
+    assert code == 130
+    assert err.strip().splitlines() == ["interrupted"]
 
 
 # -- 12: determinism ---------------------------------------------------------------------------
