@@ -51,7 +51,6 @@ def pareto_figure(g, top_labels: int = 5):
     positive values are drawn (degenerate sets have none)."""
     fig, ax = subplots(figsize=(7, 5))
     full = g.n_modes == g.n_actuators
-    x_of = lambda lam, kap, rank: (np.asarray(rank, float) if full else np.abs(np.log(np.asarray(lam, float))))
     drawn = False
     if g.sample is not None and len(g.sample.sets):
         kap = np.asarray(g.sample.kappa, float)
