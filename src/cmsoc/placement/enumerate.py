@@ -127,14 +127,15 @@ def _front_prefilter(x: np.ndarray, y: np.ndarray, bins: int = 2048) -> np.ndarr
     if not finite.any():
         return finite
     lo, hi = x[finite].min(), x[finite].max()
+    slack = 2 * PARETO_RTOL                                   # the front's grid: one cell apart may be alike
     if hi <= lo:
-        return finite & (y <= y[finite].min())
+        return finite & (y <= y[finite].min() + slack)
     pos = np.where(finite, (x - lo) / (hi - lo) * (bins - 1), 0.0)
     k = np.clip(pos.astype(np.int64), 0, bins - 1)
     best = np.full(bins, np.inf)
     np.minimum.at(best, k[finite], y[finite])
     left = np.concatenate([[np.inf], np.minimum.accumulate(best)[:-1]])     # best y strictly left of each bin
-    return finite & (y <= left[k])
+    return finite & (y <= left[k] + slack)
 
 
 @dataclass
@@ -426,8 +427,9 @@ def _build_filter(tally: Tally, delta: float, exact_x: bool = False) -> _Filter:
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         # front: sets in the bucket are dominated by every front point with ln κ_i ≤ −ln a_hi − δ, so
         # they survive only if |ln λ| < X* + δ, X* = the least |ln λ| among those points
-        cnt = np.searchsorted(fy, nlog_hi - delta, side="right")
-        xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + (0.0 if exact_x else delta)
+        dg = delta + 2 * PARETO_RTOL                         # the front's grid: one cell apart may be alike
+        cnt = np.searchsorted(fy, nlog_hi - dg, side="right")
+        xs = np.where(cnt > 0, fx[np.maximum(cnt - 1, 0)], np.inf) + (0.0 if exact_x else dg)
         fin = np.isfinite(xs)
         lo = np.where(fin, a_lo * np.exp(-xs), 0.0)
         hi = np.where(fin, a_hi * np.exp(xs), np.inf)
@@ -536,8 +538,9 @@ def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, 
             la, lc = np.log(av), np.log(cv)
             keep = np.maximum(-lc, lc - 2 * la) <= flt.log_tau + d
             x, y = np.abs(la - lc), -la
-            cnt = np.searchsorted(flt.front_y, y - d, side="right")
-            xd = x if scorer.n_c == 0 else x - d                # n_c = 0: λ ≡ 1, |ln λ| = 0 exactly
+            dg = d + 2 * PARETO_RTOL                            # values one grid cell apart may be alike
+            cnt = np.searchsorted(flt.front_y, y - dg, side="right")
+            xd = x if scorer.n_c == 0 else x - dg               # n_c = 0: λ ≡ 1, |ln λ| = 0 exactly
             dominated = (cnt > 0) & (flt.front_x[np.maximum(cnt - 1, 0)] <= xd)
             idx = idx[keep | ~dominated]
     # plot sample: each usable set independently with probability tau0, with a uniform key below tau0
