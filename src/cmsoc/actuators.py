@@ -43,8 +43,8 @@ def between(model: FEModel, name: str, a, b, field: str = "") -> Actuator:
         raise InputError(field, f"the two nodes ({na}, {nb}) coincide")
     e = d / L
     dim = model.mesh.dim
-    dofs = [model.full_dof(f"{nb}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
-    dofs += [model.full_dof(f"{na}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
+    dofs = [_translation(model, nb, t, field) for t in ("ux", "uy", "uz")[:dim]]
+    dofs += [_translation(model, na, t, field) for t in ("ux", "uy", "uz")[:dim]]
     return Actuator(name, "between", tuple(dofs), tuple(np.concatenate([e, -e]).tolist()), nodes=(na, nb))
 
 
@@ -59,8 +59,15 @@ def point_force(model: FEModel, name: str, node, direction, field: str = "") -> 
     if d.shape != (dim,) or not np.linalg.norm(d) > 0:
         raise InputError(f"{field}.direction", f"must be a non-zero vector of {dim} numbers")
     d = d / np.linalg.norm(d)
-    dofs = [model.full_dof(f"{n}.{t}", field) for t in ("ux", "uy", "uz")[:dim]]
+    dofs = [_translation(model, n, t, field) for t in ("ux", "uy", "uz")[:dim]]
     return Actuator(name, "point", tuple(dofs), tuple(d.tolist()))
+
+
+def _translation(model: FEModel, n: int, dof: str, field: str) -> int:
+    """Full DOF index of translation ``dof`` of mesh node ``n``."""
+    if dof not in model.node_dofs:
+        raise InputError(field, f"the model has no {dof} DOFs (node DOFs: {', '.join(model.node_dofs)})")
+    return model.node_dof(n, dof)
 
 
 def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Actuator:

@@ -31,7 +31,7 @@ from .model.beam import SimplySupportedBeam
 from .model.frame import PointMass, RigidBody, Section, Support, build_frame, element_module
 from .model.lumped import build_lumped
 from .model.matrices import build_matrices
-from .model.mesh import LineSpec, mesh_lines
+from .model.mesh import LineSpec, Mesh, mesh_elements, mesh_lines
 from .tolerances import GEOMETRY_RTOL, TINY
 
 MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
@@ -487,39 +487,11 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
         sections[name] = Section(E=E, density=rho, area=area, Iz=Iz, Iy=Iy, J=J, G=G or 0.0, orientation=orient)
     secs.finish()
 
-    kps = top.table("keypoints")
-    keypoints = {}
-    for name in kps.data:
-        xyz = kps.get(name, "numbers")
-        if len(xyz) != dim:
-            raise InputError(kps.field(name), f"a {kind} keypoint has {dim} coordinates, got {len(xyz)}")
-        keypoints[name] = np.array(xyz)
-    kps.finish()
-    names = list(keypoints)
-    pts = np.array([keypoints[n] for n in names])
-    size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
-    for i in range(len(pts)):
-        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
-        if close.size:
-            raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
-
-    specs, seen = [], {}
-    for i, ln in enumerate(top.get("lines", "list")):
-        t = Table(ln, f"lines[{i}]")
-        a, b = t.get("from", "str"), t.get("to", "str")
-        sec = t.get("section", "str")
-        if sec not in sections:
-            raise InputError(t.field("section"), f"unknown section {sec!r}")
-        div = t.get("divisions", "any", 1)
-        if isinstance(div, bool) or not isinstance(div, int) or div < 1:
-            raise InputError(t.field("divisions"), f"must be a positive integer, got {div!r}")
-        t.finish()
-        pair = frozenset((a, b))
-        if pair in seen and len(pair) == 2:
-            raise InputError(f"lines[{i}]", f"duplicate line {a}–{b} (same as lines[{seen[pair]}])")
-        seen[pair] = i
-        specs.append(LineSpec(a, b, sec, div))
-    mesh = mesh_lines(keypoints, specs)
+    explicit = top.has("nodes") or top.has("elements")
+    if explicit and (top.has("keypoints") or top.has("lines")):
+        both = "nodes" if top.has("nodes") else "elements"
+        raise InputError(both, "give either [nodes] with [[elements]] or [keypoints] with [[lines]], not both")
+    mesh = _explicit_mesh(top, kind, dim, sections) if explicit else _line_mesh(top, kind, dim, sections)
     node_dofs = element_module(kind).NODE_DOFS
 
     supports = []
@@ -558,6 +530,73 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
         t.finish()
         bodies.append(RigidBody(master, tuple(slaves)))
     return build_frame(kind, mesh, sections, supports, masses, bodies, title=title)
+
+
+def _line_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
+    """``[keypoints]`` + ``[[lines]]`` meshed in ANSYS ``lmesh`` order."""
+    kps = top.table("keypoints")
+    keypoints = {}
+    for name in kps.data:
+        xyz = kps.get(name, "numbers")
+        if len(xyz) != dim:
+            raise InputError(kps.field(name), f"a {kind} keypoint has {dim} coordinates, got {len(xyz)}")
+        keypoints[name] = np.array(xyz)
+    kps.finish()
+    names = list(keypoints)
+    pts = np.array([keypoints[n] for n in names])
+    size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
+    for i in range(len(pts)):
+        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
+        if close.size:
+            raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
+
+    specs, seen = [], {}
+    for i, ln in enumerate(top.get("lines", "list")):
+        t = Table(ln, f"lines[{i}]")
+        a, b = t.get("from", "str"), t.get("to", "str")
+        sec = t.get("section", "str")
+        if sec not in sections:
+            raise InputError(t.field("section"), f"unknown section {sec!r}")
+        div = t.get("divisions", "any", 1)
+        if isinstance(div, bool) or not isinstance(div, int) or div < 1:
+            raise InputError(t.field("divisions"), f"must be a positive integer, got {div!r}")
+        t.finish()
+        pair = frozenset((a, b))
+        if pair in seen and len(pair) == 2:
+            raise InputError(f"lines[{i}]", f"duplicate line {a}–{b} (same as lines[{seen[pair]}])")
+        seen[pair] = i
+        specs.append(LineSpec(a, b, sec, div))
+    return mesh_lines(keypoints, specs)
+
+
+def _explicit_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
+    """``[nodes]`` (id = coordinates) + ``[[elements]]``: one member per element, the user's ids kept."""
+    nt = top.table("nodes")
+    nodes = {}
+    for key in nt.data:
+        xyz = nt.get(key, "numbers")
+        if len(xyz) != dim:
+            raise InputError(nt.field(key), f"a {kind} node has {dim} coordinates, got {len(xyz)}")
+        nodes[str(key)] = np.array(xyz)
+    nt.finish()
+    if not nodes:
+        raise InputError("nodes", "the model has no nodes")
+    items = top.get("elements", "list")
+    if not items:
+        raise InputError("elements", "the model has no elements")
+    specs = []
+    for i, el in enumerate(items):
+        t = Table(el, f"elements[{i}]")
+        ends = t.get("nodes", "list")
+        if len(ends) != 2 or not all(isinstance(n, (int, str)) and not isinstance(n, bool) for n in ends):
+            raise InputError(t.field("nodes"), f"must name two nodes [i, j], got {ends!r}")
+        sec = t.get("section", "str")
+        if sec not in sections:
+            raise InputError(t.field("section"), f"unknown section {sec!r}")
+        name = t.get("name", "str", "")
+        t.finish()
+        specs.append((name, str(ends[0]), str(ends[1]), sec))
+    return mesh_elements(nodes, specs)
 
 
 # -- actuators, control, cases -------------------------------------------------

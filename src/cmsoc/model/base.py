@@ -122,7 +122,10 @@ class FEModel:
         node, sep, dof = ref.rpartition(".")
         if not sep or dof not in self.node_dofs:
             raise InputError(field, f"not a DOF reference: {ref!r} (use '<node>.<dof>' with dof one of {', '.join(self.node_dofs)})")
-        n = self.node_id(node, field)
+        return self.node_dof(self.node_id(node, field), dof)
+
+    def node_dof(self, n: int, dof: str) -> int:
+        """Index in the full DOF vector of DOF ``dof`` of mesh node ``n`` (1-based, not the user's id)."""
         return (n - 1) * len(self.node_dofs) + self.node_dofs.index(dof)
 
     def dof_vector(self, ref: str, field: str) -> np.ndarray:

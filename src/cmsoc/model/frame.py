@@ -92,7 +92,7 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
 
     Kr = (T.T @ K @ T).tocsr()
     Mr = (T.T @ M @ T).tocsr()
-    labels = tuple(f"{n + 1}.{d}" for n in range(mesh.n_nodes) for d in mod.NODE_DOFS)
+    labels = tuple(f"{mesh.label(n + 1)}.{d}" for n in range(mesh.n_nodes) for d in mod.NODE_DOFS)
     _check_connected(Kr, Mr, [labels[i] for i in owner])
     return FEModel(kind=kind, mass=Mr, stiffness=Kr, full_dof_labels=labels, transform=T, dof_owner=owner,
                    mesh=mesh, node_dofs=mod.NODE_DOFS,

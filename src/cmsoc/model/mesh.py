@@ -10,6 +10,7 @@ at (0, 2), 13 at (1, 1) and 27 at (0, 3).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -34,6 +35,12 @@ class Line:
     section: str
     nodes: tuple[int, ...]      # node ids from start to end
     elements: tuple[int, ...]   # element indices (0-based) from start to end
+    name: str = ""              # candidate name; default "<start>-<end>"
+
+    @property
+    def label(self) -> str:
+        """The member's name in candidate lists and reports."""
+        return self.name or f"{self.start}-{self.end}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,6 +50,15 @@ class Mesh:
     element_section: tuple[str, ...]    # section name per element
     keypoint_nodes: dict[str, int]
     lines: tuple[Line, ...]
+    node_labels: tuple[str, ...] | None = None   # the user's node ids (explicit nodes, imports); None: 1..n
+
+    def label(self, n: int) -> str:
+        """The user's id of mesh node ``n`` (1-based)."""
+        return self.node_labels[n - 1] if self.node_labels is not None else str(n)
+
+    @cached_property
+    def _label_index(self) -> dict[str, int]:
+        return {lab: k + 1 for k, lab in enumerate(self.node_labels or ())}
 
     @property
     def n_nodes(self) -> int:
@@ -70,9 +86,19 @@ class Mesh:
         return k + 1
 
     def node_id(self, ref, field: str) -> int:
-        """Resolve a node reference: id (27 or "27"), keypoint name, coordinates."""
+        """Resolve a node reference: id (27 or "27"), keypoint name, coordinates.
+
+        With explicit node ids (``node_labels``) an id refers to the user's id,
+        not to the row of ``coords``.
+        """
         if isinstance(ref, bool):
             raise InputError(field, f"not a node reference: {ref!r}")
+        if self.node_labels is not None and isinstance(ref, (int, np.integer, str)):
+            key = str(int(ref)) if isinstance(ref, (int, np.integer)) else ref
+            if key in self._label_index:
+                return self._label_index[key]
+            shown = ", ".join(self.node_labels[:8]) + (", ..." if self.n_nodes > 8 else "")
+            raise InputError(field, f"unknown node {ref!r} (nodes: {shown})")
         if isinstance(ref, (int, np.integer)):
             if not 1 <= int(ref) <= self.n_nodes:
                 raise InputError(field, f"unknown node {ref} (nodes are 1..{self.n_nodes})")
@@ -143,3 +169,58 @@ def mesh_lines(keypoints: dict[str, np.ndarray], lines: list[LineSpec],
             kp_node[name] = new_node(x)
     return Mesh(np.array(coords), np.array(elements, dtype=np.int64),
                 tuple(element_section), kp_node, tuple(meshed))
+
+
+def mesh_elements(nodes: dict[str, np.ndarray], elements: list[tuple[str, str, str, str]],
+                  field: str = "elements", nodes_field: str = "nodes") -> Mesh:
+    """Explicit nodes and two-node elements -> a :class:`Mesh`, one line per element.
+
+    Parameters
+    ----------
+    nodes : dict
+        The user's node id (a string: ``"27"`` or a name) -> coordinates, in
+        the order given; mesh node ``k`` is the ``k``-th entry.
+    elements : list of (name, node_i, node_j, section)
+        ``name`` may be empty: the element is then called ``"<i>-<j>"``.
+    field, nodes_field : str
+        Where the elements and nodes come from, for messages.
+
+    Returns
+    -------
+    Mesh
+        With ``node_labels`` the user's ids, so references keep the user's
+        numbering; every element is a :class:`Line` of one element (a member).
+    """
+    labels = tuple(nodes)
+    index = {lab: k + 1 for k, lab in enumerate(labels)}
+    coords = np.array([nodes[lab] for lab in labels], dtype=float) if labels else np.zeros((0, 2))
+    if len(labels):
+        size = max(float(np.ptp(coords, axis=0).max()), 1e-300)
+        order = np.lexsort(coords.T[::-1])
+        gaps = np.linalg.norm(np.diff(coords[order], axis=0), axis=1)
+        for k in np.flatnonzero(gaps <= 1e-9 * size):      # neighbours in lexicographic order
+            a, b = sorted((order[k], order[k + 1]))
+            raise InputError(f"{nodes_field}.{labels[b]}", f"coincides with node {labels[a]!r}")
+    conn, sections, lines, names = [], [], [], {}
+    for e, (name, i, j, section) in enumerate(elements):
+        where = f"{field}[{e}]"
+        for end in (i, j):
+            if end not in index:
+                raise InputError(f"{where}.nodes", f"unknown node {end!r}")
+        if i == j:
+            raise InputError(f"{where}.nodes", f"both ends are node {i!r}")
+        name = name or f"{i}-{j}"
+        if name in names:
+            raise InputError(where, f"duplicate element name {name!r} (same as {field}[{names[name]}])")
+        names[name] = e
+        conn.append((index[i], index[j]))
+        sections.append(section)
+        lines.append(Line(e, i, j, section, (index[i], index[j]), (e,), name))
+    pairs = {}
+    for e, (a, b) in enumerate(conn):
+        key = frozenset((a, b))
+        if key in pairs:
+            raise InputError(f"{field}[{e}]", f"duplicate element {labels[a - 1]}–{labels[b - 1]} "
+                                              f"(same as {field}[{pairs[key]}])")
+        pairs[key] = e
+    return Mesh(coords, np.array(conn, dtype=np.int64).reshape(-1, 2), tuple(sections), {}, tuple(lines), labels)

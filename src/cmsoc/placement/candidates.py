@@ -165,13 +165,13 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
         if max_length is not None:
             x = mesh.coords
             lines = [ln for ln in lines if np.linalg.norm(x[ln.nodes[-1] - 1] - x[ln.nodes[0] - 1]) <= max_length]
-        return [between(model, f"{ln.start}-{ln.end}", ln.nodes[0], ln.nodes[-1], "search.candidates")
+        return [between(model, ln.label, mesh.label(ln.nodes[0]), mesh.label(ln.nodes[-1]), "search.candidates")
                 for ln in lines]
     if spec == "keypoint_pairs":
         labels = {n: kp for kp, n in mesh.keypoint_nodes.items()}
         nodes = sorted(labels)
     else:
-        labels = {n: str(n) for n in range(1, mesh.n_nodes + 1)}
+        labels = {n: mesh.label(n) for n in range(1, mesh.n_nodes + 1)}
         nodes = list(labels)
     free = _free_nodes(model)
     out = []
@@ -182,7 +182,7 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
                 continue
             if max_length is not None and np.linalg.norm(x[b - 1] - x[a - 1]) > max_length:
                 continue
-            out.append(between(model, f"{labels[a]}-{labels[b]}", a, b, "search.candidates"))
+            out.append(between(model, f"{labels[a]}-{labels[b]}", mesh.label(a), mesh.label(b), "search.candidates"))
     return out
 
 
