@@ -115,3 +115,57 @@ def test_explicit_and_keypoints_is_an_error(frame, tmp_path):
     with pytest.raises(InputError, match="not both") as err:
         load_study(cfg)
     assert "both.toml" in str(err.value)
+
+
+# -- item 2 and 4: export, re-import as matrices with nodes, DOF map and elements ----------
+def imported_frame(frame, out):
+    from cmsoc.model.export import export_model
+    export_model(frame.model, out)
+    text = (ROOT / "configs" / "frame.toml").read_text()
+    cfg = out / "imported.toml"
+    cfg.write_text('title = "imported"\n' + (out / "model.toml").read_text() + "\n" + text[text.index("[modes]"):])
+    return load_study(cfg)
+
+
+@pytest.fixture(scope="module")
+def imported(frame, tmp_path_factory):
+    return imported_frame(frame, tmp_path_factory.mktemp("export") / "frame")
+
+
+def test_export_files(imported):
+    out = imported.path.parent
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["K.mtx", "M.mtx", "dofs.csv", "elements.csv", "imported.toml", "model.toml", "nodes.csv"])
+    assert (out / "dofs.csv").read_text().splitlines()[:3] == ["node,dof", "2,ux", "2,uy"]
+    assert (out / "elements.csv").read_text().splitlines()[1] == "k1-k3,1,2"
+
+
+def test_roundtrip_frequencies_and_table_5_1(frame, imported):
+    np.testing.assert_allclose(imported.modes.omega, frame.modes.omega, rtol=RTOL)
+    assert imported.model.mesh.n_nodes == 40 and imported.model.n_dof == frame.model.n_dof
+    assert imported.model.node_dofs == ("ux", "uy", "rz")
+    assert_same_cases(imported, frame)
+    # supports: node 1's DOFs are not in the map, so they are fixed
+    assert not imported.model.dof_vector("1.ux", "x").any()
+
+
+def test_roundtrip_node_pair_search_ranking(frame, imported):
+    from cmsoc.placement.search import run_search
+    a = run_search(frame, with_control=False)
+    b = run_search(imported, with_control=False)
+    for ga, gb in zip(a.groups, b.groups):
+        ra = [(tuple(r.actuators), r.score) for r in ga.top]
+        rb = [(tuple(r.actuators), r.score) for r in gb.top]
+        assert [x for x, _ in ra] == [x for x, _ in rb]
+        np.testing.assert_allclose([s for _, s in ra], [s for _, s in rb], rtol=RTOL)
+
+
+def test_roundtrip_members_and_max_length(frame, imported):
+    from cmsoc.placement.candidates import CandidateOptions, build_candidates
+    opt = CandidateOptions(max_length=1.0)
+    for kind in ("members", "node_pairs"):
+        ca = build_candidates(frame.model, frame.modes, kind, frame.actuators, 3, opt)
+        cb = build_candidates(imported.model, imported.modes, kind, imported.actuators, 3, opt)
+        assert ca.names == cb.names
+        np.testing.assert_allclose(cb.participation, ca.participation, rtol=1e-9, atol=1e-12 * abs(
+            ca.participation).max())

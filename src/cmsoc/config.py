@@ -31,6 +31,7 @@ from .model.beam import SimplySupportedBeam
 from .model.frame import PointMass, RigidBody, Section, Support, build_frame, element_module
 from .model.lumped import build_lumped
 from .model.matrices import build_matrices
+from .model.readers import FORMATS as MATRIX_FORMATS
 from .model.mesh import LineSpec, Mesh, mesh_elements, mesh_lines
 from .tolerances import GEOMETRY_RTOL, TINY
 
@@ -398,7 +399,11 @@ def _build(raw: dict, path: Path) -> Study:
     elif kind == "matrices":
         base = path.parent
         rel = lambda key: (base / mt.get(key, "str")) if mt.has(key) else None
-        model = build_matrices(rel("mass"), rel("stiffness"), rel("dofs"), rel("damping"), title=title)
+        fmt = mt.get("format", "str", "auto")
+        if fmt not in MATRIX_FORMATS:
+            raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(MATRIX_FORMATS)})")
+        model = build_matrices(rel("mass"), rel("stiffness"), rel("dofs"), rel("damping"), title=title,
+                               format=fmt, nodes=rel("nodes"), elements=rel("elements"))
     else:
         model = SimplySupportedBeam(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
                                     mt.get("mass_per_length", "positive", 1.0), title=title)
@@ -815,7 +820,8 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
     if kind == "positions" and model.has_dofs:
         raise InputError(t.field("candidates"), "positions are candidates of an ss_beam model only")
     if kind in ("members", "node_pairs", "keypoint_pairs") and model.mesh is None:
-        raise InputError(t.field("candidates"), f"{kind} needs a frame model (frame2d or frame3d)")
+        raise InputError(t.field("candidates"), f"{kind} needs a model with nodes (frame2d, frame3d, "
+                                                "or matrices with nodes = ...)")
     sections = t.get("sections", "strings", None)
     symmetry = None
     sym = t.get("symmetry", "any", None)

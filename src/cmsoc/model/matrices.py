@@ -2,7 +2,10 @@
 
 Formats: Matrix Market (``.mtx``, scipy.io.mmread) or ``.npz`` written by
 ``scipy.sparse.save_npz`` (or ``numpy.savez`` with a single dense array).
-Optional DOF labels: a text file, one label per line.
+Optional DOF labels: a text file, one label per line.  Other formats (Abaqus,
+Nastran DMIG, Harwell–Boeing), DOF maps of ``node,dof`` lines, nodes and
+elements: :mod:`cmsoc.model.readers`; with nodes the model gets a mesh
+(:func:`build_matrices`).
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ import scipy.io
 import scipy.sparse as sp
 
 from ..errors import InputError
-from .base import FEModel
+from . import readers
+from .base import TRANSLATIONS, FEModel, check_matrices
 from .lumped import build_lumped
+from .mesh import mesh_elements
 
 
 def read_matrix(path: Path, field: str) -> sp.csr_matrix:
@@ -46,11 +51,127 @@ def read_labels(path: Path, field: str) -> list[str]:
 
 
 def build_matrices(mass: Path, stiffness: Path, dofs: Path | None = None, damping: Path | None = None,
-                   title: str = "") -> FEModel:
-    M = read_matrix(mass, "model.mass")
-    K = read_matrix(stiffness, "model.stiffness")
-    C = read_matrix(damping, "model.damping") if damping is not None else None
-    labels = read_labels(dofs, "model.dofs") if dofs is not None else None
-    if labels is not None and len(labels) != M.shape[0]:
-        raise InputError("model.dofs", f"{len(labels)} labels for {M.shape[0]} DOFs")
-    return build_lumped(M, K, C, labels, title=title, kind="matrices")
+                   title: str = "", format: str = "auto", nodes: Path | None = None,
+                   elements: Path | None = None) -> FEModel:
+    """An imported model: M, K (and C) of the free DOFs, optionally with geometry.
+
+    Parameters
+    ----------
+    mass, stiffness, damping : Path
+        Matrix files in ``format`` (see :mod:`cmsoc.model.readers`).
+    dofs : Path, optional
+        The DOF map: ``node,dof`` a line, an ANSYS mapping file, or one label a
+        line.  Abaqus and DMIG files carry their own map; a ``dofs`` file given
+        with them selects and orders the DOFs kept.
+    nodes, elements : Path, optional
+        ``id,x,y[,z]`` and ``name,node_i,node_j`` lines.  With nodes (and a
+        node DOF map) the model has a mesh: DOF references ``"27.ux"``,
+        ``between`` actuators, node-pair and member candidates work as on
+        frames.  Node DOFs absent from the DOF map are fixed.
+
+    Returns
+    -------
+    FEModel
+    """
+    files = {"mass": mass, "stiffness": stiffness}
+    if damping is not None:
+        files["damping"] = damping
+    read = {role: _load(path, format, f"model.{role}", role) for role, path in files.items()}
+    mats = {role: f.matrix for role, f in read.items()}
+    carried = {role: f.dofs for role, f in read.items() if f.dofs is not None}
+    labels = readers.read_dof_map(dofs, "model.dofs") if dofs is not None else None
+    if carried:
+        mats, labels = _align(mats, carried, labels, files, dofs)
+    n = mats["mass"].shape[0]
+    if labels is not None and len(labels) != n:
+        raise InputError("model.dofs", f"{dofs.name}: {len(labels)} DOFs for {n}x{n} matrices "
+                                       f"({mass.name}); the DOF map must have one line per matrix row")
+    node_map = labels is not None and bool(labels) and isinstance(labels[0], tuple)
+    if elements is not None and nodes is None:
+        raise InputError("model.elements", "elements need nodes = \"nodes.csv\" (id,x,y[,z] a line)")
+    if nodes is not None and not node_map:
+        raise InputError("model.nodes", "nodes need a DOF map of 'node,dof' lines (dofs = \"dofs.csv\")")
+    if nodes is None:
+        if node_map:
+            labels = [f"{node}.{dof}" for node, dof in labels]
+        return build_lumped(mats["mass"], mats["stiffness"], mats.get("damping"), labels, title=title,
+                            kind="matrices")
+    return _node_model(mats, labels, nodes, elements, title)
+
+
+def _load(path: Path, fmt: str, field: str, role: str) -> readers.MatrixFile:
+    """One matrix file: Matrix Market / npz with their usual extension through :func:`read_matrix`,
+    everything else through :mod:`cmsoc.model.readers` (detection by content)."""
+    if fmt not in readers.FORMATS:
+        raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(readers.FORMATS)})")
+    found = readers.detect_format_quiet(path) if path.is_file() else None
+    if fmt != "auto" and found is not None and found != fmt:
+        raise InputError(field, f"{path.name}: is a {found} file, not {fmt} (format = {fmt!r})")
+    kind = found if fmt == "auto" else fmt
+    standard = {".mtx": "matrix_market", ".npz": "npz"}.get(path.suffix)
+    if standard is not None and kind in (None, standard):
+        return readers.MatrixFile(read_matrix(path, field), standard)
+    return readers.read_matrix_file(path, fmt, field, role)
+
+
+def _align(mats, carried, labels, files, dofs_path):
+    """Matrices that carry (node, dof) rows -> one DOF order for all (the union, or the ``dofs`` file's)."""
+    union = readers.sort_dofs(set().union(*(set(d) for d in carried.values())))
+    if labels is not None:
+        if not labels or not isinstance(labels[0], tuple):
+            raise InputError("model.dofs", f"{dofs_path.name}: the matrix files carry (node, dof) labels; "
+                                           "give the DOFs to keep as 'node,dof' lines")
+        known = set(union)
+        missing = [p for p in labels if p not in known]
+        if missing:
+            raise InputError("model.dofs", f"{dofs_path.name}: DOF {missing[0][0]}.{missing[0][1]} is in no "
+                                           "matrix file")
+        order = list(labels)
+    else:
+        order = union
+    index = {p: i for i, p in enumerate(order)}
+    out = {}
+    for role, A in mats.items():
+        own = carried.get(role)
+        if own is None:
+            if A.shape[0] != len(order):
+                raise InputError(f"model.{role}", f"{files[role].name}: {A.shape[0]} rows, but the other matrix "
+                                                  f"files carry {len(order)} DOFs")
+            out[role] = A
+            continue
+        pos = np.array([index.get(p, -1) for p in own])
+        keep = np.flatnonzero(pos >= 0)
+        P = sp.csr_matrix((np.ones(keep.size), (pos[keep], keep)), shape=(len(order), len(own)))
+        out[role] = (P @ A @ P.T).tocsr()
+    return out, order
+
+
+def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title: str) -> FEModel:
+    """M, K over listed node DOFs + nodes (+ elements) -> a model with a mesh; unlisted node DOFs are fixed."""
+    coords = readers.read_nodes(nodes_path, "model.nodes")
+    elems = readers.read_elements(elements_path, "model.elements") if elements_path is not None else []
+    try:
+        mesh = mesh_elements(coords, [(name, i, j, "") for name, i, j in elems],
+                             field="model.elements", nodes_field="model.nodes")
+    except InputError as err:
+        src = elements_path if err.field.startswith("model.elements") else nodes_path
+        raise InputError(err.field, f"{src.name}: {err.message}") from None
+    present = {d for _, d in pairs}
+    node_dofs = tuple(d for d in readers.DOF_NAMES if d in present or d in TRANSLATIONS[:mesh.dim])
+    nd = len(node_dofs)
+    index = {lab: k for k, lab in enumerate(mesh.node_labels)}
+    unknown = [p for p in pairs if p[0] not in index]
+    if unknown:
+        raise InputError("model.dofs", f"node {unknown[0][0]!r} of the DOF map is not in {nodes_path.name}")
+    owner = np.array([index[node] * nd + node_dofs.index(dof) for node, dof in pairs], dtype=np.int64)
+    n, n_full = len(pairs), mesh.n_nodes * nd
+    T = sp.csr_matrix((np.ones(n), (owner, np.arange(n))), shape=(n_full, n))
+    full_labels = tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
+    M, K, C = mats["mass"], mats["stiffness"], mats.get("damping")
+    check_matrices(M, K, [full_labels[i] for i in owner])
+    if C is not None and C.shape != M.shape:
+        raise InputError("model.damping", f"matrix is {C.shape[0]}x{C.shape[1]}, expected {n}x{n}")
+    return FEModel(kind="matrices", mass=M, stiffness=K, damping=C, full_dof_labels=full_labels, transform=T,
+                   dof_owner=owner, mesh=mesh, node_dofs=node_dofs,
+                   translational=np.tile(np.array([d in TRANSLATIONS for d in node_dofs]), mesh.n_nodes),
+                   supported=n < n_full, title=title)

@@ -1,0 +1,432 @@
+"""Readers of matrices and geometry exported by FE programs (``type = "matrices"``).
+
+Matrix formats (``[model] format``; ``"auto"`` detects by content, not by the
+file's extension):
+
+==================  ===========================================================
+``matrix_market``   ``%%MatrixMarket`` coordinate or array files (scipy.io.mmread)
+``npz``             ``scipy.sparse.save_npz`` or ``numpy.savez`` with one array
+``abaqus``          ``*MATRIX GENERATE`` coordinate output: ``node_i, dof_i,
+                    node_j, dof_j, value`` a line, one triangle or both; dof
+                    1..6 = ux uy uz rx ry rz (plane models 1, 2, 6).  Carries
+                    its own DOF map.
+``nastran_dmig``    a Nastran punch file of DMIG entries (``PARAM,EXTOUT,DMIGPCH``),
+                    read by pyyeti (``pip install cmsoc[nastran]``).  Carries
+                    its own DOF map (grid, component).
+``harwell_boeing``  Harwell–Boeing ``RUA`` / ``RSA`` (ANSYS ``HBMAT``); the DOF
+                    map is ANSYS' mapping file, given as ``dofs``.
+==================  ===========================================================
+
+DOF maps (``dofs``): ``node,dof`` a line (``27,ux``; dof a name or 1..6), an
+ANSYS mapping file (``equation node dof`` a line, ``UX``, ``ROTZ``), or one
+label a line.  Nodes: ``id,x,y[,z]`` a line; elements: ``name,node_i,node_j``
+a line.  A header line is allowed in the CSV files.  Every problem names the
+file and, for a malformed entry, its line.
+"""
+
+from __future__ import annotations
+
+import re
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.io
+import scipy.sparse as sp
+
+from ..errors import InputError
+
+FORMATS = ("auto", "matrix_market", "npz", "abaqus", "nastran_dmig", "harwell_boeing")
+DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
+_ANSYS_DOFS = {"ux": "ux", "uy": "uy", "uz": "uz", "rotx": "rx", "roty": "ry", "rotz": "rz"}
+_HB_TYPE = re.compile(r"^[RCPI][SUHZR][AE]$", re.IGNORECASE)
+
+
+@dataclass(frozen=True, eq=False)
+class MatrixFile:
+    """A matrix read from a file, with the (node, dof) of each row if the file carries them."""
+
+    matrix: sp.csr_matrix
+    format: str
+    dofs: tuple[tuple[str, str], ...] | None = None
+
+
+def _err(field: str, path: Path, message: str, line: int | None = None) -> InputError:
+    where = f"{path.name}, line {line}" if line is not None else path.name
+    return InputError(field, f"{where}: {message}")
+
+
+def _text(path: Path, field: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError:
+        raise _err(field, path, "not a UTF-8 text file") from None
+    except OSError as err:
+        raise _err(field, path, f"cannot read ({err.strerror or err})") from None
+
+
+# -- detection ---------------------------------------------------------------
+def detect_format(path: Path, field: str) -> str:
+    """The matrix format of ``path`` from its content.
+
+    Raises
+    ------
+    InputError
+        Naming the file when no format matches.
+    """
+    if not path.is_file():
+        raise InputError(field, f"file not found: {path}")
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if head.startswith(b"PK"):
+        return "npz"
+    text = head.decode("latin-1")
+    if text.lstrip().startswith("%%MatrixMarket"):
+        return "matrix_market"
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if any(re.match(r"^DMIG[\s*,]", ln, re.IGNORECASE) for ln in lines[:50] if not ln.startswith("$")):
+        return "nastran_dmig"
+    if len(lines) >= 4 and _HB_TYPE.match(lines[2][:3]) and len(lines[1].split()) >= 4 \
+            and all(tok.isdigit() for tok in lines[1].split()):
+        return "harwell_boeing"
+    data = [ln for ln in lines if not ln.lstrip().startswith("*")][:5]
+    if data and all(_abaqus_fields(ln) is not None for ln in data[:-1] if ln):
+        if _abaqus_fields(data[0]) is not None:
+            return "abaqus"
+    raise _err(field, path, "unrecognised matrix format (Matrix Market, npz, Abaqus *MATRIX GENERATE, "
+                            "Nastran DMIG punch, Harwell-Boeing); give format = ...")
+
+
+def _abaqus_fields(line: str):
+    parts = [p.strip() for p in line.split(",")]
+    if len(parts) != 5:
+        return None
+    try:
+        return parts[0], int(parts[1]), parts[2], int(parts[3]), float(parts[4])
+    except ValueError:
+        return None
+
+
+# -- matrices ----------------------------------------------------------------
+def read_matrix_file(path: Path, fmt: str, field: str, role: str = "") -> MatrixFile:
+    """Read one matrix file.
+
+    Parameters
+    ----------
+    path : Path
+    fmt : str
+        One of :data:`FORMATS`.
+    field : str
+        The configuration field (``"model.mass"``) for messages.
+    role : str
+        ``"mass"``, ``"stiffness"`` or ``"damping"``: picks the DMIG matrix of
+        a punch file holding several (the one whose name starts with M, K, B).
+
+    Returns
+    -------
+    MatrixFile
+
+    Raises
+    ------
+    InputError
+        Naming the file (and the line of a malformed entry); also when the
+        file is of another format than ``fmt``.
+    """
+    if fmt not in FORMATS:
+        raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(FORMATS)})")
+    if not path.is_file():
+        raise InputError(field, f"file not found: {path}")
+    found = detect_format_quiet(path)
+    if fmt == "auto":
+        fmt = detect_format(path, field)
+    elif found is not None and found != fmt:
+        raise _err(field, path, f"is a {found} file, not {fmt} (format = {fmt!r})")
+    reader = {"matrix_market": _read_mm, "npz": _read_npz, "abaqus": _read_abaqus,
+              "nastran_dmig": _read_dmig, "harwell_boeing": _read_hb}[fmt]
+    return reader(path, field, role)
+
+
+def detect_format_quiet(path: Path) -> str | None:
+    try:
+        return detect_format(path, "")
+    except InputError:
+        return None
+
+
+def _read_mm(path: Path, field: str, role: str) -> MatrixFile:
+    try:
+        A = scipy.io.mmread(str(path))
+    except Exception as err:        # scipy's messages: malformed header, bad entry
+        raise _err(field, path, f"malformed Matrix Market file ({err})") from None
+    if np.iscomplexobj(A.data if sp.issparse(A) else A):
+        raise _err(field, path, "complex matrix: M and K must be real")
+    return MatrixFile(sp.csr_matrix(A, dtype=float), "matrix_market")
+
+
+def _read_npz(path: Path, field: str, role: str) -> MatrixFile:
+    try:
+        return MatrixFile(sp.load_npz(str(path)).tocsr().astype(float), "npz")
+    except (ValueError, KeyError, zipfile.BadZipFile, OSError):
+        pass
+    try:
+        with np.load(str(path)) as data:
+            if len(data.files) != 1:
+                raise _err(field, path, f"expected one array, found {data.files}")
+            return MatrixFile(sp.csr_matrix(np.asarray(data[data.files[0]], dtype=float)), "npz")
+    except InputError:
+        raise
+    except Exception as err:
+        raise _err(field, path, f"malformed npz file ({err})") from None
+
+
+def _dof_name(code: int, field: str, path: Path, line: int | None) -> str:
+    if 1 <= code <= 6:
+        return DOF_NAMES[code - 1]
+    raise _err(field, path, f"DOF {code} is not a structural DOF (1..6 = ux uy uz rx ry rz)", line)
+
+
+def _read_abaqus(path: Path, field: str, role: str) -> MatrixFile:
+    text = _text(path, field)
+    rows = []
+    numbers = []
+    for k, ln in enumerate(text.splitlines(), start=1):
+        s = ln.strip()
+        if not s or s.startswith("*"):
+            continue
+        f = _abaqus_fields(s.rstrip(","))
+        if f is None:
+            raise _err(field, path, f"expected 'node_i, dof_i, node_j, dof_j, value', got {s[:60]!r}", k)
+        if not np.isfinite(f[4]):
+            raise _err(field, path, f"non-finite value {f[4]}", k)
+        rows.append((f[0], _dof_name(f[1], field, path, k), f[2], _dof_name(f[3], field, path, k), k))
+        numbers.append(f[4])
+    if not rows:
+        raise _err(field, path, "no matrix entries")
+    a = np.array([(r[0], r[1]) for r in rows], dtype=object)
+    b = np.array([(r[2], r[3]) for r in rows], dtype=object)
+    dofs = sort_dofs({(n, d) for n, d in a} | {(n, d) for n, d in b})
+    index = {dof: i for i, dof in enumerate(dofs)}
+    i = np.array([index[(n, d)] for n, d in a])
+    j = np.array([index[(n, d)] for n, d in b])
+    v = np.array(numbers)
+    return MatrixFile(_symmetric_from_entries(i, j, v, len(dofs), field, path, [r[4] for r in rows]),
+                      "abaqus", tuple(dofs))
+
+
+def _symmetric_from_entries(i, j, v, n, field, path, lines) -> sp.csr_matrix:
+    """Entries of one triangle or both -> the full symmetric matrix.
+
+    With one triangle each off-diagonal entry is mirrored; with both, the
+    mirrored entries must agree (the symmetry check of M and K follows).
+    """
+    key = np.minimum(i, j) * n + np.maximum(i, j)
+    _, first, counts = np.unique(key, return_index=True, return_counts=True)
+    if np.any(counts > 2) or np.any((counts == 2) & (i[first] == j[first])):
+        bad = first[np.flatnonzero((counts > 2) | ((counts == 2) & (i[first] == j[first])))[0]]
+        raise _err(field, path, "entry given more than once", lines[bad])
+    upper, lower = np.any(i < j), np.any(i > j)
+    if upper and lower:        # both triangles: take them as given
+        A = sp.coo_matrix((v, (i, j)), shape=(n, n))
+    else:
+        off = i != j
+        A = sp.coo_matrix((np.concatenate([v, v[off]]), (np.concatenate([i, j[off]]), np.concatenate([j, i[off]]))),
+                          shape=(n, n))
+    return A.tocsr()
+
+
+def _read_dmig(path: Path, field: str, role: str) -> MatrixFile:
+    try:
+        from pyyeti.nastran import bulk
+    except ImportError:
+        raise _err(field, path, "reading Nastran DMIG needs pyyeti: pip install 'cmsoc[nastran]'") from None
+    try:
+        found = bulk.rddmig(str(path), square=True)
+    except Exception as err:
+        raise _err(field, path, f"malformed DMIG punch file ({type(err).__name__}: {err})") from None
+    if not found:
+        raise _err(field, path, "no DMIG matrix found")
+    names = list(found)
+    if len(names) == 1:
+        name = names[0]
+    else:
+        letter = {"mass": "M", "stiffness": "K", "damping": "B"}.get(role, "")
+        hits = [n for n in names if n.upper().startswith(letter)] if letter else []
+        if len(hits) != 1:
+            raise _err(field, path, f"holds DMIG matrices {', '.join(names)}: cannot tell which is the {role} "
+                                    "matrix (one name starting with M / K / B, or one matrix a file)")
+        name = hits[0]
+    df = found[name]
+    if list(df.index) != list(df.columns):
+        raise _err(field, path, f"DMIG {name} is not square over one set of DOFs")
+    dofs = []
+    for grid, comp in df.index:
+        if int(comp) == 0:
+            raise _err(field, path, f"DMIG {name}: scalar point {grid} (only grid DOFs 1..6 are supported)")
+        dofs.append((str(int(grid)), _dof_name(int(comp), field, path, None)))
+    A = sp.csr_matrix(np.asarray(df.to_numpy(), dtype=float))
+    return MatrixFile(A, "nastran_dmig", tuple(dofs))
+
+
+_FORTRAN = re.compile(r"\(\s*(?:\d+P\s*,?\s*)?(\d*)\s*([IEDFG])\s*(\d+)(?:\.\d+)?\s*\)", re.IGNORECASE)
+
+
+def _fortran_fields(lines: list[str], fmt: str, count: int, kind, field, path, first_line: int) -> np.ndarray:
+    m = _FORTRAN.match(fmt.strip())
+    if m is None:
+        raise _err(field, path, f"unsupported Fortran format {fmt.strip()!r}", first_line)
+    per, width = int(m.group(1) or 1), int(m.group(3))
+    out = []
+    for k, ln in enumerate(lines):
+        for c in range(per):
+            tok = ln[c * width:(c + 1) * width].strip()
+            if not tok:
+                continue
+            try:
+                out.append(kind(tok.replace("D", "E").replace("d", "e")))
+            except ValueError:
+                raise _err(field, path, f"malformed entry {tok!r}", first_line + k) from None
+    if len(out) < count:
+        raise _err(field, path, f"expected {count} entries from line {first_line}, found {len(out)}")
+    return np.array(out[:count])
+
+
+def _read_hb(path: Path, field: str, role: str) -> MatrixFile:
+    lines = _text(path, field).splitlines()
+    try:
+        totcrd, ptrcrd, indcrd, valcrd, *rest = (int(x) for x in lines[1].split())
+        mxtype = lines[2][:3].upper()
+        nrow, ncol, nnz = (int(x) for x in lines[2][3:].split()[:3])
+        ptrfmt, indfmt, valfmt = lines[3][:16], lines[3][16:32], lines[3][32:52]
+    except (IndexError, ValueError):
+        raise _err(field, path, "malformed Harwell-Boeing header (lines 1-4)") from None
+    rhscrd = rest[0] if rest else 0
+    if mxtype[0] != "R" or mxtype[2] != "A":
+        raise _err(field, path, f"matrix type {mxtype}: only real assembled matrices (RUA, RSA) are supported", 3)
+    if mxtype[1] not in "SU":
+        raise _err(field, path, f"matrix type {mxtype}: M and K must be symmetric (RSA) or stored in full (RUA)", 3)
+    start = 4 + (1 if rhscrd > 0 else 0)
+    p0, i0, v0 = start, start + ptrcrd, start + ptrcrd + indcrd
+    ptr = _fortran_fields(lines[p0:i0], ptrfmt, ncol + 1, int, field, path, p0 + 1) - 1
+    ind = _fortran_fields(lines[i0:v0], indfmt, nnz, int, field, path, i0 + 1) - 1
+    val = _fortran_fields(lines[v0:v0 + valcrd], valfmt, nnz, float, field, path, v0 + 1)
+    if ptr[0] != 0 or np.any(np.diff(ptr) < 0) or ptr[-1] != nnz or np.any((ind < 0) | (ind >= nrow)):
+        raise _err(field, path, "inconsistent column pointers or row indices")
+    A = sp.csc_matrix((val, ind, ptr), shape=(nrow, ncol))
+    if mxtype[1] == "S":
+        coo = A.tocoo()
+        if np.any(coo.row < coo.col) and np.any(coo.row > coo.col):
+            raise _err(field, path, "RSA file holds entries of both triangles")
+        A = A + A.T - sp.diags(A.diagonal())
+    return MatrixFile(sp.csr_matrix(A, dtype=float), "harwell_boeing")
+
+
+def sort_dofs(dofs) -> list[tuple[str, str]]:
+    """(node, dof) pairs by node (numerically where the ids are numbers), then in DOF order ux .. rz."""
+    def key(p):
+        node, dof = p
+        return (0, int(node), "") if node.isdigit() else (1, 0, node), DOF_NAMES.index(dof) if dof in DOF_NAMES else 9
+    return sorted(dofs, key=key)
+
+
+# -- DOF maps, nodes, elements --------------------------------------------------
+def _csv_rows(path: Path, field: str):
+    """(line number, fields) of the non-empty, non-comment lines of a CSV file."""
+    if not path.is_file():
+        raise InputError(field, f"file not found: {path}")
+    out = []
+    for k, ln in enumerate(_text(path, field).splitlines(), start=1):
+        s = ln.strip()
+        if not s or s.startswith("#"):
+            continue
+        out.append((k, [p.strip() for p in s.split(",")]))
+    return out
+
+
+def read_dof_map(path: Path, field: str = "model.dofs") -> list[str] | list[tuple[str, str]]:
+    """A DOF map: ``[(node, dof), ...]`` (``node,dof`` lines or an ANSYS mapping file) or plain labels.
+
+    Raises
+    ------
+    InputError
+        Naming the file and line of an unknown DOF name or a duplicate.
+    """
+    rows = _csv_rows(path, field)
+    if not rows:
+        raise _err(field, path, "empty DOF map")
+    pairs: list[tuple[str, str]] = []
+    if all(len(f) == 1 for _, f in rows):
+        ws = [(k, f[0].split()) for k, f in rows]
+        body = [(k, t) for k, t in ws if t[0].isdigit()]          # ANSYS: a header, then "equation node dof"
+        if body and all(len(t) == 3 and t[2].lower() in _ANSYS_DOFS for _, t in body):
+            for k, (eq, node, dof) in body:
+                if int(eq) != len(pairs) + 1:
+                    raise _err(field, path, f"equation {eq} out of order (expected {len(pairs) + 1})", k)
+                pairs.append((node, _ANSYS_DOFS[dof.lower()]))
+            return _unique(pairs, [k for k, _ in body], field, path)
+        labels = [f[0] for _, f in rows]
+        if len(set(labels)) != len(labels):
+            dup = next(lab for lab in labels if labels.count(lab) > 1)
+            raise _err(field, path, f"duplicate DOF label {dup!r}")
+        return labels
+    if [x.lower() for x in rows[0][1]] == ["node", "dof"]:
+        rows = rows[1:]
+    for k, f in rows:
+        if len(f) != 2 or not f[0]:
+            raise _err(field, path, f"expected 'node,dof', got {','.join(f)!r}", k)
+        dof = f[1].lower()
+        if dof.isdigit():
+            dof = _dof_name(int(dof), field, path, k)
+        elif dof not in DOF_NAMES:
+            raise _err(field, path, f"unknown DOF {f[1]!r} (one of {', '.join(DOF_NAMES)} or 1..6)", k)
+        pairs.append((f[0], dof))
+    return _unique(pairs, [k for k, _ in rows], field, path)
+
+
+def _unique(pairs, lines, field, path):
+    seen = {}
+    for p, k in zip(pairs, lines):
+        if p in seen:
+            raise _err(field, path, f"DOF {p[0]}.{p[1]} listed twice (first on line {seen[p]})", k)
+        seen[p] = k
+    return pairs
+
+
+def read_nodes(path: Path, field: str = "model.nodes") -> dict[str, np.ndarray]:
+    """``id,x,y[,z]`` lines -> {id: coordinates} in file order (all rows of one dimension)."""
+    rows = _csv_rows(path, field)
+    out: dict[str, np.ndarray] = {}
+    dim = None
+    for n, (k, f) in enumerate(rows):
+        try:
+            xyz = np.array([float(x) for x in f[1:]])
+        except ValueError:
+            if n == 0:          # a header line
+                continue
+            raise _err(field, path, f"coordinates must be numbers, got {','.join(f[1:])!r}", k) from None
+        if len(xyz) not in (2, 3) or not f[0]:
+            raise _err(field, path, f"expected 'id,x,y' or 'id,x,y,z', got {','.join(f)!r}", k)
+        if not np.all(np.isfinite(xyz)):
+            raise _err(field, path, "non-finite coordinate", k)
+        dim = dim or len(xyz)
+        if len(xyz) != dim:
+            raise _err(field, path, f"{len(xyz)} coordinates; the first node has {dim}", k)
+        if f[0] in out:
+            raise _err(field, path, f"node {f[0]!r} listed twice", k)
+        out[f[0]] = xyz
+    if not out:
+        raise _err(field, path, "no nodes")
+    return out
+
+
+def read_elements(path: Path, field: str = "model.elements") -> list[tuple[str, str, str]]:
+    """``name,node_i,node_j`` lines -> [(name, i, j)] (a header line ``name,node_i,node_j`` is skipped)."""
+    rows = _csv_rows(path, field)
+    if rows and [x.lower() for x in rows[0][1]] == ["name", "node_i", "node_j"]:
+        rows = rows[1:]
+    out = []
+    for k, f in rows:
+        if len(f) != 3 or not all(f):
+            raise _err(field, path, f"expected 'name,node_i,node_j', got {','.join(f)!r}", k)
+        out.append((f[0], f[1], f[2]))
+    return out
