@@ -169,3 +169,106 @@ def test_roundtrip_members_and_max_length(frame, imported):
         assert ca.names == cb.names
         np.testing.assert_allclose(cb.participation, ca.participation, rtol=1e-9, atol=1e-12 * abs(
             ca.participation).max())
+
+
+# -- item 3: readers on hand-checked files --------------------------------------------
+# tests/data/import/chain*: two springs k = 1000 N/m in series along x (ground node 0 - node 1
+# - node 2), 2 kg at nodes 1 and 2.  K = k [[2, -1], [-1, 1]], M = 2 I over (1.ux, 2.ux), so
+# ω² = (k/m)(3 ∓ √5)/2 exactly; the files hold 10-16 digits, hence rtol 1e-12.
+K_CHAIN = 1000.0 * np.array([[2.0, -1.0], [-1.0, 1.0]])
+OMEGA_CHAIN = np.sqrt(500.0 * np.array([(3 - 5**0.5) / 2, (3 + 5**0.5) / 2]))
+
+
+def chain_config(tmp_path, mass, stiffness, extra=""):
+    cfg = tmp_path / "chain.toml"
+    cfg.write_text(f'[model]\ntype = "matrices"\nmass = "{DATA / mass}"\nstiffness = "{DATA / stiffness}"\n'
+                   f'nodes = "{DATA / "chain_nodes.csv"}"\nelements = "{DATA / "chain_elements.csv"}"\n{extra}'
+                   '[actuators]\nA = { between = [1, 2] }\n'
+                   '[[cases]]\nname = "c"\nactuators = ["A"]\nmodes = 2\n'
+                   '[search]\nmodes = 2\nactuators = 1\ncandidates = "members"\n')
+    return load_study(cfg)
+
+
+def check_chain(study):
+    np.testing.assert_allclose(study.modes.omega, OMEGA_CHAIN, rtol=1e-12)
+    m = study.model
+    assert m.dof_labels == ("1.ux", "2.ux") and m.node_dofs == ("ux", "uy")
+    np.testing.assert_allclose(m.stiffness.toarray(), K_CHAIN, rtol=1e-12)
+    # the actuator between 1 and 2 pushes node 2 along +x, node 1 along -x
+    np.testing.assert_allclose(m.input_matrix([study.actuators["A"]]).ravel(), [-1.0, 1.0])
+    from cmsoc.placement.candidates import build_candidates
+    assert build_candidates(m, study.modes, "members", study.actuators, 2).names == ("S1", "A")
+
+
+@pytest.mark.parametrize("fmt", ["auto", "abaqus"])
+def test_abaqus_matrix_generate(tmp_path, fmt):
+    """One triangle (K) and the diagonal only (M), each carrying its own (node, dof) map."""
+    check_chain(chain_config(tmp_path, "chain_MASS1.mtx", "chain_STIF1.mtx", f'format = "{fmt}"\n'))
+
+
+def test_nastran_dmig_punch(tmp_path):
+    """One punch file with KAAX and MAAX: the mass is the matrix whose name starts with M."""
+    pytest.importorskip("pyyeti")
+    check_chain(chain_config(tmp_path, "chain.pch", "chain.pch"))
+
+
+def test_dmig_written_by_pyyeti(tmp_path):
+    """A punch file written by pyyeti's own writer reads back the same matrices."""
+    pytest.importorskip("pyyeti")
+    import pandas as pd
+    from pyyeti.nastran import bulk
+    idx = pd.MultiIndex.from_tuples([(1, 1), (2, 1)], names=["id", "dof"])
+    bulk.wtdmig(str(tmp_path / "k.pch"), {"KAAX": pd.DataFrame(K_CHAIN, index=idx, columns=idx)})
+    bulk.wtdmig(str(tmp_path / "m.pch"), {"MAAX": pd.DataFrame(2 * np.eye(2), index=idx, columns=idx)})
+    from cmsoc.model.readers import read_matrix_file
+    k = read_matrix_file(tmp_path / "k.pch", "auto", "model.stiffness", "stiffness")
+    assert k.format == "nastran_dmig" and k.dofs == (("1", "ux"), ("2", "ux"))
+    np.testing.assert_allclose(k.matrix.toarray(), K_CHAIN, rtol=1e-12)
+
+
+def test_harwell_boeing_with_ansys_mapping(tmp_path):
+    """RSA (hand-written, lower triangle) for K, RUA written by scipy.io.hb_write for M; the DOF map is
+    an ANSYS HBMAT mapping file."""
+    import scipy.io
+    import scipy.sparse as sp
+    scipy.io.hb_write(str(tmp_path / "M.hb"), sp.csc_matrix(2.0 * np.eye(2)))
+    check_chain(chain_config(tmp_path, tmp_path / "M.hb", "chain_K.hb",
+                             f'format = "harwell_boeing"\ndofs = "{DATA / "chain.mapping"}"\n'))
+
+
+def test_matrix_market_from_scipy_with_node_dof_map(tmp_path):
+    import scipy.io
+    scipy.io.mmwrite(str(tmp_path / "K.mtx"), K_CHAIN)          # detected by content, not extension
+    scipy.io.mmwrite(str(tmp_path / "M.mtx"), 2.0 * np.eye(2))
+    (tmp_path / "K.mtx").rename(tmp_path / "K.txt")
+    (tmp_path / "M.mtx").rename(tmp_path / "M.txt")
+    (tmp_path / "dofs.csv").write_text("1,1\n2,ux\n")            # dof as a number or a name
+    check_chain(chain_config(tmp_path, tmp_path / "M.txt", tmp_path / "K.txt", f'dofs = "{tmp_path / "dofs.csv"}"\n'))
+
+
+def test_reader_errors(tmp_path):
+    import abaqus_mtx_parser
+    sub = Path(abaqus_mtx_parser.__file__).parent / "mtx" / "symmetric" / "total.mtx"
+    cases = [
+        ("chain_MASS1.mtx", "chain_bad.mtx", "", r"chain_bad\.mtx, line 3"),
+        ("chain_STIF1.mtx", "chain_STIF1.mtx", 'format = "matrix_market"\n', r"chain_STIF1\.mtx: is an abaqus file"),
+        ("chain_MASS1.mtx", "chain_K.hb", 'format = "abaqus"\n', r"model\.stiffness: chain_K\.hb: is a harwell_boeing file"),
+        ("chain_MASS1.mtx", str(sub), "", r"total\.mtx"),   # .mtx, not Matrix Market: the Matrix Market reader says so
+        ("chain_MASS1.mtx", str(sub), 'format = "abaqus"\n', r"total\.mtx, line \d+"),
+    ]
+    for mass, stiff, extra, pattern in cases:
+        with pytest.raises(InputError, match=pattern) as err:
+            chain_config(tmp_path, mass, stiff, extra)
+        assert "chain.toml" in str(err.value)
+    import scipy.io
+    scipy.io.mmwrite(str(tmp_path / "K.mtx"), K_CHAIN)
+    scipy.io.mmwrite(str(tmp_path / "M.mtx"), 2.0 * np.eye(2))
+    (tmp_path / "dofs.csv").write_text("1,ux\n2,ux\n2,uy\n")
+    with pytest.raises(InputError, match=r"model\.dofs: dofs\.csv: 3 DOFs for 2x2 matrices"):
+        chain_config(tmp_path, tmp_path / "M.mtx", tmp_path / "K.mtx", f'dofs = "{tmp_path / "dofs.csv"}"\n')
+    (tmp_path / "dofs.csv").write_text("1,ux\n1,ux\n")
+    with pytest.raises(InputError, match=r"dofs\.csv, line 2: DOF 1\.ux listed twice"):
+        chain_config(tmp_path, tmp_path / "M.mtx", tmp_path / "K.mtx", f'dofs = "{tmp_path / "dofs.csv"}"\n')
+    (tmp_path / "dofs.csv").write_text("1,ux\n9,ux\n")
+    with pytest.raises(InputError, match=r"node '9' of the DOF map is not in chain_nodes\.csv"):
+        chain_config(tmp_path, tmp_path / "M.mtx", tmp_path / "K.mtx", f'dofs = "{tmp_path / "dofs.csv"}"\n')

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from . import readers
 from .base import TRANSLATIONS, FEModel, check_matrices
+from .readers import _article
 from .lumped import build_lumped
 from .mesh import mesh_elements
 
@@ -106,7 +107,7 @@ def _load(path: Path, fmt: str, field: str, role: str) -> readers.MatrixFile:
         raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(readers.FORMATS)})")
     found = readers.detect_format_quiet(path) if path.is_file() else None
     if fmt != "auto" and found is not None and found != fmt:
-        raise InputError(field, f"{path.name}: is a {found} file, not {fmt} (format = {fmt!r})")
+        raise InputError(field, f"{path.name}: is {_article(found)} {found} file, not {fmt} (format = {fmt!r})")
     kind = found if fmt == "auto" else fmt
     standard = {".mtx": "matrix_market", ".npz": "npz"}.get(path.suffix)
     if standard is not None and kind in (None, standard):

@@ -90,10 +90,10 @@ def detect_format(path: Path, field: str) -> str:
     if len(lines) >= 4 and _HB_TYPE.match(lines[2][:3]) and len(lines[1].split()) >= 4 \
             and all(tok.isdigit() for tok in lines[1].split()):
         return "harwell_boeing"
-    data = [ln for ln in lines if not ln.lstrip().startswith("*")][:5]
-    if data and all(_abaqus_fields(ln) is not None for ln in data[:-1] if ln):
-        if _abaqus_fields(data[0]) is not None:
-            return "abaqus"
+    data = [ln for ln in lines if not ln.lstrip().startswith("*")]
+    data = data[:-1] if len(head) == 4096 else data          # the last line may be cut off
+    if data and _abaqus_fields(data[0].rstrip().rstrip(",")) is not None:   # the reader checks the rest
+        return "abaqus"
     raise _err(field, path, "unrecognised matrix format (Matrix Market, npz, Abaqus *MATRIX GENERATE, "
                             "Nastran DMIG punch, Harwell-Boeing); give format = ...")
 
@@ -141,7 +141,7 @@ def read_matrix_file(path: Path, fmt: str, field: str, role: str = "") -> Matrix
     if fmt == "auto":
         fmt = detect_format(path, field)
     elif found is not None and found != fmt:
-        raise _err(field, path, f"is a {found} file, not {fmt} (format = {fmt!r})")
+        raise _err(field, path, f"is {_article(found)} {found} file, not {fmt} (format = {fmt!r})")
     reader = {"matrix_market": _read_mm, "npz": _read_npz, "abaqus": _read_abaqus,
               "nastran_dmig": _read_dmig, "harwell_boeing": _read_hb}[fmt]
     return reader(path, field, role)
@@ -430,3 +430,7 @@ def read_elements(path: Path, field: str = "model.elements") -> list[tuple[str, 
             raise _err(field, path, f"expected 'name,node_i,node_j', got {','.join(f)!r}", k)
         out.append((f[0], f[1], f[2]))
     return out
+
+
+def _article(word: str) -> str:
+    return "an" if word[:1] in "aeiou" else "a"
