@@ -119,8 +119,9 @@ def test_explicit_and_keypoints_is_an_error(frame, tmp_path):
 
 # -- item 2 and 4: export, re-import as matrices with nodes, DOF map and elements ----------
 def imported_frame(frame, out):
-    from cmsoc.model.export import export_model
-    export_model(frame.model, out)
+    """``cmsoc-place export configs/frame.toml --out OUT``, then OUT/model.toml + frame.toml's cases etc."""
+    from cmsoc.cli import main
+    assert main(["export", str(ROOT / "configs" / "frame.toml"), "--out", str(out)]) == 0
     text = (ROOT / "configs" / "frame.toml").read_text()
     cfg = out / "imported.toml"
     cfg.write_text('title = "imported"\n' + (out / "model.toml").read_text() + "\n" + text[text.index("[modes]"):])
@@ -272,3 +273,20 @@ def test_reader_errors(tmp_path):
     (tmp_path / "dofs.csv").write_text("1,ux\n9,ux\n")
     with pytest.raises(InputError, match=r"node '9' of the DOF map is not in chain_nodes\.csv"):
         chain_config(tmp_path, tmp_path / "M.mtx", tmp_path / "K.mtx", f'dofs = "{tmp_path / "dofs.csv"}"\n')
+
+
+def test_export_cli_errors(tmp_path, capsys):
+    from cmsoc.cli import main
+    assert main(["export", str(ROOT / "configs" / "beam.toml"), "--out", str(tmp_path / "b")]) == 2
+    assert "beam.toml: model.type" in capsys.readouterr().err
+    (tmp_path / "f").write_text("")
+    assert main(["export", str(ROOT / "configs" / "frame.toml"), "--out", str(tmp_path / "f")]) == 2
+    assert not (tmp_path / "b").exists()
+
+
+def test_export_into_existing_folder_leaves_no_temporary_files(frame, tmp_path):
+    from cmsoc.model.export import export_model
+    export_model(frame.model, tmp_path)
+    export_model(frame.model, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["K.mtx", "M.mtx", "dofs.csv", "elements.csv", "model.toml", "nodes.csv"])

@@ -344,6 +344,30 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     _emit(r.to_dict(), as_json, "\n".join(lines))
 
 
+
+@app.command()
+def export(config: Path = ConfigArg,
+           out: Path = typer.Option(..., "--out", help="folder for M.mtx, K.mtx, dofs.csv, nodes.csv, "
+                                                       "elements.csv and model.toml"),
+           as_json: bool = JsonOpt):
+    """Write the model's M and K (Matrix Market), DOF map, nodes, elements and a [model] snippet."""
+    from .model.export import export_model
+
+    study = _load(config)
+    if not study.model.has_dofs:
+        raise InputError("model.type", f"an {study.model.kind} model has no matrices to export", file=config.name)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"not a folder: {out}", file=config.name)
+    try:
+        files = export_model(study.model, out)
+    except OSError as err:
+        raise InputError("--out", f"cannot write {out} ({err.strerror or err})", file=config.name) from None
+    m = study.model
+    obj = {"title": study.title, "out": str(out), "files": [str(f) for f in files], "n_dof": m.n_dof,
+           "n_nodes": m.mesh.n_nodes if m.mesh is not None else None}
+    _emit(obj, as_json, f"{config.name}: {m.n_dof} DOFs exported to {out}: " + ", ".join(f.name for f in files)
+          + f"\nuse it with the [model] table of {out / 'model.toml'}")
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     try:
