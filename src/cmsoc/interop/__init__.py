@@ -1,0 +1,1 @@
+"""Bridges to other FE programs (optional extras)."""
