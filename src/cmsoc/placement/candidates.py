@@ -170,13 +170,13 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
         if max_length is not None:
             x = mesh.coords
             lines = [ln for ln in lines if np.linalg.norm(x[ln.nodes[-1] - 1] - x[ln.nodes[0] - 1]) <= max_length]
-        return [between(model, f"{ln.start}-{ln.end}", ln.nodes[0], ln.nodes[-1], "search.candidates")
+        return [between(model, ln.label, mesh.label(ln.nodes[0]), mesh.label(ln.nodes[-1]), "search.candidates")
                 for ln in lines], 0
     if spec == "keypoint_pairs":
         labels = {n: kp for kp, n in mesh.keypoint_nodes.items()}
         nodes = np.array(sorted(labels))
     else:
-        labels = {n: str(n) for n in range(1, mesh.n_nodes + 1)}
+        labels = {n: mesh.label(n) for n in range(1, mesh.n_nodes + 1)}
         nodes = np.arange(1, mesh.n_nodes + 1)
     free = _free_nodes(model)
     x = mesh.coords[nodes - 1]
@@ -197,7 +197,8 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
     if len(ij) > MAX_CANDIDATES:
         raise InputError("search.max_length", f"{len(ij):,} node pairs exceed the limit of {MAX_CANDIDATES:,} "
                                               "candidates: give a smaller max_length")
-    out = [between(model, f"{labels[a]}-{labels[b]}", a, b, "search.candidates") for a, b in nodes[ij]]
+    out = [between(model, f"{labels[a]}-{labels[b]}", mesh.label(a), mesh.label(b), "search.candidates")
+           for a, b in nodes[ij]]
     return out, int(coincident.sum())
 
 
