@@ -121,6 +121,9 @@ def build_matrices(mass: Path, stiffness: Path, dofs: Path | None = None, dampin
     read = {role: _load(path, format, f"model.{role}", role) for role, path in files.items()}
     mats = {role: f.matrix for role, f in read.items()}
     carried = {role: f.dofs for role, f in read.items() if f.dofs is not None}
+    for key, path in (("dofs", dofs), ("nodes", nodes), ("elements", elements)):
+        if path is not None:
+            _check_file(path, f"model.{key}")
     labels = readers.read_dof_map(dofs, "model.dofs") if dofs is not None else None
     if carried:
         mats, labels = _align(mats, carried, labels, files, dofs)
@@ -146,7 +149,8 @@ def _load(path: Path, fmt: str, field: str, role: str) -> readers.MatrixFile:
     everything else through :mod:`cmsoc.model.readers` (detection by content)."""
     if fmt not in readers.FORMATS:
         raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(readers.FORMATS)})")
-    found = readers.detect_format_quiet(path) if path.is_file() else None
+    _check_file(path, field)
+    found = readers.detect_format_quiet(path)
     if fmt != "auto" and found is not None and found != fmt:
         raise InputError(field, f"{path.name}: is {_article(found)} {found} file, not {fmt} (format = {fmt!r})")
     kind = found if fmt == "auto" else fmt
