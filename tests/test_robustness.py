@@ -322,9 +322,8 @@ def test_verify_solver_error_is_a_diagnostic(capsys, monkeypatch):
 
 
 # -- 11: Ctrl-C ------------------------------------------------------------------------------
-@pytest.mark.xfail(reason="open: SIGINT during the CasADi/IPOPT collocation solve is swallowed and the run "
-                          "exits 0 with a result (issue 13, class 11)", strict=False)
 def test_sigint_during_maneuver_exits_130(tmp_path):
+    """CasADi turns Ctrl-C inside IPOPT into a solver failure; cmsoc.interrupts still exits 130."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     text = (CONFIGS / "gantry.toml").read_text(encoding="utf-8")
     cfg = tmp_path / "cfg" / NAME                  # 4000 collocation intervals: several seconds of IPOPT

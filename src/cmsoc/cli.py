@@ -48,6 +48,8 @@ PlotsOpt = typer.Option(None, "--plots", help="write PNG and SVG figures to DIR"
 
 
 def _emit(obj: dict, as_json: bool, table: str) -> None:
+    from .interrupts import check
+    check()                          # an interrupt a library swallowed: no result is printed
     if as_json:
         from .jsonout import dumps
         sys.stdout.write(dumps(obj) + "\n")
@@ -95,6 +97,8 @@ def _cases(study, config: Path, name: str | None, default: str | None = None):
 
 
 def _save(figs: dict, folder: Path, prefix: str) -> None:
+    from .interrupts import check
+    check()
     from .report.files import save_figure
     from .report.plots import close
     try:
@@ -433,6 +437,10 @@ def _empty_config_argument(argv: list[str]) -> bool:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     args = list(sys.argv[1:] if argv is None else argv)
+    from . import interrupts
+    interrupts.reset()
+    if argv is None:                       # the console script: the process is ours
+        interrupts.install()
     try:
         if _empty_config_argument(args):
             raise InputError(None, "the configuration file name is empty", file="(empty path)")

@@ -27,12 +27,14 @@ with minimum ½∫₀^{t_f}(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt, U = B̂F_a (
 from __future__ import annotations
 
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as la
 
 from .control import ModalProblem, _orthonormal_input, hamiltonian
+from . import interrupts
 from .errors import SolverError
 
 
@@ -439,6 +441,31 @@ def _label(j, a, b, trig):
 
 
 # -- CasADi direct collocation ---------------------------------------------------------
+@contextmanager
+def _quiet_stderr():
+    """Hold back what C code writes to file descriptor 2 during the block (CasADi/IPOPT warnings);
+    it is written out again if the block fails for a reason other than an interrupt."""
+    import os
+    import tempfile
+    try:
+        saved = os.dup(2)
+    except OSError:                          # no fd 2 (embedded interpreters): nothing to hold back
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        ok = False
+        try:
+            yield
+            ok = True
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not ok and not interrupts.pending():
+                tmp.seek(0)
+                os.write(2, tmp.read())
+
+
 def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 40,
                          degree: int = 3) -> ManeuverSolution:
     r"""Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check).
@@ -508,8 +535,10 @@ def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, 
                 {"print_level": 0, "sb": "yes", "tol": 1e-12, "acceptable_tol": 1e-10, "max_iter": 500,
                  "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes"})
     try:
-        sol = opti.solve()
+        with _quiet_stderr():               # CasADi's own warnings (e.g. an interrupt) go to fd 2 directly
+            sol = opti.solve()
     except RuntimeError as err:
+        interrupts.check()                  # Ctrl-C inside IPOPT reaches us as a solver failure
         raise SolverError(f"IPOPT failed on the collocation maneuver ({N} intervals): {err}") from None
     # dense evaluation: the control is the degree-(d−1) interpolant of the collocation values
     fine = np.linspace(0.0, 1.0, 41)
