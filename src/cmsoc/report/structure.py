@@ -1,0 +1,232 @@
+"""Pictures of the structure: where the candidate actuators are, where the chosen ones go,
+and what the controlled modes look like.  2D for frame2d (and any 2D mesh), 3D for frame3d
+(``mpl_toolkits.mplot3d``).  Figures are made without pyplot (:func:`cmsoc.report.plots.subplots`,
+``Figure.add_subplot``): no global state, no backend switch.
+
+Also the geometry of actuators for reports and JSON: the coordinates of the two ends of a
+``between`` actuator (a member or node pair) and its length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+AXES = ("x", "y", "z")
+
+
+# -- geometry ------------------------------------------------------------------
+def actuator_geometry(actuators, model) -> dict:
+    """name -> {"locations": [[x, y(, z)], [x, y(, z)]], "length": m} for actuators between two nodes
+    of a model with a mesh; {} otherwise (lumped, matrices without nodes, ss_beam, point forces)."""
+    mesh = getattr(model, "mesh", None)
+    if mesh is None:
+        return {}
+    out = {}
+    for a in actuators:
+        if getattr(a, "kind", None) == "between" and len(a.nodes) == 2:
+            xa, xb = (mesh.coords[n - 1] for n in a.nodes)
+            out[a.name] = {"locations": [[float(v) for v in xa], [float(v) for v in xb]],
+                           "length": float(np.linalg.norm(xb - xa)), "nodes": [int(n) for n in a.nodes]}
+    return out
+
+
+def candidates_geometry(candidates, model) -> dict:
+    """:func:`actuator_geometry` of every candidate, also under the names merged into each
+    (``merge_equivalent``: the equivalent candidates keep their own ends)."""
+    return actuator_geometry(candidates.actuators, model)
+
+
+def format_location(geo: dict | None, digits: int = 3) -> str:
+    """'(0, 0.2)–(0.1, 0.3)' for one actuator's geometry entry; '–' when there is none."""
+    if not geo:
+        return "–"
+    fmt = lambda p: "(" + ", ".join(f"{v:.{digits}g}" if abs(v) > 1e-12 else "0" for v in p) + ")"
+    return "–".join(fmt(p) for p in geo["locations"])
+
+
+# -- drawing -------------------------------------------------------------------
+def _axes(dim: int, figsize=(7, 5.5)):
+    fig = Figure(figsize=figsize)
+    if dim == 3:
+        import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)
+        ax = fig.add_subplot(projection="3d")
+    else:
+        ax = fig.add_subplot()
+    return fig, ax
+
+
+def _label_axes(ax, dim: int) -> None:
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    if dim == 3:
+        ax.set_zlabel("z [m]")
+    else:
+        ax.set_aspect("equal", adjustable="box")
+        ax.grid(alpha=0.25)
+
+
+def _segments(coords: np.ndarray, pairs) -> np.ndarray:
+    pairs = np.asarray(pairs, int).reshape(-1, 2)
+    return np.stack([coords[pairs[:, 0] - 1], coords[pairs[:, 1] - 1]], axis=1)
+
+
+def _draw_segments(ax, segs: np.ndarray, dim: int, **kw):
+    if not len(segs):
+        return None
+    if dim == 3:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+        col = Line3DCollection(segs, **kw)
+        ax.add_collection3d(col)
+    else:
+        from matplotlib.collections import LineCollection
+        col = LineCollection(segs, **kw)
+        ax.add_collection(col)
+    return col
+
+
+def _fit(ax, coords: np.ndarray, dim: int) -> None:
+    lo, hi = coords.min(axis=0), coords.max(axis=0)
+    span = float(np.max(hi - lo)) or 1.0
+    pad = 0.06 * span
+    if dim == 3:
+        mid = (lo + hi) / 2
+        for set_lim, m, s in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid, hi - lo):
+            set_lim(m - s / 2 - pad, m + s / 2 + pad)
+        ext = hi - lo
+        box = np.maximum(ext, 0.3 * span)
+        ax.set_box_aspect(tuple(box))
+        for axis in ("x", "y", "z"):
+            ax.locator_params(axis=axis, nbins=4)
+        return bool(np.any(box > ext * 1.01 + 1e-12 * span) and np.any(ext < 0.3 * span))
+    else:
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    return False
+
+
+def _supports(ax, model, dim: int) -> None:
+    """Nodes with every DOF fixed: small black triangles."""
+    mesh = model.mesh
+    try:
+        free = np.asarray(abs(model.transform).sum(axis=1)).ravel() > 0     # full DOFs that can move
+        per = len(model.node_dofs)
+        fixed = [n for n in range(mesh.n_nodes) if not free[n * per:(n + 1) * per].any()]
+    except (AttributeError, TypeError, ValueError):    # models without a DOF map: no supports drawn
+        return
+    if fixed:
+        x = mesh.coords[fixed]
+        ax.scatter(*x.T, marker="^", s=40, c="k", label="fully fixed node", zorder=5)
+
+
+def structure_figure(model, candidates=None, chosen=(), title: str = "", geometry: dict | None = None):
+    """The structure (its elements, thin grey), every candidate actuator (faint) and the chosen
+    actuators (thick, one colour each, labelled with name and length).
+
+    ``chosen``: actuator names (or Actuator objects) to highlight.  ``candidates``: a
+    :class:`~cmsoc.placement.candidates.Candidates` or a sequence of actuators."""
+    mesh = model.mesh
+    if mesh is None:
+        raise ValueError("the model has no mesh: nothing to draw")
+    dim = mesh.dim
+    fig, ax = _axes(dim)
+    _draw_segments(ax, _segments(mesh.coords, mesh.elements), dim, colors="0.35", linewidths=0.9,
+                   label=f"structure ({len(mesh.elements)} elements)")
+    acts = list(getattr(candidates, "actuators", candidates) or [])
+    geo = geometry if geometry is not None else actuator_geometry(acts, model)
+    pairs = [a.nodes for a in acts if a.kind == "between" and len(a.nodes) == 2]
+    if pairs:
+        _draw_segments(ax, _segments(mesh.coords, pairs), dim, colors="C0", linewidths=0.6,
+                       alpha=0.12 if len(pairs) > 60 else 0.3, label=f"candidates ({len(pairs)})")
+    _supports(ax, model, dim)
+    for k, a in enumerate(chosen):
+        name = a if isinstance(a, str) else a.name
+        g = geo.get(name)
+        if g is None:
+            continue
+        p = np.asarray(g["locations"], float)
+        ax.plot(*p.T, "-", lw=3.2, c=f"C{(k + 1) % 10}", solid_capstyle="round", zorder=6,
+                label=f"{name}: {g['length']:.3g} m")
+        ax.scatter(*p.T, s=18, c=f"C{(k + 1) % 10}", zorder=7)
+        mid = p.mean(axis=0)
+        ax.text(*mid, f" {name}", fontsize=9, fontweight="bold", color=f"C{(k + 1) % 10}", zorder=8)
+    stretched = _fit(ax, mesh.coords, dim)
+    _label_axes(ax, dim)
+    ax.set_title((title or "structure and actuators") + ("\n(horizontal axes stretched)" if stretched else ""))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0) if dim == 2 else (0.0, 1.0))
+    fig.tight_layout()
+    return fig
+
+
+def _node_displacements(model, shape: np.ndarray) -> np.ndarray:
+    """(n_nodes, dim) translations of each node from a vector over the independent DOFs."""
+    mesh = model.mesh
+    full = np.asarray(model.to_full(shape)).ravel()
+    per = len(model.node_dofs)
+    u = np.zeros((mesh.n_nodes, mesh.dim))
+    for j, t in enumerate(AXES[:mesh.dim]):
+        if t and f"u{t}" in model.node_dofs:
+            k = model.node_dofs.index(f"u{t}")
+            u[:, j] = full[k::per][:mesh.n_nodes]
+    return u
+
+
+def mode_shape_figures(model, modes, count: int | None = None, actuators=(), scale: float = 0.12,
+                       title: str = "") -> dict:
+    """Deformed shape of each mode over the undeformed structure, one figure per mode
+    (name ``mode_<i>``), with the actuators (``actuators``: Actuator objects) drawn on it.
+
+    Mass-normalised shapes have no physical size: each is drawn scaled so that its largest
+    nodal translation is ``scale`` × the structure's size (the factor is in the title).
+    Models without a mesh: an ss_beam draws sin(iπx/L); lumped and matrices models give {}."""
+    count = modes.count if count is None else min(count, modes.count)
+    mesh = getattr(model, "mesh", None)
+    figs = {}
+    if mesh is None:
+        if hasattr(model, "shapes") and hasattr(model, "length"):
+            L = model.length
+            x = np.linspace(0.0, L, 301)
+            for i in range(count):
+                fig, ax = Figure(figsize=(7, 2.8)), None
+                ax = fig.add_subplot()
+                ax.plot(x, 0 * x, c="0.6", lw=0.8, label="undeformed")
+                ax.plot(x, np.sin((i + 1) * np.pi * x / L), lw=1.6, label=f"mode {i + 1}")
+                for a in actuators:
+                    if getattr(a, "position", None) is not None:
+                        ax.axvline(a.position, c="C3", ls="--", lw=0.8)
+                ax.set_xlabel("x [m]")
+                ax.set_ylabel("deflection (normalised) [–]")
+                ax.set_title(f"mode {i + 1}: ω = {modes.omega[i]:.4g} rad/s ({modes.omega[i] / 2 / np.pi:.4g} Hz)")
+                ax.legend(fontsize=7)
+                fig.tight_layout()
+                figs[f"mode_{i + 1}"] = fig
+        return figs
+    if modes.shapes is None:
+        return figs
+    dim = mesh.dim
+    size = mesh.size
+    segs0 = _segments(mesh.coords, mesh.elements)
+    pairs = [a.nodes for a in actuators if getattr(a, "kind", None) == "between" and len(a.nodes) == 2]
+    for i in range(count):
+        u = _node_displacements(model, modes.shapes[:, i])
+        umax = float(np.max(np.linalg.norm(u, axis=1)))
+        factor = scale * size / umax if umax > 0 else 0.0
+        xd = mesh.coords + factor * u
+        fig, ax = _axes(dim, figsize=(6.5, 5.5))
+        _draw_segments(ax, segs0, dim, colors="0.7", linewidths=0.8, linestyles="--", label="undeformed")
+        _draw_segments(ax, _segments(xd, mesh.elements), dim, colors="C0", linewidths=1.5,
+                       label=f"mode {i + 1} (× {factor:.3g} m·√kg)")
+        if pairs:
+            _draw_segments(ax, _segments(xd, pairs), dim, colors="C3", linewidths=2.5, label="actuators")
+            for a in actuators:
+                if a.kind == "between" and len(a.nodes) == 2:
+                    ax.text(*xd[[n - 1 for n in a.nodes]].mean(axis=0), f" {a.name}", color="C3", fontsize=8)
+        stretched = _fit(ax, np.vstack([mesh.coords, xd]), dim)
+        _label_axes(ax, dim)
+        w = modes.omega[i]
+        ax.set_title((f"{title}: " if title else "") + f"mode {i + 1}, ω = {w:.4g} rad/s ({w / 2 / np.pi:.4g} Hz)"
+                     + ("\n(horizontal axes stretched)" if stretched else ""))
+        ax.legend(fontsize=7, loc="upper left")
+        fig.tight_layout()
+        figs[f"mode_{i + 1}"] = fig
+    return figs
