@@ -40,9 +40,17 @@ class SetRow:
     def t_ef(self):
         return self.control.t_ef if self.control and self.control.law is not None else None
 
-    def to_dict(self, n_modes: int, with_control: bool = False) -> dict:
+    def to_dict(self, n_modes: int, with_control: bool = False, geometry: dict | None = None) -> dict:
+        """Plain data; ``geometry`` (actuator name -> {"locations", "length"}, as
+        :func:`cmsoc.report.structure.actuator_geometry` gives it) adds ``locations``
+        {actuator: [[x, y(, z)], [x, y(, z)]]} and ``length`` {actuator: m} where known."""
         d = {"actuators": list(self.actuators), "n_modes": n_modes, "lambda": self.lam, "kappa": self.kappa,
              "score": self.score}
+        if geometry:
+            known = [a for a in self.actuators if a in geometry]
+            if known:
+                d["locations"] = {a: geometry[a]["locations"] for a in known}
+                d["length"] = {a: geometry[a]["length"] for a in known}
         if with_control:
             c = self.control
             ok = c is not None and c.law is not None
@@ -100,21 +108,24 @@ class GroupResult:
     def key(self) -> str:
         return f"nm{self.n_modes}_na{self.n_actuators}"
 
-    def to_dict(self) -> dict:
-        n = self.n_modes
+    def to_dict(self, geometry: dict | None = None) -> dict:
+        """Plain data (one entry of ``groups``); ``geometry`` as for :meth:`SetRow.to_dict` adds the
+        actuators' ``locations`` and ``length`` to every set listed."""
+        n, geo = self.n_modes, geometry
         return {"n_modes": n, "n_actuators": self.n_actuators, "method": self.method, "status": self.status,
-                "objective": self.objective, "best": self.best.to_dict(n) if self.best else None,
+                "objective": self.objective, "best": self.best.to_dict(n, geometry=geo) if self.best else None,
                 "bound": self.objective_bound, "n_sets": self.n_sets, "n_evaluated": self.n_evaluated,
                 "n_pruned": self.n_pruned, "seconds": self.seconds, "front_exact": self.front_exact,
-                "infeasible": [r.to_dict(n, with_control=True) for r in self.infeasible],
+                "infeasible": [r.to_dict(n, with_control=True, geometry=geo) for r in self.infeasible],
                 "notes": list(self.notes), "degenerate": self.n_degenerate,
                 "degenerate_examples": [list(s) for s in self.degenerate_examples],
                 "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
                 "n_mirrored": self.n_mirrored,
-                "best_kappa": self.best_kappa.to_dict(n) if self.best_kappa else None,
-                "rank_correlation": self.rank_correlation, "pareto": [r.to_dict(n) for r in self.pareto],
-                "top": [r.to_dict(n, with_control=True) for r in self.top],
-                "cases": [dict(r.to_dict(n), name=name, rank=r.rank) for name, r in self.reference]}
+                "best_kappa": self.best_kappa.to_dict(n, geometry=geo) if self.best_kappa else None,
+                "rank_correlation": self.rank_correlation,
+                "pareto": [r.to_dict(n, geometry=geo) for r in self.pareto],
+                "top": [r.to_dict(n, with_control=True, geometry=geo) for r in self.top],
+                "cases": [dict(r.to_dict(n, geometry=geo), name=name, rank=r.rank) for name, r in self.reference]}
 
 
 @dataclass(frozen=True, eq=False)

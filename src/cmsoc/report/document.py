@@ -20,9 +20,17 @@ from .files import atomic_write_bytes, atomic_write_text
 def _fmt(v) -> str:
     if v is None:
         return "–"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
     if isinstance(v, (float, np.floating)):
         return "–" if not np.isfinite(v) else f"{v:.4g}"
     return str(v)
+
+
+def _bold(text: str) -> str:
+    """Markdown **bold** as HTML <b> (the same text serves both files)."""
+    import re
+    return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", text)
 
 
 def relative_difference(ours, thesis) -> float | None:
@@ -42,8 +50,9 @@ class Document:
     def text(self, text: str) -> None:
         self.blocks.append(("p", text))
 
-    def table(self, header: list[str], rows: list[list]) -> None:
-        self.blocks.append(("table", (header, rows)))
+    def table(self, header: list[str], rows: list[list], id: str | None = None) -> None:
+        """A table; ``id`` names it in the HTML (``<table id=...>``)."""
+        self.blocks.append(("table", (header, rows, id)))
 
     def comparison(self, rows: list[tuple]) -> None:
         """rows: (quantity, thesis, ours, note) — the relative difference is computed."""
@@ -74,15 +83,15 @@ class Document:
                 parts.append(f"<h2>{html.escape(payload)}</h2>")
             elif kind == "p":
                 md += [payload, ""]
-                parts.append(f"<p>{html.escape(payload)}</p>")
+                parts.append(f"<p>{_bold(html.escape(payload))}</p>")
             elif kind == "table":
-                header, rows = payload
+                header, rows, tid = payload
                 md.append("| " + " | ".join(header) + " |")
                 md.append("|" + "---|" * len(header))
                 for r in rows:
                     md.append("| " + " | ".join(_fmt(v).replace("|", "\\|") for v in r) + " |")
                 md.append("")
-                parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>" +
+                parts.append((f'<table id="{html.escape(tid)}">' if tid else "<table>") + "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>" +
                              "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in r) + "</tr>"
                                      for r in rows) + "</table>")
             else:
