@@ -100,8 +100,8 @@ def pareto_figure(g, top_labels: int = 5):
         ax.set_yscale("log")
     else:
         ax.text(0.5, 0.5, "every set is degenerate", ha="center", transform=ax.transAxes)
-    ax.set_xlabel("rank by κ (fully actuated: λ undefined)" if full else "|ln λ|  (0: ideal rate parameter λ = 1)")
-    ax.set_ylabel("effort parameter κ (log scale; small is good)")
+    ax.set_xlabel("rank by κ (fully actuated: λ undefined)" if full else "|ln λ| [–]  (0: ideal rate parameter λ = 1)")
+    ax.set_ylabel(f"effort parameter κ [kg^{g.n_actuators / 2:g}] (log scale; small is good)")
     ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: " + ("κ by rank" if full else "|ln λ| vs κ"))
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3, which="both")
@@ -122,7 +122,8 @@ def beam_figure(result, g):
     for v in (1 / 3, 2 / 3):
         ax.axvline(v, c="0.6", lw=0.6, ls="--")
     ax.set_ylim(0, 5)
-    ax.set_xlabel("x / L")
+    ax.set_xlabel("position x / L [–]")
+    ax.set_ylabel("λ [–], κ [√kg]")
     ax.set_title("Rate and effort parameters along the beam (cf. Figure 3-3)")
     ax.legend()
     ax.grid(alpha=0.3)
@@ -139,7 +140,7 @@ CORRELATION_NAMES = {"score_vs_cost": "score vs cost J", "abs_log_lambda_vs_t_ef
                      "log_kappa_vs_peak_force": "ln κ vs largest peak force"}
 
 SUMMARY_HEADER = ["modes n_m", "actuators n_a", "best set", "where: member ends (x, y[, z]) [m]", "length [m]",
-                  "λ [–]", "κ [–]", "t_ef [s]", "peak force per actuator [N]", "cost J (3.7)", "search"]
+                  "λ [–]", "κ [kg^(n_a/2)]", "t_ef [s]", "peak force per actuator [N]", "cost J (3.7)", "search"]
 
 
 def group_geometry(result, model=None, named=None) -> dict:
@@ -250,7 +251,7 @@ def _row_cells(r, geo, limit):
             ctl.cost if ok else None]
 
 
-SET_HEADER = ["actuators", "where: member ends [m]", "length [m]", "λ [–]", "κ [–]", "score [–]", "t_ef [s]",
+SET_HEADER = ["actuators", "where: member ends [m]", "length [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]", "t_ef [s]",
               "slowest mode", "peak force per actuator [N]", "cost J (3.7)"]
 
 
@@ -307,12 +308,12 @@ def write_search_report(result, out: Path, study=None, force_limit: float | None
                             int(r.rank) if r.rank is not None else f"> {len(g.top)}",
                             r.score - best.score if best is not None and r.score is not None and best.score is not None
                             else None])
-            doc.table(["set", "actuators", "where: member ends [m]", "λ [–]", "κ [–]", "score [–]", "rank",
+            doc.table(["set", "actuators", "where: member ends [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]", "rank",
                        "score above the best [–]"], ref)
         if g.pareto and g.n_modes != g.n_actuators:
             doc.text("Pareto front of |ln λ| and κ (no set is better in both)"
                      + ("" if g.front_exact else ", among the sets evaluated") + ":")
-            doc.table(["actuators", "where: member ends [m]", "λ [–]", "κ [–]", "score [–]"],
+            doc.table(["actuators", "where: member ends [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]"],
                       [[" ".join(r.actuators), _where(r.actuators, geo), r.lam, r.kappa, r.score]
                        for r in sorted(g.pareto, key=lambda r: abs(np.log(r.lam)) if r.lam else 0.0)])
         if g.infeasible:
