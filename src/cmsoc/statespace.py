@@ -1,0 +1,141 @@
+"""State-space export of a controlled case: A, B, C, D of the open and the closed loop, for
+other tools (python-control, MATLAB, Simulink, a controller's code generator).
+
+Modal coordinates (every model), the n_m controlled modes:
+
+* state x = (η, η̇), 2 n_m;  input F_a, the actuator forces [N];
+* open loop   ẋ = A x + B F_a,  A = [[0, I], [−Ω², −Δ]],  B = [[0], [B̂]];
+* closed loop F_a = −K x + r (K = [g_d g_v] of (A.2), r an added force [N]):
+  ẋ = (A − B K) x + B r;
+* outputs y = (q at the case's output DOFs [m or rad], F_a [N]):
+  open loop C = [[C_q Φ, 0], [0]], D = [[0], [I]]; closed loop C = [[C_q Φ, 0], [−K]], D = [[0], [I]].
+
+DOF coordinates (finite-element models, n_dof ≤ ``DOF_LIMIT``): state (q, q̇) over the
+independent DOFs, M q̈ + C q̇ + K q = B F_a:
+
+* A = [[0, I], [−M⁻¹K, −M⁻¹C]], B = [[0], [M⁻¹B]];
+* closed loop F_a = −G_d q − G_v q̇ + r (3.22), outputs (q at the output DOFs, F_a).
+
+C is the model's damping matrix (or the case's Rayleigh damping); with a modal
+``damping_ratio`` there is no damping matrix, so C = MΦΔΦᵀM on the controlled modes (the other
+modes undamped) — stated in ``notes``.  The controlled poles are eigenvalues of the DOF closed loop
+too: the gains see only the controlled modes (η = ΦᵀMq), so the residual modes keep their open-loop
+poles (control spillover moves no pole).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+DOF_LIMIT = 2000            # DOF-coordinate matrices are dense: small models only
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpace:
+    """ẋ = A x + B u, y = C x + D u, with names for the states, inputs and outputs."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+    @property
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A)
+
+    def to_dict(self) -> dict:
+        from .jsonout import plain
+        return plain({"A": self.A, "B": self.B, "C": self.C, "D": self.D, "states": list(self.states),
+                      "inputs": list(self.inputs), "outputs": list(self.outputs)})
+
+
+@dataclass(frozen=True, eq=False)
+class CaseStateSpace:
+    """The four systems of one controlled case (DOF ones None where not formed)."""
+
+    name: str
+    modal_open: StateSpace
+    modal_closed: StateSpace
+    dof_open: StateSpace | None = None
+    dof_closed: StateSpace | None = None
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name,
+                "modal": {"open_loop": self.modal_open.to_dict(), "closed_loop": self.modal_closed.to_dict()},
+                "dof": (None if self.dof_open is None else
+                        {"open_loop": self.dof_open.to_dict(), "closed_loop": self.dof_closed.to_dict()}),
+                "notes": list(self.notes)}
+
+
+def case_state_space(study, case, control=None, dof: bool | None = None) -> CaseStateSpace:
+    """The state-space systems of ``case`` (a :class:`~cmsoc.config.Case` or its name) through the
+    control stage (``control``: its :class:`~cmsoc.results.ControlCase`, computed when not given).
+
+    ``dof``: also in DOF coordinates (default: for finite-element models with at most
+    ``DOF_LIMIT`` independent DOFs)."""
+    from .cases import control_case, damping, output_matrix
+    from .errors import InputError
+
+    if isinstance(case, str):
+        case = study.case(case)
+    cc = control if control is not None else control_case(study, case, cross_check=False)
+    if cc.law is None:
+        raise InputError(f"cases.{case.name}", f"no control law to export: {cc.diagnostic or 'not solved'}",
+                         file=study.name)
+    p, law = cc.problem, cc.law
+    n, n_a = p.n_modes, p.n_actuators
+    acts = tuple(cc.structural.actuators)
+    names, rows = output_matrix(study, case)
+    states = tuple(f"eta{i + 1}" for i in range(n)) + tuple(f"eta{i + 1}_dot" for i in range(n))
+    outs = tuple(names) + tuple(f"F_{a}" for a in acts)
+    A = p.state_matrix
+    B = np.vstack([np.zeros((n, n_a)), p.B_hat])
+    K = law.gains
+    Cq = np.asarray(rows, float).reshape(len(names), 2 * n)
+    D = np.vstack([np.zeros((len(names), n_a)), np.eye(n_a)])
+    modal_open = StateSpace(A, B, np.vstack([Cq, np.zeros((n_a, 2 * n))]), D, states, acts, outs)
+    modal_closed = StateSpace(law.closed_loop, B, np.vstack([Cq, -K]), D, states, acts, outs)
+    notes: list[str] = []
+    model = study.model
+    use_dof = dof if dof is not None else (model.has_dofs and model.n_dof <= DOF_LIMIT)
+    if not use_dof:
+        return CaseStateSpace(case.name, modal_open, modal_closed, notes=tuple(notes))
+    if not model.has_dofs or cc.dof_gains is None:
+        raise InputError("dof", f"an {model.kind} model has no DOF space", file=study.name)
+    M = _dense(model.mass)
+    Kst = _dense(model.stiffness)
+    nd = M.shape[0]
+    damp = damping(study, case, n)
+    if damp.matrix is not None:
+        Cd = _dense(damp.matrix)
+    elif np.any(damp.delta):
+        phi = study.modes_upto(n).shapes[:, :n]
+        MP = M @ phi
+        Cd = MP @ damp.delta @ MP.T
+        notes.append("modal damping_ratio: C = MΦΔΦᵀM on the controlled modes, the other modes undamped")
+    else:
+        Cd = np.zeros_like(M)
+    Bf = model.input_matrix(study.actuator_list(case.actuators))
+    Minv_K = np.linalg.solve(M, Kst)
+    Minv_C = np.linalg.solve(M, Cd)
+    Minv_B = np.linalg.solve(M, Bf)
+    Ad = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-Minv_K, -Minv_C]])
+    Bd = np.vstack([np.zeros((nd, n_a)), Minv_B])
+    Cqd = np.array([np.concatenate([model.dof_vector(o, o), np.zeros(nd)]) for o in names]).reshape(len(names), 2 * nd)
+    Gd, Gv = cc.dof_gains
+    G = np.hstack([Gd, Gv])
+    labels = tuple(model.dof_labels)
+    dstates = labels + tuple(f"{lab}_dot" for lab in labels)
+    dof_open = StateSpace(Ad, Bd, np.vstack([Cqd, np.zeros((n_a, 2 * nd))]), D, dstates, acts, outs)
+    dof_closed = StateSpace(Ad - Bd @ G, Bd, np.vstack([Cqd, -G]), D, dstates, acts, outs)
+    return CaseStateSpace(case.name, modal_open, modal_closed, dof_open, dof_closed, tuple(notes))
+
+
+def _dense(a) -> np.ndarray:
+    return a.toarray() if hasattr(a, "toarray") else np.asarray(a, float)
