@@ -41,6 +41,35 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
     """CMSOC design tool: modes, structural stage (λ, κ), placement search, control, maneuvers and verification."""
 
 
+# -- options with a fixed set of values: typer lists them and rejects others (exit 2) --
+class Route(str, Enum):
+    riccati = "riccati"
+    operator = "operator"
+
+
+class VerifyMethod(str, Enum):
+    modal = "modal"
+    newmark = "newmark"
+
+
+class ManeuverMethod(str, Enum):
+    exact = "exact"
+    collocation = "collocation"
+    qp = "qp"
+
+
+class SearchMethod(str, Enum):
+    auto = "auto"
+    exhaustive = "exhaustive"
+    branch_and_bound = "branch_and_bound"
+    local = "local"
+
+
+class Objective(str, Enum):
+    score = "score"
+    kappa = "kappa"
+
+
 ConfigArg = typer.Argument(..., help="TOML configuration file", show_default=False)
 JsonOpt = typer.Option(False, "--json", help="print one JSON object on stdout")
 CaseOpt = typer.Option(None, "--case", help="one case (default: every case)")
@@ -132,14 +161,21 @@ def _plot_folder(config: Path, plots: Path):
 
 @app.command()
 def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "--count", help="modes to compute"),
+          plots: Optional[Path] = typer.Option(None, "--plots", help="write the mode shapes (PNG and SVG) to DIR"),
           as_json: bool = JsonOpt):
     """Natural frequencies, mass-normalised modes and strain-energy shares of member actuators."""
     from .modal import member_strain_energy
 
     study = _load(config)
+    _check_plots(config, plots)
     if count is not None and count < 1:
         raise InputError("--count", f"must be a positive integer, got {count}", file=config.name)
     m = study.compute_modes(count, field="--count") if count is not None else study.modes
+    if plots is not None:
+        from .report.structure import mode_shape_figures
+        with _plot_folder(config, plots) as folder:
+            _save(mode_shape_figures(study.model, m, m.count, list(study.actuators.values()), title=study.title),
+                  folder, "modes")
     shares, skipped = member_strain_energy(study.model, m, study.actuators)
     out = {"title": study.title, "n_dof": study.model.n_dof, "solver": m.solver, "n_rigid": m.n_rigid,
            "residual": m.residual,
@@ -182,18 +218,15 @@ def structural(config: Path = ConfigArg, case: Optional[str] = CaseOpt, as_json:
 @app.command()
 def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Optional[Path] = PlotsOpt,
             t_end: Optional[float] = typer.Option(None, "--t-end", help="plot horizon [s]"),
-            route: str = typer.Option("riccati", "--route", help="riccati (b) or operator (a); the other cross-checks"),
+            route: Route = typer.Option(Route.riccati, "--route", help="riccati (b) or operator (a); the other cross-checks"),
             as_json: bool = JsonOpt):
     """Closed-loop poles, settling times, peak forces, cost and gains (control stage, §3.3)."""
     from .cases import control_case, output_matrix
-    from .control import ROUTES
 
     study = _load(config)
     _positive(config, t_end=t_end)
     _check_plots(config, plots)
-    if route not in ROUTES:
-        raise InputError("--route", f"unknown route {route!r} ({', '.join(ROUTES)})", file=config.name)
-    results = [(c, control_case(study, c, route=route)) for c in _cases(study, config, case)]
+    results = [(c, control_case(study, c, route=route.value)) for c in _cases(study, config, case)]
     if plots is not None:
         from .report.plots import control_figures
         with _plot_folder(config, plots) as folder:
@@ -213,18 +246,6 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
         if r.diagnostic:
             lines.append(f"  [{r.diagnostic}]")
     _emit({"cases": [r.to_dict() for _, r in results]}, as_json, "\n".join(lines))
-
-
-class SearchMethod(str, Enum):
-    auto = "auto"
-    exhaustive = "exhaustive"
-    branch_and_bound = "branch_and_bound"
-    local = "local"
-
-
-class Objective(str, Enum):
-    score = "score"
-    kappa = "kappa"
 
 
 @app.command()
@@ -267,15 +288,33 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
         result = run_search(study, top=top, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
                             study.search.scheduler or study.search.workers > 1 else None, resume=resume)
     bar.done()
-    write_search_report(result, folder)
+    write_search_report(result, folder, study=study)
     ckpt = folder.parent / f".{folder.name}.checkpoint"
     if ckpt.is_dir():                      # the run completed: its checkpoint has served
         import shutil
         shutil.rmtree(ckpt, ignore_errors=True)
-    payload = result.to_dict()
+    from .report.search_report import group_geometry, search_dict, summary_rows
+    from .report.structure import format_location
+
+    payload = search_dict(result, study.model, study.actuators)
     payload["report"] = str(folder)
     lines = [f"{result.title or config.name}: {result.n_candidates} candidates, {result.n_evaluated:,} sets "
-             f"evaluated; report in {folder}/"]
+             f"evaluated; report in {folder}/", "decision summary:"]
+    geometry = group_geometry(result, study.model, study.actuators)
+    for d in summary_rows(result, geometry, study.search.force_limit):
+        forces = ", ".join(f"{a} {v:.4g} N" + (f" ({100 * v / d['force_limit']:.0f} % of limit)" if d["force_limit"]
+                                                else "") for a, v in (d["peak_forces"] or {}).items()) or "-"
+        lines.append(f"  n_m = {d['n_modes']}, n_a = {d['n_actuators']}: best {' '.join(d['actuators'] or ['-'])}; "
+                     f"λ {_num(d['lambda'])}, κ {_num(d['kappa'])}, t_ef {_num(d['t_ef'])} s, peak {forces}; "
+                     f"cost {_num(d['cost'])}; {d['status_text']}")
+        for a in d["actuators"] or []:
+            geo = (geometry.get(d["n_modes"]) or {}).get(a)
+            if geo:
+                lines.append(f"      {a}: {format_location(geo)}, {geo['length']:.3g} m")
+        if d["fully_actuated"]:
+            lines.append("      (fully actuated: the same t_ef and J for every set; ranked by κ)")
+        if d["over_limit"]:
+            lines.append(f"      (the best set by the objective, {' '.join(d['over_limit'])}, exceeds the force limit)")
     for g in result.groups:
         gap = "" if g.status in ("exhaustive", "proven_optimal") else f", gap {_num(g.gap)}"
         lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status} ({g.method}, {g.objective}, "
@@ -331,7 +370,7 @@ class _Progress:
 @app.command()
 def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
            modes_nv: Optional[int] = typer.Option(None, "--modes", help="n_v ≥ n_m modes in the transient model"),
-           method: Optional[str] = typer.Option(None, "--method", help="modal (exact) or newmark (full model)"),
+           method: Optional[VerifyMethod] = typer.Option(None, "--method", help="modal (exact) or newmark (full model)"),
            dt: Optional[float] = typer.Option(None, "--dt", help="time step [s]"),
            t_end: Optional[float] = typer.Option(None, "--t-end", help="duration [s]"),
            load_step: Optional[float] = typer.Option(None, "--load-step", help="sample the force every h s (piecewise linear)"),
@@ -343,7 +382,8 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
     study = _load(config)
     _positive(config, dt=dt, t_end=t_end, load_step=load_step)
     _check_plots(config, plots)
-    flags = {"modes": modes_nv, "method": method, "dt": dt, "t_end": t_end, "load_step": load_step}
+    flags = {"modes": modes_nv, "method": method.value if method else None, "dt": dt, "t_end": t_end,
+             "load_step": load_step}
     given = {k: v for k, v in flags.items() if v is not None}
     names = {"modes": "--modes", "method": "--method", "dt": "--dt", "t_end": "--t-end", "load_step": "--load-step"}
     settings = dataclasses.replace(study.verification or VerificationSettings(), **given)
@@ -374,7 +414,7 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
 @app.command()
 def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, "--case", help="case (default [maneuver].case)"),
              horizon: Optional[float] = typer.Option(None, "--horizon", help="t_f [s]"),
-             method: Optional[str] = typer.Option(None, "--method", help="exact, collocation or qp"),
+             method: Optional[ManeuverMethod] = typer.Option(None, "--method", help="exact, collocation or qp"),
              plots: Optional[Path] = PlotsOpt, as_json: bool = JsonOpt):
     """Finite-horizon open-loop maneuver to rest at t_f (§4.2): exact, CasADi collocation, or QP with limits."""
     from .cases import maneuver_case
@@ -382,7 +422,7 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     study = _load(config)
     _positive(config, horizon=horizon)
     _check_plots(config, plots)
-    given = {k: v for k, v in (("horizon", horizon), ("method", method)) if v is not None}
+    given = {k: v for k, v in (("horizon", horizon), ("method", method.value if method else None)) if v is not None}
     with _flags({f"maneuver.{k}": f"--{k}" for k in given}):
         r = maneuver_case(study, study.case(case) if case else None, sweep=plots is not None, **given)
     if plots is not None and r.feasible and r.solution is not None:
@@ -429,6 +469,20 @@ def export(config: Path = ConfigArg,
           + f"\nuse it with the [model] table of {out / 'model.toml'}")
 
 
+def _usage_message(err, args: list[str]) -> str:
+    """A click usage error in the project's form: the config file, the option, what is allowed."""
+    param = getattr(err, "param", None)
+    opts = getattr(param, "opts", None) or []
+    choices = getattr(getattr(param, "type", None), "choices", None)
+    config = next((a for a in args[1:] if not a.startswith("-") and a.endswith(".toml")), None)
+    if opts and choices:
+        value = next((args[i + 1] for i, a in enumerate(args[:-1]) if a in opts), None)
+        text = f"{opts[0]}: {value!r} is not one of: {', '.join(str(getattr(c, 'value', c)) for c in choices)}"
+    else:
+        text = getattr(err, "format_message", lambda: str(err))()
+    return f"{Path(config).name}: {text}" if config else text
+
+
 def _empty_config_argument(argv: list[str]) -> bool:
     """``cmsoc-place <command> ""``: Path("") would silently mean the working folder."""
     return len(argv) >= 2 and not argv[0].startswith("-") and argv[1] == ""
@@ -469,8 +523,7 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.write(err.format_message().rstrip() + "\n")
             return 0
         if getattr(err, "exit_code", None) == 2:      # click usage errors: bad option, missing argument
-            show = getattr(err, "format_message", lambda: str(err))
-            sys.stderr.write(f"error: {show()}\n")
+            sys.stderr.write(f"error: {_usage_message(err, args)}\n")
             return 2
         import traceback
         traceback.print_exc()
