@@ -13,24 +13,43 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+ROOT = Path(__file__).resolve().parents[1]
 
 STUDIES = ["ch3_beam", "ch4_gantry", "ch5_frame", "appC_verification", "ch6_mast"]
 
 
-def main(out_root=None) -> None:
+def _run(name: str, out_root) -> tuple[str, float, Path]:
+    """One study into a folder beside its report folder, swapped in as a whole when it is complete."""
+    from cmsoc.report.files import replaced_folder
     from cmsoc.threads import single_threaded_blas
 
     single_threaded_blas()          # the studies' problems are small: threads only spin
+    t0 = time.perf_counter()
+    module = importlib.import_module(name)
+    target = (Path(out_root) if out_root is not None else ROOT / "reports") / name
+    with replaced_folder(target) as tmp:
+        files = module.run(tmp)
+    report = target / next(p for p in files if p.name == "report.html").name
+    return name, time.perf_counter() - t0, report
+
+
+def main(out_root=None, jobs: int | None = None) -> None:
+    """Every study, ``jobs`` at a time (default: one per core), a line of progress per study."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     total = time.perf_counter()
-    for name in STUDIES:
-        t0 = time.perf_counter()
-        module = importlib.import_module(name)
-        out = None if out_root is None else Path(out_root) / name
-        files = module.run(out)
-        report = next(p for p in files if p.name == "report.html")
-        print(f"{name:<20} {time.perf_counter() - t0:6.1f} s  {report}", flush=True)
+    jobs = jobs or min(len(STUDIES), os.cpu_count() or 1)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for f in as_completed([pool.submit(_run, name, out_root) for name in STUDIES]):
+            name, seconds, report = f.result()
+            print(f"{name:<20} {seconds:6.1f} s  {report}", flush=True)
     print(f"{'all':<20} {time.perf_counter() - total:6.1f} s")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else None)
+    try:
+        main(sys.argv[1] if len(sys.argv) > 1 else None)
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        raise SystemExit(130)

@@ -164,7 +164,7 @@ def test_bad_search_flags(tmp_path, capsys, args, flag):
 
 def test_node_pairs_on_the_mast_skip_coincident_nodes(mast):
     """The plate's rigid links put nodes on top of each other: those pairs are skipped and counted."""
-    r = run_search(_search(mast, candidates="node_pairs", max_length=0.3, modes=(3,), actuators=(1,)),
+    r = run_search(_search(mast, candidates="node_pairs", max_length=0.15, modes=(2,), actuators=(1,)),
                    with_control=False)
     assert any("pairs of coincident nodes skipped" in n for n in r.notes)
     assert r.groups[0].status == "exhaustive" and r.to_dict()["diagnostic"]
@@ -212,9 +212,12 @@ def test_dask_route_from_the_cli_equals_in_process(tmp_path, capsys):
     assert not (tmp_path / ".b.checkpoint").exists()          # removed once the run completed
 
 
-def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
+def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
     import socket
     import time
+
+    import cmsoc.tolerances
+    monkeypatch.setattr(cmsoc.tolerances, "SCHEDULER_TIMEOUT", 1.5)       # the bound, shortened for the test
     with socket.socket() as sk:
         sk.bind(("127.0.0.1", 0))
         port = sk.getsockname()[1]
@@ -222,4 +225,4 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     code, _, err = run_cli(capsys, "search", write_config(tmp_path, frame_with()), "--quiet", "--out", tmp_path / "r",
                            "--method", "exhaustive", "--scheduler", f"tcp://127.0.0.1:{port}")
     assert code == 2 and "--scheduler" in err and f"127.0.0.1:{port}" in err
-    assert time.monotonic() - t < 60
+    assert time.monotonic() - t < 1.5 + 10

@@ -147,6 +147,20 @@ def _check_plots(config: Path, plots: Path | None) -> None:
         raise InputError("--plots", problem, file=config.name)
 
 
+REPORT_FILES = (".png", ".svg", ".csv", ".md", ".html")
+
+
+def _check_report_folder(config: Path, folder: Path) -> None:
+    """The report folder is replaced as a whole: refuse one that holds other files (they would be lost)."""
+    if not folder.is_dir():
+        return
+    other = sorted(p.name for p in folder.iterdir() if p.is_dir() or p.suffix not in REPORT_FILES)
+    if other:
+        raise InputError("--out", f"{folder} holds files a search report does not write ({', '.join(other[:3])}"
+                                  f"{', ...' if len(other) > 3 else ''}): the report replaces the folder as a whole, "
+                                  "choose another --out", file=config.name)
+
+
 @contextmanager
 def _plot_folder(config: Path, plots: Path):
     """A temporary folder for the figures that replaces ``plots`` as a whole when the block ends."""
@@ -282,13 +296,16 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
         raise InputError("--out", f"must name a folder, got {out!r}" + (" (an existing file)" if out.strip() else ""),
                          file=config.name)
     folder = Path(out) if out is not None else Path("reports") / config.stem
+    _check_report_folder(config, folder)
     study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
     bar = _Progress(quiet)
     with _flags({f"search.{k}": f"--{k.replace('_', '-')}" for k in given} | {"--resume": "--resume"}):
         result = run_search(study, top=top, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
                             study.search.scheduler or study.search.workers > 1 else None, resume=resume)
     bar.done()
-    write_search_report(result, folder, study=study)
+    from .report.files import replaced_folder
+    with replaced_folder(folder) as tmp:           # an interrupted run leaves the old report or the new one
+        write_search_report(result, tmp, study=study)
     ckpt = folder.parent / f".{folder.name}.checkpoint"
     if ckpt.is_dir():                      # the run completed: its checkpoint has served
         import shutil

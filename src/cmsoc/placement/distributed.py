@@ -79,7 +79,7 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, *, scheduler: str | Non
                            n_chunks: int | None = None, mirror: np.ndarray | None = None,
                            checkpoint: str | Path | None = None, resume: bool = False,
                            progress: Callable[[int, int], None] | None = None,
-                           connect_timeout: float = 10.0, chunk: int = 1 << 20) -> Tally:
+                           connect_timeout: float | None = None, chunk: int = 1 << 20) -> Tally:
     """Score every n_a-subset on a Dask cluster; the same tally as ``exhaustive(scorer, tally, chunk,
     mirror=mirror)`` (counts, degenerate examples, front, top-K, best κ and plot sample).
 
@@ -87,12 +87,16 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, *, scheduler: str | Non
     ``workers`` processes is started and closed.  ``n_chunks``: chunks of the enumeration (default
     :func:`default_chunks`).  ``checkpoint``/``resume``: see the module docstring.
     ``progress(done_sets, total_sets)`` is called as chunks finish (and once after a resume).
-    ``connect_timeout`` bounds the connection to ``scheduler`` and the wait for its first worker.
+    ``connect_timeout`` bounds the connection to ``scheduler`` and the wait for its first worker
+    (default :data:`cmsoc.tolerances.SCHEDULER_TIMEOUT`).
 
     Raises :class:`~cmsoc.errors.InputError` when dask.distributed is not installed, the scheduler
     cannot be reached or has no worker, or the checkpoint belongs to another problem.
     """
     field = "search.scheduler" if scheduler is not None else "--workers"
+    if connect_timeout is None:
+        from .. import tolerances
+        connect_timeout = tolerances.SCHEDULER_TIMEOUT
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
