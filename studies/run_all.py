@@ -40,16 +40,31 @@ def main(out_root=None, jobs: int | None = None) -> None:
 
     total = time.perf_counter()
     jobs = jobs or min(len(STUDIES), os.cpu_count() or 1)
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    pool = ProcessPoolExecutor(max_workers=jobs)
+    try:
         for f in as_completed([pool.submit(_run, name, out_root) for name in STUDIES]):
             name, seconds, report = f.result()
             print(f"{name:<20} {seconds:6.1f} s  {report}", flush=True)
+    except KeyboardInterrupt:
+        # pass the interrupt on: each running study removes its unfinished folder, finished ones stay whole
+        import signal
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            if proc.is_alive():
+                os.kill(proc.pid, signal.SIGINT)
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     print(f"{'all':<20} {time.perf_counter() - total:6.1f} s")
 
 
 if __name__ == "__main__":
+    import signal
+    from concurrent.futures.process import BrokenProcessPool
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)      # also when started in the background
+
     try:
         main(sys.argv[1] if len(sys.argv) > 1 else None)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, BrokenProcessPool):
         sys.stderr.write("interrupted\n")
         raise SystemExit(130)

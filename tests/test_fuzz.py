@@ -239,3 +239,81 @@ def test_fuzz_cli_contract(tmp_path, capsys, monkeypatch):
     assert not written, f"files written outside the case folders: {sorted(written)}"
     assert _snapshot() == before, "the run wrote into the repository"
     assert sum(outcomes.values()) == N_CASES
+
+
+SEARCH_CASES = 40
+MATRICES_SEARCH = MATRICES_TOML + '''
+[search]
+candidates = ["A1", "A2"]
+modes = 3
+actuators = [1, 2]
+top = 2
+'''
+
+
+def search_table(n: int = SEARCH_CASES, seed: int = SEED + 1):
+    """Mutants of the [search] tables (and a few model keys) of the four configs and a matrices model."""
+    rng = random.Random(seed)
+    bases = {name: tomllib.loads((CONFIGS / f"{name}.toml").read_text(encoding="utf-8"))
+             for name in ("frame", "gantry", "beam", "mast") if "search" in
+             tomllib.loads((CONFIGS / f"{name}.toml").read_text(encoding="utf-8"))}
+    bases["matrices"] = tomllib.loads(MATRICES_SEARCH)
+    names = sorted(bases)
+    table = []
+    for i in range(n):
+        base = names[i % len(names)]
+        kind = KINDS[(i // len(names)) % len(KINDS)]
+        pool = [p for p, _ in _paths(bases[base]) if p[0] == "search"] or [p for p, _ in _paths(bases[base])]
+        if i % 5 == 4:                                     # now and then a model key
+            pool = [p for p, _ in _paths(bases[base]) if p[0] == "model"] or pool
+        path = rng.choice(pool)
+        doc = _mutate(bases[base], path, kind, rng)
+        table.append((f"s{i:03d}-{base}-{kind}-{'.'.join(map(str, path))}", base, dumps(doc), rng.random() < 0.5))
+    return table
+
+
+def test_fuzz_search_contract(tmp_path, capsys, monkeypatch):
+    """Seeded mutants through ``search`` (report folders in tmp_path): exit 0 or 2, no traceback, one
+    message naming the file, valid JSON, nothing written outside the case folders."""
+    monkeypatch.chdir(tmp_path)
+    before = _snapshot()
+    outcomes: Counter = Counter()
+    failures = []
+    for k, (case_id, base, text, as_json) in enumerate(search_table()):
+        folder = tmp_path / f"s{k:03d}"
+        folder.mkdir()
+        if base == "matrices":
+            _write_matrices(folder)
+        cfg = folder / NAME
+        cfg.write_text(text, encoding="utf-8")
+        argv = ["search", str(cfg), "--quiet", "--top", "2", "--out", str(folder / "report")] + \
+            (["--json"] if as_json else [])
+        code = main(argv)
+        cap = capsys.readouterr()
+        outcomes[code] += 1
+        why = []
+        if code not in (0, 2):
+            why.append(f"exit {code}")
+        if "Traceback" in cap.err or "internal error" in cap.err:
+            why.append("traceback / internal error")
+        if code == 2:
+            lines = cap.err.strip("\n").splitlines()
+            if len(lines) != 1 or not lines[0].startswith("error: ") or NAME not in lines[0]:
+                why.append("stderr is not one 'error: ...' line naming the file")
+        if code == 0:
+            if as_json:
+                try:
+                    json.loads(cap.out, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+                except ValueError as err:
+                    why.append(f"invalid JSON ({err})")
+            if not (folder / "report" / "report.html").is_file():
+                why.append("exit 0 without a report")
+        if why:
+            failures.append(f"{case_id}: {'; '.join(why)}\n{cap.err[-800:]}")
+    written = {p.name for p in tmp_path.iterdir()} - {f"s{k:03d}" for k in range(SEARCH_CASES)}
+    with capsys.disabled():
+        print(f"\nsearch fuzz: {sum(outcomes.values())} runs (seed {SEED + 1}): " +
+              ", ".join(f"exit {c}: {outcomes[c]}" for c in (0, 1, 2)))
+    assert not failures, "\n\n".join(failures)
+    assert not written, f"files written outside the case folders: {sorted(written)}"
+    assert _snapshot() == before

@@ -362,3 +362,26 @@ def test_control_json_byte_identical(capsys):
         assert code == 0, err
         outs.append(out)
     assert outs[0] == outs[1]
+
+
+def test_sigint_during_search_exits_130_without_a_report(tmp_path):
+    """An exhaustive mast search (n_a = 5 of 141 members, 4.3e8 sets) interrupted: status 130 at once,
+    one line, and no report folder (the report is written beside and swapped in only when complete)."""
+    text = (CONFIGS / "mast.toml").read_text(encoding="utf-8")
+    text = text.replace("modes = [2, 3]", "modes = 6", 1).replace("actuators = [1, 2, 3]", "actuators = [5]", 1)
+    cfg = tmp_path / NAME
+    cfg.write_text(text, encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "search", str(cfg), "--method", "exhaustive",
+                             "--quiet", "--top", "1", "--out", str(tmp_path / "report")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(3.0)
+    assert proc.poll() is None, proc.communicate()
+    t = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert time.monotonic() - t < 10
+    assert err.strip().splitlines()[-1] == "interrupted" and "Traceback" not in err
+    assert out == "" and not (tmp_path / "report").exists()
+    assert [p.name for p in tmp_path.iterdir()] == [NAME]

@@ -20,3 +20,24 @@ def test_run_all_writes_every_report(tmp_path):
         assert "| quantity | thesis | ours | rel. difference | note |" in md
         assert "data:image/png;base64," in page and "http" not in page
     assert not list(tmp_path.rglob(".*.tmp"))
+
+
+def test_run_all_interrupted(tmp_path):
+    """SIGINT: exit 130, one line; every report folder left is complete, no unfinished folder remains."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.Popen([sys.executable, str(ROOT / "studies" / "run_all.py"), str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "interrupted"
+    for folder in tmp_path.iterdir():
+        assert not folder.name.startswith("."), f"unfinished folder left: {folder.name}"
+        assert (folder / "report.html").is_file() and (folder / "report.md").is_file(), folder
