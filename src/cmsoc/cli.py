@@ -550,7 +550,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> None:
-    """Console-script entry point."""
+    """Console-script entry point.
+
+    BLAS and OpenMP start with one thread (set before numpy loads, unless the user set them):
+    thread start-up alone costs more than the small dense problems of a command; the few large
+    ones (:func:`cmsoc.threads.blas_threads`) raise the limit for themselves.
+    """
+    import os
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
     raise SystemExit(main())
 
 

@@ -16,6 +16,7 @@ shaft) uses its largest component of any kind instead.
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,8 @@ import scipy.sparse.linalg as sla
 
 from .errors import InputError
 from .model.base import FEModel
-from .tolerances import MODES_MEMORY_LIMIT, gib
+from .threads import blas_threads
+from .tolerances import MODES_MEMORY_LIMIT, THREADED_FROM_DOFS, gib
 
 DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
 MAX_ANALYTIC_MODES = 100_000   # an analytic model's modes are (count,) arrays: keep them to memory
@@ -126,7 +128,8 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
                                 f"{gib(MODES_MEMORY_LIMIT)}: ask for fewer modes")
     K, M = model.stiffness, model.mass
     try:
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        threads = blas_threads(None) if n >= THREADED_FROM_DOFS else nullcontext()   # threads pay from here on
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"), threads:
             w2, phi = _solve(K, M, count, _shift(K, M), solver)
     except (la.LinAlgError, RuntimeError, ValueError) as err:   # K − σM not positive definite, ARPACK failure
         if isinstance(err, InputError):
