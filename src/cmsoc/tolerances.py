@@ -32,6 +32,9 @@ MAX_CANDIDATES    200,000    search candidates (node pairs, positions) beyond wh
                              the search refuses with the count (give max_length)
 DEFECTIVE_LOAD_STEP 1e-4     [s] the verification force of a defective closed loop
                              (repeated roots) is sampled at most this far apart
+THREADED_FROM_DOFS 500       the eigen-solution of a model with this many DOFs or
+                             more runs on every core (the mast, 1086 DOFs: 0.10 s
+                             on 2 threads vs 0.16 s on 1); smaller work single-threaded
 SCHEDULER_TIMEOUT 10         [s] to reach a Dask scheduler (and its first worker)
                              before the search stops with bad input
 PARETO_RTOL       1e-9       Pareto dominance compares |ln λ| and ln κ on a grid of
@@ -85,6 +88,7 @@ BYTES_PER_DOF = 1500
 MODES_MEMORY_LIMIT = 8 * 2**30
 PEAK_SEARCH_SAMPLES = 2_000_000
 SCHEDULER_TIMEOUT = 10.0
+THREADED_FROM_DOFS = 500
 TINY = 1e-300          # guards divisions by a norm that may be exactly zero
 
 
