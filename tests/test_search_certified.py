@@ -226,3 +226,19 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
                            "--method", "exhaustive", "--scheduler", f"tcp://127.0.0.1:{port}")
     assert code == 2 and "--scheduler" in err and f"127.0.0.1:{port}" in err
     assert time.monotonic() - t < 1.5 + 10
+
+
+def test_search_outputs_are_deterministic(tmp_path, capsys):
+    """Two runs of the same search: byte-identical ranking.csv and figures, identical JSON but for the timing
+    fields (the report's prose quotes the time of each group)."""
+    cfg = write_config(tmp_path, frame_with("actuators = [1, 2]", "actuators = [1]"))
+    outs = []
+    for k in range(2):
+        code, out, err = run_cli(capsys, "search", cfg, "--json", "--quiet", "--top", "3", "--out", tmp_path / f"r{k}")
+        assert code == 0, err
+        outs.append(_without_timings(json.loads(out)))
+    assert outs[0] == outs[1]
+    names = sorted(p.name for p in (tmp_path / "r0").iterdir() if p.suffix in (".csv", ".png", ".svg"))
+    assert "ranking.csv" in names and any(n.endswith(".png") for n in names)
+    for name in names:
+        assert (tmp_path / "r0" / name).read_bytes() == (tmp_path / "r1" / name).read_bytes(), name

@@ -166,6 +166,7 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     else:
         PhiTM = (model.mass @ study.modes_upto(case.modes).shapes[:, :case.modes]).T          # Φᵀ M
         extra["dof_gains"] = (law.gd @ PhiTM, law.gv @ PhiTM)
+        extra["dof_labels"] = tuple(model.dof_labels)
         if case.sensors is not None:
             G, rank, cond, why = ctl.observability(sensor_matrix(study, case), law.gains)
             extra.update(sensor_gains=G, observability_rank=rank, observability_condition=cond)

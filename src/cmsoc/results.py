@@ -56,6 +56,7 @@ class ControlCase:
     peak_times: np.ndarray | None = None
     cost: float | None = None
     dof_gains: tuple[np.ndarray, np.ndarray] | None = None     # G_d, G_v (3.22), n_a × n_dof
+    dof_labels: tuple[str, ...] | None = None                  # the columns of G_d, G_v ("27.ux")
     sensor_gains: np.ndarray | None = None                     # G (A.7)
     observability_rank: int | None = None
     observability_condition: float | None = None
@@ -107,8 +108,10 @@ class ControlCase:
             "peak_forces": dict(zip(acts, self.peak_forces)) if ok else None,
             "peak_times": dict(zip(acts, self.peak_times)) if ok else None,
             "cost": self.cost,
-            "modal_gains": {"gd": self.law.gd, "gv": self.law.gv} if ok else None,
-            "gains": {"Gd": self.dof_gains[0], "Gv": self.dof_gains[1]} if ok and self.dof_gains else None,
+            "modal_gains": ({"modes": list(range(1, self.law.gd.shape[1] + 1)), "actuators": acts,
+                             "gd": self.law.gd, "gv": self.law.gv} if ok else None),
+            "gains": ({"dofs": list(self.dof_labels or ()), "actuators": acts, "Gd": self.dof_gains[0],
+                       "Gv": self.dof_gains[1]} if ok and self.dof_gains else None),
             "sensor_gains": self.sensor_gains,
             "observability": ({"rank": self.observability_rank, "condition": self.observability_condition}
                               if self.observability_rank is not None else None),

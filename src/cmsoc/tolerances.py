@@ -28,7 +28,7 @@ DENSE_EIG_LIMIT   3000       DOFs up to which M and K are checked by a dense
                              eigenvalue computation
 FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
                              the full model (all modes)
-MAX_CANDIDATES    200,000    search candidates (node pairs, positions) beyond which
+MAX_CANDIDATES    1,000,000   search candidates (node pairs, positions) beyond which
                              the search refuses with the count (give max_length)
 DEFECTIVE_LOAD_STEP 1e-4     [s] the verification force of a defective closed loop
                              (repeated roots) is sampled at most this far apart
@@ -81,7 +81,7 @@ FULL_SPILLOVER_LIMIT = 2000
 VERIFY_FREQUENCY_FACTOR = 3.0
 DEFECTIVE_LOAD_STEP = 1e-4
 PARETO_RTOL = 1e-9
-MAX_CANDIDATES = 200_000
+MAX_CANDIDATES = 1_000_000
 MAGNITUDE_LIMIT = 1e150
 MAX_DOFS = 1_000_000
 BYTES_PER_DOF = 1500

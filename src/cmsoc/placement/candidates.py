@@ -70,7 +70,8 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
         if model.has_dofs:
             raise InputError(field, "positions are candidates of an ss_beam model only")
         xs = model.length * np.arange(1, positions + 1) / (positions + 1)
-        acts = [beam_position(model, f"x={x / model.length:.4g}L", float(x)) for x in xs]
+        digits = max(4, len(str(positions + 1)) + 1)        # names stay distinct however fine the grid
+        acts = [beam_position(model, f"x={x / model.length:.{digits}g}L", float(x)) for x in xs]
     elif spec in ("members", "node_pairs", "keypoint_pairs"):
         if model.mesh is None:
             raise InputError(field, f"{spec} needs a frame model (frame2d or frame3d)")
