@@ -80,7 +80,8 @@ def run(out=None):
     for i, p in enumerate(c.poles):
         rows += [row(f"α{p.mode}", th.GANTRY_C.alpha[i], p.alpha), row(f"β{p.mode}", th.GANTRY_C.beta[i], p.beta)]
     rows += [row("peak trolley force [N]", th.GANTRY_C_PEAK_FORCE, c.peak_forces[0]),
-             row("t_f 3 % [s]", th.GANTRY_C_T_EF, c.t_ef)]
+             row("t_f 3 % [s], the trolley trajectory (the thesis' reading)", th.GANTRY_C_T_EF, c.output_settling["x"]),
+             ("t_f 3 % [s] as 3.5/α_min (the other convention)", None, c.t_ef, "the thesis does not use it")]
     doc.comparison(rows)
     M, K = study.model.mass.toarray(), study.model.stiffness.toarray()
     Bv = np.array([[1.0], [0.0]])
@@ -101,8 +102,11 @@ def run(out=None):
         row("β (mode 1)", th.GANTRY_D.beta[0], d.poles[0].beta),
         row("α (mode 2, pendulum)", th.GANTRY_D.alpha[1], d.poles[1].alpha),
         row("β (mode 2)", th.GANTRY_D.beta[1], d.poles[1].beta),
-        row("t_f 3 % [s]", th.GANTRY_D_T_EF, d.t_ef),
+        row("t_f 3 % [s], the trolley trajectory", th.GANTRY_D_T_EF, d.output_settling["x"]),
+        ("t_f 3 % [s] as 3.5/α_min", None, d.t_ef, "the other convention"),
         row("peak force per actuator [N]", th.GANTRY_D_PEAK_FORCE, d.peak_forces[0]),
+        row("with (4.37)'s swapped labels: F_a(0) [N]", th.GANTRY_D_SWAPPED_PEAK, _swapped(study, d)[0]),
+        row("with (4.37)'s swapped labels: trolley 3 % [s]", th.GANTRY_D_SWAPPED_T_EF, _swapped(study, d)[1]),
     ])
     for name, r in results.items():
         names_, rows_ = output_matrix(study, study.case(name))
@@ -110,6 +114,21 @@ def run(out=None):
         for key in ("outputs", "forces"):
             doc.figure(f"{name}_{key}", figs[key], f"{name}: {key.replace('_', ' ')}")
     return doc.write(out_dir("ch4_gantry", out))
+
+
+def _swapped(study, d):
+    """F_a(0) and the trolley's 3 % time when the trolley mode gets (4.37)'s printed (pendulum) poles."""
+    from cmsoc.control import Flow, output_settling_time
+
+    omega = d.problem.omega
+    poles = [(th.GANTRY_D.alpha[i].printed, th.GANTRY_D.beta[i].printed) for i in range(2)]
+    k = np.array([a * a + b * b for a, b in poles])
+    c = np.array([2 * a for a, _ in poles])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.diag(k), -np.diag(c)]])
+    U = np.hstack([-np.diag(k - omega**2), -np.diag(c)])
+    F0 = np.linalg.solve(d.structural.B_hat, U @ d.x0)
+    names, rows = output_matrix(study, study.case("caseD"))
+    return abs(F0[0]), output_settling_time(Flow(A, d.x0), rows[names.index("x")])
 
 
 if __name__ == "__main__":

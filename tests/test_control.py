@@ -82,9 +82,12 @@ def test_gantry_case_d_fully_actuated_poles(gantry):
     for p, a, b in zip(r.poles, th.GANTRY_D.alpha, th.GANTRY_D.beta):
         a.check(p.alpha, f"α{p.mode}")
         b.check(p.beta, f"β{p.mode}")
-    # §4.5 prints t_ef = 0.78 s and a 104 N peak; its own poles give 3.5/1.49 = 2.35 s, and the
-    # same initial state as cases B and C gives 12.2 N on each actuator (identical forces, as stated).
-    th.GANTRY_D_T_EF.check(r.t_ef)
+    # §4.5 prints t_ef = 0.78 s and a 104 N peak: they follow from (4.37)'s swapped labels
+    # (tests/test_thesis_notes.py).  With the correct poles: 3.5/α_min = 3.5/1.49 = 2.35 s, the trolley
+    # within 3 % at ≈ 3.1 s (the thesis' convention of §4.4), 12.2 N on each actuator.
+    assert r.t_ef == pytest.approx(3.5 / 1.49, rel=5e-3)               # α_min printed to 3 digits
+    th.GANTRY_D_T_EF.check(r.output_settling["x"])
+    th.GANTRY_D_PEAK_FORCE.check(r.peak_forces[0])
     assert r.peak_forces[0] == pytest.approx(r.peak_forces[1], rel=1e-9)
 
 

@@ -254,6 +254,9 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
         lines.append(f"{r.name}: " + ("  ".join(f"mode {p.mode}: α={p.alpha:.4g} β={p.beta:.4g}" for p in r.poles)
                                       or "no solution"))
         if r.law is not None:
+            if r.output_settling:
+                lines.append("  3 % settling of the outputs (read off the trajectory): " + ", ".join(
+                    f"{o} {_num(v)} s" for o, v in r.output_settling.items()) + f"  (3.5/α_min: {r.t_ef:.4g} s)")
             lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g}   peak |F|: " +
                          ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
                          (f"   (routes agree to {r.route_agreement:.1e})" if r.route_agreement is not None else ""))

@@ -422,6 +422,40 @@ class Flow:
         return (C @ self.V) * self.c, self.lam
 
 
+def output_settling_time(flow: Flow, row: np.ndarray, level: float = 0.03) -> float | None:
+    """The last time the output y(t) = row · x(t) leaves the band |y| ≤ level · max|y|.
+
+    This is how a settling time is read off a trajectory plot ("x reaches 3 %"), as the
+    thesis does for the gantry's trolley (§4.4: 3.5 s printed, 3.51 s here) — the other
+    convention is the slowest pole's 3.5/α (:attr:`Pole.settling_time`).  Both are
+    reported where they differ.  The grid spans ten slowest time constants; the last
+    crossing is refined by bisection.
+
+    Returns
+    -------
+    float or None
+        None for an output that does not move.
+    """
+    lam = flow.lam
+    alpha_min = max(-float(lam.real.max()), 1e-12)
+    t_max = min(10.0 * 3.5 / alpha_min, 1e6)
+    t = np.linspace(0.0, t_max, 20001)
+    y = flow.states(t) @ row
+    peak = float(np.abs(y).max())
+    if not peak > 0:
+        return None
+    band = level * peak
+    out = np.flatnonzero(np.abs(y) > band)
+    if not len(out) or out[-1] == len(t) - 1:
+        return 0.0 if not len(out) else float(t_max)
+    lo, hi = t[out[-1]], t[out[-1] + 1]
+    f = lambda s: float(np.abs(flow.states([s]) @ row)[0]) - band
+    for _ in range(60):                          # bisection to the last crossing
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def damped_sinusoids(flow: Flow, C: np.ndarray, poles: list[Pole]):
     """Coefficients of the form (3.20): row j of C·x(t) = Σ_k e^{−α_k t}(c¹_kj sin β_k t + c²_kj cos β_k t).
 

@@ -61,6 +61,7 @@ class ControlCase:
     observability_rank: int | None = None
     observability_condition: float | None = None
     route_agreement: float | None = None                       # max relative pole difference (a) vs (b)
+    output_settling: dict | None = None                        # output -> last time outside 3 % of its peak [s]
     diagnostics: tuple[str, ...] = ()
 
     @property
@@ -105,6 +106,7 @@ class ControlCase:
             "name": self.name, "actuators": acts, "lambda": st.rate_parameter, "kappa": st.effort_parameter,
             "poles": [{"mode": p.mode, "alpha": p.alpha, "beta": p.beta} for p in self.poles],
             "settling_times": self.settling_times, "t_ef": self.t_ef,
+            "output_settling_times": self.output_settling,
             "peak_forces": dict(zip(acts, self.peak_forces)) if ok else None,
             "peak_times": dict(zip(acts, self.peak_times)) if ok else None,
             "cost": self.cost,

@@ -242,7 +242,9 @@ GANTRY_C = Poles(
     beta=(V("0.661", "(4.31) β1", corrected=0.641, note=_C_NOTE, abs_tol=0.02),
           V("1.65", "(4.31) β2", corrected=3.61, note=_C_NOTE, abs_tol=0.02)))
 GANTRY_C_PEAK_FORCE = V("17.3", "§4.4")
-GANTRY_C_T_EF = Value(3.5, "§4.4 “t_f^3% = 3.5s”", 2, note="read off the trolley plot; here 3.5/α_min")
+GANTRY_C_T_EF = Value(3.5, "§4.4 “t_f^3% = 3.5s”", 2,
+                      note="read off the trolley trajectory (x within 3 % of its peak): 3.51 s here; the slowest "
+                           "pole's 3.5/α_min is 2.98 s — the thesis uses the trajectory")
 
 # Case D: (4.37) labels the pendulum's roots α1, β1 and the trolley's α2, β2.  Mode order here.
 _D_NOTE = ("(4.37) numbers the roots the other way round: E_1 = r⁴ − 4r² + 6 (the rigid trolley mode, (4.35)) "
@@ -250,11 +252,16 @@ _D_NOTE = ("(4.37) numbers the roots the other way round: E_1 = r⁴ − 4r² + 
 GANTRY_D = Poles(
     alpha=(V("3.62", "(4.37) α1", corrected=1.49, note=_D_NOTE), V("1.49", "(4.37) α2", corrected=3.62, note=_D_NOTE)),
     beta=(V("2.78", "(4.37) β1", corrected=0.474, note=_D_NOTE), V("0.474", "(4.37) β2", corrected=2.78, note=_D_NOTE)))
-GANTRY_D_T_EF = Value(0.78, "§4.5 “t_f^3% = 0.78s”", 2, corrected=3.5 / 1.49, rel_tol=5e-3,
-                      note="contradicts its own poles (4.37): 3.5/α_min = 3.5/1.49 = 2.35 s")
-GANTRY_D_PEAK_FORCE = Value(104.0, "§4.5 “a peak force of 104N”", 3,
-                            note="does not follow from the stated data: the same x(0) as cases B and C gives 12.2 N "
+_D_SWAP = ("follows exactly from (4.37)'s swapped pole labels: giving the trolley mode η1 the poles 3.62 ± 2.78i, "
+           "F_a(0) = 20.83 × 7.071/√2 = 104.16 N and x reaches 3 % at 0.781 s")
+GANTRY_D_T_EF = Value(0.78, "§4.5 “t_f^3% = 0.78s”", 2, corrected=3.1,
+                      note=f"{_D_SWAP}; on the thesis' own convention (the trolley trajectory, as §4.4) the correct "
+                           "poles give ≈ 3.1 s (3.5/α_min = 2.35 s)")
+GANTRY_D_PEAK_FORCE = Value(104.0, "§4.5 “a peak force of 104N”", 3, corrected=12.2,
+                            note=f"{_D_SWAP}; with the correct labels the same x(0) as cases B and C gives 12.2 N "
                                  "on each actuator (identical forces, as stated)")
+GANTRY_D_SWAPPED_PEAK = Value(104.0, "§4.5 “a peak force of 104N” (with the swapped labels)", 3, note=_D_SWAP)
+GANTRY_D_SWAPPED_T_EF = Value(0.78, "§4.5 “t_f^3% = 0.78s” (with the swapped labels)", 2, note=_D_SWAP)
 
 
 # -- Chapter 5 and Appendix A: the plane frame ----------------------------------------
