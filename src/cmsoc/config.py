@@ -585,16 +585,28 @@ def _check_mesh_size(kind: str, specs: list[LineSpec], n_keypoints: int) -> None
                          f"solve), above the limit of {MAX_DOFS:,} DOFs: use fewer divisions")
 
 
+def _points(t: Table, kind: str, dim: int, what: str) -> dict[str, np.ndarray]:
+    """A table of ``name = [x, y(, z)]`` with the model's dimension."""
+    out = {}
+    for key in t.data:
+        xyz = t.get(key, "numbers")
+        if len(xyz) != dim:
+            raise InputError(t.field(key), f"a {kind} {what} has {dim} coordinates, got {len(xyz)}")
+        out[str(key)] = np.array(xyz)
+    t.finish()
+    return out
+
+
+def _section_name(t: Table, sections: dict) -> str:
+    sec = t.get("section", "str")
+    if sec not in sections:
+        raise InputError(t.field("section"), f"unknown section {sec!r}")
+    return sec
+
+
 def _line_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
     """``[keypoints]`` + ``[[lines]]`` meshed in ANSYS ``lmesh`` order."""
-    kps = top.table("keypoints")
-    keypoints = {}
-    for name in kps.data:
-        xyz = kps.get(name, "numbers")
-        if len(xyz) != dim:
-            raise InputError(kps.field(name), f"a {kind} keypoint has {dim} coordinates, got {len(xyz)}")
-        keypoints[name] = np.array(xyz)
-    kps.finish()
+    keypoints = _points(top.table("keypoints"), kind, dim, "keypoint")
     names = list(keypoints)
     pts = np.array([keypoints[n] for n in names])
     size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
@@ -607,9 +619,7 @@ def _line_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
     for i, ln in enumerate(top.get("lines", "list")):
         t = Table(ln, f"lines[{i}]")
         a, b = t.get("from", "str"), t.get("to", "str")
-        sec = t.get("section", "str")
-        if sec not in sections:
-            raise InputError(t.field("section"), f"unknown section {sec!r}")
+        sec = _section_name(t, sections)
         div = t.get("divisions", "any", 1)
         if isinstance(div, bool) or not isinstance(div, int) or div < 1:
             raise InputError(t.field("divisions"), f"must be a positive integer, got {div!r}")
@@ -625,14 +635,7 @@ def _line_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
 
 def _explicit_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
     """``[nodes]`` (id = coordinates) + ``[[elements]]``: one member per element, the user's ids kept."""
-    nt = top.table("nodes")
-    nodes = {}
-    for key in nt.data:
-        xyz = nt.get(key, "numbers")
-        if len(xyz) != dim:
-            raise InputError(nt.field(key), f"a {kind} node has {dim} coordinates, got {len(xyz)}")
-        nodes[str(key)] = np.array(xyz)
-    nt.finish()
+    nodes = _points(top.table("nodes"), kind, dim, "node")
     if not nodes:
         raise InputError("nodes", "the model has no nodes")
     items = top.get("elements", "list")
@@ -644,9 +647,7 @@ def _explicit_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
         ends = t.get("nodes", "list")
         if len(ends) != 2 or not all(isinstance(n, (int, str)) and not isinstance(n, bool) for n in ends):
             raise InputError(t.field("nodes"), f"must name two nodes [i, j], got {ends!r}")
-        sec = t.get("section", "str")
-        if sec not in sections:
-            raise InputError(t.field("section"), f"unknown section {sec!r}")
+        sec = _section_name(t, sections)
         name = t.get("name", "str", "")
         t.finish()
         specs.append((name, str(ends[0]), str(ends[1]), sec))
