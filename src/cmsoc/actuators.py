@@ -34,6 +34,35 @@ class Actuator:
 
 
 def between(model: FEModel, name: str, a, b, field: str = "") -> Actuator:
+    """An axial actuator pair between nodes ``a`` and ``b``: a column of B (2.9b).
+
+    Equal and opposite unit forces along e = (x_b − x_a)/‖x_b − x_a‖: +e at b,
+    −e at a, so F_a > 0 pushes the nodes apart.
+
+    Parameters
+    ----------
+    model : FEModel
+    name : str
+        Actuator name.
+    a, b : int or str
+        Node references.
+    field : str
+        Configuration field for error messages (default ``actuators.<name>.between``).
+
+    Returns
+    -------
+    Actuator
+        ``kind="between"``.
+
+    Raises
+    ------
+    InputError
+        Unknown node, coincident nodes, or a model without translational DOFs.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.9b)
+    """
     field = field or f"actuators.{name}.between"
     na, nb = model.node_id(a, field), model.node_id(b, field)
     xa, xb = model.mesh.coords[na - 1], model.mesh.coords[nb - 1]
@@ -49,6 +78,34 @@ def between(model: FEModel, name: str, a, b, field: str = "") -> Actuator:
 
 
 def point_force(model: FEModel, name: str, node, direction, field: str = "") -> Actuator:
+    """A force at ``node`` along the unit vector of ``direction``: a column of B (2.9b).
+
+    Parameters
+    ----------
+    model : FEModel
+    name : str
+        Actuator name.
+    node : int or str
+        Node reference.
+    direction : sequence of float
+        Non-zero vector of the model's dimension; normalised here.
+    field : str
+        Configuration field for error messages (default ``actuators.<name>``).
+
+    Returns
+    -------
+    Actuator
+        ``kind="point"``.
+
+    Raises
+    ------
+    InputError
+        Unknown node, a bad direction, or a model without translational DOFs.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.9b)
+    """
     field = field or f"actuators.{name}"
     n = model.node_id(node, f"{field}.node")
     dim = model.mesh.dim
@@ -78,6 +135,33 @@ def _translation(model: FEModel, n: int, dof: str, field: str) -> int:
 
 
 def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Actuator:
+    """An actuator given as explicit weights on DOFs: a column of B (2.9b), F = B F_a.
+
+    Parameters
+    ----------
+    model : FEModel
+    name : str
+        Actuator name.
+    weights : dict
+        DOF reference -> finite weight (not all zero).
+    field : str
+        Configuration field for error messages (default ``actuators.<name>.vector``).
+
+    Returns
+    -------
+    Actuator
+        ``kind="vector"``.
+
+    Raises
+    ------
+    InputError
+        Empty or non-table ``weights``, a non-finite or out-of-range weight, an
+        unknown DOF, or all weights zero.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.9b)
+    """
     field = field or f"actuators.{name}.vector"
     if not isinstance(weights, dict) or not weights:
         raise InputError(field, "must be a table of DOF = weight")
@@ -95,6 +179,35 @@ def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Act
 
 
 def beam_position(model: SimplySupportedBeam, name: str, x, field: str = "") -> Actuator:
+    """A transverse point force at position ``x`` on the analytic simply supported beam.
+
+    Its entry in B̂ row i is the mass-normalised mode shape φ_i(x) = s·sin(iπx/L),
+    s = √(2/(ρA·L)) (the thesis uses sin(iπx/L) unscaled, §3.2.2, Figure 3-2).
+
+    Parameters
+    ----------
+    model : SimplySupportedBeam
+    name : str
+        Actuator name.
+    x : float
+        Position along the beam, 0 ≤ x ≤ L (the model's length unit).
+    field : str
+        Configuration field for error messages (default ``actuators.<name>.position``).
+
+    Returns
+    -------
+    Actuator
+        ``kind="position"``.
+
+    Raises
+    ------
+    InputError
+        ``x`` is not a number in [0, L].
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.2 (Figure 3-2)
+    """
     field = field or f"actuators.{name}.position"
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x <= model.length:
         raise InputError(field, f"must be a number between 0 and the beam length {model.length}, got {x!r}")

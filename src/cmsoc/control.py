@@ -71,10 +71,34 @@ class ModalProblem:
 
 
 def energy_weights(omega: np.ndarray, potential: float, kinetic: float, effort: float):
-    """Qd = aΩ, Qv = bI, R = cΩ⁻¹ of (2.8) (Ω = diag ω²).
+    """Diagonal weights Qd = aΩ, Qv = bI, R = cΩ⁻¹ that make (3.7) equal to (2.8).
 
+    J = ½∫(a qᵀKq + b q̇ᵀMq̇ + c FᵀK⁻¹F) dt (2.8) weighs potential energy,
+    kinetic energy and actuator work; with mass-normalised modes (Φᵀ M Φ = I,
+    Φᵀ K Φ = Ω = diag ω², (2.10)) it becomes (3.7) with these diagonals.
     Appendix A's program computes R_ii = 1/(c ω_i²): the same for c = 1
     (Chapter 5); its c = 0.1 of Chapter 6 is c = 10 here.
+
+    Parameters
+    ----------
+    omega : (n_m,) array
+        Natural frequencies ω_i [rad/s], all > 0.
+    potential, kinetic, effort : float
+        The coefficients a, b, c of (2.8).
+
+    Returns
+    -------
+    Qd, Qv, R : (n_m,) arrays
+        The diagonals a ω_i², b and c / ω_i².
+
+    Raises
+    ------
+    InputError
+        A frequency is zero (rigid-body mode): Ω⁻¹ does not exist.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.8); §3.3.1, eq. (3.7)
     """
     if np.any(omega <= 0):
         raise InputError("control.weights", "the energy form (2.8) is undefined for rigid-body (zero-frequency) "
@@ -137,8 +161,23 @@ def _orthonormal_input(problem: ModalProblem):
 def hamiltonian(problem: ModalProblem) -> np.ndarray:
     """Hamiltonian matrix of the LQR; its eigenvalues are the roots of (3.17).
 
-    Built in the orthonormal basis of range(B̂): B̂(B̂ᵀRB̂)⁻¹B̂ᵀ = Q_b R_w⁻¹ Q_bᵀ,
-    so a badly conditioned actuator set (huge κ) does not enter.
+    H = [[A, −S], [−Q, −Aᵀ]] with the state matrix A of (2.12) for x = (η, η̇),
+    Q = diag(Qd, Qv) and S = [0; I] B̂(B̂ᵀRB̂)⁻¹B̂ᵀ [0 I].  S is built in the
+    orthonormal basis of range(B̂): B̂(B̂ᵀRB̂)⁻¹B̂ᵀ = Q_b R_w⁻¹ Q_bᵀ, so a badly
+    conditioned actuator set (huge κ) does not enter.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+
+    Returns
+    -------
+    (4n_m, 4n_m) array
+        Its 4n_m eigenvalues come in pairs ±r, like the roots (3.18).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.17), (3.18)
     """
     A = problem.state_matrix
     _, _, Bw, Rw = _orthonormal_input(problem)
@@ -150,7 +189,23 @@ def check_solvable(problem: ModalProblem) -> None:
     """Raise ControlError if a root of (3.17) lies on the imaginary axis.
 
     That happens when an undamped mode is invisible to the actuators or to
-    the weights (e.g. Q = 0 on a rigid-body mode): no control attenuates it.
+    the weights (e.g. Q = 0 on a rigid-body mode): no control attenuates it,
+    so no decaying solution (3.20) exists.  Checked directly (a zero row of B̂
+    with Δ_ii = 0; a rigid mode with Qd_i = 0) and on the eigenvalues of
+    :func:`hamiltonian` (|Re r| ≤ IMAG_AXIS_RTOL·max(max|r|, 1)).
+
+    Parameters
+    ----------
+    problem : ModalProblem
+
+    Raises
+    ------
+    ControlError
+        No stabilising optimal control exists.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.17), (3.20)
     """
     n = problem.n_modes
     blind = [i + 1 for i in range(n) if not np.any(problem.B_hat[i]) and problem.Delta[i, i] == 0.0]
@@ -177,12 +232,35 @@ def solve(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | Non
           B_a_bar: np.ndarray | None = None) -> ControlLaw:
     """The time-invariant optimal control law by route (b) ``"riccati"`` or (a) ``"operator"``.
 
-    Route (a) needs the structural stage's Ā (n_c × n_m; empty when n_m = n_a) and B̄a.
+    Minimises J of (3.7) subject to (2.12) and ĀU = 0 (3.2) for t_f → ∞; the
+    result is the feedback F_a = −[g_d g_v] x, x = (η, η̇) (A.2), checked to be
+    stable (:func:`check_stable`).
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    route : {"riccati", "operator"}
+        Route (b) (:func:`riccati_route`) or the thesis' route (a) (:func:`operator_route`).
+    A_bar : (n_c, n_m) array, optional
+        Route (a) only: the structural stage's normalised constraints Ā (3.3);
+        default (and for n_m = n_a) empty.
+    B_a_bar : (n_a, n_a) array, optional
+        Route (a) only: the pseudo-transfer matrix B̄a (3.4).
+
+    Returns
+    -------
+    ControlLaw
 
     Raises
     ------
     ControlError
         The problem has no stabilising optimal control (see :func:`check_solvable`).
+    InputError
+        Unknown ``route``.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3, eqs. (3.7), (3.15)–(3.20); Appendix B, eq. (A.2)
     """
     if route == "riccati":
         return check_stable(riccati_route(problem))
@@ -211,6 +289,33 @@ def check_stable(law: ControlLaw) -> ControlLaw:
 
 
 def riccati_route(problem: ModalProblem) -> ControlLaw:
+    """Route (b): the optimal law from the algebraic Riccati equation in w = R_b F_a.
+
+    With U = B̂F_a (2.9b), (3.7) is an LQR in x = (η, η̇) and F_a.  With
+    B̂ = Q_b R_b (QR) and w = R_b F_a it reads ẋ = Ax + [0; Q_b] w with weight
+    R_w = Q_bᵀRQ_b; P solves AᵀP + PA − P B_w R_w⁻¹ B_wᵀ P + Q = 0, w = −K_w x with
+    K_w = R_w⁻¹ B_wᵀ P, and the gains g = R_b⁻¹ K_w (back-substitution) give
+    F_a = −g x.  The constraint ĀU = 0 (3.2) holds by construction (U ∈ range B̂).
+
+    Parameters
+    ----------
+    problem : ModalProblem
+
+    Returns
+    -------
+    ControlLaw
+        ``route="riccati"``, with ``riccati`` = P and ``accuracy`` the relative
+        Riccati residual.
+
+    Raises
+    ------
+    ControlError
+        A root of (3.17) lies on the imaginary axis (:func:`check_solvable`).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.9b); §3.3.1, eq. (3.7); Appendix B, eq. (A.2)
+    """
     check_solvable(problem)
     Qb, Rb, Bw, Rw = _orthonormal_input(problem)
     A = problem.state_matrix
@@ -267,7 +372,27 @@ def _scale(problem: ModalProblem) -> float:
 
 
 def characteristic_roots(problem: ModalProblem, A_bar: np.ndarray) -> np.ndarray:
-    """The 4n_m finite roots of det E_p(r) = 0 (3.17), from the companion pencil."""
+    """The 4n_m finite roots of det E_p(r) = 0 (3.17), from the companion pencil.
+
+    E_p(r) of (3.15)–(3.16) (see :func:`operator_coefficients`) is linearised as
+    a block-companion pencil in the scaled variable r/s, s = √(ω_min ω_max);
+    its 4n_c infinite eigenvalues are discarded.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    A_bar : (n_c, n_m) array
+        Normalised constraints Ā (3.3); empty (0, n_m) for n_m = n_a.
+
+    Returns
+    -------
+    (4n_m,) complex array
+        The roots r_l = ±α_k ± iβ_k of (3.18), in no particular order.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.15)–(3.18)
+    """
     C = operator_coefficients(problem, A_bar)
     s = _scale(problem)
     L0, L1, _ = _companion(C, s)
@@ -284,6 +409,30 @@ def operator_route(problem: ModalProblem, A_bar: np.ndarray, B_a_bar: np.ndarray
     ẇ = S w with S = T_ss⁻¹ A_ss.  The 2n_m initial conditions fix w(0); the
     control F_a = B̄a U_a, U = η̈ + Δη̇ + Ωη (3.4), is then linear in the state,
     which gives the gains of (A.5) independently of the initial conditions.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    A_bar : (n_c, n_m) array
+        Normalised constraints Ā (3.3); empty (0, n_m) for n_m = n_a.
+    B_a_bar : (n_a, n_a) array
+        Pseudo-transfer matrix B̄a (3.4).
+
+    Returns
+    -------
+    ControlLaw
+        ``route="operator"``; ``accuracy`` is the largest relative residual
+        ‖E_p(r)y‖ over the stable roots.
+
+    Raises
+    ------
+    ControlError
+        A root lies on the imaginary axis (:func:`check_solvable`), or the
+        pencil does not have exactly 2n_m stable roots.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.15)–(3.20); §3.2.1, eq. (3.4); Appendix B, eqs. (A.2), (A.5a), (A.5b)
     """
     check_solvable(problem)
     n, n_a = problem.n_modes, problem.n_actuators
@@ -367,9 +516,25 @@ class Pole:
 def assign_poles(A_cl: np.ndarray) -> list[Pole]:
     """One entry per conjugate pair or real pole, assigned to modes, in mode order.
 
+    Each closed-loop pole λ = −α ± iβ is the root (3.18) of the k-th controlled
+    mode: β its frequency, α its active damping, 3.5/α its 3 %-settling time.
     Participation of mode i in an eigenvector v: |η_i| (η̇_i = λη_i carries the
     same information).  With exactly one entry per mode the assignment is
     one-to-one (Hungarian method), otherwise each entry takes its largest.
+
+    Parameters
+    ----------
+    A_cl : (2n_m, 2n_m) array
+        Closed-loop matrix for x = (η, η̇).
+
+    Returns
+    -------
+    list of Pole
+        Sorted by (mode, α).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.18), (3.20)
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -391,7 +556,24 @@ def assign_poles(A_cl: np.ndarray) -> list[Pole]:
 
 @dataclass(frozen=True, eq=False)
 class Flow:
-    """x(t) = exp(A_cl t) x0 in closed form: Σ_k V_k c_k e^{λ_k t}, or expm if A_cl is defective."""
+    """x(t) = exp(A_cl t) x0 in closed form: Σ_k V_k c_k e^{λ_k t}, or expm if A_cl is defective.
+
+    For a diagonalisable closed loop this is the decaying solution (3.20) of
+    the control stage, with V the eigenvectors of A_cl and c = V⁻¹x0 fixed by
+    the initial conditions (3.6a); ``diagonal`` is False (and ``states`` uses
+    expm) when cond(V) ≥ 1e8.
+
+    Parameters
+    ----------
+    A : (2n_m, 2n_m) array
+        Closed-loop matrix A_cl for x = (η, η̇).
+    x0 : (2n_m,) array
+        Initial state (η(0), η̇(0)).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.1, eq. (3.6a); §3.3.3, eq. (3.20)
+    """
 
     A: np.ndarray
     x0: np.ndarray
@@ -479,7 +661,29 @@ def damped_sinusoids(flow: Flow, C: np.ndarray, poles: list[Pole]):
 
 def peak_abs(flow: Flow, C: np.ndarray, t_min_span: float = 0.0):
     """max_t≥0 |(C x)(t)| per row of C, and where: sampled until the decay envelope
-    falls below the peak found, then refined by a bounded scalar search."""
+    falls below the peak found, then refined by a bounded scalar search.
+
+    Used for the peak actuator forces (C = −gains, F_a = −gains·x) and peak
+    responses of the closed-loop solution (3.20).
+
+    Parameters
+    ----------
+    flow : Flow
+        The closed-loop trajectory x(t).
+    C : (n_rows, 2n_m) array
+        Output rows on x = (η, η̇).
+    t_min_span : float
+        Sample at least up to this time [s] (still capped at PEAK_SEARCH_SAMPLES steps).
+
+    Returns
+    -------
+    peaks, times : (n_rows,) arrays
+        max |(C x)(t)| and the time [s] where it occurs.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eq. (3.20)
+    """
     from scipy.optimize import minimize_scalar
 
     lam = flow.lam
@@ -525,7 +729,24 @@ def pole_mismatch(a: np.ndarray, b: np.ndarray) -> float:
 def cost(problem: ModalProblem, law: ControlLaw, x0: np.ndarray) -> float:
     """J of (3.7) = ½ x0ᵀ P x0 with the Riccati solution P (route b), or with the solution X of
     the closed-loop Lyapunov equation A_clᵀX + XA_cl + Q + U_gᵀ R U_g = 0 (route a), where
-    U = −U_g x is formed without the (possibly huge) actuator gains."""
+    U = −U_g x is formed without the (possibly huge) actuator gains.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    law : ControlLaw
+    x0 : (2n_m,) array
+        Initial state (η(0), η̇(0)) of (3.6a).
+
+    Returns
+    -------
+    float
+        J = ½∫₀^∞ (ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.1, eqs. (3.6a), (3.7)
+    """
     if law.riccati is not None:
         return float(0.5 * x0 @ law.riccati @ x0)
     return float(0.5 * x0 @ lyapunov_cost_matrix(problem, law) @ x0)
@@ -541,7 +762,33 @@ def lyapunov_cost_matrix(problem: ModalProblem, law: ControlLaw) -> np.ndarray:
 def observability(C_tilde: np.ndarray, gains: np.ndarray, rtol: float = RANK_RTOL):
     """Sensor gains G of (A.7), G = [g_d g_v] C̃⁺, when C̃ (n_s × 2n_m) has full column rank.
 
-    Returns (G or None, rank, condition number, diagnostic or None).
+    With y = C̃ N, N = (η, η̇) (A.1), the state is N = (C̃ᵀC̃)⁻¹C̃ᵀy (A.6) and
+    F_a = −Gy (3.22) reproduces F_a = −[g_d g_v] N (A.2) with
+    G = [g_d g_v](C̃ᵀC̃)⁻¹C̃ᵀ (A.7).  (A.6) exists only if C̃ has rank 2n_m.
+
+    Parameters
+    ----------
+    C_tilde : (n_s, 2n_m) array
+        Modal observability matrix C̃ = [C_dΦ C_vΦ] (A.1).
+    gains : (n_a, 2n_m) array
+        [g_d g_v] of the control law.
+    rtol : float
+        Relative tolerance of the rank test.
+
+    Returns
+    -------
+    G : (n_a, n_s) array or None
+        None when the sensors do not observe every modal state.
+    rank : int
+        Rank of C̃.
+    cond : float or None
+        Condition number σ_max/σ_min of C̃ (None when rank-deficient).
+    diagnostic : str or None
+        Why G is undefined.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.4, eq. (3.22); Appendix B, eqs. (A.1), (A.2), (A.6), (A.7)
     """
     s = la.svdvals(C_tilde)
     k = C_tilde.shape[1]

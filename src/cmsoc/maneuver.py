@@ -644,7 +644,25 @@ def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolu
 
 # -- convex QP with limits --------------------------------------------------------------
 def foh_discretisation(A: np.ndarray, B: np.ndarray, h: float):
-    """x_{k+1} = Ad x_k + G0 u_k + G1 u_{k+1}, exact for u linear on each step (van Loan)."""
+    """x_{k+1} = Ad x_k + G0 u_k + G1 u_{k+1}, exact for u linear on each step (van Loan).
+
+    First-order-hold discretisation of ẋ = Ax + Bu, from one matrix exponential
+    of [[A, B, 0], [0, 0, I/h], [0, 0, 0]]·h.
+
+    Parameters
+    ----------
+    A : (n, n) array
+    B : (n, m) array
+    h : float
+        Step [s].
+
+    Returns
+    -------
+    Ad : (n, n) array
+        e^{Ah}.
+    G0, G1 : (n, m) arrays
+        Input matrices of u_k and u_{k+1}.
+    """
     n, m = B.shape
     M = np.zeros((n + 2 * m, n + 2 * m))
     M[:n, :n], M[:n, n:n + m] = A, B
@@ -657,7 +675,39 @@ def foh_discretisation(A: np.ndarray, B: np.ndarray, h: float):
 def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 200,
                 force_limit=None, output_rows: np.ndarray | None = None, output_limits=None) -> ManeuverSolution:
     """The maneuver on a grid as a QP (cvxpy + Clarabel), with optional |F_a| ≤ F_max and
-    |rows·x| ≤ limits at the grid points; infeasibility is reported in ``status``."""
+    |rows·x| ≤ limits at the grid points; infeasibility is reported in ``status``.
+
+    Minimises ½∫₀^{t_f}(xᵀQx + F_aᵀB̂ᵀRB̂F_a) dt (3.7) with U = B̂F_a (so ĀU = 0
+    (3.2) holds), trapezoid rule on the grid, subject to x(0) = x0, x(t_f) = 0
+    (3.6a), (3.6b) and the exact first-order-hold dynamics (:func:`foh_discretisation`);
+    F_a is piecewise linear, so |F_a| ≤ F_max holds between grid points too.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    x0 : (2n_m,) array
+        Initial modal state (η, η̇).
+    horizon : float
+        t_f [s].
+    intervals : int
+        Number of grid intervals.
+    force_limit : float or (n_a,) array, optional
+        F_max per actuator.
+    output_rows : (n_out, 2n_m) array, optional
+        Rows of the bounded outputs y = rows·x.
+    output_limits : (n_out,) array, optional
+        Bounds on |y|, imposed at the grid points (with ``output_rows``).
+
+    Returns
+    -------
+    ManeuverSolution
+        ``method="qp"``; states and forces NaN and cost NaN unless ``status`` is
+        "optimal" or "optimal_inaccurate" (e.g. "infeasible", "solver_error: ...").
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.1, eqs. (3.6a), (3.6b), (3.7); §4.2
+    """
     import cvxpy as cp
 
     n, n_a = problem.n_modes, problem.n_actuators
@@ -704,6 +754,31 @@ def shortest_horizon(problem: ModalProblem, x0: np.ndarray, t_lo: float, t_hi: f
 
     A horizon where the solver fails numerically counts as not feasible (nothing is
     certified there).  If t_lo itself is feasible it is returned: the limits do not bind.
+    An infeasible t_hi is doubled (up to 20 times) until feasible.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    x0 : (2n_m,) array
+        Initial modal state (η, η̇).
+    t_lo, t_hi : float
+        Search bracket [s].
+    rtol : float
+        Relative width at which bisection stops.
+    **limits
+        Passed to :func:`qp_maneuver` (intervals, force_limit, output_rows, output_limits).
+
+    Returns
+    -------
+    horizon : float
+        The shortest feasible t_f found [s] (feasible, within rtol of infeasible).
+    solution : ManeuverSolution
+        The QP solution at that horizon.
+
+    Raises
+    ------
+    SolverError
+        No feasible horizon up to 2²⁰ t_hi.
     """
     feasible = lambda T: qp_maneuver(problem, x0, T, **limits)
     ok = lambda sol: sol.status in ("optimal", "optimal_inaccurate")
@@ -790,6 +865,17 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
         t_f, method, grid, limits, sweep.
     output_rows : (n_out, 2 n_m) array, optional
         Output map y = C x for the largest outputs.
+
+    Returns
+    -------
+    ManeuverPlan
+        Failures of the exact solution, of the checks and of the horizon search
+        are reported in ``diagnostics`` (never raised); ``solution`` is None
+        when the QP is infeasible.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §4.2, eqs. (4.15)–(4.17)
     """
     horizon, method, intervals, sweep = request.horizon, request.method, request.intervals, request.sweep
     force_limit, limit_rows, limit_values = request.force_limit, request.limit_rows, request.limit_values

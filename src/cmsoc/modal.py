@@ -231,7 +231,26 @@ def strain_energy_percent(model: FEModel, modes: Modes, elements: dict[str, tupl
     """Percentage of each mode's strain energy ½φᵀKφ = ½ω² held by groups of elements.
 
     ``elements`` maps a name (a member actuator) to element indices.  Rigid
-    modes (no strain energy) give 0.
+    modes (no strain energy) give 0.  With mass-normalised modes the total is
+    ½φ_iᵀKφ_i = ½ω_i² (2.10b); a member holding a large share is a good actuator
+    position for that mode (Table 6-2).
+
+    Parameters
+    ----------
+    model : FEModel
+    modes : Modes
+        Mass-normalised modes (Φᵀ M Φ = I).
+    elements : dict of str to tuple of int
+        Element indices of each group.
+
+    Returns
+    -------
+    dict of str to (n,) array
+        Percentage of each mode's strain energy in each group.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.10b); §6.2, Table 6-2
     """
     full = model.to_full(modes.shapes)                    # (n_full, n)
     ue = full[model.element_dofs]                          # (n_e, d, n)
@@ -247,6 +266,24 @@ def member_strain_energy(model, modes: Modes, actuators) -> tuple[dict[str, np.n
     An actuator ``between`` the end nodes of a line (a member) of a frame gets that
     line's share (:func:`strain_energy_percent`); the names of the others are
     returned as the second item.
+
+    Parameters
+    ----------
+    model : FEModel or analytic model
+        Models without a mesh or DOFs give ({}, []).
+    modes : Modes
+    actuators : dict of str to Actuator
+
+    Returns
+    -------
+    shares : dict of str to (n,) array
+        Percentage per mode, for each actuator that replaces a member.
+    skipped : list of str
+        Actuators that do not lie along one line of the mesh.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §6.2, Table 6-2
     """
     if model.mesh is None or not model.has_dofs:
         return {}, []

@@ -69,20 +69,77 @@ def hadamard_ratio(X: np.ndarray) -> np.ndarray:
 
 
 def relative_minor(B_hat: np.ndarray, rows: slice) -> float:
-    """|det B̂[rows]| / Π_j ‖B̂[:, j]‖: in [0, 1], invariant to scaling the actuators."""
+    """|det B̂[rows]| / Π_j ‖B̂[:, j]‖: in [0, 1], invariant to scaling the actuators.
+
+    The test for a vanishing minor (Hadamard's inequality bounds it by 1); the
+    minors of B̂ (2.9b) are what κ (3.5b) and λ (3.5a) are made of.
+
+    Parameters
+    ----------
+    B_hat : (n_m, n_a) array
+        Modal input matrix B̂ = ΦᵀB.
+    rows : slice
+        n_a rows (modes) of B̂.
+
+    Returns
+    -------
+    float
+        0 when an actuator column of B̂ vanishes.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.2, eqs. (3.5a), (3.5b)
+    """
     norms = np.prod(np.linalg.norm(B_hat, axis=0))
     return float(abs(np.linalg.det(B_hat[rows])) / norms) if norms > 0 else 0.0
 
 
 def effort_parameter(B_hat: np.ndarray) -> np.ndarray:
-    """κ = 1/|det B̂[:n_a]| for stacks (..., n_m, n_a); inf where the minor vanishes."""
+    """κ = 1/|det B̂[:n_a]| for stacks (..., n_m, n_a); inf where the minor vanishes.
+
+    κ = |det B̄a| (3.5b) with B̄a = B̂[:n_a]⁻¹ (3.4): the first n_a rows of
+    U = B̂F_a (2.9b) give U_a = B̂[:n_a] F_a.  Small κ means small forces.
+
+    Parameters
+    ----------
+    B_hat : (..., n_m, n_a) array
+        Modal input matrices B̂ = ΦᵀB.
+
+    Returns
+    -------
+    (...) array
+        κ; it scales with the actuators' force units, so compare sets in the same units.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.1, eq. (3.4); §3.2.2, eq. (3.5b)
+    """
     n_a = B_hat.shape[-1]
     with np.errstate(divide="ignore"):
         return 1.0 / np.abs(np.linalg.det(B_hat[..., :n_a, :]))
 
 
 def rate_parameter(B_hat: np.ndarray) -> np.ndarray:
-    """λ = |det B̂[:n_a]| / |det B̂[n_c:]| (telescoped (3.5a)) for stacks (..., n_m, n_a)."""
+    """λ = |det B̂[:n_a]| / |det B̂[n_c:]| (telescoped (3.5a)) for stacks (..., n_m, n_a).
+
+    λ = |det Ā_r| = Π_k |Ā[k, k+n_a]| (3.5a); with the banded Ā of (3.3) the
+    product telescopes to the ratio of the first and last n_a-row minors of B̂.
+    λ ≈ 1 means all modes decay at similar rates.  No tolerance is applied:
+    inf or nan where a minor vanishes (:func:`structural_stage` reports those).
+
+    Parameters
+    ----------
+    B_hat : (..., n_m, n_a) array
+        Modal input matrices B̂ = ΦᵀB, n_m > n_a.
+
+    Returns
+    -------
+    (...) array
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.1, eq. (3.3); §3.2.2, eq. (3.5a)
+    """
     n_a = B_hat.shape[-1]
     top = np.abs(np.linalg.det(B_hat[..., :n_a, :]))
     bottom = np.abs(np.linalg.det(B_hat[..., -n_a:, :]))
@@ -91,7 +148,29 @@ def rate_parameter(B_hat: np.ndarray) -> np.ndarray:
 
 
 def banded_constraints(B_hat: np.ndarray, rtol: float = RTOL) -> tuple[np.ndarray | None, str | None]:
-    """Ā of (3.3), built row by row from left null vectors of B̂'s (n_a+1)-row blocks."""
+    """Ā of (3.3), built row by row from left null vectors of B̂'s (n_a+1)-row blocks.
+
+    ĀB̂ = 0, so ĀU = 0 (3.2) for every U = B̂F_a; row k is non-zero only in
+    columns k..k+n_a, with Ā[k, k] = 1.
+
+    Parameters
+    ----------
+    B_hat : (n_m, n_a) array
+        Modal input matrix B̂ = ΦᵀB, n_m > n_a.
+    rtol : float
+        Relative tolerance for rank-deficient blocks and vanishing minors.
+
+    Returns
+    -------
+    A_bar : (n_c, n_m) array or None
+        The normalised constraints, None when they cannot be formed.
+    diagnostic : str or None
+        Why Ā is None.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.1, eqs. (3.2), (3.3)
+    """
     n_m, n_a = B_hat.shape
     n_c = n_m - n_a
     A = np.zeros((n_c, n_m))
@@ -113,8 +192,27 @@ def dummy_actuator_route(B_hat: np.ndarray, dummies: np.ndarray) -> tuple[np.nda
     """Ā and B̄a by the thesis' route (3.1)–(3.4) with dummy actuator columns.
 
     ``dummies`` (n_m, n_c) must make [B̂ dummies] non-singular.  The inverse is
-    partitioned into [[B̃a, B̃r], [A_a, A_r]]; A = [A_a A_r] is brought to the
-    banded form (3.3) by combining its rows; B̄a = B̃a − B̃r A_r⁻¹ A_a.
+    partitioned into [[B̃a, B̃r], [A_a, A_r]] (3.1); A = [A_a A_r] (3.2) is brought
+    to the banded form (3.3) by combining its rows; B̄a = B̃a − B̃r A_r⁻¹ A_a (3.4).
+    The result does not depend on where the dummies are.
+
+    Parameters
+    ----------
+    B_hat : (n_m, n_a) array
+        Modal input matrix B̂ = ΦᵀB.
+    dummies : (n_m, n_c) array
+        Modal input columns of the n_c = n_m − n_a dummy actuators.
+
+    Returns
+    -------
+    A_bar : (n_c, n_m) array
+        Normalised constraints (3.3).
+    B_a_bar : (n_a, n_a) array
+        Pseudo-transfer matrix (3.4).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.1, eqs. (3.1)–(3.4)
     """
     n_m, n_a = B_hat.shape
     n_c = n_m - n_a
@@ -228,7 +326,34 @@ def structural_stage(B_hat: np.ndarray, actuators=None, rtol: float = RTOL) -> S
 
 
 def actuator_set(model, modes, actuators, n_modes: int, rtol: float = RTOL) -> StructuralResult:
-    """Structural stage of ``actuators`` (resolved) over the first ``n_modes`` modes."""
+    """Structural stage of ``actuators`` (resolved) over the first ``n_modes`` modes.
+
+    Forms B̂ = ΦᵀB (2.9b) of the mass-normalised modes and runs
+    :func:`structural_stage` on it, adding diagnostics for rigid-body modes,
+    rigid modes the (self-equilibrated) actuators cannot move, and (nearly)
+    repeated frequencies.
+
+    Parameters
+    ----------
+    model : FEModel or analytic model
+    modes : Modes
+        Its modes (Φᵀ M Φ = I).
+    actuators : sequence of Actuator
+        Resolved actuators (:mod:`cmsoc.actuators`).
+    n_modes : int
+        n_m, the number of modes retained.
+    rtol : float
+        Relative tolerance for vanishing minors.
+
+    Returns
+    -------
+    StructuralResult
+        With only a diagnostic when n_m exceeds the modes available.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.9b); §3.2, eqs. (3.1)–(3.5b)
+    """
     names = tuple(a.name for a in actuators)
     if n_modes > modes.count:
         why = (f"n_m = {n_modes} exceeds the number of free DOFs ({modes.count})"

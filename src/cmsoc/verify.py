@@ -58,7 +58,31 @@ class SampledForce:
 
 
 def control_force(law_flow, gains: np.ndarray) -> ExponentialForce:
-    """F_a(t) = −g x(t) of a diagonalisable closed-loop flow as an :class:`ExponentialForce`."""
+    """F_a(t) = −g x(t) of a diagonalisable closed-loop flow as an :class:`ExponentialForce`.
+
+    The actuator forces of the control stage in the closed form (A.4): a sum of
+    decaying exponentials e^{λ_k t} over the closed-loop poles.
+
+    Parameters
+    ----------
+    law_flow : cmsoc.control.Flow
+        Closed-loop trajectory x(t), x = (η, η̇).
+    gains : (n_a, 2n_m) array
+        [g_d g_v], F_a = −gains·x (A.2).
+
+    Returns
+    -------
+    ExponentialForce
+
+    Raises
+    ------
+    SolverError
+        The closed loop is defective (no closed form; sample the force instead).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), Appendix B, eqs. (A.2), (A.4)
+    """
     lin = law_flow.linear(-gains)
     if lin is None:
         raise SolverError("the closed loop is defective: sample the force instead")
@@ -67,7 +91,25 @@ def control_force(law_flow, gains: np.ndarray) -> ExponentialForce:
 
 
 def load_step_grid(t_end: float, steps) -> np.ndarray:
-    """Sample times for a load step ``h`` or a schedule [(h, until), ...] (Appendix C.4)."""
+    """Sample times for a load step ``h`` or a schedule [(h, until), ...] (Appendix C.4).
+
+    Parameters
+    ----------
+    t_end : float
+        Last time [s]; always included.
+    steps : float or sequence of (float, float)
+        One load step h [s], or (h, until) pairs: step h up to time ``until``
+        (e.g. [(1e-4, 0.01), (5e-4, 0.4)] as in Appendix C.4).
+
+    Returns
+    -------
+    (n_s,) array
+        Increasing times from 0 to ``t_end``.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), Appendix C, §C.4
+    """
     if np.isscalar(steps):
         steps = [(float(steps), t_end)]
     times, t = [0.0], 0.0
@@ -100,10 +142,38 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
                     times: np.ndarray | None = None) -> ModalResponse:
     """Exact response of n_v uncoupled modal equations to F_a(t).
 
-    ``delta``: (n_v,) diagonal modal damping Δ_ii; ``phiB``: (n_v, n_a) = Φ_vᵀB;
-    ``x0`` = (η(0), η̇(0)).  An :class:`ExponentialForce` is integrated in closed
-    form on ``times``; a :class:`SampledForce` exactly for its piecewise-linear
-    shape, reported at its sample times.
+    Each mode obeys η̈_i + Δ_ii η̇_i + ω_i² η_i = φ_iᵀB F_a(t) ((2.12) with
+    U = Φ_vᵀB F_a, (2.9b)).  An :class:`ExponentialForce` is integrated in closed
+    form on ``times`` (particular + free solution); a :class:`SampledForce`
+    exactly for its piecewise-linear shape, reported at its sample times.
+
+    Parameters
+    ----------
+    omega : (n_v,) array
+        Frequencies ω_i [rad/s] of the n_v ≥ n_m verification modes.
+    delta : (n_v,) array
+        Diagonal modal damping Δ_ii.
+    phiB : (n_v, n_a) array
+        Φ_vᵀB.
+    x0 : (2n_v,) array
+        (η(0), η̇(0)).
+    force : ExponentialForce or SampledForce
+        F_a(t).
+    times : (n_t,) array, optional
+        Output times [s]; required for an ExponentialForce.
+
+    Returns
+    -------
+    ModalResponse
+
+    Raises
+    ------
+    SolverError
+        A forcing exponent λ_k coincides with an open-loop pole of a mode (resonance).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eqs. (2.9b), (2.12); §3.4
     """
     if isinstance(force, SampledForce):
         return _piecewise_linear(omega, delta, phiB, x0, force)
@@ -123,7 +193,31 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
 
 
 def free_response(omega: np.ndarray, delta: np.ndarray, x0: np.ndarray, t: np.ndarray):
-    """η(t), η̇(t) of η̈ + Δη̇ + ω²η = 0 for each mode in closed form (any damping, rigid modes too)."""
+    """η(t), η̇(t) of η̈ + Δη̇ + ω²η = 0 for each mode in closed form (any damping, rigid modes too).
+
+    The uncontrolled (U = 0) modal equations (2.12), solved per mode for
+    under-, over- and critically damped (repeated-root) cases.
+
+    Parameters
+    ----------
+    omega : (n,) array
+        ω_i [rad/s] (0 for rigid-body modes).
+    delta : (n,) array
+        Diagonal modal damping Δ_ii.
+    x0 : (2n,) array
+        (η(0), η̇(0)).
+    t : (n_t,) array
+        Times [s].
+
+    Returns
+    -------
+    eta, vel : (n_t, n) arrays
+        η(t) and η̇(t).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.12)
+    """
     n = len(omega)
     e0, v0 = x0[:n], x0[n:]
     t = t[:, None]
@@ -220,8 +314,39 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     """Newmark average acceleration (α = 0) or HHT-α (−1/3 ≤ α ≤ 0) on the full model.
 
     M a_{n+1} + (1+α)(C v + K u)_{n+1} − α(C v + K u)_n = (1+α) f_{n+1} − α f_n,
-    γ = ½ − α, β = ¼(1 − α)².  The matrix M + (1+α)(γΔt C + βΔt² K) is
-    factorised once (SuperLU); each step costs two sparse products and a solve.
+    f = B F_a(t), γ = ½ − α, β = ¼(1 − α)².  The matrix M + (1+α)(γΔt C + βΔt² K)
+    is factorised once (SuperLU); each step costs two sparse products and a solve.
+    This is the direct integration of (2.1) that the thesis' verification stage
+    does in ANSYS.
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+        M, C, K, B and the output rows over the independent DOFs.
+    force : callable
+        t -> F_a(t) as (1, n_a), e.g. ExponentialForce or SampledForce.
+    u0, v0 : (n_dof,) arrays
+        Initial displacements and velocities.
+    dt : float
+        Time step Δt [s].
+    t_end : float
+        Duration [s]; round(t_end/dt) steps.
+    alpha : float
+        HHT α in [−1/3, 0]; 0 is the average-acceleration Newmark method.
+
+    Returns
+    -------
+    NewmarkResponse
+        Outputs at every step, the final (u, v), and the timings.
+
+    Raises
+    ------
+    InputError
+        ``alpha`` outside [−1/3, 0].
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.1, eq. (2.1); §3.4; Appendix C, §C.4
     """
     import time
 
@@ -305,7 +430,36 @@ def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np
 
     ``"modal"``: :func:`modal_transient` (exact, no time-step error).  ``"newmark"``:
     :func:`newmark` on the full system from u0 (default Φ_v η(0)) and Φ_v η̇(0); its final
-    state is projected on the n_v modes.
+    state is projected on the n_v modes by η = Φ_vᵀ M u (3.6a).  The passive response
+    (same x0, no control) is returned alongside.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The n_v-mode verification model.
+    x0 : (2n_v,) array
+        Initial modal state (η(0), η̇(0)).
+    force : ExponentialForce or SampledForce
+        The control stage's F_a(t).
+    run : Integration
+        Method, Δt [s], duration [s], HHT α.
+    u0 : (n_dof,) array, optional
+        Initial displacement for ``"newmark"`` (e.g. a static K⁻¹F_dist).
+
+    Returns
+    -------
+    Transient
+
+    Raises
+    ------
+    SolverError
+        Resonance in :func:`modal_transient`.
+    InputError
+        Invalid HHT α in :func:`newmark`.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.1, eq. (3.6a); §3.4; §5.4
     """
     n = len(model.omega)
     out_rows = model.system.rows @ model.shapes
@@ -348,6 +502,31 @@ def closed_loop_spillover(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray
     C̃_v (n_s × 2n_v) are the sensors seeing *all* n_v modes (observation
     spillover) and Φ_vᵀB drives all of them (control spillover).  Residual
     poles are assigned to modes n_m+1..n_v by eigenvector participation.
+    This is (A.3) on the n_v-mode model: ẋ = (A − [0; Φ_vᵀB] G C̃_v) x.
+
+    Parameters
+    ----------
+    omega : (n_v,) array
+        ω_i [rad/s].
+    delta : (n_v,) array
+        Diagonal modal damping Δ_ii.
+    phiB : (n_v, n_a) array
+        Φ_vᵀB.
+    C_tilde : (n_s, 2n_v) array
+        Sensor matrix C̃_v on x_v = (η, η̇) (A.1).
+    G : (n_a, n_s) array
+        Sensor gains (A.7).
+    n_controlled : int
+        n_m, the modes of the control stage.
+
+    Returns
+    -------
+    ClosedLoop
+        Eigenvalues, stability and the least damped residual pole (mode, α, β).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.4; §3.3.4, eq. (3.22); Appendix B, eqs. (A.1), (A.3), (A.7)
     """
     n = len(omega)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(omega**2), -np.diag(delta)]])
@@ -366,7 +545,28 @@ def closed_loop_spillover(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray
 
 
 def residual_amplitudes(response: ModalResponse, omega: np.ndarray, n_controlled: int):
-    """Free-vibration amplitude sqrt(η² + (η̇/ω)²) of each residual mode at the end."""
+    """Free-vibration amplitude sqrt(η² + (η̇/ω)²) of each residual mode at the end.
+
+    The spillover left in the uncontrolled modes n_m+1..n_v (|η| for a rigid mode).
+
+    Parameters
+    ----------
+    response : ModalResponse
+        Its last state is used.
+    omega : (n_v,) array
+        ω_i [rad/s].
+    n_controlled : int
+        n_m.
+
+    Returns
+    -------
+    list of (int, float, float)
+        (1-based mode, frequency [Hz], modal amplitude) per residual mode.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.4; §5.4
+    """
     n = len(omega)
     eta, vel = response.states[-1, :n], response.states[-1, n:]
     out = []

@@ -23,7 +23,29 @@ class KappaBound:
 
 
 def kappa_lower_bound(b: np.ndarray, n_a: int) -> KappaBound:
-    """b: (n_cand, n_m) modal participation rows of the candidates."""
+    """Lower bound on κ = 1/|det B̂_top(S)| (3.5b) over every set S of n_a candidates.
+
+    Solves t* = max log det(Σ z_i b_i b_iᵀ), 0 ≤ z ≤ 1, Σz = n_a (b_i the first
+    n_a entries of row i) and returns exp(−t*/2) (t* widened by 1e-6 relative
+    so the solver tolerance cannot break the bound).
+
+    Parameters
+    ----------
+    b : (n_cand, n_m) array
+        Modal participation rows of the candidates (column of B̂ = ΦᵀB per candidate).
+    n_a : int
+        Number of actuators in a set.
+
+    Returns
+    -------
+    KappaBound
+        ``kappa_bound`` None (with the reason in ``status``) when the candidates
+        see none of the first modes or the solver fails; ``weights`` the relaxed z.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.2, eq. (3.5b)
+    """
     import cvxpy as cp
 
     top = np.asarray(b[:, :n_a], float)                     # (n_cand, n_a)

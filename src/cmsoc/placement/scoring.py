@@ -50,7 +50,18 @@ def rounding_bound(n_a: int) -> float:
     """Generous bound on |m_fast − m_exact| / Π‖b_c‖ between two ways of computing an
     n_a × n_a window minor (Laplace cofactors vs LU/closed forms): 8 n_a (√n_a! + n_a²) eps.
     (The Laplace recursion's error is ≲ n_a √n_a! eps Π‖b_c‖ by Hadamard's inequality at
-    every level, LU's ≲ n_a³ eps; measured differences are 1–2 eps Π‖b_c‖.)"""
+    every level, LU's ≲ n_a³ eps; measured differences are 1–2 eps Π‖b_c‖.)
+
+    Parameters
+    ----------
+    n_a : int
+        Size of the minor (actuators per set).
+
+    Returns
+    -------
+    float
+        The bound on |Δm| / Π‖b_c‖ (dimensionless).
+    """
     return 8.0 * n_a * (np.sqrt(factorial(n_a)) + n_a ** 2) * np.finfo(float).eps
 
 
@@ -71,7 +82,26 @@ class Scores:
 
 
 class Scorer:
-    """Scores sets of ``n_a`` candidates over ``n_m`` modes; ``b`` is (n_cand, n_m)."""
+    """Scores sets of ``n_a`` candidates over ``n_m`` modes; ``b`` is (n_cand, n_m).
+
+    For a set S the window minors m_k = det B̂_S[k : k+n_a] give κ = 1/|m_0|
+    (3.5b) and λ = |m_0| / |m_{n_c}| (3.5a, telescoped), as
+    :func:`cmsoc.structural.structural_stage` does for one set; the ranking
+    score is |ln λ| + ln κ.
+
+    Parameters
+    ----------
+    b : (n_cand, n_m) array
+        Modal participation rows of the candidates (candidate c's column of B̂ = ΦᵀB).
+    n_a : int
+        Actuators per set.
+    rtol : float
+        Relative tolerance on |m_k| / Π‖b_c‖ below which a set is degenerate.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.2.2, eqs. (3.5a), (3.5b)
+    """
 
     def __init__(self, b: np.ndarray, n_a: int, rtol: float = RTOL):
         self.b = np.asarray(b, float)
