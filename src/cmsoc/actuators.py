@@ -82,9 +82,8 @@ def point_force(model: FEModel, name: str, node, direction, field: str = "") -> 
 
     Parameters
     ----------
-    model : FEModel
-    name : str
-        Actuator name.
+    model, name
+        The model and the actuator's name, as for :func:`between`.
     node : int or str
         Node reference.
     direction : sequence of float
@@ -92,15 +91,8 @@ def point_force(model: FEModel, name: str, node, direction, field: str = "") -> 
     field : str
         Configuration field for error messages (default ``actuators.<name>``).
 
-    Returns
-    -------
-    Actuator
-        ``kind="point"``.
-
-    Raises
-    ------
-    InputError
-        Unknown node, a bad direction, or a model without translational DOFs.
+    Returns an :class:`Actuator` of kind ``"point"``; raises :class:`~cmsoc.errors.InputError`
+    (naming ``field``) for: unknown node, a bad direction, or a model without translational DOFs.
 
     References
     ----------
@@ -139,24 +131,16 @@ def dof_vector(model: FEModel, name: str, weights: dict, field: str = "") -> Act
 
     Parameters
     ----------
-    model : FEModel
-    name : str
-        Actuator name.
+    model, name
+        The model and the actuator's name, as for :func:`between`.
     weights : dict
         DOF reference -> finite weight (not all zero).
     field : str
         Configuration field for error messages (default ``actuators.<name>.vector``).
 
-    Returns
-    -------
-    Actuator
-        ``kind="vector"``.
-
-    Raises
-    ------
-    InputError
-        Empty or non-table ``weights``, a non-finite or out-of-range weight, an
-        unknown DOF, or all weights zero.
+    Returns an :class:`Actuator` of kind ``"vector"``; raises :class:`~cmsoc.errors.InputError`
+    (naming ``field``) for: empty or non-table ``weights``, a non-finite or out-of-range weight, an unknown
+    DOF, or all weights zero.
 
     References
     ----------
@@ -194,15 +178,8 @@ def beam_position(model: SimplySupportedBeam, name: str, x, field: str = "") -> 
     field : str
         Configuration field for error messages (default ``actuators.<name>.position``).
 
-    Returns
-    -------
-    Actuator
-        ``kind="position"``.
-
-    Raises
-    ------
-    InputError
-        ``x`` is not a number in [0, L].
+    Returns an :class:`Actuator` of kind ``"position"``; raises :class:`~cmsoc.errors.InputError`
+    (naming ``field``) for: ``x`` is not a number in [0, L].
 
     References
     ----------

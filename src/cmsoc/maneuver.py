@@ -684,9 +684,8 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
 
     Parameters
     ----------
-    problem : ModalProblem
-    x0 : (2n_m,) array
-        Initial modal state (η, η̇).
+    problem, x0
+        The modal problem and the initial modal state (η, η̇), as for :func:`exact_maneuver`.
     horizon : float
         t_f [s].
     intervals : int
@@ -758,9 +757,8 @@ def shortest_horizon(problem: ModalProblem, x0: np.ndarray, t_lo: float, t_hi: f
 
     Parameters
     ----------
-    problem : ModalProblem
-    x0 : (2n_m,) array
-        Initial modal state (η, η̇).
+    problem, x0
+        The modal problem and the initial modal state (η, η̇), as for :func:`exact_maneuver`.
     t_lo, t_hi : float
         Search bracket [s].
     rtol : float
@@ -858,9 +856,8 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
 
     Parameters
     ----------
-    problem : ModalProblem
-    x0 : (2 n_m,) array
-        Initial modal state (η, η̇).
+    problem, x0
+        The modal problem and the initial modal state (η, η̇), as for :func:`exact_maneuver`.
     request : Request
         t_f, method, grid, limits, sweep.
     output_rows : (n_out, 2 n_m) array, optional
