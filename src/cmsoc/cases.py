@@ -9,7 +9,6 @@ objects only (never raw configuration tables) and return the result types of
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.linalg import spsolve
@@ -17,6 +16,7 @@ from scipy.sparse.linalg import spsolve
 from . import control as ctl
 from .config import Case, ManeuverSettings, Study, VerificationSettings
 from .errors import ControlError, InputError, SolverError
+from .modal import modal_damping_of
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
 from .tolerances import (COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY,
@@ -35,43 +35,12 @@ def structural_case(study: Study, case: Case, actuators=None) -> StructuralResul
     return actuator_set(study.model, study.modes_upto(case.modes), _actuators(study, case, actuators), case.modes)
 
 
-@dataclass(frozen=True, eq=False)
-class Damping:
-    """Modal damping Δ (n × n) of the first n modes, and the damping matrix C of the model (or None)."""
-
-    delta: np.ndarray
-    matrix: object | None
-    source: str                  # rayleigh | damping_ratio | model | none
-
-
-def damping(study: Study, case: Case, n: int) -> Damping:
-    """Damping of the first ``n`` modes, by the one precedence of the stages:
-
-    1. the case's (or ``[control]``'s) ``rayleigh``: Δ = αI + βΩ², C = αM + βK;
-    2. ``damping_ratio``: Δ = diag(2ζ_i ω_i) (modes beyond the values given: ζ = 0);
-       no damping matrix exists for it;
-    3. the model's own damping matrix C: Δ = ΦᵀCΦ;
-    4. none.
-    """
-    c = case.control
-    modes = study.modes_upto(n)
-    omega = modes.omega[:n]
-    model = study.model
-    if c.rayleigh is not None:
-        r = c.rayleigh
-        C = r.alpha * model.mass + r.beta * model.stiffness if model.has_dofs else None
-        return Damping(ctl.modal_damping(omega, rayleigh=(r.alpha, r.beta)), C, "rayleigh")
-    if c.damping_ratio is not None:
-        zeta = c.damping_ratio
-        if np.ndim(zeta):
-            z = np.zeros(n)
-            z[:min(len(zeta), n)] = zeta[:n]
-            zeta = z
-        return Damping(ctl.modal_damping(omega, zeta), None, "damping_ratio")
-    if model.damping is not None:
-        phi = modes.shapes[:, :n]
-        return Damping(phi.T @ (model.damping @ phi), model.damping, "model")
-    return Damping(np.zeros((n, n)), None, "none")
+def damping(study: Study, case: Case, n: int):
+    """Damping of the first ``n`` modes of a case (:func:`cmsoc.modal.modal_damping_of`: the one precedence
+    of the stages — rayleigh, damping_ratio, the model's C, none)."""
+    r = case.control.rayleigh
+    return modal_damping_of(study.model, study.modes_upto(n), n, (r.alpha, r.beta) if r is not None else None,
+                            case.control.damping_ratio)
 
 
 def modal_problem(study: Study, case: Case, actuators=None) -> ctl.ModalProblem:
@@ -112,12 +81,7 @@ def initial_state(study: Study, case: Case) -> tuple[np.ndarray, str | None]:
 
 
 def _project(study: Study, values, n: int) -> np.ndarray:
-    model = study.model
-    q_full = np.zeros(model.n_full)
-    for ref, v in values.items():
-        q_full[model.full_dof(ref, ref)] = v
-    q = q_full[model.dof_owner]          # the DOFs named are independent ones (checked on loading)
-    return study.modes_upto(n).shapes[:, :n].T @ (model.mass @ q)
+    return study.model.modal_coordinates(values, study.modes_upto(n).shapes[:, :n])
 
 
 def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True,
@@ -184,26 +148,17 @@ def sensor_matrix(study: Study, case: Case, phi: np.ndarray | None = None) -> np
 
     ``phi`` defaults to the case's n_m modes; the verification stage passes n_v modes.
     """
-    model = study.model
     phi = study.modes_upto(case.modes).shapes[:, :case.modes] if phi is None else phi
-    rows = []
-    for kind, refs in (("position", case.sensors.position), ("velocity", case.sensors.velocity)):
-        for ref in refs:
-            r = model.dof_vector(ref, ref) @ phi
-            z = np.zeros_like(r)
-            rows.append(np.concatenate([r, z]) if kind == "position" else np.concatenate([z, r]))
-    return np.array(rows).reshape(-1, 2 * phi.shape[1])
+    return np.vstack([study.model.state_rows(case.sensors.position, phi),
+                      study.model.state_rows(case.sensors.velocity, phi, velocity=True)])
 
 
 def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np.ndarray]:
     """Rows mapping x = (η, η̇) to the displacements at the output DOFs (q = Φη)."""
     outputs = list(outputs if outputs is not None else case.control.outputs)
-    model = study.model
-    if not model.has_dofs:
+    if not study.model.has_dofs:
         return [], np.zeros((0, 2 * case.modes))
-    phi = study.modes_upto(case.modes).shapes[:, :case.modes]
-    C = np.array([np.concatenate([model.dof_vector(o, o) @ phi, np.zeros(case.modes)]) for o in outputs])
-    return outputs, C.reshape(-1, 2 * case.modes)
+    return outputs, study.model.state_rows(outputs, study.modes_upto(case.modes).shapes[:, :case.modes])
 
 
 # -- verification stage ---------------------------------------------------------------
@@ -321,7 +276,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
                             closed_loop=loop, closed_loop_full=loop_full, control=cc, diagnostics=tuple(diag))
 
 
-def _modal_model(study: Study, case: Case, n: int, outputs, damp: Damping, diag: list[str]):
+def _modal_model(study: Study, case: Case, n: int, outputs, damp, diag: list[str]):
     """The case's n-mode model of the FE model for the verification stage (diagonal modal damping)."""
     from . import verify as vf
 

@@ -295,3 +295,43 @@ def member_strain_energy(model, modes: Modes, actuators) -> tuple[dict[str, np.n
         else:
             groups[name] = line.elements
     return strain_energy_percent(model, modes, groups), skipped
+
+
+@dataclass(frozen=True, eq=False)
+class ModalDamping:
+    """Modal damping Δ (n × n) of the first n modes, and the damping matrix C of the model (or None)."""
+
+    delta: np.ndarray
+    matrix: object | None
+    source: str                  # rayleigh | damping_ratio | model | none
+
+
+def modal_damping_of(model, modes: Modes, n: int, rayleigh: tuple[float, float] | None = None,
+                     damping_ratio=None) -> ModalDamping:
+    """Damping of the first ``n`` modes, by the one precedence every stage uses:
+
+    1. ``rayleigh`` (α, β): Δ = αI + βΩ², C = αM + βK;
+    2. ``damping_ratio`` (one ζ, or one per mode; modes beyond the values given: ζ = 0):
+       Δ = diag(2ζ_i ω_i) (2.12), and no damping matrix exists for it;
+    3. the model's own damping matrix C: Δ = ΦᵀCΦ;
+    4. none.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.3, eq. (2.12)
+    """
+    from .control import modal_damping
+    omega = modes.omega[:n]
+    if rayleigh is not None:
+        alpha, beta = rayleigh
+        C = alpha * model.mass + beta * model.stiffness if model.has_dofs else None
+        return ModalDamping(modal_damping(omega, rayleigh=(alpha, beta)), C, "rayleigh")
+    if damping_ratio is not None:
+        zeta = damping_ratio
+        if np.ndim(zeta):
+            zeta = np.concatenate([np.asarray(zeta[:n], float), np.zeros(max(n - len(zeta), 0))])
+        return ModalDamping(modal_damping(omega, zeta), None, "damping_ratio")
+    if model.damping is not None:
+        phi = modes.shapes[:, :n]
+        return ModalDamping(phi.T @ (model.damping @ phi), model.damping, "model")
+    return ModalDamping(np.zeros((n, n)), None, "none")

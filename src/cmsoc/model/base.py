@@ -140,6 +140,23 @@ class FEModel:
     def to_full(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self.transform @ q)
 
+    # -- outputs and states in modal coordinates ------------------------------
+    def state_rows(self, refs, phi: np.ndarray, velocity: bool = False) -> np.ndarray:
+        """Rows over the modal state x = (η, η̇) giving the displacements (or velocities) at ``refs``:
+        q = Φη, so a DOF's row of T times Φ, placed in the η (or η̇) half.  (len(refs), 2n)."""
+        n = phi.shape[1]
+        rows = np.zeros((len(refs), 2 * n))
+        for i, ref in enumerate(refs):
+            rows[i, n * velocity:n * velocity + n] = self.dof_vector(ref, ref) @ phi
+        return rows
+
+    def modal_coordinates(self, values, phi: np.ndarray) -> np.ndarray:
+        """η = ΦᵀM q (3.6a) of nodal values ``{dof: value}`` on independent DOFs."""
+        q_full = np.zeros(self.n_full)
+        for ref, v in values.items():
+            q_full[self.full_dof(ref, ref)] = v
+        return phi.T @ (self.mass @ q_full[self.dof_owner])
+
     # -- actuators ----------------------------------------------------------
     def input_matrix(self, actuators: Sequence) -> np.ndarray:
         """B over the independent DOFs, (n_dof, n_a): F = B F_a (2.9b).
