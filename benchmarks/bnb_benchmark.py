@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cmsoc.placement.bnb import branch_and_bound, qr_greedy, swap_descent
+from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
 from cmsoc.placement.enumerate import Tally
 from cmsoc.placement.optimiser import local_search
 from cmsoc.placement.scoring import Scorer
@@ -86,7 +86,7 @@ def run(name: str, b: np.ndarray, n_a: int, time_limit: float) -> None:
         t_ls = time.perf_counter() - t0
         v_ls = float(tally.best_kappa.kappa[0]) if objective == "kappa" and tally.best_kappa is not None else \
             float(tally.top.score[0]) if objective == "score" and tally.top is not None else np.inf
-        r = branch_and_bound(b, n_a, objective, time_limit=time_limit)
+        r = branch_and_bound(b, n_a, objective, BnBOptions(time_limit=time_limit))
         ref = r.best_value
         tag = "" if r.proven else f" (gap {r.gap:.3g})"
         print(f"{name:>5} {b.shape[0]:>4} {b.shape[1]:>3} {n_a:>3} {objective:>5} {comb(b.shape[0], n_a):>9.2e} "

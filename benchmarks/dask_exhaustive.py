@@ -27,7 +27,7 @@ from math import comb
 
 import numpy as np
 
-from cmsoc.placement.distributed import default_chunks, exhaustive_distributed
+from cmsoc.placement.distributed import DaskOptions, default_chunks, exhaustive_distributed
 from cmsoc.placement.enumerate import Tally, exhaustive
 from cmsoc.placement.scoring import Scorer
 from cmsoc.threads import single_threaded_blas
@@ -76,8 +76,8 @@ def main():
         _, t_task = best_of(lambda: client.submit(int, 1, pure=False).result(), 20)
         for (n, n_a), b in data.items():
             nch = args.chunks or default_chunks(n, n_a)
-            run = lambda k: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10), scheduler=cluster.scheduler_address,
-                                                   n_chunks=k)
+            run = lambda k: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10),
+                                                   DaskOptions(scheduler=cluster.scheduler_address, n_chunks=k))
             got, t = best_of(lambda: run(nch), repeat)
             assert same(ref[n, n_a], got), "distributed result differs"
             line = f"C({n},{n_a})  dask {w} worker(s), {nch} chunks {t:6.2f} s  {comb(n, n_a) / t / 1e6:6.1f} M sets/s"
@@ -91,7 +91,7 @@ def main():
         print(f"  {w} worker(s): cluster start {t_start:.2f} s, close {time.perf_counter() - t0:.2f} s, "
               f"no-op task round trip {t_task * 1e3:.1f} ms")
         for (n, n_a), b in data.items():
-            got, t = best_of(lambda: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10), workers=w), 1)
+            got, t = best_of(lambda: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10), DaskOptions(workers=w)), 1)
             assert same(ref[n, n_a], got)
             print(f"C({n},{n_a})  dask {w} worker(s) +start (cluster started and closed by the call) {t:6.2f} s")
 

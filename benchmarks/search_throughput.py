@@ -42,7 +42,7 @@ from math import ceil, comb
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, summarise
+from cmsoc.placement.enumerate import EnumerationOptions, Tally, combination_chunks, exhaustive, summarise
 from cmsoc.placement.scoring import Scorer
 
 N = 300
@@ -73,7 +73,7 @@ def rate_old(b, n_a, n_sets, workers):
     sc = Scorer(b, n_a)
     total = comb(len(b), n_a)
     if total <= n_sets:
-        t, dt, dc = timed(lambda: exhaustive(sc, Tally(top_k=10), method="sets", workers=workers))
+        t, dt, dc = timed(lambda: exhaustive(sc, Tally(top_k=10), EnumerationOptions(method="sets", workers=workers)))
     else:
         t, dt, dc = timed(lambda: old_partial(sc, n_sets, workers))
     return t.n_evaluated / dt, t.n_evaluated / dc
@@ -83,7 +83,7 @@ def rate_new(b, n_a, n_sets, workers):
     sc = Scorer(b, n_a)
     total = comb(len(b), n_a)
     frac = None if total <= n_sets else n_sets / total
-    t, dt, dc = timed(lambda: exhaustive(sc, Tally(top_k=10), workers=workers, fraction=frac))
+    t, dt, dc = timed(lambda: exhaustive(sc, Tally(top_k=10), EnumerationOptions(workers=workers, fraction=frac)))
     return t.n_evaluated / dt, t.n_evaluated / dc
 
 
@@ -124,7 +124,7 @@ def full(n, n_a, n_m, workers):
     sc = Scorer(b, n_a)
     out = []
     for method in ("sets", "prefix"):
-        t, dt, dc = timed(lambda: exhaustive(sc, Tally(top_k=10), method=method, workers=workers))
+        t, dt, dc = timed(lambda: exhaustive(sc, Tally(top_k=10), EnumerationOptions(method=method, workers=workers)))
         out.append((method, t, dt, dc))
     a, b_ = out[0][1], out[1][1]
     same = (a.n_evaluated == b_.n_evaluated and a.n_degenerate == b_.n_degenerate
@@ -142,7 +142,7 @@ def memory(n, n_a, n_m):
     peaks = []
     for method in ("sets", "prefix"):
         tracemalloc.start()
-        exhaustive(sc, Tally(top_k=10), method=method, workers=2)
+        exhaustive(sc, Tally(top_k=10), EnumerationOptions(method=method, workers=2))
         peaks.append(tracemalloc.get_traced_memory()[1] / 2**20)
         tracemalloc.stop()
     print(f"peak traced memory, exhaustive C({n}, {n_a}), n_m = {n_m}, 2 workers: old {peaks[0]:.0f} MiB "

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cmsoc.placement.bnb import branch_and_bound, qr_greedy, swap_descent
+from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
 from cmsoc.placement.scoring import Scorer
 
 
@@ -62,7 +62,7 @@ def test_same_optimum_as_exhaustive(problem, objective, metric):
     """Both bounds (projected-norm Hadamard alone, and with the relaxation metric)."""
     b, n_a = problem
     best, best_set, total = reference(b, n_a, objective)
-    r = branch_and_bound(b, n_a, objective, metric=metric)
+    r = branch_and_bound(b, n_a, objective, BnBOptions(metric=metric))
     assert r.status == "proven_optimal" and r.gap == 0.0
     assert r.best_value == best                       # bit-identical: both from the scorer
     assert r.best_set == best_set                     # ties: the lexicographically first, as the tally
@@ -81,7 +81,7 @@ def test_require_and_exclude(problem, objective, seed):
     require = tuple(int(v) for v in perm[: rng.integers(0, n_a + 1)])
     exclude = tuple(int(v) for v in perm[len(require): len(require) + rng.integers(0, 4)])
     best, best_set, total = reference(b, n_a, objective, require, exclude)
-    r = branch_and_bound(b, n_a, objective, require=require, exclude=exclude)
+    r = branch_and_bound(b, n_a, objective, BnBOptions(require=require, exclude=exclude))
     assert r.best_value == best and r.best_set == best_set and r.total == total
     if r.best_set is not None:
         assert set(require) <= set(r.best_set) and not set(exclude) & set(r.best_set)
@@ -92,7 +92,7 @@ def test_time_limit_gives_a_valid_bound(objective):
     b = np.random.default_rng(3).standard_normal((26, 6))
     best, _, _ = reference(b, 4, objective)
     seen = []
-    r = branch_and_bound(b, 4, objective, time_limit=0.0, warm_start=False, progress=seen.append)
+    r = branch_and_bound(b, 4, objective, BnBOptions(time_limit=0.0, warm_start=False), progress=seen.append)
     assert r.status == "time_limit"
     assert r.bound <= best <= r.best_value
     assert r.gap > 0 and r.pruned + r.scored < r.total
@@ -104,10 +104,10 @@ def test_time_limit_gives_a_valid_bound(objective):
 def test_incumbent_and_argument_checks():
     b = np.random.default_rng(5).standard_normal((12, 5))
     best, best_set, _ = reference(b, 3, "kappa")
-    r = branch_and_bound(b, 3, incumbent=[best_set, (0, 1, 2)], warm_start=False)
+    r = branch_and_bound(b, 3, options=BnBOptions(warm_start=False), incumbent=[best_set, (0, 1, 2)])
     assert r.start_set == best_set and r.best_set == best_set
-    for kwargs in ({"objective": "volume"}, {"require": [1], "exclude": [1]}, {"require": [0, 1, 2, 3]},
-                   {"exclude": [12]}):
+    for kwargs in ({"objective": "volume"}, {"options": BnBOptions(require=[1], exclude=[1])},
+                   {"options": BnBOptions(require=[0, 1, 2, 3])}, {"options": BnBOptions(exclude=[12])}):
         with pytest.raises(ValueError):
             branch_and_bound(b, 3, **kwargs)
     with pytest.raises(ValueError):

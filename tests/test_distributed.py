@@ -16,7 +16,7 @@ from cmsoc.placement.enumerate import Tally, chunk_plan, exhaustive, exhaustive_
 from cmsoc.placement.scoring import Scorer
 
 distributed = pytest.importorskip("distributed")
-from cmsoc.placement.distributed import exhaustive_distributed  # noqa: E402
+from cmsoc.placement.distributed import DaskOptions, exhaustive_distributed  # noqa: E402
 
 
 def assert_same(a: Tally, b: Tally):
@@ -73,8 +73,8 @@ def test_chunks_in_process_equal_exhaustive(n_cand, n_m, n_a, seed, mirrored):
 def test_scheduler_address_equals_in_process(cluster, n_cand, n_m, n_a, seed, mirrored):
     b, mirror = problem(n_cand, n_m, seed, mirrored)
     ref = exhaustive(Scorer(b, n_a), Tally(top_k=10, seed=seed), mirror=mirror)
-    got = exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10, seed=seed), scheduler=cluster, mirror=mirror,
-                                 n_chunks=7)
+    got = exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10, seed=seed), DaskOptions(scheduler=cluster, n_chunks=7),
+                                 mirror=mirror)
     assert got.n_evaluated > 0 and got.n_degenerate > 0
     assert_same(ref, got)
 
@@ -85,7 +85,7 @@ def test_frame_node_pairs_local_cluster(frame, capfd):
     ref = exhaustive(Scorer(c.participation, 2), Tally(top_k=10))
     seen = []
     capfd.readouterr()
-    got = exhaustive_distributed(Scorer(c.participation, 2), Tally(top_k=10), workers=2,
+    got = exhaustive_distributed(Scorer(c.participation, 2), Tally(top_k=10), DaskOptions(workers=2),
                                  progress=lambda d, t: seen.append((d, t)))
     assert_same(ref, got)
     assert seen[-1] == (ref.n_evaluated, ref.n_evaluated) and [d for d, _ in seen] == sorted(d for d, _ in seen)
@@ -104,35 +104,38 @@ def test_resume_after_interruption_equals_uninterrupted(cluster, tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        exhaustive_distributed(Scorer(b, 3), Tally(top_k=10, seed=7), scheduler=cluster, mirror=mirror,
-                               n_chunks=9, checkpoint=ck, progress=stop_after_three)
+        exhaustive_distributed(Scorer(b, 3), Tally(top_k=10, seed=7), DaskOptions(scheduler=cluster, n_chunks=9,
+                               checkpoint=ck), mirror=mirror, progress=stop_after_three)
     assert ck.exists() and not list(tmp_path.glob(".*.tmp"))
     resumed = []
-    got = exhaustive_distributed(Scorer(b, 3), Tally(top_k=10, seed=7), scheduler=cluster, mirror=mirror,
-                                 n_chunks=9, checkpoint=ck, resume=True, progress=lambda d, t: resumed.append(d))
+    got = exhaustive_distributed(Scorer(b, 3), Tally(top_k=10, seed=7),
+                                 DaskOptions(scheduler=cluster, n_chunks=9, checkpoint=ck, resume=True), mirror=mirror,
+                                 progress=lambda d, t: resumed.append(d))
     assert resumed[0] == calls[2]                   # the three finished chunks were loaded, not rerun
     assert len(resumed) == 1 + 9 - 3
     assert_same(ref, got)
-    again = exhaustive_distributed(Scorer(b, 3), Tally(top_k=10, seed=7), scheduler=cluster, mirror=mirror,
-                                   n_chunks=9, checkpoint=ck, resume=True)     # all done: nothing to run
+    again = exhaustive_distributed(Scorer(b, 3), Tally(top_k=10, seed=7),      # all done: nothing to run
+                                   DaskOptions(scheduler=cluster, n_chunks=9, checkpoint=ck, resume=True),
+                                   mirror=mirror)
     assert_same(ref, again)
 
 
 def test_checkpoint_of_another_problem_is_refused(cluster, tmp_path):
     ck = tmp_path / "search.ckpt"
     b, _ = problem(40, 5, 0, False)
-    exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), scheduler=cluster, n_chunks=3, checkpoint=ck)
+    exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), DaskOptions(scheduler=cluster, n_chunks=3, checkpoint=ck))
     other = b.copy()
     other[0, 0] += 1e-9
     for scorer, tally, n_chunks in ((Scorer(other, 2), Tally(top_k=5), 3), (Scorer(b, 2), Tally(top_k=6), 3),
                                     (Scorer(b, 2), Tally(top_k=5), 1)):
         with pytest.raises(InputError, match="checkpoint of another problem") as err:
-            exhaustive_distributed(scorer, tally, scheduler=cluster, n_chunks=n_chunks, checkpoint=ck, resume=True)
+            exhaustive_distributed(scorer, tally, DaskOptions(scheduler=cluster, n_chunks=n_chunks, checkpoint=ck,
+                                                              resume=True))
         assert err.value.field == "--resume"
     (tmp_path / "junk").write_text("not a checkpoint")
     with pytest.raises(InputError, match="not a cmsoc exhaustive-search checkpoint"):
-        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), scheduler=cluster, checkpoint=tmp_path / "junk",
-                               resume=True)
+        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5),
+                               DaskOptions(scheduler=cluster, checkpoint=tmp_path / "junk", resume=True))
 
 
 def test_unreachable_scheduler_is_an_input_error_quickly():
@@ -143,7 +146,7 @@ def test_unreachable_scheduler_is_an_input_error_quickly():
     b, _ = problem(40, 5, 0, False)
     t0 = time.monotonic()
     with pytest.raises(InputError) as err:
-        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), scheduler=address, connect_timeout=1.5)
+        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), DaskOptions(scheduler=address, connect_timeout=1.5))
     assert time.monotonic() - t0 < 1.5 + 4.0
     assert err.value.field == "search.scheduler"
     assert address in err.value.message and "1.5 s" in err.value.message
@@ -155,5 +158,5 @@ def test_without_dask_an_input_error_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)       # `import distributed` raises ImportError
     b, _ = problem(40, 5, 0, False)
     with pytest.raises(InputError, match=r"pip install 'cmsoc\[dask\]'") as err:
-        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), workers=2)
+        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), DaskOptions(workers=2))
     assert err.value.field == "--workers"

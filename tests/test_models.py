@@ -9,7 +9,7 @@ from cmsoc.config import load_study
 from cmsoc.modal import modal_analysis, strain_energy_percent
 from cmsoc.model.frame import PointMass, RigidBody, Section, Support, build_frame
 from cmsoc.model.lumped import build_lumped
-from cmsoc.model.matrices import build_matrices
+from cmsoc.model.matrices import MatrixFiles, build_matrices
 from cmsoc.model.mesh import LineSpec, mesh_lines
 
 BETA_L = (1.8751, 4.6941, 7.8548)       # clamped-free beam roots, cos βL cosh βL = −1 (5 digits)
@@ -152,7 +152,8 @@ def test_matrices_import_mtx_and_npz(frame, tmp_path):
     sp.save_npz(tmp_path / "K.npz", K)
     (tmp_path / "dofs.txt").write_text("\n".join(frame.model.dof_labels))
     for kfile in ("K.mtx", "K.npz"):
-        model = build_matrices(tmp_path / "M.mtx", tmp_path / kfile, tmp_path / "dofs.txt")
+        files = MatrixFiles(mass=tmp_path / "M.mtx", stiffness=tmp_path / kfile, dofs=tmp_path / "dofs.txt")
+        model = build_matrices(files)
         np.testing.assert_allclose(modal_analysis(model, 4).omega, frame.modes.omega, rtol=1e-10)
         assert model.dof_labels[0] == frame.model.dof_labels[0]
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cmsoc.placement.candidates import canonical
-from cmsoc.placement.enumerate import Tally, exhaustive, pareto_mask
+from cmsoc.placement.enumerate import EnumerationOptions, Tally, exhaustive, pareto_mask
 from cmsoc.placement.scoring import Scorer, rounding_bound
 
 
@@ -81,8 +81,8 @@ def test_prefix_enumeration_equals_sets_path(n_a, extra, seed, dmg, top_k, mirro
         n = len(b)
         mirror = n - 1 - np.arange(n)
     sc = Scorer(b, n_a)
-    old = exhaustive(sc, Tally(top_k=top_k), chunk=97, method="sets", mirror=mirror)
-    new = exhaustive(sc, Tally(top_k=top_k), method="prefix", mirror=mirror)
+    old = exhaustive(sc, Tally(top_k=top_k), EnumerationOptions(chunk=97, method="sets"), mirror=mirror)
+    new = exhaustive(sc, Tally(top_k=top_k), EnumerationOptions(method="prefix"), mirror=mirror)
     _same(old, new)
 
 
@@ -97,7 +97,7 @@ def test_prefix_enumeration_against_brute_force(n_a, extra, seed, dmg, top_k):
     sets = np.array(list(combinations(range(len(b)), n_a)))
     s = sc(sets)
     ok = ~s.degenerate
-    t = exhaustive(sc, Tally(top_k=top_k), workers=2, chunk=50)
+    t = exhaustive(sc, Tally(top_k=top_k), EnumerationOptions(workers=2, chunk=50))
     assert t.n_evaluated == comb(len(b), n_a) and t.n_degenerate == int((~ok).sum())
     assert t.degenerate_examples == [tuple(r) for r in sets[~ok][:20]]
     score = s.score[ok]
@@ -116,7 +116,7 @@ def test_ties_at_the_top_k_boundary_go_to_the_smallest_sets():
     base = np.random.default_rng(3).standard_normal((4, 3))
     b = np.repeat(base, 6, axis=0)                       # 24 candidates, each value 6 times
     sc = Scorer(b, 2)
-    results = [exhaustive(sc, Tally(top_k=k), chunk=c, method=m)
+    results = [exhaustive(sc, Tally(top_k=k), EnumerationOptions(chunk=c, method=m))
                for k in (5, 40) for c in (7, 1 << 20) for m in ("sets", "prefix")]
     for k in (0, 4):
         for r in results[k + 1:k + 4]:
@@ -136,15 +136,16 @@ def test_relative_minor_at_the_tolerance(side):
                   [0.5, -0.4, 0.8]])
     b[1, 1] = rtol * side * np.linalg.norm(b[0]) * np.linalg.norm(b[1])   # det of rows 0,1 (modes 1-2)
     sc = Scorer(b, 2, rtol=rtol)
-    _same(exhaustive(sc, Tally(top_k=3), method="sets"), exhaustive(sc, Tally(top_k=3), method="prefix"))
+    _same(exhaustive(sc, Tally(top_k=3), EnumerationOptions(method="sets")),
+          exhaustive(sc, Tally(top_k=3), EnumerationOptions(method="prefix")))
 
 
 def test_results_do_not_depend_on_workers_or_block_size():
     b = _problem(11, 40, 5, [("dup", 3, 4), ("zero", 7, 0), ("neg", 9, 10)])
     sc = Scorer(b, 3)
-    ref = exhaustive(sc, Tally(top_k=10), workers=1)
+    ref = exhaustive(sc, Tally(top_k=10), EnumerationOptions(workers=1))
     for workers, chunk in ((2, 1 << 20), (2, 300), (1, 37)):
-        t = exhaustive(sc, Tally(top_k=10), workers=workers, chunk=chunk)
+        t = exhaustive(sc, Tally(top_k=10), EnumerationOptions(workers=workers, chunk=chunk))
         _same(ref, t)
         np.testing.assert_array_equal(t.sample.sets, ref.sample.sets) if chunk == 1 << 20 else None
 

@@ -30,7 +30,7 @@ from .model.base import FEModel, StructureModel
 from .model.beam import SimplySupportedBeam
 from .model.frame import PointMass, RigidBody, Section, Support, build_frame, element_module
 from .model.lumped import build_lumped
-from .model.matrices import build_matrices
+from .model.matrices import MatrixFiles, build_matrices
 from .model.readers import FORMATS as MATRIX_FORMATS
 from .model.mesh import LineSpec, Mesh, mesh_elements, mesh_lines
 from .tolerances import (BYTES_PER_DOF, GEOMETRY_RTOL, MAGNITUDE_LIMIT, MAX_CANDIDATES, MAX_DOFS, TINY, gib,
@@ -437,8 +437,9 @@ def _build(raw: dict, path: Path) -> Study:
         fmt = mt.get("format", "str", "auto")
         if fmt not in MATRIX_FORMATS:
             raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(MATRIX_FORMATS)})")
-        model = build_matrices(rel("mass", True), rel("stiffness", True), rel("dofs"), rel("damping"), title=title,
-                               format=fmt, nodes=rel("nodes"), elements=rel("elements"))
+        model = build_matrices(MatrixFiles(mass=rel("mass", True), stiffness=rel("stiffness", True), dofs=rel("dofs"),
+                                           damping=rel("damping"), format=fmt, nodes=rel("nodes"),
+                                           elements=rel("elements")), title=title)
     else:
         model = SimplySupportedBeam(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
                                     mt.get("mass_per_length", "positive", 1.0), title=title)

@@ -14,6 +14,7 @@ field (``model.mass``) and the file.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -92,13 +93,31 @@ def read_labels(path: Path, field: str) -> list[str]:
     return [ln.strip() for ln in text.splitlines() if ln.strip()]
 
 
-def build_matrices(mass: Path, stiffness: Path, dofs: Path | None = None, damping: Path | None = None,
-                   title: str = "", format: str = "auto", nodes: Path | None = None,
-                   elements: Path | None = None) -> FEModel:
+@dataclass(frozen=True, kw_only=True)
+class MatrixFiles:
+    """The files of an imported model (see :func:`build_matrices`) and their ``format``."""
+
+    mass: Path
+    stiffness: Path
+    damping: Path | None = None
+    dofs: Path | None = None
+    nodes: Path | None = None
+    elements: Path | None = None
+    format: str = "auto"
+
+
+def build_matrices(files: MatrixFiles, title: str = "") -> FEModel:
     """An imported model: M, K (and C) of the free DOFs, optionally with geometry.
 
     Parameters
     ----------
+    files : MatrixFiles
+        The paths below and ``format`` (``"auto"``: detected by content).
+    title : str
+        The model's title.
+
+    Other Parameters
+    ----------------
     mass, stiffness, damping : Path
         Matrix files in ``format`` (see :mod:`cmsoc.model.readers`).
     dofs : Path, optional
@@ -115,6 +134,8 @@ def build_matrices(mass: Path, stiffness: Path, dofs: Path | None = None, dampin
     -------
     FEModel
     """
+    mass, stiffness, damping, dofs = files.mass, files.stiffness, files.damping, files.dofs
+    nodes, elements, format = files.nodes, files.elements, files.format
     files = {"mass": mass, "stiffness": stiffness}
     if damping is not None:
         files["damping"] = damping

@@ -107,7 +107,8 @@ import numpy as np
 
 from .scoring import Scorer, Scores
 
-__all__ = ["BnBProgress", "BnBResult", "branch_and_bound", "qr_greedy", "relaxation_weights", "swap_descent"]
+__all__ = ["BnBOptions", "BnBProgress", "BnBResult", "branch_and_bound", "qr_greedy", "relaxation_weights",
+           "swap_descent"]
 
 _EPS = np.finfo(float).eps
 _REL_MARGIN = 1e-9          # prune only below the incumbent by this (relative) ...
@@ -163,12 +164,23 @@ class BnBResult:
         return self.status == "proven_optimal"
 
 
-def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", time_limit: float | None = None,
+@dataclass(frozen=True, kw_only=True)
+class BnBOptions:
+    """Tuning knobs of :func:`branch_and_bound` (see its parameters)."""
+
+    time_limit: float | None = None
+    progress_every: float = 0.5
+    warm_start: bool = True
+    relaxation: bool = False
+    metric: bool = True
+    require: Iterable[int] = ()
+    exclude: Iterable[int] = ()
+
+
+def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
                      incumbent: Sequence[int] | Iterable[Sequence[int]] | None = None,
-                     require: Iterable[int] = (), exclude: Iterable[int] = (),
-                     progress: Callable[[BnBProgress], None] | None = None, progress_every: float = 0.5,
-                     scorer: Scorer | None = None, warm_start: bool = True,
-                     relaxation: bool = False, metric: bool = True) -> BnBResult:
+                     progress: Callable[[BnBProgress], None] | None = None,
+                     scorer: Scorer | None = None) -> BnBResult:
     """Best set of ``n_a`` candidates for κ or the score, proven by branch and bound.
 
     Parameters
@@ -181,19 +193,27 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", time_lim
         Number of actuators, 1 ≤ n_a ≤ n_m.
     objective : {"kappa", "score"}
         Minimise κ = 1/|m_0|, or the score |ln λ| + ln κ.
-    time_limit : float, optional
-        Seconds for the tree search (the warm start is not counted); when it
-        runs out the result has status ``"time_limit"`` and a valid bound.
+    options : BnBOptions, optional
+        The tuning knobs, its fields listed under Other Parameters (default
+        ``BnBOptions()``).
     incumbent : sequence of int, or iterable of them, optional
         Known good set(s) (e.g. the swap local search's best); the best valid
         one seeds the incumbent.
-    require, exclude : iterable of int
-        Candidates forced into, or kept out of, every set.
     progress : callable, optional
-        Called with a :class:`BnBProgress` about every ``progress_every`` seconds
-        and once at the end.
+        Called with a :class:`BnBProgress` about every ``options.progress_every``
+        seconds and once at the end.
     scorer : Scorer, optional
         The scorer of (n_cand, n_m) rows and n_a (built when not given).
+
+    Other Parameters
+    ----------------
+    time_limit : float, optional
+        Seconds for the tree search (the warm start is not counted); when it
+        runs out the result has status ``"time_limit"`` and a valid bound.
+    progress_every : float
+        Seconds between ``progress`` calls.
+    require, exclude : iterable of int
+        Candidates forced into, or kept out of, every set.
     warm_start : bool
         Run QR pivoting + swap descent for a first incumbent.
     relaxation : bool
@@ -209,16 +229,18 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", time_lim
     """
     if objective not in ("kappa", "score"):
         raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
+    opts = BnBOptions() if options is None else options
     b = np.asarray(P, float)
     if scorer is None:
         scorer = Scorer(b, n_a)
-    search = _Search(b, n_a, objective, scorer, require, exclude, progress, progress_every)
-    search.use_metric = metric
-    return search.run(time_limit, incumbent, warm_start, relaxation)
+    search = _Search(b, n_a, objective, scorer, opts, progress)
+    search.use_metric = opts.metric
+    return search.run(opts.time_limit, incumbent, opts.warm_start, opts.relaxation)
 
 
 class _Search:
-    def __init__(self, b, n_a, objective, scorer, require, exclude, progress, progress_every):
+    def __init__(self, b, n_a, objective, scorer, options: BnBOptions, progress):
+        require, exclude, progress_every = options.require, options.exclude, options.progress_every
         t0 = time.perf_counter()
         self.t0 = t0
         n_cand, n_m = b.shape

@@ -50,6 +50,7 @@ import io
 import json
 import logging
 import time
+from dataclasses import dataclass
 from math import ceil, comb
 from pathlib import Path
 from typing import Callable
@@ -58,8 +59,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..report.files import atomic_write_bytes
-from .enumerate import (PrefixChunk, PrefixSummary, Tally, chunk_plan, exhaustive, exhaustive_chunk,
-                        merge_chunks, sample_hint)
+from .enumerate import (EnumerationOptions, PrefixChunk, PrefixSummary, Tally, chunk_plan, exhaustive,
+                        exhaustive_chunk, merge_chunks, sample_hint)
 from .scoring import Scorer, Scores
 
 MISSING_DASK = "the distributed route needs dask.distributed: pip install 'cmsoc[dask]'"
@@ -75,17 +76,31 @@ def default_chunks(n_cand: int, n_a: int) -> int:
     return int(min(MAX_CHUNKS, max(MIN_CHUNKS, ceil(comb(n_cand, n_a) / CHUNK_SETS))))
 
 
-def exhaustive_distributed(scorer: Scorer, tally: Tally, *, scheduler: str | None = None, workers: int = 2,
-                           n_chunks: int | None = None, mirror: np.ndarray | None = None,
-                           checkpoint: str | Path | None = None, resume: bool = False,
-                           progress: Callable[[int, int], None] | None = None,
-                           connect_timeout: float | None = None, chunk: int = 1 << 20) -> Tally:
-    """Score every n_a-subset on a Dask cluster; the same tally as ``exhaustive(scorer, tally, chunk,
-    mirror=mirror)`` (counts, degenerate examples, front, top-K, best κ and plot sample).
+@dataclass(frozen=True, kw_only=True)
+class DaskOptions:
+    """Where and how :func:`exhaustive_distributed` runs (see its docstring for each field)."""
 
-    ``scheduler``: address of a running scheduler (``tcp://host:8786``), else a local cluster of
-    ``workers`` processes is started and closed.  ``n_chunks``: chunks of the enumeration (default
-    :func:`default_chunks`).  ``checkpoint``/``resume``: see the module docstring.
+    scheduler: str | None = None
+    workers: int = 2
+    n_chunks: int | None = None
+    checkpoint: str | Path | None = None
+    resume: bool = False
+    connect_timeout: float | None = None
+    chunk: int = 1 << 20
+
+
+def exhaustive_distributed(scorer: Scorer, tally: Tally, options: DaskOptions | None = None, *,
+                           mirror: np.ndarray | None = None,
+                           progress: Callable[[int, int], None] | None = None) -> Tally:
+    """Score every n_a-subset on a Dask cluster; the same tally as ``exhaustive(scorer, tally,
+    EnumerationOptions(chunk=chunk), mirror=mirror)`` (counts, degenerate examples, front, top-K,
+    best κ and plot sample).
+
+    ``options`` (:class:`DaskOptions`) holds ``scheduler``, ``workers``, ``n_chunks``, ``checkpoint``,
+    ``resume``, ``connect_timeout`` and ``chunk``.  ``scheduler``: address of a running scheduler
+    (``tcp://host:8786``), else a local cluster of ``workers`` processes is started and closed.
+    ``n_chunks``: chunks of the enumeration (default :func:`default_chunks`).
+    ``checkpoint``/``resume``: see the module docstring.
     ``progress(done_sets, total_sets)`` is called as chunks finish (and once after a resume).
     ``connect_timeout`` bounds the connection to ``scheduler`` and the wait for its first worker
     (default :data:`cmsoc.tolerances.SCHEDULER_TIMEOUT`).
@@ -93,6 +108,9 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, *, scheduler: str | Non
     Raises :class:`~cmsoc.errors.InputError` when dask.distributed is not installed, the scheduler
     cannot be reached or has no worker, or the checkpoint belongs to another problem.
     """
+    opts = DaskOptions() if options is None else options
+    scheduler, workers, n_chunks = opts.scheduler, opts.workers, opts.n_chunks
+    checkpoint, resume, connect_timeout, chunk = opts.checkpoint, opts.resume, opts.connect_timeout, opts.chunk
     field = "search.scheduler" if scheduler is not None else "--workers"
     if connect_timeout is None:
         from .. import tolerances
@@ -106,7 +124,7 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, *, scheduler: str | Non
     if total == 0:
         return tally
     if scorer.n_c < 0:                       # n_a > n_m: nothing to score, every set is degenerate
-        return exhaustive(scorer, tally, chunk, progress, mirror)
+        return exhaustive(scorer, tally, EnumerationOptions(chunk=chunk), progress=progress, mirror=mirror)
     if scheduler is None and workers < 1:
         raise InputError("--workers", f"must be at least 1, got {workers}")
     plan = chunk_plan(n, n_a, n_chunks or default_chunks(n, n_a), chunk=chunk)

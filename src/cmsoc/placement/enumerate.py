@@ -207,9 +207,20 @@ def _cat(a: Scores | None, b: Scores) -> Scores:
                   np.concatenate([a.kappa, b.kappa]), np.concatenate([a.degenerate, b.degenerate]))
 
 
-def exhaustive(scorer: Scorer, tally: Tally, chunk: int = 1 << 20,
-               progress: Callable[[int, int], None] | None = None, mirror: np.ndarray | None = None,
-               workers: int | None = None, method: str = "prefix", fraction: float | None = None) -> Tally:
+@dataclass(frozen=True, kw_only=True)
+class EnumerationOptions:
+    """Tuning knobs of :func:`exhaustive`: ``chunk`` (block/chunk size in sets), ``workers``
+    (threads; default min(2, cores)), ``method`` (``"prefix"`` or ``"sets"``) and ``fraction``
+    (prefix method, benchmarks: score only a slice of the enumeration)."""
+
+    chunk: int = 1 << 20
+    workers: int | None = None
+    method: str = "prefix"
+    fraction: float | None = None
+
+
+def exhaustive(scorer: Scorer, tally: Tally, options: EnumerationOptions | None = None, *,
+               progress: Callable[[int, int], None] | None = None, mirror: np.ndarray | None = None) -> Tally:
     """Score every n_a-subset (mirror images of a smaller set skipped when ``mirror`` is given).
 
     ``method="prefix"`` (default): blocks of (n_a−1)-prefixes × all later candidates,
@@ -224,8 +235,11 @@ def exhaustive(scorer: Scorer, tally: Tally, chunk: int = 1 << 20,
     blocks; they are merged in order, so the result does not depend on the number
     of threads.  ``fraction`` (prefix method, for benchmarks) scores only the first
     ⌈fraction · C(j, n_a−2)⌉ prefixes ending in each j: a slice of the enumeration
-    with the same shape.
+    with the same shape.  ``chunk``, ``workers``, ``method`` and ``fraction`` are the fields
+    of ``options`` (:class:`EnumerationOptions`).
     """
+    opts = EnumerationOptions() if options is None else options
+    chunk, workers, method, fraction = opts.chunk, opts.workers, opts.method, opts.fraction
     if method == "sets":
         return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
     if method != "prefix":
@@ -473,8 +487,21 @@ def _reduce(s: Scores, top_k: int):
     return front, top, best
 
 
-def _score_block(scorer: Scorer, P, start, masked, flt: _Filter, mirror, top_k, tau0, seed, margin):
+@dataclass(frozen=True)
+class _Block:
+    """One block of the prefix enumeration: prefixes ``P`` × candidates ``start …``, ``masked`` when
+    only the candidates after each prefix's last member count; ``seed`` of its sample draws."""
+
+    P: np.ndarray
+    start: int
+    masked: bool
+    seed: tuple
+
+
+def _score_block(scorer: Scorer, block: _Block, flt: _Filter, mirror, top_k, tau0, margin):
     from .candidates import canonical
+
+    P, start, masked, seed = block.P, block.start, block.masked, block.seed
 
     band, delta = margin
     n_a = scorer.n_a
@@ -664,7 +691,7 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
     flt, seen = _build_filter(tally, delta, scorer.n_c == 0), (id(tally.front), id(tally.top))
 
     def work(i, P, start, masked, f):
-        return _score_block(scorer, P, start, masked, f, mirror, tally.top_k, tau0, (tally.seed, i), margin)
+        return _score_block(scorer, _Block(P, start, masked, (tally.seed, i)), f, mirror, tally.top_k, tau0, margin)
 
     with _single_threaded_blas(workers > 1 and sure >= 1_000_000), ThreadPoolExecutor(max_workers=workers) as pool:
         pending = []
@@ -772,7 +799,7 @@ def exhaustive_chunk(scorer: Scorer, part: PrefixChunk, top_k: int, seed: int = 
     blocks = islice(_prefix_plan(n, n_a, part.target, part.fraction), part.first, part.stop)
     for i, desc in enumerate(blocks, part.first):
         P, start, masked = _materialise(desc, n, n_a)
-        b = _score_block(scorer, P, start, masked, flt, mirror, top_k, tau0, (seed, i), margin)
+        b = _score_block(scorer, _Block(P, start, masked, (seed, i)), flt, mirror, top_k, tau0, margin)
         _merge_stats(local, b)
         if warm is not None:
             _merge_stats(warm, b)

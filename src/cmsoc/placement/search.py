@@ -16,7 +16,7 @@ from ..config import Case, Study
 from ..errors import InputError
 from .bound import KappaBound, kappa_lower_bound
 from .candidates import Candidates, build_candidates
-from .enumerate import Tally, exhaustive
+from .enumerate import EnumerationOptions, Tally, exhaustive
 from .optimiser import local_search
 from .scoring import Scorer, Scores
 
@@ -191,7 +191,7 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
     if cfg is None:
         raise InputError("search", "the configuration has no [search] section", file=study.name)
     cfg = dataclasses.replace(cfg, top=top or cfg.top, method=method or cfg.method)
-    run = _Run(checkpoint, resume)
+    ctx = _Context(progress, with_control, _Run(checkpoint, resume))
     n_max = max(cfg.modes)
     cap = study.model.max_modes
     if cap is not None and n_max > cap:
@@ -216,7 +216,7 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
                 skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
             try:
-                groups.append(_group(study, c, n_a, cfg, base, progress, with_control, run))
+                groups.append(_group(study, c, n_a, cfg, base, ctx))
             except InputError as err:
                 raise err.with_file(study.name) from None
     if not groups:
@@ -280,8 +280,20 @@ class _Run:
     resume: bool = False
 
 
-def _group(study, c: Candidates, n_a, cfg, base, progress, with_control, run: _Run = _Run()) -> GroupResult:
+@dataclass(frozen=True)
+class _Context:
+    """What every group of one :func:`run_search` shares: the progress callback, whether the top
+    sets go through the control stage, and the checkpoint of exhaustive runs."""
+
+    progress: Callable[[str, int, int], None] | None = None
+    with_control: bool = True
+    run: _Run = _Run()
+
+
+def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context()) -> GroupResult:
     import time
+
+    progress, with_control, run = ctx.progress, ctx.with_control, ctx.run
 
     n_m = c.participation.shape[1]
     t0 = time.perf_counter()
@@ -306,19 +318,21 @@ def _group(study, c: Candidates, n_a, cfg, base, progress, with_control, run: _R
         elif cfg.scheduler is not None or cfg.workers > 1 or run.resume:
             from .distributed import exhaustive_distributed
             ckpt = None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz"
-            exhaustive_distributed(scorer, tally, scheduler=cfg.scheduler, workers=max(cfg.workers, 1), mirror=mirror,
-                                   progress=report, checkpoint=ckpt, resume=run.resume, chunk=cfg.chunk_size)
+            from .distributed import DaskOptions
+            opts = DaskOptions(scheduler=cfg.scheduler, workers=max(cfg.workers, 1), checkpoint=ckpt,
+                               resume=run.resume, chunk=cfg.chunk_size)
+            exhaustive_distributed(scorer, tally, opts, mirror=mirror, progress=report)
         else:
-            exhaustive(scorer, tally, cfg.chunk_size, report, mirror=mirror)
+            exhaustive(scorer, tally, EnumerationOptions(chunk=cfg.chunk_size), progress=report, mirror=mirror)
         status = "exhaustive"
     elif use == "branch_and_bound":
-        from .bnb import branch_and_bound
+        from .bnb import BnBOptions, branch_and_bound
 
         if not req:
             local_search(scorer, tally, seed=cfg.seed, mirror=mirror)       # top-K, front and a warm start
         seeds = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else None
-        res = branch_and_bound(c.participation, n_a, cfg.objective, cfg.time_limit, incumbent=seeds, require=req,
-                               scorer=scorer, progress=_bnb_progress(progress, label))
+        res = branch_and_bound(c.participation, n_a, cfg.objective, BnBOptions(time_limit=cfg.time_limit, require=req),
+                               incumbent=seeds, scorer=scorer, progress=_bnb_progress(progress, label))
         if res.best is not None:
             tally.add(res.best)
         status, bound, pruned, scored = res.status, res.bound, res.pruned, res.scored
@@ -366,7 +380,7 @@ def _estimate(scorer: Scorer, n_sets: int, label: str, cfg) -> str:
 
     frac = min(1.0, 4e6 / n_sets)
     t = time.perf_counter()
-    exhaustive(scorer, Tally(top_k=cfg.top, seed=cfg.seed), cfg.chunk_size, fraction=frac)
+    exhaustive(scorer, Tally(top_k=cfg.top, seed=cfg.seed), EnumerationOptions(chunk=cfg.chunk_size, fraction=frac))
     rate = frac * n_sets / max(time.perf_counter() - t, 1e-9)
     return (f"{label}: {n_sets:,} sets to score exhaustively, about {n_sets / rate:,.0f} s at the measured "
             f"{rate / 1e6:.1f} M sets/s (method branch_and_bound proves the optimum without scoring them all)")
