@@ -18,10 +18,6 @@ import tomllib
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-import pytest
-import scipy.io
-import scipy.sparse as sp
 
 from cmsoc.cli import main
 
@@ -34,32 +30,16 @@ KINDS = ("delete", "wrong-type", "negative", "zero", "huge", "nan-string", "inf"
          "wrong-case-name", "nested-table")
 NAME = "fuzzed.toml"
 
-MATRICES_TOML = '''title = "chain"
-[model]
-type = "matrices"
-mass = "M.mtx"
-stiffness = "K.mtx"
-dofs = "dofs.txt"
-[actuators]
-A1 = { vector = { "d0" = 1.0 } }
-A2 = { vector = { "d3" = 1.0 } }
-[control]
-outputs = ["d0", "d3"]
-t_end = 1.0
-[[cases]]
-name = "c1"
-actuators = ["A1"]
-modes = 2
-[[cases]]
-name = "c2"
-actuators = ["A1", "A2"]
-modes = 3
-[maneuver]
-case = "c1"
-horizon = 2.0
-[verification]
-case = "c2"
-'''
+def _chain_toml() -> str:
+    """The small spring-chain ``matrices`` model of the robustness tests (tests/test_robustness.py)."""
+    import tempfile
+
+    from test_robustness import chain_model
+    with tempfile.TemporaryDirectory() as d:
+        return chain_model(Path(d)).read_text(encoding="utf-8")
+
+
+MATRICES_TOML = _chain_toml()
 
 
 # -- a small TOML writer (every nested table inline) --------------------------------------------
@@ -156,11 +136,8 @@ def _bases(tmp_path: Path) -> dict[str, dict]:
 
 
 def _write_matrices(folder: Path) -> None:
-    n = 4
-    K = 100.0 * (2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1))
-    scipy.io.mmwrite(str(folder / "K.mtx"), sp.csr_matrix(K))
-    scipy.io.mmwrite(str(folder / "M.mtx"), sp.csr_matrix(np.eye(n)))
-    (folder / "dofs.txt").write_text("".join(f"d{i}\n" for i in range(n)), encoding="utf-8")
+    from test_robustness import chain_model
+    chain_model(folder)                     # M.mtx, K.mtx, dofs.txt (and its own config, unused here)
 
 
 def mutation_table(tmp_path: Path, n: int = N_CASES, seed: int = SEED):
@@ -191,6 +168,26 @@ def _snapshot() -> dict:
             for d in (ROOT, CONFIGS, ROOT / "tests", ROOT / "tests" / "data") for p in d.iterdir() if p.is_file()}
 
 
+def _contract(code: int, cap, as_json: bool) -> list[str]:
+    """What a run broke of the contract: exit 0 or 2, no traceback, one error line naming the file,
+    valid JSON (no NaN) when asked."""
+    why = []
+    if code not in (0, 2):
+        why.append(f"exit {code}")
+    if "Traceback" in cap.err or "internal error" in cap.err:
+        why.append("traceback / internal error")
+    if code == 2:
+        lines = cap.err.strip("\n").splitlines()
+        if len(lines) != 1 or not lines[0].startswith("error: ") or NAME not in lines[0]:
+            why.append(f"stderr is not one 'error: {NAME}: ...' line")
+    if code == 0 and as_json:
+        try:
+            json.loads(cap.out, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+        except ValueError as err:
+            why.append(f"invalid JSON ({err})")
+    return why
+
+
 def test_writer_round_trips():
     for name in ("frame", "gantry", "beam", "mast"):
         doc = tomllib.loads((CONFIGS / f"{name}.toml").read_text(encoding="utf-8"))
@@ -214,20 +211,7 @@ def test_fuzz_cli_contract(tmp_path, capsys, monkeypatch):
         code = main(argv)
         cap = capsys.readouterr()
         outcomes[(command, code)] += 1
-        why = []
-        if code not in (0, 2):
-            why.append(f"exit {code}")
-        if "Traceback" in cap.err or "internal error" in cap.err:
-            why.append("traceback / internal error")
-        if code == 2:
-            lines = cap.err.strip("\n").splitlines()
-            if len(lines) != 1 or not lines[0].startswith("error: ") or NAME not in lines[0]:
-                why.append(f"stderr is not one 'error: {NAME}: ...' line")
-        if code == 0 and as_json:
-            try:
-                json.loads(cap.out, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
-            except ValueError as err:
-                why.append(f"invalid JSON ({err})")
+        why = _contract(code, cap, as_json)
         if why:
             failures.append(f"{case_id} [{' '.join(argv[:1] + argv[2:])}]: {'; '.join(why)}\n{cap.err[-800:]}")
     written = {p.name for p in tmp_path.iterdir()} - {f"c{k:03d}" for k in range(N_CASES)}
@@ -291,23 +275,9 @@ def test_fuzz_search_contract(tmp_path, capsys, monkeypatch):
         code = main(argv)
         cap = capsys.readouterr()
         outcomes[code] += 1
-        why = []
-        if code not in (0, 2):
-            why.append(f"exit {code}")
-        if "Traceback" in cap.err or "internal error" in cap.err:
-            why.append("traceback / internal error")
-        if code == 2:
-            lines = cap.err.strip("\n").splitlines()
-            if len(lines) != 1 or not lines[0].startswith("error: ") or NAME not in lines[0]:
-                why.append("stderr is not one 'error: ...' line naming the file")
-        if code == 0:
-            if as_json:
-                try:
-                    json.loads(cap.out, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
-                except ValueError as err:
-                    why.append(f"invalid JSON ({err})")
-            if not (folder / "report" / "report.html").is_file():
-                why.append("exit 0 without a report")
+        why = _contract(code, cap, as_json)
+        if code == 0 and not (folder / "report" / "report.html").is_file():
+            why.append("exit 0 without a report")
         if why:
             failures.append(f"{case_id}: {'; '.join(why)}\n{cap.err[-800:]}")
     written = {p.name for p in tmp_path.iterdir()} - {f"s{k:03d}" for k in range(SEARCH_CASES)}

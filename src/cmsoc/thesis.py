@@ -465,19 +465,21 @@ TABLE_6_2 = _freeze({m: _row(t, "Table 6-2 [%]") for m, t in (
     ("A", "2.83 10.2 0.125"), ("B", "12.2 0.0630 0.351"), ("C", "3.95 9.75 0.0710"),
     ("D", "0.0260 0.0120 1.02"), ("E", "0.00200 0.102 3.30"))})
 _T63 = "Table 6-3"
-TABLE_6_3 = _freeze({  # peak forces in kN, as printed
-    "case1": ControlRow(_row("12.3 14.8", _T63), _row("55.2 66.7", _T63), V("0.285", _T63),
-                        _row("1.45 1.25", _T63 + " F_A, F_B [kN]")),
-    "case2": ControlRow(_row("12.3 14.8", _T63), _row("55.2 66.7", _T63), V("0.285", _T63),
-                        _row("17.0 14.5", _T63 + " F_D, F_E [kN]")),
-    "case3": ControlRow(_row("3.79 13.2", _T63), _row("56.0 66.0", _T63), V("0.925", _T63),
-                        _row("1.15", _T63 + " F_A [kN]")),
-    "case4": ControlRow(_row("12.2 0.717", _T63), _row("55.2 66.7", _T63), V("4.88", _T63),
-                        _row("1.00", _T63 + " F_B [kN]")),
-    "case5": ControlRow(_row("4.51 12.6", _T63), _row("56.2 65.7", _T63), V("0.775", _T63),
-                        _row("1.58", _T63 + " F_C [kN]")),
-    "case6": ControlRow(_row("12.1 14.5 25.0", _T63), _row("55.2 66.7 426", _T63), V("0.290", _T63),
-                        _row("2.40 2.80", _T63 + " F_A, F_B [kN]")),
-    "case7": ControlRow(_row("3.78 13.1 8.98", _T63), _row("56.0 66.0 426", _T63), V("0.926", _T63),
-                        _row("2.40", _T63 + " F_A [kN]")),
-})
+# Table 6-3, as printed: case: α (per mode) | β | t_ef [s] | peak forces [kN] | of the actuators
+_T63_ROWS = ("case1: 12.3 14.8 | 55.2 66.7 | 0.285 | 1.45 1.25 | F_A, F_B;  case2: 12.3 14.8 | 55.2 66.7 | 0.285 | "
+             "17.0 14.5 | F_D, F_E;  case3: 3.79 13.2 | 56.0 66.0 | 0.925 | 1.15 | F_A;  case4: 12.2 0.717 | 55.2 66.7 | "
+             "4.88 | 1.00 | F_B;  case5: 4.51 12.6 | 56.2 65.7 | 0.775 | 1.58 | F_C;  case6: 12.1 14.5 25.0 | "
+             "55.2 66.7 426 | 0.290 | 2.40 2.80 | F_A, F_B;  case7: 3.78 13.1 8.98 | 56.0 66.0 426 | 0.926 | 2.40 | F_A")
+
+
+def _table_6_3(rows: str) -> dict:
+    out = {}
+    for item in rows.split(";"):
+        case, _, body = item.strip().partition(": ")
+        alpha, beta, t_ef, forces, who = (f.strip() for f in body.split("|"))
+        out[case] = ControlRow(_row(alpha, _T63), _row(beta, _T63), V(t_ef, _T63),
+                               _row(forces, f"{_T63} {who} [kN]"))
+    return out
+
+
+TABLE_6_3 = _freeze(_table_6_3(_T63_ROWS))
