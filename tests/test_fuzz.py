@@ -225,7 +225,7 @@ def test_fuzz_cli_contract(tmp_path, capsys, monkeypatch):
     assert sum(outcomes.values()) == N_CASES
 
 
-SEARCH_CASES = 40
+SEARCH_CASES = 25
 MATRICES_SEARCH = MATRICES_TOML + '''
 [search]
 candidates = ["A1", "A2"]

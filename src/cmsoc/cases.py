@@ -136,8 +136,7 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
             extra.update(sensor_gains=G, observability_rank=rank, observability_condition=cond)
             diag += [why] if why else []
     names, rows = output_matrix(study, case)
-    flow = ctl.Flow(law.closed_loop, x0)
-    extra["output_settling"] = {o: ctl.output_settling_time(flow, row) for o, row in zip(names, rows)} or None
+    extra.update(outputs=tuple(names), output_rows=rows)
     return ControlCase(name=case.name, structural=st, problem=problem, law=law, x0=x0,
                        poles=tuple(ctl.assign_poles(law.closed_loop)), peak_forces=peaks, peak_times=times,
                        cost=ctl.cost(problem, law, x0), route_agreement=agreement, diagnostics=tuple(diag), **extra)

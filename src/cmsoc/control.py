@@ -610,7 +610,8 @@ def output_settling_time(flow: Flow, row: np.ndarray, level: float = 0.03) -> fl
     This is how a settling time is read off a trajectory plot ("x reaches 3 %"), as the
     thesis does for the gantry's trolley (§4.4: 3.5 s printed, 3.51 s here) — the other
     convention is the slowest pole's 3.5/α (:attr:`Pole.settling_time`).  Both are
-    reported where they differ.  The grid spans ten slowest time constants; the last
+    reported where they differ.  y(t) = Re Σ_k a_k e^{λ_k t} in closed form, sampled over
+    ten slowest time constants at 20 points per period of the fastest pole; the last
     crossing is refined by bisection.
 
     Returns
@@ -621,8 +622,15 @@ def output_settling_time(flow: Flow, row: np.ndarray, level: float = 0.03) -> fl
     lam = flow.lam
     alpha_min = max(-float(lam.real.max()), 1e-12)
     t_max = min(10.0 * 3.5 / alpha_min, 1e6)
-    t = np.linspace(0.0, t_max, 20001)
-    y = flow.states(t) @ row
+    lin = flow.linear(np.atleast_2d(row))
+    if lin is None:                                           # defective: sample the states
+        y_of = lambda t: flow.states(t) @ row
+    else:
+        a, rates = lin[0][0], lin[1]
+        y_of = lambda t: np.real(np.exp(np.outer(np.atleast_1d(t), rates)) @ a)
+    n = int(min(200_001, max(2001, 20 * float(np.abs(lam.imag).max(initial=0.0)) * t_max / (2 * np.pi))))
+    t = np.linspace(0.0, t_max, n)
+    y = y_of(t)
     peak = float(np.abs(y).max())
     if not peak > 0:
         return None
@@ -631,10 +639,9 @@ def output_settling_time(flow: Flow, row: np.ndarray, level: float = 0.03) -> fl
     if not len(out) or out[-1] == len(t) - 1:
         return 0.0 if not len(out) else float(t_max)
     lo, hi = t[out[-1]], t[out[-1] + 1]
-    f = lambda s: float(np.abs(flow.states([s]) @ row)[0]) - band
-    for _ in range(60):                          # bisection to the last crossing
+    for _ in range(50):                          # bisection to the last crossing
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
+        lo, hi = (mid, hi) if abs(float(y_of(mid)[0])) > band else (lo, mid)
     return 0.5 * (lo + hi)
 
 

@@ -61,7 +61,8 @@ class ControlCase:
     observability_rank: int | None = None
     observability_condition: float | None = None
     route_agreement: float | None = None                       # max relative pole difference (a) vs (b)
-    output_settling: dict | None = None                        # output -> last time outside 3 % of its peak [s]
+    outputs: tuple[str, ...] = ()                              # output DOFs of the case
+    output_rows: np.ndarray | None = None                      # their rows over x = (η, η̇)
     diagnostics: tuple[str, ...] = ()
 
     @property
@@ -79,6 +80,14 @@ class ControlCase:
     @property
     def diagnostic(self) -> str | None:
         return "; ".join(self.diagnostics) or None
+
+    @cached_property
+    def output_settling(self) -> dict | None:
+        """Output -> the last time it is outside 3 % of its peak [s] (read off the trajectory, as the thesis
+        reads the gantry's trolley), beside t_ef = 3.5/α_min; None without outputs or a solution."""
+        if self.law is None or self.output_rows is None or not len(self.outputs):
+            return None
+        return {o: ctl.output_settling_time(self.flow, row) for o, row in zip(self.outputs, self.output_rows)}
 
     @cached_property
     def flow(self) -> ctl.Flow:
