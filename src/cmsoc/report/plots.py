@@ -43,7 +43,7 @@ def _panels(t, series, labels, ylabel, title):
     axes[-1, 0].set_xlabel("t [s]")
     axes[0, 0].set_title(title)
     fig.supylabel(ylabel)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     return fig
 
 
@@ -107,7 +107,7 @@ def verification_figures(vc):
     axes[0, 0].legend(fontsize=7)
     axes[0, 0].set_title(f"{vc.name}: verification stage")
     axes[-1, 0].set_xlabel("t [s]")
-    fig.tight_layout()
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     figs["verification"] = fig
     fig, axes = subplots(n, 1, figsize=(7, 2.0 * n + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
@@ -127,7 +127,7 @@ def verification_figures(vc):
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(f"{vc.name}: verification − control stage (spillover, sampling)")
     axes[-1, 0].set_xlabel("t [s]")
-    fig.tight_layout()
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     figs["verification_difference"] = fig
     return figs
 
@@ -164,6 +164,6 @@ def maneuver_figures(mc):
         axes[-1, 0].set_xlabel("horizon t_f [s]")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-        fig.tight_layout()
+        fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
         figs["sweep"] = fig
     return figs

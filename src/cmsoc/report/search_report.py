@@ -104,7 +104,7 @@ def pareto_figure(g, top_labels: int = 5):
     ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: " + ("κ by rank" if full else "|ln λ| vs κ"))
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     return fig
 
 
@@ -126,7 +126,7 @@ def beam_figure(result, g):
     ax.set_title("Rate and effort parameters along the beam (cf. Figure 3-3)")
     ax.legend()
     ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     return fig
 
 

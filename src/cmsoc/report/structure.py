@@ -154,7 +154,7 @@ def structure_figure(model, candidates=None, chosen=(), title: str = "", geometr
     _label_axes(ax, dim)
     ax.set_title((title or "structure and actuators") + ("\n(horizontal axes stretched)" if stretched else ""))
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0) if dim == 2 else (0.0, 1.0))
-    fig.tight_layout()
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     return fig
 
 
@@ -198,7 +198,7 @@ def mode_shape_figures(model, modes, count: int | None = None, actuators=(), sca
                 ax.set_ylabel("deflection (normalised) [–]")
                 ax.set_title(f"mode {i + 1}: ω = {modes.omega[i]:.4g} rad/s ({modes.omega[i] / 2 / np.pi:.4g} Hz)")
                 ax.legend(fontsize=7)
-                fig.tight_layout()
+                fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
                 figs[f"mode_{i + 1}"] = fig
         return figs
     if modes.shapes is None:
@@ -227,6 +227,6 @@ def mode_shape_figures(model, modes, count: int | None = None, actuators=(), sca
         ax.set_title((f"{title}: " if title else "") + f"mode {i + 1}, ω = {w:.4g} rad/s ({w / 2 / np.pi:.4g} Hz)"
                      + ("\n(horizontal axes stretched)" if stretched else ""))
         ax.legend(fontsize=7, loc="upper left")
-        fig.tight_layout()
+        fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
         figs[f"mode_{i + 1}"] = fig
     return figs
