@@ -25,3 +25,9 @@ def gantry():
 @pytest.fixture(scope="session")
 def beam():
     return load_study(CONFIGS / "beam.toml")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The long end-to-end tests (marked slow) first: spread over the workers early, the short ones fill
+    the gaps, so the whole run ends sooner (pytest-xdist)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -3,7 +3,7 @@
 A deterministic mutation table over the shipped configurations and a small
 ``matrices`` model: delete a key, a wrong type, negative, zero, huge, the
 strings "nan"/"inf", an empty list, an unknown key, a wrong case name, a
-nested table.  Every subcommand but ``search`` runs in process on each mutant.
+nested table.  Every subcommand runs in process on mutants (``search`` in its own test below).
 The contract: exit 0 or 2; never a traceback or an "internal error"; exit 2
 prints one ``error: `` line naming the file; ``--json`` with exit 0 prints
 valid JSON (no NaN); nothing is written outside tmp_path.
@@ -18,6 +18,8 @@ import tomllib
 from collections import Counter
 from pathlib import Path
 
+import pytest
+
 
 from cmsoc.cli import main
 
@@ -25,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 SEED = 13
 N_CASES = 150
-COMMANDS = ("modes", "structural", "control", "verify", "maneuver")
+COMMANDS = ("modes", "structural", "control", "verify", "maneuver", "export")
 KINDS = ("delete", "wrong-type", "negative", "zero", "huge", "nan-string", "inf", "empty-list", "unknown-key",
          "wrong-case-name", "nested-table")
 NAME = "fuzzed.toml"
@@ -194,6 +196,7 @@ def test_writer_round_trips():
         assert tomllib.loads(dumps(doc)) == doc
 
 
+@pytest.mark.slow
 def test_fuzz_cli_contract(tmp_path, capsys, monkeypatch):
     """~150 seeded mutants through every subcommand but search; prints the outcome table."""
     monkeypatch.chdir(tmp_path)
@@ -207,7 +210,8 @@ def test_fuzz_cli_contract(tmp_path, capsys, monkeypatch):
             _write_matrices(folder)
         cfg = folder / NAME
         cfg.write_text(text, encoding="utf-8")
-        argv = [command, str(cfg)] + (["--json"] if as_json else [])
+        argv = [command, str(cfg)] + (["--json"] if as_json else []) + \
+            (["--out", str(folder / "exported")] if command == "export" else [])
         code = main(argv)
         cap = capsys.readouterr()
         outcomes[(command, code)] += 1
@@ -256,6 +260,7 @@ def search_table(n: int = SEARCH_CASES, seed: int = SEED + 1):
     return table
 
 
+@pytest.mark.slow
 def test_fuzz_search_contract(tmp_path, capsys, monkeypatch):
     """Seeded mutants through ``search`` (report folders in tmp_path): exit 0 or 2, no traceback, one
     message naming the file, valid JSON, nothing written outside the case folders."""

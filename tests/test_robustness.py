@@ -322,6 +322,7 @@ def test_verify_solver_error_is_a_diagnostic(capsys, monkeypatch):
 
 
 # -- 11: Ctrl-C ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_sigint_during_maneuver_exits_130(tmp_path):
     """CasADi turns Ctrl-C inside IPOPT into a solver failure; cmsoc.interrupts still exits 130."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
@@ -364,6 +365,7 @@ def test_control_json_byte_identical(capsys):
     assert outs[0] == outs[1]
 
 
+@pytest.mark.slow
 def test_sigint_during_search_exits_130_without_a_report(tmp_path):
     """An exhaustive mast search (n_a = 5 of 141 members, 4.3e8 sets) interrupted: status 130 at once,
     one line, and no report folder (the report is written beside and swapped in only when complete)."""

@@ -22,6 +22,7 @@ def test_run_all_writes_every_report(tmp_path):
     assert not list(tmp_path.rglob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_run_all_interrupted(tmp_path):
     """SIGINT: exit 130, one line; every report folder left is complete, no unfinished folder remains."""
     import os
