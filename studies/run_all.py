@@ -40,6 +40,8 @@ def main(out_root=None, jobs: int | None = None) -> None:
 
     total = time.perf_counter()
     jobs = jobs or min(len(STUDIES), os.cpu_count() or 1)
+    for name in STUDIES:            # loaded once here: the forked workers inherit them instead of importing
+        importlib.import_module(name)
     pool = ProcessPoolExecutor(max_workers=jobs)
     try:
         for f in as_completed([pool.submit(_run, name, out_root) for name in STUDIES]):
