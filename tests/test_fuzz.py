@@ -246,6 +246,8 @@ def search_table(n: int = SEARCH_CASES, seed: int = SEED + 1):
              for name in ("frame", "gantry", "beam", "mast") if "search" in
              tomllib.loads((CONFIGS / f"{name}.toml").read_text(encoding="utf-8"))}
     bases["matrices"] = tomllib.loads(MATRICES_SEARCH)
+    if "mast" in bases:                                   # the mast's groups, smaller: the contract, not the search
+        bases["mast"]["search"].update(modes=2, actuators=[1, 2])
     names = sorted(bases)
     table = []
     for i in range(n):

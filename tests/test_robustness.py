@@ -335,7 +335,7 @@ def test_sigint_during_maneuver_exits_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "maneuver", str(cfg),
                              "--method", "collocation", "--plots", str(tmp_path / "p")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(2.5)
+    time.sleep(1.8)                                # start-up, then inside the collocation set-up or solve
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -5,7 +5,16 @@ import json
 import numpy as np
 import pytest
 
-import control  # python-control, in the test extra: never skipped
+class _PythonControl:
+    """python-control (in the test extra: never skipped), imported on first use, not at collection
+    (it loads scipy.signal: 0.8 s in every test process)."""
+
+    def __getattr__(self, name):
+        import control as module
+        return getattr(module, name)
+
+
+control = _PythonControl()
 
 from cmsoc.cases import control_case
 from cmsoc.config import load_study
