@@ -327,15 +327,16 @@ def test_sigint_during_maneuver_exits_130(tmp_path):
     """CasADi turns Ctrl-C inside IPOPT into a solver failure; cmsoc.interrupts still exits 130."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     text = (CONFIGS / "gantry.toml").read_text(encoding="utf-8")
-    cfg = tmp_path / "cfg" / NAME                  # 4000 collocation intervals: several seconds of IPOPT
+    cfg = tmp_path / "cfg" / NAME                  # 1500 collocation intervals: about 2 s of CasADi and IPOPT
     cfg.parent.mkdir()
-    cfg.write_text(text.replace("force_limit = 2.0", "nodes = 4000\nforce_limit = 2.0"), encoding="utf-8")
+    cfg.write_text(text.replace("force_limit = 2.0", "nodes = 1500\nforce_limit = 2.0"), encoding="utf-8")
     tmp_path = tmp_path / "out"
     tmp_path.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "maneuver", str(cfg),
                              "--method", "collocation", "--plots", str(tmp_path / "p")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(1.8)                                # start-up, then inside the collocation set-up or solve
+    time.sleep(1.4)                                # start-up, then inside the collocation set-up or solve
+    assert proc.poll() is None, "the maneuver ended before the interrupt"
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
