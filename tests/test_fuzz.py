@@ -170,6 +170,16 @@ def _snapshot() -> dict:
             for d in (ROOT, CONFIGS, ROOT / "tests", ROOT / "tests" / "data") for p in d.iterdir() if p.is_file()}
 
 
+def _case_folder(folder: Path, base: str, text: str) -> tuple[Path, Path]:
+    """One mutant's folder: its config (and the matrices a ``matrices`` model reads)."""
+    folder.mkdir()
+    if base == "matrices":
+        _write_matrices(folder)
+    cfg = folder / NAME
+    cfg.write_text(text, encoding="utf-8")
+    return folder, cfg
+
+
 def _contract(code: int, cap, as_json: bool) -> list[str]:
     """What a run broke of the contract: exit 0 or 2, no traceback, one error line naming the file,
     valid JSON (no NaN) when asked."""
@@ -204,12 +214,7 @@ def test_fuzz_cli_contract(tmp_path, capsys, monkeypatch):
     outcomes: Counter = Counter()
     failures = []
     for k, (case_id, base, text, command, as_json) in enumerate(mutation_table(tmp_path)):
-        folder = tmp_path / f"c{k:03d}"
-        folder.mkdir()
-        if base == "matrices":
-            _write_matrices(folder)
-        cfg = folder / NAME
-        cfg.write_text(text, encoding="utf-8")
+        folder, cfg = _case_folder(tmp_path / f"c{k:03d}", base, text)
         argv = [command, str(cfg)] + (["--json"] if as_json else []) + \
             (["--out", str(folder / "exported")] if command == "export" else [])
         code = main(argv)
@@ -271,12 +276,7 @@ def test_fuzz_search_contract(tmp_path, capsys, monkeypatch):
     outcomes: Counter = Counter()
     failures = []
     for k, (case_id, base, text, as_json) in enumerate(search_table()):
-        folder = tmp_path / f"s{k:03d}"
-        folder.mkdir()
-        if base == "matrices":
-            _write_matrices(folder)
-        cfg = folder / NAME
-        cfg.write_text(text, encoding="utf-8")
+        folder, cfg = _case_folder(tmp_path / f"s{k:03d}", base, text)
         argv = ["search", str(cfg), "--quiet", "--top", "2", "--out", str(folder / "report")] + \
             (["--json"] if as_json else [])
         code = main(argv)

@@ -122,9 +122,10 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
         diag.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
     if law.accuracy > RESIDUAL_WARN:
         diag.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
-    peaks, times = ctl.peak_abs(ctl.Flow(law.closed_loop, x0), -law.gains)
+    flow = ctl.Flow(law.closed_loop, x0)
+    peaks, times = ctl.peak_abs(flow, -law.gains)
     model = study.model
-    extra = {}
+    extra = {"closed_loop_flow": flow}
     if not model.has_dofs:
         diag.append(f"an {model.kind} model has no DOF space: gains G_d, G_v are not defined (modal gains are)")
     else:

@@ -490,16 +490,9 @@ def export(config: Path = ConfigArg,
 
 
 def _usage_message(err, args: list[str]) -> str:
-    """A click usage error in the project's form: the config file, the option, what is allowed."""
-    param = getattr(err, "param", None)
-    opts = getattr(param, "opts", None) or []
-    choices = getattr(getattr(param, "type", None), "choices", None)
+    """A click usage error (bad option value: click lists the allowed ones) naming the config file."""
     config = next((a for a in args[1:] if not a.startswith("-") and a.endswith(".toml")), None)
-    if opts and choices:
-        value = next((args[i + 1] for i, a in enumerate(args[:-1]) if a in opts), None)
-        text = f"{opts[0]}: {value!r} is not one of: {', '.join(str(getattr(c, 'value', c)) for c in choices)}"
-    else:
-        text = getattr(err, "format_message", lambda: str(err))()
+    text = getattr(err, "format_message", lambda: str(err))()
     return f"{Path(config).name}: {text}" if config else text
 
 

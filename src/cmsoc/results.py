@@ -89,10 +89,12 @@ class ControlCase:
             return None
         return {o: ctl.output_settling_time(self.flow, row) for o, row in zip(self.outputs, self.output_rows)}
 
+    closed_loop_flow: ctl.Flow | None = None                   # the flow the stage already decomposed
+
     @cached_property
     def flow(self) -> ctl.Flow:
-        """The closed-loop flow, decomposed once (states, forces and peaks all use it)."""
-        return ctl.Flow(self.law.closed_loop, self.x0)
+        """The closed-loop flow, decomposed once (peaks, states, forces, settling all use it)."""
+        return self.closed_loop_flow or ctl.Flow(self.law.closed_loop, self.x0)
 
     # time histories, closed form on any grid
     def states(self, t) -> np.ndarray:
