@@ -192,6 +192,20 @@ def test_non_collocated_sensors_destabilise_mode_3(frame):
     assert r2.closed_loop.stable
 
 
+def test_full_model_sensor_loop_equals_the_all_mode_verification(frame):
+    """On a small model the sensor loop is also closed on every mode; that loop is the n_v-mode
+    loop of a verification with n_v = all DOFs (same gains, same sensors)."""
+    n = frame.model.n_dof
+    r = verify_case(frame, frame.case("spill2"), modes=4, method="modal", outputs=["7.ux"])
+    every = verify_case(frame, frame.case("spill2"), modes=n, method="modal", outputs=["7.ux"])
+    full, ref = r.closed_loop_full.eigenvalues, every.closed_loop.eigenvalues
+    assert len(full) == 2 * n
+    scale = np.abs(ref).max()
+    for key in (lambda z: np.sort(z.real), lambda z: np.sort(np.abs(z.imag))):
+        np.testing.assert_allclose(key(full), key(ref), rtol=0, atol=1e-9 * scale)
+    assert r.closed_loop.max_real_part > 0 and full.real.max() > 0      # spillover on both models
+
+
 def test_ideal_feedback_leaves_residual_modes_marginal(frame, verify2):
     r = verify_case(frame, verify2, modes=4, method="modal", outputs=["7.ux"])
     assert r.closed_loop.marginal and not r.closed_loop.stable

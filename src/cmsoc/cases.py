@@ -11,19 +11,17 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.sparse.linalg import spsolve
 
 from . import control as ctl
 from .config import Case, ManeuverSettings, Study, VerificationSettings
 from .errors import ControlError, InputError, SolverError
-from .modal import modal_damping_of
+from .modal import modal_damping_of, modes_within
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
-from .tolerances import (COUPLING_RTOL, FULL_SPILLOVER_LIMIT, RESIDUAL_WARN, ROUTE_AGREEMENT, TINY,
-                         DEFECTIVE_LOAD_STEP, VERIFY_FREQUENCY_FACTOR, relative_rank)
+from .tolerances import FULL_SPILLOVER_LIMIT, VERIFY_FREQUENCY_FACTOR, relative_rank
 
 __all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
-           "maneuver_case", "output_matrix", "sensor_matrix"]
+           "maneuver_case", "output_matrix", "sensor_matrix", "sensor_rows"]
 
 
 def _actuators(study: Study, case: Case, actuators):
@@ -63,25 +61,16 @@ def modal_problem(study: Study, case: Case, actuators=None) -> ctl.ModalProblem:
 def initial_state(study: Study, case: Case) -> tuple[np.ndarray, str | None]:
     """x0 = (η(0), η̇(0)); from q(0), q̇(0) by (3.6a) η = ΦᵀMq.  Default η(0) = 1, η̇(0) = 0."""
     n = case.modes
-    note = None
-    if case.initial_modal is not None:
-        eta = np.asarray(case.initial_modal, float)
-    elif case.initial_displacement is not None:
-        eta = _project(study, case.initial_displacement, n)
-    else:
-        eta = np.ones(n)
-        note = "no initial state given: η(0) = (1, ..., 1) assumed for trajectories, peaks and cost"
-    if case.initial_modal_velocity is not None:
-        vel = np.asarray(case.initial_modal_velocity, float)
-    elif case.initial_velocity is not None:
-        vel = _project(study, case.initial_velocity, n)
-    else:
-        vel = np.zeros(n)
-    return np.concatenate([eta, vel]), note
 
+    def coordinates(modal, nodal):
+        if modal is not None:
+            return np.asarray(modal, float)
+        return None if nodal is None else study.model.modal_coordinates(nodal, study.modes_upto(n).shapes[:, :n])
 
-def _project(study: Study, values, n: int) -> np.ndarray:
-    return study.model.modal_coordinates(values, study.modes_upto(n).shapes[:, :n])
+    eta = coordinates(case.initial_modal, case.initial_displacement)
+    vel = coordinates(case.initial_modal_velocity, case.initial_velocity)
+    note = "no initial state given: η(0) = (1, ..., 1) assumed for trajectories, peaks and cost" if eta is None else None
+    return np.concatenate([np.ones(n) if eta is None else eta, np.zeros(n) if vel is None else vel]), note
 
 
 def control_case(study: Study, case: Case, route: str = "riccati", cross_check: bool = True,
@@ -100,28 +89,11 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     if st.B_hat is None or st.n_modes < st.n_actuators or relative_rank(st.B_hat) < st.n_actuators:
         return ControlCase(name=case.name, structural=st, x0=x0, diagnostics=tuple(diag or ["no solution"]))
     problem = modal_problem(study, case, actuators)
-    operator_ok = st.B_a_bar is not None and (st.n_modes == st.n_actuators or st.A_bar is not None)
     try:
-        if route == "operator" and not operator_ok:
-            raise ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
-                               "route riccati does not")
-        law = ctl.solve(problem, route, st.A_bar, st.B_a_bar)
+        law, agreement, notes = ctl.solve_checked(problem, route, st.A_bar, st.B_a_bar, cross_check)
     except (ControlError, np.linalg.LinAlgError) as err:
         return ControlCase(name=case.name, structural=st, problem=problem, x0=x0, diagnostics=tuple(diag + [str(err)]))
-    agreement = None
-    if cross_check and (route == "operator" or operator_ok):
-        try:       # the cross-check never takes the main result down
-            other = ctl.solve(problem, "operator" if route == "riccati" else "riccati", st.A_bar, st.B_a_bar)
-            agreement = ctl.pole_mismatch(law.poles, other.poles)
-            if agreement > ROUTE_AGREEMENT:
-                diag.append(f"routes (a) and (b) disagree on the poles by {agreement:.1e} (relative): "
-                            "the problem is badly conditioned, trust route (b)")
-        except (ControlError, np.linalg.LinAlgError) as err:
-            diag.append(f"cross-check by the other route failed: {err}")
-    elif cross_check:
-        diag.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
-    if law.accuracy > RESIDUAL_WARN:
-        diag.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
+    diag += notes
     flow = ctl.Flow(law.closed_loop, x0)
     peaks, times = ctl.peak_abs(flow, -law.gains)
     model = study.model
@@ -143,14 +115,15 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
                        cost=ctl.cost(problem, law, x0), route_agreement=agreement, diagnostics=tuple(diag), **extra)
 
 
-def sensor_matrix(study: Study, case: Case, phi: np.ndarray | None = None) -> np.ndarray:
-    """C̃ = [C_dΦ  C_vΦ] of (A.1): one row per position sensor, then one per velocity sensor.
+def sensor_rows(study: Study, case: Case) -> tuple[np.ndarray, np.ndarray] | None:
+    """(C_d, C_v): the case's position and velocity sensors as rows over the DOFs (None without sensors)."""
+    s = case.sensors
+    return None if s is None else (study.model.dof_rows(s.position), study.model.dof_rows(s.velocity))
 
-    ``phi`` defaults to the case's n_m modes; the verification stage passes n_v modes.
-    """
-    phi = study.modes_upto(case.modes).shapes[:, :case.modes] if phi is None else phi
-    return np.vstack([study.model.state_rows(case.sensors.position, phi),
-                      study.model.state_rows(case.sensors.velocity, phi, velocity=True)])
+
+def sensor_matrix(study: Study, case: Case) -> np.ndarray:
+    """C̃ of (A.1) on the case's n_m modes (:func:`cmsoc.control.modal_sensor_matrix`)."""
+    return ctl.modal_sensor_matrix(*sensor_rows(study, case), study.modes_upto(case.modes).shapes[:, :case.modes])
 
 
 def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np.ndarray]:
@@ -190,33 +163,17 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
     if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
         raise InputError("verification.modes", f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, "
                                                f"got {n_v!r}", file=study.name)
-    t_end = s.t_end or case.control.t_end or s.FALLBACK_T_END
-    if t_end < 10 * s.dt:
-        raise InputError("verification.dt", f"the time step {s.dt:g} s leaves fewer than 10 steps in "
-                                            f"t_end = {t_end:g} s", file=study.name)
-    outputs = tuple(s.outputs or case.control.outputs)
-    if not outputs:
-        raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs",
-                         file=study.name)
     if n_v == n_m:
         notes.append("n_v = n_m: the verification model holds the controlled modes only and checks no spillover")
-    r = _verify(study, case, dataclasses.replace(s, modes=n_v, t_end=t_end, outputs=outputs))
+    r = _verify(study, case, dataclasses.replace(s.for_case(case, study.name), modes=n_v))
     return dataclasses.replace(r, diagnostics=tuple(notes) + r.diagnostics)
 
 
 def default_verification_modes(study: Study, n_m: int) -> int:
-    """n_v when none is given: every mode up to VERIFY_FREQUENCY_FACTOR × ω_{n_m}, at least n_m + 2,
-    at most the model's DOFs (the modes are computed once, for this count)."""
-    cap = study.model.n_dof
-    largest = max([n_m] + [c.modes for c in study.cases])      # one eigen-solution serves every case
-    count = min(cap, max(n_m + 2, 4 * largest))
-    while True:
-        modes = study.modes_upto(count)
-        limit = VERIFY_FREQUENCY_FACTOR * modes.omega[n_m - 1]
-        n_below = int(np.sum(modes.omega <= limit))
-        if n_below < modes.count or modes.count >= cap:
-            return int(min(cap, max(n_m + 2, n_below)))
-        count = min(cap, 2 * count)
+    """n_v when none is given (:func:`cmsoc.modal.modes_within`); the eigenproblem is solved for
+    four times the study's largest n_m, so one solution serves every case."""
+    largest = max([n_m] + [c.modes for c in study.cases])
+    return modes_within(study.modes_upto, n_m, study.model.n_dof, 4 * largest)
 
 
 def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCase:
@@ -226,10 +183,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
     diag: list[str] = []
     q_static = None
     if s.initial_loads:
-        f = np.zeros(model.n_full)
-        for ref, val in s.initial_loads.items():
-            f[model.full_dof(ref, f"verification.initial_loads.{ref}")] = val
-        q_static = spsolve(model.stiffness.tocsc(), model.to_independent(f))
+        q_static = model.static_deflection(s.initial_loads, "verification.initial_loads")
         eta0 = study.modes_upto(n_m).shapes[:, :n_m].T @ (model.mass @ q_static)
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
         diag.append("initial state: static deformation under verification.initial_loads (F_dist); its components "
@@ -237,86 +191,43 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
     cc = control_case(study, case)
     diag += [d for d in cc.diagnostics if d not in diag]
     if cc.law is None:
-        empty = np.zeros((0, len(s.outputs)))
-        return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v, outputs=s.outputs,
-                                times=np.zeros(0), control_response=empty, response=empty, control=cc,
-                                diagnostics=tuple(diag or ["no control-stage solution"]))
+        return VerificationCase.failed(case.name, s.method, n_v, s.outputs, cc, diag or ["no control-stage solution"])
     damp = damping(study, case, n_v)
-    mm = _modal_model(study, case, n_v, s.outputs, damp, diag)
-    if s.method == "newmark" and damp.source == "damping_ratio" and np.any(mm.delta > 0):
+    if s.method == "newmark" and damp.source == "damping_ratio" and np.any(damp.delta > 0):
         raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
                                                   "give rayleigh = {alpha, beta} instead", file=study.name)
+    system = vf.SecondOrderSystem(M=model.mass, K=model.stiffness, C=damp.matrix, rows=model.dof_rows(s.outputs),
+                                  B=model.input_matrix(study.actuator_list(case.actuators)),
+                                  sensors=sensor_rows(study, case))
+    modes = study.modes_upto(n_v)
+    mm, notes = vf.modal_model(system, modes.omega[:n_v], modes.shapes[:, :n_v], damp)
+    diag += notes
     if q_static is not None:
         x0 = np.concatenate([mm.coordinates(q_static), np.zeros(n_v)])
     else:
         x0 = np.zeros(2 * n_v)
         x0[:n_m], x0[n_v:n_v + n_m] = cc.x0[:n_m], cc.x0[n_m:]
-    load_step = s.load_step
-    if not cc.flow.diagonal and load_step is None:
-        load_step = min(s.dt, DEFECTIVE_LOAD_STEP)
-        diag.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
-    force = vf.control_force(cc.flow, cc.law.gains) if load_step is None else \
-        vf.sample(lambda t: cc.forces(t), s.t_end, load_step)
+    force, notes = vf.applied_force(cc.flow, cc.law.gains, s.t_end, s.dt, s.load_step)
+    diag += notes
     try:
         run = vf.transient(mm, x0, force, vf.Integration(method=s.method, dt=s.dt, t_end=s.t_end,
                                                          hht_alpha=s.hht_alpha), q_static)
     except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
-        empty = np.zeros((0, len(s.outputs)))
-        return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v, outputs=s.outputs,
-                                times=np.zeros(0), control_response=empty, response=empty, control=cc,
-                                diagnostics=tuple(diag + [f"the transient could not be computed: {err}"]))
-    control_resp = cc.states(run.times)[:, :n_m] @ (mm.system.rows @ mm.shapes[:, :n_m]).T
+        return VerificationCase.failed(case.name, s.method, n_v, s.outputs, cc,
+                                       diag + [f"the transient could not be computed: {err}"])
+    control_resp = cc.states(run.times)[:, :n_m] @ (system.rows @ mm.shapes[:, :n_m]).T
     err, peak = np.abs(run.outputs - control_resp), np.abs(control_resp).max()
-    loop, loop_full = _spillover(study, case, cc, mm, diag)
+    full = None
+    if cc.sensor_gains is not None and model.n_dof <= FULL_SPILLOVER_LIMIT:     # every mode, when small
+        every = study.modes_upto(model.n_dof)
+        full, _ = vf.modal_model(system, every.omega, every.shapes, damping(study, case, model.n_dof))
+    loop, loop_full, notes = vf.spillover(mm, cc.law.gains, n_m, cc.sensor_gains, full)
     return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v if s.method == "modal" else model.n_dof,
                             outputs=s.outputs, times=run.times, control_response=control_resp, response=run.outputs,
                             passive_response=run.passive, max_abs_error=float(err.max()),
                             max_rel_error=float(err.max() / peak) if peak > 0 else None,
                             residual_modes=tuple(vf.residual_amplitudes(run.final, mm.omega, n_m)),
-                            closed_loop=loop, closed_loop_full=loop_full, control=cc, diagnostics=tuple(diag))
-
-
-def _modal_model(study: Study, case: Case, n: int, outputs, damp, diag: list[str]):
-    """The case's n-mode model of the FE model for the verification stage (diagonal modal damping)."""
-    from . import verify as vf
-
-    model, modes = study.model, study.modes_upto(n)
-    system = vf.SecondOrderSystem(M=model.mass, K=model.stiffness, C=damp.matrix,
-                                  B=model.input_matrix(study.actuator_list(case.actuators)),
-                                  rows=np.array([model.dof_vector(o, o) for o in outputs]).reshape(-1, model.n_dof))
-    delta = np.diag(damp.delta).copy()
-    if np.abs(damp.delta - np.diag(delta)).max() > COUPLING_RTOL * max(np.abs(damp.delta).max(), TINY):
-        diag.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
-    zeta = case.control.damping_ratio
-    if damp.source == "damping_ratio" and np.ndim(zeta) and len(zeta) < n:
-        diag.append(f"damping_ratio has {len(zeta)} values: modes beyond get zero damping")
-    return vf.ModalModel(system=system, omega=modes.omega[:n], delta=delta, shapes=modes.shapes[:, :n])
-
-
-def _spillover(study: Study, case: Case, cc: ControlCase, mm, diag: list[str]):
-    """Closed loop on the n_v-mode model (and on the full model when small): sensors, or ideal modal feedback."""
-    from . import verify as vf
-
-    n_m, n_v = case.modes, len(mm.omega)
-    if case.sensors is not None and cc.sensor_gains is not None:
-        loop = vf.closed_loop_spillover(mm.omega, mm.delta, mm.phiB, sensor_matrix(study, case, mm.shapes),
-                                        cc.sensor_gains, n_m)
-        full = None
-        if study.model.n_dof <= FULL_SPILLOVER_LIMIT:
-            whole = _modal_model(study, case, study.model.n_dof, (), damping(study, case, study.model.n_dof), [])
-            full = vf.closed_loop_spillover(whole.omega, whole.delta, whole.phiB,
-                                            sensor_matrix(study, case, whole.shapes), cc.sensor_gains, n_m)
-        if not loop.stable and not loop.marginal:
-            diag.append(f"closed loop with the sensors is unstable on the {n_v}-mode model: spillover "
-                        f"(max Re λ = {loop.max_real_part:.3g})")
-        return loop, full
-    loop = vf.closed_loop_spillover(mm.omega, mm.delta, mm.phiB, vf.ideal_feedback(n_m, n_v), cc.law.gains, n_m)
-    if n_v > n_m:
-        why = ("the sensors cannot observe the modal state (see the control stage's diagnostic)"
-               if case.sensors is not None else "no sensors given")
-        diag.append(f"{why}: closed loop with ideal feedback of the controlled modal states (no observation "
-                    "spillover); residual modes keep their passive damping")
-    return loop, None
+                            closed_loop=loop, closed_loop_full=loop_full, control=cc, diagnostics=tuple(diag + notes))
 
 
 # -- finite-horizon maneuvers ------------------------------------------------------------
@@ -327,6 +238,8 @@ def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSett
     ``settings`` defaults to the study's ``[maneuver]``; keyword ``overrides``
     replace single fields (``maneuver_case(study, horizon=6.0, method="qp")``).
     """
+    from . import maneuver as mv
+
     s = settings if settings is not None else (study.maneuver or ManeuverSettings())
     s = dataclasses.replace(s, **overrides) if overrides else s
     if case is None:
@@ -341,12 +254,7 @@ def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSett
     if st.B_hat is None or relative_rank(st.B_hat) < st.n_actuators:
         raise InputError(f"{case.field}.actuators", f"the maneuver needs independent actuators: {st.diagnostic}",
                          file=study.name)
-    return _maneuver(study, case, dataclasses.replace(s, horizon=horizon), sweep)
-
-
-def _maneuver(study: Study, case: Case, s: ManeuverSettings, sweep: bool) -> ManeuverCase:
-    from . import maneuver as mv
-
+    s = dataclasses.replace(s, horizon=horizon)
     x0, note = initial_state(study, case)
     names, rows = output_matrix(study, case)
     lim_rows = lim_vals = None
@@ -354,17 +262,16 @@ def _maneuver(study: Study, case: Case, s: ManeuverSettings, sweep: bool) -> Man
         _, lim_rows = output_matrix(study, case, list(s.output_limits))
         lim_vals = np.array(list(s.output_limits.values()), float)
     problem = modal_problem(study, case)
+    common = dict(name=case.name, horizon=s.horizon, method=s.method, outputs=tuple(names), output_rows=rows,
+                  actuators=tuple(case.actuators), problem=problem)
+    notes = (note,) if note else ()
     try:
         p = mv.plan(problem, x0, mv.Request(horizon=s.horizon, method=s.method, intervals=s.nodes,
                                             force_limit=s.force_limit, limit_rows=lim_rows, limit_values=lim_vals,
                                             sweep=sweep), rows)
     except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
-        return ManeuverCase(name=case.name, horizon=s.horizon, method=s.method, solution=None, exact=None,
-                            outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators), feasible=False,
-                            diagnostics=((note,) if note else ()) + (f"the maneuver could not be computed: {err}",),
-                            problem=problem)
-    return ManeuverCase(name=case.name, horizon=s.horizon, method=s.method, solution=p.solution, exact=p.exact,
-                        outputs=tuple(names), output_rows=rows, actuators=tuple(case.actuators),
-                        peak_forces=p.peak_forces, max_abs_outputs=p.max_abs_outputs, cost=p.cost,
-                        agreement=p.agreement, feasible=p.feasible, shortest_horizon=p.shortest_horizon,
-                        sweep=p.sweep, diagnostics=((note,) if note else ()) + p.diagnostics, problem=problem)
+        return ManeuverCase(**common, solution=None, exact=None, feasible=False,
+                            diagnostics=notes + (f"the maneuver could not be computed: {err}",))
+    return ManeuverCase(**common, solution=p.solution, exact=p.exact, peak_forces=p.peak_forces,
+                        max_abs_outputs=p.max_abs_outputs, cost=p.cost, agreement=p.agreement, feasible=p.feasible,
+                        shortest_horizon=p.shortest_horizon, sweep=p.sweep, diagnostics=notes + p.diagnostics)

@@ -235,6 +235,18 @@ class VerificationSettings:
     def __post_init__(self):
         _one_of(self.method, VERIFICATION_METHODS, "verification.method")
 
+    def for_case(self, case: Case, file: str | None = None) -> VerificationSettings:
+        """These settings completed from ``case``: t_end (here, else the case's control t_end, else
+        FALLBACK_T_END) and the outputs (here, else the case's); an InputError names the field."""
+        t_end = self.t_end or case.control.t_end or self.FALLBACK_T_END
+        if t_end < 10 * self.dt:
+            raise InputError("verification.dt", f"the time step {self.dt:g} s leaves fewer than 10 steps in "
+                                                f"t_end = {t_end:g} s", file=file)
+        outputs = tuple(self.outputs or case.control.outputs)
+        if not outputs:
+            raise InputError("control.outputs", "the verification stage compares output DOFs: give outputs", file=file)
+        return replace(self, t_end=t_end, outputs=outputs)
+
 
 @dataclass(frozen=True, kw_only=True)
 class ManeuverSettings:

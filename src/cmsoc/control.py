@@ -37,7 +37,8 @@ import numpy as np
 import scipy.linalg as la
 
 from .errors import ControlError, InputError  # noqa: F401  (ControlError re-exported)
-from .tolerances import IMAG_AXIS_RTOL, PEAK_SEARCH_SAMPLES, RANK_RTOL, relative_rank
+from .tolerances import (IMAG_AXIS_RTOL, PEAK_SEARCH_SAMPLES, RANK_RTOL, RESIDUAL_WARN, ROUTE_AGREEMENT,
+                         relative_rank)
 
 
 # -- the modal problem ----------------------------------------------------------
@@ -268,6 +269,59 @@ def solve(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | Non
         return check_stable(operator_route(problem, A_bar if A_bar is not None else np.zeros((0, problem.n_modes)),
                                           B_a_bar))
     raise InputError("route", f"unknown route {route!r} ({', '.join(ROUTES)})")
+
+
+def solve_checked(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | None = None,
+                  B_a_bar: np.ndarray | None = None, cross_check: bool = True) -> tuple[ControlLaw, float | None, list[str]]:
+    """:func:`solve` by ``route``, its poles cross-checked by the other route.
+
+    Route (a) needs the structural stage's B̄a, and Ā unless n_m = n_a; without
+    them it is skipped (and refused as the main route).  A failing cross-check
+    never takes the main result down: it becomes a note.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+    route : {"riccati", "operator"}
+    A_bar, B_a_bar : arrays, optional
+        Ā (3.3) and B̄a (3.4) of the structural stage (None where undefined).
+    cross_check : bool
+        Solve by the other route too and compare the closed-loop poles.
+
+    Returns
+    -------
+    law : ControlLaw
+    agreement : float or None
+        Largest relative pole mismatch of the two routes (None without a cross-check).
+    notes : list of str
+        Disagreement beyond ``ROUTE_AGREEMENT``, a skipped or failed cross-check,
+        a residual beyond ``RESIDUAL_WARN``.
+
+    Raises
+    ------
+    ControlError
+        No stabilising optimal control, or route (a) asked for without Ā, B̄a.
+    """
+    operator_ok = B_a_bar is not None and (problem.n_modes == problem.n_actuators or A_bar is not None)
+    if route == "operator" and not operator_ok:
+        raise ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
+                           "route riccati does not")
+    law = solve(problem, route, A_bar, B_a_bar)
+    agreement, notes = None, []
+    if cross_check and operator_ok:
+        try:
+            other = solve(problem, "operator" if route == "riccati" else "riccati", A_bar, B_a_bar)
+            agreement = pole_mismatch(law.poles, other.poles)
+            if agreement > ROUTE_AGREEMENT:
+                notes.append(f"routes (a) and (b) disagree on the poles by {agreement:.1e} (relative): "
+                             "the problem is badly conditioned, trust route (b)")
+        except (ControlError, np.linalg.LinAlgError) as err:
+            notes.append(f"cross-check by the other route failed: {err}")
+    elif cross_check:
+        notes.append("route (a) skipped (Ā or B̄a undefined): poles from route (b) only")
+    if law.accuracy > RESIDUAL_WARN:
+        notes.append(f"route {law.route}: relative residual {law.accuracy:.1e}, results may be inaccurate")
+    return law, agreement, notes
 
 
 def check_stable(law: ControlLaw) -> ControlLaw:
@@ -764,6 +818,27 @@ def lyapunov_cost_matrix(problem: ModalProblem, law: ControlLaw) -> np.ndarray:
     Qcl = problem.state_weight + Ug.T @ (problem.R[:, None] * Ug)
     X = la.solve_continuous_lyapunov(law.closed_loop.T, -Qcl)
     return 0.5 * (X + X.T)
+
+
+def modal_sensor_matrix(Cd: np.ndarray, Cv: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """C̃ = [C_dΦ 0; 0 C_vΦ] of (A.1) on x = (η, η̇): position sensors y = C_d q, then velocity sensors y = C_v q̇.
+
+    Parameters
+    ----------
+    Cd, Cv : (n_sd, n_dof) and (n_sv, n_dof) arrays
+        Sensor rows over the DOFs.
+    phi : (n_dof, n) array
+        Mode shapes Φ of the modal state.
+
+    Returns
+    -------
+    (n_sd + n_sv, 2n) array
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), Appendix B, eq. (A.1)
+    """
+    return la.block_diag(Cd @ phi, Cv @ phi)
 
 
 def observability(C_tilde: np.ndarray, gains: np.ndarray, rtol: float = RANK_RTOL):

@@ -26,7 +26,7 @@ import scipy.sparse.linalg as sla
 from .errors import InputError
 from .model.base import FEModel
 from .threads import blas_threads
-from .tolerances import MODES_MEMORY_LIMIT, THREADED_FROM_DOFS, gib
+from .tolerances import MODES_MEMORY_LIMIT, THREADED_FROM_DOFS, VERIFY_FREQUENCY_FACTOR, gib
 
 DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
 MAX_ANALYTIC_MODES = 100_000   # an analytic model's modes are (count,) arrays: keep them to memory
@@ -304,6 +304,7 @@ class ModalDamping:
     delta: np.ndarray
     matrix: object | None
     source: str                  # rayleigh | damping_ratio | model | none
+    note: str | None = None      # e.g. fewer damping ratios than modes
 
 
 def modal_damping_of(model, modes: Modes, n: int, rayleigh: tuple[float, float] | None = None,
@@ -327,11 +328,31 @@ def modal_damping_of(model, modes: Modes, n: int, rayleigh: tuple[float, float] 
         C = alpha * model.mass + beta * model.stiffness if model.has_dofs else None
         return ModalDamping(modal_damping(omega, rayleigh=(alpha, beta)), C, "rayleigh")
     if damping_ratio is not None:
-        zeta = damping_ratio
+        zeta, note = damping_ratio, None
         if np.ndim(zeta):
+            if len(zeta) < n:
+                note = f"damping_ratio has {len(zeta)} values: modes beyond get zero damping"
             zeta = np.concatenate([np.asarray(zeta[:n], float), np.zeros(max(n - len(zeta), 0))])
-        return ModalDamping(modal_damping(omega, zeta), None, "damping_ratio")
+        return ModalDamping(modal_damping(omega, zeta), None, "damping_ratio", note)
     if model.damping is not None:
         phi = modes.shapes[:, :n]
         return ModalDamping(phi.T @ (model.damping @ phi), model.damping, "model")
     return ModalDamping(np.zeros((n, n)), None, "none")
+
+
+def modes_within(modes_upto, n_m: int, cap: int, start: int, factor: float = VERIFY_FREQUENCY_FACTOR) -> int:
+    """The number of modes with ω ≤ ``factor`` × ω_{n_m}, at least n_m + 2, at most ``cap``.
+
+    The verification stage's default n_v (§3.4): enough residual modes to show spillover.
+    ``modes_upto(count)`` returns at least ``count`` modes, computed once and kept
+    (:meth:`cmsoc.config.Study.modes_upto`); the count asked for starts at ``start``
+    and doubles until a mode beyond the limit appears or ``cap`` is reached, so the
+    eigenproblem is solved once in the usual case.
+    """
+    count = min(cap, max(n_m + 2, start))
+    while True:
+        modes = modes_upto(count)
+        n_below = int(np.sum(modes.omega <= factor * modes.omega[n_m - 1]))
+        if n_below < modes.count or modes.count >= cap:
+            return int(min(cap, max(n_m + 2, n_below)))
+        count = min(cap, 2 * count)

@@ -160,6 +160,14 @@ class VerificationCase:
     control: ControlCase | None = None
     diagnostics: tuple[str, ...] = ()
 
+    @classmethod
+    def failed(cls, name: str, method: str, n_modes_model: int, outputs: tuple[str, ...], control: ControlCase,
+               diagnostics) -> VerificationCase:
+        """A verification that could not run (no control law, degenerate transient): no histories, the reason."""
+        empty = np.zeros((0, len(outputs)))
+        return cls(name=name, method=method, n_modes_model=n_modes_model, outputs=outputs, times=np.zeros(0),
+                   control_response=empty, response=empty, control=control, diagnostics=tuple(diagnostics))
+
     @property
     def diagnostic(self) -> str | None:
         return "; ".join(self.diagnostics) or None

@@ -13,7 +13,8 @@ model in a transient analysis, compared with the control stage, and spillover.
   once, output DOFs stored per step.
 * :func:`closed_loop_spillover` — the control stage's gains fed back through
   sensors on the n_v-mode model (or the full model): eigenvalues, stability,
-  the least damped residual pole.
+  the least damped residual pole; :func:`spillover` chooses the feedback
+  (sensors, or ideal modal-state feedback) and says what it found.
 
 Initial state: q0 = Φ_nm η(0) exactly (no ANSYS-style initialising load step),
 or the static deformation q0 = K⁻¹ F_dist under given nodal loads; its modal
@@ -29,7 +30,9 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from .control import modal_sensor_matrix
 from .errors import InputError, SolverError
+from .tolerances import COUPLING_RTOL, DEFECTIVE_LOAD_STEP, TINY
 
 
 # -- forces ---------------------------------------------------------------------------
@@ -125,6 +128,28 @@ def load_step_grid(t_end: float, steps) -> np.ndarray:
 def sample(force, t_end: float, steps) -> SampledForce:
     times = load_step_grid(t_end, steps)
     return SampledForce(times, force(times))
+
+
+def applied_force(flow, gains: np.ndarray, t_end: float, dt: float, load_step=None):
+    """The control stage's F_a(t) = −g x(t) as the verification applies it.
+
+    In closed form (:func:`control_force`), or sampled at ``load_step`` (one step or
+    a schedule, :func:`load_step_grid`) and linear in between; a defective closed
+    loop (repeated roots: no closed form) is sampled at min(Δt, DEFECTIVE_LOAD_STEP).
+
+    Returns
+    -------
+    force : ExponentialForce or SampledForce
+    notes : list of str
+        Why the force was sampled, when it was not asked for.
+    """
+    notes = []
+    if load_step is None and not flow.diagonal:
+        load_step = min(dt, DEFECTIVE_LOAD_STEP)
+        notes.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
+    if load_step is None:
+        return control_force(flow, gains), notes
+    return sample(lambda t: -flow.states(t) @ gains.T, t_end, load_step), notes
 
 
 # -- exact modal superposition -------------------------------------------------------
@@ -300,13 +325,15 @@ class NewmarkResponse:
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class SecondOrderSystem:
-    """M ü + C u̇ + K u = B F_a(t) over the independent DOFs, outputs y = rows · u."""
+    """M ü + C u̇ + K u = B F_a(t) over the independent DOFs, outputs y = rows · u,
+    sensors y_s = (C_d u, C_v u̇) (A.1)."""
 
     M: sp.spmatrix
     K: sp.spmatrix
     C: sp.spmatrix | None = None
     B: np.ndarray                       # (n_dof, n_a)
     rows: np.ndarray                    # (n_out, n_dof)
+    sensors: tuple[np.ndarray, np.ndarray] | None = None   # (C_d, C_v): position and velocity sensor rows
 
 
 def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt: float, t_end: float,
@@ -405,6 +432,24 @@ class ModalModel:
     def coordinates(self, u: np.ndarray) -> np.ndarray:
         """η = Φ_vᵀ M u (3.6a)."""
         return self.shapes.T @ (self.system.M @ u)
+
+    @property
+    def sensor_matrix(self) -> np.ndarray | None:
+        """C̃_v = [C_dΦ_v 0; 0 C_vΦ_v] (A.1) on x_v = (η, η̇): the sensors see all n_v modes."""
+        return None if self.system.sensors is None else modal_sensor_matrix(*self.system.sensors, self.shapes)
+
+
+def modal_model(system: SecondOrderSystem, omega: np.ndarray, shapes: np.ndarray, damping) -> tuple[ModalModel, list[str]]:
+    """The n-mode model of ``system`` from its first n modes (ω, Φ) and their
+    :class:`~cmsoc.modal.ModalDamping`; modal superposition keeps the diagonal of Δ.
+
+    Returns the model and its notes (coupled damping dropped, missing damping ratios).
+    """
+    delta = np.diag(damping.delta).copy()
+    notes = [damping.note] if damping.note else []
+    if np.abs(damping.delta - np.diag(delta)).max() > COUPLING_RTOL * max(np.abs(damping.delta).max(), TINY):
+        notes.append("the damping matrix couples the modes; modal superposition keeps its diagonal only")
+    return ModalModel(system=system, omega=omega, delta=delta, shapes=shapes), notes
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -542,6 +587,58 @@ def closed_loop_spillover(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray
     tol = 1e-12 * scale
     stable = bool(np.all(lam.real < -tol))
     return ClosedLoop(lam, stable, float(lam.real.max()), not stable and bool(np.all(lam.real <= tol)), weakest)
+
+
+def spillover(model: ModalModel, gains: np.ndarray, n_controlled: int, sensor_gains: np.ndarray | None = None,
+              full: ModalModel | None = None) -> tuple[ClosedLoop, ClosedLoop | None, list[str]]:
+    """The control stage's law closed on the verification model (§3.4).
+
+    With sensor gains G (A.7), F_a = −G C̃_v x_v through the model's sensors
+    (observation and control spillover), also on ``full`` (the model with every
+    mode) when given; otherwise ideal feedback of the controlled modal states,
+    F_a = −[g_d g_v] x_nm (control spillover only).
+
+    Parameters
+    ----------
+    model : ModalModel
+        The n_v-mode verification model.
+    gains : (n_a, 2n_m) array
+        [g_d g_v] of the control law (A.2).
+    n_controlled : int
+        n_m.
+    sensor_gains : (n_a, n_s) array, optional
+        G of (A.7); None when there are no sensors or they do not observe the state.
+    full : ModalModel, optional
+        The all-mode model, closed through the sensors as well.
+
+    Returns
+    -------
+    loop : ClosedLoop
+    loop_full : ClosedLoop or None
+    notes : list of str
+        What was closed and what it found.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.4; Appendix B, eqs. (A.2), (A.3), (A.7)
+    """
+    def close(m: ModalModel, C: np.ndarray, G: np.ndarray) -> ClosedLoop:
+        return closed_loop_spillover(m.omega, m.delta, m.phiB, C, G, n_controlled)
+
+    n_v = len(model.omega)
+    if sensor_gains is not None:
+        loop = close(model, model.sensor_matrix, sensor_gains)
+        whole = None if full is None else close(full, full.sensor_matrix, sensor_gains)
+        unstable = not loop.stable and not loop.marginal
+        return loop, whole, [f"closed loop with the sensors is unstable on the {n_v}-mode model: spillover "
+                             f"(max Re λ = {loop.max_real_part:.3g})"] if unstable else []
+    loop = close(model, ideal_feedback(n_controlled, n_v), gains)
+    if n_v == n_controlled:
+        return loop, None, []
+    why = ("the sensors cannot observe the modal state (see the control stage's diagnostic)"
+           if model.system.sensors is not None else "no sensors given")
+    return loop, None, [f"{why}: closed loop with ideal feedback of the controlled modal states (no observation "
+                        "spillover); residual modes keep their passive damping"]
 
 
 def residual_amplitudes(response: ModalResponse, omega: np.ndarray, n_controlled: int):

@@ -141,14 +141,26 @@ class FEModel:
         return np.asarray(self.transform @ q)
 
     # -- outputs and states in modal coordinates ------------------------------
+    def dof_rows(self, refs) -> np.ndarray:
+        """Rows of T for DOF references, (len(refs), n_dof): q_full[ref] = rows @ q."""
+        return np.array([self.dof_vector(ref, ref) for ref in refs]).reshape(-1, self.n_dof)
+
     def state_rows(self, refs, phi: np.ndarray, velocity: bool = False) -> np.ndarray:
         """Rows over the modal state x = (η, η̇) giving the displacements (or velocities) at ``refs``:
         q = Φη, so a DOF's row of T times Φ, placed in the η (or η̇) half.  (len(refs), 2n)."""
         n = phi.shape[1]
         rows = np.zeros((len(refs), 2 * n))
-        for i, ref in enumerate(refs):
-            rows[i, n * velocity:n * velocity + n] = self.dof_vector(ref, ref) @ phi
+        rows[:, n * velocity:n * velocity + n] = self.dof_rows(refs) @ phi
         return rows
+
+    def static_deflection(self, loads, field: str) -> np.ndarray:
+        """q = K⁻¹ Tᵀ f of nodal loads ``{dof: value}`` [N] (independent DOFs); ``field`` names them in errors."""
+        from scipy.sparse.linalg import spsolve
+
+        f = np.zeros(self.n_full)
+        for ref, val in loads.items():
+            f[self.full_dof(ref, f"{field}.{ref}")] = val
+        return spsolve(self.stiffness.tocsc(), self.to_independent(f))
 
     def modal_coordinates(self, values, phi: np.ndarray) -> np.ndarray:
         """η = ΦᵀM q (3.6a) of nodal values ``{dof: value}`` on independent DOFs."""
