@@ -90,6 +90,25 @@ def test_kappa_bound_is_a_lower_bound(n_a, extra, seed):
         assert bound.kappa_bound == pytest.approx(tally.best_kappa.kappa[0], rel=1e-5)
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 6), st.integers(0, 3), st.integers(12, 200), st.integers(0, 2**32 - 1))
+def test_kappa_bound_routes_agree(n_a, extra, m, seed):
+    """The dual certificate of the barrier method and the relaxation solved by cvxpy + Clarabel
+    (the reference route): both bounds within 2e-6 (the two tolerances, 1e-6 each, in t* → κ
+    by exp(−t/2)); and the certificate U(X) ≥ t* for an arbitrary X ≻ 0 (it is a bound anywhere)."""
+    from cmsoc.placement.bound import dual_bound
+
+    rng = np.random.default_rng(seed)
+    b = rng.standard_normal((m, n_a + extra)) * rng.uniform(0.1, 10)
+    ours, ref = kappa_lower_bound(b, n_a), kappa_lower_bound(b, n_a, method="cvxpy")
+    assert ours.status == "optimal" and ref.status.startswith("optimal")
+    assert ours.kappa_bound == pytest.approx(ref.kappa_bound, rel=2e-6)
+    T = b[:, :n_a] / np.abs(b[:, :n_a]).max()
+    t_ref = -2 * np.log(ref.kappa_bound / np.abs(b[:, :n_a]).max() ** -n_a)   # t* (+ its 1e-6 margin)
+    A = rng.standard_normal((n_a, n_a))
+    assert dual_bound(T, n_a, A @ A.T + 0.1 * np.eye(n_a)) >= t_ref - 2e-6 * max(1, abs(t_ref))
+
+
 # -- the shipped configs --------------------------------------------------------------
 def test_beam_lambda_one_at_third_points(beam):
     """§3.2.2 / Figure 3-3 on a grid containing L/3, L/2, 2L/3: λ = 1 at the third points,

@@ -90,8 +90,8 @@ tally reports).
 Warm start: QR with column pivoting (greedy maximum volume) on the top
 window (for the score also the bottom and the stacked, normalised windows),
 each followed by a steepest swap descent, plus any ``incumbent`` given.
-Optionally the log-det relaxation of :mod:`cmsoc.placement.bound` (cvxpy +
-Clarabel) joins the reported κ bound when the time limit stops the search.
+Optionally the log-det relaxation's dual certificate (:mod:`cmsoc.placement.bound`)
+joins the reported κ bound when the time limit stops the search.
 The metric bound carries a relative margin of 1e-7 (its Cholesky and solves);
 a badly conditioned M only weakens it, and the plain bound remains.
 """
@@ -106,6 +106,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from .scoring import Scorer, Scores
+from .bound import kappa_lower_bound, relaxation_weights
 
 __all__ = ["BnBOptions", "BnBProgress", "BnBResult", "branch_and_bound", "qr_greedy", "relaxation_weights",
            "swap_descent"]
@@ -394,7 +395,6 @@ class _Search:
         deadline = None if time_limit is None else t_tree + time_limit
         relax = None
         if relaxation and self.objective == "kappa":
-            from .bound import kappa_lower_bound
             kb = kappa_lower_bound(self.b, self.n_a)
             relax = np.log(kb.kappa_bound) if kb.kappa_bound else None
         open_bound = self._tree(deadline)          # −∞ … : max "val" over unresolved subtrees
@@ -671,74 +671,6 @@ def _topk(Q: np.ndarray, k: int) -> np.ndarray:
     if k == 1:
         return Q.max(axis=1, keepdims=True)
     return np.partition(Q, m - k, axis=1)[:, m - k:]
-
-
-def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | None = None) -> np.ndarray:
-    """Approximate weights z of the relaxation max log det(Σ z_j w_j w_jᵀ), 0 ≤ z ≤ 1, Σ z = r
-    (Frank–Wolfe: the linear step takes the r largest leverages w_jᵀ X⁻¹ w_j, exact line search).
-
-    Only the matrix Σ z_j w_j w_jᵀ is used, as the metric of a bound valid for *any* positive
-    definite matrix, so the weights need not be optimal.
-
-    Parameters
-    ----------
-    W : ndarray, (m, d)
-        Candidate vectors (rows), in a space where the sets of r of them have volume.
-    r : int
-        Set size.
-
-    iters : int
-        Frank–Wolfe steps.
-    z0 : ndarray, optional
-        Starting weights (scaled and capped to the feasible set).
-
-    Returns
-    -------
-    ndarray, (m,)
-    """
-    m, d = W.shape
-    if m <= r:
-        return np.ones(m)
-    z = np.full(m, r / m) if z0 is None else _feasible(z0, r)
-    ridge = 1e-9 * float(np.einsum("ij,ij->", W, W)) / max(d, 1)
-    for _ in range(iters):
-        X = (W.T * z) @ W + ridge * np.eye(d)
-        try:
-            Lc = np.linalg.cholesky(X)
-        except np.linalg.LinAlgError:
-            break
-        T = np.linalg.solve(Lc, W.T)
-        lev = np.einsum("ij,ij->j", T, T)
-        top = np.argpartition(-lev, r - 1)[:r]
-        s = np.zeros(m)
-        s[top] = 1.0
-        # f(γ) = Σ log(1 + γ μ), μ the eigenvalues of X^{-1/2} (S − X) X^{-1/2}
-        S = (W.T * s) @ W
-        A = np.linalg.solve(Lc, np.linalg.solve(Lc, S - X + ridge * np.eye(d)).T)
-        mu = np.linalg.eigvalsh((A + A.T) / 2)
-        lo, hi = 0.0, 1.0
-        if np.sum(mu) <= 0:                      # f'(0) ≤ 0: no ascent along the vertex
-            break
-        for _ in range(40):                      # f is concave: bisect f'(γ) = Σ μ/(1+γμ) = 0
-            g = 0.5 * (lo + hi)
-            if np.sum(mu / (1 + g * mu)) > 0:
-                lo = g
-            else:
-                hi = g
-        z = (1 - lo) * z + lo * s
-        if lo < 1e-6:
-            break
-    return z
-
-
-def _feasible(z: np.ndarray, r: int) -> np.ndarray:
-    """Scale z ≥ 0 to Σ z = r with z ≤ 1 (water-filling by a few rescalings)."""
-    z = np.maximum(np.asarray(z, float), 0.0) + 1e-12
-    for _ in range(20):
-        z = np.minimum(z * (r / z.sum()), 1.0)
-        if z.sum() >= r * (1 - 1e-9):
-            break
-    return z
 
 
 def _project_out(X: np.ndarray, F: np.ndarray) -> np.ndarray:

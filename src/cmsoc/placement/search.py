@@ -19,6 +19,7 @@ from .candidates import Candidates, build_candidates
 from .enumerate import EnumerationOptions, Tally, exhaustive
 from .optimiser import local_search
 from .scoring import Scorer, Scores
+from ..tolerances import RELAXATION_CANDIDATES
 
 EXHAUSTIVE_LIMIT = 5_000_000
 CHUNK = 1 << 20
@@ -356,7 +357,8 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context()) -> 
     best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
     if status in ("exhaustive", "proven_optimal") and best is not None:
         bound = best.kappa if cfg.objective == "kappa" else best.score
-    relax = kappa_lower_bound(c.participation, n_a) if len(c) <= 5000 else KappaBound(None, "skipped (too many candidates)")
+    relax = kappa_lower_bound(c.participation, n_a) if len(c) <= RELAXATION_CANDIDATES else \
+        KappaBound(None, f"skipped (more than {RELAXATION_CANDIDATES:,} candidates)")
     if status == "heuristic" and cfg.objective == "kappa":
         bound = relax.kappa_bound
     reference = _reference_rows(study, c, scorer, n_m, n_a, tally)
