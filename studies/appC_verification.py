@@ -46,7 +46,7 @@ def run(out=None):
         doc.figure(f"verify_4modes_{key}", fig, "Figures 5-11 / C-6: four-mode model vs the control stage (and no control)")
 
     doc.heading("Figure C-4: load steps")
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="tight")
     rows = []
     for h in (1e-3, 5e-4, 1e-4):
         r = verify_case(study, appc, modes=2, outputs=["7.ux"], load_step=h)
@@ -74,7 +74,7 @@ def run(out=None):
         ("max |Newmark (Δt = 1e-4 s) − full exact|, d_x^7 [m]", None, d(nm, full, 0),
          "Newmark's own error; it falls as Δt² (tests/test_verify.py)"),
     ])
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True, layout="tight")
     for j, ax in enumerate(axes):
         ax.plot(full.times, full.response[:, j], label="full model (exact, 114 modes)")
         ax.plot(m4_.times, m4_.response[:, j], "--", label="4 modes")

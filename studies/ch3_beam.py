@@ -41,7 +41,7 @@ def run(out=None):
              f"diagnostic “{r.diagnostic}”, and κ = {r.effort_parameter:.4g} (its minimum), as Figure 3-3 shows.")
     x = np.linspace(0.005, 0.995, 397)
     B = np.stack([np.sin(np.pi * x), np.sin(2 * np.pi * x)], axis=-1)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="tight")
     ax.plot(x, th.beam_rate_parameter(x), label="λ (thesis, closed form)")
     ax.plot(x, th.beam_effort_parameter(x), label="κ (thesis, unnormalised shapes)")
     from cmsoc.structural import effort_parameter, rate_parameter

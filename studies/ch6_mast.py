@@ -87,7 +87,7 @@ def run(out=None):
         t = np.linspace(0, 0.4, 2000)
         names, rows_ = output_matrix(study, study.case(name))
         q = r.states(t) @ rows_.T
-        fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), layout="tight")
         F = r.forces(t)
         for j, a in enumerate(r.structural.actuators):
             axes[0].plot(t, F[:, j] / 1e3, label=f"F_{a}")
@@ -106,7 +106,6 @@ def run(out=None):
         for ax in axes:
             ax.grid(alpha=0.3)
         fig.suptitle(f"{name}: forces, tip deflections, path of p in the xy-plane (cf. Figures 6-2 to 6-8)")
-        fig.tight_layout()
         doc.figure(f"{name}_tip", fig, f"{name} (cf. Figures 6-2 to 6-8)")
 
     doc.heading("Headline search: cmsoc-place search configs/mast.toml")

@@ -18,10 +18,24 @@ ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ["ch3_beam", "ch4_gantry", "ch5_frame", "appC_verification", "ch6_mast"]
 
 
-def _run(name: str, out_root) -> tuple[str, float, Path]:
+_STOP = None          # set by the parent on Ctrl-C: a study not yet started is skipped
+
+
+def _init(stop) -> None:
+    global _STOP
+    _STOP = stop
+
+
+def _run(name: str, out_root) -> tuple[str, float | None, Path | None]:
     """One study into a folder beside its report folder, swapped in as a whole when it is complete."""
     from cmsoc.report.files import replaced_folder
     from cmsoc.threads import single_threaded_blas
+
+    from cmsoc import interrupts
+
+    if _STOP is not None and _STOP.is_set():
+        return name, None, None
+    interrupts.install()            # Ctrl-C inside IPOPT (which CasADi swallows) still stops the study
 
     single_threaded_blas()          # the studies' problems are small: threads only spin
     t0 = time.perf_counter()
@@ -35,6 +49,7 @@ def _run(name: str, out_root) -> tuple[str, float, Path]:
 
 def main(out_root=None, jobs: int | None = None) -> None:
     """Every study, ``jobs`` at a time (default: one per core), a line of progress per study."""
+    import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -42,7 +57,9 @@ def main(out_root=None, jobs: int | None = None) -> None:
     jobs = jobs or min(len(STUDIES), os.cpu_count() or 1)
     for name in STUDIES:            # loaded once here: the forked workers inherit them instead of importing
         importlib.import_module(name)
-    pool = ProcessPoolExecutor(max_workers=jobs)
+    ctx = multiprocessing.get_context("fork")
+    stop = ctx.Event()
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init, initargs=(stop,))
     try:
         for f in as_completed([pool.submit(_run, name, out_root) for name in STUDIES]):
             name, seconds, report = f.result()
@@ -50,6 +67,7 @@ def main(out_root=None, jobs: int | None = None) -> None:
     except KeyboardInterrupt:
         # pass the interrupt on: each running study removes its unfinished folder, finished ones stay whole
         import signal
+        stop.set()                  # studies already queued to a worker do not start
         for proc in list(getattr(pool, "_processes", {}).values()):
             if proc.is_alive():
                 os.kill(proc.pid, signal.SIGINT)

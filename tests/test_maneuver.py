@@ -99,6 +99,23 @@ def test_force_limit_infeasible_then_shortest_horizon(gantry, case_a):
     assert not r.feasible and r.shortest_horizon == pytest.approx(T, rel=2e-3) and "infeasible" in r.diagnostic
 
 
+@pytest.mark.parametrize("limits", [{}, {"force_limit": 2.0}, {"force_limit": 2.5, "output_limits": [0.2]}])
+@pytest.mark.parametrize("horizon", [3.0, 6.0])
+def test_qp_routes_agree(case_a, limits, horizon):
+    """The sparse QP handed to Clarabel directly and the same QP stated in cvxpy (the reference
+    route, also Clarabel): the same status, and where feasible the same cost and forces to the
+    solvers' tolerance (1e-8 relative: interior-point accuracy)."""
+    p, x0, _ = case_a
+    if "output_limits" in limits:
+        limits = {**limits, "output_rows": np.array([[0.0, np.sqrt(2), 0.0, 0.0]])}
+    ours, ref = (mv.qp_maneuver(p, x0, horizon, 120, solver=s, **limits) for s in ("clarabel", "cvxpy"))
+    assert ours.status == ref.status
+    if ref.status == "optimal":
+        assert ours.cost == pytest.approx(ref.cost, rel=1e-8)
+        assert np.abs(ours.forces - ref.forces).max() <= 1e-6 * np.abs(ref.forces).max()
+        assert np.abs(ours.states[-1]).max() <= 1e-8 * np.abs(x0).max()
+
+
 def test_output_limit(case_a):
     """A bound on the swing: |Lθ| ≤ 0.2 m at 4 s is feasible but costs more force."""
     p, x0, ex = case_a

@@ -5,7 +5,7 @@ or option), 130 interrupted (Ctrl-C), 1 anything else.  With ``--json``
 exactly one JSON object goes to stdout.
 
 Start-up is kept light: this module imports typer only; each subcommand
-imports the stages it needs (numpy, scipy, matplotlib, cvxpy, casadi, pandas
+imports the stages it needs (numpy, scipy, matplotlib, clarabel, casadi, pandas
 load only where they are used).  Command-line flags replace settings with
 :func:`dataclasses.replace`; an error about a setting the user gave as a flag
 names the flag.

@@ -592,7 +592,7 @@ class _Search:
         m_v = [hd + np.sort(l)[::-1][:r].sum() for hd, l in mets]
         mv = m_v[0] if self.nw == 1 else min(min(m_v), 0.5 * (mets[0][0] + mets[1][0] +
                                                                np.sort(mets[0][1] + mets[1][1])[::-1][:r].sum()))
-        return float(min(v, mv + 1e-7 * (1 + abs(mv))))
+        return float(min(v, mv + 1e-7 * (1 + abs(mv)) if np.isfinite(mv) else mv))   # −∞: no volume below
 
     def _metric_vals(self, lv, Ps, idx, rows, k, n_fixed):
         """Children bounds in the metric of M = Y + cI, Y = Σ_j z_j p_j p_jᵀ (the relaxation's

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_write_bytes, atomic_write_text
+from .files import atomic_write_bytes, atomic_write_text, lay_out_once
 
 
 def _fmt(v) -> str:
@@ -64,7 +64,8 @@ class Document:
 
     def figure(self, name: str, fig, caption: str = "") -> None:
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+        fixed = lay_out_once(fig)
+        fig.savefig(buf, format="png", dpi=110, **({} if fixed else {"bbox_inches": "tight"}))
         if getattr(fig.canvas, "manager", None) is not None:     # made by pyplot (a study script)
             import matplotlib.pyplot as plt
             plt.close(fig)

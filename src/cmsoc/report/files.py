@@ -55,11 +55,29 @@ def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
     out = []
     metadata = {"svg": {"Date": None}, "png": {"Software": None}, "pdf": {"CreationDate": None}}
     with matplotlib.rc_context({"svg.hashsalt": "cmsoc"}):
+        fig.set_dpi(120)                  # the layout measures text at the PNG's resolution: the draw reuses it
+        fixed = lay_out_once(fig)
         for fmt in formats:
             buf = io.BytesIO()
-            fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight", metadata=metadata.get(fmt))
+            fig.savefig(buf, format=fmt, dpi=120, metadata=metadata.get(fmt),
+                        **({} if fixed else {"bbox_inches": "tight"}))
             out.append(atomic_write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
     return out
+
+
+def lay_out_once(fig) -> bool:
+    """Run the figure's layout engine once and fix the result, so that each save draws the
+    figure once (a layout engine runs at every draw, ``bbox_inches="tight"`` draws twice).
+    False when the figure has no layout engine (the caller crops instead)."""
+    import matplotlib
+
+    engine = fig.get_layout_engine()
+    if engine is None or not getattr(engine, "adjust_compatible", False):
+        return False
+    engine.execute(fig)
+    with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)          # no engine: savefig's pre-draw is skipped too
+    return True
 
 
 def folder_problem(folder: str | Path) -> str | None:
