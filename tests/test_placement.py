@@ -94,17 +94,18 @@ def test_kappa_bound_is_a_lower_bound(n_a, extra, seed):
 @given(st.integers(1, 6), st.integers(0, 3), st.integers(12, 200), st.integers(0, 2**32 - 1))
 def test_kappa_bound_routes_agree(n_a, extra, m, seed):
     """The dual certificate of the barrier method and the relaxation solved by cvxpy + Clarabel
-    (the reference route): both bounds within 2e-6 (the two tolerances, 1e-6 each, in t* → κ
-    by exp(−t/2)); and the certificate U(X) ≥ t* for an arbitrary X ≻ 0 (it is a bound anywhere)."""
+    (the reference route) agree: each overstates t* (of the scaled problem) by at most
+    1e-6·max(1, |t*|) (our gap tolerance; cvxpy's safety margin), so ln κ = −U/2 differs by at
+    most 1e-6·max(1, |t*|); and the certificate U(X) ≥ t* for an arbitrary X ≻ 0."""
     from cmsoc.placement.bound import dual_bound
 
     rng = np.random.default_rng(seed)
     b = rng.standard_normal((m, n_a + extra)) * rng.uniform(0.1, 10)
     ours, ref = kappa_lower_bound(b, n_a), kappa_lower_bound(b, n_a, method="cvxpy")
     assert ours.status == "optimal" and ref.status.startswith("optimal")
-    assert ours.kappa_bound == pytest.approx(ref.kappa_bound, rel=2e-6)
     T = b[:, :n_a] / np.abs(b[:, :n_a]).max()
     t_ref = -2 * np.log(ref.kappa_bound / np.abs(b[:, :n_a]).max() ** -n_a)   # t* (+ its 1e-6 margin)
+    assert abs(np.log(ours.kappa_bound / ref.kappa_bound)) <= 1e-6 * max(1.0, abs(t_ref))
     A = rng.standard_normal((n_a, n_a))
     assert dual_bound(T, n_a, A @ A.T + 0.1 * np.eye(n_a)) >= t_ref - 2e-6 * max(1, abs(t_ref))
 

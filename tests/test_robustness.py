@@ -378,8 +378,8 @@ def test_sigint_during_search_exits_130_without_a_report(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "search", str(cfg), "--method", "exhaustive",
                              "--quiet", "--top", "1", "--out", str(tmp_path / "report")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(3.0)
-    assert proc.poll() is None, proc.communicate()
+    note = proc.stderr.readline()             # the estimate of the long run (also with --quiet): now enumerating
+    assert "sets to score exhaustively" in note and proc.poll() is None, note + proc.communicate()[1]
     t = time.monotonic()
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

@@ -14,6 +14,7 @@ names the flag.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 from contextlib import contextmanager
 from enum import Enum
@@ -501,6 +502,13 @@ def _empty_config_argument(argv: list[str]) -> bool:
     return len(argv) >= 2 and not argv[0].startswith("-") and argv[1] == ""
 
 
+@functools.cache
+def _command():
+    """The click command of ``app``, built once per process (typer builds it anew on every call,
+    re-reading every signature: 8 ms a run for a notebook or test that calls :func:`main` often)."""
+    return typer.main.get_command(app)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -511,7 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if _empty_config_argument(args):
             raise InputError(None, "the configuration file name is empty", file="(empty path)")
-        status = app(args=args, standalone_mode=False, prog_name="cmsoc-place")
+        status = _command()(args=args, standalone_mode=False, prog_name="cmsoc-place")
         if status == 130:                 # typer turns KeyboardInterrupt into Exit(130) and returns its code
             sys.stderr.write("interrupted\n")
             return 130

@@ -54,7 +54,7 @@ def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
 
     out = []
     metadata = {"svg": {"Date": None}, "png": {"Software": None}, "pdf": {"CreationDate": None}}
-    with matplotlib.rc_context({"svg.hashsalt": "cmsoc"}):
+    with matplotlib.rc_context({"svg.hashsalt": "cmsoc", "svg.fonttype": "none"}):   # SVG text stays text
         fig.set_dpi(120)                  # the layout measures text at the PNG's resolution: the draw reuses it
         fixed = lay_out_once(fig)
         for fmt in formats:
