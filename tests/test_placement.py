@@ -110,6 +110,28 @@ def test_kappa_bound_routes_agree(n_a, extra, m, seed):
     assert dual_bound(T, n_a, A @ A.T + 0.1 * np.eye(n_a)) >= t_ref - 2e-6 * max(1, abs(t_ref))
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(-3, 3), st.floats(-1e3, 1e3)), min_size=3, max_size=25))
+def test_spearman_equals_scipy(pairs):
+    """The search's rank correlation (numpy, ties averaged) against scipy.stats.spearmanr, the
+    reference route: equal to rounding, and None exactly where scipy's is undefined (constant input)."""
+    import warnings
+
+    from scipy.stats import spearmanr
+
+    from cmsoc.placement.search import spearman
+
+    a, b = (np.array(v, float) for v in zip(*pairs))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = spearmanr(a, b).statistic
+    ours = spearman(a, b)
+    if np.isfinite(ref):
+        assert ours == pytest.approx(ref, abs=1e-12)
+    else:
+        assert ours is None
+
+
 # -- the shipped configs --------------------------------------------------------------
 def test_beam_lambda_one_at_third_points(beam):
     """§3.2.2 / Figure 3-3 on a grid containing L/3, L/2, 2L/3: λ = 1 at the third points,

@@ -484,10 +484,6 @@ def _reference_rows(study, c: Candidates, scorer: Scorer, n_m, n_a, tally):
 
 def _correlations(rows: list[SetRow]) -> dict:
     """Spearman rank correlations between structural and control-stage figures over the top sets."""
-    import warnings
-
-    from scipy.stats import spearmanr
-
     ok = [r for r in rows if r.control is not None and r.control.law is not None]
     if len(ok) < 3:
         return {}
@@ -497,11 +493,24 @@ def _correlations(rows: list[SetRow]) -> dict:
     J = [r.control.cost for r in ok]
     tef = [r.control.t_ef for r in ok]
     peak = [float(np.max(r.control.peak_forces)) for r in ok]
+    return {"score_vs_cost": spearman(score, J), "abs_log_lambda_vs_t_ef": spearman(lam, tef),
+            "log_kappa_vs_peak_force": spearman(kap, peak)}
 
-    def rho(a, b):
-        with warnings.catch_warnings():          # constant input: no correlation to report
-            warnings.simplefilter("ignore")
-            v = spearmanr(a, b).statistic
-        return float(v) if np.isfinite(v) else None
-    return {"score_vs_cost": rho(score, J), "abs_log_lambda_vs_t_ef": rho(lam, tef),
-            "log_kappa_vs_peak_force": rho(kap, peak)}
+
+def _ranks(a: np.ndarray) -> np.ndarray:
+    """Ranks 1..n, ties given their average rank."""
+    _, inverse, counts = np.unique(a, return_inverse=True, return_counts=True)
+    upper = np.cumsum(counts)                     # rank of the last member of each group of equal values
+    return (upper - (counts - 1) / 2.0)[inverse]
+
+
+def spearman(a, b) -> float | None:
+    """Spearman's ρ: the Pearson correlation of the ranks (ties averaged); None when a rank
+    vector is constant or a value is not finite (no correlation to report)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return None
+    ra, rb = _ranks(a), _ranks(b)
+    ra, rb = ra - ra.mean(), rb - rb.mean()
+    den = np.sqrt((ra @ ra) * (rb @ rb))
+    return float(ra @ rb / den) if den > 0 else None

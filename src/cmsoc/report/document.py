@@ -64,6 +64,7 @@ class Document:
 
     def figure(self, name: str, fig, caption: str = "") -> None:
         buf = io.BytesIO()
+        fig.set_dpi(110)                  # the layout measures text at the PNG's resolution: the draw reuses it
         fixed = lay_out_once(fig)
         fig.savefig(buf, format="png", dpi=110, **({} if fixed else {"bbox_inches": "tight"}))
         if getattr(fig.canvas, "manager", None) is not None:     # made by pyplot (a study script)
