@@ -102,7 +102,8 @@ def test_kappa_bound_routes_agree(n_a, extra, m, seed):
     rng = np.random.default_rng(seed)
     b = rng.standard_normal((m, n_a + extra)) * rng.uniform(0.1, 10)
     ours, ref = kappa_lower_bound(b, n_a), kappa_lower_bound(b, n_a, method="cvxpy")
-    assert ours.status == "optimal" and ref.status.startswith("optimal")
+    assume(ref.status == "optimal")          # an inaccurate reference is no reference
+    assert ours.status == "optimal"
     T = b[:, :n_a] / np.abs(b[:, :n_a]).max()
     t_ref = -2 * np.log(ref.kappa_bound / np.abs(b[:, :n_a]).max() ** -n_a)   # t* (+ its 1e-6 margin)
     assert abs(np.log(ours.kappa_bound / ref.kappa_bound)) <= 1e-6 * max(1.0, abs(t_ref))

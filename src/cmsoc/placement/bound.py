@@ -25,6 +25,7 @@ reference route the tests compare with.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -249,7 +250,9 @@ def _cvxpy_bound(T: np.ndarray, n_a: int, scale: float) -> KappaBound:
     gram = T.T @ cp.diag(z) @ T
     prob = cp.Problem(cp.Maximize(cp.log_det((gram + gram.T) / 2)), [cp.sum(z) == n_a, z >= 0, z <= 1])
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():      # "may be inaccurate" is reported through the status instead
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError as err:                      # pragma: no cover - solver failure is reported
         return KappaBound(None, f"solver error: {err}")
     if prob.status not in ("optimal", "optimal_inaccurate") or prob.value is None or not np.isfinite(prob.value):
