@@ -16,8 +16,8 @@ feasible z is the sum of the n_a largest ℓ_i, so
 
     t* ≤ U(X) = log det X − d + Σ_{n_a largest} ℓ_i.
 
-U(X) − f(z) is the Frank–Wolfe duality gap at X = X(z): the bound holds at every
-iterate, and the iteration (:func:`relaxation_weights`) only makes it tight.  No
+U(X) − f(z) is the Frank–Wolfe duality gap at X = X(z): the bound holds for any
+weights, and the barrier method (:func:`_barrier_weights`) only makes it tight.  No
 solver tolerance enters; a relative margin of ``DUAL_MARGIN`` covers rounding.
 The same problem solved by cvxpy + Clarabel (``method="cvxpy"``) is the
 reference route the tests compare with.
@@ -29,6 +29,8 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..errors import InputError
 
 __all__ = ["KappaBound", "kappa_lower_bound", "relaxation_weights", "dual_bound"]
 
@@ -43,7 +45,7 @@ class KappaBound:
     kappa_bound: float | None
     status: str                      # optimal | optimal_inaccurate (a valid bound, gap above GAP_RTOL) | why none
     weights: np.ndarray | None = None
-    gap: float | None = None         # duality gap U − f of the relaxation (Frank–Wolfe)
+    gap: float | None = None         # duality gap U − f of the relaxation (the certificate's slack)
 
 
 def dual_bound(W: np.ndarray, r: int, X: np.ndarray) -> float:
@@ -142,9 +144,9 @@ def kappa_lower_bound(b: np.ndarray, n_a: int, method: str = "barrier") -> Kappa
         Modal participation rows of the candidates (column of B̂ = ΦᵀB per candidate).
     n_a : int
         Number of actuators in a set.
-    method : {"frank_wolfe", "cvxpy"}
-        ``"frank_wolfe"`` (default, numpy only): U is the dual certificate of the module
-        docstring at the last Frank–Wolfe iterate, valid at any iterate.  ``"cvxpy"``: the
+    method : {"barrier", "cvxpy"}
+        ``"barrier"`` (default, numpy only): U is the dual certificate of the module
+        docstring at the weights of :func:`_barrier_weights`, valid at any weights.  ``"cvxpy"``: the
         relaxation solved by cvxpy + Clarabel, U = t* widened by 1e-6 relative for the
         solver tolerance (the reference route).
 
@@ -166,16 +168,20 @@ def kappa_lower_bound(b: np.ndarray, n_a: int, method: str = "barrier") -> Kappa
     if method == "cvxpy":
         return _cvxpy_bound(T, n_a, scale)
     if method != "barrier":
-        raise ValueError(f"unknown method {method!r}")
+        raise InputError("method", f"unknown κ bound method {method!r} (barrier, cvxpy)")
     m = len(T)
     if m < n_a:
         return KappaBound(None, "infeasible: fewer candidates than actuators")
     if np.linalg.matrix_rank(T) < n_a:
         return KappaBound(None, "the candidates span fewer than n_a directions: every set is degenerate")
     z = np.ones(m) if m == n_a else _barrier_weights(T, n_a)
-    X = (T.T * z) @ T
-    f = float(np.linalg.slogdet(X)[1])
-    U = dual_bound(T, n_a, X)
+    try:
+        X = (T.T * z) @ T
+        f, U = float(np.linalg.slogdet(X)[1]), dual_bound(T, n_a, X)
+    except np.linalg.LinAlgError:          # rounding left X singular: the uniform weights still certify
+        z = np.full(m, n_a / m)
+        X = (T.T * z) @ T
+        f, U = float(np.linalg.slogdet(X)[1]), dual_bound(T, n_a, X)
     gap = max(U - f, 0.0)
     U += DUAL_MARGIN * max(1.0, abs(U))
     status = "optimal" if gap <= GAP_RTOL * max(1.0, abs(f)) else "optimal_inaccurate"
