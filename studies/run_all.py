@@ -22,20 +22,32 @@ _STOP = None          # set by the parent on Ctrl-C: a study not yet started is 
 
 
 def _init(stop) -> None:
+    import signal
+
     global _STOP
     _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # an idle worker ignores Ctrl-C: the parent stops the pool
 
 
 def _run(name: str, out_root) -> tuple[str, float | None, Path | None]:
-    """One study into a folder beside its report folder, swapped in as a whole when it is complete."""
-    from cmsoc.report.files import replaced_folder
-    from cmsoc.threads import single_threaded_blas
+    """One study (in a worker), unless Ctrl-C came first; SIGINT is live only while it runs."""
+    import signal
 
     from cmsoc import interrupts
 
     if _STOP is not None and _STOP.is_set():
         return name, None, None
-    interrupts.install()            # Ctrl-C inside IPOPT (which CasADi swallows) still stops the study
+    interrupts.install(once=True)   # Ctrl-C inside IPOPT (which CasADi swallows) still stops the study;
+    try:                            # a second one (forwarded by the parent) does not cut the clean-up short
+        return _study(name, out_root)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _study(name: str, out_root) -> tuple[str, float, Path]:
+    """One study into a folder beside its report folder, swapped in as a whole when it is complete."""
+    from cmsoc.report.files import replaced_folder
+    from cmsoc.threads import single_threaded_blas
 
     single_threaded_blas()          # the studies' problems are small: threads only spin
     t0 = time.perf_counter()
@@ -67,6 +79,7 @@ def main(out_root=None, jobs: int | None = None) -> None:
     except KeyboardInterrupt:
         # pass the interrupt on: each running study removes its unfinished folder, finished ones stay whole
         import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C does not cut the shutdown short
         stop.set()                  # studies already queued to a worker do not start
         for proc in list(getattr(pool, "_processes", {}).values()):
             if proc.is_alive():

@@ -111,6 +111,18 @@ def test_kappa_bound_routes_agree(n_a, extra, m, seed):
     assert dual_bound(T, n_a, A @ A.T + 0.1 * np.eye(n_a)) >= t_ref - 2e-6 * max(1, abs(t_ref))
 
 
+def test_kappa_bound_nearly_dependent_candidates():
+    """Candidates dependent to 1e-12 (X(z) singular to working precision): still a valid bound
+    below the exhaustive best κ, flagged as not solved to the gap tolerance — never an exception."""
+    rng = np.random.default_rng(0)
+    b = rng.standard_normal((40, 3))
+    b[:, 2] = b[:, 1] + 1e-12 * rng.standard_normal(40)
+    bound = kappa_lower_bound(b, 3)
+    tally = exhaustive(Scorer(b, 3), Tally(top_k=1))
+    assert bound.status == "optimal_inaccurate" and 0 < bound.kappa_bound < np.inf
+    assert tally.best_kappa is None or bound.kappa_bound <= tally.best_kappa.kappa[0]   # None: every set degenerate
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.integers(-3, 3), st.floats(-1e3, 1e3)), min_size=3, max_size=25))
 def test_spearman_equals_scipy(pairs):

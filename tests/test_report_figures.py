@@ -115,3 +115,33 @@ def test_structure_3d_mast():
     figs = mode_shape_figures(mast.model, mast.modes_upto(2), 2, [mast.actuators["C"]])
     for k, fig in figs.items():
         _check(fig, f"mast {k}")
+
+
+def test_fixed_layout_crops_like_bbox_tight(frame_study):
+    """Saving through fixed_layout (the layout run once, the crop box measured once) gives the
+    picture bbox_inches="tight" gives — nothing clipped, e.g. a title wider than the figure — and
+    leaves the caller's figure as it was (layout engine, resolution)."""
+    import io
+
+    from PIL import Image
+
+    from cmsoc.report.files import fixed_layout
+
+    title = "Three-level plane frame (thesis Chapter 5), a title wider than the figure"
+
+    def figure():
+        return mode_shape_figures(frame_study.model, frame_study.modes, count=1, title=title)["mode_1"]
+
+    def png(fig, **kw):
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=120, **kw)
+        return Image.open(io.BytesIO(buf.getvalue())).size
+
+    reference = png(figure(), bbox_inches="tight")
+    fig = figure()
+    engine, dpi = fig.get_layout_engine(), fig.dpi
+    with fixed_layout(fig, 120) as crop:
+        ours = png(fig, bbox_inches=crop)
+    assert fig.get_layout_engine() is engine and fig.dpi == dpi
+    assert abs(ours[0] - reference[0]) <= 2 and abs(ours[1] - reference[1]) <= 2, (ours, reference)
+    assert ours[0] > 120 * fig.get_figwidth(), "the title reaches beyond the figure: the crop must include it"

@@ -21,10 +21,18 @@ def _handler(signum, frame):
     raise KeyboardInterrupt
 
 
-def install() -> None:
-    """Record SIGINT in this process (main thread only; elsewhere a no-op)."""
+def _handler_once(signum, frame):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # the clean-up that follows is not interrupted again
+    _handler(signum, frame)
+
+
+def install(once: bool = False) -> None:
+    """Record SIGINT in this process (main thread only; elsewhere a no-op).
+
+    ``once``: the first SIGINT interrupts, later ones are ignored (a worker process whose
+    parent forwards Ctrl-C that the terminal already delivered)."""
     try:
-        signal.signal(signal.SIGINT, _handler)
+        signal.signal(signal.SIGINT, _handler_once if once else _handler)
     except ValueError:           # not the main thread
         pass
 

@@ -36,7 +36,7 @@ import scipy.linalg as la
 
 from .control import ModalProblem, _orthonormal_input, hamiltonian
 from . import interrupts
-from .errors import SolverError
+from .errors import InputError, SolverError
 
 
 @dataclass(frozen=True, eq=False)
@@ -723,6 +723,8 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
     F = None if force_limit is None else np.broadcast_to(np.asarray(force_limit, float), (n_a,))
     y = None if output_rows is None or output_limits is None else np.asarray(output_limits, float)
     qp = _QP(problem.state_weight, Rf, w, Ad, G0, G1, np.asarray(x0, float), F, output_rows if y is not None else None, y)
+    if solver not in ("clarabel", "cvxpy"):
+        raise InputError("solver", f"unknown QP route {solver!r} (clarabel, cvxpy)")
     times = np.linspace(0, horizon, intervals + 1)
     X, U, value, status = qp.solve_cvxpy() if solver == "cvxpy" else qp.solve()
     if status not in ("optimal", "optimal_inaccurate"):
@@ -803,7 +805,8 @@ class _QP:
         sw = np.sqrt(self.w)[:, None]
         terms = [cp.sum_squares(cp.multiply(sw, U @ la.cholesky(self.Rf, lower=False).T))]
         if np.any(self.Q):
-            terms.append(cp.sum_squares(cp.multiply(sw, X @ la.cholesky(self.Q, lower=False).T)))
+            terms.append(cp.sum_squares(cp.multiply(sw, X @ la.cholesky(self.Q + 1e-300 * np.eye(len(self.Q)),
+                                                                        lower=False).T)))
         prob = cp.Problem(cp.Minimize(0.5 * sum(terms)), cons)
         try:
             with warnings.catch_warnings():       # "may be inaccurate" is reported through the status instead

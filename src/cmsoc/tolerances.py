@@ -31,7 +31,8 @@ FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
 MAX_CANDIDATES    1,000,000   search candidates (node pairs, positions) beyond which
                              the search refuses with the count (give max_length)
 RELAXATION_CANDIDATES 20,000  candidates up to which the convex κ bound is computed
-                             (0.1 s at 5,000, 0.6 s at 20,000; skipped, and said, beyond)
+                             (0.1 s at 5,000; 0.3–1.5 s at 20,000 for n_a = 3–10;
+                             skipped, and said, beyond)
 DEFECTIVE_LOAD_STEP 1e-4     [s] the verification force of a defective closed loop
                              (repeated roots) is sampled at most this far apart
 THREADED_FROM_DOFS 500       the eigen-solution of a model with this many DOFs or

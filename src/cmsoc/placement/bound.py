@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..tolerances import TINY
 
 __all__ = ["KappaBound", "kappa_lower_bound", "relaxation_weights", "dual_bound"]
 
@@ -58,8 +59,7 @@ def dual_bound(W: np.ndarray, r: int, X: np.ndarray) -> float:
     return float(2 * np.log(np.diag(L)).sum() - X.shape[0] + top.sum())
 
 
-def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | None = None,
-                       gap_rtol: float | None = None) -> np.ndarray:
+def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | None = None) -> np.ndarray:
     """Approximate weights z of the relaxation max log det(Σ z_j w_j w_jᵀ), 0 ≤ z ≤ 1, Σ z = r
     (Frank–Wolfe: the linear step takes the r largest leverages w_jᵀ X⁻¹ w_j, exact line search).
 
@@ -76,8 +76,6 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | 
         Frank–Wolfe steps at most.
     z0 : ndarray, optional
         Starting weights (scaled and capped to the feasible set).
-    gap_rtol : float, optional
-        Stop when the duality gap U − f ≤ gap_rtol·max(1, |f|).
 
     Returns
     -------
@@ -97,10 +95,6 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | 
         T = np.linalg.solve(Lc, W.T)
         lev = np.einsum("ij,ij->j", T, T)
         top = np.argpartition(-lev, r - 1)[:r]
-        if gap_rtol is not None:              # f(z) = log det X, U = f − d + Σ top leverages
-            f = 2 * np.log(np.diag(Lc)).sum()
-            if lev[top].sum() - d <= gap_rtol * max(1.0, abs(f)):
-                break
         s = np.zeros(m)
         s[top] = 1.0
         # f(γ) = Σ log(1 + γ μ), μ the eigenvalues of X^{-1/2} (S − X) X^{-1/2}
@@ -117,7 +111,7 @@ def relaxation_weights(W: np.ndarray, r: int, iters: int = 60, z0: np.ndarray | 
             else:
                 hi = g
         z = (1 - lo) * z + lo * s
-        if lo < (1e-6 if gap_rtol is None else 1e-15):   # without a gap test: stop on stalled steps
+        if lo < 1e-6:                            # stalled steps
             break
     return z
 
@@ -174,14 +168,17 @@ def kappa_lower_bound(b: np.ndarray, n_a: int, method: str = "barrier") -> Kappa
         return KappaBound(None, "infeasible: fewer candidates than actuators")
     if np.linalg.matrix_rank(T) < n_a:
         return KappaBound(None, "the candidates span fewer than n_a directions: every set is degenerate")
-    z = np.ones(m) if m == n_a else _barrier_weights(T, n_a)
     try:
+        z = np.ones(m) if m == n_a else _barrier_weights(T, n_a)
         X = (T.T * z) @ T
         f, U = float(np.linalg.slogdet(X)[1]), dual_bound(T, n_a, X)
-    except np.linalg.LinAlgError:          # rounding left X singular: the uniform weights still certify
+    except np.linalg.LinAlgError:
+        # nearly dependent candidates: X(z) is singular to working precision.  U(X) bounds t* for
+        # any X ≻ 0, so the uniform weights plus a ridge still certify (a weak but valid bound)
         z = np.full(m, n_a / m)
-        X = (T.T * z) @ T
-        f, U = float(np.linalg.slogdet(X)[1]), dual_bound(T, n_a, X)
+        X0 = (T.T * z) @ T
+        X = X0 + 1e-9 * max(float(np.trace(X0)), TINY) / n_a * np.eye(n_a)
+        f, U = float(np.linalg.slogdet(X0)[1]), dual_bound(T, n_a, X)
     gap = max(U - f, 0.0)
     U += DUAL_MARGIN * max(1.0, abs(U))
     status = "optimal" if gap <= GAP_RTOL * max(1.0, abs(f)) else "optimal_inaccurate"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_write_bytes, atomic_write_text, lay_out_once
+from .files import atomic_write_bytes, atomic_write_text, fixed_layout
 
 
 def _fmt(v) -> str:
@@ -64,9 +64,8 @@ class Document:
 
     def figure(self, name: str, fig, caption: str = "") -> None:
         buf = io.BytesIO()
-        fig.set_dpi(110)                  # the layout measures text at the PNG's resolution: the draw reuses it
-        fixed = lay_out_once(fig)
-        fig.savefig(buf, format="png", dpi=110, **({} if fixed else {"bbox_inches": "tight"}))
+        with fixed_layout(fig, 110) as crop:      # laid out once, drawn once
+            fig.savefig(buf, format="png", dpi=110, bbox_inches=crop)
         if getattr(fig.canvas, "manager", None) is not None:     # made by pyplot (a study script)
             import matplotlib.pyplot as plt
             plt.close(fig)

@@ -49,35 +49,48 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 
 def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
     """Save a matplotlib figure as ``stem.png`` and ``stem.svg`` (atomically, byte-reproducibly:
-    no dates in the metadata, a fixed salt for the SVG ids)."""
+    no dates in the metadata, a fixed salt for the SVG ids; SVG text stays text)."""
     import matplotlib
 
     out = []
     metadata = {"svg": {"Date": None}, "png": {"Software": None}, "pdf": {"CreationDate": None}}
-    with matplotlib.rc_context({"svg.hashsalt": "cmsoc", "svg.fonttype": "none"}):   # SVG text stays text
-        fig.set_dpi(120)                  # the layout measures text at the PNG's resolution: the draw reuses it
-        fixed = lay_out_once(fig)
+    with matplotlib.rc_context({"svg.hashsalt": "cmsoc", "svg.fonttype": "none"}), fixed_layout(fig, 120) as crop:
         for fmt in formats:
             buf = io.BytesIO()
-            fig.savefig(buf, format=fmt, dpi=120, metadata=metadata.get(fmt),
-                        **({} if fixed else {"bbox_inches": "tight"}))
+            fig.savefig(buf, format=fmt, dpi=120, metadata=metadata.get(fmt), bbox_inches=crop)
             out.append(atomic_write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
     return out
 
 
-def lay_out_once(fig) -> bool:
-    """Run the figure's layout engine once and fix the result, so that each save draws the
-    figure once (a layout engine runs at every draw, ``bbox_inches="tight"`` draws twice).
-    False when the figure has no layout engine (the caller crops instead)."""
+@contextmanager
+def fixed_layout(fig, dpi: float):
+    """Lay ``fig`` out once and yield the box to crop every save to, so that each save draws the
+    figure once.
+
+    A layout engine runs at every draw, and ``bbox_inches="tight"`` draws twice to find its
+    box.  Here a tight-layout engine runs once (at the PNG's resolution, so the draw reuses
+    its text measurements) and is set aside, and the crop box (everything drawn, padded by
+    ``savefig.pad_inches``) is measured once: the same picture as ``bbox_inches="tight"``,
+    nothing clipped.  Other engines (constrained layout) keep running and crop with "tight".
+    The figure's engine and resolution are restored afterwards.
+    """
     import matplotlib
 
-    engine = fig.get_layout_engine()
-    if engine is None or not getattr(engine, "adjust_compatible", False):
-        return False
-    engine.execute(fig)
-    with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
-        fig.set_layout_engine(None)          # no engine: savefig's pre-draw is skipped too
-    return True
+    engine, old_dpi = fig.get_layout_engine(), fig.dpi
+    fig.set_dpi(dpi)
+    crop = "tight"
+    try:
+        if engine is not None and getattr(engine, "adjust_compatible", False):
+            engine.execute(fig)
+            with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+                fig.set_layout_engine(None)          # no engine: savefig's pre-draw is skipped too
+        if fig.get_layout_engine() is None:
+            crop = fig.get_tightbbox(fig._get_renderer()).padded(matplotlib.rcParams["savefig.pad_inches"])
+        yield crop
+    finally:
+        if engine is not None and fig.get_layout_engine() is None:
+            fig.set_layout_engine(engine)
+        fig.set_dpi(old_dpi)
 
 
 def folder_problem(folder: str | Path) -> str | None:
