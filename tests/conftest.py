@@ -1,6 +1,14 @@
+import os
+import sys
 from pathlib import Path
 
 import pytest
+
+# Write and reuse byte-compiled modules, also in the workers and the command-line subprocesses the
+# tests start: with PYTHONDONTWRITEBYTECODE set (as on the CI machines), every process compiled the
+# whole package again and pytest re-rewrote every test module.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 from cmsoc.config import load_study
 from cmsoc.threads import single_threaded_blas
