@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
 from cmsoc.placement.scoring import Scorer
 
+from conftest import damage_row
+
 
 def objective_values(scorer: Scorer, sets: np.ndarray, objective: str) -> np.ndarray:
     """The reference: κ of usable sets (as the tally's best κ) or the score; ∞ for degenerate sets."""
@@ -41,18 +43,9 @@ def problems(draw):
     n = draw(st.integers(n_a, 14 if n_a <= 4 else 12))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     b = rng.integers(-3, 4, (n, n_m)).astype(float) if draw(st.booleans()) else rng.standard_normal((n, n_m))
-    for kind in draw(st.lists(st.sampled_from(["zero", "dup", "opp", "blind", "scaled"]), max_size=4)):
+    for kind in draw(st.lists(st.sampled_from(["zero", "dup", "opp", "blind", "tiny"]), max_size=4)):
         i, j = rng.integers(0, n, 2)
-        if kind == "zero":
-            b[i] = 0.0
-        elif kind == "dup":
-            b[i] = b[j]
-        elif kind == "opp":
-            b[i] = -b[j]
-        elif kind == "blind":
-            b[i, :n_a] = 0.0
-        else:
-            b[i] = 1e-6 * b[j]
+        damage_row(b, kind, i, j, n_a=n_a)
     return b, n_a
 
 

@@ -15,27 +15,19 @@ from cmsoc.placement.candidates import canonical
 from cmsoc.placement.enumerate import EnumerationOptions, Tally, exhaustive, pareto_mask
 from cmsoc.placement.scoring import Scorer, rounding_bound
 
+from conftest import damage_row
+
 
 def _problem(seed, n, n_m, damage=()):
-    """Random participations; ``damage`` rows made zero / duplicate / opposite / scaled / integer."""
+    """Random participations; ``damage`` (kind, i, j) rows made degenerate by :func:`conftest.damage_row`."""
     rng = np.random.default_rng(seed)
     b = rng.standard_normal((n, n_m))
     for kind, i, j in damage:
-        i, j = i % n, j % n
-        if kind == "zero":
-            b[i] = 0.0
-        elif kind == "dup":
-            b[i] = b[j]
-        elif kind == "neg":
-            b[i] = -b[j]
-        elif kind == "scale":
-            b[i] = 3.0 * b[j]
-        elif kind == "int":                       # small integers: many exactly tied scores
-            b[i] = rng.integers(-2, 3, n_m)
+        damage_row(b, kind, i % n, j % n, rng=rng)
     return b
 
 
-damage = st.lists(st.tuples(st.sampled_from(["zero", "dup", "neg", "scale", "int"]),
+damage = st.lists(st.tuples(st.sampled_from(["zero", "dup", "opp", "triple", "int"]),
                             st.integers(0, 99), st.integers(0, 99)), max_size=5)
 
 
@@ -141,7 +133,7 @@ def test_relative_minor_at_the_tolerance(side):
 
 
 def test_results_do_not_depend_on_workers_or_block_size():
-    b = _problem(11, 40, 5, [("dup", 3, 4), ("zero", 7, 0), ("neg", 9, 10)])
+    b = _problem(11, 40, 5, [("dup", 3, 4), ("zero", 7, 0), ("opp", 9, 10)])
     sc = Scorer(b, 3)
     ref = exhaustive(sc, Tally(top_k=10), EnumerationOptions(workers=1))
     for workers, chunk in ((2, 1 << 20), (2, 300), (1, 37)):
