@@ -171,14 +171,14 @@ def kappa_lower_bound(b: np.ndarray, n_a: int, method: str = "barrier") -> Kappa
     try:
         z = np.ones(m) if m == n_a else _barrier_weights(T, n_a)
         X = (T.T * z) @ T
-        f, U = float(np.linalg.slogdet(X)[1]), dual_bound(T, n_a, X)
+        U = dual_bound(T, n_a, X)
     except np.linalg.LinAlgError:
         # nearly dependent candidates: X(z) is singular to working precision.  U(X) bounds t* for
         # any X ≻ 0, so the uniform weights plus a ridge still certify (a weak but valid bound)
         z = np.full(m, n_a / m)
-        X0 = (T.T * z) @ T
-        X = X0 + 1e-9 * max(float(np.trace(X0)), TINY) / n_a * np.eye(n_a)
-        f, U = float(np.linalg.slogdet(X0)[1]), dual_bound(T, n_a, X)
+        X = (T.T * z) @ T
+        U = dual_bound(T, n_a, X + 1e-9 * max(float(np.trace(X)), TINY) / n_a * np.eye(n_a))
+    f = float(np.linalg.slogdet(X)[1])
     gap = max(U - f, 0.0)
     U += DUAL_MARGIN * max(1.0, abs(U))
     status = "optimal" if gap <= GAP_RTOL * max(1.0, abs(f)) else "optimal_inaccurate"
