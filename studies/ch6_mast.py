@@ -112,17 +112,27 @@ def run(out=None):
     result = run_search(study)
     rows = []
     for g in result.groups:
-        best = g.top[0]
-        ref = [r for name, r in g.reference]
+        best, chosen = g.best, g.chosen
+        dec = g.decision
+        answer = (f"{' '.join(chosen.actuators)} ({max(chosen.check.peak_forces):.4g} N, "
+                  f"{100 * chosen.check.utilisation.get('force', float('nan')):.0f} % of capacity)"
+                  if dec.recommended is not None else
+                  f"none within capacity; closest {' '.join(chosen.actuators)} "
+                  f"({100 * chosen.check.worst:.0f} % of capacity)" if chosen is not None else "–")
         rows.append([f"n_m = {g.n_modes}, n_a = {g.n_actuators}", f"{g.n_evaluated:,}", " ".join(best.actuators),
-                     best.lam, best.kappa, best.t_ef,
+                     best.lam, best.kappa, answer,
                      "; ".join(f"{name}: {' '.join(r.actuators)} rank {r.rank or '>' + str(len(g.top))}"
                                for name, r in g.reference) or "–"])
-    doc.table(["group", "sets", "best set", "λ", "κ", "t_ef [s]", "thesis cases in this group"], rows)
+    doc.table(["group", "sets", "best set by score", "λ", "κ", "recommended within member capacity (case 6's state)",
+               "thesis cases in this group (rank by score)"], rows)
+    doc.text("The shipped search holds every checked set's peak forces (under case 6's initial state) against the "
+             "capacity of the member each actuator replaces — min(σ_y·A, π²EI/L²) of the 4 mm rods, 1266 N for a "
+             "0.14 m bay member (Euler), 2953 N squash load: the recommended set is the best by score within it; "
+             "where none of the checked sets is, the closest is named with its utilisation.")
     g22 = next(g for g in result.groups if (g.n_modes, g.n_actuators) == (2, 2))
     ab = next((r for name, r in g22.reference if set(r.actuators) == {"A", "B"}), None)
     doc.text("For two actuators and two modes the thesis (and the experiment of ref. [1]) use A and B. The search "
-             f"ranks {' and '.join(g22.top[0].actuators)} first (κ = {g22.top[0].kappa:.4g}) and A, B "
+             f"ranks {' and '.join(g22.best.actuators)} first (κ = {g22.best.kappa:.4g}) and A, B "
              f"{'at rank ' + str(ab.rank) if ab and ab.rank else 'lower'} (κ = {ab.kappa:.4g}): with two modes and "
              "two actuators the system is fully actuated, so every set gives the same motion and only the forces "
              "(κ) differ; in our bracing the diagonals' senses make the two base chords unequal, and chord C "
@@ -130,8 +140,8 @@ def run(out=None):
              "In the thesis' mast A and C are near mirror images and A, B is as good as C, B.")
     g32 = next(g for g in result.groups if (g.n_modes, g.n_actuators) == (3, 2))
     ab3 = next((r for name, r in g32.reference if set(r.actuators) == {"A", "B"}), None)
-    doc.text(f"With three modes and two actuators (case 6) the search again puts {' and '.join(g32.top[0].actuators)} "
-             f"first (λ = {g32.top[0].lam:.3g}, κ = {g32.top[0].kappa:.4g}); A, B (case 6: λ = {ab3.lam:.3g}, "
+    doc.text(f"With three modes and two actuators (case 6) the search again puts {' and '.join(g32.best.actuators)} "
+             f"first (λ = {g32.best.lam:.3g}, κ = {g32.best.kappa:.4g}); A, B (case 6: λ = {ab3.lam:.3g}, "
              f"κ = {ab3.kappa:.4g}) is rank {ab3.rank if ab3 and ab3.rank else '> ' + str(len(g32.top))}. The ranking "
              "score |ln λ| + ln κ weighs the two; the top sets' control-stage t_ef and forces are in the search "
              "report (reports/mast/).")

@@ -29,13 +29,13 @@ def test_summary_first_with_units(mast_search, tmp_path):
     md = (tmp_path / "report.md").read_text()
     lines = md.splitlines()
     assert lines[2] == "## Decision summary"
-    assert lines[4].startswith("| modes n_m | actuators n_a | best set | where: member ends")
+    assert lines[4].startswith("| modes n_m | actuators n_a | recommended set | where: member ends")
     for unit in ("length [m]", "t_ef [s]", "peak force per actuator [N]"):
         assert unit in lines[4]
     assert md.index("## Decision summary") < md.index("## 2 modes, 1 actuator")
     row = lines[6].split(" | ")
     assert row[0] == "| 2" and row[1] == "1"                     # integers as integers
-    assert "% of 1500" in lines[6]                               # against the force limit
+    assert "% of the limit 1500 N" in lines[6]                               # against the force limit
     assert FULLY_ACTUATED in md
     for raw in ("abs_log_lambda", "abs log lambda", "log_kappa", "score_vs_cost", "proven_optimal", "peak_force,"):
         assert raw not in md
@@ -47,7 +47,7 @@ def test_summary_first_with_units(mast_search, tmp_path):
 
 def test_summary_rows(mast_search):
     study, result = mast_search
-    rows = summary_rows(result, group_geometry(result, study.model, study.actuators), 1500.0)
+    rows = summary_rows(result, group_geometry(result, study.model, study.actuators))
     assert [(r["n_modes"], r["n_actuators"]) for r in rows] == [(2, 1), (2, 2)]
     for r in rows:
         assert set(r["locations"]) == set(r["actuators"]) == set(r["peak_forces"]) == set(r["length"])

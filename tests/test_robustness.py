@@ -372,6 +372,7 @@ def test_sigint_during_search_exits_130_without_a_report(tmp_path):
     one line, and no report folder (the report is written beside and swapped in only when complete)."""
     text = (CONFIGS / "mast.toml").read_text(encoding="utf-8")
     text = text.replace("modes = [2, 3]", "modes = 6", 1).replace("actuators = [1, 2, 3]", "actuators = [5]", 1)
+    text = text.replace('case = "case6"\n', 'case = "case6"\nload = "envelope"\nenergy = 1e-3\n')   # 6 modes: no case covers them
     cfg = tmp_path / NAME
     cfg.write_text(text, encoding="utf-8")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}

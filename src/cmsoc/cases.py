@@ -21,7 +21,7 @@ from .structural import StructuralResult, actuator_set
 from .tolerances import FULL_SPILLOVER_LIMIT, VERIFY_FREQUENCY_FACTOR, relative_rank
 
 __all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
-           "maneuver_case", "output_matrix", "sensor_matrix", "sensor_rows"]
+           "maneuver_case", "output_matrix", "sensor_matrix", "sensor_rows", "stroke_rows", "sensor_spillover"]
 
 
 def _actuators(study: Study, case: Case, actuators):
@@ -96,6 +96,7 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     diag += notes
     flow = ctl.Flow(law.closed_loop, x0)
     peaks, times = ctl.peak_abs(flow, -law.gains)
+    strokes, _ = ctl.peak_abs(flow, stroke_rows(st.B_hat))
     model = study.model
     extra = {"closed_loop_flow": flow}
     if not model.has_dofs:
@@ -112,7 +113,16 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     extra.update(outputs=tuple(names), output_rows=rows)
     return ControlCase(name=case.name, structural=st, problem=problem, law=law, x0=x0,
                        poles=tuple(ctl.assign_poles(law.closed_loop)), peak_forces=peaks, peak_times=times,
+                       peak_strokes=strokes,
                        cost=ctl.cost(problem, law, x0), route_agreement=agreement, diagnostics=tuple(diag), **extra)
+
+
+def stroke_rows(B_hat: np.ndarray) -> np.ndarray:
+    """Rows giving each actuator's elongation e_j = b_jᵀq = (Φᵀb_j)ᵀη = B̂[:, j]ᵀη from x = (η, η̇).
+
+    For an axial actuator b_j holds +e at one end and −e at the other, so b_jᵀq is the relative
+    displacement of its ends along its axis; for a point force or a DOF vector it is b_jᵀq."""
+    return np.hstack([B_hat.T, np.zeros_like(B_hat.T)])
 
 
 def sensor_rows(study: Study, case: Case) -> tuple[np.ndarray, np.ndarray] | None:
@@ -167,6 +177,31 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
         notes.append("n_v = n_m: the verification model holds the controlled modes only and checks no spillover")
     r = _verify(study, case, dataclasses.replace(s.for_case(case, study.name), modes=n_v))
     return dataclasses.replace(r, diagnostics=tuple(notes) + r.diagnostics)
+
+
+def sensor_spillover(study: Study, case: Case, cc: ControlCase, actuators=None, n_v: int | None = None):
+    """The control stage's sensor feedback F_a = −G y (A.7) closed on the n_v-mode verification model
+    (observation and control spillover, :func:`cmsoc.verify.spillover`); n_v defaults as in the
+    verification stage.  Returns ``(loop, n_v, note)``: ``loop`` is None (with a note) when the case has no
+    sensors, the control stage has no solution, or the sensors cannot observe the modal state."""
+    from . import verify as vf
+
+    model, n_m = study.model, case.modes
+    if not model.has_dofs:
+        return None, n_m, f"an {model.kind} model has no sensor DOFs"
+    n_v = n_v or default_verification_modes(study, n_m)
+    if case.sensors is None or cc.law is None:
+        return None, n_v, "no sensors" if case.sensors is None else "no control-stage solution"
+    if cc.sensor_gains is None:
+        return None, n_v, "the sensors cannot observe the modal state"
+    damp = damping(study, case, n_v)
+    system = vf.SecondOrderSystem(M=model.mass, K=model.stiffness, C=damp.matrix, rows=np.zeros((0, model.n_dof)),
+                                  B=model.input_matrix(_actuators(study, case, actuators)),
+                                  sensors=sensor_rows(study, case))
+    modes = study.modes_upto(n_v)
+    mm, _ = vf.modal_model(system, modes.omega[:n_v], modes.shapes[:, :n_v], damp)
+    loop, _, _ = vf.spillover(mm, cc.law.gains, n_m, cc.sensor_gains)
+    return loop, n_v, None
 
 
 def default_verification_modes(study: Study, n_m: int) -> int:

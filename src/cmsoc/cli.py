@@ -23,6 +23,7 @@ from typing import Optional
 
 import typer
 
+from . import choices
 from .errors import InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
@@ -43,32 +44,16 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 # -- options with a fixed set of values: typer lists them and rejects others (exit 2) --
-class Route(str, Enum):
-    riccati = "riccati"
-    operator = "operator"
+# Built from the one list of each choice (cmsoc.choices, which imports nothing: start-up stays light).
+def _choices(name: str, values: tuple[str, ...]) -> type[Enum]:
+    return Enum(name, {v: v for v in values}, type=str)
 
 
-class VerifyMethod(str, Enum):
-    modal = "modal"
-    newmark = "newmark"
-
-
-class ManeuverMethod(str, Enum):
-    exact = "exact"
-    collocation = "collocation"
-    qp = "qp"
-
-
-class SearchMethod(str, Enum):
-    auto = "auto"
-    exhaustive = "exhaustive"
-    branch_and_bound = "branch_and_bound"
-    local = "local"
-
-
-class Objective(str, Enum):
-    score = "score"
-    kappa = "kappa"
+Route = _choices("Route", choices.CONTROL_ROUTES)
+VerifyMethod = _choices("VerifyMethod", choices.VERIFICATION_METHODS)
+ManeuverMethod = _choices("ManeuverMethod", choices.MANEUVER_METHODS)
+SearchMethod = _choices("SearchMethod", choices.SEARCH_METHODS)
+Objective = _choices("Objective", choices.SEARCH_OBJECTIVES)
 
 
 ConfigArg = typer.Argument(..., help="TOML configuration file", show_default=False)
@@ -100,13 +85,14 @@ def _positive(config: Path, **flags) -> None:
 
 
 @contextmanager
-def _flags(given: dict[str, str]):
-    """Errors about the settings fields in ``given`` (field -> flag) name the flag the user gave."""
+def _flags(given: dict[str, str], file: str | None = None):
+    """Errors about the settings fields in ``given`` (field -> flag) name the flag the user gave
+    (and ``file``, the configuration, unless they name a file already)."""
     try:
         yield
     except InputError as err:
         if err.field in given:
-            raise InputError(given[err.field], err.message, file=err.file) from None
+            raise InputError(given[err.field], err.message, file=err.file or file) from None
         raise
 
 
@@ -286,69 +272,33 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     study = _load(config)
     if study.search is None:
         raise InputError("search", "the configuration has no [search] section", file=config.name)
-    if top is not None and top < 1:
-        raise InputError("--top", f"must be a positive integer, got {top}", file=config.name)
-    if workers is not None and workers < 1:
-        raise InputError("--workers", f"must be a positive integer, got {workers}", file=config.name)
-    _positive(config, time_limit=time_limit)
-    if scheduler is not None and "://" not in scheduler:
-        raise InputError("--scheduler", f"must be an address like tcp://host:8786, got {scheduler!r}", file=config.name)
-    flags = {"method": method.value if method else None, "objective": objective.value if objective else None,
-             "time_limit": time_limit, "scheduler": scheduler, "workers": workers}
+    flags = {"top": top, "method": method.value if method else None,
+             "objective": objective.value if objective else None, "time_limit": time_limit, "scheduler": scheduler,
+             "workers": workers}
     given = {k: v for k, v in flags.items() if v is not None}
+    names = {f"search.{k}": f"--{k.replace('_', '-')}" for k in given}
+    with _flags(names, config.name):            # SearchSettings checks the flags' values as it checks the file's
+        study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
     if out is not None and (not out.strip() or Path(out).exists() and not Path(out).is_dir()):
         raise InputError("--out", f"must name a folder, got {out!r}" + (" (an existing file)" if out.strip() else ""),
                          file=config.name)
     folder = Path(out) if out is not None else Path("reports") / config.stem
     _check_report_folder(config, folder)
-    study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
     bar = _Progress(quiet)
-    with _flags({f"search.{k}": f"--{k.replace('_', '-')}" for k in given} | {"--resume": "--resume"}):
-        result = run_search(study, top=top, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
+    with _flags(names | {"--resume": "--resume"}, config.name):
+        result = run_search(study, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
                             study.search.scheduler or study.search.workers > 1 else None, resume=resume)
     bar.done()
+    from .placement.distributed import discard_checkpoints
     from .report.files import replaced_folder
-    with replaced_folder(folder) as tmp:           # an interrupted run leaves the old report or the new one
-        write_search_report(result, tmp, study=study)
-    ckpt = folder.parent / f".{folder.name}.checkpoint"
-    if ckpt.is_dir():                      # the run completed: its checkpoint has served
-        import shutil
-        shutil.rmtree(ckpt, ignore_errors=True)
-    from .report.search_report import group_geometry, search_dict, summary_rows
-    from .report.structure import format_location
+    from .report.search_view import SearchView
 
-    payload = search_dict(result, study.model, study.actuators)
-    payload["report"] = str(folder)
-    lines = [f"{result.title or config.name}: {result.n_candidates} candidates, {result.n_evaluated:,} sets "
-             f"evaluated; report in {folder}/", "decision summary:"]
-    geometry = group_geometry(result, study.model, study.actuators)
-    for d in summary_rows(result, geometry, study.search.force_limit):
-        forces = ", ".join(f"{a} {v:.4g} N" + (f" ({100 * v / d['force_limit']:.0f} % of limit)" if d["force_limit"]
-                                                else "") for a, v in (d["peak_forces"] or {}).items()) or "-"
-        lines.append(f"  n_m = {d['n_modes']}, n_a = {d['n_actuators']}: best {' '.join(d['actuators'] or ['-'])}; "
-                     f"λ {_num(d['lambda'])}, κ {_num(d['kappa'])}, t_ef {_num(d['t_ef'])} s, peak {forces}; "
-                     f"cost {_num(d['cost'])}; {d['status_text']}")
-        for a in d["actuators"] or []:
-            geo = (geometry.get(d["n_modes"]) or {}).get(a)
-            if geo:
-                lines.append(f"      {a}: {format_location(geo)}, {geo['length']:.3g} m")
-        if d["fully_actuated"]:
-            lines.append("      (fully actuated: the same t_ef and J for every set; ranked by κ)")
-        if d["over_limit"]:
-            lines.append(f"      (the best set by the objective, {' '.join(d['over_limit'])}, exceeds the force limit)")
-    for g in result.groups:
-        gap = "" if g.status in ("exhaustive", "proven_optimal") else f", gap {_num(g.gap)}"
-        lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status} ({g.method}, {g.objective}, "
-                     f"{g.n_sets:,} sets, {g.seconds:.1f} s{gap}); {g.n_degenerate:,} degenerate; "
-                     f"best {' '.join(g.best.actuators) if g.best else '-'}")
-        lines.append(f"  {'rank':>4} {'lambda':>10} {'kappa':>10} {'t_ef [s]':>9} {'peak [N]':>10}  actuators")
-        for r in g.top:
-            ok = r.control is not None and r.control.law is not None
-            lines.append(f"  {r.rank:>4} {_num(r.lam):>10} {_num(r.kappa):>10} {_num(r.t_ef):>9} "
-                         f"{_num(max(r.control.peak_forces) if ok else None):>10}  {' '.join(r.actuators)}")
-        for n in g.notes:
-            lines.append(f"  [{n}]")
-    _emit(payload, as_json, "\n".join(lines))
+    view = SearchView.build(result, study.model, study.actuators)        # one presentation model, four renderings
+    with replaced_folder(folder) as tmp:           # an interrupted run leaves the old report or the new one
+        write_search_report(result, tmp, study=study, view=view)
+    discard_checkpoints(folder.parent / f".{folder.name}.checkpoint")     # the run completed: they have served
+    payload = dict(view.json, report=str(folder))
+    _emit(payload, as_json, "\n".join(view.terminal(folder, config.name)))
 
 
 class _Progress:
@@ -401,14 +351,15 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
     from .config import VerificationSettings
 
     study = _load(config)
-    _positive(config, dt=dt, t_end=t_end, load_step=load_step)
-    _check_plots(config, plots)
     flags = {"modes": modes_nv, "method": method.value if method else None, "dt": dt, "t_end": t_end,
              "load_step": load_step}
     given = {k: v for k, v in flags.items() if v is not None}
     names = {"modes": "--modes", "method": "--method", "dt": "--dt", "t_end": "--t-end", "load_step": "--load-step"}
-    settings = dataclasses.replace(study.verification or VerificationSettings(), **given)
-    with _flags({f"verification.{k}": names[k] for k in given}):
+    flagged = {f"verification.{k}": names[k] for k in given}
+    with _flags(flagged, config.name):        # VerificationSettings checks the flags' values as the file's
+        settings = dataclasses.replace(study.verification or VerificationSettings(), **given)
+    _check_plots(config, plots)
+    with _flags(flagged, config.name):
         results = [verify_case(study, c, settings)
                    for c in _cases(study, config, case, (study.verification or VerificationSettings()).case)]
     if plots is not None:
@@ -439,12 +390,15 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
              plots: Optional[Path] = PlotsOpt, as_json: bool = JsonOpt):
     """Finite-horizon open-loop maneuver to rest at t_f (§4.2): exact, CasADi collocation, or QP with limits."""
     from .cases import maneuver_case
+    from .config import ManeuverSettings
 
     study = _load(config)
-    _positive(config, horizon=horizon)
-    _check_plots(config, plots)
     given = {k: v for k, v in (("horizon", horizon), ("method", method.value if method else None)) if v is not None}
-    with _flags({f"maneuver.{k}": f"--{k}" for k in given}):
+    flagged = {f"maneuver.{k}": f"--{k}" for k in given}
+    with _flags(flagged, config.name):        # ManeuverSettings checks the flags' values before any work
+        dataclasses.replace(study.maneuver or ManeuverSettings(), **given)
+    _check_plots(config, plots)
+    with _flags(flagged, config.name):
         r = maneuver_case(study, study.case(case) if case else None, sweep=plots is not None, **given)
     if plots is not None and r.feasible and r.solution is not None:
         from .report.plots import maneuver_figures

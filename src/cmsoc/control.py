@@ -226,7 +226,7 @@ def check_solvable(problem: ModalProblem) -> None:
 
 
 # -- route (b): Riccati in an orthonormal basis of range(B̂) ------------------------
-ROUTES = ("riccati", "operator")
+from .choices import CONTROL_ROUTES as ROUTES  # noqa: E402  (the one list of the routes)
 
 
 def solve(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | None = None,

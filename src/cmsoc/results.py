@@ -54,6 +54,7 @@ class ControlCase:
     poles: tuple[ctl.Pole, ...] = ()
     peak_forces: np.ndarray | None = None
     peak_times: np.ndarray | None = None
+    peak_strokes: np.ndarray | None = None                     # m: peak elongation b_jᵀq of each actuator
     cost: float | None = None
     dof_gains: tuple[np.ndarray, np.ndarray] | None = None     # G_d, G_v (3.22), n_a × n_dof
     dof_labels: tuple[str, ...] | None = None                  # the columns of G_d, G_v ("27.ux")
@@ -120,6 +121,7 @@ class ControlCase:
             "output_settling_times": self.output_settling,
             "peak_forces": dict(zip(acts, self.peak_forces)) if ok else None,
             "peak_times": dict(zip(acts, self.peak_times)) if ok else None,
+            "stroke": dict(zip(acts, self.peak_strokes)) if ok and self.peak_strokes is not None else None,
             "cost": self.cost,
             "modal_gains": ({"modes": list(range(1, self.law.gd.shape[1] + 1)), "actuators": acts,
                              "gd": self.law.gd, "gv": self.law.gv} if ok else None),

@@ -132,3 +132,29 @@ def magnitude_ok(x: float) -> bool:
 def gib(nbytes: float) -> str:
     """``nbytes`` in GiB, for messages."""
     return f"{nbytes / 2**30:,.1f} GiB"
+
+
+# -- worst peak over an energy ellipsoid of initial states (cmsoc.envelope) ----------------------------
+# ENVELOPE_RTOL: relative tolerance of the worst peak max_t ‖W^{-1/2} e^{Aᵀt} c‖ (the force an actuator is
+# sized for).  Far tighter than sizing needs, yet cheap: near a maximum the value error is quadratic in the
+# time error (½hδ² ≤ rtol: δ ≈ 3e-5/|λ|, ~18 evaluations per refined interval), while the grid's own rounding
+# (chained products of expm(Ã dt), ~1e-13 typically, ≲ 1e-10 in the worst case) stays below it; 1e-12
+# could not be guaranteed, 1e-6 would save ~7 evaluations an interval.
+ENVELOPE_RTOL = 1e-9
+# ENVELOPE_STEP: grid step × the fastest |λ| of the closed loop: 0.1 puts ~60 samples on the fastest
+# period, so between two samples of a nearly normal loop g² can exceed the larger sample by ~0.5 % at most
+# (the bounds of the envelope docstring) and only the one or two intervals at a maximum are refined.
+ENVELOPE_STEP = 0.1
+# ENVELOPE_MAX_SAMPLES: grid samples at most (the sample budget).  A pole with α → 0 asks for a horizon
+# ~ln(bound/peak)/α.  The worst case, 1e6 samples, takes (one BLAS thread) ~0.5 s at n = 3 modes and r = 6
+# rows, ~3 s at n = 30, r = 6, ~12 s at n = 100, r = 6; the thesis frame needs ≤ 12,224 (0.2 s at n = 100).
+ENVELOPE_MAX_SAMPLES = 1_000_000
+# ENVELOPE_EIG_COND: eigenvector condition number of W^{-1/2}AᵀW^{1/2} up to which the tail bound from the
+# modal coefficients a_k is used (as Flow does); beyond, the Lyapunov bound (rounding of a_k ~ cond·eps).
+ENVELOPE_EIG_COND = 1e8
+# ENVELOPE_FALLBACK_DECAYS: without any tail bound (the Lyapunov check fails too: nearly unstable A) the
+# grid runs to this many slowest time constants 1/α_min (e^-50 ≈ 2e-22), as peak_abs does.
+ENVELOPE_FALLBACK_DECAYS = 50.0
+# ENVELOPE_MAX_REFINE: grid intervals refined per row at most (a strongly non-normal loop can leave many
+# within the band between samples); beyond, the result's rtol states the gap the others leave.
+ENVELOPE_MAX_REFINE = 64

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from ..tolerances import DEFINITE_RTOL, DENSE_EIG_LIMIT, MAGNITUDE_LIMIT, SEMIDEFINITE_RTOL, SYMMETRY_RTOL, TINY
 from .mesh import Mesh
+from .section import Section
 
 TRANSLATIONS = ("ux", "uy", "uz")
 
@@ -79,6 +80,7 @@ class FEModel:
     supported: bool = False                   # any support present
     rigid_body_limit: int | None = None       # max zero modes without supports
     title: str = ""
+    sections: Mapping[str, Section] | None = None     # frames: the sections by name (yield stress, buckling)
 
     has_dofs = True
 

@@ -104,7 +104,7 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
                    mesh=mesh, node_dofs=mod.NODE_DOFS,
                    translational=np.tile(np.array(mod.TRANSLATIONAL), mesh.n_nodes),
                    element_stiffness=ke, element_dofs=element_dofs, supported=bool(fixed.any()),
-                   rigid_body_limit=3 if kind == "frame2d" else 6, title=title)
+                   rigid_body_limit=3 if kind == "frame2d" else 6, title=title, sections=dict(sections))
 
 
 def _point_mass_matrix(mod, n_nodes: int, point_masses) -> sp.csr_matrix:

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 class Section:
     """Material and section of a beam element: E [Pa], density [kg/m³], area [m²],
     Iz, Iy [m⁴] (bending about the local z and y axes), J [m⁴] (torsion), G [Pa],
-    and the orientation vector of the local y axis (frame3d)."""
+    the orientation vector of the local y axis (frame3d), the yield stress [Pa] of the
+    material (None: not given) and the buckling length factor (effective length / length)."""
 
     E: float
     density: float
@@ -19,3 +20,5 @@ class Section:
     J: float = 0.0
     G: float = 0.0
     orientation: tuple[float, float, float] | None = None
+    yield_stress: float | None = None
+    buckling_length_factor: float = 1.0

@@ -58,7 +58,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError
-from ..report.files import atomic_write_bytes
+from ..atomic import atomic_write_bytes
 from .enumerate import (EnumerationOptions, PrefixChunk, PrefixSummary, Tally, chunk_plan, exhaustive,
                         exhaustive_chunk, merge_chunks, sample_hint)
 from .scoring import Scorer, Scores
@@ -321,3 +321,12 @@ def load_checkpoint(path: Path, key: str, plan: list[PrefixChunk], about: dict |
 def _difference(theirs: dict, ours: dict) -> str:
     diff = [f"{k} {theirs.get(k)} there, {v} here" for k, v in ours.items() if theirs.get(k) != v]
     return ", ".join(diff) if diff else "a different participation matrix, rtol or mirror map"
+
+
+def discard_checkpoints(folder: Path) -> None:
+    """Remove the checkpoint folder of a completed run (``search --resume`` has nothing left to resume)."""
+    import shutil
+
+    folder = Path(folder)
+    if folder.is_dir() and not folder.is_symlink():
+        shutil.rmtree(folder, ignore_errors=True)

@@ -1,187 +1,32 @@
-"""The placement search driver: groups of (n_m, n_a), each enumerated or optimised,
-bounded, and its top sets run through the control stage."""
+"""The placement search driver: groups of (n_m, n_a), each enumerated or optimised and
+bounded; the best sets by the objective through the control stage under the stated load,
+checked against the limits, and the group's decision (:mod:`.decision`)."""
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from math import comb
 from typing import Callable
 
 import numpy as np
 
-from ..cases import control_case
-from ..results import ControlCase
 from ..config import Case, Study
 from ..errors import InputError
 from .bound import KappaBound, kappa_lower_bound
 from .candidates import Candidates, build_candidates
+from .checks import CheckSetup, candidate_capacities, check_coverage, check_set, stated_load
+from .decision import Limits, decide
 from .enumerate import EnumerationOptions, Tally, exhaustive
 from .optimiser import local_search
+from .result import GroupResult, SearchResult, SetRow
 from .scoring import Scorer, Scores
 from ..tolerances import RELAXATION_CANDIDATES
 
+__all__ = ["run_search", "SearchResult", "GroupResult", "SetRow", "choose_method", "spearman"]
+
 EXHAUSTIVE_LIMIT = 5_000_000
 CHUNK = 1 << 20
-
-
-@dataclass(frozen=True)
-class SetRow:
-    """One actuator set of a group, with its structural (and maybe control-stage) figures."""
-
-    actuators: tuple[str, ...]
-    indices: tuple[int, ...]
-    lam: float | None
-    kappa: float | None
-    score: float | None
-    rank: int | None = None                  # position in the group's scalar ranking (1 = best)
-    control: ControlCase | None = None
-
-    @property
-    def t_ef(self):
-        return self.control.t_ef if self.control and self.control.law is not None else None
-
-    def to_dict(self, n_modes: int, with_control: bool = False, geometry: dict | None = None) -> dict:
-        """Plain data; ``geometry`` (actuator name -> {"locations", "length"}, as
-        :func:`cmsoc.report.structure.actuator_geometry` gives it) adds ``locations``
-        {actuator: [[x, y(, z)], [x, y(, z)]]} and ``length`` {actuator: m} where known."""
-        d = {"actuators": list(self.actuators), "n_modes": n_modes, "lambda": self.lam, "kappa": self.kappa,
-             "score": self.score}
-        if geometry:
-            known = [a for a in self.actuators if a in geometry]
-            if known:
-                d["locations"] = {a: geometry[a]["locations"] for a in known}
-                d["length"] = {a: geometry[a]["length"] for a in known}
-        if with_control:
-            c = self.control
-            ok = c is not None and c.law is not None
-            d.update({"rank": self.rank, "t_ef": c.t_ef if ok else None,
-                      "slowest_mode": max(c.poles, key=lambda p: p.settling_time).mode if ok else None,
-                      "peak_forces": dict(zip(self.actuators, c.peak_forces)) if ok else None,
-                      "cost": c.cost if ok else None, "diagnostic": c.diagnostic if c else None})
-        return d
-
-
-@dataclass(frozen=True, eq=False)
-class GroupResult:
-    n_modes: int
-    n_actuators: int
-    method: str
-    n_sets: int                              # C(n_cand, n_a)
-    n_evaluated: int
-    n_degenerate: int
-    n_mirrored: int                          # skipped as mirror images of another set
-    degenerate_examples: tuple[tuple[str, ...], ...]
-    pareto: tuple[SetRow, ...]
-    top: tuple[SetRow, ...]
-    best_kappa: SetRow | None
-    bound: KappaBound                        # the convex relaxation's κ bound
-    sample: Scores | None
-    reference: tuple[tuple[str, SetRow], ...] = ()      # configured cases found among the candidates
-    rank_correlation: dict = field(default_factory=dict)
-    objective: str = "score"
-    status: str = "exhaustive"               # exhaustive | proven_optimal | time_limit | heuristic
-    best: SetRow | None = None               # the best set for the objective
-    objective_bound: float | None = None     # proven lower bound of the objective over every set
-    n_pruned: int = 0                        # sets excluded by the branch-and-bound bounds, never scored
-    seconds: float = 0.0
-    infeasible: tuple[SetRow, ...] = ()      # top sets over the force limit (with their peak forces)
-    notes: tuple[str, ...] = ()
-
-    @property
-    def gap(self) -> float | None:
-        """How far the best set may be from the optimum, relative: 0 when exhaustive or proven;
-        κ_best/κ_bound − 1 (objective κ) or e^(score_best − score_bound) − 1 (score) otherwise."""
-        if self.status in ("exhaustive", "proven_optimal"):
-            return 0.0 if self.best is not None else None
-        if self.best is None or self.objective_bound is None:
-            return None
-        if self.objective == "kappa":
-            return self.best.kappa / self.objective_bound - 1.0 if self.objective_bound > 0 else None
-        return float(np.expm1(self.best.score - self.objective_bound))
-
-    @property
-    def front_exact(self) -> bool:
-        """The Pareto front is exact only where every set was scored."""
-        return self.status == "exhaustive"
-
-    @property
-    def key(self) -> str:
-        return f"nm{self.n_modes}_na{self.n_actuators}"
-
-    def to_dict(self, geometry: dict | None = None) -> dict:
-        """Plain data (one entry of ``groups``); ``geometry`` as for :meth:`SetRow.to_dict` adds the
-        actuators' ``locations`` and ``length`` to every set listed."""
-        n, geo = self.n_modes, geometry
-        return {"n_modes": n, "n_actuators": self.n_actuators, "method": self.method, "status": self.status,
-                "objective": self.objective, "best": self.best.to_dict(n, geometry=geo) if self.best else None,
-                "bound": self.objective_bound, "n_sets": self.n_sets, "n_evaluated": self.n_evaluated,
-                "n_pruned": self.n_pruned, "seconds": self.seconds, "front_exact": self.front_exact,
-                "infeasible": [r.to_dict(n, with_control=True, geometry=geo) for r in self.infeasible],
-                "notes": list(self.notes), "degenerate": self.n_degenerate,
-                "degenerate_examples": [list(s) for s in self.degenerate_examples],
-                "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
-                "n_mirrored": self.n_mirrored,
-                "best_kappa": self.best_kappa.to_dict(n, geometry=geo) if self.best_kappa else None,
-                "rank_correlation": self.rank_correlation,
-                "pareto": [r.to_dict(n, geometry=geo) for r in self.pareto],
-                "top": [r.to_dict(n, with_control=True, geometry=geo) for r in self.top],
-                "cases": [dict(r.to_dict(n, geometry=geo), name=name, rank=r.rank) for name, r in self.reference]}
-
-
-@dataclass(frozen=True, eq=False)
-class SearchResult:
-    title: str
-    candidates_kind: str
-    n_candidates: int
-    groups: tuple[GroupResult, ...]
-    candidates: dict                         # n_m -> Candidates
-    skipped: tuple[str, ...] = ()            # (n_m, n_a) groups not formed (n_a > n_m)
-
-    @property
-    def n_evaluated(self) -> int:
-        return sum(g.n_evaluated for g in self.groups)
-
-    @property
-    def method(self) -> str:
-        methods = {g.method for g in self.groups}
-        return methods.pop() if len(methods) == 1 else "mixed"
-
-    def to_dict(self) -> dict:
-        """Plain data, as ``search --json`` prints it (the interface spec's search object)."""
-        from ..jsonout import plain
-
-        groups = [g.to_dict() for g in self.groups]
-        single = len(groups) == 1
-        aliases = {k: list(v) for c in self.candidates.values() for k, v in (c.aliases or {}).items()}
-        bounds = [g.bound.kappa_bound for g in self.groups if g.bound.kappa_bound is not None]
-        gaps = [g.gap for g in self.groups if g.gap is not None]
-        return plain({
-            "title": self.title, "candidates": self.candidates_kind, "n_candidates": self.n_candidates,
-            "equivalent": aliases or None, "n_evaluated": self.n_evaluated, "method": self.method,
-            "pareto": [r for g in groups for r in g["pareto"]], "top": [r for g in groups for r in g["top"]],
-            # one (n_m, n_a) group: its bound and gap; several: the smallest bound (valid for every set
-            # searched) and the largest gap, each group's own in groups[]
-            "kappa_bound": groups[0]["kappa_bound"] if single else (min(bounds) if bounds else None),
-            "gap": groups[0]["gap"] if single else (max(gaps) if gaps else None),
-            "degenerate": sum(g["degenerate"] for g in groups),
-            "cases": [c for g in groups for c in g["cases"]], "groups": groups,
-            "diagnostic": "; ".join(self.notes) or None})
-
-    @property
-    def notes(self) -> list[str]:
-        """Groups not formed and candidates left out."""
-        out = [f"groups not formed (n_a > n_m): {'; '.join(self.skipped)}"] if self.skipped else []
-        return out + sorted({n for c in self.candidates.values() for n in c.notes})
-
-    def to_frame(self):
-        """One row per top set of every group: n_m, n_a, rank, actuators, λ, κ, score, t_ef, peak force, cost."""
-        import pandas as pd
-
-        return pd.DataFrame([{k: v for k, v in r.items() if k not in ("peak_forces", "diagnostic")} |
-                             {"actuators": " ".join(r["actuators"]),
-                              "peak_force": max(r["peak_forces"].values()) if r["peak_forces"] else None}
-                             for r in self.to_dict()["top"]])
 
 
 def run_search(study: Study, top: int | None = None, progress: Callable[[str, int, int], None] | None = None,
@@ -209,6 +54,20 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
         except InputError as err:
             raise err.with_file(study.name) from None
     base = _reference_case(study, cfg.case)
+    setups = {}
+    if with_control:                         # the load and the limits, checked before any work
+        load = stated_load(study, cfg)
+        if cfg.require_stable and base.sensors is None:
+            raise InputError("search.require_stable", f"the reference case {cfg.case or '(none)'} has no sensors: "
+                                                      "give the case sensors = {position = [...], velocity = [...]}",
+                             file=study.name)
+        try:
+            for n_m, c in cands.items():
+                check_coverage(study, cfg, load, n_m)
+                caps, limits = candidate_capacities(study.model, c, cfg)
+                setups[n_m] = CheckSetup(load, Limits.of(cfg), tuple(caps), tuple(limits), base.sensors is not None)
+        except InputError as err:
+            raise err.with_file(study.name) from None
     groups, skipped = [], []
     for n_m in cfg.modes:
         c = cands[n_m]
@@ -217,7 +76,7 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
                 skipped.append(f"n_m = {n_m}, n_a = {n_a}")
                 continue
             try:
-                groups.append(_group(study, c, n_a, cfg, base, ctx))
+                groups.append(_group(study, c, n_a, cfg, base, ctx, setups.get(n_m)))
             except InputError as err:
                 raise err.with_file(study.name) from None
     if not groups:
@@ -226,7 +85,7 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
     return SearchResult(study.title, cfg.candidates_kind, len(next(iter(cands.values()))), tuple(groups), cands, tuple(skipped))
 
 
-FORCE_LIMIT_CAP = 200           # at most this many top sets go through the control stage under a force limit
+CHECK_CAP = 200                 # by default at most this many sets go through the control stage per group
 ESTIMATE_ABOVE = 10**8          # exhaustive runs beyond this many sets are timed on a slice first
 
 
@@ -291,7 +150,18 @@ class _Context:
     run: _Run = _Run()
 
 
-def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context()) -> GroupResult:
+def checked_count(cfg) -> int:
+    """How many of the best sets by the objective go through the control stage: ``check_top``, else
+    ``top`` when nothing but the order decides, else min(max(5·top, top + 20), CHECK_CAP)."""
+    if cfg.check_top is not None:
+        return cfg.check_top
+    if not Limits.of(cfg).any and cfg.decide == "score":
+        return cfg.top
+    return min(max(5 * cfg.top, cfg.top + 20), CHECK_CAP)
+
+
+def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
+           setup: CheckSetup | None = None) -> GroupResult:
     import time
 
     progress, with_control, run = ctx.progress, ctx.with_control, ctx.run
@@ -300,8 +170,8 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context()) -> 
     t0 = time.perf_counter()
     req = _names_to_indices(c, cfg.require, "require")
     scorer = Scorer(c.participation, n_a)
-    keep = cfg.top if cfg.force_limit is None else min(max(5 * cfg.top, cfg.top + 20), FORCE_LIMIT_CAP)
-    tally = Tally(top_k=keep, seed=cfg.seed)
+    n_check = checked_count(cfg)
+    tally = Tally(top_k=max(n_check, cfg.top), seed=cfg.seed)
     n_sets = comb(len(c) - len(req), n_a - len(req))
     use = choose_method(cfg.method, n_sets, cfg.exhaustive_limit)
     label = f"n_m={n_m} n_a={n_a}"
@@ -349,9 +219,12 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context()) -> 
     rows = lambda s: _rows(c, s, n_m == n_a)
     top_rows = [dataclasses.replace(r, rank=i + 1) for i, r in enumerate(rows(tally.top) if tally.top is not None else [])]
     infeasible: list[SetRow] = []
-    if with_control:
-        top_rows, infeasible, more = _control_ranked(study, base, c, top_rows, cfg)
+    decision, checked = None, ()
+    if with_control and setup is not None:
+        top_rows, infeasible, decision, checked, more = _checked(study, base, c, top_rows[:n_check], cfg, setup)
         notes += more
+    else:
+        top_rows = top_rows[:cfg.top]
     best_k = rows(tally.best_kappa)[0] if tally.best_kappa is not None else None
     by_score = rows(tally.top)[0] if tally.top is not None and len(tally.top.sets) else None
     best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
@@ -367,7 +240,15 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context()) -> 
                        tuple(rows(tally.front)) if tally.front is not None else (), tuple(top_rows), best_k,
                        relax, tally.sample, tuple(reference), _correlations(top_rows), objective=cfg.objective,
                        status=status, best=best, objective_bound=bound, n_pruned=pruned,
-                       seconds=time.perf_counter() - t0, infeasible=tuple(infeasible), notes=tuple(notes))
+                       seconds=time.perf_counter() - t0, infeasible=tuple(infeasible), notes=tuple(notes),
+                       decision=decision, profile=_profile(c, n_a), checked=tuple(checked))
+
+
+def _profile(c: Candidates, n_a: int) -> Scores | None:
+    """λ and κ of every single candidate along an ss_beam (Figure 3-3), for the report."""
+    if c.positions is None or n_a != 1:
+        return None
+    return Scorer(c.participation, 1)(np.arange(len(c))[:, None])
 
 
 def _bnb_progress(progress, label):
@@ -411,27 +292,34 @@ def _exhaustive_required(scorer: Scorer, tally: Tally, req: list[int], chunk: in
     return tally
 
 
-def _control_ranked(study, base, c: Candidates, rows: list[SetRow], cfg):
-    """The top sets through the control stage in score order; with a force limit, until ``top``
-    sets within it are found (those over it are returned as infeasible, with their peak forces)."""
-    out, over, notes = [], [], []
+def _checked(study, base, c: Candidates, rows: list[SetRow], cfg, setup: CheckSetup):
+    """The best sets by the objective through the control stage under the load, against the limits.
+
+    Returns the feasible sets ranked in the objective's order (the first ``top``, and the recommended
+    set wherever it ranks), the infeasible ones with their numbers, the decision and notes."""
+    checked = []
     for r in rows:
-        if len(out) >= cfg.top:
-            break
-        r = dataclasses.replace(r, control=_control(study, base, c, r, c.participation.shape[1]))
-        peaks = r.control.peak_forces if r.control is not None and r.control.law is not None else None
-        if cfg.force_limit is not None and peaks is not None and float(np.max(peaks)) > cfg.force_limit:
-            over.append(r)
-            continue
-        out.append(dataclasses.replace(r, rank=len(out) + 1))
-    if cfg.force_limit is not None:
-        if over:
-            notes.append(f"{len(over)} of the {len(over) + len(out)} best sets checked exceed force_limit = "
-                         f"{cfg.force_limit:g} N (listed as infeasible)")
-        if len(out) < cfg.top:
-            notes.append(f"only {len(out)} sets within force_limit among the {len(rows)} best by score "
-                         f"(the control stage is run on at most {FORCE_LIMIT_CAP} sets)")
-    return out, over, notes
+        cc, chk = check_set(study, base, c, r, setup)
+        checked.append(dataclasses.replace(r, control=cc, check=chk, rank=None))
+    k = 0
+    for i, r in enumerate(checked):                  # ranks among the feasible sets, in the objective's order
+        if r.check.feasible:
+            k += 1
+            checked[i] = dataclasses.replace(r, rank=k)
+    decision = decide(checked, cfg.decide, setup.limits, setup.load.words())
+    feasible = [r for r in checked if r.check.feasible]
+    top = feasible[:cfg.top]
+    if decision.recommended is not None and all(r is not decision.recommended for r in top):
+        top.append(decision.recommended)
+    notes = []
+    over = [r for r in checked if not r.check.feasible]
+    if setup.limits.any or over:
+        notes.append(f"{len(feasible)} of the {len(checked)} checked sets are within the limits "
+                     f"({setup.limits.words()}); the others are listed as infeasible with their numbers")
+    if decision.recommended is None and decision.closest is not None:
+        notes.append(f"no checked set is within the limits: the closest is {' '.join(decision.closest.actuators)} "
+                     f"(largest utilisation {decision.closest.check.worst:.3g}; {'; '.join(decision.closest.check.violations)})")
+    return top, over, decision, checked, notes
 
 
 def _rows(c: Candidates, s: Scores, full: bool) -> list[SetRow]:
@@ -447,19 +335,6 @@ def _reference_case(study: Study, name) -> Case:
     if name is not None:
         return study.case(name)
     return Case(name="search", actuators=(), modes=1, control=study.control)
-
-
-def _control(study: Study, base: Case, c: Candidates, row: SetRow, n_m: int) -> ControlCase:
-    # the reference case's η(0) for the first n_m modes (a 3-mode case serves 2-mode groups too)
-    init = tuple(base.initial_modal[:n_m]) if base.initial_modal is not None and len(base.initial_modal) >= n_m \
-        else None
-    vel = tuple(base.initial_modal_velocity[:n_m]) if init is not None and base.initial_modal_velocity else None
-    case = dataclasses.replace(base, name="+".join(row.actuators), actuators=row.actuators, modes=n_m,
-                               initial_modal=init, initial_modal_velocity=vel,
-                               initial_displacement=None if init is not None else base.initial_displacement)
-    if case.initial_modal is None and case.initial_displacement is None:
-        case = dataclasses.replace(case, initial_modal=tuple([1.0] * n_m))
-    return control_case(study, case, cross_check=False, actuators=[c.actuators[i] for i in row.indices])
 
 
 def _reference_rows(study, c: Candidates, scorer: Scorer, n_m, n_a, tally):
@@ -484,15 +359,15 @@ def _reference_rows(study, c: Candidates, scorer: Scorer, n_m, n_a, tally):
 
 def _correlations(rows: list[SetRow]) -> dict:
     """Spearman rank correlations between structural and control-stage figures over the top sets."""
-    ok = [r for r in rows if r.control is not None and r.control.law is not None]
+    ok = [r for r in rows if r.solved and r.peak_force is not None and r.cost is not None]
     if len(ok) < 3:
         return {}
     score = [r.score for r in ok]
     lam = [abs(np.log(r.lam)) if r.lam else 0.0 for r in ok]
     kap = [np.log(r.kappa) for r in ok]
-    J = [r.control.cost for r in ok]
-    tef = [r.control.t_ef for r in ok]
-    peak = [float(np.max(r.control.peak_forces)) for r in ok]
+    J = [r.cost for r in ok]
+    tef = [r.t_ef for r in ok]
+    peak = [r.peak_force for r in ok]
     return {"score_vs_cost": spearman(score, J), "abs_log_lambda_vs_t_ef": spearman(lam, tef),
             "log_kappa_vs_peak_force": spearman(kap, peak)}
 

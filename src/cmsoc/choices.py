@@ -1,0 +1,20 @@
+"""The one list of each fixed set of values a setting or an option takes.
+
+The settings (:mod:`cmsoc.settings`) check their values against these lists,
+the command line (:mod:`cmsoc.cli`) builds its option types from them and the
+control stage takes its routes from here.  This module imports nothing, so the
+command line stays light at start-up.
+"""
+
+MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
+MANEUVER_METHODS = ("exact", "collocation", "qp")
+VERIFICATION_METHODS = ("modal", "newmark")
+SEARCH_METHODS = ("auto", "exhaustive", "branch_and_bound", "local")
+SEARCH_METHOD_ALIASES = {"optimiser": "local"}          # the first wave's spelling (read by the reader only)
+SEARCH_OBJECTIVES = ("score", "kappa")
+SEARCH_LOADS = ("case", "envelope")
+DECISION_CRITERIA = ("score", "peak_force", "settling_time", "cost", "stroke")
+CANDIDATE_KINDS = ("members", "node_pairs", "keypoint_pairs", "positions")
+CONTROL_ROUTES = ("riccati", "operator")
+SYMMETRY_AXES = ("x", "y", "z")
+FORCE_LIMIT_WORDS = ("capacity",)                      # search.force_limit: a number [N] or one of these

@@ -1,0 +1,230 @@
+"""The model factory of a configuration: ``[model]`` (and, for frames, ``[materials]``,
+``[sections]``, the mesh, supports, point masses and rigid bodies) -> a structural model.
+
+The reader (:mod:`cmsoc.config`) calls :func:`build_model` with the file's top
+table; every problem raises :class:`~cmsoc.errors.InputError` naming the field.
+The settings layer (:mod:`cmsoc.settings`) imports nothing from here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..choices import MODEL_TYPES
+from ..config import Table, check
+from ..errors import InputError
+from ..tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAX_DOFS, TINY, gib
+from .base import FEModel, StructureModel
+from .beam import SimplySupportedBeam
+from .frame import PointMass, RigidBody, Section, Support, build_frame, element_module
+from .lumped import build_lumped
+from .matrices import MatrixFiles, build_matrices
+from .mesh import LineSpec, Mesh, mesh_elements, mesh_lines
+from .readers import FORMATS as MATRIX_FORMATS
+
+
+def build_model(top: Table, path: Path, title: str) -> StructureModel:
+    """The model of the configuration whose top table is ``top`` (``path`` resolves the relative
+    file names of a ``matrices`` model)."""
+    mt = top.table("model")
+    kind = mt.get("type", "str")
+    if kind not in MODEL_TYPES:
+        raise InputError("model.type", f"unknown model type {kind!r} (one of: {', '.join(MODEL_TYPES)})")
+    if kind in ("frame2d", "frame3d"):
+        model = _frame(kind, top, title)
+    elif kind == "lumped":
+        model = build_lumped(mt.get("mass", "list"), mt.get("stiffness", "list"), mt.get("damping", "list", None),
+                             mt.get("dofs", "strings", None), title=title)
+    elif kind == "matrices":
+        base = path.parent
+        rel = lambda key, required=False: (base / mt.get(key, "str")) if mt.has(key) or required else None
+        fmt = mt.get("format", "str", "auto")
+        if fmt not in MATRIX_FORMATS:
+            raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(MATRIX_FORMATS)})")
+        model = build_matrices(MatrixFiles(mass=rel("mass", True), stiffness=rel("stiffness", True), dofs=rel("dofs"),
+                                           damping=rel("damping"), format=fmt, nodes=rel("nodes"),
+                                           elements=rel("elements")), title=title)
+    else:
+        model = SimplySupportedBeam(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
+                                    mt.get("mass_per_length", "positive", 1.0), title=title)
+    mt.finish()
+    return model
+
+
+# -- frames -----------------------------------------------------------------
+def _frame(kind: str, top: Table, title: str) -> FEModel:
+    dim = 2 if kind == "frame2d" else 3
+    materials = {}
+    mats = top.table("materials")
+    for name in mats.data:
+        t = Table(mats.get(name, "table"), f"materials.{name}")
+        E = t.get("E", "positive")
+        rho = t.get("density", "positive")
+        G = t.get("G", "positive", None)
+        nu = t.get("nu", "number", None)
+        if G is None and nu is not None:
+            if not -1 < nu < 0.5:
+                raise InputError(t.field("nu"), f"Poisson's ratio must lie in (-1, 0.5), got {nu}")
+            G = E / (2 * (1 + nu))
+        yield_stress = t.get("yield_stress", "positive", None)
+        t.finish()
+        materials[name] = (E, rho, G, yield_stress)
+    mats.finish()
+
+    sections = {}
+    secs = top.table("sections")
+    for name in secs.data:
+        t = Table(secs.get(name, "table"), f"sections.{name}")
+        mat = t.get("material", "str")
+        if mat not in materials:
+            raise InputError(t.field("material"), f"unknown material {mat!r}")
+        E, rho, G, yield_stress = materials[mat]
+        d = t.get("diameter", "positive", None)
+        circle = {} if d is None else {"area": np.pi * d**2 / 4, "Iz": np.pi * d**4 / 64,
+                                        "Iy": np.pi * d**4 / 64, "J": np.pi * d**4 / 32}
+        prop = lambda key: t.get(key, "positive") if d is None or t.has(key) else (t.used.add(key), circle[key])[1]
+        area, Iz = prop("area"), prop("Iz")
+        Iy = J = 0.0
+        orient = None
+        if dim == 3:
+            Iy, J = prop("Iy"), prop("J")
+            if G is None:
+                raise InputError(f"materials.{mat}", "frame3d needs the shear modulus G (or nu) for torsion")
+            o = t.get("orientation", "numbers", None)
+            if o is not None:
+                if len(o) != 3 or not np.linalg.norm(o) > 0:
+                    raise InputError(t.field("orientation"), "must be a non-zero vector of 3 numbers")
+                orient = tuple(o)
+        buckling = t.get("buckling_length_factor", "positive", 1.0)
+        t.finish()
+        sections[name] = Section(E=E, density=rho, area=area, Iz=Iz, Iy=Iy, J=J, G=G or 0.0, orientation=orient,
+                                 yield_stress=yield_stress, buckling_length_factor=buckling)
+    secs.finish()
+
+    explicit = top.has("nodes") or top.has("elements")
+    if explicit and (top.has("keypoints") or top.has("lines")):
+        both = "nodes" if top.has("nodes") else "elements"
+        raise InputError(both, "give either [nodes] with [[elements]] or [keypoints] with [[lines]], not both")
+    mesh = _explicit_mesh(top, kind, dim, sections) if explicit else _line_mesh(top, kind, dim, sections)
+    node_dofs = element_module(kind).NODE_DOFS
+
+    supports = []
+    for i, s in enumerate(top.get("supports", "list", [])):
+        t = Table(s, f"supports[{i}]")
+        refs = t.get("nodes", "list") if t.has("nodes") else [t.get("node", "any")]
+        dofs = t.get("dofs", "any", "all")
+        if dofs == "all":
+            dofs = list(node_dofs)
+        elif not isinstance(dofs, list) or not all(isinstance(d, str) and d in node_dofs for d in dofs):
+            raise InputError(t.field("dofs"), f'must be "all" or a list of {", ".join(node_dofs)}, got {dofs!r}')
+        t.finish()
+        for j, r in enumerate(refs):
+            supports.append(Support(mesh.node_id(r, f"supports[{i}].nodes[{j}]"), tuple(dofs)))
+
+    n_rot = 1 if dim == 2 else 3
+    masses = []
+    for i, p in enumerate(top.get("point_masses", "list", [])):
+        t = Table(p, f"point_masses[{i}]")
+        node = mesh.node_id(t.get("node", "any"), t.field("node"))
+        m = t.get("mass", "nonnegative")
+        inertia = t.get("inertia", "any", [0.0] * n_rot)
+        if isinstance(inertia, (int, float)) and not isinstance(inertia, bool):
+            inertia = [inertia]
+        inertia = check(inertia, "numbers", t.field("inertia"))
+        if len(inertia) != n_rot or min(inertia) < 0:
+            raise InputError(t.field("inertia"), f"must be {n_rot} non-negative number(s), got {inertia}")
+        t.finish()
+        masses.append(PointMass(node, m, tuple(inertia)))
+
+    bodies = []
+    for i, rb in enumerate(top.get("rigid_bodies", "list", [])):
+        t = Table(rb, f"rigid_bodies[{i}]")
+        master = mesh.node_id(t.get("master", "any"), t.field("master"))
+        slaves = [mesh.node_id(r, f"rigid_bodies[{i}].nodes[{j}]") for j, r in enumerate(t.get("nodes", "list"))]
+        t.finish()
+        bodies.append(RigidBody(master, tuple(slaves)))
+    return build_frame(kind, mesh, sections, supports, masses, bodies, title=title)
+
+
+def _check_mesh_size(kind: str, specs: list[LineSpec], n_keypoints: int) -> None:
+    """Refuse, before meshing, a mesh whose DOFs exceed MAX_DOFS, quoting the numbers."""
+    nd = 3 if kind == "frame2d" else 6
+    nodes = n_keypoints + sum(s.divisions - 1 for s in specs)
+    dofs = nodes * nd
+    if dofs > MAX_DOFS:
+        worst = max(range(len(specs)), key=lambda i: specs[i].divisions)
+        need = dofs * BYTES_PER_DOF * (1 if kind == "frame2d" else 4)
+        raise InputError(f"lines[{worst}].divisions",
+                         f"the mesh would have {nodes:,} nodes and {dofs:,} DOFs (about {gib(need)} to mesh and "
+                         f"solve), above the limit of {MAX_DOFS:,} DOFs: use fewer divisions")
+
+
+def _points(t: Table, kind: str, dim: int, what: str) -> dict[str, np.ndarray]:
+    """A table of ``name = [x, y(, z)]`` with the model's dimension."""
+    out = {}
+    for key in t.data:
+        xyz = t.get(key, "numbers")
+        if len(xyz) != dim:
+            raise InputError(t.field(key), f"a {kind} {what} has {dim} coordinates, got {len(xyz)}")
+        out[str(key)] = np.array(xyz)
+    t.finish()
+    return out
+
+
+def _section_name(t: Table, sections: dict) -> str:
+    sec = t.get("section", "str")
+    if sec not in sections:
+        raise InputError(t.field("section"), f"unknown section {sec!r}")
+    return sec
+
+
+def _line_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
+    """``[keypoints]`` + ``[[lines]]`` meshed in ANSYS ``lmesh`` order."""
+    keypoints = _points(top.table("keypoints"), kind, dim, "keypoint")
+    names = list(keypoints)
+    pts = np.array([keypoints[n] for n in names])
+    size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
+    for i in range(len(pts)):
+        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
+        if close.size:
+            raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
+
+    specs, seen = [], {}
+    for i, ln in enumerate(top.get("lines", "list")):
+        t = Table(ln, f"lines[{i}]")
+        a, b = t.get("from", "str"), t.get("to", "str")
+        sec = _section_name(t, sections)
+        div = t.get("divisions", "any", 1)
+        if isinstance(div, bool) or not isinstance(div, int) or div < 1:
+            raise InputError(t.field("divisions"), f"must be a positive integer, got {div!r}")
+        t.finish()
+        pair = frozenset((a, b))
+        if pair in seen and len(pair) == 2:
+            raise InputError(f"lines[{i}]", f"duplicate line {a}–{b} (same as lines[{seen[pair]}])")
+        seen[pair] = i
+        specs.append(LineSpec(a, b, sec, div))
+    _check_mesh_size(kind, specs, len(keypoints))
+    return mesh_lines(keypoints, specs)
+
+
+def _explicit_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
+    """``[nodes]`` (id = coordinates) + ``[[elements]]``: one member per element, the user's ids kept."""
+    nodes = _points(top.table("nodes"), kind, dim, "node")
+    if not nodes:
+        raise InputError("nodes", "the model has no nodes")
+    items = top.get("elements", "list")
+    if not items:
+        raise InputError("elements", "the model has no elements")
+    specs = []
+    for i, el in enumerate(items):
+        t = Table(el, f"elements[{i}]")
+        ends = t.get("nodes", "list")
+        if len(ends) != 2 or not all(isinstance(n, (int, str)) and not isinstance(n, bool) for n in ends):
+            raise InputError(t.field("nodes"), f"must name two nodes [i, j], got {ends!r}")
+        sec = _section_name(t, sections)
+        name = t.get("name", "str", "")
+        t.finish()
+        specs.append((name, str(ends[0]), str(ends[1]), sec))
+    return mesh_elements(nodes, specs)

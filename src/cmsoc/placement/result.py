@@ -1,0 +1,270 @@
+"""What a placement search returns: sets, groups and the search, each with its decision.
+
+A :class:`GroupResult` carries two statements that are kept apart:
+
+* what was **proven about the objective** (κ or the score |ln λ| + ln κ): every
+  set scored (``exhaustive``), branch and bound closed (``proven_optimal``), a
+  proven gap (``time_limit``) or nothing (``heuristic``) — :meth:`GroupResult.objective_statement`;
+* what is **recommended**: the best of the N checked sets by the decision
+  criterion within the limits, under the stated load (:class:`~cmsoc.placement.decision.Decision`).
+
+Reports, the terminal and the JSON render these; they do not derive them again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..results import ControlCase
+from .bound import KappaBound
+from .decision import Check, Decision
+from .scoring import Scores
+
+OBJECTIVE_WORDS = {"score": "score |ln λ| + ln κ", "kappa": "κ"}
+STATUS_WORDS = {"exhaustive": "exhaustive (every set scored)",
+                "proven_optimal": "proven optimal (branch and bound closed)",
+                "time_limit": "stopped at the time limit",
+                "heuristic": "heuristic (local search, no claim)"}
+
+
+@dataclass(frozen=True)
+class SetRow:
+    """One actuator set of a group, with its structural (and maybe control-stage) figures."""
+
+    actuators: tuple[str, ...]
+    indices: tuple[int, ...]
+    lam: float | None
+    kappa: float | None
+    score: float | None
+    rank: int | None = None                  # position among the group's ranked (feasible) sets, 1 = best
+    control: ControlCase | None = None
+    check: Check | None = None               # the control stage under the stated load, against the limits
+
+    @property
+    def solved(self) -> bool:
+        return self.control is not None and self.control.law is not None
+
+    @property
+    def t_ef(self):
+        return self.control.t_ef if self.solved else None
+
+    @property
+    def slowest_mode(self) -> int | None:
+        return max(self.control.poles, key=lambda p: p.settling_time).mode if self.solved else None
+
+    @property
+    def peak_forces(self) -> dict | None:
+        """{actuator: N} under the stated load (the control case's own peaks where no check was made)."""
+        if self.check is not None:
+            return self.check.per_actuator(self.check.peak_forces)
+        return dict(zip(self.actuators, map(float, self.control.peak_forces))) if self.solved else None
+
+    @property
+    def peak_force(self) -> float | None:
+        p = self.peak_forces
+        return max(p.values()) if p else None
+
+    @property
+    def cost(self) -> float | None:
+        if self.check is not None:
+            return self.check.cost
+        return self.control.cost if self.solved else None
+
+    def to_dict(self, n_modes: int, with_control: bool = False, geometry: dict | None = None) -> dict:
+        """Plain data; ``geometry`` (actuator name -> {"locations", "length"}) adds ``locations``
+        {actuator: [[x, y(, z)], [x, y(, z)]]} and ``length`` {actuator: m} where known."""
+        d = {"actuators": list(self.actuators), "n_modes": n_modes, "lambda": self.lam, "kappa": self.kappa,
+             "score": self.score}
+        if geometry:
+            known = [a for a in self.actuators if a in geometry]
+            if known:
+                d["locations"] = {a: geometry[a]["locations"] for a in known}
+                d["length"] = {a: geometry[a]["length"] for a in known}
+        if with_control:
+            c = self.control
+            d.update({"rank": self.rank, "t_ef": self.t_ef, "slowest_mode": self.slowest_mode,
+                      "peak_forces": self.peak_forces, "cost": self.cost,
+                      "diagnostic": c.diagnostic if c else None})
+            if self.check is not None:
+                d.update(self.check.to_dict())
+                d["peak_forces"] = self.peak_forces
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class GroupResult:
+    """One (n_m, n_a) group: what was searched, what was proven, what is recommended."""
+
+    n_modes: int
+    n_actuators: int
+    method: str
+    n_sets: int                              # C(n_cand, n_a)
+    n_evaluated: int
+    n_degenerate: int
+    n_mirrored: int                          # skipped as mirror images of another set
+    degenerate_examples: tuple[tuple[str, ...], ...]
+    pareto: tuple[SetRow, ...]
+    top: tuple[SetRow, ...]                  # the feasible checked sets in the objective's order (ranked)
+    best_kappa: SetRow | None
+    bound: KappaBound                        # the convex relaxation's κ bound
+    sample: Scores | None
+    reference: tuple[tuple[str, SetRow], ...] = ()      # configured cases found among the candidates
+    rank_correlation: dict = field(default_factory=dict)
+    objective: str = "score"
+    status: str = "exhaustive"               # exhaustive | proven_optimal | time_limit | heuristic
+    best: SetRow | None = None               # the best set for the objective
+    objective_bound: float | None = None     # proven lower bound of the objective over every set
+    n_pruned: int = 0                        # sets excluded by the branch-and-bound bounds, never scored
+    seconds: float = 0.0
+    infeasible: tuple[SetRow, ...] = ()      # checked sets outside the limits, with their numbers
+    notes: tuple[str, ...] = ()
+    decision: Decision | None = None         # None when the control stage was not run
+    profile: Scores | None = None            # single-actuator λ, κ of every candidate (ss_beam positions)
+    checked: tuple[SetRow, ...] = ()         # every set through the control stage, in the objective's order
+
+    @property
+    def gap(self) -> float | None:
+        """How far the best set may be from the optimum, relative: 0 when exhaustive or proven;
+        κ_best/κ_bound − 1 (objective κ) or e^(score_best − score_bound) − 1 (score) otherwise."""
+        if self.status in ("exhaustive", "proven_optimal"):
+            return 0.0 if self.best is not None else None
+        if self.best is None or self.objective_bound is None:
+            return None
+        if self.objective == "kappa":
+            return self.best.kappa / self.objective_bound - 1.0 if self.objective_bound > 0 else None
+        return float(np.expm1(self.best.score - self.objective_bound))
+
+    @property
+    def front_exact(self) -> bool:
+        """The Pareto front is exact only where every set was scored."""
+        return self.status == "exhaustive"
+
+    @property
+    def key(self) -> str:
+        return f"nm{self.n_modes}_na{self.n_actuators}"
+
+    @property
+    def fully_actuated(self) -> bool:
+        return self.n_modes == self.n_actuators
+
+    @property
+    def chosen(self) -> SetRow | None:
+        """The set the group answers with: the recommended set, else the closest, else (no control
+        stage) the best by the objective."""
+        if self.decision is not None:
+            return self.decision.chosen
+        return self.best
+
+    def objective_statement(self) -> str:
+        """What was proven about the objective (the first of the two statements)."""
+        obj = OBJECTIVE_WORDS.get(self.objective, self.objective)
+        best = " ".join(self.best.actuators) if self.best else "–"
+        return {"exhaustive": f"every set scored: {best} is the best there is by the {obj}",
+                "proven_optimal": f"branch and bound closed: {best} is proven the best there is by the {obj}",
+                "time_limit": f"branch and bound stopped at the time limit: {best} is within "
+                              f"{_pct(self.gap)} of the proven bound of the {obj}",
+                "heuristic": f"local search: no claim on how far {best} is from the best by the {obj}"}[self.status]
+
+    def statement(self) -> str:
+        """Both statements, for people: the objective's certificate; the recommendation."""
+        text = self.objective_statement()
+        return text + ("; " + self.decision.statement() if self.decision is not None else "")
+
+    def to_dict(self, geometry: dict | None = None) -> dict:
+        """Plain data (one entry of ``groups``); ``geometry`` as for :meth:`SetRow.to_dict` adds the
+        actuators' ``locations`` and ``length`` to every set listed."""
+        n, geo = self.n_modes, geometry
+        dec = self.decision
+        row = lambda r, extra=None: None if r is None else dict(r.to_dict(n, with_control=True, geometry=geo),
+                                                                 **(extra or {}))
+        out = {"n_modes": n, "n_actuators": self.n_actuators, "method": self.method, "status": self.status,
+               "objective": self.objective, "best": self.best.to_dict(n, geometry=geo) if self.best else None,
+               "bound": self.objective_bound, "n_sets": self.n_sets, "n_evaluated": self.n_evaluated,
+               "n_pruned": self.n_pruned, "seconds": self.seconds, "front_exact": self.front_exact,
+               "load": dec.load if dec else None, "limits": dec.limits.to_dict() if dec else None,
+               "criterion": dec.criterion if dec else None,
+               "recommended": row(dec.recommended, {"criterion": dec.criterion, "value": dec.value,
+                                                    "reason": dec.reason}) if dec and dec.recommended else None,
+               "closest": row(dec.closest, {"reason": dec.reason}) if dec and dec.closest else None,
+               "n_checked": dec.n_checked if dec else 0, "n_feasible": dec.n_feasible if dec else 0,
+               "alternatives": [{"criterion": c, "actuators": list(r.actuators), "value": v}
+                                for c, r, v in dec.alternatives] if dec else [],
+               "status_text": {"objective": self.objective_statement(),
+                               "recommendation": dec.statement() if dec else None},
+               "infeasible": [r.to_dict(n, with_control=True, geometry=geo) for r in self.infeasible],
+               "notes": list(self.notes), "degenerate": self.n_degenerate,
+               "degenerate_examples": [list(s) for s in self.degenerate_examples],
+               "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
+               "n_mirrored": self.n_mirrored,
+               "best_kappa": self.best_kappa.to_dict(n, geometry=geo) if self.best_kappa else None,
+               "rank_correlation": self.rank_correlation,
+               "pareto": [r.to_dict(n, geometry=geo) for r in self.pareto],
+               "top": [r.to_dict(n, with_control=True, geometry=geo) for r in self.top],
+               "cases": [dict(r.to_dict(n, geometry=geo), name=name, rank=r.rank) for name, r in self.reference]}
+        return out
+
+
+def _pct(v) -> str:
+    return "–" if v is None or not np.isfinite(v) else f"{v:.2%}"
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    title: str
+    candidates_kind: str
+    n_candidates: int
+    groups: tuple[GroupResult, ...]
+    candidates: dict                         # n_m -> Candidates
+    skipped: tuple[str, ...] = ()            # (n_m, n_a) groups not formed (n_a > n_m)
+
+    @property
+    def n_evaluated(self) -> int:
+        return sum(g.n_evaluated for g in self.groups)
+
+    @property
+    def method(self) -> str:
+        methods = {g.method for g in self.groups}
+        return methods.pop() if len(methods) == 1 else "mixed"
+
+    def to_dict(self, geometry: dict | None = None) -> dict:
+        """Plain data, as ``search --json`` prints it (the interface spec's search object);
+        ``geometry`` (n_m -> actuator -> {"locations", "length"}) adds where the actuators go."""
+        from ..jsonout import plain
+
+        geometry = geometry or {}
+        groups = [g.to_dict(geometry=geometry.get(g.n_modes)) for g in self.groups]
+        single = len(groups) == 1
+        aliases = {k: list(v) for c in self.candidates.values() for k, v in (c.aliases or {}).items()}
+        bounds = [g.bound.kappa_bound for g in self.groups if g.bound.kappa_bound is not None]
+        gaps = [g.gap for g in self.groups if g.gap is not None]
+        return plain({
+            "title": self.title, "candidates": self.candidates_kind, "n_candidates": self.n_candidates,
+            "equivalent": aliases or None, "n_evaluated": self.n_evaluated, "method": self.method,
+            "pareto": [r for g in groups for r in g["pareto"]], "top": [r for g in groups for r in g["top"]],
+            # one (n_m, n_a) group: its bound and gap; several: the smallest bound (valid for every set
+            # searched) and the largest gap, each group's own in groups[]
+            "kappa_bound": groups[0]["kappa_bound"] if single else (min(bounds) if bounds else None),
+            "gap": groups[0]["gap"] if single else (max(gaps) if gaps else None),
+            "degenerate": sum(g["degenerate"] for g in groups),
+            "cases": [c for g in groups for c in g["cases"]], "groups": groups,
+            "diagnostic": "; ".join(self.notes) or None})
+
+    @property
+    def notes(self) -> list[str]:
+        """Groups not formed and candidates left out."""
+        out = [f"groups not formed (n_a > n_m): {'; '.join(self.skipped)}"] if self.skipped else []
+        return out + sorted({n for c in self.candidates.values() for n in c.notes})
+
+    def to_frame(self):
+        """One row per top set of every group: n_m, n_a, rank, actuators, λ, κ, score, t_ef, peak force, cost."""
+        import pandas as pd
+
+        return pd.DataFrame([{k: v for k, v in r.items() if k in FRAME_COLUMNS} |
+                             {"actuators": " ".join(r["actuators"]),
+                              "peak_force": max(r["peak_forces"].values()) if r["peak_forces"] else None}
+                             for r in self.to_dict()["top"]])
+
+
+FRAME_COLUMNS = ("n_modes", "lambda", "kappa", "score", "rank", "t_ef", "slowest_mode", "cost", "feasible")
