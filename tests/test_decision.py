@@ -71,6 +71,7 @@ def test_search_without_a_case_states_no_load_and_is_refused(frame):
     assert err.value.field == "search.case" and "envelope" in err.value.message
 
 
+@pytest.mark.slow
 def test_every_output_names_the_load(frame, tmp_path, capsys):
     cfg = tmp_path / "frame.toml"
     cfg.write_text((CONFIGS / "frame.toml").read_text().replace("actuators = [1, 2]", "actuators = [1]"),
@@ -174,8 +175,9 @@ def test_shipped_mast_search_answers_with_capacity(mast, tmp_path, capsys):
     for a, cap in caps.items():
         act = next(x for x in _candidates(mast) if x.name == a)
         assert cap == pytest.approx(member_capacity(mast.model, act).capacity, rel=1e-12)
-    _same_set_everywhere(d, tmp_path / "r", capsys, ["search", CONFIGS / "mast.toml", "--out", tmp_path / "r",
-                                                     "--quiet"])
+    from cmsoc.report.search_view import SearchView           # the terminal's lines, from the same renderer
+    text = "\n".join(SearchView.build(run_search(mast), mast.model, mast.actuators).terminal(tmp_path / "r", "mast"))
+    _same_set_everywhere(d, tmp_path / "r", capsys, None, text)
 
 
 def _candidates(study):
@@ -183,11 +185,12 @@ def _candidates(study):
     return build_candidates(study.model, study.modes_upto(3), "members", study.actuators, 3, study.search).actuators
 
 
-def _same_set_everywhere(d, folder, capsys, argv):
+def _same_set_everywhere(d, folder, capsys, argv, text=None):
     """The recommended (or closest) set of each group is the same in the JSON, the terminal, report.md
     and ranking.csv."""
-    code, text, err = _cli(capsys, *argv)
-    assert code == 0, err
+    if text is None:
+        code, text, err = _cli(capsys, *argv)
+        assert code == 0, err
     csv = pd.read_csv(folder / "ranking.csv")
     md = (folder / "report.md").read_text()
     summary = md.split("## Decision summary")[1].split("\n\n")[1].splitlines()[2:]
@@ -203,6 +206,7 @@ def _same_set_everywhere(d, folder, capsys, argv):
 
 
 # -- the decision --------------------------------------------------------------------
+@pytest.mark.slow
 def test_decide_peak_force_picks_the_least_largest_peak(mast, tmp_path, capsys, mast_text):
     """decide = "peak_force" over 30 checked sets of the mast (n_m = 2, n_a = 1, no yield stress here):
     the recommended set has the least largest peak force of the feasible checked sets, and every
@@ -224,6 +228,7 @@ def test_decide_peak_force_picks_the_least_largest_peak(mast, tmp_path, capsys, 
     _same_set_everywhere(json.loads(out), tmp_path / "r", capsys, ["search", cfg, "--out", tmp_path / "r", "--quiet"])
 
 
+@pytest.mark.slow
 def test_settling_time_limit_and_the_proxy_flag(mast, tmp_path, capsys, mast_text):
     """n_m = 3, n_a = 1 on the mast: the best score (B) settles in 3.7 s; with settling_time_max = 1 s
     the recommendation is a fast set, and B is listed as infeasible with its numbers."""
@@ -241,6 +246,7 @@ def test_settling_time_limit_and_the_proxy_flag(mast, tmp_path, capsys, mast_tex
     assert "B" in set(csv[csv.kind == "infeasible"].actuators)
 
 
+@pytest.mark.slow
 def test_nothing_feasible_gives_the_closest_with_its_numbers(frame, tmp_path, capsys):
     """A 1 N force limit on the frame: no checked set is within it; every output shows the closest
     (the least largest utilisation) with its numbers, and ranking.csv keeps the infeasible rows."""

@@ -246,6 +246,8 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
                     f"{o} {_num(v)} s" for o, v in r.output_settling.items()) + f"  (3.5/α_min: {r.t_ef:.4g} s)")
             lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g}   peak |F|: " +
                          ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
+                         "   peak stroke: " + ", ".join(f"{a} = {e:.4g} m" for a, e in
+                                                     zip(r.structural.actuators, r.peak_strokes)) +
                          (f"   (routes agree to {r.route_agreement:.1e})" if r.route_agreement is not None else ""))
         if r.diagnostic:
             lines.append(f"  [{r.diagnostic}]")
