@@ -424,26 +424,60 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
 
 @app.command()
 def export(config: Path = ConfigArg,
-           out: Path = typer.Option(..., "--out", help="folder for M.mtx, K.mtx, dofs.csv, nodes.csv, "
-                                                       "elements.csv and model.toml"),
+           out: str = typer.Option(..., "--out", help="folder for M.mtx, K.mtx, dofs.csv, nodes.csv, "
+                                                      "elements.csv and model.toml", metavar="DIR"),
            as_json: bool = JsonOpt):
     """Write the model's M and K (Matrix Market), DOF map, nodes, elements and a [model] snippet."""
-    from .model.export import export_model
+    from .model.export import export_model, export_texts
 
     study = _load(config)
     if not study.model.has_dofs:
         raise InputError("model.type", f"an {study.model.kind} model has no matrices to export", file=config.name)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"not a folder: {out}", file=config.name)
+    if not out.strip():
+        raise InputError("--out", "must name a folder, got ''", file=config.name)
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError("--out", f"not a folder: {folder}", file=config.name)
+    _refuse_overwriting_inputs(config, folder, export_texts(study.model))
     try:
-        files = export_model(study.model, out)
+        files = export_model(study.model, folder)
     except OSError as err:
-        raise InputError("--out", f"cannot write {out} ({err.strerror or err})", file=config.name) from None
+        raise InputError("--out", f"cannot write {folder} ({err.strerror or err})", file=config.name) from None
     m = study.model
-    obj = {"title": study.title, "out": str(out), "files": [str(f) for f in files], "n_dof": m.n_dof,
+    obj = {"title": study.title, "out": str(folder), "files": [str(f) for f in files], "n_dof": m.n_dof,
            "n_nodes": m.mesh.n_nodes if m.mesh is not None else None}
-    _emit(obj, as_json, f"{config.name}: {m.n_dof} DOFs exported to {out}: " + ", ".join(f.name for f in files)
-          + f"\nuse it with the [model] table of {out / 'model.toml'}")
+    _emit(obj, as_json, f"{config.name}: {m.n_dof} DOFs exported to {folder}: " + ", ".join(f.name for f in files)
+          + f"\nuse it with the [model] table of {folder / 'model.toml'}")
+
+
+MODEL_FILE_KEYS = ("mass", "stiffness", "damping", "dofs", "nodes", "elements")
+
+
+def _files_read(config: Path) -> list[Path]:
+    """The files a run of ``config`` reads: the configuration and a matrices model's files."""
+    import tomllib
+
+    out = [config]
+    try:
+        model = tomllib.loads(config.read_text(encoding="utf-8")).get("model", {})
+    except (OSError, ValueError):
+        return out
+    if isinstance(model, dict):
+        out += [config.parent / model[k] for k in MODEL_FILE_KEYS if isinstance(model.get(k), str)]
+    return out
+
+
+def _refuse_overwriting_inputs(config: Path, folder: Path, texts: dict) -> None:
+    """Nothing the run read is ever overwritten: refuse an export folder where a file to be written is
+    one of the run's inputs (``--out`` naming the configuration's own folder, for example)."""
+    import os
+
+    read = [f for f in _files_read(config) if f.exists()]
+    for name in texts:
+        target = folder / name
+        if target.exists() and any(os.path.samefile(target, f) for f in read):
+            raise InputError("--out", f"{target} is a file this run reads; the export would overwrite it: "
+                                      "choose another folder", file=config.name)
 
 
 def _usage_message(err, args: list[str]) -> str:
