@@ -26,7 +26,7 @@ import numpy as np
 
 from ..capacity import MemberCapacity, member_capacity
 from ..errors import InputError
-from .decision import Check, Limits, Spillover, check_limits
+from .decision import Limits, Spillover, check_limits
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
 
 from .files import atomic_write_text  # noqa: E402
 from .plots import subplots  # noqa: E402

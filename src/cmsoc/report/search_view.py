@@ -168,7 +168,7 @@ class SearchView:
                              f"{_num(util, '.2f'):>6}  {' '.join(t['actuators'])}")
             if d["infeasible"]:
                 more = len(d["infeasible"]) - len(shown)
-                lines.append(f"  (x: outside the limits, not ranked" + (f"; {more} more in ranking.csv and report.md)"
+                lines.append("  (x: outside the limits, not ranked" + (f"; {more} more in ranking.csv and report.md)"
                                                                        if more > 0 else ")"))
             for n in g.notes:
                 lines.append(f"  [{n}]")
