@@ -1,6 +1,8 @@
+"""Fixtures: the shipped studies, each loaded once per session (modes computed once and shared).
+The helpers the test modules share are in helpers.py."""
+
 import os
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -12,11 +14,9 @@ os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 from cmsoc.config import load_study
 from cmsoc.threads import single_threaded_blas
+from helpers import CONFIGS
 
 single_threaded_blas()      # as the CLI does: the tests' problems are small (tests that need threads ask)
-
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs"
 
 
 @pytest.fixture(scope="session")
@@ -27,37 +27,23 @@ def frame():
 
 @pytest.fixture(scope="session")
 def gantry():
+    """The gantry crane of Chapter 4 (configs/gantry.toml)."""
     return load_study(CONFIGS / "gantry.toml")
 
 
 @pytest.fixture(scope="session")
 def beam():
+    """The simply supported beam of §3.2.2 (configs/beam.toml)."""
     return load_study(CONFIGS / "beam.toml")
+
+
+@pytest.fixture(scope="session")
+def mast():
+    """The mast of Chapter 6 (configs/mast.toml).  Tests change it only through dataclasses.replace."""
+    return load_study(CONFIGS / "mast.toml")
 
 
 def pytest_collection_modifyitems(config, items):
     """The long end-to-end tests (marked slow) first: spread over the workers early, the short ones fill
     the gaps, so the whole run ends sooner (pytest-xdist)."""
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
-
-
-def damage_row(b, kind: str, i: int, j: int, *, n_a: int = 0, rng=None) -> None:
-    """Make row i of the participations ``b`` one of the scorer's degenerate cases, in place:
-    ``zero``, ``dup`` (= row j), ``opp`` (= −row j), ``blind`` (zero in the first n_a modes),
-    ``tiny`` (1e-6 × row j), ``triple`` (3 × row j) or ``int`` (small integers: exact ties)."""
-    if kind == "zero":
-        b[i] = 0.0
-    elif kind == "dup":
-        b[i] = b[j]
-    elif kind == "opp":
-        b[i] = -b[j]
-    elif kind == "blind":
-        b[i, :n_a] = 0.0
-    elif kind == "tiny":
-        b[i] = 1e-6 * b[j]
-    elif kind == "triple":
-        b[i] = 3.0 * b[j]
-    elif kind == "int":
-        b[i] = rng.integers(-2, 3, b.shape[1])
-    else:
-        raise ValueError(kind)

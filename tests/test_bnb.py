@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
 from cmsoc.placement.scoring import Scorer
 
-from conftest import damage_row
+from helpers import damage_row
 
 
 def objective_values(scorer: Scorer, sets: np.ndarray, objective: str) -> np.ndarray:
@@ -132,11 +132,8 @@ def test_mast_four_actuators_six_modes(mast6):
 
 
 @pytest.fixture(scope="module")
-def mast6():
-    from pathlib import Path
-
-    from cmsoc.config import load_study
+def mast6(mast):
+    """The participations of the shipped mast's 141 members in its first 6 modes."""
     from cmsoc.placement.candidates import build_candidates
 
-    study = load_study(Path(__file__).resolve().parents[1] / "configs" / "mast.toml")
-    return build_candidates(study.model, study.compute_modes(6), "members", study.actuators, 6).participation
+    return build_candidates(mast.model, mast.compute_modes(6), "members", mast.actuators, 6).participation

@@ -12,7 +12,6 @@ targets) with a small textual mutation, written to ``tmp_path``.
 
 from __future__ import annotations
 
-import json
 import shutil
 import subprocess
 import sys
@@ -20,21 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from cmsoc.cli import main
+from helpers import (CONFIGS, FRAME, FRAME_LINE2, FRAME_SIGN_DOFS, FRAME_SUPPORTS, GANTRY, NAME, assert_bad_input,
+                     mutate, parse_json, run_cli, write_config)
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-DATA = Path(__file__).resolve().parent / "data"
-FRAME = (DATA / "frame.toml").read_text(encoding="utf-8")
-GANTRY = (DATA / "gantry.toml").read_text(encoding="utf-8")
-BEAM = (DATA / "beam.toml").read_text(encoding="utf-8")
-BASES = {"frame": FRAME, "gantry": GANTRY, "beam": BEAM}
-
-NAME = "mutant.toml"          # distinctive, so "names the file" is a real check
-
-# Snippets of the shipped configs that the mutations edit.
-FRAME_SUPPORTS = '[[supports]]              # d,1,all / d,12,all\nnodes = ["k1", "k2"]\ndofs = "all"\n'
-FRAME_SIGN_DOFS = 'sign_dofs = ["27.ux", "2.ux", "2.ux", "-24.uy"]\n'
-FRAME_LINE2 = 'from = "k2"\nto = "k4"\nsection = "member"\ndivisions = 5\n'      # lines[2]
+# Snippets of the frozen configs that the mutations edit (the frame's supports, sign_dofs and
+# lines[2] are in helpers.py, shared with test_robustness).
 FRAME_CASE0 = 'name = "case1"\nactuators = ["F1"]\nmodes = 3\n'               # cases[0]
 FRAME_K8 = "k8 = [1.0, 3.0]\n"
 FRAME_F1 = "F1 = { between = [18, 27] }"
@@ -44,52 +33,6 @@ GANTRY_CASE_A = 'name = "caseA"\nactuators = ["Fa"]\nmodes = 2\n'              #
 
 
 # -- helpers ------------------------------------------------------------------
-def mutate(base: str, *edits: tuple[str, str], append: str = "") -> str:
-    """Apply (old, new) replacements, each of which must match exactly once."""
-    text = BASES.get(base, base)
-    for old, new in edits:
-        assert text.count(old) == 1, f"mutation target {old!r} occurs {text.count(old)} times"
-        text = text.replace(old, new)
-    return text + ("\n" + append if append else "")
-
-
-def write_config(tmp_path: Path, text: str, name: str = NAME) -> Path:
-    path = tmp_path / name
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
-def run_cli(capsys, *argv) -> tuple[int, str, str]:
-    """Run ``cmsoc-place ARGV`` in process: (status, stdout, stderr)."""
-    code = main([str(a) for a in argv])
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
-
-
-def assert_bad_input(code: int, out: str, err: str, *needles: str) -> str:
-    """Status 2, one 'error:' line on stderr mentioning every needle, no traceback."""
-    assert code == 2, f"status {code}, stderr:\n{err}"
-    assert "Traceback" not in err, err
-    lines = err.strip("\n").splitlines()
-    assert len(lines) == 1, f"expected one line on stderr, got:\n{err}"
-    assert lines[0].startswith("error:"), err
-    for needle in needles:
-        assert needle in lines[0], f"{needle!r} not in {lines[0]!r}"
-    assert out == "", f"nothing is printed on stdout for bad input, got:\n{out}"
-    return lines[0]
-
-
-def _no_nan(token: str):
-    raise AssertionError(f"non-finite JSON token {token!r}")
-
-
-def parse_json(out: str) -> dict:
-    """stdout must be exactly one JSON object without NaN/Infinity."""
-    obj = json.loads(out, parse_constant=_no_nan)
-    assert isinstance(obj, dict)
-    return obj
-
-
 def bad(id_: str, base: str, *edits: tuple[str, str], field: str, append: str = "", extra: tuple = ()):
     """One row of a bad-config table: the mutated text and the field the message must name."""
     return pytest.param(mutate(base, *edits, append=append), field, extra, id=id_)
@@ -98,7 +41,7 @@ def bad(id_: str, base: str, *edits: tuple[str, str], field: str, append: str = 
 COMMANDS = pytest.mark.parametrize("command", ["modes", "structural"])
 
 
-# -- 1, 2: the file itself ------------------------------------------------------
+# -- the file itself ------------------------------------------------------
 @COMMANDS
 def test_missing_config_file(tmp_path, capsys, command):
     path = tmp_path / "does-not-exist.toml"
@@ -117,7 +60,7 @@ MALFORMED = [
     pytest.param(mutate("frame", ('type = "frame2d"', 'type = "frame2d')), id="unterminated-string"),
     pytest.param(mutate("frame", ("E = 7.17e10", "E = ")), id="missing-value"),
     pytest.param(mutate("frame", ("density = 2800.0", "density 2800.0")), id="missing-equals"),
-    # 13: a TOML key defined twice is malformed TOML
+    # a TOML key defined twice is malformed TOML
     pytest.param(mutate("frame", (FRAME_F1, FRAME_F1 + "\n" + FRAME_F1)), id="duplicate-actuator-key"),
     pytest.param(mutate("frame", append='[model]\ntype = "frame2d"\n'), id="duplicate-model-table"),
 ]
@@ -138,13 +81,13 @@ def test_not_utf8(tmp_path, capsys):
     assert_bad_input(code, out, err, NAME)
 
 
-# -- 3-10, 12, 13, 17, 18: bad values in a well-formed file -----------------------
+# -- bad values in a well-formed file -----------------------
 BAD_CONFIGS = [
-    # 3. unknown top-level section
+    # unknown top-level section
     bad("unknown-section-modelz", "frame", append="[modelz]\ntype = 1\n", field="modelz"),
     bad("unknown-top-level-key", "gantry", ("title =", "colour = 1\ntitle ="), field="colour"),
     bad("model-missing", "gantry", ('[model]\ntype = "lumped"\n', "[mode]\n"), field="mode"),
-    # 4. unknown key inside a section
+    # unknown key inside a section
     bad("model-typo", "frame", ('[model]\ntype = "frame2d"\n', '[model]\ntype = "frame2d"\ntypo = 1\n'),
         field="model.typo"),
     bad("lumped-model-typo", "gantry", (GANTRY_MASS, GANTRY_MASS + "\ntypo = 1"), field="model.typo"),
@@ -166,11 +109,11 @@ BAD_CONFIGS = [
     bad("search-unknown-key", "beam", ("top = 5", "top = 5\ncolour = 1"), field="search.colour"),
     bad("point-mass-unknown-key", "frame", append='[[point_masses]]\nnode = "k8"\nmass = 1.0\ncolour = 1\n',
         field="point_masses[0].colour"),
-    # 5. unknown model type
+    # unknown model type
     bad("model-type-unknown", "frame", ('type = "frame2d"', 'type = "frame4d"'), field="model.type"),
     bad("model-type-not-string", "frame", ('type = "frame2d"', "type = 2"), field="model.type"),
     bad("model-type-missing", "gantry", ('type = "lumped"\n', ""), field="model.type"),
-    # 6. node references
+    # node references
     bad("between-unknown-node-id", "frame", (FRAME_F1, "F1 = { between = [18, 999] }"), field="actuators.F1"),
     bad("between-node-zero", "frame", (FRAME_F1, "F1 = { between = [0, 27] }"), field="actuators.F1"),
     bad("between-unknown-keypoint", "frame", (FRAME_F1, 'F1 = { between = ["k7", "k99"] }'), field="actuators.F1"),
@@ -206,7 +149,7 @@ BAD_CONFIGS = [
     bad("keypoint-wrong-dimension", "frame", (FRAME_K8, "k8 = [1.0, 3.0, 0.0]\n"), field="keypoints.k8"),
     bad("section-unknown-material", "frame", ('material = "al"\narea = 0.0357e-2', 'material = "steel"\narea = 0.0357e-2'),
         field="sections.top.material"),
-    # 7. unknown actuator name in a case
+    # unknown actuator name in a case
     bad("case-unknown-actuator", "frame", (FRAME_CASE0, FRAME_CASE0.replace('"F1"', '"F9"')),
         field="cases[0].actuators[0]", extra=("F9",)),
     bad("case-unknown-second-actuator", "frame", ('actuators = ["F2", "F3"]', 'actuators = ["F2", "F9"]'),
@@ -215,7 +158,7 @@ BAD_CONFIGS = [
         field="cases[0].actuators"),
     bad("case-actuators-not-list", "frame", (FRAME_CASE0, FRAME_CASE0.replace('["F1"]', '"F1"')),
         field="cases[0].actuators"),
-    # 8. unknown DOFs in outputs and sign_dofs
+    # unknown DOFs in outputs and sign_dofs
     bad("outputs-bad-dof-name", "frame", ('outputs = ["27.ux"', 'outputs = ["27.uz"'), field="control.outputs[0]"),
     bad("outputs-unknown-node", "frame", ('"24.uy"]', '"999.uy"]'), field="control.outputs[2]"),
     bad("outputs-not-a-dof", "frame", ('outputs = ["27.ux"', 'outputs = ["27"'), field="control.outputs[0]"),
@@ -231,13 +174,13 @@ BAD_CONFIGS = [
         field="cases[0].initial_displacement.y"),
     bad("case-sensors-unknown-dof", "gantry", (GANTRY_CASE_A, GANTRY_CASE_A + 'sensors = { position = ["y"] }\n'),
         field="cases[0].sensors.position[0]"),
-    # 9. zero-length lines
+    # zero-length lines
     bad("line-from-equals-to", "frame", append='[[lines]]\nfrom = "k7"\nto = "k7"\nsection = "member"\n',
         field="lines[9]"),
     bad("keypoints-at-same-coordinates", "frame", (FRAME_K8, FRAME_K8 + "k9 = [0.0, 3.0]\n"),
         append='[[lines]]\nfrom = "k7"\nto = "k9"\nsection = "member"\n', field="keypoints.k9",
         extra=("k7",)),
-    # 10. non-positive material and section values, bad divisions
+    # non-positive material and section values, bad divisions
     bad("E-zero", "frame", ("E = 7.17e10", "E = 0.0"), field="materials.al.E"),
     bad("E-negative", "frame", ("E = 7.17e10", "E = -7.17e10"), field="materials.al.E"),
     bad("E-nan", "frame", ("E = 7.17e10", "E = nan"), field="materials.al.E"),
@@ -256,8 +199,10 @@ BAD_CONFIGS = [
     bad("divisions-bool", "frame", (FRAME_LINE2, FRAME_LINE2.replace("5", "true")), field="lines[2].divisions"),
     bad("beam-EI-zero", "beam", ("EI = 1.0", "EI = 0.0"), field="model.EI"),
     bad("beam-length-negative", "beam", ("\nlength = 1.0", "\nlength = -1.0"), field="model.length"),
-    # 12. lumped matrices
-    bad("mass-singular", "gantry", (GANTRY_MASS, "mass = [[1.0, 0.0], [0.0, 0.0]]"), field="model.mass"),
+    # lumped matrices
+    bad("mass-singular", "gantry", (GANTRY_MASS, "mass = [[1.0, 1.0], [1.0, 1.0]]"), field="model.mass"),
+    bad("mass-coupled-massless", "gantry", (GANTRY_MASS, "mass = [[1.0, 0.5], [0.5, 0.0]]"), field="model.mass"),
+    bad("mass-negative", "gantry", (GANTRY_MASS, "mass = [[1.0, 0.0], [0.0, -1.0]]"), field="model.mass"),
     bad("mass-not-positive-definite", "gantry", (GANTRY_MASS, "mass = [[1.0, 2.0], [2.0, 1.0]]"),
         field="model.mass"),
     bad("mass-not-symmetric", "gantry", (GANTRY_MASS, "mass = [[2.0, -1.0], [0.0, 1.0]]"), field="model.mass"),
@@ -275,13 +220,13 @@ BAD_CONFIGS = [
         field="model.stiffness"),
     bad("dofs-duplicate", "gantry", ('dofs = ["x", "Ltheta"]', 'dofs = ["x", "x"]'), field="model.dofs"),
     bad("mass-missing", "gantry", (GANTRY_MASS, ""), field="model.mass"),
-    # 13. duplicate names
+    # duplicate names
     bad("duplicate-case-name", "frame", ('name = "case2"', 'name = "case1"'), field="cases[1].name"),
     bad("duplicate-line", "frame", append='[[lines]]\nfrom = "k1"\nto = "k3"\nsection = "member"\n',
         field="lines[9]"),
     bad("duplicate-line-reversed", "frame", append='[[lines]]\nfrom = "k3"\nto = "k1"\nsection = "member"\n',
         field="lines[9]"),
-    # 17. case modes
+    # case modes
     bad("case-modes-zero", "frame", (FRAME_CASE0, FRAME_CASE0.replace("modes = 3", "modes = 0")),
         field="cases[0].modes"),
     bad("case-modes-negative", "frame", (FRAME_CASE0, FRAME_CASE0.replace("modes = 3", "modes = -1")),
@@ -305,7 +250,7 @@ BAD_CONFIGS = [
     bad("control-damping-negative", "frame", ("damping_ratio = 0.0", "damping_ratio = -0.1"),
         field="control.damping_ratio"),
     bad("control-t-end-zero", "frame", ("t_end = 0.6", "t_end = 0.0"), field="control.t_end"),
-    # 18. sections referring to an unknown case
+    # sections referring to an unknown case
     bad("maneuver-unknown-case", "gantry", ('case = "caseA"', 'case = "nope"'), field="maneuver.case",
         extra=("nope",)),
     bad("search-unknown-case", "beam", ('case = "beam"', 'case = "nope"'), field="search.case", extra=("nope",)),
@@ -343,7 +288,7 @@ def test_maneuver_case_not_a_string(tmp_path, capsys, command):
     assert_bad_input(code, out, err, NAME, "maneuver.case")
 
 
-# -- 11: mechanisms and rigid-body modes ----------------------------------------------
+# -- mechanisms and rigid-body modes ----------------------------------------------
 FREE_FRAME = mutate("frame", (FRAME_SUPPORTS, ""), (FRAME_SIGN_DOFS, ""))
 
 
@@ -458,7 +403,7 @@ def test_indefinite_stiffness_is_bad_input(tmp_path, capsys):
     assert_bad_input(code, out, err, NAME, "model.stiffness")
 
 
-# -- 14-16: command-line arguments ----------------------------------------------------
+# -- command-line arguments ----------------------------------------------------
 def test_unknown_case_option(tmp_path, capsys):
     path = write_config(tmp_path, FRAME)
     code, out, err = run_cli(capsys, "structural", path, "--case", "nope")

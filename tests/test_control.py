@@ -10,6 +10,7 @@ from cmsoc import control as ctl
 from cmsoc import thesis as th
 from cmsoc.cases import control_case
 from cmsoc.structural import structural_stage
+from helpers import CONFIGS
 
 
 # -- gantry crane, Chapter 4 ----------------------------------------------------------
@@ -319,7 +320,6 @@ def test_control_cli_json_and_plots(tmp_path, capsys):
     import json
 
     from cmsoc.cli import main
-    from conftest import CONFIGS
     code = main(["control", str(CONFIGS / "frame.toml"), "--case", "case1", "--json", "--plots", str(tmp_path)])
     out = capsys.readouterr().out
     assert code == 0
@@ -344,7 +344,6 @@ def test_control_cli_null_for_unsolvable(capsys):
     import json
 
     from cmsoc.cli import main
-    from conftest import CONFIGS
     assert main(["control", str(CONFIGS / "gantry.toml"), "--case", "caseA", "--json"]) == 0
     (c,) = json.loads(capsys.readouterr().out)["cases"]
     assert c["poles"] == [] and c["t_ef"] is None and c["cost"] is None and c["diagnostic"]

@@ -1,7 +1,6 @@
 """The answer an engineer can sign: the load behind the forces, member capacity and stroke, the decision
 over the control-stage criteria, spillover — and every output naming the same set."""
 
-import dataclasses
 import json
 import math
 
@@ -10,35 +9,18 @@ import pandas as pd
 import pytest
 
 from cmsoc.capacity import euler_load, member_capacity
-from cmsoc.cli import main
-from cmsoc.config import load_study
 from cmsoc.errors import InputError
 from cmsoc.placement.decision import Limits, check_limits, decide
 from cmsoc.placement.search import run_search
 
-from conftest import CONFIGS
+from helpers import CONFIGS, run_cli, with_search
 
-STEEL_YIELD = 2.35e8            # Pa, the issue's value for the mast's steel (S235)
-
-
-def _search(study, **changes):
-    return dataclasses.replace(study, search=dataclasses.replace(study.search, **changes))
-
-
-def _cli(capsys, *argv):
-    code = main([str(a) for a in argv])
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
+STEEL_YIELD = 2.35e8            # Pa, S235: the yield_stress of configs/mast.toml's steel
 
 
 @pytest.fixture(scope="module")
 def mast_text():
     return (CONFIGS / "mast.toml").read_text(encoding="utf-8")
-
-
-@pytest.fixture(scope="module")
-def mast():
-    return load_study(CONFIGS / "mast.toml")
 
 
 def _mast_without_yield(tmp_path, mast_text, extra=""):
@@ -55,19 +37,19 @@ def _mast_without_yield(tmp_path, mast_text, extra=""):
 def test_case_that_does_not_cover_the_modes_is_refused(mast, tmp_path, capsys):
     """modes = 8 with case6 (η(0) for 3 modes): no invented load, exit 2 naming search.case."""
     with pytest.raises(InputError) as err:
-        run_search(_search(mast, modes=(8,), actuators=(6,)))
+        run_search(with_search(mast, modes=(8,), actuators=(6,)))
     assert err.value.field == "search.case" and "case6" in err.value.message
     cfg = tmp_path / "mast8.toml"
     cfg.write_text((CONFIGS / "mast.toml").read_text().replace("modes = [2, 3]", "modes = 8")
                    .replace("actuators = [1, 2, 3]", "actuators = [6]"), encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
     assert code == 2 and "search.case" in err and "case6" in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
 
 
 def test_search_without_a_case_states_no_load_and_is_refused(frame):
     with pytest.raises(InputError) as err:
-        run_search(_search(frame, case=None, actuators=(1,)))
+        run_search(with_search(frame, case=None, actuators=(1,)))
     assert err.value.field == "search.case" and "envelope" in err.value.message
 
 
@@ -76,26 +58,26 @@ def test_every_output_names_the_load(frame, tmp_path, capsys):
     cfg = tmp_path / "frame.toml"
     cfg.write_text((CONFIGS / "frame.toml").read_text().replace("actuators = [1, 2]", "actuators = [1]"),
                    encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--top", "3", "--json")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--top", "3", "--json")
     assert code == 0, err
     g = json.loads(out)["groups"][0]
     assert g["load"] == "case case1: its η(0)"
     assert g["load"] in (tmp_path / "r" / "report.md").read_text()
     assert set(pd.read_csv(tmp_path / "r" / "ranking.csv")["load"].dropna()) == {g["load"]}
-    code, text, _ = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--top", "3")
+    code, text, _ = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--top", "3")
     assert f"load: {g['load']}" in text
 
 
 def test_envelope_scales_with_sqrt_energy_and_bounds_the_case(frame):
     """Peaks over the energy ellipsoid scale with √E; at the case's own energy they are never below
     the case's peak forces and strokes."""
-    base = _search(frame, actuators=(1, 2), top=4, check_top=4)
+    base = with_search(frame, actuators=(1, 2), top=4, check_top=4)
     case = run_search(base)
     eta = np.array(frame.case("case1").initial_modal)
     omega = frame.modes_upto(3).omega[:3]
     e0 = 0.5 * float(np.sum(omega**2 * eta**2))                  # η̇(0) = 0
-    env = run_search(_search(base, load="envelope", energy=e0))
-    env4 = run_search(_search(base, load="envelope", energy=4 * e0))
+    env = run_search(with_search(base, load="envelope", energy=e0))
+    env4 = run_search(with_search(base, load="envelope", energy=4 * e0))
     for gc, ge, g4 in zip(case.groups, env.groups, env4.groups):
         assert ge.decision.load.startswith("envelope") and f"{e0:g} J" in ge.decision.load
         by_set = {r.actuators: r for r in gc.top + gc.infeasible}
@@ -157,7 +139,7 @@ def test_shipped_mast_search_answers_with_capacity(mast, tmp_path, capsys):
     """The shipped search: every checked set's capacities are its members', every recommended set is
     within them, every group has a recommended or a closest set, and the terminal, report.md,
     ranking.csv and the JSON name the same set."""
-    code, out, err = _cli(capsys, "search", CONFIGS / "mast.toml", "--out", tmp_path / "r", "--quiet", "--json")
+    code, out, err = run_cli(capsys, "search", CONFIGS / "mast.toml", "--out", tmp_path / "r", "--quiet", "--json")
     assert code == 0, err
     d = json.loads(out)
     caps = {}
@@ -189,7 +171,7 @@ def _same_set_everywhere(d, folder, capsys, argv, text=None):
     """The recommended (or closest) set of each group is the same in the JSON, the terminal, report.md
     and ranking.csv."""
     if text is None:
-        code, text, err = _cli(capsys, *argv)
+        code, text, err = run_cli(capsys, *argv)
         assert code == 0, err
     csv = pd.read_csv(folder / "ranking.csv")
     md = (folder / "report.md").read_text()
@@ -214,7 +196,7 @@ def test_decide_peak_force_picks_the_least_largest_peak(mast, tmp_path, capsys, 
     cfg = _mast_without_yield(tmp_path, mast_text, 'decide = "peak_force"\ncheck_top = 30\n')
     text = cfg.read_text().replace("modes = [2, 3]", "modes = 2").replace("actuators = [1, 2, 3]", "actuators = 1")
     cfg.write_text(text, encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--json")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--json")
     assert code == 0, err
     g = json.loads(out)["groups"][0]
     assert g["n_checked"] == 30 and g["n_feasible"] == 30 and g["criterion"] == "peak_force"
@@ -235,7 +217,7 @@ def test_settling_time_limit_and_the_proxy_flag(mast, tmp_path, capsys, mast_tex
     cfg = _mast_without_yield(tmp_path, mast_text, "settling_time_max = 1.0\n")
     cfg.write_text(cfg.read_text().replace("modes = [2, 3]", "modes = 3").replace("actuators = [1, 2, 3]",
                                                                                   "actuators = 1"), encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--json")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--json")
     assert code == 0, err
     g = json.loads(out)["groups"][0]
     assert g["best"]["actuators"] == ["B"]
@@ -250,7 +232,7 @@ def test_settling_time_limit_and_the_proxy_flag(mast, tmp_path, capsys, mast_tex
 def test_nothing_feasible_gives_the_closest_with_its_numbers(frame, tmp_path, capsys):
     """A 1 N force limit on the frame: no checked set is within it; every output shows the closest
     (the least largest utilisation) with its numbers, and ranking.csv keeps the infeasible rows."""
-    r = run_search(_search(frame, actuators=(1,), top=3, force_limit=1.0, check_top=12))
+    r = run_search(with_search(frame, actuators=(1,), top=3, force_limit=1.0, check_top=12))
     g = r.groups[0]
     dec = g.decision
     assert dec.recommended is None and dec.closest is not None and dec.n_feasible == 0 and not g.top
@@ -261,7 +243,7 @@ def test_nothing_feasible_gives_the_closest_with_its_numbers(frame, tmp_path, ca
     cfg = tmp_path / "frame.toml"
     cfg.write_text((CONFIGS / "frame.toml").read_text().replace("actuators = [1, 2]", "actuators = [1]")
                    .replace('case = "case1"\n', 'case = "case1"\nforce_limit = 1.0\ncheck_top = 12\n'), encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--top", "3", "--json")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet", "--top", "3", "--json")
     assert code == 0, err
     d = json.loads(out)
     assert d["groups"][0]["closest"]["actuators"] == list(dec.closest.actuators)
@@ -300,7 +282,7 @@ def test_decide_on_hand_made_checks():
 def test_spillover_is_part_of_the_decision(frame, tmp_path, capsys):
     """With spill2's sensors as the reference case every checked set carries spillover; F2 itself
     (spill2's actuator) destabilises mode 3; with require_stable no ranked set is unstable."""
-    study = _search(frame, modes=(2,), actuators=(1,), case="spill2", top=5, check_top=25)
+    study = with_search(frame, modes=(2,), actuators=(1,), case="spill2", top=5, check_top=25)
     g = run_search(study).groups[0]
     rows = g.checked
     assert len(rows) == 25 == g.decision.n_checked and all(r.check.spillover is not None for r in rows)
@@ -311,7 +293,7 @@ def test_spillover_is_part_of_the_decision(frame, tmp_path, capsys):
     if f2 is not None:                     # F2 among the checked: the verification stage's verdict
         assert f2.check.spillover.stable == v.closed_loop.stable
         assert f2.check.spillover.max_real == pytest.approx(v.closed_loop.max_real_part, rel=1e-9)
-    g2 = run_search(_search(study, require_stable=True)).groups[0]
+    g2 = run_search(with_search(study, require_stable=True)).groups[0]
     assert g2.top and all(r.check.spillover.stable for r in g2.top)
     assert all(not r.check.spillover.stable for r in g2.infeasible)
     assert g2.decision.recommended.check.spillover.stable
@@ -320,7 +302,7 @@ def test_spillover_is_part_of_the_decision(frame, tmp_path, capsys):
 # -- bad input -----------------------------------------------------------------------
 def test_capacity_without_yield_stress_names_the_field_and_actuators(tmp_path, capsys, mast_text):
     cfg = _mast_without_yield(tmp_path, mast_text, 'force_limit = "capacity"\n')
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
     assert code == 2 and "search.force_limit" in err and "capacity" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
 
@@ -330,13 +312,13 @@ def test_capacity_on_vector_actuators_is_refused(gantry, tmp_path, capsys):
     text += '\n[search]\ncandidates = ["Fa"]\nmodes = 2\nactuators = 1\ncase = "caseB"\nforce_limit = "capacity"\n'
     cfg = tmp_path / "g.toml"
     cfg.write_text(text, encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
     assert code == 2 and "search.force_limit" in err and "Fa" in err
 
 
 def test_require_stable_without_sensors_is_refused(frame):
     with pytest.raises(InputError) as err:
-        run_search(_search(frame, actuators=(1,), require_stable=True))
+        run_search(with_search(frame, actuators=(1,), require_stable=True))
     assert err.value.field == "search.require_stable"
 
 
@@ -349,5 +331,5 @@ def test_bad_decision_keys(tmp_path, capsys, line, field):
     cfg = tmp_path / "frame.toml"
     cfg.write_text((CONFIGS / "frame.toml").read_text().replace('case = "case1"\n', f'case = "case1"\n{line}\n'),
                    encoding="utf-8")
-    code, out, err = _cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
+    code, out, err = run_cli(capsys, "search", cfg, "--out", tmp_path / "r", "--quiet")
     assert code == 2 and field in err and "Traceback" not in err, err

@@ -1,4 +1,4 @@
-"""Seeded fuzz of the command line's contract (issue 13).
+"""Seeded fuzz of the command line's contract.
 
 A deterministic mutation table over the shipped configurations and a small
 ``matrices`` model: delete a key, a wrong type, negative, zero, huge, the
@@ -20,11 +20,9 @@ from pathlib import Path
 
 import pytest
 
-
 from cmsoc.cli import main
+from helpers import CONFIGS, ROOT, chain_model
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs"
 SEED = 13
 N_CASES = 150
 COMMANDS = ("modes", "structural", "control", "verify", "maneuver", "export")
@@ -32,11 +30,11 @@ KINDS = ("delete", "wrong-type", "negative", "zero", "huge", "nan-string", "inf"
          "wrong-case-name", "nested-table")
 NAME = "fuzzed.toml"
 
+
 def _chain_toml() -> str:
-    """The small spring-chain ``matrices`` model of the robustness tests (tests/test_robustness.py)."""
+    """The config text of the small spring-chain ``matrices`` model (helpers.chain_model)."""
     import tempfile
 
-    from test_robustness import chain_model
     with tempfile.TemporaryDirectory() as d:
         return chain_model(Path(d)).read_text(encoding="utf-8")
 
@@ -138,7 +136,6 @@ def _bases(tmp_path: Path) -> dict[str, dict]:
 
 
 def _write_matrices(folder: Path) -> None:
-    from test_robustness import chain_model
     chain_model(folder)                     # M.mtx, K.mtx, dofs.txt (and its own config, unused here)
 
 

@@ -1,4 +1,4 @@
-"""Explicit nodes/elements, imported models with geometry, readers, export (issue 14).
+"""Explicit nodes/elements, imported models with geometry, readers, export.
 
 The references are the thesis frame of configs/frame.toml: the same structure
 entered another way must give the same numbers.  Tolerances: the same element

@@ -7,7 +7,7 @@ import pytest
 
 from cmsoc.cli import main
 
-from conftest import CONFIGS
+from helpers import CONFIGS
 
 
 def _digest(folder):

@@ -9,6 +9,7 @@ from cmsoc import maneuver as mv
 from cmsoc import thesis as th
 from cmsoc import verify as vf
 from cmsoc.cases import initial_state, maneuver_case, modal_problem
+from helpers import CONFIGS
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +167,6 @@ def test_maneuver_cli_json(capsys):
     import json
 
     from cmsoc.cli import main
-    from conftest import CONFIGS
     assert main(["maneuver", str(CONFIGS / "gantry.toml"), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("horizon", "method", "peak_forces", "cost", "max_abs_outputs", "agreement"):
@@ -178,7 +178,6 @@ def test_maneuver_cli_json(capsys):
 def test_non_binding_force_limit(tmp_path):
     """A limit that never binds: the QP is feasible and the shortest horizon search says so."""
     from cmsoc.config import load_study
-    from conftest import CONFIGS
     p = tmp_path / "g.toml"
     p.write_text((CONFIGS / "gantry.toml").read_text().replace("force_limit = 2.0", "force_limit = 1000.0"))
     r = maneuver_case(load_study(p), method="qp")

@@ -3,7 +3,7 @@
 The thesis does not give the mast's bracing, so configs/mast.toml uses its own
 (battens at every level, X-bracing in every other full bay, one diagonal per
 face elsewhere; see the file's header).  The frequencies are therefore checked
-with the tolerances of issue 7 (3 % for the bending modes, 10 % for torsion),
+within 3 % for the bending modes and 10 % for torsion (cmsoc.thesis.MAST_OMEGA),
 the strain-energy shares (Table 6-2) and the structural indicators (Table 6-1)
 qualitatively, by the orderings the thesis states, and the control stage
 (Table 6-3) exactly where it does not depend on the bracing: the fully
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,15 +23,11 @@ from cmsoc.cases import control_case, structural_case
 from cmsoc.cli import main
 from cmsoc.config import load_study
 from cmsoc.modal import strain_energy_percent
+from helpers import CONFIGS
 
-MAST = Path(__file__).resolve().parents[1] / "configs" / "mast.toml"
+MAST = CONFIGS / "mast.toml"
 PLATE_RADIUS = th.MAST_PLATE_DIAMETER.printed / 2          # 162 mm diameter plate (§6.1)
 PLATE_LINE = 'point_masses = [{ node = "p", mass = 2.4116, inertia = [0.00400085, 0.00400085, 0.00791126] }]'
-
-
-@pytest.fixture(scope="module")
-def mast():
-    return load_study(MAST)
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +116,8 @@ def test_plate_mass_and_inertia(mast, bare_mast):
 
 @pytest.mark.parametrize("i", range(3))
 def test_frequencies(mast, i):
-    """§6.1: ω1 = 55.2, ω2 = 66.7 rad/s within 3 %, ω3 = 426 rad/s within 10 % (issue 7: the bracing differs)."""
+    """§6.1: ω1 = 55.2, ω2 = 66.7 rad/s within 3 %, ω3 = 426 rad/s within 10 % (our bracing differs, so
+    the tolerance is the bracing's, not the print's: see cmsoc.thesis.MAST_OMEGA)."""
     th.MAST_OMEGA[i].check(mast.modes.omega[i], f"ω{i + 1}")
 
 
@@ -163,7 +159,7 @@ def shares(mast):
 
 
 def test_strain_energy_pattern_table_6_2(shares):
-    """§6.2, Table 6-2, as issue 7 states it: B holds the largest share of mode 1 among A-E; A and C
+    """§6.2, Table 6-2, as the text reads it: B holds the largest share of mode 1 among A-E; A and C
     hold the largest shares of mode 2 and B almost none; D and E hold more of mode 3 than of modes 1, 2."""
     assert max("ABCDE", key=lambda k: shares[k][0]) == "B"
     assert sorted("ABCDE", key=lambda k: -shares[k][1])[:2] == ["C", "A"] or \
@@ -303,7 +299,7 @@ def test_under_actuated_cases_order_as_table_6_3(controls):
 
 
 def test_search_covers_every_member(mast):
-    """Issue 7: the search takes every member as a candidate (141 single members, C(141, 2) pairs)
+    """The search takes every member as a candidate (141 single members, C(141, 2) pairs)
     and ranks the thesis' cases among them: cases 3-5 in (n_m, n_a) = (2, 1), 1-2 in (2, 2), 7 in
     (3, 1) and case 6 in (3, 2)."""
     from math import comb

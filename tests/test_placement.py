@@ -19,6 +19,7 @@ from cmsoc.placement.optimiser import local_search
 from cmsoc.placement.scoring import Scorer
 from cmsoc.placement.search import run_search
 from cmsoc.structural import structural_stage
+from helpers import CONFIGS
 
 
 @given(st.integers(1, 4), st.integers(0, 3), st.integers(0, 2**32 - 1))
@@ -213,7 +214,6 @@ def test_top_sets_run_through_the_control_stage(frame_search):
 
 def test_search_cli_json_and_reports(tmp_path, capsys):
     from cmsoc.cli import main
-    from conftest import CONFIGS
     code = main(["search", str(CONFIGS / "beam.toml"), "--out", str(tmp_path), "--json", "--quiet", "--top", "3"])
     assert code == 0
     out = json.loads(capsys.readouterr().out)

@@ -1,5 +1,5 @@
 """The search report opened in a real browser (headless Chromium): every image decodes and the
-decision summary is the first table (issue 15).
+decision summary is the first table.
 
 Chromium is required: CI installs it (.ci/run).  Without it the test fails, unless
 CMSOC_ALLOW_NO_BROWSER=1 is set (then it skips) — a missing browser must not pass silently."""
@@ -18,7 +18,7 @@ from cmsoc.config import load_study
 from cmsoc.placement.search import run_search
 from cmsoc.report.search_report import write_search_report
 
-from conftest import CONFIGS
+from helpers import CONFIGS
 
 CHECK = """<script>
 window.addEventListener('load', function () {

@@ -1,4 +1,4 @@
-"""Every figure the report and plot functions make has labelled axes with units (issue 15)."""
+"""Every figure the report and plot functions make has labelled axes with units."""
 
 import dataclasses
 import re
@@ -14,7 +14,7 @@ from cmsoc.report import plots
 from cmsoc.report.search_report import beam_figure, pareto_figure
 from cmsoc.report.structure import mode_shape_figures, structure_figure
 
-from conftest import CONFIGS
+from helpers import CONFIGS
 
 UNIT = re.compile(r"\[[^\]]+\]")
 # dimensionless labels allowed without a bracketed unit (listed explicitly)

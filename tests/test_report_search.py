@@ -1,4 +1,4 @@
-"""The search report as a design decision (issue 15): summary first, where the actuators go,
+"""The search report as a design decision: summary first, where the actuators go,
 per-group tables with units, locations and lengths in JSON and CSV."""
 
 import dataclasses
@@ -12,7 +12,7 @@ from cmsoc.config import load_study
 from cmsoc.placement.search import run_search
 from cmsoc.report.search_report import FULLY_ACTUATED, search_dict, summary_rows, write_search_report, group_geometry
 
-from conftest import CONFIGS
+from helpers import CONFIGS
 
 
 @pytest.fixture(scope="module")

@@ -1,71 +1,28 @@
-"""Issue 13: bad input beyond the config fields — paths, magnitudes, sizes, output folders,
-matrices-model files, degenerate physics, Ctrl-C and reproducible output.
+"""Bad input beyond the config fields — paths, magnitudes, sizes, output folders, matrices-model
+files, degenerate physics — and Ctrl-C and reproducible output.
 
-Each test fails on the code before the fix (a traceback, exit 0 with a broken
-result, a hang, or a mix of old and new files).
+Each test fails on code that answers such input with a traceback, exit 0 with a broken result, a
+hang, or a mix of old and new files.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.io
 import scipy.sparse as sp
 
-from test_cli_errors import (CONFIGS, FRAME_LINE2, FRAME_SIGN_DOFS, FRAME_SUPPORTS, NAME, assert_bad_input,
-                             mutate, parse_json, run_cli, write_config)
-
-SRC = Path(__file__).resolve().parents[1] / "src"
+from helpers import (CONFIGS, FRAME_LINE2, FRAME_SIGN_DOFS, FRAME_SUPPORTS, NAME, assert_bad_input, chain_model,
+                     mutate, parse_json, run_cli, subprocess_env, wait_ready, write_config)
 
 
-def chain_model(folder: Path, K: np.ndarray | None = None, M: np.ndarray | None = None, *, n: int = 4,
-                extra: str = "", mass: str = "M.mtx", stiffness: str = "K.mtx", dofs: str = "dofs.txt") -> Path:
-    """A small ``matrices`` model (spring chain, 2 actuators, cases c1 and c2) in ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
-    if K is None:
-        K = 100.0 * (2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1))
-    if M is None:
-        M = np.eye(n)
-    scipy.io.mmwrite(str(folder / "K.mtx"), sp.csr_matrix(K))
-    scipy.io.mmwrite(str(folder / "M.mtx"), sp.csr_matrix(M))
-    (folder / "dofs.txt").write_text("".join(f"d{i}\n" for i in range(n)), encoding="utf-8")
-    lines = ['title = "chain"', "[model]", 'type = "matrices"']
-    lines += [f'{k} = "{v}"' for k, v in (("mass", mass), ("stiffness", stiffness), ("dofs", dofs)) if v]
-    text = "\n".join(lines) + f'''
-[actuators]
-A1 = {{ vector = {{ "d0" = 1.0 }} }}
-A2 = {{ vector = {{ "d{n - 1}" = 1.0 }} }}
-[control]
-outputs = ["d0", "d{n - 1}"]
-t_end = 1.0
-[[cases]]
-name = "c1"
-actuators = ["A1"]
-modes = 2
-[[cases]]
-name = "c2"
-actuators = ["A1", "A2"]
-modes = 3
-[maneuver]
-case = "c1"
-horizon = 2.0
-[verification]
-case = "c2"
-{extra}'''
-    path = folder / NAME
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
-# -- 1: the configuration path --------------------------------------------------------------
+# -- the configuration path --------------------------------------------------------------
 @pytest.mark.parametrize("kind", ["too-long", "deep-missing", "proc-mem", "empty"])
 def test_config_path(tmp_path, capsys, kind):
     path = {"too-long": str(tmp_path / ("a" * 300 + ".toml")),
@@ -76,7 +33,7 @@ def test_config_path(tmp_path, capsys, kind):
     assert_bad_input(code, out, err, needle)
 
 
-# -- 2: absurd magnitudes ------------------------------------------------------------------
+# -- absurd magnitudes ------------------------------------------------------------------
 @pytest.mark.parametrize(("old", "new", "field"), [
     ("Iz = 4585.33e-12", "Iz = 1e300", "sections.member.Iz"),
     ("E = 7.17e10", "E = 1e200", "materials.al.E"),
@@ -105,7 +62,7 @@ def test_matrix_good_model_runs(tmp_path, capsys):
     assert parse_json(out)["n_dof"] == 4
 
 
-# -- 3: --plots and --t-end -----------------------------------------------------------------
+# -- --plots and --t-end -----------------------------------------------------------------
 @pytest.mark.parametrize("target", ["file", "under-dev-null", "cwd", "folder-with-other-files"])
 def test_plots_folder_refused(tmp_path, capsys, monkeypatch, target):
     cfg = write_config(tmp_path, mutate("gantry"))
@@ -179,7 +136,7 @@ def test_figures_byte_identical(tmp_path, capsys):
     assert "<dc:date>" not in svg
 
 
-# -- 4: a mesh too large ------------------------------------------------------------------------
+# -- a mesh too large ------------------------------------------------------------------------
 def test_huge_divisions_refused_fast(tmp_path, capsys):
     text = mutate("frame", (FRAME_LINE2, FRAME_LINE2.replace("5", "1000000")))
     t0 = time.monotonic()
@@ -189,14 +146,14 @@ def test_huge_divisions_refused_fast(tmp_path, capsys):
     assert "3,000,105 DOFs" in line                    # the number of DOFs is quoted
 
 
-# -- 5: --count --------------------------------------------------------------------------------
+# -- --count --------------------------------------------------------------------------------
 @pytest.mark.parametrize("count", ["1e30", "100000000000000000000", "2.5"])
 def test_modes_count_absurd(capsys, count):
     code, out, err = run_cli(capsys, "modes", CONFIGS / "beam.toml", "--count", count)
     assert_bad_input(code, out, err, "--count")
 
 
-# -- 6: a frame without supports ---------------------------------------------------------------
+# -- a frame without supports ---------------------------------------------------------------
 FREE = mutate("frame", (FRAME_SUPPORTS, ""), (FRAME_SIGN_DOFS, ""))
 FREE_EXPLICIT = mutate(FREE, ("weights = { potential = 1.0, kinetic = 1.0, effort = 1.0 }",
                               "Qd = [1.0, 1.0, 1.0, 1.0]\nQv = [1.0, 1.0, 1.0, 1.0]\nR = [1.0, 1.0, 1.0, 1.0]"))
@@ -219,7 +176,7 @@ def test_free_frame_says_rigid_body_modes(tmp_path, capsys):
 def test_free_frame_control_and_verify_finish(tmp_path, command):
     path = write_config(tmp_path, FREE_EXPLICIT)
     proc = subprocess.run([sys.executable, "-m", "cmsoc.cli", command, str(path), "--json"], capture_output=True,
-                          text=True, timeout=60, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+                          text=True, timeout=60, env=subprocess_env())
     assert proc.returncode == 0, proc.stderr
     for c in json.loads(proc.stdout)["cases"]:
         assert c["diagnostic"]
@@ -234,7 +191,7 @@ def test_peak_search_horizon_capped():
     assert best[0] == pytest.approx(1.0, rel=1e-6)
 
 
-# -- 7: bare command ---------------------------------------------------------------------------
+# -- bare command ---------------------------------------------------------------------------
 def test_bare_command_prints_help(capsys):
     code, out, err = run_cli(capsys)
     assert code == 0
@@ -242,7 +199,7 @@ def test_bare_command_prints_help(capsys):
     assert "error" not in err.lower()
 
 
-# -- 8: deep nesting ---------------------------------------------------------------------------
+# -- deep nesting ---------------------------------------------------------------------------
 @pytest.mark.parametrize("form", ["array", "inline-table"])
 def test_deep_nesting(tmp_path, capsys, form):
     depth = 5000
@@ -252,7 +209,7 @@ def test_deep_nesting(tmp_path, capsys, form):
     assert_bad_input(code, out, err, NAME)
 
 
-# -- 9: matrices model files -------------------------------------------------------------------
+# -- matrices model files -------------------------------------------------------------------
 def test_matrices_mass_missing(tmp_path, capsys):
     code, out, err = run_cli(capsys, "modes", chain_model(tmp_path, mass=""))
     assert_bad_input(code, out, err, NAME, "model.mass")
@@ -289,7 +246,7 @@ def test_matrices_not_real(tmp_path, capsys, kind):
     assert_bad_input(code, out, err, NAME, "model.mass")
 
 
-# -- 10: all frequencies equal (mass = K) --------------------------------------------------------
+# -- all frequencies equal (mass = K) --------------------------------------------------------
 def test_equal_frequencies_control_and_verify(tmp_path, capsys):
     path = chain_model(tmp_path, mass="K.mtx")
     code, out, err = run_cli(capsys, "control", path, "--json")
@@ -321,27 +278,55 @@ def test_verify_solver_error_is_a_diagnostic(capsys, monkeypatch):
     assert "resonance" in c["diagnostic"]
 
 
-# -- 11: Ctrl-C ------------------------------------------------------------------------------
+# -- Ctrl-C ------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_sigint_during_maneuver_exits_130(tmp_path):
-    """CasADi turns Ctrl-C inside IPOPT into a solver failure; cmsoc.interrupts still exits 130."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    """Ctrl-C inside IPOPT, which CasADi turns into a solver failure: cmsoc.interrupts still exits 130,
+    with one line and nothing half-written.  The interrupt is sent once the process says (its readiness
+    line) that it has entered CasADi's Opti.solve."""
     text = (CONFIGS / "gantry.toml").read_text(encoding="utf-8")
-    cfg = tmp_path / "cfg" / NAME                  # 1500 collocation intervals: about 2 s of CasADi and IPOPT
+    cfg = tmp_path / "cfg" / NAME                  # 1500 collocation intervals: about 1-2 s inside IPOPT
     cfg.parent.mkdir()
     cfg.write_text(text.replace("force_limit = 2.0", "nodes = 1500\nforce_limit = 2.0"), encoding="utf-8")
-    tmp_path = tmp_path / "out"
-    tmp_path.mkdir()
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    ready = tmp_path / "ready"
     proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "maneuver", str(cfg),
-                             "--method", "collocation", "--plots", str(tmp_path / "p")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(1.4)                                # start-up, then inside the collocation set-up or solve
-    assert proc.poll() is None, "the maneuver ended before the interrupt"
+                             "--method", "collocation", "--plots", str(out_dir / "p")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=subprocess_env(CMSOC_READY_FILE=str(ready), CMSOC_READY_AT="casadi.casadi:Opti.solve"))
+    wait_ready(proc, ready)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["interrupted"], err
-    assert sorted(p.name for p in tmp_path.iterdir()) == [], "nothing half-written"
+    assert sorted(p.name for p in out_dir.iterdir()) == [], "nothing half-written"
+
+
+READY_SCRIPT = """
+import os, sys
+from pathlib import Path
+from cmsoc import interrupts
+def marker():
+    pass
+ready = Path(os.environ["CMSOC_READY_FILE"])
+interrupts.install()
+print(ready.exists())
+marker()
+marker()
+print(ready.read_text() == f"ready {os.getpid()}\\n")
+"""
+
+
+@pytest.mark.parametrize("at, before", [(None, True), ("__main__:marker", False)])
+def test_readiness_line(tmp_path, at, before):
+    """cmsoc.interrupts with CMSOC_READY_FILE: one line 'ready <pid>' once the handler is installed, or,
+    with CMSOC_READY_AT, once the named function is first entered (what the SIGINT tests wait for)."""
+    extra = {"CMSOC_READY_FILE": str(tmp_path / "ready"), **({"CMSOC_READY_AT": at} if at else {})}
+    proc = subprocess.run([sys.executable, "-c", READY_SCRIPT], capture_output=True, text=True, timeout=60,
+                          env=subprocess_env(**extra))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == [str(before), "True"]
 
 
 def test_sigint_exits_130_in_process(capsys, monkeypatch):
@@ -356,7 +341,7 @@ def test_sigint_exits_130_in_process(capsys, monkeypatch):
     assert err.strip().splitlines() == ["interrupted"]
 
 
-# -- 12: determinism ---------------------------------------------------------------------------
+# -- determinism ---------------------------------------------------------------------------
 def test_control_json_byte_identical(capsys):
     outs = []
     for _ in range(2):
@@ -375,10 +360,9 @@ def test_sigint_during_search_exits_130_without_a_report(tmp_path):
     text = text.replace('case = "case6"\n', 'case = "case6"\nload = "envelope"\nenergy = 1e-3\n')   # 6 modes: no case covers them
     cfg = tmp_path / NAME
     cfg.write_text(text, encoding="utf-8")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "search", str(cfg), "--method", "exhaustive",
                              "--quiet", "--top", "1", "--out", str(tmp_path / "report")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=subprocess_env())
     note = proc.stderr.readline()             # the estimate of the long run (also with --quiet): now enumerating
     assert "sets to score exhaustively" in note and proc.poll() is None, note + proc.communicate()[1]
     t = time.monotonic()

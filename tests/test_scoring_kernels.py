@@ -15,11 +15,11 @@ from cmsoc.placement.candidates import canonical
 from cmsoc.placement.enumerate import EnumerationOptions, Tally, exhaustive, pareto_mask
 from cmsoc.placement.scoring import Scorer, rounding_bound
 
-from conftest import damage_row
+from helpers import damage_row
 
 
 def _problem(seed, n, n_m, damage=()):
-    """Random participations; ``damage`` (kind, i, j) rows made degenerate by :func:`conftest.damage_row`."""
+    """Random participations; ``damage`` (kind, i, j) rows made degenerate by :func:`helpers.damage_row`."""
     rng = np.random.default_rng(seed)
     b = rng.standard_normal((n, n_m))
     for kind, i, j in damage:

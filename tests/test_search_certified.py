@@ -1,7 +1,6 @@
-"""Certified placement search (issue 11): statuses, branch and bound against exhaustive enumeration on
+"""Certified placement search: statuses, branch and bound against exhaustive enumeration on
 the mast, design constraints (max_length, exclude, require, force_limit) and their bad input."""
 
-import dataclasses
 import json
 from math import comb
 
@@ -9,8 +8,7 @@ import numpy as np
 import pytest
 
 from cmsoc.placement.search import run_search
-from conftest import CONFIGS
-from test_cli_errors import run_cli, write_config
+from helpers import CONFIGS, run_cli, with_search, write_config
 
 FRAME_TEXT = (CONFIGS / "frame.toml").read_text(encoding="utf-8")
 
@@ -21,24 +19,13 @@ def frame_with(old: str = "", new: str = "") -> str:
     return FRAME_TEXT.replace(old, new) if old else FRAME_TEXT
 
 
-def _search(study, **changes):
-    return dataclasses.replace(study, search=dataclasses.replace(study.search, **changes))
-
-
-@pytest.fixture(scope="module")
-def mast():
-    from conftest import CONFIGS
-    from cmsoc.config import load_study
-    return load_study(CONFIGS / "mast.toml")
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", ["kappa", "score"])
 def test_mast_branch_and_bound_proves_the_exhaustive_optimum(mast, objective):
     """n_a = 4 over the mast's 141 members and 6 modes (C(141, 4) = 15,777,195 sets): branch and
     bound (method auto) closes, and its best set is the exhaustive enumeration's."""
-    auto = run_search(_search(mast, modes=(6,), actuators=(4,), objective=objective), with_control=False)
-    full = run_search(_search(mast, modes=(6,), actuators=(4,), objective=objective, method="exhaustive"),
+    auto = run_search(with_search(mast, modes=(6,), actuators=(4,), objective=objective), with_control=False)
+    full = run_search(with_search(mast, modes=(6,), actuators=(4,), objective=objective, method="exhaustive"),
                       with_control=False)
     g, e = auto.groups[0], full.groups[0]
     assert (g.method, g.status, e.status) == ("branch_and_bound", "proven_optimal", "exhaustive")
@@ -51,21 +38,22 @@ def test_mast_branch_and_bound_proves_the_exhaustive_optimum(mast, objective):
 
 
 def test_mast_n6_kappa_optimum(mast):
-    """The κ optimum of n_a = n_m = 6 over C(141, 6) = 9.8e9 sets, proven (issue 11: κ = 2.6546e9)."""
-    g = run_search(_search(mast, modes=(6,), actuators=(6,), objective="kappa"), with_control=False).groups[0]
+    """The κ optimum of n_a = n_m = 6 over C(141, 6) = 9.8e9 sets, proven: κ = 2.6546e9, as README's figures
+    table prints it (benchmarks/bnb_benchmark.py)."""
+    g = run_search(with_search(mast, modes=(6,), actuators=(6,), objective="kappa"), with_control=False).groups[0]
     assert g.status == "proven_optimal"
-    assert g.best.kappa == pytest.approx(2.6546e9, rel=5e-5)           # 5 digits quoted in the issue
+    assert g.best.kappa == pytest.approx(2.6546e9, abs=0.00005e9)      # half a unit of the 5th digit printed
 
 
 def test_local_search_is_heuristic_and_exhaustive_gap_is_zero(frame):
-    r = run_search(_search(frame, actuators=(2,), method="local"), with_control=False)
+    r = run_search(with_search(frame, actuators=(2,), method="local"), with_control=False)
     assert r.groups[0].status == "heuristic"
-    r = run_search(_search(frame, actuators=(1,)), with_control=False)
+    r = run_search(with_search(frame, actuators=(1,)), with_control=False)
     assert r.groups[0].status == "exhaustive" and r.groups[0].gap == 0.0
 
 
 def test_time_limit_reports_a_valid_bound(mast):
-    g = run_search(_search(mast, modes=(6,), actuators=(6,), objective="kappa", method="branch_and_bound",
+    g = run_search(with_search(mast, modes=(6,), actuators=(6,), objective="kappa", method="branch_and_bound",
                            time_limit=1e-6), with_control=False).groups[0]
     if g.status == "time_limit":                  # the warm start may already close a tiny limit's search
         assert g.objective_bound <= g.best.kappa and g.gap >= 0
@@ -75,7 +63,7 @@ def test_time_limit_reports_a_valid_bound(mast):
 
 
 def test_max_length_keeps_short_candidates(frame):
-    r = run_search(_search(frame, max_length=1.5, actuators=(1,)), with_control=False)
+    r = run_search(with_search(frame, max_length=1.5, actuators=(1,)), with_control=False)
     c = r.candidates[3]
     lengths = [np.linalg.norm(np.diff(frame.model.mesh.coords[np.array(a.nodes) - 1], axis=0)) for a in c.actuators]
     assert max(lengths) <= 1.5 + 1e-12 and len(c) < 393
@@ -86,40 +74,40 @@ def test_max_length_keeps_short_candidates(frame):
 def test_members_max_length(mast):
     x = mast.model.mesh.coords
     length = lambda a: np.linalg.norm(x[a.nodes[1] - 1] - x[a.nodes[0] - 1])
-    limit = float(np.median([length(a) for a in run_search(_search(mast, modes=(2,), actuators=(1,)),
+    limit = float(np.median([length(a) for a in run_search(with_search(mast, modes=(2,), actuators=(1,)),
                                                            with_control=False).candidates[2].actuators]))
-    r = run_search(_search(mast, modes=(2,), actuators=(1,), max_length=limit), with_control=False)
+    r = run_search(with_search(mast, modes=(2,), actuators=(1,), max_length=limit), with_control=False)
     assert all(length(a) <= limit for a in r.candidates[2].actuators)
     assert 0 < len(r.candidates[2]) < 141
 
 
 def test_exclude_and_require(frame):
-    base = run_search(_search(frame, actuators=(2,)), with_control=False).groups[0]
+    base = run_search(with_search(frame, actuators=(2,)), with_control=False).groups[0]
     first = base.best.actuators[0]
-    without = run_search(_search(frame, actuators=(2,), exclude=(first,)), with_control=False).groups[0]
+    without = run_search(with_search(frame, actuators=(2,), exclude=(first,)), with_control=False).groups[0]
     assert first not in without.best.actuators and without.best.score >= base.best.score
     other = base.top[3].actuators[0]
-    forced = run_search(_search(frame, actuators=(2,), require=(other,)), with_control=False).groups[0]
+    forced = run_search(with_search(frame, actuators=(2,), require=(other,)), with_control=False).groups[0]
     assert forced.status == "exhaustive"
     assert all(other in r.actuators for r in forced.top) and forced.best.score >= base.best.score
-    assert forced.n_evaluated == len(run_search(_search(frame, actuators=(1,)), with_control=False).candidates[3]) - 1
+    assert forced.n_evaluated == len(run_search(with_search(frame, actuators=(1,)), with_control=False).candidates[3]) - 1
 
 
 def test_require_with_branch_and_bound_equals_exhaustive(mast):
     req = ("C",)
-    bb = run_search(_search(mast, modes=(6,), actuators=(3,), require=req, method="branch_and_bound"),
+    bb = run_search(with_search(mast, modes=(6,), actuators=(3,), require=req, method="branch_and_bound"),
                     with_control=False).groups[0]
-    ex = run_search(_search(mast, modes=(6,), actuators=(3,), require=req, method="exhaustive"),
+    ex = run_search(with_search(mast, modes=(6,), actuators=(3,), require=req, method="exhaustive"),
                     with_control=False).groups[0]
     assert bb.status == "proven_optimal" and "C" in bb.best.actuators
     assert bb.best.score == ex.best.score
 
 
 def test_force_limit_ranks_feasible_sets_only(frame):
-    free = run_search(_search(frame, actuators=(1,), top=5))
+    free = run_search(with_search(frame, actuators=(1,), top=5))
     peak = max(free.groups[0].top[0].control.peak_forces)
     limit = 0.9 * peak                            # the best set is over the limit
-    r = run_search(_search(frame, actuators=(1,), top=5, force_limit=limit)).groups[0]
+    r = run_search(with_search(frame, actuators=(1,), top=5, force_limit=limit)).groups[0]
     assert r.infeasible and r.infeasible[0].actuators == free.groups[0].top[0].actuators
     assert all(max(x.control.peak_forces) > limit for x in r.infeasible)
     assert all(max(x.control.peak_forces) <= limit for x in r.top) and [x.rank for x in r.top] == [1, 2, 3, 4, 5]
@@ -164,14 +152,13 @@ def test_bad_search_flags(tmp_path, capsys, args, flag):
 
 def test_node_pairs_on_the_mast_skip_coincident_nodes(mast):
     """The plate's rigid links put nodes on top of each other: those pairs are skipped and counted."""
-    r = run_search(_search(mast, candidates="node_pairs", max_length=0.15, modes=(2,), actuators=(1,)),
+    r = run_search(with_search(mast, candidates="node_pairs", max_length=0.15, modes=(2,), actuators=(1,)),
                    with_control=False)
     assert any("pairs of coincident nodes skipped" in n for n in r.notes)
     assert r.groups[0].status == "exhaustive" and r.to_dict()["diagnostic"]
 
 
 def test_too_many_positions_is_refused_with_the_number(tmp_path, capsys):
-    from conftest import CONFIGS
     text = (CONFIGS / "beam.toml").read_text(encoding="utf-8")
     assert "positions = " in text
     import re

@@ -15,7 +15,7 @@ import pytest
 from cmsoc import InputError
 from cmsoc.config import (Case, ControlSettings, ManeuverSettings, Rayleigh, SearchSettings, Symmetry,
                           VerificationSettings, Weights, load_study, study_from_dict)
-from conftest import CONFIGS
+from helpers import CONFIGS
 
 FRAME_TEXT = (CONFIGS / "frame.toml").read_text(encoding="utf-8")
 NAME = "settings.toml"

@@ -1,4 +1,4 @@
-"""State-space export of a controlled case, checked with python-control (issue 15)."""
+"""State-space export of a controlled case, checked with python-control."""
 
 import json
 
@@ -21,7 +21,7 @@ from cmsoc.config import load_study
 from cmsoc.control import assign_poles
 from cmsoc.statespace import case_state_space
 
-from conftest import CONFIGS
+from helpers import CONFIGS
 
 
 def _match(a, b, rtol):

@@ -1,4 +1,5 @@
-"""Two corrections to the thesis notes (issue 15, item 6), each reproduced here.
+"""Two corrections to the thesis notes (README, "Where the thesis is wrong or inconsistent"),
+each reproduced here.
 
 1. §4.5's t_ef = 0.78 s and 104 N are not unexplained: they follow exactly from (4.37)'s swapped
    pole labels — give the trolley mode η1 the pendulum's poles 3.62 ± 2.78i (and η2 the trolley's
@@ -35,7 +36,9 @@ def test_swapped_labels_give_the_printed_078s_and_104N(gantry):
     A, U = _decoupled_loop(omega, swapped)
     F0 = np.linalg.solve(r.structural.B_hat, U @ r.x0)                           # F_a = B̂⁻¹ u (n_m = n_a)
     th.GANTRY_D_SWAPPED_PEAK.check(abs(F0[0]))
-    assert abs(F0[0]) == pytest.approx(20.83 * 7.071 / np.sqrt(2), rel=1e-3)    # the issue's arithmetic
+    # the arithmetic of the docstring: 20.83 (= 3.62² + 2.78²) and 7.071 (= 5√2) to 4 digits, half a unit
+    # of the last each: 2.4e-4 + 0.7e-4 relative
+    assert abs(F0[0]) == pytest.approx(20.83 * 7.071 / np.sqrt(2), rel=3.1e-4)
     names, rows = output_matrix(gantry, case)
     t3 = output_settling_time(Flow(A, r.x0), rows[names.index("x")])
     th.GANTRY_D_SWAPPED_T_EF.check(t3)

@@ -10,6 +10,7 @@ from cmsoc import thesis as th
 from cmsoc import verify as vf
 from cmsoc.actuators import input_matrix
 from cmsoc.cases import control_case, verify_case
+from helpers import CONFIGS
 
 
 @pytest.fixture(scope="module")
@@ -215,7 +216,6 @@ def test_static_initial_state(frame, tmp_path):
     """Initial state from nodal loads F_dist (q0 = K⁻¹F): the verification model starts in that
     deformation, all of its modal components included."""
     from cmsoc.config import load_study
-    from conftest import CONFIGS
     text = (CONFIGS / "frame.toml").read_text().replace('outputs = ["7.ux", "38.uy"]',
                                                         'outputs = ["7.ux", "38.uy"]\ninitial_loads = { "27.ux" = 10.0 }')
     p = tmp_path / "f.toml"
@@ -234,7 +234,6 @@ def test_verify_cli_json(capsys):
     import json
 
     from cmsoc.cli import main
-    from conftest import CONFIGS
     assert main(["verify", str(CONFIGS / "frame.toml"), "--json"]) == 0
     (c,) = json.loads(capsys.readouterr().out)["cases"]
     for key in ("name", "method", "n_modes_model", "max_abs_error", "max_rel_error", "residual_modes", "closed_loop"):
