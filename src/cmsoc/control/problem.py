@@ -1,0 +1,215 @@
+r"""The control stage's problem in modal space (§3.3.1) and the Hamiltonian of its LQR (§3.3.3).
+
+With mass-normalised modes (Φᵀ M Φ = I, Φᵀ K Φ = Ω = diag ω², (2.10)) the
+structure obeys η̈ + Δη̇ + Ωη = U (2.12) with U = B̂F_a (2.9b), so the
+under-actuation constraints ĀU = 0 (3.2) hold by construction.  The cost is
+
+.. math:: J = ½\int_0^∞ (ηᵀQ_dη + η̇ᵀQ_vη̇ + UᵀRU)\,dt     (3.7)
+
+on the state x = (η, η̇), ẋ = Ax + [0; B̂]F_a with A = [[0, I], [−Ω, −Δ]]
+(:class:`ModalProblem`).  Both routes work in an orthonormal basis of range(B̂):
+with B̂ = Q_b R_b (QR) and w = R_b F_a the input matrix is B_w = [0; Q_b] and the
+weight R_w = Q_bᵀRQ_b (:func:`_orthonormal_input`), so an ill-conditioned
+actuator set (huge κ) stays in the triangular R_b.  The Hamiltonian of the LQR,
+
+.. math:: H = \begin{bmatrix} A & −S \\ −Q & −Aᵀ \end{bmatrix},
+          S = B_w R_w^{-1} B_wᵀ = [0; I] B̂(B̂ᵀRB̂)^{-1}B̂ᵀ [0\ I],  Q = diag(Q_d, Q_v),
+
+has the roots (3.17) of the operator E_p as its eigenvalues, in pairs ±r (3.18)
+(:func:`hamiltonian`); a root on the imaginary axis means that no decaying
+solution (3.20) exists (:func:`check_solvable`).  Both routes return a
+:class:`ControlLaw`, the closed loop ẋ = A_cl x with F_a = −[g_d g_v] x (A.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+
+from ..errors import ControlError, InputError
+from ..tolerances import IMAG_AXIS_RTOL
+
+
+# -- the modal problem ----------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ModalProblem:
+    """The CMSOC problem in modal space for n_m modes and n_a actuators."""
+
+    omega: np.ndarray           # (n_m,) rad/s
+    B_hat: np.ndarray           # (n_m, n_a)
+    Qd: np.ndarray              # (n_m,) diagonal weights
+    Qv: np.ndarray
+    R: np.ndarray
+    Delta: np.ndarray           # (n_m, n_m) modal damping (2.12), usually diagonal
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.omega)
+
+    @property
+    def n_actuators(self) -> int:
+        return self.B_hat.shape[1]
+
+    @property
+    def state_matrix(self) -> np.ndarray:
+        n = self.n_modes
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(self.omega**2), -self.Delta]])
+
+    @property
+    def state_weight(self) -> np.ndarray:
+        return np.diag(np.concatenate([self.Qd, self.Qv]))
+
+
+def energy_weights(omega: np.ndarray, potential: float, kinetic: float, effort: float):
+    """Diagonal weights Qd = aΩ, Qv = bI, R = cΩ⁻¹ that make (3.7) equal to (2.8).
+
+    J = ½∫(a qᵀKq + b q̇ᵀMq̇ + c FᵀK⁻¹F) dt (2.8) weighs potential energy,
+    kinetic energy and actuator work; with mass-normalised modes (Φᵀ M Φ = I,
+    Φᵀ K Φ = Ω = diag ω², (2.10)) it becomes (3.7) with these diagonals.
+    Appendix A's program computes R_ii = 1/(c ω_i²): the same for c = 1
+    (Chapter 5); its c = 0.1 of Chapter 6 is c = 10 here.
+
+    Parameters
+    ----------
+    omega : (n_m,) array
+        Natural frequencies ω_i [rad/s], all > 0.
+    potential, kinetic, effort : float
+        The coefficients a, b, c of (2.8).
+
+    Returns
+    -------
+    Qd, Qv, R : (n_m,) arrays
+        The diagonals a ω_i², b and c / ω_i².
+
+    Raises
+    ------
+    InputError
+        A frequency is zero (rigid-body mode): Ω⁻¹ does not exist.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.8); §3.3.1, eq. (3.7)
+    """
+    if np.any(omega <= 0):
+        raise InputError("control.weights", "the energy form (2.8) is undefined for rigid-body (zero-frequency) "
+                                            "modes: give Qd, Qv and R explicitly, one value per mode")
+    w2 = omega**2
+    return potential * w2, kinetic * np.ones_like(w2), effort / w2
+
+
+def modal_damping(omega: np.ndarray, damping_ratio=None, rayleigh: tuple[float, float] | None = None) -> np.ndarray:
+    """Δ of (2.12): diag(2ζ_i ω_i), or diag(α + βω_i²) for Rayleigh damping C = αM + βK.
+
+    Parameters
+    ----------
+    omega : (n,) array
+    damping_ratio : float or sequence of float, optional
+        ζ for every mode, or one per mode (at least n values).
+    rayleigh : (alpha, beta), optional
+        Takes precedence over ``damping_ratio``.
+    """
+    n = len(omega)
+    if rayleigh is not None:
+        alpha, beta = rayleigh
+        return np.diag(alpha + beta * omega**2)
+    zeta = np.zeros(n) if damping_ratio is None else np.broadcast_to(np.asarray(damping_ratio, float)[:n]
+                                                                      if np.ndim(damping_ratio) else damping_ratio, (n,))
+    return np.diag(2.0 * zeta * omega)
+
+
+# -- the control law shared by both routes -------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ControlLaw:
+    """Closed loop ẋ = A_cl x, x = (η, η̇), with F_a = −gains·x (A.2)."""
+
+    route: str
+    closed_loop: np.ndarray     # (2n_m, 2n_m)
+    gains: np.ndarray           # (n_a, 2n_m): [g_d g_v], F_a = −gains·x
+    modal_gains: np.ndarray     # (n_m, 2n_m): U = B̂F_a = −modal_gains·x, formed without B̂·gains
+    poles: np.ndarray           # (2n_m,) closed-loop eigenvalues (stable half of the roots)
+    accuracy: float             # route (b): relative Riccati residual; route (a): relative residual of E_p(r)y
+    riccati: np.ndarray | None = None   # P (route b)
+
+    @property
+    def gd(self) -> np.ndarray:
+        return self.gains[:, : self.closed_loop.shape[0] // 2]
+
+    @property
+    def gv(self) -> np.ndarray:
+        return self.gains[:, self.closed_loop.shape[0] // 2:]
+
+
+def _orthonormal_input(problem: ModalProblem):
+    """B̂ = Q_b R_b; input matrix [0; Q_b] and weight R_w = Q_bᵀ R Q_b of the problem in w = R_b F_a."""
+    Qb, Rb = la.qr(problem.B_hat, mode="economic")
+    Bw = np.vstack([np.zeros_like(Qb), Qb])
+    Rw = Qb.T @ (problem.R[:, None] * Qb)
+    return Qb, Rb, Bw, Rw
+
+
+def hamiltonian(problem: ModalProblem) -> np.ndarray:
+    """Hamiltonian matrix of the LQR; its eigenvalues are the roots of (3.17).
+
+    H = [[A, −S], [−Q, −Aᵀ]] with the state matrix A of (2.12) for x = (η, η̇),
+    Q = diag(Qd, Qv) and S = [0; I] B̂(B̂ᵀRB̂)⁻¹B̂ᵀ [0 I].  S is built in the
+    orthonormal basis of range(B̂): B̂(B̂ᵀRB̂)⁻¹B̂ᵀ = Q_b R_w⁻¹ Q_bᵀ, so a badly
+    conditioned actuator set (huge κ) does not enter.
+
+    Parameters
+    ----------
+    problem : ModalProblem
+
+    Returns
+    -------
+    (4n_m, 4n_m) array
+        Its 4n_m eigenvalues come in pairs ±r, like the roots (3.18).
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.17), (3.18)
+    """
+    A = problem.state_matrix
+    _, _, Bw, Rw = _orthonormal_input(problem)
+    S = Bw @ la.solve(Rw, Bw.T, assume_a="pos")
+    return np.block([[A, -S], [-problem.state_weight, -A.T]])
+
+
+def check_solvable(problem: ModalProblem) -> None:
+    """Raise ControlError if a root of (3.17) lies on the imaginary axis.
+
+    That happens when an undamped mode is invisible to the actuators or to
+    the weights (e.g. Q = 0 on a rigid-body mode): no control attenuates it,
+    so no decaying solution (3.20) exists.  Checked directly (a zero row of B̂
+    with Δ_ii = 0; a rigid mode with Qd_i = 0) and on the eigenvalues of
+    :func:`hamiltonian` (|Re r| ≤ IMAG_AXIS_RTOL·max(max|r|, 1)).
+
+    Parameters
+    ----------
+    problem : ModalProblem
+
+    Raises
+    ------
+    ControlError
+        No stabilising optimal control exists.
+
+    References
+    ----------
+    .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.3, eqs. (3.17), (3.20)
+    """
+    n = problem.n_modes
+    blind = [i + 1 for i in range(n) if not np.any(problem.B_hat[i]) and problem.Delta[i, i] == 0.0]
+    unweighted_rigid = [i + 1 for i in range(n) if problem.omega[i] == 0 and problem.Qd[i] == 0]
+    if blind:
+        raise ControlError(f"mode(s) {', '.join(map(str, blind))} are undamped and not seen by the actuators: "
+                           "their poles stay on the imaginary axis and cannot be attenuated")
+    if unweighted_rigid:
+        raise ControlError(f"rigid-body mode(s) {', '.join(map(str, unweighted_rigid))} have Qd = 0: the optimal "
+                           "time-invariant control leaves them at a pole r = 0 (give Qd > 0)")
+    ev = la.eigvals(hamiltonian(problem))
+    scale = max(np.abs(ev).max(), 1.0)
+    close = np.abs(ev.real) <= IMAG_AXIS_RTOL * scale
+    if np.any(close):
+        raise ControlError(f"{int(close.sum())} root(s) of (3.17) on the imaginary axis (e.g. {ev[close][0]:.4g}): "
+                           "an undamped mode is uncontrollable or unweighted, no stabilising optimal control exists")
