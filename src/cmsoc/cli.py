@@ -178,15 +178,28 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
             _save(mode_shape_figures(study.model, m, m.count, list(study.actuators.values()), title=study.title),
                   folder, "modes")
     shares, skipped = member_strain_energy(study.model, m, study.actuators)
-    out = {"title": study.title, "n_dof": study.model.n_dof, "solver": m.solver, "n_rigid": m.n_rigid,
-           "residual": m.residual,
-           "modes": [{"index": i + 1, "omega": w, "frequency_hz": f} for i, (w, f) in
-                     enumerate(zip(m.omega, m.frequency_hz))],
+    model = study.model
+    notes = []
+    if skipped:
+        notes.append(f"not members of the model, no strain-energy share: {', '.join(skipped)}")
+    if model.has_dofs and model.mesh is not None and getattr(model, "element_stiffness", None) is None:
+        notes.append("no strain-energy shares: the imported model has no element matrices")
+    if m.n_condensed:
+        notes.append(f"{m.n_condensed} of the {model.n_dof} DOFs carry no mass and are condensed statically: "
+                     f"at most {model.n_dof - m.n_condensed} modes")
+    residuals = m.residuals if m.residuals is not None else [0.0] * m.count
+    out = {"title": study.title, "n_dof": model.n_dof, "n_massless": m.n_condensed, "solver": m.solver,
+           "n_rigid": m.n_rigid, "residual": m.residual,
+           "modes": [{"index": i + 1, "omega": w, "frequency_hz": f, "residual": float(r),
+                      "route": m.route[i] if m.route else m.solver}
+                     for i, (w, f, r) in enumerate(zip(m.omega, m.frequency_hz, residuals))],
            "strain_energy": shares,
-           "diagnostic": f"not members of the model, no strain-energy share: {', '.join(skipped)}" if skipped else None}
+           "diagnostic": "; ".join(notes) or None}
     lines = [f"{study.title or config.name}: {out['n_dof'] or 'analytic'} DOFs, {m.count} modes "
-             f"({m.solver}, max residual {m.residual:.1e})", f"{'mode':>4} {'omega [rad/s]':>14} {'f [Hz]':>10}"]
-    lines += [f"{i + 1:>4} {w:>14.4f} {f:>10.4f}" for i, (w, f) in enumerate(zip(m.omega, m.frequency_hz))]
+             f"({m.solver}, max residual {m.residual:.1e})",
+             f"{'mode':>4} {'omega [rad/s]':>14} {'f [Hz]':>10} {'residual':>9}"]
+    lines += [f"{i + 1:>4} {w:>14.4f} {f:>10.4f} {r:>9.1e}"
+              for i, (w, f, r) in enumerate(zip(m.omega, m.frequency_hz, residuals))]
     if shares:
         lines.append("strain energy [% of mode]: " + "  ".join(f"m{i + 1}" for i in range(m.count)))
         lines += [f"  {n:<10} " + "  ".join(f"{p:.4g}" for p in v) for n, v in shares.items()]

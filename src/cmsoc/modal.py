@@ -1,10 +1,16 @@
 """Modal analysis: mass-normalised modes Φ with Φᵀ M Φ = I, Φᵀ K Φ = Ω (2.10).
 
-Small models are solved densely (LAPACK ``eigh`` on the generalised problem);
-large ones by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) with a
-negative shift σ, so K − σM is positive definite even when K is singular
-(rigid-body modes).  Zero-frequency modes are detected against the scale of
-the problem and reported; with supports present they mean a mechanism.
+Small models are solved densely (LAPACK ``eigh``), accurately over the whole
+computed spectrum: the shift-inverted problem M φ = μ (K − σM) φ (σ < 0, so
+K − σM is positive definite even when K is singular) resolves the low modes,
+the direct problem K φ = ω² M φ the top ones, and each mode comes from the
+route whose a-priori error is the smaller (:func:`_dense`).  Large models are
+solved by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``).  DOFs without
+mass are condensed statically (exact for the modes of the DOFs that carry
+mass).  A mode is rigid when its ω² is below ``RIGID_RTOL`` times the
+stiffness its shape engages, |φ|ᵀ|K||φ| — a test that depends neither on the
+smallest mass nor on the mesh size; with supports present rigid modes mean a
+mechanism.  Each mode's residual ‖Kφ − ω²Mφ‖/((‖K‖ + ω²‖M‖)‖φ‖) is reported.
 
 Sign rule (interface spec): mode i's component at ``sign_dofs[i]`` is made
 positive ("-" prefix: negative); without it, the largest translational
@@ -26,11 +32,11 @@ import scipy.sparse.linalg as sla
 from .errors import InputError
 from .model.base import FEModel
 from .threads import blas_threads
-from .tolerances import MODES_MEMORY_LIMIT, THREADED_FROM_DOFS, VERIFY_FREQUENCY_FACTOR, gib
+from .tolerances import (EIG_RTOL, MODES_MEMORY_LIMIT, RIGID_RTOL, SHIFT_RATIO,
+                         THREADED_FROM_DOFS, TINY, VERIFY_FREQUENCY_FACTOR, gib)
 
 DENSE_LIMIT = 1500        # DOFs up to which the dense solver is used
 MAX_ANALYTIC_MODES = 100_000   # an analytic model's modes are (count,) arrays: keep them to memory
-RIGID_TOL = 1e-13         # ω² below RIGID_TOL·max(diag K / diag M) counts as zero (≈ 500 ε)
 TIE_TOL = 1e-6
 
 
@@ -44,6 +50,9 @@ class Modes:
     solver: str = "dense"
     residual: float = 0.0        # max_i ‖Kφ − ω²Mφ‖ / ((‖K‖ + ω²‖M‖)‖φ‖)
     orthogonality: float = 0.0   # ‖ΦᵀMΦ − I‖_max
+    residuals: np.ndarray | None = None     # (n,) the residual of each mode
+    route: tuple[str, ...] = ()  # per mode: "inverse" (shift-inverted problem) or "direct" (K φ = ω² M φ)
+    n_condensed: int = 0         # DOFs without mass, condensed statically
 
     @property
     def count(self) -> int:
@@ -53,9 +62,12 @@ class Modes:
         """The first ``n`` modes (the same object when there are no more)."""
         if n >= self.count:
             return self
+        res = None if self.residuals is None else self.residuals[:n]
         return Modes(omega=self.omega[:n], shapes=None if self.shapes is None else self.shapes[:, :n],
-                     n_rigid=min(self.n_rigid, n), solver=self.solver, residual=self.residual,
-                     orthogonality=self.orthogonality)
+                     n_rigid=min(self.n_rigid, n), solver=self.solver,
+                     residual=self.residual if res is None else float(res.max()),
+                     orthogonality=self.orthogonality, residuals=res, route=self.route[:n],
+                     n_condensed=self.n_condensed)
 
     def to_frame(self):
         """One row per mode: index, ω [rad/s], f [Hz]."""
@@ -88,13 +100,23 @@ class Modes:
 def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", field: str = "modes.count") -> Modes:
     """Mass-normalised modes of ``model`` with the spec's sign rule.
 
+    DOFs without mass (M's row zero: massless elements, directional point
+    masses) are condensed statically, K_c = K_mm − K_ms K_ss⁻¹ K_sm, which is
+    exact for the modes of the DOFs that carry mass; their shapes on the
+    massless DOFs follow from φ_s = −K_ss⁻¹ K_sm φ_m.  At most as many modes
+    as DOFs carry mass exist.
+
+    A mode is rigid when ω² ≤ ``RIGID_RTOL`` · |φ|ᵀ|K||φ| (its ω² cannot be
+    told from the rounding of the stiffness the shape engages); with supports
+    present rigid modes mean a mechanism.
+
     Parameters
     ----------
     model : StructureModel
         A finite-element model, or an analytic one without DOFs (``has_dofs``
         false), whose ``omega(count)`` gives the frequencies in closed form.
     count : int
-        Number of modes, 1 ≤ count ≤ n_dof.
+        Number of modes, 1 ≤ count ≤ the DOFs that carry mass.
     sign_dofs : sequence of str, optional
         Mode i is made positive at ``sign_dofs[i]`` ("-" prefix: negative).
     solver : {"auto", "dense", "lanczos"}
@@ -104,7 +126,7 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
     Returns
     -------
     Modes
-        ω ascending and Φ with ΦᵀMΦ = I, ΦᵀKΦ = Ω (2.10).
+        ω ascending and Φ with ΦᵀMΦ = I, ΦᵀKΦ = Ω (2.10); per-mode residuals.
 
     Raises
     ------
@@ -115,22 +137,33 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
         if not isinstance(count, (int, np.integer)) or count < 1 or count > MAX_ANALYTIC_MODES:
             raise InputError(field, f"must be an integer between 1 and {MAX_ANALYTIC_MODES:,}, got {count!r}")
         return Modes(omega=model.omega(count), shapes=None, solver="analytic")
-    n = model.n_dof
-    if not 1 <= count <= n:
-        raise InputError(field, f"must be between 1 and the number of free DOFs ({n}), got {count}")
+    n, n_mass = model.n_dof, model.max_modes
+    if not 1 <= count <= n_mass:
+        where = (f"the number of free DOFs ({n})" if n_mass == n else
+                 f"the number of DOFs that carry mass ({n_mass} of the {n} free DOFs)")
+        raise InputError(field, f"must be between 1 and {where}, got {count}")
     need = 8.0 * n * count * 4          # Φ (float64) and the stages' working copies of it
     if solver == "auto":
-        solver = "dense" if n <= DENSE_LIMIT or count >= n - 1 else "lanczos"
+        solver = "dense" if n <= DENSE_LIMIT or count >= n_mass - 1 else "lanczos"
     if solver == "dense":
         need = max(need, 8.0 * n * n * 4)            # M, K − σM, the eigenvectors, LAPACK's workspace
     if need > MODES_MEMORY_LIMIT:
         raise InputError(field, f"{count:,} modes of {n:,} DOFs need about {gib(need)}, more than the limit of "
                                 f"{gib(MODES_MEMORY_LIMIT)}: ask for fewer modes")
     K, M = model.stiffness, model.mass
+    absK = abs(K)
+    engaged = lambda phi: np.einsum("ij,ij->j", np.abs(phi), absK @ np.abs(phi))    # ν = |φ|ᵀ|K||φ|
     try:
         threads = blas_threads(None) if n >= THREADED_FROM_DOFS else nullcontext()   # threads pay from here on
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"), threads:
-            w2, phi = _solve(K, M, count, _shift(K, M), solver)
+            if solver == "dense":
+                w2, phi, n_rigid, route, noise = _dense(model, count, engaged)
+            elif solver == "lanczos":
+                w2, phi, sigma = _lanczos(K, M, count, model.supported)
+                route = np.zeros(count, dtype=np.int8)
+                n_rigid, noise = None, NOISE * EPS * abs(sigma)
+            else:
+                raise InputError("modes.solver", f"unknown solver {solver!r} (auto, dense, lanczos)")
     except (la.LinAlgError, RuntimeError, ValueError) as err:   # K − σM not positive definite, ARPACK failure
         if isinstance(err, InputError):
             raise
@@ -140,17 +173,16 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
         raise InputError("model", f"the eigenvalue problem gave {int(np.isfinite(w2).sum())} usable of {count} "
                                   "eigenvalues: M and K are too badly scaled (check the units and magnitudes)")
 
-    ratio = K.diagonal() / M.diagonal()
-    scale = float(ratio.max()) if ratio.max() > 0 else 1.0
-    if w2[0] < -RIGID_TOL * scale:
-        raise InputError("model.stiffness", f"the stiffness matrix is not positive semi-definite "
-                                            f"(eigenvalue ω² = {w2[0]:.3g} < 0)")
-    rigid = w2 <= RIGID_TOL * scale
-    n_rigid = int(rigid.sum())
-    _check_rigid_modes(model, n_rigid)
-    w2 = np.where(rigid, 0.0, w2)
     # re-normalise against M (Lanczos returns M-orthonormal vectors only approximately)
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, M @ phi))
+    nu = engaged(phi)
+    if w2[0] < -(RIGID_RTOL * float(nu[0]) + noise):
+        raise InputError("model.stiffness", f"the stiffness matrix is not positive semi-definite "
+                                            f"(eigenvalue ω² = {w2[0]:.3g} < 0)")
+    if n_rigid is None:
+        n_rigid = int(np.sum(w2 <= RIGID_RTOL * nu + noise))
+    _check_rigid_modes(model, n_rigid)
+    w2 = np.where(np.arange(count) < n_rigid, 0.0, w2)
     phi = _apply_signs(model, phi, sign_dofs)
     omega = np.sqrt(w2)
 
@@ -162,33 +194,138 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
            / ((norm_k + w2 * norm_m) * np.linalg.norm(phi, axis=0)))
     ortho = float(np.abs(phi.T @ Mphi - np.eye(count)).max())
     return Modes(omega=omega, shapes=phi, n_rigid=n_rigid, solver=solver,
-                 residual=float(res.max()), orthogonality=ortho)
+                 residual=float(res.max()), orthogonality=ortho, residuals=res,
+                 route=tuple(ROUTES[r] for r in route), n_condensed=model.n_dof - n_mass)
 
 
-def _solve(K, M, count: int, sigma: float, solver: str):
-    """The ``count`` smallest ω² and their vectors, ascending."""
-    n = K.shape[0]
-    if solver == "dense":
-        # the dense analogue of shift-invert: the largest μ = 1/(ω² − σ) of M φ = μ (K − σM) φ.
-        # eigh(K, M) would resolve the low modes only to ε·ω_max², which for frames with short
-        # elements is a relative error of 1e-6 or worse on ω_1.
-        mu, phi = la.eigh(M.toarray(), (K - sigma * M).toarray(), subset_by_index=[n - count, n - 1])
-        return sigma + 1.0 / mu[::-1], phi[:, ::-1]
-    if solver == "lanczos":
-        w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
-        order = np.argsort(w2)
-        return w2[order], phi[:, order]
-    raise InputError("modes.solver", f"unknown solver {solver!r} (auto, dense, lanczos)")
+ROUTES = ("inverse", "direct")      # Modes.route: which dense problem gave each mode (Lanczos: "inverse")
+EPS = float(np.finfo(float).eps)
+NOISE = 1e3     # a rigid mode's ω² from the shift-inverted problem is within NOISE·ε·|σ| of 0 (p·ε·|σ|, p ≲ 1e3)
+
+
+def _lanczos(K, M, count: int, supported: bool):
+    """The ``count`` smallest ω² and their vectors by shift-invert Lanczos (ARPACK mode 3: M may be
+    semi-definite, the Ritz vectors then satisfy the massless rows' statics).
+
+    A supported model is shifted at σ = 0 (K itself is factorised): the transformed eigenvalues
+    1/ω² are then as far apart as they can be.  A negative shift far below ω₁² bunches them near 1/|σ|
+    and ARPACK needs minutes (a frame with 400 elements per member: 144 s against 1.6 s at σ = 0).
+    Models without supports, or a K that cannot be factorised (a mechanism), use :func:`_shift`.
+    """
+    if supported:
+        try:
+            w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=0.0, which="LM")
+            order = np.argsort(w2)
+            return w2[order], phi[:, order], 0.0
+        except RuntimeError:            # K singular: a mechanism, found by the rigid-mode test below
+            pass
+    sigma = _shift(K, M)
+    w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
+    order = np.argsort(w2)
+    return w2[order], phi[:, order], sigma
+
+
+def _dense(model, count: int, engaged):
+    """The ``count`` smallest ω², their vectors over every independent DOF, the number of rigid modes,
+    the route of each mode (0 inverse, 1 direct) and the rounding noise of a rigid mode's ω² (NOISE·ε·|σ|),
+    accurate over the whole computed spectrum.
+
+    1. Massless DOFs are condensed statically (:class:`_Condensed`).
+    2. The shift-inverted problem M φ = μ (K − σM) φ, σ < 0, gives the largest μ = 1/(ω² − σ) to
+       ε·μ_max, so the relative error in ω² is about ε·(ω² − σ)²/((ω₀² − σ)·ω²), ω₀ the lowest mode.
+       Rigid modes are told apart there (ω² ≤ RIGID_RTOL·|φ|ᵀ|K||φ|).  A first shift far from the lowest
+       elastic ω₁² (|σ|/ω₁² outside [1/SHIFT_RATIO, SHIFT_RATIO]) that costs the low modes more than
+       EIG_RTOL is replaced by σ = −ω₁² and the problem solved again.
+    3. The direct problem K φ = ω² M φ errs by about ε·ω_max²/ω².  Modes whose inverse-route estimate
+       exceeds EIG_RTOL are taken from it from the first mode on where its estimate is the smaller (moved
+       down to the start of a cluster of repeated ω, so no eigenspace mixes the routes).
+    """
+    cond = _Condensed(model)
+    Kc, Mc = cond.K, cond.M
+    p = Kc.shape[0]
+    sigma = _shift(Kc, Mc)
+
+    def inverse(sigma):
+        mu, V = la.eigh(Mc, Kc - sigma * Mc, subset_by_index=[p - count, p - 1])
+        V = V[:, ::-1]
+        return sigma + 1.0 / mu[::-1], V / np.sqrt(np.einsum("ij,ij->j", V, Mc @ V))
+
+    w2, V = inverse(sigma)
+    n_rigid = int(np.sum(w2 <= RIGID_RTOL * engaged(cond.expand(V)) + NOISE * EPS * abs(sigma)))
+    route = np.zeros(count, dtype=np.int8)
+    if n_rigid == count:
+        return w2, cond.expand(V), n_rigid, route, NOISE * EPS * abs(sigma)
+    w1 = float(w2[n_rigid])
+    estimate = lambda w2, sigma: EPS * (w2 - sigma) ** 2 / ((w2[0] - sigma) * np.maximum(w2, TINY))
+    ratio = abs(sigma) / max(w1, TINY)
+    if w1 > 0 and not 1 / SHIFT_RATIO <= ratio <= SHIFT_RATIO and estimate(w2, sigma)[n_rigid] > EIG_RTOL:
+        sigma = -w1
+        w2, V = inverse(sigma)
+    est_inv = estimate(w2, sigma)
+    if est_inv[n_rigid:].max() > EIG_RTOL:
+        diag_m = np.diag(Mc)
+        top = float(np.max(np.diag(Kc) / np.where(diag_m > 0, diag_m, np.inf)))     # ≤ ω_max²
+        est_dir = EPS * top / np.maximum(w2, TINY)
+        better = np.flatnonzero((est_dir < est_inv) & (np.arange(count) >= n_rigid))
+        if better.size:
+            s = int(better[0])
+            while s > n_rigid and w2[s] - w2[s - 1] <= 1e-6 * w2[s]:
+                s -= 1
+            try:
+                wd, Vd = la.eigh(Kc, Mc, subset_by_index=[s, count - 1])
+            except la.LinAlgError:          # M numerically singular on the massive DOFs: keep the inverse route
+                wd = None
+            if wd is not None:
+                w2 = np.concatenate([w2[:s], wd])
+                V = np.concatenate([V[:, :s], Vd], axis=1)
+                route[s:] = 1
+    return w2, cond.expand(V), n_rigid, route, NOISE * EPS * abs(sigma)
+
+
+class _Condensed:
+    """K and M of the DOFs that carry mass, dense, with the massless DOFs condensed statically:
+    K_c = K_mm − K_ms K_ss⁻¹ K_sm, M_c = M_mm (M_ms = 0 by definition of a massless DOF), and
+    :meth:`expand` φ_m → φ = (φ_m, −K_ss⁻¹ K_sm φ_m) over every independent DOF."""
+
+    def __init__(self, model):
+        K, M = model.stiffness.toarray(), model.mass.toarray()
+        self.n = K.shape[0]
+        s = model.massless
+        self.s, self.m = s, np.setdiff1d(np.arange(self.n), s)
+        if s.size == 0:
+            self.K, self.M, self.X = K, M, None
+            return
+        m = self.m
+        Kss, Ksm = K[np.ix_(s, s)], K[np.ix_(s, m)]
+        try:
+            factor = la.cho_factor(Kss)
+        except la.LinAlgError:
+            raise InputError("model", f"mechanism: the DOFs without mass (e.g. {model.dof_labels[s[0]]}) are not "
+                                      "held by any stiffness among themselves (a massless DOF on no element, or a "
+                                      "free hinge)") from None
+        self.X = la.cho_solve(factor, Ksm)                  # K_ss⁻¹ K_sm
+        Kc = K[np.ix_(m, m)] - Ksm.T @ self.X
+        self.K = 0.5 * (Kc + Kc.T)
+        self.M = M[np.ix_(m, m)]
+
+    def expand(self, V: np.ndarray) -> np.ndarray:
+        if self.X is None:
+            return V
+        out = np.empty((self.n, V.shape[1]))
+        out[self.m] = V
+        out[self.s] = -self.X @ V
+        return out
 
 
 def _shift(K, M) -> float:
     """σ < 0 for shift-invert: K − σM is positive definite even with rigid-body modes.
 
-    Low modes converge fastest for σ near 0; with rigid modes present the
-    elastic ones lose about ε·ω²/|σ| relative accuracy, hence 1e-4 of the
-    smallest DOF's ω² rather than something smaller.
+    Each K_ii/M_ii is a Rayleigh quotient, so their minimum bounds ω₁² from
+    above; 1e-4 of it is the first shift (the dense route re-places it at −ω₁²
+    when it turns out far off).  DOFs without mass do not count.
     """
-    ratio = K.diagonal() / M.diagonal()
+    kd, md = K.diagonal(), M.diagonal()
+    ratio = kd[md > 0] / md[md > 0]
     positive = ratio[ratio > 0]
     return -1e-4 * float(positive.min()) if positive.size else -1.0
 
@@ -256,7 +393,8 @@ def strain_energy_percent(model: FEModel, modes: Modes, elements: dict[str, tupl
     ue = full[model.element_dofs]                          # (n_e, d, n)
     energy = 0.5 * np.einsum("edn,edf,efn->en", ue, model.element_stiffness, ue)
     total = energy.sum(axis=0)
-    total = np.where(total > 0, total, np.inf)
+    # rigid modes hold no strain energy: their element energies are rounding noise (of either sign)
+    total = np.where((np.arange(modes.count) >= modes.n_rigid) & (total > 0), total, np.inf)
     return {name: 100.0 * energy[list(idx)].sum(axis=0) / total for name, idx in elements.items()}
 
 
@@ -285,8 +423,8 @@ def member_strain_energy(model, modes: Modes, actuators) -> tuple[dict[str, np.n
     ----------
     .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §6.2, Table 6-2
     """
-    if model.mesh is None or not model.has_dofs:
-        return {}, []
+    if model.mesh is None or not model.has_dofs or model.element_stiffness is None:
+        return {}, []           # no members, or (an imported model) no element matrices to share the energy
     groups, skipped = {}, []
     for name, a in actuators.items():
         line = model.mesh.line_between(*a.nodes) if a.kind == "between" else None

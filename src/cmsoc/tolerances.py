@@ -158,3 +158,23 @@ ENVELOPE_FALLBACK_DECAYS = 50.0
 # ENVELOPE_MAX_REFINE: grid intervals refined per row at most (a strongly non-normal loop can leave many
 # within the band between samples); beyond, the result's rtol states the gap the others leave.
 ENVELOPE_MAX_REFINE = 64
+
+# -- the eigen-solution (cmsoc.modal) -------------------------------------------------------------------
+# RIGID_RTOL: a mode is rigid (ω = 0) when its ω² is below RIGID_RTOL × ν, ν = |φ|ᵀ|K||φ| the stiffness
+# the (mass-normalised) mode shape actually engages: ω² = φᵀKφ cannot be told from the rounding of that sum.
+# The computed ω² of a true rigid mode is ~ p·ε·|σ| ≤ 1e-4·p·ε·ν (σ the first shift, p ≲ 1e4 the size), so
+# 1e-15 leaves a margin of 1e3 below; a supported frame's first mode has ω²/ν ≈ π⁴/(64 m⁴) with m elements
+# per member (1.5e-10 at m = 400, 9e-15 at m = 2,000): 1e-15 keeps meshes to ~3,500 elements a member
+# elastic.  It does not depend on the smallest mass (the 1e-13·max(K_ii/M_ii) rule did: tiny masses made
+# every mode "rigid").
+RIGID_RTOL = 1e-15
+# EIG_RTOL: the relative accuracy in ω² the dense route aims at.  LAPACK's error in the shift-inverted
+# problem M φ = μ (K − σM) φ is ε·μ_max absolute, i.e. ε·(ω² − σ)²/((ω₀² − σ)·ω²) relative in ω², which
+# grows with ω² (2e-6 at the top of a 54-DOF spectrum spanning 1e13); the direct problem K φ = ω² M φ errs
+# by ε·ω_max²/ω².  Modes whose inverse-route estimate exceeds EIG_RTOL are taken from the direct route where
+# its estimate is smaller, and a first shift far from the lowest elastic ω² is replaced by −ω₁².
+EIG_RTOL = 1e-12
+# SHIFT_RATIO: the first shift (−1e-4 × the smallest K_ii/M_ii) is re-placed at −ω₁² (ω₁ the lowest
+# elastic mode found) when |σ|/ω₁² lies outside [1/SHIFT_RATIO, SHIFT_RATIO] and a low mode's estimate
+# exceeds EIG_RTOL: one more dense solve, only for such spectra (fine meshes, stiff parts).
+SHIFT_RATIO = 1e3

@@ -6,7 +6,7 @@ needed to talk about it in the user's terms: DOF labels ("27.ux"), nodes,
 keypoints, members.  Node-based models (frame2d, frame3d) also carry a full
 DOF space (every DOF of every node) and a sparse transformation ``T`` with
 ``q_full = T q``: fixed DOFs are zero rows, slave DOFs of a rigid body are
-rows combining their master's DOFs.  Then M = Tᵀ M_full T, K = Tᵀ K_full T
+rows combining their master's DOFs, tied DOFs (equalDOF) copy their master's.  Then M = Tᵀ M_full T, K = Tᵀ K_full T
 and a nodal force vector f_full maps to Tᵀ f_full.
 """
 
@@ -88,10 +88,16 @@ class FEModel:
     def n_dof(self) -> int:
         return self.mass.shape[0]
 
+    @cached_property
+    def massless(self) -> np.ndarray:
+        """Indices of the independent DOFs without mass (M's row is zero: massless elements, directional
+        point masses); :func:`cmsoc.modal.modal_analysis` condenses them statically."""
+        return np.flatnonzero(self.mass.diagonal() == 0)
+
     @property
     def max_modes(self) -> int:
-        """At most as many modes as independent DOFs."""
-        return self.n_dof
+        """At most as many modes as independent DOFs that carry mass."""
+        return self.n_dof - len(self.massless)
 
     @property
     def n_full(self) -> int:
@@ -117,17 +123,20 @@ class FEModel:
         """Index in the full DOF vector of ``"<node>.<dof>"`` or a DOF label."""
         if not isinstance(ref, str):
             raise InputError(field, f"a DOF is a string like '27.ux', got {ref!r}")
-        if self.mesh is None:
+        if self.mesh is None or ref.endswith(".s"):          # no nodes, or a scalar point ("<id>.s")
             if ref in self._full_index:
                 return self._full_index[ref]
-            raise InputError(field, f"unknown DOF {ref!r} (DOFs: {', '.join(self.full_dof_labels)})")
+            labels = self.full_dof_labels
+            known = ", ".join(labels) if len(labels) <= 12 else f"{', '.join(labels[:10])}, ... ({len(labels)} DOFs)"
+            raise InputError(field, f"unknown DOF {ref!r} (DOFs: {known})")
         node, sep, dof = ref.rpartition(".")
         if not sep or dof not in self.node_dofs:
             raise InputError(field, f"not a DOF reference: {ref!r} (use '<node>.<dof>' with dof one of {', '.join(self.node_dofs)})")
         return self.node_dof(self.node_id(node, field), dof)
 
     def node_dof(self, n: int, dof: str) -> int:
-        """Index in the full DOF vector of DOF ``dof`` of mesh node ``n`` (1-based, not the user's id)."""
+        """Index in the full DOF vector of DOF ``dof`` of mesh node ``n`` (1-based, not the user's id).
+        The node DOFs come first, node by node; scalar points (imported models) follow them."""
         return (n - 1) * len(self.node_dofs) + self.node_dofs.index(dof)
 
     def dof_vector(self, ref: str, field: str) -> np.ndarray:
@@ -202,14 +211,7 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
         scale = abs(A).max() if A.nnz else 0.0
         if asym > SYMMETRY_RTOL * max(scale, TINY):
             raise InputError(f"{field}.{name}", "matrix is not symmetric")
-    dM = M.diagonal()
-    bad = np.flatnonzero(dM <= 0)
-    if bad.size:
-        raise InputError(f"{field}.mass", f"singular mass matrix: no positive mass on DOF {labels[bad[0]]}")
-    if n <= DENSE_EIG_LIMIT:
-        ev = np.linalg.eigvalsh(M.toarray())
-        if ev[0] <= DEFINITE_RTOL * ev[-1]:
-            raise InputError(f"{field}.mass", "singular mass matrix: it is not positive definite")
+    check_mass(M, labels, field)
     dK = K.diagonal()
     if np.any(dK < -DEFINITE_RTOL * max(abs(dK).max(), TINY)):
         raise InputError(f"{field}.stiffness", "stiffness matrix has a negative diagonal entry")
@@ -218,6 +220,30 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
         if ev[0] < -SEMIDEFINITE_RTOL * abs(ev).max():
             raise InputError(f"{field}.stiffness", f"stiffness matrix is not positive semi-definite "
                                                    f"(eigenvalue {ev[0]:.3g})")
+
+
+def check_mass(M: sp.spmatrix, labels, field: str = "model") -> None:
+    """M is positive semi-definite with a positive definite block on the DOFs that carry mass: a DOF
+    without mass (zero diagonal) must have a zero row (it is condensed statically), a negative diagonal
+    or a singular block of the massive DOFs is refused."""
+    dM = M.diagonal()
+    bad = np.flatnonzero(dM < 0)
+    if bad.size:
+        raise InputError(f"{field}.mass", f"negative mass on DOF {labels[bad[0]]}")
+    zero = dM == 0
+    if zero.all():
+        raise InputError(f"{field}.mass", "no DOF carries mass (the mass matrix is zero)")
+    if zero.any():
+        coupled = np.flatnonzero(zero & (abs(M).sum(axis=1).A1 > 0))
+        if coupled.size:
+            raise InputError(f"{field}.mass", f"DOF {labels[coupled[0]]} has no mass on the diagonal but mass "
+                                              "coupling to other DOFs: the mass matrix is not positive semi-definite")
+    keep = np.flatnonzero(~zero)
+    if len(keep) <= DENSE_EIG_LIMIT:
+        ev = np.linalg.eigvalsh(M[keep][:, keep].toarray())
+        if ev[0] <= DEFINITE_RTOL * ev[-1]:
+            raise InputError(f"{field}.mass", "singular mass matrix: it is not positive definite on the DOFs "
+                                              "that carry mass")
 
 
 def check_magnitude(A: sp.spmatrix, field: str, hint: str = "rescale the units") -> None:
@@ -240,33 +266,60 @@ def assemble(n_full: int, element_dofs: np.ndarray, ke: np.ndarray, me: np.ndarr
 
 
 def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.ndarray,
-                         slaves: dict[int, tuple[int, np.ndarray]]) -> tuple[sp.csr_matrix, np.ndarray]:
-    """Build T (n_full x n_independent) from fixed DOFs and rigid links.
+                         slaves: dict[int, tuple[int, np.ndarray]],
+                         ties: dict[int, int] | None = None) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Build T (n_full x n_independent) from fixed DOFs, rigid links and tied DOFs.
 
     ``slaves[node] = (master, r)`` with ``r = x_slave - x_master``: the slave
     moves with the master as a rigid body, u_s = u_m + θ_m × r, θ_s = θ_m
-    (small rotations).  Fixed master DOFs drop out of the slave rows.
+    (small rotations).  ``ties[j] = k`` (full DOF indices): DOF j equals DOF k
+    (OpenSees' equalDOF).  Dependencies chain (a tie's master may follow a
+    rigid body, and so on) and are resolved to independent DOFs; fixed DOFs
+    drop out of the rows that name them.
+
+    Raises
+    ------
+    ValueError
+        A cycle of dependencies (the caller names the field).
     """
     nd = len(node_dofs)
     n_full = n_nodes * nd
     fixed = np.asarray(fixed, dtype=bool)
-    slave_dof = np.zeros(n_full, dtype=bool)
-    for s in slaves:
-        slave_dof[(s - 1) * nd:(s - 1) * nd + nd] = True
-    independent = ~fixed & ~slave_dof
+    idx = {name: k for k, name in enumerate(node_dofs)}
+    depends: dict[int, list[tuple[int, float]]] = {}
+    for s, (m, r) in slaves.items():
+        for dof_s, combo in _rigid_rows(node_dofs, r).items():
+            depends[(s - 1) * nd + idx[dof_s]] = [((m - 1) * nd + idx[dof_m], w) for dof_m, w in combo if w != 0.0]
+    for j, k in (ties or {}).items():
+        depends[j] = [(k, 1.0)]
+    dependent = np.zeros(n_full, dtype=bool)
+    dependent[list(depends)] = True
+    independent = ~fixed & ~dependent
     col = -np.ones(n_full, dtype=np.int64)
     col[independent] = np.arange(int(independent.sum()))
+    resolved: dict[int, dict[int, float]] = {}
+
+    def resolve(j: int, path: tuple[int, ...]) -> dict[int, float]:
+        if j not in depends:
+            return {j: 1.0} if independent[j] else {}
+        if j in resolved:
+            return resolved[j]
+        if j in path:
+            raise ValueError(f"DOF {j} depends on itself")
+        out: dict[int, float] = {}
+        for k, w in depends[j]:
+            for kk, ww in resolve(k, path + (j,)).items():
+                out[kk] = out.get(kk, 0.0) + w * ww
+        resolved[j] = out
+        return out
+
     rows, cols, vals = [np.flatnonzero(independent)], [col[independent]], [np.ones(int(independent.sum()))]
-    idx = {name: k for k, name in enumerate(node_dofs)}
-    for s, (m, r) in slaves.items():
-        terms = _rigid_rows(node_dofs, r)
-        for dof_s, combo in terms.items():
-            for dof_m, w in combo:
-                j = (m - 1) * nd + idx[dof_m]
-                if w != 0.0 and independent[j]:
-                    rows.append(np.array([(s - 1) * nd + idx[dof_s]]))
-                    cols.append(np.array([col[j]]))
-                    vals.append(np.array([w]))
+    for j in depends:
+        terms = [(k, w) for k, w in resolve(j, ()).items() if w != 0.0]
+        if terms:
+            rows.append(np.full(len(terms), j))
+            cols.append(col[[k for k, _ in terms]])
+            vals.append(np.array([w for _, w in terms]))
     T = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(n_full, int(independent.sum()))).tocsr()
     return T, np.flatnonzero(independent)

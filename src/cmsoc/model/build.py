@@ -1,5 +1,5 @@
 """The model factory of a configuration: ``[model]`` (and, for frames, ``[materials]``,
-``[sections]``, the mesh, supports, point masses and rigid bodies) -> a structural model.
+``[sections]``, the mesh, supports, point masses, rigid bodies and ties) -> a structural model.
 
 The reader (:mod:`cmsoc.config`) calls :func:`build_model` with the file's top
 table; every problem raises :class:`~cmsoc.errors.InputError` naming the field.
@@ -18,7 +18,7 @@ from ..errors import InputError
 from ..tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAX_DOFS, TINY, gib
 from .base import FEModel, StructureModel
 from .beam import SimplySupportedBeam
-from .frame import PointMass, RigidBody, Section, Support, build_frame, element_module
+from .frame import PointMass, RigidBody, Section, Support, Tie, build_frame, element_module
 from .lumped import build_lumped
 from .matrices import MatrixFiles, build_matrices
 from .mesh import LineSpec, Mesh, mesh_elements, mesh_lines
@@ -61,7 +61,7 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
     for name in mats.data:
         t = Table(mats.get(name, "table"), f"materials.{name}")
         E = t.get("E", "positive")
-        rho = t.get("density", "positive")
+        rho = t.get("density", "nonnegative")         # 0: massless members (condensed statically)
         G = t.get("G", "positive", None)
         nu = t.get("nu", "number", None)
         if G is None and nu is not None:
@@ -124,6 +124,7 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
             supports.append(Support(mesh.node_id(r, f"supports[{i}].nodes[{j}]"), tuple(dofs)))
 
     n_rot = 1 if dim == 2 else 3
+    translations = tuple(d for d, tr in zip(node_dofs, element_module(kind).TRANSLATIONAL) if tr)
     masses = []
     for i, p in enumerate(top.get("point_masses", "list", [])):
         t = Table(p, f"point_masses[{i}]")
@@ -135,8 +136,19 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
         inertia = check(inertia, "numbers", t.field("inertia"))
         if len(inertia) != n_rot or min(inertia) < 0:
             raise InputError(t.field("inertia"), f"must be {n_rot} non-negative number(s), got {inertia}")
+        acts = _dof_names(t, "dofs", translations, "translations") if t.has("dofs") else ()
         t.finish()
-        masses.append(PointMass(node, m, tuple(inertia)))
+        masses.append(PointMass(node, m, tuple(inertia), acts))
+
+    ties = []
+    for i, tt in enumerate(top.get("ties", "list", [])):
+        t = Table(tt, f"ties[{i}]")
+        nodes = [mesh.node_id(r, f"ties[{i}].nodes[{j}]") for j, r in enumerate(t.get("nodes", "list"))]
+        if len(nodes) < 2:
+            raise InputError(t.field("nodes"), f"a tie needs at least two nodes (the first is kept), got {len(nodes)}")
+        dofs = _dof_names(t, "dofs", node_dofs, "DOFs")
+        t.finish()
+        ties.append(Tie(tuple(nodes), dofs))
 
     bodies = []
     for i, rb in enumerate(top.get("rigid_bodies", "list", [])):
@@ -145,7 +157,22 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
         slaves = [mesh.node_id(r, f"rigid_bodies[{i}].nodes[{j}]") for j, r in enumerate(t.get("nodes", "list"))]
         t.finish()
         bodies.append(RigidBody(master, tuple(slaves)))
-    return build_frame(kind, mesh, sections, supports, masses, bodies, title=title)
+    model = build_frame(kind, mesh, sections, supports, masses, bodies, title=title, ties=ties)
+    if model.max_modes == 0:
+        first = next(iter(materials), "")
+        raise InputError(f"materials.{first}.density" if first else "point_masses",
+                         "no DOF carries mass: every member is massless (density 0) and no point mass is given")
+    return model
+
+
+def _dof_names(t: Table, key: str, allowed, what: str) -> tuple[str, ...]:
+    """A non-empty list of distinct names out of ``allowed`` (the model's translations or DOFs)."""
+    dofs = t.get(key, "any")
+    if (not isinstance(dofs, list) or not dofs or len(set(map(str, dofs))) != len(dofs)
+            or not all(isinstance(d, str) and d in allowed for d in dofs)):
+        raise InputError(t.field(key), f"must be a list of distinct {what} out of {', '.join(allowed)}, "
+                                       f"got {dofs!r}"[:200])
+    return tuple(dofs)
 
 
 def _check_mesh_size(kind: str, specs: list[LineSpec], n_keypoints: int) -> None:

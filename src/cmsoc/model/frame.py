@@ -1,5 +1,10 @@
 """Frame models (frame2d, frame3d): sections, supports, point masses, rigid bodies.
 
+Ties (OpenSees' equalDOF) make the listed DOFs of some nodes equal to the
+first node's; point masses may act on some translations only (``dofs``);
+sections of density 0 are massless (their DOFs are condensed statically by
+:mod:`cmsoc.modal`).
+
 Rigid bodies are master–slave constraints: every slave node follows its
 master node as a rigid body (small rotations), u_s = u_m + θ_m × (x_s − x_m),
 θ_s = θ_m.  The slave DOFs disappear from the independent DOFs; forces and
@@ -34,6 +39,15 @@ class PointMass:
     node: int
     mass: float
     inertia: tuple[float, ...] = ()     # frame2d: (Izz,); frame3d: (Ixx, Iyy, Izz)
+    dofs: tuple[str, ...] = ()          # the translations the mass acts on (empty: every translation)
+
+
+@dataclass(frozen=True)
+class Tie:
+    """Equal DOFs (OpenSees' equalDOF, a rigid floor): the listed DOFs of ``nodes[1:]`` follow ``nodes[0]``'s."""
+
+    nodes: tuple[int, ...]
+    dofs: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -47,7 +61,7 @@ def element_module(kind: str):
 
 
 def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=(), point_masses=(),
-                rigid_bodies=(), title: str = "") -> FEModel:
+                rigid_bodies=(), title: str = "", ties=()) -> FEModel:
     mod = element_module(kind)
     nd = len(mod.NODE_DOFS)
     n_full = mesh.n_nodes * nd
@@ -94,7 +108,11 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
     masters = {b.master for b in rigid_bodies}
     if masters & set(slaves):
         raise InputError("rigid_bodies", f"node {sorted(masters & set(slaves))[0]} is both a master and a slave")
-    T, owner = constraint_transform(mesh.n_nodes, mod.NODE_DOFS, fixed, slaves)
+    tied = _tied_dofs(ties, nd, mod.NODE_DOFS, fixed, slaves, mesh)
+    try:
+        T, owner = constraint_transform(mesh.n_nodes, mod.NODE_DOFS, fixed, slaves, tied)
+    except ValueError:
+        raise InputError("ties", "the ties and rigid bodies make a DOF follow itself (a cycle of masters)") from None
 
     Kr = (T.T @ K @ T).tocsr()
     Mr = (T.T @ M @ T).tocsr()
@@ -107,15 +125,38 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
                    rigid_body_limit=3 if kind == "frame2d" else 6, title=title, sections=dict(sections))
 
 
+def _tied_dofs(ties, nd: int, node_dofs, fixed: np.ndarray, slaves: dict, mesh: Mesh) -> dict[int, int]:
+    """Full DOF of each tied (slave) DOF -> its master's full DOF, checked against supports and rigid bodies."""
+    out: dict[int, int] = {}
+    for i, tie in enumerate(ties):
+        master = tie.nodes[0]
+        for s in tie.nodes[1:]:
+            if s == master:
+                continue
+            if s in slaves:
+                raise InputError(f"ties[{i}].nodes", f"node {mesh.label(s)} follows a rigid body; tie its master "
+                                                     "node instead")
+            for dof in tie.dofs:
+                j, k = (s - 1) * nd + node_dofs.index(dof), (master - 1) * nd + node_dofs.index(dof)
+                if fixed[j]:
+                    raise InputError(f"ties[{i}].nodes", f"{mesh.label(s)}.{dof} is supported; support the "
+                                                         f"first node ({mesh.label(master)}) instead")
+                if j in out:
+                    raise InputError(f"ties[{i}].nodes", f"{mesh.label(s)}.{dof} is already tied")
+                out[j] = k
+    return out
+
+
 def _point_mass_matrix(mod, n_nodes: int, point_masses) -> sp.csr_matrix:
     nd = len(mod.NODE_DOFS)
     rows, vals = [], []
-    n_tr = sum(mod.TRANSLATIONAL)
+    translations = [d for d, t in zip(mod.NODE_DOFS, mod.TRANSLATIONAL) if t]
     rot = [i for i, t in enumerate(mod.TRANSLATIONAL) if not t]
     for pm in point_masses:
         base = (pm.node - 1) * nd
-        rows += [base + i for i in range(n_tr)]
-        vals += [pm.mass] * n_tr
+        acts = [mod.NODE_DOFS.index(d) for d in (pm.dofs or translations)]
+        rows += [base + i for i in acts]
+        vals += [pm.mass] * len(acts)
         for r, inertia in zip(rot, pm.inertia):
             rows.append(base + r)
             vals.append(inertia)

@@ -227,18 +227,24 @@ def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title
     node_dofs = tuple(d for d in readers.DOF_NAMES if d in present or d in TRANSLATIONS[:mesh.dim])
     nd = len(node_dofs)
     index = {lab: k for k, lab in enumerate(mesh.node_labels)}
-    unknown = [p for p in pairs if p[0] not in index]
+    unknown = [p for p in pairs if p[1] != readers.SCALAR and p[0] not in index]
     if unknown:
         raise InputError("model.dofs", f"node {unknown[0][0]!r} of the DOF map is not in {nodes_path.name}")
-    owner = np.array([index[node] * nd + node_dofs.index(dof) for node, dof in pairs], dtype=np.int64)
-    n, n_full = len(pairs), mesh.n_nodes * nd
+    # scalar points belong to no node: their DOFs follow the node DOFs of the full vector
+    scalars = [node for node, dof in pairs if dof == readers.SCALAR]
+    n, n_full = len(pairs), mesh.n_nodes * nd + len(scalars)
+    extra = {node: mesh.n_nodes * nd + k for k, node in enumerate(scalars)}
+    owner = np.array([extra[node] if dof == readers.SCALAR else index[node] * nd + node_dofs.index(dof)
+                      for node, dof in pairs], dtype=np.int64)
     T = sp.csr_matrix((np.ones(n), (owner, np.arange(n))), shape=(n_full, n))
-    full_labels = tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
+    full_labels = (tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
+                   + tuple(f"{node}.{readers.SCALAR}" for node in scalars))
     M, K, C = mats["mass"], mats["stiffness"], mats.get("damping")
     check_matrices(M, K, [full_labels[i] for i in owner])
     if C is not None and C.shape != M.shape:
         raise InputError("model.damping", f"matrix is {C.shape[0]}x{C.shape[1]}, expected {n}x{n}")
     return FEModel(kind="matrices", mass=M, stiffness=K, damping=C, full_dof_labels=full_labels, transform=T,
                    dof_owner=owner, mesh=mesh, node_dofs=node_dofs,
-                   translational=np.tile(np.array([d in TRANSLATIONS for d in node_dofs]), mesh.n_nodes),
+                   translational=np.concatenate([np.tile(np.array([d in TRANSLATIONS for d in node_dofs]),
+                                                         mesh.n_nodes), np.zeros(len(scalars), bool)]),
                    supported=n < n_full, title=title)

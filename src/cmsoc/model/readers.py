@@ -17,6 +17,9 @@ file's extension):
                     map is ANSYS' mapping file, given as ``dofs``.
 ==================  ===========================================================
 
+Scalar points (Nastran DMIG component 0, a DOF map's ``node,0`` or ``node,s``)
+are DOFs of no node, labelled ``<id>.s``.
+
 DOF maps (``dofs``): ``node,dof`` a line (``27,ux``; dof a name or 1..6), an
 ANSYS mapping file (``equation node dof`` a line, ``UX``, ``ROTZ``), or one
 label a line.  Nodes: ``id,x,y[,z]`` a line; elements: ``name,node_i,node_j``
@@ -39,6 +42,7 @@ from ..errors import InputError
 
 FORMATS = ("auto", "matrix_market", "npz", "abaqus", "nastran_dmig", "harwell_boeing")
 DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
+SCALAR = "s"        # a scalar point (Nastran SPOINT, component 0; a Craig–Bampton modal coordinate): "<id>.s"
 _ANSYS_DOFS = {"ux": "ux", "uy": "uy", "uz": "uz", "rotx": "rx", "roty": "ry", "rotz": "rz"}
 _HB_TYPE = re.compile(r"^[RCPI][SUHZR][AE]$", re.IGNORECASE)
 
@@ -180,10 +184,13 @@ def _read_npz(path: Path, field: str, role: str) -> MatrixFile:
         raise _err(field, path, f"malformed npz file ({err})") from None
 
 
-def _dof_name(code: int, field: str, path: Path, line: int | None) -> str:
+def _dof_name(code: int, field: str, path: Path, line: int | None, scalar: bool = True) -> str:
     if 1 <= code <= 6:
         return DOF_NAMES[code - 1]
-    raise _err(field, path, f"DOF {code} is not a structural DOF (1..6 = ux uy uz rx ry rz)", line)
+    if code == 0 and scalar:
+        return SCALAR
+    raise _err(field, path, f"DOF {code} is not a structural DOF (1..6 = ux uy uz rx ry rz"
+                            f"{', 0 = a scalar point' if scalar else ''})", line)
 
 
 def _read_abaqus(path: Path, field: str, role: str) -> MatrixFile:
@@ -199,7 +206,7 @@ def _read_abaqus(path: Path, field: str, role: str) -> MatrixFile:
             raise _err(field, path, f"expected 'node_i, dof_i, node_j, dof_j, value', got {s[:60]!r}", k)
         if not np.isfinite(f[4]):
             raise _err(field, path, f"non-finite value {f[4]}", k)
-        rows.append((f[0], _dof_name(f[1], field, path, k), f[2], _dof_name(f[3], field, path, k), k))
+        rows.append((f[0], _dof_name(f[1], field, path, k, False), f[2], _dof_name(f[3], field, path, k, False), k))
         numbers.append(f[4])
     if not rows:
         raise _err(field, path, "no matrix entries")
@@ -261,9 +268,7 @@ def _read_dmig(path: Path, field: str, role: str) -> MatrixFile:
         raise _err(field, path, f"DMIG {name} is not square over one set of DOFs")
     dofs = []
     for grid, comp in df.index:
-        if int(comp) == 0:
-            raise _err(field, path, f"DMIG {name}: scalar point {grid} (only grid DOFs 1..6 are supported)")
-        dofs.append((str(int(grid)), _dof_name(int(comp), field, path, None)))
+        dofs.append((str(int(grid)), _dof_name(int(comp), field, path, None)))   # component 0: a scalar point
     A = sp.csr_matrix(np.asarray(df.to_numpy(), dtype=float))
     return MatrixFile(A, "nastran_dmig", tuple(dofs))
 
@@ -377,8 +382,9 @@ def read_dof_map(path: Path, field: str = "model.dofs") -> list[str] | list[tupl
         dof = f[1].lower()
         if dof.isdigit():
             dof = _dof_name(int(dof), field, path, k)
-        elif dof not in DOF_NAMES:
-            raise _err(field, path, f"unknown DOF {f[1]!r} (one of {', '.join(DOF_NAMES)} or 1..6)", k)
+        elif dof not in DOF_NAMES + (SCALAR,):
+            raise _err(field, path, f"unknown DOF {f[1]!r} (one of {', '.join(DOF_NAMES)}, s or 1..6, 0 for a "
+                                    "scalar point)", k)
         pairs.append((f[0], dof))
     return _unique(pairs, [k for k, _ in rows], field, path)
 
