@@ -161,8 +161,9 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
         raise InputError("model.type", "the verification stage needs a finite-element model", file=study.name)
     n_m = case.modes
     notes = []
-    if n_m > model.n_dof:
-        raise InputError(f"{case.field}.modes", f"the verification stage needs n_m ≤ the model's {model.n_dof} DOFs, "
+    cap = model.max_modes                    # the DOFs that carry mass (massless ones are condensed)
+    if n_m > cap:
+        raise InputError(f"{case.field}.modes", f"the verification stage needs n_m ≤ the model's {cap} modes, "
                                                 f"got {n_m}", file=study.name)
     if s.modes is None:
         n_v = default_verification_modes(study, n_m)
@@ -170,8 +171,8 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
                      f"n_m + 2, at most the DOFs; [verification] modes or --modes chooses)")
     else:
         n_v = s.modes
-    if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= model.n_dof:
-        raise InputError("verification.modes", f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {model.n_dof}, "
+    if not isinstance(n_v, int) or isinstance(n_v, bool) or not n_m <= n_v <= cap:
+        raise InputError("verification.modes", f"n_v must be an integer with n_m = {n_m} ≤ n_v ≤ {cap}, "
                                                f"got {n_v!r}", file=study.name)
     if n_v == n_m:
         notes.append("n_v = n_m: the verification model holds the controlled modes only and checks no spillover")
@@ -208,7 +209,7 @@ def default_verification_modes(study: Study, n_m: int) -> int:
     """n_v when none is given (:func:`cmsoc.modal.modes_within`); the eigenproblem is solved for
     four times the study's largest n_m, so one solution serves every case."""
     largest = max([n_m] + [c.modes for c in study.cases])
-    return modes_within(study.modes_upto, n_m, study.model.n_dof, 4 * largest)
+    return modes_within(study.modes_upto, n_m, study.model.max_modes, 4 * largest)
 
 
 def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCase:
@@ -254,10 +255,11 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
     err, peak = np.abs(run.outputs - control_resp), np.abs(control_resp).max()
     full = None
     if cc.sensor_gains is not None and model.n_dof <= FULL_SPILLOVER_LIMIT:     # every mode, when small
-        every = study.modes_upto(model.n_dof)
-        full, _ = vf.modal_model(system, every.omega, every.shapes, damping(study, case, model.n_dof))
+        every = study.modes_upto(model.max_modes)
+        full, _ = vf.modal_model(system, every.omega, every.shapes, damping(study, case, model.max_modes))
     loop, loop_full, notes = vf.spillover(mm, cc.law.gains, n_m, cc.sensor_gains, full)
-    return VerificationCase(name=case.name, method=s.method, n_modes_model=n_v if s.method == "modal" else model.n_dof,
+    return VerificationCase(name=case.name, method=s.method,
+                            n_modes_model=n_v if s.method == "modal" else model.max_modes,
                             outputs=s.outputs, times=run.times, control_response=control_resp, response=run.outputs,
                             passive_response=run.passive, max_abs_error=float(err.max()),
                             max_rel_error=float(err.max() / peak) if peak > 0 else None,

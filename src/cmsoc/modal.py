@@ -159,7 +159,7 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
             if solver == "dense":
                 w2, phi, n_rigid, route, noise = _dense(model, count, engaged)
             elif solver == "lanczos":
-                w2, phi, sigma = _lanczos(K, M, count, model.supported)
+                w2, phi, sigma = _lanczos(K, M, count, model.supported, n_mass)
                 route = np.zeros(count, dtype=np.int8)
                 n_rigid, noise = None, NOISE * EPS * abs(sigma)
             else:
@@ -203,7 +203,7 @@ EPS = float(np.finfo(float).eps)
 NOISE = 1e3     # a rigid mode's ω² from the shift-inverted problem is within NOISE·ε·|σ| of 0 (p·ε·|σ|, p ≲ 1e3)
 
 
-def _lanczos(K, M, count: int, supported: bool):
+def _lanczos(K, M, count: int, supported: bool, n_mass: int):
     """The ``count`` smallest ω² and their vectors by shift-invert Lanczos (ARPACK mode 3: M may be
     semi-definite, the Ritz vectors then satisfy the massless rows' statics).
 
@@ -211,16 +211,19 @@ def _lanczos(K, M, count: int, supported: bool):
     1/ω² are then as far apart as they can be.  A negative shift far below ω₁² bunches them near 1/|σ|
     and ARPACK needs minutes (a frame with 400 elements per member: 144 s against 1.6 s at σ = 0).
     Models without supports, or a K that cannot be factorised (a mechanism), use :func:`_shift`.
+    With massless DOFs the Krylov space has at most ``n_mass`` dimensions (the rank of M), which bounds
+    the Lanczos basis.
     """
+    ncv = min(max(2 * count + 1, 20), n_mass, K.shape[0])
     if supported:
         try:
-            w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=0.0, which="LM")
+            w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=0.0, which="LM", ncv=ncv)
             order = np.argsort(w2)
             return w2[order], phi[:, order], 0.0
         except RuntimeError:            # K singular: a mechanism, found by the rigid-mode test below
             pass
     sigma = _shift(K, M)
-    w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM")
+    w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM", ncv=ncv)
     order = np.argsort(w2)
     return w2[order], phi[:, order], sigma
 

@@ -336,6 +336,26 @@ class SecondOrderSystem:
     sensors: tuple[np.ndarray, np.ndarray] | None = None   # (C_d, C_v): position and velocity sensor rows
 
 
+def _initial_acceleration(M, K):
+    """r ↦ a₀ with M a₀ = r on the DOFs that carry mass.  DOFs without mass (M's row zero: massless
+    members, directional masses) obey statics, K_ss u_s = −K_sm u_m (their rows of r vanish for a
+    consistent state), so their acceleration is the statics differentiated twice: a_s = −K_ss⁻¹K_sm a_m."""
+    massless = np.flatnonzero(M.diagonal() == 0)
+    if not massless.size:
+        return sla.factorized(M.tocsc())
+    massive = np.setdiff1d(np.arange(M.shape[0]), massless)
+    solve_mm = sla.factorized(M[massive][:, massive].tocsc())
+    solve_ss = sla.factorized(K[massless][:, massless].tocsc())
+    K_sm = K[massless][:, massive]
+
+    def accel(r):
+        a = np.empty(M.shape[0])
+        a[massive] = solve_mm(r[massive])
+        a[massless] = -solve_ss(K_sm @ a[massive])
+        return a
+    return accel
+
+
 def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt: float, t_end: float,
             alpha: float = 0.0) -> NewmarkResponse:
     """Newmark average acceleration (α = 0) or HHT-α (−1/3 ≤ α ≤ 0) on the full model.
@@ -387,13 +407,13 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     t0 = time.perf_counter()
     S = (M + (1 + alpha) * (gamma * dt * C + beta * dt**2 * K)).tocsc()
     solve = sla.factorized(S)
-    solve_m = sla.factorized(M.tocsc())
+    initial_acceleration = _initial_acceleration(M, K)
     t1 = time.perf_counter()
     times = dt * np.arange(n_steps + 1)
     f = lambda t: B @ force(t)[0]
     u, v = u0.astype(float).copy(), v0.astype(float).copy()
     fn = f(0.0)
-    a = solve_m(fn - C @ v - K @ u)
+    a = initial_acceleration(fn - C @ v - K @ u)
     out = np.empty((n_steps + 1, output_rows.shape[0]))
     out[0] = output_rows @ u
     internal = lambda uu, vv: K @ uu + C @ vv if damped else K @ uu
