@@ -47,7 +47,7 @@ def free_frame3d() -> dict:
 
 def reference_eigenvalues(K: np.ndarray, M: np.ndarray, digits: int = 40) -> np.ndarray:
     """ω² of K φ = ω² M φ in ``digits``-digit arithmetic (Cholesky of M, then the symmetric eigenproblem)."""
-    mp = pytest.importorskip("mpmath")
+    import mpmath as mp
     mp.mp.dps = digits
     L = mp.cholesky(mp.matrix(M.tolist()))
     Li = mp.inverse(L)
