@@ -138,14 +138,12 @@ REPORT_FILES = (".png", ".svg", ".csv", ".md", ".html")
 
 
 def _check_report_folder(config: Path, folder: Path) -> None:
-    """The report folder is replaced as a whole: refuse one that holds other files (they would be lost)."""
-    if not folder.is_dir():
-        return
-    other = sorted(p.name for p in folder.iterdir() if p.is_dir() or p.suffix not in REPORT_FILES)
-    if other:
-        raise InputError("--out", f"{folder} holds files a search report does not write ({', '.join(other[:3])}"
-                                  f"{', ...' if len(other) > 3 else ''}): the report replaces the folder as a whole, "
-                                  "choose another --out", file=config.name)
+    """The report folder is replaced as a whole: refuse one that holds other files (they would be lost),
+    or that cannot be created or written, before any work is done."""
+    from .report.files import folder_problem
+    problem = folder_problem(folder, REPORT_FILES, "report files")
+    if problem:
+        raise InputError("--out", problem, file=config.name)
 
 
 @contextmanager
@@ -294,9 +292,8 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     names = {f"search.{k}": f"--{k.replace('_', '-')}" for k in given}
     with _flags(names, config.name):            # SearchSettings checks the flags' values as it checks the file's
         study = dataclasses.replace(study, search=dataclasses.replace(study.search, **given))
-    if out is not None and (not out.strip() or Path(out).exists() and not Path(out).is_dir()):
-        raise InputError("--out", f"must name a folder, got {out!r}" + (" (an existing file)" if out.strip() else ""),
-                         file=config.name)
+    if out is not None and not out.strip():
+        raise InputError("--out", f"must name a folder, got {out!r}", file=config.name)
     folder = Path(out) if out is not None else Path("reports") / config.stem
     _check_report_folder(config, folder)
     bar = _Progress(quiet)
@@ -309,8 +306,12 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     from .report.search_view import SearchView
 
     view = SearchView.build(result, study.model, study.actuators)        # one presentation model, four renderings
-    with replaced_folder(folder) as tmp:           # an interrupted run leaves the old report or the new one
-        write_search_report(result, tmp, study=study, view=view)
+    try:
+        with replaced_folder(folder) as tmp:       # an interrupted run leaves the old report or the new one
+            write_search_report(result, tmp, study=study, view=view)
+    except OSError as err:
+        raise InputError("--out", f"cannot write the report to {folder}: {err.strerror or err}",
+                         file=config.name) from None
     discard_checkpoints(folder.parent / f".{folder.name}.checkpoint")     # the run completed: they have served
     payload = dict(view.json, report=str(folder))
     _emit(payload, as_json, "\n".join(view.terminal(folder, config.name)))
@@ -449,8 +450,10 @@ def export(config: Path = ConfigArg,
     if not out.strip():
         raise InputError("--out", "must name a folder, got ''", file=config.name)
     folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise InputError("--out", f"not a folder: {folder}", file=config.name)
+    from .report.files import folder_problem
+    problem = folder_problem(folder, None, "exported files")
+    if problem:
+        raise InputError("--out", problem, file=config.name)
     _refuse_overwriting_inputs(config, folder, export_texts(study.model))
     try:
         files = export_model(study.model, folder)

@@ -24,6 +24,7 @@ from typing import Any, Mapping
 
 from . import actuators as act
 from .errors import InputError
+from .tolerances import MAGNITUDE_LIMIT
 from .settings import (CANDIDATE_KINDS, CONTROL_ROUTES, DECISION_CRITERIA, MANEUVER_METHODS,  # noqa: F401
                        MODEL_TYPES, SEARCH_LOADS, SEARCH_METHOD_ALIASES, SEARCH_METHODS, SEARCH_OBJECTIVES,
                        SYMMETRY_AXES, VERIFICATION_METHODS, Case, ControlSettings, ManeuverSettings, Rayleigh,
@@ -149,6 +150,9 @@ def load_study(path: str | Path) -> Study:
         raw = tomllib.loads(text.decode("utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise InputError(None, f"malformed TOML: {err}", file=label) from None
+    except ValueError as err:           # tomllib's int() of a number of more than 4,300 digits
+        raise InputError(None, f"a number the TOML reader cannot convert ({str(err).split(';')[0]})",
+                         file=label) from None
     except UnicodeDecodeError:
         raise InputError(None, "not a UTF-8 text file", file=label) from None
     except RecursionError:
@@ -164,11 +168,27 @@ def study_from_dict(raw: Mapping[str, Any], path: str | Path = "study") -> Study
     """
     path = Path(path)
     try:
+        _check_integers(raw, "")
         return _build(dict(raw), path)
     except InputError as err:
         raise err.with_file(path.name) from None
     except RecursionError:
         raise InputError(None, "a value is nested too deeply", file=path.name) from None
+
+
+def _check_integers(value, where: str) -> None:
+    """Refuse an integer beyond the range cmsoc computes with anywhere in the tables, before anything
+    formats it (Python refuses to print integers of more than 4,300 digits)."""
+    if isinstance(value, Mapping):
+        for key, v in value.items():
+            _check_integers(v, f"{where}.{key}" if where else str(key))
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_integers(v, f"{where}[{i}]")
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAGNITUDE_LIMIT:
+        digits = int(value.bit_length() * 0.30103) + 1
+        raise InputError(where, f"an integer of about {digits:,} digits, beyond the range cmsoc computes with "
+                                f"({MAGNITUDE_LIMIT:.0e})")
 
 
 def _build(raw: dict, path: Path) -> Study:

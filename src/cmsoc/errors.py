@@ -48,8 +48,17 @@ class InputError(CmsocError, ValueError):
         return InputError(self.field, self.message, file=self.file or file)
 
     def __str__(self) -> str:
-        where = ": ".join(p for p in (self.file, self.field) if p)
-        return f"{where}: {self.message}" if where else self.message
+        field = '""' if self.field == "" else self.field        # an empty key still names a field
+        where = ": ".join(_cut(p, PART_LIMIT) for p in (self.file, field) if p)
+        return _cut(f"{where}: {self.message}" if where else self.message, MESSAGE_LIMIT)
+
+
+MESSAGE_LIMIT = 400     # characters of one error line: an echoed value never makes it a page long
+PART_LIMIT = 120        # of a file name or a field
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 class SolverError(CmsocError, ValueError):

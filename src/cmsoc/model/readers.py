@@ -282,15 +282,24 @@ def _fortran_fields(lines: list[str], fmt: str, count: int, kind, field, path, f
         raise _err(field, path, f"unsupported Fortran format {fmt.strip()!r}", first_line)
     per, width = int(m.group(1) or 1), int(m.group(3))
     out = []
+    convert = lambda tok: kind(tok.replace("D", "E").replace("d", "e"))
     for k, ln in enumerate(lines):
         for c in range(per):
             tok = ln[c * width:(c + 1) * width].strip()
             if not tok:
                 continue
             try:
-                out.append(kind(tok.replace("D", "E").replace("d", "e")))
+                out.append(convert(tok))
             except ValueError:
-                raise _err(field, path, f"malformed entry {tok!r}", first_line + k) from None
+                # fields narrower than the format says but blank-separated (scipy.io.hb_write declares
+                # E25.16 and writes 24 characters): read the block by whitespace if that is unambiguous
+                try:
+                    out = [convert(t) for ln2 in lines for t in ln2.split()]
+                except ValueError:
+                    raise _err(field, path, f"malformed entry {tok!r}", first_line + k) from None
+                if len(out) != count:
+                    raise _err(field, path, f"malformed entry {tok!r}", first_line + k) from None
+                return np.array(out)
     if len(out) < count:
         raise _err(field, path, f"expected {count} entries from line {first_line}, found {len(out)}")
     return np.array(out[:count])

@@ -69,35 +69,53 @@ def fixed_layout(fig, dpi: float):
         fig.set_dpi(old_dpi)
 
 
-def folder_problem(folder: str | Path) -> str | None:
-    """Why ``folder`` cannot be (re)placed by a folder of figures, or None.
+NAME_MAX = 255 - 24     # a folder's name leaves room for the temporary sibling's ".<name>.<random>.new"
 
-    It must be a new folder, or an existing one that holds figures only (it is
-    replaced as a whole), and neither the working folder nor one above it.
+
+def folder_problem(folder: str | Path, allowed=FIGURE_SUFFIXES, what: str = "figures") -> str | None:
+    """Why ``folder`` cannot be (re)placed as a whole by a folder of ``what``, or None.
+
+    It must be a new folder, or an existing one that holds files with the ``allowed``
+    suffixes only (it is replaced as a whole), neither the working folder nor one above
+    it, in a folder that exists or can be created and written.  A symbolic link to a
+    folder is judged (and later written) by its target: the link stays.  ``allowed=None``
+    accepts any contents (a folder written file by file).  Never raises for a bad path.
     """
-    folder = Path(folder)
+    try:
+        return _folder_problem(Path(folder), allowed, what)
+    except (OSError, ValueError) as err:              # a name too long, a NUL byte, a permission
+        text = str(folder)
+        return f"cannot use {text if len(text) <= 80 else text[:77] + '...'}: {getattr(err, 'strerror', None) or err}"
+
+
+def _folder_problem(folder: Path, allowed, what: str) -> str | None:
     if str(folder) in ("", "."):
-        return "give a folder for the figures, not the working folder"
+        return f"give a folder for the {what}, not the working folder"
+    if len(folder.name.encode()) > NAME_MAX:
+        return f"the folder name is {len(folder.name.encode())} bytes long, more than the {NAME_MAX} this allows"
     if folder.exists() or folder.is_symlink():
-        if not folder.is_dir():
+        target = folder.resolve()
+        if folder.is_symlink() and not target.exists():
+            folder = target                        # a dangling link: its target is created
+        elif not target.is_dir():
             return f"{folder} exists and is not a folder"
-        here, target = Path.cwd().resolve(), folder.resolve()
-        if target == here or target in here.parents:
-            return f"{folder} is the working folder or holds it; give a folder of its own for the figures"
-        try:
-            others = sorted(p.name for p in folder.iterdir() if not (p.is_file() and p.suffix in FIGURE_SUFFIXES))
-        except OSError as err:
-            return f"cannot list {folder}: {err.strerror or err}"
-        if others:
-            return (f"{folder} holds other files than figures ({', '.join(others[:3])}"
-                    f"{', ...' if len(others) > 3 else ''}); it is replaced as a whole: give a new or an empty folder")
-        parent = folder.resolve().parent
-    else:
-        parent = folder.absolute().parent
-        while not parent.exists() and parent != parent.parent:
-            parent = parent.parent
-        if not parent.is_dir():
-            return f"{parent} is not a folder"
+        else:
+            here = Path.cwd().resolve()
+            if target == here or target in here.parents:
+                return f"{folder} is the working folder or holds it; give a folder of its own for the {what}"
+            if allowed is not None:
+                others = sorted(p.name for p in target.iterdir() if not (p.is_file() and p.suffix in allowed))
+                if others:
+                    return (f"{folder} holds other files than {what} ({', '.join(others[:3])}"
+                            f"{', ...' if len(others) > 3 else ''}); it is replaced as a whole: give a new or an "
+                            "empty folder")
+            parent = target.parent
+            return None if os.access(parent, os.W_OK | os.X_OK) else f"cannot write in {parent}"
+    parent = folder.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"{parent} is not a folder"
     if not os.access(parent, os.W_OK | os.X_OK):
         return f"cannot write in {parent}"
     return None
@@ -105,12 +123,15 @@ def folder_problem(folder: str | Path) -> str | None:
 
 @contextmanager
 def replaced_folder(folder: str | Path):
-    """Yield a new temporary folder beside ``folder``; on success it replaces ``folder`` as a whole.
+    """Yield a new temporary folder beside ``folder``; on success it replaces ``folder`` as a whole
+    (for a symbolic link: its target, so the link keeps pointing at the new contents).
 
     On any error or an interrupt the temporary folder is removed and ``folder``
     keeps its old contents.  Ctrl-C is held back during the two renames.
     """
     folder = Path(folder).absolute()
+    if folder.is_symlink():
+        folder = folder.resolve()          # write through a link to a folder: the link stays a link
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".new", dir=folder.parent))
     old = None

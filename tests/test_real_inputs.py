@@ -1,0 +1,94 @@
+"""Bad input found by a structured fuzzer, each cause reproduced: exit 2 with one short line naming the
+file and the field, no traceback, nothing written outside the named folder, links kept."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.io
+import scipy.sparse as sp
+
+from helpers import assert_bad_input, run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+GANTRY = ROOT / "configs" / "gantry.toml"
+FRAME = ROOT / "configs" / "frame.toml"
+
+
+def test_a_5000_digit_integer_is_bad_input(tmp_path, capsys):
+    """TOML reads it; Python then refuses to print it: the reader says so, for every subcommand."""
+    cfg = tmp_path / "big.toml"
+    cfg.write_text(GANTRY.read_text().replace("title =", "title_x = " + "9" * 5000 + "\ntitle =", 1))
+    for command in ("modes", "structural", "maneuver"):
+        code, out, err = run_cli(capsys, command, cfg)
+        assert_bad_input(code, out, err, "big.toml", "cannot convert")
+    from cmsoc.config import study_from_dict
+    from cmsoc.errors import InputError
+    with pytest.raises(InputError, match=r"model.mass\[0\]\[0\]: an integer of about 5,001 digits"):
+        study_from_dict({"model": {"type": "lumped", "mass": [[10 ** 5000]], "stiffness": [[1]]}})
+
+
+def test_error_lines_stay_short():
+    """An echoed value never makes an error line longer than 400 characters; an empty key is named."""
+    from cmsoc.errors import InputError
+    assert len(str(InputError("model.x", "bad value " + "y" * 5000, file="f.toml"))) <= 400
+    assert str(InputError("", "unknown key", file="f.toml")) == 'f.toml: "": unknown key'
+
+
+@pytest.mark.parametrize("target", ["/dev/null/out", "file/out", "a" * 300, "b" * 240])
+@pytest.mark.parametrize("command", ["search-out", "modes-plots", "export-out"])
+def test_output_folders_that_cannot_be(tmp_path, capsys, monkeypatch, target, command):
+    """`--out` / `--plots` inside something that is not a folder, or a name longer than the file system
+    allows (with room for the temporary sibling): one line naming the option, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file").write_text("x")
+    before = sorted(os.listdir(tmp_path))
+    argv = {"search-out": ("search", FRAME, "--out"), "modes-plots": ("modes", GANTRY, "--plots"),
+            "export-out": ("export", GANTRY, "--out")}[command]
+    code, out, err = run_cli(capsys, *argv, target)
+    assert_bad_input(code, out, err, argv[2])
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_symlinked_output_folder_stays_a_link(tmp_path, capsys, monkeypatch):
+    """A link to a folder receives the files and stays a link; nothing `.old`/`.new` is left beside it."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to("real")
+    code, _, err = run_cli(capsys, "search", FRAME, "--out", "link", "--quiet")
+    assert code == 0, err
+    assert (tmp_path / "link").is_symlink() and (tmp_path / "real" / "ranking.csv").is_file()
+    code, _, err = run_cli(capsys, "search", FRAME, "--out", "link", "--quiet")      # a second run replaces it
+    assert code == 0, err
+    assert (tmp_path / "link").is_symlink()
+    assert sorted(os.listdir(tmp_path)) == ["link", "real"]
+
+
+def test_harwell_boeing_written_by_scipy_is_read(tmp_path, capsys):
+    """scipy.io.hb_write declares E25.16 and writes 24-character fields: read by the blanks between."""
+    K = sp.csc_matrix(np.array([[2.0, -1.0], [-1.0, 2.0]]))
+    scipy.io.hb_write(str(tmp_path / "K.hb"), K)
+    scipy.io.hb_write(str(tmp_path / "M.hb"), sp.csc_matrix(np.eye(2)))
+    cfg = tmp_path / "hb.toml"
+    cfg.write_text('[model]\ntype = "matrices"\nformat = "harwell_boeing"\nmass = "M.hb"\nstiffness = "K.hb"\n')
+    code, out, err = run_cli(capsys, "modes", cfg, "--json")
+    assert code == 0, err
+    import json
+    assert [m["omega"] for m in json.loads(out)["modes"]] == pytest.approx([1.0, 3.0 ** 0.5], rel=1e-14)
+
+
+@pytest.mark.parametrize("dense", [False, True])
+def test_huge_npz_refused_before_it_is_allocated(tmp_path, capsys, dense):
+    """An npz declaring 1e8 × 1e8 (one entry) or a dense 2 × 2e6 array: refused from the stored shape."""
+    if dense:
+        np.savez(tmp_path / "M.npz", np.zeros((2, 2 * 10 ** 6)))
+    else:
+        sp.save_npz(tmp_path / "M.npz", sp.coo_matrix(([1.0], ([0], [0])), shape=(10 ** 8, 10 ** 8)).tocsr())
+    (tmp_path / "K.npz").write_bytes((tmp_path / "M.npz").read_bytes())
+    cfg = tmp_path / "npz.toml"
+    cfg.write_text('[model]\ntype = "matrices"\nmass = "M.npz"\nstiffness = "K.npz"\n')
+    code, out, err = run_cli(capsys, "modes", cfg)
+    assert_bad_input(code, out, err, "model.mass", "above the limit of 1,000,000 DOFs")
