@@ -12,11 +12,23 @@ import pytest
 sys.dont_write_bytecode = False
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
-from cmsoc.config import load_study
-from cmsoc.threads import single_threaded_blas
-from helpers import CONFIGS
+import cmsoc.threads  # noqa: E402  (after the bytecode setting above)
 
-single_threaded_blas()      # as the CLI does: the tests' problems are small (tests that need threads ask)
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # One pytest-xdist worker runs on every core already: a BLAS thread pool in a worker only spins
+    # against the other workers (the mast's dense eigen-solution, which asks for every core from 500
+    # DOFs on, took 9-10 s of CPU on two threads beside a busy worker and 0.4 s on one).  Set before
+    # any cmsoc module binds the name.
+    _blas_threads = cmsoc.threads.blas_threads
+
+    def _one_thread(n=None):
+        return _blas_threads(1)
+    cmsoc.threads.blas_threads = _one_thread
+
+from cmsoc.config import load_study  # noqa: E402
+from helpers import CONFIGS, with_search  # noqa: E402
+
+cmsoc.threads.single_threaded_blas()    # as the CLI does: the tests' problems are small
 
 
 @pytest.fixture(scope="session")
@@ -41,6 +53,38 @@ def beam():
 def mast():
     """The mast of Chapter 6 (configs/mast.toml).  Tests change it only through dataclasses.replace."""
     return load_study(CONFIGS / "mast.toml")
+
+
+@pytest.fixture(scope="session")
+def mast_report(mast, tmp_path_factory):
+    """The mast searched for n_m = 2, n_a = 1 and 2 (top 3, a 1500 N force limit) and its report
+    folder: (study, result, folder).  The report tests read it; none of them changes it."""
+    from cmsoc.placement.search import run_search
+    from cmsoc.report.search_report import write_search_report
+
+    study = with_search(mast, modes=(2,), actuators=(1, 2), top=3, force_limit=1500.0)
+    result = run_search(study)
+    folder = tmp_path_factory.mktemp("mast_report")
+    write_search_report(result, folder, study=study)
+    return study, result, folder
+
+
+@pytest.fixture(scope="session")
+def frame_case1_plots(tmp_path_factory):
+    """`cmsoc-place control configs/frame.toml --case case1 --json --plots DIR`, run once in process into
+    a DIR that held a stale figure before: (status, stdout, stderr, DIR)."""
+    import contextlib
+    import io
+
+    from cmsoc.cli import main
+
+    plots = tmp_path_factory.mktemp("frame_case1_plots") / "p"
+    plots.mkdir()
+    (plots / "stale_forces.png").write_bytes(b"old")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["control", str(CONFIGS / "frame.toml"), "--case", "case1", "--json", "--plots", str(plots)])
+    return code, out.getvalue(), err.getvalue(), plots
 
 
 def pytest_collection_modifyitems(config, items):

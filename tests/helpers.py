@@ -53,8 +53,11 @@ def write_config(tmp_path: Path, text: str, name: str = NAME) -> Path:
 
 
 def with_search(study, **changes):
-    """The study with fields of its [search] settings replaced."""
-    return dataclasses.replace(study, search=dataclasses.replace(study.search, **changes))
+    """The study with fields of its [search] settings replaced.  It shares the original's modes (the
+    same model and sign rule: the same modes), which dataclasses.replace alone would compute again."""
+    new = dataclasses.replace(study, search=dataclasses.replace(study.search, **changes))
+    vars(new)["_mode_cache"] = study._mode_cache
+    return new
 
 
 # -- the command line in process ------------------------------------------------------------------

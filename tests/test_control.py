@@ -316,13 +316,12 @@ def test_energy_form_rejects_rigid_modes(tmp_path):
     assert main(["control", str(cfg)]) == 2
 
 
-def test_control_cli_json_and_plots(tmp_path, capsys):
+def test_control_cli_json_and_plots(frame_case1_plots):
+    """`control configs/frame.toml --case case1 --json --plots DIR`: the JSON keys and the four figures."""
     import json
 
-    from cmsoc.cli import main
-    code = main(["control", str(CONFIGS / "frame.toml"), "--case", "case1", "--json", "--plots", str(tmp_path)])
-    out = capsys.readouterr().out
-    assert code == 0
+    code, out, err, plots = frame_case1_plots
+    assert code == 0, err
     (c,) = json.loads(out)["cases"]
     for key in ("name", "lambda", "kappa", "poles", "settling_times", "t_ef", "peak_forces", "cost",
                 "modal_gains", "gains", "diagnostic"):
@@ -332,8 +331,8 @@ def test_control_cli_json_and_plots(tmp_path, capsys):
     assert np.array(c["modal_gains"]["gd"]).shape == (1, 3)
     for stem in ("modal_variables", "modal_controls", "forces", "outputs"):
         for ext in ("png", "svg"):
-            assert (tmp_path / f"case1_{stem}.{ext}").stat().st_size > 1000
-    assert not list(tmp_path.glob(".*tmp"))
+            assert (plots / f"case1_{stem}.{ext}").stat().st_size > 1000
+    assert not list(plots.glob(".*tmp"))
 
 
 def frame_dofs():

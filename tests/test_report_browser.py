@@ -4,7 +4,6 @@ decision summary is the first table.
 Chromium is required: CI installs it (.ci/run).  Without it the test fails, unless
 CMSOC_ALLOW_NO_BROWSER=1 is set (then it skips) — a missing browser must not pass silently."""
 
-import dataclasses
 import json
 import os
 import re
@@ -14,11 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from cmsoc.config import load_study
 from cmsoc.placement.search import run_search
 from cmsoc.report.search_report import write_search_report
 
-from helpers import CONFIGS
+from helpers import with_search
 
 CHECK = """<script>
 window.addEventListener('load', function () {
@@ -61,9 +59,10 @@ def _flags(tmp: Path) -> list[str]:
 
 
 def browse(report: Path, tmp: Path) -> dict:
+    """The page's check result, opened away from its folder (the figures are embedded, nothing else is read)."""
     page = report.read_text(encoding="utf-8")
     assert "<script" not in page                                    # the report itself runs no code
-    probe = report.with_name("browser_check.html")
+    probe = tmp / "browser_check.html"
     probe.write_text(page.replace("</body>", CHECK + "</body>"), encoding="utf-8")
     proc = subprocess.run([chromium(), *_flags(tmp), "--dump-dom", probe.as_uri()], capture_output=True, text=True,
                           timeout=180)
@@ -73,18 +72,8 @@ def browse(report: Path, tmp: Path) -> dict:
     return json.loads(html.unescape(m.group(1)))
 
 
-@pytest.mark.parametrize("config, modes, actuators, n_images", [
-    ("mast.toml", (2,), (1, 2), 4),            # frame3d: a structure and a Pareto figure per group
-    ("frame.toml", (3,), (1, 2), 4),
-])
-def test_report_in_browser(config, modes, actuators, n_images, tmp_path):
-    study = load_study(CONFIGS / config)
-    study = dataclasses.replace(study, search=dataclasses.replace(study.search, modes=modes, actuators=actuators,
-                                                                    top=3))
-    result = run_search(study)
-    out = tmp_path / "report"
-    write_search_report(result, out, study=study)
-    got = browse(out / "report.html", tmp_path)
+def _check_in_browser(result, out: Path, tmp: Path, n_images: int, structure: str) -> None:
+    got = browse(out / "report.html", tmp)
     assert got["images"] == n_images, got
     assert got["bad"] == [] and all(w > 100 for w in got["widths"]), got
     assert got["first_table"] == "summary", got
@@ -94,4 +83,18 @@ def test_report_in_browser(config, modes, actuators, n_images, tmp_path):
     header = got["summary_header"]
     for unit in ("length [m]", "t_ef [s]", "peak force per actuator [N]"):
         assert unit in header, header
-    assert (out / "structure_nm{}_na{}.png".format(modes[0], actuators[-1])).stat().st_size > 2000
+    assert (out / structure).stat().st_size > 2000
+
+
+def test_mast_report_in_browser(mast_report, tmp_path):
+    """frame3d (n_m = 2, n_a = 1, 2): a structure and a Pareto figure per group."""
+    study, result, folder = mast_report
+    _check_in_browser(result, folder, tmp_path, 4, "structure_nm2_na2.png")
+
+
+def test_frame_report_in_browser(frame, tmp_path):
+    """frame2d (n_m = 3, n_a = 1, 2): a structure and a Pareto figure per group."""
+    study = with_search(frame, modes=(3,), actuators=(1, 2), top=3)
+    result = run_search(study)
+    write_search_report(result, tmp_path / "report", study=study)
+    _check_in_browser(result, tmp_path / "report", tmp_path, 4, "structure_nm3_na2.png")

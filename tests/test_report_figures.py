@@ -3,18 +3,15 @@
 import dataclasses
 import re
 
-import numpy as np
-import pytest
 from matplotlib.figure import Figure
 
 from cmsoc.cases import control_case, maneuver_case, output_matrix, verify_case
-from cmsoc.config import load_study
 from cmsoc.placement.search import run_search
 from cmsoc.report import plots
 from cmsoc.report.search_report import beam_figure, pareto_figure
 from cmsoc.report.structure import mode_shape_figures, structure_figure
 
-from helpers import CONFIGS
+from helpers import with_search
 
 UNIT = re.compile(r"\[[^\]]+\]")
 # dimensionless labels allowed without a bracketed unit (listed explicitly)
@@ -39,26 +36,21 @@ def _check(fig: Figure, where: str) -> None:
     fig.canvas.draw() if hasattr(fig.canvas, "draw") else None
 
 
-@pytest.fixture(scope="module")
-def frame_study():
-    return load_study(CONFIGS / "frame.toml")
-
-
-def test_control_and_verification_figures(frame_study):
-    case = frame_study.case("case1")
-    cc = control_case(frame_study, case)
-    names, rows = output_matrix(frame_study, case)
+def test_control_and_verification_figures(frame):
+    case = frame.case("case1")
+    cc = control_case(frame, case)
+    names, rows = output_matrix(frame, case)
     figs = plots.control_figures(cc, 0.5, names, rows, n_points=300)
     assert {"modal_variables", "modal_controls", "forces", "outputs"} <= set(figs)
     for k, f in figs.items():
         _check(f, f"control {k}")
-    vc = verify_case(frame_study, frame_study.case("verify2"))
+    vc = verify_case(frame, frame.case("verify2"))
     for k, f in plots.verification_figures(vc).items():
         _check(f, f"verification {k}")
 
 
-def test_verification_noise_is_reported_not_plotted(frame_study):
-    vc = verify_case(frame_study, frame_study.case("verify2"))
+def test_verification_noise_is_reported_not_plotted(frame):
+    vc = verify_case(frame, frame.case("verify2"))
     same = dataclasses.replace(vc, response=vc.control_response * (1 + 1e-15) + 1e-19)
     fig = plots.verification_figures(same)["verification_difference"]
     _check(fig, "verification difference (noise)")
@@ -69,8 +61,7 @@ def test_verification_noise_is_reported_not_plotted(frame_study):
     assert all(ax.get_lines() for ax in real.axes)       # real differences are still drawn
 
 
-def test_maneuver_figures_separate_units():
-    gantry = load_study(CONFIGS / "gantry.toml")
+def test_maneuver_figures_separate_units(gantry):
     mc = maneuver_case(gantry, sweep=True)
     figs = plots.maneuver_figures(mc)
     assert "sweep" in figs
@@ -82,8 +73,8 @@ def test_maneuver_figures_separate_units():
     assert not any("[N]" in y and "[m]" in y for y in ylabels)          # never both on one axis
 
 
-def test_search_and_structure_figures(frame_study, tmp_path):
-    s = dataclasses.replace(frame_study, search=dataclasses.replace(frame_study.search, actuators=(1, 3), top=3))
+def test_search_and_structure_figures(frame, beam, tmp_path):
+    s = with_search(frame, actuators=(1, 3), top=3)
     r = run_search(s)
     for g in r.groups:
         _check(pareto_figure(g), f"pareto {g.key}")
@@ -95,8 +86,7 @@ def test_search_and_structure_figures(frame_study, tmp_path):
     assert list(figs) == ["mode_1", "mode_2", "mode_3"]
     for k, f in figs.items():
         _check(f, k)
-    beam = load_study(CONFIGS / "beam.toml")
-    rb = run_search(dataclasses.replace(beam, search=dataclasses.replace(beam.search, top=2)))
+    rb = run_search(with_search(beam, top=2))
     for g in rb.groups:
         _check(pareto_figure(g), "beam pareto")
         if g.n_actuators == 1:
@@ -105,8 +95,7 @@ def test_search_and_structure_figures(frame_study, tmp_path):
         _check(f, f"beam {k}")
 
 
-def test_structure_3d_mast():
-    mast = load_study(CONFIGS / "mast.toml")
+def test_structure_3d_mast(mast):
     from cmsoc.placement.candidates import build_candidates
     c = build_candidates(mast.model, mast.modes_upto(2), "members", mast.actuators, 2, mast.search)
     f = structure_figure(mast.model, c, ["C", "B"])
@@ -117,7 +106,7 @@ def test_structure_3d_mast():
         _check(fig, f"mast {k}")
 
 
-def test_fixed_layout_crops_like_bbox_tight(frame_study):
+def test_fixed_layout_crops_like_bbox_tight(frame):
     """Saving through fixed_layout (the layout run once, the crop box measured once) gives the
     picture bbox_inches="tight" gives — nothing clipped, e.g. a title wider than the figure — and
     leaves the caller's figure as it was (layout engine, resolution)."""
@@ -130,7 +119,7 @@ def test_fixed_layout_crops_like_bbox_tight(frame_study):
     title = "Three-level plane frame (thesis Chapter 5), a title wider than the figure"
 
     def figure():
-        return mode_shape_figures(frame_study.model, frame_study.modes, count=1, title=title)["mode_1"]
+        return mode_shape_figures(frame.model, frame.modes, count=1, title=title)["mode_1"]
 
     def png(fig, **kw):
         buf = io.BytesIO()

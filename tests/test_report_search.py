@@ -1,32 +1,21 @@
 """The search report as a design decision: summary first, where the actuators go,
 per-group tables with units, locations and lengths in JSON and CSV."""
 
-import dataclasses
 import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from cmsoc.config import load_study
 from cmsoc.placement.search import run_search
 from cmsoc.report.search_report import FULLY_ACTUATED, search_dict, summary_rows, write_search_report, group_geometry
 
-from helpers import CONFIGS
+from helpers import with_search
 
 
-@pytest.fixture(scope="module")
-def mast_search():
-    study = load_study(CONFIGS / "mast.toml")
-    study = dataclasses.replace(study, search=dataclasses.replace(study.search, modes=(2,), actuators=(1, 2), top=3,
-                                                                    force_limit=1500.0))
-    return study, run_search(study)
-
-
-def test_summary_first_with_units(mast_search, tmp_path):
-    study, result = mast_search
-    write_search_report(result, tmp_path, study=study)
-    md = (tmp_path / "report.md").read_text()
+def test_summary_first_with_units(mast_report):
+    study, result, folder = mast_report
+    md = (folder / "report.md").read_text()
     lines = md.splitlines()
     assert lines[2] == "## Decision summary"
     assert lines[4].startswith("| modes n_m | actuators n_a | recommended set | where: member ends")
@@ -39,14 +28,14 @@ def test_summary_first_with_units(mast_search, tmp_path):
     assert FULLY_ACTUATED in md
     for raw in ("abs_log_lambda", "abs log lambda", "log_kappa", "score_vs_cost", "proven_optimal", "peak_force,"):
         assert raw not in md
-    html = (tmp_path / "report.html").read_text()
+    html = (folder / "report.html").read_text()
     assert html.index('<table id="summary">') < html.index("<table>")
     for name in ("structure_nm2_na1.png", "structure_nm2_na2.png", "pareto_nm2_na1.png", "ranking.csv"):
-        assert (tmp_path / name).stat().st_size > 1000
+        assert (folder / name).stat().st_size > 1000
 
 
-def test_summary_rows(mast_search):
-    study, result = mast_search
+def test_summary_rows(mast_report):
+    study, result, _ = mast_report
     rows = summary_rows(result, group_geometry(result, study.model, study.actuators))
     assert [(r["n_modes"], r["n_actuators"]) for r in rows] == [(2, 1), (2, 2)]
     for r in rows:
@@ -59,8 +48,8 @@ def test_summary_rows(mast_search):
     assert rows[1]["fully_actuated"] and rows[1]["lambda"] is None
 
 
-def test_json_and_csv_locations(mast_search, tmp_path):
-    study, result = mast_search
+def test_json_and_csv_locations(mast_report):
+    study, result, folder = mast_report
     d = search_dict(result, study.model, study.actuators)
     json.dumps(d)
     for g in d["groups"]:
@@ -73,20 +62,17 @@ def test_json_and_csv_locations(mast_search, tmp_path):
     # without a model: the old JSON, no geometry
     plain = search_dict(result)
     assert "locations" not in plain["top"][0]
-    write_search_report(result, tmp_path, study=study)
-    csv = pd.read_csv(tmp_path / "ranking.csv")
+    csv = pd.read_csv(folder / "ranking.csv")
     top = csv[csv["kind"] == "top"]
-    assert (tmp_path / "ranking.csv").read_text().splitlines()[1].startswith("2,1,top,1,,")   # integers written as such
+    assert (folder / "ranking.csv").read_text().splitlines()[1].startswith("2,1,top,1,,")   # integers written as such
     first = top.iloc[0]
     assert json.loads(first["locations_m"])["C"][1][2] == pytest.approx(0.21)
     assert json.loads(first["length_m"])["C"] == pytest.approx(0.14)
     assert json.loads(first["peak_forces_N"])["C"] > 0
 
 
-def test_frame_time_limit_status_and_2d_geometry(tmp_path):
-    study = load_study(CONFIGS / "frame.toml")
-    study = dataclasses.replace(study, search=dataclasses.replace(study.search, actuators=(1,), top=2,
-                                                                    method="local"))
+def test_frame_time_limit_status_and_2d_geometry(frame, tmp_path):
+    study = with_search(frame, actuators=(1,), top=2, method="local")
     result = run_search(study)
     rows = summary_rows(result, group_geometry(result, study.model, study.actuators))
     assert rows[0]["status"] == "heuristic" and "no claim" in rows[0]["status_text"]

@@ -91,15 +91,13 @@ def test_t_end_not_finite(tmp_path, capsys, value):
     assert not (tmp_path / "p").exists()
 
 
-def test_plots_replace_old_figures_as_a_whole(tmp_path, capsys):
-    plots = tmp_path / "p"
-    plots.mkdir()
-    (plots / "stale_forces.png").write_bytes(b"old")
-    code, out, err = run_cli(capsys, "control", CONFIGS / "frame.toml", "--case", "case1", "--plots", plots)
+def test_plots_replace_old_figures_as_a_whole(frame_case1_plots):
+    """--plots into a folder with an old figure: the folder is replaced as a whole."""
+    code, out, err, plots = frame_case1_plots
     assert code == 0, err
     names = sorted(p.name for p in plots.iterdir())
     assert "stale_forces.png" not in names and "case1_forces.svg" in names
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["p"], "no temporary folders left beside"
+    assert sorted(p.name for p in plots.parent.iterdir()) == ["p"], "no temporary folders left beside"
 
 
 def test_plots_interrupted_keep_old_folder(tmp_path, capsys, monkeypatch):
@@ -123,12 +121,13 @@ def test_plots_interrupted_keep_old_folder(tmp_path, capsys, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p"]
 
 
-def test_figures_byte_identical(tmp_path, capsys):
-    for run in ("a", "b"):
-        code, out, err = run_cli(capsys, "control", CONFIGS / "frame.toml", "--case", "case1", "--plots",
-                                 tmp_path / run)
-        assert code == 0, err
-    a = {p.name: p.read_bytes() for p in (tmp_path / "a").iterdir()}
+def test_figures_byte_identical(frame_case1_plots, tmp_path, capsys):
+    """A second run of the same command writes the same bytes (no dates, no random ids)."""
+    code, out, err, first = frame_case1_plots
+    assert code == 0, err
+    code, out, err = run_cli(capsys, "control", CONFIGS / "frame.toml", "--case", "case1", "--plots", tmp_path / "b")
+    assert code == 0, err
+    a = {p.name: p.read_bytes() for p in first.iterdir()}
     b = {p.name: p.read_bytes() for p in (tmp_path / "b").iterdir()}
     assert a.keys() == b.keys() and len(a) >= 8
     assert all(a[k] == b[k] for k in a), [k for k in a if a[k] != b[k]]

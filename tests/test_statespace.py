@@ -17,11 +17,8 @@ class _PythonControl:
 control = _PythonControl()
 
 from cmsoc.cases import control_case
-from cmsoc.config import load_study
 from cmsoc.control import assign_poles
 from cmsoc.statespace import case_state_space
-
-from helpers import CONFIGS
 
 
 def _match(a, b, rtol):
@@ -33,13 +30,13 @@ def _match(a, b, rtol):
         b.pop(k)
 
 
-@pytest.mark.parametrize("config, case", [("frame.toml", "case1"), ("frame.toml", "case7"), ("gantry.toml", "caseB"),
-                                          ("mast.toml", "case6")])
-def test_closed_loop_poles_reproduced_by_python_control(config, case):
-    study = load_study(CONFIGS / config)
+@pytest.mark.parametrize("config, case", [("frame", "case1"), ("frame", "case7"), ("gantry", "caseB"),
+                                          ("mast", "case6")])
+def test_closed_loop_poles_reproduced_by_python_control(request, config, case):
+    study = request.getfixturevalue(config)             # the shipped study (conftest)
     c = study.case(case)
     cc = control_case(study, c, cross_check=False)
-    ss = case_state_space(study, c, cc, dof=config != "mast.toml")
+    ss = case_state_space(study, c, cc, dof=config != "mast")
     n, n_a = cc.problem.n_modes, cc.problem.n_actuators
     modal = ss.modal_closed
     assert modal.A.shape == (2 * n, 2 * n) and modal.B.shape == (2 * n, n_a)
@@ -77,9 +74,9 @@ def test_closed_loop_poles_reproduced_by_python_control(config, case):
     assert d["modal"]["closed_loop"]["outputs"][-n_a:] == [f"F_{a}" for a in cc.structural.actuators]
 
 
-def test_step_response_of_modal_closed_loop_matches_flow():
+def test_step_response_of_modal_closed_loop_matches_flow(frame):
     """python-control's initial-condition response equals the control stage's closed-form states."""
-    study = load_study(CONFIGS / "frame.toml")
+    study = frame
     c = study.case("case1")
     cc = control_case(study, c, cross_check=False)
     ss = case_state_space(study, c, cc, dof=False)
