@@ -92,3 +92,35 @@ def test_huge_npz_refused_before_it_is_allocated(tmp_path, capsys, dense):
     cfg.write_text('[model]\ntype = "matrices"\nmass = "M.npz"\nstiffness = "K.npz"\n')
     code, out, err = run_cli(capsys, "modes", cfg)
     assert_bad_input(code, out, err, "model.mass", "above the limit of 1,000,000 DOFs")
+
+
+@pytest.mark.parametrize(("flags", "field"), [
+    (("--t-end", "8e40"), "--t-end"), (("--dt", "1e-7"), "--dt"), (("--t-end", "1e6"), "--t-end"),
+    (("--load-step", "1e-9"), "--load-step"),
+])
+def test_transient_work_estimated_before_allocation(capsys, flags, field):
+    """`verify` with a horizon or step that would need GiBs: refused with the sample count and the size."""
+    code, out, err = run_cli(capsys, "verify", GANTRY, "--case", "caseB", *flags)
+    assert_bad_input(code, out, err, "gantry.toml", field, "samples", "GiB", "more than the limit")
+
+
+@pytest.mark.parametrize(("method", "extra"), [("collocation", ("--horizon", "1e4")), ("collocation", ()),
+                                               ("qp", ())])
+def test_maneuver_grid_estimated_before_it_is_built(tmp_path, capsys, method, extra):
+    """A collocation grid over a 1e4 s horizon, or [maneuver] nodes = 1e7: refused with the estimate."""
+    cfg = tmp_path / "g.toml"
+    text = GANTRY.read_text()
+    cfg.write_text(text if extra else text.replace("horizon = 4.0\n", "horizon = 4.0\nnodes = 10000000\n", 1))
+    code, out, err = run_cli(capsys, "maneuver", cfg, "--method", method, *extra)
+    assert_bad_input(code, out, err, "g.toml", "--horizon" if extra else "maneuver.nodes", "intervals", "GiB")
+
+
+def test_unlimited_qp_on_a_tiny_horizon_says_why(tmp_path, capsys):
+    """No limits, t_f = 1e-6 s: the QP fails numerically; the output says so (not 'within the limits') and
+    prints no NaN agreement."""
+    cfg = tmp_path / "g.toml"
+    cfg.write_text(GANTRY.read_text().replace("force_limit = 2.0", "# no limit"))
+    code, out, err = run_cli(capsys, "maneuver", cfg, "--method", "qp", "--horizon", "1e-6")
+    assert code == 0, err
+    assert "within the limits" not in out and "nan" not in out.lower()
+    assert "without limits every horizon is feasible" in out

@@ -18,7 +18,8 @@ from .errors import ControlError, InputError, SolverError
 from .modal import modal_damping_of, modes_within
 from .results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
-from .tolerances import FULL_SPILLOVER_LIMIT, VERIFY_FREQUENCY_FACTOR, relative_rank
+from .tolerances import (FULL_SPILLOVER_LIMIT, TRANSIENT_MEMORY_LIMIT, VERIFY_FREQUENCY_FACTOR, gib,
+                         relative_rank)
 
 __all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
            "maneuver_case", "output_matrix", "sensor_matrix", "sensor_rows", "stroke_rows", "sensor_spillover"]
@@ -212,6 +213,31 @@ def default_verification_modes(study: Study, n_m: int) -> int:
     return modes_within(study.modes_upto, n_m, study.model.max_modes, 4 * largest)
 
 
+def _check_transient_size(s: VerificationSettings, n_v: int, n_out: int, file: str) -> None:
+    """Refuse, with the numbers, a transient whose sample arrays would not fit TRANSIENT_MEMORY_LIMIT:
+    round(t_end/dt) + 1 samples of 2·n_v complex modal states and 3 outputs each (the response, the
+    control stage's, the passive one), and as many force samples per load step.  The field named is
+    dt when it is below its default, else t_end."""
+    count = lambda x: f"{x:,.0f}" if x < 1e15 else f"{x:.3g}"
+    size = lambda b: gib(b) if b < 2.0**30 * 1e12 else f"{b / 2**30:.3g} GiB"
+    samples = s.t_end / s.dt + 1
+    need = samples * 8.0 * (4 * n_v + 3 * n_out + 2)
+    if need > TRANSIENT_MEMORY_LIMIT:
+        field = "verification.dt" if s.dt < VerificationSettings().dt else "verification.t_end"
+        raise InputError(field, f"t_end = {s.t_end:g} s at dt = {s.dt:g} s is {count(samples)} samples of {n_v} "
+                                f"modes: about {size(need)}, more than the limit of {gib(TRANSIENT_MEMORY_LIMIT)}; "
+                                "give a larger dt or a shorter t_end", file=file)
+    step = s.load_step if isinstance(s.load_step, (int, float)) and not isinstance(s.load_step, bool) else None
+    if step is not None and step > 0:
+        samples = s.t_end / step + 1
+        need = samples * 8.0 * (4 * n_v + 4)
+        if need > TRANSIENT_MEMORY_LIMIT:
+            raise InputError("verification.load_step", f"t_end = {s.t_end:g} s at load_step = {step:g} s is "
+                                                       f"{count(samples)} force samples: about {size(need)}, more "
+                                                       f"than the limit of {gib(TRANSIENT_MEMORY_LIMIT)}; give a "
+                                                       "larger load_step", file=file)
+
+
 def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCase:
     from . import verify as vf
 
@@ -224,6 +250,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
         diag.append("initial state: static deformation under verification.initial_loads (F_dist); its components "
                     "in modes beyond n_m are kept in the verification model; Newmark starts from it exactly")
+    _check_transient_size(s, n_v, len(s.outputs), study.name)
     cc = control_case(study, case)
     diag += [d for d in cc.diagnostics if d not in diag]
     if cc.law is None:
@@ -306,6 +333,8 @@ def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSett
         p = mv.plan(problem, x0, mv.Request(horizon=s.horizon, method=s.method, intervals=s.nodes,
                                             force_limit=s.force_limit, limit_rows=lim_rows, limit_values=lim_vals,
                                             sweep=sweep), rows)
+    except InputError as err:                  # a grid too large for the machine, estimated before it is built
+        raise err.with_file(study.name) from None
     except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
         return ManeuverCase(**common, solution=None, exact=None, feasible=False,
                             diagnostics=notes + (f"the maneuver could not be computed: {err}",))

@@ -515,6 +515,20 @@ def _command():
     return typer.main.get_command(app)
 
 
+def _quiet_numerical_warnings() -> None:
+    """The console script's stderr holds progress and one error line: floating-point and ill-conditioning
+    warnings of numpy/scipy and matplotlib's layout remarks are left out (the stages report what they
+    mean as diagnostics: a badly conditioned horizon, a residual, an inaccurate route)."""
+    import warnings
+    warnings.simplefilter("ignore", RuntimeWarning)
+    warnings.filterwarnings("ignore", category=UserWarning, module="matplotlib")
+    try:
+        from scipy.linalg import LinAlgWarning
+        warnings.simplefilter("ignore", LinAlgWarning)
+    except ImportError:              # an old scipy
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -522,6 +536,7 @@ def main(argv: list[str] | None = None) -> int:
     interrupts.reset()
     if argv is None:                       # the console script: the process is ours
         interrupts.install()
+        _quiet_numerical_warnings()
     try:
         if _empty_config_argument(args):
             raise InputError(None, "the configuration file name is empty", file="(empty path)")

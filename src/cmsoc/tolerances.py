@@ -178,3 +178,16 @@ EIG_RTOL = 1e-12
 # elastic mode found) when |σ|/ω₁² lies outside [1/SHIFT_RATIO, SHIFT_RATIO] and a low mode's estimate
 # exceeds EIG_RTOL: one more dense solve, only for such spectra (fine meshes, stiff parts).
 SHIFT_RATIO = 1e3
+
+# TRANSIENT_MEMORY_LIMIT: the arrays of one verification transient (times × (modal states, complex, the
+# outputs and the control-stage response)) must fit here; the work is estimated from t_end/dt and
+# t_end/load_step and refused with the number before anything is allocated (a third of the 8 GiB a
+# small machine gives one run; 1e6 samples of 10 modes take ~0.2 GiB).
+TRANSIENT_MEMORY_LIMIT = 2 * 2**30
+# MANEUVER_MEMORY_LIMIT: a collocation or QP maneuver's grid is refused before it is built when its
+# estimated memory exceeds this.  Measured on the gantry (n = 2 modes, 1 actuator): CasADi collocation of
+# degree 3 takes ~6 KB per decision variable (4,710 intervals: 0.59 GB, 13 s); the QP with its
+# shortest-horizon bisection ~20 KB per variable (11,800 intervals: 1.1 GB, 94 s).
+MANEUVER_MEMORY_LIMIT = 2 * 2**30
+COLLOCATION_BYTES_PER_VARIABLE = 6e3
+QP_BYTES_PER_VARIABLE = 2e4

@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.problem import ModalProblem
-from ..errors import SolverError
+from ..errors import InputError, SolverError
+from ..tolerances import (COLLOCATION_BYTES_PER_VARIABLE, MANEUVER_MEMORY_LIMIT, QP_BYTES_PER_VARIABLE,
+                          gib)
 from .collocation import collocation_check, collocation_maneuver
 from .exact import exact_maneuver, horizon_sweep
 from .horizon import shortest_horizon
@@ -98,7 +100,10 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
     if method != "qp" and limited:
         diag.append("force_limit and output_limits apply to --method qp only")
     w_max = float(problem.omega.max()) if problem.n_modes else 1.0
+    given = intervals is not None
     intervals = int(intervals or max(100, np.ceil(20 * horizon * w_max / (2 * np.pi))))
+    if method in ("collocation", "qp"):
+        _check_grid_size(method, intervals, problem, given)
     checks: dict = {}
     feasible, shortest, sol = True, None, exact
     if method == "exact":
@@ -118,8 +123,13 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
     else:
         sol = qp_maneuver(problem, x0, horizon, intervals, force_limit, limit_rows, limit_values)
         feasible = sol.status in ("optimal", "optimal_inaccurate")
-        if not feasible:
+        if not feasible and limited:
             diag.append(f"infeasible: no maneuver within the limits reaches rest at t_f = {horizon:g} s ({sol.status})")
+        elif not feasible:
+            period = 2 * np.pi / w_max
+            diag.append(f"the QP solver failed ({sol.status}) although without limits every horizon is feasible: "
+                        f"t_f = {horizon:g} s is {period / horizon:.3g} times shorter than the fastest period "
+                        f"({period:.3g} s), too short to solve numerically")
         if limited:
             try:
                 shortest, _ = shortest_horizon(problem, x0, 0.01 * horizon, horizon if feasible else 2 * horizon,
@@ -129,7 +139,7 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
                     diag.append(f"the limits do not bind down to t_f = {shortest:.4g} s (the search's lower end)")
             except SolverError as err:
                 diag.append(f"shortest feasible horizon not found: {err}")
-        elif exact is not None:
+        elif exact is not None and feasible:
             checks["exact"] = agreement(exact, sol)
     peaks = outs = cost = None
     if feasible and sol is not None:
@@ -142,3 +152,18 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
                         cost=cost, agreement=checks, feasible=feasible, shortest_horizon=shortest,
                         sweep=horizon_sweep(problem, x0, horizon, rows) if sweep and exact is not None else None,
                         diagnostics=tuple(diag))
+
+
+def _check_grid_size(method: str, intervals: int, problem, given: bool) -> None:
+    """Refuse a collocation or QP grid whose estimated memory exceeds MANEUVER_MEMORY_LIMIT, with the
+    numbers: decision variables per interval × intervals × the measured bytes per variable."""
+    n, n_a = 2 * problem.n_modes, problem.n_actuators
+    per_interval = (4 * n + 3 * n_a) if method == "collocation" else (n + n_a)       # degree 3; FOH grid
+    per_variable = COLLOCATION_BYTES_PER_VARIABLE if method == "collocation" else QP_BYTES_PER_VARIABLE
+    need = float(intervals) * per_interval * per_variable
+    if need > MANEUVER_MEMORY_LIMIT:
+        field = "maneuver.nodes" if given else "maneuver.horizon"
+        why = "" if given else " (20 per period of the fastest mode over the horizon)"
+        raise InputError(field, f"the {method} grid of {intervals:,} intervals{why} needs about {gib(need)}, more than "
+                                f"the limit of {gib(MANEUVER_MEMORY_LIMIT)}: give fewer [maneuver] nodes or a shorter "
+                                "horizon (the exact method needs no grid)")

@@ -63,7 +63,8 @@ def pareto_figure(g, top_labels: int = 5):
     ax.set_xlabel("rank by κ (fully actuated: λ undefined)" if full else "|ln λ| [–]  (0: ideal rate parameter λ = 1)")
     ax.set_ylabel(f"effort parameter κ [kg^{g.n_actuators / 2:g}] (log scale; small is good)")
     ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: " + ("κ by rank" if full else "|ln λ| vs κ"))
-    ax.legend(fontsize=7, loc="best")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3, which="both")
     fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
     return fig
