@@ -124,3 +124,20 @@ def test_unlimited_qp_on_a_tiny_horizon_says_why(tmp_path, capsys):
     assert code == 0, err
     assert "within the limits" not in out and "nan" not in out.lower()
     assert "without limits every horizon is feasible" in out
+
+
+def test_large_control_case_skips_the_costly_cross_check():
+    """Above CROSS_CHECK_MAX_MODES the route (a) cross-check (a pencil of order 4·n_m) is skipped with a
+    note; at or below it the two routes still run and agree."""
+    from cmsoc.control import ModalProblem, solve_checked
+    from cmsoc.tolerances import CROSS_CHECK_MAX_MODES
+    for n in (4, CROSS_CHECK_MAX_MODES + 1):
+        omega = np.linspace(1.0, 10.0, n)
+        B = np.eye(n)
+        problem = ModalProblem(omega=omega, B_hat=B, Qd=np.ones(n), Qv=np.ones(n), R=np.ones(n),
+                               Delta=np.zeros((n, n)))
+        law, agreement, notes = solve_checked(problem, "riccati", None, np.eye(n))
+        if n > CROSS_CHECK_MAX_MODES:
+            assert agreement is None and any("skipped" in t for t in notes)
+        else:
+            assert agreement is not None and agreement < 1e-6

@@ -191,3 +191,7 @@ TRANSIENT_MEMORY_LIMIT = 2 * 2**30
 MANEUVER_MEMORY_LIMIT = 2 * 2**30
 COLLOCATION_BYTES_PER_VARIABLE = 6e3
 QP_BYTES_PER_VARIABLE = 2e4
+# CROSS_CHECK_MAX_MODES: the control stage cross-checks route (b)'s poles by route (a) up to this n_m;
+# route (a)'s pencil has order 4·n_m and its ordered QZ is the cost (n_m = 60: ~7 s of a 22 s control
+# case on a loaded 2-core machine; n_m = 200: the 95 s and 2.5 GiB the fuzzer met).  Beyond, a note says so.
+CROSS_CHECK_MAX_MODES = 50

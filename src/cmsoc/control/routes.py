@@ -17,7 +17,7 @@ import numpy as np
 
 from ..choices import CONTROL_ROUTES as ROUTES  # the one list of the routes
 from ..errors import ControlError, InputError
-from ..tolerances import IMAG_AXIS_RTOL, RESIDUAL_WARN, ROUTE_AGREEMENT
+from ..tolerances import CROSS_CHECK_MAX_MODES, IMAG_AXIS_RTOL, RESIDUAL_WARN, ROUTE_AGREEMENT
 from .pencil import operator_route
 from .problem import ControlLaw, ModalProblem
 from .response import pole_mismatch
@@ -103,7 +103,11 @@ def solve_checked(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarr
                            "route riccati does not")
     law = solve(problem, route, A_bar, B_a_bar)
     agreement, notes = None, []
-    if cross_check and operator_ok:
+    if cross_check and operator_ok and problem.n_modes > CROSS_CHECK_MAX_MODES:
+        notes.append(f"cross-check by the other route skipped: n_m = {problem.n_modes} > {CROSS_CHECK_MAX_MODES} "
+                     "(route (a)'s pencil of order 4·n_m costs (4·n_m)³ and its QZ sort dominates); poles from "
+                     f"route {'(b)' if route == 'riccati' else '(a)'} only")
+    elif cross_check and operator_ok:
         try:
             other = solve(problem, "operator" if route == "riccati" else "riccati", A_bar, B_a_bar)
             agreement = pole_mismatch(law.poles, other.poles)

@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 FIGURE_SUFFIXES = (".png", ".svg")
+CROP_LIMIT = 4.0        # a tight crop box larger than this × the figure is an artist out of place: not cropped
 
 
 from ..atomic import _umask, atomic_write_bytes, atomic_write_text  # noqa: E402,F401  (re-exported)
@@ -62,6 +63,9 @@ def fixed_layout(fig, dpi: float):
                 fig.set_layout_engine(None)          # no engine: savefig's pre-draw is skipped too
         if fig.get_layout_engine() is None:
             crop = fig.get_tightbbox(fig._get_renderer()).padded(matplotlib.rcParams["savefig.pad_inches"])
+            width, height = fig.get_size_inches()
+            if not (crop.width <= CROP_LIMIT * width and crop.height <= CROP_LIMIT * height):
+                crop = None         # an artist far outside (enormous coordinates): keep the figure's own size
         yield crop
     finally:
         if engine is not None and fig.get_layout_engine() is None:
