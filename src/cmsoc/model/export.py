@@ -64,13 +64,14 @@ def export_texts(model: FEModel) -> dict[str, str]:
         slaves = _slave_nodes(model)
         if slaves:
             lines.insert(0, f"# warning: nodes {', '.join(slaves[:5])}{' ...' if len(slaves) > 5 else ''} follow "
-                            "rigid bodies; their DOFs are not independent and are fixed in the imported model")
+                            "rigid bodies or ties; those DOFs are not independent and read as fixed in the imported model "
+                            "(M, K and the modes are the same)")
     out["model.toml"] = "\n".join(lines) + "\n"
     return out
 
 
 def _slave_nodes(model: FEModel) -> list[str]:
-    """Nodes whose DOFs are combinations of other nodes' (rigid-body slaves)."""
+    """Nodes with DOFs that are combinations of other nodes' (rigid-body slaves, tied DOFs)."""
     T = model.transform.tocsr()
     rows = np.flatnonzero(np.diff(T.indptr) > 0)
     own = np.zeros(model.n_full, bool)
