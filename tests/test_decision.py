@@ -135,10 +135,17 @@ def test_shipped_mast_members_have_their_capacity(mast):
 
 
 @pytest.mark.slow
-def test_shipped_mast_search_answers_with_capacity(mast, tmp_path, capsys):
+def test_shipped_mast_search_answers_with_capacity(mast, tmp_path, capsys, monkeypatch):
     """The shipped search: every checked set's capacities are its members', every recommended set is
     within them, every group has a recommended or a closest set, and the terminal, report.md,
-    ranking.csv and the JSON name the same set."""
+    ranking.csv and the JSON name the same set.  The terminal's lines are those the command renders
+    from the same run without --json (its presentation model, kept as the command builds it)."""
+    from cmsoc.report import search_view
+
+    views = []
+    build = search_view.SearchView.build
+    monkeypatch.setattr(search_view.SearchView, "build",
+                        staticmethod(lambda *args, **kwargs: views.append(build(*args, **kwargs)) or views[-1]))
     code, out, err = run_cli(capsys, "search", CONFIGS / "mast.toml", "--out", tmp_path / "r", "--quiet", "--json")
     assert code == 0, err
     d = json.loads(out)
@@ -157,9 +164,8 @@ def test_shipped_mast_search_answers_with_capacity(mast, tmp_path, capsys):
     for a, cap in caps.items():
         act = next(x for x in _candidates(mast) if x.name == a)
         assert cap == pytest.approx(member_capacity(mast.model, act).capacity, rel=1e-12)
-    from cmsoc.report.search_view import SearchView           # the terminal's lines, from the same renderer
-    text = "\n".join(SearchView.build(run_search(mast), mast.model, mast.actuators).terminal(tmp_path / "r", "mast"))
-    _same_set_everywhere(d, tmp_path / "r", capsys, None, text)
+    (view,) = views
+    _same_set_everywhere(d, tmp_path / "r", capsys, None, "\n".join(view.terminal(tmp_path / "r", "mast.toml")))
 
 
 def _candidates(study):

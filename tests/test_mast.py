@@ -306,7 +306,7 @@ def test_search_covers_every_member(mast):
 
     from cmsoc.placement.search import run_search
     n_members = len(mast.model.mesh.lines)
-    result = run_search(mast, top=1)
+    result = run_search(mast, top=1, with_control=False)          # ranks by the score: no control stage needed
     groups = {(g.n_modes, g.n_actuators): g for g in result.groups}
     for (n_m, n_a), g in groups.items():
         assert g.n_evaluated == comb(n_members, n_a), (n_m, n_a)

@@ -1,8 +1,9 @@
 """The search report opened in a real browser (headless Chromium): every image decodes and the
 decision summary is the first table.
 
-Chromium is required: CI installs it (.ci/run).  Without it the test fails, unless
-CMSOC_ALLOW_NO_BROWSER=1 is set (then it skips) — a missing browser must not pass silently."""
+End to end (a browser process per page), so marked slow.  Chromium is required: CI installs it
+(.ci/run).  Without it the tests fail, unless CMSOC_ALLOW_NO_BROWSER=1 is set (then they skip) — a
+missing browser must not pass silently."""
 
 import json
 import os
@@ -86,12 +87,14 @@ def _check_in_browser(result, out: Path, tmp: Path, n_images: int, structure: st
     assert (out / structure).stat().st_size > 2000
 
 
+@pytest.mark.slow
 def test_mast_report_in_browser(mast_report, tmp_path):
     """frame3d (n_m = 2, n_a = 1, 2): a structure and a Pareto figure per group."""
     study, result, folder = mast_report
     _check_in_browser(result, folder, tmp_path, 4, "structure_nm2_na2.png")
 
 
+@pytest.mark.slow
 def test_frame_report_in_browser(frame, tmp_path):
     """frame2d (n_m = 3, n_a = 1, 2): a structure and a Pareto figure per group."""
     study = with_search(frame, modes=(3,), actuators=(1, 2), top=3)

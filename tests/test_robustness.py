@@ -121,6 +121,7 @@ def test_plots_interrupted_keep_old_folder(tmp_path, capsys, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p"]
 
 
+@pytest.mark.slow
 def test_figures_byte_identical(frame_case1_plots, tmp_path, capsys):
     """A second run of the same command writes the same bytes (no dates, no random ids)."""
     code, out, err, first = frame_case1_plots

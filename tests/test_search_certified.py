@@ -215,6 +215,7 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
     assert time.monotonic() - t < 1.5 + 10
 
 
+@pytest.mark.slow
 def test_search_outputs_are_deterministic(tmp_path, capsys):
     """Two runs of the same search: byte-identical ranking.csv and figures, identical JSON but for the timing
     fields (the report's prose quotes the time of each group)."""
