@@ -50,23 +50,41 @@ def problems(draw):
 
 
 @given(problems(), st.sampled_from(["kappa", "score"]), st.booleans())
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 def test_same_optimum_as_exhaustive(problem, objective, metric):
-    """Both bounds (projected-norm Hadamard alone, and with the relaxation metric)."""
+    """Both bounds (projected-norm Hadamard alone, and with the relaxation metric).
+
+    The contract: the value is the scorer's for the set returned and equals the exhaustive
+    optimum within the rounding bound; proven optimal, no set beats it by more.  Sets of equal
+    exact value (duplicated or opposite candidates) may differ in the last bits: either may
+    be returned.  A minor is computed to |Δm| ≤ rounding_bound(n_a)·Π‖b_c‖ =: ε, so κ = 1/|m_0|
+    to κ²ε and the score |ln λ| + ln κ (2 ln|m_0| and ln|m_{n_c}|) to ε(2κ + λκ)."""
+    from cmsoc.placement.scoring import rounding_bound
+
     b, n_a = problem
     best, best_set, total = reference(b, n_a, objective)
     r = branch_and_bound(b, n_a, objective, BnBOptions(metric=metric))
-    assert r.status == "proven_optimal" and r.gap == 0.0
-    assert r.best_value == best                       # bit-identical: both from the scorer
-    assert r.best_set == best_set                     # ties: the lexicographically first, as the tally
-    assert r.bound <= best
+    assert r.status == "proven_optimal" and r.gap == 0.0 and r.bound == r.best_value
     assert r.total == total and r.pruned + r.scored == r.total
-    if best_set is not None:
-        assert objective_values(Scorer(b, n_a), np.array([r.best_set]), objective)[0] == r.best_value
+    if best_set is None:
+        assert r.best_set is None and not np.isfinite(r.best_value)
+        return
+    scorer = Scorer(b, n_a)
+    sets = np.array(list(combinations(range(len(b)), n_a)), dtype=np.int64)
+    values = objective_values(scorer, sets, objective)
+    s = scorer(sets)
+    eps = rounding_bound(n_a) * np.prod(scorer.norm[sets], axis=1)
+    with np.errstate(invalid="ignore"):
+        slack = eps * (s.kappa ** 2 if objective == "kappa" else 2 * s.kappa + s.lam * s.kappa)
+    mine = np.flatnonzero((sets == r.best_set).all(axis=1))[0]
+    assert values[mine] == r.best_value                     # the scorer's value, bit for bit
+    usable = np.isfinite(values)
+    assert best <= r.best_value                             # the set is one of the space
+    assert np.all(r.best_value <= values[usable] + slack[usable] + slack[mine])   # no set beats it beyond rounding
 
 
 @given(problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1))
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 def test_require_and_exclude(problem, objective, seed):
     b, n_a = problem
     rng = np.random.default_rng(seed)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .enumerate import Tally
+from .tally import Tally
 from .scoring import Scorer
 
 

@@ -1,5 +1,6 @@
-"""The placement search driver: groups of (n_m, n_a), each enumerated or optimised and
-bounded; the best sets by the objective through the control stage under the stated load,
+"""The placement search driver: groups of (n_m, n_a), each searched by one of the methods of
+:mod:`.methods` (exhaustive, branch and bound, local search: one protocol, one table) and
+certified; the best sets by the objective through the control stage under the stated load,
 checked against the limits, and the group's decision (:mod:`.decision`)."""
 
 from __future__ import annotations
@@ -11,17 +12,15 @@ from typing import Callable
 
 import numpy as np
 
-from ..config import Case, Study
 from ..errors import InputError
-from .bound import KappaBound, kappa_lower_bound
+from ..settings import Case, Study
 from .candidates import Candidates, build_candidates
 from .checks import CheckSetup, candidate_capacities, check_coverage, check_set, stated_load
 from .decision import Limits, decide
-from .enumerate import EnumerationOptions, Tally, exhaustive
-from .optimiser import local_search
+from .methods import METHODS, GroupProblem, choose_method
 from .result import GroupResult, SearchResult, SetRow
 from .scoring import Scorer, Scores
-from ..tolerances import RELAXATION_CANDIDATES
+from .tally import Tally
 
 __all__ = ["run_search", "SearchResult", "GroupResult", "SetRow", "choose_method", "spearman"]
 
@@ -86,14 +85,6 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
 
 
 CHECK_CAP = 200                 # by default at most this many sets go through the control stage per group
-ESTIMATE_ABOVE = 10**8          # exhaustive runs beyond this many sets are timed on a slice first
-
-
-def _note(progress, text: str) -> None:
-    """A line for the user (the estimate of a long run); progress objects with ``note`` show it."""
-    note = getattr(progress, "note", None)
-    if note is not None:
-        note(text)
 
 
 def _without(c: Candidates, drop: list[int]) -> Candidates:
@@ -123,13 +114,6 @@ def _names_to_indices(c: Candidates, names, key: str) -> list[int]:
                                                   "check max_length, sections and exclude)")
         out.append(index[name])
     return out
-
-
-def choose_method(method: str, n_sets: int, exhaustive_limit: int) -> str:
-    """``auto``: exhaustive where it is cheap (≤ exhaustive_limit sets), branch and bound beyond."""
-    if method != "auto":
-        return method
-    return "exhaustive" if n_sets <= exhaustive_limit else "branch_and_bound"
 
 
 @dataclass(frozen=True)
@@ -172,50 +156,16 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     scorer = Scorer(c.participation, n_a)
     n_check = checked_count(cfg)
     tally = Tally(top_k=max(n_check, cfg.top), seed=cfg.seed)
-    n_sets = comb(len(c) - len(req), n_a - len(req))
-    use = choose_method(cfg.method, n_sets, cfg.exhaustive_limit)
-    label = f"n_m={n_m} n_a={n_a}"
-    report = (lambda d, t: progress(label, d, t)) if progress else None
     notes: list[str] = []
-    mirror = c.mirror if not req else None
     if req and c.mirror is not None:
         notes.append("mirror images are not skipped when candidates are required")
-    status, bound, pruned, scored = "heuristic", None, 0, 0
-    if use == "exhaustive":
-        if n_sets > ESTIMATE_ABOVE:
-            _note(progress, _estimate(scorer, n_sets, label, cfg))
-        if req:
-            _exhaustive_required(scorer, tally, req, cfg.chunk_size, report)
-        elif cfg.scheduler is not None or cfg.workers > 1 or run.resume:
-            from .distributed import exhaustive_distributed
-            ckpt = None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz"
-            from .distributed import DaskOptions
-            opts = DaskOptions(scheduler=cfg.scheduler, workers=max(cfg.workers, 1), checkpoint=ckpt,
-                               resume=run.resume, chunk=cfg.chunk_size)
-            exhaustive_distributed(scorer, tally, opts, mirror=mirror, progress=report)
-        else:
-            exhaustive(scorer, tally, EnumerationOptions(chunk=cfg.chunk_size), progress=report, mirror=mirror)
-        status = "exhaustive"
-    elif use == "branch_and_bound":
-        from .bnb import BnBOptions, branch_and_bound
-
-        if not req:
-            local_search(scorer, tally, seed=cfg.seed, mirror=mirror)       # top-K, front and a warm start
-        seeds = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else None
-        res = branch_and_bound(c.participation, n_a, cfg.objective, BnBOptions(time_limit=cfg.time_limit, require=req),
-                               incumbent=seeds, scorer=scorer, progress=_bnb_progress(progress, label))
-        if res.best is not None:
-            tally.add(res.best)
-        status, bound, pruned, scored = res.status, res.bound, res.pruned, res.scored
-        if res.status == "time_limit":
-            notes.append(f"time limit {cfg.time_limit:g} s reached: the best set is proven within the gap only")
-    else:
-        if req:
-            _exhaustive_required(scorer, tally, req, cfg.chunk_size, report, local=True)
-        else:
-            local_search(scorer, tally, seed=cfg.seed, mirror=mirror)
-        if progress:
-            progress(label, tally.n_evaluated, tally.n_evaluated)
+    problem = GroupProblem(scorer, n_a, cfg, cfg.time_limit, tuple(req), c.mirror if not req else None,
+                           f"n_m={n_m} n_a={n_a}", progress,
+                           None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
+                           run.resume)
+    use = choose_method(cfg.method, problem.n_sets, cfg.exhaustive_limit)
+    cert = METHODS[use](problem, tally)
+    notes += cert.notes
     rows = lambda s: _rows(c, s, n_m == n_a)
     top_rows = [dataclasses.replace(r, rank=i + 1) for i, r in enumerate(rows(tally.top) if tally.top is not None else [])]
     infeasible: list[SetRow] = []
@@ -228,20 +178,14 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     best_k = rows(tally.best_kappa)[0] if tally.best_kappa is not None else None
     by_score = rows(tally.top)[0] if tally.top is not None and len(tally.top.sets) else None
     best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
-    if status in ("exhaustive", "proven_optimal") and best is not None:
-        bound = best.kappa if cfg.objective == "kappa" else best.score
-    relax = kappa_lower_bound(c.participation, n_a) if len(c) <= RELAXATION_CANDIDATES else \
-        KappaBound(None, f"skipped (more than {RELAXATION_CANDIDATES:,} candidates)")
-    if status == "heuristic" and cfg.objective == "kappa":
-        bound = relax.kappa_bound
     reference = _reference_rows(study, c, scorer, n_m, n_a, tally)
-    return GroupResult(n_m, n_a, use, comb(len(c), n_a), tally.n_evaluated + scored, tally.n_degenerate, tally.n_mirrored,
-                       tuple(tuple(c.names[i] for i in s) for s in tally.degenerate_examples),
+    return GroupResult(n_m, n_a, use, comb(len(c), n_a), tally.n_evaluated + cert.n_scored, tally.n_degenerate,
+                       tally.n_mirrored, tuple(tuple(c.names[i] for i in s) for s in tally.degenerate_examples),
                        tuple(rows(tally.front)) if tally.front is not None else (), tuple(top_rows), best_k,
-                       relax, tally.sample, tuple(reference), _correlations(top_rows), objective=cfg.objective,
-                       status=status, best=best, objective_bound=bound, n_pruned=pruned,
-                       seconds=time.perf_counter() - t0, infeasible=tuple(infeasible), notes=tuple(notes),
-                       decision=decision, profile=_profile(c, n_a), checked=tuple(checked))
+                       problem.relaxation, tally.sample, tuple(reference), _correlations(top_rows),
+                       objective=cfg.objective, status=cert.status, best=best, objective_bound=cert.bound,
+                       n_pruned=cert.n_pruned, seconds=time.perf_counter() - t0, infeasible=tuple(infeasible),
+                       notes=tuple(notes), decision=decision, profile=_profile(c, n_a), checked=tuple(checked))
 
 
 def _profile(c: Candidates, n_a: int) -> Scores | None:
@@ -249,47 +193,6 @@ def _profile(c: Candidates, n_a: int) -> Scores | None:
     if c.positions is None or n_a != 1:
         return None
     return Scorer(c.participation, 1)(np.arange(len(c))[:, None])
-
-
-def _bnb_progress(progress, label):
-    if progress is None:
-        return None
-    return lambda p: progress(label, p.pruned + p.scored, p.total)
-
-
-def _estimate(scorer: Scorer, n_sets: int, label: str, cfg) -> str:
-    """Time a slice of the enumeration and extrapolate (the rate of this machine, now)."""
-    import time
-
-    frac = min(1.0, 4e6 / n_sets)
-    t = time.perf_counter()
-    exhaustive(scorer, Tally(top_k=cfg.top, seed=cfg.seed), EnumerationOptions(chunk=cfg.chunk_size, fraction=frac))
-    rate = frac * n_sets / max(time.perf_counter() - t, 1e-9)
-    return (f"{label}: {n_sets:,} sets to score exhaustively, about {n_sets / rate:,.0f} s at the measured "
-            f"{rate / 1e6:.1f} M sets/s (method branch_and_bound proves the optimum without scoring them all)")
-
-
-def _exhaustive_required(scorer: Scorer, tally: Tally, req: list[int], chunk: int, progress, local: bool = False):
-    """Every set containing the required candidates: the others' (n_a − |req|)-subsets, scored with them."""
-    from .enumerate import combination_chunks
-
-    others = np.setdiff1d(np.arange(scorer.n_cand), req)
-    k = scorer.n_a - len(req)
-    total = comb(len(others), k)
-    if local and total > 5_000_000:
-        raise InputError("search.method", f"local search with required candidates enumerates the remaining "
-                                          f"{total:,} sets; use branch_and_bound")
-    done = 0
-    if k == 0:
-        tally.add(scorer(np.array([sorted(req)])))
-        return tally
-    for sets in combination_chunks(len(others), k, chunk):
-        full = np.sort(np.hstack([np.broadcast_to(req, (len(sets), len(req))), others[sets]]), axis=1)
-        tally.add(scorer(full))
-        done += len(sets)
-        if progress:
-            progress(done, total)
-    return tally
 
 
 def _checked(study, base, c: Candidates, rows: list[SetRow], cfg, setup: CheckSetup):

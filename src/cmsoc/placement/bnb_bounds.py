@@ -1,0 +1,239 @@
+"""The bounds of branch and bound (:mod:`cmsoc.placement.bnb`): upper bounds on the window
+volumes of every leaf below a node, for all children of a node at once.
+
+Notation as in :mod:`cmsoc.placement.bnb`: w_c = b_c[:n_a] (top window),
+v_c = b_c[n_c:] (bottom window); a node (F, A) has leaves F ∪ R, R ⊆ A,
+|R| = r.  Bounds are in "val" units, ln volume (κ: −ln κ; score: −s).
+
+The volume bound.  Let Π_F project onto the orthogonal complement of
+span{w_f : f ∈ F}.  Gram–Schmidt gives, for any R,
+
+    |det W_{F∪R}| = vol(F) · vol(Π_F R)  ≤  vol(F) · Π_{j∈R} ‖Π_F w_j‖      (Hadamard)
+
+and the right side is at most vol(F) times the product of the r largest
+projected norms over A: an upper bound on the volume of every leaf of the
+node.  Since projections only shorten vectors (Π_{F∪{c}} = Π_c' Π_F), the
+bound is monotone down the tree.  It is evaluated for *all children of a
+node at once*: with p_j = Π_F w_j, G = P Pᵀ, the norms of p_j projected off
+p_i are Q_ij = ‖p_j‖² − G_ij²/‖p_i‖², so child i's bound is
+
+    U_i = vol(F) · ‖p_i‖ · Π (the r − 1 largest √Q_ij, j > i)
+
+— one matrix product and one partial sort per node (:func:`projected_squares`,
+:func:`child_bounds`); with the candidates sorted by ‖p_j‖ the r − 1 largest
+unprojected norms after i are the next r − 1, a cheaper first screen
+(:func:`hadamard_screen`).  At r = 2 the same matrix gives every leaf's volume
+exactly (vol(F)·‖p_i‖·√Q_ij), so the leaves of a node are screened in one
+operation (:func:`pair_screen`) and only those that can beat the incumbent go
+to :class:`~cmsoc.placement.scoring.Scorer`, whose λ, κ, score and degeneracy
+rule (relative minors, idle candidates) decide.  Degenerate sets are never
+optimal and the bound never needs to know about them: it bounds the volume of
+all sets, degenerate or not.
+
+The metric bound.  Hadamard's inequality holds in any metric: for M ≻ 0 on
+the r-dimensional complement and ℓ_j = p_jᵀ M⁻¹ p_j,
+
+    vol(Π_F R)² = det M · det(Gram of M^{-1/2} p_j, j ∈ R)  ≤  det M · Π_{j∈R} ℓ_j,
+
+so vol(F)² det M times the r largest ℓ_j bounds every leaf — M = I is the
+bound above, and M = X* = Σ z*_j p_j p_jᵀ, the optimum of the log-det
+relaxation (0 ≤ z ≤ 1, Σ z = r; see :mod:`cmsoc.placement.bound`), makes it
+as tight as that relaxation (by its optimality conditions) — on the mast a
+factor ≈ 1.3 above the optimum volume where Hadamard's is ≈ 270.  The bound
+is valid for *every* M, so M needs no exact solver: the weights come from a
+Frank–Wolfe run at the root (:func:`~cmsoc.placement.bound.relaxation_weights`),
+refined by a few steps at each node on its projected candidates, with a small
+ridge c·I (det M then counts only the complement: det(Y + cI)/c^{|F|}).  For all
+children at once, with H = P M⁻¹ Pᵀ the compression of M to p_i⊥ has
+det M · H_ii/‖p_i‖² and leverages H_jj − H_ij²/H_ii (Schur complement), so
+child i's bound is vol(F)² · det M · H_ii · Π (the r − 1 largest
+H_jj − H_ij²/H_ii, j > i) — the same one-product form (:func:`metric_child_bounds`,
+:func:`root_bound`); the smaller of the two bounds is used.
+
+The score bound.  With the same bound on both windows, a ≤ ln U^t and
+b ≤ ln U^b over the subtree; moreover |D_t D_b| ≤ vol_t(F) vol_b(F) ·
+Π_{j∈R} ‖Π^t_F w_j‖ ‖Π^b_F v_j‖ (Hadamard in each window, the *same* j), so
+a + b ≤ ln U^j with U^j built from the r largest per-candidate products.
+Then min(a, b) ≤ min(ln U^t, ln U^b, ½ ln U^j) and
+
+    s ≥ −min(ln U^t, ln U^b, ½ ln U^j).
+
+Both the plain and the metric bound serve, per window and jointly.  At
+r = 2 both windows' leaf volumes are exact, so s itself is screened.
+
+Floating point.  Projected norms are computed by repeated one-vector
+projection (modified Gram–Schmidt); each carries an absolute error of a few
+n_a·ε·‖w_j‖ (:func:`inflation`), and the cancellation in Q_ij one of a few
+ε‖p_j‖².  Every factor of a bound is inflated by these amounts, so the
+computed bound stays above the exact one.  The metric bound carries a
+relative margin of 10⁻⁷ (its Cholesky and solves); a badly conditioned M only
+weakens it, and the plain bound remains.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bound import relaxation_weights
+
+__all__ = ["child_bounds", "hadamard_screen", "inflation", "metric_child_bounds", "pair_screen",
+           "projected_squares", "root_bound", "single_bounds", "topk"]
+
+_EPS = np.finfo(float).eps
+_METRIC_MARGIN = 1e-7       # relative margin of the metric bound (its Cholesky and solves)
+
+
+def inflation(n_a: int) -> float:
+    """Absolute error of a projected norm, per ‖w_j‖ (modified Gram–Schmidt over n_a steps)."""
+    return 16 * n_a * _EPS
+
+
+def topk(Q: np.ndarray, k: int) -> np.ndarray:
+    """The k largest entries of each row, (rows, k)."""
+    m = Q.shape[1]
+    if k == 1:
+        return Q.max(axis=1, keepdims=True)
+    return np.partition(Q, m - k, axis=1)[:, m - k:]
+
+
+def _combined(per_window: list, joint) -> np.ndarray:
+    """One window's bound, or the least of both windows' and the joint one (the score bound)."""
+    if len(per_window) == 1:
+        return per_window[0]
+    return np.minimum(np.minimum(per_window[0], per_window[1]), joint())
+
+
+def single_bounds(lv: np.ndarray, Ps: list, wn: list, infl: float) -> np.ndarray:
+    """r = 1: the exact (inflated) val of every leaf F ∪ {j}."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vals = [lv[w] + np.log(np.linalg.norm(Ps[w], axis=1) + infl * wn[w]) for w in range(len(Ps))]
+        return vals[0] if len(vals) == 1 else vals[0] - np.abs(vals[0] - vals[1])
+
+
+def hadamard_screen(lv: np.ndarray, s_up: list, key: np.ndarray, k: int):
+    """Heads ln vol(F) + ln ‖p_i‖ (inflated) per window and the cheap bound of every child i: the
+    k = r − 1 members after i taken as the next k by ``key`` (candidates sorted by it)."""
+    m = len(key)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        heads = [lv[w] + np.log(s_up[w]) for w in range(len(s_up))]
+        lk = np.log(key)
+        cs = np.concatenate([[0.0], np.cumsum(lk)])
+        nxt = np.full(m, -np.inf)
+        nxt[: m - k] = cs[k + 1: m + 1] - cs[1: m - k + 1]       # Σ of log key_j, j = i+1 .. i+k
+        nxt = np.nan_to_num(nxt, nan=-np.inf)
+        cheap = heads[0] + nxt if len(s_up) == 1 else 0.5 * (heads[0] + heads[1] + nxt)
+    return heads, cheap
+
+
+def projected_squares(Ps: list, n2s: list, nrms: list, infl: list, live: np.ndarray) -> list:
+    """Per window, the squared norms Q_ij of the candidates j > i projected off child i's member,
+    inflated (rows: the children ``live``; 0 for j ≤ i)."""
+    m = len(n2s[0])
+    later = np.arange(m)[None, :] > live[:, None]
+    Qs = []
+    for w in range(len(Ps)):
+        Pm, n2 = Ps[w], n2s[w]
+        G = Pm[live] @ Pm.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            Q = n2[None, :] - G * G / n2[live][:, None]
+        Q[n2[live] <= 0] = n2                         # p_i = 0 to rounding: no projection (still a bound)
+        Q = np.maximum(Q, 0.0) + (8 * _EPS * n2 + 2 * infl[w] * nrms[w] + infl[w] ** 2)[None, :]
+        Qs.append(np.where(later, Q, 0.0))
+    return Qs
+
+
+def child_bounds(heads: list, Qs: list, live: np.ndarray, k: int) -> np.ndarray:
+    """The projected-norm bound of the children ``live`` (k = r − 1 members still to choose)."""
+    with np.errstate(divide="ignore"):
+        fine = [heads[w][live] + 0.5 * np.log(topk(Qs[w], k)).sum(axis=1) for w in range(len(Qs))]
+        return _combined(fine, lambda: 0.5 * (heads[0][live] + heads[1][live] +
+                                              0.5 * np.log(topk(Qs[0] * Qs[1], k)).sum(axis=1)))
+
+
+def pair_screen(need: float, heads: list, Qs: list, live: np.ndarray) -> np.ndarray:
+    """r = 2: the leaves {a_i, a_j} (rows: i in ``live``, columns: j) whose exact (inflated) val
+    reaches ``need``."""
+    with np.errstate(over="ignore", under="ignore"):
+        if len(Qs) == 1:          # a = head_i + ½ ln Q_ij ≥ need
+            sel = Qs[0] >= np.exp(2 * (need - heads[0][live]))[:, None]
+        else:                     # −s = min(b, 2a − b) ≥ need
+            ht, hb = heads[0][live][:, None], heads[1][live][:, None]
+            Qt, Qb = Qs
+            sel = (Qb >= np.exp(2 * (need - hb))) & (Qt * Qt >= Qb * np.exp(2 * (need - 2 * ht + hb)))
+    return sel & (Qs[0] > 0) & (Qs[-1] > 0)
+
+
+def _ridged_cholesky(Pm: np.ndarray, z: np.ndarray, r: int):
+    """Cholesky factor of M = Y + cI, Y = Σ z_j p_j p_jᵀ, c = 10⁻³ tr(Y)/r, and c (None: Y = 0 or
+    M not numerically definite)."""
+    Y = (Pm.T * z) @ Pm
+    tr = float(np.trace(Y))
+    if not tr > 0:
+        return None, 0.0
+    c = 1e-3 * tr / r
+    try:
+        return np.linalg.cholesky(Y + c * np.eye(len(Y))), c
+    except np.linalg.LinAlgError:
+        return None, c
+
+
+def root_bound(lv: np.ndarray, Ps: list, wn: list, infl: float, r: int, zs: list | None = None,
+               n_fixed: int = 0) -> float:
+    """The root's own bound (val): plain Hadamard and, with the weights ``zs`` (per window, of the
+    root's candidates), the metric one; ``n_fixed`` members fixed (projected out)."""
+    nw = len(Ps)
+    with np.errstate(divide="ignore"):
+        logs = [np.log(np.linalg.norm(p, axis=1) + infl * x) for p, x in zip(Ps, wn)]
+        had = [lv[w] + np.sort(logs[w])[::-1][:r].sum() for w in range(nw)]
+        v = min(had)
+        if nw == 2:
+            v = min(v, 0.5 * (lv.sum() + np.sort(logs[0] + logs[1])[::-1][:r].sum()))
+    if zs is None:
+        return float(v)
+    mets = []
+    for w in range(nw):
+        Lc, c = _ridged_cholesky(Ps[w], zs[w], r)
+        if Lc is None:
+            return float(v)
+        logdet = 2 * np.log(np.diag(Lc)).sum() - n_fixed * np.log(c)
+        T = np.linalg.solve(Lc, Ps[w].T)
+        with np.errstate(divide="ignore"):
+            mets.append((lv[w] + 0.5 * logdet, 0.5 * np.log(np.einsum("ij,ij->j", T, T))))
+    m_v = [hd + np.sort(lv_)[::-1][:r].sum() for hd, lv_ in mets]
+    mv = m_v[0] if nw == 1 else min(min(m_v), 0.5 * (mets[0][0] + mets[1][0] +
+                                                     np.sort(mets[0][1] + mets[1][1])[::-1][:r].sum()))
+    return float(min(v, mv + _METRIC_MARGIN * (1 + abs(mv)) if np.isfinite(mv) else mv))   # −∞: no volume below
+
+
+def metric_child_bounds(lv: np.ndarray, Ps: list, zs: list, rows: np.ndarray, k: int, n_fixed: int,
+                        iters: int) -> np.ndarray:
+    """Children bounds in the metric of M = Y + cI, Y = Σ_j z_j p_j p_jᵀ (the relaxation's
+    weights ``zs`` of the node's candidates, refined by ``iters`` Frank–Wolfe steps):
+    vol² ≤ vol(F)² det_c(M) H_ii Π top (H_jj − H_ij²/H_ii), H = P M⁻¹ Pᵀ."""
+    from scipy.linalg import solve_triangular
+
+    fine = []
+    m = len(Ps[0])
+    later = np.arange(m)[None, :] > rows[:, None]
+    for w in range(len(Ps)):
+        Pm = Ps[w]
+        z = zs[w]
+        if iters:
+            z = relaxation_weights(Pm, k + 1, iters, z)
+        Lc, c = _ridged_cholesky(Pm, z, k + 1)
+        if Lc is None:
+            return np.full(len(rows), np.inf)
+        logdet = 2 * np.log(np.diag(Lc)).sum() - n_fixed * np.log(c)
+        Pt = solve_triangular(Lc, Pm.T, lower=True).T
+        h = np.einsum("ij,ij->i", Pt, Pt)
+        H = Pt[rows] @ Pt.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            Q = h[None, :] - H * H / h[rows][:, None]
+            Q = np.where(later, np.maximum(Q, 0.0) + 8 * _EPS * h[None, :], 0.0)
+            head = lv[w] + 0.5 * logdet + 0.5 * np.log(h[rows])
+            fine.append((head, Q))
+    with np.errstate(divide="ignore"):
+        vals = [hd + 0.5 * np.log(topk(Q, k)).sum(axis=1) for hd, Q in fine]
+        v = _combined(vals, lambda: 0.5 * (fine[0][0] + fine[1][0] +
+                                           0.5 * np.log(topk(fine[0][1] * fine[1][1], k)).sum(axis=1)))
+    return np.nan_to_num(v, nan=np.inf) + _METRIC_MARGIN * (1 + np.abs(v))

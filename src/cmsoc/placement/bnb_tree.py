@@ -1,0 +1,308 @@
+"""The tree of branch and bound (:mod:`cmsoc.placement.bnb`): its nodes, how a node branches,
+and the depth-first search that bounds, prunes and scores.
+
+A node is (F, A): the fixed members F and the allowed candidates A; its leaves
+are the sets F ∪ R, R ⊆ A, |R| = r = n_a − |F|.  Required candidates are fixed
+at the root (projected out of every window, :meth:`Space.root`); idle
+candidates (:attr:`Scorer.idle`) are left out of A, their sets counted as
+pruned.
+
+Branching.  Expanding a node sorts A by inflated projected norm (largest first;
+for the score the product of both windows' norms) as a_1, a_2, ... and makes
+children (F ∪ {a_i}, {a_{i+1}, ...}): every leaf lies in exactly one child, and
+the child counts
+
+    leaves(i) = C(|A| − i, r − 1)
+
+are the leaves a pruned child covers, so ``pruned + scored`` is exactly the
+size of the search space.  A child's candidates are projected off its new
+member p_i (one rank-one update per window); its volume factor
+vol(F ∪ {a_i}) = vol(F) · ‖p_i‖ (inflated).  Children are bounded all at once
+(:mod:`.bnb_bounds`): first the cheap Hadamard screen, then for the survivors
+the bound with their candidates projected off the child's member, then (with
+the relaxation's weights, r ≥ 3) the metric bound; a child keeps the least of
+its bounds and of its parent's (its leaves are the parent's too).  At r = 2
+the children are the leaves, screened exactly; at r = 1 (the root only) the
+leaves' values are exact.
+
+Search.  Depth first, children in the sorted order (largest projected norm
+first, so that the incumbent improves early); a child is pruned when its bound
+falls below the incumbent's threshold, when its parent is expanded or, the
+threshold having risen since, when it is visited.  At the time limit the open
+bound is the largest bound of a child not yet visited on the stack: no leaf
+below it can reach more, so min(f_best, −open bound) is a valid lower bound.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from math import comb
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .bnb_bounds import (child_bounds, hadamard_screen, inflation, metric_child_bounds, pair_screen,
+                         projected_squares, root_bound, single_bounds)
+from .bound import relaxation_weights
+from .incumbent import Incumbent
+from .scoring import Scorer
+
+__all__ = ["Node", "Space", "Tree"]
+
+
+@dataclass(frozen=True, eq=False)
+class Space:
+    """The search space of one problem: the windows bounded (one for κ and for the score when
+    n_m = n_a, two for the score), required and allowed candidates, r members to choose freely,
+    and ``total`` sets, ``idle_sets`` of them holding an idle candidate."""
+
+    b: np.ndarray
+    n_a: int
+    windows: list
+    norms: list
+    scale: list                  # the largest possible volume of each window (Hadamard)
+    require: tuple
+    allowed: np.ndarray
+    r: int
+    total: int
+    idle_sets: int
+
+    @classmethod
+    def of(cls, b: np.ndarray, n_a: int, objective: str, scorer: Scorer, require: Iterable[int] = (),
+           exclude: Iterable[int] = ()) -> Space:
+        """The space of ``b`` (n_cand, n_m), the arguments checked (ValueError)."""
+        n_cand, n_m = b.shape
+        if not 1 <= n_a <= n_m:
+            raise ValueError(f"n_a must be in 1..n_m = {n_m}, got {n_a}")
+        req = tuple(sorted({int(i) for i in require}))
+        exc = {int(i) for i in exclude}
+        for i in (*req, *exc):
+            if not 0 <= i < n_cand:
+                raise ValueError(f"candidate index {i} out of range 0..{n_cand - 1}")
+        if set(req) & exc:
+            raise ValueError(f"candidates both required and excluded: {sorted(set(req) & exc)}")
+        if len(req) > n_a:
+            raise ValueError(f"{len(req)} candidates required, n_a = {n_a}")
+        windows = [b[:, :n_a]]
+        if objective == "score" and n_m > n_a:
+            windows.append(b[:, n_m - n_a:])
+        norms = [np.linalg.norm(w, axis=1) for w in windows]
+        scale = [float(np.prod(np.sort(nr)[::-1][:n_a])) for nr in norms]
+        free = [i for i in range(n_cand) if i not in exc and i not in set(req)]
+        r = n_a - len(req)
+        allowed = np.array([i for i in free if not scorer.idle[i]], dtype=np.int64)
+        total = comb(len(free), r)
+        return cls(b, n_a, windows, norms, scale, req, allowed, r, total, total - comb(len(allowed), r))
+
+    def root(self):
+        """The root node: required members fixed (projected out), every other allowed candidate free."""
+        req = list(self.require)
+        infl = inflation(self.n_a)
+        lv = np.zeros(len(self.windows))
+        Ps = []
+        for w, (W, nr) in enumerate(zip(self.windows, self.norms)):
+            F, Pm = W[req].copy(), W[self.allowed]
+            for k in range(len(req)):
+                f = F[k]
+                nf = np.sqrt(f @ f)
+                with np.errstate(divide="ignore"):
+                    lv[w] += np.log(nf + infl * nr[req[k]])
+                if nf > 0:
+                    u = f / nf
+                    F[k + 1:] -= np.outer(F[k + 1:] @ u, u)
+                    Pm = Pm - np.outer(Pm @ u, u)
+            Ps.append(Pm)
+        return Node(tuple(req), lv, self.allowed.copy(), Ps, [nr[self.allowed] for nr in self.norms], self.r)
+
+
+@dataclass(frozen=True, eq=False)
+class Node:
+    """(F, A) with r members still to choose: ``lv`` = ln vol(F) per window (inflated), ``Ps`` the
+    candidates ``idx`` projected off F per window, ``wn`` their unprojected norms (error scale)."""
+
+    fixed: tuple
+    lv: np.ndarray
+    idx: np.ndarray
+    Ps: list
+    wn: list
+    r: int
+
+
+@dataclass(eq=False)
+class _Frame:
+    """An expanded node on the depth-first stack (candidates sorted): its children's bounds and
+    leaf counts, the children left after pruning (``live``) and the next one to visit (``pos``)."""
+
+    node: Node
+    n2s: list
+    vals: np.ndarray
+    leaves: np.ndarray
+    live: np.ndarray
+    pos: int = 0
+
+
+class Tree:
+    """The depth-first search of one :class:`Space`, leaves offered to ``incumbent``; ``tick`` is
+    called after every node visited (progress reports).  Counts nodes, pruned and scored sets."""
+
+    node_iters = 3           # Frank–Wolfe steps refining a node's metric from the root's weights
+
+    def __init__(self, space: Space, incumbent: Incumbent, metric: bool = True,
+                 tick: Callable[[], None] | None = None):
+        self.space, self.incumbent, self.use_metric, self.tick = space, incumbent, metric, tick
+        self.infl = inflation(space.n_a)
+        self.pruned = space.idle_sets
+        self.scored = 0
+        self.nodes = 0
+        n = len(space.b) + 1
+        big = comb(n, min(space.n_a, n // 2)) >= 2 ** 62
+        self.binom = np.array([[comb(i, k) for k in range(space.n_a + 1)] for i in range(n)],
+                              dtype=object if big else np.int64)
+        self.zw = None
+
+    def search(self, deadline: float | None) -> float:
+        """Search the tree (until ``deadline``, a ``perf_counter`` time); the open bound (val):
+        −∞ when every subtree was resolved."""
+        root = self.space.root()
+        r = root.r
+        self.zw = self._weights(root)
+        if r == 0:
+            if self.incumbent.best_set is None:
+                self.incumbent.offer(np.array([sorted(root.fixed)], dtype=np.int64))
+            self.scored = 1
+            self.pruned = 0
+            return -np.inf
+        if len(root.idx) < r:
+            return -np.inf
+        if r == 1:
+            v = single_bounds(root.lv, root.Ps, root.wn, self.infl)
+            self._leaves(root.fixed, root.idx[np.flatnonzero(v >= self.incumbent.need)], len(root.idx))
+            return -np.inf
+        zs = None if self.zw is None else [z[root.idx] for z in self.zw]
+        frame = self._expand(root, root_bound(root.lv, root.Ps, root.wn, self.infl, r, zs, len(root.fixed)))
+        return self._depth_first([] if frame is None else [frame], deadline)
+
+    def _weights(self, root: Node):
+        """The log-det relaxation's weights of the root's candidates, per window (over all
+        candidates; None: the metric bound is not used)."""
+        if not (self.use_metric and root.r >= 3 and len(root.idx) > root.r):
+            return None
+        zw = []
+        for Pm in root.Ps:
+            z = np.zeros(len(self.space.b))
+            z[root.idx] = relaxation_weights(Pm, root.r, 200)
+            zw.append(z)
+        return zw
+
+    def _depth_first(self, stack: list, deadline: float | None) -> float:
+        while stack:
+            fr = stack[-1]
+            if fr.pos >= len(fr.live):
+                stack.pop()
+                continue
+            i = fr.live[fr.pos]
+            fr.pos += 1
+            if not fr.vals[i] >= self.incumbent.need:
+                self.pruned += fr.leaves[i]
+                continue
+            if deadline is not None and time.perf_counter() > deadline:
+                fr.pos -= 1
+                return _open_bound(stack)
+            c = self._expand(self._child(fr, i), fr.vals[i])
+            if c is not None:
+                stack.append(c)
+            if self.tick:
+                self.tick()
+        return -np.inf
+
+    def _child(self, fr: _Frame, i: int) -> Node:
+        node = fr.node
+        lv2 = node.lv.copy()
+        Ps2 = []
+        for w in range(len(node.Ps)):
+            p = node.Ps[w][i]
+            nrm = np.sqrt(fr.n2s[w][i])
+            lv2[w] += np.log(nrm + self.infl * node.wn[w][i])
+            rest = node.Ps[w][i + 1:]
+            if nrm > 0:
+                u = p / nrm
+                rest = rest - np.outer(rest @ u, u)
+            Ps2.append(rest)           # p_i = 0 (to rounding): not projecting keeps the bound valid
+        return Node(node.fixed + (int(node.idx[i]),), lv2, node.idx[i + 1:], Ps2, [x[i + 1:] for x in node.wn],
+                    node.r - 1)
+
+    def _expand(self, node: Node, cap: float = np.inf) -> _Frame | None:
+        """Expand a node with r ≥ 2 members to choose: score its leaves (r = 2) or return a frame of
+        its children and their bounds (r ≥ 3; None when every child is pruned)."""
+        self.nodes += 1
+        node, n2s, nrms, infl, s_up, key = self._sorted(node)
+        m, k, need = len(node.idx), node.r - 1, self.incumbent.need
+        heads, cheap = hadamard_screen(node.lv, s_up, key, k)
+        live = np.flatnonzero(cheap >= need)
+        Qs = projected_squares(node.Ps, n2s, nrms, infl, live)
+        if node.r == 2:
+            self._pair_leaves(node, live, pair_screen(need, heads, Qs, live))
+            return None
+        vals = np.full(m, -np.inf)
+        vals[live] = np.minimum(np.minimum(child_bounds(heads, Qs, live, k), cheap[live]), cap)
+        if self.zw is not None:
+            alive = live[vals[live] >= need]
+            if len(alive):
+                zs = [z[node.idx] for z in self.zw]
+                vals[alive] = np.minimum(vals[alive], metric_child_bounds(node.lv, node.Ps, zs, alive, k,
+                                                                          len(node.fixed), self.node_iters))
+        leaves = self.binom[m - 1 - np.arange(m), k]
+        keep = vals >= need
+        self.pruned += leaves[~keep].sum()
+        live = np.flatnonzero(keep)
+        if not len(live):
+            return None
+        return _Frame(node, n2s, vals, leaves, live)
+
+    def _sorted(self, node: Node):
+        """The node with its candidates sorted by inflated projected norm (largest first), and per
+        window their squared and plain norms, error allowances and inflated norms; the sort key."""
+        nw = len(node.Ps)
+        n2s = [np.einsum("ij,ij->i", p, p) for p in node.Ps]
+        nrms = [np.sqrt(x) for x in n2s]
+        infl = [self.infl * x for x in node.wn]              # absolute error allowance of each norm
+        s_up = [nrms[w] + infl[w] for w in range(nw)]        # inflated projected norms
+        key = s_up[0] if nw == 1 else s_up[0] * s_up[1]
+        order = np.argsort(-key, kind="stable")
+        node = Node(node.fixed, node.lv, node.idx[order], [p[order] for p in node.Ps], [x[order] for x in node.wn],
+                    node.r)
+        n2s, nrms, infl, s_up = ([x[order] for x in y] for y in (n2s, nrms, infl, s_up))
+        return node, n2s, nrms, infl, s_up, key[order]
+
+    def _pair_leaves(self, node: Node, live: np.ndarray, sel: np.ndarray) -> None:
+        """r = 2: the leaves {a_i, a_j} of the rows that passed the screen and may beat the incumbent
+        (``sel``) go to the scorer."""
+        m = len(node.idx)
+        ii, jj = np.nonzero(sel)
+        sets = np.empty((len(ii), self.space.n_a), dtype=np.int64)
+        if len(node.fixed):
+            sets[:, :len(node.fixed)] = node.fixed
+        sets[:, -2], sets[:, -1] = node.idx[live[ii]], node.idx[jj]
+        self.scored += len(ii)
+        self.pruned += m * (m - 1) // 2 - len(ii)
+        self.incumbent.offer(np.sort(sets, axis=1))
+
+    def _leaves(self, F, chosen, m):
+        sets = np.empty((len(chosen), self.space.n_a), dtype=np.int64)
+        if len(F):
+            sets[:, :len(F)] = F
+        sets[:, -1] = chosen
+        self.scored += len(chosen)
+        self.pruned += m - len(chosen)
+        self.incumbent.offer(np.sort(sets, axis=1))
+
+
+def _open_bound(stack: list) -> float:
+    """The largest bound of a child not yet visited (val)."""
+    best = -np.inf
+    for fr in stack:
+        rest = fr.live[fr.pos:]
+        if len(rest):
+            best = max(best, float(np.max(fr.vals[rest])))
+    return best

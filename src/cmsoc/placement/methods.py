@@ -1,0 +1,266 @@
+"""The search methods of a group, behind one protocol.
+
+Every method is a function
+
+    run(problem: GroupProblem, tally: Tally) -> Certificate
+
+that scores sets of the group's search space into ``tally`` (the front, top-K
+and best κ the report ranks; at least the best set it finds) and returns what
+it proves about the optimum f* of the objective (κ, or the score |ln λ| + ln κ)
+over every set of the space, as a :class:`Certificate`:
+
+================  ==========================================================
+status            claim
+================  ==========================================================
+exhaustive        every set scored: the tally's best is f*, ``bound`` = f*
+proven_optimal    branch and bound closed: likewise, ``bound`` = f*
+time_limit        branch and bound stopped: bound ≤ f* ≤ best, ``gap`` between
+heuristic         local search: no claim on f*; for κ the convex relaxation's
+                  bound (:func:`~cmsoc.placement.bound.kappa_lower_bound`)
+================  ==========================================================
+
+:data:`METHODS` is the one table of them, keyed by the names of
+:data:`cmsoc.choices.SEARCH_METHODS` (``auto`` is not a method of its own:
+:func:`choose_method` resolves it by the size of the space).  The exhaustive
+method has three routes, each with the same protocol: in-process
+(:func:`~cmsoc.placement.enumerate.exhaustive`), on Dask
+(:mod:`cmsoc.placement.distributed`: a scheduler, local workers or a resumed
+checkpoint) and, when candidates are required, the remaining candidates'
+subsets scored with them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from math import comb
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+
+from ..choices import SEARCH_METHODS
+from ..errors import InputError
+from ..settings import SearchSettings
+from ..tolerances import RELAXATION_CANDIDATES
+from .bound import KappaBound, kappa_lower_bound
+from .combinatorics import combination_chunks
+from .enumerate import EnumerationOptions, exhaustive
+from .optimiser import local_search
+from .scoring import Scorer
+from .tally import Tally
+
+__all__ = ["Certificate", "GroupProblem", "METHODS", "SearchMethod", "choose_method"]
+
+ESTIMATE_ABOVE = 10**8          # exhaustive runs beyond this many sets are timed on a slice first
+LOCAL_REQUIRED_LIMIT = 5_000_000    # local search with required candidates enumerates at most this many sets
+
+
+@dataclass(frozen=True, eq=False)
+class GroupProblem:
+    """One (n_m, n_a) group to search: the ``scorer`` of its candidates, ``n_a``, the ``[search]``
+    settings (``options``), the ``time_limit`` of branch and bound, the required candidates'
+    indices, the mirror map (None: mirror images not skipped), and how to report: the group's
+    ``label`` and the search's ``progress(label, done, total)`` (with ``note(text)`` when it has
+    one); ``checkpoint``/``resume``: the exhaustive run's checkpoint file."""
+
+    scorer: Scorer
+    n_a: int
+    options: SearchSettings
+    time_limit: float | None = None
+    require: tuple[int, ...] = ()
+    mirror: np.ndarray | None = None
+    label: str = ""
+    progress: Callable[[str, int, int], None] | None = None
+    checkpoint: Path | None = None
+    resume: bool = False
+
+    @property
+    def n_sets(self) -> int:
+        """Sets in the search space (those holding every required candidate)."""
+        return comb(self.scorer.n_cand - len(self.require), self.n_a - len(self.require))
+
+    @property
+    def report(self) -> Callable[[int, int], None] | None:
+        """``progress`` of this group: (done, total)."""
+        if self.progress is None:
+            return None
+        return lambda done, total: self.progress(self.label, done, total)
+
+    def note(self, text: str) -> None:
+        """A line for the user (the estimate of a long run); progress objects with ``note`` show it."""
+        note = getattr(self.progress, "note", None)
+        if note is not None:
+            note(text)
+
+    @cached_property
+    def relaxation(self) -> KappaBound:
+        """The convex relaxation's κ bound over every n_a-subset of the candidates."""
+        if self.scorer.n_cand <= RELAXATION_CANDIDATES:
+            return kappa_lower_bound(self.scorer.b, self.n_a)
+        return KappaBound(None, f"skipped (more than {RELAXATION_CANDIDATES:,} candidates)")
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """What a method proves about the optimum of the objective over the group's sets: ``status``
+    (exhaustive | proven_optimal | time_limit | heuristic), ``bound`` a lower bound on it (None:
+    no claim), ``gap`` between the best set found and the bound (0 when proven, None: no claim),
+    ``n_pruned`` sets excluded by bounds and ``n_scored`` sets scored outside the tally; ``notes``
+    for the report."""
+
+    status: str
+    bound: float | None = None
+    gap: float | None = None
+    n_pruned: int = 0
+    n_scored: int = 0
+    notes: tuple[str, ...] = ()
+
+
+class SearchMethod(Protocol):
+    """A search method: scores sets of ``problem`` into ``tally`` and certifies what it found."""
+
+    def __call__(self, problem: GroupProblem, tally: Tally) -> Certificate: ...
+
+
+def choose_method(method: str, n_sets: int, exhaustive_limit: int) -> str:
+    """``auto``: exhaustive where it is cheap (≤ exhaustive_limit sets), branch and bound beyond."""
+    if method != "auto":
+        return method
+    return "exhaustive" if n_sets <= exhaustive_limit else "branch_and_bound"
+
+
+def _optimum(problem: GroupProblem, tally: Tally, otherwise: float | None = None) -> float | None:
+    """The tally's best value of the objective, when it is the optimum (``otherwise`` without one)."""
+    if problem.options.objective == "kappa":
+        best = tally.best_kappa.kappa if tally.best_kappa is not None else ()
+    else:
+        best = tally.top.score if tally.top is not None else ()
+    if not len(best):
+        return otherwise
+    return float(best[0]) if np.isfinite(best[0]) else None
+
+
+def _every_set_scored(problem: GroupProblem, tally: Tally) -> Certificate:
+    return Certificate("exhaustive", _optimum(problem, tally), 0.0)
+
+
+# -- exhaustive ------------------------------------------------------------------------------------
+def exhaustive_method(problem: GroupProblem, tally: Tally) -> Certificate:
+    """Every set scored, by the route the problem asks for."""
+    if problem.n_sets > ESTIMATE_ABOVE:
+        problem.note(_estimate(problem))
+    cfg = problem.options
+    if problem.require:
+        route = exhaustive_required
+    elif cfg.scheduler is not None or cfg.workers > 1 or problem.resume:
+        route = exhaustive_dask
+    else:
+        route = exhaustive_in_process
+    return route(problem, tally)
+
+
+def exhaustive_in_process(problem: GroupProblem, tally: Tally) -> Certificate:
+    """The prefix enumeration on this machine's threads."""
+    exhaustive(problem.scorer, tally, EnumerationOptions(chunk=problem.options.chunk_size), progress=problem.report,
+               mirror=problem.mirror)
+    return _every_set_scored(problem, tally)
+
+
+def exhaustive_dask(problem: GroupProblem, tally: Tally) -> Certificate:
+    """The prefix enumeration in chunks on a Dask cluster (with a checkpoint, resumable)."""
+    from .distributed import DaskOptions, exhaustive_distributed
+
+    cfg = problem.options
+    opts = DaskOptions(scheduler=cfg.scheduler, workers=max(cfg.workers, 1), checkpoint=problem.checkpoint,
+                       resume=problem.resume, chunk=cfg.chunk_size)
+    exhaustive_distributed(problem.scorer, tally, opts, mirror=problem.mirror, progress=problem.report)
+    return _every_set_scored(problem, tally)
+
+
+def exhaustive_required(problem: GroupProblem, tally: Tally) -> Certificate:
+    """Every set containing the required candidates."""
+    _score_required(problem, tally)
+    return _every_set_scored(problem, tally)
+
+
+def _score_required(problem: GroupProblem, tally: Tally, limit: int | None = None) -> None:
+    """The other candidates' (n_a − |req|)-subsets, scored with the required ones (at most ``limit``
+    sets: InputError beyond)."""
+    scorer, req = problem.scorer, list(problem.require)
+    others = np.setdiff1d(np.arange(scorer.n_cand), req)
+    k = scorer.n_a - len(req)
+    total = comb(len(others), k)
+    if limit is not None and total > limit:
+        raise InputError("search.method", f"local search with required candidates enumerates the remaining "
+                                          f"{total:,} sets; use branch_and_bound")
+    if k == 0:
+        tally.add(scorer(np.array([sorted(req)])))
+        return
+    done = 0
+    report = problem.report
+    for sets in combination_chunks(len(others), k, problem.options.chunk_size):
+        full = np.sort(np.hstack([np.broadcast_to(req, (len(sets), len(req))), others[sets]]), axis=1)
+        tally.add(scorer(full))
+        done += len(sets)
+        if report:
+            report(done, total)
+
+
+def _estimate(problem: GroupProblem) -> str:
+    """Time a slice of the enumeration and extrapolate (the rate of this machine, now)."""
+    import time
+
+    cfg, n_sets = problem.options, problem.n_sets
+    frac = min(1.0, 4e6 / n_sets)
+    t = time.perf_counter()
+    exhaustive(problem.scorer, Tally(top_k=cfg.top, seed=cfg.seed), EnumerationOptions(chunk=cfg.chunk_size, fraction=frac))
+    rate = frac * n_sets / max(time.perf_counter() - t, 1e-9)
+    return (f"{problem.label}: {n_sets:,} sets to score exhaustively, about {n_sets / rate:,.0f} s at the measured "
+            f"{rate / 1e6:.1f} M sets/s (method branch_and_bound proves the optimum without scoring them all)")
+
+
+# -- branch and bound ------------------------------------------------------------------------------
+def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
+    """Local search for the top-K, the front and a warm start (no required candidates), then branch
+    and bound; its best set joins the tally."""
+    from .bnb import BnBOptions, branch_and_bound
+
+    cfg, scorer = problem.options, problem.scorer
+    if not problem.require:
+        local_search(scorer, tally, seed=cfg.seed, mirror=problem.mirror)       # top-K, front and a warm start
+    seeds = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else None
+    report = problem.report
+    res = branch_and_bound(scorer.b, problem.n_a, cfg.objective,
+                           BnBOptions(time_limit=problem.time_limit, require=problem.require),
+                           incumbent=seeds, scorer=scorer,
+                           progress=(lambda p: report(p.pruned + p.scored, p.total)) if report else None)
+    if res.best is not None:
+        tally.add(res.best)
+    notes = ()
+    if res.status == "time_limit":
+        notes = (f"time limit {problem.time_limit:g} s reached: the best set is proven within the gap only",)
+    bound = _optimum(problem, tally, res.bound) if res.proven else res.bound
+    return Certificate(res.status, bound, res.gap, res.pruned, res.scored, notes)
+
+
+# -- local search ----------------------------------------------------------------------------------
+def local_method(problem: GroupProblem, tally: Tally) -> Certificate:
+    """Multi-start swap local search (with required candidates: every remaining set, if few)."""
+    if problem.require:
+        _score_required(problem, tally, limit=LOCAL_REQUIRED_LIMIT)
+    else:
+        local_search(problem.scorer, tally, seed=problem.options.seed, mirror=problem.mirror)
+    if problem.report:
+        problem.report(tally.n_evaluated, tally.n_evaluated)
+    bound = problem.relaxation.kappa_bound if problem.options.objective == "kappa" else None
+    return Certificate("heuristic", bound)
+
+
+METHODS: dict[str, SearchMethod] = {
+    "exhaustive": exhaustive_method,
+    "branch_and_bound": branch_and_bound_method,
+    "local": local_method,
+}
+if set(METHODS) | {"auto"} != set(SEARCH_METHODS):
+    raise ImportError(f"search methods {sorted(METHODS)} do not match cmsoc.choices.SEARCH_METHODS {SEARCH_METHODS}")
