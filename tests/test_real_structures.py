@@ -491,3 +491,24 @@ def test_newmark_on_massless_dofs_converges_to_the_modal_solution(tmp_path):
         errors.append(np.abs(modal.response - newmark.response).max() / np.abs(modal.response).max())
     assert errors[1] < 5e-3
     assert 3.0 < errors[0] / errors[1] < 5.0
+
+
+def test_search_over_a_free_frame_ranks_no_noise(tmp_path):
+    """A free frame whose retained modes include 3 rigid ones that member actuators cannot move: every
+    group says so, ranks no set and claims no best (κ of rounding noise, 7e16…1e33, was ranked as
+    "exhaustive: the best there is")."""
+    import tomllib
+    text = (ROOT / "configs" / "frame.toml").read_text()
+    raw = tomllib.loads(text.replace('[[supports]]              # d,1,all / d,12,all\nnodes = ["k1", "k2"]\n'
+                                     'dofs = "all"\n', ""))
+    assert "supports" not in raw
+    raw.pop("modes")
+    raw["search"].update(modes=5, actuators=[1], load="envelope", energy=1.0)
+    raw["search"].pop("case")
+    study = study_from_dict(raw, tmp_path / "free.toml")
+    from cmsoc.placement.search import run_search
+    result = run_search(study)
+    for g in result.groups:
+        assert g.best is None and g.top == ()
+        assert any("rigid-body modes that no candidate can move" in n for n in g.notes)
+        assert "none controls" in g.objective_statement() and "best there is" not in g.objective_statement()

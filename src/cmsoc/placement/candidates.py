@@ -23,7 +23,7 @@ from ..actuators import Actuator, between, beam_position, modal_input_matrix
 from ..errors import InputError
 from ..modal import Modes
 from ..model.base import FEModel
-from ..tolerances import GEOMETRY_RTOL, MAX_CANDIDATES
+from ..tolerances import GEOMETRY_RTOL, MAX_CANDIDATES, RANK_RTOL, TINY
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +35,7 @@ class Candidates:
     mirror: np.ndarray | None = None      # index of each candidate's mirror image (−1: none)
     aliases: dict = None                  # representative name -> names merged into it (merge_equivalent)
     notes: tuple[str, ...] = ()           # what was left out and why (coincident node pairs)
+    unseen_rigid: tuple[int, ...] = ()    # rigid-body modes (0-based) no candidate moves: their columns are 0
 
     def __len__(self) -> int:
         return len(self.names)
@@ -85,13 +86,31 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
         raise InputError(field, "no candidates (check sections / max_length)")
     acts = [_rename(a, named) for a in acts]
     b = modal_input_matrix(model, modes, acts, n_modes).T
+    unseen = _unseen_rigid_modes(model, modes, acts, b, n_modes)
+    b[:, list(unseen)] = 0.0           # rounding only: exactly unseen, so every set says it is degenerate
     aliases = {}
     if merge_equivalent:
         keep, aliases = _equivalence_classes(b, [a.name for a in acts], named)
         acts, b = [acts[i] for i in keep], b[keep]
     pos = np.array([a.position for a in acts]) if spec == "positions" else None
     mirror = _mirror(model, acts, symmetry) if symmetry is not None else None
-    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror, aliases, tuple(notes))
+    return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror, aliases, tuple(notes), unseen)
+
+
+def _unseen_rigid_modes(model, modes: Modes, acts, b: np.ndarray, n_modes: int) -> tuple[int, ...]:
+    """Rigid-body modes among the first ``n_modes`` whose participation is rounding only for every
+    candidate: |φ_iᵀ b_j| ≤ RANK_RTOL·‖φ_i‖‖b_j‖ (member actuators' equal and opposite forces do no
+    work in a rigid motion).  A search over them would rank noise (κ ~ 1e16…1e33 on a free frame)."""
+    n_rigid = min(getattr(modes, "n_rigid", 0), n_modes)
+    if not n_rigid or modes.shapes is None or not getattr(model, "has_dofs", False):
+        return ()
+    cols = np.linalg.norm(model.input_matrix(acts), axis=0)
+    out = []
+    for i in range(n_rigid):
+        scale = np.linalg.norm(modes.shapes[:, i]) * cols
+        if np.all(np.abs(b[:, i]) <= RANK_RTOL * np.maximum(scale, TINY)):
+            out.append(i)
+    return tuple(out)
 
 
 def _equivalence_classes(b: np.ndarray, names: list[str], named: dict, rtol: float = 1e-9):
@@ -207,7 +226,7 @@ def _free_nodes(model: FEModel) -> np.ndarray:
     """True for nodes with at least one DOF that is not fixed."""
     nd = len(model.node_dofs)
     moving = np.asarray(abs(model.transform).sum(axis=1)).ravel() > 0
-    return moving.reshape(-1, nd).any(axis=1)
+    return moving[:model.mesh.n_nodes * nd].reshape(-1, nd).any(axis=1)     # scalar points follow the nodes
 
 
 def _rename(a: Actuator, named: dict[str, Actuator]) -> Actuator:

@@ -161,6 +161,8 @@ class GroupResult:
         """What was proven about the objective (the first of the two statements)."""
         obj = OBJECTIVE_WORDS.get(self.objective, self.objective)
         best = " ".join(self.best.actuators) if self.best else "–"
+        if self.best is None and self.status in ("exhaustive", "proven_optimal"):
+            return f"every set scored: none controls the {self.n_modes} retained modes (every set is degenerate)"
         return {"exhaustive": f"every set scored: {best} is the best there is by the {obj}",
                 "proven_optimal": f"branch and bound closed: {best} is proven the best there is by the {obj}",
                 "time_limit": f"branch and bound stopped at the time limit: {best} is within "

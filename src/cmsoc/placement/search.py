@@ -159,6 +159,11 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     notes: list[str] = []
     if req and c.mirror is not None:
         notes.append("mirror images are not skipped when candidates are required")
+    if c.unseen_rigid:
+        which = ", ".join(str(i + 1) for i in c.unseen_rigid)
+        notes.append(f"mode(s) {which} are rigid-body modes that no candidate can move (internal forces do no work "
+                     "in a rigid motion): no set controls the retained modes, so none is ranked; the structure "
+                     "floats freely: add supports, or candidates that act against the ground")
     problem = GroupProblem(scorer, n_a, cfg, cfg.time_limit, tuple(req), c.mirror if not req else None,
                            f"n_m={n_m} n_a={n_a}", progress,
                            None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
