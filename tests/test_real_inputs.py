@@ -141,3 +141,18 @@ def test_large_control_case_skips_the_costly_cross_check():
             assert agreement is None and any("skipped" in t for t in notes)
         else:
             assert agreement is not None and agreement < 1e-6
+
+
+def test_identical_searches_write_identical_reports(tmp_path, capsys):
+    """Two identical runs write byte-identical report folders: report.md / report.html carry no timings
+    (the terminal and the JSON do), so a killed-and-rerun report cannot be mistaken for a mixed one."""
+    import re
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"r{k}"
+        code, _, err = run_cli(capsys, "search", FRAME, "--out", out, "--quiet")
+        assert code == 0, err
+        outs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
+    assert outs[0].keys() == outs[1].keys() and "report.md" in outs[0]
+    assert [k for k in outs[0] if outs[0][k] != outs[1][k]] == []
+    assert not re.search(r"\d s\)", outs[0]["report.md"].decode())

@@ -270,7 +270,9 @@ def _group_lines(g, d: dict) -> list[str]:
     method = {"exhaustive": "enumeration", "branch_and_bound": "branch and bound", "local": "local search"}.get(
         g.method, g.method)
     best = g.best
-    lines = [f"Search: **{STATUS[g.status]}** — {g.objective_statement()} (objective: {objective}; {g.seconds:.1f} s)."]
+    # no timings here: report.md / report.html of identical runs are byte-identical (the terminal and the JSON
+    # carry the seconds), so a killed-and-rerun report can be told from a mixed one
+    lines = [f"Search: **{STATUS[g.status]}** — {g.objective_statement()} (objective: {objective})."]
     if g.decision is not None:
         dec = g.decision
         lines.append(f"Decision: **{dec.statement()}**. Criterion: {d['criterion']}; {dec.reason}.")
