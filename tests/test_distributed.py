@@ -1,4 +1,5 @@
-"""The exhaustive route on Dask (cmsoc.placement.distributed): real local clusters, no mocks.
+"""The exhaustive route on Dask (cmsoc.placement.distributed): real local clusters, no mocks (the tests
+that start one are end to end: marked slow).
 
 Every distributed tally must equal the in-process ``exhaustive`` tally exactly: counts,
 degenerate examples, Pareto front, top-K, best κ and the plot sample, array for array."""
@@ -69,6 +70,7 @@ def test_chunks_in_process_equal_exhaustive(n_cand, n_m, n_a, seed, mirrored):
         assert_same(ref, merge_chunks(Tally(top_k=8, seed=seed, sample_size=300), sc, parts))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_cand, n_m, n_a, seed, mirrored", CASES)
 def test_scheduler_address_equals_in_process(cluster, n_cand, n_m, n_a, seed, mirrored):
     b, mirror = problem(n_cand, n_m, seed, mirrored)
@@ -79,6 +81,7 @@ def test_scheduler_address_equals_in_process(cluster, n_cand, n_m, n_a, seed, mi
     assert_same(ref, got)
 
 
+@pytest.mark.slow
 def test_frame_node_pairs_local_cluster(frame, capfd):
     """The thesis frame's 779 node pairs, C(779, 2) sets, on a local cluster the function starts itself."""
     c = build_candidates(frame.model, frame.modes, "node_pairs", frame.actuators, 3)
@@ -92,6 +95,7 @@ def test_frame_node_pairs_local_cluster(frame, capfd):
     assert capfd.readouterr().err == ""            # the cluster's logs are silenced
 
 
+@pytest.mark.slow
 def test_resume_after_interruption_equals_uninterrupted(cluster, tmp_path):
     b, mirror = problem(60, 5, 7, True)
     ref = exhaustive(Scorer(b, 3), Tally(top_k=10, seed=7), mirror=mirror)
@@ -120,6 +124,7 @@ def test_resume_after_interruption_equals_uninterrupted(cluster, tmp_path):
     assert_same(ref, again)
 
 
+@pytest.mark.slow
 def test_checkpoint_of_another_problem_is_refused(cluster, tmp_path):
     ck = tmp_path / "search.ckpt"
     b, _ = problem(40, 5, 0, False)
@@ -146,10 +151,10 @@ def test_unreachable_scheduler_is_an_input_error_quickly():
     b, _ = problem(40, 5, 0, False)
     t0 = time.monotonic()
     with pytest.raises(InputError) as err:
-        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), DaskOptions(scheduler=address, connect_timeout=1.5))
-    assert time.monotonic() - t0 < 1.5 + 4.0
+        exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), DaskOptions(scheduler=address, connect_timeout=0.5))
+    assert time.monotonic() - t0 < 0.5 + 4.0
     assert err.value.field == "search.scheduler"
-    assert address in err.value.message and "1.5 s" in err.value.message
+    assert address in err.value.message and "0.5 s" in err.value.message
 
 
 def test_without_dask_an_input_error_says_what_to_install(monkeypatch):

@@ -112,7 +112,9 @@ def test_member_actuator_strain_energy(tmp_path, capsys):
     assert "P" in out["diagnostic"] and "T" in out["diagnostic"]
 
 
+@pytest.mark.slow
 def test_xy_path_plot(tmp_path, capsys):
+    """`control --plots` (end to end) writes the xy path of a point's two outputs."""
     p = tmp_path / "shaft.toml"
     p.write_text(SHAFT.replace('sensors = { position = ["b.ux"], velocity = ["b.ux"] }', ""))
     assert main(["control", str(p), "--plots", str(tmp_path / "plots"), "--t-end", "0.5"]) == 0

@@ -204,7 +204,7 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
     import time
 
     import cmsoc.tolerances
-    monkeypatch.setattr(cmsoc.tolerances, "SCHEDULER_TIMEOUT", 1.5)       # the bound, shortened for the test
+    monkeypatch.setattr(cmsoc.tolerances, "SCHEDULER_TIMEOUT", 0.5)       # the bound, shortened for the test
     with socket.socket() as sk:
         sk.bind(("127.0.0.1", 0))
         port = sk.getsockname()[1]
@@ -212,7 +212,7 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
     code, _, err = run_cli(capsys, "search", write_config(tmp_path, frame_with()), "--quiet", "--out", tmp_path / "r",
                            "--method", "exhaustive", "--scheduler", f"tcp://127.0.0.1:{port}")
     assert code == 2 and "--scheduler" in err and f"127.0.0.1:{port}" in err
-    assert time.monotonic() - t < 1.5 + 10
+    assert time.monotonic() - t < 0.5 + 10
 
 
 @pytest.mark.slow

@@ -10,6 +10,8 @@ class _PythonControl:
     (it loads scipy.signal: 0.8 s in every test process)."""
 
     def __getattr__(self, name):
+        if name.startswith("_"):               # pytest's collection asks for _mock_name and the like
+            raise AttributeError(name)
         import control as module
         return getattr(module, name)
 
