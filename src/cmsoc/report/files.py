@@ -130,15 +130,22 @@ def replaced_folder(folder: str | Path):
     """Yield a new temporary folder beside ``folder``; on success it replaces ``folder`` as a whole
     (for a symbolic link: its target, so the link keeps pointing at the new contents).
 
-    On any error or an interrupt the temporary folder is removed and ``folder``
-    keeps its old contents.  Ctrl-C is held back during the two renames.
+    * Interrupted (Ctrl-C, an error): the temporary folder is removed, ``folder`` keeps its old contents.
+    * Killed (SIGKILL, power loss): ``folder`` is the old one or the new one, never a mix, never missing —
+      the swap is one atomic exchange (Linux ``renameat2(RENAME_EXCHANGE)``; elsewhere two renames under
+      the lock) — and what the kill left beside it (``.<name>.*.new`` / ``.old``) is removed by the next
+      run.  Each run holds an advisory lock (``flock``) on its temporary folder, so a leftover whose lock
+      can be taken belongs to no living run.
+    * Concurrent runs on the same folder: each writes its own temporary folder; the swaps are serialised
+      by a lock on the parent folder, so the folder ends as one complete report (the last to finish).
     """
     folder = Path(folder).absolute()
     if folder.is_symlink():
         folder = folder.resolve()          # write through a link to a folder: the link stays a link
     folder.parent.mkdir(parents=True, exist_ok=True)
+    _remove_leftovers(folder)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".new", dir=folder.parent))
-    old = None
+    own = _lock(tmp, wait=True)            # ours while we live: the next run's cleanup leaves it alone
     try:
         os.chmod(tmp, 0o777 & ~_umask())
         yield tmp
@@ -146,20 +153,75 @@ def replaced_folder(folder: str | Path):
         if blocked:
             signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            if folder.exists():
-                old = folder.parent / f"{tmp.name[:-4]}.old"
-                os.rename(folder, old)
-            os.rename(tmp, folder)
+            parent = _lock(folder.parent, wait=True)
+            try:
+                if folder.exists() and _exchange(tmp, folder):
+                    pass                   # tmp now holds the old contents: removed below
+                elif folder.exists():
+                    old = folder.parent / f"{tmp.name[:-4]}.old"
+                    os.rename(folder, old)
+                    os.rename(tmp, folder)
+                    tmp = old
+                else:
+                    os.rename(tmp, folder)
+            finally:
+                os.close(parent)
         finally:
             if blocked:
                 signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and old.exists():
-            if folder.exists():              # the swap was done: the interrupt came after it
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.rename(old, folder)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)      # the unused new folder, or the old contents after a swap
+        os.close(own)
+
+
+def _lock(path: Path, wait: bool) -> int | None:
+    """An open descriptor of ``path`` holding an exclusive ``flock`` (released when closed, or when the
+    process dies); None when ``wait`` is false and another process holds it."""
+    import fcntl
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def _remove_leftovers(folder: Path) -> None:
+    """Remove ``.<name>.*.new`` / ``.<name>.*.old`` beside ``folder`` that no living run holds (a killed
+    run's temporary folder or old contents)."""
+    prefix = f".{folder.name}."
+    try:
+        entries = [p for p in folder.parent.iterdir() if p.name.startswith(prefix)
+                   and p.name.endswith((".new", ".old")) and p.is_dir() and not p.is_symlink()]
+    except OSError:
+        return
+    for p in entries:
+        try:
+            fd = _lock(p, wait=False)
+        except OSError:                     # gone meanwhile
+            continue
+        if fd is None:
+            continue                        # a living run's folder
+        try:
+            shutil.rmtree(p, ignore_errors=True)
+        finally:
+            os.close(fd)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 with RENAME_EXCHANGE); False where unavailable."""
+    import ctypes
+    import sys
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if renameat2(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    return False                            # e.g. a file system without exchange support: two renames
