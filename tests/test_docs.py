@@ -55,7 +55,7 @@ class Transcript:
 
     @property
     def id(self) -> str:
-        return f"{self.doc}:{self.line}"
+        return f"{self.doc}:{self.line} {self.command}"
 
     @property
     def whole(self) -> bool:
@@ -111,6 +111,7 @@ def test_the_doc_has_transcripts():
     """The parser finds the transcripts (a doc without any would make every check below vacuous), and
     every SLOW entry is one of them."""
     commands = {t.command for t in CLI}
+    assert len(commands) == len(CLI), "a command shown twice (the test ids are the commands)"
     assert len(CLI) >= 30 and {"modes configs/frame.toml", "search configs/beam.toml --out /tmp/docs_beam --quiet",
                                 "structural configs/frame.toml --case nope"} <= commands
     assert SLOW <= commands
@@ -162,7 +163,7 @@ COUNT = re.compile(r"\b(\d{1,3}(?:,\d{3})+|\d+) (candidates|sets evaluated|sets|
 
 
 def _params():
-    return [pytest.param(t, id=t.id, marks=[pytest.mark.slow] if t.command in SLOW else []) for t in CLI]
+    return [pytest.param(t, id=t.command, marks=[pytest.mark.slow] if t.command in SLOW else []) for t in CLI]
 
 
 @pytest.mark.parametrize("t", _params())
