@@ -72,8 +72,15 @@ class Modes:
     def to_frame(self):
         """One row per mode: index, ω [rad/s], f [Hz]."""
         import pandas as pd
-        return pd.DataFrame({"mode": np.arange(1, self.count + 1), "omega": self.omega,
-                             "frequency_hz": self.frequency_hz})
+        data = {"mode": np.arange(1, self.count + 1), "omega": self.omega, "frequency_hz": self.frequency_hz}
+        if self.residuals is not None:
+            data["residual"] = self.residuals
+        return pd.DataFrame(data)
+
+    def _repr_html_(self) -> str:
+        from .notebook import frame_html
+        return frame_html(self.to_frame(), f"{self.count} modes ({self.solver}; {self.n_rigid} rigid; max residual "
+                                           f"{self.residual:.1e})")
 
     @property
     def frequency_hz(self) -> np.ndarray:

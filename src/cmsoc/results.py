@@ -23,6 +23,10 @@ from .jsonout import plain
 from .structural import StructuralResult
 
 
+def _g(v) -> str:
+    return "–" if v is None else f"{v:.4g}"
+
+
 def _frame(rows):
     import pandas as pd
     return pd.DataFrame(rows)
@@ -141,6 +145,13 @@ class ControlCase:
         return _frame([{"case": self.name, "mode": p.mode, "alpha": p.alpha, "beta": p.beta,
                         "settling_time": p.settling_time} for p in self.poles])
 
+    def _repr_html_(self) -> str:
+        from .notebook import frame_html
+        peaks = ("–" if self.peak_forces is None else
+                 ", ".join(f"{a} {v:.4g} N" for a, v in zip(self.structural.actuators, self.peak_forces)))
+        return frame_html(self.to_frame(), f"control case {self.name}: J = {_g(self.cost)} J, peak |F|: {peaks}",
+                          [self.diagnostic])
+
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class VerificationCase:
@@ -192,6 +203,12 @@ class VerificationCase:
             data[f"{o} control"] = self.control_response[:, j]
             data[f"{o} {self.method}"] = self.response[:, j]
         return _frame(data)
+
+    def _repr_html_(self) -> str:
+        from .notebook import frame_html
+        return frame_html(self.to_frame(), f"verification of {self.name} ({self.method}, {self.n_modes_model} modes): "
+                                           f"max |error| {_g(self.max_abs_error)} (relative {_g(self.max_rel_error)})",
+                          [self.diagnostic])
 
 
 def _loop_dict(loop):
@@ -266,3 +283,9 @@ class ManeuverCase:
             y = x @ self.output_rows.T
             data.update({o: y[:, j] for j, o in enumerate(self.outputs)})
         return _frame(data)
+
+    def _repr_html_(self) -> str:
+        from .notebook import frame_html
+        status = "" if self.feasible else ": INFEASIBLE"
+        return frame_html(self.to_frame(), f"{self.method} maneuver of {self.name} to rest at t_f = {self.horizon:g} s"
+                                           f"{status}", [self.diagnostic])

@@ -53,6 +53,25 @@ class StateSpace:
         return plain({"A": self.A, "B": self.B, "C": self.C, "D": self.D, "states": list(self.states),
                       "inputs": list(self.inputs), "outputs": list(self.outputs)})
 
+    def to_control(self):
+        """The system as a python-control ``StateSpace`` (``pip install control``), with the state,
+        input and output names: margins, Bode plots, ``c2d`` and the rest of python-control apply."""
+        try:
+            import control
+        except ImportError:
+            from .errors import InputError
+            raise InputError("to_control", "needs python-control: pip install control") from None
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.inputs),
+                          outputs=list(self.outputs))
+
+    def _repr_html_(self) -> str:
+        n, m, p = self.A.shape[0], self.B.shape[1], self.C.shape[0]
+        poles = np.sort_complex(self.poles)
+        slowest = f"{max(poles.real):.4g}" if len(poles) else "–"
+        return (f"<table><tr><th>states</th><th>inputs</th><th>outputs</th><th>largest Re(pole) [1/s]</th></tr>"
+                f"<tr><td>{n}</td><td>{m}: {', '.join(self.inputs)}</td><td>{p}: {', '.join(self.outputs)}</td>"
+                f"<td>{slowest}</td></tr></table>")
+
 
 @dataclass(frozen=True, eq=False)
 class CaseStateSpace:
@@ -71,6 +90,47 @@ class CaseStateSpace:
                 "dof": (None if self.dof_open is None else
                         {"open_loop": self.dof_open.to_dict(), "closed_loop": self.dof_closed.to_dict()}),
                 "notes": list(self.notes)}
+
+
+LOOPS = ("closed", "open")
+COORDINATES = ("modal", "dof")
+
+
+def state_space(study, case, loop: str = "closed", coordinates: str = "modal") -> StateSpace:
+    """One state-space system of a controlled case, for python-control and other tools.
+
+    Parameters
+    ----------
+    study : Study
+    case : Case or str
+        The case (its actuators, modes, weights) or its name.
+    loop : {"closed", "open"}
+        ẋ = (A − BK)x + Br with F_a = −Kx + r, or ẋ = Ax + BF_a (the module docstring).
+    coordinates : {"modal", "dof"}
+        x = (η, η̇) over the n_m controlled modes, or (q, q̇) over the independent DOFs
+        (finite-element models up to ``DOF_LIMIT`` DOFs, every DOF carrying mass).
+
+    Returns
+    -------
+    StateSpace
+        ``A, B, C, D`` with names; ``to_control()`` gives a python-control ``StateSpace`` whose poles
+        are the control stage's (closed loop).
+
+    Raises
+    ------
+    InputError
+        An unknown ``loop`` or ``coordinates``, a case without a control law, or DOF coordinates the
+        model cannot have.
+    """
+    from .errors import InputError
+    if loop not in LOOPS:
+        raise InputError("loop", f"must be one of {', '.join(LOOPS)}, got {loop!r}")
+    if coordinates not in COORDINATES:
+        raise InputError("coordinates", f"must be one of {', '.join(COORDINATES)}, got {coordinates!r}")
+    css = case_state_space(study, case, dof=coordinates == "dof")
+    if coordinates == "modal":
+        return css.modal_closed if loop == "closed" else css.modal_open
+    return css.dof_closed if loop == "closed" else css.dof_open
 
 
 def case_state_space(study, case, control=None, dof: bool | None = None) -> CaseStateSpace:
@@ -103,11 +163,17 @@ def case_state_space(study, case, control=None, dof: bool | None = None) -> Case
     modal_closed = StateSpace(law.closed_loop, B, np.vstack([Cq, -K]), D, states, acts, outs)
     notes: list[str] = []
     model = study.model
-    use_dof = dof if dof is not None else (model.has_dofs and model.n_dof <= DOF_LIMIT)
+    massless = model.has_dofs and len(getattr(model, "massless", ())) > 0
+    use_dof = dof if dof is not None else (model.has_dofs and model.n_dof <= DOF_LIMIT and not massless)
     if not use_dof:
+        if massless and dof is None:
+            notes.append("DOFs without mass: no DOF-coordinate system (M⁻¹ does not exist); the modal one holds")
         return CaseStateSpace(case.name, modal_open, modal_closed, notes=tuple(notes))
     if not model.has_dofs or cc.dof_gains is None:
         raise InputError("dof", f"an {model.kind} model has no DOF space", file=study.name)
+    if massless:
+        raise InputError("dof", f"{len(model.massless)} DOFs carry no mass, so M⁻¹K of the DOF coordinates does "
+                                "not exist: use the modal coordinates", file=study.name)
     M = _dense(model.mass)
     Kst = _dense(model.stiffness)
     nd = M.shape[0]

@@ -60,6 +60,17 @@ class StructuralResult:
     def diagnostic(self) -> str | None:
         return "; ".join(self.diagnostics) or None
 
+    def to_frame(self):
+        """One row: the actuators, n_m, n_a, λ (3.5a), κ (3.5b)."""
+        import pandas as pd
+        return pd.DataFrame([{"actuators": list(self.actuators), "n_modes": self.n_modes,
+                              "n_actuators": self.n_actuators, "lambda": self.rate_parameter,
+                              "kappa": self.effort_parameter}])
+
+    def _repr_html_(self) -> str:
+        from .notebook import frame_html
+        return frame_html(self.to_frame(), f"structural stage of {' '.join(self.actuators)}", [self.diagnostic])
+
 
 def hadamard_ratio(X: np.ndarray) -> np.ndarray:
     """|det X| / Π‖x_j‖ for stacks (..., n, n): 0 singular, 1 orthogonal columns."""

@@ -260,13 +260,26 @@ class SearchResult:
         return out + sorted({n for c in self.candidates.values() for n in c.notes})
 
     def to_frame(self):
-        """One row per top set of every group: n_m, n_a, rank, actuators, λ, κ, score, t_ef, peak force, cost."""
+        """One row per ranked set of every group (tidy): n_modes, n_actuators, status, rank, actuators (a
+        list), λ, κ, score, t_ef, slowest mode, peak force [N] (the largest of the set's), cost J, feasible."""
         import pandas as pd
 
-        return pd.DataFrame([{k: v for k, v in r.items() if k in FRAME_COLUMNS} |
-                             {"actuators": " ".join(r["actuators"]),
-                              "peak_force": max(r["peak_forces"].values()) if r["peak_forces"] else None}
-                             for r in self.to_dict()["top"]])
+        rows = []
+        for g in self.groups:
+            for r in g.to_dict()["top"]:
+                rows.append({"n_modes": g.n_modes, "n_actuators": g.n_actuators, "status": g.status,
+                             "rank": r.get("rank"), "actuators": list(r["actuators"])}
+                            | {k: r.get(k) for k in FRAME_COLUMNS}
+                            | {"peak_force": max(r["peak_forces"].values()) if r.get("peak_forces") else None})
+        columns = ["n_modes", "n_actuators", "status", "rank", "actuators", *FRAME_COLUMNS, "peak_force"]
+        return pd.DataFrame(rows, columns=columns)
+
+    def _repr_html_(self) -> str:
+        from ..notebook import frame_html
+        groups = "; ".join(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status}" for g in self.groups)
+        return frame_html(self.to_frame(), f"{self.title or 'search'}: {self.n_candidates:,} candidates, "
+                                           f"{self.n_evaluated:,} sets evaluated ({groups})",
+                          [g.statement() for g in self.groups])
 
 
-FRAME_COLUMNS = ("n_modes", "lambda", "kappa", "score", "rank", "t_ef", "slowest_mode", "cost", "feasible")
+FRAME_COLUMNS = ("lambda", "kappa", "score", "t_ef", "slowest_mode", "cost", "feasible")

@@ -1,0 +1,90 @@
+"""cmsoc from Python and notebooks: the python-control hand-off, tidy frames, HTML tables.
+
+python-control is the independent reference: its ``lqr`` on cmsoc's open loop, with the weight the
+control stage puts on the actuator forces (R_F = B̂ᵀRB̂: R weights the modal controls U = B̂F_a),
+gives the control stage's gains and poles.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cmsoc
+from cmsoc.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def gantry():
+    return cmsoc.load_study(ROOT / "configs" / "gantry.toml")
+
+
+@pytest.mark.parametrize("case", ["caseB", "caseC", "caseD"])
+def test_state_space_hand_off_to_python_control(gantry, case):
+    """closed loop → control.StateSpace with the control stage's poles (1e-12); python-control's lqr on
+    the open loop gives the same gains and poles (1e-10; observed 4e-15)."""
+    control = pytest.importorskip("control")
+    cc = cmsoc.control_case(gantry, gantry.case(case))
+    closed = cmsoc.state_space(gantry, case).to_control()
+    assert isinstance(closed, control.StateSpace)
+    assert closed.input_labels == list(cc.structural.actuators)
+    scale = np.abs(cc.law.poles).max()
+    assert np.allclose(np.sort_complex(closed.poles()), np.sort_complex(cc.law.poles), rtol=0, atol=1e-12 * scale)
+    opened = cmsoc.state_space(gantry, case, loop="open").to_control()
+    p = cc.problem
+    K, _, E = control.lqr(opened.A, opened.B, np.diag(np.concatenate([p.Qd, p.Qv])),
+                          p.B_hat.T @ np.diag(p.R) @ p.B_hat)
+    assert np.allclose(K, cc.law.gains, rtol=1e-10, atol=1e-10 * np.abs(cc.law.gains).max())
+    assert np.allclose(np.sort_complex(E), np.sort_complex(cc.law.poles), rtol=0, atol=1e-10 * scale)
+
+
+def test_state_space_dof_coordinates_and_bad_arguments(gantry):
+    frame = cmsoc.load_study(ROOT / "configs" / "frame.toml")
+    dof = cmsoc.state_space(frame, "case1", coordinates="dof")
+    assert dof.A.shape == (2 * frame.model.n_dof,) * 2
+    for key, value in (("loop", "half"), ("coordinates", "physical")):
+        with pytest.raises(InputError) as err:
+            cmsoc.state_space(gantry, "caseB", **{key: value})
+        assert err.value.field == key
+
+
+def test_massless_model_has_no_dof_state_space(tmp_path):
+    """The tied, massless portal frame: modal coordinates yes; DOF coordinates refused naming why."""
+    text = (ROOT / "tests" / "data" / "real" / "portal_frame2d.toml").read_text() + '''
+[actuators]
+D1 = { between = [1, 5] }
+[[cases]]
+name = "one"
+actuators = ["D1"]
+modes = 1
+initial_modal = [1.0]
+'''
+    path = tmp_path / "portal.toml"
+    path.write_text(text)
+    study = cmsoc.load_study(path)
+    assert cmsoc.state_space(study, "one").A.shape == (2, 2)
+    with pytest.raises(InputError, match="carry no mass"):
+        cmsoc.state_space(study, "one", coordinates="dof")
+
+
+def test_search_frame_is_tidy_and_results_render_as_tables():
+    """to_frame(): one row per ranked set with n_modes, n_actuators, status and actuators as a list; every
+    result renders as an HTML table for a notebook."""
+    frame = cmsoc.load_study(ROOT / "configs" / "frame.toml")
+    result = cmsoc.run_search(frame)
+    df = result.to_frame()
+    assert {"n_modes", "n_actuators", "status", "rank", "actuators", "lambda", "kappa", "score",
+            "peak_force"} <= set(df.columns)
+    assert len(df) == sum(len(g.top) for g in result.groups)
+    assert all(isinstance(a, list) for a in df["actuators"])
+    assert set(df["status"]) == {"exhaustive"}
+    assert list(df[df.n_actuators == 2]["actuators"].iloc[0]) == list(result.groups[1].top[0].actuators)
+    case = frame.case("case1")
+    for obj in (result, frame.modes, cmsoc.structural_case(frame, case), cmsoc.control_case(frame, case),
+                cmsoc.verify_case(frame, frame.case("verify2")), cmsoc.state_space(frame, "case1")):
+        html = obj._repr_html_()
+        assert "<table" in html and "</table>" in html
