@@ -16,6 +16,7 @@ from helpers import assert_bad_input, run_cli
 ROOT = Path(__file__).resolve().parents[1]
 GANTRY = ROOT / "configs" / "gantry.toml"
 FRAME = ROOT / "configs" / "frame.toml"
+BEAM = ROOT / "configs" / "beam.toml"          # its placement search takes about a second
 
 
 def test_a_5000_digit_integer_is_bad_input(tmp_path, capsys):
@@ -58,10 +59,10 @@ def test_symlinked_output_folder_stays_a_link(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "real").mkdir()
     (tmp_path / "link").symlink_to("real")
-    code, _, err = run_cli(capsys, "search", FRAME, "--out", "link", "--quiet")
+    code, _, err = run_cli(capsys, "search", BEAM, "--out", "link", "--quiet")
     assert code == 0, err
     assert (tmp_path / "link").is_symlink() and (tmp_path / "real" / "ranking.csv").is_file()
-    code, _, err = run_cli(capsys, "search", FRAME, "--out", "link", "--quiet")      # a second run replaces it
+    code, _, err = run_cli(capsys, "search", BEAM, "--out", "link", "--quiet")      # a second run replaces it
     assert code == 0, err
     assert (tmp_path / "link").is_symlink()
     assert sorted(os.listdir(tmp_path)) == ["link", "real"]
@@ -150,7 +151,7 @@ def test_identical_searches_write_identical_reports(tmp_path, capsys):
     outs = []
     for k in range(2):
         out = tmp_path / f"r{k}"
-        code, _, err = run_cli(capsys, "search", FRAME, "--out", out, "--quiet")
+        code, _, err = run_cli(capsys, "search", BEAM, "--out", out, "--quiet")
         assert code == 0, err
         outs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
     assert outs[0].keys() == outs[1].keys() and "report.md" in outs[0]

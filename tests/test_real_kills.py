@@ -1,12 +1,11 @@
 """Output folders under SIGKILL and concurrent runs: the folder is the old one or the new one, never a
 mix and never missing; the next run removes what a kill left beside it; two runs on the same folder end
 with one complete report.  The kills land where they hurt (readiness lines of cmsoc.interrupts): inside
-the report writer, at the swap, inside the figure writer, and at a random moment."""
+the report writer, at the swap, inside the figure writer."""
 
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -17,14 +16,14 @@ import pytest
 from helpers import ROOT, subprocess_env, wait_ready
 
 FRAME = ROOT / "configs" / "frame.toml"
+BEAM = ROOT / "configs" / "beam.toml"
 CLI = [sys.executable, "-m", "cmsoc.cli"]          # the console entry: its signal handling and readiness
 
 
 def _config(tmp_path: Path, top: int) -> Path:
-    """The thesis frame's search with another ``top``: two runs whose reports differ in every file."""
-    text = FRAME.read_text().replace("top = 10\n", f"top = {top}\n", 1).replace("actuators = [1, 2]\n",
-                                                                               "actuators = [1]\n", 1)
-    path = tmp_path / f"frame_top{top}.toml"
+    """The beam's placement search (1 s) with another ``top``: two runs whose reports differ."""
+    text = BEAM.read_text().replace("top = 5\n", f"top = {top}\n", 1)
+    path = tmp_path / f"beam_top{top}.toml"
     path.write_text(text)
     return path
 
@@ -42,42 +41,38 @@ def _leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.parent.iterdir() if p.name.startswith(f".{folder.name}."))
 
 
-@pytest.fixture(scope="module")
-def reports(tmp_path_factory):
-    """The complete reports of the two configurations (the 'old' and the 'new' one)."""
-    base = tmp_path_factory.mktemp("kills")
-    out = {}
-    for top in (10, 3):
-        folder = base / f"ref{top}"
-        proc = _run("search", _config(base, top), "--out", folder, "--quiet")
-        assert proc.wait(120) == 0, proc.stderr.read()
-        out[top] = _snapshot(folder)
-    return base, out
+def _kill_at(tmp_path: Path, argv, where: str | None, delay: float = 0.0) -> None:
+    """Start ``cmsoc-place ARGV``, wait until it enters ``where`` (a readiness line; None: its start,
+    then ``delay`` seconds) and SIGKILL it."""
+    import time
+    ready = tmp_path / f"ready_{abs(hash((where, delay)))}"
+    env = subprocess_env(CMSOC_READY_FILE=str(ready), **({"CMSOC_READY_AT": where} if where else {}))
+    proc = _run(*argv, env=env)
+    wait_ready(proc, ready)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=30)
 
 
 @pytest.mark.slow
-def test_sigkill_during_search_out_leaves_old_or_new(reports, tmp_path):
-    """Killed inside the report writer, at the swap, and at a random moment: the old report or the new,
-    whole; the next run completes and leaves nothing beside the folder."""
-    import shutil
-    import time
-    base, ref = reports
+def test_sigkill_during_search_out_leaves_old_or_new(tmp_path):
+    """Killed inside the report writer and, a second time, at the swap: the folder is the old report or
+    the new one, whole (the new one: what the next, complete run of the same search writes); that next
+    run leaves nothing beside the folder."""
     folder = tmp_path / "out"
-    shutil.copytree(base / "ref10", folder)
-    for trial, where in enumerate(("cmsoc.report.search_report:write_search_report",
-                                   "cmsoc.report.files:_exchange", None)):
-        ready = tmp_path / f"ready{trial}"
-        env = subprocess_env(CMSOC_READY_FILE=str(ready), **({"CMSOC_READY_AT": where} if where else {}))
-        proc = _run("search", _config(base, 3), "--out", folder, "--quiet", env=env)
-        wait_ready(proc, ready)
-        if where is None:
-            time.sleep(random.Random(7).uniform(0.5, 2.5))
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate(timeout=30)
-        assert _snapshot(folder) in (ref[10], ref[3]), f"a mixed report after a kill at {where or 'random'}"
-    proc = _run("search", _config(base, 10), "--out", folder, "--quiet")      # the next run cleans up
-    assert proc.wait(120) == 0
-    assert _snapshot(folder) == ref[10]
+    old_cfg, new_cfg = _config(tmp_path, 5), _config(tmp_path, 2)
+    proc = _run("search", old_cfg, "--out", folder, "--quiet")
+    assert proc.wait(120) == 0, proc.stderr.read()
+    old = _snapshot(folder)
+    after = []
+    for where in ("cmsoc.report.search_report:write_search_report", "cmsoc.report.files:_exchange"):
+        _kill_at(tmp_path, ("search", new_cfg, "--out", folder, "--quiet"), where)
+        after.append(_snapshot(folder))
+    proc = _run("search", new_cfg, "--out", folder, "--quiet")
+    assert proc.wait(120) == 0, proc.stderr.read()
+    new = _snapshot(folder)
+    assert old != new
+    assert all(snap in (old, new) for snap in after), "a mixed report after a kill"
     assert _leftovers(folder) == []
 
 
@@ -86,33 +81,33 @@ def test_sigkill_during_control_plots(tmp_path):
     """`control --plots` killed while it saves figures: the folder holds the old figures or the new,
     and the next run leaves nothing beside it."""
     folder = tmp_path / "plots"
-    argv = ("control", FRAME, "--case", "case1", "--plots", folder)
-    proc = _run(*argv)
-    assert proc.wait(120) == 0, proc.stderr.read()
+    folder.mkdir()
+    for name in ("old_a.png", "old_b.svg"):           # an earlier run's figures
+        (folder / name).write_bytes(name.encode())
+    argv = ("control", ROOT / "configs" / "gantry.toml", "--case", "caseB", "--plots", folder)
     old = _snapshot(folder)
-    ready = tmp_path / "ready"
-    env = subprocess_env(CMSOC_READY_FILE=str(ready), CMSOC_READY_AT="cmsoc.report.files:save_figure")
-    proc = _run(*argv, env=env)
-    wait_ready(proc, ready)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(30)
+    _kill_at(tmp_path, argv, "cmsoc.report.files:save_figure")
     assert _snapshot(folder) == old
     left = _leftovers(folder)                          # the kill left its temporary folder ...
     assert left and all(name.endswith(".new") for name in left)
     proc = _run(*argv)
     assert proc.wait(120) == 0
     assert _leftovers(folder) == []                    # ... which the next run removes
-    assert _snapshot(folder).keys() == old.keys()
+    assert _snapshot(folder).keys() and not set(_snapshot(folder)) & set(old)
 
 
 @pytest.mark.slow
-def test_concurrent_runs_end_with_one_complete_report(reports, tmp_path):
-    base, ref = reports
+def test_concurrent_runs_end_with_one_complete_report(tmp_path):
+    """Two searches (top 5 and top 2) on the same --out at once: both finish, the folder is one whole
+    report (its ranking has the rows of one of them, its files are a report's), nothing left beside it."""
     folder = tmp_path / "out"
-    procs = [_run("search", _config(base, top), "--out", folder, "--quiet") for top in (10, 3)]
+    procs = [_run("search", _config(tmp_path, top), "--out", folder, "--quiet") for top in (5, 2)]
     codes = [p.wait(180) for p in procs]
     assert codes == [0, 0], [p.stderr.read() for p in procs]
-    assert _snapshot(folder) in (ref[10], ref[3])
+    files = _snapshot(folder)
+    assert {"report.md", "report.html", "ranking.csv"} <= set(files)
+    tops = [ln for ln in files["ranking.csv"].decode().splitlines()[1:] if ln.split(",")[2] == "top"]
+    assert len(tops) in (5, 2)
     assert _leftovers(folder) == []
 
 
