@@ -157,3 +157,15 @@ def test_identical_searches_write_identical_reports(tmp_path, capsys):
     assert outs[0].keys() == outs[1].keys() and "report.md" in outs[0]
     assert [k for k in outs[0] if outs[0][k] != outs[1][k]] == []
     assert not re.search(r"\d s\)", outs[0]["report.md"].decode())
+
+
+def test_criterion_ties_go_to_the_better_set_by_the_objective():
+    """Two checked sets whose stroke differs by one unit in the last digit (the thesis frame's 1-21 8-36
+    and 1-21 9-35) are tied: the earlier in the objective's order is taken, whichever rounding made
+    smaller — so two identical runs recommend the same set."""
+    from cmsoc.placement.decision import _first_within
+    a, b = 0.014012345678901234, np.nextafter(0.014012345678901234, 0.0)
+    assert _first_within([(a, 0, "first"), (b, 1, "second")]) == "first"
+    assert _first_within([(b, 0, "first"), (a, 1, "second")]) == "first"
+    assert _first_within([(1.0, 0, "first"), (0.9, 1, "second")]) == "second"
+    assert _first_within([]) is None

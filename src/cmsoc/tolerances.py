@@ -195,3 +195,22 @@ QP_BYTES_PER_VARIABLE = 2e4
 # route (a)'s pencil has order 4·n_m and its ordered QZ is the cost (n_m = 60: ~7 s of a 22 s control
 # case on a loaded 2-core machine; n_m = 200: the 95 s and 2.5 GiB the fuzzer met).  Beyond, a note says so.
 CROSS_CHECK_MAX_MODES = 50
+
+# -- the placement search's own limits (cmsoc.placement.methods) ------------------------------------------
+# MAX_CHECKED_SETS: the best sets of a group that may go through the control stage — the tally's top-K,
+# max(check count, top), or every set of a smaller group (a top beyond the sets means all of them).  Each
+# check is a Riccati solution and a peak-force search: 50–130 ms a set measured (frame, beam, mast; a loaded
+# 2-core machine), so 1,000 take 1–2 min, while `--top 1000000` had the mast's 9,870- and 457,310-set groups
+# checked for hours.  Beyond, the group is refused with the number before any of its sets is scored.
+MAX_CHECKED_SETS = 1000
+# CHECK_SECONDS: [s] the time of one such check that the refusal quotes (the upper part of the measured range).
+CHECK_SECONDS = 0.1
+# ESTIMATE_AFTER: [s] an exhaustive run of more than ESTIMATE_ABOVE sets is timed for this long (from its
+# first progress report: start-up and the first block, with its cold filters, left out) before its rate is
+# extrapolated to the sets left, in a note; long enough for several blocks (0.1 s each) or Dask chunks.
+ESTIMATE_AFTER = 2.0
+# DECISION_TIE_RTOL: checked sets whose criterion values (peak force, t_ef, cost, stroke, utilisation)
+# agree within this are tied and the better by the objective is taken: such values come from different
+# floating-point paths (two strokes of the thesis frame differ by one unit in the 16th digit), so without
+# it the run's rounding would pick the recommendation.
+DECISION_TIE_RTOL = 1e-9

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from ..choices import DECISION_CRITERIA
+from ..tolerances import DECISION_TIE_RTOL
 
 CRITERION_WORDS = {"score": "the ranking score |ln λ| + ln κ", "peak_force": "the least largest peak force",
                    "settling_time": "the shortest settling time t_ef", "cost": "the least cost J",
@@ -281,6 +282,17 @@ def criterion_value(row, criterion: str, objective: str) -> float | None:
     return {"peak_force": c.peak_force, "settling_time": c.t_ef, "cost": c.cost, "stroke": c.stroke}[criterion]
 
 
+def _first_within(scored):
+    """Of (value, order, row) triples, the first in the objective's order among those whose value lies
+    within DECISION_TIE_RTOL of the smallest: values equal to rounding are ties (two strokes one unit
+    apart in the last digit must not let the run's rounding pick the set)."""
+    if not scored:
+        return None
+    best = min(v for v, _, _ in scored)
+    tie = DECISION_TIE_RTOL * abs(best)
+    return min((t for t in scored if t[0] <= best + tie), key=lambda t: t[1])[2]
+
+
 def decide(rows: Sequence, criterion: str, limits: Limits, load: str, objective: str = "score") -> Decision:
     """Pick the recommended set among checked ``rows`` (in the objective's order, each with ``.check``).
 
@@ -310,7 +322,7 @@ def decide(rows: Sequence, criterion: str, limits: Limits, load: str, objective:
                   if v is not None and math.isfinite(v)]
         if crit == "score":                       # the objective's order, whatever the value
             scored = [(order[id(r)], order[id(r)], r) for r in feasible]
-        return min(scored, key=lambda t: (t[0], t[1]))[2] if scored else None
+        return _first_within(scored)
 
     rec = best_by(criterion)
     value = criterion_value(rec, criterion, objective) if rec is not None else None
@@ -318,7 +330,8 @@ def decide(rows: Sequence, criterion: str, limits: Limits, load: str, objective:
     if rec is None:
         solved = [r for r in rows if r.check is not None and r.check.solved]
         if solved:
-            closest = min(solved, key=lambda r: (r.check.unstable, r.check.worst, order[id(r)]))
+            stable = [r for r in solved if not r.check.unstable] or solved
+            closest = _first_within([(r.check.worst, order[id(r)], r) for r in stable])
     alternatives = []
     if rec is not None:
         for crit in ("peak_force", "settling_time", "cost", "stroke"):
