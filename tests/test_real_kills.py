@@ -56,19 +56,20 @@ def _kill_at(tmp_path: Path, argv, where: str | None, delay: float = 0.0) -> Non
 
 @pytest.mark.slow
 def test_sigkill_during_search_out_leaves_old_or_new(tmp_path):
-    """Killed inside the report writer and, a second time, at the swap: the folder is the old report or
-    the new one, whole (the new one: what the next, complete run of the same search writes); that next
-    run leaves nothing beside the folder."""
+    """Killed inside the report writer and, a second time, at the swap: the folder is the old report (an
+    earlier run's files) or the new one, whole (the new one: what the next, complete run of the same search
+    writes); that next run leaves nothing beside the folder."""
     folder = tmp_path / "out"
-    old_cfg, new_cfg = _config(tmp_path, 5), _config(tmp_path, 2)
-    proc = _run("search", old_cfg, "--out", folder, "--quiet")
-    assert proc.wait(120) == 0, proc.stderr.read()
+    folder.mkdir()
+    for name in ("report.md", "report.html", "ranking.csv", "pareto.png"):      # an earlier run's report
+        (folder / name).write_bytes(b"old " + name.encode())
     old = _snapshot(folder)
+    cfg = _config(tmp_path, 2)
     after = []
     for where in ("cmsoc.report.search_report:write_search_report", "cmsoc.report.files:_exchange"):
-        _kill_at(tmp_path, ("search", new_cfg, "--out", folder, "--quiet"), where)
+        _kill_at(tmp_path, ("search", cfg, "--out", folder, "--quiet"), where)
         after.append(_snapshot(folder))
-    proc = _run("search", new_cfg, "--out", folder, "--quiet")
+    proc = _run("search", cfg, "--out", folder, "--quiet")
     assert proc.wait(120) == 0, proc.stderr.read()
     new = _snapshot(folder)
     assert old != new
