@@ -403,6 +403,45 @@ def _force_limit(v: Any, where: str) -> float | str:
     return number(v, where, "positive")
 
 
+def scheduler_address(v: Any, where: str = "search.scheduler") -> str:
+    """A Dask scheduler's address ``tcp://host:port``, checked without connecting: Dask's other schemes
+    are refused by name (``tls://`` needs certificates cmsoc does not pass; ``ucx://``, ``inproc://``, ``ws://``
+    are not for a scheduler elsewhere), and so is a malformed host or port."""
+    if not isinstance(v, str) or "://" not in v:
+        raise InputError(where, f"must be an address like tcp://host:8786, got {short(v)}")
+    scheme = v.split("://", 1)[0]
+    if scheme == "tls":
+        raise InputError(where, f"{short(v)}: tls:// needs a security configuration (certificates and keys), which "
+                                "cmsoc does not pass to Dask; use tcp://host:port (e.g. through an SSH tunnel)")
+    if scheme != "tcp":
+        raise InputError(where, f"{short(v)}: the scheme {short(scheme)} is not supported; supported: tcp://host:port")
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(v)
+        port = parts.port
+    except ValueError:                         # a port that is not a number in 0..65535, a broken [IPv6]
+        port = parts = None
+    host = parts.hostname if parts is not None else None
+    if (parts is None or not host or port is None or not 0 < port < 65536 or parts.path not in ("", "/")
+            or parts.query or parts.fragment or parts.username or parts.password or not _host_name(host)):
+        raise InputError(where, f"must be tcp://host:port with a host name or IP address and a port 1-65535, "
+                                f"e.g. tcp://head:8786; got {short(v)}")
+    return v
+
+
+def _host_name(host: str) -> bool:
+    """``host`` is an IP address or a host name (labels of letters, digits, hyphens, underscores)."""
+    import ipaddress
+    import re
+
+    try:
+        ipaddress.ip_address(host)
+        return True
+    except ValueError:
+        return re.fullmatch(r"(?!-)[A-Za-z0-9_-]{1,63}(?<!-)(\.(?!-)[A-Za-z0-9_-]{1,63}(?<!-))*\.?", host) is not None
+
+
 @dataclass(frozen=True, kw_only=True)
 class SearchSettings:
     """``[search]``: the placement search."""
@@ -469,8 +508,7 @@ class SearchSettings:
         if self.require and len(self.require) > min(self.actuators):
             raise InputError("search.require", f"{len(self.require)} required candidates, but a group has only "
                                                f"n_a = {min(self.actuators)} actuators")
-        if self.scheduler is not None and (not isinstance(self.scheduler, str) or "://" not in self.scheduler):
-            raise InputError("search.scheduler", f"must be an address like tcp://host:8786, got {self.scheduler!r}")
+        _optional(self, "scheduler", scheduler_address, "search.scheduler")
         positions = integer(self.positions, "search.positions", "posint")
         if positions > MAX_CANDIDATES:
             raise InputError("search.positions", f"{positions:,} positions exceed the limit of {MAX_CANDIDATES:,} "

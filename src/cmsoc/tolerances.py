@@ -206,8 +206,10 @@ MAX_CHECKED_SETS = 1000
 # CHECK_SECONDS: [s] the time of one such check that the refusal quotes (the upper part of the measured range).
 CHECK_SECONDS = 0.1
 # ESTIMATE_AFTER: [s] an exhaustive run of more than ESTIMATE_ABOVE sets is timed for this long (from its
-# first progress report: start-up and the first block, with its cold filters, left out) before its rate is
-# extrapolated to the sets left, in a note; long enough for several blocks (0.1 s each) or Dask chunks.
+# first progress report: start-up and the first block left out) before its rate is extrapolated to the sets
+# left, in a note; long enough for ~20 blocks (0.1 s each) or a few Dask chunks.  Its filters start warm
+# (enumerate.WARM_FROM), so the rate is steady: within 1.1-1.4x of the whole run's (beam C(16000, 2), mast
+# C(141, 5)), where a timed trial slice had been 30-45x off.
 ESTIMATE_AFTER = 2.0
 # DECISION_TIE_RTOL: checked sets whose criterion values (peak force, t_ef, cost, stroke, utilisation)
 # agree within this are tied and the better by the objective is taken: such values come from different

@@ -80,7 +80,9 @@ class BnBResult:
     scorer computes it; ``bound`` a lower bound on the objective over every set
     of the search space (= ``best_value`` when proven).  ``gap`` is
     κ_best/κ_bound − 1 for κ and score_best − score_bound for the score.
-    ``pruned + scored == total`` once the search is complete.
+    ``pruned + scored == total`` once the search is complete.  ``n_new``: the leaves scored that
+    ``options.known`` did not hold (= ``scored`` without it) — with ``known`` the sets another route
+    scored before, those plus ``n_new`` count every set once.
     """
 
     objective: str
@@ -97,6 +99,7 @@ class BnBResult:
     best: Scores | None = None        # the scorer's row of the best set (λ, κ, degenerate)
     start_set: tuple[int, ...] | None = None   # the warm start's set and value
     start_value: float = float("inf")
+    n_new: int = 0
 
     @property
     def proven(self) -> bool:
@@ -114,6 +117,7 @@ class BnBOptions:
     metric: bool = True
     require: Iterable[int] = ()
     exclude: Iterable[int] = ()
+    known: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
@@ -153,6 +157,9 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         Seconds between ``progress`` calls.
     require, exclude : iterable of int
         Candidates forced into, or kept out of, every set.
+    known : callable, optional
+        ``known(sets)``: a boolean mask of the sets (sorted rows) already scored elsewhere; they are
+        not counted in the result's ``n_new``.
     warm_start : bool
         Run QR pivoting + swap descent for a first incumbent.
     relaxation : bool
@@ -174,7 +181,7 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         scorer = Scorer(b, n_a)
     t0 = time.perf_counter()
     space = Space.of(b, n_a, objective, scorer, opts.require, opts.exclude)
-    best = Incumbent(scorer, objective, space.scale)
+    best = Incumbent(scorer, objective, space.scale, opts.known)
     if opts.warm_start:
         best.warm_start(space.windows, space.require, space.allowed, space.r)
     best.offer_known(incumbent, space.require, space.allowed)
@@ -231,6 +238,6 @@ def _result(tree: Tree, open_bound: float, relax, elapsed: float, start_set, sta
         gap = best_v - bound_v if np.isfinite(best_v) else np.inf
     return BnBResult(inc.objective, inc.best_set, best_v, bound_v, status, float(gap), tree.nodes,
                      int(tree.pruned), int(tree.scored), tree.space.total, elapsed, inc.best_row,
-                     start_set, inc.value(start_f))
+                     start_set, inc.value(start_f), inc.n_new)
 
 

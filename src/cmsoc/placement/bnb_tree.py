@@ -168,8 +168,7 @@ class Tree:
         r = root.r
         self.zw = self._weights(root)
         if r == 0:
-            if self.incumbent.best_set is None:
-                self.incumbent.offer(np.array([sorted(root.fixed)], dtype=np.int64))
+            self.incumbent.offer(np.array([sorted(root.fixed)], dtype=np.int64), leaves=True)   # the one leaf
             self.scored = 1
             self.pruned = 0
             return -np.inf
@@ -286,7 +285,7 @@ class Tree:
         sets[:, -2], sets[:, -1] = node.idx[live[ii]], node.idx[jj]
         self.scored += len(ii)
         self.pruned += m * (m - 1) // 2 - len(ii)
-        self.incumbent.offer(np.sort(sets, axis=1))
+        self.incumbent.offer(np.sort(sets, axis=1), leaves=True)
 
     def _leaves(self, F, chosen, m):
         sets = np.empty((len(chosen), self.space.n_a), dtype=np.int64)
@@ -295,7 +294,7 @@ class Tree:
         sets[:, -1] = chosen
         self.scored += len(chosen)
         self.pruned += m - len(chosen)
-        self.incumbent.offer(np.sort(sets, axis=1))
+        self.incumbent.offer(np.sort(sets, axis=1), leaves=True)
 
 
 def _open_bound(stack: list) -> float:

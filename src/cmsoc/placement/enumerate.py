@@ -35,6 +35,8 @@ from .kernel import BLOCK, Block, RunningFilter, prefix_setup, score_block
 from .scoring import Scorer, Scores
 from .tally import ChunkSummary, Tally, empty_scores, pareto_mask, ranked, reduce_exact, summarise
 
+WARM_FROM = 1 << 20          # enumerations of this many sets or more start from a sample's filters (16,384 sets)
+
 __all__ = ["BLOCK", "ChunkSummary", "EnumerationOptions", "PrefixChunk", "PrefixSummary", "Tally", "chunk_plan",
            "combination_chunks", "exhaustive", "exhaustive_chunk", "merge_chunks", "pareto_mask", "sample_hint",
            "summarise"]
@@ -138,13 +140,16 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
     target = max(1, min(chunk, BLOCK))
     margin, tau0 = prefix_setup(scorer, tally.sample_size, fraction)
     sure = total if fraction is None else max(1, int(total * fraction))
-    running = RunningFilter(tally, margin[1], scorer.n_c == 0)
+    warm = _warm(scorer, tally, mirror) if fraction is None and total >= WARM_FROM else None
+    running = RunningFilter(warm if warm is not None else tally, margin[1], scorer.n_c == 0)
 
     def work(i, P, start, masked, flt):
         return score_block(scorer, Block(P, start, masked, (tally.seed, i)), flt, mirror, tally.top_k, tau0, margin)
 
     def merge(block):
         tally.merge_block(block)
+        if warm is not None:
+            warm.merge_stats(block)
         if progress:
             progress(tally.n_evaluated + tally.n_mirrored, total)
 
@@ -154,6 +159,18 @@ def _exhaustive_prefix(scorer: Scorer, tally: Tally, chunk, progress, mirror, wo
         _in_order(pool, work, jobs, workers, merge)
     tally.flush_sample(scorer)
     return tally
+
+
+def _warm(scorer: Scorer, tally: Tally, mirror: np.ndarray | None) -> Tally | None:
+    """The filters' tally of a long enumeration: the front, top-K and best κ of :func:`sample_hint`'s
+    random sets (exact, and sets the enumeration scores too), into which the blocks are merged as
+    well.  The first blocks are then filtered as tightly as the later ones: the same tally (filters
+    drop only sets that cannot reach it), a steady rate (the frame's and the beam's first blocks ran
+    2–3× slower than the rest on a cold filter, which made an extrapolated estimate 2.5× off)."""
+    hint = sample_hint(scorer, tally.top_k, mirror, seed=tally.seed)
+    if hint.front is None and hint.top is None:
+        return None
+    return Tally(top_k=tally.top_k, front=hint.front, top=hint.top, best_kappa=hint.best_kappa)
 
 
 # -- chunks of the prefix enumeration (parallel and distributed runs) ---------------------

@@ -50,15 +50,22 @@ class Incumbent:
     """The best set offered so far and the pruning threshold ``need`` it sets.
 
     ``scale``: the largest possible volume of each window (the absolute margin's scale);
-    one window for κ (and for the score when n_m = n_a), two for the score."""
+    one window for κ (and for the score when n_m = n_a), two for the score.
 
-    def __init__(self, scorer: Scorer, objective: str, scale: Sequence[float]):
+    ``n_new`` counts the tree's leaves scored that ``known`` (a mask function of sorted rows: the
+    sets another route scored before, e.g. the local search's) does not hold, so that together they
+    count every set once (the warm start's sets are not counted, as its swap neighbourhoods are not)."""
+
+    def __init__(self, scorer: Scorer, objective: str, scale: Sequence[float],
+                 known: Callable[[np.ndarray], np.ndarray] | None = None):
         self.scorer, self.objective, self.scale = scorer, objective, list(scale)
         self.best_f = np.inf          # internal objective: ln κ or the score
         self.best_v = np.inf          # the value reported: κ or the score
         self.best_set: tuple[int, ...] | None = None
         self.best_row: Scores | None = None
         self.need = FLOOR             # a subtree must reach this (−f_best − margin) in "val" units
+        self.known = known
+        self.n_new = 0
 
     def f(self, s: Scores) -> np.ndarray:
         """The internal objective of scored sets (∞ where unusable)."""
@@ -73,10 +80,13 @@ class Incumbent:
             return s.score
         return np.where(s.degenerate | ~np.isfinite(s.kappa), np.inf, s.kappa)
 
-    def offer(self, sets: np.ndarray) -> None:
-        """Score ``sets`` (sorted rows) and update the incumbent."""
+    def offer(self, sets: np.ndarray, leaves: bool = False) -> None:
+        """Score ``sets`` (sorted rows) and update the incumbent; ``leaves``: the tree's (each
+        offered once), counted in ``n_new`` but those ``known``."""
         if not len(sets):
             return
+        if leaves:
+            self.n_new += len(sets) - (0 if self.known is None else int(np.count_nonzero(self.known(sets))))
         s = self.scorer(sets)
         v = self._reported(s)
         j = int(np.argmin(v))

@@ -31,6 +31,8 @@ subsets scored with them.
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from dataclasses import dataclass
 from functools import cached_property
 from math import comb
@@ -42,17 +44,17 @@ import numpy as np
 from ..choices import SEARCH_METHODS
 from ..errors import InputError
 from ..settings import SearchSettings
-from ..tolerances import RELAXATION_CANDIDATES
+from ..tolerances import CHECK_SECONDS, ESTIMATE_AFTER, MAX_CHECKED_SETS, RELAXATION_CANDIDATES
 from .bound import KappaBound, kappa_lower_bound
 from .combinatorics import combination_chunks
 from .enumerate import EnumerationOptions, exhaustive
 from .optimiser import local_search
 from .scoring import Scorer
-from .tally import Tally
+from .tally import Tally, row_keys
 
 __all__ = ["Certificate", "GroupProblem", "METHODS", "SearchMethod", "choose_method"]
 
-ESTIMATE_ABOVE = 10**8          # exhaustive runs beyond this many sets are timed on a slice first
+ESTIMATE_ABOVE = 10**8          # exhaustive runs beyond this many sets get a note of their measured duration
 LOCAL_REQUIRED_LIMIT = 5_000_000    # local search with required candidates enumerates at most this many sets
 
 
@@ -147,9 +149,10 @@ def _every_set_scored(problem: GroupProblem, tally: Tally) -> Certificate:
 
 # -- exhaustive ------------------------------------------------------------------------------------
 def exhaustive_method(problem: GroupProblem, tally: Tally) -> Certificate:
-    """Every set scored, by the route the problem asks for."""
-    if problem.n_sets > ESTIMATE_ABOVE:
-        problem.note(_estimate(problem))
+    """Every set scored, by the route the problem asks for (a long run timed as it goes: a note)."""
+    admit(problem, tally)
+    if problem.n_sets > ESTIMATE_ABOVE and problem.progress is not None:
+        problem = dataclasses.replace(problem, progress=_Timed(problem))
     cfg = problem.options
     if problem.require:
         route = exhaustive_required
@@ -207,46 +210,124 @@ def _score_required(problem: GroupProblem, tally: Tally, limit: int | None = Non
             report(done, total)
 
 
-def _estimate(problem: GroupProblem) -> str:
-    """Time a slice of the enumeration and extrapolate (the rate of this machine, now)."""
-    import time
+class _Timed:
+    """The group's progress, timing the run itself: the first report (start-up and the first block or
+    chunk behind it) starts the clock, and once ESTIMATE_AFTER seconds of scoring have passed a note
+    extrapolates the rate measured since to the sets left — the rate of this route, its filters, the
+    mirror images it skips and this machine now (a separate trial slice measured none of these)."""
 
-    cfg, n_sets = problem.options, problem.n_sets
-    frac = min(1.0, 4e6 / n_sets)
-    t = time.perf_counter()
-    exhaustive(problem.scorer, Tally(top_k=cfg.top, seed=cfg.seed), EnumerationOptions(chunk=cfg.chunk_size, fraction=frac))
-    rate = frac * n_sets / max(time.perf_counter() - t, 1e-9)
-    return (f"{problem.label}: {n_sets:,} sets to score exhaustively, about {n_sets / rate:,.0f} s at the measured "
-            f"{rate / 1e6:.1f} M sets/s (method branch_and_bound proves the optimum without scoring them all)")
+    def __init__(self, problem: GroupProblem):
+        self.problem, self.progress = problem, problem.progress
+        self.t_start, self.first, self.said = time.perf_counter(), None, False
+
+    def note(self, text: str) -> None:
+        self.problem.note(text)
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = (now, done)
+        elif not self.said and now - self.first[0] >= ESTIMATE_AFTER and done < total:
+            t0, d0 = self.first
+            rate = (done - d0) / (now - t0)
+            if rate > 0:
+                self.said = True
+                left = (total - done) / rate
+                self.problem.note(f"{label}: {self.problem.n_sets:,} sets to score exhaustively, about "
+                                  f"{_duration(now - self.t_start + left)} in all ({_duration(left)} more) at the "
+                                  f"{rate / 1e6:.1f} M sets/s measured over the last {now - t0:.1f} s (method "
+                                  "branch_and_bound proves the optimum without scoring them all)")
+        self.progress(label, done, total)
+
+
+def admit(problem: GroupProblem, tally: Tally) -> None:
+    """Refuse, before a set is scored, a group whose best sets for the control stage are too many.
+
+    The tally keeps ``tally.top_k`` (= max(check count, top)) best sets, and that many (all of them
+    when the group has fewer: a top beyond the sets means every set) then go through the control
+    stage, a Riccati solution and a peak search each (50–130 ms a set).  Beyond MAX_CHECKED_SETS
+    the group (and every group of the same candidates, the first of them checked before any work)
+    is refused with the number (InputError naming ``search.top`` or ``search.check_top``)."""
+    cfg, n_cand, req = problem.options, problem.scorer.n_cand, len(problem.require)
+    sizes = {n_a: comb(n_cand - req, n_a - req) for n_a in cfg.actuators
+             if req <= n_a <= min(n_cand, problem.scorer.n_m)} | {problem.n_a: problem.n_sets}
+    for n_a, n_sets in sorted(sizes.items()):
+        checks = min(tally.top_k, n_sets)
+        if checks > MAX_CHECKED_SETS:
+            key = "check_top" if cfg.check_top is not None and cfg.check_top > cfg.top else "top"
+            every = f"every one of its {n_sets:,} sets" if checks == n_sets else f"its best {checks:,} sets"
+            raise InputError(f"search.{key}", f"the control stage would check {every} in group n_m = "
+                             f"{problem.scorer.n_m}, n_a = {n_a}: about {_duration(checks * CHECK_SECONDS)} at "
+                             f"~{CHECK_SECONDS:g} s a set; at most {MAX_CHECKED_SETS:,} sets are checked per group: "
+                             f"give a smaller value")
+
+
+def _duration(seconds: float) -> str:
+    """A duration for a note: 4.2 s, 53 s, 16 min, 12.7 h."""
+    if seconds < 10:
+        return f"{seconds:.1f} s"
+    if seconds < 600:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:,.0f} min" if seconds < 5400 else f"{seconds / 3600:,.1f} h"
 
 
 # -- branch and bound ------------------------------------------------------------------------------
 def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
     """Local search for the top-K, the front and a warm start (no required candidates), then branch
-    and bound; its best set joins the tally."""
+    and bound; its best set joins the tally.  Every set scored is counted once: the local search's
+    in the tally, branch and bound's (``n_scored``) where the local search had not scored them."""
     from .bnb import BnBOptions, branch_and_bound
 
+    admit(problem, tally)
     cfg, scorer = problem.options, problem.scorer
+    known = None
     if not problem.require:
-        local_search(scorer, tally, seed=cfg.seed, mirror=problem.mirror)       # top-K, front and a warm start
+        known = _local_search_counted(problem, tally)       # top-K, front and a warm start
     seeds = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else None
     report = problem.report
     res = branch_and_bound(scorer.b, problem.n_a, cfg.objective,
-                           BnBOptions(time_limit=problem.time_limit, require=problem.require),
+                           BnBOptions(time_limit=problem.time_limit, require=problem.require, known=known),
                            incumbent=seeds, scorer=scorer,
                            progress=(lambda p: report(p.pruned + p.scored, p.total)) if report else None)
     if res.best is not None:
-        tally.add(res.best)
+        tally.include(res.best)                  # counted where it was scored
     notes = ()
     if res.status == "time_limit":
         notes = (f"time limit {problem.time_limit:g} s reached: the best set is proven within the gap only",)
     bound = _optimum(problem, tally, res.bound) if res.proven else res.bound
-    return Certificate(res.status, bound, res.gap, res.pruned, res.scored, notes)
+    return Certificate(res.status, bound, res.gap, res.pruned, res.n_new, notes)
+
+
+def _local_search_counted(problem: GroupProblem, tally: Tally) -> Callable[[np.ndarray], np.ndarray]:
+    """The local search into ``tally``; returns the mask function of the sets it scored (sorted
+    rows), for branch and bound to count the others only."""
+    from .candidates import canonical
+
+    tally.record = []
+    try:
+        local_search(problem.scorer, tally, seed=problem.options.seed, mirror=problem.mirror)
+        recorded = tally.record
+    finally:
+        tally.record = None
+    if not recorded and tally.n_evaluated + tally.n_mirrored == problem.n_sets:
+        mirror = problem.mirror                  # a small space, enumerated: every set but mirror images
+        return lambda sets: canonical(sets, mirror)
+    keys = np.unique(np.concatenate(recorded)) if recorded else np.empty(0, "V8")
+    return lambda sets: _member(row_keys(sets), keys)
+
+
+def _member(q: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """Which keys ``q`` are among the sorted ``keys``."""
+    if not len(keys):
+        return np.zeros(len(q), bool)
+    i = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
+    return keys[i] == q
 
 
 # -- local search ----------------------------------------------------------------------------------
 def local_method(problem: GroupProblem, tally: Tally) -> Certificate:
     """Multi-start swap local search (with required candidates: every remaining set, if few)."""
+    admit(problem, tally)
     if problem.require:
         _score_required(problem, tally, limit=LOCAL_REQUIRED_LIMIT)
     else:

@@ -44,7 +44,7 @@ from .combinatorics import lex_order
 from .scoring import Scorer, Scores
 
 __all__ = ["ChunkSummary", "Tally", "concat", "empty_scores", "log_axes", "pareto_mask", "ranked", "reduce_exact",
-           "summarise", "take"]
+           "row_keys", "summarise", "take"]
 
 
 def pareto_mask(x: np.ndarray, y: np.ndarray, rtol: float = PARETO_RTOL) -> np.ndarray:
@@ -151,12 +151,22 @@ class Tally:
     top: Scores | None = None
     sample: Scores | None = None
     best_kappa: Scores | None = None
+    record: list | None = field(default=None, repr=False)    # a list: the sets given to add() go there too
     _pending: list = field(default_factory=list, repr=False)      # prefix enumeration's sample draws
     _n_pending: int = field(default=0, repr=False)
 
     def add(self, s: Scores) -> None:
-        """Add scored sets (summarised as one chunk)."""
+        """Add scored sets (summarised as one chunk); with ``record`` a list, their sets are kept there
+        (branch and bound counts the sets it scores besides them once, :func:`row_keys`)."""
+        if self.record is not None:
+            self.record.append(row_keys(s.sets))
         self.merge(summarise(s, self.top_k, self.sample_size, self.seed + self.n_evaluated))
+
+    def include(self, s: Scores) -> None:
+        """Sets scored and counted elsewhere (branch and bound's best): into the front, top-K and best
+        κ, not into the counts or the plot sample."""
+        c = summarise(s, self.top_k, 0, self.seed)
+        self.merge(ChunkSummary(0, 0, c.degenerate_examples[:0], c.front, c.top, c.best_kappa, c.sample))
 
     def merge(self, c: ChunkSummary) -> None:
         """Merge a chunk's summary (chunks in enumeration order: the first of equal best κ stays)."""
@@ -238,6 +248,13 @@ class Tally:
     def _merged_top(self, top: Scores) -> Scores:
         """The first top_k of the tally's top-K and ``top`` together, each set once."""
         return ranked(_unique(concat(self.top, top)), self.top_k)
+
+
+def row_keys(sets: np.ndarray) -> np.ndarray:
+    """One comparable key per set (row of sorted candidate indices): its bytes, for np.unique,
+    np.isin and np.searchsorted."""
+    rows = np.ascontiguousarray(sets, dtype=np.int64)
+    return rows.view(np.dtype((np.void, rows.shape[1] * 8))).ravel()
 
 
 def ranked(s: Scores, k: int) -> Scores:
