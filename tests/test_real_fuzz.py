@@ -1,0 +1,716 @@
+"""Seeded fuzz of the command line over every model format, every subcommand, option and path
+mutations and config mutations (the breadth the fuzz report of test_fuzz.py asked for).
+
+Nine models, each built once per module (when first used): the spring chain of ``helpers.chain_model`` as Matrix Market
+with a ``node,dof`` map, as ``.npz``, as Abaqus ``*MATRIX GENERATE`` files, as a Nastran DMIG punch
+with a scalar point and as Harwell–Boeing with an ANSYS mapping file; the thesis frame exported and
+imported (``nodes.csv``, ``elements.csv``); the OpenSees portal frame (explicit nodes and elements, ties,
+massless members, directional masses); the lumped gantry; a small frame3d from keypoints and lines
+(written in inline tables).
+One ``random.Random(SEED)`` draws (model, command, mutation) for every run of :func:`plan`: every
+(model, command) pair, every value of every option, config and file mutation, then draws weighted toward
+the cheap commands.  Each run is in process (``helpers.run_cli``) in a folder of its own, with ``TMPDIR``
+pointed at a folder that must stay empty.
+
+The contract checked on every run: exit 0 or 2, never a traceback or "internal error"; exit 2 prints one
+``error:`` line of at most 400 characters naming the config file (and nothing on stdout); ``--json``
+with exit 0 prints one JSON object without NaN (``search``: every group's n_evaluated ≤ n_sets);
+nothing written outside the run's folder, nothing left in $TMPDIR, no temporary ``.*.old`` / ``.*.new``
+(or other hidden) leftovers, a link to an output folder stays a link, an existing file named as an output
+folder is kept.  Violations found in the tool are listed in :data:`KNOWN`, each with a run that must still
+show it (a strict xfail), so a fix shows up as a failure that asks for the entry to be removed.  A search
+on an unreachable Dask scheduler, with a connect budget of 1 s, is a test of its own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import random
+import re
+import shutil
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import CONFIGS, DATA, NAME, ROOT, chain_model, parse_json, run_cli
+
+SEED = 20240611
+N_RUNS = 300
+COMMANDS = ("modes", "structural", "control", "verify", "maneuver", "export", "search")
+# after the runs that cover every (model, command) and every mutation value, the draws favour the commands
+# that cost milliseconds: a maneuver's collocation check costs 0.1-0.3 s, a search's report figure 0.5 s
+WEIGHTS = {"modes": 4, "structural": 4, "control": 3, "verify": 3, "maneuver": 1, "export": 4, "search": 0}
+
+
+# -- the models ---------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """A model of the fuzz: its folder (matrix and CSV files, copied into every run's folder) and its
+    config text (written there as helpers.NAME)."""
+
+    name: str
+    folder: Path
+    text: str
+
+
+# the files a file mutation may damage, and the models without a mesh (their `modes --plots` writes no
+# figure: the only --plots runs allowed to succeed, since a figure costs 0.3-0.7 s)
+FILES = {"mtx": ("M.mtx", "K.mtx", "dofs.csv"), "npz": ("M.npz", "K.npz", "dofs.csv"),
+         "abaqus": ("job_MASS1.mtx", "job_STIF1.mtx"), "dmig": ("model.pch",),
+         "hb": ("M.hb", "K.hb", "K.MAPPING"),
+         "imported": ("M.mtx", "K.mtx", "dofs.csv", "nodes.csv", "elements.csv"),
+         "portal": (), "gantry": (), "frame3d": ()}
+NO_MESH = ("mtx", "npz", "abaqus", "dmig", "hb", "gantry")
+MODELS = tuple(FILES)
+CASES = {**{m: ("c1", "c2", "s") for m in MODELS if m != "gantry"}, "gantry": ("caseA", "caseB", "caseC", "caseD")}
+
+# The study of every model but the gantry is helpers.chain_model's (actuators A1 and A2 on two DOFs, cases
+# c1 and c2, [maneuver] and [verification]) with the model's own actuators, a case s and a small [search].
+CHAIN_N = 4
+CHAIN_K = 100.0 * (2 * np.eye(CHAIN_N) - np.eye(CHAIN_N, k=1) - np.eye(CHAIN_N, k=-1))      # chain_model's
+CHAIN_M = np.eye(CHAIN_N)
+CHAIN_DOFS = tuple((str(i + 1), "ux") for i in range(CHAIN_N))          # nodes 1..4, ux: labels "1.ux", ...
+DMIG_DOFS = CHAIN_DOFS[:-1] + (("104", "s"),)                           # the last DOF a scalar point "104.s"
+CASE_S = '''
+[[cases]]
+name = "s"
+actuators = ["{actuator}"]
+modes = 2
+initial_modal = [0.01, 0.0]
+'''
+SEARCH = '''[search]
+candidates = {candidates}
+modes = 2
+actuators = [1]
+top = 1
+case = "{case}"
+'''                                      # small: one group (n_m = 2, n_a = 1), one set checked
+
+
+def study(folder: Path, dofs: tuple[str, str], actuators: str = "", candidates: str = '["A1", "A2"]',
+          matrices: bool = False) -> str:
+    """helpers.chain_model's config text after [model], its actuators A1 and A2 (and outputs) at ``dofs``,
+    ``actuators`` added, a case s (of the first of them), a SEARCH over ``candidates``, a small collocation
+    grid and a coarser verification step; with ``matrices`` its K.mtx and M.mtx are left in ``folder``."""
+    scratch = folder / "chain_model"
+    extra = CASE_S.format(actuator=actuators.partition(" ")[0] or "A1") + SEARCH.format(candidates=candidates, case="s")
+    text = chain_model(scratch, n=CHAIN_N, extra=extra).read_text(encoding="utf-8")
+    for name in ("K.mtx", "M.mtx") if matrices else ():
+        (scratch / name).rename(folder / name)
+    shutil.rmtree(scratch)
+    body = text[text.index("[actuators]"):]
+    for old, new in (("horizon = 2.0\n", "horizon = 2.0\nnodes = 4\n"),
+                     ('[verification]\ncase = "c2"\n', '[verification]\ncase = "c2"\ndt = 1e-3\n'),
+                     ('"d0"', f'"{dofs[0]}"'), (f'"d{CHAIN_N - 1}"', f'"{dofs[1]}"'),
+                     ("[actuators]\n", f"[actuators]\n{actuators}")):
+        body = body.replace(old, new)
+    return body
+
+
+def _chain_study(folder: Path, dofs=CHAIN_DOFS, matrices: bool = False) -> str:
+    return study(folder, (".".join(dofs[0]), ".".join(dofs[-1])), matrices=matrices)
+
+
+def _matrices_config(name: str, keys: str, body: str) -> str:
+    return f'title = "spring chain ({name})"\n[model]\ntype = "matrices"\n{keys}\n{body}'
+
+
+def _dof_map(folder: Path, dofs) -> None:
+    (folder / "dofs.csv").write_text("node,dof\n" + "".join(f"{n},{d}\n" for n, d in dofs), encoding="utf-8")
+
+
+def build_mtx(folder: Path) -> str:
+    body = _chain_study(folder, matrices=True)
+    _dof_map(folder, CHAIN_DOFS)
+    return _matrices_config("Matrix Market", 'mass = "M.mtx"\nstiffness = "K.mtx"\ndofs = "dofs.csv"', body)
+
+
+def build_npz(folder: Path) -> str:
+    import scipy.sparse as sp
+    sp.save_npz(folder / "K.npz", sp.csr_matrix(CHAIN_K))
+    sp.save_npz(folder / "M.npz", sp.csr_matrix(CHAIN_M))
+    _dof_map(folder, CHAIN_DOFS)
+    return _matrices_config("npz", 'format = "npz"\nmass = "M.npz"\nstiffness = "K.npz"\ndofs = "dofs.csv"',
+                            _chain_study(folder))
+
+
+def build_abaqus(folder: Path) -> str:
+    for fname, A in (("job_STIF1.mtx", CHAIN_K), ("job_MASS1.mtx", CHAIN_M)):      # one triangle, dof 1 = ux
+        lines = [f"{i + 1}, 1, {j + 1}, 1, {float(A[i, j])!r}\n"
+                 for i in range(CHAIN_N) for j in range(i + 1) if A[i, j]]
+        (folder / fname).write_text("** *MATRIX GENERATE, lower triangle\n" + "".join(lines), encoding="utf-8")
+    return _matrices_config("Abaqus", 'mass = "job_MASS1.mtx"\nstiffness = "job_STIF1.mtx"', _chain_study(folder))
+
+
+def build_dmig(folder: Path) -> str:
+    import pandas as pd
+    from pyyeti.nastran import bulk
+    idx = pd.MultiIndex.from_tuples([(int(n), 0 if d == "s" else 1) for n, d in DMIG_DOFS])   # 0: a scalar point
+    bulk.wtdmig(str(folder / "model.pch"), {"KAAX": pd.DataFrame(CHAIN_K, index=idx, columns=idx),
+                                             "MAAX": pd.DataFrame(CHAIN_M, index=idx, columns=idx)})
+    return _matrices_config("DMIG", 'format = "nastran_dmig"\nmass = "model.pch"\nstiffness = "model.pch"',
+                            _chain_study(folder, DMIG_DOFS))
+
+
+def build_hb(folder: Path) -> str:
+    import scipy.io
+    import scipy.sparse as sp
+    scipy.io.hb_write(str(folder / "K.hb"), sp.csc_matrix(CHAIN_K))
+    scipy.io.hb_write(str(folder / "M.hb"), sp.csc_matrix(CHAIN_M))
+    (folder / "K.MAPPING").write_text("Matrix Eqn   Node   DOF\n" + "".join(
+        f"{i + 1:7d} {node:>7}     UX\n" for i, (node, _) in enumerate(CHAIN_DOFS)), encoding="utf-8")
+    return _matrices_config("Harwell-Boeing", 'format = "harwell_boeing"\nmass = "M.hb"\nstiffness = "K.hb"\n'
+                                              'dofs = "K.MAPPING"', _chain_study(folder))
+
+
+def build_imported(folder: Path) -> str:
+    """`cmsoc-place export configs/frame.toml` (M.mtx, K.mtx, dofs.csv, nodes.csv, elements.csv and model.toml,
+    whose [model] table is used), with a member actuator and a search over the members."""
+    import contextlib
+    import io
+
+    from cmsoc.cli import main
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = main(["export", str(CONFIGS / "frame.toml"), "--out", str(folder)])
+    assert code == 0, err.getvalue()
+    text = (folder / "model.toml").read_text(encoding="utf-8")
+    (folder / "model.toml").unlink()
+    return f'title = "frame, exported and imported"\n{text}' + study(
+        folder, ("27.ux", "7.ux"), "F2 = { between = [7, 13] }\n", '"members"')
+
+
+def build_portal(folder: Path) -> str:
+    """tests/data/real/portal_frame2d.toml (explicit nodes and elements, ties, massless members, masses
+    in ux only) with a brace and a point force."""
+    return (DATA / "real" / "portal_frame2d.toml").read_text(encoding="utf-8") + study(
+        folder, ("23.ux", "14.ux"), "Br = { between = [4, 8] }\nN = { node = 14, direction = [1.0, 0.0] }\n",
+        '["A1", "Br", "N"]')
+
+
+FRAME3D = '''title = "An L of two rods with a tip mass, in inline tables"
+lines = [{ from = "a", to = "b", section = "rod", divisions = 3 },
+         { from = "b", to = "c", section = "rod", divisions = 2 }]
+supports = [{ nodes = ["a"] }]
+point_masses = [{ node = "c", mass = 2.0, inertia = [0.001, 0.001, 0.001] }]
+[model]
+type = "frame3d"
+[materials]
+steel = { E = 2.1e11, density = 7850.0, nu = 0.3 }
+[sections]
+rod = { material = "steel", diameter = 0.02 }
+[keypoints]
+a = [0.0, 0.0, 0.0]
+b = [0.0, 0.0, 1.0]
+c = [0.8, 0.0, 1.0]
+[modes]
+count = 4
+'''
+
+
+def build_frame3d(folder: Path) -> str:
+    return FRAME3D + study(folder, ("c.ux", "c.uy"), 'X = { node = "c", direction = [1.0, 0.0, 0.0] }\n'
+                                                    'D = { between = ["a", "c"] }\n', '"members"')
+
+
+GANTRY = '''
+[verification]
+case = "caseB"
+dt = 1e-3
+t_end = 1.0
+''' + SEARCH.format(candidates='["Fa", "Fd"]', case="caseB")
+
+
+def build_gantry(folder: Path) -> str:
+    """configs/gantry.toml (lumped) with a verification and a search over its two actuators."""
+    text = (CONFIGS / "gantry.toml").read_text(encoding="utf-8")
+    return text.replace("force_limit = 2.0", "nodes = 4\nforce_limit = 2.0", 1) + GANTRY
+
+
+BUILDERS = {"mtx": build_mtx, "npz": build_npz, "abaqus": build_abaqus, "dmig": build_dmig, "hb": build_hb,
+            "imported": build_imported, "portal": build_portal, "gantry": build_gantry, "frame3d": build_frame3d}
+
+
+def _build(name: str, folder: Path) -> str:
+    """Write model ``name``'s files into ``folder`` (created); its config text."""
+    if name != "imported":                      # export creates its folder
+        folder.mkdir(parents=True)
+    return BUILDERS[name](folder)
+
+
+class Models(dict):
+    """The models by name, each built in a folder of its own below ``base`` when first asked for."""
+
+    def __init__(self, base: Path):
+        super().__init__()
+        self.base = base
+
+    def __missing__(self, name: str) -> Model:
+        self[name] = Model(name, self.base / name, _build(name, self.base / name))
+        return self[name]
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory) -> Models:
+    return Models(tmp_path_factory.mktemp("real_fuzz_models"))
+
+
+# -- the plan: one seeded draw of (model, command, mutation) per run ----------------------------------
+# the option mutations of each command (kind = the option's name, without its dashes)
+OPTION_KINDS = {
+    "modes": ("count", "plots"),
+    "structural": ("case",),
+    "control": ("case", "plots", "t-end", "route"),
+    "verify": ("case", "plots", "dt", "t-end", "load-step", "method", "modes"),
+    "maneuver": ("case", "plots", "horizon", "method"),
+    "export": ("out",),
+    "search": ("out", "method", "top", "time-limit", "resume", "scheduler"),
+}
+OPTION_KINDS_ALL = tuple(dict.fromkeys(k for c in COMMANDS for k in OPTION_KINDS[c]))
+CONFIG_KINDS = ("none", "huge", "tiny", "bigint", "longstr", "emptykey", "unknownkey")
+FILE_KINDS = ("missing", "garbage", "truncated", "folder")
+METHODS = {"verify": ("modal", "newmark", "euler"), "maneuver": ("exact", "collocation", "qp", "shooting"),
+           "search": ("auto", "exhaustive", "branch_and_bound", "local", "genetic")}
+TARGETS = ("", "/dev/null/x", "a" * 300, "afile", "afile/sub", "new/deeper/out", "link")
+WRITTEN = ("new/deeper/out", "link")        # targets that can be written: --plots only where no figure is drawn
+COUNTS = (0, -1, 10 ** 6, "x", "9" * 400, 2)
+STEPS = (0, -1, 1e-12, 1e12, "nan", 0.05)
+VALUES = {"count": COUNTS, "modes": COUNTS, "top": (0, -1, "x", 10 ** 6),        # --top: a report each success
+          "case": ("nope", "", "c" * 500),                                          # and the model's CASES
+          "t-end": STEPS, "dt": STEPS, "load-step": STEPS, "time-limit": (0, -1, "nan", 1e-12),
+          "horizon": (1e-9, -1, 0.5),                                               # and 1e9: KNOWN
+          "route": ("riccati", "operator", "newton"), "plots": TARGETS, "out": TARGETS,
+          "resume": ("bytes", "empty", "npz", "file"),
+          "scheduler": ("tcp://", "tls://x:1", "ucx://x:1", "tcp://x:99999"),
+          "huge": ("1e300", "-1e300", "1e12"), "tiny": ("1e-300", "1e-12"), "bigint": ("9" * 5000,),
+          "longstr": ("x" * 5000,), "emptykey": ('"" = 1',), "unknownkey": ("colour = 1",), "none": (None,)}
+# --horizon 1e9 is a KNOWN violation (below): an internal error after 3 s on seven of the models, 24 s on the
+# gantry, 49 s and the error on the frame3d; its example runs it, the plan does not.  --horizon 1e-9 costs
+# IPOPT 1-3 s: covered once, not drawn again.
+COSTLY = (("horizon", 1e-9),)
+PER_COMMAND = ("out", "t-end")      # every value once per command that has the option; the others once
+FAMILIES = {"option": 5, "config": 4, "file": 2}     # weights of the random draws' mutation families
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One run of the plan: ``value`` is the option's value or the replacement text (None: a file
+    mutation, or none); ``where`` in [0, 1) picks the occurrence, the file or the option it applies to."""
+
+    index: int
+    model: str
+    command: str
+    kind: str
+    value: object
+    where: float
+    as_json: bool
+    quiet: bool
+
+    @property
+    def label(self) -> str:
+        """kind=value (long values shortened), as the messages and :data:`KNOWN` name the mutation."""
+        v = self.value if not isinstance(self.value, str) or len(self.value) <= 12 else \
+            f"{self.value[:3]}*{len(self.value)}"
+        return f"{self.kind}={v}" if self.value is not None else self.kind
+
+
+def family(kind: str) -> str:
+    return "config" if kind in CONFIG_KINDS else "file" if kind in FILE_KINDS else "option"
+
+
+def universe(kind: str) -> tuple:
+    """Every value of ``kind``, on any model and command."""
+    if kind == "method":
+        return tuple(v for c in METHODS for v in METHODS[c])
+    if kind == "case":
+        return VALUES["case"] + tuple(dict.fromkeys(v for m in MODELS for v in CASES[m]))
+    return VALUES.get(kind, (None,))
+
+
+def applies(model: str, command: str, kind: str, value) -> bool:
+    """Whether mutation (kind, value) can be tried on ``model`` with ``command`` (and is not too slow)."""
+    if family(kind) == "option" and kind not in OPTION_KINDS[command] or family(kind) == "file" and not FILES[model]:
+        return False
+    if kind == "method":
+        return value in METHODS.get(command, ())
+    if kind == "case":
+        return value in VALUES["case"] + CASES[model]
+    if kind == "plots" and value in WRITTEN:
+        return command == "modes" and model in NO_MESH
+    return True
+
+
+def weight(model: str, command: str) -> float:
+    """How often a coverage run goes to (model, command): by WEIGHTS, a search only where nothing else
+    will do, and then rather on a model without a structure figure in its report."""
+    w = WEIGHTS[command] or 0.01
+    return w if command != "search" or model in NO_MESH else w / 10
+
+
+def plan(n: int = N_RUNS, seed: int = SEED) -> list[Run]:
+    """Every (model, command) once, every value of every mutation once (PER_COMMAND: once per command),
+    in seeded order, on seeded models and commands (a search where only a search will do); then seeded
+    draws (the commands by WEIGHTS, the mutation families by FAMILIES, the COSTLY values left out).
+    --json half of the time, --quiet (search) half of it."""
+    rng = random.Random(seed)
+    pairs = [(m, c) for m in MODELS for c in COMMANDS]
+    every = [(k, v) for k in OPTION_KINDS_ALL + CONFIG_KINDS + FILE_KINDS for v in universe(k)]
+
+    def draw(model, command, kind=None, value=None):
+        if kind is None:
+            options = [k for k in OPTION_KINDS_ALL + CONFIG_KINDS + FILE_KINDS
+                       if any(applies(model, command, k, v) and (k, v) not in COSTLY for v in universe(k))]
+            fams = sorted({family(k) for k in options})
+            fam = rng.choices(fams, [FAMILIES[f] for f in fams])[0]
+            kind = rng.choice([k for k in options if family(k) == fam])
+            value = rng.choice([v for v in universe(kind)
+                                if applies(model, command, kind, v) and (kind, v) not in COSTLY])
+        return model, command, kind, value
+
+    todo = [draw(m, c) for m, c in pairs]
+    for kind, value in every:
+        fit = [p for p in pairs if applies(*p, kind, value)]
+        for command in sorted({c for _, c in fit}) if kind in PER_COMMAND else [None]:
+            some = [p for p in fit if command in (None, p[1])]
+            todo.append(draw(*rng.choices(some, [weight(*p) for p in some])[0], kind, value))
+    rng.shuffle(todo)
+    while len(todo) < n:
+        todo.append(draw(rng.choice(MODELS), rng.choices(COMMANDS, [WEIGHTS[c] for c in COMMANDS])[0]))
+    return [Run(k, *t, rng.random(), rng.random() < 0.5, rng.random() < 0.5) for k, t in enumerate(todo)]
+
+
+# -- applying a mutation ------------------------------------------------------------------------------
+NUMBER = re.compile(r"(?<=[=\[,])(\s*)([-+]?\d[\d_]*(?:\.\d+)?(?:[eE][-+]?\d+)?)(?=\s*[,\]}#\n])")
+STRING = re.compile(r'"([^"\n]*)"')
+HEADER = re.compile(r"^\[.*$", re.MULTILINE)
+
+
+def _pick(matches: list, where: float):
+    return matches[int(where * len(matches))]
+
+
+def mutate_text(text: str, run: Run) -> tuple[str, str]:
+    """The config text with ``run``'s config mutation applied, and what was changed."""
+    if run.kind == "none":
+        return text, "none"
+    if run.kind in ("emptykey", "unknownkey"):
+        at = _pick([0] + [m.end() + 1 for m in HEADER.finditer(text)], run.where)
+        after = text[:at].rstrip("\n").rsplit("\n", 1)[-1] if at else "(top)"
+        return text[:at] + f"{run.value}\n" + text[at:], f"{run.value!r} inserted after {after!r}"
+    if run.kind == "longstr":
+        m = _pick(list(STRING.finditer(text)), run.where)
+        return text[:m.start(1)] + run.value + text[m.end(1):], f"string {m.group(0)!r} -> {len(run.value)} x's"
+    m = _pick(list(NUMBER.finditer(text)), run.where)
+    line = text.count("\n", 0, m.start()) + 1
+    new = run.value if len(run.value) < 20 else f"{run.value[0]}*{len(run.value)}"
+    return text[:m.start(2)] + run.value + text[m.end(2):], f"line {line}: number {m.group(2)} -> {new}"
+
+
+def mutate_file(folder: Path, run: Run) -> str:
+    """Damage one of the model's files in the run's copy; what was done."""
+    name = _pick(FILES[run.model], run.where)
+    path = folder / name
+    data = path.read_bytes()
+    path.unlink()
+    if run.kind == "garbage":
+        path.write_bytes(random.Random(run.index).randbytes(300))
+    elif run.kind == "truncated":
+        path.write_bytes(data[:len(data) // 2])
+    elif run.kind == "folder":
+        path.mkdir()
+    return f"{name}: {run.kind}"
+
+
+def _resume(folder: Path, out: Path, variant: str) -> str:
+    """A garbage checkpoint where `search --resume` looks for it (beside the report folder ``out``)."""
+    ck = folder / out.parent / f".{out.name}.checkpoint"
+    ck.parent.mkdir(parents=True, exist_ok=True)
+    if variant == "file":
+        ck.write_bytes(b"not a folder\n")
+        return f"{ck.name} a file"
+    ck.mkdir()
+    path = ck / "checkpoint_nm2_na1.npz"
+    if variant == "npz":
+        np.savez(path, meta=np.zeros(3))
+    else:
+        path.write_bytes(b"" if variant == "empty" else random.Random(7).randbytes(400))
+    return f"{ck.name}/{path.name}: {variant}"
+
+
+def arguments(run: Run, folder: Path) -> tuple[list[str], str]:
+    """The command line of ``run`` (its config is NAME in ``folder``, the working folder) and its option
+    mutation, after preparing what that needs in ``folder``."""
+    argv = [run.command, NAME] + (["--json"] if run.as_json else [])
+    out = Path("report") if run.where < 0.5 else Path("reports") / Path(NAME).stem      # given, or the default
+    if run.command == "export" and run.kind != "out":
+        argv += ["--out", "exported"]
+    if run.command == "search":
+        argv += ["--quiet"] if run.quiet else []
+        argv += ["--out", str(out)] if run.kind != "out" and run.where < 0.5 else []
+    if run.kind not in OPTION_KINDS[run.command]:
+        return argv, ""
+    if run.kind == "resume":
+        return argv + ["--resume"], f"--resume, {_resume(folder, out, run.value)}"
+    argv += [f"--{run.kind}", str(run.value)] + (["--workers", "1"] if run.kind == "scheduler" else [])
+    text = str(run.value)
+    return argv, f"--{run.kind} {text[:40]}{'...' if len(text) > 40 else ''}"
+
+
+# -- the contract -------------------------------------------------------------------------------------
+def _tree(folder: Path) -> dict[str, tuple[int, int]]:
+    """(size, mtime) of every file below ``folder``, and the folders."""
+    out = {}
+    for root, dirs, files in os.walk(folder):
+        for n in dirs + files:
+            p = Path(root, n)
+            st = p.lstat()
+            out[str(p.relative_to(folder))] = (st.st_size, st.st_mtime_ns) if n in files else (-1, 0)
+    return out
+
+
+def _repository() -> dict[str, object]:
+    """What a stray write into the repository would change: the names at the top and in configs/,
+    reports/ and tests/data/, and the configs' and data files' times."""
+    places = (ROOT, CONFIGS, ROOT / "reports", DATA, DATA / "real", DATA / "import")
+    names = {str(d): sorted(p.name for p in d.iterdir() if p.name != "__pycache__") for d in places}
+    times = {str(p): p.stat().st_mtime_ns for d in places[1:] for p in d.iterdir() if p.is_file()}
+    return {"names": names, "times": times}
+
+
+@dataclasses.dataclass
+class Guard:
+    """What must not change while the runs go on: the models' folder, the test folder (only the run
+    folders in runs/ and an empty TMPDIR), the repository."""
+
+    models: Path
+    base: Path
+    runs: Path
+    tmpdir: Path
+
+    def __post_init__(self):
+        self.model_files, self.repo = _tree(self.models), _repository()
+
+    def check(self, done: set[str], models: bool = False) -> list[str]:
+        """What a run wrote where it should not (``models``: the models' folder too, a walk of it)."""
+        why = []
+        left = sorted(os.listdir(self.tmpdir))
+        if left:
+            why.append(f"left in $TMPDIR: {left[:5]}")
+            shutil.rmtree(self.tmpdir)              # the next run starts from an empty one again
+            self.tmpdir.mkdir()
+        if models and _tree(self.models) != self.model_files:
+            why.append("the models' folder changed")
+            self.model_files = _tree(self.models)
+        if set(os.listdir(self.runs)) != done or set(os.listdir(self.base)) != {"runs", "TMPDIR"}:
+            why.append(f"written outside the run folder: {sorted(set(os.listdir(self.runs)) - done)} "
+                       f"{sorted(set(os.listdir(self.base)) - {'runs', 'TMPDIR'})}")
+        repo = _repository()
+        if repo != self.repo:
+            why.append("written into the repository")
+            self.repo = repo
+        return why
+
+
+def _hidden(folder: Path) -> set[str]:
+    """The hidden entries below ``folder`` (temporary files and folders), checkpoints left aside."""
+    return {k for k in _tree(folder) if any(part.startswith(".") and not part.endswith(".checkpoint")
+                                            for part in Path(k).parts)}
+
+
+LONG_LINE = ": 'error: ' and a message cut at 400"        # how contract() words a KNOWN violation
+
+
+def contract(run: Run, code: int, out: str, err: str, folder: Path, hidden_before: set[str]) -> list[str]:
+    """What the run broke of the contract (see the module docstring); [] when nothing."""
+    why = []
+    if code not in (0, 2):
+        why.append(f"exit {code}")
+    if "Traceback" in err + out or "internal error" in err + out:
+        why.append("traceback / internal error")
+    if code == 2:
+        lines = err.strip("\n").splitlines()
+        if len(lines) != 1 or not lines[0].startswith("error:"):
+            why.append(f"stderr is {len(lines)} lines, not one 'error:' line")
+        elif len(lines[0]) > 400:
+            why.append(f"the error line is {len(lines[0])} characters long" +
+                       (LONG_LINE if len(lines[0]) - len("error: ") <= 400 else ""))
+        elif NAME not in lines[0]:
+            why.append(f"the error line does not name {NAME}")
+        if out:
+            why.append("exit 2 with output on stdout")
+    if code == 0 and run.as_json:
+        try:
+            doc = parse_json(out)
+            bad = [g for g in doc.get("groups", []) if run.command == "search" and g["n_evaluated"] > g["n_sets"]]
+            if bad:
+                why.append(f"n_evaluated > n_sets in {[(g['n_modes'], g['n_actuators']) for g in bad]}")
+        except (ValueError, AssertionError) as e:
+            why.append(f"invalid JSON ({str(e)[:100]})")
+    leftovers = sorted(_hidden(folder) - hidden_before)
+    if leftovers:
+        why.append(f"temporary leftovers {leftovers[:4]}")
+    if not (folder / "link").is_symlink():
+        why.append("the link to a folder is no longer a link")
+    if (folder / "afile").read_bytes() != b"keep me\n":
+        why.append("an existing file named as an output folder was changed")
+    return why
+
+
+class KnownViolation(AssertionError):
+    """A run shows a KNOWN contract violation (the xfail of test_known_violations_still_happen)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Known:
+    """A contract violation of the tool: the problems it shows as (a regex over contract()'s words), the
+    runs it shows in (None: any command; a regex over Run.label), a run of this module's models that
+    shows it, and a command line that shows it on a shipped config."""
+
+    problem: str
+    command: str | None
+    label: str | None
+    example: Run
+    repro: str
+    slow: bool = False          # the example takes seconds: a slow test
+
+    def explains(self, run: Run, problem: str) -> bool:
+        return (re.fullmatch(self.problem, problem) is not None and self.command in (None, run.command)
+                and (self.label is None or re.fullmatch(self.label, run.label) is not None))
+
+
+# Contract violations found by this fuzz (the tool is not changed here): the runs that show them pass, and
+# test_known_violations_still_happen (strict xfail) fails as soon as one is fixed: then remove its entry.
+KNOWN = {
+    "error line over 400 characters": Known(
+        r"the error line is 40[1-7] characters long" + re.escape(LONG_LINE), None, None,
+        Run(0, "gantry", "structural", "case", "c" * 500, 0.0, False, True),
+        "cmsoc-place structural configs/gantry.toml --case $(printf 'c%.0s' {1..500})   # a line of 407 "
+        "characters: errors.MESSAGE_LIMIT cuts the message at 400, cli.main() writes 'error: ' before it"),
+    "maneuver over a long horizon: internal error": Known(
+        r"exit 1|traceback / internal error", "maneuver", r"horizon=1000000000\.0",
+        Run(0, "portal", "maneuver", "horizon", 1e9, 0.0, False, True),
+        "cmsoc-place maneuver configs/frame.toml --case maneuver1 --horizon 20   # exit 1: ValueError: array must "
+        "not contain infs or NaNs (maneuver/basis.py closed_form_basis, la.lstsq, from results.to_dict)", slow=True),
+}
+
+
+def _describe(run: Run, argv: list[str], mutation: str, folder: Path) -> str:
+    """The run, its mutation and how to repeat it (in its folder, which pytest keeps for a while)."""
+    args = " ".join(a if len(a) <= 40 and a else repr(a[:20] + "...") if a else "''" for a in argv)
+    return (f"run {run.index} (seed {SEED}): model {run.model}, command {run.command}, mutation {run.label}: "
+            f"{mutation}\n  cd {folder} && cmsoc-place {args}")
+
+
+def execute(run: Run, model: Model, folder: Path, capsys, monkeypatch) -> tuple[str, list[str], str]:
+    """Run ``run`` in ``folder`` (created: the model's files, its mutated config, a file and a link to a
+    folder to aim outputs at): what it is, what it broke of the contract, its stderr."""
+    shutil.copytree(model.folder, folder)
+    text, mutation = mutate_text(model.text, run) if run.kind in CONFIG_KINDS else (model.text, "")
+    (folder / NAME).write_text(text, encoding="utf-8")
+    if run.kind in FILE_KINDS:
+        mutation = mutate_file(folder, run)
+    (folder / "afile").write_bytes(b"keep me\n")
+    (folder / "real").mkdir()
+    (folder / "link").symlink_to("real")
+    argv, what = arguments(run, folder)
+    hidden = _hidden(folder)
+    monkeypatch.chdir(folder)
+    code, out, err = run_cli(capsys, *argv)
+    return _describe(run, argv, mutation or what, folder), contract(run, code, out, err, folder, hidden), err
+
+
+def _isolated(tmp_path: Path, monkeypatch) -> tuple[Path, Path]:
+    """An empty TMPDIR (environment and tempfile.tempdir, both restored when the test ends) and a folder
+    for the runs' folders."""
+    tmpdir, runs = tmp_path / "TMPDIR", tmp_path / "runs"
+    tmpdir.mkdir()
+    runs.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmpdir))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmpdir))
+    return tmpdir, runs
+
+
+def run_plan(runs: list[Run], models: Models, tmp_path: Path, capsys, monkeypatch) -> Counter:
+    """Run ``runs``, asserting the contract but for the KNOWN violations; the outcomes and KNOWN counts."""
+    for name in MODELS:
+        models[name]                            # noqa: B018  (built before the guard takes its snapshot)
+    tmpdir, folder_of_runs = _isolated(tmp_path, monkeypatch)
+    guard = Guard(models.base, tmp_path, folder_of_runs, tmpdir)
+    outcomes: Counter = Counter()
+    failures, done = [], set()
+    for run in runs:
+        folder = folder_of_runs / f"r{run.index:03d}"
+        done.add(folder.name)
+        what, why, err = execute(run, models[run.model], folder, capsys, monkeypatch)
+        why += guard.check(done)
+        outcomes[run.command] += 1
+        explained = {w: {name for name, k in KNOWN.items() if k.explains(run, w)} for w in why}
+        outcomes.update(set().union(*explained.values()))
+        why = [w for w, names in explained.items() if not names]
+        if why:
+            failures.append(f"{what}\n  broke: {'; '.join(why)}\n  stderr: {err[-700:]}")
+    monkeypatch.chdir(tmp_path)
+    failures += guard.check(done, models=True)
+    assert not failures, f"{len(failures)} of {len(runs)} runs broke the contract:\n\n" + "\n\n".join(failures)
+    return outcomes
+
+
+# -- the tests ----------------------------------------------------------------------------------------
+def test_plan_covers_every_model_command_and_mutation():
+    """At least 300 runs, every (model, command) pair, every value of every mutation kind; seeded."""
+    runs = plan()
+    assert len(runs) == N_RUNS >= 300
+    assert {(r.model, r.command) for r in runs} == {(m, c) for m in MODELS for c in COMMANDS}
+    every = {(k, v) for k in OPTION_KINDS_ALL + CONFIG_KINDS + FILE_KINDS for v in universe(k)}
+    assert {(r.kind, r.value) for r in runs} == every
+    assert plan() == runs
+
+
+@pytest.mark.slow
+def test_real_fuzz_cli_contract(models, tmp_path, capsys, monkeypatch):
+    """The plan's runs through the command line, each against the contract; prints the outcomes."""
+    runs = plan()
+    outcomes = run_plan(runs, models, tmp_path, capsys, monkeypatch)
+    assert sum(outcomes[c] for c in COMMANDS) == len(runs) >= 300
+    counts = ", ".join(f"{c} {outcomes[c]}" for c in COMMANDS)
+    known = "".join(f"\n  KNOWN, {outcomes[k]} runs: {k}" for k in KNOWN)
+    with capsys.disabled():
+        print(f"\nreal fuzz: {len(runs)} runs (seed {SEED}): {counts}{known}")
+
+
+@pytest.mark.parametrize("name", [pytest.param(k, marks=[pytest.mark.slow] if KNOWN[k].slow else []) for k in KNOWN])
+@pytest.mark.xfail(strict=True, raises=KnownViolation, reason="a contract violation of the tool, see KNOWN")
+def test_known_violations_still_happen(name, models, tmp_path, capsys, monkeypatch):
+    """Each KNOWN violation, on its example run: it breaks the contract in the known way only."""
+    known = KNOWN[name]
+    _, runs = _isolated(tmp_path, monkeypatch)
+    what, why, err = execute(known.example, models[known.example.model], runs / "r", capsys, monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    other = [w for w in why if not re.fullmatch(known.problem, w)]
+    assert not other, f"{what}\n  broke: {'; '.join(other)}\n  stderr: {err[-700:]}"
+    if why:
+        raise KnownViolation(f"{name}: {what}: {'; '.join(why)}\n  reproduce: {known.repro}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("address", ["tcp://192.0.2.1:8786", "tcp://127.0.0.1:9"])
+def test_search_on_an_unreachable_scheduler(address, models, tmp_path, capsys, monkeypatch):
+    """`search --scheduler ADDRESS --workers 1` on an unroutable address (TEST-NET-1) and on a closed port,
+    with a connect budget of 1 s: the contract, within a bound of the budget (no hang)."""
+    import time
+
+    from cmsoc import tolerances
+    monkeypatch.setattr(tolerances, "SCHEDULER_TIMEOUT", 1.0)
+    _, runs = _isolated(tmp_path, monkeypatch)
+    run = Run(0, "mtx", "search", "scheduler", address, 0.0, True, True)
+    t0 = time.monotonic()
+    what, why, err = execute(run, models["mtx"], runs / "r", capsys, monkeypatch)
+    seconds = time.monotonic() - t0
+    monkeypatch.chdir(tmp_path)
+    assert not why, f"{what}\n  broke: {'; '.join(why)}\n  stderr: {err[-700:]}"
+    assert "--scheduler" in err and seconds < 30, f"{what}: {seconds:.1f} s for a budget of 1 s\n{err}"
+    assert os.listdir(tmp_path / "TMPDIR") == []
