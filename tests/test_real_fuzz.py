@@ -282,14 +282,14 @@ STEPS = (0, -1, 1e-12, 1e12, "nan", 0.05)
 VALUES = {"count": COUNTS, "modes": COUNTS, "top": (0, -1, "x", 10 ** 6),        # --top: a report each success
           "case": ("nope", "", "c" * 500),                                          # and the model's CASES
           "t-end": STEPS, "dt": STEPS, "load-step": STEPS, "time-limit": (0, -1, "nan", 1e-12),
-          "horizon": (1e-9, -1, 0.5),                                               # and 1e9: KNOWN
+          "horizon": (1e-9, -1, 0.5),                                               # 1e9: below
           "route": ("riccati", "operator", "newton"), "plots": TARGETS, "out": TARGETS,
           "resume": ("bytes", "empty", "npz", "file"),
           "scheduler": ("tcp://", "tls://x:1", "ucx://x:1", "tcp://x:99999"),
           "huge": ("1e300", "-1e300", "1e12"), "tiny": ("1e-300", "1e-12"), "bigint": ("9" * 5000,),
           "longstr": ("x" * 5000,), "emptykey": ('"" = 1',), "unknownkey": ("colour = 1",), "none": (None,)}
-# --horizon 1e9 is a KNOWN violation (below): an internal error after 3 s on seven of the models, 24 s on the
-# gantry, 49 s and the error on the frame3d; its example runs it, the plan does not.  --horizon 1e-9 costs
+# --horizon 1e9 costs 3 s on seven of the models, 24 s on the gantry and 49 s on the frame3d: not in the
+# plan (the long-horizon regression is tests/test_real_inputs.py::test_long_horizon_maneuver_has_no_closed_form).  --horizon 1e-9 costs
 # IPOPT 1-3 s: covered once, not drawn again.
 COSTLY = (("horizon", 1e-9),)
 PER_COMMAND = ("out", "t-end")      # every value once per command that has the option; the others once
@@ -584,18 +584,10 @@ class Known:
 
 # Contract violations found by this fuzz (the tool is not changed here): the runs that show them pass, and
 # test_known_violations_still_happen (strict xfail) fails as soon as one is fixed: then remove its entry.
-KNOWN = {
-    "error line over 400 characters": Known(
-        r"the error line is 40[1-7] characters long" + re.escape(LONG_LINE), None, None,
-        Run(0, "gantry", "structural", "case", "c" * 500, 0.0, False, True),
-        "cmsoc-place structural configs/gantry.toml --case $(printf 'c%.0s' {1..500})   # a line of 407 "
-        "characters: errors.MESSAGE_LIMIT cuts the message at 400, cli.main() writes 'error: ' before it"),
-    "maneuver over a long horizon: internal error": Known(
-        r"exit 1|traceback / internal error", "maneuver", r"horizon=1000000000\.0",
-        Run(0, "portal", "maneuver", "horizon", 1e9, 0.0, False, True),
-        "cmsoc-place maneuver configs/frame.toml --case maneuver1 --horizon 20   # exit 1: ValueError: array must "
-        "not contain infs or NaNs (maneuver/basis.py closed_form_basis, la.lstsq, from results.to_dict)", slow=True),
-}
+KNOWN: dict[str, Known] = {}
+# Fixed since the fuzz found them: error lines of 407 characters (errors.MESSAGE_LIMIT now leaves room for the
+# CLI's "error: "; tests/test_real_inputs.py::test_error_lines_stay_short), and an internal error of
+# `maneuver` over long horizons (the closed-form basis overflowed; test_long_horizon_maneuver_has_no_closed_form).
 
 
 def _describe(run: Run, argv: list[str], mutation: str, folder: Path) -> str:

@@ -35,7 +35,7 @@ def test_a_5000_digit_integer_is_bad_input(tmp_path, capsys):
 def test_error_lines_stay_short():
     """An echoed value never makes an error line longer than 400 characters; an empty key is named."""
     from cmsoc.errors import InputError
-    assert len(str(InputError("model.x", "bad value " + "y" * 5000, file="f.toml"))) <= 400
+    assert len("error: " + str(InputError("model.x", "bad value " + "y" * 5000, file="f.toml"))) <= 400
     assert str(InputError("", "unknown key", file="f.toml")) == 'f.toml: "": unknown key'
 
 
@@ -169,3 +169,13 @@ def test_criterion_ties_go_to_the_better_set_by_the_objective():
     assert _first_within([(b, 0, "first"), (a, 1, "second")]) == "first"
     assert _first_within([(1.0, 0, "first"), (0.9, 1, "second")]) == "second"
     assert _first_within([]) is None
+
+
+def test_long_horizon_maneuver_has_no_closed_form(capsys):
+    """The frame's maneuver over 20 s: e^(a t_f) of its fastest root overflows the closed-form basis; the
+    maneuver is reported (exit 0, valid JSON) with closed_form null instead of an internal error."""
+    import json
+    code, out, err = run_cli(capsys, "maneuver", FRAME, "--case", "maneuver1", "--horizon", "20", "--json")
+    assert code == 0, err
+    obj = json.loads(out)
+    assert obj["closed_form"] is None and obj["peak_forces"]

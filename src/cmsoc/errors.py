@@ -53,7 +53,7 @@ class InputError(CmsocError, ValueError):
         return _cut(f"{where}: {self.message}" if where else self.message, MESSAGE_LIMIT)
 
 
-MESSAGE_LIMIT = 400     # characters of one error line: an echoed value never makes it a page long
+MESSAGE_LIMIT = 393     # characters of a message: with the CLI's "error: " an error line stays within 400
 PART_LIMIT = 120        # of a file name or a field
 
 

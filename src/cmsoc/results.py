@@ -251,8 +251,12 @@ class ManeuverCase:
         """Coefficients of the outputs and forces in the basis of (4.17) (exact method only)."""
         if self.exact is None or self.method != "exact":
             return None
+        from .errors import SolverError
         from .maneuver import closed_form_basis
-        labels, coef, resid = closed_form_basis(self.exact, self.problem, self.output_rows)
+        try:
+            labels, coef, resid = closed_form_basis(self.exact, self.problem, self.output_rows)
+        except (SolverError, np.linalg.LinAlgError, ValueError):      # a horizon the basis cannot span
+            return None
         names = list(self.outputs) + list(self.actuators)
         return {"basis": labels, "coefficients": {n: c for n, c in zip(names, coef)}, "fit_residual": resid}
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as la
 
+from ..errors import SolverError
+
 from ..control.problem import ModalProblem, hamiltonian
 from .solution import ManeuverSolution
 
@@ -53,7 +55,11 @@ def closed_form_basis(sol: ManeuverSolution, problem: ModalProblem, rows: np.nda
     t = np.linspace(0, sol.horizon, 1201)
     x, f = sol.evaluate(t)
     Y = np.hstack([x @ rows.T, f])
-    Phi = np.stack([fn(t) for fn in funcs], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        Phi = np.stack([fn(t) for fn in funcs], axis=1)
+    if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Y))):
+        raise SolverError(f"the closed-form basis overflows over t_f = {sol.horizon:g} s (e^(|Re r|·t_f) of its "
+                          "fastest root exceeds the float range): no coefficients")
     coef, *_ = la.lstsq(Phi, Y)
     resid = float(np.abs(Phi @ coef - Y).max() / max(np.abs(Y).max(), 1e-300))
     return labels, coef.T, resid
