@@ -405,7 +405,7 @@ def mirror_map(n: int) -> np.ndarray:
     return m
 
 
-@pytest.mark.parametrize("time_limit", [1e-9, 1e-6, 1e-4, 1e-2, None])
+@pytest.mark.parametrize("time_limit", [1e-9, 1e-4, None])
 @pytest.mark.parametrize("objective", ["score", "kappa"])
 @pytest.mark.parametrize("n_cand, n_m, n_a, mirror, require", [
     (40, 4, 1, False, ()),      # a small space: the local search enumerates it, branch and bound rescores

@@ -87,7 +87,7 @@ def test_huge_npz_refused_before_it_is_allocated(tmp_path, capsys, dense):
     if dense:
         np.savez(tmp_path / "M.npz", np.zeros((2, 2 * 10 ** 6)))
     else:
-        sp.save_npz(tmp_path / "M.npz", sp.coo_matrix(([1.0], ([0], [0])), shape=(10 ** 8, 10 ** 8)).tocsr())
+        sp.save_npz(tmp_path / "M.npz", sp.coo_matrix(([1.0], ([0], [0])), shape=(10 ** 8, 10 ** 8)))   # COO: tiny
     (tmp_path / "K.npz").write_bytes((tmp_path / "M.npz").read_bytes())
     cfg = tmp_path / "npz.toml"
     cfg.write_text('[model]\ntype = "matrices"\nmass = "M.npz"\nstiffness = "K.npz"\n')
