@@ -1,9 +1,9 @@
 """The search report opened in a real browser (headless Chromium): every image decodes and the
 decision summary is the first table.
 
-End to end (a browser process per page), so marked slow.  Chromium is required: CI installs it
-(.ci/run).  Without it the tests fail, unless CMSOC_ALLOW_NO_BROWSER=1 is set (then they skip) — a
-missing browser must not pass silently."""
+End to end (a browser process per page), so marked slow.  The browser is ``CMSOC_BROWSER`` or
+``chromium`` on PATH.  Without one the tests skip with that reason on a user's machine; CI installs
+Chromium and sets CMSOC_REQUIRE_BROWSER=1 (.ci/run), so there a missing browser fails."""
 
 import json
 import os
@@ -43,13 +43,17 @@ window.addEventListener('load', function () {
 
 
 def chromium() -> str:
-    exe = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"), "/usr/bin/chromium")
-                if p and Path(p).exists()), None)
-    if exe is None:
-        if os.environ.get("CMSOC_ALLOW_NO_BROWSER") == "1":
-            pytest.skip("chromium not installed (CMSOC_ALLOW_NO_BROWSER=1)")
-        pytest.fail("chromium is needed for the browser check of report.html (apt-get install -y chromium; "
-                    "set CMSOC_ALLOW_NO_BROWSER=1 to skip)")
+    """The browser: ``CMSOC_BROWSER`` if set, else ``chromium`` / ``chromium-browser`` on PATH, nowhere else.
+    Absent, the test skips with its reason — unless ``CMSOC_REQUIRE_BROWSER=1`` (set by .ci/run): then it fails,
+    so CI cannot pass without the browser check."""
+    named = os.environ.get("CMSOC_BROWSER")
+    exe = named if named else (shutil.which("chromium") or shutil.which("chromium-browser"))
+    if exe is None or not Path(exe).exists():
+        why = (f"CMSOC_BROWSER={named!r} does not exist" if named else
+               "chromium not found on PATH (install it, or name it with CMSOC_BROWSER)")
+        if os.environ.get("CMSOC_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"{why}; the browser check of report.html is required here (CMSOC_REQUIRE_BROWSER=1)")
+        pytest.skip(f"{why}: the browser check of report.html is skipped")
     return exe
 
 
