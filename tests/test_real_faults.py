@@ -101,6 +101,7 @@ def search_beam(tmp_path, capsys, *flags):
     return run_cli(capsys, "search", write_config(tmp_path, BEAM), "--quiet", "--out", tmp_path / "out", *flags)
 
 
+@pytest.mark.slow                  # waits out the scheduler timeout
 @pytest.mark.parametrize("server", [("silent",)], indirect=True)
 def test_scheduler_that_accepts_and_never_answers_is_refused_in_the_timeout(server, tmp_path, capsys, monkeypatch):
     """It hung `search` (> 200 s): Dask's own bound covers the TCP connection, not the handshake."""
@@ -155,6 +156,7 @@ def test_other_schemes_and_malformed_addresses_are_refused_before_connecting(add
         SearchSettings(scheduler=address)
 
 
+@pytest.mark.slow                  # a subprocess
 def test_malformed_address_exits_at_once_with_one_line(tmp_path):
     """The process waited 22 s after the error line and printed a Client.__del__ traceback."""
     cfg = write_config(tmp_path, BEAM)
@@ -168,6 +170,7 @@ def test_malformed_address_exits_at_once_with_one_line(tmp_path):
     assert took < 15, f"{took:.1f} s"                   # start-up, not the 20 s a stray client's close waits
 
 
+@pytest.mark.slow                  # a Dask cluster
 def test_real_scheduler_still_runs_within_one_deadline(cluster):
     """The probe lets a real scheduler through (and the result is the in-process one)."""
     b = participation(30, 4, 1)
@@ -176,6 +179,7 @@ def test_real_scheduler_still_runs_within_one_deadline(cluster):
                                                                                        connect_timeout=5.0)))
 
 
+@pytest.mark.slow                  # a Dask cluster
 def test_a_worker_address_is_not_a_scheduler(cluster):
     client = distributed.Client(cluster, set_as_default=False)
     try:
@@ -191,6 +195,7 @@ def scratch_left(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
+@pytest.mark.slow                  # starts a Dask cluster
 def test_local_cluster_leaves_no_scratch_space(tmp_path, monkeypatch):
     """dask-scratch-space was left in $TMPDIR after every local-cluster run."""
     tmp = tmp_path / "tmp"
@@ -202,6 +207,7 @@ def test_local_cluster_leaves_no_scratch_space(tmp_path, monkeypatch):
     assert scratch_left(tmp) == []
 
 
+@pytest.mark.slow                  # starts a Dask cluster
 def test_interrupted_local_cluster_leaves_no_scratch_space(tmp_path, monkeypatch):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
@@ -405,6 +411,7 @@ def mirror_map(n: int) -> np.ndarray:
     return m
 
 
+@pytest.mark.slow                  # 24 searches (the hypothesis version below is the quick one)
 @pytest.mark.parametrize("time_limit", [1e-9, 1e-4, None])
 @pytest.mark.parametrize("objective", ["score", "kappa"])
 @pytest.mark.parametrize("n_cand, n_m, n_a, mirror, require", [
