@@ -10,7 +10,6 @@ route (a) (the operator E_p(D)) against route (b) as n_m grows.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -21,17 +20,11 @@ from cmsoc.actuators import input_matrix, modal_input_matrix
 from cmsoc.config import load_study
 from cmsoc.modal import modal_analysis
 from cmsoc.structural import structural_stage
+from timing import best_of
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "frame.toml"
 
 
-def best_of(fn, repeat=5):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def dof_space_lqr(model, B):

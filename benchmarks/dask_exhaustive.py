@@ -31,6 +31,7 @@ from cmsoc.placement.distributed import DaskOptions, default_chunks, exhaustive_
 from cmsoc.placement.enumerate import Tally, exhaustive
 from cmsoc.placement.scoring import Scorer
 from cmsoc.threads import single_threaded_blas
+from timing import best_of
 
 
 def same(a: Tally, b: Tally) -> bool:
@@ -40,13 +41,6 @@ def same(a: Tally, b: Tally) -> bool:
                for f in ("front", "top", "best_kappa", "sample") for g in ("sets", "lam", "kappa"))
 
 
-def best_of(f, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t0)
-    return out, min(times)
 
 
 def main():
@@ -64,7 +58,7 @@ def main():
     data = {p: rng.normal(size=(p[0], 6)) for p in problems}
     ref = {}
     for (n, n_a), b in data.items():
-        ref[n, n_a], t = best_of(lambda: exhaustive(Scorer(b, n_a), Tally(top_k=10)), repeat)
+        t, ref[n, n_a] = best_of(lambda: exhaustive(Scorer(b, n_a), Tally(top_k=10)), repeat)
         print(f"C({n},{n_a}) = {comb(n, n_a):>10,}  in-process (2 threads) {t:6.2f} s  {comb(n, n_a) / t / 1e6:6.1f} M sets/s")
     kw = dict(threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
               scheduler_kwargs={"dashboard_address": ":0"})
@@ -73,16 +67,16 @@ def main():
         cluster = LocalCluster(n_workers=w, **kw)
         client = Client(cluster)
         t_start = time.perf_counter() - t0
-        _, t_task = best_of(lambda: client.submit(int, 1, pure=False).result(), 20)
+        t_task, _ = best_of(lambda: client.submit(int, 1, pure=False).result(), 20)
         for (n, n_a), b in data.items():
             nch = args.chunks or default_chunks(n, n_a)
             run = lambda k: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10),
                                                    DaskOptions(scheduler=cluster.scheduler_address, n_chunks=k))
-            got, t = best_of(lambda: run(nch), repeat)
+            t, got = best_of(lambda: run(nch), repeat)
             assert same(ref[n, n_a], got), "distributed result differs"
             line = f"C({n},{n_a})  dask {w} worker(s), {nch} chunks {t:6.2f} s  {comb(n, n_a) / t / 1e6:6.1f} M sets/s"
             if w == 1:
-                _, t1 = best_of(lambda: run(1), repeat)
+                t1, _ = best_of(lambda: run(1), repeat)
                 line += f"   (1 chunk {t1:.2f} s: per-chunk overhead {(t - t1) / max(nch - 1, 1) * 1e3:.1f} ms)"
             print(line)
         t0 = time.perf_counter()
@@ -91,7 +85,7 @@ def main():
         print(f"  {w} worker(s): cluster start {t_start:.2f} s, close {time.perf_counter() - t0:.2f} s, "
               f"no-op task round trip {t_task * 1e3:.1f} ms")
         for (n, n_a), b in data.items():
-            got, t = best_of(lambda: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10), DaskOptions(workers=w)), 1)
+            t, got = best_of(lambda: exhaustive_distributed(Scorer(b, n_a), Tally(top_k=10), DaskOptions(workers=w)), 1)
             assert same(ref[n, n_a], got)
             print(f"C({n},{n_a})  dask {w} worker(s) +start (cluster started and closed by the call) {t:6.2f} s")
 

@@ -15,7 +15,6 @@ default).  The closed-loop solve is not timed.
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
@@ -26,18 +25,12 @@ from cmsoc.envelope import energy_envelope
 from cmsoc.modal import modal_analysis
 from cmsoc.threads import single_threaded_blas
 from cmsoc.tolerances import ENVELOPE_STEP
+from timing import best_of
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "frame.toml"
 ACTUATORS = ["F1", "F2", "F3"]
 
 
-def best_of(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def main() -> None:

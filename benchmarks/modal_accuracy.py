@@ -15,7 +15,6 @@ Run:  python benchmarks/modal_accuracy.py
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,15 +26,9 @@ sys.path.insert(0, str(ROOT / "tests"))
 from cmsoc.config import load_study, study_from_dict  # noqa: E402
 from cmsoc.modal import _Condensed, _shift, modal_analysis  # noqa: E402
 from cmsoc.threads import single_threaded_blas  # noqa: E402
+from timing import best_of  # noqa: E402
 
 
-def best_of(f, n=3):
-    times, out = [], None
-    for _ in range(n):
-        t = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def scipy_reference(model, count):
@@ -50,7 +43,7 @@ def scipy_reference(model, count):
 
 
 def report(name, model, count, ref=None, old=None):
-    t, m = best_of(lambda: modal_analysis(model, count))
+    t, m = best_of(lambda: modal_analysis(model, count), 3)
     w2 = m.omega ** 2
     ref = scipy_reference(model, count) if ref is None else ref
     el = slice(m.n_rigid, count)
