@@ -376,7 +376,7 @@ def actuator_set(model, modes, actuators, n_modes: int, rtol: float = RTOL) -> S
     notes = []
     if rigid:
         notes.append(rigid_body_note(model, rigid))
-        unseen = _unseen_rigid_modes(model, modes, actuators, B_hat, rigid, rtol)
+        unseen = unseen_rigid_modes(model, modes, actuators, B_hat, rigid, rtol)
         if unseen:
             B_hat[unseen] = 0.0             # rounding only: exactly unseen, so the stage says so
             notes.append(f"the actuators exert internal (self-equilibrated) forces and cannot move rigid-body "
@@ -401,7 +401,7 @@ def rigid_body_note(model, rigid) -> str:
     return note
 
 
-def _unseen_rigid_modes(model, modes, actuators, B_hat, rigid, rtol) -> list[int]:
+def unseen_rigid_modes(model, modes, actuators, B_hat, rigid, rtol: float = RTOL) -> list[int]:
     """Rigid modes whose B̂ row is rounding only: |φ_iᵀ b_j| ≤ rtol·‖φ_i‖‖b_j‖ for every actuator j
     (a member actuator's equal and opposite forces do no work in a rigid-body motion)."""
     if not getattr(model, "has_dofs", False) or modes.shapes is None or not len(actuators):

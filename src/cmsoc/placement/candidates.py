@@ -22,8 +22,9 @@ import numpy as np
 from ..actuators import Actuator, between, beam_position, modal_input_matrix
 from ..errors import InputError
 from ..modal import Modes
+from ..structural import unseen_rigid_modes
 from ..model.base import FEModel
-from ..tolerances import GEOMETRY_RTOL, MAX_CANDIDATES, RANK_RTOL, TINY
+from ..tolerances import GEOMETRY_RTOL, MAX_CANDIDATES
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,8 +87,11 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
         raise InputError(field, "no candidates (check sections / max_length)")
     acts = [_rename(a, named) for a in acts]
     b = modal_input_matrix(model, modes, acts, n_modes).T
-    unseen = _unseen_rigid_modes(model, modes, acts, b, n_modes)
-    b[:, list(unseen)] = 0.0           # rounding only: exactly unseen, so every set says it is degenerate
+    # rigid-body modes no candidate moves (member actuators do no work in a rigid motion): their participation
+    # is rounding only, and a search over it would rank noise (κ ~ 1e16…1e33 on a free frame)
+    n_rigid = min(getattr(modes, "n_rigid", 0), n_modes)
+    unseen = tuple(unseen_rigid_modes(model, modes, acts, b.T, range(n_rigid))) if n_rigid else ()
+    b[:, list(unseen)] = 0.0           # exactly unseen, so every set says it is degenerate
     aliases = {}
     if merge_equivalent:
         keep, aliases = _equivalence_classes(b, [a.name for a in acts], named)
@@ -96,21 +100,6 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
     mirror = _mirror(model, acts, symmetry) if symmetry is not None else None
     return Candidates(tuple(a.name for a in acts), tuple(acts), b, pos, mirror, aliases, tuple(notes), unseen)
 
-
-def _unseen_rigid_modes(model, modes: Modes, acts, b: np.ndarray, n_modes: int) -> tuple[int, ...]:
-    """Rigid-body modes among the first ``n_modes`` whose participation is rounding only for every
-    candidate: |φ_iᵀ b_j| ≤ RANK_RTOL·‖φ_i‖‖b_j‖ (member actuators' equal and opposite forces do no
-    work in a rigid motion).  A search over them would rank noise (κ ~ 1e16…1e33 on a free frame)."""
-    n_rigid = min(getattr(modes, "n_rigid", 0), n_modes)
-    if not n_rigid or modes.shapes is None or not getattr(model, "has_dofs", False):
-        return ()
-    cols = np.linalg.norm(model.input_matrix(acts), axis=0)
-    out = []
-    for i in range(n_rigid):
-        scale = np.linalg.norm(modes.shapes[:, i]) * cols
-        if np.all(np.abs(b[:, i]) <= RANK_RTOL * np.maximum(scale, TINY)):
-            out.append(i)
-    return tuple(out)
 
 
 def _equivalence_classes(b: np.ndarray, names: list[str], named: dict, rtol: float = 1e-9):
