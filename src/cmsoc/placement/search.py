@@ -24,9 +24,6 @@ from .tally import Tally
 
 __all__ = ["run_search", "SearchResult", "GroupResult", "SetRow", "choose_method", "spearman"]
 
-EXHAUSTIVE_LIMIT = 5_000_000
-CHUNK = 1 << 20
-
 
 def run_search(study: Study, top: int | None = None, progress: Callable[[str, int, int], None] | None = None,
                method: str | None = None, with_control: bool = True, checkpoint=None,
