@@ -182,7 +182,7 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
 
     # re-normalise against M (Lanczos returns M-orthonormal vectors only approximately)
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, M @ phi))
-    nu = engaged(phi)
+    nu = engaged(phi if n_rigid is None else phi[:, :1])     # the dense route classified the modes already
     if w2[0] < -(RIGID_RTOL * float(nu[0]) + noise):
         raise InputError("model.stiffness", f"the stiffness matrix is not positive semi-definite "
                                             f"(eigenvalue ω² = {w2[0]:.3g} < 0)")
