@@ -100,6 +100,18 @@ class BnBResult:
     start_set: tuple[int, ...] | None = None   # the warm start's set and value
     start_value: float = float("inf")
     n_new: int = 0
+    near: Scores | None = None        # the near-optimal catalogue (options.near_optimal): best first
+    near_complete: bool = False       # every set within the band is listed (proven, not capped)
+
+    @property
+    def gap_nats(self) -> float:
+        """The gap in nats of the objective's logarithm: ln(κ_best/κ_bound) = ½ × the log-det gap
+        (ln κ = −½ log det B̂_topᵀB̂_top), or score_best − score_bound (the score is a sum of logs)."""
+        if self.proven:
+            return 0.0
+        if self.objective == "kappa":
+            return float(np.log1p(self.gap)) if np.isfinite(self.gap) else float("inf")
+        return float(self.gap)
 
     @property
     def proven(self) -> bool:
@@ -118,6 +130,9 @@ class BnBOptions:
     require: Iterable[int] = ()
     exclude: Iterable[int] = ()
     known: Callable[[np.ndarray], np.ndarray] | None = None
+    near_optimal: float | None = None
+    near_optimal_max: int = 10_000
+    on_tick: Callable[[Incumbent], None] | None = None
 
 
 def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
@@ -160,6 +175,13 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     known : callable, optional
         ``known(sets)``: a boolean mask of the sets (sorted rows) already scored elsewhere; they are
         not counted in the result's ``n_new``.
+    near_optimal, near_optimal_max : float, int
+        List every set within ``near_optimal`` of the optimum (κ ≤ (1 + ε)κ*, score ≤ s* + ε;
+        :mod:`.near`), at most ``near_optimal_max`` of them: the result's ``near`` and
+        ``near_complete``.
+    on_tick : callable, optional
+        Called with the :class:`~.incumbent.Incumbent` about every ``progress_every`` seconds
+        of the tree search (a distributed worker offers and reads the shared best set there).
     warm_start : bool
         Run QR pivoting + swap descent for a first incumbent.
     relaxation : bool
@@ -181,14 +203,15 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         scorer = Scorer(b, n_a)
     t0 = time.perf_counter()
     space = Space.of(b, n_a, objective, scorer, opts.require, opts.exclude)
-    best = Incumbent(scorer, objective, space.scale, opts.known)
+    best = Incumbent(scorer, objective, space.scale, opts.known, within=opts.near_optimal,
+                     within_max=opts.near_optimal_max)
     if opts.warm_start:
         best.warm_start(space.windows, space.require, space.allowed, space.r)
     best.offer_known(incumbent, space.require, space.allowed)
     start_set, start_f = best.best_set, best.best_f
     tree = Tree(space, best, opts.metric)
-    if progress:
-        tree.tick = _Reporter(tree, progress, opts.progress_every, t0)
+    if progress or opts.on_tick:
+        tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
     t_tree = time.perf_counter()
     deadline = None if opts.time_limit is None else t_tree + opts.time_limit
     relax = None
@@ -205,15 +228,19 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
 class _Reporter:
     """``tick`` of the tree: a :class:`BnBProgress` to ``progress`` about every ``every`` seconds."""
 
-    def __init__(self, tree: Tree, progress: Callable[[BnBProgress], None], every: float, t0: float):
-        self.tree, self.progress, self.every, self.t0 = tree, progress, every, t0
+    def __init__(self, tree: Tree, progress: Callable[[BnBProgress], None] | None, every: float, t0: float,
+                 on_tick: Callable[[Incumbent], None] | None = None):
+        self.tree, self.progress, self.every, self.t0, self.on_tick = tree, progress, every, t0, on_tick
         self.last = t0
 
     def __call__(self) -> None:
         now = time.perf_counter()
         if now - self.last > self.every:
             self.last = now
-            self.progress(_progress(self.tree, now - self.t0))
+            if self.on_tick:
+                self.on_tick(self.tree.incumbent)
+            if self.progress:
+                self.progress(_progress(self.tree, now - self.t0))
 
 
 def _progress(tree: Tree, elapsed: float) -> BnBProgress:
@@ -236,8 +263,10 @@ def _result(tree: Tree, open_bound: float, relax, elapsed: float, start_set, sta
         gap = best_v / bound_v - 1.0 if np.isfinite(best_v) and bound_v > 0 else np.inf
     else:
         gap = best_v - bound_v if np.isfinite(best_v) else np.inf
+    near = inc.near.sets() if inc.near is not None else None
+    complete = inc.near is not None and status == "proven_optimal" and not inc.near.overflow
     return BnBResult(inc.objective, inc.best_set, best_v, bound_v, status, float(gap), tree.nodes,
                      int(tree.pruned), int(tree.scored), tree.space.total, elapsed, inc.best_row,
-                     start_set, inc.value(start_f), inc.n_new)
+                     start_set, inc.value(start_f), inc.n_new, near, complete)
 
 

@@ -37,6 +37,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .near import NearCatalogue
 from .scoring import Scorer, Scores
 
 __all__ = ["Incumbent", "qr_greedy", "swap_descent"]
@@ -57,8 +58,10 @@ class Incumbent:
     count every set once (the warm start's sets are not counted, as its swap neighbourhoods are not)."""
 
     def __init__(self, scorer: Scorer, objective: str, scale: Sequence[float],
-                 known: Callable[[np.ndarray], np.ndarray] | None = None):
+                 known: Callable[[np.ndarray], np.ndarray] | None = None, *, within: float | None = None,
+                 within_max: int = 10_000):
         self.scorer, self.objective, self.scale = scorer, objective, list(scale)
+        self.near = None if within is None else NearCatalogue(objective, within, within_max)
         self.best_f = np.inf          # internal objective: ln κ or the score
         self.best_v = np.inf          # the value reported: κ or the score
         self.best_set: tuple[int, ...] | None = None
@@ -91,6 +94,11 @@ class Incumbent:
         v = self._reported(s)
         j = int(np.argmin(v))
         vj = v[j]
+        if self.near is not None:
+            admitted = self.near.admission
+            self.near.add(s, v, min(self.best_v, float(vj)))
+            if self.near.admission != admitted and self.best_row is not None:
+                self._update_need()
         if not np.isfinite(vj) or vj > self.best_v:
             return
         ties = np.flatnonzero(v == vj)
@@ -108,13 +116,19 @@ class Incumbent:
         """The pruning threshold from the incumbent, with the rounding margin."""
         s = self.best_row
         top = 1.0 / float(s.kappa[0])
+        lim = self.best_v if self.near is None else self.near.admission     # the value a set must reach
         if self.objective == "kappa" or len(self.scale) == 1:
+            if self.objective == "kappa":
+                top = min(top, 1.0 / lim)
+            else:                         # one window: the score is ln κ
+                top = min(top, float(np.exp(-lim)))
             v = top * (1 - _REL_MARGIN) - _ABS_MARGIN * self.scale[0]
             self.need = np.log(v) if v > 0 else FLOOR
             return
         bot = top / float(s.lam[0])
-        d = 3 * _REL_MARGIN + 3 * _ABS_MARGIN * (self.scale[0] / top + self.scale[1] / bot)
-        self.need = -self.best_f - d
+        spread = np.exp(2 * (lim - self.best_v))          # volumes within the band are at most this much smaller
+        d = 3 * _REL_MARGIN + 3 * _ABS_MARGIN * spread * (self.scale[0] / top + self.scale[1] / bot)
+        self.need = -max(self.best_f, lim) - d
 
     def value(self, f: float) -> float:
         """The reported value (κ or the score) of the internal objective ``f``; the incumbent's own
