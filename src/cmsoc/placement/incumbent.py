@@ -69,6 +69,8 @@ class Incumbent:
         self.need = FLOOR             # a subtree must reach this (−f_best − margin) in "val" units
         self.known = known
         self.n_new = 0
+        self.outside_v = np.inf       # the best value of sets outside the space (bounds only: offer_outside)
+        self._outside_row: Scores | None = None
 
     def f(self, s: Scores) -> np.ndarray:
         """The internal objective of scored sets (∞ where unusable)."""
@@ -97,7 +99,7 @@ class Incumbent:
         if self.near is not None:
             admitted = self.near.admission
             self.near.add(s, v, min(self.best_v, float(vj)))
-            if self.near.admission != admitted and self.best_row is not None:
+            if self.near.admission != admitted:
                 self._update_need()
         if not np.isfinite(vj) or vj > self.best_v:
             return
@@ -112,23 +114,41 @@ class Incumbent:
             self.best_row = Scores(s.sets[j:j + 1], s.lam[j:j + 1], s.kappa[j:j + 1], s.degenerate[j:j + 1])
             self._update_need()
 
+    def offer_outside(self, sets: np.ndarray) -> None:
+        """Score sets from outside this search space (another subtree's best, on a distributed run):
+        their value tightens the pruning threshold as the incumbent's would, but they are never the
+        result — so a subtree none of whose sets beats them ends with no best set of its own."""
+        if not len(sets):
+            return
+        s = self.scorer(np.sort(np.asarray(sets, dtype=np.int64), axis=1))
+        v = self._reported(s)
+        j = int(np.argmin(v))
+        if np.isfinite(v[j]) and v[j] < self.outside_v:
+            self.outside_v = float(v[j])
+            self._outside_row = Scores(s.sets[j:j + 1], s.lam[j:j + 1], s.kappa[j:j + 1], s.degenerate[j:j + 1])
+            if self.near is not None:
+                self.near.tighten(self.outside_v)
+            self._update_need()
+
     def _update_need(self) -> None:
-        """The pruning threshold from the incumbent, with the rounding margin."""
-        s = self.best_row
+        """The pruning threshold from the best value known (the incumbent's or an outside set's) and,
+        with a near-optimal catalogue, its admission value, with the rounding margin."""
+        inside = self.best_row is not None and self.best_v <= self.outside_v
+        s = self.best_row if inside else self._outside_row
+        if s is None:
+            return
+        ref = self.best_v if inside else self.outside_v
+        lim = ref if self.near is None else max(ref, self.near.admission)     # the value a set must reach
         top = 1.0 / float(s.kappa[0])
-        lim = self.best_v if self.near is None else self.near.admission     # the value a set must reach
         if self.objective == "kappa" or len(self.scale) == 1:
-            if self.objective == "kappa":
-                top = min(top, 1.0 / lim)
-            else:                         # one window: the score is ln κ
-                top = min(top, float(np.exp(-lim)))
+            top = min(top, 1.0 / lim if self.objective == "kappa" else float(np.exp(-lim)))  # one window: s = ln κ
             v = top * (1 - _REL_MARGIN) - _ABS_MARGIN * self.scale[0]
             self.need = np.log(v) if v > 0 else FLOOR
             return
         bot = top / float(s.lam[0])
-        spread = np.exp(2 * (lim - self.best_v))          # volumes within the band are at most this much smaller
+        spread = np.exp(2 * (lim - ref))          # volumes within the band are at most this much smaller
         d = 3 * _REL_MARGIN + 3 * _ABS_MARGIN * spread * (self.scale[0] / top + self.scale[1] / bot)
-        self.need = -max(self.best_f, lim) - d
+        self.need = -lim - d
 
     def value(self, f: float) -> float:
         """The reported value (κ or the score) of the internal objective ``f``; the incumbent's own

@@ -86,6 +86,14 @@ class NearCatalogue:
             order = order[: self.cap]
         self._rows, self._v = take(rows, order), vals[order]
 
+    def tighten(self, best: float) -> None:
+        """A better value is known (a set outside the catalogue's space): drop the sets that left
+        its band."""
+        self._best = min(self._best, float(best))
+        if self._rows is not None:
+            keep = self._v <= self.admission
+            self._rows, self._v = take(self._rows, keep), self._v[keep]
+
     def sets(self) -> Scores | None:
         """The listed sets, best first (None: none)."""
         return self._rows if self._rows is not None and len(self._v) else None
