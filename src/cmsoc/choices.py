@@ -18,3 +18,5 @@ CANDIDATE_KINDS = ("members", "node_pairs", "keypoint_pairs", "positions")
 CONTROL_ROUTES = ("riccati", "operator")
 SYMMETRY_AXES = ("x", "y", "z")
 FORCE_LIMIT_WORDS = ("capacity",)                      # search.force_limit: a number [N] or one of these
+ROBUST_KINDS = ("nominal", "worst")                    # search.robust: the nominal model, or the worst scenario
+SCENARIO_MATRIX_KEYS = ("stiffness", "mass")           # scenario scale keys of a model without [materials]

@@ -17,6 +17,7 @@ names are re-exported here (``from cmsoc.config import Study, SearchSettings``).
 
 from __future__ import annotations
 
+import copy
 import tomllib
 from dataclasses import MISSING, fields, replace
 from pathlib import Path
@@ -27,9 +28,9 @@ from .errors import InputError
 from .tolerances import MAGNITUDE_LIMIT
 from .settings import (CANDIDATE_KINDS, CONTROL_ROUTES, DECISION_CRITERIA, MANEUVER_METHODS,  # noqa: F401
                        MODEL_TYPES, SEARCH_LOADS, SEARCH_METHOD_ALIASES, SEARCH_METHODS, SEARCH_OBJECTIVES,
-                       SYMMETRY_AXES, VERIFICATION_METHODS, Case, ControlSettings, ManeuverSettings, Rayleigh,
-                       SearchSettings, Sensors, Study, Symmetry, VerificationSettings, Weights, integer, number,
-                       numbers_, short, strings, text)
+                       ROBUST_KINDS, SYMMETRY_AXES, VERIFICATION_METHODS, Case, ControlSettings, ManeuverSettings,
+                       Rayleigh, Scenario, SearchSettings, Sensors, Study, Symmetry, VerificationSettings, Weights,
+                       integer, number, numbers_, short, strings, text)
 
 _MISSING = object()
 
@@ -219,6 +220,7 @@ def _build(raw: dict, path: Path) -> Study:
     search = _search(top.table("search", None), model, names)
     maneuver = _maneuver(top.table("maneuver", None), model, names)
     verification = _verification(top.table("verification", None), model, names)
+    scenarios = _scenarios(top.get("scenarios", "list", []))
     top.finish()
 
     needed = [count or 0] + [c.modes for c in cases]
@@ -229,9 +231,38 @@ def _build(raw: dict, path: Path) -> Study:
     mode_count = max(needed) or 6
     if model.max_modes is not None:
         mode_count = min(mode_count, model.max_modes)
-    return Study(path=path, title=title, model=model, mode_count=mode_count, sign_dofs=sign_dofs,
-                 actuators=actuators, control=control, cases=tuple(cases), search=search, maneuver=maneuver,
-                 verification=verification)
+    study = Study(path=path, title=title, model=model, mode_count=mode_count, sign_dofs=sign_dofs,
+                  actuators=actuators, control=control, cases=tuple(cases), search=search, maneuver=maneuver,
+                  verification=verification, scenarios=scenarios, tables=copy.deepcopy(raw) if scenarios else None)
+    if scenarios:                     # each scenario's model built once now, so a key the model lacks is refused here
+        from .scenarios import scenario_model
+        for sc in scenarios:
+            scenario_model(study, sc)
+    return study
+
+
+# -- scenarios -------------------------------------------------------------------------
+def _flat(table: Mapping, prefix: str = "") -> dict[str, Any]:
+    """A scale table with its nested tables joined by dots: ``{ sections.top.area = 1.2 }`` (TOML nests the
+    unquoted dotted key) reads as ``{ "sections.top.area" = 1.2 }``."""
+    out: dict[str, Any] = {}
+    for key, v in table.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, name))
+        else:
+            out[name] = v
+    return out
+
+
+def _scenarios(items: list) -> tuple[Scenario, ...]:
+    """``[[scenarios]]``: a name and a scale table each (the model's keys are checked by the scenario's model)."""
+    out: list[Scenario] = []
+    for t, name in _named(items, "scenarios", "scenario"):
+        scale = _flat(t.get("scale", "table"))
+        t.finish()
+        out.append(Scenario(name=name, scale=scale, field=t.path))
+    return tuple(out)
 
 
 # -- actuators, control, cases -------------------------------------------------
@@ -341,21 +372,30 @@ def _dof_list(t: Table, key: str, model) -> tuple[str, ...]:
     return tuple(refs)
 
 
+def _named(items: list, prefix: str, what: str):
+    """Each entry of a list of named tables (``[[cases]]``, ``[[scenarios]]``) as (table, name); a name given
+    twice is refused."""
+    seen: set[str] = set()
+    for i, item in enumerate(items):
+        t = Table(item, f"{prefix}[{i}]")
+        name = t.get("name", "str")
+        if name in seen:
+            raise InputError(t.field("name"), f"duplicate {what} name {name!r}")
+        seen.add(name)
+        yield t, name
+
+
 CASE_KEYS = frozenset({"name", "actuators", "modes", "initial_modal", "initial_modal_velocity",
                        "initial_displacement", "initial_velocity", "sensors", "horizon"}) | CONTROL_KEYS
 
 
 def _cases(items: list, actuators: dict, control: ControlSettings, model) -> list[Case]:
     cases: list[Case] = []
-    for i, c in enumerate(items):
-        t = Table(c, f"cases[{i}]")
-        name = t.get("name", "str")
-        if name in {x.name for x in cases}:
-            raise InputError(t.field("name"), f"duplicate case name {name!r}")
+    for t, name in _named(items, "cases", "case"):
         names = t.get("actuators", "strings")
         for j, a in enumerate(names):
             if a not in actuators:
-                raise InputError(f"cases[{i}].actuators[{j}]", f"unknown actuator {a!r} "
+                raise InputError(f"{t.path}.actuators[{j}]", f"unknown actuator {a!r} "
                                  f"(actuators: {', '.join(actuators) or 'none'})")
         n_m = t.get("modes", "int")
         merged, own = _control(t, model, control)
@@ -434,8 +474,12 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
         energy=t.get("energy", "number", None), stroke_limit=t.get("stroke_limit", "number", None),
         settling_time_max=t.get("settling_time_max", "number", None),
         require_stable=t.get("require_stable", "any", D["require_stable"]), decide=t.get("decide", "str", D["decide"]),
-        check_top=t.get("check_top", "int", None))
+        check_top=t.get("check_top", "int", None), robust=t.get("robust", "str", D["robust"]),
+        near_optimal=t.get("near_optimal", "number", None),
+        near_optimal_max=t.get("near_optimal_max", "int", D["near_optimal_max"]))
     out = SearchSettings(**given)
+    if t.has("near_optimal_max") and out.near_optimal is None:
+        raise InputError(t.field("near_optimal_max"), "applies with near_optimal = ε (the catalogue it caps)")
     # what needs the model, or whether a key was given at all
     kind = out.candidates_kind
     if t.has("positions") and kind != "positions":

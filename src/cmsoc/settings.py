@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Mapping
 
 from .choices import (CANDIDATE_KINDS, CONTROL_ROUTES, DECISION_CRITERIA, FORCE_LIMIT_WORDS,  # noqa: F401
-                      MANEUVER_METHODS, MODEL_TYPES, SEARCH_LOADS, SEARCH_METHOD_ALIASES, SEARCH_METHODS,
-                      SEARCH_OBJECTIVES, SYMMETRY_AXES, VERIFICATION_METHODS)
+                      MANEUVER_METHODS, MODEL_TYPES, ROBUST_KINDS, SCENARIO_MATRIX_KEYS, SEARCH_LOADS,
+                      SEARCH_METHOD_ALIASES, SEARCH_METHODS, SEARCH_OBJECTIVES, SYMMETRY_AXES, VERIFICATION_METHODS)
 from .errors import InputError
 from .tolerances import MAGNITUDE_LIMIT, MAX_CANDIDATES, magnitude_ok
 
@@ -37,9 +37,16 @@ if TYPE_CHECKING:
     from .model.base import StructureModel
 
 __all__ = ["Weights", "Rayleigh", "ControlSettings", "Sensors", "Case", "VerificationSettings", "ManeuverSettings",
-           "Symmetry", "SearchSettings", "Study", "MODEL_TYPES", "MANEUVER_METHODS", "VERIFICATION_METHODS",
+           "Symmetry", "SearchSettings", "Scenario", "Study", "MODEL_TYPES", "MANEUVER_METHODS", "VERIFICATION_METHODS",
            "SEARCH_METHODS", "SEARCH_METHOD_ALIASES", "SEARCH_OBJECTIVES", "SEARCH_LOADS", "DECISION_CRITERIA",
-           "CANDIDATE_KINDS", "CONTROL_ROUTES"]
+           "CANDIDATE_KINDS", "CONTROL_ROUTES", "ROBUST_KINDS", "NEAR_OPTIMAL_LIMIT", "SCENARIO_TABLES"]
+
+# The largest near-optimal catalogue a search may be asked to keep (search.near_optimal_max): each set is
+# n_a indices and its scores, and the JSON lists every one, so a million sets (~100 MB of JSON) is the most
+# a report can still carry.
+NEAR_OPTIMAL_LIMIT = 1_000_000
+# The tables of a configuration whose numeric entries a scenario may scale ("sections.top.area", ...).
+SCENARIO_TABLES = ("materials", "sections", "point_masses")
 
 
 # -- validators: one wording per kind of value, shared with the reader ----------------
@@ -474,6 +481,9 @@ class SearchSettings:
     require_stable: bool = False      # drop sets whose verification closed loop is not stable
     decide: str = "score"             # the decision criterion among the checked sets
     check_top: int | None = None      # sets checked by the decision; None: chosen by the search
+    robust: str = "nominal"           # nominal | worst (a set's κ, score: its worst over the model and [[scenarios]])
+    near_optimal: float | None = None  # ε: list every set with κ ≤ (1+ε)κ* (objective kappa) or score ≤ score* + ε
+    near_optimal_max: int = 10_000    # at most this many sets in the near-optimal catalogue
 
     def __post_init__(self):
         cand = self.candidates
@@ -535,10 +545,64 @@ class SearchSettings:
         _set(self, "require_stable", flag(self.require_stable, "search.require_stable"))
         one_of(self.decide, DECISION_CRITERIA, "search.decide")
         _optional(self, "check_top", integer, "search.check_top", "posint")
+        one_of(self.robust, ROBUST_KINDS, "search.robust")
+        _optional(self, "near_optimal", number, "search.near_optimal", "nonnegative")
+        cap = integer(self.near_optimal_max, "search.near_optimal_max", "posint")
+        if cap > NEAR_OPTIMAL_LIMIT:
+            raise InputError("search.near_optimal_max", f"{cap:,} sets exceed the limit of {NEAR_OPTIMAL_LIMIT:,} "
+                                                        "a near-optimal catalogue may hold")
+        _set(self, "near_optimal_max", cap)
 
     @property
     def candidates_kind(self) -> str:
         return self.candidates if isinstance(self.candidates, str) else "list"
+
+
+def scale_key(key: Any, where: str) -> tuple[str, str, str]:
+    """A scenario's scale key split into (table, name, property): ``"sections.top.area"`` ->
+    ("sections", "top", "area"), ``"point_masses.0.mass"`` -> ("point_masses", "0", "mass"), and a whole
+    matrix ``"stiffness"`` / ``"mass"`` -> ("", "", "stiffness").  The name may hold dots (a quoted TOML
+    key); the property is the last part.  Whether the name and property exist is the model's to say."""
+    if not isinstance(key, str) or not key:
+        raise InputError(where, f"the keys must be property names like \"sections.top.area\", got {short(key)}")
+    if key in SCENARIO_MATRIX_KEYS:
+        return "", "", key
+    table, _, rest = key.partition(".")
+    name, _, prop = rest.rpartition(".")
+    if table not in SCENARIO_TABLES or not name or not prop:
+        raise InputError(f'{where}."{key}"', 'not a property a scenario scales: give "materials.<name>.<entry>", '
+                                             '"sections.<name>.<entry>", "point_masses.<i>.mass" or '
+                                             f"{' / '.join(SCENARIO_MATRIX_KEYS)} (matrices, lumped, ss_beam)")
+    return table, name, prop
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """One ``[[scenarios]]`` entry: a perturbed model, the study's model with named properties scaled.
+
+    ``scale`` maps a property (``"sections.top.area"``, ``"materials.al.density"``,
+    ``"point_masses.0.mass"``, or ``"stiffness"`` / ``"mass"`` of a matrices, lumped or ss_beam model) to
+    its factor (positive, finite).  Errors name ``<field>.scale."<key>"`` (``scenarios[1].scale."sections.top.area"``);
+    that the property exists in the model is checked where the scenario's model is built
+    (:func:`cmsoc.model.build.scenario_model`)."""
+
+    name: str
+    scale: Mapping[str, float]
+    field: str = "scenarios"          # where the scenario came from, for messages ("scenarios[1]")
+
+    def __post_init__(self):
+        text(self.field, "scenarios")
+        text(self.name, f"{self.field}.name")
+        where = f"{self.field}.scale"
+        if not isinstance(self.scale, Mapping):
+            raise InputError(where, f"must be a table {{ \"sections.<name>.area\" = factor, ... }}, got {short(self.scale)}")
+        if not self.scale:
+            raise InputError(where, "is empty: a scenario scales at least one property")
+        out = {}
+        for key, factor in self.scale.items():
+            scale_key(key, where)
+            out[key] = number(factor, f'{where}."{key}"', "positive")
+        _set(self, "scale", out)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -562,6 +626,9 @@ class Study:
     path: Path = Path("study")
     mode_count: int = 6
     sign_dofs: tuple[str, ...] | None = None
+    scenarios: tuple[Scenario, ...] = ()
+    tables: Mapping[str, Any] | None = None   # the configuration's tables (scenarios rebuild the model from them);
+                                              # None: a model built in Python
 
     def __post_init__(self):
         for key, cls in (("control", ControlSettings), ("search", SearchSettings), ("maneuver", ManeuverSettings),
@@ -570,6 +637,17 @@ class Study:
         for i, c in enumerate(self.cases):
             _instance(c, Case, f"cases[{i}]")
         _set(self, "mode_count", integer(self.mode_count, "modes.count", "posint"))
+        scenarios = tuple(_items(self.scenarios, "scenarios", "scenarios"))
+        seen: set[str] = set()
+        for i, sc in enumerate(scenarios):
+            _instance(sc, Scenario, f"scenarios[{i}]")
+            if sc.name in seen:
+                raise InputError(f"{sc.field}.name", f"duplicate scenario name {sc.name!r}")
+            seen.add(sc.name)
+        _set(self, "scenarios", scenarios)
+        if self.search is not None and self.search.robust == "worst" and not scenarios:
+            raise InputError("search.robust", 'robust = "worst" needs [[scenarios]] (the perturbed models to take '
+                                              "the worst over)")
 
     @property
     def name(self) -> str:
@@ -578,6 +656,11 @@ class Study:
 
     @cached_property
     def _mode_cache(self) -> dict:
+        return {}
+
+    @cached_property
+    def _scenario_cache(self) -> dict:
+        """Each scenario's model and modes, built once (:mod:`cmsoc.scenarios`)."""
         return {}
 
     @property

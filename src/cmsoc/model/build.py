@@ -8,15 +8,20 @@ The settings layer (:mod:`cmsoc.settings`) imports nothing from here.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import numbers
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
-from ..choices import MODEL_TYPES
+from ..choices import MODEL_TYPES, SCENARIO_MATRIX_KEYS
 from ..config import Table, check
+from ..settings import scale_key, short
 from ..errors import InputError
 from ..tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAX_DOFS, TINY, gib
-from .base import FEModel, StructureModel
+from .base import FEModel, StructureModel, check_magnitude
 from .beam import SimplySupportedBeam
 from .frame import PointMass, RigidBody, Section, Support, Tie, build_frame, element_module
 from .lumped import build_lumped
@@ -53,6 +58,110 @@ def build_model(top: Table, path: Path, title: str) -> StructureModel:
     return model
 
 
+# -- scenarios: the model with named properties scaled ---------------------------
+def scaled_model(model: StructureModel, tables: Mapping[str, Any] | None, path: Path, scale: Mapping[str, float],
+                 field: str) -> StructureModel:
+    """``model`` with the properties named in ``scale`` multiplied by their factors (a ``[[scenarios]]`` entry).
+
+    A frame (frame2d, frame3d) is rebuilt from its configuration ``tables`` with the numeric entries
+    ``materials.<name>.<key>`` (E, density, G, nu, yield_stress), ``sections.<name>.<key>`` (area, Iz, Iy,
+    J, diameter, ...; a section given by ``diameter`` also scales its derived area, Iz, Iy or J alone) and
+    ``point_masses.<i>.mass`` / ``.inertia`` scaled, so whatever follows from them follows too (G from E
+    and nu, a diameter's area and moments).  The DOFs, nodes and members are those of ``model``.  A
+    matrices or lumped model scales its whole ``stiffness`` or ``mass`` matrix, an ss_beam its EI
+    (``stiffness``) or mass per length (``mass``).
+
+    Parameters
+    ----------
+    model : StructureModel
+        The study's (nominal) model.
+    tables : mapping or None
+        The configuration's tables (``Study.tables``); None for a model built in Python.
+    path : Path
+        The configuration (resolves relative file names, as :func:`build_model`).
+    scale : mapping of str to float
+        Property -> factor (positive, checked by :class:`~cmsoc.settings.Scenario`).
+    field : str
+        The scenario's field (``scenarios[1]``): errors name ``<field>.scale."<key>"``.
+
+    Raises
+    ------
+    InputError
+        A key the model does not have (an unknown section, an entry that is not a number, a key of
+        another model kind), or a scaled model the builder refuses.
+    """
+    where = f"{field}.scale"
+    parts = {key: scale_key(key, where) for key in scale}
+    if model.kind not in ("frame2d", "frame3d"):
+        for key, (table, _, prop) in parts.items():
+            if table:
+                raise InputError(f'{where}."{key}"', f"a {model.kind} model has no [{table}]: scale "
+                                                     f"{' or '.join(SCENARIO_MATRIX_KEYS)} (the whole matrix)")
+        if model.kind == "ss_beam":
+            attr = {"stiffness": "EI", "mass": "mass_per_length"}
+            return dataclasses.replace(model, **{attr[p]: getattr(model, attr[p]) * scale[k]
+                                                 for k, (_, _, p) in parts.items()})
+        new = {}
+        for key, (_, _, prop) in parts.items():
+            new[prop] = (getattr(model, prop) * scale[key]).tocsr()
+            check_magnitude(new[prop], f'{where}."{key}"', "the scaled matrix leaves the range cmsoc computes with")
+        return dataclasses.replace(model, **new)
+    if tables is None:
+        raise InputError(where, f"a {model.kind} scenario rebuilds the model from its configuration: build the study "
+                                "with load_study or study_from_dict (a model built in Python has no [materials])")
+    raw = copy.deepcopy(dict(tables))
+    for key, (table, name, prop) in parts.items():
+        _scale_entry(raw, model.kind, key, table, name, prop, scale[key], f'{where}."{key}"')
+    try:
+        scaled = build_model(Table(raw, ""), path, model.title)
+    except InputError as err:
+        raise InputError(where, f"the scaled model is refused: {err}") from None
+    if scaled.dof_labels != model.dof_labels:       # the same mesh and constraints: the same DOFs
+        raise AssertionError("a scaled model has other DOFs than the nominal model")
+    return scaled
+
+
+def _scale_entry(raw: dict, kind: str, key: str, table: str, name: str, prop: str, factor: float, where: str) -> None:
+    """Multiply the numeric entry ``table.name.prop`` of the configuration tables ``raw`` by ``factor``."""
+    if not table:
+        raise InputError(where, f"scales the whole matrix of a matrices, lumped or ss_beam model; a {kind} model "
+                                "scales materials.<name>.E / .density, sections.<name>.<property> or point masses")
+    entries = raw.get(table)
+    if table == "point_masses":
+        entries = entries if isinstance(entries, list) else []
+        if not name.isdigit() or int(name) >= len(entries):
+            raise InputError(where, f"no point mass {name!r}: the model has {len(entries)} (point_masses.0 to "
+                                    f"point_masses.{len(entries) - 1})" if entries else "the model has no point masses")
+        entry = entries[int(name)]
+    else:
+        entries = entries if isinstance(entries, dict) else {}
+        if name not in entries:
+            raise InputError(where, f"unknown {table[:-1]} {name!r} ({table}: {', '.join(map(str, entries)) or 'none'})")
+        entry = entries[name]
+    if not isinstance(entry, dict):
+        raise InputError(where, f"{table}.{name} is not a table")
+    value = entry.get(prop)
+    derived = [k for k in _circle(1.0) if kind == "frame3d" or k in ("area", "Iz")] \
+        if table == "sections" and "diameter" in entry else []
+    if prop not in entry and prop in derived:
+        d = entry["diameter"]
+        if _is_number(d):
+            entry[prop] = _circle(d)[prop] * factor         # given explicitly, it overrides the diameter's
+            return
+    if prop == "inertia" and isinstance(value, list) and all(_is_number(x) for x in value):
+        entry[prop] = [x * factor for x in value]
+        return
+    if not _is_number(value):
+        given = [k for k, v in entry.items() if _is_number(v)] + [k for k in derived if k not in entry]
+        what = f"has no entry {prop!r}" if prop not in entry else f"{prop} = {short(value)} is not a number"
+        raise InputError(where, f"{table}.{name} {what} (its numeric entries: {', '.join(given) or 'none'})")
+    entry[prop] = value * factor
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
 # -- frames -----------------------------------------------------------------
 def _frame(kind: str, top: Table, title: str) -> FEModel:
     dim = 2 if kind == "frame2d" else 3
@@ -82,8 +191,7 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
             raise InputError(t.field("material"), f"unknown material {mat!r}")
         E, rho, G, yield_stress = materials[mat]
         d = t.get("diameter", "positive", None)
-        circle = {} if d is None else {"area": np.pi * d**2 / 4, "Iz": np.pi * d**4 / 64,
-                                        "Iy": np.pi * d**4 / 64, "J": np.pi * d**4 / 32}
+        circle = {} if d is None else _circle(d)
         prop = lambda key: t.get(key, "positive") if d is None or t.has(key) else (t.used.add(key), circle[key])[1]
         area, Iz = prop("area"), prop("Iz")
         Iy = J = 0.0
@@ -163,6 +271,11 @@ def _frame(kind: str, top: Table, title: str) -> FEModel:
         raise InputError(f"materials.{first}.density" if first else "point_masses",
                          "no DOF carries mass: every member is massless (density 0) and no point mass is given")
     return model
+
+
+def _circle(d: float) -> dict[str, float]:
+    """The section properties of a solid circle of diameter ``d`` (a section given by ``diameter``)."""
+    return {"area": np.pi * d**2 / 4, "Iz": np.pi * d**4 / 64, "Iy": np.pi * d**4 / 64, "J": np.pi * d**4 / 32}
 
 
 def _dof_names(t: Table, key: str, allowed, what: str) -> tuple[str, ...]:
