@@ -84,3 +84,126 @@ def scenario_model(study: Study, scenario: Scenario) -> StructureModel:
         except InputError as err:
             raise err.with_file(study.name) from None
     return cache[key]
+
+
+def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, ModeMatch | None]:
+    """The scenario's modes matched to the study's first ``n_m`` modes, in the nominal order.
+
+    The scenario's model is solved with the study's modal settings (its sign DOFs) for the first
+    :func:`~cmsoc.mac.matching_window` modes; nominal mode i is matched to one of them by the
+    mass-weighted MAC (:func:`cmsoc.mac.match_modes`, the nominal mass matrix), the sign made to agree
+    with the nominal shape.  An ss_beam scenario scales EI or the mass per length uniformly, which leaves
+    every shape sin(iπx/L) and the order of the modes: its match is the identity with MAC 1 (returned as
+    None).
+
+    Returns
+    -------
+    modes : Modes
+        ``n_m`` modes: column i (ω_i, shape i) is the scenario's counterpart of nominal mode i.
+    match : ModeMatch or None
+        The matching (order, signs, MAC values, the window's MAC matrix).
+
+    Raises
+    ------
+    InputError
+        Naming ``scenarios[i]``: a nominal mode whose best match has a MAC below
+        :data:`~cmsoc.mac.MAC_MIN` (the scenario changes that mode's shape too much for "its κ in the same
+        modes" to mean anything), or a scenario model the modal analysis refuses.
+    """
+    key = ("modes", scenario.name, tuple(scenario.scale.items()), n_m)
+    cache = study._scenario_cache
+    if key in cache:
+        return cache[key]
+    model = scenario_model(study, scenario)
+    cap = study.model.max_modes
+    if cap is not None and n_m > cap:
+        raise InputError("search.modes", f"{n_m} modes requested, the model has {cap}", file=study.name)
+    nominal = study.modes_upto(n_m)
+    window = matching_window(n_m, cap if cap is not None else 2 * n_m + 2)
+    try:
+        own = modal_analysis(model, window, study.sign_dofs, field=f"{scenario.field}.scale")
+    except InputError as err:
+        raise InputError(f"{scenario.field}.scale", f"scenario {scenario.name!r}: {err.message}",
+                         file=study.name) from None
+    if nominal.shapes is None:                      # ss_beam: uniform scaling keeps the shapes and their order
+        out = (own.head(n_m), None)
+        cache[key] = out
+        return out
+    match = match_modes(nominal.shapes[:, :n_m], own.shapes, study.model.mass, own.omega,
+                        nominal.repeated_groups(n_m))
+    i = match.worst()
+    if match.mac[i] < MAC_MIN:
+        j = int(match.order[i])
+        best = int(np.argmax(match.matrix[i]))
+        also = "" if best == j else f"; its best single MAC, {match.matrix[i, best]:.2f}, is with mode {best + 1}, " \
+                                    "matched to another nominal mode"
+        raise InputError(scenario.field, f"scenario {scenario.name!r}: nominal mode {i + 1} (ω = "
+                                         f"{nominal.omega[i]:.4g} rad/s) has no counterpart: its match, mode "
+                                         f"{j + 1} of the scenario (ω = {own.omega[j]:.4g} rad/s), has MAC "
+                                         f"{match.mac[i]:.2f} < {MAC_MIN}{also}; the scaling changes the shape of "
+                                         "the mode: use smaller factors or fewer modes", file=study.name)
+    res = None if own.residuals is None else own.residuals[match.order]
+    modes = Modes(omega=own.omega[match.order], shapes=match.shapes, n_rigid=min(own.n_rigid, n_m),
+                  solver=own.solver, residual=own.residual if res is None else float(res.max()),
+                  orthogonality=own.orthogonality, residuals=res,
+                  route=tuple(own.route[j] for j in match.order) if own.route else (),
+                  n_condensed=own.n_condensed)
+    cache[key] = (modes, match)
+    return cache[key]
+
+
+def scenario_participations(study: Study, n_m: int, candidates=None) -> tuple[ScenarioModes, ...]:
+    """The candidates' participation in every scenario's matched modes, one :class:`ScenarioModes` each.
+
+    Parameters
+    ----------
+    study : Study
+        With ``[search]`` and ``[[scenarios]]``.
+    n_m : int
+        The group's number of modes.
+    candidates : Candidates, optional
+        The nominal search's candidates (:func:`cmsoc.placement.candidates.build_candidates`, after
+        ``exclude``): the rows of every participation are these candidates in this order.  Without it
+        they are built as the search builds them (the study's modes, ``search.candidates`` and its
+        options, ``search.exclude`` dropped).
+
+    Returns
+    -------
+    tuple of ScenarioModes
+        In the order of ``study.scenarios``; ``participation`` is (n_cand, n_m), row c = candidate c's
+        Ψ̃ᵀ b_c over the matched modes Ψ̃, with the columns of the rigid modes no candidate moves zero as in
+        the nominal candidates.
+    """
+    if candidates is None:
+        candidates = _nominal_candidates(study, n_m)
+    acts = list(candidates.actuators)
+    unseen = list(candidates.unseen_rigid)
+    out = []
+    for sc in study.scenarios:
+        modes, match = scenario_modes(study, sc, n_m)
+        b = scenario_model(study, sc).modal_input_matrix(modes, acts, n_m).T
+        b[:, unseen] = 0.0
+        mac = np.ones(n_m) if match is None else match.mac
+        order = np.arange(n_m) if match is None else match.order
+        out.append(ScenarioModes(sc.name, b, mac, modes.omega[:n_m].copy(), order))
+    return tuple(out)
+
+
+def _nominal_candidates(study: Study, n_m: int):
+    """The nominal search's candidates for ``n_m`` modes, ``search.exclude`` dropped (a merged candidate goes
+    with its class), as :func:`cmsoc.placement.search.run_search` forms them."""
+    from .placement.candidates import build_candidates
+
+    cfg = study.search
+    if cfg is None:
+        raise InputError("search", "the configuration has no [search] section", file=study.name)
+    try:
+        c = build_candidates(study.model, study.modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
+    except InputError as err:
+        raise err.with_file(study.name) from None
+    if not cfg.exclude:
+        return c
+    drop = set(cfg.exclude)
+    keep = [i for i, name in enumerate(c.names) if name not in drop and not drop & set((c.aliases or {}).get(name, ()))]
+    return dataclasses.replace(c, names=tuple(c.names[i] for i in keep), actuators=tuple(c.actuators[i] for i in keep),
+                               participation=c.participation[keep])
