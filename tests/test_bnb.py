@@ -155,3 +155,132 @@ def mast6(mast):
     from cmsoc.placement.candidates import build_candidates
 
     return build_candidates(mast.model, mast.compute_modes(6), "members", mast.actuators, 6).participation
+
+
+def robust_values(P, n_a, objective, sets):
+    """The worst case over the models, from each model's own Scorer (independent of RobustScorer)."""
+    per = [objective_values(Scorer(p, n_a), sets, objective) for p in P]
+    return np.max(per, axis=0)
+
+
+@st.composite
+def robust_problems(draw):
+    """2–3 models of one set of candidates: random (perturbed copies of the nominal, some with
+    integer entries: exact ties) or smooth (cos participation, the scenarios' wavenumbers scaled)."""
+    n_m = draw(st.integers(1, 6))
+    n_a = draw(st.integers(1, min(4, n_m)))
+    n = draw(st.integers(n_a, 12))
+    K = draw(st.integers(2, 3))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    kind = draw(st.sampled_from(["gauss", "int", "smooth"]))
+    if kind == "smooth":
+        x = np.sort(rng.uniform(0, 1, n))
+        k = np.arange(1, n_m + 1)
+        P = [np.cos(np.pi * np.outer(x, k * (1 + (m > 0) * rng.uniform(-0.2, 0.2, n_m)))) * k for m in range(K)]
+    elif kind == "int":
+        b0 = rng.integers(-3, 4, (n, n_m)).astype(float)
+        P = [b0] + [b0 + rng.integers(-1, 2, (n, n_m)) for _ in range(K - 1)]
+    else:
+        b0 = rng.standard_normal((n, n_m))
+        P = [b0] + [b0 * (1 + 0.3 * rng.standard_normal(n_m)) + 0.3 * rng.standard_normal((n, n_m))
+                    for _ in range(K - 1)]
+    if draw(st.booleans()):
+        damage_row(P[-1], "zero", int(rng.integers(0, n)), 0, n_a=n_a)      # idle in one scenario only
+    return P, n_a
+
+
+@given(robust_problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1), st.booleans())
+@settings(max_examples=40, deadline=None, derandomize=True)
+def test_robust_same_optimum_as_brute_force(problem, objective, seed, constrained):
+    """The worst case over the models: bnb's value is bit for bit the brute force's over every allowed
+    set (each model's Scorer, the largest value), the set the lexicographically first of them."""
+    from cmsoc.placement.robust import RobustScorer
+
+    P, n_a = problem
+    n = len(P[0])
+    rng = np.random.default_rng(seed)
+    perm = rng.permutation(n)
+    require = tuple(int(v) for v in perm[: rng.integers(0, n_a + 1)]) if constrained else ()
+    exclude = tuple(int(v) for v in perm[len(require): len(require) + rng.integers(0, 3)]) if constrained else ()
+    sets = np.array([c for c in combinations(range(n), n_a)
+                     if set(require) <= set(c) and not set(exclude) & set(c)], dtype=np.int64).reshape(-1, n_a)
+    v = robust_values(P, n_a, objective, sets)
+    assert np.array_equal(v, objective_values(RobustScorer(P, n_a, objective), sets, objective))
+    r = branch_and_bound(P, n_a, objective, BnBOptions(require=require, exclude=exclude))
+    assert r.proven and r.total == len(sets) and r.pruned + r.scored == r.total
+    from cmsoc.placement.bnb import root_children
+    kids = root_children(P, n_a, objective, require=require, exclude=exclude)
+    assert sum(c[3] for c in kids) == r.total
+    assert all(c[2] <= v[[set(c[0]) <= set(s) and not set(c[1]) & set(s) for s in sets.tolist()]].min() for c in kids)
+    j = int(np.argmin(v)) if len(v) else 0
+    if not len(v) or not np.isfinite(v[j]):
+        assert r.best_set is None
+        return
+    assert r.best_value == v[j] and r.best_set == tuple(int(x) for x in sets[j])
+
+
+@given(robust_problems(), st.sampled_from(["kappa", "score"]))
+@settings(max_examples=25, deadline=None, derandomize=True)
+def test_robust_near_optimal_catalogue(problem, objective):
+    """Every set within ε of the worst-case optimum, as the brute force lists them, complete."""
+    P, n_a = problem
+    sets = np.array(list(combinations(range(len(P[0])), n_a)), dtype=np.int64)
+    v = robust_values(P, n_a, objective, sets)
+    eps = 0.3 if objective == "kappa" else 0.5
+    r = branch_and_bound(P, n_a, objective, BnBOptions(near_optimal=eps))
+    assert r.proven
+    if not np.isfinite(v.min()):
+        assert r.near is None
+        return
+    lim = v.min() * (1 + eps) if objective == "kappa" else v.min() + eps
+    want = {tuple(int(x) for x in s) for s in sets[np.isfinite(v) & (v <= lim)]}
+    assert r.near_complete and {tuple(int(x) for x in s) for s in r.near.sets} == want
+
+
+def test_robust_is_no_better_than_any_model():
+    """The worst-case optimum is at least each model's own optimum, and the nominal's optimum is
+    no better in the worst case than the robust one (both as brute force confirms above)."""
+    from cmsoc.placement.robust import RobustScorer
+
+    rng = np.random.default_rng(11)
+    b0 = rng.standard_normal((16, 5))
+    P = [b0, b0 * [1.2, 1, 0.8, 1, 1.1], b0 + 0.2 * rng.standard_normal(b0.shape)]
+    rob = branch_and_bound(P, 3, "kappa")
+    for p in P:
+        assert branch_and_bound(p, 3, "kappa").best_value <= rob.best_value
+    nominal = branch_and_bound(P[0], 3, "kappa")
+    worst_of_nominal = RobustScorer(P, 3, "kappa")(np.array([nominal.best_set])).kappa[0]
+    assert rob.best_value <= worst_of_nominal
+    with pytest.raises(ValueError, match="scenarios"):
+        branch_and_bound([b0, b0[:, :4]], 3)
+
+
+@given(problems(), st.sampled_from(["kappa", "score"]), st.integers(1, 2), st.integers(0, 2**32 - 1))
+@settings(max_examples=25, deadline=None, derandomize=True)
+def test_root_children_partition_the_space(problem, objective, depth, seed):
+    """The subtrees cover every set once (leaf counts sum to the total), each bound is below its
+    subtree's optimum, and the best of the subtrees' optima is the whole problem's (same set)."""
+    from cmsoc.placement.bnb import root_children
+
+    b, n_a = problem
+    rng = np.random.default_rng(seed)
+    perm = rng.permutation(len(b))
+    require = tuple(int(v) for v in perm[: rng.integers(0, n_a + 1)])
+    exclude = tuple(int(v) for v in perm[len(require): len(require) + rng.integers(0, 3)])
+    whole = branch_and_bound(b, n_a, objective, BnBOptions(require=require, exclude=exclude))
+    kids = root_children(b, n_a, objective, require=require, exclude=exclude, depth=depth)
+    assert sum(c[3] for c in kids) == whole.total
+    seen = set()
+    best = (np.inf, None)
+    for req, exc, bound, leaves in kids:
+        assert set(require) <= set(req) and set(exclude) <= set(exc) and not set(req) & set(exc)
+        sub = branch_and_bound(b, n_a, objective, BnBOptions(require=req, exclude=exc))
+        assert sub.total == leaves and sub.proven
+        assert bound <= sub.best_value or not np.isfinite(sub.best_value)
+        sets = {c for c in combinations(range(len(b)), n_a) if set(req) <= set(c) and not set(exc) & set(c)}
+        assert not sets & seen
+        seen |= sets
+        if sub.best_set is not None and (sub.best_value, sub.best_set) < best:
+            best = (sub.best_value, sub.best_set)
+    assert len(seen) == whole.total
+    assert best == ((whole.best_value, whole.best_set) if whole.best_set is not None else (np.inf, None))

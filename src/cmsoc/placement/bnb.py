@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from math import comb
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
@@ -49,10 +50,11 @@ import numpy as np
 from .bnb_tree import Space, Tree
 from .bound import kappa_lower_bound, relaxation_weights
 from .incumbent import Incumbent, qr_greedy, swap_descent
+from .robust import RobustScorer, as_models
 from .scoring import Scorer, Scores
 
-__all__ = ["BnBOptions", "BnBProgress", "BnBResult", "branch_and_bound", "qr_greedy", "relaxation_weights",
-           "swap_descent"]
+__all__ = ["BnBOptions", "BnBProgress", "BnBResult", "RobustScorer", "branch_and_bound", "qr_greedy",
+           "relaxation_weights", "root_children", "swap_descent"]
 
 
 @dataclass(frozen=True)
@@ -143,10 +145,13 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
 
     Parameters
     ----------
-    P : ndarray, (n_cand, n_m)
+    P : ndarray, (n_cand, n_m), or a list of them
         Modal participation, one row per candidate (row c = B̂[:, c]), as
         :attr:`~cmsoc.placement.candidates.Candidates.participation` and
-        :class:`~cmsoc.placement.scoring.Scorer` take it — the transpose of B̂.
+        :class:`~cmsoc.placement.scoring.Scorer` take it — the transpose of B̂.  A list
+        (the nominal model first, then scenarios: the same candidates and the nominal's modes)
+        asks for the best set in the worst case (:mod:`.robust`): a set's κ (score) is its
+        largest over the models, a set degenerate in any model is degenerate.
     n_a : int
         Number of actuators, 1 ≤ n_a ≤ n_m.
     objective : {"kappa", "score"}
@@ -160,8 +165,9 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     progress : callable, optional
         Called with a :class:`BnBProgress` about every ``options.progress_every``
         seconds and once at the end.
-    scorer : Scorer, optional
-        The scorer of (n_cand, n_m) rows and n_a (built when not given).
+    scorer : Scorer or RobustScorer, optional
+        The scorer of (n_cand, n_m) rows and n_a (built when not given; for several models a
+        :class:`~.robust.RobustScorer` of the same objective).
 
     Other Parameters
     ----------------
@@ -198,15 +204,14 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     if objective not in ("kappa", "score"):
         raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
     opts = BnBOptions() if options is None else options
-    b = np.asarray(P, float)
-    if scorer is None:
-        scorer = Scorer(b, n_a)
+    models, scorer = _models(P, n_a, objective, scorer)
+    b = models[0]
     t0 = time.perf_counter()
-    space = Space.of(b, n_a, objective, scorer, opts.require, opts.exclude)
+    space = Space.of(models, n_a, objective, scorer, opts.require, opts.exclude)
     best = Incumbent(scorer, objective, space.scale, opts.known, within=opts.near_optimal,
                      within_max=opts.near_optimal_max)
     if opts.warm_start:
-        best.warm_start(space.windows, space.require, space.allowed, space.r)
+        best.warm_start(space.windows[:space.g], space.require, space.allowed, space.r)   # the nominal's windows
     best.offer_known(incumbent, space.require, space.allowed)
     start_set, start_f = best.best_set, best.best_f
     tree = Tree(space, best, opts.metric)
@@ -223,6 +228,77 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     if progress:
         progress(_progress(tree, elapsed))
     return _result(tree, open_bound, relax, elapsed, start_set, start_f)
+
+
+def _models(P, n_a: int, objective: str, scorer):
+    """The models of ``P`` (one, or the nominal and the scenarios) and the scorer (built if None)."""
+    models = as_models(P)
+    if scorer is None:
+        scorer = Scorer(models[0], n_a) if len(models) == 1 else RobustScorer(models, n_a, objective)
+    return models, scorer
+
+
+def root_children(P, n_a: int, objective: str = "kappa", *, require: Iterable[int] = (),
+                  exclude: Iterable[int] = (), scorer: Scorer | None = None,
+                  depth: int = 1) -> list[tuple[tuple[int, ...], tuple[int, ...], float, int]]:
+    """The subtrees below the root of :func:`branch_and_bound`, as subproblems for parallel workers.
+
+    The root's candidates in branching order a_1, a_2, … (allowed ones by projected norm, then
+    the idle ones, whose subtrees hold only degenerate sets) give child i = the sets holding a_i
+    and none of a_1 … a_{i−1}: require ``require`` ∪ {a_i}, exclude ``exclude`` ∪ {a_1 … a_{i−1}}.
+    Every set of the space lies in exactly one child, so the leaf counts sum to the space's size
+    and the best of the children's optima is the whole problem's.  ``depth = 2`` splits each
+    child (with r ≥ 2 members to choose) once more the same way: more, smaller subtrees.
+
+    Parameters
+    ----------
+    P, n_a, objective, scorer
+        As :func:`branch_and_bound` (P may be a list of models: the worst case).
+    require, exclude : iterable of int
+        The problem's required and excluded candidates.
+    depth : int
+        1 or 2.
+
+    Returns
+    -------
+    list of (require, exclude, bound, leaves)
+        Per subtree, in branching order (subtrees without a set left out): its required and
+        excluded candidates (sorted tuples), a lower bound on its objective over its sets in
+        reported units (κ, or the score; ∞ when it holds no usable set) and its number of sets.
+    """
+    if objective not in ("kappa", "score"):
+        raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
+    if depth not in (1, 2):
+        raise ValueError(f"depth must be 1 or 2, got {depth!r}")
+    models, scorer = _models(P, n_a, objective, scorer)
+    space = Space.of(models, n_a, objective, scorer, require, exclude)
+    tree = Tree(space, Incumbent(scorer, objective, space.scale))
+    root, cap = tree.start()
+    exc = tuple(sorted({int(i) for i in exclude}))
+    if root.r == 0:
+        return [(space.require, exc, tree.incumbent.value(-cap if np.isfinite(cap) else -np.inf), 1)]
+    idle = [i for i in space.free if i not in set(space.allowed.tolist())]
+    out: list = []
+    _split(tree, root, cap, exc, idle, depth, out)
+    return out
+
+
+def _split(tree: Tree, node, cap: float, exc: tuple, idle: list, depth: int, out: list) -> None:
+    """Append the children of ``node`` (excluded ``exc``, idle free candidates ``idle``) to ``out``."""
+    node, n2s, vals = tree.children(node, cap)
+    order = [int(i) for i in node.idx] + idle
+    vals = list(vals) + [-np.inf] * len(idle)
+    n, k = len(order), node.r - 1
+    for i, a in enumerate(order):
+        leaves = comb(n - 1 - i, k)
+        if not leaves:
+            continue
+        ex = tuple(sorted(exc + tuple(order[:i])))
+        if depth > 1 and k >= 2 and i < len(order) - len(idle):
+            _split(tree, tree.child(node, n2s, i), vals[i], ex, idle, depth - 1, out)
+            continue
+        req = tuple(sorted(node.fixed + (a,)))
+        out.append((req, ex, tree.incumbent.value(-vals[i]), leaves))
 
 
 class _Reporter:

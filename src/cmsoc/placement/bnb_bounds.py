@@ -61,6 +61,14 @@ Then min(a, b) ≤ min(ln U^t, ln U^b, ½ ln U^j) and
 Both the plain and the metric bound serve, per window and jointly.  At
 r = 2 both windows' leaf volumes are exact, so s itself is screened.
 
+The worst case of several models (:mod:`cmsoc.placement.robust`).  The windows
+are those of every model (g = 1 or 2 per model, the nominal's first); each
+model's bound is built as above and the node's bound is the least of them:
+val_wc(S) = min_m val_m(S) ≤ min_m U_m.  At r = 2 a leaf passes the screen
+only if it reaches the threshold in every model.  The cheap screen
+(:func:`hadamard_screen`) and the sort order use the nominal model alone, a
+bound on the worst case as well.
+
 Floating point.  Projected norms are computed by repeated one-vector
 projection (modified Gram–Schmidt); each carries an absolute error of a few
 n_a·ε·‖w_j‖ (:func:`inflation`), and the cancellation in Q_ij one of a few
@@ -76,7 +84,7 @@ import numpy as np
 
 from .bound import relaxation_weights
 
-__all__ = ["child_bounds", "hadamard_screen", "inflation", "metric_child_bounds", "pair_screen",
+__all__ = ["child_bounds", "hadamard_screen", "inflation", "metric_child_bounds", "pair_screen", "pair_values",
            "projected_squares", "root_bound", "single_bounds", "topk"]
 
 _EPS = np.finfo(float).eps
@@ -96,23 +104,30 @@ def topk(Q: np.ndarray, k: int) -> np.ndarray:
     return np.partition(Q, m - k, axis=1)[:, m - k:]
 
 
-def _combined(per_window: list, joint) -> np.ndarray:
-    """One window's bound, or the least of both windows' and the joint one (the score bound)."""
-    if len(per_window) == 1:
-        return per_window[0]
-    return np.minimum(np.minimum(per_window[0], per_window[1]), joint())
+def _combined(per_window: list, joint, g: int):
+    """The bound of each model — its one window's (g = 1), or the least of its two windows' and the
+    joint one ``joint(w)`` (g = 2, the score; w its first window) — and the least over the models
+    (the worst case's bound, :mod:`cmsoc.placement.robust`)."""
+    out = None
+    for w in range(0, len(per_window), g):
+        v = per_window[w] if g == 1 else np.minimum(np.minimum(per_window[w], per_window[w + 1]), joint(w))
+        out = v if out is None else np.minimum(out, v)
+    return out
 
 
-def single_bounds(lv: np.ndarray, Ps: list, wn: list, infl: float) -> np.ndarray:
-    """r = 1: the exact (inflated) val of every leaf F ∪ {j}."""
+def single_bounds(lv: np.ndarray, Ps: list, wn: list, infl: float, g: int = 1) -> np.ndarray:
+    """r = 1: the exact (inflated) val of every leaf F ∪ {j} (the least over the models)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         vals = [lv[w] + np.log(np.linalg.norm(Ps[w], axis=1) + infl * wn[w]) for w in range(len(Ps))]
-        return vals[0] if len(vals) == 1 else vals[0] - np.abs(vals[0] - vals[1])
+        if g == 2:                                  # −s = min(b, 2a − b) = a − |a − b|
+            vals = [vals[w] - np.abs(vals[w] - vals[w + 1]) for w in range(0, len(vals), 2)]
+        return _combined(vals, None, 1)
 
 
-def hadamard_screen(lv: np.ndarray, s_up: list, key: np.ndarray, k: int):
+def hadamard_screen(lv: np.ndarray, s_up: list, key: np.ndarray, k: int, g: int = 1):
     """Heads ln vol(F) + ln ‖p_i‖ (inflated) per window and the cheap bound of every child i: the
-    k = r − 1 members after i taken as the next k by ``key`` (candidates sorted by it)."""
+    k = r − 1 members after i taken as the next k by ``key`` (candidates sorted by it: the nominal
+    model's g windows, so the cheap bound is the nominal's — a bound on the worst case too)."""
     m = len(key)
     with np.errstate(divide="ignore", invalid="ignore"):
         heads = [lv[w] + np.log(s_up[w]) for w in range(len(s_up))]
@@ -121,7 +136,7 @@ def hadamard_screen(lv: np.ndarray, s_up: list, key: np.ndarray, k: int):
         nxt = np.full(m, -np.inf)
         nxt[: m - k] = cs[k + 1: m + 1] - cs[1: m - k + 1]       # Σ of log key_j, j = i+1 .. i+k
         nxt = np.nan_to_num(nxt, nan=-np.inf)
-        cheap = heads[0] + nxt if len(s_up) == 1 else 0.5 * (heads[0] + heads[1] + nxt)
+        cheap = heads[0] + nxt if g == 1 else 0.5 * (heads[0] + heads[1] + nxt)
     return heads, cheap
 
 
@@ -142,25 +157,44 @@ def projected_squares(Ps: list, n2s: list, nrms: list, infl: list, live: np.ndar
     return Qs
 
 
-def child_bounds(heads: list, Qs: list, live: np.ndarray, k: int) -> np.ndarray:
+def child_bounds(heads: list, Qs: list, live: np.ndarray, k: int, g: int = 1) -> np.ndarray:
     """The projected-norm bound of the children ``live`` (k = r − 1 members still to choose)."""
     with np.errstate(divide="ignore"):
         fine = [heads[w][live] + 0.5 * np.log(topk(Qs[w], k)).sum(axis=1) for w in range(len(Qs))]
-        return _combined(fine, lambda: 0.5 * (heads[0][live] + heads[1][live] +
-                                              0.5 * np.log(topk(Qs[0] * Qs[1], k)).sum(axis=1)))
+        return _combined(fine, lambda w: 0.5 * (heads[w][live] + heads[w + 1][live] +
+                                                0.5 * np.log(topk(Qs[w] * Qs[w + 1], k)).sum(axis=1)), g)
 
 
-def pair_screen(need: float, heads: list, Qs: list, live: np.ndarray) -> np.ndarray:
+def pair_screen(need: float, heads: list, Qs: list, live: np.ndarray, g: int = 1) -> np.ndarray:
     """r = 2: the leaves {a_i, a_j} (rows: i in ``live``, columns: j) whose exact (inflated) val
-    reaches ``need``."""
+    reaches ``need`` in every model (the worst case's val is the least of the models')."""
+    sel = None
     with np.errstate(over="ignore", under="ignore"):
-        if len(Qs) == 1:          # a = head_i + ½ ln Q_ij ≥ need
-            sel = Qs[0] >= np.exp(2 * (need - heads[0][live]))[:, None]
-        else:                     # −s = min(b, 2a − b) ≥ need
-            ht, hb = heads[0][live][:, None], heads[1][live][:, None]
-            Qt, Qb = Qs
-            sel = (Qb >= np.exp(2 * (need - hb))) & (Qt * Qt >= Qb * np.exp(2 * (need - 2 * ht + hb)))
-    return sel & (Qs[0] > 0) & (Qs[-1] > 0)
+        for w in range(0, len(Qs), g):
+            if g == 1:            # a = head_i + ½ ln Q_ij ≥ need
+                ok = Qs[w] >= np.exp(2 * (need - heads[w][live]))[:, None]
+            else:                 # −s = min(b, 2a − b) ≥ need
+                ht, hb = heads[w][live][:, None], heads[w + 1][live][:, None]
+                Qt, Qb = Qs[w], Qs[w + 1]
+                ok = (Qb >= np.exp(2 * (need - hb))) & (Qt * Qt >= Qb * np.exp(2 * (need - 2 * ht + hb)))
+            ok &= (Qs[w] > 0) & (Qs[w + g - 1] > 0)
+            sel = ok if sel is None else sel & ok
+    return sel
+
+
+def pair_values(heads: list, Qs: list, live: np.ndarray, g: int = 1) -> np.ndarray:
+    """r = 2: an upper bound on the val of every leaf {a_i, a_j} (rows: i in ``live``, columns: j;
+    −∞ where j ≤ i or a volume vanishes), the least over the models: the inflated volume for κ,
+    and for the score min(a, b) ≥ min(b, 2a − b) = −s with a, b inflated (2a − b itself is not
+    monotone in b, so it would not stay a bound)."""
+    vals = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for w in range(0, len(Qs), g):
+            a = heads[w][live][:, None] + 0.5 * np.log(Qs[w])
+            if g == 2:
+                a = np.minimum(a, heads[w + 1][live][:, None] + 0.5 * np.log(Qs[w + 1]))
+            vals.append(np.where((Qs[w] > 0) & (Qs[w + g - 1] > 0), a, -np.inf))
+    return _combined(vals, None, 1)
 
 
 def _ridged_cholesky(Pm: np.ndarray, z: np.ndarray, r: int):
@@ -178,16 +212,15 @@ def _ridged_cholesky(Pm: np.ndarray, z: np.ndarray, r: int):
 
 
 def root_bound(lv: np.ndarray, Ps: list, wn: list, infl: float, r: int, zs: list | None = None,
-               n_fixed: int = 0) -> float:
+               n_fixed: int = 0, g: int = 1) -> float:
     """The root's own bound (val): plain Hadamard and, with the weights ``zs`` (per window, of the
     root's candidates), the metric one; ``n_fixed`` members fixed (projected out)."""
     nw = len(Ps)
     with np.errstate(divide="ignore"):
         logs = [np.log(np.linalg.norm(p, axis=1) + infl * x) for p, x in zip(Ps, wn)]
         had = [lv[w] + np.sort(logs[w])[::-1][:r].sum() for w in range(nw)]
-        v = min(had)
-        if nw == 2:
-            v = min(v, 0.5 * (lv.sum() + np.sort(logs[0] + logs[1])[::-1][:r].sum()))
+        v = float(_combined(had, lambda w: 0.5 * (lv[w] + lv[w + 1] +
+                                                  np.sort(logs[w] + logs[w + 1])[::-1][:r].sum()), g))
     if zs is None:
         return float(v)
     mets = []
@@ -200,13 +233,13 @@ def root_bound(lv: np.ndarray, Ps: list, wn: list, infl: float, r: int, zs: list
         with np.errstate(divide="ignore"):
             mets.append((lv[w] + 0.5 * logdet, 0.5 * np.log(np.einsum("ij,ij->j", T, T))))
     m_v = [hd + np.sort(lv_)[::-1][:r].sum() for hd, lv_ in mets]
-    mv = m_v[0] if nw == 1 else min(min(m_v), 0.5 * (mets[0][0] + mets[1][0] +
-                                                     np.sort(mets[0][1] + mets[1][1])[::-1][:r].sum()))
+    mv = float(_combined(m_v, lambda w: 0.5 * (mets[w][0] + mets[w + 1][0] +
+                                               np.sort(mets[w][1] + mets[w + 1][1])[::-1][:r].sum()), g))
     return float(min(v, mv + _METRIC_MARGIN * (1 + abs(mv)) if np.isfinite(mv) else mv))   # −∞: no volume below
 
 
 def metric_child_bounds(lv: np.ndarray, Ps: list, zs: list, rows: np.ndarray, k: int, n_fixed: int,
-                        iters: int) -> np.ndarray:
+                        iters: int, g: int = 1) -> np.ndarray:
     """Children bounds in the metric of M = Y + cI, Y = Σ_j z_j p_j p_jᵀ (the relaxation's
     weights ``zs`` of the node's candidates, refined by ``iters`` Frank–Wolfe steps):
     vol² ≤ vol(F)² det_c(M) H_ii Π top (H_jj − H_ij²/H_ii), H = P M⁻¹ Pᵀ."""
@@ -234,6 +267,6 @@ def metric_child_bounds(lv: np.ndarray, Ps: list, zs: list, rows: np.ndarray, k:
             fine.append((head, Q))
     with np.errstate(divide="ignore"):
         vals = [hd + 0.5 * np.log(topk(Q, k)).sum(axis=1) for hd, Q in fine]
-        v = _combined(vals, lambda: 0.5 * (fine[0][0] + fine[1][0] +
-                                           0.5 * np.log(topk(fine[0][1] * fine[1][1], k)).sum(axis=1)))
+        v = _combined(vals, lambda w: 0.5 * (fine[w][0] + fine[w + 1][0] +
+                                             0.5 * np.log(topk(fine[w][1] * fine[w + 1][1], k)).sum(axis=1)), g)
     return np.nan_to_num(v, nan=np.inf) + _METRIC_MARGIN * (1 + np.abs(v))

@@ -42,7 +42,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .bnb_bounds import (child_bounds, hadamard_screen, inflation, metric_child_bounds, pair_screen,
+from .bnb_bounds import (child_bounds, hadamard_screen, inflation, metric_child_bounds, pair_screen, pair_values,
                          projected_squares, root_bound, single_bounds)
 from .bound import relaxation_weights
 from .incumbent import Incumbent
@@ -53,25 +53,31 @@ __all__ = ["Node", "Space", "Tree"]
 
 @dataclass(frozen=True, eq=False)
 class Space:
-    """The search space of one problem: the windows bounded (one for κ and for the score when
-    n_m = n_a, two for the score), required and allowed candidates, r members to choose freely,
-    and ``total`` sets, ``idle_sets`` of them holding an idle candidate."""
+    """The search space of one problem: the windows bounded (``g`` per model: one for κ and for
+    the score when n_m = n_a, two for the score; the models' in turn, the nominal's first),
+    required and allowed candidates, r members to choose freely, and ``total`` sets,
+    ``idle_sets`` of them holding an idle candidate."""
 
     b: np.ndarray
     n_a: int
     windows: list
     norms: list
-    scale: list                  # the largest possible volume of each window (Hadamard)
+    scale: list                  # the largest possible volume of each window kind (Hadamard; over the models)
     require: tuple
     allowed: np.ndarray
     r: int
     total: int
     idle_sets: int
+    g: int = 1
+    free: tuple = ()             # every candidate neither required nor excluded (idle ones too)
 
     @classmethod
-    def of(cls, b: np.ndarray, n_a: int, objective: str, scorer: Scorer, require: Iterable[int] = (),
+    def of(cls, b, n_a: int, objective: str, scorer: Scorer, require: Iterable[int] = (),
            exclude: Iterable[int] = ()) -> Space:
-        """The space of ``b`` (n_cand, n_m), the arguments checked (ValueError)."""
+        """The space of ``b`` (n_cand, n_m), or of the models ``b`` (a list of them, the nominal
+        first: the worst case), the arguments checked (ValueError)."""
+        models = b if isinstance(b, list) else [b]
+        b = models[0]
         n_cand, n_m = b.shape
         if not 1 <= n_a <= n_m:
             raise ValueError(f"n_a must be in 1..n_m = {n_m}, got {n_a}")
@@ -84,16 +90,17 @@ class Space:
             raise ValueError(f"candidates both required and excluded: {sorted(set(req) & exc)}")
         if len(req) > n_a:
             raise ValueError(f"{len(req)} candidates required, n_a = {n_a}")
-        windows = [b[:, :n_a]]
-        if objective == "score" and n_m > n_a:
-            windows.append(b[:, n_m - n_a:])
+        g = 2 if objective == "score" and n_m > n_a else 1
+        windows = [w for bm in models for w in ([bm[:, :n_a], bm[:, n_m - n_a:]] if g == 2 else [bm[:, :n_a]])]
         norms = [np.linalg.norm(w, axis=1) for w in windows]
-        scale = [float(np.prod(np.sort(nr)[::-1][:n_a])) for nr in norms]
+        vmax = [float(np.prod(np.sort(nr)[::-1][:n_a])) for nr in norms]
+        scale = [max(vmax[t::g]) for t in range(g)]
         free = [i for i in range(n_cand) if i not in exc and i not in set(req)]
         r = n_a - len(req)
         allowed = np.array([i for i in free if not scorer.idle[i]], dtype=np.int64)
         total = comb(len(free), r)
-        return cls(b, n_a, windows, norms, scale, req, allowed, r, total, total - comb(len(allowed), r))
+        return cls(b, n_a, windows, norms, scale, req, allowed, r, total, total - comb(len(allowed), r), g,
+                   tuple(free))
 
     def root(self):
         """The root node: required members fixed (projected out), every other allowed candidate free."""
@@ -161,12 +168,20 @@ class Tree:
                               dtype=object if big else np.int64)
         self.zw = None
 
+    def start(self) -> tuple[Node, float]:
+        """The root node and its own bound (val), the relaxation's weights set up for the metric bound."""
+        root = self.space.root()
+        self.zw = self._weights(root)
+        if root.r < 2 or len(root.idx) < root.r:
+            return root, np.inf
+        zs = None if self.zw is None else [z[root.idx] for z in self.zw]
+        return root, root_bound(root.lv, root.Ps, root.wn, self.infl, root.r, zs, len(root.fixed), self.space.g)
+
     def search(self, deadline: float | None) -> float:
         """Search the tree (until ``deadline``, a ``perf_counter`` time); the open bound (val):
         −∞ when every subtree was resolved."""
-        root = self.space.root()
+        root, cap = self.start()
         r = root.r
-        self.zw = self._weights(root)
         if r == 0:
             self.incumbent.offer(np.array([sorted(root.fixed)], dtype=np.int64), leaves=True)   # the one leaf
             self.scored = 1
@@ -175,12 +190,22 @@ class Tree:
         if len(root.idx) < r:
             return -np.inf
         if r == 1:
-            v = single_bounds(root.lv, root.Ps, root.wn, self.infl)
+            v = single_bounds(root.lv, root.Ps, root.wn, self.infl, self.space.g)
             self._leaves(root.fixed, root.idx[np.flatnonzero(v >= self.incumbent.need)], len(root.idx))
             return -np.inf
-        zs = None if self.zw is None else [z[root.idx] for z in self.zw]
-        frame = self._expand(root, root_bound(root.lv, root.Ps, root.wn, self.infl, r, zs, len(root.fixed)))
+        frame = self._expand(root, cap)
         return self._depth_first([] if frame is None else [frame], deadline)
+
+    def children(self, node: Node, cap: float = np.inf) -> tuple[Node, list | None, np.ndarray]:
+        """Every child of ``node`` (r ≥ 1), none pruned nor scored: the node with its candidates in
+        branching order, their squared projected norms (for :meth:`child`; None at r = 1) and the
+        children's bounds (val; r = 1: the leaves' exact values)."""
+        if len(node.idx) < node.r:
+            return node, None, np.full(len(node.idx), -np.inf)
+        if node.r == 1:
+            return node, None, np.minimum(single_bounds(node.lv, node.Ps, node.wn, self.infl, self.space.g), cap)
+        node, n2s, vals, _ = self._bound(node, cap, -np.inf, values=True)
+        return node, n2s, vals
 
     def _weights(self, root: Node):
         """The log-det relaxation's weights of the root's candidates, per window (over all
@@ -208,20 +233,21 @@ class Tree:
             if deadline is not None and time.perf_counter() > deadline:
                 fr.pos -= 1
                 return _open_bound(stack)
-            c = self._expand(self._child(fr, i), fr.vals[i])
+            c = self._expand(self.child(fr.node, fr.n2s, i), fr.vals[i])
             if c is not None:
                 stack.append(c)
             if self.tick:
                 self.tick()
         return -np.inf
 
-    def _child(self, fr: _Frame, i: int) -> Node:
-        node = fr.node
+    def child(self, node: Node, n2s: list, i: int) -> Node:
+        """Child i of a sorted node (``n2s``: its squared projected norms): member ``idx[i]`` fixed,
+        the candidates after it projected off it."""
         lv2 = node.lv.copy()
         Ps2 = []
         for w in range(len(node.Ps)):
             p = node.Ps[w][i]
-            nrm = np.sqrt(fr.n2s[w][i])
+            nrm = np.sqrt(n2s[w][i])
             lv2[w] += np.log(nrm + self.infl * node.wn[w][i])
             rest = node.Ps[w][i + 1:]
             if nrm > 0:
@@ -235,22 +261,12 @@ class Tree:
         """Expand a node with r ≥ 2 members to choose: score its leaves (r = 2) or return a frame of
         its children and their bounds (r ≥ 3; None when every child is pruned)."""
         self.nodes += 1
-        node, n2s, nrms, infl, s_up, key = self._sorted(node)
-        m, k, need = len(node.idx), node.r - 1, self.incumbent.need
-        heads, cheap = hadamard_screen(node.lv, s_up, key, k)
-        live = np.flatnonzero(cheap >= need)
-        Qs = projected_squares(node.Ps, n2s, nrms, infl, live)
-        if node.r == 2:
-            self._pair_leaves(node, live, pair_screen(need, heads, Qs, live))
+        need = self.incumbent.need
+        node, n2s, vals, pairs = self._bound(node, cap, need)
+        if pairs is not None:
+            self._pair_leaves(node, *pairs)
             return None
-        vals = np.full(m, -np.inf)
-        vals[live] = np.minimum(np.minimum(child_bounds(heads, Qs, live, k), cheap[live]), cap)
-        if self.zw is not None:
-            alive = live[vals[live] >= need]
-            if len(alive):
-                zs = [z[node.idx] for z in self.zw]
-                vals[alive] = np.minimum(vals[alive], metric_child_bounds(node.lv, node.Ps, zs, alive, k,
-                                                                          len(node.fixed), self.node_iters))
+        m, k = len(node.idx), node.r - 1
         leaves = self.binom[m - 1 - np.arange(m), k]
         keep = vals >= need
         self.pruned += leaves[~keep].sum()
@@ -258,6 +274,32 @@ class Tree:
         if not len(live):
             return None
         return _Frame(node, n2s, vals, leaves, live)
+
+    def _bound(self, node: Node, cap: float, need: float, values: bool = False):
+        """The node (r ≥ 2) sorted, its squared projected norms and its children's bounds (val;
+        −∞: screened out below ``need``); at r = 2 instead the leaves that reach ``need`` (rows
+        ``live``, mask ``sel``), or with ``values`` the best leaf of each child as its bound."""
+        g = self.space.g
+        node, n2s, nrms, infl, s_up, key = self._sorted(node)
+        m, k = len(node.idx), node.r - 1
+        heads, cheap = hadamard_screen(node.lv, s_up, key, k, g)
+        live = np.flatnonzero(cheap >= need)
+        Qs = projected_squares(node.Ps, n2s, nrms, infl, live)
+        vals = np.full(m, -np.inf)
+        if node.r == 2:
+            if not values:
+                return node, n2s, None, (live, pair_screen(need, heads, Qs, live, g))
+            if len(live):
+                vals[live] = np.minimum(np.minimum(pair_values(heads, Qs, live, g).max(axis=1), cheap[live]), cap)
+            return node, n2s, vals, None
+        vals[live] = np.minimum(np.minimum(child_bounds(heads, Qs, live, k, g), cheap[live]), cap)
+        if self.zw is not None:
+            alive = live[vals[live] >= need]
+            if len(alive):
+                zs = [z[node.idx] for z in self.zw]
+                vals[alive] = np.minimum(vals[alive], metric_child_bounds(node.lv, node.Ps, zs, alive, k,
+                                                                          len(node.fixed), self.node_iters, g))
+        return node, n2s, vals, None
 
     def _sorted(self, node: Node):
         """The node with its candidates sorted by inflated projected norm (largest first), and per
@@ -267,7 +309,7 @@ class Tree:
         nrms = [np.sqrt(x) for x in n2s]
         infl = [self.infl * x for x in node.wn]              # absolute error allowance of each norm
         s_up = [nrms[w] + infl[w] for w in range(nw)]        # inflated projected norms
-        key = s_up[0] if nw == 1 else s_up[0] * s_up[1]
+        key = s_up[0] if self.space.g == 1 else s_up[0] * s_up[1]      # the nominal model's
         order = np.argsort(-key, kind="stable")
         node = Node(node.fixed, node.lv, node.idx[order], [p[order] for p in node.Ps], [x[order] for x in node.wn],
                     node.r)
