@@ -1,0 +1,456 @@
+"""Certified D-optimal selection: the k rows of a basis with the largest log det(B_Sᵀ B_S), k ≥ n.
+
+Problem.  B is m × n (rows b_i: candidates, e.g. sensor DOFs of a mode-shape basis; columns:
+modes).  Over the sets S of k ≥ n rows holding the required rows R and none of the excluded E,
+
+    maximise  f(S) = log det(B_Sᵀ B_S) = log det Σ_{i∈S} b_i b_iᵀ        (0/1 D-optimal design).
+
+Whitening.  Let B_D = U Σ Vᵀ (thin SVD) over the rows D that may be chosen (rank n, else every
+set is singular) and w_i = Σ⁻¹ Vᵀ b_i.  Then Σ_{i∈S} b_i b_iᵀ = V Σ (Σ_S w_i w_iᵀ) Σ Vᵀ, so
+
+    f(S) = log det(W_Sᵀ W_S) + 2 Σ_j ln σ_j    for every S:
+
+one constant apart, the same order.  The search runs on w (Σ_D w wᵀ = I, leverages ≤ 1, every
+set's log det ≤ 0), and reports f on the scale of B.
+
+Node bound.  A node fixes the rows F in (|F| ≤ k) and some out, and leaves the rows A free, of
+which r = k − |F| are still to choose.  Relax the choice to 0 ≤ z ≤ 1 on A, Σ z = r:
+Y(z) = M_F + Σ_A z_i w_i w_iᵀ, M_F = Σ_F w_i w_iᵀ, covers every leaf (z ∈ {0, 1}).  log det is
+concave, so its tangent at *any* X ≻ 0 lies above it: for every Y ≻ 0
+
+    log det Y ≤ log det X + tr(X⁻¹ Y) − n,
+
+and tr(X⁻¹ Y(z)) = Σ_F ℓ_i + Σ_A z_i ℓ_i with the leverages ℓ_i = w_iᵀ X⁻¹ w_i ≥ 0.  The linear
+term is largest, over 0 ≤ z ≤ 1 with Σ z = r, when z = 1 on the r largest ℓ_i of A:
+
+    max_{leaves S} f_W(S) ≤ U(X) = log det X − n + Σ_F ℓ_i + Σ_{r largest in A} ℓ_i.
+
+The bound holds for any X (no solver tolerance enters); X = Y(z) at the relaxation's optimum
+makes it tight (U(X(z)) − log det X(z) is the Frank–Wolfe gap Σ_top ℓ − Σ z ℓ, zero at the
+optimum).  The weights come from the vertex-exchange method (:func:`_relax`): mass t moves
+from the free row of smallest leverage with z > 0 to the one of largest with z < 1, the step
+maximising the exact rank-two change log[(1 + tℓ_a)(1 − tℓ_b) + t² ℓ_ab²] (ℓ_ab = w_aᵀX⁻¹w_b),
+with rank-one updates of X⁻¹ W_Aᵀ; U is then evaluated afresh from a Cholesky factor of X.
+
+Variable fixing and children.  With the node's X, forcing a free row i in or out changes only
+the sorted leverage sum: with ℓ_(r), ℓ_(r+1) the r-th and (r+1)-th largest in A,
+
+    i outside the top r:  U_in(i) = U − ℓ_(r) + ℓ_i,   U_out(i) = U;
+    i in the top r:       U_in(i) = U,                 U_out(i) = U − ℓ_i + ℓ_(r+1).
+
+Each is a valid bound on the leaves with i in (out) at the same X.  A row with U_in below the
+pruning threshold is fixed out, one with U_out below it fixed in (the leaves that hold it, or
+lack it, are pruned); the relaxation is re-solved on what remains while that fixes anything.
+Then the node branches on the free row of largest fractional weight (z < 1, ties: leverage):
+child "in" first (depth first, where good sets are), each child starting from its bound
+U_in / U_out and the parent's weights.
+
+Pruning threshold and rounding.  Computed log dets carry rounding errors (≲ n·cond(W_SᵀW_S)·ε)
+and so does U.  A subtree is pruned only when U < f* − ``ROUND_MARGIN``·max(1, |f*|), f* the
+incumbent's computed whitened value: every set whose computed value could reach the
+incumbent's is scored, ties (kept: the lexicographically smallest set) included, so the set
+found is the one enumeration finds.
+
+Counting.  Every leaf is either scored or pruned once: a pruned node removes C(|A|, r) leaves,
+fixing f_out rows out and f_in in removes C(|A|, r) − C(|A| − f_out − f_in, r − f_in), a branch
+splits C(|A|, r) = C(|A| − 1, r − 1) + C(|A| − 1, r).  Nodes with at most ``ENUM_LEAVES`` leaves
+are scored whole.  When the search completes, ``pruned + scored == total`` = C(|D ∖ R|, k − |R|).
+
+Time limit.  The stack's unexplored nodes keep the bound their parent gave them; at the deadline
+the largest of those (and the incumbent's value) bounds every set: status ``time_limit`` with
+``gap`` = bound − value (nats of log det).
+
+Warm start.  Greedy: the required rows, QR pivots (:func:`~.incumbent.qr_greedy`, the rows
+projected off the required ones) up to n rows, then the row of largest leverage (det grows by
+1 + ℓ_i) up to k; and the rounding of the root relaxation.  Each is improved by a swap local
+search (one out, one in: the determinant ratio (1 − ℓ_j)(1 + ℓ_i) + ℓ_ij² for all pairs at once).
+
+Small spaces (C(|D ∖ R|, k − |R|) ≤ ``EXHAUSTIVE_LIMIT``) are enumerated instead (status
+``exhaustive``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from math import comb
+from typing import Iterable
+
+import numpy as np
+
+from ..errors import InputError
+from ..tolerances import RANK_RTOL
+from .combinatorics import combination_chunks
+from .incumbent import qr_greedy
+
+__all__ = ["DOptResult", "d_optimal", "exhaustive_logdet", "logdet_sets", "EXHAUSTIVE_LIMIT"]
+
+EXHAUSTIVE_LIMIT = 200_000   # sets up to which "auto" enumerates (≈ 0.2 s for k = 12, n = 8)
+ENUM_LEAVES = 2_000          # a node with at most this many leaves is scored whole (one batch)
+ROUND_MARGIN = 1e-8          # prune only below the incumbent's log det less this × max(1, |value|)
+                             # [nats]: covers the rounding of the computed log dets and of U
+RELAX_STEPS = 400            # vertex-exchange steps per relaxation at most (any weights are valid)
+RELAX_TOL = 1e-9             # a relaxation is solved when max ℓ (z < 1) − min ℓ (z > 0) ≤ this
+SWAP_STEPS = 200             # swaps of the local search at most
+CHUNK = 1 << 14              # sets per batch of the enumeration
+
+
+@dataclass(frozen=True, eq=False)
+class DOptResult:
+    """Outcome of :func:`d_optimal` (values on the scale of B, in nats of log det).
+
+    ``value`` = log det(B_Sᵀ B_S) of ``best_set``; ``bound`` ≥ the log det of every set of the
+    space (= ``value`` when ``status`` is ``exhaustive`` or ``proven_optimal``), ``gap`` = bound −
+    value.  ``pruned + scored == total`` once the search is complete; ``start_value``: the warm
+    start's log det."""
+
+    best_set: tuple[int, ...] | None
+    value: float
+    bound: float
+    status: str                  # "exhaustive", "proven_optimal" or "time_limit"
+    gap: float
+    nodes: int
+    pruned: int
+    scored: int
+    total: int
+    elapsed: float
+    start_value: float = -np.inf
+
+
+def logdet_sets(W: np.ndarray, sets: np.ndarray) -> np.ndarray:
+    """log det(W_Sᵀ W_S) of every row of ``sets`` (−∞ where singular), vectorised over the sets.
+
+    Parameters
+    ----------
+    W : ndarray, (m, n)
+    sets : ndarray of int, (n_sets, k), k ≥ n
+
+    Returns
+    -------
+    ndarray, (n_sets,)
+    """
+    rows = W[np.asarray(sets, dtype=np.int64)]                        # (n_sets, k, n)
+    sign, ld = np.linalg.slogdet(np.einsum("ski,skj->sij", rows, rows))
+    return np.where(sign > 0, ld, -np.inf)
+
+
+class _Best:
+    """The incumbent: the largest computed value, ties to the lexicographically smallest set."""
+
+    def __init__(self, W: np.ndarray):
+        self.W = W
+        self.value = -np.inf
+        self.set: tuple[int, ...] | None = None
+        self.need = -np.inf
+
+    def offer(self, sets: np.ndarray) -> None:
+        if not len(sets):
+            return
+        sets = np.sort(np.asarray(sets, dtype=np.int64), axis=1)
+        v = logdet_sets(self.W, sets)
+        top = v.max()
+        if not np.isfinite(top) or top < self.value:
+            return
+        ties = sets[v == top]
+        cand = tuple(int(x) for x in ties[np.lexsort(ties.T[::-1])[0]])
+        if top > self.value or self.set is None or cand < self.set:
+            self.value, self.set = float(top), cand
+            self.need = top - ROUND_MARGIN * max(1.0, abs(top))
+
+
+def _whiten(B: np.ndarray, rows: np.ndarray, field: str) -> tuple[np.ndarray, float]:
+    """w_i = Σ⁻¹Vᵀ b_i from the SVD of B[rows] and the offset 2 Σ ln σ (module docstring)."""
+    _, s, Vt = np.linalg.svd(B[rows], full_matrices=False)
+    if len(s) < B.shape[1] or not s[-1] > RANK_RTOL * s[0]:
+        raise InputError(field, f"the rows that may be chosen span fewer than the {B.shape[1]} columns: "
+                                "every set is singular")
+    return (B @ Vt.T) / s, float(2 * np.log(s).sum())
+
+
+def _feasible(z: np.ndarray, r: int) -> np.ndarray:
+    """z ≥ 0 scaled to Σ z = r with z ≤ 1 (rows reaching 1 are capped, the rest rescaled)."""
+    z = np.maximum(np.asarray(z, float), 0.0)
+    z = 0.999 * z + 0.001 * r / len(z)          # strictly inside: every row keeps some weight
+    for _ in range(len(z) + 1):
+        cap = z >= 1.0
+        z[cap] = 1.0
+        rest = r - cap.sum()
+        s = z[~cap].sum()
+        if s <= 0 or abs(s - rest) <= 1e-12 * r:
+            break
+        z[~cap] *= rest / s
+        if not (z > 1.0).any():
+            break
+    return z
+
+
+def _top_sum(x: np.ndarray, r: int) -> float:
+    return float(np.partition(x, len(x) - r)[len(x) - r:].sum()) if r < len(x) else float(x.sum())
+
+
+def _relax(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray, need: float | None, steps: int = RELAX_STEPS):
+    """Weights of the node relaxation (vertex exchange, module docstring) and the bound U at them.
+
+    Returns (z, U, lev_A) with lev_A the leverages of A at X = M_F + Σ z w wᵀ, all evaluated
+    afresh; (z, −∞, None) when X is singular for every weight (the rows F ∪ A span < n)."""
+    n = WA.shape[1]
+    MF = WF.T @ WF
+    z = z.copy()
+    X = MF + (WA.T * z) @ WA
+    try:
+        Xi = np.linalg.inv(np.linalg.cholesky(X))
+    except np.linalg.LinAlgError:
+        return z, _singular_bound(WF, WA, r), None
+    G = WA @ (Xi.T @ Xi)                             # rows X⁻¹ w_i
+    lev = np.einsum("ij,ij->i", G, WA)
+    for it in range(steps):
+        up = np.where(z < 1.0, lev, -np.inf)
+        dn = np.where(z > 0.0, lev, np.inf)
+        a, b = int(np.argmax(up)), int(np.argmin(dn))
+        d = up[a] - dn[b]
+        if not d > RELAX_TOL:
+            break
+        lab = G[a] @ WA[b]
+        c = lab * lab - lev[a] * lev[b]              # ≤ 0 (Cauchy–Schwarz): the rank-two change is concave in t
+        tmax = min(1.0 - z[a], z[b])
+        t = tmax if c >= 0 else min(tmax, d / (-2.0 * c))
+        ka = G @ WA[a]
+        ga = G[a].copy()
+        s = t / (1.0 + t * lev[a])
+        G -= s * np.outer(ka, ga)
+        lev -= s * ka * ka
+        kb = G @ WA[b]
+        gb = G[b].copy()
+        s = t / (1.0 - t * lev[b])
+        G += s * np.outer(kb, gb)
+        lev += s * kb * kb
+        z[a] = 1.0 if t == 1.0 - z[a] else z[a] + t
+        z[b] = 0.0 if t == z[b] else z[b] - t
+        if it % 16 == 15 and need is not None:
+            f = np.linalg.slogdet(MF + (WA.T * z) @ WA)[1]
+            gap = _top_sum(lev, r) - float(z @ lev)
+            if f + gap < need - 1e-3 or f > need + 10 * gap:   # surely pruned / surely not: stop early
+                break
+    return (z, *_bound(WF, WA, r, z))
+
+
+def _bound(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray):
+    """U(X) at X = M_F + Σ z w wᵀ from a fresh Cholesky factor, and the leverages of A."""
+    n = WA.shape[1]
+    X = WF.T @ WF + (WA.T * z) @ WA
+    try:
+        L = np.linalg.cholesky(X)
+    except np.linalg.LinAlgError:
+        return _singular_bound(WF, WA, r), None
+    T = np.linalg.solve(L, np.vstack([WF, WA]).T)
+    lev = np.einsum("ij,ij->j", T, T)
+    levF, levA = lev[:len(WF)], lev[len(WF):]
+    U = 2.0 * np.log(np.diag(L)).sum() - n + levF.sum() + _top_sum(levA, r)
+    return float(U), levA
+
+
+def _singular_bound(WF: np.ndarray, WA: np.ndarray, r: int) -> float:
+    """−∞ when F ∪ A span fewer than n directions (every leaf singular); else U at X + ridge."""
+    n = WA.shape[1]
+    allw = np.vstack([WF, WA])
+    s = np.linalg.svd(allw, compute_uv=False)
+    if len(s) < n or not s[-1] > RANK_RTOL * max(s[0], 1e-300):
+        return -np.inf
+    z = np.full(len(WA), r / len(WA))
+    X = WF.T @ WF + (WA.T * z) @ WA
+    X = X + RANK_RTOL * np.trace(X) / n * np.eye(n)  # any X ≻ 0 gives a valid bound
+    L = np.linalg.cholesky(X)
+    T = np.linalg.solve(L, allw.T)
+    lev = np.einsum("ij,ij->j", T, T)
+    return float(2.0 * np.log(np.diag(L)).sum() - n + lev[:len(WF)].sum() + _top_sum(lev[len(WF):], r))
+
+
+def _swap_search(W: np.ndarray, S: np.ndarray, fixed: Iterable[int], allowed: np.ndarray) -> np.ndarray:
+    """Steepest swap ascent of log det W_SᵀW_S: the best (out, in) pair by the rank-two ratio."""
+    S = np.array(sorted(int(i) for i in S), dtype=np.int64)
+    fixed = set(int(i) for i in fixed)
+    for _ in range(SWAP_STEPS):
+        try:
+            Mi = np.linalg.inv(W[S].T @ W[S])
+        except np.linalg.LinAlgError:
+            break
+        out = np.array([i for i in S if int(i) not in fixed], dtype=np.int64)
+        inn = np.setdiff1d(allowed, S)
+        if not len(out) or not len(inn):
+            break
+        K = W[out] @ Mi @ W[inn].T                         # ℓ_ji
+        lo = np.einsum("ij,jk,ik->i", W[out], Mi, W[out])
+        li = np.einsum("ij,jk,ik->i", W[inn], Mi, W[inn])
+        ratio = (1.0 - lo)[:, None] * (1.0 + li)[None, :] + K * K
+        j, i = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        if not ratio[j, i] > 1.0 + 1e-12:
+            break
+        S = np.sort(np.concatenate([S[S != out[j]], [inn[i]]]))
+    return S
+
+
+def _greedy(W: np.ndarray, k: int, require: tuple, allowed: np.ndarray) -> np.ndarray:
+    """Required rows, QR pivots (projected off them) up to n rows, then largest leverage up to k."""
+    n = W.shape[1]
+    S = list(require)
+    if len(S) < n:
+        Wa = W[allowed]
+        if S:
+            q, _ = np.linalg.qr(W[S].T)
+            Wa = Wa - (Wa @ q) @ q.T
+        S += [int(allowed[i]) for i in qr_greedy(Wa, min(n, k) - len(S))]
+    while len(S) < k:
+        rest = np.setdiff1d(allowed, S)
+        M = W[S].T @ W[S]
+        try:
+            lev = np.einsum("ij,ij->i", W[rest] @ np.linalg.pinv(M), W[rest])
+        except np.linalg.LinAlgError:
+            lev = np.linalg.norm(W[rest], axis=1)
+        S.append(int(rest[int(np.argmax(lev))]))
+    return np.array(sorted(S), dtype=np.int64)
+
+
+def exhaustive_logdet(B: np.ndarray, k: int, require: Iterable[int] = (), exclude: Iterable[int] = ()):
+    """Every set scored: (best set, its log det(B_SᵀB_S), number of sets) on the whitened basis,
+    ties to the lexicographically smallest set; the same values as :func:`d_optimal`'s."""
+    W, off, req, free = _space(B, k, require, exclude)
+    best = _Best(W)
+    r = k - len(req)
+    for chunk in combination_chunks(len(free), r, CHUNK) if r else [np.empty((1, 0), np.int64)]:
+        best.offer(np.hstack([np.broadcast_to(np.array(req, np.int64), (len(chunk), len(req))), free[chunk]]))
+    return best.set, best.value + off, comb(len(free), r)
+
+
+def _space(B, k, require, exclude):
+    """Whitened rows, offset, required rows and the free rows (allowed, not required)."""
+    m = len(B)
+    req = tuple(sorted({int(i) for i in require}))
+    exc = {int(i) for i in exclude}
+    rows = np.array([i for i in range(m) if i not in exc], dtype=np.int64)
+    W, off = _whiten(B, rows, "exclude" if exc else "basis")
+    free = np.array([i for i in rows if i not in set(req)], dtype=np.int64)
+    return W, off, req, free
+
+
+def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: Iterable[int] = (),
+              time_limit: float | None = None, method: str = "auto") -> DOptResult:
+    """The k rows of B with the largest log det(B_SᵀB_S), proven by branch and bound (or enumeration).
+
+    Parameters
+    ----------
+    B : ndarray, (m, n)
+        The basis, one row per candidate; finite, of rank n over the rows that may be chosen.
+    k : int
+        Rows to choose, n ≤ k ≤ m − |exclude|.
+    require, exclude : iterable of int
+        Rows in, or out of, every set (checked by the caller: disjoint, in range, |require| ≤ k).
+    time_limit : float, optional
+        Seconds for the tree search (the warm start not counted).
+    method : {"auto", "exhaustive", "branch_and_bound"}
+        ``auto`` enumerates spaces of at most ``EXHAUSTIVE_LIMIT`` sets.
+
+    Returns
+    -------
+    DOptResult
+    """
+    t0 = time.perf_counter()
+    B = np.asarray(B, float)
+    W, off, req, free = _space(B, k, require, exclude)
+    r = k - len(req)
+    total = comb(len(free), r)
+    if method == "exhaustive" or (method == "auto" and total <= EXHAUSTIVE_LIMIT):
+        S, v, _ = exhaustive_logdet(B, k, require, exclude)
+        return DOptResult(S, v, v, "exhaustive", 0.0, 0, 0, total, total, time.perf_counter() - t0, v)
+    tree = _Tree(W, req, free, r)
+    tree.warm_start()
+    start = tree.best.value
+    t1 = time.perf_counter()
+    open_bound = tree.search(None if time_limit is None else t1 + time_limit)
+    best = tree.best
+    status = "proven_optimal" if open_bound == -np.inf else "time_limit"
+    bound = best.value if status == "proven_optimal" else max(best.value, open_bound)
+    return DOptResult(best.set, best.value + off, bound + off, status, float(bound - best.value), tree.nodes,
+                      tree.pruned, tree.scored, total, time.perf_counter() - t0, start + off)
+
+
+class _Tree:
+    """The depth-first search over (F, A, r) nodes of one whitened problem (module docstring)."""
+
+    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int):
+        self.W, self.req, self.free, self.r = W, req, free, r
+        self.best = _Best(W)
+        self.nodes = self.pruned = self.scored = 0
+        self.root_z: np.ndarray | None = None
+
+    def warm_start(self) -> None:
+        W, req, free = self.W, self.req, self.free
+        k = len(req) + self.r
+        allowed = np.concatenate([np.array(req, np.int64), free])
+        starts = [_greedy(W, k, req, allowed)]
+        if len(free) > self.r > 0:
+            z, _, _ = _relax(W[list(req)], W[free], self.r, _feasible(np.ones(len(free)), self.r), None)
+            self.root_z = z
+            starts.append(np.sort(np.concatenate([req, free[np.argsort(-z, kind="stable")[:self.r]]])).astype(np.int64))
+        for s0 in starts:
+            self.best.offer(s0[None])
+            self.best.offer(_swap_search(W, s0, req, allowed)[None])
+
+    def search(self, deadline: float | None) -> float:
+        """Depth first until ``deadline``; the open bound (−∞: every leaf resolved)."""
+        z0 = self.root_z if self.root_z is not None else _feasible(np.ones(len(self.free)), self.r)
+        stack = [(np.array(self.req, np.int64), self.free, self.r, z0, np.inf)]
+        while stack:
+            if deadline is not None and time.perf_counter() > deadline:
+                return max(ub for *_, ub in stack)
+            self._node(stack, *stack.pop())
+        return -np.inf
+
+    def _leaves(self, F: np.ndarray, A: np.ndarray, r: int) -> None:
+        sets = A[np.concatenate(list(combination_chunks(len(A), r, CHUNK)))] if r else np.empty((1, 0), np.int64)
+        self.scored += len(sets)
+        self.best.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))
+
+    def _node(self, stack: list, F: np.ndarray, A: np.ndarray, r: int, z: np.ndarray, ub: float) -> None:
+        self.nodes += 1
+        W = self.W
+        while True:
+            leaves = comb(len(A), r)
+            if not ub >= self.best.need:
+                self.pruned += leaves
+                return
+            if r == 0 or len(A) == r or leaves <= ENUM_LEAVES:
+                self._leaves(F, A, r)
+                return
+            z, U, lev = _relax(W[F], W[A], r, _feasible(z, r), self.best.need)
+            ub = min(ub, U)
+            if lev is None or not ub >= self.best.need:
+                self.pruned += leaves
+                return
+            order = np.argsort(-lev, kind="stable")
+            top = np.zeros(len(A), bool)
+            top[order[:r]] = True
+            lr, lr1 = lev[order[r - 1]], lev[order[r]]
+            u_in = np.minimum(ub, np.where(top, U, U - lr + lev))
+            u_out = np.minimum(ub, np.where(top, U - lev + lr1, U))
+            out = u_in < self.best.need
+            inn = u_out < self.best.need
+            rounded = np.concatenate([F, A[order[:r]]])
+            self.best.offer(rounded[None])
+            if inn.sum() > r or (inn & out).any():       # every leaf pruned
+                self.pruned += leaves
+                return
+            if not (out.any() or inn.any()):
+                break
+            keep = ~(out | inn)
+            F = np.concatenate([F, A[inn]])
+            r2 = r - int(inn.sum())
+            self.pruned += leaves - comb(int(keep.sum()), r2)
+            A, z, r = A[keep], z[keep], r2
+            if len(A) < r:
+                return
+        frac = np.where(z < 1.0, z, -1.0)
+        j = int(np.lexsort((-lev, -frac))[0])
+        rest = np.arange(len(A)) != j
+        Fj = np.concatenate([F, A[j:j + 1]])
+        stack.append((F, A[rest], r, z[rest], float(u_out[j])))
+        stack.append((Fj, A[rest], r - 1, z[rest], float(u_in[j])))

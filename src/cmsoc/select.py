@@ -1,0 +1,295 @@
+"""``cmsoc.select``: the certified placement engine on any candidate × mode matrix.
+
+The rows of ``basis`` (m × n) are the candidates — the sensor DOFs of a mode-shape basis (row i:
+the n mode shapes at DOF i), or actuators' modal participation (row c = B̂[:, c]) — and its
+columns the modes.  Two objectives:
+
+* ``logdet`` (k ≥ n): maximise f(S) = log det(B_Sᵀ B_S) over the sets S of k rows — D-optimal
+  sensor placement: for y = B_S η + noise (iid), the least-squares estimate of the n modal
+  coordinates η has the error ellipsoid of volume ∝ det(B_SᵀB_S)^{−1/2}.  At k = n,
+  f = 2 ln|det B_S|.  Engine: :mod:`cmsoc.placement.dopt` (branch and bound on the log-det
+  relaxation's dual certificate), or enumeration.
+* ``kappa`` (k ≤ n): minimise κ = 1/|det B_S[:, :k]| (3.5b), the effort parameter of the placement
+  search, on the first k columns, as the search computes it: sets it counts as degenerate (a
+  vanishing minor of k consecutive columns, so Ā cannot be normalised) are never chosen.
+  Engine: :func:`cmsoc.placement.bnb.branch_and_bound`, or enumeration.  At k = n both objectives
+  choose the same set, log det = −2 ln κ.
+
+Statuses, as in the search: ``exhaustive`` (every set scored), ``proven_optimal`` (branch and
+bound closed), ``time_limit`` (stopped: ``bound`` still bounds every set).  ``gap``: for
+``logdet`` bound − value in nats of log det; for ``kappa`` κ/κ_bound − 1.  Spaces of at most
+``EXHAUSTIVE_LIMIT`` sets are enumerated under ``method="auto"``.
+
+Why not QR alone: QR with column pivoting (python-sensors' ``QR`` optimiser) is the greedy
+maximum-volume heuristic — exact in nothing, with no bound; beyond k = n its pivots rank the
+rows by what rounding leaves of them, so its log det barely grows with k (docs/select.md has
+the figures on the shipped models).
+"""
+
+from __future__ import annotations
+
+import numbers
+import time
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from .errors import InputError
+from .placement.dopt import EXHAUSTIVE_LIMIT, d_optimal
+from .placement.dopt import CHUNK
+
+__all__ = ["Selection", "select", "OBJECTIVES", "METHODS"]
+
+OBJECTIVES = ("logdet", "kappa")
+METHODS = ("auto", "exhaustive", "branch_and_bound")
+ENUMERATION_MAX = 100 * EXHAUSTIVE_LIMIT   # sets ``method="exhaustive"`` accepts (≈ 20 s)
+
+
+@dataclass(frozen=True, eq=False)
+class Selection:
+    """The rows chosen by :func:`select` and what is proven about them.
+
+    Attributes
+    ----------
+    indices : tuple of int
+        The chosen rows of ``basis``, ascending.
+    value : float
+        ``logdet``: log det(B_SᵀB_S) [nats]; ``kappa``: κ = 1/|det B_S[:, :k]|.
+    status : str
+        ``exhaustive``, ``proven_optimal`` or ``time_limit``.
+    bound : float
+        ``logdet``: an upper bound on every set's log det; ``kappa``: a lower bound on every set's κ
+        (= ``value`` unless stopped at the time limit).
+    gap : float
+        ``logdet``: bound − value [nats]; ``kappa``: κ/κ_bound − 1.  0 when proven.
+    objective, k, method : the problem and the engine that solved it
+        (``exhaustive``, ``branch_and_bound`` for κ, ``d_optimal`` for log det).
+    n_sets : int
+        Size of the search space (sets holding ``require``, none of ``exclude``).
+    nodes : int
+        Branch-and-bound nodes (0 for enumeration).
+    elapsed : float
+        Wall time [s].
+    leverage : tuple of float
+        ``logdet``: ℓ_i = b_iᵀ(B_SᵀB_S)⁻¹b_i per chosen row (they sum to n; dropping row i
+        lowers the log det by −ln(1 − ℓ_i)); empty for ``kappa``.
+    """
+
+    indices: tuple[int, ...]
+    value: float
+    status: str
+    bound: float
+    gap: float
+    objective: str
+    k: int
+    method: str
+    n_sets: int
+    nodes: int = 0
+    elapsed: float = 0.0
+    leverage: tuple[float, ...] = ()
+
+    @property
+    def proven(self) -> bool:
+        """True when ``value`` is the optimum (enumerated or proven by branch and bound)."""
+        return self.status in ("exhaustive", "proven_optimal")
+
+    def to_dict(self) -> dict:
+        from .jsonout import plain
+        return plain({"indices": list(self.indices), "value": self.value, "status": self.status,
+                      "bound": self.bound, "gap": self.gap, "objective": self.objective, "k": self.k,
+                      "method": self.method, "n_sets": self.n_sets, "nodes": self.nodes,
+                      "elapsed": self.elapsed, "leverage": list(self.leverage) or None})
+
+    def to_frame(self):
+        """One row per chosen row of the basis (with its leverage for ``logdet``)."""
+        import pandas as pd
+        cols = {"row": list(self.indices)}
+        if self.leverage:
+            cols["leverage"] = list(self.leverage)
+        return pd.DataFrame(cols)
+
+    def _repr_html_(self) -> str:
+        from .notebook import frame_html
+        what = "log det(BₛᵀBₛ)" if self.objective == "logdet" else "κ"
+        unit = " nats" if self.objective == "logdet" else ""
+        gap = "" if self.proven else f", bound {self.bound:.6g}, gap {self.gap:.3g}{unit}"
+        return frame_html(self.to_frame(), f"{self.k} rows: {what} = {self.value:.6g}{unit} ({self.status}{gap})",
+                          [f"{self.method}, {self.n_sets} sets, {self.nodes} nodes, {self.elapsed:.3g} s"])
+
+
+def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_limit: float | None = None,
+           require=(), exclude=()) -> Selection:
+    """The best k rows of a candidate × mode matrix, with a proof (or a proven gap).
+
+    Parameters
+    ----------
+    basis : array_like, (m, n)
+        Rows are candidates (sensor DOFs of a mode-shape basis, actuators' participation), columns
+        modes; finite.
+    k : int
+        Rows to choose: n ≤ k ≤ m for ``logdet``, 1 ≤ k ≤ n for ``kappa`` (both: at most the rows
+        not excluded).
+    objective : {"logdet", "kappa"}
+        Maximise log det(B_SᵀB_S), or minimise κ = 1/|det B_S[:, :k]| (module docstring).
+    method : {"auto", "exhaustive", "branch_and_bound"}
+        ``auto``: enumeration when the space has at most ``EXHAUSTIVE_LIMIT`` sets, else branch
+        and bound.
+    time_limit : float, optional
+        Seconds for the branch and bound (the warm start not counted); stopped, the result has
+        status ``time_limit`` and a valid bound.
+    require, exclude : iterable of int
+        Rows in, or out of, every set (disjoint; at most k required).
+
+    Returns
+    -------
+    Selection
+
+    Raises
+    ------
+    InputError
+        Naming the argument: a basis that is not a finite 2-D array (or whose allowed rows span
+        fewer than n directions for ``logdet``), k out of range, an unknown objective or method,
+        a time limit that is not positive, rows out of range or both required and excluded.
+
+    Examples
+    --------
+    >>> import numpy as np, cmsoc
+    >>> x = np.linspace(0, 1, 40)
+    >>> basis = np.sin(np.pi * np.outer(x, [1, 2, 3]))          # 3 mode shapes at 40 points
+    >>> s = cmsoc.select(basis, 5)
+    >>> s.status, len(s.indices)
+    ('exhaustive', 5)
+    """
+    t0 = time.perf_counter()
+    B = _basis(basis)
+    m, n = B.shape
+    objective, method = _choice(objective, OBJECTIVES, "objective"), _choice(method, METHODS, "method")
+    time_limit = _time_limit(time_limit)
+    req, exc = _rows(require, m, "require"), _rows(exclude, m, "exclude")
+    both = sorted(set(req) & set(exc))
+    if both:
+        raise InputError("require", f"rows both required and excluded: {both}")
+    k = _k(k, n, m - len(exc), objective)
+    if len(req) > k:
+        raise InputError("require", f"{len(req)} rows required, more than k = {k}")
+    n_sets = comb(m - len(exc) - len(req), k - len(req))
+    enumerate_ = method == "exhaustive" or (method == "auto" and n_sets <= EXHAUSTIVE_LIMIT)
+    if enumerate_ and n_sets > ENUMERATION_MAX:
+        raise InputError("method", f"{n_sets} sets are too many to enumerate (at most {ENUMERATION_MAX}): "
+                                   "use 'branch_and_bound' or 'auto'")
+    if objective == "logdet":
+        return _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0)
+    return _kappa(B, k, req, exc, time_limit, enumerate_, n_sets, t0)
+
+
+def _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:
+    r = d_optimal(B, k, require=req, exclude=exc, time_limit=time_limit,
+                  method="exhaustive" if enumerate_ else "branch_and_bound")
+    S = np.array(r.best_set, dtype=np.int64)
+    lev = np.einsum("ij,ij->i", B[S] @ np.linalg.inv(B[S].T @ B[S]), B[S])
+    return Selection(tuple(r.best_set), r.value, r.status, r.bound, r.gap, "logdet", k,
+                     "exhaustive" if enumerate_ else "d_optimal", n_sets, r.nodes, time.perf_counter() - t0,
+                     tuple(float(v) for v in lev))
+
+
+def _kappa(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:
+    if enumerate_:
+        S, kappa = _kappa_exhaustive(B, k, req, exc)
+        if S is None:
+            raise InputError("basis", f"every set of {k} rows is degenerate: κ is undefined")
+        return Selection(S, kappa, "exhaustive", kappa, 0.0, "kappa", k, "exhaustive", n_sets, 0,
+                         time.perf_counter() - t0)
+    from .placement.bnb import BnBOptions, branch_and_bound
+    r = branch_and_bound(B, k, "kappa", BnBOptions(time_limit=time_limit, require=req, exclude=exc))
+    if r.best_set is None:
+        if r.proven:
+            raise InputError("basis", f"every set of {k} rows is degenerate: κ is undefined")
+        return Selection((), float("inf"), r.status, r.bound, float("inf"), "kappa", k, "branch_and_bound",
+                         n_sets, r.nodes, time.perf_counter() - t0)
+    return Selection(tuple(int(i) for i in r.best_set), r.best_value, r.status, r.bound, r.gap, "kappa", k,
+                     "branch_and_bound", n_sets, r.nodes, time.perf_counter() - t0)
+
+
+def _kappa_exhaustive(B, k, req, exc):
+    """Every set scored by the search's scorer: the least κ among the non-degenerate sets, ties to
+    the lexicographically smallest set (as the search's exhaustive tally)."""
+    from .placement.combinatorics import combination_chunks
+    from .placement.scoring import Scorer
+
+    scorer = Scorer(B, k)
+    free = np.array([i for i in range(len(B)) if i not in set(exc) | set(req)], dtype=np.int64)
+    best, best_set = np.inf, None
+    r = k - len(req)
+    for chunk in combination_chunks(len(free), r, CHUNK) if r else [np.empty((1, 0), np.int64)]:
+        sets = np.sort(np.hstack([np.broadcast_to(np.array(req, np.int64), (len(chunk), len(req))), free[chunk]]),
+                       axis=1)
+        s = scorer(sets)
+        kap = np.where(s.degenerate | ~np.isfinite(s.kappa), np.inf, s.kappa)
+        top = kap.min()
+        if not np.isfinite(top) or top > best:
+            continue
+        ties = sets[kap == top]
+        cand = tuple(int(x) for x in ties[np.lexsort(ties.T[::-1])[0]])
+        if top < best or cand < best_set:
+            best, best_set = float(top), cand
+    return best_set, best
+
+
+def _basis(basis) -> np.ndarray:
+    try:
+        B = np.array(basis, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("basis", "must be a 2-D array of numbers (rows: candidates, columns: modes)") from None
+    if B.ndim != 2 or not B.size:
+        raise InputError("basis", f"must be a non-empty 2-D array (rows: candidates, columns: modes), "
+                                  f"got shape {B.shape}")
+    if not np.isfinite(B).all():
+        bad = np.argwhere(~np.isfinite(B))[0]
+        raise InputError("basis", f"must be finite: entry ({bad[0]}, {bad[1]}) is {B[tuple(bad)]}")
+    return B
+
+
+def _choice(value, allowed, field):
+    if value not in allowed:
+        raise InputError(field, f"must be one of {', '.join(allowed)}, got {value!r}")
+    return value
+
+
+def _time_limit(value):
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
+        raise InputError("time_limit", f"must be a positive number of seconds, got {value!r}")
+    return float(value)
+
+
+def _rows(values, m: int, field: str) -> tuple[int, ...]:
+    try:
+        if isinstance(values, (str, bytes)):
+            raise TypeError
+        items = list(np.ravel(values)) if isinstance(values, np.ndarray) else list(values)
+    except TypeError:
+        raise InputError(field, f"must be a sequence of row indices, got {values!r}") from None
+    out = set()
+    for v in items:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+            raise InputError(field, f"row indices must be integers, got {v!r}")
+        if not 0 <= int(v) < m:
+            raise InputError(field, f"row {int(v)} is out of range 0..{m - 1}")
+        out.add(int(v))
+    return tuple(sorted(out))
+
+
+def _k(k, n: int, m_allowed: int, objective: str) -> int:
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral):
+        raise InputError("k", f"must be an integer, got {k!r}")
+    k = int(k)
+    lo, hi = (n, m_allowed) if objective == "logdet" else (1, min(n, m_allowed))
+    if not lo <= k <= hi:
+        why = (f"log det(B_SᵀB_S) needs k ≥ n = {n} columns (objective 'kappa' takes fewer)"
+               if objective == "logdet" and k < n else
+               f"κ takes 1 ≤ k ≤ n = {n} columns (objective 'logdet' takes more)" if objective == "kappa" and k > n
+               else f"only {m_allowed} rows may be chosen")
+        raise InputError("k", f"must be in {lo}..{hi}, got {k}: {why}")
+    return k
