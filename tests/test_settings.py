@@ -83,6 +83,13 @@ BAD_SEARCH = [
     (dict(require=("1-2", "2-3", "3-4")), "search.require"),
     (dict(method="simplex"), "search.method"),
     (dict(objective="volume"), "search.objective"),
+    (dict(robust="bogus"), "search.robust"),
+    (dict(robust=None), "search.robust"),
+    (dict(near_optimal=-0.01), "search.near_optimal"),
+    (dict(near_optimal=float("nan")), "search.near_optimal"),
+    (dict(near_optimal="5%"), "search.near_optimal"),
+    (dict(near_optimal_max=0), "search.near_optimal_max"),
+    (dict(near_optimal_max=10**8), "search.near_optimal_max"),
 ]
 
 
@@ -184,6 +191,11 @@ BAD_TOML = [
     ('scheduler = "localhost"', "search.scheduler"),
     ("chunk_size = 0", "search.chunk_size"),
     ('exclude = ["1-2", "1-2"]', "search.exclude"),
+    ('robust = "worst"', "search.robust"),
+    ('robust = "average"', "search.robust"),
+    ("near_optimal = -1", "search.near_optimal"),
+    ("near_optimal = 0.1\nnear_optimal_max = 0", "search.near_optimal_max"),
+    ("near_optimal_max = 50", "search.near_optimal_max"),
 ]
 
 
