@@ -31,7 +31,13 @@ from .model.base import StructureModel
 from .settings import Scenario, Study
 
 __all__ = ["ScenarioModes", "scenario_model", "scenario_modes", "scenario_participations", "matching_window",
-           "MAC_MIN"]
+           "MAC_MIN", "SCENARIO_DENSE_LIMIT"]
+
+# DOFs up to which a scenario's modes are solved densely (every mode, as the nominal model's small models are);
+# above it shift-invert Lanczos solves only the 2·n_m + 2 modes the matching looks at.  On the mast (1,086
+# DOFs, 14 modes) Lanczos took 0.6 s against 2-19 s for the dense solve on 2 shared cores, with ω within
+# 1e-13 and the shapes within 3e-11 of the dense ones (relative); the frame (114 DOFs) stays dense.
+SCENARIO_DENSE_LIMIT = 300
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,7 +127,9 @@ def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, M
     nominal = study.modes_upto(n_m)
     window = matching_window(n_m, cap if cap is not None else 2 * n_m + 2)
     try:
-        own = modal_analysis(model, window, study.sign_dofs, field=f"{scenario.field}.scale")
+        big = model.n_dof is not None and model.n_dof > SCENARIO_DENSE_LIMIT and window < model.max_modes - 1
+        solver = "lanczos" if big else "auto"
+        own = modal_analysis(model, window, study.sign_dofs, solver=solver, field=f"{scenario.field}.scale")
     except InputError as err:
         raise InputError(f"{scenario.field}.scale", f"scenario {scenario.name!r}: {err.message}",
                          file=study.name) from None
