@@ -170,6 +170,12 @@ def test_a_study_built_in_python_checks_its_scenarios(frame):
     assert e.value.field == "scenarios[1].name" and "duplicate" in e.value.message
     with pytest.raises(InputError, match="must be a Scenario"):
         dataclasses.replace(frame, scenarios=({"name": "a"},))
+    # scenarios added in Python to a study read from a file: rebuilt from the file's tables
+    added = dataclasses.replace(frame, scenarios=(sc,))
+    (sm,) = scenario_participations(added, 3)
+    np.testing.assert_allclose(sm.omega, frame.modes.omega[:3] * math.sqrt(1.1), rtol=RTOL)
+    assert sm.to_dict() == {"name": "a", "mac": pytest.approx([1.0] * 3, abs=RTOL),
+                            "omega": pytest.approx(list(sm.omega), rel=0), "modes": [1, 2, 3]}
     # a frame read from a file but rebuilt without its tables cannot scale a section
     bare = dataclasses.replace(frame, scenarios=(sc,), tables=None)
     with pytest.raises(InputError, match="rebuilds the model from its configuration"):

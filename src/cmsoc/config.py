@@ -17,7 +17,6 @@ names are re-exported here (``from cmsoc.config import Study, SearchSettings``).
 
 from __future__ import annotations
 
-import copy
 import tomllib
 from dataclasses import MISSING, fields, replace
 from pathlib import Path
@@ -233,7 +232,7 @@ def _build(raw: dict, path: Path) -> Study:
         mode_count = min(mode_count, model.max_modes)
     study = Study(path=path, title=title, model=model, mode_count=mode_count, sign_dofs=sign_dofs,
                   actuators=actuators, control=control, cases=tuple(cases), search=search, maneuver=maneuver,
-                  verification=verification, scenarios=scenarios, tables=copy.deepcopy(raw) if scenarios else None)
+                  verification=verification, scenarios=scenarios, tables=raw)
     if scenarios:                     # each scenario's model built once now, so a key the model lacks is refused here
         from .scenarios import scenario_model
         for sc in scenarios:

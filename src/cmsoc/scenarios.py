@@ -65,6 +65,12 @@ class ScenarioModes:
     omega: np.ndarray
     order: np.ndarray
 
+    def to_dict(self) -> dict:
+        """The JSON form: name, the MAC and ω of each matched mode (nominal order), the scenario's mode number
+        (1-based) matched to each."""
+        return {"name": self.name, "mac": [float(x) for x in self.mac], "omega": [float(x) for x in self.omega],
+                "modes": [int(j) + 1 for j in self.order]}
+
     @property
     def swapped(self) -> bool:
         """Whether the matching reordered the scenario's modes."""
@@ -143,13 +149,12 @@ def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, M
     if match.mac[i] < MAC_MIN:
         j = int(match.order[i])
         best = int(np.argmax(match.matrix[i]))
-        also = "" if best == j else f"; its best single MAC, {match.matrix[i, best]:.2f}, is with mode {best + 1}, " \
-                                    "matched to another nominal mode"
+        also = "" if best == j else f" (mode {best + 1}, MAC {match.matrix[i, best]:.2f}, matches another)"
         raise InputError(scenario.field, f"scenario {scenario.name!r}: nominal mode {i + 1} (ω = "
                                          f"{nominal.omega[i]:.4g} rad/s) has no counterpart: its match, mode "
-                                         f"{j + 1} of the scenario (ω = {own.omega[j]:.4g} rad/s), has MAC "
-                                         f"{match.mac[i]:.2f} < {MAC_MIN}{also}; the scaling changes the shape of "
-                                         "the mode: use smaller factors or fewer modes", file=study.name)
+                                         f"{j + 1} (ω = {own.omega[j]:.4g} rad/s), has MAC {match.mac[i]:.2f} < "
+                                         f"{MAC_MIN}{also}; the scaling changes the mode's shape: use smaller "
+                                         "factors or fewer modes", file=study.name)
     res = None if own.residuals is None else own.residuals[match.order]
     modes = Modes(omega=own.omega[match.order], shapes=match.shapes, n_rigid=min(own.n_rigid, n_m),
                   solver=own.solver, residual=own.residual if res is None else float(res.max()),

@@ -627,8 +627,8 @@ class Study:
     mode_count: int = 6
     sign_dofs: tuple[str, ...] | None = None
     scenarios: tuple[Scenario, ...] = ()
-    tables: Mapping[str, Any] | None = None   # the configuration's tables (scenarios rebuild the model from them);
-                                              # None: a model built in Python
+    tables: Mapping[str, Any] | None = None   # the configuration's tables as read (read-only: a scenario rebuilds
+                                              # the model from a copy); None: a model built in Python
 
     def __post_init__(self):
         for key, cls in (("control", ControlSettings), ("search", SearchSettings), ("maneuver", ManeuverSettings),

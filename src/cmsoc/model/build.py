@@ -18,7 +18,7 @@ import numpy as np
 
 from ..choices import MODEL_TYPES, SCENARIO_MATRIX_KEYS
 from ..config import Table, check
-from ..settings import scale_key, short
+from ..settings import SCENARIO_TABLES, scale_key, short
 from ..errors import InputError
 from ..tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAX_DOFS, TINY, gib
 from .base import FEModel, StructureModel, check_magnitude
@@ -109,7 +109,8 @@ def scaled_model(model: StructureModel, tables: Mapping[str, Any] | None, path: 
     if tables is None:
         raise InputError(where, f"a {model.kind} scenario rebuilds the model from its configuration: build the study "
                                 "with load_study or study_from_dict (a model built in Python has no [materials])")
-    raw = copy.deepcopy(dict(tables))
+    raw = dict(tables)                               # the tables a scale edits are copied, the rest shared
+    raw.update({t: copy.deepcopy(raw[t]) for t in SCENARIO_TABLES if t in raw})
     for key, (table, name, prop) in parts.items():
         _scale_entry(raw, model.kind, key, table, name, prop, scale[key], f'{where}."{key}"')
     try:
