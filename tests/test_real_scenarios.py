@@ -255,6 +255,53 @@ def test_matrices_and_beam_models_scale_their_whole_matrices(tmp_path):
     np.testing.assert_allclose(k.participation, nom, rtol=RTOL)
 
 
+def test_a_point_mass_scales_a_massless_cantilever_in_closed_form():
+    """A massless column (density 0, condensed statically) with a tip mass m: ω = √(3EI/(L³m)) sideways and
+    √(EA/(Lm)) along it (cubic elements are exact for a tip load); the mass ×4 halves both."""
+    E, A, I, L, m = 2.0e11, 1e-4, 1.0e-8, 1.0, 2.0
+    text = f'''
+[model]
+type = "frame2d"
+[materials.steel]
+E = {E}
+density = 0.0
+[sections.a]
+material = "steel"
+area = {A}
+Iz = {I}
+[keypoints]
+a0 = [0.0, 0.0]
+a1 = [0.0, {L}]
+[[lines]]
+from = "a0"
+to = "a1"
+section = "a"
+divisions = 3
+[[supports]]
+nodes = ["a0"]
+[[point_masses]]
+node = "a1"
+mass = {m}
+[actuators]
+FX = {{ node = "a1", direction = [1.0, 0.0] }}
+FY = {{ node = "a1", direction = [0.0, 1.0] }}
+[search]
+modes = 2
+candidates = ["FX", "FY"]
+'''
+    study = study_from_dict(tomllib.loads(text + _toml_scenarios(("heavy", {"point_masses.0.mass": 4.0}))), "tip.toml")
+    exact = np.sqrt([3 * E * I / (L**3 * m), E * A / (L * m)])
+    np.testing.assert_allclose(study.modes_upto(2).omega[:2], exact, rtol=RTOL)
+    (heavy,) = scenario_participations(study, 2)
+    np.testing.assert_allclose(heavy.omega, exact / 2, rtol=RTOL)
+    nominal = _nominal(study, 2).participation           # φ at the tip = 1/√m: |B̂| = diag(1/√m)
+    np.testing.assert_allclose(abs(nominal), np.diag([m**-0.5] * 2), atol=RTOL * m**-0.5)
+    np.testing.assert_allclose(heavy.participation, nominal / 2, rtol=0, atol=RTOL * m**-0.5)
+    with pytest.raises(InputError, match="no point mass '1'") as e:
+        study_from_dict(tomllib.loads(text + _toml_scenarios(("x", {"point_masses.1.mass": 2.0}))), "tip.toml")
+    assert e.value.field == 'scenarios[0].scale."point_masses.1.mass"'
+
+
 # -- MAC matching ------------------------------------------------------------------------------------
 def _two_columns(Iz_b: float = 1.2e-8, link: float | None = None) -> str:
     """Two cantilever columns of sections a and b (1 m, 4 elements), 2 m apart, optionally linked at the top
