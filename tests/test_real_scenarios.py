@@ -387,6 +387,20 @@ def test_a_mode_without_counterpart_is_refused_naming_scenario_and_mode():
     assert "'a stiffer'" in err.message and "nominal mode" in err.message and f"< {MAC_MIN}" in err.message
 
 
+def test_rigid_modes_of_a_free_frame_are_matched_as_a_subspace():
+    """Without supports the two linked columns have three rigid modes (ω = 0), whose shapes are any basis of the
+    rigid motions; with column a 30 % heavier the solver's basis differs (MAC 0.94 mode by mode), and the
+    rotation onto the nominal basis brings each rigid mode's MAC above 0.998."""
+    text = _two_columns(link=1e-6).replace('[[supports]]\nnodes = ["a0", "b0"]\n', "").replace("modes = 2", "modes = 5")
+    raw = tomllib.loads(text)
+    raw["scenarios"] = [{"name": "dense a", "scale": {"sections.a.area": 1.3}}]
+    study = study_from_dict(raw, "free.toml")
+    assert study.modes_upto(5).n_rigid == 3
+    modes, match = scenario_modes(study, study.scenarios[0], 5)
+    assert match.mac[:3].min() > 0.998 and modes.n_rigid == 3
+    np.testing.assert_array_equal(modes.omega[:3], 0.0)
+
+
 def test_match_modes_on_a_permuted_rotated_basis():
     """An independent check of the numerics: a random M-orthonormal basis Φ, its columns permuted and
     sign-flipped, is matched back exactly (MAC 1); a pair of repeated modes rotated by 30° has MAC cos²30° =
