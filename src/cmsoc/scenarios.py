@@ -19,7 +19,6 @@ numerics of the matching are :mod:`cmsoc.mac`.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -188,9 +187,9 @@ def scenario_participations(study: Study, n_m: int, candidates=None) -> tuple[Sc
         the nominal candidates.
     """
     if candidates is None:
-        candidates = _nominal_candidates(study, n_m)
-    acts = list(candidates.actuators)
-    unseen = list(candidates.unseen_rigid)
+        acts, unseen = _nominal_candidates(study, n_m)
+    else:
+        acts, unseen = list(candidates.actuators), list(candidates.unseen_rigid)
     out = []
     for sc in study.scenarios:
         modes, match = scenario_modes(study, sc, n_m)
@@ -202,9 +201,10 @@ def scenario_participations(study: Study, n_m: int, candidates=None) -> tuple[Sc
     return tuple(out)
 
 
-def _nominal_candidates(study: Study, n_m: int):
-    """The nominal search's candidates for ``n_m`` modes, ``search.exclude`` dropped (a merged candidate goes
-    with its class), as :func:`cmsoc.placement.search.run_search` forms them."""
+def _nominal_candidates(study: Study, n_m: int) -> tuple[list, list[int]]:
+    """The actuators of the nominal search's candidates for ``n_m`` modes, ``search.exclude`` dropped (a merged
+    candidate goes with its class) as :func:`cmsoc.placement.search.run_search` drops them, and the rigid modes
+    (0-based) no candidate moves."""
     from .placement.candidates import build_candidates
 
     cfg = study.search
@@ -214,9 +214,6 @@ def _nominal_candidates(study: Study, n_m: int):
         c = build_candidates(study.model, study.modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
     except InputError as err:
         raise err.with_file(study.name) from None
-    if not cfg.exclude:
-        return c
     drop = set(cfg.exclude)
-    keep = [i for i, name in enumerate(c.names) if name not in drop and not drop & set((c.aliases or {}).get(name, ()))]
-    return dataclasses.replace(c, names=tuple(c.names[i] for i in keep), actuators=tuple(c.actuators[i] for i in keep),
-                               participation=c.participation[keep])
+    keep = [a for a in c.actuators if a.name not in drop and not drop & set((c.aliases or {}).get(a.name, ()))]
+    return keep, list(c.unseen_rigid)
