@@ -76,6 +76,50 @@ def _num(v) -> str:
     return "-" if v is None else f"{v:.4g}"
 
 
+NAMES_SHOWN = 8          # a diagnostic lists at most this many actuator names; longer lists are counted by kind
+
+
+def _skipped_line(names: list[str], actuators: dict) -> str:
+    """'400 vector actuators: no strain-energy share (not members of the model: V1, V2, V3, …, V400)';
+    with several kinds '403 actuators (400 vector, 3 between): …'."""
+    kinds: dict[str, int] = {}
+    for n in names:
+        kind = getattr(actuators.get(n), "kind", "other")
+        kinds[kind] = kinds.get(kind, 0) + 1
+    counted = (f"{len(names)} {next(iter(kinds))} actuators" if len(kinds) == 1 else
+               f"{len(names)} actuators (" + ", ".join(f"{k} {kind}" for kind, k in
+                                                       sorted(kinds.items(), key=lambda kv: -kv[1])) + ")")
+    return (f"{counted}: no strain-energy share (not members of the model: "
+            f"{', '.join(names[:3])}, …, {names[-1]})")
+
+
+def _explicit_weights_note(cases) -> list[str]:
+    """The unit of J where a case gives Qd, Qv, R as numbers (the energy form fixes their units)."""
+    if not any(c.control.explicit_weights for c in cases):
+        return []
+    return ["(J in J·s reads explicit weights in the units of the energy form (2.8): Qd in s⁻², Qv dimensionless, "
+            "R in s²)"]
+
+
+def _verify_error(r) -> str:
+    """'max |verification − control stage| 0.005049 m at 7.ux, 15.32 % of the control stage's largest
+    |output| 0.03296 m (at 38.uy)': the error, where, and what it is relative to."""
+    from .report.plots import unit
+
+    if r.max_abs_error is None or not len(r.times):
+        return f"no transient (outputs {', '.join(r.outputs)})"
+    import numpy as np
+
+    err = np.abs(np.asarray(r.response) - np.asarray(r.control_response)).max(axis=0)
+    peak = np.abs(np.asarray(r.control_response)).max(axis=0)
+    at, top = r.outputs[int(np.argmax(err))], r.outputs[int(np.argmax(peak))]
+    text = f"max |verification − control stage| {_num(r.max_abs_error)} {unit(at)[1:-1]} at {at}"
+    if r.max_rel_error is None:
+        return text + " (the control stage's outputs stay at 0)"
+    return (text + f", {100 * r.max_rel_error:.4g} % of the control stage's largest |output| "
+                   f"{_num(float(peak.max()))} {unit(top)[1:-1]} (at {top})")
+
+
 def _positive(config: Path, **flags) -> None:
     from .tolerances import MAGNITUDE_LIMIT
     for name, v in flags.items():
@@ -180,6 +224,7 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     notes = []
     if skipped:
         notes.append(f"not members of the model, no strain-energy share: {', '.join(skipped)}")
+    shown = _skipped_line(skipped, study.actuators) if len(skipped) > NAMES_SHOWN else None
     if model.has_dofs and model.mesh is not None and getattr(model, "element_stiffness", None) is None:
         notes.append("no strain-energy shares: the imported model has no element matrices")
     if m.n_condensed:
@@ -201,12 +246,14 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     if shares:
         lines.append("strain energy [% of mode]: " + "  ".join(f"m{i + 1}" for i in range(m.count)))
         lines += [f"  {n:<10} " + "  ".join(f"{p:.4g}" for p in v) for n, v in shares.items()]
+    note = None
     if m.n_rigid:
         from .structural import rigid_body_note
         note = rigid_body_note(study.model, range(m.n_rigid))
         out["diagnostic"] = "; ".join(d for d in (note, out["diagnostic"]) if d)
-    if out["diagnostic"]:
-        lines.append(out["diagnostic"])
+    if out["diagnostic"]:                  # the JSON names every actuator; the terminal summarises a long list
+        lines.append(out["diagnostic"] if shown is None else
+                     "; ".join(d for d in [note, shown] + notes[1:] if d))
     _emit(out, as_json, "\n".join(lines))
 
 
@@ -219,11 +266,15 @@ def structural(config: Path = ConfigArg, case: Optional[str] = CaseOpt, as_json:
     study = _load(config)
     results = [(c, structural_case(study, c)) for c in _cases(study, config, case)]
     out = {"cases": [structural_dict(c.name, r) for c, r in results]}
-    lines = [f"{'case':<10} {'n_m':>3} {'n_a':>3} {'lambda':>12} {'kappa':>12}  actuators / diagnostic"]
-    fmt = lambda v: f"{v:12.4g}" if v is not None else f"{'-':>12}"
+    lines = [f"{'case':<10} {'n_m':>3} {'n_a':>3} {'lambda':>12} {'kappa [kg^(n_a/2)]':>18}  actuators / diagnostic"]
+    fmt = lambda v, w: f"{v:{w}.4g}" if v is not None else f"{'-':>{w}}"
     for c, r in results:
-        lines.append(f"{c.name:<10} {r.n_modes:>3} {r.n_actuators:>3} {fmt(r.rate_parameter)} "
-                     f"{fmt(r.effort_parameter)}  {' '.join(r.actuators)}" + (f"  [{r.diagnostic}]" if r.diagnostic else ""))
+        lines.append(f"{c.name:<10} {r.n_modes:>3} {r.n_actuators:>3} {fmt(r.rate_parameter, 12)} "
+                     f"{fmt(r.effort_parameter, 18)}  {' '.join(r.actuators)}" + (f"  [{r.diagnostic}]" if r.diagnostic else ""))
+    n_as = sorted({r.n_actuators for _, r in results if r.effort_parameter is not None})
+    if n_as:
+        from .report.plots import KAPPA_UNIT_NOTE, kappa_unit
+        lines.append(KAPPA_UNIT_NOTE + "; here " + ", ".join(f"n_a = {n}: {kappa_unit(n)}" for n in n_as))
     _emit(out, as_json, "\n".join(lines))
 
 
@@ -249,19 +300,21 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
                     _save(control_figures(r, horizon, names, rows), folder, c.name)
     lines = []
     for _, r in results:
-        lines.append(f"{r.name}: " + ("  ".join(f"mode {p.mode}: α={p.alpha:.4g} β={p.beta:.4g}" for p in r.poles)
-                                      or "no solution"))
+        lines.append(f"{r.name}: " + ("  ".join(f"mode {p.mode}: α={p.alpha:.4g} s⁻¹ β={p.beta:.4g} rad/s"
+                                                for p in r.poles) or "no solution"))
         if r.law is not None:
             if r.output_settling:
                 lines.append("  3 % settling of the outputs (read off the trajectory): " + ", ".join(
                     f"{o} {_num(v)} s" for o, v in r.output_settling.items()) + f"  (3.5/α_min: {r.t_ef:.4g} s)")
-            lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g}   peak |F|: " +
+            lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g} J·s   peak |F|: " +
                          ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
                          "   peak stroke: " + ", ".join(f"{a} = {e:.4g} m" for a, e in
                                                      zip(r.structural.actuators, r.peak_strokes)) +
-                         (f"   (routes agree to {r.route_agreement:.1e})" if r.route_agreement is not None else ""))
+                         (f"   (routes agree to {r.route_agreement:.1e} relative)" if r.route_agreement is not None
+                          else ""))
         if r.diagnostic:
             lines.append(f"  [{r.diagnostic}]")
+    lines += _explicit_weights_note(c for c, r in results if r.law is not None)
     _emit({"cases": [r.to_dict() for _, r in results]}, as_json, "\n".join(lines))
 
 
@@ -296,11 +349,10 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
         raise InputError("--out", f"must name a folder, got {out!r}", file=config.name)
     folder = Path(out) if out is not None else Path("reports") / config.stem
     _check_report_folder(config, folder)
-    bar = _Progress(quiet)
-    with _flags(names | {"--resume": "--resume"}, config.name):
+    from .progress import Progress
+    with _flags(names | {"--resume": "--resume"}, config.name), Progress(quiet) as bar:
         result = run_search(study, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
                             study.search.scheduler or study.search.workers > 1 else None, resume=resume)
-    bar.done()
     from .placement.distributed import discard_checkpoints
     from .report.files import replaced_folder
     from .report.search_view import SearchView
@@ -315,43 +367,6 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     discard_checkpoints(folder.parent / f".{folder.name}.checkpoint")     # the run completed: they have served
     payload = dict(view.json, report=str(folder))
     _emit(payload, as_json, "\n".join(view.terminal(folder, config.name)))
-
-
-class _Progress:
-    """Progress on stderr: one line per group, redrawn in place (throttled) and kept when the group ends;
-    notes (estimates of long runs) always, the bar unless quiet."""
-
-    def __init__(self, quiet: bool = False):
-        import time
-        self._time, self._last, self.quiet, self._label = time.monotonic, 0.0, quiet, None
-
-    def note(self, text: str) -> None:
-        self._end_line()
-        sys.stderr.write(text + "\n")
-        sys.stderr.flush()
-
-    def __call__(self, label: str, done: int, total: int) -> None:
-        if self.quiet:
-            return
-        if label != self._label:
-            self._end_line()
-            self._label = label
-        now = self._time()
-        if now - self._last < 0.2 and done < total:
-            return
-        self._last = now
-        frac = done / total if total else 1.0
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{label}: [{bar:<30}] {100 * frac:5.1f}% {done:,}/{total:,} sets")
-        sys.stderr.flush()
-
-    def _end_line(self) -> None:
-        if self._label is not None:
-            sys.stderr.write("\n")
-            self._label = None
-
-    def done(self) -> None:
-        self._end_line()
 
 
 @app.command()
@@ -386,14 +401,14 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
                     _save(verification_figures(r), folder, r.name)
     lines = []
     for r in results:
-        lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; max |error| {_num(r.max_abs_error)} "
-                     f"(relative {_num(r.max_rel_error)}) at {', '.join(r.outputs)}")
+        lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; {_verify_error(r)}")
         for mode, f, amp in r.residual_modes:
-            lines.append(f"  residual mode {mode}: {f:.4g} Hz, amplitude {amp:.3g}")
+            lines.append(f"  residual mode {mode}: {f:.4g} Hz, amplitude {amp:.3g} m·√kg (modal)")
         if r.closed_loop is not None:
             status = ("stable" if r.closed_loop.stable else
                       "marginally stable (undamped residual modes)" if r.closed_loop.marginal else "UNSTABLE")
-            lines.append(f"  closed loop ({r.n_modes_model} modes): {status}, max Re = {r.closed_loop.max_real_part:.4g}")
+            lines.append(f"  closed loop ({r.n_modes_model} modes): {status}, max Re = "
+                         f"{r.closed_loop.max_real_part:.4g} s⁻¹")
         if r.diagnostic:
             lines.append(f"  [{r.diagnostic}]")
     _emit({"cases": [r.to_dict() for r in results]}, as_json, "\n".join(lines))
@@ -412,20 +427,23 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
     given = {k: v for k, v in (("horizon", horizon), ("method", method.value if method else None)) if v is not None}
     flagged = {f"maneuver.{k}": f"--{k}" for k in given}
     with _flags(flagged, config.name):        # ManeuverSettings checks the flags' values before any work
-        dataclasses.replace(study.maneuver or ManeuverSettings(), **given)
+        settings = dataclasses.replace(study.maneuver or ManeuverSettings(), **given)
     _check_plots(config, plots)
     with _flags(flagged, config.name):
         r = maneuver_case(study, study.case(case) if case else None, sweep=plots is not None, **given)
     if plots is not None and r.feasible and r.solution is not None:
         from .report.plots import maneuver_figures
         with _plot_folder(config, plots) as folder:
-            _save(maneuver_figures(r), folder, r.name)
+            _save(maneuver_figures(r, force_limit=settings.force_limit, output_limits=settings.output_limits),
+                  folder, r.name)
     lines = [f"{r.name}: {r.method} maneuver to rest at t_f = {r.horizon:g} s" + ("" if r.feasible else ": INFEASIBLE")]
     if r.peak_forces is not None:
+        from .report.plots import unit
         lines.append("  peak |F|: " + ", ".join(f"{a} = {v:.4g} N" for a, v in zip(r.actuators, r.peak_forces)) +
-                     f"   J = {r.cost:.6g}")
+                     f"   J = {r.cost:.6g} J·s")
         if len(r.outputs):
-            lines.append("  max |output|: " + ", ".join(f"{o} = {v:.4g}" for o, v in zip(r.outputs, r.max_abs_outputs)))
+            lines.append("  max |output|: " + ", ".join(f"{o} = {v:.4g} {unit(o)[1:-1]}"
+                                                        for o, v in zip(r.outputs, r.max_abs_outputs)))
     for k, a in (r.agreement or {}).items():
         cost_rel = "-" if a["cost_rel"] is None else f"{a['cost_rel']:.1e}"
         lines.append(f"  vs {k} ({a['intervals']} intervals): peak force {a['peak_force_rel']:.1e}, cost {cost_rel} (relative)")
@@ -433,6 +451,8 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
         lines.append(f"  shortest feasible t_f for the limits: {r.shortest_horizon:.4g} s")
     if r.diagnostic:
         lines.append(f"  [{r.diagnostic}]")
+    if r.peak_forces is not None:
+        lines += _explicit_weights_note([study.case(r.name)])
     _emit(r.to_dict(), as_json, "\n".join(lines))
 
 

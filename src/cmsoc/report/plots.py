@@ -1,20 +1,74 @@
 """Control-stage figures like Figure 5-3 (modal variables, modal controls,
 actuator forces, output responses) and Figure 6-2c (path of a point in the
-xy-plane).  Pure functions returning matplotlib figures; saving is separate.
+xy-plane), maneuver figures (Figure 4-2, with the limits of a limited maneuver), the
+Pareto plot of a search group, and the units every label and terminal line uses.
+Pure functions returning matplotlib figures; saving is separate.  matplotlib is imported
+when a figure is made (the command line uses the unit helpers without it).
+
+Units.  Modes are mass-normalised (Φᵀ M Φ = I), so with q in m and M in kg the modal
+coordinates η (q = Φη) are in m·√kg and Φ in kg^-½; B maps an actuator force [N] onto
+the DOFs (dimensionless for a force along translations), so B̂ = ΦᵀB is in kg^-½ and the
+modal controls U = B̂F_a in N/√kg.  The effort parameter κ = |det B̄a| = 1/|det B̂[first
+n_a rows]| is therefore in kg^(n_a/2) (:func:`kappa_unit`: √kg for n_a = 1, kg for 2,
+kg^1.5 for 3), and λ = |det B̂[first n_a rows]| / |det B̂[last n_a rows]| is
+dimensionless (both minors are in kg^(-n_a/2)).  The cost (3.7)
+J = ½∫(ηᵀQ_dη + η̇ᵀQ_vη̇ + UᵀRU) dt integrates an energy over time: J·s with the
+energy-form weights (2.8) (Q_d = aΩ in s⁻², Q_v = b, R = cΩ⁻¹ in s²).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure
 
 
 def subplots(nrows: int = 1, ncols: int = 1, **kw):
     """A figure and its axes, made without pyplot: no global state and no backend
     switch (a notebook keeps its own); saving goes through the Agg canvas."""
+    from matplotlib.figure import Figure
+
     figsize = kw.pop("figsize", None)
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(nrows, ncols, **kw)
+
+
+def kappa_unit(n_a: int) -> str:
+    """The unit of κ for n_a actuators, kg^(n_a/2): '√kg', 'kg', 'kg^1.5', 'kg^2', ... ('' for n_a = 0)."""
+    if n_a <= 0:
+        return ""
+    if n_a == 1:
+        return "√kg"
+    if n_a == 2:
+        return "kg"
+    return f"kg^{n_a / 2:g}"
+
+
+KAPPA_UNIT_NOTE = ("κ in kg^(n_a/2): B̂ = ΦᵀB of mass-normalised modes is in kg^-½ (forces in N), "
+                   "κ = 1/|det B̂[first n_a rows]|; λ is dimensionless")
+
+
+def plain_log_ticks(ax, axis: str = "y") -> None:
+    """Tick labels of a log axis as plain numbers ('2', '0.5', '300') rather than '2×10⁰': decades
+    from 10⁻³ to 10⁴ are written out, beyond them matplotlib's 10ⁿ labels stay."""
+    from matplotlib.ticker import FuncFormatter
+
+    def label(v, _pos=None):
+        if not np.isfinite(v) or v <= 0:
+            return ""
+        if 1e-3 <= v < 1e4:
+            return f"{v:.4g}"
+        e = int(np.floor(np.log10(v) + 1e-9))
+        m = v / 10.0 ** e
+        return f"$10^{{{e}}}$" if abs(m - 1) < 1e-6 else f"${m:.2g}\\times10^{{{e}}}$"
+
+    target = ax.yaxis if axis == "y" else ax.xaxis
+    target.set_major_formatter(FuncFormatter(label))
+    target.set_minor_formatter(FuncFormatter(lambda v, pos: label(v) if _few_decades(target) else ""))
+
+
+def _few_decades(axis) -> bool:
+    """Minor ticks are labelled on a log axis spanning at most one decade (matplotlib's own rule)."""
+    lo, hi = sorted(axis.get_view_interval())
+    return lo > 0 and hi / lo <= 10.0
 
 
 ROTATIONS = ("rx", "ry", "rz")
@@ -132,15 +186,27 @@ def verification_figures(vc):
     return figs
 
 
-def maneuver_figures(mc):
-    """Figure 4-2 style: outputs and forces over [0, t_f]; and the horizon sweep (log–log)."""
+def maneuver_figures(mc, force_limit: float | None = None, output_limits: dict | None = None):
+    """Figure 4-2 style: outputs and forces over [0, t_f]; and the horizon sweep (log–log).
+
+    ``force_limit`` (|F_a| ≤ F_max [N]) and ``output_limits`` ({output: limit}) are drawn as
+    dashed ±limit lines on the force and output panels (labelled; a method other than ``qp``
+    does not enforce them, and the label says so)."""
     sol = mc.solution
     figs = {}
     x, f = (sol.evaluate(np.linspace(0, mc.horizon, 1500)) if sol.evaluate is not None else (sol.states, sol.forces))
     t = np.linspace(0, mc.horizon, 1500) if sol.evaluate is not None else sol.times
     series = np.hstack([x @ mc.output_rows.T, f]) if len(mc.outputs) else f
     labels = [with_unit(o) for o in mc.outputs] + [f"{a} [N]" for a in mc.actuators]
-    figs["maneuver"] = _panels(t, series, labels, "", f"{mc.name}: {mc.method} maneuver, t_f = {mc.horizon:g} s")
+    fig = _panels(t, series, labels, "", f"{mc.name}: {mc.method} maneuver, t_f = {mc.horizon:g} s")
+    limits = [(output_limits or {}).get(o) for o in mc.outputs] + [force_limit] * len(mc.actuators)
+    names = [f"{o} limit" for o in mc.outputs] + ["F_max"] * len(mc.actuators)
+    units = [unit(o)[1:-1] for o in mc.outputs] + ["N"] * len(mc.actuators)
+    enforced = "" if mc.method == "qp" else " (not enforced by this method)"
+    for ax, lim, name, u in zip(fig.axes, limits, names, units):
+        if lim is not None:
+            _limit_lines(ax, float(lim), f"±{name} = {lim:g} {u}{enforced}")
+    figs["maneuver"] = fig
     if mc.sweep:
         # forces [N] and displacements [m] on separate axes (one unit per axis)
         T = np.array(mc.sweep["horizons"])
@@ -152,6 +218,8 @@ def maneuver_figures(mc):
         ax.loglog(T, mc.sweep["peak_force"], "o-", label="peak force" + (f" (slope {k:.2f})" if k is not None else ""))
         ax.loglog(T, mc.sweep["peak_force"][0] * (T / T[0]) ** -2.0, "k:", lw=0.8, label="∝ t_f^-2")
         ax.set_ylabel("peak force [N]")
+        plain_log_ticks(ax, "x")
+        plain_log_ticks(ax, "y")
         ax.set_title(f"{mc.name}: peak force and outputs vs t_f")
         if shown:
             ax2 = axes[1, 0]
@@ -159,6 +227,8 @@ def maneuver_figures(mc):
                 ax2.loglog(T, y, "s--", label=f"max |{name}| (slope {k2:.2f})")
             units = {unit(name) for name, _, _ in shown}
             ax2.set_ylabel("max |output| " + (units.pop() if len(units) == 1 else "[m] or [rad]"))
+            plain_log_ticks(ax2, "x")
+            plain_log_ticks(ax2, "y")
             ax2.grid(alpha=0.3, which="both")
             ax2.legend(fontsize=8)
         axes[-1, 0].set_xlabel("horizon t_f [s]")
@@ -167,3 +237,96 @@ def maneuver_figures(mc):
         fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
         figs["sweep"] = fig
     return figs
+
+
+LIMIT_STYLE = dict(color="C3", ls="--", lw=0.9)
+
+
+def _limit_lines(ax, limit: float, label: str) -> None:
+    """Dashed lines at ±limit (one legend entry), the limits kept in view."""
+    ax.axhline(limit, label=label, **LIMIT_STYLE)
+    ax.axhline(-limit, **LIMIT_STYLE)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(min(lo, -1.08 * limit), max(hi, 1.08 * limit))
+    ax.legend(fontsize=7, loc="best")
+
+
+# -- the search's Pareto plot ------------------------------------------------------------
+MARKERS = "sDo^vP*X"       # one marker shape per top set (with its colour): told apart also in grey print
+
+
+def pareto_figure(g, top_labels: int = 5):
+    """|ln λ| against κ (log axis) with the Pareto front and the top sets, each named in the legend.
+
+    A fully actuated group (n_m = n_a) has no λ: every set is then shown as κ against its rank (log–log,
+    left panel) and the top sets get a panel of their own (right: κ of ranks 1..K on a linear rank axis),
+    where they are told apart — on the sample's rank axis they would all sit in the first corner.  Only
+    finite, positive values are drawn (degenerate sets have none).  κ is in kg^(n_a/2)
+    (:func:`kappa_unit`); log axes carry plain tick labels (:func:`plain_log_ticks`)."""
+    full = g.n_modes == g.n_actuators
+    kunit = kappa_unit(g.n_actuators)
+    top = [r for r in g.top[:top_labels] if r.kappa]
+    if full:
+        fig, (ax, ax_top) = subplots(1, 2, figsize=(10, 4.8), gridspec_kw={"width_ratios": [3, 2]})
+    else:
+        fig, ax = subplots(figsize=(7, 5))
+        ax_top = ax
+    drawn = False
+    if g.sample is not None and len(g.sample.sets):
+        kap = np.asarray(g.sample.kappa, float)
+        ok = np.isfinite(kap) & (kap > 0) & ~np.asarray(g.sample.degenerate)
+        if full:
+            kap = np.sort(kap[ok])
+            ax.scatter(np.arange(1, len(kap) + 1), kap, s=4, c="0.7",
+                       label=f"sets by κ ({len(kap):,} of {g.n_evaluated:,} shown)")
+            if len(kap):
+                ax.set_xscale("log")
+        else:
+            lam = np.asarray(g.sample.lam, float)
+            ok &= np.isfinite(lam) & (lam > 0)
+            ax.scatter(np.abs(np.log(lam[ok])), kap[ok], s=4, c="0.7",
+                       label=f"sets ({int(ok.sum()):,} of {g.n_evaluated:,} shown)")
+        drawn = bool(ok.any())
+    if not full:
+        front = sorted((r for r in g.pareto if r.lam and r.kappa), key=lambda r: abs(np.log(r.lam)))
+        if front:
+            ax.plot([abs(np.log(r.lam)) for r in front], [r.kappa for r in front], "o-", c="C3", ms=4,
+                    label="Pareto front" + ("" if g.front_exact else " (of the sets evaluated)"))
+            drawn = True
+    for k, r in enumerate(top):
+        x = r.rank if full else (abs(np.log(r.lam)) if r.lam else 0.0)
+        ax_top.plot(x, r.kappa, MARKERS[k % len(MARKERS)], ms=7, c=f"C{k % 10}", mec="k", mew=0.5,
+                    label=f"top {r.rank}: {' '.join(r.actuators)}", zorder=5)
+        drawn = True
+    ylabel = f"effort parameter κ [{kunit}] (small is good)"
+    if drawn:
+        ax.set_yscale("log")
+        plain_log_ticks(ax, "y")
+        if full and ax.get_xscale() == "log":
+            plain_log_ticks(ax, "x")
+    else:
+        ax.text(0.5, 0.5, "every set is degenerate", ha="center", transform=ax.transAxes)
+    ax.set_ylabel(ylabel)
+    if full:
+        ax.set_xlabel("rank by κ [–] (fully actuated: λ undefined)")
+        ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: κ of every set by rank")
+        ax_top.set_xlabel("rank by κ [–]")
+        ax_top.set_ylabel(f"κ [{kunit}]")
+        ax_top.set_title(f"the top {len(top)} sets")
+        ax_top.set_xticks([r.rank for r in top] or [1])
+        ax_top.set_xlim(0.5, max([r.rank for r in top] or [1]) + 0.5)
+        if top:
+            lo, hi = min(r.kappa for r in top), max(r.kappa for r in top)
+            pad = 0.08 * (hi - lo) if hi > lo else 0.02 * hi
+            ax_top.set_ylim(lo - pad, hi + pad)
+        ax_top.grid(alpha=0.3)
+        if top:
+            ax_top.legend(fontsize=7, loc="best")
+    else:
+        ax.set_xlabel("|ln λ| [–]  (0: ideal rate parameter λ = 1)")
+        ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: |ln λ| vs κ")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3, which="both")
+    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
+    return fig

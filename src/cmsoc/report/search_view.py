@@ -18,6 +18,7 @@ from functools import cached_property
 import numpy as np
 
 from ..jsonout import plain
+from .plots import kappa_unit
 from .structure import actuator_geometry, format_location
 
 
@@ -130,9 +131,10 @@ class SearchView:
         for s, g in zip(self.summary, r.groups):
             role = {"recommended": "recommended", "closest": "NONE FEASIBLE, closest", "best": "best"}[s["role"]]
             lines.append(f"  n_m = {s['n_modes']}, n_a = {s['n_actuators']}: {role} {' '.join(s['actuators']) or '-'}; "
-                         f"λ {_num(s['lambda'])}, κ {_num(s['kappa'])}, t_ef {_num(s['t_ef'])} s, "
+                         f"λ {_num(s['lambda'])}, κ {_unit(s['kappa'], kappa_unit(s['n_actuators']))}, "
+                         f"t_ef {_unit(s['t_ef'], 's')}, "
                          f"peak {forces(s['peak_forces'], s['capacity'], s['force_limits'])}; "
-                         f"stroke {strokes(s['stroke'])}; cost {_num(s['cost'])} J")
+                         f"stroke {strokes(s['stroke'])}; cost {_unit(s['cost'], COST_UNIT)}")
             if s["load"]:
                 lines.append(f"      load: {s['load']}")
             lines.append(f"      objective: {s['status_text']}")
@@ -141,7 +143,7 @@ class SearchView:
             for a in s["actuators"]:
                 geo = (self.geometry.get(s["n_modes"]) or {}).get(a)
                 if geo:
-                    lines.append(f"      {a}: {format_location(geo)}, {geo['length']:.3g} m")
+                    lines.append(f"      {a}: {format_location(geo)} m, length {geo['length']:.3g} m")
             if s["fully_actuated"]:
                 lines.append("      (fully actuated: the same t_ef and J for every set; ranked by κ)")
             if s["best_by_objective"]:
@@ -156,13 +158,14 @@ class SearchView:
             lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status} ({g.method}, {g.objective}, "
                          f"{g.n_sets:,} sets, {g.seconds:.1f} s{gap}); {g.n_degenerate:,} degenerate; "
                          f"best by the objective {' '.join(g.best.actuators) if g.best else '-'}")
-            lines.append(f"  {'rank':>4} {'lambda':>10} {'kappa':>10} {'t_ef [s]':>9} {'peak [N]':>10} "
+            kappa = f"kappa [{kappa_unit(g.n_actuators)}]"
+            lines.append(f"  {'rank':>4} {'lambda':>10} {kappa:>14} {'t_ef [s]':>9} {'peak [N]':>10} "
                          f"{'stroke [m]':>10} {'util.':>6}  actuators")
             shown = d["infeasible"][:INFEASIBLE_SHOWN]
             for t in d["top"] + shown:
                 util = max((v for k, v in (t.get("utilisation") or {}).items() if k != "capacity"), default=None)
                 rank = t.get("rank") if t.get("rank") is not None else "x"
-                lines.append(f"  {rank:>4} {_num(t['lambda']):>10} {_num(t['kappa']):>10} {_num(t.get('t_ef')):>9} "
+                lines.append(f"  {rank:>4} {_num(t['lambda']):>10} {_num(t['kappa']):>14} {_num(t.get('t_ef')):>9} "
                              f"{_num(max(t['peak_forces'].values()) if t.get('peak_forces') else None):>10} "
                              f"{_num(max(t['stroke'].values()) if t.get('stroke') else None):>10} "
                              f"{_num(util, '.2f'):>6}  {' '.join(t['actuators'])}")
@@ -179,7 +182,8 @@ INFEASIBLE_SHOWN = 5             # the terminal lists the first few infeasible s
 
 CRITERION_LABEL = {"peak_force": "least peak force", "settling_time": "fastest", "cost": "least cost",
                    "stroke": "least stroke"}
-CRITERION_UNIT = {"peak_force": "N", "settling_time": "s", "cost": "J", "stroke": "m"}
+COST_UNIT = "J·s"                # J = ½∫(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt (3.7): an energy integrated over time
+CRITERION_UNIT = {"peak_force": "N", "settling_time": "s", "cost": COST_UNIT, "stroke": "m"}
 
 
 def alternatives(s: dict) -> list[str]:
@@ -191,6 +195,12 @@ def alternatives(s: dict) -> list[str]:
 
 def _num(v, spec: str = ".4g") -> str:
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def _unit(v, unit: str) -> str:
+    """'3.643 √kg', or '-' for a missing value (no unit after it)."""
+    text = _num(v)
+    return text if text == "-" or not unit else f"{text} {unit}"
 
 
 def forces(peaks: dict | None, capacity: dict | None = None, limits: dict | None = None) -> str:

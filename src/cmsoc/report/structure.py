@@ -105,18 +105,57 @@ def _fit(ax, coords: np.ndarray, dim: int) -> None:
     return False
 
 
-def _supports(ax, model, dim: int) -> None:
-    """Nodes with every DOF fixed: small black triangles."""
-    mesh = model.mesh
+SUPPORT_STYLE = {           # kind -> marker, face colour, legend text
+    "fixed": ("s", "k", "fixed (every DOF)"),
+    "pin": ("^", "none", "pin (translations fixed, rotations free)"),
+    "roller": ("o", "none", "roller ({dofs} fixed)"),
+    "partial": ("D", "0.5", "partly fixed ({dofs})"),
+}
+
+
+def support_kinds(model) -> dict[str, dict[str, list[int]]]:
+    """The supported nodes by kind: {"fixed" | "pin" | "roller" | "partial": {fixed DOFs ("ux uy"): [node
+    indices, 0-based]}}.  A DOF is fixed when no independent DOF moves it (its row of the transform
+    q_full = T q is zero).  fixed: every DOF of the node; pin: every translation, not every rotation;
+    roller: some translations (not all), no rotation; partial: anything else (rotations only, or some
+    translations with some rotations).  {} for models without a DOF map (lumped, matrices, ss_beam)."""
+    mesh = getattr(model, "mesh", None)
     try:
         free = np.asarray(abs(model.transform).sum(axis=1)).ravel() > 0     # full DOFs that can move
-        per = len(model.node_dofs)
-        fixed = [n for n in range(mesh.n_nodes) if not free[n * per:(n + 1) * per].any()]
-    except (AttributeError, TypeError, ValueError):    # models without a DOF map: no supports drawn
-        return
-    if fixed:
-        x = mesh.coords[fixed]
-        ax.scatter(*x.T, marker="^", s=40, c="k", label="fully fixed node", zorder=5)
+        names = tuple(model.node_dofs)
+    except (AttributeError, TypeError, ValueError):    # models without a DOF map: no supports
+        return {}
+    if mesh is None or not names:
+        return {}
+    per = len(names)
+    trans = np.array([d.startswith("u") for d in names])
+    fixed = ~free[:mesh.n_nodes * per].reshape(mesh.n_nodes, per)
+    out: dict[str, dict[str, list[int]]] = {}
+    for n in np.flatnonzero(fixed.any(axis=1)):
+        f = fixed[n]
+        if f.all():
+            kind = "fixed"
+        elif f[trans].all():
+            kind = "pin"
+        elif not f[~trans].any():
+            kind = "roller"
+        else:
+            kind = "partial"
+        dofs = " ".join(d for d, x in zip(names, f) if x)
+        out.setdefault(kind, {}).setdefault(dofs, []).append(int(n))
+    return out
+
+
+def _supports(ax, model, dim: int) -> None:
+    """Supported nodes, one marker per kind (:func:`support_kinds`): filled black squares fixed, hollow
+    triangles pins, hollow circles rollers (labelled with the DOFs they fix), grey diamonds the rest."""
+    for kind, groups in support_kinds(model).items():
+        marker, face, text = SUPPORT_STYLE[kind]
+        for dofs, nodes in groups.items():
+            x = model.mesh.coords[nodes]
+            ax.scatter(*x.T, marker=marker, s=60, facecolors=face, edgecolors="k", linewidths=1.2,
+                       label=text.format(dofs=dofs) + f": {len(nodes)} node{'s' if len(nodes) > 1 else ''}",
+                       zorder=5)
 
 
 def structure_figure(model, candidates=None, chosen=(), title: str = "", geometry: dict | None = None):
@@ -221,6 +260,7 @@ def mode_shape_figures(model, modes, count: int | None = None, actuators=(), sca
             for a in actuators:
                 if a.kind == "between" and len(a.nodes) == 2:
                     ax.text(*xd[[n - 1 for n in a.nodes]].mean(axis=0), f" {a.name}", color="C3", fontsize=8)
+        _supports(ax, model, dim)
         stretched = _fit(ax, np.vstack([mesh.coords, xd]), dim)
         _label_axes(ax, dim)
         w = modes.omega[i]

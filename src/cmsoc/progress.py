@@ -1,0 +1,150 @@
+"""Progress bars for the command line's long work: one small adapter over ``rich``.
+
+The numerical modules report progress through plain callbacks and know nothing of a terminal:
+the placement search calls ``progress(label, done, total)`` for each group (exhaustive chunks,
+Dask chunks, the sets branch and bound has settled — pruned plus scored — of all sets), and
+``note(text)`` when the object has one (the estimate of a long exhaustive run).  :class:`Progress`
+is that callable.  It draws one ``rich`` bar per label (description, bar, percentage, done/total,
+rate, elapsed time and time remaining) on stderr, and keeps each finished bar, as the hand-written
+line before it did.
+
+Silence.  The bar is drawn only when stdout and stderr are both terminals, and not with
+``--quiet``: a captured or redirected run (tests, ``--json > file``, a pipe) gets no bar and no
+control characters, and stdout — the summary lines, the one JSON object — is the same with and
+without the bar, byte for byte.  Notes are lines for the user, not progress: they go to stderr
+always (also quiet, also redirected).
+
+``rich`` is imported only when a bar is drawn (the command line's start-up imports typer only).
+A Ctrl-C inside the bar's ``with`` block stops the display (the refresh thread is joined, the
+cursor restored) and the KeyboardInterrupt goes on to the command line, which exits with 130.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import TextIO
+
+REFRESH_PER_SECOND = 5       # redraws a second: enough to see a rate, cheap beside the work
+SPEED_WINDOW = 10.0          # seconds over which rich estimates the rate and the time remaining
+
+
+def _terminal(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):     # a closed or replaced stream
+        return False
+
+
+class Progress:
+    """``progress(label, done, total)`` for long work: a ``rich`` bar per label, or nothing.
+
+    Parameters
+    ----------
+    quiet : bool
+        No bar (notes are still written).
+    console : rich.console.Console, optional
+        Draw on this console and ignore whether stdout is a terminal (tests pass
+        ``Console(force_terminal=True, file=io.StringIO())``).  Default: a console on stderr,
+        used only when stdout and stderr are terminals.
+    unit : str
+        What ``done`` and ``total`` count (``"sets"``; ``"steps"`` for a time integration).
+
+    Use it as a context manager (``with Progress(quiet) as bar: run_search(..., progress=bar)``):
+    leaving the block, also by an exception, stops the display.
+    """
+
+    def __init__(self, quiet: bool = False, console=None, unit: str = "sets"):
+        self.unit = unit
+        self._console = console
+        self.enabled = not quiet and (console is not None or (_terminal(sys.stdout) and _terminal(sys.stderr)))
+        self._bars = None            # rich.progress.Progress, made at the first report
+        self._tasks: dict[str, int] = {}
+        self._label: str | None = None
+
+    # -- the callbacks --------------------------------------------------------------------
+    def __call__(self, label: str, done: int, total: int) -> None:
+        """``done`` of ``total`` units of the work ``label`` (a new label finishes the previous bar)."""
+        if not self.enabled:
+            return
+        bars = self._start()
+        task = self._tasks.get(label)
+        if task is None:
+            self._finish_current()
+            task = self._tasks[label] = bars.add_task(label, total=max(int(total), 0), detail="")
+        self._label = label
+        bars.update(task, completed=min(int(done), int(total)), total=max(int(total), 0))
+
+    def detail(self, label: str, text: str) -> None:
+        """A short text after ``label``'s bar (branch and bound: nodes, best value, gap)."""
+        if self.enabled and label in self._tasks:
+            self._bars.update(self._tasks[label], detail=text)
+
+    def note(self, text: str) -> None:
+        """A line for the user (the estimate of a long run): above the bars, or on stderr."""
+        if self._bars is not None:
+            self._bars.console.print(text, markup=False, highlight=False, soft_wrap=True)
+        elif self._console is not None:
+            self._console.print(text, markup=False, highlight=False, soft_wrap=True)
+        else:
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+
+    def task(self, label: str):
+        """``(done, total) -> None`` for one piece of work (a callback without a label)."""
+        return lambda done, total: self(label, done, total)
+
+    # -- the display ----------------------------------------------------------------------
+    def _start(self):
+        if self._bars is None:
+            self._bars = _rich_progress(self._console, self.unit)
+            self._bars.start()
+        return self._bars
+
+    def _finish_current(self) -> None:
+        """The previous label's bar is complete when the next one starts (the local search's total
+        is known only at its end): drawn full, kept."""
+        if self._label is not None:
+            t = self._tasks[self._label]
+            task = next(x for x in self._bars.tasks if x.id == t)
+            if task.total:
+                self._bars.update(t, completed=task.total)
+
+    def close(self) -> None:
+        """Stop the display (the bars stay on the terminal)."""
+        if self._bars is not None:
+            self._bars.stop()
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _rich_progress(console, unit: str):
+    """A rich Progress with the columns of :class:`Progress` (rich imported here, not at start-up)."""
+    from rich.console import Console
+    from rich.progress import (BarColumn, MofNCompleteColumn, ProgressColumn, TaskProgressColumn, TextColumn,
+                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import Progress as Bars
+    from rich.text import Text
+
+    class RateColumn(ProgressColumn):
+        """'1.2 M sets/s' from rich's windowed speed estimate; blank until there is one."""
+
+        def render(self, task) -> Text:
+            speed = task.finished_speed or task.speed
+            if not speed:
+                return Text("")
+            for scale, prefix in ((1e9, "G "), (1e6, "M "), (1e3, "k ")):
+                if speed >= scale:
+                    return Text(f"{speed / scale:.1f} {prefix}{unit}/s")
+            return Text(f"{speed:.3g} {unit}/s")
+
+    console = console if console is not None else Console(stderr=True)
+    return Bars(
+        TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), MofNCompleteColumn(),
+        TextColumn(unit), RateColumn(), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+        TextColumn("{task.fields[detail]}"),
+        console=console, refresh_per_second=REFRESH_PER_SECOND, speed_estimate_period=SPEED_WINDOW,
+        redirect_stdout=False, redirect_stderr=False, transient=False)
