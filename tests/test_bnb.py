@@ -34,6 +34,10 @@ def reference(b, n_a, objective, require=(), exclude=()):
     return v[j], (tuple(int(x) for x in sets[j]) if np.isfinite(v[j]) else None), len(sets)
 
 
+OPTIONS = {"hadamard": BnBOptions(metric=False), "metric": BnBOptions(),
+           "cluster": BnBOptions(branching="cluster", cluster_leaves=1)}
+
+
 @st.composite
 def problems(draw):
     """Small problems with the degenerate cases of the scorer: zero, duplicate and opposite
@@ -49,10 +53,11 @@ def problems(draw):
     return b, n_a
 
 
-@given(problems(), st.sampled_from(["kappa", "score"]), st.booleans())
+@given(problems(), st.sampled_from(["kappa", "score"]), st.sampled_from(["hadamard", "metric", "cluster"]))
 @settings(max_examples=150, deadline=None, derandomize=True)
-def test_same_optimum_as_exhaustive(problem, objective, metric):
-    """Both bounds (projected-norm Hadamard alone, and with the relaxation metric).
+def test_same_optimum_as_exhaustive(problem, objective, bound):
+    """Both bounds of member branching (projected-norm Hadamard alone, and with the relaxation
+    metric) and cluster branching (its nodes of more than one set bounded, not enumerated).
 
     The contract: the value is the scorer's for the set returned and equals the exhaustive
     optimum within the rounding bound; proven optimal, no set beats it by more.  Sets of equal
@@ -63,7 +68,7 @@ def test_same_optimum_as_exhaustive(problem, objective, metric):
 
     b, n_a = problem
     best, best_set, total = reference(b, n_a, objective)
-    r = branch_and_bound(b, n_a, objective, BnBOptions(metric=metric))
+    r = branch_and_bound(b, n_a, objective, OPTIONS[bound])
     assert r.status == "proven_optimal" and r.gap == 0.0 and r.bound == r.best_value
     assert r.total == total and r.pruned + r.scored == r.total
     if best_set is None:
@@ -83,27 +88,31 @@ def test_same_optimum_as_exhaustive(problem, objective, metric):
     assert np.all(r.best_value <= values[usable] + slack[usable] + slack[mine])   # no set beats it beyond rounding
 
 
-@given(problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1))
+@given(problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1),
+       st.sampled_from(["member", "cluster"]))
 @settings(max_examples=60, deadline=None, derandomize=True)
-def test_require_and_exclude(problem, objective, seed):
+def test_require_and_exclude(problem, objective, seed, branching):
     b, n_a = problem
     rng = np.random.default_rng(seed)
     perm = rng.permutation(len(b))
     require = tuple(int(v) for v in perm[: rng.integers(0, n_a + 1)])
     exclude = tuple(int(v) for v in perm[len(require): len(require) + rng.integers(0, 4)])
     best, best_set, total = reference(b, n_a, objective, require, exclude)
-    r = branch_and_bound(b, n_a, objective, BnBOptions(require=require, exclude=exclude))
+    r = branch_and_bound(b, n_a, objective, BnBOptions(require=require, exclude=exclude, branching=branching,
+                                                       cluster_leaves=1))
     assert r.best_value == best and r.best_set == best_set and r.total == total
     if r.best_set is not None:
         assert set(require) <= set(r.best_set) and not set(exclude) & set(r.best_set)
 
 
 @pytest.mark.parametrize("objective", ["kappa", "score"])
-def test_time_limit_gives_a_valid_bound(objective):
+@pytest.mark.parametrize("branching", ["member", "cluster"])
+def test_time_limit_gives_a_valid_bound(objective, branching):
     b = np.random.default_rng(3).standard_normal((26, 6))
     best, _, _ = reference(b, 4, objective)
     seen = []
-    r = branch_and_bound(b, 4, objective, BnBOptions(time_limit=0.0, warm_start=False), progress=seen.append)
+    r = branch_and_bound(b, 4, objective, BnBOptions(time_limit=0.0, warm_start=False, branching=branching),
+                         progress=seen.append)
     assert r.status == "time_limit"
     assert r.bound <= best <= r.best_value
     assert r.gap > 0 and r.pruned + r.scored < r.total
@@ -189,9 +198,10 @@ def robust_problems(draw):
     return P, n_a
 
 
-@given(robust_problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1), st.booleans())
+@given(robust_problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1), st.booleans(),
+       st.sampled_from(["member", "cluster"]))
 @settings(max_examples=40, deadline=None, derandomize=True)
-def test_robust_same_optimum_as_brute_force(problem, objective, seed, constrained):
+def test_robust_same_optimum_as_brute_force(problem, objective, seed, constrained, branching):
     """The worst case over the models: bnb's value is bit for bit the brute force's over every allowed
     set (each model's Scorer, the largest value), the set the lexicographically first of them."""
     from cmsoc.placement.robust import RobustScorer
@@ -206,7 +216,8 @@ def test_robust_same_optimum_as_brute_force(problem, objective, seed, constraine
                      if set(require) <= set(c) and not set(exclude) & set(c)], dtype=np.int64).reshape(-1, n_a)
     v = robust_values(P, n_a, objective, sets)
     assert np.array_equal(v, objective_values(RobustScorer(P, n_a, objective), sets, objective))
-    r = branch_and_bound(P, n_a, objective, BnBOptions(require=require, exclude=exclude))
+    r = branch_and_bound(P, n_a, objective, BnBOptions(require=require, exclude=exclude, branching=branching,
+                                                       cluster_leaves=2))
     assert r.proven and r.total == len(sets) and r.pruned + r.scored == r.total
     from cmsoc.placement.bnb import root_children
     kids = root_children(P, n_a, objective, require=require, exclude=exclude)
@@ -219,15 +230,15 @@ def test_robust_same_optimum_as_brute_force(problem, objective, seed, constraine
     assert r.best_value == v[j] and r.best_set == tuple(int(x) for x in sets[j])
 
 
-@given(robust_problems(), st.sampled_from(["kappa", "score"]))
+@given(robust_problems(), st.sampled_from(["kappa", "score"]), st.sampled_from(["member", "cluster"]))
 @settings(max_examples=25, deadline=None, derandomize=True)
-def test_robust_near_optimal_catalogue(problem, objective):
+def test_robust_near_optimal_catalogue(problem, objective, branching):
     """Every set within ε of the worst-case optimum, as the brute force lists them, complete."""
     P, n_a = problem
     sets = np.array(list(combinations(range(len(P[0])), n_a)), dtype=np.int64)
     v = robust_values(P, n_a, objective, sets)
     eps = 0.3 if objective == "kappa" else 0.5
-    r = branch_and_bound(P, n_a, objective, BnBOptions(near_optimal=eps))
+    r = branch_and_bound(P, n_a, objective, BnBOptions(near_optimal=eps, branching=branching, cluster_leaves=1))
     assert r.proven
     if not np.isfinite(v.min()):
         assert r.near is None

@@ -47,7 +47,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from .bnb_tree import Space, Tree
+from .bnb_tree import ClusterTree, Space, Tree
 from .bound import kappa_lower_bound, relaxation_weights
 from .incumbent import Incumbent, qr_greedy, swap_descent
 from .robust import RobustScorer, as_models
@@ -135,6 +135,8 @@ class BnBOptions:
     near_optimal: float | None = None
     near_optimal_max: int = 10_000
     on_tick: Callable[[Incumbent], None] | None = None
+    branching: str = "member"
+    cluster_leaves: int = 2048
 
 
 def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
@@ -195,7 +197,14 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         it in the reported bound if the time limit stops the search.
     metric : bool
         Use the relaxation-metric bound besides the plain projected-norm one
-        (False: the Hadamard bound alone, for comparison).
+        (False: the Hadamard bound alone, for comparison; ``member`` branching only).
+    branching : {"member", "cluster"}
+        ``member``: depth first on one candidate at a time (:class:`~.bnb_tree.Tree`);
+        ``cluster``: best first on how many members fall in each interval of neighbouring
+        candidates (by index; :class:`~.bnb_tree.ClusterTree`) — far stronger where
+        neighbours are nearly collinear (smooth fields: strips, plates, fine beams).
+    cluster_leaves : int
+        ``cluster`` branching: a node holding at most this many sets is scored whole.
 
     Returns
     -------
@@ -204,6 +213,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     if objective not in ("kappa", "score"):
         raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
     opts = BnBOptions() if options is None else options
+    if opts.branching not in ("member", "cluster"):
+        raise ValueError(f"branching must be 'member' or 'cluster', got {opts.branching!r}")
     models, scorer = _models(P, n_a, objective, scorer)
     b = models[0]
     t0 = time.perf_counter()
@@ -214,7 +225,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         best.warm_start(space.windows[:space.g], space.require, space.allowed, space.r)   # the nominal's windows
     best.offer_known(incumbent, space.require, space.allowed)
     start_set, start_f = best.best_set, best.best_f
-    tree = Tree(space, best, opts.metric)
+    tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if opts.branching == "cluster" else \
+        Tree(space, best, opts.metric)
     if progress or opts.on_tick:
         tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
     t_tree = time.perf_counter()

@@ -85,10 +85,12 @@ import numpy as np
 from .bound import relaxation_weights
 
 __all__ = ["child_bounds", "hadamard_screen", "inflation", "metric_child_bounds", "pair_screen", "pair_values",
-           "projected_squares", "root_bound", "single_bounds", "topk"]
+           "projected_squares", "root_bound", "single_bounds", "topk", "cluster_bound", "cluster_margin", "segment_top"]
 
 _EPS = np.finfo(float).eps
 _METRIC_MARGIN = 1e-7       # relative margin of the metric bound (its Cholesky and solves)
+CLUSTER_RIDGE = 1e-7        # the cluster bound's metric M = Y + δ tr(Y)/d I: cond(M) ≤ 1 + d/δ (its margin)
+_GRID = np.linspace(0.0, 1.0, 65)[1:]      # Frank–Wolfe step lengths tried (any metric is valid)
 
 
 def inflation(n_a: int) -> float:
@@ -270,3 +272,102 @@ def metric_child_bounds(lv: np.ndarray, Ps: list, zs: list, rows: np.ndarray, k:
         v = _combined(vals, lambda w: 0.5 * (fine[w][0] + fine[w + 1][0] +
                                              0.5 * np.log(topk(fine[w][1] * fine[w + 1][1], k)).sum(axis=1)), g)
     return np.nan_to_num(v, nan=np.inf) + _METRIC_MARGIN * (1 + np.abs(v))
+
+
+def segment_top(v: np.ndarray, starts: np.ndarray, seg: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Indices of the ``counts[s]`` largest entries of ``v`` in each contiguous segment s
+    (``seg``: each entry's segment, ``starts``: each segment's first index)."""
+    order = np.lexsort((-v, seg))
+    rank = np.arange(len(v)) - starts[seg[order]]
+    return order[rank < counts[seg[order]]]
+
+
+def cluster_margin(d: int, n_lev: int) -> float:
+    """Rounding allowance (in ln vol²) of the metric bound ln det M + Σ ln ℓ_j over ``n_lev``
+    leverages: Cholesky and triangular solves are backward stable, each logarithm off by a few
+    d ε cond(M), and the ridge keeps cond(M) ≤ 1 + d/δ."""
+    return 8 * _EPS * (1 + d / CLUSTER_RIDGE) * d * (d + n_lev) + 1e-12
+
+
+def cluster_bound(Ws: list, Fs: list, starts: np.ndarray, seg: np.ndarray, counts: np.ndarray, zs: list | None,
+                  iters: int, g: int = 1) -> tuple[float, list]:
+    """The bound (val) of a cluster node — the sets holding the fixed members and exactly
+    ``counts[s]`` of segment s's candidates — and the relaxation's weights reached.
+
+    Parameters
+    ----------
+    Ws, Fs : list of ndarray
+        Per window, the rows of the node's candidates (segments concatenated) and of the fixed
+        members.
+    starts, seg, counts : ndarray of int
+        Each segment's first row, each row's segment, each segment's member count.
+    zs : list of ndarray, optional
+        Per window, the weights to start from (feasible: Σ over a segment = its count, 0 ≤ z ≤ 1).
+    iters : int
+        Frank–Wolfe steps per window; the bound is the least over every metric visited.
+    g : int
+        Windows per model (1, or 2 for the score).
+
+    Returns
+    -------
+    val : float
+        Upper bound on ln vol (the score: on −s; the worst case over the models).
+    zs : list of ndarray
+        The final weights per window.
+    """
+    nw, d = len(Ws), Ws[0].shape[1]
+    uniform = (counts / np.diff(np.append(starts, len(seg))))[seg]
+    z_out, best, logs = [], [], []
+    for w in range(nw):
+        W, F = Ws[w], Fs[w]
+        z = uniform.copy() if zs is None else zs[w].astype(float)
+        with np.errstate(divide="ignore"):          # M = I: Hadamard, Π of the largest squared norms
+            l0 = np.log(np.einsum("ij,ij->i", W, W))
+            lf0 = float(np.log(np.einsum("ij,ij->i", F, F)).sum())
+        top = segment_top(l0, starts, seg, counts)
+        bw, lw = [float(l0[top].sum()) + lf0], [(0.0, l0, lf0)]
+        FF = F.T @ F
+        for _ in range(iters):
+            Y = (W.T * z) @ W + FF
+            tr = float(np.trace(Y))
+            if not tr > 0:
+                break
+            M = Y + (CLUSTER_RIDGE * tr / d) * np.eye(d)
+            try:
+                L = np.linalg.cholesky(M)
+            except np.linalg.LinAlgError:
+                break
+            T = np.linalg.solve(L, W.T)
+            with np.errstate(divide="ignore"):
+                lev = np.einsum("ij,ij->j", T, T)
+                ll = np.log(lev)
+                Tf = np.linalg.solve(L, F.T)
+                lf = float(np.log(np.einsum("ij,ij->j", Tf, Tf)).sum())
+            logdet = 2 * float(np.log(np.diag(L)).sum())
+            top = segment_top(lev, starts, seg, counts)
+            bw.append(logdet + float(ll[top].sum()) + lf)
+            lw.append((logdet, ll, lf))
+            s = np.zeros(len(z))
+            s[top] = 1.0                                 # the linear step: the largest leverages per segment
+            A = np.linalg.solve(L, np.linalg.solve(L, (W.T * (s - z)) @ W).T)
+            mu = np.linalg.eigvalsh((A + A.T) / 2)
+            gam = _GRID[np.argmax(np.log1p(np.outer(_GRID, mu)).sum(axis=1))] if mu.sum() > 0 else 0.0
+            if gam <= 0:
+                break
+            z = (1 - gam) * z + gam * s
+        z_out.append(z)
+        best.append(min(bw))
+        logs.append(lw)
+    n_lev = int(counts.sum()) + len(Fs[0])
+    mg = cluster_margin(d, n_lev)
+    vals = [0.5 * (b + mg) for b in best]
+
+    def joint(w: int) -> float:                          # |D_t D_b| ≤ … the same members in both windows
+        out = np.inf
+        for (dt, lt, ft), (db, lb, fb) in zip(logs[w], logs[w + 1]):
+            s_ = lt + lb
+            out = min(out, dt + db + float(s_[segment_top(s_, starts, seg, counts)].sum()) + ft + fb)
+        return 0.25 * (out + 2 * mg)
+
+    v = float(_combined(vals, joint, g))
+    return (np.inf if np.isnan(v) else v), z_out

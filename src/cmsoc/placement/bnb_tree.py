@@ -42,8 +42,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .bnb_bounds import (child_bounds, hadamard_screen, inflation, metric_child_bounds, pair_screen, pair_values,
-                         projected_squares, root_bound, single_bounds)
+from .bnb_bounds import (child_bounds, cluster_bound, hadamard_screen, inflation, metric_child_bounds, pair_screen,
+                         pair_values, projected_squares, root_bound, single_bounds)
 from .bound import relaxation_weights
 from .incumbent import Incumbent
 from .scoring import Scorer
@@ -347,3 +347,143 @@ def _open_bound(stack: list) -> float:
         if len(rest):
             best = max(best, float(np.max(fr.vals[rest])))
     return best
+
+
+class ClusterTree:
+    """Best-first branch and bound on member counts of intervals of neighbouring candidates
+    (``branching="cluster"``, :mod:`cmsoc.placement.bnb`); the interface of :class:`Tree`.
+
+    A node is a list of intervals I of the allowed candidates (in index order: neighbours on a
+    strip or a line of nodes are neighbouring indices), each with a count c_I ≥ 1; its leaves are
+    the sets F ∪ R (F required) with exactly c_I members of R in each I and none elsewhere —
+    Π C(|I|, c_I) of them.  Branching halves the largest interval not taken whole, I = I₁ ∪ I₂,
+    into the children c₁ = |R ∩ I₁| = max(0, c_I − |I₂|) … min(c_I, |I₁|): every leaf lies in
+    exactly one child.  A node's bound (:func:`~.bnb_bounds.cluster_bound`) is the metric bound
+    with the counts kept — vol(S)² ≤ det M · Π_{j∈S} ℓ_j(M) ≤ det M · Π_f ℓ_f · Π_I (the c_I
+    largest ℓ_j in I) for every M ≻ 0 — with M the weights of the relaxation that keeps the
+    counts (Frank–Wolfe, its linear step the c_I largest leverages per interval), started from
+    the parent's.  Where neighbours are nearly collinear, 0/1 branching leaves the relaxation
+    unchanged (a neighbour takes the weight), while a count per interval confines it: on the
+    cos-participation strip the bound of the optimum's counts over intervals of 25 of 400
+    candidates is within 0.4 % of the optimum volume, the root's 60 % above it.
+
+    Search: best first (the open node of the largest bound next), so the least upper bound over
+    the open nodes — the bound reported at the time limit — only falls; beyond ``max_open`` open
+    nodes the children are searched depth first (memory stays bounded).  A node of at most
+    ``leaf_limit`` leaves (default 2048) is enumerated and its sets scored.  Pruning as in :class:`Tree`: a node
+    whose bound is below the incumbent's threshold, when created or when popped.
+    """
+
+    iters = 10               # Frank–Wolfe steps per child, from the parent's weights
+    root_iters = 60
+    max_open = 200_000       # open nodes kept best first (≈ 1–10 kB each with their weights)
+
+    def __init__(self, space: Space, incumbent: Incumbent, tick: Callable[[], None] | None = None,
+                 leaf_limit: int = 2048):
+        self.space, self.incumbent, self.tick, self.leaf_limit = space, incumbent, tick, leaf_limit
+        self.pruned = space.idle_sets
+        self.scored = 0
+        self.nodes = 0
+        self.req = np.array(space.require, dtype=np.int64)
+        self.Ws = [w[space.allowed] for w in space.windows]
+        self.Fs = [w[self.req] for w in space.windows]
+        self._seq = 0
+
+    def search(self, deadline: float | None) -> float:
+        """Search (until ``deadline``); the open bound (val): −∞ when every node was resolved."""
+        import heapq
+
+        r, m = self.space.r, len(self.space.allowed)
+        if r == 0:
+            self.incumbent.offer(self.req[None].copy(), leaves=True)
+            self.scored, self.pruned = 1, 0
+            return -np.inf
+        if m < r:
+            return -np.inf
+        heap: list = []
+        dive: list = []
+        self._push(heap, dive, ((0, m, r),), None, np.inf, self.root_iters)
+        while heap or dive:
+            entry = dive.pop() if dive else heapq.heappop(heap)
+            val, node, zs = -entry[0], entry[3], entry[4]
+            if not val >= self.incumbent.need:
+                self.pruned += entry[2]
+                continue
+            if deadline is not None and time.perf_counter() > deadline:
+                return max([val] + [-e[0] for e in dive] + ([-heap[0][0]] if heap else []))
+            self.nodes += 1
+            self._expand(heap, dive, node, zs, val)
+            if self.tick:
+                self.tick()
+        return -np.inf
+
+    def _expand(self, heap: list, dive: list, node: tuple, zs, cap: float) -> None:
+        sizes = [hi - lo if c < hi - lo else 0 for lo, hi, c in node]
+        k = int(np.argmax(sizes))
+        lo, hi, c = node[k]
+        mid = (lo + hi) // 2
+        zfull = None
+        if zs is not None:
+            act = _members(node)
+            zfull = [np.zeros(len(self.space.allowed)) for _ in zs]
+            for zf, z in zip(zfull, zs):
+                zf[act] = z
+        for c1 in range(max(0, c - (hi - mid)), min(c, mid - lo) + 1):
+            part = tuple(iv for iv in ((lo, mid, c1), (mid, hi, c - c1)) if iv[2] > 0)
+            self._push(heap, dive, node[:k] + part + node[k + 1:], zfull, cap, self.iters)
+
+    def _push(self, heap: list, dive: list, node: tuple, zfull, cap: float, iters: int) -> None:
+        """Score a small node's sets, or bound it and keep it open unless pruned."""
+        import heapq
+
+        leaves = 1
+        for lo, hi, c in node:
+            leaves *= comb(hi - lo, c)
+        if leaves <= self.leaf_limit:
+            self._leaves(node, leaves)
+            return
+        act = _members(node)
+        sizes = np.array([hi - lo for lo, hi, _ in node])
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        seg = np.repeat(np.arange(len(node)), sizes)
+        counts = np.array([c for _, _, c in node])
+        zs = None
+        if zfull is not None:
+            zs = [_fill(zf[act], starts, seg, counts) for zf in zfull]
+        val, z = cluster_bound([W[act] for W in self.Ws], self.Fs, starts, seg, counts, zs, iters, self.space.g)
+        val = min(val, cap)
+        if not val >= self.incumbent.need:
+            self.pruned += leaves
+            return
+        self._seq += 1
+        entry = (-val, self._seq, leaves, node, [x.astype(np.float32) for x in z])
+        if len(heap) + len(dive) < self.max_open:
+            heapq.heappush(heap, entry)
+        else:
+            dive.append(entry)
+
+    def _leaves(self, node: tuple, leaves: int) -> None:
+        from itertools import combinations
+
+        parts = [np.array(list(combinations(range(lo, hi), c)), dtype=np.int64).reshape(-1, c) for lo, hi, c in node]
+        pos = parts[0]
+        for p in parts[1:]:
+            pos = np.hstack([np.repeat(pos, len(p), axis=0), np.tile(p, (len(pos), 1))])
+        sets = np.hstack([np.broadcast_to(self.req, (len(pos), len(self.req))), self.space.allowed[pos]])
+        self.scored += leaves
+        self.incumbent.offer(np.sort(sets, axis=1), leaves=True)
+
+
+def _members(node: tuple) -> np.ndarray:
+    """The positions (in the allowed candidates) of a cluster node's intervals, concatenated."""
+    return np.concatenate([np.arange(lo, hi) for lo, hi, _ in node])
+
+
+def _fill(z: np.ndarray, starts: np.ndarray, seg: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Weights made feasible for the counts: each segment's scaled to sum to its count, capped at 1
+    (a few rescalings; uniform where a segment had none)."""
+    z = np.maximum(z, 0.0) + 1e-9
+    for _ in range(8):
+        tot = np.add.reduceat(z, starts)
+        z = np.minimum(z * (counts / tot)[seg], 1.0)
+    return z
