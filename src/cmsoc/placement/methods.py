@@ -49,8 +49,8 @@ from .bound import KappaBound, kappa_lower_bound
 from .combinatorics import combination_chunks
 from .enumerate import EnumerationOptions, exhaustive
 from .optimiser import local_search
-from .scoring import Scorer
-from .tally import Tally, row_keys
+from .scoring import Scorer, Scores
+from .tally import Tally, concat, row_keys
 
 __all__ = ["Certificate", "GroupProblem", "METHODS", "SearchMethod", "choose_method"]
 
@@ -76,6 +76,7 @@ class GroupProblem:
     progress: Callable[[str, int, int], None] | None = None
     checkpoint: Path | None = None
     resume: bool = False
+    models: tuple[np.ndarray, ...] | None = None    # robust: the nominal's and every scenario's participation
 
     @property
     def n_sets(self) -> int:
@@ -109,7 +110,8 @@ class Certificate:
     (exhaustive | proven_optimal | time_limit | heuristic), ``bound`` a lower bound on it (None:
     no claim), ``gap`` between the best set found and the bound (0 when proven, None: no claim),
     ``n_pruned`` sets excluded by bounds and ``n_scored`` sets scored outside the tally; ``notes``
-    for the report."""
+    for the report; the ``engine`` that ran it; the near-optimal catalogue (``near``, best first,
+    ``near_complete`` when proven to hold every set within the band)."""
 
     status: str
     bound: float | None = None
@@ -117,6 +119,9 @@ class Certificate:
     n_pruned: int = 0
     n_scored: int = 0
     notes: tuple[str, ...] = ()
+    engine: str = "in-process"
+    near: Scores | None = None
+    near_complete: bool = False
 
 
 class SearchMethod(Protocol):
@@ -154,13 +159,36 @@ def exhaustive_method(problem: GroupProblem, tally: Tally) -> Certificate:
     if problem.n_sets > ESTIMATE_ABOVE and problem.progress is not None:
         problem = dataclasses.replace(problem, progress=_Timed(problem))
     cfg = problem.options
-    if problem.require:
+    notes = ()
+    if problem.require or problem.models is not None:      # the worst case has no prefix minors: set by set
         route = exhaustive_required
-    elif cfg.scheduler is not None or cfg.workers > 1 or problem.resume:
+        if problem.models is not None and _distributed(problem):
+            notes = ("the worst case over the scenarios is scored exhaustively in-process (the Dask route "
+                     "enumerates the nominal model's prefix minors only)",)
+    elif _distributed(problem):
         route = exhaustive_dask
     else:
         route = exhaustive_in_process
-    return route(problem, tally)
+    cert = route(problem, tally)
+    cert = dataclasses.replace(cert, notes=cert.notes + notes)
+    if cfg.near_optimal is not None:
+        cert = _with_catalogue(problem, tally, cert)
+    return cert
+
+
+def _distributed(problem: GroupProblem) -> bool:
+    """Whether the problem runs on Dask: a scheduler, more than one local worker, or a resumed run."""
+    cfg = problem.options
+    return cfg.scheduler is not None or cfg.workers > 1 or problem.resume
+
+
+def _with_catalogue(problem: GroupProblem, tally: Tally, cert: Certificate) -> Certificate:
+    """The near-optimal catalogue of a proven optimum: branch and bound seeded with the best set,
+    pruning against the band (:mod:`.near`) — complete when it closes."""
+    seeds = _seeds(tally, problem.options.objective)
+    res, engine = _run_bnb(problem, seeds, known=None, time_limit=problem.time_limit)
+    return dataclasses.replace(cert, near=res.near, near_complete=res.near_complete,
+                               engine=cert.engine if engine == "in-process" else engine)
 
 
 def exhaustive_in_process(problem: GroupProblem, tally: Tally) -> Certificate:
@@ -279,30 +307,59 @@ def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
     from .bnb import BnBOptions, branch_and_bound
 
     admit(problem, tally)
-    cfg, scorer = problem.options, problem.scorer
     known = None
     if not problem.require:
         known = _local_search_counted(problem, tally)       # top-K, front and a warm start
-    seeds = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else None
-    report = problem.report
-    res = branch_and_bound(scorer.b, problem.n_a, cfg.objective,
-                           BnBOptions(time_limit=problem.time_limit, require=problem.require, known=known),
-                           incumbent=seeds, scorer=scorer,
-                           progress=(lambda p: report(p.pruned + p.scored, p.total)) if report else None)
+    res, engine = _run_bnb(problem, _seeds(tally, problem.options.objective), known, problem.time_limit)
     if res.best is not None:
         tally.include(res.best)                  # counted where it was scored
     notes = ()
     if res.status == "time_limit":
         notes = (f"time limit {problem.time_limit:g} s reached: the best set is proven within the gap only",)
     bound = _optimum(problem, tally, res.bound) if res.proven else res.bound
-    return Certificate(res.status, bound, res.gap, res.pruned, res.n_new, notes)
+    return Certificate(res.status, bound, res.gap, res.pruned, res.n_new, notes, engine, res.near, res.near_complete)
+
+
+def _seeds(tally: Tally, objective: str) -> list | None:
+    """The tally's best sets (the local search's, or the exhaustive optimum) as incumbents."""
+    rows = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else []
+    if objective == "kappa" and tally.best_kappa is not None:
+        rows.insert(0, list(tally.best_kappa.sets[0]))
+    return rows or None
+
+
+def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
+    """Branch and bound of the problem in-process or on Dask (:mod:`.bnb_dask`): the result and the
+    engine's words."""
+    from .bnb import BnBOptions, branch_and_bound
+
+    cfg, scorer, report = problem.options, problem.scorer, problem.report
+    P = list(problem.models) if problem.models is not None else scorer.b
+    opts = BnBOptions(time_limit=time_limit, require=problem.require, known=known, near_optimal=cfg.near_optimal,
+                      near_optimal_max=cfg.near_optimal_max)
+    progress = (lambda p: report(p.pruned + p.scored, p.total)) if report else None
+    if not _distributed(problem):
+        return branch_and_bound(P, problem.n_a, cfg.objective, opts, incumbent=seeds, scorer=scorer,
+                                progress=progress), "in-process"
+    from .bnb_dask import branch_and_bound_distributed
+
+    out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=cfg.scheduler,
+                                       workers=max(cfg.workers, 1), incumbent=seeds, scorer=scorer, known=known,
+                                       checkpoint=_bnb_checkpoint(problem), resume=problem.resume,
+                                       progress=progress)
+    return out.result, out.engine
+
+
+def _bnb_checkpoint(problem: GroupProblem) -> Path | None:
+    """Branch and bound's checkpoint next to the exhaustive route's (its own name and format)."""
+    if problem.checkpoint is None:
+        return None
+    return problem.checkpoint.with_name(problem.checkpoint.stem.replace("checkpoint", "bnb_checkpoint") + ".json")
 
 
 def _local_search_counted(problem: GroupProblem, tally: Tally) -> Callable[[np.ndarray], np.ndarray]:
     """The local search into ``tally``; returns the mask function of the sets it scored (sorted
     rows), for branch and bound to count the others only."""
-    from .candidates import canonical
-
     tally.record = []
     try:
         local_search(problem.scorer, tally, seed=problem.options.seed, mirror=problem.mirror)
@@ -310,10 +367,31 @@ def _local_search_counted(problem: GroupProblem, tally: Tally) -> Callable[[np.n
     finally:
         tally.record = None
     if not recorded and tally.n_evaluated + tally.n_mirrored == problem.n_sets:
-        mirror = problem.mirror                  # a small space, enumerated: every set but mirror images
-        return lambda sets: canonical(sets, mirror)
+        return _Canonical(problem.mirror)        # a small space, enumerated: every set but mirror images
     keys = np.unique(np.concatenate(recorded)) if recorded else np.empty(0, "V8")
-    return lambda sets: _member(row_keys(sets), keys)
+    return _Known(keys)
+
+
+@dataclass(frozen=True, eq=False)
+class _Known:
+    """Mask of the sets among ``keys`` (sorted row keys): picklable, for Dask's workers."""
+
+    keys: np.ndarray
+
+    def __call__(self, sets: np.ndarray) -> np.ndarray:
+        return _member(row_keys(sets), self.keys)
+
+
+@dataclass(frozen=True, eq=False)
+class _Canonical:
+    """Mask of the sets that are not the mirror image of a smaller one (every set without a mirror)."""
+
+    mirror: np.ndarray | None
+
+    def __call__(self, sets: np.ndarray) -> np.ndarray:
+        from .candidates import canonical
+
+        return canonical(sets, self.mirror)
 
 
 def _member(q: np.ndarray, keys: np.ndarray) -> np.ndarray:
@@ -335,7 +413,25 @@ def local_method(problem: GroupProblem, tally: Tally) -> Certificate:
     if problem.report:
         problem.report(tally.n_evaluated, tally.n_evaluated)
     bound = problem.relaxation.kappa_bound if problem.options.objective == "kappa" else None
-    return Certificate("heuristic", bound)
+    cert = Certificate("heuristic", bound)
+    if problem.options.near_optimal is not None:          # within the band of the best found, among those scored
+        cert = dataclasses.replace(cert, near=_scored_within(problem, tally))
+    return cert
+
+
+def _scored_within(problem: GroupProblem, tally: Tally) -> Scores | None:
+    """The tally's sets within the near-optimal band of its best (no claim of completeness)."""
+    from .near import NearCatalogue
+
+    cfg = problem.options
+    if tally.top is None:
+        return None
+    rows = tally.top if tally.best_kappa is None else concat(tally.top, tally.best_kappa)
+    cat = NearCatalogue(cfg.objective, cfg.near_optimal, cfg.near_optimal_max)
+    v = rows.score if cfg.objective == "score" else np.where(rows.degenerate, np.inf, rows.kappa)
+    v = np.where(np.isfinite(v), v, np.inf)
+    cat.add(rows, v, float(v.min()) if len(v) else np.inf)
+    return cat.sets()
 
 
 METHODS: dict[str, SearchMethod] = {

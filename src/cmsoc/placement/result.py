@@ -94,6 +94,80 @@ class SetRow:
 
 
 @dataclass(frozen=True, eq=False)
+class NearOptimal:
+    """The near-optimal catalogue of a group: every set within ``within`` of the optimum (κ ≤ (1 + ε)κ*,
+    or score ≤ score* + ε), best first; ``complete`` when proven to hold every such set (branch and
+    bound closed and the cap ``near_optimal_max`` not reached)."""
+
+    within: float
+    complete: bool
+    sets: tuple[SetRow, ...]
+
+    @property
+    def count(self) -> int:
+        return len(self.sets)
+
+    def recurring(self, most: int = 10) -> list[tuple[str, int]]:
+        """The candidates that recur most among the listed sets: (name, number of sets), most first."""
+        from collections import Counter
+
+        counts = Counter(a for r in self.sets for a in r.actuators)
+        return sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[:most]
+
+    def to_dict(self) -> dict:
+        return {"within": self.within, "complete": self.complete, "count": self.count,
+                "sets": [list(r.actuators) for r in self.sets],
+                "recurring": {name: n for name, n in self.recurring()}}
+
+
+@dataclass(frozen=True, eq=False)
+class RobustComparison:
+    """The worst case over K models next to the nominal model's optimum.
+
+    ``nominal`` is the nominal model's best set by the objective (its ``nominal_status``: what the
+    nominal search proved), ``robust_nominal`` the worst-case optimum's figures in the nominal model,
+    ``nominal_worst`` the nominal optimum's figures in its worst scenario; ``mac_min`` the least MAC
+    of any matched mode of any scenario."""
+
+    scenarios: tuple[str, ...]
+    nominal: SetRow | None
+    nominal_status: str
+    robust_nominal: SetRow | None
+    nominal_worst: SetRow | None
+    mac_min: float
+    objective: str = "score"
+
+    @property
+    def n_models(self) -> int:
+        return len(self.scenarios) + 1
+
+    @property
+    def words(self) -> str:
+        return f"worst over {self.n_models} models"
+
+    def _value(self, r: SetRow | None) -> float | None:
+        if r is None:
+            return None
+        return r.kappa if self.objective == "kappa" else r.score
+
+    @property
+    def nominal_cost(self) -> float | None:
+        """What the robust choice costs in the nominal model: κ_nom(robust)/κ_nom* − 1, or the score's
+        difference."""
+        a, b = self._value(self.robust_nominal), self._value(self.nominal)
+        if a is None or b is None:
+            return None
+        return a / b - 1.0 if self.objective == "kappa" else a - b
+
+    def to_dict(self, n: int) -> dict:
+        row = lambda r: None if r is None else r.to_dict(n)
+        return {"models": self.n_models, "scenarios": list(self.scenarios), "nominal_best": row(self.nominal),
+                "nominal_status": self.nominal_status, "robust_best_nominal": row(self.robust_nominal),
+                "nominal_best_worst": row(self.nominal_worst), "nominal_cost": self.nominal_cost,
+                "mac_min": self.mac_min}
+
+
+@dataclass(frozen=True, eq=False)
 class GroupResult:
     """One (n_m, n_a) group: what was searched, what was proven, what is recommended."""
 
@@ -123,18 +197,42 @@ class GroupResult:
     decision: Decision | None = None         # None when the control stage was not run
     profile: Scores | None = None            # single-actuator λ, κ of every candidate (ss_beam positions)
     checked: tuple[SetRow, ...] = ()         # every set through the control stage, in the objective's order
+    engine: str = "in-process"               # where the search ran: in-process | dask: N workers
+    near: NearOptimal | None = None          # the near-optimal catalogue (search.near_optimal)
+    robust: RobustComparison | None = None   # robust = "worst": the worst case next to the nominal optimum
 
     @property
     def gap(self) -> float | None:
-        """How far the best set may be from the optimum, relative: 0 when exhaustive or proven;
-        κ_best/κ_bound − 1 (objective κ) or e^(score_best − score_bound) − 1 (score) otherwise."""
+        """How far the best set may be from the optimum: 0 when exhaustive or proven;
+        κ_best/κ_bound − 1 (objective κ) or score_best − score_bound (the score) otherwise."""
         if self.status in ("exhaustive", "proven_optimal"):
             return 0.0 if self.best is not None else None
         if self.best is None or self.objective_bound is None:
             return None
         if self.objective == "kappa":
             return self.best.kappa / self.objective_bound - 1.0 if self.objective_bound > 0 else None
-        return float(np.expm1(self.best.score - self.objective_bound))
+        return float(self.best.score - self.objective_bound)
+
+    @property
+    def gap_nats(self) -> float | None:
+        """The gap in nats: ln κ_best − ln κ_bound = the gap in ln|det B̂_top| (κ = 1/|det B̂_top|),
+        or the score's difference (the score is a sum of logarithms)."""
+        g = self.gap
+        if g is None:
+            return None
+        return float(np.log1p(g)) if self.objective == "kappa" else g
+
+    def gap_words(self) -> str:
+        """What the gap means: κ sets the scale of the forces, so no set has a κ below
+        κ_best/(1 + gap); for the score, the difference in its logarithmic units."""
+        g = self.gap
+        if g is None or not np.isfinite(g):
+            return "no finite bound"
+        if self.objective == "kappa":
+            return (f"gap {_pct(g)} in κ ({np.log1p(g):.3g} nats): κ sets the scale of the actuator forces, "
+                    f"so no set can need forces below {1 / (1 + g):.1%} of this set's (by κ)")
+        return (f"gap {g:.3g} in the score (nats, a factor e^{g:.3g} = {np.exp(g):.3g} in λ or κ): no set's score "
+                f"is below {self.best.score - g:.4g}")
 
     @property
     def front_exact(self) -> bool:
@@ -165,8 +263,8 @@ class GroupResult:
             return f"every set scored: none controls the {self.n_modes} retained modes (every set is degenerate)"
         return {"exhaustive": f"every set scored: {best} is the best there is by the {obj}",
                 "proven_optimal": f"branch and bound closed: {best} is proven the best there is by the {obj}",
-                "time_limit": f"branch and bound stopped at the time limit: {best} is within "
-                              f"{_pct(self.gap)} of the proven bound of the {obj}",
+                "time_limit": f"branch and bound stopped at the time limit: {best} is within the proven bound "
+                              f"of the {obj} by a {self.gap_words()}",
                 "heuristic": f"local search: no claim on how far {best} is from the best by the {obj}"}[self.status]
 
     def statement(self) -> str:
@@ -199,6 +297,10 @@ class GroupResult:
                "notes": list(self.notes), "degenerate": self.n_degenerate,
                "degenerate_examples": [list(s) for s in self.degenerate_examples],
                "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
+               "gap_nats": self.gap_nats, "engine": self.engine,
+               "near_optimal": self.near.to_dict() if self.near is not None else None,
+               "robust": self.robust.words if self.robust is not None else "nominal",
+               "robust_comparison": self.robust.to_dict(n) if self.robust is not None else None,
                "n_mirrored": self.n_mirrored,
                "best_kappa": self.best_kappa.to_dict(n, geometry=geo) if self.best_kappa else None,
                "rank_correlation": self.rank_correlation,

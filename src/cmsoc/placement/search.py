@@ -18,7 +18,7 @@ from .candidates import Candidates, build_candidates
 from .checks import CheckSetup, candidate_capacities, check_coverage, check_set, stated_load
 from .decision import Limits, decide
 from .methods import METHODS, GroupProblem, choose_method
-from .result import GroupResult, SearchResult, SetRow
+from .result import GroupResult, NearOptimal, RobustComparison, SearchResult, SetRow
 from .scoring import Scorer, Scores
 from .tally import Tally
 
@@ -129,6 +129,7 @@ class _Context:
     progress: Callable[[str, int, int], None] | None = None
     with_control: bool = True
     run: _Run = _Run()
+    models: dict = dataclasses.field(default_factory=dict)     # n_m -> the scenarios' ScenarioModes (robust)
 
 
 def checked_count(cfg) -> int:
@@ -151,6 +152,11 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     t0 = time.perf_counter()
     req = _names_to_indices(c, cfg.require, "require")
     scorer = Scorer(c.participation, n_a)
+    models = ctx.models.get(n_m)
+    if models is not None:                   # robust = "worst": a set's κ (score) is its worst over the models
+        from .robust import RobustScorer
+
+        scorer = RobustScorer([c.participation, *(m.participation for m in models)], n_a, cfg.objective)
     n_check = checked_count(cfg)
     tally = Tally(top_k=max(n_check, cfg.top), seed=cfg.seed)
     notes: list[str] = []
@@ -161,10 +167,14 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
         notes.append(f"mode(s) {which} are rigid-body modes that no candidate can move (internal forces do no work "
                      "in a rigid motion): no set controls the retained modes, so none is ranked; the structure "
                      "floats freely: add supports, or candidates that act against the ground")
-    problem = GroupProblem(scorer, n_a, cfg, cfg.time_limit, tuple(req), c.mirror if not req else None,
+    mirror = c.mirror if not req else None
+    if models is not None and mirror is not None:
+        mirror = None
+        notes.append("mirror images are not skipped in the worst case: the scenarios need not be symmetric")
+    problem = GroupProblem(scorer, n_a, cfg, cfg.time_limit, tuple(req), mirror,
                            f"n_m={n_m} n_a={n_a}", progress,
                            None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
-                           run.resume)
+                           run.resume, None if models is None else tuple(m.b for m in scorer.scorers))
     use = choose_method(cfg.method, problem.n_sets, cfg.exhaustive_limit)
     cert = METHODS[use](problem, tally)
     notes += cert.notes
@@ -181,13 +191,39 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     by_score = rows(tally.top)[0] if tally.top is not None and len(tally.top.sets) else None
     best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
     reference = _reference_rows(study, c, scorer, n_m, n_a, tally)
+    near = None
+    if cfg.near_optimal is not None:
+        near = NearOptimal(cfg.near_optimal, cert.near_complete,
+                           tuple(rows(cert.near)) if cert.near is not None else ())
+    robust = None
+    if models is not None:
+        robust = _nominal_comparison(problem, c, models, use, best)
     return GroupResult(n_m, n_a, use, comb(len(c), n_a), tally.n_evaluated + cert.n_scored, tally.n_degenerate,
                        tally.n_mirrored, tuple(tuple(c.names[i] for i in s) for s in tally.degenerate_examples),
                        tuple(rows(tally.front)) if tally.front is not None else (), tuple(top_rows), best_k,
                        problem.relaxation, tally.sample, tuple(reference), _correlations(top_rows),
                        objective=cfg.objective, status=cert.status, best=best, objective_bound=cert.bound,
                        n_pruned=cert.n_pruned, seconds=time.perf_counter() - t0, infeasible=tuple(infeasible),
-                       notes=tuple(notes), decision=decision, profile=_profile(c, n_a), checked=tuple(checked))
+                       notes=tuple(notes), decision=decision, profile=_profile(c, n_a), checked=tuple(checked),
+                       engine=cert.engine, near=near, robust=robust)
+
+
+def _nominal_comparison(problem: GroupProblem, c: Candidates, models, method: str,
+                        best: SetRow | None) -> RobustComparison:
+    """The nominal model's optimum by the same method (no catalogue, no control stage), next to the
+    worst-case optimum ``best``: each set's figures in the other's model."""
+    nominal = Scorer(c.participation, problem.n_a)
+    cfg = dataclasses.replace(problem.options, near_optimal=None)
+    nom = dataclasses.replace(problem, scorer=nominal, options=cfg, models=None, progress=None, checkpoint=None,
+                              resume=False, mirror=c.mirror if not problem.require else None)
+    tally = Tally(top_k=1, seed=cfg.seed)
+    cert = METHODS[method](nom, tally)
+    full = problem.n_a == c.participation.shape[1]
+    source = tally.best_kappa if cfg.objective == "kappa" else tally.top
+    nom_best = _rows(c, source, full)[0] if source is not None and len(source.sets) else None
+    at = lambda scorer, r: None if r is None else _rows(c, scorer(np.array([r.indices])), full)[0]
+    return RobustComparison(tuple(m.name for m in models), nom_best, cert.status, at(nominal, best),
+                            at(problem.scorer, nom_best), float(min(np.min(m.mac) for m in models)), cfg.objective)
 
 
 def _profile(c: Candidates, n_a: int) -> Scores | None:

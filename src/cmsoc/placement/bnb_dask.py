@@ -1,0 +1,427 @@
+"""Branch and bound on Dask: subtrees as tasks, the incumbent shared between them.
+
+Partition.  :func:`~cmsoc.placement.bnb.root_children` lists the subtrees of the search tree to a
+given depth as subproblems (require R_i, exclude E_i) in branching order, with their bounds and
+leaf counts; together they hold every set of the space exactly once.  Each is one task: the
+ordinary :func:`~cmsoc.placement.bnb.branch_and_bound` on its subproblem, on a worker, with no
+warm start of its own.
+
+The shared incumbent.  The best set known travels in a ``distributed.Variable``: a task reads it
+about every :data:`SHARE_SECONDS` and offers it to its incumbent *from outside*
+(:meth:`~cmsoc.placement.incumbent.Incumbent.offer_outside`: it tightens the pruning threshold,
+margins included, but is never the task's result), and publishes its own best set when that is
+better.  The driver publishes every better set a finished task returns.  Sharing only prunes:
+reads and writes may race, and a stale value prunes less, never wrongly.
+
+The result.  The driver combines the tasks: the best set is the least value, ties by the set's
+indices (lexicographically) — each task's best is the scorer's value, and the margins let every
+set within rounding of the optimum be scored in the task that holds it, so the combined value is
+the in-process one bit for bit; the bound is the least of the best value, the bounds of the tasks
+the time limit stopped and the root bounds of the tasks never started; the status is
+``proven_optimal`` only when every task closed; the counts (nodes, pruned, scored) add up, and
+pruned + scored = the size of the space when proven.  The near-optimal catalogue is the union of
+the tasks' (each admits at least the band of the final best), cut to the final band and cap.
+
+Resuming.  With a checkpoint file, every finished task's outcome (best set and value, status,
+bound, counts, catalogue) is added to it — JSON, rewritten atomically, with the problem's
+fingerprint (every model's participation matrix, n_a, the objective, require/exclude, the
+catalogue's band and cap, the task list) and a SHA-256 checksum of the content.  ``resume``
+skips the tasks already done of the same problem and refuses another problem's file, or a
+damaged one, with InputError naming the file.
+
+The cluster is the exhaustive route's (:mod:`.distributed`): a local cluster of ``workers``
+processes by default, or an existing scheduler.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..atomic import atomic_write_bytes
+from ..errors import InputError
+from .bnb import BnBOptions, BnBProgress, BnBResult, branch_and_bound, root_children
+from .scoring import Scores
+from .tally import concat, empty_scores
+
+__all__ = ["branch_and_bound_distributed", "DaskBnB", "SHARE_SECONDS"]
+
+SHARE_SECONDS = 0.5         # how often a task reads (and maybe writes) the shared best set
+TASK_DEPTH = 1              # depth of the subtrees (2 where the root has fewer children than batches)
+BATCHES_PER_WORKER = 4      # tasks per worker: subtrees dealt round robin into batches
+_FORMAT = "cmsoc-bnb-checkpoint"
+_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class DaskBnB:
+    """Outcome of :func:`branch_and_bound_distributed`: the combined ``result`` and the ``engine``
+    that produced it ("dask: N workers"), ``n_tasks`` and ``resumed`` tasks read from the checkpoint."""
+
+    result: BnBResult
+    engine: str
+    n_tasks: int
+    resumed: int
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What one task proved about its subtree (JSON-able for the checkpoint)."""
+
+    index: int
+    best_set: tuple[int, ...] | None
+    best_value: float
+    status: str
+    bound: float
+    nodes: int
+    pruned: int
+    scored: int
+    n_new: int
+    near: tuple[tuple[int, ...], ...] = ()
+    near_overflow: bool = False
+    started: bool = True
+
+    def to_json(self) -> dict:
+        return {"index": self.index, "best_set": None if self.best_set is None else list(self.best_set),
+                "best_value": _num(self.best_value), "status": self.status, "bound": _num(self.bound),
+                "nodes": self.nodes, "pruned": self.pruned, "scored": self.scored, "n_new": self.n_new,
+                "near": [list(x) for x in self.near], "near_overflow": self.near_overflow}
+
+    @classmethod
+    def of_json(cls, d: dict) -> _Outcome:
+        best = d["best_set"]
+        return cls(int(d["index"]), None if best is None else tuple(int(x) for x in best), _float(d["best_value"]),
+                   str(d["status"]), _float(d["bound"]), int(d["nodes"]), int(d["pruned"]), int(d["scored"]),
+                   int(d["n_new"]), tuple(tuple(int(x) for x in s) for s in d["near"]), bool(d["near_overflow"]))
+
+
+def _num(x: float):
+    return x if np.isfinite(x) else ("inf" if x > 0 else "-inf")
+
+
+def _float(x) -> float:
+    return float(x)
+
+
+def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
+                                 scheduler: str | None = None, workers: int = 2,
+                                 checkpoint: str | Path | None = None, resume: bool = False,
+                                 incumbent: Sequence[Sequence[int]] | None = None, scorer=None,
+                                 known: Callable[[np.ndarray], np.ndarray] | None = None,
+                                 progress: Callable[[BnBProgress], None] | None = None,
+                                 connect_timeout: float | None = None, depth: int = TASK_DEPTH) -> DaskBnB:
+    """:func:`~cmsoc.placement.bnb.branch_and_bound` with its subtrees as tasks on a Dask cluster.
+
+    Parameters
+    ----------
+    P : ndarray (n_cand, n_m), or a list of them
+        The participation (the nominal model first, then scenarios: the worst case).
+    n_a : int
+    objective : {"kappa", "score"}
+    options : BnBOptions, optional
+        ``time_limit`` (for the whole run), ``require``, ``exclude``, ``near_optimal``,
+        ``near_optimal_max``, ``metric``; ``known`` and the callbacks are not sent to the workers
+        (give ``known`` here: a picklable mask function).
+    scheduler, workers, connect_timeout
+        An existing scheduler's address, or a local cluster of ``workers`` processes (as the
+        exhaustive route, :mod:`.distributed`).
+    checkpoint, resume
+        The tasks' checkpoint file; ``resume`` skips the tasks it holds (module docstring).
+    incumbent : sequences of int, optional
+        Known good sets (e.g. the local search's best): the best of them is shared first.
+    scorer : optional
+        The scorer of ``P`` (built when not given).
+    known : callable, optional
+        As ``BnBOptions.known``: counted out of ``n_new``; must pickle.
+    progress : callable, optional
+        A :class:`~cmsoc.placement.bnb.BnBProgress` as tasks finish.
+    depth : int
+        Depth of the subtrees sent as tasks.
+
+    Returns
+    -------
+    DaskBnB
+    """
+    from .distributed import DaskOptions, _client
+    from .. import tolerances
+
+    opts = BnBOptions() if options is None else options
+    t0 = time.perf_counter()
+    if scorer is None:
+        scorer = _scorer(P, n_a)
+    try:
+        from distributed import Client, LocalCluster, Variable, as_completed
+    except ImportError:
+        from .distributed import MISSING_DASK
+        raise InputError("search.scheduler" if scheduler is not None else "--workers", MISSING_DASK) from None
+    if scheduler is not None:
+        from ..settings import scheduler_address
+        scheduler_address(scheduler)
+    tasks = root_children(P, n_a, objective, require=tuple(opts.require), exclude=tuple(opts.exclude),
+                          scorer=scorer, depth=depth)
+    if len(tasks) < BATCHES_PER_WORKER * max(workers, 1) and depth == TASK_DEPTH:
+        tasks = root_children(P, n_a, objective, require=tuple(opts.require), exclude=tuple(opts.exclude),
+                              scorer=scorer, depth=depth + 1)
+    total = sum(t[3] for t in tasks)
+    key = _fingerprint(P, n_a, objective, opts, tasks)
+    path = Path(checkpoint) if checkpoint is not None else None
+    done: dict[int, _Outcome] = {}
+    if path is not None and resume and (path.exists() or path.is_symlink()):
+        done = _load(path, key, len(tasks))
+    resumed = len(done)
+    best = _Best(scorer, objective)
+    for o in done.values():
+        best.offer(o.best_set)
+    for s in (incumbent or ()):
+        best.offer(tuple(int(x) for x in s))
+    if opts.warm_start:                      # the in-process warm start (QR pivoting + swap descent) seeds them all
+        start = branch_and_bound(P, n_a, objective, BnBOptions(time_limit=0.0, require=opts.require,
+                                                               exclude=opts.exclude, metric=False), scorer=scorer)
+        best.offer(start.best_set)
+    deadline = None if opts.time_limit is None else time.time() + opts.time_limit
+    todo = [i for i in range(len(tasks)) if i not in done]
+    n_workers = workers
+    timeout = tolerances.SCHEDULER_TIMEOUT if connect_timeout is None else connect_timeout
+    if todo:
+        with _client(Client, LocalCluster, scheduler, max(workers, 1), timeout) as client:
+            n_workers = len(client.scheduler_info().get("workers", {})) or workers
+            name = f"cmsoc-bnb-{key[:16]}-{time.time_ns()}"
+            shared = Variable(name, client=client)
+            shared.set(list(best.set) if best.set is not None else None)
+            remote = client.scatter(_Problem(P, scorer), broadcast=True, hash=False)
+            settings = {"near_optimal": opts.near_optimal, "near_optimal_max": opts.near_optimal_max,
+                        "metric": opts.metric}
+            batches = _batches(todo, BATCHES_PER_WORKER * max(n_workers, 1))
+            futures = [client.submit(_batch, remote, n_a, objective, settings,
+                                     [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
+                                     pure=False, priority=len(batches) - k) for k, batch in enumerate(batches)]
+            for fut in as_completed(futures, loop=client.loop):
+                outs = fut.result()
+                fut.release()
+                for o in outs:
+                    done[o.index] = o
+                    if best.offer(o.best_set):
+                        shared.set(list(best.set))
+                if path is not None:
+                    _save(path, key, tasks, {i: x for i, x in done.items() if x.started})
+                if progress:
+                    progress(_progress(done, total, best, t0))
+            try:
+                shared.delete()
+            except Exception:                  # noqa: BLE001 - the cluster may be closing
+                pass
+    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0)
+    if progress:
+        progress(_progress(done, total, best, t0))
+    return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
+
+
+def _scorer(P, n_a: int):
+    if isinstance(P, (list, tuple)):
+        from .robust import RobustScorer
+        return RobustScorer(P, n_a)
+    from .scoring import Scorer
+    return Scorer(np.asarray(P, float), n_a)
+
+
+class _Best:
+    """The best set known to the driver: least value, ties by the lexicographically smallest set."""
+
+    def __init__(self, scorer, objective: str):
+        self.scorer, self.objective = scorer, objective
+        self.set: tuple[int, ...] | None = None
+        self.value = np.inf
+        self.row: Scores | None = None
+
+    def offer(self, s: tuple[int, ...] | None) -> bool:
+        if s is None:
+            return False
+        row = self.scorer(np.array([sorted(s)], dtype=np.int64))
+        v = float(_values(row, self.objective)[0])
+        if not np.isfinite(v):
+            return False
+        s = tuple(int(x) for x in row.sets[0])
+        if v < self.value or (v == self.value and (self.set is None or s < self.set)):
+            self.set, self.value, self.row = s, v, row
+            return True
+        return False
+
+
+def _values(s: Scores, objective: str) -> np.ndarray:
+    """The reported values (∞ where unusable), as the incumbent compares them."""
+    if objective == "score":
+        return np.where(np.isfinite(s.score), s.score, np.inf)
+    return np.where(s.degenerate | ~np.isfinite(s.kappa), np.inf, s.kappa)
+
+
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """What every task needs: the participation (one matrix or the models' list) and its scorer."""
+
+    P: object
+    scorer: object
+
+
+def _batches(todo: list[int], n: int) -> list[list[int]]:
+    """The subtrees dealt round robin into ``n`` batches (each mixes the strong first children and
+    the weak later ones), in branching order within a batch."""
+    n = max(1, min(n, len(todo)))
+    return [todo[k::n] for k in range(n)]
+
+
+def _batch(problem: _Problem, n_a: int, objective: str, settings: dict, subtrees, deadline, name: str,
+           known) -> list[_Outcome]:
+    """A batch of subtrees on a worker, one after the other, sharing the best set."""
+    from distributed import Variable
+
+    from ..threads import blas_threads
+
+    shared = Variable(name)
+    state = {"last": -np.inf, "seen": None}
+    with blas_threads(1):
+        return [_task(problem, n_a, objective, settings, i, req, exc, deadline, shared, state, known)
+                for i, req, exc in subtrees]
+
+
+def _task(problem: _Problem, n_a: int, objective: str, settings: dict, index: int, require, exclude, deadline,
+          shared, state: dict, known) -> _Outcome:
+    """One subtree: branch and bound on (require, exclude), reading and publishing the shared best
+    set (``state``: when it was last read, and what was seen, for the batch)."""
+    left = None if deadline is None else deadline - time.time()
+    if left is not None and left <= 0:
+        return _Outcome(index, None, np.inf, "time_limit", np.nan, 0, 0, 0, 0, started=False)
+    state["last"] = -np.inf                      # every subtree starts from the shared best
+
+    def share(inc) -> None:
+        now = time.monotonic()
+        if now - state["last"] < SHARE_SECONDS:
+            return
+        state["last"] = now
+        try:
+            got = shared.get(timeout=1)
+        except Exception:                      # noqa: BLE001 - a slow scheduler: prune with what we have
+            return
+        if got is not None and tuple(got) != state["seen"]:
+            state["seen"] = tuple(got)
+            inc.offer_outside(np.array([got], dtype=np.int64))
+        if inc.best_set is not None and inc.best_v < inc.outside_v:
+            try:
+                shared.set(list(inc.best_set))
+            except Exception:                  # noqa: BLE001
+                pass
+
+    opts = BnBOptions(time_limit=left, warm_start=False, require=require, exclude=exclude, known=known,
+                      near_optimal=settings["near_optimal"], near_optimal_max=settings["near_optimal_max"],
+                      metric=settings["metric"], on_tick=share, progress_every=0.0)
+    r = branch_and_bound(problem.P, n_a, objective, opts, scorer=problem.scorer)
+    near = tuple(tuple(int(x) for x in row) for row in r.near.sets) if r.near is not None else ()
+    return _Outcome(index, r.best_set, float(r.best_value), r.status, float(r.bound), r.nodes, r.pruned, r.scored,
+                    r.n_new, near, r.near is not None and not r.near_complete and r.proven)
+
+
+def _combine(tasks, done: dict[int, _Outcome], best: _Best, objective: str, opts: BnBOptions, scorer, total: int,
+             elapsed: float) -> BnBResult:
+    """The tasks' outcomes as one :class:`BnBResult` (module docstring)."""
+    proven = len(done) == len(tasks) and all(o.status == "proven_optimal" for o in done.values())
+    bounds = [best.value]
+    for i, t in enumerate(tasks):
+        o = done.get(i)
+        if o is None or not o.started:
+            bounds.append(t[2])                          # never searched: its root bound
+        elif o.status != "proven_optimal":
+            bounds.append(o.bound)
+    bound = best.value if proven else float(min(bounds))
+    if proven:
+        gap = 0.0
+    elif objective == "kappa":
+        gap = best.value / bound - 1.0 if np.isfinite(best.value) and bound > 0 else np.inf
+    else:
+        gap = best.value - bound if np.isfinite(best.value) else np.inf
+    near, complete = None, False
+    if opts.near_optimal is not None:
+        near, complete = _near(done, best, objective, opts, scorer, proven)
+    outs = list(done.values())
+    return BnBResult(objective, best.set, best.value, bound, "proven_optimal" if proven else "time_limit", float(gap),
+                     sum(o.nodes for o in outs), sum(o.pruned for o in outs), sum(o.scored for o in outs), total,
+                     elapsed, best.row, None, np.inf, sum(o.n_new for o in outs), near, complete)
+
+
+def _near(done: dict[int, _Outcome], best: _Best, objective: str, opts: BnBOptions, scorer, proven: bool):
+    """The union of the tasks' catalogues, in the final band, best first, capped."""
+    from .near import NearCatalogue
+
+    cat = NearCatalogue(objective, opts.near_optimal, opts.near_optimal_max)
+    rows = [r for o in done.values() for r in o.near]
+    n_a = scorer.n_a
+    s = scorer(np.array(sorted(set(rows)), dtype=np.int64).reshape(-1, n_a)) if rows else empty_scores(n_a)
+    cat.add(concat(None, s), _values(s, objective), best.value)
+    overflow = cat.overflow or any(o.near_overflow for o in done.values())
+    return cat.sets(), proven and not overflow
+
+
+def _progress(done: dict[int, _Outcome], total: int, best: _Best, t0: float) -> BnBProgress:
+    outs = list(done.values())
+    return BnBProgress(sum(o.nodes for o in outs), sum(o.pruned for o in outs), sum(o.scored for o in outs), total,
+                       best.value, time.perf_counter() - t0)
+
+
+# -- checkpoint ------------------------------------------------------------------------------------
+def _fingerprint(P, n_a: int, objective: str, opts: BnBOptions, tasks) -> str:
+    h = hashlib.sha256(f"{_FORMAT} {_VERSION}\n".encode())
+    for b in (P if isinstance(P, (list, tuple)) else [P]):
+        b = np.ascontiguousarray(b, np.float64)
+        h.update(repr(b.shape).encode())
+        h.update(b.tobytes())
+    h.update(repr((n_a, objective, sorted(opts.require), sorted(opts.exclude), opts.near_optimal,
+                   opts.near_optimal_max, opts.metric)).encode())
+    h.update(repr([(t[0], t[1], t[3]) for t in tasks]).encode())
+    return h.hexdigest()
+
+
+def _save(path: Path, key: str, tasks, done: dict[int, _Outcome]) -> None:
+    body = {"format": _FORMAT, "version": _VERSION, "fingerprint": key, "n_tasks": len(tasks),
+            "done": [done[i].to_json() for i in sorted(done)]}
+    body["checksum"] = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+    try:
+        atomic_write_bytes(path, json.dumps(body).encode())
+    except OSError as err:
+        raise InputError("--out", f"cannot write the checkpoint {path}: {err.strerror or err}") from None
+
+
+def _load(path: Path, key: str, n_tasks: int) -> dict[int, _Outcome]:
+    """The finished tasks of ``path`` (InputError ``--resume`` naming the file when it is not an
+    intact checkpoint of this problem)."""
+    afresh = "delete it, or run without --resume to start afresh"
+    try:
+        body = json.loads(Path(path).read_text())
+        if not isinstance(body, dict) or body.get("format") != _FORMAT:
+            raise ValueError("not a branch-and-bound checkpoint")
+    except (OSError, ValueError, UnicodeDecodeError) as err:
+        raise InputError("--resume", f"{path} is not a cmsoc branch-and-bound checkpoint "
+                                     f"({str(err).splitlines()[0] if str(err) else type(err).__name__}); {afresh}") \
+            from None
+    if body.get("version") != _VERSION:
+        raise InputError("--resume", f"{path} was written by another version of cmsoc; {afresh}")
+    mine = hashlib.sha256(json.dumps({k: v for k, v in body.items() if k != "checksum"}, sort_keys=True)
+                          .encode()).hexdigest()
+    if body.get("checksum") != mine:
+        raise InputError("--resume", f"{path} does not match its checksum: it was changed or damaged after it "
+                                     f"was written; {afresh}")
+    if body.get("fingerprint") != key or body.get("n_tasks") != n_tasks:
+        raise InputError("--resume", f"{path} is the checkpoint of another problem; delete it or run without resuming")
+    try:
+        out = {}
+        for d in body["done"]:
+            o = _Outcome.of_json(d)
+            if not 0 <= o.index < n_tasks or o.index in out or o.status not in ("proven_optimal", "time_limit"):
+                raise ValueError(f"task {o.index}")
+            out[o.index] = o
+        return out
+    except (KeyError, TypeError, ValueError) as err:
+        raise InputError("--resume", f"{path} is not a valid checkpoint ({err}); {afresh}") from None
