@@ -3,6 +3,10 @@
 
 The reader (:mod:`cmsoc.config`) calls :func:`build_model` with the file's top
 table; every problem raises :class:`~cmsoc.errors.InputError` naming the field.
+:func:`scaled_model` builds a ``[[scenarios]]`` entry's model: a frame rebuilt
+from the tables with the named numeric entries multiplied by their factors
+(whatever depends on them follows), a matrices, lumped or ss_beam model with its
+whole K or M scaled.
 The settings layer (:mod:`cmsoc.settings`) imports nothing from here.
 """
 
