@@ -25,7 +25,7 @@ from cmsoc.errors import InputError
 from cmsoc.mac import MAC_MIN, mac_matrix, match_modes, matching_window
 from cmsoc.placement.candidates import build_candidates
 from cmsoc.scenarios import scenario_model, scenario_modes, scenario_participations
-from helpers import BEAM, FRAME, assert_bad_input, chain_model, run_cli, write_config
+from helpers import BEAM, FRAME, FRAME_LINE2, assert_bad_input, chain_model, run_cli, write_config
 
 RTOL = 1e-9
 # The search of configs/frame.toml (the frozen frame copy has none): node pairs, mirror images skipped and
@@ -435,6 +435,31 @@ def test_match_modes_on_a_permuted_rotated_basis():
     split = match_modes(phi[:, :3], rot, M, omega + np.array([0, 0.1, 0, 0, 0, 0, 0, 0]), groups=[(0, 1)])
     np.testing.assert_allclose(split.mac[:2], c**2, atol=1e-12)     # distinct ω: shapes are unique, not rotated
     assert matching_window(3, 100) == 8 and matching_window(3, 5) == 5 and matching_window(3, 2) == 3
+
+
+def test_a_scenario_that_breaks_the_symmetry_the_search_relies_on_is_refused():
+    """The frame's right bottom column given its own section ``col`` (equal to ``member``, so the nominal frame
+    is symmetric): stiffening it breaks the mirror symmetry and the merged classes the search was told of,
+    which is refused by name; without symmetry and merging the same scenario is fine, and a symmetric
+    scenario keeps both."""
+    col = FRAME_LINE2.replace('section = "member"', 'section = "col"')
+    text = FRAME_S.replace(FRAME_LINE2, col).replace(
+        "[keypoints]", '[sections.col]\nmaterial = "al"\narea = 76e-6\nIz = 4585.33e-12\n\n[keypoints]')
+    raw = tomllib.loads(text + _toml_scenarios(("stiff column", {"sections.col.Iz": 1.2})))
+    refused = set()
+    for _ in range(2):                                   # each key is refused until it is removed
+        with pytest.raises(InputError) as e:
+            scenario_participations(study_from_dict(raw, "mutant.toml"), 3)
+        assert e.value.file == "mutant.toml" and "'stiff column' breaks it" in e.value.message, str(e.value)
+        key = e.value.field.removeprefix("search.")
+        refused.add(key)
+        del raw["search"][key]
+    assert refused == {"symmetry", "merge_equivalent"}
+    (sm,) = scenario_participations(study_from_dict(raw, "mutant.toml"), 3)
+    assert sm.participation.shape == (779, 3)
+    symmetric = study_from_dict(tomllib.loads(text + _toml_scenarios(("all", {"sections.col.Iz": 1.2,
+                                                                              "sections.member.Iz": 1.2}))), "m.toml")
+    assert scenario_participations(symmetric, 3)[0].participation.shape == (393, 3)
 
 
 # -- the thesis frame end to end ---------------------------------------------------------------------

@@ -37,6 +37,10 @@ __all__ = ["ScenarioModes", "scenario_model", "scenario_modes", "scenario_partic
 # DOFs, 14 modes) Lanczos took 0.6 s against 2-19 s for the dense solve on 2 shared cores, with ω within
 # 1e-13 and the shapes within 3e-11 of the dense ones (relative); the frame (114 DOFs) stays dense.
 SCENARIO_DENSE_LIMIT = 300
+# Two candidates the nominal search treats as alike (mirror images, a merged class) must stay alike in every
+# scenario to this relative tolerance of the largest participation: symmetric rounding is ~1e-13, a scenario
+# that changes one side of a structure by 1 % moves them apart by ~1e-2.
+EQUIVALENCE_RTOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,24 +191,25 @@ def scenario_participations(study: Study, n_m: int, candidates=None) -> tuple[Sc
         the nominal candidates.
     """
     if candidates is None:
-        acts, unseen = _nominal_candidates(study, n_m)
+        c, keep = _nominal_candidates(study, n_m)
     else:
-        acts, unseen = list(candidates.actuators), list(candidates.unseen_rigid)
+        c, keep = candidates, None
+    acts, unseen = list(c.actuators), list(c.unseen_rigid)
     out = []
     for sc in study.scenarios:
         modes, match = scenario_modes(study, sc, n_m)
         b = scenario_model(study, sc).modal_input_matrix(modes, acts, n_m).T
         b[:, unseen] = 0.0
+        _check_equivalences(study, sc, n_m, c, b, modes)
         mac = np.ones(n_m) if match is None else match.mac
         order = np.arange(n_m) if match is None else match.order
-        out.append(ScenarioModes(sc.name, b, mac, modes.omega[:n_m].copy(), order))
+        out.append(ScenarioModes(sc.name, b if keep is None else b[keep], mac, modes.omega[:n_m].copy(), order))
     return tuple(out)
 
 
-def _nominal_candidates(study: Study, n_m: int) -> tuple[list, list[int]]:
-    """The actuators of the nominal search's candidates for ``n_m`` modes, ``search.exclude`` dropped (a merged
-    candidate goes with its class) as :func:`cmsoc.placement.search.run_search` drops them, and the rigid modes
-    (0-based) no candidate moves."""
+def _nominal_candidates(study: Study, n_m: int):
+    """The nominal search's candidates for ``n_m`` modes and the indices of those ``search.exclude`` leaves (a
+    merged candidate goes with its class), as :func:`cmsoc.placement.search.run_search` forms them."""
     from .placement.candidates import build_candidates
 
     cfg = study.search
@@ -215,5 +220,61 @@ def _nominal_candidates(study: Study, n_m: int) -> tuple[list, list[int]]:
     except InputError as err:
         raise err.with_file(study.name) from None
     drop = set(cfg.exclude)
-    keep = [a for a in c.actuators if a.name not in drop and not drop & set((c.aliases or {}).get(a.name, ()))]
-    return keep, list(c.unseen_rigid)
+    keep = [i for i, name in enumerate(c.names) if name not in drop and not drop & set((c.aliases or {}).get(name, ()))]
+    return c, keep
+
+
+def _check_equivalences(study: Study, scenario: Scenario, n_m: int, c, b: np.ndarray, modes: Modes) -> None:
+    """Refuse a scenario that breaks an equivalence the search relies on, decided on the nominal model: a
+    mirror image (``search.symmetry``: b_mirror(c) = b_c·D with one sign per mode, so a set and its image
+    have the same λ and κ) or a merged class (``search.merge_equivalent``: rows equal up to sign).  Checked
+    where the nominal participation satisfies it (the symmetry is the user's word, not checked there)."""
+    scale = max(float(np.abs(b).max()), np.finfo(float).tiny)
+    if c.mirror is not None:
+        idx = np.flatnonzero(c.mirror >= 0)
+        img = c.mirror[idx]
+        b0 = c.participation
+        d = np.where(np.einsum("ij,ij->j", b0[idx], b0[img]) < 0, -1.0, 1.0)
+        nominal_ok = np.abs(b0[img] - b0[idx] * d).max(initial=0.0) <= EQUIVALENCE_RTOL * np.abs(b0).max()
+        err = np.abs(b[img] - b[idx] * d).max(axis=1) if len(idx) else np.zeros(0)
+        if nominal_ok and len(err) and err.max() > EQUIVALENCE_RTOL * scale:
+            k = int(np.argmax(err))
+            _broken(study, scenario, "search.symmetry", c.names[idx[k]], c.names[img[k]], err[k] / scale,
+                    "a mirror image")
+    if c.aliases:
+        named = _unmerged(study, n_m)
+        model = scenario_model(study, scenario)
+        index = {name: i for i, name in enumerate(c.names)}
+        reps = [r for r in c.aliases if r in index and r in named]
+        pairs = [(r, a) for r in reps for a in c.aliases[r] if a in named]
+        if not pairs:
+            return
+        ba = model.modal_input_matrix(modes, [named[a] for _, a in pairs], n_m).T
+        ba[:, list(c.unseen_rigid)] = 0.0
+        br = b[[index[r] for r, _ in pairs]]
+        err = np.minimum(np.abs(ba - br).max(axis=1), np.abs(ba + br).max(axis=1))
+        if err.max() > EQUIVALENCE_RTOL * scale:
+            k = int(np.argmax(err))
+            _broken(study, scenario, "search.merge_equivalent", pairs[k][0], pairs[k][1], err[k] / scale,
+                    "one merged class")
+
+
+def _broken(study: Study, scenario: Scenario, field: str, a: str, b: str, rel: float, what: str) -> None:
+    raise InputError(field, f"scenario {scenario.name!r} breaks it: {a} and {b} are {what} on the nominal model "
+                            f"but their participations differ by {rel:.1e} of the largest in the scenario; remove "
+                            f"{field.split('.')[1]} when a scenario changes one side of the structure",
+                     file=study.name)
+
+
+def _unmerged(study: Study, n_m: int) -> dict:
+    """Every candidate's actuator by name before merging (the merged classes' other members), built once."""
+    from .placement.candidates import CandidateOptions, build_candidates
+
+    key = ("unmerged", n_m)
+    cache = study._scenario_cache
+    if key not in cache:
+        cfg = study.search
+        opts = CandidateOptions(sections=cfg.sections, max_length=cfg.max_length, positions=cfg.positions)
+        c = build_candidates(study.model, study.modes_upto(n_m), cfg.candidates, study.actuators, n_m, opts)
+        cache[key] = dict(zip(c.names, c.actuators))
+    return cache[key]
