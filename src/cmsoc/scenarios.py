@@ -13,6 +13,15 @@ scenario, b̃_c = Ψ̃ᵀ b_c with Ψ̃ the matched modes, then has its columns 
 nominal order, row for row the same candidates as the nominal search's, so a
 set's κ (score) in every scenario is that of the same physical modes.
 
+Two refusals keep the worst case meaningful.  A nominal mode whose match has a
+MAC below :data:`~cmsoc.mac.MAC_MIN` has no counterpart in the scenario, and
+"its κ in the same modes" would compare different deformations: an
+:class:`~cmsoc.errors.InputError` names the scenario and the mode (a note
+would let a search report a worst case of a quantity that changed meaning).
+And the search's mirror-image skipping and merged classes, decided on the
+nominal model, must hold in every scenario (:data:`EQUIVALENCE_RTOL`), else
+``search.symmetry`` / ``search.merge_equivalent`` is refused by name.
+
 This module is study-level glue (it reads settings and the study); the
 numerics of the matching are :mod:`cmsoc.mac`.
 """
@@ -30,7 +39,7 @@ from .model.base import StructureModel
 from .settings import Scenario, Study
 
 __all__ = ["ScenarioModes", "scenario_model", "scenario_modes", "scenario_participations", "matching_window",
-           "MAC_MIN", "SCENARIO_DENSE_LIMIT"]
+           "MAC_MIN", "SCENARIO_DENSE_LIMIT", "EQUIVALENCE_RTOL"]
 
 # DOFs up to which a scenario's modes are solved densely (every mode, as the nominal model's small models are);
 # above it shift-invert Lanczos solves only the 2·n_m + 2 modes the matching looks at.  On the mast (1,086
