@@ -252,3 +252,121 @@ def test_long_lists_of_names_are_counted(capsys, tmp_path):
     assert not unitless_numbers(last)
     code, out, err = run_cli(capsys, "modes", CONFIGS / "frame.toml")
     assert out.splitlines()[-1] == "not members of the model, no strain-energy share: F1, F2, F3, F5"
+
+
+# -- the figures ---------------------------------------------------------------------------------------
+def _drawn(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    FigureCanvasAgg(fig).draw()
+    return fig
+
+
+def test_limited_maneuver_draws_its_force_limit(gantry):
+    """The QP maneuver with F_max = 2 N (t_f = 5 s): its force panel has dashed lines at +2 and −2 N,
+    labelled with the value, and the force stays between them; no limit line on the output panels."""
+    from cmsoc.cases import maneuver_case
+    from cmsoc.report import plots
+
+    limit = gantry.maneuver.force_limit
+    mc = maneuver_case(gantry, method="qp", horizon=5.0)
+    fig = plots.maneuver_figures(mc, force_limit=limit)["maneuver"]
+    force_ax = fig.axes[len(mc.outputs)]                      # the panels: outputs, then forces
+    flat = [ln for ln in force_ax.get_lines() if len(set(np.round(ln.get_ydata(), 12))) == 1]
+    assert sorted(float(ln.get_ydata()[0]) for ln in flat) == [-limit, limit]
+    assert any(ln.get_label() == f"±F_max = {limit:g} N" for ln in flat)
+    curve = force_ax.get_lines()[0].get_ydata()
+    assert np.max(np.abs(curve)) <= limit * (1 + 1e-6)        # the QP keeps to it (solver tolerance)
+    lo, hi = force_ax.get_ylim()
+    assert lo < -limit and hi > limit                          # both lines in view
+    assert not any(len(set(np.round(ln.get_ydata(), 12))) == 1 for ln in fig.axes[0].get_lines())
+
+
+@pytest.mark.slow
+def test_the_command_line_hands_the_force_limit_to_the_figure(gantry, capsys, tmp_path, monkeypatch):
+    """maneuver --plots (3–4 s: the horizon sweep and the files) passes [maneuver].force_limit on."""
+    from cmsoc.report import plots
+
+    seen = {}
+    original = plots.maneuver_figures
+
+    def spy(mc, **kw):
+        seen.update(kw)
+        return original(mc, **kw)
+    monkeypatch.setattr(plots, "maneuver_figures", spy)
+    code, out, err = run_cli(capsys, "maneuver", CONFIGS / "gantry.toml", "--method", "qp", "--horizon", "5",
+                             "--plots", tmp_path / "figs")
+    assert code == 0, err
+    assert seen["force_limit"] == gantry.maneuver.force_limit == 2.0
+
+
+def test_supports_are_drawn_by_kind(tmp_path):
+    """The frame with k1 fixed, k2 pinned (ux, uy) and a roller (ux) at k4: one marker per kind, each at
+    its node, told apart by shape and fill, and named in the legend."""
+    from cmsoc.config import load_study
+    from cmsoc.report.structure import structure_figure, support_kinds
+    from helpers import FRAME_SUPPORTS, mutate, write_config
+
+    text = mutate("frame", (FRAME_SUPPORTS, '[[supports]]\nnode = "k1"\ndofs = "all"\n\n'
+                                            '[[supports]]\nnode = "k2"\ndofs = ["ux", "uy"]\n\n'
+                                            '[[supports]]\nnode = "k4"\ndofs = ["ux"]\n'))
+    study = load_study(write_config(tmp_path, text))
+    mesh = study.model.mesh
+    node = {k: mesh.keypoint_nodes[k] - 1 for k in ("k1", "k2", "k4")}
+    assert support_kinds(study.model) == {"fixed": {"ux uy rz": [node["k1"]]}, "pin": {"ux uy": [node["k2"]]},
+                                          "roller": {"ux": [node["k4"]]}}
+    fig = _drawn(structure_figure(study.model, title="supports"))
+    ax = fig.axes[0]
+    marks = {c.get_label(): c for c in ax.collections if c.get_label().startswith(("fixed", "pin", "roller"))}
+    assert set(marks) == {"fixed (every DOF): 1 node", "pin (translations fixed, rotations free): 1 node",
+                          "roller (ux fixed): 1 node"}
+    where = {k.split(" ")[0]: tuple(c.get_offsets()[0]) for k, c in marks.items()}
+    for kind, key in (("fixed", "k1"), ("pin", "k2"), ("roller", "k4")):
+        assert np.allclose(where[kind], mesh.coords[node[key]])
+    paths = {k.split(" ")[0]: c.get_paths()[0].vertices.round(6).tobytes() for k, c in marks.items()}
+    assert len(set(paths.values())) == 3                        # three marker shapes
+    faces = {k.split(" ")[0]: tuple(np.round(c.get_facecolor()[0], 3)) if len(c.get_facecolor()) else None
+             for k, c in marks.items()}
+    assert faces["fixed"] == (0.0, 0.0, 0.0, 1.0) and faces["pin"] != faces["fixed"]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "pin (translations fixed, rotations free): 1 node" in legend
+
+
+def test_fully_actuated_top_sets_are_apart(beam):
+    """The beam with one mode and one actuator (fully actuated): the top 5 (x = 0.5L, 0.49L, 0.51L, ...,
+    κ within 0.2 % of each other) are drawn on a panel of their own, each marker at least two marker
+    sizes from every other on the screen, each with its own shape; κ's axis says √kg, never kg^1 or
+    kg^0.5, and no log tick reads '×10⁰'."""
+    from itertools import combinations
+
+    from cmsoc.placement.search import run_search
+    from cmsoc.report.plots import pareto_figure
+    from helpers import with_search
+
+    g = run_search(with_search(beam, modes=(1,), actuators=(1,), top=5), with_control=False).groups[0]
+    assert g.n_modes == g.n_actuators == 1 and len(g.top) == 5
+    fig = _drawn(pareto_figure(g))
+    top_ax = fig.axes[1]
+    marks = [ln for ln in top_ax.get_lines() if ln.get_label().startswith("top ")]
+    assert [ln.get_label() for ln in marks] == [f"top {r.rank}: {' '.join(r.actuators)}" for r in g.top]
+    px = [top_ax.transData.transform((ln.get_xdata()[0], ln.get_ydata()[0])) for ln in marks]
+    size = max(ln.get_markersize() for ln in marks) * fig.dpi / 72
+    assert min(np.hypot(*(a - b)) for a, b in combinations(px, 2)) >= 2 * size
+    assert len({ln.get_marker() for ln in marks}) == 5
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert all("√kg" in y for y in labels) and not any("kg^" in y for y in labels)
+    ticks = [t.get_text() for ax in fig.axes for t in ax.get_yticklabels() + ax.get_xticklabels()]
+    assert ticks and not any("10^{0}" in t or "times10^{0}" in t for t in ticks)
+
+
+def test_plain_log_ticks():
+    """Decades near 1 are plain numbers; far ones keep their power of ten."""
+    from cmsoc.report.plots import plain_log_ticks, subplots
+
+    fig, ax = subplots()
+    ax.loglog([0.5, 3000], [2, 1e7])
+    plain_log_ticks(ax, "x")
+    plain_log_ticks(ax, "y")
+    _drawn(fig)
+    fmt = ax.yaxis.get_major_formatter()
+    assert [fmt(v) for v in (2.0, 1.0, 0.5, 300.0, 1e5, 2e6)] == ["2", "1", "0.5", "300", "$10^{5}$",
+                                                                    "$2\\times10^{6}$"]

@@ -59,19 +59,18 @@ class Progress:
         self.enabled = not quiet and (console is not None or (_terminal(sys.stdout) and _terminal(sys.stderr)))
         self._bars = None            # rich.progress.Progress, made at the first report
         self._tasks: dict[str, int] = {}
-        self._label: str | None = None
 
     # -- the callbacks --------------------------------------------------------------------
     def __call__(self, label: str, done: int, total: int) -> None:
-        """``done`` of ``total`` units of the work ``label`` (a new label finishes the previous bar)."""
+        """``done`` of ``total`` units of the work ``label``; a new label starts a new bar below, and the
+        previous one stays as it was last reported (a branch and bound stopped at its time limit shows
+        the share it settled, not 100 %)."""
         if not self.enabled:
             return
         bars = self._start()
         task = self._tasks.get(label)
         if task is None:
-            self._finish_current()
             task = self._tasks[label] = bars.add_task(label, total=max(int(total), 0), detail="")
-        self._label = label
         bars.update(task, completed=min(int(done), int(total)), total=max(int(total), 0))
 
     def detail(self, label: str, text: str) -> None:
@@ -100,15 +99,6 @@ class Progress:
             self._bars.start()
         return self._bars
 
-    def _finish_current(self) -> None:
-        """The previous label's bar is complete when the next one starts (the local search's total
-        is known only at its end): drawn full, kept."""
-        if self._label is not None:
-            t = self._tasks[self._label]
-            task = next(x for x in self._bars.tasks if x.id == t)
-            if task.total:
-                self._bars.update(t, completed=task.total)
-
     def close(self) -> None:
         """Stop the display (the bars stay on the terminal)."""
         if self._bars is not None:
@@ -121,13 +111,25 @@ class Progress:
         self.close()
 
 
+def _stderr_console():
+    """The console of the command line's bars: stderr."""
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
 def _rich_progress(console, unit: str):
     """A rich Progress with the columns of :class:`Progress` (rich imported here, not at start-up)."""
-    from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, ProgressColumn, TaskProgressColumn, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (BarColumn, ProgressColumn, TaskProgressColumn, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
     from rich.progress import Progress as Bars
     from rich.text import Text
+
+    class CountColumn(ProgressColumn):
+        """'303,031/303,031 sets'."""
+
+        def render(self, task) -> Text:
+            return Text(f"{int(task.completed):,}/{int(task.total or 0):,} {unit}")
 
     class RateColumn(ProgressColumn):
         """'1.2 M sets/s' from rich's windowed speed estimate; blank until there is one."""
@@ -141,10 +143,9 @@ def _rich_progress(console, unit: str):
                     return Text(f"{speed / scale:.1f} {prefix}{unit}/s")
             return Text(f"{speed:.3g} {unit}/s")
 
-    console = console if console is not None else Console(stderr=True)
+    console = console if console is not None else _stderr_console()
     return Bars(
-        TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), MofNCompleteColumn(),
-        TextColumn(unit), RateColumn(), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+        TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), CountColumn(), RateColumn(), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
         TextColumn("{task.fields[detail]}"),
         console=console, refresh_per_second=REFRESH_PER_SECOND, speed_estimate_period=SPEED_WINDOW,
         redirect_stdout=False, redirect_stderr=False, transient=False)
