@@ -39,7 +39,7 @@ _API = {
     # the stages, case by case
     "structural_case": "cases", "control_case": "cases", "verify_case": "cases", "maneuver_case": "cases",
     "modal_problem": "cases", "initial_state": "cases",
-    "run_search": "placement.search", "select": "select", "Selection": "select",
+    "run_search": "placement.search", "select": "selection", "Selection": "selection",
     "state_space": "statespace", "case_state_space": "statespace", "StateSpace": "statespace",
     # the numerical core
     "modal_analysis": "modal", "structural_stage": "structural", "actuator_set": "structural",

@@ -38,7 +38,9 @@ the sorted leverage sum: with ℓ_(r), ℓ_(r+1) the r-th and (r+1)-th largest i
     i outside the top r:  U_in(i) = U − ℓ_(r) + ℓ_i,   U_out(i) = U;
     i in the top r:       U_in(i) = U,                 U_out(i) = U − ℓ_i + ℓ_(r+1).
 
-Each is a valid bound on the leaves with i in (out) at the same X.  A row with U_in below the
+Each is a valid bound on the leaves with i in (out) at the same X; so is, for one leaf F ∪ R,
+base + Σ_R ℓ_i with base = log det X − n + Σ_F ℓ_i: a node passes (base, ℓ_A) of its X to its
+children, which bound their leaves with them before any relaxation of their own.  A row with U_in below the
 pruning threshold is fixed out, one with U_out below it fixed in (the leaves that hold it, or
 lack it, are pruned); the relaxation is re-solved on what remains while that fixes anything.
 Then the node branches on the free row of largest fractional weight (z < 1, ties: leverage):
@@ -54,7 +56,7 @@ found is the one enumeration finds.
 Counting.  Every leaf is either scored or pruned once: a pruned node removes C(|A|, r) leaves,
 fixing f_out rows out and f_in in removes C(|A|, r) − C(|A| − f_out − f_in, r − f_in), a branch
 splits C(|A|, r) = C(|A| − 1, r − 1) + C(|A| − 1, r).  Nodes with at most ``ENUM_LEAVES`` leaves
-are scored whole.  When the search completes, ``pruned + scored == total`` = C(|D ∖ R|, k − |R|).
+are scored whole, but for the leaves their inherited bound base + Σ_R ℓ_i prunes.  When the search completes, ``pruned + scored == total`` = C(|D ∖ R|, k − |R|).
 
 Time limit.  The stack's unexplored nodes keep the bound their parent gave them; at the deadline
 the largest of those (and the incumbent's value) bounds every set: status ``time_limit`` with
@@ -74,7 +76,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from math import comb
-from typing import Iterable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -91,6 +93,7 @@ ROUND_MARGIN = 1e-8          # prune only below the incumbent's log det less thi
                              # [nats]: covers the rounding of the computed log dets and of U
 RELAX_STEPS = 400            # vertex-exchange steps per relaxation at most (any weights are valid)
 RELAX_TOL = 1e-9             # a relaxation is solved when max ℓ (z < 1) − min ℓ (z > 0) ≤ this
+SPREAD = 1e-3               # share of the weight spread uniformly when warm weights leave X singular
 SWAP_STEPS = 200             # swaps of the local search at most
 CHUNK = 1 << 14              # sets per batch of the enumeration
 
@@ -167,21 +170,21 @@ def _whiten(B: np.ndarray, rows: np.ndarray, field: str) -> tuple[np.ndarray, fl
     return (B @ Vt.T) / s, float(2 * np.log(s).sum())
 
 
-def _feasible(z: np.ndarray, r: int) -> np.ndarray:
-    """z ≥ 0 scaled to Σ z = r with z ≤ 1 (rows reaching 1 are capped, the rest rescaled)."""
+def _feasible(z: np.ndarray, r: int, spread: float = 0.0) -> np.ndarray:
+    """z ≥ 0 scaled to min(1, c·z) with Σ = r (the largest capped at 1); a share ``spread`` of the
+    weight moved to the uniform r/|A| first (and whenever fewer than r rows have weight)."""
     z = np.maximum(np.asarray(z, float), 0.0)
-    z = 0.999 * z + 0.001 * r / len(z)          # strictly inside: every row keeps some weight
-    for _ in range(len(z) + 1):
-        cap = z >= 1.0
-        z[cap] = 1.0
-        rest = r - cap.sum()
-        s = z[~cap].sum()
-        if s <= 0 or abs(s - rest) <= 1e-12 * r:
-            break
-        z[~cap] *= rest / s
-        if not (z > 1.0).any():
-            break
-    return z
+    if spread or np.count_nonzero(z) < r:
+        z = (1.0 - max(spread, 1e-3)) * z / max(z.sum() / r, 1e-300) + max(spread, 1e-3) * r / len(z)
+    zs = np.sort(z)[::-1]
+    tail = np.cumsum(zs[::-1])[::-1]                  # tail[j] = Σ_{i ≥ j} z_(i)
+    j = np.arange(min(r, len(z) - 1) + 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = (r - j) / tail[j]                         # j rows capped, the rest scaled by c
+        ok = c * zs[j] <= 1.0
+    jj = int(j[ok][0]) if ok.any() else r
+    c = (r - jj) / tail[jj] if jj < len(z) else 0.0
+    return np.minimum(1.0, c * z) if jj < len(z) else np.ones(len(z))
 
 
 def _top_sum(x: np.ndarray, r: int) -> float:
@@ -191,41 +194,49 @@ def _top_sum(x: np.ndarray, r: int) -> float:
 def _relax(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray, need: float | None, steps: int = RELAX_STEPS):
     """Weights of the node relaxation (vertex exchange, module docstring) and the bound U at them.
 
-    Returns (z, U, lev_A) with lev_A the leverages of A at X = M_F + Σ z w wᵀ, all evaluated
-    afresh; (z, −∞, None) when X is singular for every weight (the rows F ∪ A span < n)."""
-    n = WA.shape[1]
+    Returns (z, U, base, lev_A): U = base + (the r largest of lev_A), lev_A the leverages of A at
+    X = M_F + Σ z w wᵀ and base = log det X − n + Σ_F ℓ_i, evaluated afresh (a leaf R ⊆ A is
+    bounded by base + Σ_R ℓ_i); base and lev_A None when X is singular (U: −∞ when the rows F ∪ A
+    span fewer than n directions, else the bound at X plus a ridge)."""
     MF = WF.T @ WF
     z = z.copy()
     X = MF + (WA.T * z) @ WA
     try:
         Xi = np.linalg.inv(np.linalg.cholesky(X))
-    except np.linalg.LinAlgError:
-        return z, _singular_bound(WF, WA, r), None
+    except np.linalg.LinAlgError:                    # the warm weights miss a direction: spread some
+        z = _feasible(z, r, SPREAD)
+        X = MF + (WA.T * z) @ WA
+        try:
+            Xi = np.linalg.inv(np.linalg.cholesky(X))
+        except np.linalg.LinAlgError:
+            return z, _singular_bound(WF, WA, r), None, None
     G = WA @ (Xi.T @ Xi)                             # rows X⁻¹ w_i
     lev = np.einsum("ij,ij->i", G, WA)
+    inf = np.inf
     for it in range(steps):
-        up = np.where(z < 1.0, lev, -np.inf)
-        dn = np.where(z > 0.0, lev, np.inf)
-        a, b = int(np.argmax(up)), int(np.argmin(dn))
-        d = up[a] - dn[b]
+        a = int(np.where(z < 1.0, lev, -inf).argmax())
+        b = int(np.where(z > 0.0, lev, inf).argmin())
+        la, lb = float(lev[a]), float(lev[b])
+        d = la - lb
         if not d > RELAX_TOL:
             break
-        lab = G[a] @ WA[b]
-        c = lab * lab - lev[a] * lev[b]              # ≤ 0 (Cauchy–Schwarz): the rank-two change is concave in t
-        tmax = min(1.0 - z[a], z[b])
+        ga, wb = G[a].copy(), WA[b]
+        lab = float(ga @ wb)
+        c = lab * lab - la * lb                      # ≤ 0 (Cauchy–Schwarz): the rank-two change is concave in t
+        za, zb = float(z[a]), float(z[b])
+        tmax = min(1.0 - za, zb)
         t = tmax if c >= 0 else min(tmax, d / (-2.0 * c))
-        ka = G @ WA[a]
-        ga = G[a].copy()
-        s = t / (1.0 + t * lev[a])
-        G -= s * np.outer(ka, ga)
-        lev -= s * ka * ka
-        kb = G @ WA[b]
+        ka = G @ WA[a]                               # column a of W_A X⁻¹ W_Aᵀ
+        sa = t / (1.0 + t * la)
+        G -= (sa * ka)[:, None] * ga                 # X + t w_a w_aᵀ (Sherman–Morrison)
+        lev -= sa * ka * ka
         gb = G[b].copy()
-        s = t / (1.0 - t * lev[b])
-        G += s * np.outer(kb, gb)
-        lev += s * kb * kb
-        z[a] = 1.0 if t == 1.0 - z[a] else z[a] + t
-        z[b] = 0.0 if t == z[b] else z[b] - t
+        kb = G @ wb
+        sb = t / (1.0 - t * float(lev[b]))
+        G += (sb * kb)[:, None] * gb                 # − t w_b w_bᵀ
+        lev += sb * kb * kb
+        z[a] = 1.0 if t == 1.0 - za else za + t
+        z[b] = 0.0 if t == zb else zb - t
         if it % 16 == 15 and need is not None:
             f = np.linalg.slogdet(MF + (WA.T * z) @ WA)[1]
             gap = _top_sum(lev, r) - float(z @ lev)
@@ -235,18 +246,18 @@ def _relax(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray, need: float | 
 
 
 def _bound(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray):
-    """U(X) at X = M_F + Σ z w wᵀ from a fresh Cholesky factor, and the leverages of A."""
+    """U(X) at X = M_F + Σ z w wᵀ from a fresh Cholesky factor, base and the leverages of A."""
     n = WA.shape[1]
     X = WF.T @ WF + (WA.T * z) @ WA
     try:
         L = np.linalg.cholesky(X)
     except np.linalg.LinAlgError:
-        return _singular_bound(WF, WA, r), None
+        return _singular_bound(WF, WA, r), None, None
     T = np.linalg.solve(L, np.vstack([WF, WA]).T)
     lev = np.einsum("ij,ij->j", T, T)
-    levF, levA = lev[:len(WF)], lev[len(WF):]
-    U = 2.0 * np.log(np.diag(L)).sum() - n + levF.sum() + _top_sum(levA, r)
-    return float(U), levA
+    levA = lev[len(WF):]
+    base = float(2.0 * np.log(np.diag(L)).sum() - n + lev[:len(WF)].sum())
+    return base + _top_sum(levA, r), base, levA
 
 
 def _singular_bound(WF: np.ndarray, WA: np.ndarray, r: int) -> float:
@@ -333,7 +344,7 @@ def _space(B, k, require, exclude):
 
 
 def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: Iterable[int] = (),
-              time_limit: float | None = None, method: str = "auto") -> DOptResult:
+              time_limit: float | None = None, method: str = "auto", enum_leaves: int = ENUM_LEAVES) -> DOptResult:
     """The k rows of B with the largest log det(B_SᵀB_S), proven by branch and bound (or enumeration).
 
     Parameters
@@ -348,6 +359,8 @@ def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: It
         Seconds for the tree search (the warm start not counted).
     method : {"auto", "exhaustive", "branch_and_bound"}
         ``auto`` enumerates spaces of at most ``EXHAUSTIVE_LIMIT`` sets.
+    enum_leaves : int
+        Nodes with at most this many leaves are scored whole (1: the tree goes down to single sets).
 
     Returns
     -------
@@ -361,7 +374,7 @@ def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: It
     if method == "exhaustive" or (method == "auto" and total <= EXHAUSTIVE_LIMIT):
         S, v, _ = exhaustive_logdet(B, k, require, exclude)
         return DOptResult(S, v, v, "exhaustive", 0.0, 0, 0, total, total, time.perf_counter() - t0, v)
-    tree = _Tree(W, req, free, r)
+    tree = _Tree(W, req, free, r, enum_leaves)
     tree.warm_start()
     start = tree.best.value
     t1 = time.perf_counter()
@@ -376,11 +389,11 @@ def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: It
 class _Tree:
     """The depth-first search over (F, A, r) nodes of one whitened problem (module docstring)."""
 
-    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int):
-        self.W, self.req, self.free, self.r = W, req, free, r
+    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, enum_leaves: int = ENUM_LEAVES):
+        self.W, self.req, self.free, self.r, self.enum_leaves = W, req, free, r, enum_leaves
         self.best = _Best(W)
         self.nodes = self.pruned = self.scored = 0
-        self.root_z: np.ndarray | None = None
+        self.root = (_feasible(np.ones(len(free)), r), np.inf, None, None) if len(free) else None
 
     def warm_start(self) -> None:
         W, req, free = self.W, self.req, self.free
@@ -388,29 +401,40 @@ class _Tree:
         allowed = np.concatenate([np.array(req, np.int64), free])
         starts = [_greedy(W, k, req, allowed)]
         if len(free) > self.r > 0:
-            z, _, _ = _relax(W[list(req)], W[free], self.r, _feasible(np.ones(len(free)), self.r), None)
-            self.root_z = z
+            z, U, base, lev = _relax(W[list(req)], W[free], self.r, _feasible(np.ones(len(free)), self.r), None)
+            self.root = (z, U, base, lev)
             starts.append(np.sort(np.concatenate([req, free[np.argsort(-z, kind="stable")[:self.r]]])).astype(np.int64))
         for s0 in starts:
             self.best.offer(s0[None])
             self.best.offer(_swap_search(W, s0, req, allowed)[None])
 
-    def search(self, deadline: float | None) -> float:
-        """Depth first until ``deadline``; the open bound (−∞: every leaf resolved)."""
-        z0 = self.root_z if self.root_z is not None else _feasible(np.ones(len(self.free)), self.r)
-        stack = [(np.array(self.req, np.int64), self.free, self.r, z0, np.inf)]
+    def search(self, deadline: float | None = None, stop: Callable[[], bool] | None = None) -> float:
+        """Depth first until ``deadline`` (a ``perf_counter`` time) or ``stop()``; the open bound
+        (−∞: every leaf resolved)."""
+        if self.root is None:                        # nothing free: the one set of the required rows
+            self._leaves(np.array(self.req, np.int64), self.free, 0, None, None)
+            return -np.inf
+        z, U, base, lev = self.root
+        stack = [(np.array(self.req, np.int64), self.free, self.r, z, U, base, lev)]
         while stack:
-            if deadline is not None and time.perf_counter() > deadline:
-                return max(ub for *_, ub in stack)
+            if (deadline is not None and time.perf_counter() > deadline) or (stop is not None and stop()):
+                return max(entry[4] for entry in stack)
             self._node(stack, *stack.pop())
         return -np.inf
 
-    def _leaves(self, F: np.ndarray, A: np.ndarray, r: int) -> None:
-        sets = A[np.concatenate(list(combination_chunks(len(A), r, CHUNK)))] if r else np.empty((1, 0), np.int64)
+    def _leaves(self, F: np.ndarray, A: np.ndarray, r: int, base: float | None, lev: np.ndarray | None) -> None:
+        """Score the leaves F ∪ R, R ⊆ A, |R| = r, that the bound base + Σ_R ℓ_i cannot prune."""
+        pos = np.concatenate(list(combination_chunks(len(A), r, CHUNK))) if r else np.empty((1, 0), np.int64)
+        if lev is not None and r:
+            keep = base + lev[pos].sum(axis=1) >= self.best.need
+            self.pruned += int(len(pos) - keep.sum())
+            pos = pos[keep]
+        sets = A[pos]
         self.scored += len(sets)
         self.best.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))
 
-    def _node(self, stack: list, F: np.ndarray, A: np.ndarray, r: int, z: np.ndarray, ub: float) -> None:
+    def _node(self, stack: list, F: np.ndarray, A: np.ndarray, r: int, z: np.ndarray, ub: float,
+              base: float | None, lev: np.ndarray | None) -> None:
         self.nodes += 1
         W = self.W
         while True:
@@ -418,15 +442,16 @@ class _Tree:
             if not ub >= self.best.need:
                 self.pruned += leaves
                 return
-            if r == 0 or len(A) == r or leaves <= ENUM_LEAVES:
-                self._leaves(F, A, r)
+            if r == 0 or len(A) == r or leaves <= self.enum_leaves:
+                self._leaves(F, A, r, base, lev)
                 return
-            z, U, lev = _relax(W[F], W[A], r, _feasible(z, r), self.best.need)
+            z, U, base, lev = _relax(W[F], W[A], r, _feasible(z, r), self.best.need)
             ub = min(ub, U)
             if lev is None or not ub >= self.best.need:
                 self.pruned += leaves
                 return
             order = np.argsort(-lev, kind="stable")
+            self.best.offer(np.concatenate([F, A[order[:r]]])[None])       # the rounded relaxation
             top = np.zeros(len(A), bool)
             top[order[:r]] = True
             lr, lr1 = lev[order[r - 1]], lev[order[r]]
@@ -434,23 +459,22 @@ class _Tree:
             u_out = np.minimum(ub, np.where(top, U - lev + lr1, U))
             out = u_in < self.best.need
             inn = u_out < self.best.need
-            rounded = np.concatenate([F, A[order[:r]]])
-            self.best.offer(rounded[None])
-            if inn.sum() > r or (inn & out).any():       # every leaf pruned
+            if inn.sum() > r:                        # more rows needed than places: every leaf pruned
                 self.pruned += leaves
                 return
             if not (out.any() or inn.any()):
                 break
             keep = ~(out | inn)
             F = np.concatenate([F, A[inn]])
+            base += float(lev[inn].sum())
             r2 = r - int(inn.sum())
             self.pruned += leaves - comb(int(keep.sum()), r2)
-            A, z, r = A[keep], z[keep], r2
+            A, z, lev, r = A[keep], z[keep], lev[keep], r2
             if len(A) < r:
                 return
         frac = np.where(z < 1.0, z, -1.0)
         j = int(np.lexsort((-lev, -frac))[0])
         rest = np.arange(len(A)) != j
-        Fj = np.concatenate([F, A[j:j + 1]])
-        stack.append((F, A[rest], r, z[rest], float(u_out[j])))
-        stack.append((Fj, A[rest], r - 1, z[rest], float(u_in[j])))
+        stack.append((F, A[rest], r, z[rest], float(u_out[j]), base, lev[rest]))
+        stack.append((np.concatenate([F, A[j:j + 1]]), A[rest], r - 1, z[rest], float(u_in[j]),
+                      base + float(lev[j]), lev[rest]))

@@ -1,5 +1,8 @@
 """``cmsoc.select``: the certified placement engine on any candidate × mode matrix.
 
+(The module is ``cmsoc.selection``: a submodule named ``select`` would shadow the function
+``cmsoc.select`` once imported.)
+
 The rows of ``basis`` (m × n) are the candidates — the sensor DOFs of a mode-shape basis (row i:
 the n mode shapes at DOF i), or actuators' modal participation (row c = B̂[:, c]) — and its
 columns the modes.  Two objectives:
@@ -155,11 +158,15 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
     Examples
     --------
     >>> import numpy as np, cmsoc
-    >>> x = np.linspace(0, 1, 40)
-    >>> basis = np.sin(np.pi * np.outer(x, [1, 2, 3]))          # 3 mode shapes at 40 points
+    >>> x = np.linspace(0, 1, 20)
+    >>> basis = np.sin(np.pi * np.outer(x, [1, 2, 3]))          # 3 mode shapes at 20 points
     >>> s = cmsoc.select(basis, 5)
-    >>> s.status, len(s.indices)
-    ('exhaustive', 5)
+    >>> s.status, len(s.indices), s.n_sets
+    ('exhaustive', 5, 15504)
+    >>> x = np.linspace(0, 1, 30)
+    >>> s = cmsoc.select(np.sin(np.pi * np.outer(x, [1, 2, 3, 4])), 6)   # C(30, 6) = 593 775 sets
+    >>> s.status, s.gap
+    ('proven_optimal', 0.0)
     """
     t0 = time.perf_counter()
     B = _basis(basis)
