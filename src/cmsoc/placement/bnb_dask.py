@@ -54,7 +54,8 @@ __all__ = ["branch_and_bound_distributed", "DaskBnB", "SHARE_SECONDS"]
 
 SHARE_SECONDS = 0.5         # how often a task reads (and maybe writes) the shared best set
 TASK_DEPTH = 1              # depth of the subtrees (2 where the root has fewer children than batches)
-BATCHES_PER_WORKER = 4      # tasks per worker: subtrees dealt round robin into batches
+BATCHES_PER_WORKER = 4      # batches per worker: the subtrees dealt round robin into them
+TASKS_PER_WORKER = 8        # subtrees per worker: the first children one by one, then "the rest" as one
 _FORMAT = "cmsoc-bnb-checkpoint"
 _VERSION = 1
 
@@ -165,9 +166,11 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
         scheduler_address(scheduler)
     tasks = root_children(P, n_a, objective, require=tuple(opts.require), exclude=tuple(opts.exclude),
                           scorer=scorer, depth=depth)
-    if len(tasks) < BATCHES_PER_WORKER * max(workers, 1) and depth == TASK_DEPTH:
+    want = TASKS_PER_WORKER * max(workers, 1)
+    if len(tasks) < want and depth == TASK_DEPTH:
         tasks = root_children(P, n_a, objective, require=tuple(opts.require), exclude=tuple(opts.exclude),
                               scorer=scorer, depth=depth + 1)
+    tasks = _with_rest(tasks, want, tuple(opts.require))
     total = sum(t[3] for t in tasks)
     key = _fingerprint(P, n_a, objective, opts, tasks)
     path = Path(checkpoint) if checkpoint is not None else None
@@ -266,6 +269,17 @@ class _Problem:
 
     P: object
     scorer: object
+
+
+def _with_rest(tasks: list, n: int, require: tuple) -> list:
+    """The first n − 1 subtrees, and every later one of depth 1 together as one: the sets holding none
+    of the first n − 1 children's members, i.e. the next child's ``exclude`` and the root's ``require``
+    (its bound the least of theirs, its leaves their sum).  Subtrees of depth 2 are kept as they are."""
+    if len(tasks) <= n or any(len(t[0]) != len(require) + 1 for t in tasks):
+        return tasks
+    rest = tasks[n - 1:]
+    least = min(t[2] for t in rest)                       # a lower bound of the objective over their union
+    return tasks[: n - 1] + [(tuple(require), rest[0][1], least, sum(t[3] for t in rest))]
 
 
 def _batches(todo: list[int], n: int) -> list[list[int]]:

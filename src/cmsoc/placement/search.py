@@ -49,6 +49,13 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
             cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude")) for n, c in cands.items()}
         except InputError as err:
             raise err.with_file(study.name) from None
+    if cfg.robust == "worst":                # the scenarios' participation of the same candidates, modes matched
+        from ..scenarios import scenario_participations
+
+        try:
+            ctx = dataclasses.replace(ctx, models={n: scenario_participations(study, n, c) for n, c in cands.items()})
+        except InputError as err:
+            raise err.with_file(study.name) from None
     base = _reference_case(study, cfg.case)
     setups = {}
     if with_control:                         # the load and the limits, checked before any work
