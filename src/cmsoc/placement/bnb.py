@@ -53,8 +53,10 @@ from .incumbent import Incumbent, qr_greedy, swap_descent
 from .robust import RobustScorer, as_models
 from .scoring import Scorer, Scores
 
+SMOOTH_COS = 0.95      # branching "auto": cluster branching when consecutive candidates are this collinear
+
 __all__ = ["BnBOptions", "BnBProgress", "BnBResult", "RobustScorer", "branch_and_bound", "qr_greedy",
-           "relaxation_weights", "root_children", "swap_descent"]
+           "relaxation_weights", "root_children", "smooth_candidates", "swap_descent"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,7 @@ class BnBResult:
     n_new: int = 0
     near: Scores | None = None        # the near-optimal catalogue (options.near_optimal): best first
     near_complete: bool = False       # every set within the band is listed (proven, not capped)
+    branching: str = "member"         # the tree searched: "member" or "cluster" (options.branching)
 
     @property
     def gap_nats(self) -> float:
@@ -135,7 +138,7 @@ class BnBOptions:
     near_optimal: float | None = None
     near_optimal_max: int = 10_000
     on_tick: Callable[[Incumbent], None] | None = None
-    branching: str = "member"
+    branching: str = "auto"
     cluster_leaves: int = 2048
 
 
@@ -198,11 +201,13 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     metric : bool
         Use the relaxation-metric bound besides the plain projected-norm one
         (False: the Hadamard bound alone, for comparison; ``member`` branching only).
-    branching : {"member", "cluster"}
+    branching : {"auto", "member", "cluster"}
         ``member``: depth first on one candidate at a time (:class:`~.bnb_tree.Tree`);
         ``cluster``: best first on how many members fall in each interval of neighbouring
         candidates (by index; :class:`~.bnb_tree.ClusterTree`) — far stronger where
-        neighbours are nearly collinear (smooth fields: strips, plates, fine beams).
+        neighbours are nearly collinear (smooth fields: strips, plates, fine beams);
+        ``auto``: cluster when consecutive candidates are nearly collinear
+        (:func:`smooth_candidates`), member otherwise.
     cluster_leaves : int
         ``cluster`` branching: a node holding at most this many sets is scored whole.
 
@@ -213,8 +218,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     if objective not in ("kappa", "score"):
         raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
     opts = BnBOptions() if options is None else options
-    if opts.branching not in ("member", "cluster"):
-        raise ValueError(f"branching must be 'member' or 'cluster', got {opts.branching!r}")
+    if opts.branching not in ("auto", "member", "cluster"):
+        raise ValueError(f"branching must be 'auto', 'member' or 'cluster', got {opts.branching!r}")
     models, scorer = _models(P, n_a, objective, scorer)
     b = models[0]
     t0 = time.perf_counter()
@@ -225,8 +230,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         best.warm_start(space.windows[:space.g], space.require, space.allowed, space.r)   # the nominal's windows
     best.offer_known(incumbent, space.require, space.allowed)
     start_set, start_f = best.best_set, best.best_f
-    tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if opts.branching == "cluster" else \
-        Tree(space, best, opts.metric)
+    cluster = opts.branching == "cluster" or (opts.branching == "auto" and smooth_candidates(b[space.allowed, :n_a]))
+    tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if cluster else Tree(space, best, opts.metric)
     if progress or opts.on_tick:
         tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
     t_tree = time.perf_counter()
@@ -240,6 +245,20 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     if progress:
         progress(_progress(tree, elapsed))
     return _result(tree, open_bound, relax, elapsed, start_set, start_f)
+
+
+def smooth_candidates(W: np.ndarray) -> bool:
+    """Whether neighbouring candidates (consecutive rows of W, the leading window) are nearly
+    collinear: the median |cos| of their angles at least ``SMOOTH_COS`` — the case where cluster
+    branching wins (the cos-participation strip: 0.999; the mast's members: 0.77 at n_a = 4)."""
+    if len(W) < 3 or W.shape[1] < 2:
+        return False
+    nrm = np.linalg.norm(W, axis=1)
+    ok = (nrm[1:] > 0) & (nrm[:-1] > 0)
+    if not ok.any():
+        return False
+    c = np.abs(np.einsum("ij,ij->i", W[1:], W[:-1]))[ok] / (nrm[1:] * nrm[:-1])[ok]
+    return bool(np.median(c) >= SMOOTH_COS)
 
 
 def _models(P, n_a: int, objective: str, scorer):
@@ -355,6 +374,7 @@ def _result(tree: Tree, open_bound: float, relax, elapsed: float, start_set, sta
     complete = inc.near is not None and status == "proven_optimal" and not inc.near.overflow
     return BnBResult(inc.objective, inc.best_set, best_v, bound_v, status, float(gap), tree.nodes,
                      int(tree.pruned), int(tree.scored), tree.space.total, elapsed, inc.best_row,
-                     start_set, inc.value(start_f), inc.n_new, near, complete)
+                     start_set, inc.value(start_f), inc.n_new, near, complete,
+                     "cluster" if isinstance(tree, ClusterTree) else "member")
 
 
