@@ -207,7 +207,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         candidates (by index; :class:`~.bnb_tree.ClusterTree`) — far stronger where
         neighbours are nearly collinear (smooth fields: strips, plates, fine beams);
         ``auto``: cluster when consecutive candidates are nearly collinear
-        (:func:`smooth_candidates`), member otherwise.
+        (:func:`smooth_candidates`) and at least 3 members are free, member otherwise (with two
+        free members the member tree screens every pair exactly, fastest).
     cluster_leaves : int
         ``cluster`` branching: a node holding at most this many sets is scored whole.
 
@@ -230,7 +231,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         best.warm_start(space.windows[:space.g], space.require, space.allowed, space.r)   # the nominal's windows
     best.offer_known(incumbent, space.require, space.allowed)
     start_set, start_f = best.best_set, best.best_f
-    cluster = opts.branching == "cluster" or (opts.branching == "auto" and smooth_candidates(b[space.allowed, :n_a]))
+    cluster = opts.branching == "cluster" or (opts.branching == "auto" and space.r >= 3 and
+                                              smooth_candidates(b[space.allowed, :n_a]))
     tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if cluster else Tree(space, best, opts.metric)
     if progress or opts.on_tick:
         tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
