@@ -114,6 +114,15 @@ class NearOptimal:
         counts = Counter(a for r in self.sets for a in r.actuators)
         return sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[:most]
 
+    def statement(self, objective: str) -> str:
+        """How many sets are within the band, whether that is all of them, and which candidates recur."""
+        band = f"κ ≤ (1 + {self.within:g})·κ*" if objective == "kappa" else f"score ≤ score* + {self.within:g}"
+        whole = ("complete: branch and bound proved there are no others" if self.complete else
+                 "not proven complete (the cap near_optimal_max was reached, or the search did not close)")
+        recur = ", ".join(f"{name} ({n:,} of {self.count:,})" for name, n in self.recurring(5))
+        return (f"{self.count:,} set{'s' if self.count != 1 else ''} within the band {band}, {whole}"
+                + (f"; the candidates that recur most: {recur}" if recur else ""))
+
     def to_dict(self) -> dict:
         return {"within": self.within, "complete": self.complete, "count": self.count,
                 "sets": [list(r.actuators) for r in self.sets],
@@ -158,6 +167,26 @@ class RobustComparison:
         if a is None or b is None:
             return None
         return a / b - 1.0 if self.objective == "kappa" else a - b
+
+    def statement(self) -> str:
+        """The worst-case optimum next to the nominal one, and what the robust choice costs nominally."""
+        name = "κ" if self.objective == "kappa" else "score"
+        acts = lambda r: " ".join(r.actuators) if r is not None else "–"
+        fmt = lambda v: "–" if v is None else f"{v:.4g}"
+        cost = self.nominal_cost
+        if cost is None:
+            price = "its nominal cost is unknown"
+        elif self.nominal is not None and self.robust_nominal is not None and \
+                self.robust_nominal.indices == self.nominal.indices:
+            price = "the robust choice is the nominal optimum itself: it costs nothing nominally"
+        else:
+            price = (f"the robust choice costs {_pct(cost)} in nominal κ" if self.objective == "kappa" else
+                     f"the robust choice costs {cost:.3g} in the nominal score")
+        return (f"worst case over the nominal model and {len(self.scenarios)} scenario"
+                f"{'s' if len(self.scenarios) != 1 else ''} ({', '.join(self.scenarios)}; modes matched by MAC ≥ "
+                f"{self.mac_min:.3f}); nominal optimum {acts(self.nominal)} (nominal {name} "
+                f"{fmt(self._value(self.nominal))}, worst {fmt(self._value(self.nominal_worst))}); the worst-case "
+                f"optimum's nominal {name} {fmt(self._value(self.robust_nominal))}: {price}")
 
     def to_dict(self, n: int) -> dict:
         row = lambda r: None if r is None else r.to_dict(n)
