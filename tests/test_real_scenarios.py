@@ -437,24 +437,21 @@ def test_match_modes_on_a_permuted_rotated_basis():
     assert matching_window(3, 100) == 8 and matching_window(3, 5) == 5 and matching_window(3, 2) == 3
 
 
-def test_a_scenario_that_breaks_the_symmetry_the_search_relies_on_is_refused():
+def test_a_scenario_that_splits_a_merged_class_is_refused():
     """The frame's right bottom column given its own section ``col`` (equal to ``member``, so the nominal frame
-    is symmetric): stiffening it breaks the mirror symmetry and the merged classes the search was told of,
-    which is refused by name; without symmetry and merging the same scenario is fine, and a symmetric
-    scenario keeps both."""
+    is symmetric and a pair and its mirror image merge): stiffening it alone splits the merged classes, which
+    is refused by name; without merge_equivalent the same scenario is fine (the worst case does not skip
+    mirror images, so symmetry may stay), and a symmetric scenario keeps the classes."""
     col = FRAME_LINE2.replace('section = "member"', 'section = "col"')
     text = FRAME_S.replace(FRAME_LINE2, col).replace(
         "[keypoints]", '[sections.col]\nmaterial = "al"\narea = 76e-6\nIz = 4585.33e-12\n\n[keypoints]')
     raw = tomllib.loads(text + _toml_scenarios(("stiff column", {"sections.col.Iz": 1.2})))
-    refused = set()
-    for _ in range(2):                                   # each key is refused until it is removed
-        with pytest.raises(InputError) as e:
-            scenario_participations(study_from_dict(raw, "mutant.toml"), 3)
-        assert e.value.file == "mutant.toml" and "'stiff column' breaks it" in e.value.message, str(e.value)
-        key = e.value.field.removeprefix("search.")
-        refused.add(key)
-        del raw["search"][key]
-    assert refused == {"symmetry", "merge_equivalent"}
+    with pytest.raises(InputError) as e:
+        scenario_participations(study_from_dict(raw, "mutant.toml"), 3)
+    err = e.value
+    assert err.file == "mutant.toml" and err.field == "search.merge_equivalent", str(err)
+    assert "'stiff column' splits a merged class" in err.message
+    del raw["search"]["merge_equivalent"]
     (sm,) = scenario_participations(study_from_dict(raw, "mutant.toml"), 3)
     assert sm.participation.shape == (779, 3)
     symmetric = study_from_dict(tomllib.loads(text + _toml_scenarios(("all", {"sections.col.Iz": 1.2,

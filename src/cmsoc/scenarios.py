@@ -18,9 +18,10 @@ MAC below :data:`~cmsoc.mac.MAC_MIN` has no counterpart in the scenario, and
 "its κ in the same modes" would compare different deformations: an
 :class:`~cmsoc.errors.InputError` names the scenario and the mode (a note
 would let a search report a worst case of a quantity that changed meaning).
-And the search's mirror-image skipping and merged classes, decided on the
-nominal model, must hold in every scenario (:data:`EQUIVALENCE_RTOL`), else
-``search.symmetry`` / ``search.merge_equivalent`` is refused by name.
+And the search's merged classes (``merge_equivalent``), decided on the nominal
+model, must hold in every scenario (:data:`EQUIVALENCE_RTOL`), else
+``search.merge_equivalent`` is refused by name (mirror images are not skipped
+in the worst case, so ``symmetry`` needs no such check).
 
 This module is study-level glue (it reads settings and the study); the
 numerics of the matching are :mod:`cmsoc.mac`.
@@ -46,7 +47,7 @@ __all__ = ["ScenarioModes", "scenario_model", "scenario_modes", "scenario_partic
 # DOFs, 14 modes) Lanczos took 0.6 s against 2-19 s for the dense solve on 2 shared cores, with ω within
 # 1e-13 and the shapes within 3e-11 of the dense ones (relative); the frame (114 DOFs) stays dense.
 SCENARIO_DENSE_LIMIT = 300
-# Two candidates the nominal search treats as alike (mirror images, a merged class) must stay alike in every
+# Two candidates the nominal search merged (merge_equivalent: rows equal up to sign) must stay alike in every
 # scenario to this relative tolerance of the largest participation: symmetric rounding is ~1e-13, a scenario
 # that changes one side of a structure by 1 % moves them apart by ~1e-2.
 EQUIVALENCE_RTOL = 1e-6
@@ -234,45 +235,28 @@ def _nominal_candidates(study: Study, n_m: int):
 
 
 def _check_equivalences(study: Study, scenario: Scenario, n_m: int, c, b: np.ndarray, modes: Modes) -> None:
-    """Refuse a scenario that breaks an equivalence the search relies on, decided on the nominal model: a
-    mirror image (``search.symmetry``: b_mirror(c) = b_c·D with one sign per mode, so a set and its image
-    have the same λ and κ) or a merged class (``search.merge_equivalent``: rows equal up to sign).  Checked
-    where the nominal participation satisfies it (the symmetry is the user's word, not checked there)."""
+    """Refuse a scenario that splits a merged class (``search.merge_equivalent``: candidates whose nominal rows
+    are equal up to sign, of which the search keeps one).  Mirror images need no check: the worst-case search
+    does not skip them (:mod:`cmsoc.placement.search`)."""
+    if not c.aliases:
+        return
+    named = _unmerged(study, n_m)
+    index = {name: i for i, name in enumerate(c.names)}
+    pairs = [(r, a) for r, others in c.aliases.items() if r in index for a in others if a in named]
+    if not pairs:
+        return
+    ba = scenario_model(study, scenario).modal_input_matrix(modes, [named[a] for _, a in pairs], n_m).T
+    ba[:, list(c.unseen_rigid)] = 0.0
+    br = b[[index[r] for r, _ in pairs]]
+    err = np.minimum(np.abs(ba - br).max(axis=1), np.abs(ba + br).max(axis=1))
     scale = max(float(np.abs(b).max()), np.finfo(float).tiny)
-    if c.mirror is not None:
-        idx = np.flatnonzero(c.mirror >= 0)
-        img = c.mirror[idx]
-        b0 = c.participation
-        d = np.where(np.einsum("ij,ij->j", b0[idx], b0[img]) < 0, -1.0, 1.0)
-        nominal_ok = np.abs(b0[img] - b0[idx] * d).max(initial=0.0) <= EQUIVALENCE_RTOL * np.abs(b0).max()
-        err = np.abs(b[img] - b[idx] * d).max(axis=1) if len(idx) else np.zeros(0)
-        if nominal_ok and len(err) and err.max() > EQUIVALENCE_RTOL * scale:
-            k = int(np.argmax(err))
-            _broken(study, scenario, "search.symmetry", c.names[idx[k]], c.names[img[k]], err[k] / scale,
-                    "a mirror image")
-    if c.aliases:
-        named = _unmerged(study, n_m)
-        model = scenario_model(study, scenario)
-        index = {name: i for i, name in enumerate(c.names)}
-        reps = [r for r in c.aliases if r in index and r in named]
-        pairs = [(r, a) for r in reps for a in c.aliases[r] if a in named]
-        if not pairs:
-            return
-        ba = model.modal_input_matrix(modes, [named[a] for _, a in pairs], n_m).T
-        ba[:, list(c.unseen_rigid)] = 0.0
-        br = b[[index[r] for r, _ in pairs]]
-        err = np.minimum(np.abs(ba - br).max(axis=1), np.abs(ba + br).max(axis=1))
-        if err.max() > EQUIVALENCE_RTOL * scale:
-            k = int(np.argmax(err))
-            _broken(study, scenario, "search.merge_equivalent", pairs[k][0], pairs[k][1], err[k] / scale,
-                    "one merged class")
-
-
-def _broken(study: Study, scenario: Scenario, field: str, a: str, b: str, rel: float, what: str) -> None:
-    raise InputError(field, f"scenario {scenario.name!r} breaks it: {a} and {b} are {what} on the nominal model "
-                            f"but their participations differ by {rel:.1e} of the largest in the scenario; remove "
-                            f"{field.split('.')[1]} when a scenario changes one side of the structure",
-                     file=study.name)
+    k = int(np.argmax(err))
+    if err[k] > EQUIVALENCE_RTOL * scale:
+        raise InputError("search.merge_equivalent", f"scenario {scenario.name!r} splits a merged class: "
+                                                    f"{pairs[k][0]} and {pairs[k][1]} act alike on the nominal model "
+                                                    f"but their participations differ by {err[k] / scale:.1e} of the "
+                                                    "largest in the scenario; remove merge_equivalent when a "
+                                                    "scenario changes one side of the structure", file=study.name)
 
 
 def _unmerged(study: Study, n_m: int) -> dict:
