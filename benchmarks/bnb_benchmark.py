@@ -2,6 +2,7 @@
 
 Run: PYTHONPATH=src python benchmarks/bnb_benchmark.py [--time-limit 120] [--na 4,5,6,7,8]
      [--problems mast,beam] [--candidates 400]
+     PYTHONPATH=src python benchmarks/bnb_benchmark.py --techniques [--acceptance]
 
 Problems: the shipped mast (configs/mast.toml, every member a candidate: 141;
 n_m = max(6, n_a) modes) and a synthetic one — ``beam``: patch actuators at
@@ -19,6 +20,15 @@ k cos(kπx), smooth and strongly correlated: a hard case for the bound), or
 
 and how far each heuristic is from the proven optimum (κ: ratio − 1; score:
 difference).  Timings include the warm start, not the modal analysis.
+
+``--techniques``: the hard smooth case (the beam, n_a = n_m, κ) with each technique of the
+engine on and off — member branching (depth first, metric bound; and without the metric),
+cluster branching (best first; depth first; without the relaxation's metric, i.e. Hadamard per
+interval; without the warm start; with the local search's best sets as incumbents) — and the
+multi-start swap local search's best κ beside it.  The default is short (200 candidates,
+n_a = 5, 10 s per run); ``--acceptance`` runs the issue's cases instead (400 candidates,
+n_a = 8, 300 s; 1,999 candidates, n_a = 6 and 8, 600 s; cluster branching and the local search
+only — the other rows at 400 candidates).  Timings on a shared machine are upper bounds.
 """
 
 from __future__ import annotations
@@ -97,13 +107,64 @@ def run(name: str, b: np.ndarray, n_a: int, time_limit: float) -> None:
               f"{r.nodes:>8} {r.elapsed:>7.2f}", flush=True)
 
 
+TECHNIQUES = {          # name: (options, ClusterTree attributes, incumbent from the local search)
+    "member": ({"branching": "member"}, {}, False),
+    "member, no metric": ({"branching": "member", "metric": False}, {}, False),
+    "cluster": ({"branching": "cluster"}, {}, False),
+    "cluster, depth first": ({"branching": "cluster"}, {"max_open": 0}, False),
+    "cluster, no metric": ({"branching": "cluster"}, {"iters": 0, "root_iters": 0}, False),
+    "cluster, no warm start": ({"branching": "cluster", "warm_start": False}, {}, False),
+    "cluster + LS incumbent": ({"branching": "cluster"}, {}, True),
+}
+
+
+def techniques(n: int, n_a: int, time_limit: float, names) -> None:
+    """The beam with n candidates, n_a = n_m, κ: each technique's best κ, bound, gap and time."""
+    from cmsoc.placement.bnb_tree import ClusterTree
+
+    b = beam(n, n_a)
+    scorer = Scorer(b, n_a)
+    t0 = time.perf_counter()
+    tally = local_search(scorer, Tally(top_k=5), seed=0)
+    t_ls = time.perf_counter() - t0
+    ls = float(tally.best_kappa.kappa[0])
+    print(f"beam {n} candidates, n_a = n_m = {n_a}, time limit {time_limit:g} s; "
+          f"local search (16 starts) best κ {ls:.6g} in {t_ls:.1f} s", flush=True)
+    for name in names:
+        opts, attrs, seed_ls = TECHNIQUES[name]
+        saved = {k: getattr(ClusterTree, k) for k in attrs}
+        for k, v in attrs.items():
+            setattr(ClusterTree, k, v)
+        try:
+            inc = [tuple(int(x) for x in row) for row in tally.top.sets] + [tuple(int(x) for x in tally.best_kappa.sets[0])] \
+                if seed_ls else None
+            r = branch_and_bound(b, n_a, "kappa", BnBOptions(time_limit=time_limit, **opts), incumbent=inc)
+        finally:
+            for k, v in saved.items():
+                setattr(ClusterTree, k, v)
+        print(f"  {name:<24} {r.best_value:.6g}  bound {r.bound:.6g}  gap {r.gap:8.3%}  {r.status:<14} "
+              f"nodes {r.nodes:>8}  {r.elapsed:7.1f} s  vs LS {r.best_value / ls - 1:+.3%}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--time-limit", type=float, default=120.0, help="seconds per branch and bound run")
     ap.add_argument("--na", default="4,5,6,7,8")
     ap.add_argument("--problems", default="mast,beam,gauss")
     ap.add_argument("--candidates", type=int, default=400, help="candidates of the synthetic problems")
+    ap.add_argument("--techniques", action="store_true", help="the hard smooth case, each technique on and off")
+    ap.add_argument("--acceptance", action="store_true", help="with --techniques: the issue's long cases")
     args = ap.parse_args()
+    if args.techniques:
+        import os
+        print(f"load average {os.getloadavg()[0]:.2f} (2 cores, shared)")
+        if not args.acceptance:
+            techniques(200, 5, 10.0, list(TECHNIQUES))
+            return
+        techniques(400, 8, 300.0, list(TECHNIQUES))
+        for n_a in (6, 8):
+            techniques(1999, n_a, 600.0, ["cluster"])
+        return
     nas = [int(v) for v in args.na.split(",")]
     print(f"time limit {args.time_limit:g} s per run; distances: κ ratio − 1, score difference, "
           "to the best set branch and bound found (proven unless a gap is shown)")
