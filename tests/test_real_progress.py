@@ -194,3 +194,19 @@ def test_a_real_terminal_shows_the_bar_and_ctrl_c_exits_130(tmp_path):
     assert status == 130 and "interrupted" in text, text
     assert "\x1b[?25h" in text                       # rich showed the cursor again
     assert not (tmp_path / "frame").exists()
+
+
+def test_loops_over_cases_draw_a_transient_bar(capsys, monkeypatch):
+    """control on a (forced) terminal: a bar counts the cases and is removed when done; --quiet draws
+    none; stdout is the same."""
+    console, buf = _terminal()
+    monkeypatch.setattr(progress_module, "_terminal", lambda stream: True)
+    monkeypatch.setattr(progress_module, "_stderr_console", lambda: console)
+    code, out, err = run_cli(capsys, "control", CONFIGS / "gantry.toml")
+    assert code == 0, err
+    drawn = _plain(buf.getvalue())
+    assert "control stage" in drawn and "cases" in drawn
+    assert "\x1b[?25h" in buf.getvalue() and buf.getvalue().endswith("\x1b[2K")   # stopped, line erased
+    size = len(buf.getvalue())
+    code, quiet, err = run_cli(capsys, "control", CONFIGS / "gantry.toml", "--quiet")
+    assert code == 0 and quiet == out and len(buf.getvalue()) == size

@@ -46,6 +46,7 @@ DIMENSIONLESS = {
     r"σ_min/σ_max = ": "a ratio of singular values",
     r"≤ ": "the threshold of the ratio before it",
     r"\bat most ": "a count of modes or sets that follows",
+    r"utilisation \(": "a utilisation, value/limit (the decision's closest set)",
     # verify.py's spillover diagnostic (not this change's file): ' s⁻¹' is requested there; delete then
     r"spillover \(max Re λ = ": "PENDING: the real part of an eigenvalue, in s⁻¹",
 }
@@ -59,7 +60,7 @@ NUMBER = re.compile(r"(?<![\w.\-])(?<!\d-)[-+−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\
 # names and references with digits that are not quantities
 NAMES = [re.compile(p) for p in (
     r"\(\d+\.\d+[a-z]?\)",                       # equation references (2.8), (3.5a)
-    r"§[\d.]*\d", r"\b(?:Chapter|Figure|Table|Appendix) [\dA-C][\d.\-]*",
+    r"§[\d.]*\d", r"\b(?:Chapter|Figure|Table|Appendix|Example) [\dA-C][\d.\-]*",
     r"\b\d+-\d+\b",                              # node pairs 1-19, keypoint pairs
     r"\bη\(\d\)|\bx\(\d\)|\bq\(\d\)",            # initial values η(0)
 )]
@@ -144,9 +145,10 @@ def test_the_walker_reads_table_columns():
 # -- every subcommand --------------------------------------------------------------------------------
 QUICK = [
     ("modes", "frame.toml"), ("modes", "gantry.toml"), ("modes", "beam.toml"),
+    ("modes", "../tests/data/real/portal_frame2d.toml"), ("modes", "frame.toml", "--count", "6"),
     ("structural", "frame.toml"), ("structural", "gantry.toml"), ("structural", "beam.toml"),
     ("control", "gantry.toml"), ("control", "beam.toml"), ("control", "frame.toml", "--case", "case7"),
-    ("verify", "frame.toml"), ("verify", "frame.toml", "--case", "spill2"),
+    ("verify", "frame.toml"), ("verify", "frame.toml", "--case", "spill2"), ("verify", "gantry.toml"),
     ("maneuver", "gantry.toml"), ("maneuver", "gantry.toml", "--method", "qp"),
     ("maneuver", "gantry.toml", "--method", "qp", "--horizon", "5"),
     ("search", "beam.toml", "--out", "{tmp}/beam", "--quiet"),

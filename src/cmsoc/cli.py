@@ -60,6 +60,7 @@ ConfigArg = typer.Argument(..., help="TOML configuration file", show_default=Fal
 JsonOpt = typer.Option(False, "--json", help="print one JSON object on stdout")
 CaseOpt = typer.Option(None, "--case", help="one case (default: every case)")
 PlotsOpt = typer.Option(None, "--plots", help="write PNG and SVG figures to DIR")
+QuietOpt = typer.Option(False, "--quiet", help="no progress bar")
 
 
 def _emit(obj: dict, as_json: bool, table: str) -> None:
@@ -282,18 +283,20 @@ def structural(config: Path = ConfigArg, case: Optional[str] = CaseOpt, as_json:
 def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Optional[Path] = PlotsOpt,
             t_end: Optional[float] = typer.Option(None, "--t-end", help="plot horizon [s]"),
             route: Route = typer.Option(Route.riccati, "--route", help="riccati (b) or operator (a); the other cross-checks"),
-            as_json: bool = JsonOpt):
+            quiet: bool = QuietOpt, as_json: bool = JsonOpt):
     """Closed-loop poles, settling times, peak forces, cost and gains (control stage, §3.3)."""
     from .cases import control_case, output_matrix
 
     study = _load(config)
     _positive(config, t_end=t_end)
     _check_plots(config, plots)
-    results = [(c, control_case(study, c, route=route.value)) for c in _cases(study, config, case)]
+    from .progress import each
+    results = [(c, control_case(study, c, route=route.value))
+               for c in each(_cases(study, config, case), "control stage", "cases", quiet)]
     if plots is not None:
         from .report.plots import control_figures
         with _plot_folder(config, plots) as folder:
-            for c, r in results:
+            for c, r in each(results, "figures", "cases", quiet):
                 if r.law is not None:
                     names, rows = output_matrix(study, c)
                     horizon = t_end or c.control.t_end or min(1.5 * (r.t_ef or 1.0), 1e3)
@@ -376,7 +379,7 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
            dt: Optional[float] = typer.Option(None, "--dt", help="time step [s]"),
            t_end: Optional[float] = typer.Option(None, "--t-end", help="duration [s]"),
            load_step: Optional[float] = typer.Option(None, "--load-step", help="sample the force every h s (piecewise linear)"),
-           plots: Optional[Path] = PlotsOpt, as_json: bool = JsonOpt):
+           plots: Optional[Path] = PlotsOpt, quiet: bool = QuietOpt, as_json: bool = JsonOpt):
     """Verification stage: control forces on the n_v-mode or full FE model, errors, spillover."""
     from .cases import verify_case
     from .config import VerificationSettings
@@ -391,12 +394,14 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
         settings = dataclasses.replace(study.verification or VerificationSettings(), **given)
     _check_plots(config, plots)
     with _flags(flagged, config.name):
-        results = [verify_case(study, c, settings)
-                   for c in _cases(study, config, case, (study.verification or VerificationSettings()).case)]
+        from .progress import each
+        results = [verify_case(study, c, settings) for c in each(
+            _cases(study, config, case, (study.verification or VerificationSettings()).case),
+            f"verification ({settings.method})", "cases", quiet)]
     if plots is not None:
         from .report.plots import verification_figures
         with _plot_folder(config, plots) as folder:
-            for r in results:
+            for r in each(results, "figures", "cases", quiet):
                 if len(r.times):
                     _save(verification_figures(r), folder, r.name)
     lines = []

@@ -48,13 +48,16 @@ class Progress:
         used only when stdout and stderr are terminals.
     unit : str
         What ``done`` and ``total`` count (``"sets"``; ``"steps"`` for a time integration).
+    transient : bool
+        Remove the bars when the display stops (a loop over a command's cases: the terminal is left
+        as it was); by default they stay (the search's groups).
 
     Use it as a context manager (``with Progress(quiet) as bar: run_search(..., progress=bar)``):
     leaving the block, also by an exception, stops the display.
     """
 
-    def __init__(self, quiet: bool = False, console=None, unit: str = "sets"):
-        self.unit = unit
+    def __init__(self, quiet: bool = False, console=None, unit: str = "sets", transient: bool = False):
+        self.unit, self.transient = unit, transient
         self._console = console
         self.enabled = not quiet and (console is not None or (_terminal(sys.stdout) and _terminal(sys.stderr)))
         self._bars = None            # rich.progress.Progress, made at the first report
@@ -95,7 +98,7 @@ class Progress:
     # -- the display ----------------------------------------------------------------------
     def _start(self):
         if self._bars is None:
-            self._bars = _rich_progress(self._console, self.unit)
+            self._bars = _rich_progress(self._console, self.unit, self.transient)
             self._bars.start()
         return self._bars
 
@@ -118,7 +121,7 @@ def _stderr_console():
     return Console(stderr=True)
 
 
-def _rich_progress(console, unit: str):
+def _rich_progress(console, unit: str, transient: bool = False):
     """A rich Progress with the columns of :class:`Progress` (rich imported here, not at start-up)."""
     from rich.progress import (BarColumn, ProgressColumn, TaskProgressColumn, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
@@ -148,4 +151,15 @@ def _rich_progress(console, unit: str):
         TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), CountColumn(), RateColumn(), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
         TextColumn("{task.fields[detail]}"),
         console=console, refresh_per_second=REFRESH_PER_SECOND, speed_estimate_period=SPEED_WINDOW,
-        redirect_stdout=False, redirect_stderr=False, transient=False)
+        redirect_stdout=False, redirect_stderr=False, transient=transient)
+
+
+def each(items, label: str, unit: str, quiet: bool = False):
+    """The items of ``items``, one at a time, under a transient bar ``label`` counting ``unit``
+    (the command line's loops over cases and figures)."""
+    items = list(items)
+    with Progress(quiet, unit=unit, transient=True) as bar:
+        for k, item in enumerate(items):
+            bar(label, k, len(items))
+            yield item
+        bar(label, len(items), len(items))
