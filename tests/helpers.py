@@ -57,6 +57,8 @@ def with_search(study, **changes):
     same model and sign rule: the same modes), which dataclasses.replace alone would compute again."""
     new = dataclasses.replace(study, search=dataclasses.replace(study.search, **changes))
     vars(new)["_mode_cache"] = study._mode_cache
+    if "_scenario_cache" in vars(study):
+        vars(new)["_scenario_cache"] = study._scenario_cache
     return new
 
 
