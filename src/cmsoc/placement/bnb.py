@@ -22,7 +22,12 @@ subtree is pruned or scored.  The pieces, each with its derivation:
 
 * :mod:`.bnb_tree` — the nodes (F, A), how a node branches so that every leaf
   lies in exactly one child (``pruned + scored`` = the size of the search
-  space), the depth-first search and the open bound at the time limit;
+  space), the depth-first search and the open bound at the time limit; and
+  cluster branching (``branching="cluster"``): nodes that fix how many members
+  fall in each interval of neighbouring candidates, bounded by the metric bound
+  that keeps those counts, searched best first — on smooth candidates (a strip
+  of 400 positions, n_a = n_m = 8) it proves in seconds what member branching
+  leaves at a 50 % gap;
 * :mod:`.bnb_bounds` — the projected-norm (Hadamard) bound, the metric bound
   of the log-det relaxation, the score bound of both windows, and their
   floating-point inflation;
@@ -30,6 +35,13 @@ subtree is pruned or scored.  The pieces, each with its derivation:
   smallest among equal reported values, as the exhaustive tally), the pruning
   threshold with its rounding margins, and the warm start (QR pivoting + swap
   descent, plus any ``incumbent`` given).
+
+* :mod:`.robust` — the worst case over several models (the nominal and
+  scenarios): a set's κ (score) is its largest over the models, and a node's
+  bound the least of the models' bounds.
+
+Subproblems for parallel workers (:func:`root_children`): the root's children
+as require/exclude pairs, every set in exactly one of them.
 
 The values reported are :class:`~cmsoc.placement.scoring.Scorer`'s, bit for bit
 as on the exhaustive route; since the margins let every set within rounding of

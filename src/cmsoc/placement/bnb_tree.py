@@ -1,5 +1,9 @@
-"""The tree of branch and bound (:mod:`cmsoc.placement.bnb`): its nodes, how a node branches,
-and the depth-first search that bounds, prunes and scores.
+"""The trees of branch and bound (:mod:`cmsoc.placement.bnb`): their nodes, how a node branches,
+and the searches that bound, prune and score — member branching, depth first (:class:`Tree`,
+below), and cluster branching, best first (:class:`ClusterTree`, its derivation in its
+docstring).  Several models (the worst case, :mod:`cmsoc.placement.robust`) only add windows:
+the windows of every model are projected alike, and :mod:`.bnb_bounds` takes the least of the
+models' bounds.
 
 A node is (F, A): the fixed members F and the allowed candidates A; its leaves
 are the sets F ∪ R, R ⊆ A, |R| = r = n_a − |F|.  Required candidates are fixed
@@ -369,14 +373,17 @@ class ClusterTree:
 
     Search: best first (the open node of the largest bound next), so the least upper bound over
     the open nodes — the bound reported at the time limit — only falls; beyond ``max_open`` open
-    nodes the children are searched depth first (memory stays bounded).  A node of at most
+    nodes or ``max_bytes`` of their stored weights (4 bytes per candidate of a node: at most
+    ~1 GB with the pending depth-first ones) new nodes are searched depth first, which keeps
+    at most depth × (n_a + 1) of them.  A node of at most
     ``leaf_limit`` leaves (default 2048) is enumerated and its sets scored.  Pruning as in :class:`Tree`: a node
     whose bound is below the incumbent's threshold, when created or when popped.
     """
 
     iters = 10               # Frank–Wolfe steps per child, from the parent's weights
     root_iters = 60
-    max_open = 200_000       # open nodes kept best first (≈ 1–10 kB each with their weights)
+    max_open = 200_000       # open nodes kept best first ...
+    max_bytes = 256 << 20    # ... and the bytes of their stored weights (float32, the node's candidates)
 
     def __init__(self, space: Space, incumbent: Incumbent, tick: Callable[[], None] | None = None,
                  leaf_limit: int = 2048):
@@ -388,6 +395,7 @@ class ClusterTree:
         self.Ws = [w[space.allowed] for w in space.windows]
         self.Fs = [w[self.req] for w in space.windows]
         self._seq = 0
+        self._bytes = 0
 
     def search(self, deadline: float | None) -> float:
         """Search (until ``deadline``); the open bound (val): −∞ when every node was resolved."""
@@ -406,6 +414,7 @@ class ClusterTree:
         while heap or dive:
             entry = dive.pop() if dive else heapq.heappop(heap)
             val, node, zs = -entry[0], entry[3], entry[4]
+            self._bytes -= sum(z.nbytes for z in zs)
             if not val >= self.incumbent.need:
                 self.pruned += entry[2]
                 continue
@@ -457,7 +466,8 @@ class ClusterTree:
             return
         self._seq += 1
         entry = (-val, self._seq, leaves, node, [x.astype(np.float32) for x in z])
-        if len(heap) + len(dive) < self.max_open:
+        self._bytes += sum(x.nbytes for x in entry[4])
+        if len(heap) + len(dive) < self.max_open and self._bytes < self.max_bytes:
             heapq.heappush(heap, entry)
         else:
             dive.append(entry)
