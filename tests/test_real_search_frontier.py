@@ -183,3 +183,23 @@ def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_pro
     assert len(files) == 1
     again = run_search(with_search(base, workers=2), with_control=False, checkpoint=tmp_path, resume=True).groups[0]
     assert again.best.kappa == here.best.kappa and again.status == "proven_optimal"
+
+
+def test_a_task_that_fails_on_the_cluster_names_the_cluster_and_what_to_do():
+    from cmsoc.errors import InputError
+    from cmsoc.placement.distributed import cluster_failures, remote_result
+
+    class Failed:
+        def result(self):
+            raise ModuleNotFoundError("No module named 'cmsoc'")
+
+    with pytest.raises(InputError) as err:
+        remote_result(Failed(), "tcp://head:8786")
+    assert err.value.field == "search.scheduler" and "same cmsoc version on every worker" in str(err.value)
+    with pytest.raises(InputError) as err:
+        with cluster_failures(None):
+            raise ConnectionResetError("scheduler gone")
+    assert err.value.field == "--workers" and "was lost" in str(err.value) and "--resume" in str(err.value)
+    with pytest.raises(ZeroDivisionError):                  # our own bugs are not dressed up as the cluster's
+        with cluster_failures(None):
+            raise ZeroDivisionError

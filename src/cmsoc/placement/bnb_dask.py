@@ -149,7 +149,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     -------
     DaskBnB
     """
-    from .distributed import DaskOptions, _client
+    from .distributed import _client, cluster_failures, remote_result
     from .. import tolerances
 
     opts = BnBOptions() if options is None else options
@@ -192,7 +192,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     n_workers = workers
     timeout = tolerances.SCHEDULER_TIMEOUT if connect_timeout is None else connect_timeout
     if todo:
-        with _client(Client, LocalCluster, scheduler, max(workers, 1), timeout) as client:
+        with cluster_failures(scheduler), _client(Client, LocalCluster, scheduler, max(workers, 1), timeout) as client:
             n_workers = len(client.scheduler_info().get("workers", {})) or workers
             name = f"cmsoc-bnb-{key[:16]}-{time.time_ns()}"
             shared = Variable(name, client=client)
@@ -205,7 +205,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
                                      [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
                                      pure=False, priority=len(batches) - k) for k, batch in enumerate(batches)]
             for fut in as_completed(futures, loop=client.loop):
-                outs = fut.result()
+                outs = remote_result(fut, scheduler)
                 fut.release()
                 for o in outs:
                     done[o.index] = o

@@ -167,14 +167,14 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, options: DaskOptions | 
         progress(_done_sets(done), total)
     todo = [p for p in plan if p.index not in done]
     if todo:
-        with _client(Client, LocalCluster, scheduler, workers, connect_timeout) as client:
+        with cluster_failures(scheduler), _client(Client, LocalCluster, scheduler, workers, connect_timeout) as client:
             hint = sample_hint(scorer, tally.top_k, mirror, seed=tally.seed)      # warm filters, exact
             remote, remote_hint = (client.scatter(x, broadcast=True, hash=False) for x in (scorer, hint))
             futures = [client.submit(_chunk_task, remote, p, tally.top_k, tally.seed,
                                      sample_size=tally.sample_size, mirror=mirror, hint=remote_hint,
                                      pure=False, priority=len(plan) - p.index) for p in todo]
             for fut in as_completed(futures, loop=client.loop):
-                s = fut.result()
+                s = remote_result(fut, scheduler)
                 done[s.chunk.index] = s
                 fut.release()
                 if path is not None:
@@ -182,6 +182,54 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, options: DaskOptions | 
                 if progress:
                     progress(_done_sets(done), total)
     return merge_chunks(tally, scorer, done.values())
+
+
+def _lost(err: BaseException) -> bool:
+    """A connection to the scheduler or a worker lost (not a bug of ours)."""
+    name = type(err).__name__
+    return isinstance(err, (OSError, TimeoutError)) or "Comm" in name or "Killed" in name or "Cancelled" in name
+
+
+def cluster_error(err: BaseException, scheduler: str | None) -> InputError:
+    """The InputError that says a run on Dask failed on the cluster's side: ``err`` raised by a task
+    (a worker without cmsoc, or another version) or a connection lost, naming where it ran — the
+    input it names is the cluster, which the user set up."""
+    where = f"the Dask cluster at {scheduler}" if scheduler else "the local Dask cluster"
+    field = "search.scheduler" if scheduler else "--workers"
+    if _lost(err):
+        hint = "the scheduler or a worker was lost; start them again (--resume continues from the checkpoint)"
+    else:
+        hint = "install the same cmsoc version on every worker (pip install 'cmsoc[dask]')"
+    return InputError(field, f"the search failed on {where} ({type(err).__name__}: {_first_line(err)}): {hint}")
+
+
+def remote_result(fut, scheduler: str | None):
+    """A finished task's value; whatever the task raised but cmsoc's own errors is a
+    :func:`cluster_error` (cmsoc's errors pass as they are)."""
+    from ..errors import CmsocError
+
+    try:
+        return fut.result()
+    except CmsocError:
+        raise
+    except Exception as err:                  # noqa: BLE001 - raised on a worker: said once, with its place
+        raise cluster_error(err, scheduler) from None
+
+
+class cluster_failures:
+    """A connection to the cluster lost while a route runs on Dask is a :func:`cluster_error`
+    (everything else passes)."""
+
+    def __init__(self, scheduler: str | None):
+        self.scheduler = scheduler
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, err, tb):
+        if isinstance(err, Exception) and _lost(err) and not isinstance(err, InputError):
+            raise cluster_error(err, self.scheduler) from None
+        return False
 
 
 def _chunk_task(scorer, part, top_k, seed, *, sample_size, mirror, hint) -> PrefixSummary:
