@@ -31,7 +31,7 @@ UNITS = ("s⁻¹", "rad/s", "rad", "Hz", "N", "m·√kg", "m", "s", "J·s", "J",
 UNIT_AFTER = re.compile(r"^ ?(?:" + "|".join(re.escape(u) for u in sorted(UNITS, key=len, reverse=True))
                         + r"|kg\^[\d.]+)(?![\w/])")
 COUNT_AFTER = re.compile(r"^ (?:\w+ )?(?:candidates|sets?|modes?|DOFs|intervals|degenerate|nodes?|elements?|"
-                         r"actuators|cases|steps|more|workers|files)\b|^ of (?:the )?\d+ (?:DOFs|sets|modes)\b"
+                         r"actuators|cases|steps|more|workers|files)\b|^ of (?:the )?\d+ (?:\w+ )?(?:DOFs|sets|modes)\b|^ of them\b"
                          r"|^ (?:vector|point|between|position)\b"        # '400 vector, 3 between' (actuator kinds)
                          r"|^-[a-z]")           # '42 of the 49 DOFs', 'the 4-mode model'
 # dimensionless quantities, by the label in front of them (the text before the number ends with it)
@@ -46,7 +46,7 @@ DIMENSIONLESS = {
     r"σ_min/σ_max = ": "a ratio of singular values",
     r"≤ ": "the threshold of the ratio before it",
     r"\bat most ": "a count of modes or sets that follows",
-    r"utilisation \(": "a utilisation, value/limit (the decision's closest set)",
+    r"utilisation \(?": "a utilisation, value/limit (the decision's closest set)",
     # verify.py's spillover diagnostic (not this change's file): ' s⁻¹' is requested there; delete then
     r"spillover \(max Re λ = ": "PENDING: the real part of an eigenvalue, in s⁻¹",
 }
@@ -56,7 +56,7 @@ RELATIVE_AFTER = re.compile(r"^ relative\b|^[^;:]*\(relative\)")
 TABLE_DIMENSIONLESS = {"mode": "index", "rank": "index", "lambda": "λ (see above)", "residual": "relative residual",
                        "util.": "utilisation, value/limit", "n_m": "count", "n_a": "count"}
 
-NUMBER = re.compile(r"(?<![\w.\-])(?<!\d-)[-+−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]\d+)?(?!\.?\w)(?!-\d)")
+NUMBER = re.compile(r"(?<![\w.\-^])(?<!\d-)[-+−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]\d+)?(?!\.?\w)(?!-\d)")
 # names and references with digits that are not quantities
 NAMES = [re.compile(p) for p in (
     r"\(\d+\.\d+[a-z]?\)",                       # equation references (2.8), (3.5a)
@@ -158,13 +158,24 @@ SLOW = [
     ("control", "frame.toml"), ("maneuver", "frame.toml", "--case", "maneuver1"),
     ("verify", "frame.toml", "--method", "newmark"),
     ("search", "frame.toml", "--out", "{tmp}/frame", "--quiet"),
-    ("modes", "mast.toml"), ("structural", "mast.toml"),
+    ("modes", "mast.toml"),
+    ("search", "{tmp}/mast.toml", "--out", "{tmp}/mast", "--quiet"),   # limits: capacity, closest sets
 ]
+
+
+@pytest.fixture
+def small_mast(tmp_path):
+    """configs/mast.toml with a search of 2 modes and 1–2 actuators (its capacity limits kept), beside
+    the original so that its paths still resolve."""
+    text = (CONFIGS / "mast.toml").read_text(encoding="utf-8")
+    assert text.count("modes = [2, 3]\nactuators = [1, 2, 3]") == 1
+    (tmp_path / "mast.toml").write_text(text.replace("modes = [2, 3]\nactuators = [1, 2, 3]",
+                                                     "modes = [2]\nactuators = [1, 2]"), encoding="utf-8")
 
 
 def _run(capsys, tmp_path, argv):
     args = [a.format(tmp=tmp_path) for a in argv]
-    args[1] = str(CONFIGS / args[1])
+    args[1] = str(CONFIGS / args[1])           # an absolute path ({tmp}/...) stays as it is
     code, out, err = run_cli(capsys, *args)
     assert code == 0, err
     return out.replace(str(tmp_path), "<DIR>")
@@ -172,7 +183,9 @@ def _run(capsys, tmp_path, argv):
 
 @pytest.mark.parametrize("argv", [pytest.param(a, id=" ".join(a)) for a in QUICK]
                          + [pytest.param(a, id=" ".join(a), marks=pytest.mark.slow) for a in SLOW])
-def test_every_printed_number_has_a_unit(argv, capsys, tmp_path):
+def test_every_printed_number_has_a_unit(argv, capsys, tmp_path, request):
+    if "{tmp}/mast.toml" in argv:
+        request.getfixturevalue("small_mast")
     out = _run(capsys, tmp_path, argv)
     assert out.strip()
     bad = unitless_numbers(out)
