@@ -295,3 +295,34 @@ def test_root_children_partition_the_space(problem, objective, depth, seed):
             best = (sub.best_value, sub.best_set)
     assert len(seen) == whole.total
     assert best == ((whole.best_value, whole.best_set) if whole.best_set is not None else (np.inf, None))
+
+
+@given(st.integers(1, 6), st.integers(0, 2**32 - 1), st.sampled_from(["kappa", "score"]), st.integers(1, 64))
+@settings(max_examples=40, deadline=None, derandomize=True)
+def test_cluster_on_smooth_candidates(n_m, seed, objective, leaves):
+    """Cluster branching where it is meant to work: cos participation at sorted random positions
+    (neighbours nearly collinear), every node size scored whole from 1 to 64 sets; the exhaustive
+    optimum, the lexicographically first set among ties."""
+    rng = np.random.default_rng(seed)
+    n_a = int(rng.integers(1, n_m + 1))
+    n = int(rng.integers(n_a, 15))
+    x = np.sort(rng.uniform(0, 1, n))
+    b = np.cos(np.pi * np.outer(x, np.arange(1, n_m + 1))) * np.arange(1, n_m + 1)
+    best, best_set, total = reference(b, n_a, objective)
+    r = branch_and_bound(b, n_a, objective, BnBOptions(branching="cluster", cluster_leaves=leaves))
+    assert r.proven and r.total == total and r.pruned + r.scored == r.total and r.branching == "cluster"
+    assert r.best_value == best and r.best_set == best_set
+
+
+@pytest.mark.parametrize("n, n_a, objective", [(100, 4, "kappa"), (50, 4, "score")])
+def test_cluster_and_member_agree_on_a_fine_strip(n, n_a, objective):
+    """The cos-participation strip (κ: n_m = n_a; the score: n_m = 6, both windows): both trees
+    prove the same optimum, bit for bit; auto picks cluster."""
+    x = np.arange(1, n + 1) / (n + 1)
+    n_m = 4 if objective == "kappa" else 6
+    b = np.cos(np.pi * np.outer(x, np.arange(1, n_m + 1))) * np.arange(1, n_m + 1)
+    m = branch_and_bound(b, n_a, objective, BnBOptions(branching="member"))
+    c = branch_and_bound(b, n_a, objective)
+    assert m.proven and c.proven and c.branching == "cluster" and m.branching == "member"
+    assert c.best_value == m.best_value and c.best_set == m.best_set
+    assert c.pruned + c.scored == c.total == comb(n, n_a)
