@@ -52,8 +52,10 @@ def test_state_space_dof_coordinates_and_bad_arguments(gantry):
         assert err.value.field == key
 
 
-def test_massless_model_has_no_dof_state_space(tmp_path):
-    """The tied, massless portal frame: modal coordinates yes; DOF coordinates refused naming why."""
+def test_massless_model_dof_state_space_is_condensed_and_has_the_control_stages_poles(tmp_path):
+    """The tied, massless portal frame: the DOF system over the DOFs that carry mass (the others condensed
+    statically); its open-loop poles are ±iω of every mode of the modal analysis, its closed loop holds the
+    control stage's poles; stiffness-proportional damping on massless DOFs is refused naming why."""
     text = (ROOT / "tests" / "data" / "real" / "portal_frame2d.toml").read_text() + '''
 [actuators]
 D1 = { between = [1, 5] }
@@ -67,8 +69,23 @@ initial_modal = [1.0]
     path.write_text(text)
     study = cmsoc.load_study(path)
     assert cmsoc.state_space(study, "one").A.shape == (2, 2)
-    with pytest.raises(InputError, match="carry no mass"):
-        cmsoc.state_space(study, "one", coordinates="dof")
+    model = study.model
+    n_mass = model.n_dof - len(model.massless)
+    assert len(model.massless) > 0
+    open_ = cmsoc.state_space(study, "one", loop="open", coordinates="dof")
+    assert open_.A.shape == (2 * n_mass,) * 2
+    omega = np.sort(np.abs(np.linalg.eigvals(open_.A).imag))[::2]
+    modes = study.modes_upto(n_mass)
+    assert np.allclose(omega, np.sort(modes.omega[:n_mass]), rtol=1e-8)
+    closed = cmsoc.state_space(study, "one", coordinates="dof")
+    cc = cmsoc.control_case(study, study.case("one"))
+    poles = np.linalg.eigvals(closed.A)
+    for p in cc.law.poles:                                  # the controlled mode's poles are the control stage's
+        assert np.min(np.abs(poles - p)) < 1e-8 * abs(p)
+    damped = path.read_text().replace('initial_modal = [1.0]', 'initial_modal = [1.0]\nrayleigh = { alpha = 0.0, beta = 1e-4 }')
+    path.write_text(damped)
+    with pytest.raises(InputError, match="carry no mass and the damping acts on them"):
+        cmsoc.state_space(cmsoc.load_study(path), "one", coordinates="dof")
 
 
 def test_search_frame_is_tidy_and_results_render_as_tables():

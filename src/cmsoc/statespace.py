@@ -108,7 +108,7 @@ def state_space(study, case, loop: str = "closed", coordinates: str = "modal") -
         ẋ = (A − BK)x + Br with F_a = −Kx + r, or ẋ = Ax + BF_a (the module docstring).
     coordinates : {"modal", "dof"}
         x = (η, η̇) over the n_m controlled modes, or (q, q̇) over the independent DOFs
-        (finite-element models up to ``DOF_LIMIT`` DOFs, every DOF carrying mass).
+        (finite-element models up to ``DOF_LIMIT`` DOFs; DOFs without mass condensed statically).
 
     Returns
     -------
@@ -163,20 +163,13 @@ def case_state_space(study, case, control=None, dof: bool | None = None) -> Case
     modal_closed = StateSpace(law.closed_loop, B, np.vstack([Cq, -K]), D, states, acts, outs)
     notes: list[str] = []
     model = study.model
-    massless = model.has_dofs and len(getattr(model, "massless", ())) > 0
-    use_dof = dof if dof is not None else (model.has_dofs and model.n_dof <= DOF_LIMIT and not massless)
+    use_dof = dof if dof is not None else (model.has_dofs and model.n_dof <= DOF_LIMIT)
     if not use_dof:
-        if massless and dof is None:
-            notes.append("DOFs without mass: no DOF-coordinate system (M⁻¹ does not exist); the modal one holds")
         return CaseStateSpace(case.name, modal_open, modal_closed, notes=tuple(notes))
     if not model.has_dofs or cc.dof_gains is None:
         raise InputError("dof", f"an {model.kind} model has no DOF space", file=study.name)
-    if massless:
-        raise InputError("dof", f"{len(model.massless)} DOFs carry no mass, so M⁻¹K of the DOF coordinates does "
-                                "not exist: use the modal coordinates", file=study.name)
     M = _dense(model.mass)
     Kst = _dense(model.stiffness)
-    nd = M.shape[0]
     damp = damping(study, case, n)
     if damp.matrix is not None:
         Cd = _dense(damp.matrix)
@@ -188,19 +181,82 @@ def case_state_space(study, case, control=None, dof: bool | None = None) -> Case
     else:
         Cd = np.zeros_like(M)
     Bf = model.input_matrix(study.actuator_list(case.actuators))
-    Minv_K = np.linalg.solve(M, Kst)
-    Minv_C = np.linalg.solve(M, Cd)
-    Minv_B = np.linalg.solve(M, Bf)
+    Cq_all = np.array([model.dof_vector(o, o) for o in names]).reshape(len(names), M.shape[0])
+    Gd, Gv = cc.dof_gains
+    cond = _condensed(model, M, Kst, Cd, Bf, Cq_all, Gd, Gv, study.name)
+    if cond.notes:
+        notes += list(cond.notes)
+    nd = cond.M.shape[0]
+    Minv_K = np.linalg.solve(cond.M, cond.K)
+    Minv_C = np.linalg.solve(cond.M, cond.C)
+    Minv_B = np.linalg.solve(cond.M, cond.B)
     Ad = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-Minv_K, -Minv_C]])
     Bd = np.vstack([np.zeros((nd, n_a)), Minv_B])
-    Cqd = np.array([np.concatenate([model.dof_vector(o, o), np.zeros(nd)]) for o in names]).reshape(len(names), 2 * nd)
-    Gd, Gv = cc.dof_gains
-    G = np.hstack([Gd, Gv])
-    labels = tuple(model.dof_labels)
-    dstates = labels + tuple(f"{lab}_dot" for lab in labels)
-    dof_open = StateSpace(Ad, Bd, np.vstack([Cqd, np.zeros((n_a, 2 * nd))]), D, dstates, acts, outs)
-    dof_closed = StateSpace(Ad - Bd @ G, Bd, np.vstack([Cqd, -G]), D, dstates, acts, outs)
+    Cqd = np.hstack([cond.Cq, np.zeros((len(names), nd))])
+    Dd = np.vstack([cond.Dq, np.eye(n_a)])
+    G = np.hstack([cond.Gd, cond.Gv])
+    dstates = cond.labels + tuple(f"{lab}_dot" for lab in cond.labels)
+    dof_open = StateSpace(Ad, Bd, np.vstack([Cqd, np.zeros((n_a, 2 * nd))]), Dd, dstates, acts, outs)
+    # closed loop F_a = −G x + r: the outputs' feed-through D_q r adds −D_q G x
+    Cq_closed = Cqd - cond.Dq @ G
+    dof_closed = StateSpace(Ad - Bd @ G, Bd, np.vstack([Cq_closed, -G]), Dd, dstates, acts, outs)
     return CaseStateSpace(case.name, modal_open, modal_closed, dof_open, dof_closed, tuple(notes))
+
+
+@dataclass(frozen=True, eq=False)
+class _DofSystem:
+    """The second-order system M q̈ + C q̇ + K q = B F_a, y = C_q q + D_q F_a, F_a = −G_d q − G_v q̇
+    over the DOFs that carry mass (all of them when every DOF has mass)."""
+
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    Cq: np.ndarray
+    Dq: np.ndarray
+    Gd: np.ndarray
+    Gv: np.ndarray
+    labels: tuple
+    notes: tuple = ()
+
+
+def _condensed(model, M, K, C, B, Cq, Gd, Gv, file) -> _DofSystem:
+    """The DOF system, with the DOFs without mass (s) condensed statically onto those with mass (m).
+
+    A massless DOF carries no inertia, so K_ss q_s + K_sm q_m = f_s holds at every instant:
+    q_s = −X q_m + K_ss⁻¹ B_s F_a, X = K_ss⁻¹ K_sm.  Substituted into the rows of m,
+
+        M_mm q̈_m + C_mm q̇_m + (K_mm − K_ms X) q_m = (B_m − Xᵀ B_s) F_a,
+
+    and an output y = c_m q_m + c_s q_s = (c_m − c_s X) q_m + c_s K_ss⁻¹ B_s F_a has a feed-through
+    (the static deflection of the massless DOFs under the forces).  This is exact when the damping does
+    not act on the massless DOFs (C_sm = C_ss = 0: modal damping C = MΦΔΦᵀM, or none; stiffness-
+    proportional damping there would make q_s first-order states) and when the gains do not feed back
+    q_s (G = Kη ΦᵀM: zero on DOFs without mass) — else InputError.
+    """
+    from .errors import InputError
+
+    s = np.asarray(getattr(model, "massless", ()), dtype=np.int64)
+    labels = tuple(model.dof_labels)
+    if not s.size:
+        return _DofSystem(M, C, K, B, Cq, np.zeros((len(Cq), B.shape[1])), Gd, Gv, labels)
+    m = np.setdiff1d(np.arange(M.shape[0]), s)
+    scale = lambda a: max(float(np.abs(a).max()), 1e-300)
+    if np.abs(C[s]).max(initial=0.0) > 1e-12 * scale(C) or np.abs(C[:, s]).max(initial=0.0) > 1e-12 * scale(C):
+        raise InputError("dof", f"{len(s)} DOFs carry no mass and the damping acts on them (stiffness-proportional "
+                                "damping?): their DOF coordinates would be first-order states; use the modal "
+                                "coordinates", file=file)
+    for G in (Gd, Gv):
+        if np.abs(G[:, s]).max(initial=0.0) > 1e-12 * scale(G):
+            raise InputError("dof", "the gains feed back DOFs without mass; use the modal coordinates", file=file)
+    Kss = K[np.ix_(s, s)]
+    X = np.linalg.solve(Kss, K[np.ix_(s, m)])
+    Ys = np.linalg.solve(Kss, B[s])                      # K_ss⁻¹ B_s: the static deflection per unit force
+    Kc = K[np.ix_(m, m)] - K[np.ix_(m, s)] @ X
+    return _DofSystem(M[np.ix_(m, m)], C[np.ix_(m, m)], 0.5 * (Kc + Kc.T), B[m] - X.T @ B[s],
+                      Cq[:, m] - Cq[:, s] @ X, Cq[:, s] @ Ys, Gd[:, m], Gv[:, m], tuple(labels[i] for i in m),
+                      (f"{len(s)} DOFs without mass condensed statically: the DOF states are those of the "
+                       f"{len(m)} DOFs that carry mass; outputs at massless DOFs have a feed-through",))
 
 
 def _dense(a) -> np.ndarray:
