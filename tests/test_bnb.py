@@ -127,7 +127,8 @@ def test_incumbent_and_argument_checks():
     r = branch_and_bound(b, 3, options=BnBOptions(warm_start=False), incumbent=[best_set, (0, 1, 2)])
     assert r.start_set == best_set and r.best_set == best_set
     for kwargs in ({"objective": "volume"}, {"options": BnBOptions(require=[1], exclude=[1])},
-                   {"options": BnBOptions(require=[0, 1, 2, 3])}, {"options": BnBOptions(exclude=[12])}):
+                   {"options": BnBOptions(require=[0, 1, 2, 3])}, {"options": BnBOptions(exclude=[12])},
+                   {"options": BnBOptions(branching="greedy")}, {"options": BnBOptions(cluster_leaves=0)}):
         with pytest.raises(ValueError):
             branch_and_bound(b, 3, **kwargs)
     with pytest.raises(ValueError):

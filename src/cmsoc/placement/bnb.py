@@ -233,6 +233,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     opts = BnBOptions() if options is None else options
     if opts.branching not in ("auto", "member", "cluster"):
         raise ValueError(f"branching must be 'auto', 'member' or 'cluster', got {opts.branching!r}")
+    if not opts.cluster_leaves >= 1:
+        raise ValueError(f"cluster_leaves must be at least 1, got {opts.cluster_leaves!r}")
     models, scorer = _models(P, n_a, objective, scorer)
     b = models[0]
     t0 = time.perf_counter()
