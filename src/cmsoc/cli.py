@@ -9,6 +9,13 @@ imports the stages it needs (numpy, scipy, matplotlib, clarabel, casadi, pandas
 load only where they are used).  Command-line flags replace settings with
 :func:`dataclasses.replace`; an error about a setting the user gave as a flag
 names the flag.
+
+Every number printed carries its unit or is a dimensionless quantity named as such (λ, residuals,
+relative differences, utilisations, indices): κ in kg^(n_a/2) and J in J·s, derived in
+:mod:`cmsoc.report.plots`; tests/test_real_units.py walks the output of every subcommand.  Long
+work (the search's groups, the cases of ``control`` and ``verify``) draws ``rich`` progress bars on
+stderr when stdout and stderr are terminals, never with ``--quiet`` (:mod:`cmsoc.progress`); stdout
+is the same with and without them.
 """
 
 from __future__ import annotations
