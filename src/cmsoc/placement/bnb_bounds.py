@@ -61,6 +61,23 @@ Then min(a, b) ≤ min(ln U^t, ln U^b, ½ ln U^j) and
 Both the plain and the metric bound serve, per window and jointly.  At
 r = 2 both windows' leaf volumes are exact, so s itself is screened.
 
+The cluster bound (:func:`cluster_bound`, cluster branching in :mod:`.bnb_tree`).  A node
+fixes F and how many members c_I fall in each interval I of neighbouring candidates.  In any
+metric M ≻ 0 (d × d, unprojected), Hadamard gives for every leaf S
+
+    vol(S)² = det M · det(W_S M⁻¹ W_Sᵀ)  ≤  det M · Π_{f∈F} ℓ_f · Π_I (the c_I largest ℓ_j, j ∈ I),
+
+ℓ_j = w_jᵀ M⁻¹ w_j.  M = I is Hadamard per interval; M = Y(z) = Σ z_j w_j w_jᵀ + Σ_F w_f w_fᵀ
+with the weights of the relaxation that keeps the counts (Σ_I z = c_I, 0 ≤ z ≤ 1) makes it as
+tight as that relaxation.  The weights come from Frank–Wolfe — its linear step sets z = 1 on the
+c_I largest leverages of each interval, the step length the best of a grid on
+Σ ln(1 + γ μ) (μ the eigenvalues of M^{-1/2}(S − Y)M^{-1/2}) — and every iterate's M gives a
+valid bound, so the least is kept.  M carries a ridge δ tr(Y)/d I (``CLUSTER_RIDGE``), so
+cond(M) ≤ 1 + d/δ; Cholesky and the solves are backward stable, each logarithm then off by at
+most a few d ε cond(M), and the bound is widened by 8 ε (1 + d/δ) d (d + n) in ln vol²
+(:func:`cluster_margin`, n leverages summed).  The score combines both windows as above
+(the joint term from the per-candidate sums ln ℓ^t + ln ℓ^b, the c_I largest per interval).
+
 The worst case of several models (:mod:`cmsoc.placement.robust`).  The windows
 are those of every model (g = 1 or 2 per model, the nominal's first); each
 model's bound is built as above and the node's bound is the least of them:
