@@ -512,3 +512,21 @@ def test_search_over_a_free_frame_ranks_no_noise(tmp_path):
         assert g.best is None and g.top == ()
         assert any("rigid-body modes that no candidate can move" in n for n in g.notes)
         assert "none controls" in g.objective_statement() and "best there is" not in g.objective_statement()
+
+
+def test_lanczos_on_a_free_model_replaces_a_far_shift_and_agrees_with_dense():
+    """A free chain of 4 unit masses and unit springs: the first shift −1e-4·min K_ii/M_ii lies more than
+    SHIFT_RATIO below ω₁² (a compact free system), so Lanczos solves again at σ = −ω₁²; its rigid mode
+    and elastic modes agree with the closed form ω_k = 2 sin(kπ/(2n)) of the free-free chain."""
+    import scipy.sparse as sp
+
+    from cmsoc.modal import SHIFT_RATIO, _lanczos, _shift
+
+    n = 4
+    K = sp.diags([np.r_[1.0, 2.0 * np.ones(n - 2), 1.0], -np.ones(n - 1), -np.ones(n - 1)], [0, 1, -1]).tocsr()
+    M = sp.identity(n, format="csr")
+    exact = 2 * np.sin(np.arange(3) * np.pi / (2 * n))
+    assert exact[1] ** 2 / abs(_shift(K, M)) > SHIFT_RATIO
+    w2, _, sigma = _lanczos(K, M, 3, False, n)
+    assert sigma == pytest.approx(-exact[1] ** 2, rel=1e-8)
+    assert abs(w2[0]) < 1e-12 and np.allclose(np.sqrt(w2[1:]), exact[1:], rtol=1e-12, atol=0)

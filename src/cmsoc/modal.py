@@ -217,7 +217,10 @@ def _lanczos(K, M, count: int, supported: bool, n_mass: int):
     A supported model is shifted at σ = 0 (K itself is factorised): the transformed eigenvalues
     1/ω² are then as far apart as they can be.  A negative shift far below ω₁² bunches them near 1/|σ|
     and ARPACK needs minutes (a frame with 400 elements per member: 144 s against 1.6 s at σ = 0).
-    Models without supports, or a K that cannot be factorised (a mechanism), use :func:`_shift`.
+    Models without supports, or a K that cannot be factorised (a mechanism), use :func:`_shift`; when
+    that first shift turns out far from the lowest elastic ω₁² found (|σ|/ω₁² outside
+    [1/SHIFT_RATIO, SHIFT_RATIO]) the problem is solved again at σ = −ω₁², where the rigid modes'
+    1/(0 − σ) and the elastic ones' 1/(ω² − σ) are well apart (as the dense route re-places its shift).
     With massless DOFs the Krylov space has at most ``n_mass`` dimensions (the rank of M), which bounds
     the Lanczos basis.
     """
@@ -231,6 +234,10 @@ def _lanczos(K, M, count: int, supported: bool, n_mass: int):
             pass
     sigma = _shift(K, M)
     w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM", ncv=ncv)
+    elastic = w2[w2 > 1e3 * NOISE * EPS * abs(sigma)]        # well above a rigid mode's rounding noise
+    if len(elastic) and not 1 / SHIFT_RATIO <= abs(sigma) / elastic.min() <= SHIFT_RATIO:
+        sigma = -float(elastic.min())
+        w2, phi = sla.eigsh(K.tocsc(), k=count, M=M.tocsc(), sigma=sigma, which="LM", ncv=ncv)
     order = np.argsort(w2)
     return w2[order], phi[:, order], sigma
 
