@@ -155,7 +155,6 @@ def _every_set_scored(problem: GroupProblem, tally: Tally) -> Certificate:
 # -- exhaustive ------------------------------------------------------------------------------------
 def exhaustive_method(problem: GroupProblem, tally: Tally) -> Certificate:
     """Every set scored, by the route the problem asks for (a long run timed as it goes: a note)."""
-    admit(problem, tally)
     if problem.n_sets > ESTIMATE_ABOVE and problem.progress is not None:
         problem = dataclasses.replace(problem, progress=_Timed(problem))
     cfg = problem.options
@@ -269,7 +268,8 @@ class _Timed:
 
 
 def admit(problem: GroupProblem, tally: Tally) -> None:
-    """Refuse, before a set is scored, a group whose best sets for the control stage are too many.
+    """Refuse, before a set is scored, a group whose best sets for the control stage are too many
+    (the search driver asks before it runs any method).
 
     The tally keeps ``tally.top_k`` (= max(check count, top)) best sets, and that many (all of them
     when the group has fewer: a top beyond the sets means every set) then go through the control
@@ -304,9 +304,6 @@ def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
     """Local search for the top-K, the front and a warm start (no required candidates), then branch
     and bound; its best set joins the tally.  Every set scored is counted once: the local search's
     in the tally, branch and bound's (``n_scored``) where the local search had not scored them."""
-    from .bnb import BnBOptions, branch_and_bound
-
-    admit(problem, tally)
     known = None
     if not problem.require:
         known = _local_search_counted(problem, tally)       # top-K, front and a warm start
@@ -405,7 +402,6 @@ def _member(q: np.ndarray, keys: np.ndarray) -> np.ndarray:
 # -- local search ----------------------------------------------------------------------------------
 def local_method(problem: GroupProblem, tally: Tally) -> Certificate:
     """Multi-start swap local search (with required candidates: every remaining set, if few)."""
-    admit(problem, tally)
     if problem.require:
         _score_required(problem, tally, limit=LOCAL_REQUIRED_LIMIT)
     else:

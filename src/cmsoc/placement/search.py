@@ -17,7 +17,7 @@ from ..settings import Case, Study
 from .candidates import Candidates, build_candidates
 from .checks import CheckSetup, candidate_capacities, check_coverage, check_set, stated_load
 from .decision import Limits, decide
-from .methods import METHODS, GroupProblem, choose_method
+from .methods import METHODS, GroupProblem, admit, choose_method
 from .result import GroupResult, NearOptimal, RobustComparison, SearchResult, SetRow
 from .scoring import Scorer, Scores
 from .tally import Tally
@@ -183,6 +183,7 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
                            None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
                            run.resume, None if models is None else tuple(m.b for m in scorer.scorers))
     use = choose_method(cfg.method, problem.n_sets, cfg.exhaustive_limit)
+    admit(problem, tally)                    # too many sets for the control stage: refused before any work
     cert = METHODS[use](problem, tally)
     notes += cert.notes
     rows = lambda s: _rows(c, s, n_m == n_a)
