@@ -210,3 +210,15 @@ def test_loops_over_cases_draw_a_transient_bar(capsys, monkeypatch):
     size = len(buf.getvalue())
     code, quiet, err = run_cli(capsys, "control", CONFIGS / "gantry.toml", "--quiet")
     assert code == 0 and quiet == out and len(buf.getvalue()) == size
+
+
+def test_newmark_reports_its_steps_to_the_end(frame):
+    """verify_case(progress=...) follows a Newmark run: step counts that only grow, about 200 reports,
+    the last one the whole run (round(t_end/dt) steps)."""
+    from cmsoc import verify_case
+
+    seen = []
+    verify_case(frame, frame.case("verify2"), method="newmark", t_end=0.02, progress=lambda d, t: seen.append((d, t)))
+    n_steps = round(0.02 / frame.verification.dt)
+    assert seen[-1] == (n_steps, n_steps) and all(t == n_steps for _, t in seen)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen) and 100 <= len(seen) <= 202

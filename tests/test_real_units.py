@@ -47,8 +47,6 @@ DIMENSIONLESS = {
     r"≤ ": "the threshold of the ratio before it",
     r"\bat most ": "a count of modes or sets that follows",
     r"utilisation \(?": "a utilisation, value/limit (the decision's closest set)",
-    # verify.py's spillover diagnostic (not this change's file): ' s⁻¹' is requested there; delete then
-    r"spillover \(max Re λ = ": "PENDING: the real part of an eigenvalue, in s⁻¹",
 }
 BEFORE = re.compile("(?:" + "|".join(DIMENSIONLESS) + r")$")
 EXPRESSION_AFTER = re.compile(r"^ ?[×/·] ?[^\d\s]")       # a coefficient in a formula: 3.5/α_min, 3 × ω_2

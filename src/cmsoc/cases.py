@@ -146,14 +146,15 @@ def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np
 
 
 # -- verification stage ---------------------------------------------------------------
-def verify_case(study: Study, case: Case, settings: VerificationSettings | None = None,
+def verify_case(study: Study, case: Case, settings: VerificationSettings | None = None, progress=None,
                 **overrides) -> VerificationCase:
     """Apply the control stage's forces F_a(t) to the model with n_v ≥ n_m modes
     (``method = "modal"``, exact integration) or to the full model (``"newmark"``).
 
     ``settings`` defaults to the study's ``[verification]``; keyword ``overrides``
     replace single fields (``verify_case(study, case, modes=4, method="newmark")``).
-    Errors name the settings field (``verification.dt``).
+    Errors name the settings field (``verification.dt``).  ``progress(steps_done, n_steps)`` follows
+    a Newmark run.
     """
     s = settings if settings is not None else (study.verification or VerificationSettings())
     s = dataclasses.replace(s, **overrides) if overrides else s
@@ -177,7 +178,7 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
                                                f"got {n_v!r}", file=study.name)
     if n_v == n_m:
         notes.append("n_v = n_m: the verification model holds the controlled modes only and checks no spillover")
-    r = _verify(study, case, dataclasses.replace(s.for_case(case, study.name), modes=n_v))
+    r = _verify(study, case, dataclasses.replace(s.for_case(case, study.name), modes=n_v), progress)
     return dataclasses.replace(r, diagnostics=tuple(notes) + r.diagnostics)
 
 
@@ -238,7 +239,7 @@ def _check_transient_size(s: VerificationSettings, n_v: int, n_out: int, file: s
                                                        "larger load_step", file=file)
 
 
-def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCase:
+def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) -> VerificationCase:
     from . import verify as vf
 
     model, n_m, n_v = study.model, case.modes, s.modes
@@ -274,7 +275,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings) -> VerificationCa
     diag += notes
     try:
         run = vf.transient(mm, x0, force, vf.Integration(method=s.method, dt=s.dt, t_end=s.t_end,
-                                                         hht_alpha=s.hht_alpha), q_static)
+                                                         hht_alpha=s.hht_alpha), q_static, progress)
     except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
         return VerificationCase.failed(case.name, s.method, n_v, s.outputs, cc,
                                        diag + [f"the transient could not be computed: {err}"])

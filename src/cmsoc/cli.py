@@ -335,8 +335,8 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
            method: Optional[SearchMethod] = typer.Option(None, "--method", help="how each group is searched"),
            objective: Optional[Objective] = typer.Option(None, "--objective", help="score = |ln λ| + ln κ, or κ"),
            time_limit: Optional[float] = typer.Option(None, "--time-limit", help="seconds per group (branch and bound)"),
-           scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler tcp://host:port (exhaustive route)"),
-           workers: Optional[int] = typer.Option(None, "--workers", help="local Dask worker processes (exhaustive route)"),
+           scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler tcp://host:port (exhaustive and branch-and-bound routes)"),
+           workers: Optional[int] = typer.Option(None, "--workers", help="local Dask worker processes (exhaustive and branch-and-bound routes)"),
            resume: bool = typer.Option(False, "--resume", help="continue an interrupted exhaustive run from its checkpoint"),
            quiet: bool = typer.Option(False, "--quiet", help="no progress bar (estimates of long runs are still shown)"),
            as_json: bool = JsonOpt):
@@ -401,10 +401,12 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
         settings = dataclasses.replace(study.verification or VerificationSettings(), **given)
     _check_plots(config, plots)
     with _flags(flagged, config.name):
-        from .progress import each
-        results = [verify_case(study, c, settings) for c in each(
-            _cases(study, config, case, (study.verification or VerificationSettings()).case),
-            f"verification ({settings.method})", "cases", quiet)]
+        from .progress import Progress, each
+        with Progress(quiet, unit="steps", transient=True) as steps:
+            results = [verify_case(study, c, settings, progress=steps.task(f"{c.name}: Newmark")
+                                   if settings.method == "newmark" else None) for c in each(
+                _cases(study, config, case, (study.verification or VerificationSettings()).case),
+                f"verification ({settings.method})", "cases", quiet)]
     if plots is not None:
         from .report.plots import verification_figures
         with _plot_folder(config, plots) as folder:

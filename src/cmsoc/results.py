@@ -149,7 +149,7 @@ class ControlCase:
         from .notebook import frame_html
         peaks = ("–" if self.peak_forces is None else
                  ", ".join(f"{a} {v:.4g} N" for a, v in zip(self.structural.actuators, self.peak_forces)))
-        return frame_html(self.to_frame(), f"control case {self.name}: J = {_g(self.cost)} J, peak |F|: {peaks}",
+        return frame_html(self.to_frame(), f"control case {self.name}: J = {_g(self.cost)} J·s, peak |F|: {peaks}",
                           [self.diagnostic])
 
 

@@ -357,7 +357,7 @@ def _initial_acceleration(M, K):
 
 
 def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt: float, t_end: float,
-            alpha: float = 0.0) -> NewmarkResponse:
+            alpha: float = 0.0, progress=None) -> NewmarkResponse:
     """Newmark average acceleration (α = 0) or HHT-α (−1/3 ≤ α ≤ 0) on the full model.
 
     M a_{n+1} + (1+α)(C v + K u)_{n+1} − α(C v + K u)_n = (1+α) f_{n+1} − α f_n,
@@ -380,6 +380,8 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
         Duration [s]; round(t_end/dt) steps.
     alpha : float
         HHT α in [−1/3, 0]; 0 is the average-acceleration Newmark method.
+    progress : callable, optional
+        ``progress(steps_done, n_steps)``, about 200 times over the run and at its end.
 
     Returns
     -------
@@ -418,7 +420,10 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     out[0] = output_rows @ u
     internal = lambda uu, vv: K @ uu + C @ vv if damped else K @ uu
     r_old = internal(u, v) if alpha else None
+    every = max(1, n_steps // 200)
     for k in range(n_steps):
+        if progress is not None and k % every == 0:
+            progress(k, n_steps)
         fn1 = f(times[k + 1])
         u_t = u + dt * v + dt**2 * (0.5 - beta) * a
         v_t = v + dt * (1 - gamma) * a
@@ -431,6 +436,8 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
         if alpha:
             r_old = internal(u, v)
         out[k + 1] = output_rows @ u
+    if progress is not None:
+        progress(n_steps, n_steps)
     t2 = time.perf_counter()
     return NewmarkResponse(times, out, (u, v), t1 - t0, t2 - t1)
 
@@ -490,7 +497,8 @@ class Transient:
     final: ModalResponse                # modal state at t_end (residual amplitudes)
 
 
-def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np.ndarray | None = None) -> Transient:
+def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np.ndarray | None = None,
+              progress=None) -> Transient:
     """The response of ``model`` to ``force`` from the modal state ``x0`` (2 n_v).
 
     ``"modal"``: :func:`modal_transient` (exact, no time-step error).  ``"newmark"``:
@@ -510,6 +518,8 @@ def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np
         Method, Δt [s], duration [s], HHT α.
     u0 : (n_dof,) array, optional
         Initial displacement for ``"newmark"`` (e.g. a static K⁻¹F_dist).
+    progress : callable, optional
+        ``progress(steps_done, n_steps)`` of :func:`newmark` (the modal route is one vectorised step).
 
     Returns
     -------
@@ -534,7 +544,7 @@ def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np
         times, outputs = final.times, final.eta @ out_rows.T
     else:
         u0 = model.shapes @ x0[:n] if u0 is None else u0
-        nm = newmark(model.system, force, u0, model.shapes @ x0[n:], run.dt, run.t_end, run.hht_alpha)
+        nm = newmark(model.system, force, u0, model.shapes @ x0[n:], run.dt, run.t_end, run.hht_alpha, progress)
         times, outputs = nm.times, nm.outputs
         u, v = nm.final
         final = ModalResponse(times[-1:], np.concatenate([model.coordinates(u), model.coordinates(v)])[None])
@@ -651,7 +661,7 @@ def spillover(model: ModalModel, gains: np.ndarray, n_controlled: int, sensor_ga
         whole = None if full is None else close(full, full.sensor_matrix, sensor_gains)
         unstable = not loop.stable and not loop.marginal
         return loop, whole, [f"closed loop with the sensors is unstable on the {n_v}-mode model: spillover "
-                             f"(max Re λ = {loop.max_real_part:.3g})"] if unstable else []
+                             f"(max Re λ = {loop.max_real_part:.3g} s⁻¹)"] if unstable else []
     loop = close(model, ideal_feedback(n_controlled, n_v), gains)
     if n_v == n_controlled:
         return loop, None, []

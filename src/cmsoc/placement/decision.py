@@ -41,7 +41,7 @@ from ..tolerances import DECISION_TIE_RTOL
 CRITERION_WORDS = {"score": "the ranking score |ln λ| + ln κ", "peak_force": "the least largest peak force",
                    "settling_time": "the shortest settling time t_ef", "cost": "the least cost J",
                    "stroke": "the least largest stroke"}
-CRITERION_UNITS = {"peak_force": "N", "settling_time": "s", "cost": "J", "stroke": "m"}
+CRITERION_UNITS = {"peak_force": "N", "settling_time": "s", "cost": "J·s", "stroke": "m"}
 
 
 @dataclass(frozen=True)

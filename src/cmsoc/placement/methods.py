@@ -96,6 +96,13 @@ class GroupProblem:
         if note is not None:
             note(text)
 
+    def detail(self, text: str) -> None:
+        """A few words beside the group's progress bar (branch and bound's nodes and best value);
+        progress objects with ``detail`` show them."""
+        detail = getattr(self.progress, "detail", None)
+        if detail is not None:
+            detail(self.label, text)
+
     @cached_property
     def relaxation(self) -> KappaBound:
         """The convex relaxation's κ bound over every n_a-subset of the candidates."""
@@ -250,6 +257,11 @@ class _Timed:
     def note(self, text: str) -> None:
         self.problem.note(text)
 
+    def detail(self, label: str, text: str) -> None:
+        detail = getattr(self.progress, "detail", None)
+        if detail is not None:
+            detail(label, text)
+
     def __call__(self, label: str, done: int, total: int) -> None:
         now = time.perf_counter()
         if self.first is None:
@@ -334,7 +346,13 @@ def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
     P = list(problem.models) if problem.models is not None else scorer.b
     opts = BnBOptions(time_limit=time_limit, require=problem.require, known=known, near_optimal=cfg.near_optimal,
                       near_optimal_max=cfg.near_optimal_max)
-    progress = (lambda p: report(p.pruned + p.scored, p.total)) if report else None
+    name = "κ" if cfg.objective == "kappa" else "score"
+
+    def progress(p) -> None:
+        report(p.pruned + p.scored, p.total)
+        problem.detail(f"{p.nodes:,} nodes, best {name} {p.best_value:.5g}")
+
+    progress = progress if report else None
     if not _distributed(problem):
         return branch_and_bound(P, problem.n_a, cfg.objective, opts, incumbent=seeds, scorer=scorer,
                                 progress=progress), "in-process"

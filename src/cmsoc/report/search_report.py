@@ -19,55 +19,9 @@ from pathlib import Path
 import numpy as np  # noqa: E402
 
 from .files import atomic_write_text  # noqa: E402
-from .plots import subplots  # noqa: E402
+from .plots import pareto_figure, subplots  # noqa: E402,F401
 from .search_view import SearchView, forces, group_geometry, strokes, alternatives  # noqa: E402,F401
 from .structure import format_location, structure_figure  # noqa: E402
-
-
-def pareto_figure(g, top_labels: int = 5):
-    """|ln λ| against κ (log axis) with the Pareto front and the top sets, each named in the legend.
-
-    A fully actuated group (n_m = n_a) has no λ: its sets are shown as κ by rank instead.  Only finite,
-    positive values are drawn (degenerate sets have none)."""
-    fig, ax = subplots(figsize=(7, 5))
-    full = g.n_modes == g.n_actuators
-    drawn = False
-    if g.sample is not None and len(g.sample.sets):
-        kap = np.asarray(g.sample.kappa, float)
-        ok = np.isfinite(kap) & (kap > 0) & ~np.asarray(g.sample.degenerate)
-        if full:
-            kap = np.sort(kap[ok])
-            ax.scatter(np.arange(1, len(kap) + 1), kap, s=4, c="0.7",
-                       label=f"sets by κ ({len(kap):,} of {g.n_evaluated:,} shown)")
-        else:
-            lam = np.asarray(g.sample.lam, float)
-            ok &= np.isfinite(lam) & (lam > 0)
-            ax.scatter(np.abs(np.log(lam[ok])), kap[ok], s=4, c="0.7",
-                       label=f"sets ({int(ok.sum()):,} of {g.n_evaluated:,} shown)")
-        drawn = bool(ok.any())
-    if not full:
-        front = sorted((r for r in g.pareto if r.lam and r.kappa), key=lambda r: abs(np.log(r.lam)))
-        if front:
-            ax.plot([abs(np.log(r.lam)) for r in front], [r.kappa for r in front], "o-", c="C3", ms=4,
-                    label="Pareto front" + ("" if g.front_exact else " (of the sets evaluated)"))
-            drawn = True
-    for k, r in enumerate(g.top[:top_labels]):
-        if r.kappa:
-            x = k + 1 if full else (abs(np.log(r.lam)) if r.lam else 0.0)
-            ax.plot(x, r.kappa, "s", ms=6, c=f"C{k % 10}", label=f"top {r.rank}: {' '.join(r.actuators)}")
-            drawn = True
-    if drawn:
-        ax.set_yscale("log")
-    else:
-        ax.text(0.5, 0.5, "every set is degenerate", ha="center", transform=ax.transAxes)
-    ax.set_xlabel("rank by κ (fully actuated: λ undefined)" if full else "|ln λ| [–]  (0: ideal rate parameter λ = 1)")
-    ax.set_ylabel(f"effort parameter κ [kg^{g.n_actuators / 2:g}] (log scale; small is good)")
-    ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: " + ("κ by rank" if full else "|ln λ| vs κ"))
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, loc="best")
-    ax.grid(alpha=0.3, which="both")
-    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
-    return fig
 
 
 def beam_figure(result, g):
@@ -101,7 +55,7 @@ CORRELATION_NAMES = {"score_vs_cost": "score vs cost J", "abs_log_lambda_vs_t_ef
 
 SUMMARY_HEADER = ["modes n_m", "actuators n_a", "recommended set", "where: member ends (x, y[, z]) [m]", "length [m]",
                   "λ [–]", "κ [kg^(n_a/2)]", "t_ef [s]", "peak force per actuator [N]", "stroke per actuator [m]",
-                  "cost J (3.7) [J]", "load", "search and decision"]
+                  "cost J (3.7) [J·s]", "load", "search and decision"]
 
 
 def search_dict(result, model=None, named=None) -> dict:
@@ -144,7 +98,7 @@ def _summary_table(rows: list[dict], geometry: dict) -> list[list]:
 
 
 SET_HEADER = ["actuators", "where: member ends [m]", "length [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]", "t_ef [s]",
-              "slowest mode", "peak force per actuator [N]", "stroke per actuator [m]", "cost J (3.7) [J]",
+              "slowest mode", "peak force per actuator [N]", "stroke per actuator [m]", "cost J (3.7) [J·s]",
               "largest utilisation [–]", "spillover"]
 
 
