@@ -72,10 +72,15 @@ def main(out_root=None, jobs: int | None = None) -> None:
     ctx = multiprocessing.get_context("fork")
     stop = ctx.Event()
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init, initargs=(stop,))
+    from cmsoc.progress import Progress
+
     try:
-        for f in as_completed([pool.submit(_run, name, out_root) for name in STUDIES]):
-            name, seconds, report = f.result()
-            print(f"{name:<20} {seconds:6.1f} s  {report}", flush=True)
+        with Progress(unit="studies") as bar:           # a bar on a terminal only; the lines below stay
+            bar("studies", 0, len(STUDIES))
+            for k, f in enumerate(as_completed([pool.submit(_run, name, out_root) for name in STUDIES]), 1):
+                name, seconds, report = f.result()
+                print(f"{name:<20} {seconds:6.1f} s  {report}", flush=True)
+                bar("studies", k, len(STUDIES))
     except KeyboardInterrupt:
         # pass the interrupt on: each running study removes its unfinished folder, finished ones stay whole
         import signal
