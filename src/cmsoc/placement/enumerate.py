@@ -75,6 +75,8 @@ def exhaustive(scorer: Scorer, tally: Tally, options: EnumerationOptions | None 
     """
     opts = EnumerationOptions() if options is None else options
     chunk, workers, method, fraction = opts.chunk, opts.workers, opts.method, opts.fraction
+    if not hasattr(scorer, "prefix_minors"):         # the worst case over models: no prefix cofactors
+        method = "sets"
     if method == "sets":
         return _exhaustive_sets(scorer, tally, chunk, progress, mirror, workers)
     if method != "prefix":

@@ -170,9 +170,13 @@ class RobustComparison:
 
     def statement(self) -> str:
         """The worst-case optimum next to the nominal one, and what the robust choice costs nominally."""
+        from ..units import kappa_unit
+
         name = "κ" if self.objective == "kappa" else "score"
+        n_a = len(self.nominal.actuators) if self.nominal is not None else 0
+        unit = f" {kappa_unit(n_a)}" if self.objective == "kappa" else ""
         acts = lambda r: " ".join(r.actuators) if r is not None else "–"
-        fmt = lambda v: "–" if v is None else f"{v:.4g}"
+        fmt = lambda v: "–" if v is None else f"{v:.4g}{unit}"
         cost = self.nominal_cost
         if cost is None:
             price = "its nominal cost is unknown"

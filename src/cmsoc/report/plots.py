@@ -31,16 +31,7 @@ def subplots(nrows: int = 1, ncols: int = 1, **kw):
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def kappa_unit(n_a: int) -> str:
-    """The unit of κ for n_a actuators, kg^(n_a/2): '√kg', 'kg', 'kg^1.5', 'kg^2', ... ('' for n_a = 0)."""
-    if n_a <= 0:
-        return ""
-    if n_a == 1:
-        return "√kg"
-    if n_a == 2:
-        return "kg"
-    return f"kg^{n_a / 2:g}"
-
+from ..units import kappa_unit  # noqa: E402,F401  (the one definition; imported from here by the views)
 
 KAPPA_UNIT_NOTE = ("κ in kg^(n_a/2): B̂ = ΦᵀB of mass-normalised modes is in kg^-½ (forces in N), "
                    "κ = 1/|det B̂[first n_a rows]|; λ is dimensionless")

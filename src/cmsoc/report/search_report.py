@@ -244,7 +244,7 @@ def _group_lines(g, d: dict) -> list[str]:
                                   "approximate (the front of the sets evaluated).")]
     lines.append(f"Ran {g.engine}" + (f"; {g.gap_words()}." if g.status == "time_limit" else "."))
     if g.near is not None:
-        lines.append(f"Near-optimal catalogue: {g.near.statement(g.objective)} (all listed in search.json).")
+        lines.append(f"Near-optimal catalogue: {g.near.statement(g.objective)} (all listed in the JSON of search --json).")
     if g.robust is not None:
         lines.append(f"Robust placement: {g.robust.statement()}.")
     lines += [f"{n[0].upper() + n[1:]}." for n in g.notes]

@@ -18,7 +18,7 @@ from functools import cached_property
 import numpy as np
 
 from ..jsonout import plain
-from .plots import kappa_unit
+from ..units import COST_UNIT, kappa_unit
 from .structure import actuator_geometry, format_location
 
 
@@ -154,10 +154,15 @@ class SearchView:
                     f"{CRITERION_LABEL[a['criterion']]} {' '.join(a['actuators'])} ({_num(a['value'])} "
                     f"{CRITERION_UNIT[a['criterion']]})" for a in s["alternatives"] if a["criterion"] in CRITERION_LABEL))
         for g, d in zip(r.groups, self.json["groups"]):
-            gap = "" if g.status in ("exhaustive", "proven_optimal") else f", gap {_num(g.gap)}"
-            lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status} ({g.method}, {g.objective}, "
+            gap = "" if g.status in ("exhaustive", "proven_optimal") else f", {_gap(g)}"
+            engine = "" if g.engine == "in-process" else f", {g.engine}"
+            lines.append(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {g.status} ({g.method}{engine}, {g.objective}, "
                          f"{g.n_sets:,} sets, {g.seconds:.1f} s{gap}); {g.n_degenerate:,} degenerate; "
                          f"best by the objective {' '.join(g.best.actuators) if g.best else '-'}")
+            if g.near is not None:
+                lines.append(f"  near-optimal: {g.near.statement(g.objective)} (every set in the JSON of search --json)")
+            if g.robust is not None:
+                lines.append(f"  robust: {g.robust.statement()}")
             kappa = f"kappa [{kappa_unit(g.n_actuators)}]"
             lines.append(f"  {'rank':>4} {'lambda':>10} {kappa:>14} {'t_ef [s]':>9} {'peak [N]':>10} "
                          f"{'stroke [m]':>10} {'util.':>6}  actuators")
@@ -178,11 +183,19 @@ class SearchView:
         return lines
 
 
+def _gap(g) -> str:
+    """The gap at the time limit: in % of κ (and nats), or the score's difference."""
+    if g.gap is None or not np.isfinite(g.gap):
+        return "gap unbounded"
+    if g.objective == "kappa":
+        return f"gap {g.gap:.2%} in κ ({g.gap_nats:.3g} nats)"
+    return f"gap {g.gap:.3g} in the score"
+
+
 INFEASIBLE_SHOWN = 5             # the terminal lists the first few infeasible sets; the files list them all
 
 CRITERION_LABEL = {"peak_force": "least peak force", "settling_time": "fastest", "cost": "least cost",
                    "stroke": "least stroke"}
-COST_UNIT = "J·s"                # J = ½∫(ηᵀQdη + η̇ᵀQvη̇ + UᵀRU) dt (3.7): an energy integrated over time
 CRITERION_UNIT = {"peak_force": "N", "settling_time": "s", "cost": COST_UNIT, "stroke": "m"}
 
 
