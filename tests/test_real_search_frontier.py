@@ -203,3 +203,28 @@ def test_a_task_that_fails_on_the_cluster_names_the_cluster_and_what_to_do():
     with pytest.raises(ZeroDivisionError):                  # our own bugs are not dressed up as the cluster's
         with cluster_failures(None):
             raise ZeroDivisionError
+
+
+def test_search_command_prints_and_writes_the_catalogue_and_the_robust_comparison(capsys, tmp_path):
+    """`search` with near_optimal and robust = "worst": the terminal, report.md and the JSON carry the
+    catalogue, the robust comparison, the engine and the gap in nats — the same numbers."""
+    from helpers import BEAM, mutate, parse_json, run_cli, write_config
+
+    text = mutate(BEAM, ("positions = 99", "positions = 40\nnear_optimal = 0.1\nrobust = \"worst\"\n"
+                                           "load = \"envelope\"\nenergy = 1.0"),
+                  ('case = "beam"', ""), ("actuators = [1]", "actuators = [2]"), ("modes = 2\nactuators", "modes = 3\nactuators"),
+                  append='\n[[scenarios]]\nname = "heavy"\nscale = { mass = 1.1 }\n')
+    path = write_config(tmp_path, text)
+    code, out, err = run_cli(capsys, "search", path, "--method", "branch_and_bound", "--json", "--top", "2")
+    assert code == 0, err
+    g = parse_json(out)["groups"][0]
+    assert g["robust"] == "worst over 2 models" and g["engine"] == "in-process" and g["gap_nats"] == 0.0
+    near = g["near_optimal"]
+    assert near["complete"] and near["count"] == len(near["sets"]) >= 1 and near["within"] == 0.1
+    assert g["robust_comparison"]["nominal_cost"] == pytest.approx(0.0, abs=1e-12)
+    code, out, err = run_cli(capsys, "search", path, "--method", "branch_and_bound", "--top", "2", "--out",
+                             tmp_path / "rep")
+    assert code == 0, err
+    assert f"near-optimal: {near['count']:,} set" in out and "robust: worst case over the nominal model and 1 " in out
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert f"Near-optimal catalogue: {near['count']:,} set" in md and "Robust placement: worst case" in md
