@@ -509,3 +509,36 @@ def test_exhaustive_time_estimate_is_measured_within_a_factor_two(beam, monkeypa
     said, unit = re.search(r"\((\S+) (s|min) more\)", notes[0]).groups()
     took = times[-1] - times[0]                     # from the note to the last set scored
     assert 0.5 <= float(said) * (60 if unit == "min" else 1) / took <= 2.0, (notes[0], took)
+
+
+def test_in_process_main_keeps_numerical_warnings_off_stderr_and_restores_the_filters(capsys):
+    """main(argv) in a notebook or test: a RuntimeWarning raised during the run does not reach stderr, and
+    the caller's warning filters are the same afterwards."""
+    import warnings
+
+    from cmsoc import cli
+
+    before = list(warnings.filters)
+    real = cli._command
+
+    def noisy():
+        command = real()
+
+        def run(**kw):
+            import numpy as np
+            np.log(np.zeros(1))                       # RuntimeWarning: divide by zero
+            return command(**kw)
+        return run
+
+    cli._command = noisy
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            inside = list(warnings.filters)
+            code = cli.main(["modes", str(CONFIGS / "gantry.toml")])
+            after = list(warnings.filters)
+    finally:
+        cli._command = real
+    assert code == 0 and capsys.readouterr().err == ""
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)]      # shown nowhere
+    assert after == inside and list(warnings.filters) == before                  # the caller's filters kept

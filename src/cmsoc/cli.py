@@ -564,13 +564,22 @@ def _quiet_numerical_warnings() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (see the module docstring)."""
+    """Run the command line; returns the exit status (see the module docstring).  In process as from
+    the console script, numerical warnings stay off stderr for the run; the caller's warning filters
+    are restored afterwards."""
+    import warnings
+
     args = list(sys.argv[1:] if argv is None else argv)
     from . import interrupts
     interrupts.reset()
     if argv is None:                       # the console script: the process is ours
         interrupts.install()
+    with warnings.catch_warnings():
         _quiet_numerical_warnings()
+        return _main(args)
+
+
+def _main(args: list[str]) -> int:
     try:
         if _empty_config_argument(args):
             raise InputError(None, "the configuration file name is empty", file="(empty path)")
