@@ -265,6 +265,12 @@ def test_robust_is_no_better_than_any_model():
     assert rob.best_value <= worst_of_nominal
     with pytest.raises(ValueError, match="scenarios"):
         branch_and_bound([b0, b0[:, :4]], 3)
+    scorer = RobustScorer(P, 3, "kappa")                 # the lead's route: the nominal and the scorer
+    again = branch_and_bound(P[0], 3, "kappa", scorer=scorer)
+    assert again.best_value == rob.best_value and again.best_set == rob.best_set
+    for bad in ({"scorer": scorer, "objective": "score"}, {"scorer": Scorer(b0, 3), "P": P}):
+        with pytest.raises(ValueError):
+            branch_and_bound(bad.pop("P", P[0]), 3, **bad)
 
 
 @given(problems(), st.sampled_from(["kappa", "score"]), st.integers(1, 2), st.integers(0, 2**32 - 1))

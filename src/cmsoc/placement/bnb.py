@@ -184,7 +184,8 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         seconds and once at the end.
     scorer : Scorer or RobustScorer, optional
         The scorer of (n_cand, n_m) rows and n_a (built when not given; for several models a
-        :class:`~.robust.RobustScorer` of the same objective).
+        :class:`~.robust.RobustScorer` of the same objective).  A RobustScorer given with one
+        array ``P`` (its nominal) brings its models: the search is then the worst case's.
 
     Other Parameters
     ----------------
@@ -278,8 +279,17 @@ def smooth_candidates(W: np.ndarray) -> bool:
 
 
 def _models(P, n_a: int, objective: str, scorer):
-    """The models of ``P`` (one, or the nominal and the scenarios) and the scorer (built if None)."""
+    """The models of ``P`` (one, or the nominal and the scenarios) — or of ``scorer`` when it is a
+    :class:`RobustScorer` — and the scorer (built if None).  The bounds are the worst case's only
+    if the scorer rates that worst case: a robust scorer of the same objective (ValueError)."""
     models = as_models(P)
+    if isinstance(scorer, RobustScorer):
+        if scorer.objective != objective:
+            raise ValueError(f"the robust scorer rates the worst {scorer.objective!r}, the objective is {objective!r}")
+        if len(models) == 1:
+            models = [s.b for s in scorer.scorers]
+    elif scorer is not None and len(models) > 1:
+        raise ValueError("several models need a RobustScorer (or none, to build one)")
     if scorer is None:
         scorer = Scorer(models[0], n_a) if len(models) == 1 else RobustScorer(models, n_a, objective)
     return models, scorer
