@@ -228,3 +228,19 @@ def test_search_command_prints_and_writes_the_catalogue_and_the_robust_compariso
     assert f"near-optimal: {near['count']:,} set" in out and "robust: worst case over the nominal model and 1 " in out
     md = (tmp_path / "rep" / "report.md").read_text()
     assert f"Near-optimal catalogue: {near['count']:,} set" in md and "Robust placement: worst case" in md
+
+
+def test_checkpoint_rewrites_are_throttled_and_flushed():
+    """A checkpoint that grows with every finished chunk is rewritten at most every CHECKPOINT_SECONDS
+    (not once per chunk: chunks² bytes), and what is pending is written by flush."""
+    from cmsoc.placement.distributed import Throttled
+
+    writes = []
+    save = Throttled(lambda: writes.append(len(writes)))
+    for _ in range(1000):
+        save()
+    assert len(writes) == 1 and save.pending
+    save.flush()
+    assert len(writes) == 2 and not save.pending
+    save.flush()
+    assert len(writes) == 2

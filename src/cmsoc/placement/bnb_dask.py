@@ -149,7 +149,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     -------
     DaskBnB
     """
-    from .distributed import _client, cluster_failures, remote_result
+    from .distributed import Throttled, _client, cluster_failures, remote_result
     from .. import tolerances
 
     opts = BnBOptions() if options is None else options
@@ -204,17 +204,21 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
             futures = [client.submit(_batch, remote, n_a, objective, settings,
                                      [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
                                      pure=False, priority=len(batches) - k) for k, batch in enumerate(batches)]
-            for fut in as_completed(futures, loop=client.loop):
-                outs = remote_result(fut, scheduler)
-                fut.release()
-                for o in outs:
-                    done[o.index] = o
-                    if best.offer(o.best_set):
-                        shared.set(list(best.set))
-                if path is not None:
-                    _save(path, key, tasks, {i: x for i, x in done.items() if x.started})
-                if progress:
-                    progress(_progress(done, total, best, t0))
+            save = Throttled(lambda: _save(path, key, tasks, {i: x for i, x in done.items() if x.started})
+                             if path is not None else None)
+            try:
+                for fut in as_completed(futures, loop=client.loop):
+                    outs = remote_result(fut, scheduler)
+                    fut.release()
+                    for o in outs:
+                        done[o.index] = o
+                        if best.offer(o.best_set):
+                            shared.set(list(best.set))
+                    save()
+                    if progress:
+                        progress(_progress(done, total, best, t0))
+            finally:
+                save.flush()
             try:
                 shared.delete()
             except Exception:                  # noqa: BLE001 - the cluster may be closing

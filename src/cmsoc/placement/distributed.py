@@ -89,6 +89,7 @@ from .tally import empty_scores
 MISSING_DASK = "the distributed route needs dask.distributed: pip install 'cmsoc[dask]'"
 CHUNK_SETS = 1 << 22            # default chunk size (sets); the plan depends on the problem only
 MIN_CHUNKS, MAX_CHUNKS = 32, 4096
+CHECKPOINT_SECONDS = 1.0       # the least wait between two rewrites of a checkpoint (Throttled)
 WORKER_MEMORY = 4 << 30         # cap of a local worker's memory limit (a chunk needs ≲ 200 MB)
 _FORMAT = "cmsoc-exhaustive-checkpoint"
 _VERSION = 2                    # 2: with the checksum of the content
@@ -173,15 +174,43 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, options: DaskOptions | 
             futures = [client.submit(_chunk_task, remote, p, tally.top_k, tally.seed,
                                      sample_size=tally.sample_size, mirror=mirror, hint=remote_hint,
                                      pure=False, priority=len(plan) - p.index) for p in todo]
-            for fut in as_completed(futures, loop=client.loop):
-                s = remote_result(fut, scheduler)
-                done[s.chunk.index] = s
-                fut.release()
-                if path is not None:
-                    save_checkpoint(path, key, plan, done, about)
-                if progress:
-                    progress(_done_sets(done), total)
+            save = Throttled(lambda: save_checkpoint(path, key, plan, done, about) if path is not None else None)
+            try:
+                for fut in as_completed(futures, loop=client.loop):
+                    s = remote_result(fut, scheduler)
+                    done[s.chunk.index] = s
+                    fut.release()
+                    save()
+                    if progress:
+                        progress(_done_sets(done), total)
+            finally:
+                save.flush()                 # also on Ctrl-C: every finished chunk is in the checkpoint
     return merge_chunks(tally, scorer, done.values())
+
+
+class Throttled:
+    """A checkpoint rewrite that runs at most as often as its own cost allows: after a write of w
+    seconds the next one waits max(CHECKPOINT_SECONDS, 4w), so rewriting a file that grows with every
+    finished chunk costs at most a fifth of the run (not chunks² writes); :meth:`flush` writes what is
+    pending (at the end, and on the way out of an interrupted run).  A run killed outright loses at
+    most the chunks of the last wait, which a resumed run computes again."""
+
+    def __init__(self, write: Callable[[], None]):
+        self.write, self.next, self.pending = write, 0.0, False
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            self.pending = True
+            return
+        self.write()
+        took = time.monotonic() - now
+        self.next, self.pending = now + max(CHECKPOINT_SECONDS, 4 * took), False
+
+    def flush(self) -> None:
+        if self.pending:
+            self.write()
+            self.pending = False
 
 
 def _lost(err: BaseException) -> bool:
