@@ -81,7 +81,11 @@ most a few d ε cond(M), and the bound is widened by 8 ε (1 + d/δ) d (d + n) i
 The worst case of several models (:mod:`cmsoc.placement.robust`).  The windows
 are those of every model (g = 1 or 2 per model, the nominal's first); each
 model's bound is built as above and the node's bound is the least of them:
-val_wc(S) = min_m val_m(S) ≤ min_m U_m.  At r = 2 a leaf passes the screen
+val_wc(S) = min_m val_m(S) ≤ min_m U_m.  The cluster bound adds the average
+over the K models, val_wc(S) ≤ (1/K) Σ_m val_m(S) ≤ ½ (mean_m ln det M_m +
+Σ_{j∈S} mean_m ln ℓ_{m,j}) (for the score the joint form of each model), the
+members' sum bounded by the c_I largest per interval: one set S for all
+models, where the least of the per-model bounds lets each model pick its own.  At r = 2 a leaf passes the screen
 only if it reaches the threshold in every model.  The cheap screen
 (:func:`hadamard_screen`) and the sort order use the nominal model alone, a
 bound on the worst case as well.
@@ -387,4 +391,13 @@ def cluster_bound(Ws: list, Fs: list, starts: np.ndarray, seg: np.ndarray, count
         return 0.25 * (out + 2 * mg)
 
     v = float(_combined(vals, joint, g))
+    if nw > g:                       # several models: the same members in all of them, averaged
+        hs, ts = [], []
+        for w in range(0, nw, g):
+            terms = [logs[w + t][-1] for t in range(g)]
+            hs.append(sum(dt + ft for dt, _, ft in terms))
+            ts.append(sum(lt for _, lt, _ in terms))
+        tm = np.mean(ts, axis=0)
+        with np.errstate(invalid="ignore"):
+            v = min(v, float((np.mean(hs) + tm[segment_top(tm, starts, seg, counts)].sum() + g * mg) / (2 * g)))
     return (np.inf if np.isnan(v) else v), z_out
