@@ -140,20 +140,15 @@ def run(t: Transcript, tmp: Path, monkeypatch) -> tuple[int, str, str, dict[str,
     return code, out.getvalue(), err.getvalue(), paths
 
 
-# Decisions between values equal to rounding, which either side can win from run to run: the frame's
-# least-stroke pairs 1-21 8-36 and 1-21 9-35 (strokes 0.014001820679177096 and ...098 m).
-TIES = {"least stroke 1-21 9-35 (0.014 m)": "least stroke 1-21 8-36 (0.014 m)"}
 TINY = re.compile(r"[-+]?\d+(?:\.\d+)?e[-+]?\d+")
 SECONDS = re.compile(r", \d+(?:\.\d+)? s\)")
 
 
 def normalised(line: str, paths: dict[str, str]) -> str:
     """A line with the doc's paths as the doc writes them, rounding-level numbers as '≈0' and a search
-    group's seconds as '<t> s'; either side of a tie (TIES) as one."""
+    group's seconds as '<t> s'."""
     for doc_path, used in paths.items():
         line = line.replace(used, doc_path)
-    for other, one in TIES.items():
-        line = line.replace(other, one)
     line = TINY.sub(lambda m: "≈0" if abs(float(m.group())) < 1e-12 else m.group(), line)
     return SECONDS.sub(", <t> s)", line).rstrip()
 
