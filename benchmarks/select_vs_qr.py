@@ -14,8 +14,9 @@ Bases (rows: sensor DOFs, columns: the first ``--modes`` mass-normalised mode sh
 For each k it prints log det(B_SᵀB_S) of python-sensors' ``QR`` (its first k sensors; QR pivoting
 by scipy when python-sensors is not installed — the same algorithm, said in the header), the
 certified log det of ``cmsoc.select`` with its status, gap, nodes and wall time, and QR's shortfall
-Δ = certified − QR in nats: the least-squares error ellipsoid of the modal coordinates is
+Δ = certified − QR in nats (both by one slogdet): the least-squares error ellipsoid of the modal coordinates is
 exp(Δ/2) times larger in volume with QR's sensors, exp(Δ/(2n)) times per mode (geometric mean).
+For k = n it also runs objective "kappa" (the placement search's branch and bound, the same set).
 Times are wall-clock on a possibly shared machine: upper bounds.
 """
 
@@ -86,9 +87,15 @@ def main(argv=None) -> None:
             s = cmsoc.select(B, k, time_limit=args.time_limit)
             wall = time.perf_counter() - t
             q = logdet(B, ranking[:k])
-            d = s.value - q
+            d = logdet(B, s.indices) - q             # the same slogdet for both sets (0 for the same set)
             print(f"{k:4d} {q:10.4f} {s.value:10.4f} {d:8.4f} {np.exp(d / (2 * n)):9.4f}  {s.status:<15}"
                   f" {s.gap:8.2g} {s.nodes:7d} {wall:7.2f}")
+        t = time.perf_counter()
+        kap = cmsoc.select(B, n, objective="kappa", time_limit=args.time_limit)
+        wall = time.perf_counter() - t
+        same = "the same set" if kap.indices == cmsoc.select(B, n).indices else "another set"
+        print(f"   k = n by objective 'kappa' (the search's branch and bound): {kap.status}, {kap.nodes} nodes,"
+              f" {wall:.2f} s, {same}, log det {-2 * np.log(kap.value):.4f}")
 
 
 if __name__ == "__main__":

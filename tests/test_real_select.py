@@ -103,6 +103,11 @@ def test_engine_is_brute_force_property(problem):
             dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound")
         assert err.value.field == ("exclude" if exclude else "basis")
         return
+    if require and np.linalg.matrix_rank(B[list(require)], tol=1e-8) + k - len(require) < B.shape[1]:
+        with pytest.raises(InputError) as err:       # the required rows too dependent: every set singular
+            dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound")
+        assert err.value.field == "require"
+        return
     ranked = brute(B, k, require, exclude)
     r = dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound", enum_leaves=1)
     agrees(r.value, r.best_set, ranked)
@@ -259,6 +264,26 @@ def test_python_sensors_qr_is_qr_pivoting_and_never_above():
     for k in (4, 7):
         s = cmsoc.select(B, k)
         assert s.proven and s.value >= _logdet(B, ranking[:k]) - LOGDET_TOL * max(1, abs(s.value))
+
+
+def test_the_doc_example_prints_what_it_says(monkeypatch):
+    """docs/select.md: every ``print(...)  # text`` of its Python block prints exactly ``text``."""
+    import re
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    blocks = re.findall(r"```python\n(.*?)```", (root / "docs" / "select.md").read_text(encoding="utf-8"), re.S)
+    assert len(blocks) == 1
+    monkeypatch.chdir(root)
+    printed = {}
+
+    def recorder(*args):
+        printed[sys._getframe(1).f_lineno] = " ".join(str(a) for a in args)
+    exec(compile(blocks[0], "docs/select.md", "exec"), {"__name__": "doc", "print": recorder})
+    claims = {i + 1: line.split("#", 1)[1].strip() for i, line in enumerate(blocks[0].splitlines())
+              if line.startswith("print(") and "#" in line}
+    assert len(claims) == 4 and all(printed[i] == text for i, text in claims.items()), (printed, claims)
 
 
 def mode_shape_basis(study, n_modes, n_rows):

@@ -193,6 +193,9 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
 def _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:
     r = d_optimal(B, k, require=req, exclude=exc, time_limit=time_limit,
                   method="exhaustive" if enumerate_ else "branch_and_bound")
+    if r.best_set is None:                           # only when stopped before any set was scored
+        return Selection((), -np.inf, r.status, r.bound, np.inf, "logdet", k, "d_optimal", n_sets, r.nodes,
+                         time.perf_counter() - t0)
     S = np.array(r.best_set, dtype=np.int64)
     lev = np.einsum("ij,ij->i", B[S] @ np.linalg.inv(B[S].T @ B[S]), B[S])
     return Selection(tuple(r.best_set), r.value, r.status, r.bound, r.gap, "logdet", k,

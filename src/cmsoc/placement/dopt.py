@@ -345,7 +345,17 @@ def _space(B, k, require, exclude):
     rows = np.array([i for i in range(m) if i not in exc], dtype=np.int64)
     W, off = _whiten(B, rows, "exclude" if exc else "basis")
     free = np.array([i for i in rows if i not in set(req)], dtype=np.int64)
+    # the allowed rows span R^n, so k − |R| more rows raise the rank of the required ones by as much
+    # (augmentation) up to n: every set is singular exactly when rank W_R + k − |R| < n
+    if req and _rank(W[list(req)]) + k - len(req) < B.shape[1]:
+        raise InputError("require", f"the {len(req)} required rows span {_rank(W[list(req)])} directions: with "
+                                    f"{k - len(req)} more, every set of {k} is singular")
     return W, off, req, free
+
+
+def _rank(X: np.ndarray) -> int:
+    s = np.linalg.svd(X, compute_uv=False)
+    return int(np.count_nonzero(s > RANK_RTOL * s[0])) if len(s) and s[0] > 0 else 0
 
 
 def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: Iterable[int] = (),
