@@ -329,7 +329,25 @@ def test_cluster_and_member_agree_on_a_fine_strip(n, n_a, objective):
     n_m = 4 if objective == "kappa" else 6
     b = np.cos(np.pi * np.outer(x, np.arange(1, n_m + 1))) * np.arange(1, n_m + 1)
     m = branch_and_bound(b, n_a, objective, BnBOptions(branching="member"))
-    c = branch_and_bound(b, n_a, objective)
+    c = branch_and_bound(b, n_a, objective, BnBOptions(branching="cluster"))
     assert m.proven and c.proven and c.branching == "cluster" and m.branching == "member"
     assert c.best_value == m.best_value and c.best_set == m.best_set
     assert c.pruned + c.scored == c.total == comb(n, n_a)
+
+
+def test_auto_branching(monkeypatch):
+    """auto: the member tree first; smooth candidates switch to cluster branching when it has not
+    finished in AUTO_PROBE seconds (0 here: at once), other candidates stay with it."""
+    import cmsoc.placement.bnb as bnb
+
+    monkeypatch.setattr(bnb, "AUTO_PROBE", 0.0)
+    x = np.arange(1, 41) / 41
+    smooth = np.cos(np.pi * np.outer(x, np.arange(1, 5))) * np.arange(1, 5)
+    rough = np.random.default_rng(4).standard_normal((40, 4))
+    for b, tree in ((smooth, "cluster"), (rough, "member"), (smooth[:, :2], "member")):
+        n_a = b.shape[1]
+        r = branch_and_bound(b, n_a, "kappa", BnBOptions(near_optimal=0.2))
+        ref = branch_and_bound(b, n_a, "kappa", BnBOptions(branching="member", near_optimal=0.2))
+        assert r.branching == tree and r.proven and r.pruned + r.scored == r.total and r.n_new <= r.scored
+        assert (r.best_value, r.best_set) == (ref.best_value, ref.best_set)
+        assert r.near_complete and np.array_equal(r.near.sets, ref.near.sets)

@@ -65,7 +65,8 @@ from .incumbent import Incumbent, qr_greedy, swap_descent
 from .robust import RobustScorer, as_models
 from .scoring import Scorer, Scores
 
-SMOOTH_COS = 0.95      # branching "auto": cluster branching when consecutive candidates are this collinear
+SMOOTH_COS = 0.95      # branching "auto": cluster branching when consecutive candidates are this collinear ...
+AUTO_PROBE = 1.0       # ... and the member tree has not finished in this many seconds
 
 __all__ = ["BnBOptions", "BnBProgress", "BnBResult", "RobustScorer", "branch_and_bound", "qr_greedy",
            "relaxation_weights", "root_children", "smooth_candidates", "swap_descent"]
@@ -219,9 +220,11 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         ``cluster``: best first on how many members fall in each interval of neighbouring
         candidates (by index; :class:`~.bnb_tree.ClusterTree`) — far stronger where
         neighbours are nearly collinear (smooth fields: strips, plates, fine beams);
-        ``auto``: cluster when consecutive candidates are nearly collinear
-        (:func:`smooth_candidates`) and at least 3 members are free, member otherwise (with two
-        free members the member tree screens every pair exactly, fastest).
+        ``auto``: member branching; but when consecutive candidates are nearly collinear
+        (:func:`smooth_candidates`) and at least 3 members are free, cluster branching if the
+        member tree has not finished within ``AUTO_PROBE`` seconds (it restarts with the
+        incumbent found; with two free members the member tree screens every pair exactly,
+        and it wins on easy problems).  The result's ``branching`` says which tree finished.
     cluster_leaves : int
         ``cluster`` branching: a node holding at most this many sets is scored whole.
 
@@ -246,18 +249,30 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         best.warm_start(space.windows[:space.g], space.require, space.allowed, space.r)   # the nominal's windows
     best.offer_known(incumbent, space.require, space.allowed)
     start_set, start_f = best.best_set, best.best_f
-    cluster = opts.branching == "cluster" or (opts.branching == "auto" and space.r >= 3 and
-                                              smooth_candidates(b[space.allowed, :n_a]))
-    tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if cluster else Tree(space, best, opts.metric)
-    if progress or opts.on_tick:
-        tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
+    switch = opts.branching == "auto" and space.r >= 3 and smooth_candidates(b[space.allowed, :n_a])
+
+    def tree_of(cluster: bool):
+        tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if cluster else Tree(space, best, opts.metric)
+        if progress or opts.on_tick:
+            tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
+        return tree
+
+    tree = tree_of(opts.branching == "cluster")
     t_tree = time.perf_counter()
     deadline = None if opts.time_limit is None else t_tree + opts.time_limit
     relax = None
     if opts.relaxation and objective == "kappa":
         kb = kappa_lower_bound(b, n_a)
         relax = np.log(kb.kappa_bound) if kb.kappa_bound else None
-    open_bound = tree.search(deadline)          # −∞ … : max "val" over unresolved subtrees
+    if switch:      # the member tree for a moment (easy problems end there), then cluster branching
+        probe = t_tree + AUTO_PROBE
+        open_bound = tree.search(probe if deadline is None else min(probe, deadline))
+        if open_bound > -np.inf and (deadline is None or time.perf_counter() < deadline):
+            best.n_new = 0          # the cluster tree scores its own leaves, each once
+            tree = tree_of(True)
+            open_bound = tree.search(deadline)
+    else:
+        open_bound = tree.search(deadline)          # −∞ … : max "val" over unresolved subtrees
     elapsed = time.perf_counter() - t0
     if progress:
         progress(_progress(tree, elapsed))

@@ -171,6 +171,7 @@ class Tree:
         self.binom = np.array([[comb(i, k) for k in range(space.n_a + 1)] for i in range(n)],
                               dtype=object if big else np.int64)
         self.zw = None
+        self._stack: list | None = None      # the depth-first stack, kept so that a search can resume
 
     def start(self) -> tuple[Node, float]:
         """The root node and its own bound (val), the relaxation's weights set up for the metric bound."""
@@ -183,7 +184,9 @@ class Tree:
 
     def search(self, deadline: float | None) -> float:
         """Search the tree (until ``deadline``, a ``perf_counter`` time); the open bound (val):
-        −∞ when every subtree was resolved."""
+        −∞ when every subtree was resolved.  Called again, it resumes where the deadline stopped it."""
+        if self._stack is not None:
+            return self._depth_first(self._stack, deadline)
         root, cap = self.start()
         r = root.r
         if r == 0:
@@ -198,7 +201,8 @@ class Tree:
             self._leaves(root.fixed, root.idx[np.flatnonzero(v >= self.incumbent.need)], len(root.idx))
             return -np.inf
         frame = self._expand(root, cap)
-        return self._depth_first([] if frame is None else [frame], deadline)
+        self._stack = [] if frame is None else [frame]
+        return self._depth_first(self._stack, deadline)
 
     def children(self, node: Node, cap: float = np.inf) -> tuple[Node, list | None, np.ndarray]:
         """Every child of ``node`` (r ≥ 1), none pruned nor scored: the node with its candidates in
