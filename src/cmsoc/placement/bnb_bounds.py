@@ -336,6 +336,8 @@ def cluster_bound(Ws: list, Fs: list, starts: np.ndarray, seg: np.ndarray, count
     zs : list of ndarray
         The final weights per window.
     """
+    from scipy.linalg.lapack import dtrtri
+
     nw, d = len(Ws), Ws[0].shape[1]
     uniform = (counts / np.diff(np.append(starts, len(seg))))[seg]
     z_out, best, logs = [], [], []
@@ -358,19 +360,20 @@ def cluster_bound(Ws: list, Fs: list, starts: np.ndarray, seg: np.ndarray, count
                 L = np.linalg.cholesky(M)
             except np.linalg.LinAlgError:
                 break
-            T = np.linalg.solve(L, W.T)
+            Li = dtrtri(L, lower=1)[0]                   # L⁻¹ (its error is within the margin's d ε cond(M))
+            T = W @ Li.T
             with np.errstate(divide="ignore"):
-                lev = np.einsum("ij,ij->j", T, T)
+                lev = np.einsum("ij,ij->i", T, T)
                 ll = np.log(lev)
-                Tf = np.linalg.solve(L, F.T)
-                lf = float(np.log(np.einsum("ij,ij->j", Tf, Tf)).sum())
+                Tf = F @ Li.T
+                lf = float(np.log(np.einsum("ij,ij->i", Tf, Tf)).sum())
             logdet = 2 * float(np.log(np.diag(L)).sum())
             top = segment_top(lev, starts, seg, counts)
             bw.append(logdet + float(ll[top].sum()) + lf)
             lw.append((logdet, ll, lf))
             s = np.zeros(len(z))
             s[top] = 1.0                                 # the linear step: the largest leverages per segment
-            A = np.linalg.solve(L, np.linalg.solve(L, (W.T * (s - z)) @ W).T)
+            A = Li @ ((W.T * (s - z)) @ W) @ Li.T
             mu = np.linalg.eigvalsh((A + A.T) / 2)
             gam = _GRID[np.argmax(np.log1p(np.outer(_GRID, mu)).sum(axis=1))] if mu.sum() > 0 else 0.0
             if gam <= 0:
