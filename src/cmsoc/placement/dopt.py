@@ -96,6 +96,8 @@ ENUM_LEAVES = 2_000          # a node with at most this many leaves is scored wh
 ROUND_MARGIN = 1e-8          # prune only below the incumbent's log det less this × max(1, |value|)
                              # [nats]: covers the rounding of the computed log dets and of U
 RELAX_STEPS = 400            # vertex-exchange steps per relaxation at most (any weights are valid)
+ROOT_STEPS = 50_000          # ... at the root, from uniform weights: one step empties at most one row,
+                             # so it needs more than m (mast, 543 rows: 400 steps left a gap of 0.35 nats)
 RELAX_TOL = 1e-9             # a relaxation is solved when max ℓ (z < 1) − min ℓ (z > 0) ≤ this
 EARLY = 10                  # a relaxation stops once log det X exceeds the threshold by EARLY × its gap
 SPREAD = 1e-3               # share of the weight spread uniformly when warm weights leave X singular
@@ -416,7 +418,8 @@ class _Tree:
         allowed = np.concatenate([np.array(req, np.int64), free])
         starts = [_greedy(W, k, req, allowed)]
         if len(free) > self.r > 0:
-            z, U, base, lev = _relax(W[list(req)], W[free], self.r, _feasible(np.ones(len(free)), self.r), None)
+            z, U, base, lev = _relax(W[list(req)], W[free], self.r, _feasible(np.ones(len(free)), self.r), None,
+                                     ROOT_STEPS)
             self.root = (z, U, base, lev)
             starts.append(np.sort(np.concatenate([req, free[np.argsort(-z, kind="stable")[:self.r]]])).astype(np.int64))
         for s0 in starts:
