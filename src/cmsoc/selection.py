@@ -39,8 +39,7 @@ from math import comb
 import numpy as np
 
 from .errors import InputError
-from .placement.dopt import EXHAUSTIVE_LIMIT, d_optimal
-from .placement.dopt import CHUNK
+from .placement.dopt import CHUNK, EXHAUSTIVE_LIMIT, d_optimal
 
 __all__ = ["Selection", "select", "OBJECTIVES", "METHODS"]
 
