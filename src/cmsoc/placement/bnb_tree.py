@@ -384,7 +384,7 @@ class ClusterTree:
     whose bound is below the incumbent's threshold, when created or when popped.
     """
 
-    iters = 10               # Frank–Wolfe steps per child, from the parent's weights
+    iters = 3                # Frank–Wolfe steps per child, from the parent's weights (3–5 fastest measured)
     root_iters = 60
     max_open = 200_000       # open nodes kept best first ...
     max_bytes = 256 << 20    # ... and the bytes of their stored weights (float32, the node's candidates)
