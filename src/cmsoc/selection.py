@@ -39,13 +39,13 @@ from math import comb
 import numpy as np
 
 from .errors import InputError
-from .placement.dopt import CHUNK, EXHAUSTIVE_LIMIT, d_optimal
+from .placement.dopt import EXHAUSTIVE_LIMIT, d_optimal, subset_chunks
 
 __all__ = ["Selection", "select", "OBJECTIVES", "METHODS"]
 
 OBJECTIVES = ("logdet", "kappa")
 METHODS = ("auto", "exhaustive", "branch_and_bound")
-ENUMERATION_MAX = 100 * EXHAUSTIVE_LIMIT   # sets ``method="exhaustive"`` accepts (≈ 20 s)
+ENUMERATION_MAX = 20 * EXHAUSTIVE_LIMIT    # sets ``method="exhaustive"`` accepts (≈ 10–20 s at n = 8)
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,14 +223,13 @@ def _kappa(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:
 def _kappa_exhaustive(B, k, req, exc):
     """Every set scored by the search's scorer: the least κ among the non-degenerate sets, ties to
     the lexicographically smallest set (as the search's exhaustive tally)."""
-    from .placement.combinatorics import combination_chunks
     from .placement.scoring import Scorer
 
     scorer = Scorer(B, k)
     free = np.array([i for i in range(len(B)) if i not in set(exc) | set(req)], dtype=np.int64)
     best, best_set = np.inf, None
     r = k - len(req)
-    for chunk in combination_chunks(len(free), r, CHUNK) if r else [np.empty((1, 0), np.int64)]:
+    for chunk in subset_chunks(len(free), r):
         sets = np.sort(np.hstack([np.broadcast_to(np.array(req, np.int64), (len(chunk), len(req))), free[chunk]]),
                        axis=1)
         s = scorer(sets)

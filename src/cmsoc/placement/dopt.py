@@ -86,12 +86,12 @@ import numpy as np
 
 from ..errors import InputError
 from ..tolerances import RANK_RTOL
-from .combinatorics import combination_chunks
+from .combinatorics import colex_unrank
 from .incumbent import qr_greedy
 
-__all__ = ["DOptResult", "d_optimal", "exhaustive_logdet", "logdet_sets", "EXHAUSTIVE_LIMIT"]
+__all__ = ["DOptResult", "d_optimal", "exhaustive_logdet", "logdet_sets", "subset_chunks", "EXHAUSTIVE_LIMIT"]
 
-EXHAUSTIVE_LIMIT = 200_000   # sets up to which "auto" enumerates (≈ 0.2 s for k = 12, n = 8)
+EXHAUSTIVE_LIMIT = 200_000   # sets up to which "auto" enumerates (≈ 0.5 s for k = 12, n = 8)
 ENUM_LEAVES = 2_000          # a node with at most this many leaves is scored whole (one batch)
 ROUND_MARGIN = 1e-8          # prune only below the incumbent's log det less this × max(1, |value|)
                              # [nats]: covers the rounding of the computed log dets and of U
@@ -127,6 +127,17 @@ class DOptResult:
     start_value: float = -np.inf
 
 
+def subset_chunks(n: int, r: int, chunk: int = CHUNK):
+    """Every r-subset of range(n), rows ascending, in chunks of at most ``chunk`` (colexicographic
+    order: unranked by the combinatorial number system, no Python loop over the sets)."""
+    if r == 0:
+        yield np.empty((1, 0), np.int64)
+        return
+    total = comb(n, r)
+    for start in range(0, total, chunk):
+        yield colex_unrank(np.arange(start, min(start + chunk, total), dtype=np.int64), r, n)
+
+
 def logdet_sets(W: np.ndarray, sets: np.ndarray) -> np.ndarray:
     """log det(W_Sᵀ W_S) of every row of ``sets`` (−∞ where singular), vectorised over the sets.
 
@@ -140,7 +151,7 @@ def logdet_sets(W: np.ndarray, sets: np.ndarray) -> np.ndarray:
     ndarray, (n_sets,)
     """
     rows = W[np.asarray(sets, dtype=np.int64)]                        # (n_sets, k, n)
-    sign, ld = np.linalg.slogdet(np.einsum("ski,skj->sij", rows, rows))
+    sign, ld = np.linalg.slogdet(np.matmul(rows.transpose(0, 2, 1), rows))
     return np.where(sign > 0, ld, -np.inf)
 
 
@@ -334,7 +345,7 @@ def exhaustive_logdet(B: np.ndarray, k: int, require: Iterable[int] = (), exclud
     W, off, req, free = _space(B, k, require, exclude)
     best = _Best(W)
     r = k - len(req)
-    for chunk in combination_chunks(len(free), r, CHUNK) if r else [np.empty((1, 0), np.int64)]:
+    for chunk in subset_chunks(len(free), r):
         best.offer(np.hstack([np.broadcast_to(np.array(req, np.int64), (len(chunk), len(req))), free[chunk]]))
     return best.set, best.value + off, comb(len(free), r)
 
@@ -442,7 +453,7 @@ class _Tree:
 
     def _leaves(self, F: np.ndarray, A: np.ndarray, r: int, base: float | None, lev: np.ndarray | None) -> None:
         """Score the leaves F ∪ R, R ⊆ A, |R| = r, that the bound base + Σ_R ℓ_i cannot prune."""
-        pos = np.concatenate(list(combination_chunks(len(A), r, CHUNK))) if r else np.empty((1, 0), np.int64)
+        pos = np.concatenate(list(subset_chunks(len(A), r)))
         if lev is not None and r:
             keep = base + lev[pos].sum(axis=1) >= self.best.need
             self.pruned += int(len(pos) - keep.sum())
