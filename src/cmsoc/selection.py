@@ -195,8 +195,8 @@ def _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:
     if r.best_set is None:                           # only when stopped before any set was scored
         return Selection((), -np.inf, r.status, r.bound, np.inf, "logdet", k, "d_optimal", n_sets, r.nodes,
                          time.perf_counter() - t0)
-    S = np.array(r.best_set, dtype=np.int64)
-    lev = np.einsum("ij,ij->i", B[S] @ np.linalg.inv(B[S].T @ B[S]), B[S])
+    q = np.linalg.qr(B[np.array(r.best_set, dtype=np.int64)])[0]      # B_S = QR: ℓ_i = ‖row i of Q‖²
+    lev = np.einsum("ij,ij->i", q, q)
     return Selection(tuple(r.best_set), r.value, r.status, r.bound, r.gap, "logdet", k,
                      "exhaustive" if enumerate_ else "d_optimal", n_sets, r.nodes, time.perf_counter() - t0,
                      tuple(float(v) for v in lev))

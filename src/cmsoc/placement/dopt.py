@@ -30,7 +30,8 @@ makes it tight (U(X(z)) − log det X(z) is the Frank–Wolfe gap Σ_top ℓ −
 optimum).  The weights come from the vertex-exchange method (:func:`_relax`): mass t moves
 from the free row of smallest leverage with z > 0 to the one of largest with z < 1, the step
 maximising the exact rank-two change log[(1 + tℓ_a)(1 − tℓ_b) + t² ℓ_ab²] (ℓ_ab = w_aᵀX⁻¹w_b),
-with rank-one updates of X⁻¹ W_Aᵀ; U is then evaluated afresh from a Cholesky factor of X.
+with two rank-one (Sherman–Morrison) updates of W_A X⁻¹; U is then evaluated afresh from a
+Cholesky factor of X.
 
 Variable fixing and children.  With the node's X, forcing a free row i in or out changes only
 the sorted leverage sum: with ℓ_(r), ℓ_(r+1) the r-th and (r+1)-th largest in A,
@@ -40,16 +41,19 @@ the sorted leverage sum: with ℓ_(r), ℓ_(r+1) the r-th and (r+1)-th largest i
 
 Each is a valid bound on the leaves with i in (out) at the same X; so is, for one leaf F ∪ R,
 base + Σ_R ℓ_i with base = log det X − n + Σ_F ℓ_i: a node passes (base, ℓ_A) of its X to its
-children, which bound their leaves with them before any relaxation of their own.  A row with U_in below the
-pruning threshold is fixed out, one with U_out below it fixed in (the leaves that hold it, or
-lack it, are pruned); the relaxation is re-solved on what remains while that fixes anything.
-Then the node branches on the free row of largest weight z (ties: leverage; measured on the
-shipped mode-shape bases, 1.3–2× fewer nodes than the most fractional or largest-leverage row):
-child "in" first (depth first, where good sets are), each child starting from its bound
-U_in / U_out and the parent's weights.  A relaxation stops early once it has proven the node
-pruned, or once log det X(z) — a lower bound on the relaxation's optimum — exceeds the
-pruning threshold by ``EARLY`` times its remaining gap (no bound from this relaxation can
-prune it; the node branches).
+children, which bound their leaves with them before any relaxation of their own.  A row with
+U_in below the pruning threshold is fixed out, one with U_out below it fixed in (the leaves
+that hold it, or lack it, are pruned); the relaxation is re-solved on what remains while that
+fixes anything.  Then the node branches on the free row of largest weight z (ties: leverage;
+on the shipped mode-shape bases 1.3–2× fewer nodes than the most fractional or the
+largest-leverage row): child "in" first (depth first, where good sets are), each child
+starting from its bound U_in / U_out and the parent's weights.
+
+A relaxation stops early once its running estimate of U is below the threshold (the node is
+then bounded afresh, which decides), or once log det X(z) — a lower bound on the relaxation's
+optimum — exceeds the threshold by ``EARLY`` times the remaining gap (no bound of this
+relaxation can prune the node: it branches).  The root's runs to convergence (``ROOT_STEPS``:
+from uniform weights each step empties at most one row).
 
 Pruning threshold and rounding.  Computed log dets carry rounding errors (≲ n·cond(W_SᵀW_S)·ε)
 and so does U.  A subtree is pruned only when U < f* − ``ROUND_MARGIN``·max(1, |f*|), f* the
@@ -60,7 +64,8 @@ found is the one enumeration finds.
 Counting.  Every leaf is either scored or pruned once: a pruned node removes C(|A|, r) leaves,
 fixing f_out rows out and f_in in removes C(|A|, r) − C(|A| − f_out − f_in, r − f_in), a branch
 splits C(|A|, r) = C(|A| − 1, r − 1) + C(|A| − 1, r).  Nodes with at most ``ENUM_LEAVES`` leaves
-are scored whole, but for the leaves their inherited bound base + Σ_R ℓ_i prunes.  When the search completes, ``pruned + scored == total`` = C(|D ∖ R|, k − |R|).
+are scored whole, but for the leaves their inherited bound base + Σ_R ℓ_i prunes.  When the
+search completes, ``pruned + scored == total`` = C(|D ∖ R|, k − |R|).
 
 Time limit.  The stack's unexplored nodes keep the bound their parent gave them; at the deadline
 the largest of those (and the incumbent's value) bounds every set: status ``time_limit`` with
@@ -72,7 +77,12 @@ projected off the required ones) up to n rows, then the row of largest leverage 
 search (one out, one in: the determinant ratio (1 − ℓ_j)(1 + ℓ_i) + ℓ_ij² for all pairs at once).
 
 Small spaces (C(|D ∖ R|, k − |R|) ≤ ``EXHAUSTIVE_LIMIT``) are enumerated instead (status
-``exhaustive``).
+``exhaustive``), the sets unranked in colexicographic order (:func:`subset_chunks`).
+
+Limits.  The relaxation is weak where many candidates are nearly equal and k is a little above
+n: on the beam's 8 modes at 300 points its root bound lies 0.32 nats (k = 10) and 0.39 nats
+(k = 12) above the best set, 272 of the 300 rows survive fixing, and the search ends at the time
+limit with that gap (docs/select.md has the measured table).
 """
 
 from __future__ import annotations
