@@ -117,6 +117,7 @@ def test_time_limit_gives_a_valid_bound(objective, branching):
     assert r.bound <= best <= r.best_value
     assert r.gap > 0 and r.pruned + r.scored < r.total
     assert seen and 0.0 <= seen[-1].fraction < 1.0
+    assert seen[-1].bound == r.bound or (np.isnan(seen[-1].bound) and r.nodes == 0)
     full = branch_and_bound(b, 4, objective, incumbent=r.best_set)
     assert full.proven and full.best_value == best
 

@@ -82,6 +82,7 @@ class BnBProgress:
     total: int
     best_value: float
     elapsed: float
+    bound: float = float("nan")       # the lower bound on the objective so far (nan: not known)
 
     @property
     def fraction(self) -> float:
@@ -393,7 +394,10 @@ class _Reporter:
 
 def _progress(tree: Tree, elapsed: float) -> BnBProgress:
     inc = tree.incumbent
-    return BnBProgress(tree.nodes, int(tree.pruned), int(tree.scored), tree.space.total, inc.value(inc.best_f), elapsed)
+    ob = tree.open_bound()
+    bound = inc.value(min(inc.best_f, -ob)) if ob < np.inf else float("nan")
+    return BnBProgress(tree.nodes, int(tree.pruned), int(tree.scored), tree.space.total, inc.value(inc.best_f), elapsed,
+                       bound)
 
 
 def _result(tree: Tree, open_bound: float, relax, elapsed: float, start_set, start_f: float) -> BnBResult:

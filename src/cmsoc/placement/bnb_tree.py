@@ -204,6 +204,10 @@ class Tree:
         self._stack = [] if frame is None else [frame]
         return self._depth_first(self._stack, deadline)
 
+    def open_bound(self) -> float:
+        """The largest bound (val) of a subtree still open: −∞ once complete (∞ before the search)."""
+        return np.inf if self._stack is None else _open_bound(self._stack)
+
     def children(self, node: Node, cap: float = np.inf) -> tuple[Node, list | None, np.ndarray]:
         """Every child of ``node`` (r ≥ 1), none pruned nor scored: the node with its candidates in
         branching order, their squared projected norms (for :meth:`child`; None at r = 1) and the
@@ -400,6 +404,15 @@ class ClusterTree:
         self.Fs = [w[self.req] for w in space.windows]
         self._seq = 0
         self._bytes = 0
+        self._heap: list = []        # open nodes, best first: (−bound, sequence, leaves, node, weights)
+        self._dive: list = []        # open nodes searched depth first (beyond max_open / max_bytes)
+        self._started = False
+
+    def open_bound(self) -> float:
+        """The largest bound (val) of a node still open: −∞ once complete (∞ before the search)."""
+        if not self._started:
+            return np.inf
+        return max([-e[0] for e in self._dive] + ([-self._heap[0][0]] if self._heap else []), default=-np.inf)
 
     def search(self, deadline: float | None) -> float:
         """Search (until ``deadline``); the open bound (val): −∞ when every node was resolved."""
@@ -412,18 +425,18 @@ class ClusterTree:
             return -np.inf
         if m < r:
             return -np.inf
-        heap: list = []
-        dive: list = []
+        self._started = True
+        heap, dive = self._heap, self._dive
         self._push(heap, dive, ((0, m, r),), None, np.inf, self.root_iters)
         while heap or dive:
+            if deadline is not None and time.perf_counter() > deadline:
+                return self.open_bound()
             entry = dive.pop() if dive else heapq.heappop(heap)
             val, node, zs = -entry[0], entry[3], entry[4]
             self._bytes -= sum(z.nbytes for z in zs)
             if not val >= self.incumbent.need:
                 self.pruned += entry[2]
                 continue
-            if deadline is not None and time.perf_counter() > deadline:
-                return max([val] + [-e[0] for e in dive] + ([-heap[0][0]] if heap else []))
             self.nodes += 1
             self._expand(heap, dive, node, zs, val)
             if self.tick:
