@@ -173,16 +173,20 @@ def test_the_gap_at_the_time_limit_is_in_kappa_and_in_nats_and_says_what_it_mean
 def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_process(mast, tmp_path):
     """Issue 20's acceptance: `search --method branch_and_bound --workers 2` on the mast (n_m = n_a = 6):
     proven_optimal, the same κ bit for bit as in-process, the engine says Dask; and resumable."""
-    base = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa", top=1)
-    here = run_search(base, with_control=False).groups[0]
-    there = run_search(with_search(base, workers=2), with_control=False, checkpoint=tmp_path).groups[0]
-    assert here.status == there.status == "proven_optimal"
-    assert there.best.kappa == here.best.kappa and there.best.indices == here.best.indices
-    assert here.engine == "in-process" and there.engine == "dask: 2 workers"
+    base = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa", top=1,
+                       workers=2)
+    there = run_search(base, with_control=False, checkpoint=tmp_path).groups[0]
+    from cmsoc.placement.candidates import build_candidates
+
+    P = build_candidates(mast.model, mast.modes_upto(6), "members", mast.actuators, 6, base.search).participation
+    here = branch_and_bound(P, 6, "kappa")                   # the engine in-process, on the same candidates
+    assert here.status == there.status == "proven_optimal" and P.shape == (141, 6)
+    assert there.best.kappa == here.best_value and there.best.indices == here.best_set
+    assert there.engine == "dask: 2 workers"
     files = list(tmp_path.glob("bnb_checkpoint_*.json"))
     assert len(files) == 1
-    again = run_search(with_search(base, workers=2), with_control=False, checkpoint=tmp_path, resume=True).groups[0]
-    assert again.best.kappa == here.best.kappa and again.status == "proven_optimal"
+    again = run_search(base, with_control=False, checkpoint=tmp_path, resume=True).groups[0]
+    assert again.best.kappa == here.best_value and again.status == "proven_optimal"
 
 
 def test_a_task_that_fails_on_the_cluster_names_the_cluster_and_what_to_do():
