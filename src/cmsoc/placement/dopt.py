@@ -109,9 +109,11 @@ RELAX_STEPS = 400            # vertex-exchange steps per relaxation at most (any
 ROOT_STEPS = 50_000          # ... at the root, from uniform weights: one step empties at most one row,
                              # so it needs more than m (mast, 543 rows: 400 steps left a gap of 0.35 nats)
 RELAX_TOL = 1e-9             # a relaxation is solved when max ℓ (z < 1) − min ℓ (z > 0) ≤ this
-EARLY = 10                  # a relaxation stops once log det X exceeds the threshold by EARLY × its gap
-SPREAD = 1e-3               # share of the weight spread uniformly when warm weights leave X singular
+EARLY = 10                   # a relaxation stops once log det X exceeds the threshold by EARLY × its gap
+EARLY_PRUNE = 1e-3           # ... or once its running U is this far below it [nats] (then U is recomputed)
+SPREAD = 1e-3                # share of the weight spread uniformly when warm weights leave X singular
 SWAP_STEPS = 200             # swaps of the local search at most
+SWAP_RTOL = 1e-12            # a swap is taken when it raises det by more than this (relative)
 CHUNK = 1 << 14              # sets per batch of the enumeration
 
 
@@ -203,7 +205,8 @@ def _feasible(z: np.ndarray, r: int, spread: float = 0.0) -> np.ndarray:
     weight moved to the uniform r/|A| first (and whenever fewer than r rows have weight)."""
     z = np.maximum(np.asarray(z, float), 0.0)
     if spread or np.count_nonzero(z) < r:
-        z = (1.0 - max(spread, 1e-3)) * z / max(z.sum() / r, 1e-300) + max(spread, 1e-3) * r / len(z)
+        share = max(spread, SPREAD)
+        z = (1.0 - share) * z / max(z.sum() / r, 1e-300) + share * r / len(z)
     zs = np.sort(z)[::-1]
     tail = np.cumsum(zs[::-1])[::-1]                  # tail[j] = Σ_{i ≥ j} z_(i)
     j = np.arange(min(r, len(z) - 1) + 1)
@@ -268,7 +271,7 @@ def _relax(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray, need: float | 
         if it % 16 == 15 and need is not None:
             f = np.linalg.slogdet(MF + (WA.T * z) @ WA)[1]
             gap = _top_sum(lev, r) - float(z @ lev)
-            if f + gap < need - 1e-3 or f > need + EARLY * gap:   # surely pruned / surely not: stop early
+            if f + gap < need - EARLY_PRUNE or f > need + EARLY * gap:   # surely pruned / surely not: stop
                 break
     return (z, *_bound(WF, WA, r, z))
 
@@ -322,7 +325,7 @@ def _swap_search(W: np.ndarray, S: np.ndarray, fixed: Iterable[int], allowed: np
         li = np.einsum("ij,jk,ik->i", W[inn], Mi, W[inn])
         ratio = (1.0 - lo)[:, None] * (1.0 + li)[None, :] + K * K
         j, i = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-        if not ratio[j, i] > 1.0 + 1e-12:
+        if not ratio[j, i] > 1.0 + SWAP_RTOL:
             break
         S = np.sort(np.concatenate([S[S != out[j]], [inn[i]]]))
     return S
