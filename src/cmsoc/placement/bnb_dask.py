@@ -199,7 +199,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
             shared.set(list(best.set) if best.set is not None else None)
             remote = client.scatter(_Problem(P, scorer), broadcast=True, hash=False)
             settings = {"near_optimal": opts.near_optimal, "near_optimal_max": opts.near_optimal_max,
-                        "metric": opts.metric}
+                        "metric": opts.metric, "branching": _branching(P, n_a, opts, scorer)}
             batches = _batches(todo, BATCHES_PER_WORKER * max(n_workers, 1))
             futures = [client.submit(_batch, remote, n_a, objective, settings,
                                      [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
@@ -223,10 +223,25 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
                 shared.delete()
             except Exception:                  # noqa: BLE001 - the cluster may be closing
                 pass
-    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0)
+    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0,
+                   _branching(P, n_a, opts, scorer))
     if progress:
         progress(_progress(done, total, best, t0))
     return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
+
+
+def _branching(P, n_a: int, opts: BnBOptions, scorer) -> str:
+    """The tree every task searches, decided once for the whole problem: ``auto`` would spend its probe
+    (AUTO_PROBE seconds of the member tree) in every task, so smooth candidates (:func:`smooth_candidates`,
+    at least 3 members free below the subtrees' roots) take cluster branching from the start."""
+    from .bnb import smooth_candidates
+
+    if opts.branching != "auto":
+        return opts.branching
+    b = np.asarray(P[0] if isinstance(P, (list, tuple)) else P, float)
+    allowed = np.setdiff1d(np.flatnonzero(~np.asarray(scorer.idle)), list(opts.exclude) + list(opts.require))
+    free = n_a - len(tuple(opts.require)) - TASK_DEPTH
+    return "cluster" if free >= 3 and smooth_candidates(b[allowed, :n_a]) else "member"
 
 
 def _scorer(P, n_a: int):
@@ -336,7 +351,7 @@ def _task(problem: _Problem, n_a: int, objective: str, settings: dict, index: in
 
     opts = BnBOptions(time_limit=left, warm_start=False, require=require, exclude=exclude, known=known,
                       near_optimal=settings["near_optimal"], near_optimal_max=settings["near_optimal_max"],
-                      metric=settings["metric"], on_tick=share, progress_every=0.0)
+                      metric=settings["metric"], branching=settings["branching"], on_tick=share, progress_every=0.0)
     r = branch_and_bound(problem.P, n_a, objective, opts, scorer=problem.scorer)
     near = tuple(tuple(int(x) for x in row) for row in r.near.sets) if r.near is not None else ()
     return _Outcome(index, r.best_set, float(r.best_value), r.status, float(r.bound), r.nodes, r.pruned, r.scored,
@@ -344,7 +359,7 @@ def _task(problem: _Problem, n_a: int, objective: str, settings: dict, index: in
 
 
 def _combine(tasks, done: dict[int, _Outcome], best: _Best, objective: str, opts: BnBOptions, scorer, total: int,
-             elapsed: float) -> BnBResult:
+             elapsed: float, branching: str) -> BnBResult:
     """The tasks' outcomes as one :class:`BnBResult` (module docstring)."""
     proven = len(done) == len(tasks) and all(o.status == "proven_optimal" for o in done.values())
     bounds = [best.value]
@@ -367,7 +382,7 @@ def _combine(tasks, done: dict[int, _Outcome], best: _Best, objective: str, opts
     outs = list(done.values())
     return BnBResult(objective, best.set, best.value, bound, "proven_optimal" if proven else "time_limit", float(gap),
                      sum(o.nodes for o in outs), sum(o.pruned for o in outs), sum(o.scored for o in outs), total,
-                     elapsed, best.row, None, np.inf, sum(o.n_new for o in outs), near, complete)
+                     elapsed, best.row, None, np.inf, sum(o.n_new for o in outs), near, complete, branching)
 
 
 def _near(done: dict[int, _Outcome], best: _Best, objective: str, opts: BnBOptions, scorer, proven: bool):

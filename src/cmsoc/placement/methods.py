@@ -129,6 +129,7 @@ class Certificate:
     engine: str = "in-process"
     near: Scores | None = None
     near_complete: bool = False
+    branching: str | None = None       # branch and bound's tree: member | cluster (None: no tree searched)
 
 
 class SearchMethod(Protocol):
@@ -326,7 +327,8 @@ def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
     if res.status == "time_limit":
         notes = (f"time limit {problem.time_limit:g} s reached: the best set is proven within the gap only",)
     bound = _optimum(problem, tally, res.bound) if res.proven else res.bound
-    return Certificate(res.status, bound, res.gap, res.pruned, res.n_new, notes, engine, res.near, res.near_complete)
+    return Certificate(res.status, bound, res.gap, res.pruned, res.n_new, notes, engine, res.near, res.near_complete,
+                       res.branching)
 
 
 def _seeds(tally: Tally, objective: str) -> list | None:
@@ -350,7 +352,11 @@ def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
 
     def progress(p) -> None:
         report(p.pruned + p.scored, p.total)
-        problem.detail(f"{p.nodes:,} nodes, best {name} {p.best_value:.5g}")
+        gap = ""
+        if np.isfinite(p.bound) and np.isfinite(p.best_value):
+            gap = (f", gap {p.best_value / p.bound - 1:.2%}" if cfg.objective == "kappa" and p.bound > 0 else
+                   f", gap {p.best_value - p.bound:.3g}")
+        problem.detail(f"{p.nodes:,} nodes, best {name} {p.best_value:.5g}{gap}")
 
     progress = progress if report else None
     if not _distributed(problem):

@@ -233,6 +233,7 @@ class GroupResult:
     engine: str = "in-process"               # where the search ran: in-process | dask: N workers
     near: NearOptimal | None = None          # the near-optimal catalogue (search.near_optimal)
     robust: RobustComparison | None = None   # robust = "worst": the worst case next to the nominal optimum
+    branching: str | None = None             # branch and bound's tree: member | cluster (None: not searched)
 
     @property
     def gap(self) -> float | None:
@@ -330,7 +331,7 @@ class GroupResult:
                "notes": list(self.notes), "degenerate": self.n_degenerate,
                "degenerate_examples": [list(s) for s in self.degenerate_examples],
                "kappa_bound": self.bound.kappa_bound, "bound_status": self.bound.status, "gap": self.gap,
-               "gap_nats": self.gap_nats, "engine": self.engine,
+               "gap_nats": self.gap_nats, "engine": self.engine, "branching": self.branching,
                "near_optimal": self.near.to_dict() if self.near is not None else None,
                "robust": self.robust.words if self.robust is not None else "nominal",
                "robust_comparison": self.robust.to_dict(n) if self.robust is not None else None,

@@ -213,7 +213,7 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
                        objective=cfg.objective, status=cert.status, best=best, objective_bound=cert.bound,
                        n_pruned=cert.n_pruned, seconds=time.perf_counter() - t0, infeasible=tuple(infeasible),
                        notes=tuple(notes), decision=decision, profile=_profile(c, n_a), checked=tuple(checked),
-                       engine=cert.engine, near=near, robust=robust)
+                       engine=cert.engine, near=near, robust=robust, branching=cert.branching)
 
 
 def _nominal_comparison(problem: GroupProblem, c: Candidates, models, method: str,
