@@ -248,3 +248,12 @@ def test_checkpoint_rewrites_are_throttled_and_flushed():
     assert len(writes) == 2 and not save.pending
     save.flush()
     assert len(writes) == 2
+
+
+def test_smooth_candidates_on_workers_run_in_process_and_say_why(beam60):
+    """Cluster branching is not split into Dask tasks: with --workers on smooth candidates the search
+    runs in-process (no cluster is started) and the group says so."""
+    g = run_search(with_search(beam60, method="branch_and_bound", objective="kappa", actuators=(4,), workers=2),
+                   with_control=False).groups[0]
+    assert g.status == "proven_optimal" and g.engine == "in-process" and g.branching in ("member", "cluster")
+    assert any("cluster branching is not split into Dask tasks" in n for n in g.notes)

@@ -50,7 +50,7 @@ from .bnb import BnBOptions, BnBProgress, BnBResult, branch_and_bound, root_chil
 from .scoring import Scores
 from .tally import concat, empty_scores
 
-__all__ = ["branch_and_bound_distributed", "DaskBnB", "SHARE_SECONDS"]
+__all__ = ["branch_and_bound_distributed", "DaskBnB", "SHARE_SECONDS", "tree_of_tasks"]
 
 SHARE_SECONDS = 0.5         # how often a task reads (and maybe writes) the shared best set
 TASK_DEPTH = 1              # depth of the subtrees (2 where the root has fewer children than batches)
@@ -199,7 +199,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
             shared.set(list(best.set) if best.set is not None else None)
             remote = client.scatter(_Problem(P, scorer), broadcast=True, hash=False)
             settings = {"near_optimal": opts.near_optimal, "near_optimal_max": opts.near_optimal_max,
-                        "metric": opts.metric, "branching": _branching(P, n_a, opts, scorer)}
+                        "metric": opts.metric, "branching": tree_of_tasks(P, n_a, opts, scorer)}
             batches = _batches(todo, BATCHES_PER_WORKER * max(n_workers, 1))
             futures = [client.submit(_batch, remote, n_a, objective, settings,
                                      [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
@@ -224,13 +224,13 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
             except Exception:                  # noqa: BLE001 - the cluster may be closing
                 pass
     res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0,
-                   _branching(P, n_a, opts, scorer))
+                   tree_of_tasks(P, n_a, opts, scorer))
     if progress:
         progress(_progress(done, total, best, t0))
     return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
 
 
-def _branching(P, n_a: int, opts: BnBOptions, scorer) -> str:
+def tree_of_tasks(P, n_a: int, opts: BnBOptions, scorer) -> str:
     """The tree every task searches, decided once for the whole problem: ``auto`` would spend its probe
     (AUTO_PROBE seconds of the member tree) in every task, so smooth candidates (:func:`smooth_candidates`,
     at least 3 members free below the subtrees' roots) take cluster branching from the start."""

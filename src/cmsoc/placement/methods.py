@@ -193,8 +193,8 @@ def _with_catalogue(problem: GroupProblem, tally: Tally, cert: Certificate) -> C
     """The near-optimal catalogue of a proven optimum: branch and bound seeded with the best set,
     pruning against the band (:mod:`.near`) — complete when it closes."""
     seeds = _seeds(tally, problem.options.objective)
-    res, engine = _run_bnb(problem, seeds, known=None, time_limit=problem.time_limit)
-    return dataclasses.replace(cert, near=res.near, near_complete=res.near_complete,
+    res, engine, notes = _run_bnb(problem, seeds, known=None, time_limit=problem.time_limit)
+    return dataclasses.replace(cert, near=res.near, near_complete=res.near_complete, notes=cert.notes + notes,
                                engine=cert.engine if engine == "in-process" else engine)
 
 
@@ -320,12 +320,11 @@ def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
     known = None
     if not problem.require:
         known = _local_search_counted(problem, tally)       # top-K, front and a warm start
-    res, engine = _run_bnb(problem, _seeds(tally, problem.options.objective), known, problem.time_limit)
+    res, engine, notes = _run_bnb(problem, _seeds(tally, problem.options.objective), known, problem.time_limit)
     if res.best is not None:
         tally.include(res.best)                  # counted where it was scored
-    notes = ()
     if res.status == "time_limit":
-        notes = (f"time limit {problem.time_limit:g} s reached: the best set is proven within the gap only",)
+        notes += (f"time limit {problem.time_limit:g} s reached: the best set is proven within the gap only",)
     bound = _optimum(problem, tally, res.bound) if res.proven else res.bound
     return Certificate(res.status, bound, res.gap, res.pruned, res.n_new, notes, engine, res.near, res.near_complete,
                        res.branching)
@@ -359,16 +358,24 @@ def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
         problem.detail(f"{p.nodes:,} nodes, best {name} {p.best_value:.5g}{gap}")
 
     progress = progress if report else None
-    if not _distributed(problem):
-        return branch_and_bound(P, problem.n_a, cfg.objective, opts, incumbent=seeds, scorer=scorer,
-                                progress=progress), "in-process"
-    from .bnb_dask import branch_and_bound_distributed
+    notes: tuple[str, ...] = ()
+    if _distributed(problem):
+        from .bnb_dask import branch_and_bound_distributed, tree_of_tasks
 
-    out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=cfg.scheduler,
-                                       workers=max(cfg.workers, 1), incumbent=seeds, scorer=scorer, known=known,
-                                       checkpoint=_bnb_checkpoint(problem), resume=problem.resume,
-                                       progress=progress)
-    return out.result, out.engine
+        if tree_of_tasks(P, problem.n_a, opts, scorer) != "cluster":
+            out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=cfg.scheduler,
+                                               workers=max(cfg.workers, 1), incumbent=seeds, scorer=scorer,
+                                               known=known, checkpoint=_bnb_checkpoint(problem),
+                                               resume=problem.resume, progress=progress)
+            return out.result, out.engine, notes
+        notes = (DASK_CLUSTER_NOTE,)
+    return branch_and_bound(P, problem.n_a, cfg.objective, opts, incumbent=seeds, scorer=scorer,
+                            progress=progress), "in-process", notes
+
+
+DASK_CLUSTER_NOTE = ("branch and bound ran in-process, not on Dask: the candidates are smooth, and cluster branching "
+                     "is not split into Dask tasks (split into the member tree's subtrees it was 6–10 times slower "
+                     "on 1–2 workers: benchmarks/bnb_dask.py --problem beam)")
 
 
 def _bnb_checkpoint(problem: GroupProblem) -> Path | None:
