@@ -59,10 +59,12 @@ def agrees(value, S, ranked):
     (cosine(13, 4, 1.3), 6, (0, 12), ()),
 ])
 @pytest.mark.parametrize("enum_leaves", [1, dopt.ENUM_LEAVES])
-def test_engine_is_brute_force(B, k, require, exclude, enum_leaves):
-    """The tree (down to single leaves, or scoring small nodes whole) finds the brute-force optimum
-    and counts every set once: pruned + scored = C(free, k − |require|)."""
-    r = dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound", enum_leaves=enum_leaves)
+@pytest.mark.parametrize("branching", ["rows", "cluster"])
+def test_engine_is_brute_force(B, k, require, exclude, enum_leaves, branching):
+    """Both trees (down to single leaves, or scoring small nodes whole) find the brute-force optimum
+    and count every set once: pruned + scored = C(free, k − |require|)."""
+    r = dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound", enum_leaves=enum_leaves,
+                       branching=branching)
     ranked = brute(B, k, require, exclude)
     assert r.status == "proven_optimal" and r.gap == 0.0 and r.bound == r.value
     agrees(r.value, r.best_set, ranked)
@@ -90,9 +92,9 @@ def problems(draw):
     return B, k, tuple(require), tuple(exclude)
 
 
-@given(problems())
+@given(problems(), st.sampled_from(["rows", "cluster"]))
 @settings(max_examples=80, deadline=None, derandomize=True)
-def test_engine_is_brute_force_property(problem):
+def test_engine_is_brute_force_property(problem, branching):
     """Random, smooth and tied bases with required and excluded rows: the tree's optimum is the
     brute-force one, its bound never below it, its count exact; or every set is singular and the
     engine says which argument made it so."""
@@ -109,10 +111,23 @@ def test_engine_is_brute_force_property(problem):
         assert err.value.field == "require"
         return
     ranked = brute(B, k, require, exclude)
-    r = dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound", enum_leaves=1)
+    r = dopt.d_optimal(B, k, require=require, exclude=exclude, method="branch_and_bound", enum_leaves=1,
+                       branching=branching)
     agrees(r.value, r.best_set, ranked)
     assert set(require) <= set(r.best_set) and not set(exclude) & set(r.best_set)
     assert r.pruned + r.scored == r.total == len(ranked)
+
+
+def test_auto_takes_turns_between_the_trees(monkeypatch):
+    """"auto" with no time for the row tree alone: the two trees in turns of one node's time reach
+    the brute-force optimum, and the winner's count is exact."""
+    monkeypatch.setattr(dopt, "PROBE", 0.0)
+    monkeypatch.setattr(dopt, "SLICE", 0.0)
+    B = cosine(16, 3, 1.3)
+    ranked = brute(B, 6)
+    r = dopt.d_optimal(B, 6, method="branch_and_bound", enum_leaves=1)
+    assert r.status == "proven_optimal" and r.pruned + r.scored == r.total == len(ranked)
+    agrees(r.value, r.best_set, ranked)
 
 
 def test_k_equal_n_agrees_with_the_search_branch_and_bound():
@@ -159,9 +174,14 @@ def test_bound_holds_for_every_set_and_the_time_limit_is_honest():
         assert max(open_bound, tree.best.value) + off >= top - LOGDET_TOL
         assert (open_bound > -np.inf) == (stop_after < tree_nodes)
         assert tree.best.value + off <= top + LOGDET_TOL
-    r = cmsoc.select(B, 6, method="branch_and_bound", time_limit=1e-9)
-    assert r.status == "time_limit" and r.bound >= top - LOGDET_TOL and r.gap == pytest.approx(r.bound - r.value)
-    assert r.gap >= 0 and any(abs(v - r.value) < 1e-9 for v, S in ranked if S == r.indices)
+    cluster = dopt._ClusterTree(W, req, free, 6, dopt._Best(W), enum_leaves=1)
+    for stop_after in (1, 2, 5):                     # best first: the open bound only falls
+        bound = cluster.search(stop=lambda: cluster.nodes >= stop_after)
+        assert max(bound, cluster.best.value) + off >= top - LOGDET_TOL
+    for branching in ("rows", "cluster", "auto"):    # a time limit stops after the first node
+        r = dopt.d_optimal(B, 6, method="branch_and_bound", enum_leaves=1, time_limit=1e-9, branching=branching)
+        assert r.status == "time_limit" and r.bound >= top - LOGDET_TOL and r.gap == pytest.approx(r.bound - r.value)
+        assert r.gap >= 0 and any(abs(v - r.value) < 1e-9 for v, S in ranked if S == r.best_set)
 
 
 def test_selection_object():

@@ -87,6 +87,7 @@ limit with that gap (docs/select.md has the measured table).
 
 from __future__ import annotations
 
+import heapq
 import time
 from dataclasses import dataclass
 from math import comb
@@ -115,6 +116,8 @@ SPREAD = 1e-3                # share of the weight spread uniformly when warm we
 SWAP_STEPS = 200             # swaps of the local search at most
 SWAP_RTOL = 1e-12            # a swap is taken when it raises det by more than this (relative)
 CHUNK = 1 << 14              # sets per batch of the enumeration
+PROBE = 2.0                  # [s] the row tree alone before "auto" adds count-interval branching ...
+SLICE = 1.0                  # [s] ... then both trees in turns of this, until one finishes
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,24 +221,68 @@ def _feasible(z: np.ndarray, r: int, spread: float = 0.0) -> np.ndarray:
     return np.minimum(1.0, c * z) if jj < len(z) else np.ones(len(z))
 
 
-def _top_sum(x: np.ndarray, r: int) -> float:
+@dataclass(frozen=True, eq=False)
+class _Counts:
+    """Contiguous intervals of the free rows A (``starts`` ascending from 0) with a member count
+    each: the leaves hold exactly ``counts[I]`` rows of interval I (the cluster tree's nodes)."""
+
+    starts: np.ndarray
+    counts: np.ndarray
+
+    @property
+    def ends(self) -> np.ndarray:
+        return np.append(self.starts[1:], -1)
+
+    def top_sum(self, x: np.ndarray) -> float:
+        """Σ_I (the counts[I] largest x in I)."""
+        return float(sum(np.sort(x[a:b if b >= 0 else len(x)])[::-1][:c].sum()
+                         for a, b, c in zip(self.starts, self.ends, self.counts)))
+
+    def feasible(self, z: np.ndarray, spread: float = 0.0) -> np.ndarray:
+        """:func:`_feasible` interval by interval."""
+        out = np.empty(len(z))
+        for a, b, c in zip(self.starts, self.ends, self.counts):
+            b = len(z) if b < 0 else b
+            out[a:b] = _feasible(z[a:b], int(c), spread) if c < b - a else 1.0
+        return out
+
+    def pair(self, z: np.ndarray, lev: np.ndarray) -> tuple[int, int]:
+        """The vertex-exchange pair of the interval where max ℓ (z < 1) − min ℓ (z > 0) is largest."""
+        up = np.where(z < 1.0, lev, -np.inf)
+        dn = np.where(z > 0.0, lev, np.inf)
+        d = np.maximum.reduceat(up, self.starts) - np.minimum.reduceat(dn, self.starts)
+        i = int(np.argmax(d))
+        a0, b0 = int(self.starts[i]), int(self.ends[i])
+        b0 = len(z) if b0 < 0 else b0
+        return a0 + int(np.argmax(up[a0:b0])), a0 + int(np.argmin(dn[a0:b0]))
+
+
+def _top_sum(x: np.ndarray, r) -> float:
+    """The r largest x summed; r a :class:`_Counts`: per interval."""
+    if isinstance(r, _Counts):
+        return r.top_sum(x)
     return float(np.partition(x, len(x) - r)[len(x) - r:].sum()) if r < len(x) else float(x.sum())
 
 
-def _relax(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray, need: float | None, steps: int = RELAX_STEPS):
+def _total(r) -> int:
+    return int(r.counts.sum()) if isinstance(r, _Counts) else r
+
+
+def _relax(WF: np.ndarray, WA: np.ndarray, r, z: np.ndarray, need: float | None, steps: int = RELAX_STEPS):
     """Weights of the node relaxation (vertex exchange, module docstring) and the bound U at them.
 
     Returns (z, U, base, lev_A): U = base + (the r largest of lev_A), lev_A the leverages of A at
     X = M_F + Σ z w wᵀ and base = log det X − n + Σ_F ℓ_i, evaluated afresh (a leaf R ⊆ A is
     bounded by base + Σ_R ℓ_i); base and lev_A None when X is singular (U: −∞ when the rows F ∪ A
     span fewer than n directions, else the bound at X plus a ridge)."""
+    counts = r if isinstance(r, _Counts) else None
     MF = WF.T @ WF
     z = z.copy()
     X = MF + (WA.T * z) @ WA
     try:
         Xi = np.linalg.inv(np.linalg.cholesky(X))
     except np.linalg.LinAlgError:                    # the warm weights miss a direction: spread some
-        z = _feasible(z, r, SPREAD)
+        z = _feasible(z, r, SPREAD) if counts is None else counts.feasible(z, SPREAD)
         X = MF + (WA.T * z) @ WA
         try:
             Xi = np.linalg.inv(np.linalg.cholesky(X))
@@ -245,8 +292,11 @@ def _relax(WF: np.ndarray, WA: np.ndarray, r: int, z: np.ndarray, need: float | 
     lev = np.einsum("ij,ij->i", G, WA)
     inf = np.inf
     for it in range(steps):
-        a = int(np.where(z < 1.0, lev, -inf).argmax())
-        b = int(np.where(z > 0.0, lev, inf).argmin())
+        if counts is None:
+            a = int(np.where(z < 1.0, lev, -inf).argmax())
+            b = int(np.where(z > 0.0, lev, inf).argmin())
+        else:
+            a, b = counts.pair(z, lev)
         la, lb = float(lev[a]), float(lev[b])
         d = la - lb
         if not d > RELAX_TOL:
@@ -298,7 +348,7 @@ def _singular_bound(WF: np.ndarray, WA: np.ndarray, r: int) -> float:
     s = np.linalg.svd(allw, compute_uv=False)
     if len(s) < n or not s[-1] > RANK_RTOL * max(s[0], 1e-300):
         return -np.inf
-    z = np.full(len(WA), r / len(WA))
+    z = np.full(len(WA), _total(r) / len(WA))
     X = WF.T @ WF + (WA.T * z) @ WA
     X = X + RANK_RTOL * np.trace(X) / n * np.eye(n)  # any X ≻ 0 gives a valid bound
     L = np.linalg.cholesky(X)
@@ -363,6 +413,14 @@ def exhaustive_logdet(B: np.ndarray, k: int, require: Iterable[int] = (), exclud
     return best.set, best.value + off, comb(len(free), r)
 
 
+def _earlier(deadline: float | None, t: float) -> float:
+    return t if deadline is None else min(deadline, t)
+
+
+def _past(deadline: float | None) -> bool:
+    return deadline is not None and time.perf_counter() > deadline
+
+
 def _space(B, k, require, exclude):
     """Whitened rows, offset, required rows and the free rows (allowed, not required)."""
     m = len(B)
@@ -385,7 +443,8 @@ def _rank(X: np.ndarray) -> int:
 
 
 def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: Iterable[int] = (),
-              time_limit: float | None = None, method: str = "auto", enum_leaves: int = ENUM_LEAVES) -> DOptResult:
+              time_limit: float | None = None, method: str = "auto", enum_leaves: int = ENUM_LEAVES,
+              branching: str = "auto") -> DOptResult:
     """The k rows of B with the largest log det(B_SᵀB_S), proven by branch and bound (or enumeration).
 
     Parameters
@@ -402,6 +461,10 @@ def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: It
         ``auto`` enumerates spaces of at most ``EXHAUSTIVE_LIMIT`` sets.
     enum_leaves : int
         Nodes with at most this many leaves are scored whole (1: the tree goes down to single sets).
+    branching : {"auto", "rows", "cluster"}
+        Branch on single rows (in / out), on member counts of intervals of neighbouring rows
+        (:class:`_ClusterTree`), or (auto) on rows for ``PROBE`` seconds and then, unfinished, on
+        counts from the start (the incumbent kept).
 
     Returns
     -------
@@ -419,11 +482,33 @@ def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: It
     tree.warm_start()
     start = tree.best.value
     t1 = time.perf_counter()
-    open_bound = tree.search(None if time_limit is None else t1 + time_limit)
+    deadline = None if time_limit is None else t1 + time_limit
+    rows, cluster = tree, None
+    if branching == "cluster" and rows.root is not None:
+        cluster = tree = _ClusterTree(W, req, free, r, rows.best, enum_leaves)
+        open_bound = cluster.search(deadline, z0=rows.root[0], ub=rows.root[1])
+    else:
+        open_bound = rows.search(deadline if branching == "rows" else _earlier(deadline, t1 + PROBE))
+    if branching == "auto" and open_bound > -np.inf and not _past(deadline):
+        # the row tree did not finish: count-interval branching, in turns of SLICE s with the row tree
+        cluster = _ClusterTree(W, req, free, r, rows.best, enum_leaves)
+        bounds = {"rows": open_bound}
+        while True:
+            bounds["cluster"] = cluster.search(_earlier(deadline, time.perf_counter() + SLICE), z0=rows.root[0],
+                                               ub=rows.root[1])
+            if bounds["cluster"] == -np.inf or _past(deadline):
+                break
+            bounds["rows"] = rows.search(_earlier(deadline, time.perf_counter() + SLICE))
+            if bounds["rows"] == -np.inf or _past(deadline):
+                break
+        open_bound = min(bounds.values())                # each bounds the whole space
+        if bounds["rows"] != -np.inf:
+            tree = cluster                               # its counts (complete unless stopped)
+    nodes = rows.nodes + (cluster.nodes if cluster is not None else 0)
     best = tree.best
     status = "proven_optimal" if open_bound == -np.inf else "time_limit"
     bound = best.value if status == "proven_optimal" else max(best.value, open_bound)
-    return DOptResult(best.set, best.value + off, bound + off, status, float(bound - best.value), tree.nodes,
+    return DOptResult(best.set, best.value + off, bound + off, status, float(bound - best.value), nodes,
                       tree.pruned, tree.scored, total, time.perf_counter() - t0, start + off)
 
 
@@ -435,6 +520,7 @@ class _Tree:
         self.best = _Best(W)
         self.nodes = self.pruned = self.scored = 0
         self.root = (_feasible(np.ones(len(free)), r), np.inf, None, None) if len(free) else None
+        self.stack: list | None = None
 
     def warm_start(self) -> None:
         W, req, free = self.W, self.req, self.free
@@ -452,15 +538,20 @@ class _Tree:
 
     def search(self, deadline: float | None = None, stop: Callable[[], bool] | None = None) -> float:
         """Depth first until ``deadline`` (a ``perf_counter`` time) or ``stop()``; the open bound
-        (−∞: every leaf resolved)."""
+        (−∞: every leaf resolved).  A second call resumes where the first stopped."""
         if self.root is None:                        # nothing free: the one set of the required rows
-            self._leaves(np.array(self.req, np.int64), self.free, 0, None, None)
+            if self.stack is None:
+                self._leaves(np.array(self.req, np.int64), self.free, 0, None, None)
+                self.stack = []
             return -np.inf
-        z, U, base, lev = self.root
-        stack = [(np.array(self.req, np.int64), self.free, self.r, z, U, base, lev)]
-        while stack:
-            if (deadline is not None and time.perf_counter() > deadline) or (stop is not None and stop()):
+        if self.stack is None:
+            z, U, base, lev = self.root
+            self.stack = [(np.array(self.req, np.int64), self.free, self.r, z, U, base, lev)]
+        stack, done = self.stack, 0
+        while stack:                                 # at least one node per call past the deadline
+            if (stop is not None and stop()) or (done and _past(deadline)):
                 return max(entry[4] for entry in stack)
+            done += 1
             self._node(stack, *stack.pop())
         return -np.inf
 
@@ -519,3 +610,104 @@ class _Tree:
         stack.append((F, A[rest], r, z[rest], float(u_out[j]), base, lev[rest]))
         stack.append((np.concatenate([F, A[j:j + 1]]), A[rest], r - 1, z[rest], float(u_in[j]),
                       base + float(lev[j]), lev[rest]))
+
+
+class _ClusterTree:
+    """Depth-first branch and bound on member counts of intervals of neighbouring free rows.
+
+    A node is a list of intervals (lo, hi, c) of the free rows in index order (neighbouring DOFs
+    of a line of nodes are neighbouring rows) with counts c; its leaves are the sets R ∪ S with
+    exactly c rows of S in each interval — Π C(hi − lo, c) of them.  Branching halves the longest
+    interval with 0 < c < its length into I₁, I₂ and makes the children c₁ = max(0, c − |I₂|) …
+    min(c, |I₁|), c₂ = c − c₁: every leaf lies in exactly one.  Intervals with c = 0 are out,
+    those taken whole are in (fixed).  The bound is the node bound of the module docstring with
+    the counts kept: Σ_A z = r becomes Σ_I z = c_I, so the linear term's maximum is the sum over
+    the intervals of their c_I largest leverages, and the vertex exchange moves weight within an
+    interval.  A child's bound at its parent's X replaces the parent interval's top-c sum by
+    its halves' top-c₁ and top-c₂ sums.  Where neighbouring rows are nearly equal, 0/1 branching
+    leaves the relaxation's value unchanged (a neighbour takes the weight) while counts confine
+    it: on the beam's 8 modes at 300 points (k = 10) the relaxation with the optimum's counts over
+    intervals of 25, 12 and 6 rows lies 0.095, 0.039 and 0.010 nats above it, the plain one 0.32.
+    """
+
+    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, best: _Best,
+                 enum_leaves: int = ENUM_LEAVES):
+        self.W, self.req, self.free, self.r, self.best = W, np.array(req, np.int64), free, r, best
+        self.enum_leaves = enum_leaves
+        self.nodes = self.pruned = self.scored = 0
+        self.heap: list | None = None
+        self.counter = 1
+
+    def search(self, deadline: float | None = None, stop: Callable[[], bool] | None = None,
+               z0: np.ndarray | None = None, ub: float = np.inf) -> float:
+        """Best first (the open node of the largest bound next) until ``deadline`` or ``stop()``; the
+        open bound, which only falls (−∞: every leaf resolved).  A second call resumes."""
+        if self.heap is None:
+            z = _feasible(np.ones(len(self.free)), self.r) if z0 is None else z0
+            self.heap = [(-ub, 0, ((0, len(self.free), self.r),), z)]
+        heap, done = self.heap, 0
+        while heap:                                  # at least one node per call past the deadline
+            if (stop is not None and stop()) or (done and _past(deadline)):
+                return -heap[0][0]
+            done += 1
+            nub, _, intervals, z = heapq.heappop(heap)
+            self._node(heap, intervals, z, -nub)
+        return -np.inf
+
+    def _node(self, stack: list, intervals: tuple, z: np.ndarray, ub: float) -> None:
+        self.nodes += 1
+        leaves = 1
+        for lo, hi, c in intervals:
+            leaves *= comb(hi - lo, c)
+        if not ub >= self.best.need:
+            self.pruned += leaves
+            return
+        whole = [np.arange(lo, hi) for lo, hi, c in intervals if c == hi - lo]
+        part = [(lo, hi, c) for lo, hi, c in intervals if 0 < c < hi - lo]
+        F = np.concatenate([self.req, *(self.free[w] for w in whole)]).astype(np.int64)
+        if not part or leaves <= self.enum_leaves:
+            self._leaves(F, part, leaves)
+            return
+        idx = np.concatenate([np.arange(lo, hi) for lo, hi, c in part])
+        starts = np.cumsum([0] + [hi - lo for lo, hi, c in part[:-1]])
+        counts = _Counts(starts, np.array([c for lo, hi, c in part]))
+        zA, U, base, lev = _relax(self.W[F], self.W[self.free[idx]], counts, counts.feasible(z[idx]),
+                                  self.best.need)
+        ub = min(ub, U)
+        if lev is None or not ub >= self.best.need:
+            self.pruned += leaves
+            return
+        z = z.copy()
+        z[idx] = zA
+        tops = []
+        for (lo, hi, c), a in zip(part, starts):
+            seg = lev[a:a + hi - lo]
+            tops.append(np.sort(seg)[::-1][:c].sum())
+        rounded = [self.free[lo + np.argsort(-lev[a:a + hi - lo], kind="stable")[:c]]
+                   for (lo, hi, c), a in zip(part, starts)]
+        self.best.offer(np.concatenate([F, *rounded])[None])
+        j = max(range(len(part)), key=lambda i: part[i][1] - part[i][0])
+        lo, hi, c = part[j]
+        seg = lev[starts[j]:starts[j] + hi - lo]
+        mid = (lo + hi) // 2
+        s1, s2 = np.sort(seg[:mid - lo])[::-1], np.sort(seg[mid - lo:])[::-1]
+        rest = [iv for iv in intervals if iv != part[j]]
+        children = []
+        for c1 in range(max(0, c - (hi - mid)), min(c, mid - lo) + 1):
+            u = U - tops[j] + s1[:c1].sum() + s2[:c - c1].sum()
+            if u >= self.best.need:
+                children.append((u, (*rest, (lo, mid, c1), (mid, hi, c - c1))))
+            else:
+                self.pruned += comb(mid - lo, c1) * comb(hi - mid, c - c1) * (leaves // comb(hi - lo, c))
+        for u, iv in children:                                 # best first: the largest bound next
+            heapq.heappush(stack, (-float(min(u, ub)), self.counter, tuple(sorted(iv)), z))
+            self.counter += 1
+
+    def _leaves(self, F: np.ndarray, part: list, leaves: int) -> None:
+        """Score every leaf: the product of each interval's c-subsets."""
+        sets = np.empty((1, 0), np.int64)
+        for lo, hi, c in part:
+            sub = self.free[lo + np.concatenate(list(subset_chunks(hi - lo, c)))]
+            sets = np.hstack([np.repeat(sets, len(sub), axis=0), np.tile(sub, (len(sets), 1))])
+        self.scored += leaves
+        self.best.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))
