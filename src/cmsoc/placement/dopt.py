@@ -79,10 +79,14 @@ search (one out, one in: the determinant ratio (1 − ℓ_j)(1 + ℓ_i) + ℓ_ij
 Small spaces (C(|D ∖ R|, k − |R|) ≤ ``EXHAUSTIVE_LIMIT``) are enumerated instead (status
 ``exhaustive``), the sets unranked in colexicographic order (:func:`subset_chunks`).
 
-Limits.  The relaxation is weak where many candidates are nearly equal and k is a little above
-n: on the beam's 8 modes at 300 points its root bound lies 0.32 nats (k = 10) and 0.39 nats
-(k = 12) above the best set, 272 of the 300 rows survive fixing, and the search ends at the time
-limit with that gap (docs/select.md has the measured table).
+Count-interval branching.  The relaxation is weak where many candidates are nearly equal and k
+is a little above n: on the beam's 8 modes at 300 points its root bound lies 0.30 nats above the
+optimum (k = 10; up to 0.39 at k = 12) and 272 of the 300 rows survive fixing; branching on
+one row changes nothing there (a neighbour takes its weight).  :class:`_ClusterTree` branches on
+how many members each interval of neighbouring rows holds instead (its docstring), best first.
+``branching="auto"`` runs the row tree alone for ``PROBE`` seconds and then, unfinished, both
+trees in turns of ``SLICE`` seconds on one incumbent: the first to finish proves the optimum,
+and either's open bound bounds every set (the smaller is reported).
 """
 
 from __future__ import annotations
@@ -626,8 +630,9 @@ class _ClusterTree:
     interval.  A child's bound at its parent's X replaces the parent interval's top-c sum by
     its halves' top-c₁ and top-c₂ sums.  Where neighbouring rows are nearly equal, 0/1 branching
     leaves the relaxation's value unchanged (a neighbour takes the weight) while counts confine
-    it: on the beam's 8 modes at 300 points (k = 10) the relaxation with the optimum's counts over
-    intervals of 25, 12 and 6 rows lies 0.095, 0.039 and 0.010 nats above it, the plain one 0.32.
+    it: on the beam's 8 modes at 300 points (k = 10) the relaxation with a good set's counts over
+    intervals of 25, 12 and 6 rows lies 0.095, 0.039 and 0.010 nats above that set's log det, the
+    plain relaxation 0.32.
     """
 
     def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, best: _Best,
