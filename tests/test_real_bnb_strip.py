@@ -69,7 +69,7 @@ def cos_beam(x: np.ndarray, n_m: int) -> np.ndarray:
 @pytest.mark.slow
 @pytest.mark.parametrize("divisions", [101, 401])
 def test_strip_optimum_is_the_closed_forms(tmp_path, divisions):
-    """100 positions: the strip's optimum by cluster branching (auto), the cos beam's by member
+    """100 positions: the strip's optimum by cluster branching, the cos beam's by member
     branching — two trees, two models; 400 positions, n_a = 5 (the issue's 28 s): proven, the
     optimum's mirror image the same κ to rounding."""
     n_a = 5
@@ -77,7 +77,7 @@ def test_strip_optimum_is_the_closed_forms(tmp_path, divisions):
     B = cos_beam(x, n_a)
     c = np.einsum("ij,ij->j", P, B) / np.einsum("ij,ij->j", B, B)
     assert np.linalg.norm(P - B * c) <= 1e-6 * np.linalg.norm(P)         # the closed form (FE: ~4e-9)
-    r = branch_and_bound(P, n_a, "kappa")
+    r = branch_and_bound(P, n_a, "kappa", BnBOptions(branching="cluster"))    # (auto may close in its probe)
     assert r.proven and r.branching == "cluster" and r.pruned + r.scored == r.total
     mirror = tuple(sorted(len(x) - 1 - i for i in r.best_set))
     k_mirror = Scorer(P, n_a)(np.array([mirror])).kappa[0]
