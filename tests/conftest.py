@@ -91,3 +91,15 @@ def pytest_collection_modifyitems(config, items):
     """The long end-to-end tests (marked slow) first: spread over the workers early, the short ones fill
     the gaps, so the whole run ends sooner (pytest-xdist)."""
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per core for the quick run (CPU-bound tests), two per core for the whole
+    suite, where the end-to-end tests spend much of their time waiting on subprocesses, clusters and
+    signals (measured on 2 cores: the whole suite 151 s with 2 workers, 118 s with 4; the quick run
+    33 s with 2, 38 s with 4)."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    quick = "not slow" in (config.getoption("markexpr", "") or "")
+    return cores if quick else 2 * cores

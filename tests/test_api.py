@@ -26,6 +26,7 @@ def test_import_is_light():
     assert out.strip() == "[]"
 
 
+@pytest.mark.slow
 def test_no_backend_switch_on_import():
     """Importing the plotting module does not switch a notebook user's matplotlib backend."""
     code = ("import matplotlib; matplotlib.use('svg'); import cmsoc.report.plots, cmsoc.report.search_report; "

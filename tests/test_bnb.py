@@ -53,6 +53,7 @@ def problems(draw):
     return b, n_a
 
 
+@pytest.mark.slow
 @given(problems(), st.sampled_from(["kappa", "score"]), st.sampled_from(["hadamard", "metric", "cluster"]))
 @settings(max_examples=150, deadline=None, derandomize=True)
 def test_same_optimum_as_exhaustive(problem, objective, bound):
@@ -105,6 +106,7 @@ def test_require_and_exclude(problem, objective, seed, branching):
         assert set(require) <= set(r.best_set) and not set(exclude) & set(r.best_set)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", ["kappa", "score"])
 @pytest.mark.parametrize("branching", ["member", "cluster"])
 def test_time_limit_gives_a_valid_bound(objective, branching):
@@ -202,6 +204,7 @@ def robust_problems(draw):
 
 @given(robust_problems(), st.sampled_from(["kappa", "score"]), st.integers(0, 2**32 - 1), st.booleans(),
        st.sampled_from(["member", "cluster"]))
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, derandomize=True)
 def test_robust_same_optimum_as_brute_force(problem, objective, seed, constrained, branching):
     """The worst case over the models: bnb's value is bit for bit the brute force's over every allowed
@@ -232,6 +235,7 @@ def test_robust_same_optimum_as_brute_force(problem, objective, seed, constraine
     assert r.best_value == v[j] and r.best_set == tuple(int(x) for x in sets[j])
 
 
+@pytest.mark.slow
 @given(robust_problems(), st.sampled_from(["kappa", "score"]), st.sampled_from(["member", "cluster"]))
 @settings(max_examples=25, deadline=None, derandomize=True)
 def test_robust_near_optimal_catalogue(problem, objective, branching):

@@ -593,6 +593,7 @@ def _console_script() -> str | None:
                  id="bad-divisions"),
     pytest.param("[model\n", "TOML", id="malformed-toml"),
 ])
+@pytest.mark.slow
 def test_console_script_bad_input(tmp_path, text, needle):
     script = _console_script()
     if script is None:
@@ -608,6 +609,7 @@ def test_console_script_bad_input(tmp_path, text, needle):
     assert proc.stdout == ""
 
 
+@pytest.mark.slow
 def test_console_script_good_input():
     script = _console_script()
     if script is None:

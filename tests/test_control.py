@@ -316,6 +316,7 @@ def test_energy_form_rejects_rigid_modes(tmp_path):
     assert main(["control", str(cfg)]) == 2
 
 
+@pytest.mark.slow
 def test_control_cli_json_and_plots(frame_case1_plots):
     """`control configs/frame.toml --case case1 --json --plots DIR`: the JSON keys and the four figures."""
     import json

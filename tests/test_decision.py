@@ -68,6 +68,7 @@ def test_every_output_names_the_load(frame, tmp_path, capsys):
     assert f"load: {g['load']}" in text
 
 
+@pytest.mark.slow
 def test_envelope_scales_with_sqrt_energy_and_bounds_the_case(frame):
     """Peaks over the energy ellipsoid scale with √E; at the case's own energy they are never below
     the case's peak forces and strokes."""
@@ -285,6 +286,7 @@ def test_decide_on_hand_made_checks():
 
 
 # -- spillover -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_spillover_is_part_of_the_decision(frame, tmp_path, capsys):
     """With spill2's sensors as the reference case every checked set carries spillover; F2 itself
     (spill2's actuator) destabilises mode 3; with require_stable no ranked set is unstable."""

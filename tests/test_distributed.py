@@ -56,6 +56,7 @@ def cluster():
         yield c.scheduler_address
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_cand, n_m, n_a, seed, mirrored", CASES)
 def test_chunks_in_process_equal_exhaustive(n_cand, n_m, n_a, seed, mirrored):
     """chunk_plan + exhaustive_chunk + merge_chunks (any order, any number of chunks) = exhaustive."""

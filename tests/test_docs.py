@@ -275,6 +275,7 @@ def _significant(text: str) -> int:
     return len(text.lstrip("-").replace(".", "").lstrip("0").split("e")[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("first, code", [pytest.param(f, c, id=f"README.md:{f}") for f, c in python_blocks(README)])
 def test_readme_python(first, code, monkeypatch):
     monkeypatch.chdir(ROOT)                          # the examples name configs/... relative to the checkout

@@ -274,6 +274,7 @@ def test_horizon_sweep_matches_single_maneuvers(gantry, case_a):
     assert len(sw["slope_outputs"]) == 1 and sw["slope_outputs"][0] < 0
 
 
+@pytest.mark.slow
 def test_collocation_check_picks_the_mesh(case_a, frame):
     """The check reaches its tolerance on fewer intervals than the fixed rule (100 for the gantry,
     211 for the frame) and sees about the h³ rate of degree-3 collocation (pre-asymptotic meshes)."""

@@ -22,6 +22,7 @@ from cmsoc.structural import structural_stage
 from helpers import CONFIGS
 
 
+@pytest.mark.slow
 @given(st.integers(1, 4), st.integers(0, 3), st.integers(0, 2**32 - 1))
 @settings(max_examples=40, deadline=None)
 def test_bulk_scores_equal_structural_stage(n_a, extra, seed):
@@ -91,6 +92,7 @@ def test_kappa_bound_is_a_lower_bound(n_a, extra, seed):
         assert bound.kappa_bound == pytest.approx(tally.best_kappa.kappa[0], rel=1e-5)
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 6), st.integers(0, 3), st.integers(12, 200), st.integers(0, 2**32 - 1))
 def test_kappa_bound_routes_agree(n_a, extra, m, seed):

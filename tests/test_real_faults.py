@@ -266,6 +266,7 @@ def write_npz(path: Path, meta: dict, arrays: dict, *, checksum: bool = True) ->
     return path
 
 
+@pytest.mark.slow
 def test_intact_checkpoint_resumes_to_the_uninterrupted_result(checkpoint, tmp_path):
     data, ref = checkpoint
     path = tmp_path / "run.npz"
@@ -435,6 +436,7 @@ def test_branch_and_bound_never_counts_more_sets_than_there_are(time_limit, obje
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(time_limit=st.floats(1e-9, 3e-3), seed=st.integers(0, 10_000), n_a=st.integers(1, 3),
        objective=st.sampled_from(["score", "kappa"]))
+@pytest.mark.slow
 def test_branch_and_bound_counts_hypothesis(time_limit, seed, n_a, objective):
     n, total = bnb_count(participation(60, 4, seed), n_a, time_limit, objective)
     assert 0 < n <= total

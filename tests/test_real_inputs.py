@@ -54,6 +54,7 @@ def test_output_folders_that_cannot_be(tmp_path, capsys, monkeypatch, target, co
     assert sorted(os.listdir(tmp_path)) == before
 
 
+@pytest.mark.slow
 def test_symlinked_output_folder_stays_a_link(tmp_path, capsys, monkeypatch):
     """A link to a folder receives the files and stays a link; nothing `.old`/`.new` is left beside it."""
     monkeypatch.chdir(tmp_path)
@@ -107,6 +108,7 @@ def test_transient_work_estimated_before_allocation(capsys, flags, field):
 
 @pytest.mark.parametrize(("method", "extra"), [("collocation", ("--horizon", "1e4")), ("collocation", ()),
                                                ("qp", ())])
+@pytest.mark.slow
 def test_maneuver_grid_estimated_before_it_is_built(tmp_path, capsys, method, extra):
     """A collocation grid over a 1e4 s horizon, or [maneuver] nodes = 1e7: refused with the estimate."""
     cfg = tmp_path / "g.toml"
@@ -144,6 +146,7 @@ def test_large_control_case_skips_the_costly_cross_check():
             assert agreement is not None and agreement < 1e-6
 
 
+@pytest.mark.slow
 def test_identical_searches_write_identical_reports(tmp_path, capsys):
     """Two identical runs write byte-identical report folders: report.md / report.html carry no timings
     (the terminal and the JSON do), so a killed-and-rerun report cannot be mistaken for a mixed one."""
@@ -171,6 +174,7 @@ def test_criterion_ties_go_to_the_better_set_by_the_objective():
     assert _first_within([]) is None
 
 
+@pytest.mark.slow
 def test_long_horizon_maneuver_has_no_closed_form(capsys):
     """The frame's maneuver over 20 s: e^(a t_f) of its fastest root overflows the closed-form basis; the
     maneuver is reported (exit 0, valid JSON) with closed_form null instead of an internal error."""

@@ -45,6 +45,7 @@ def beam60(beam):
     return with_search(beam, positions=60, modes=(4,), actuators=(2, 3), top=5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective, eps", [("kappa", 0.25), ("score", 0.3)])
 @pytest.mark.parametrize("method", ["exhaustive", "branch_and_bound"])
 def test_near_optimal_lists_exactly_the_sets_a_brute_force_finds(beam60, method, objective, eps):
@@ -62,6 +63,7 @@ def test_near_optimal_lists_exactly_the_sets_a_brute_force_finds(beam60, method,
         assert value == best                                 # the optimum, bit for bit
 
 
+@pytest.mark.slow
 def test_a_capped_catalogue_is_the_best_sets_and_says_it_is_incomplete(beam60):
     eps, cap = 0.5, 7
     study = with_search(beam60, method="branch_and_bound", objective="kappa", near_optimal=eps, near_optimal_max=cap,
@@ -78,6 +80,7 @@ def test_a_capped_catalogue_is_the_best_sets_and_says_it_is_incomplete(beam60):
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 10_000), st.sampled_from(["kappa", "score"]), st.integers(2, 4), st.floats(0.0, 0.6),
        st.booleans())
+@pytest.mark.slow
 def test_near_optimal_branch_and_bound_equals_brute_force(seed, objective, n_a, eps, constrained):
     rng = np.random.default_rng(seed)
     n, n_m = 11, 4
@@ -113,7 +116,8 @@ def test_worst_case_of_a_heavier_beam_is_its_kappa_scaled_in_closed_form(beam60)
 def test_robust_frame_over_its_779_node_pairs_equals_a_brute_force():
     """Issue 20's acceptance: robust = "worst" over the thesis frame and three scenarios that scale section
     properties, n_a = 2 over its 779 node pairs (303,031 pairs): the worst-case optimum of the exhaustive
-    route and of branch and bound equals a brute force of 2 × 2 minors in each model."""
+    route (score) and of branch and bound (κ) equals a brute force of 2 × 2 minors in each model (every
+    method × objective pairing is tests/test_real_bnb_robust.py's, at the engine)."""
     from cmsoc.scenarios import scenario_participations
 
     raw = tomllib.loads((CONFIGS / "frame.toml").read_text())
@@ -122,22 +126,21 @@ def test_robust_frame_over_its_779_node_pairs_equals_a_brute_force():
                         {"name": "thin members", "scale": {"sections.member.area": 0.8, "sections.member.Iz": 0.8}},
                         {"name": "stiff beams", "scale": {"sections.member.Iz": 1.25}}]
     brute = None
-    for objective in ("kappa", "score"):
-        for method in ("exhaustive", "branch_and_bound"):
-            raw["search"].update(method=method, objective=objective)
-            study = cmsoc.study_from_dict(raw, "frame.toml")
-            res = run_search(study, with_control=False)
-            g = res.groups[0]
-            assert g.n_sets == 303_031 and g.status in ("exhaustive", "proven_optimal")
-            if brute is None:
-                c = res.candidates[3]
-                models = [c.participation] + [m.participation for m in scenario_participations(study, 3, c)]
-                brute = _worst_pairs(models)
-            pairs, kappa, score = brute
-            v = kappa if objective == "kappa" else score
-            j = int(np.argmin(v))
-            assert g.best.indices == tuple(int(x) for x in pairs[j])
-            assert (g.best.kappa if objective == "kappa" else g.best.score) == pytest.approx(v[j], rel=1e-13)
+    for objective, method in (("score", "exhaustive"), ("kappa", "branch_and_bound")):   # (every pairing:
+        raw["search"].update(method=method, objective=objective)                         # the engine's test)
+        study = cmsoc.study_from_dict(raw, "frame.toml")
+        res = run_search(study, with_control=False)
+        g = res.groups[0]
+        assert g.n_sets == 303_031 and g.status in ("exhaustive", "proven_optimal")
+        if brute is None:
+            c = res.candidates[3]
+            models = [c.participation] + [m.participation for m in scenario_participations(study, 3, c)]
+            brute = _worst_pairs(models)
+        pairs, kappa, score = brute
+        v = kappa if objective == "kappa" else score
+        j = int(np.argmin(v))
+        assert g.best.indices == tuple(int(x) for x in pairs[j])
+        assert (g.best.kappa if objective == "kappa" else g.best.score) == pytest.approx(v[j], rel=1e-13)
 
 
 def _worst_pairs(models):
@@ -156,6 +159,7 @@ def _worst_pairs(models):
 
 
 # -- the gap in engineering units -----------------------------------------------------------------
+@pytest.mark.slow
 def test_the_gap_at_the_time_limit_is_in_kappa_and_in_nats_and_says_what_it_means_for_the_forces(mast):
     study = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa",
                         time_limit=1e-3, top=1)
@@ -209,6 +213,7 @@ def test_a_task_that_fails_on_the_cluster_names_the_cluster_and_what_to_do():
             raise ZeroDivisionError
 
 
+@pytest.mark.slow
 def test_search_command_prints_and_writes_the_catalogue_and_the_robust_comparison(capsys, tmp_path):
     """`search` with near_optimal and robust = "worst": the terminal, report.md and the JSON carry the
     catalogue, the robust comparison, the engine and the gap in nats — the same numbers."""

@@ -286,6 +286,7 @@ def test_python_sensors_qr_is_qr_pivoting_and_never_above():
         assert s.proven and s.value >= _logdet(B, ranking[:k]) - LOGDET_TOL * max(1, abs(s.value))
 
 
+@pytest.mark.slow
 def test_the_doc_example_prints_what_it_says(monkeypatch):
     """docs/select.md: every ``print(...)  # text`` of its Python block prints exactly ``text``."""
     import re

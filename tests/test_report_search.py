@@ -13,6 +13,7 @@ from cmsoc.report.search_report import FULLY_ACTUATED, search_dict, summary_rows
 from helpers import with_search
 
 
+@pytest.mark.slow
 def test_summary_first_with_units(mast_report):
     study, result, folder = mast_report
     md = (folder / "report.md").read_text()
@@ -71,6 +72,7 @@ def test_json_and_csv_locations(mast_report):
     assert json.loads(first["peak_forces_N"])["C"] > 0
 
 
+@pytest.mark.slow
 def test_frame_time_limit_status_and_2d_geometry(frame, tmp_path):
     study = with_search(frame, actuators=(1,), top=2, method="local")
     result = run_search(study)

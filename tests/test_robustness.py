@@ -91,6 +91,7 @@ def test_t_end_not_finite(tmp_path, capsys, value):
     assert not (tmp_path / "p").exists()
 
 
+@pytest.mark.slow
 def test_plots_replace_old_figures_as_a_whole(frame_case1_plots):
     """--plots into a folder with an old figure: the folder is replaced as a whole."""
     code, out, err, plots = frame_case1_plots
@@ -100,6 +101,7 @@ def test_plots_replace_old_figures_as_a_whole(frame_case1_plots):
     assert sorted(p.name for p in plots.parent.iterdir()) == ["p"], "no temporary folders left beside"
 
 
+@pytest.mark.slow
 def test_plots_interrupted_keep_old_folder(tmp_path, capsys, monkeypatch):
     import cmsoc.report.files as files
     plots = tmp_path / "p"
@@ -172,6 +174,7 @@ def test_free_frame_says_rigid_body_modes(tmp_path, capsys):
     assert c["kappa"] is None, "κ ≈ 1e12 from rounding is not a result"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["control", "verify"])
 def test_free_frame_control_and_verify_finish(tmp_path, command):
     path = write_config(tmp_path, FREE_EXPLICIT)
@@ -342,6 +345,7 @@ def test_sigint_exits_130_in_process(capsys, monkeypatch):
 
 
 # -- determinism ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_control_json_byte_identical(capsys):
     outs = []
     for _ in range(2):

@@ -64,6 +64,7 @@ SIZES = {1: 40, 2: 30, 3: 24, 4: 16, 5: 13, 6: 12}
 
 @given(st.integers(1, 6), st.integers(0, 2), st.integers(0, 2**32 - 1), damage, st.integers(1, 12),
        st.booleans())
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 def test_prefix_enumeration_equals_sets_path(n_a, extra, seed, dmg, top_k, mirrored):
     """Same counts, degenerate examples, front, top-K and best κ as the per-set chunked path."""

@@ -37,6 +37,7 @@ def test_mast_branch_and_bound_proves_the_exhaustive_optimum(mast, objective):
     assert g.n_pruned + g.n_evaluated >= comb(141, 4) // 2             # most of the space settled by bounds
 
 
+@pytest.mark.slow
 def test_mast_n6_kappa_optimum(mast):
     """The κ optimum of n_a = n_m = 6 over C(141, 6) = 9.8e9 sets, proven: κ = 2.6546e9, as README's figures
     table prints it (benchmarks/bnb_benchmark.py)."""
@@ -52,6 +53,7 @@ def test_local_search_is_heuristic_and_exhaustive_gap_is_zero(frame):
     assert r.groups[0].status == "exhaustive" and r.groups[0].gap == 0.0
 
 
+@pytest.mark.slow
 def test_time_limit_reports_a_valid_bound(mast):
     g = run_search(with_search(mast, modes=(6,), actuators=(6,), objective="kappa", method="branch_and_bound",
                            time_limit=1e-6), with_control=False).groups[0]
@@ -113,6 +115,7 @@ def test_force_limit_ranks_feasible_sets_only(frame):
     assert all(max(x.control.peak_forces) <= limit for x in r.top) and [x.rank for x in r.top] == [1, 2, 3, 4, 5]
 
 
+@pytest.mark.slow
 def test_search_json_groups_carry_status(tmp_path, capsys):
     code, out, err = run_cli(capsys, "search", write_config(tmp_path, frame_with("actuators = [1, 2]",
                                                                                "actuators = [1]")),

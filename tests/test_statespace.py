@@ -34,6 +34,7 @@ def _match(a, b, rtol):
 
 @pytest.mark.parametrize("config, case", [("frame", "case1"), ("frame", "case7"), ("gantry", "caseB"),
                                           ("mast", "case6")])
+@pytest.mark.slow
 def test_closed_loop_poles_reproduced_by_python_control(request, config, case):
     study = request.getfixturevalue(config)             # the shipped study (conftest)
     c = study.case(case)
