@@ -326,6 +326,7 @@ def test_cluster_on_smooth_candidates(n_m, seed, objective, leaves):
     assert r.best_value == best and r.best_set == best_set
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n, n_a, objective", [(100, 4, "kappa"), (50, 4, "score")])
 def test_cluster_and_member_agree_on_a_fine_strip(n, n_a, objective):
     """The cos-participation strip (κ: n_m = n_a; the score: n_m = 6, both windows): both trees

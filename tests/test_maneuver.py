@@ -83,6 +83,7 @@ def test_collocation_agrees_and_converges(case_a):
     assert 5.0 < rate_j < 7.0, rate_j
 
 
+@pytest.mark.slow
 def test_force_limit_infeasible_then_shortest_horizon(gantry, case_a):
     """F_max = 2 N: infeasible at t_f = 4 s (the unconstrained optimum needs 3.57 N); the shortest
     feasible t_f is found by bisection, and its QP force, integrated forward exactly (an independent
@@ -100,6 +101,7 @@ def test_force_limit_infeasible_then_shortest_horizon(gantry, case_a):
     assert not r.feasible and r.shortest_horizon == pytest.approx(T, rel=2e-3) and "infeasible" in r.diagnostic
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limits", [{}, {"force_limit": 2.0}, {"force_limit": 2.5, "output_limits": [0.2]}])
 @pytest.mark.parametrize("horizon", [3.0, 6.0])
 def test_qp_routes_agree(case_a, limits, horizon):
@@ -127,6 +129,7 @@ def test_output_limit(case_a):
     assert sol.cost > ex.cost
 
 
+@pytest.mark.slow
 def test_frame_maneuver_exact_and_collocation(frame):
     """configs/frame.toml case maneuver1 (F1, n_m = 3, t_f = 0.3 s): exact (stable/anti-stable
     manifold route) and collocation agree within 1e-4 in peak force and cost."""

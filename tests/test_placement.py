@@ -126,6 +126,7 @@ def test_kappa_bound_nearly_dependent_candidates():
     assert tally.best_kappa is None or bound.kappa_bound <= tally.best_kappa.kappa[0]   # None: every set degenerate
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.integers(-3, 3), st.floats(-1e3, 1e3)), min_size=3, max_size=25))
 def test_spearman_equals_scipy(pairs):
@@ -214,6 +215,7 @@ def test_top_sets_run_through_the_control_stage(frame_search):
     assert g.gap is not None and g.gap >= 0
 
 
+@pytest.mark.slow
 def test_search_cli_json_and_reports(tmp_path, capsys):
     from cmsoc.cli import main
     code = main(["search", str(CONFIGS / "beam.toml"), "--out", str(tmp_path), "--json", "--quiet", "--top", "3"])

@@ -255,6 +255,7 @@ def test_checkpoint_rewrites_are_throttled_and_flushed():
     assert len(writes) == 2
 
 
+@pytest.mark.slow
 def test_smooth_candidates_on_workers_run_in_process_and_say_why(beam60):
     """Cluster branching is not split into Dask tasks: with --workers on smooth candidates the search
     runs in-process (no cluster is started) and the group says so."""

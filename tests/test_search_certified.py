@@ -46,6 +46,7 @@ def test_mast_n6_kappa_optimum(mast):
     assert g.best.kappa == pytest.approx(2.6546e9, abs=0.00005e9)      # half a unit of the 5th digit printed
 
 
+@pytest.mark.slow
 def test_local_search_is_heuristic_and_exhaustive_gap_is_zero(frame):
     r = run_search(with_search(frame, actuators=(2,), method="local"), with_control=False)
     assert r.groups[0].status == "heuristic"
@@ -105,6 +106,7 @@ def test_require_with_branch_and_bound_equals_exhaustive(mast):
     assert bb.best.score == ex.best.score
 
 
+@pytest.mark.slow
 def test_force_limit_ranks_feasible_sets_only(frame):
     free = run_search(with_search(frame, actuators=(1,), top=5))
     peak = max(free.groups[0].top[0].control.peak_forces)
