@@ -176,17 +176,20 @@ def test_the_gap_at_the_time_limit_is_in_kappa_and_in_nats_and_says_what_it_mean
 @pytest.mark.slow
 def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_process(mast, tmp_path):
     """Issue 20's acceptance: `search --method branch_and_bound --workers 2` on the mast (n_m = n_a = 6):
-    proven_optimal, the same κ bit for bit as in-process, the engine says Dask; and resumable."""
+    proven_optimal, the same κ bit for bit as in-process, the same near-optimal catalogue, the engine says
+    Dask; and resumable."""
     base = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa", top=1,
-                       workers=2)
+                       workers=2, near_optimal=0.02)
     there = run_search(base, with_control=False, checkpoint=tmp_path).groups[0]
     from cmsoc.placement.candidates import build_candidates
 
     P = build_candidates(mast.model, mast.modes_upto(6), "members", mast.actuators, 6, base.search).participation
-    here = branch_and_bound(P, 6, "kappa")                   # the engine in-process, on the same candidates
+    here = branch_and_bound(P, 6, "kappa", BnBOptions(near_optimal=0.02))   # in-process, the same candidates
     assert here.status == there.status == "proven_optimal" and P.shape == (141, 6)
     assert there.best.kappa == here.best_value and there.best.indices == here.best_set
     assert there.engine == "dask: 2 workers"
+    assert there.near.complete and here.near_complete                         # the same catalogue, in order
+    assert [r.indices for r in there.near.sets] == [tuple(int(x) for x in row) for row in here.near.sets]
     files = list(tmp_path.glob("bnb_checkpoint_*.json"))
     assert len(files) == 1
     again = run_search(base, with_control=False, checkpoint=tmp_path, resume=True).groups[0]
