@@ -179,12 +179,12 @@ def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_pro
     proven_optimal, the same κ bit for bit as in-process, the same near-optimal catalogue, the engine says
     Dask; and resumable."""
     base = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa", top=1,
-                       workers=2, near_optimal=0.02)
+                       workers=2, near_optimal=0.2)
     there = run_search(base, with_control=False, checkpoint=tmp_path).groups[0]
     from cmsoc.placement.candidates import build_candidates
 
     P = build_candidates(mast.model, mast.modes_upto(6), "members", mast.actuators, 6, base.search).participation
-    here = branch_and_bound(P, 6, "kappa", BnBOptions(near_optimal=0.02))   # in-process, the same candidates
+    here = branch_and_bound(P, 6, "kappa", BnBOptions(near_optimal=0.2))    # in-process, the same candidates
     assert here.status == there.status == "proven_optimal" and P.shape == (141, 6)
     assert there.best.kappa == here.best_value and there.best.indices == here.best_set
     assert there.engine == "dask: 2 workers"
