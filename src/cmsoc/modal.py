@@ -247,7 +247,7 @@ def _dense(model, count: int, engaged):
     the route of each mode (0 inverse, 1 direct) and the rounding noise of a rigid mode's ω² (NOISE·ε·|σ|),
     accurate over the whole computed spectrum.
 
-    1. Massless DOFs are condensed statically (:class:`_Condensed`).
+    1. Massless DOFs are condensed statically (:class:`Condensation`).
     2. The shift-inverted problem M φ = μ (K − σM) φ, σ < 0, gives the largest μ = 1/(ω² − σ) to
        ε·μ_max, so the relative error in ω² is about ε·(ω² − σ)²/((ω₀² − σ)·ω²), ω₀ the lowest mode.
        Rigid modes are told apart there (ω² ≤ RIGID_RTOL·|φ|ᵀ|K||φ|).  A first shift far from the lowest
@@ -257,7 +257,7 @@ def _dense(model, count: int, engaged):
        exceeds EIG_RTOL are taken from it from the first mode on where its estimate is the smaller (moved
        down to the start of a cluster of repeated ω, so no eigenspace mixes the routes).
     """
-    cond = _Condensed(model)
+    cond = Condensation(model)
     Kc, Mc = cond.K, cond.M
     p = Kc.shape[0]
     sigma = _shift(Kc, Mc)
@@ -299,16 +299,18 @@ def _dense(model, count: int, engaged):
     return w2, cond.expand(V), n_rigid, route, NOISE * EPS * abs(sigma)
 
 
-class _Condensed:
+class Condensation:
     """K and M of the DOFs that carry mass, dense, with the massless DOFs condensed statically:
     K_c = K_mm − K_ms K_ss⁻¹ K_sm, M_c = M_mm (M_ms = 0 by definition of a massless DOF), and
-    :meth:`expand` φ_m → φ = (φ_m, −K_ss⁻¹ K_sm φ_m) over every independent DOF."""
+    :meth:`expand` φ_m → φ = (φ_m, −K_ss⁻¹ K_sm φ_m) over every independent DOF; :meth:`static`
+    K_ss⁻¹ f_s, the massless DOFs' deflection under loads on them (the state space's feed-through)."""
 
     def __init__(self, model):
         K, M = model.stiffness.toarray(), model.mass.toarray()
         self.n = K.shape[0]
         s = model.massless
         self.s, self.m = s, np.setdiff1d(np.arange(self.n), s)
+        self.factor = None
         if s.size == 0:
             self.K, self.M, self.X = K, M, None
             return
@@ -320,10 +322,15 @@ class _Condensed:
             raise InputError("model", f"mechanism: the DOFs without mass (e.g. {model.dof_labels[s[0]]}) are not "
                                       "held by any stiffness among themselves (a massless DOF on no element, or a "
                                       "free hinge)") from None
+        self.factor = factor
         self.X = la.cho_solve(factor, Ksm)                  # K_ss⁻¹ K_sm
         Kc = K[np.ix_(m, m)] - Ksm.T @ self.X
         self.K = 0.5 * (Kc + Kc.T)
         self.M = M[np.ix_(m, m)]
+
+    def static(self, F: np.ndarray) -> np.ndarray:
+        """K_ss⁻¹ F for loads F on the massless DOFs (rows as ``self.s``)."""
+        return la.cho_solve(self.factor, F)
 
     def expand(self, V: np.ndarray) -> np.ndarray:
         if self.X is None:

@@ -221,7 +221,8 @@ class _DofSystem:
 
 
 def _condensed(model, M, K, C, B, Cq, Gd, Gv, file) -> _DofSystem:
-    """The DOF system, with the DOFs without mass (s) condensed statically onto those with mass (m).
+    """The DOF system, with the DOFs without mass (s) condensed statically onto those with mass (m)
+    (:class:`cmsoc.modal.Condensation`).
 
     A massless DOF carries no inertia, so K_ss q_s + K_sm q_m = f_s holds at every instant:
     q_s = −X q_m + K_ss⁻¹ B_s F_a, X = K_ss⁻¹ K_sm.  Substituted into the rows of m,
@@ -235,12 +236,13 @@ def _condensed(model, M, K, C, B, Cq, Gd, Gv, file) -> _DofSystem:
     q_s (G = Kη ΦᵀM: zero on DOFs without mass) — else InputError.
     """
     from .errors import InputError
+    from .modal import Condensation
 
-    s = np.asarray(getattr(model, "massless", ()), dtype=np.int64)
     labels = tuple(model.dof_labels)
-    if not s.size:
+    if not len(getattr(model, "massless", ())):
         return _DofSystem(M, C, K, B, Cq, np.zeros((len(Cq), B.shape[1])), Gd, Gv, labels)
-    m = np.setdiff1d(np.arange(M.shape[0]), s)
+    cond = Condensation(model)
+    s, m, X = cond.s, cond.m, cond.X
     scale = lambda a: max(float(np.abs(a).max()), 1e-300)
     if np.abs(C[s]).max(initial=0.0) > 1e-12 * scale(C) or np.abs(C[:, s]).max(initial=0.0) > 1e-12 * scale(C):
         raise InputError("dof", f"{len(s)} DOFs carry no mass and the damping acts on them (stiffness-proportional "
@@ -249,12 +251,8 @@ def _condensed(model, M, K, C, B, Cq, Gd, Gv, file) -> _DofSystem:
     for G in (Gd, Gv):
         if np.abs(G[:, s]).max(initial=0.0) > 1e-12 * scale(G):
             raise InputError("dof", "the gains feed back DOFs without mass; use the modal coordinates", file=file)
-    Kss = K[np.ix_(s, s)]
-    X = np.linalg.solve(Kss, K[np.ix_(s, m)])
-    Ys = np.linalg.solve(Kss, B[s])                      # K_ss⁻¹ B_s: the static deflection per unit force
-    Kc = K[np.ix_(m, m)] - K[np.ix_(m, s)] @ X
-    return _DofSystem(M[np.ix_(m, m)], C[np.ix_(m, m)], 0.5 * (Kc + Kc.T), B[m] - X.T @ B[s],
-                      Cq[:, m] - Cq[:, s] @ X, Cq[:, s] @ Ys, Gd[:, m], Gv[:, m], tuple(labels[i] for i in m),
+    return _DofSystem(cond.M, C[np.ix_(m, m)], cond.K, B[m] - X.T @ B[s], Cq[:, m] - Cq[:, s] @ X,
+                      Cq[:, s] @ cond.static(B[s]), Gd[:, m], Gv[:, m], tuple(labels[i] for i in m),
                       (f"{len(s)} DOFs without mass condensed statically: the DOF states are those of the "
                        f"{len(m)} DOFs that carry mass; outputs at massless DOFs have a feed-through",))
 
