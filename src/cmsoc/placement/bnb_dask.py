@@ -97,17 +97,13 @@ class _Outcome:
     @classmethod
     def of_json(cls, d: dict) -> _Outcome:
         best = d["best_set"]
-        return cls(int(d["index"]), None if best is None else tuple(int(x) for x in best), _float(d["best_value"]),
-                   str(d["status"]), _float(d["bound"]), int(d["nodes"]), int(d["pruned"]), int(d["scored"]),
+        return cls(int(d["index"]), None if best is None else tuple(int(x) for x in best), float(d["best_value"]),
+                   str(d["status"]), float(d["bound"]), int(d["nodes"]), int(d["pruned"]), int(d["scored"]),
                    int(d["n_new"]), tuple(tuple(int(x) for x in s) for s in d["near"]), bool(d["near_overflow"]))
 
 
 def _num(x: float):
     return x if np.isfinite(x) else ("inf" if x > 0 else "-inf")
-
-
-def _float(x) -> float:
-    return float(x)
 
 
 def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
@@ -187,6 +183,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
         start = branch_and_bound(P, n_a, objective, BnBOptions(time_limit=0.0, require=opts.require,
                                                                exclude=opts.exclude, metric=False), scorer=scorer)
         best.offer(start.best_set)
+    branching = tree_of_tasks(P, n_a, opts, scorer)           # decided once for every task
     deadline = None if opts.time_limit is None else time.time() + opts.time_limit
     todo = [i for i in range(len(tasks)) if i not in done]
     n_workers = workers
@@ -199,7 +196,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
             shared.set(list(best.set) if best.set is not None else None)
             remote = client.scatter(_Problem(P, scorer), broadcast=True, hash=False)
             settings = {"near_optimal": opts.near_optimal, "near_optimal_max": opts.near_optimal_max,
-                        "metric": opts.metric, "branching": tree_of_tasks(P, n_a, opts, scorer)}
+                        "metric": opts.metric, "branching": branching}
             batches = _batches(todo, BATCHES_PER_WORKER * max(n_workers, 1))
             futures = [client.submit(_batch, remote, n_a, objective, settings,
                                      [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
@@ -223,8 +220,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
                 shared.delete()
             except Exception:                  # noqa: BLE001 - the cluster may be closing
                 pass
-    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0,
-                   tree_of_tasks(P, n_a, opts, scorer))
+    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0, branching)
     if progress:
         progress(_progress(done, total, best, t0))
     return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
