@@ -19,6 +19,19 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 DATA = Path(__file__).resolve().parent / "data"
+# Public reference data (Nastran decks with f06, benchmark matrices, MESP instances) in ../shared/data beside
+# the checkout (CI has it); read there, never copied into the project.  Tests that need them skip without.
+SHARED_DATA = ROOT.parent / "shared" / "data"
+
+
+def shared_data(*parts: str) -> Path:
+    """A path in ../shared/data, or a skip naming what is missing."""
+    import pytest
+
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"public reference data {path} not present (../shared/data beside the checkout)")
+    return path
 
 # Frozen copies of the shipped configs (tests/data/), so that editing configs/ does not move the targets
 # of the mutations below.
