@@ -176,10 +176,10 @@ def test_a_study_built_in_python_checks_its_scenarios(frame):
     np.testing.assert_allclose(sm.omega, frame.modes.omega[:3] * math.sqrt(1.1), rtol=RTOL)
     assert sm.to_dict() == {"name": "a", "mac": pytest.approx([1.0] * 3, abs=RTOL),
                             "omega": pytest.approx(list(sm.omega), rel=0), "modes": [1, 2, 3]}
-    # a frame read from a file but rebuilt without its tables cannot scale a section
+    # the model keeps its spec: without the file's tables a scenario scales the spec all the same
     bare = dataclasses.replace(frame, scenarios=(sc,), tables=None)
-    with pytest.raises(InputError, match="rebuilds the model from its configuration"):
-        scenario_model(bare, sc)
+    scaled = scenario_model(bare, sc)
+    assert abs(scaled.stiffness - frame.model.stiffness * 1.1).max() <= 1e-12 * abs(frame.model.stiffness).max()
 
 
 # -- closed forms ------------------------------------------------------------------------------------

@@ -36,6 +36,12 @@ _API = {
     "load_study": "config", "study_from_dict": "config", "Study": "config", "Case": "config",
     "ControlSettings": "config", "Weights": "config", "Rayleigh": "config", "Sensors": "config",
     "VerificationSettings": "config", "ManeuverSettings": "config", "SearchSettings": "config",
+    # models from typed specs (no TOML needed)
+    **{name: "model.spec" for name in ("FrameSpec", "Material", "SectionSpec", "ElementSpec", "LineSpec",
+                                       "SupportSpec", "PointMassSpec", "TieSpec", "RigidBodySpec", "LumpedSpec",
+                                       "MatricesSpec", "NastranSpec", "AnsysSpec", "BeamSpec")},
+    "build_model": "model.build", "frame_from_arrays": "model.constructors",
+    "model_from_matrices": "model.constructors", "Scenario": "settings",
     # the stages, case by case
     "structural_case": "cases", "control_case": "cases", "verify_case": "cases", "maneuver_case": "cases",
     "modal_problem": "cases", "initial_state": "cases",

@@ -192,11 +192,12 @@ def _check_integers(value, where: str) -> None:
 
 
 def _build(raw: dict, path: Path) -> Study:
+    from .config_model import model_spec
     from .model.build import build_model
 
     top = Table(raw, "")
     title = top.get("title", "str", "")
-    model = build_model(top, path, title)
+    model = build_model(model_spec(top, path, title))
 
     modes_t = top.table("modes", None)
     count = sign_dofs = None

@@ -7,10 +7,14 @@ the direct problem K φ = ω² M φ the top ones, and each mode comes from the
 route whose a-priori error is the smaller (:func:`_dense`).  Large models are
 solved by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``).  DOFs without
 mass are condensed statically (exact for the modes of the DOFs that carry
-mass).  A mode is rigid when its ω² is below ``RIGID_RTOL`` times the
-stiffness its shape engages, |φ|ᵀ|K||φ| — a test that depends neither on the
-smallest mass nor on the mesh size; with supports present rigid modes mean a
-mechanism.  Each mode's residual ‖Kφ − ω²Mφ‖/((‖K‖ + ω²‖M‖)‖φ‖) is reported.
+mass).  A mode is rigid when its |ω²| is within what the matrices as given can
+tell from zero (:func:`rigid_tolerance`): the rounding of their entries times
+the stiffness the shape engages, ε_K·|φ|ᵀ|K||φ| (ε_K = ``RIGID_RTOL`` for a
+model cmsoc builds, the rounding of the file for an imported one: 10 digits
+for a DMIG punch), plus the backward error of the eigen-solution itself,
+ε·‖K‖·‖φ‖² — a test that depends neither on the smallest mass nor on the
+mesh size.  With supports present rigid modes mean a mechanism; a negative
+ω² beyond the tolerance is a stiffness that is not positive semi-definite.  Each mode's residual ‖Kφ − ω²Mφ‖/((‖K‖ + ω²‖M‖)‖φ‖) is reported.
 
 Sign rule (interface spec): mode i's component at ``sign_dofs[i]`` is made
 positive ("-" prefix: negative); without it, the largest translational
@@ -53,6 +57,9 @@ class Modes:
     residuals: np.ndarray | None = None     # (n,) the residual of each mode
     route: tuple[str, ...] = ()  # per mode: "inverse" (shift-inverted problem) or "direct" (K φ = ω² M φ)
     n_condensed: int = 0         # DOFs without mass, condensed statically
+    rigid_omega2: np.ndarray | None = None   # (n_rigid,) the rigid modes' ω² as solved (set to 0 in omega)
+    rigid_tol: float = 0.0       # the largest |ω²| tolerance a rigid mode was held to (rigid_tolerance)
+    matrix_rtol: float = 0.0     # the relative rounding of the matrix entries the tolerance assumed
 
     @property
     def count(self) -> int:
@@ -67,7 +74,9 @@ class Modes:
                      n_rigid=min(self.n_rigid, n), solver=self.solver,
                      residual=self.residual if res is None else float(res.max()),
                      orthogonality=self.orthogonality, residuals=res, route=self.route[:n],
-                     n_condensed=self.n_condensed)
+                     n_condensed=self.n_condensed,
+                     rigid_omega2=None if self.rigid_omega2 is None else self.rigid_omega2[:n],
+                     rigid_tol=self.rigid_tol, matrix_rtol=self.matrix_rtol)
 
     def to_frame(self):
         """One row per mode: index, ω [rad/s], f [Hz]."""
@@ -113,9 +122,9 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
     massless DOFs follow from φ_s = −K_ss⁻¹ K_sm φ_m.  At most as many modes
     as DOFs carry mass exist.
 
-    A mode is rigid when ω² ≤ ``RIGID_RTOL`` · |φ|ᵀ|K||φ| (its ω² cannot be
-    told from the rounding of the stiffness the shape engages); with supports
-    present rigid modes mean a mechanism.
+    A mode is rigid when |ω²| is within :func:`rigid_tolerance` (its ω² cannot
+    be told from the rounding of the matrices as given and of the solution);
+    with supports present rigid modes mean a mechanism.
 
     Parameters
     ----------
@@ -158,13 +167,12 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
         raise InputError(field, f"{count:,} modes of {n:,} DOFs need about {gib(need)}, more than the limit of "
                                 f"{gib(MODES_MEMORY_LIMIT)}: ask for fewer modes")
     K, M = model.stiffness, model.mass
-    absK = abs(K)
-    engaged = lambda phi: np.einsum("ij,ij->j", np.abs(phi), absK @ np.abs(phi))    # ν = |φ|ᵀ|K||φ|
+    tolerance = rigid_tolerance(K, getattr(model, "matrix_rtol", 0.0))
     try:
         threads = blas_threads(None) if n >= THREADED_FROM_DOFS else nullcontext()   # threads pay from here on
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"), threads:
             if solver == "dense":
-                w2, phi, n_rigid, route, noise = _dense(model, count, engaged)
+                w2, phi, n_rigid, route, noise = _dense(model, count, tolerance)
             elif solver == "lanczos":
                 w2, phi, sigma = _lanczos(K, M, count, model.supported, n_mass)
                 route = np.zeros(count, dtype=np.int8)
@@ -182,13 +190,15 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
 
     # re-normalise against M (Lanczos returns M-orthonormal vectors only approximately)
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, M @ phi))
-    nu = engaged(phi if n_rigid is None else phi[:, :1])     # the dense route classified the modes already
-    if w2[0] < -(RIGID_RTOL * float(nu[0]) + noise):
-        raise InputError("model.stiffness", f"the stiffness matrix is not positive semi-definite "
-                                            f"(eigenvalue ω² = {w2[0]:.3g} < 0)")
+    tol = tolerance(phi) + noise
+    if w2[0] < -tol[0]:
+        raise InputError("model.stiffness", f"the stiffness matrix is not positive semi-definite: mode 1 has "
+                                            f"ω² = {w2[0]:.3g}, beyond the tolerance {tol[0]:.2g} of the matrices "
+                                            f"as given ({_rounding_words(model)})")
     if n_rigid is None:
-        n_rigid = int(np.sum(w2 <= RIGID_RTOL * nu + noise))
+        n_rigid = int(np.sum(w2 <= tol))
     _check_rigid_modes(model, n_rigid)
+    rigid_w2, rigid_tol = w2[:n_rigid].copy(), float(tol[:n_rigid].max()) if n_rigid else 0.0
     w2 = np.where(np.arange(count) < n_rigid, 0.0, w2)
     phi = _apply_signs(model, phi, sign_dofs)
     omega = np.sqrt(w2)
@@ -202,11 +212,50 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
     ortho = float(np.abs(phi.T @ Mphi - np.eye(count)).max())
     return Modes(omega=omega, shapes=phi, n_rigid=n_rigid, solver=solver,
                  residual=float(res.max()), orthogonality=ortho, residuals=res,
-                 route=tuple(ROUTES[r] for r in route), n_condensed=model.n_dof - n_mass)
+                 route=tuple(ROUTES[r] for r in route), n_condensed=model.n_dof - n_mass,
+                 rigid_omega2=rigid_w2, rigid_tol=rigid_tol, matrix_rtol=getattr(model, "matrix_rtol", 0.0))
+
+
+def rigid_tolerance(K, matrix_rtol: float = 0.0):
+    """The |ω²| below which a mode of K (mass-normalised shapes φ) cannot be told from a rigid-body mode.
+
+    τ(φ) = ε_K · |φ|ᵀ|K||φ| + ε · ‖K‖_∞ · ‖φ‖²
+
+    The first term is what rounding the entries of K by ε_K relative (|δK_ij| ≤ ε_K |K_ij|) can move
+    ω² = φᵀKφ by: the stiffness the shape engages times ε_K, with ε_K = max(``RIGID_RTOL``,
+    ``matrix_rtol``) — the rounding of the matrices as given (a DMIG punch keeps 10 digits: ε_K = 5e-10;
+    an OP4 or Matrix Market file 16–17).  The second is the backward error of the eigen-solution: a
+    backward-stable solver returns exact eigenpairs of K + δK with ‖δK‖ ≲ ε‖K‖, which moves ω² by
+    ε‖K‖‖φ‖².  On pyyeti's NX Nastran Craig–Bampton system (54 DOFs, ‖K‖ = 5.6e9) the six rigid ω²
+    (±2.4e-8) are within 0.04 of the second term, the first elastic one (113.9) is 1e8 above it.
+
+    Parameters
+    ----------
+    K : sparse matrix
+        The stiffness over the independent DOFs.
+    matrix_rtol : float
+        The relative rounding of the entries of K as given (0: built by cmsoc).
+
+    Returns
+    -------
+    callable
+        φ (n_dof, k) -> τ (k,).
+    """
+    absK = abs(K)
+    eps_k = max(RIGID_RTOL, float(matrix_rtol))
+    norm_k = float(absK.sum(axis=1).max()) if K.nnz else 0.0
+    return lambda phi: (eps_k * np.einsum("ij,ij->j", np.abs(phi), absK @ np.abs(phi))
+                        + EPS * norm_k * np.einsum("ij,ij->j", phi, phi))
+
+
+def _rounding_words(model) -> str:
+    rtol = getattr(model, "matrix_rtol", 0.0)
+    return (f"entries rounded to {rtol:.1g} relative" if rtol > RIGID_RTOL else "built at machine precision")
 
 
 ROUTES = ("inverse", "direct")      # Modes.route: which dense problem gave each mode (Lanczos: "inverse")
 EPS = float(np.finfo(float).eps)
+SHIFT_RETRIES = 4   # the shift moved down by SHIFT_RATIO when K − σM turns out indefinite (a rounded free K)
 NOISE = 1e3     # a rigid mode's ω² from the shift-inverted problem is within NOISE·ε·|σ| of 0 (p·ε·|σ|, p ≲ 1e3)
 
 
@@ -242,7 +291,7 @@ def _lanczos(K, M, count: int, supported: bool, n_mass: int):
     return w2[order], phi[:, order], sigma
 
 
-def _dense(model, count: int, engaged):
+def _dense(model, count: int, tolerance):
     """The ``count`` smallest ω², their vectors over every independent DOF, the number of rigid modes,
     the route of each mode (0 inverse, 1 direct) and the rounding noise of a rigid mode's ω² (NOISE·ε·|σ|),
     accurate over the whole computed spectrum.
@@ -250,7 +299,7 @@ def _dense(model, count: int, engaged):
     1. Massless DOFs are condensed statically (:class:`Condensation`).
     2. The shift-inverted problem M φ = μ (K − σM) φ, σ < 0, gives the largest μ = 1/(ω² − σ) to
        ε·μ_max, so the relative error in ω² is about ε·(ω² − σ)²/((ω₀² − σ)·ω²), ω₀ the lowest mode.
-       Rigid modes are told apart there (ω² ≤ RIGID_RTOL·|φ|ᵀ|K||φ|).  A first shift far from the lowest
+       Rigid modes are told apart there (|ω²| within :func:`rigid_tolerance`).  A first shift far from the lowest
        elastic ω₁² (|σ|/ω₁² outside [1/SHIFT_RATIO, SHIFT_RATIO]) that costs the low modes more than
        EIG_RTOL is replaced by σ = −ω₁² and the problem solved again.
     3. The direct problem K φ = ω² M φ errs by about ε·ω_max²/ω².  Modes whose inverse-route estimate
@@ -267,8 +316,17 @@ def _dense(model, count: int, engaged):
         V = V[:, ::-1]
         return sigma + 1.0 / mu[::-1], V / np.sqrt(np.einsum("ij,ij->j", V, Mc @ V))
 
-    w2, V = inverse(sigma)
-    n_rigid = int(np.sum(w2 <= RIGID_RTOL * engaged(cond.expand(V)) + NOISE * EPS * abs(sigma)))
+    for _ in range(SHIFT_RETRIES):      # K − σM indefinite: K has an eigenvalue below σ (rounding, or worse)
+        try:
+            w2, V = inverse(sigma)
+            break
+        except la.LinAlgError:
+            sigma *= SHIFT_RATIO
+    else:
+        raise InputError("model.stiffness", f"K − σM is not positive definite even at σ = {sigma / SHIFT_RATIO:.3g}: "
+                                            "the stiffness matrix has a large negative eigenvalue (or the mass "
+                                            "matrix is indefinite)")
+    n_rigid = int(np.sum(w2 <= tolerance(cond.expand(V)) + NOISE * EPS * abs(sigma)))
     route = np.zeros(count, dtype=np.int8)
     if n_rigid == count:
         return w2, cond.expand(V), n_rigid, route, NOISE * EPS * abs(sigma)
@@ -276,8 +334,10 @@ def _dense(model, count: int, engaged):
     estimate = lambda w2, sigma: EPS * (w2 - sigma) ** 2 / ((w2[0] - sigma) * np.maximum(w2, TINY))
     ratio = abs(sigma) / max(w1, TINY)
     if w1 > 0 and not 1 / SHIFT_RATIO <= ratio <= SHIFT_RATIO and estimate(w2, sigma)[n_rigid] > EIG_RTOL:
-        sigma = -w1
-        w2, V = inverse(sigma)
+        try:
+            w2, V, sigma = *inverse(-w1), -w1
+        except la.LinAlgError:          # keep the first shift's solution
+            pass
     est_inv = estimate(w2, sigma)
     if est_inv[n_rigid:].max() > EIG_RTOL:
         diag_m = np.diag(Mc)

@@ -37,7 +37,7 @@ from .errors import InputError
 from .mac import MAC_MIN, ModeMatch, match_modes, matching_window
 from .modal import Modes, modal_analysis
 from .model.base import StructureModel
-from .settings import Scenario, Study
+from .settings import Scenario, Study, scale_key
 
 __all__ = ["ScenarioModes", "scenario_model", "scenario_modes", "scenario_participations", "matching_window",
            "MAC_MIN", "SCENARIO_DENSE_LIMIT", "EQUIVALENCE_RTOL"]
@@ -105,7 +105,9 @@ def scenario_model(study: Study, scenario: Scenario) -> StructureModel:
     cache = study._scenario_cache
     if key not in cache:
         try:
-            cache[key] = scaled_model(study.model, study.tables, study.path, scenario.scale, scenario.field)
+            where = f"{scenario.field}.scale"
+            parts = {k: scale_key(k, where) for k in scenario.scale}
+            cache[key] = scaled_model(study.model, scenario.scale, scenario.field, parts)
         except InputError as err:
             raise err.with_file(study.name) from None
     return cache[key]

@@ -81,6 +81,9 @@ class FEModel:
     rigid_body_limit: int | None = None       # max zero modes without supports
     title: str = ""
     sections: Mapping[str, Section] | None = None     # frames: the sections by name (yield stress, buckling)
+    spec: object | None = None                # the spec it was built from (cmsoc.model.spec; a scenario scales it)
+    matrix_rtol: float = 0.0                  # relative rounding of the entries of M, K as given (imports: the
+                                              # file's digits, 5e-10 for a 10-digit punch); 0: built by cmsoc
 
     has_dofs = True
 
@@ -198,8 +201,13 @@ class FEModel:
         return modes.shapes[:, :n_modes].T @ self.input_matrix(actuators)
 
 
-def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model") -> None:
-    """Shapes, symmetry and obvious singularity of M and K."""
+def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model", matrix_rtol: float = 0.0) -> None:
+    """Shapes, symmetry and obvious singularity of M and K.
+
+    ``matrix_rtol`` is the relative rounding of the entries as given: rounding every entry of K by it
+    moves its eigenvalues by at most ‖δK‖₂ ≤ ``matrix_rtol``·‖K‖_∞, so a free structure's zero
+    eigenvalues may come out that far below zero (a 10-digit DMIG punch of a free spacecraft) and are
+    accepted; only a negative eigenvalue beyond it is refused."""
     n = len(labels)
     for name, A in (("mass", M), ("stiffness", K)):
         if A.shape != (n, n):
@@ -217,9 +225,11 @@ def check_matrices(M: sp.spmatrix, K: sp.spmatrix, labels, field: str = "model")
         raise InputError(f"{field}.stiffness", "stiffness matrix has a negative diagonal entry")
     if n <= DENSE_EIG_LIMIT and K.nnz:
         ev = np.linalg.eigvalsh(K.toarray())
-        if ev[0] < -SEMIDEFINITE_RTOL * abs(ev).max():
+        tol = max(SEMIDEFINITE_RTOL * abs(ev).max(), 2 * matrix_rtol * float(abs(K).sum(axis=1).max()))
+        if ev[0] < -tol:
             raise InputError(f"{field}.stiffness", f"stiffness matrix is not positive semi-definite "
-                                                   f"(eigenvalue {ev[0]:.3g})")
+                                                   f"(eigenvalue {ev[0]:.3g}, beyond the tolerance {tol:.2g} of "
+                                                   "the entries' rounding)")
 
 
 def check_mass(M: sp.spmatrix, labels, field: str = "model") -> None:

@@ -1,92 +1,96 @@
-"""The model factory of a configuration: ``[model]`` (and, for frames, ``[materials]``,
-``[sections]``, the mesh, supports, point masses, rigid bodies and ties) -> a structural model.
+"""The model factory: a typed model spec (:mod:`cmsoc.model.spec`) -> a structural model.
 
-The reader (:mod:`cmsoc.config`) calls :func:`build_model` with the file's top
-table; every problem raises :class:`~cmsoc.errors.InputError` naming the field.
-:func:`scaled_model` builds a ``[[scenarios]]`` entry's model: a frame rebuilt
-from the tables with the named numeric entries multiplied by their factors
-(whatever depends on them follows), a matrices, lumped or ss_beam model with its
-whole K or M scaled.
-The settings layer (:mod:`cmsoc.settings`) imports nothing from here.
+:func:`build_model` builds any spec — a frame from its materials, sections, mesh, supports, point
+masses, rigid bodies and ties; lumped or imported matrices; a Nastran deck; an ANSYS ``.full`` file;
+the analytic beam — and every problem raises :class:`~cmsoc.errors.InputError` naming the field.
+:func:`scaled_model` builds a ``[[scenarios]]`` entry's model: a frame (or any model that keeps its
+spec) built again from its spec with the named properties multiplied by their factors (whatever depends
+on them follows), a matrices, lumped, Nastran or ss_beam model with its whole K or M scaled.
+
+Nothing here reads TOML: the configuration's tables become specs in :mod:`cmsoc.config_model`.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import numbers
-from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
-from ..choices import MODEL_TYPES, SCENARIO_MATRIX_KEYS
-from ..config import Table, check
-from ..settings import SCENARIO_TABLES, scale_key, short
+from ..choices import SCENARIO_MATRIX_KEYS
 from ..errors import InputError
 from ..tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAX_DOFS, TINY, gib
 from .base import FEModel, StructureModel, check_magnitude
 from .beam import SimplySupportedBeam
-from .frame import PointMass, RigidBody, Section, Support, Tie, build_frame, element_module
+from .frame import PointMass, RigidBody, Section, Support, Tie, build_frame
 from .lumped import build_lumped
-from .matrices import MatrixFiles, build_matrices
-from .mesh import LineSpec, Mesh, mesh_elements, mesh_lines
-from .readers import FORMATS as MATRIX_FORMATS
+from .matrices import build_matrices
+from .mesh import LineSpec as MeshLine, Mesh, mesh_elements, mesh_lines
+from .spec import (NODE_DOFS, AnsysSpec, BeamSpec, FrameSpec, LumpedSpec, MatricesSpec, ModelSpec, NastranSpec,
+                   _dofs)
+
+SCALE_TABLES = ("materials", "sections", "point_masses")     # the spec tables a scenario scales
 
 
-def build_model(top: Table, path: Path, title: str) -> StructureModel:
-    """The model of the configuration whose top table is ``top`` (``path`` resolves the relative
-    file names of a ``matrices`` model)."""
-    mt = top.table("model")
-    kind = mt.get("type", "str")
-    if kind not in MODEL_TYPES:
-        raise InputError("model.type", f"unknown model type {kind!r} (one of: {', '.join(MODEL_TYPES)})")
-    if kind in ("frame2d", "frame3d"):
-        model = _frame(kind, top, title)
-    elif kind == "lumped":
-        model = build_lumped(mt.get("mass", "list"), mt.get("stiffness", "list"), mt.get("damping", "list", None),
-                             mt.get("dofs", "strings", None), title=title)
-    elif kind == "matrices":
-        base = path.parent
-        rel = lambda key, required=False: (base / mt.get(key, "str")) if mt.has(key) or required else None
-        fmt = mt.get("format", "str", "auto")
-        if fmt not in MATRIX_FORMATS:
-            raise InputError("model.format", f"unknown format {fmt!r} (one of: {', '.join(MATRIX_FORMATS)})")
-        model = build_matrices(MatrixFiles(mass=rel("mass", True), stiffness=rel("stiffness", True), dofs=rel("dofs"),
-                                           damping=rel("damping"), format=fmt, nodes=rel("nodes"),
-                                           elements=rel("elements")), title=title)
+def build_model(spec: ModelSpec) -> StructureModel:
+    """The structural model a spec describes.
+
+    Parameters
+    ----------
+    spec : FrameSpec, LumpedSpec, MatricesSpec, NastranSpec, AnsysSpec or BeamSpec
+
+    Returns
+    -------
+    StructureModel
+        A :class:`~cmsoc.model.base.FEModel` (its ``spec`` kept, so that a scenario can scale it) or
+        the analytic :class:`~cmsoc.model.beam.SimplySupportedBeam`.
+
+    Raises
+    ------
+    InputError
+        Naming the field of the spec (``sections.top.area``, ``supports[0].nodes[1]``, ``model.bdf``).
+    """
+    if isinstance(spec, FrameSpec):
+        model = build_frame_spec(spec)
+    elif isinstance(spec, LumpedSpec):
+        model = build_lumped(spec.mass, spec.stiffness, spec.damping, spec.dofs, title=spec.title, kind=spec.kind,
+                             matrix_rtol=spec.matrix_rtol)
+    elif isinstance(spec, MatricesSpec):
+        model = build_matrices(spec.files, title=spec.title)
+    elif isinstance(spec, NastranSpec):
+        from .imported import build_nastran_model
+        model = build_nastran_model(spec)
+    elif isinstance(spec, AnsysSpec):
+        from .imported import build_ansys_model
+        model = build_ansys_model(spec)
+    elif isinstance(spec, BeamSpec):
+        return SimplySupportedBeam(spec.length, spec.EI, spec.mass_per_length, title=spec.title)
     else:
-        model = SimplySupportedBeam(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
-                                    mt.get("mass_per_length", "positive", 1.0), title=title)
-    mt.finish()
-    return model
+        raise InputError("model", f"not a model spec: {type(spec).__name__}")
+    return dataclasses.replace(model, spec=spec)
 
 
 # -- scenarios: the model with named properties scaled ---------------------------
-def scaled_model(model: StructureModel, tables: Mapping[str, Any] | None, path: Path, scale: Mapping[str, float],
-                 field: str) -> StructureModel:
+def scaled_model(model: StructureModel, scale: Mapping[str, float], field: str, parts=None) -> StructureModel:
     """``model`` with the properties named in ``scale`` multiplied by their factors (a ``[[scenarios]]`` entry).
 
-    A frame (frame2d, frame3d) is rebuilt from its configuration ``tables`` with the numeric entries
-    ``materials.<name>.<key>`` (E, density, G, nu, yield_stress), ``sections.<name>.<key>`` (area, Iz, Iy,
-    J, diameter, ...; a section given by ``diameter`` also scales its derived area, Iz, Iy or J alone) and
-    ``point_masses.<i>.mass`` / ``.inertia`` scaled, so whatever follows from them follows too (G from E
-    and nu, a diameter's area and moments).  The DOFs, nodes and members are those of ``model``.  A
-    matrices or lumped model scales its whole ``stiffness`` or ``mass`` matrix, an ss_beam its EI
-    (``stiffness``) or mass per length (``mass``).
+    A frame is built again from its spec (:meth:`FrameSpec.scaled`: ``materials.<name>.<key>`` (E,
+    density, G, nu, yield_stress), ``sections.<name>.<key>`` (area, Iz, Iy, J, diameter, ...; a section
+    given by ``diameter`` also scales its derived area, Iz, Iy or J alone) and ``point_masses.<i>.mass`` /
+    ``.inertia``), so whatever follows from them follows too (G from E and nu, a diameter's area and
+    moments).  The DOFs, nodes and members are those of ``model``.  Any other model scales its whole
+    ``stiffness`` or ``mass`` matrix, an ss_beam its EI (``stiffness``) or mass per length (``mass``).
 
     Parameters
     ----------
     model : StructureModel
         The study's (nominal) model.
-    tables : mapping or None
-        The configuration's tables (``Study.tables``); None for a model built in Python.
-    path : Path
-        The configuration (resolves relative file names, as :func:`build_model`).
     scale : mapping of str to float
         Property -> factor (positive, checked by :class:`~cmsoc.settings.Scenario`).
     field : str
         The scenario's field (``scenarios[1]``): errors name ``<field>.scale."<key>"``.
+    parts : mapping of str to (table, name, property), optional
+        ``scale``'s keys split (:func:`cmsoc.settings.scale_key`); by default split at the first and last dot.
 
     Raises
     ------
@@ -95,8 +99,9 @@ def scaled_model(model: StructureModel, tables: Mapping[str, Any] | None, path: 
         another model kind), or a scaled model the builder refuses.
     """
     where = f"{field}.scale"
-    parts = {key: scale_key(key, where) for key in scale}
-    if model.kind not in ("frame2d", "frame3d"):
+    parts = parts or {key: _split(key) for key in scale}
+    spec = getattr(model, "spec", None)
+    if not isinstance(spec, FrameSpec):
         for key, (table, _, prop) in parts.items():
             if table:
                 raise InputError(f'{where}."{key}"', f"a {model.kind} model has no [{table}]: scale "
@@ -110,15 +115,19 @@ def scaled_model(model: StructureModel, tables: Mapping[str, Any] | None, path: 
             new[prop] = (getattr(model, prop) * scale[key]).tocsr()
             check_magnitude(new[prop], f'{where}."{key}"', "the scaled matrix leaves the range cmsoc computes with")
         return dataclasses.replace(model, **new)
-    if tables is None:
-        raise InputError(where, f"a {model.kind} scenario rebuilds the model from its configuration: build the study "
-                                "with load_study or study_from_dict (a model built in Python has no [materials])")
-    raw = dict(tables)                               # the tables a scale edits are copied, the rest shared
-    raw.update({t: copy.deepcopy(raw[t]) for t in SCENARIO_TABLES if t in raw})
     for key, (table, name, prop) in parts.items():
-        _scale_entry(raw, model.kind, key, table, name, prop, scale[key], f'{where}."{key}"')
+        if not table:
+            raise InputError(f'{where}."{key}"', f"scales the whole matrix of a matrices, lumped or ss_beam model; a "
+                                                 f"{model.kind} model scales materials.<name>.E / .density, "
+                                                 "sections.<name>.<property> or point masses")
+        try:
+            spec = spec.scaled(table, name, prop, scale[key], f'{where}."{key}"')
+        except InputError as err:
+            if err.field is not None and err.field.startswith(where):
+                raise
+            raise InputError(where, f"the scaled model is refused: {err}") from None
     try:
-        scaled = build_model(Table(raw, ""), path, model.title)
+        scaled = build_model(spec)
     except InputError as err:
         raise InputError(where, f"the scaled model is refused: {err}") from None
     if scaled.dof_labels != model.dof_labels:       # the same mesh and constraints: the same DOFs
@@ -126,174 +135,93 @@ def scaled_model(model: StructureModel, tables: Mapping[str, Any] | None, path: 
     return scaled
 
 
-def _scale_entry(raw: dict, kind: str, key: str, table: str, name: str, prop: str, factor: float, where: str) -> None:
-    """Multiply the numeric entry ``table.name.prop`` of the configuration tables ``raw`` by ``factor``."""
-    if not table:
-        raise InputError(where, f"scales the whole matrix of a matrices, lumped or ss_beam model; a {kind} model "
-                                "scales materials.<name>.E / .density, sections.<name>.<property> or point masses")
-    entries = raw.get(table)
-    if table == "point_masses":
-        entries = entries if isinstance(entries, list) else []
-        if not name.isdigit() or int(name) >= len(entries):
-            raise InputError(where, f"no point mass {name!r}: the model has {len(entries)} (point_masses.0 to "
-                                    f"point_masses.{len(entries) - 1})" if entries else "the model has no point masses")
-        entry = entries[int(name)]
-    else:
-        entries = entries if isinstance(entries, dict) else {}
-        if name not in entries:
-            raise InputError(where, f"unknown {table[:-1]} {name!r} ({table}: {', '.join(map(str, entries)) or 'none'})")
-        entry = entries[name]
-    if not isinstance(entry, dict):
-        raise InputError(where, f"{table}.{name} is not a table")
-    value = entry.get(prop)
-    derived = [k for k in _circle(1.0) if kind == "frame3d" or k in ("area", "Iz")] \
-        if table == "sections" and "diameter" in entry else []
-    if prop not in entry and prop in derived:
-        d = entry["diameter"]
-        if _is_number(d):
-            entry[prop] = _circle(d)[prop] * factor         # given explicitly, it overrides the diameter's
-            return
-    if prop == "inertia" and isinstance(value, list) and all(_is_number(x) for x in value):
-        entry[prop] = [x * factor for x in value]
-        return
-    if not _is_number(value):
-        given = [k for k, v in entry.items() if _is_number(v)] + [k for k in derived if k not in entry]
-        what = f"has no entry {prop!r}" if prop not in entry else f"{prop} = {short(value)} is not a number"
-        raise InputError(where, f"{table}.{name} {what} (its numeric entries: {', '.join(given) or 'none'})")
-    entry[prop] = value * factor
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+def _split(key: str) -> tuple[str, str, str]:
+    if key in SCENARIO_MATRIX_KEYS:
+        return "", "", key
+    table, _, rest = key.partition(".")
+    name, _, prop = rest.rpartition(".")
+    return table, name, prop
 
 
 # -- frames -----------------------------------------------------------------
-def _frame(kind: str, top: Table, title: str) -> FEModel:
-    dim = 2 if kind == "frame2d" else 3
-    materials = {}
-    mats = top.table("materials")
-    for name in mats.data:
-        t = Table(mats.get(name, "table"), f"materials.{name}")
-        E = t.get("E", "positive")
-        rho = t.get("density", "nonnegative")         # 0: massless members (condensed statically)
-        G = t.get("G", "positive", None)
-        nu = t.get("nu", "number", None)
-        if G is None and nu is not None:
-            if not -1 < nu < 0.5:
-                raise InputError(t.field("nu"), f"Poisson's ratio must lie in (-1, 0.5), got {nu}")
-            G = E / (2 * (1 + nu))
-        yield_stress = t.get("yield_stress", "positive", None)
-        t.finish()
-        materials[name] = (E, rho, G, yield_stress)
-    mats.finish()
-
+def build_frame_spec(spec: FrameSpec) -> FEModel:
+    """A plane or space frame from its spec: sections resolved against their materials, the mesh
+    (explicit nodes and elements, or keypoints and lines meshed in ANSYS ``lmesh`` order), the node
+    references of supports, point masses, ties and rigid bodies resolved against it."""
+    kind, dim = spec.kind, spec.dim
     sections = {}
-    secs = top.table("sections")
-    for name in secs.data:
-        t = Table(secs.get(name, "table"), f"sections.{name}")
-        mat = t.get("material", "str")
-        if mat not in materials:
-            raise InputError(t.field("material"), f"unknown material {mat!r}")
-        E, rho, G, yield_stress = materials[mat]
-        d = t.get("diameter", "positive", None)
-        circle = {} if d is None else _circle(d)
-        prop = lambda key: t.get(key, "positive") if d is None or t.has(key) else (t.used.add(key), circle[key])[1]
-        area, Iz = prop("area"), prop("Iz")
-        Iy = J = 0.0
-        orient = None
-        if dim == 3:
-            Iy, J = prop("Iy"), prop("J")
-            if G is None:
-                raise InputError(f"materials.{mat}", "frame3d needs the shear modulus G (or nu) for torsion")
-            o = t.get("orientation", "numbers", None)
-            if o is not None:
-                if len(o) != 3 or not np.linalg.norm(o) > 0:
-                    raise InputError(t.field("orientation"), "must be a non-zero vector of 3 numbers")
-                orient = tuple(o)
-        buckling = t.get("buckling_length_factor", "positive", 1.0)
-        t.finish()
-        sections[name] = Section(E=E, density=rho, area=area, Iz=Iz, Iy=Iy, J=J, G=G or 0.0, orientation=orient,
-                                 yield_stress=yield_stress, buckling_length_factor=buckling)
-    secs.finish()
-
-    explicit = top.has("nodes") or top.has("elements")
-    if explicit and (top.has("keypoints") or top.has("lines")):
-        both = "nodes" if top.has("nodes") else "elements"
-        raise InputError(both, "give either [nodes] with [[elements]] or [keypoints] with [[lines]], not both")
-    mesh = _explicit_mesh(top, kind, dim, sections) if explicit else _line_mesh(top, kind, dim, sections)
-    node_dofs = element_module(kind).NODE_DOFS
-
+    for name, sec in spec.sections.items():
+        mat = spec.materials[sec.material]
+        G = mat.shear_modulus
+        if dim == 3 and G is None:
+            raise InputError(f"materials.{sec.material}", "frame3d needs the shear modulus G (or nu) for torsion")
+        p = sec.properties(kind)
+        sections[name] = Section(E=mat.E, density=mat.density, area=p["area"], Iz=p["Iz"], Iy=p.get("Iy", 0.0),
+                                 J=p.get("J", 0.0), G=G or 0.0, orientation=sec.orientation if dim == 3 else None,
+                                 yield_stress=mat.yield_stress, buckling_length_factor=sec.buckling_length_factor)
+    mesh = _mesh(spec)
+    node_dofs = NODE_DOFS[kind]
     supports = []
-    for i, s in enumerate(top.get("supports", "list", [])):
-        t = Table(s, f"supports[{i}]")
-        refs = t.get("nodes", "list") if t.has("nodes") else [t.get("node", "any")]
-        dofs = t.get("dofs", "any", "all")
-        if dofs == "all":
-            dofs = list(node_dofs)
-        elif not isinstance(dofs, list) or not all(isinstance(d, str) and d in node_dofs for d in dofs):
-            raise InputError(t.field("dofs"), f'must be "all" or a list of {", ".join(node_dofs)}, got {dofs!r}')
-        t.finish()
-        for j, r in enumerate(refs):
-            supports.append(Support(mesh.node_id(r, f"supports[{i}].nodes[{j}]"), tuple(dofs)))
-
+    for s in spec.supports:
+        dofs = node_dofs if s.dofs == "all" else s.dofs
+        if not all(isinstance(d, str) and d in node_dofs for d in dofs):
+            raise InputError(f"{s.field}.dofs", f'must be "all" or a list of {", ".join(node_dofs)}, got {list(dofs)!r}')
+        for j, r in enumerate(s.nodes):
+            supports.append(Support(mesh.node_id(r, f"{s.field}.nodes[{j}]"), tuple(dofs)))
     n_rot = 1 if dim == 2 else 3
-    translations = tuple(d for d, tr in zip(node_dofs, element_module(kind).TRANSLATIONAL) if tr)
     masses = []
-    for i, p in enumerate(top.get("point_masses", "list", [])):
-        t = Table(p, f"point_masses[{i}]")
-        node = mesh.node_id(t.get("node", "any"), t.field("node"))
-        m = t.get("mass", "nonnegative")
-        inertia = t.get("inertia", "any", [0.0] * n_rot)
-        if isinstance(inertia, (int, float)) and not isinstance(inertia, bool):
-            inertia = [inertia]
-        inertia = check(inertia, "numbers", t.field("inertia"))
-        if len(inertia) != n_rot or min(inertia) < 0:
-            raise InputError(t.field("inertia"), f"must be {n_rot} non-negative number(s), got {inertia}")
-        acts = _dof_names(t, "dofs", translations, "translations") if t.has("dofs") else ()
-        t.finish()
-        masses.append(PointMass(node, m, tuple(inertia), acts))
-
-    ties = []
-    for i, tt in enumerate(top.get("ties", "list", [])):
-        t = Table(tt, f"ties[{i}]")
-        nodes = [mesh.node_id(r, f"ties[{i}].nodes[{j}]") for j, r in enumerate(t.get("nodes", "list"))]
-        if len(nodes) < 2:
-            raise InputError(t.field("nodes"), f"a tie needs at least two nodes (the first is kept), got {len(nodes)}")
-        dofs = _dof_names(t, "dofs", node_dofs, "DOFs")
-        t.finish()
-        ties.append(Tie(tuple(nodes), dofs))
-
-    bodies = []
-    for i, rb in enumerate(top.get("rigid_bodies", "list", [])):
-        t = Table(rb, f"rigid_bodies[{i}]")
-        master = mesh.node_id(t.get("master", "any"), t.field("master"))
-        slaves = [mesh.node_id(r, f"rigid_bodies[{i}].nodes[{j}]") for j, r in enumerate(t.get("nodes", "list"))]
-        t.finish()
-        bodies.append(RigidBody(master, tuple(slaves)))
-    model = build_frame(kind, mesh, sections, supports, masses, bodies, title=title, ties=ties)
+    for p in spec.point_masses:
+        inertia = p.inertia or (0.0,) * n_rot
+        if len(inertia) != n_rot:
+            raise InputError(f"{p.field}.inertia", f"must be {n_rot} non-negative number(s), got {list(inertia)}")
+        acts = _dofs(p.dofs, node_dofs[:dim], f"{p.field}.dofs", "translations") if p.dofs else ()
+        masses.append(PointMass(mesh.node_id(p.node, f"{p.field}.node"), p.mass, tuple(inertia), acts))
+    ties = [Tie(tuple(mesh.node_id(r, f"{t.field}.nodes[{j}]") for j, r in enumerate(t.nodes)),
+                _dofs(t.dofs, node_dofs, f"{t.field}.dofs")) for t in spec.ties]
+    bodies = [RigidBody(mesh.node_id(b.master, f"{b.field}.master"),
+                        tuple(mesh.node_id(r, f"{b.field}.nodes[{j}]") for j, r in enumerate(b.nodes)))
+              for b in spec.rigid_bodies]
+    model = build_frame(kind, mesh, sections, supports, masses, bodies, title=spec.title, ties=ties)
     if model.max_modes == 0:
-        first = next(iter(materials), "")
+        first = next(iter(spec.materials), "")
         raise InputError(f"materials.{first}.density" if first else "point_masses",
                          "no DOF carries mass: every member is massless (density 0) and no point mass is given")
     return model
 
 
-def _circle(d: float) -> dict[str, float]:
-    """The section properties of a solid circle of diameter ``d`` (a section given by ``diameter``)."""
-    return {"area": np.pi * d**2 / 4, "Iz": np.pi * d**4 / 64, "Iy": np.pi * d**4 / 64, "J": np.pi * d**4 / 32}
+def _mesh(spec: FrameSpec) -> Mesh:
+    for what in ("nodes", "keypoints"):
+        points = getattr(spec, what)
+        for key, xyz in (points or {}).items():
+            if len(xyz) != spec.dim:
+                raise InputError(f"{what}.{key}", f"a {spec.kind} {what[:-1]} has {spec.dim} coordinates, got {len(xyz)}")
+    for e in spec.elements:
+        if e.section not in spec.sections:
+            raise InputError(f"{e.field}.section", f"unknown section {e.section!r}")
+    for ln in spec.lines:
+        if ln.section not in spec.sections:
+            raise InputError(f"{ln.field}.section", f"unknown section {ln.section!r}")
+    if spec.nodes is not None or spec.elements:
+        if not spec.nodes:
+            raise InputError("nodes", "the model has no nodes")
+        if not spec.elements:
+            raise InputError("elements", "the model has no elements")
+        nodes = {str(k): np.asarray(v, dtype=float) for k, v in spec.nodes.items()}
+        return mesh_elements(nodes, [(e.name, str(e.nodes[0]), str(e.nodes[1]), e.section) for e in spec.elements])
+    keypoints = {str(k): np.asarray(v, dtype=float) for k, v in (spec.keypoints or {}).items()}
+    names = list(keypoints)
+    pts = np.array([keypoints[n] for n in names])
+    size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
+    for i in range(len(pts)):
+        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
+        if close.size:
+            raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
+    lines = [MeshLine(ln.start, ln.end, ln.section, ln.divisions) for ln in spec.lines]
+    _check_mesh_size(spec.kind, lines, len(keypoints))
+    return mesh_lines(keypoints, lines)
 
 
-def _dof_names(t: Table, key: str, allowed, what: str) -> tuple[str, ...]:
-    """A non-empty list of distinct names out of ``allowed`` (the model's translations or DOFs)."""
-    dofs = t.get(key, "any")
-    if (not isinstance(dofs, list) or not dofs or len(set(map(str, dofs))) != len(dofs)
-            or not all(isinstance(d, str) and d in allowed for d in dofs)):
-        raise InputError(t.field(key), f"must be a list of distinct {what} out of {', '.join(allowed)}, "
-                                       f"got {dofs!r}"[:200])
-    return tuple(dofs)
-
-
-def _check_mesh_size(kind: str, specs: list[LineSpec], n_keypoints: int) -> None:
+def _check_mesh_size(kind: str, specs: list[MeshLine], n_keypoints: int) -> None:
     """Refuse, before meshing, a mesh whose DOFs exceed MAX_DOFS, quoting the numbers."""
     nd = 3 if kind == "frame2d" else 6
     nodes = n_keypoints + sum(s.divisions - 1 for s in specs)
@@ -304,72 +232,3 @@ def _check_mesh_size(kind: str, specs: list[LineSpec], n_keypoints: int) -> None
         raise InputError(f"lines[{worst}].divisions",
                          f"the mesh would have {nodes:,} nodes and {dofs:,} DOFs (about {gib(need)} to mesh and "
                          f"solve), above the limit of {MAX_DOFS:,} DOFs: use fewer divisions")
-
-
-def _points(t: Table, kind: str, dim: int, what: str) -> dict[str, np.ndarray]:
-    """A table of ``name = [x, y(, z)]`` with the model's dimension."""
-    out = {}
-    for key in t.data:
-        xyz = t.get(key, "numbers")
-        if len(xyz) != dim:
-            raise InputError(t.field(key), f"a {kind} {what} has {dim} coordinates, got {len(xyz)}")
-        out[str(key)] = np.array(xyz)
-    t.finish()
-    return out
-
-
-def _section_name(t: Table, sections: dict) -> str:
-    sec = t.get("section", "str")
-    if sec not in sections:
-        raise InputError(t.field("section"), f"unknown section {sec!r}")
-    return sec
-
-
-def _line_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
-    """``[keypoints]`` + ``[[lines]]`` meshed in ANSYS ``lmesh`` order."""
-    keypoints = _points(top.table("keypoints"), kind, dim, "keypoint")
-    names = list(keypoints)
-    pts = np.array([keypoints[n] for n in names])
-    size = max(float(np.ptp(pts, axis=0).max()), TINY) if len(pts) else 1.0
-    for i in range(len(pts)):
-        close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
-        if close.size:
-            raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
-
-    specs, seen = [], {}
-    for i, ln in enumerate(top.get("lines", "list")):
-        t = Table(ln, f"lines[{i}]")
-        a, b = t.get("from", "str"), t.get("to", "str")
-        sec = _section_name(t, sections)
-        div = t.get("divisions", "any", 1)
-        if isinstance(div, bool) or not isinstance(div, int) or div < 1:
-            raise InputError(t.field("divisions"), f"must be a positive integer, got {div!r}")
-        t.finish()
-        pair = frozenset((a, b))
-        if pair in seen and len(pair) == 2:
-            raise InputError(f"lines[{i}]", f"duplicate line {a}–{b} (same as lines[{seen[pair]}])")
-        seen[pair] = i
-        specs.append(LineSpec(a, b, sec, div))
-    _check_mesh_size(kind, specs, len(keypoints))
-    return mesh_lines(keypoints, specs)
-
-
-def _explicit_mesh(top: Table, kind: str, dim: int, sections: dict) -> Mesh:
-    """``[nodes]`` (id = coordinates) + ``[[elements]]``: one member per element, the user's ids kept."""
-    nodes = _points(top.table("nodes"), kind, dim, "node")
-    if not nodes:
-        raise InputError("nodes", "the model has no nodes")
-    items = top.get("elements", "list")
-    if not items:
-        raise InputError("elements", "the model has no elements")
-    specs = []
-    for i, el in enumerate(items):
-        t = Table(el, f"elements[{i}]")
-        ends = t.get("nodes", "list")
-        if len(ends) != 2 or not all(isinstance(n, (int, str)) and not isinstance(n, bool) for n in ends):
-            raise InputError(t.field("nodes"), f"must name two nodes [i, j], got {ends!r}")
-        sec = _section_name(t, sections)
-        name = t.get("name", "str", "")
-        t.finish()
-        specs.append((name, str(ends[0]), str(ends[1]), sec))
-    return mesh_elements(nodes, specs)

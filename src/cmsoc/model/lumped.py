@@ -14,14 +14,16 @@ from .base import FEModel, check_magnitude, check_matrices
 
 
 def build_lumped(mass, stiffness, damping=None, dofs=None, title: str = "", kind: str = "lumped",
-                 field: str = "model") -> FEModel:
+                 field: str = "model", matrix_rtol: float = 0.0) -> FEModel:
+    """M, K (and C) over the DOFs ``dofs`` as given; ``matrix_rtol`` the relative rounding of their entries
+    (an imported file's digits; :func:`cmsoc.modal.rigid_tolerance`)."""
     M = _as_sparse(mass, f"{field}.mass")
     K = _as_sparse(stiffness, f"{field}.stiffness")
     n = M.shape[0]
     labels = tuple(str(d) for d in dofs) if dofs is not None else tuple(str(i) for i in range(n))
     if len(set(labels)) != len(labels):
         raise InputError(f"{field}.dofs", "duplicate DOF labels")
-    check_matrices(M, K, labels, field)
+    check_matrices(M, K, labels, field, matrix_rtol)
     C = None
     if damping is not None:
         C = _as_sparse(damping, f"{field}.damping")
@@ -32,7 +34,7 @@ def build_lumped(mass, stiffness, damping=None, dofs=None, title: str = "", kind
         check_magnitude(C, f"{field}.damping")
     return FEModel(kind=kind, mass=M, stiffness=K, damping=C, full_dof_labels=labels,
                    transform=sp.identity(n, format="csr"), dof_owner=np.arange(n),
-                   translational=np.ones(n, dtype=bool), title=title)
+                   translational=np.ones(n, dtype=bool), title=title, matrix_rtol=matrix_rtol)
 
 
 def _as_sparse(a, field: str) -> sp.csr_matrix:

@@ -28,6 +28,7 @@ from .base import TRANSLATIONS, FEModel, check_matrices
 from .readers import _article
 from .lumped import build_lumped
 from .mesh import mesh_elements
+from .rounding import entry_rtol
 
 
 def _name(path: Path) -> str:
@@ -163,6 +164,7 @@ def build_matrices(files: MatrixFiles, title: str = "") -> FEModel:
         files["damping"] = damping
     read = {role: _load(path, format, f"model.{role}", role) for role, path in files.items()}
     mats = {role: f.matrix for role, f in read.items()}
+    matrix_rtol = max(entry_rtol(files[role], read[role].format) for role in ("mass", "stiffness"))
     carried = {role: f.dofs for role, f in read.items() if f.dofs is not None}
     for key, path in (("dofs", dofs), ("nodes", nodes), ("elements", elements)):
         if path is not None:
@@ -183,8 +185,8 @@ def build_matrices(files: MatrixFiles, title: str = "") -> FEModel:
         if node_map:
             labels = [f"{node}.{dof}" for node, dof in labels]
         return build_lumped(mats["mass"], mats["stiffness"], mats.get("damping"), labels, title=title,
-                            kind="matrices")
-    return _node_model(mats, labels, nodes, elements, title)
+                            kind="matrices", matrix_rtol=matrix_rtol)
+    return _node_model(mats, labels, nodes, elements, title, matrix_rtol)
 
 
 def _load(path: Path, fmt: str, field: str, role: str) -> readers.MatrixFile:
@@ -235,7 +237,8 @@ def _align(mats, carried, labels, files, dofs_path):
     return out, order
 
 
-def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title: str) -> FEModel:
+def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title: str,
+                matrix_rtol: float = 0.0) -> FEModel:
     """M, K over listed node DOFs + nodes (+ elements) -> a model with a mesh; unlisted node DOFs are fixed."""
     coords = readers.read_nodes(nodes_path, "model.nodes")
     elems = readers.read_elements(elements_path, "model.elements") if elements_path is not None else []
@@ -262,11 +265,11 @@ def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title
     full_labels = (tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
                    + tuple(f"{node}.{readers.SCALAR}" for node in scalars))
     M, K, C = mats["mass"], mats["stiffness"], mats.get("damping")
-    check_matrices(M, K, [full_labels[i] for i in owner])
+    check_matrices(M, K, [full_labels[i] for i in owner], matrix_rtol=matrix_rtol)
     if C is not None and C.shape != M.shape:
         raise InputError("model.damping", f"matrix is {C.shape[0]}x{C.shape[1]}, expected {n}x{n}")
     return FEModel(kind="matrices", mass=M, stiffness=K, damping=C, full_dof_labels=full_labels, transform=T,
                    dof_owner=owner, mesh=mesh, node_dofs=node_dofs,
                    translational=np.concatenate([np.tile(np.array([d in TRANSLATIONS for d in node_dofs]),
                                                          mesh.n_nodes), np.zeros(len(scalars), bool)]),
-                   supported=n < n_full, title=title)
+                   supported=n < n_full, title=title, matrix_rtol=matrix_rtol)

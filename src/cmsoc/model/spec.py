@@ -1,0 +1,403 @@
+"""Typed model specifications: what a structural model is made of, as plain frozen data.
+
+A spec says what the model *is* — a frame's materials, sections, nodes and members, supports, point
+masses, ties and rigid bodies; a pair of matrices and their DOFs; the files of an import — and
+:func:`cmsoc.model.build.build_model` turns it into the matrices.  Specs are made by the TOML layer
+(:mod:`cmsoc.config_model`), by the Nastran reader, or in Python; they check themselves when built
+(an :class:`~cmsoc.errors.InputError` naming the field), and nothing in here knows of TOML.
+
+A scenario of robust placement scales a spec (:meth:`FrameSpec.scaled`), and the model is built again
+from the scaled spec, so whatever depends on a scaled property follows it (G from E and ν, a diameter's
+area and moments).
+
+Node references (``node``, ``nodes``, ``master``) are what a user writes: a node id (``27`` or ``"27"``),
+a keypoint name, or coordinates; they are resolved against the mesh when the model is built.
+
+Example
+-------
+>>> import cmsoc
+>>> spec = cmsoc.FrameSpec(
+...     kind="frame2d",
+...     materials={"steel": cmsoc.Material(E=2.1e11, density=7850.0, yield_stress=3.55e8)},
+...     sections={"bar": cmsoc.SectionSpec(material="steel", area=1e-3, Iz=1e-6)},
+...     nodes={"1": (0.0, 0.0), "2": (1.0, 0.0), "3": (1.0, 1.0)},
+...     elements=(cmsoc.ElementSpec(("1", "2"), "bar"), cmsoc.ElementSpec(("2", "3"), "bar")),
+...     supports=(cmsoc.SupportSpec(nodes=("1",)),))
+>>> model = cmsoc.build_model(spec)
+>>> model.n_dof
+6
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import InputError
+from ..tolerances import magnitude_ok
+
+FRAME_KINDS = ("frame2d", "frame3d")
+NODE_DOFS = {"frame2d": ("ux", "uy", "rz"), "frame3d": ("ux", "uy", "uz", "rx", "ry", "rz")}
+TRANSLATIONS = {"frame2d": ("ux", "uy"), "frame3d": ("ux", "uy", "uz")}
+MATERIAL_KEYS = ("E", "density", "G", "nu", "yield_stress")
+SECTION_KEYS = ("area", "Iz", "Iy", "J", "diameter", "buckling_length_factor")
+
+
+def _number(v: Any, where: str, kind: str = "number") -> float:
+    """A finite real (not a bool) within the range cmsoc computes with; ``positive`` / ``nonnegative``."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(float(v)):
+        raise InputError(where, f"must be a number, got {v!r}"[:120])
+    if kind == "positive" and not v > 0:
+        raise InputError(where, f"must be positive, got {v!r}")
+    if kind == "nonnegative" and v < 0:
+        raise InputError(where, f"must not be negative, got {v!r}")
+    if not magnitude_ok(float(v)):
+        raise InputError(where, f"{v!r} is outside the range cmsoc computes with: check the units")
+    return float(v)
+
+
+def _optional(v: Any, where: str, kind: str = "positive") -> float | None:
+    return None if v is None else _number(v, where, kind)
+
+
+def _set(obj, name: str, value) -> None:
+    object.__setattr__(obj, name, value)
+
+
+def circle(d: float) -> dict[str, float]:
+    """The section properties of a solid circle of diameter ``d``: A = πd²/4, I = πd⁴/64, J = πd⁴/32."""
+    return {"area": np.pi * d**2 / 4, "Iz": np.pi * d**4 / 64, "Iy": np.pi * d**4 / 64, "J": np.pi * d**4 / 32}
+
+
+def _ref(ref: Any, where: str):
+    """A node reference as given: an id (int or str) or coordinates (a tuple of numbers)."""
+    if isinstance(ref, bool):
+        raise InputError(where, f"not a node reference: {ref!r}")
+    if isinstance(ref, (int, np.integer, str)):
+        return ref
+    if isinstance(ref, (list, tuple, np.ndarray)):
+        return tuple(float(x) if isinstance(x, (numbers.Real, np.floating)) and not isinstance(x, bool) else x
+                     for x in ref)
+    raise InputError(where, f"not a node reference: {ref!r} (use an id, a keypoint name or coordinates)"[:160])
+
+
+def _dofs(dofs: Any, allowed, where: str, what: str = "DOFs") -> tuple[str, ...]:
+    """A non-empty tuple of distinct names out of ``allowed``."""
+    if isinstance(dofs, str) or not isinstance(dofs, (list, tuple)) or not dofs or len(set(dofs)) != len(dofs) \
+            or not all(isinstance(d, str) and d in allowed for d in dofs):
+        raise InputError(where, f"must be a list of distinct {what} out of {', '.join(allowed)}, got {dofs!r}"[:200])
+    return tuple(dofs)
+
+
+# -- frames ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Material:
+    """E [Pa], density [kg/m³] (0: massless members, condensed statically), the shear modulus G [Pa]
+    or Poisson's ratio ν (G = E/(2(1 + ν))), the yield stress [Pa] (None: not given)."""
+
+    E: float
+    density: float
+    G: float | None = None
+    nu: float | None = None
+    yield_stress: float | None = None
+    field: str = "materials"
+
+    def __post_init__(self):
+        _set(self, "E", _number(self.E, f"{self.field}.E", "positive"))
+        _set(self, "density", _number(self.density, f"{self.field}.density", "nonnegative"))
+        _set(self, "G", _optional(self.G, f"{self.field}.G"))
+        if self.nu is not None:
+            nu = _number(self.nu, f"{self.field}.nu")
+            if not -1 < nu < 0.5:
+                raise InputError(f"{self.field}.nu", f"Poisson's ratio must lie in (-1, 0.5), got {nu}")
+            _set(self, "nu", nu)
+        _set(self, "yield_stress", _optional(self.yield_stress, f"{self.field}.yield_stress"))
+
+    @property
+    def shear_modulus(self) -> float | None:
+        """G as given, else E/(2(1 + ν)) from ν, else None."""
+        if self.G is not None:
+            return self.G
+        return None if self.nu is None else self.E / (2 * (1 + self.nu))
+
+
+@dataclass(frozen=True)
+class SectionSpec:
+    """A member's section: its material's name, the area [m²], Iz and (frame3d) Iy [m⁴] of bending about
+    the local z and y axes, the torsion constant J [m⁴] — or a solid circle's ``diameter`` [m], whose
+    properties an explicit value overrides; frame3d: the orientation vector of the local y axis; the
+    buckling length factor (effective length / length, default 1)."""
+
+    material: str
+    area: float | None = None
+    Iz: float | None = None
+    Iy: float | None = None
+    J: float | None = None
+    diameter: float | None = None
+    orientation: tuple[float, float, float] | None = None
+    buckling_length_factor: float = 1.0
+    field: str = "sections"
+
+    def __post_init__(self):
+        if not isinstance(self.material, str):
+            raise InputError(f"{self.field}.material", f"must be a material's name, got {self.material!r}")
+        for key in ("area", "Iz", "Iy", "J", "diameter"):
+            _set(self, key, _optional(getattr(self, key), f"{self.field}.{key}"))
+        _set(self, "buckling_length_factor",
+             _number(self.buckling_length_factor, f"{self.field}.buckling_length_factor", "positive"))
+        if self.orientation is not None:
+            o = tuple(_number(x, f"{self.field}.orientation") for x in self.orientation) \
+                if isinstance(self.orientation, (list, tuple, np.ndarray)) else ()
+            if len(o) != 3 or not np.linalg.norm(o) > 0:
+                raise InputError(f"{self.field}.orientation", "must be a non-zero vector of 3 numbers")
+            _set(self, "orientation", o)
+
+    def properties(self, kind: str) -> dict[str, float]:
+        """area, Iz (and for frame3d Iy, J): explicit values, else the diameter's; a missing one is an
+        InputError naming it."""
+        derived = circle(self.diameter) if self.diameter is not None else {}
+        keys = ("area", "Iz") if kind == "frame2d" else ("area", "Iz", "Iy", "J")
+        out = {}
+        for key in keys:
+            value = getattr(self, key)
+            if value is None:
+                value = derived.get(key)
+            if value is None:
+                raise InputError(f"{self.field}.{key}", "missing (give it, or a diameter)")
+            out[key] = value
+        return out
+
+
+@dataclass(frozen=True)
+class ElementSpec:
+    """A two-node member between ``nodes`` (references) of section ``section``; ``name`` its candidate name
+    (default ``"<i>-<j>"``)."""
+
+    nodes: tuple[Any, Any]
+    section: str
+    name: str = ""
+    field: str = "elements"
+
+
+@dataclass(frozen=True)
+class LineSpec:
+    """A line from keypoint ``start`` to ``end`` meshed into ``divisions`` elements (ANSYS ``lmesh``)."""
+
+    start: str
+    end: str
+    section: str
+    divisions: int = 1
+    field: str = "lines"
+
+
+@dataclass(frozen=True)
+class SupportSpec:
+    """The ``dofs`` (``"all"`` or names) of each of ``nodes`` fixed."""
+
+    nodes: tuple[Any, ...]
+    dofs: Any = "all"
+    field: str = "supports"
+
+    def __post_init__(self):
+        _set(self, "nodes", tuple(_ref(r, f"{self.field}.nodes[{j}]") for j, r in enumerate(self.nodes)))
+        if not isinstance(self.dofs, str):
+            _set(self, "dofs", tuple(self.dofs))
+
+
+@dataclass(frozen=True)
+class PointMassSpec:
+    """A point mass [kg] at ``node``, with rotary inertia (frame2d: (Izz,); frame3d: (Ixx, Iyy, Izz)
+    [kg·m²]); ``dofs`` the translations it acts on (empty: every one)."""
+
+    node: Any
+    mass: float
+    inertia: tuple[float, ...] = ()
+    dofs: tuple[str, ...] = ()
+    field: str = "point_masses"
+
+    def __post_init__(self):
+        _set(self, "node", _ref(self.node, f"{self.field}.node"))
+        _set(self, "mass", _number(self.mass, f"{self.field}.mass", "nonnegative"))
+        inertia = (self.inertia,) if isinstance(self.inertia, numbers.Real) else tuple(self.inertia)
+        _set(self, "inertia", tuple(_number(x, f"{self.field}.inertia", "nonnegative") for x in inertia))
+        _set(self, "dofs", tuple(self.dofs))
+
+
+@dataclass(frozen=True)
+class TieSpec:
+    """Equal DOFs (OpenSees' equalDOF): the ``dofs`` of ``nodes[1:]`` follow ``nodes[0]``'s."""
+
+    nodes: tuple[Any, ...]
+    dofs: tuple[str, ...]
+    field: str = "ties"
+
+    def __post_init__(self):
+        _set(self, "nodes", tuple(_ref(r, f"{self.field}.nodes[{j}]") for j, r in enumerate(self.nodes)))
+        if len(self.nodes) < 2:
+            raise InputError(f"{self.field}.nodes", f"a tie needs at least two nodes (the first is kept), got "
+                                                    f"{len(self.nodes)}")
+
+
+@dataclass(frozen=True)
+class RigidBodySpec:
+    """The ``nodes`` follow ``master`` as a rigid body (small rotations)."""
+
+    master: Any
+    nodes: tuple[Any, ...]
+    field: str = "rigid_bodies"
+
+    def __post_init__(self):
+        _set(self, "master", _ref(self.master, f"{self.field}.master"))
+        _set(self, "nodes", tuple(_ref(r, f"{self.field}.nodes[{j}]") for j, r in enumerate(self.nodes)))
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """A plane (``frame2d``) or space (``frame3d``) frame: materials and sections by name, and either
+    explicit ``nodes`` (id -> coordinates) with ``elements``, or ``keypoints`` with ``lines`` (meshed);
+    supports, point masses, ties and rigid bodies."""
+
+    kind: str
+    materials: Mapping[str, Material]
+    sections: Mapping[str, SectionSpec]
+    nodes: Mapping[str, tuple[float, ...]] | None = None
+    elements: tuple[ElementSpec, ...] = ()
+    keypoints: Mapping[str, tuple[float, ...]] | None = None
+    lines: tuple[LineSpec, ...] = ()
+    supports: tuple[SupportSpec, ...] = ()
+    point_masses: tuple[PointMassSpec, ...] = ()
+    ties: tuple[TieSpec, ...] = ()
+    rigid_bodies: tuple[RigidBodySpec, ...] = ()
+    title: str = ""
+
+    def __post_init__(self):
+        if self.kind not in FRAME_KINDS:
+            raise InputError("model.type", f"a frame is one of {', '.join(FRAME_KINDS)}, got {self.kind!r}")
+        for key, cls in (("materials", Material), ("sections", SectionSpec)):
+            table = getattr(self, key)
+            if not isinstance(table, Mapping) or not all(isinstance(v, cls) for v in table.values()):
+                raise InputError(key, f"must map names to {cls.__name__} objects")
+            _set(self, key, dict(table))
+        for name, sec in self.sections.items():
+            if sec.material not in self.materials:
+                raise InputError(f"sections.{name}.material", f"unknown material {sec.material!r}")
+        for key in ("elements", "lines", "supports", "point_masses", "ties", "rigid_bodies"):
+            _set(self, key, tuple(getattr(self, key)))
+        explicit = self.nodes is not None or bool(self.elements)
+        if explicit and (self.keypoints is not None or self.lines):
+            raise InputError("nodes" if self.nodes is not None else "elements",
+                             "give either [nodes] with [[elements]] or [keypoints] with [[lines]], not both")
+
+    @property
+    def dim(self) -> int:
+        return 2 if self.kind == "frame2d" else 3
+
+    def scaled(self, table: str, name: str, prop: str, factor: float, where: str) -> "FrameSpec":
+        """This spec with the numeric property ``table.name.prop`` multiplied by ``factor`` (a scenario):
+        ``materials.<m>.<E | density | G | nu | yield_stress>``, ``sections.<s>.<area | Iz | Iy | J |
+        diameter | buckling_length_factor>`` (a property a ``diameter`` gives is scaled alone),
+        ``point_masses.<i>.<mass | inertia>``.  ``where`` names the key in errors."""
+        if table == "point_masses":
+            pms = list(self.point_masses)
+            if not name.isdigit() or int(name) >= len(pms):
+                raise InputError(where, f"no point mass {name!r}: the model has {len(pms)} (point_masses.0 to "
+                                        f"point_masses.{len(pms) - 1})" if pms else "the model has no point masses")
+            pm = pms[int(name)]
+            if prop == "mass":
+                pms[int(name)] = dataclasses.replace(pm, mass=pm.mass * factor)
+            elif prop == "inertia" and pm.inertia:
+                pms[int(name)] = dataclasses.replace(pm, inertia=tuple(x * factor for x in pm.inertia))
+            else:
+                given = ["mass"] + (["inertia"] if pm.inertia else [])
+                raise InputError(where, f"point_masses.{name} has no entry {prop!r} (its numeric entries: "
+                                        f"{', '.join(given)})")
+            return dataclasses.replace(self, point_masses=tuple(pms))
+        entries = self.materials if table == "materials" else self.sections
+        if name not in entries:
+            raise InputError(where, f"unknown {table[:-1]} {name!r} ({table}: {', '.join(map(str, entries)) or 'none'})")
+        entry = entries[name]
+        keys = MATERIAL_KEYS if table == "materials" else SECTION_KEYS
+        value = getattr(entry, prop, None) if prop in keys else None
+        if value is None and table == "sections" and entry.diameter is not None and prop in ("area", "Iz") + (
+                ("Iy", "J") if self.kind == "frame3d" else ()):
+            value = circle(entry.diameter)[prop]        # given explicitly now, it overrides the diameter's
+        if value is None:
+            given = [k for k in keys if getattr(entry, k, None) is not None]
+            if table == "sections" and entry.diameter is not None:
+                given += [k for k in ("area", "Iz") + (("Iy", "J") if self.kind == "frame3d" else ())
+                          if k not in given]
+            other = getattr(entry, prop, None) if prop in ("material", "orientation") else None
+            what = f"{prop} = {other!r} is not a number"[:100] if other is not None else f"has no entry {prop!r}"
+            raise InputError(where, f"{table}.{name} {what} (its numeric entries: {', '.join(given) or 'none'})")
+        new = dict(entries)
+        new[name] = dataclasses.replace(entry, **{prop: value * factor})
+        return dataclasses.replace(self, **{table: new})
+
+
+# -- matrices and imports --------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class LumpedSpec:
+    """M, K (and C) given as arrays over the DOFs ``dofs`` (names; default "0", "1", ...)."""
+
+    mass: Any
+    stiffness: Any
+    damping: Any = None
+    dofs: tuple[str, ...] | None = None
+    title: str = ""
+    kind: str = "lumped"
+    matrix_rtol: float = 0.0          # the relative rounding of the entries as given (0: exact)
+
+
+@dataclass(frozen=True)
+class BeamSpec:
+    """The analytic simply supported Euler–Bernoulli beam (§3.2.2)."""
+
+    length: float = 1.0
+    EI: float = 1.0
+    mass_per_length: float = 1.0
+    title: str = ""
+
+    def __post_init__(self):
+        for key in ("length", "EI", "mass_per_length"):
+            _set(self, key, _number(getattr(self, key), f"model.{key}", "positive"))
+
+
+@dataclass(frozen=True)
+class NastranSpec:
+    """A Nastran bulk-data deck (``bdf``) the tool assembles itself, or whose exact matrices are given
+    (``matrices``: an OP4 or OP2 with ``mass`` / ``stiffness`` by name, the DOF order from ``uset``, an
+    OP2 with the USET table, or a ``dofs`` file); ``f06`` a run's REAL EIGENVALUES table to compare."""
+
+    bdf: Path
+    matrices: Path | None = None
+    mass: str = "MAA"
+    stiffness: str = "KAA"
+    uset: Path | None = None
+    dofs: Path | None = None
+    f06: Path | None = None
+    title: str = ""
+
+
+@dataclass(frozen=True)
+class AnsysSpec:
+    """An ANSYS ``.full`` file (M, K and its DOF map, through ansys-mapdl-reader)."""
+
+    full: Path
+    title: str = ""
+
+
+@dataclass(frozen=True)
+class MatricesSpec:
+    """Imported matrix files (:class:`cmsoc.model.matrices.MatrixFiles`)."""
+
+    files: Any
+    title: str = ""
+
+
+ModelSpec = FrameSpec | LumpedSpec | BeamSpec | NastranSpec | AnsysSpec | MatricesSpec
