@@ -315,7 +315,8 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
         if r.law is not None:
             if r.output_settling:
                 lines.append("  3 % settling of the outputs (read off the trajectory): " + ", ".join(
-                    f"{o} {_num(v)} s" for o, v in r.output_settling.items()) + f"  (3.5/α_min: {r.t_ef:.4g} s)")
+                    f"{o} {_num(v)} s" if v is not None else f"{o} does not move"
+                    for o, v in r.output_settling.items()) + f"  (3.5/α_min: {r.t_ef:.4g} s)")
             lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g} J·s   peak |F|: " +
                          ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
                          "   peak stroke: " + ", ".join(f"{a} = {e:.4g} m" for a, e in

@@ -93,6 +93,9 @@ MODES_MEMORY_LIMIT = 8 * 2**30
 PEAK_SEARCH_SAMPLES = 2_000_000
 SCHEDULER_TIMEOUT = 10.0
 THREADED_FROM_DOFS = 500
+# An output whose peak over a trajectory is within STILL_RTOL of ‖row‖·‖x(0)‖ does not move (its samples are
+# the rounding of the modal coordinates, ~1e-15): it gets no settling time (cmsoc.control.output_settling_time).
+STILL_RTOL = 1e-9
 TINY = 1e-300          # guards divisions by a norm that may be exactly zero
 
 

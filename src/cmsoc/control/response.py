@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as la
 
 from ..errors import ControlError
-from ..tolerances import PEAK_SEARCH_SAMPLES
+from ..tolerances import PEAK_SEARCH_SAMPLES, STILL_RTOL
 from .problem import ControlLaw, ModalProblem
 
 
@@ -144,6 +144,10 @@ def output_settling_time(flow: Flow, row: np.ndarray, level: float = 0.03) -> fl
     ten slowest time constants at 20 points per period of the fastest pole; the last
     crossing is refined by bisection.
 
+    An output whose peak is within ``STILL_RTOL`` of the size it could have, ‖row‖·‖x(0)‖, does not
+    move: its "trajectory" is the rounding of the modal coordinates (the gantry's caseD starts with
+    η₂(0) = −1.3e-15, and the 3 % settling of that noise changed with the library versions).
+
     Returns
     -------
     float or None
@@ -162,7 +166,7 @@ def output_settling_time(flow: Flow, row: np.ndarray, level: float = 0.03) -> fl
     t = np.linspace(0.0, t_max, n)
     y = y_of(t)
     peak = float(np.abs(y).max())
-    if not peak > 0:
+    if not peak > STILL_RTOL * float(np.linalg.norm(row) * np.linalg.norm(flow.x0)):
         return None
     band = level * peak
     out = np.flatnonzero(np.abs(y) > band)
