@@ -6,7 +6,7 @@ control stage takes its routes from here.  This module imports nothing, so the
 command line stays light at start-up.
 """
 
-MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam")
+MODEL_TYPES = ("frame2d", "frame3d", "lumped", "matrices", "ss_beam", "nastran", "ansys")
 MANEUVER_METHODS = ("exact", "collocation", "qp")
 VERIFICATION_METHODS = ("modal", "newmark")
 SEARCH_METHODS = ("auto", "exhaustive", "branch_and_bound", "local")

@@ -15,6 +15,11 @@ file's extension):
                     its own DOF map (grid, component).
 ``harwell_boeing``  Harwell–Boeing ``RUA`` / ``RSA`` (ANSYS ``HBMAT``); the DOF
                     map is ANSYS' mapping file, given as ``dofs``.
+``text``            a dense matrix as whitespace-separated numbers, one row a
+                    line (the layout of ``numpy.savetxt`` / ``numpy.loadtxt``;
+                    ``#`` starts a comment, blank lines are skipped), any
+                    extension.  Only by ``format = "text"``: ``"auto"`` never
+                    picks it (see :func:`detect_format`).
 ==================  ===========================================================
 
 Scalar points (Nastran DMIG component 0, a DOF map's ``node,0`` or ``node,s``)
@@ -30,6 +35,7 @@ file and, for a malformed entry, its line.
 from __future__ import annotations
 
 import re
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,8 +45,9 @@ import scipy.io
 import scipy.sparse as sp
 
 from ..errors import InputError
+from ..tolerances import MAX_DOFS, MODES_MEMORY_LIMIT
 
-FORMATS = ("auto", "matrix_market", "npz", "abaqus", "nastran_dmig", "harwell_boeing")
+FORMATS = ("auto", "matrix_market", "npz", "abaqus", "nastran_dmig", "harwell_boeing", "text")
 DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
 SCALAR = "s"        # a scalar point (Nastran SPOINT, component 0; a Craig–Bampton modal coordinate): "<id>.s"
 _ANSYS_DOFS = {"ux": "ux", "uy": "uy", "uz": "uz", "rotx": "rx", "roty": "ry", "rotz": "rz"}
@@ -74,6 +81,12 @@ def _text(path: Path, field: str) -> str:
 def detect_format(path: Path, field: str) -> str:
     """The matrix format of ``path`` from its content.
 
+    Dense ``text`` is never detected: a file of whitespace-separated numbers
+    is as well a headerless coordinate list (``i j value`` a line, a 3-column
+    dense matrix looks the same), a Matrix Market body without its banner or
+    a vector, and a guess would read any of them silently as something else.
+    ``format = "text"`` says what it is.
+
     Raises
     ------
     InputError
@@ -99,7 +112,8 @@ def detect_format(path: Path, field: str) -> str:
     if data and _abaqus_fields(data[0].rstrip().rstrip(",")) is not None:   # the reader checks the rest
         return "abaqus"
     raise _err(field, path, "unrecognised matrix format (Matrix Market, npz, Abaqus *MATRIX GENERATE, "
-                            "Nastran DMIG punch, Harwell-Boeing); give format = ...")
+                            "Nastran DMIG punch, Harwell-Boeing); give format = ... (a dense matrix as "
+                            "whitespace-separated text: format = \"text\", never detected)")
 
 
 def _abaqus_fields(line: str):
@@ -147,7 +161,7 @@ def read_matrix_file(path: Path, fmt: str, field: str, role: str = "") -> Matrix
     elif found is not None and found != fmt:
         raise _err(field, path, f"is {_article(found)} {found} file, not {fmt} (format = {fmt!r})")
     reader = {"matrix_market": _read_mm, "npz": _read_npz, "abaqus": _read_abaqus,
-              "nastran_dmig": _read_dmig, "harwell_boeing": _read_hb}[fmt]
+              "nastran_dmig": _read_dmig, "harwell_boeing": _read_hb, "text": _read_text}[fmt]
     return reader(path, field, role)
 
 
@@ -333,6 +347,115 @@ def _read_hb(path: Path, field: str, role: str) -> MatrixFile:
             raise _err(field, path, "RSA file holds entries of both triangles")
         A = A + A.T - sp.diags(A.diagonal())
     return MatrixFile(sp.csr_matrix(A, dtype=float), "harwell_boeing")
+
+
+_TEXT_CHUNK = 1 << 20
+
+
+def _data_lines(path: Path, field: str):
+    """(line number, fields) of the lines of a text matrix that hold numbers (``#`` comments and blank
+    lines skipped), read line by line: nothing is held but the current line."""
+    try:
+        with open(path, encoding="utf-8", errors="strict") as fh:
+            for k, ln in enumerate(fh, start=1):
+                parts = ln.split("#", 1)[0].split()
+                if parts:
+                    yield k, parts
+    except UnicodeDecodeError:
+        raise _err(field, path, "not a UTF-8 text file") from None
+    except OSError as err:
+        raise _err(field, path, f"cannot read ({err.strerror or err})") from None
+
+
+def _first_row_width(path: Path, field: str) -> tuple[int, int]:
+    """(line number, number of fields) of the first data line of a text matrix, counted in chunks so that
+    a single enormous line is not read whole."""
+    try:
+        fh = open(path, "rb")
+    except OSError as err:
+        raise _err(field, path, f"cannot read ({err.strerror or err})") from None
+    with fh:
+        line, count, inside, comment, seen = 1, 0, False, False, False
+        while True:
+            chunk = fh.read(_TEXT_CHUNK)
+            if not chunk:
+                return (line, count) if seen else (0, 0)
+            for tok in re.split(rb"(\n|#)", chunk):
+                if tok == b"\n":
+                    if seen:
+                        return line, count
+                    line, comment, inside = line + 1, False, False
+                elif tok == b"#":
+                    comment, inside = True, False
+                elif tok and not comment:
+                    words = tok.split()
+                    if words:
+                        # a word continued from the previous piece is not counted twice
+                        count += len(words) - (1 if inside and not tok[:1].isspace() else 0)
+                        seen = True
+                    inside = not tok[-1:].isspace()
+
+
+def _bad_text_entry(path: Path, field: str, n: int) -> InputError:
+    """The first line of a text matrix that is ragged, not numeric or not finite (the slow scan after
+    the fast parser failed)."""
+    rows = 0
+    for k, parts in _data_lines(path, field):
+        rows += 1
+        if rows > n:
+            return _err(field, path, f"more than {_count(n, 'row')}, but the first row has {_count(n, 'entry')}: "
+                                     "a dense matrix must be square", k)
+        if len(parts) != n:
+            return _err(field, path, f"{_count(len(parts), 'entry')}, but the first row has {n} (ragged rows)", k)
+        for c, tok in enumerate(parts, start=1):
+            try:
+                v = float(tok)
+            except ValueError:
+                hint = " (entries are separated by blanks, not commas)" if "," in tok else ""
+                return _err(field, path, f"entry {c} is not a number: {tok[:40]!r}{hint}", k)
+            if not np.isfinite(v):
+                return _err(field, path, f"entry {c} is not finite ({tok[:40]})", k)
+    return _err(field, path, f"{_count(rows, 'row')} of {_count(n, 'entry')}: a dense matrix must be square")
+
+
+def _count(k: int, noun: str) -> str:
+    return f"{k:,} {noun}" if k == 1 else f"{k:,} {noun[:-1] + 'ies' if noun.endswith('y') else noun + 's'}"
+
+
+def _read_text(path: Path, field: str, role: str) -> MatrixFile:
+    """A dense matrix as whitespace-separated text (``format = "text"``), one row a line.
+
+    The size is taken from the first row before anything is read: above
+    :data:`~cmsoc.tolerances.MAX_DOFS` columns, or a dense float64 matrix of
+    more than :data:`~cmsoc.tolerances.MODES_MEMORY_LIMIT`, is refused with the
+    number.  Ragged or extra rows, non-numeric and non-finite entries are
+    refused with their line.
+    """
+    first, n = _first_row_width(path, field)
+    if n == 0:
+        raise _err(field, path, "no matrix entries (a dense matrix: one row of numbers a line)")
+    if n > MAX_DOFS:
+        raise _err(field, path, f"the first row has {n:,} entries: a {n:,} × {n:,} matrix is above the limit "
+                                f"of {MAX_DOFS:,} DOFs", first)
+    need = 8 * n * n
+    if need > MODES_MEMORY_LIMIT:
+        raise _err(field, path, f"the first row has {n:,} entries: a dense {n:,} × {n:,} matrix needs "
+                                f"{need / 2**30:.1f} GiB (limit {MODES_MEMORY_LIMIT / 2**30:.0f} GiB); export it "
+                                "sparse (Matrix Market coordinate, npz)", first)
+    try:
+        # the C parser; max_rows n + 1 (data rows only) bounds what a longer file costs
+        with warnings.catch_warnings():     # NumPy's note that comment lines do not count towards max_rows
+            warnings.simplefilter("ignore", UserWarning)
+            A = np.loadtxt(path, dtype=float, comments="#", ndmin=2, max_rows=n + 1, encoding="utf-8")
+    except UnicodeDecodeError:
+        raise _err(field, path, "not a UTF-8 text file") from None
+    except (ValueError, IndexError):
+        raise _bad_text_entry(path, field, n) from None
+    except OSError as err:
+        raise _err(field, path, f"cannot read ({err.strerror or err})") from None
+    if A.shape != (n, n) or not np.all(np.isfinite(A)):
+        raise _bad_text_entry(path, field, n)
+    return MatrixFile(sp.csr_matrix(A), "text")
 
 
 def sort_dofs(dofs) -> list[tuple[str, str]]:

@@ -1,0 +1,85 @@
+"""Models from other FE programs' files: a Nastran deck (assembled here, or with its exact matrices)
+and an ANSYS ``.full`` file, built from their specs (:class:`~cmsoc.model.spec.NastranSpec`,
+:class:`~cmsoc.model.spec.AnsysSpec`).
+
+A Nastran model without ``matrices`` is the deck assembled by :mod:`cmsoc.model.nastran` (GRIDs,
+bars, beams, rods, springs, masses, rigid elements, SPCs).  With ``matrices`` (an OP4 or OP2 written by
+Nastran, :mod:`cmsoc.model.nastran_matrices`) M and K are Nastran's own at full precision over the DOFs
+they carry (the a-set: its grid DOFs and modal scalar points), and the deck gives the geometry, members
+and properties only — so it may hold elements the tool cannot build (shells, solids).  Either way the
+model has the deck's nodes (in the basic system) and its line elements as members with their sections:
+member candidates, capacities, strokes and pictures work as for a frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from .base import TRANSLATIONS, FEModel, check_matrices
+from .readers import DOF_NAMES, SCALAR
+from .rounding import digits_rtol
+from .spec import AnsysSpec, NastranSpec
+
+
+def build_nastran_model(spec: NastranSpec) -> FEModel:
+    """The model of a Nastran deck (see the module docstring)."""
+    from . import nastran
+
+    if spec.matrices is None:
+        return nastran.build_nastran(spec.bdf, title=spec.title)
+    from .nastran_matrices import read_nastran_matrices
+
+    deck = nastran.read_deck(spec.bdf, field="model.bdf", allow_unsupported=True)
+    mesh, sections = nastran.deck_geometry(deck)
+    mats = read_nastran_matrices(spec.matrices, mass=spec.mass, stiffness=spec.stiffness, uset=spec.uset,
+                                 dofs=spec.dofs, field="model.matrices")
+    return dof_model(mats.mass, mats.stiffness, mats.dofs, mesh, sections=sections, kind="nastran",
+                     title=spec.title, matrix_rtol=digits_rtol(mats.digits), field="model.matrices", source=mats.source)
+
+
+def build_ansys_model(spec: AnsysSpec) -> FEModel:
+    """The model of an ANSYS ``.full`` file: M, K over the DOFs it keeps, labelled ``<node>.<dof>``."""
+    from .ansys import read_ansys_full
+    from .lumped import build_lumped
+
+    mats = read_ansys_full(spec.full, field="model.full")
+    labels = [f"{node}.{dof}" for node, dof in mats.dofs]
+    return build_lumped(mats.mass, mats.stiffness, None, labels, title=spec.title, kind="ansys",
+                        field="model", matrix_rtol=getattr(mats, "rtol", 0.0))
+
+
+def dof_model(M, K, pairs, mesh, *, sections=None, kind: str, title: str = "", matrix_rtol: float = 0.0,
+              field: str = "model", source: str = "") -> FEModel:
+    """M, K over the DOFs ``pairs`` ((node id, dof) each; dof one of ux .. rz or ``"s"`` for a scalar
+    point) on the nodes of ``mesh``: node DOFs absent from ``pairs`` are fixed, scalar points follow
+    the node DOFs of the full vector.
+
+    Raises
+    ------
+    InputError
+        A DOF of a node the mesh does not have (naming ``field``), matrices that fail the checks.
+    """
+    node_dofs = DOF_NAMES
+    nd = len(node_dofs)
+    index = {lab: k for k, lab in enumerate(mesh.node_labels)}
+    unknown = [p for p in pairs if p[1] != SCALAR and p[0] not in index]
+    if unknown:
+        raise InputError(field, f"{source or 'the matrices'}: DOF {unknown[0][0]}.{unknown[0][1]} belongs to node "
+                                f"{unknown[0][0]}, which the bulk data does not define")
+    scalars = [node for node, dof in pairs if dof == SCALAR]
+    n, n_full = len(pairs), mesh.n_nodes * nd + len(scalars)
+    extra = {node: mesh.n_nodes * nd + k for k, node in enumerate(scalars)}
+    owner = np.array([extra[node] if dof == SCALAR else index[node] * nd + node_dofs.index(dof)
+                      for node, dof in pairs], dtype=np.int64)
+    T = sp.csr_matrix((np.ones(n), (owner, np.arange(n))), shape=(n_full, n))
+    full_labels = (tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
+                   + tuple(f"{node}.{SCALAR}" for node in scalars))
+    M, K = sp.csr_matrix(M, dtype=float), sp.csr_matrix(K, dtype=float)
+    check_matrices(M, K, [full_labels[i] for i in owner], field=field, matrix_rtol=matrix_rtol)
+    translational = np.concatenate([np.tile(np.array([d in TRANSLATIONS for d in node_dofs]), mesh.n_nodes),
+                                    np.zeros(len(scalars), bool)])
+    return FEModel(kind=kind, mass=M, stiffness=K, full_dof_labels=full_labels, transform=T, dof_owner=owner,
+                   mesh=mesh, node_dofs=node_dofs, translational=translational, supported=n < n_full,
+                   rigid_body_limit=None, title=title, sections=sections, matrix_rtol=matrix_rtol)
