@@ -43,17 +43,18 @@ class MemberCapacity:
     section: str
     length: float               # L [m], end node to end node
     yield_force: float          # σ_y A [N]
-    buckling_force: float       # π² E I_min / (K L)² [N]
+    buckling_force: float | None    # π² E I_min / (K L)² [N]; None: the section has no bending inertia (a
+                                    # Nastran PROD/CONROD rod), buckling is not checked
 
     @property
     def capacity(self) -> float:
         """min(σ_y A, π² E I_min / (K L)²) [N]."""
-        return min(self.yield_force, self.buckling_force)
+        return self.yield_force if self.buckling_force is None else min(self.yield_force, self.buckling_force)
 
     @property
     def governs(self) -> str:
         """``"buckling"`` or ``"yield"``: which of the two sets the capacity."""
-        return "buckling" if self.buckling_force < self.yield_force else "yield"
+        return "buckling" if self.buckling_force is not None and self.buckling_force < self.yield_force else "yield"
 
     def to_dict(self) -> dict:
         return {"member": self.member, "section": self.section, "length": self.length,
@@ -103,8 +104,8 @@ def member_capacity(model, actuator) -> MemberCapacity | None:
         return None
     x = model.mesh.coords
     length = float(np.linalg.norm(x[line.nodes[-1] - 1] - x[line.nodes[0] - 1]))
-    bending = [i for i in (sec.Iz, sec.Iy) if i and i > 0] if model.mesh.dim == 3 else [sec.Iz]
+    bending = [i for i in ((sec.Iz, sec.Iy) if model.mesh.dim == 3 else (sec.Iz,)) if i and i > 0]
     k = getattr(sec, "buckling_length_factor", 1.0) or 1.0
     return MemberCapacity(member=line.label, section=line.section, length=length,
                           yield_force=float(sigma_y * sec.area),
-                          buckling_force=euler_load(sec.E, min(bending), length, k))
+                          buckling_force=euler_load(sec.E, min(bending), length, k) if bending else None)

@@ -238,9 +238,15 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     if m.n_condensed:
         notes.append(f"{m.n_condensed} of the {model.n_dof} DOFs carry no mass and are condensed statically: "
                      f"at most {model.n_dof - m.n_condensed} modes")
+    notes += list(getattr(model, "notes", ()))
     residuals = m.residuals if m.residuals is not None else [0.0] * m.count
+    f06 = _f06_comparison(study, m)
     out = {"title": study.title, "n_dof": model.n_dof, "n_massless": m.n_condensed, "solver": m.solver,
            "n_rigid": m.n_rigid, "residual": m.residual,
+           "rigid": ({"tolerance_omega2": m.rigid_tol, "matrix_rtol": m.matrix_rtol,
+                      "omega2": [float(w) for w in m.rigid_omega2]} if m.n_rigid and m.rigid_omega2 is not None
+                     else None),
+           "f06": f06.to_dict() if f06 is not None else None,
            "modes": [{"index": i + 1, "omega": w, "frequency_hz": f, "residual": float(r),
                       "route": m.route[i] if m.route else m.solver}
                      for i, (w, f, r) in enumerate(zip(m.omega, m.frequency_hz, residuals))],
@@ -254,15 +260,35 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     if shares:
         lines.append("strain energy [% of mode]: " + "  ".join(f"m{i + 1}" for i in range(m.count)))
         lines += [f"  {n:<10} " + "  ".join(f"{p:.4g}" for p in v) for n, v in shares.items()]
+    if f06 is not None:
+        lines += f06.lines()
     note = None
     if m.n_rigid:
         from .structural import rigid_body_note
-        note = rigid_body_note(study.model, range(m.n_rigid))
+        note = rigid_body_note(study.model, range(m.n_rigid), m)
         out["diagnostic"] = "; ".join(d for d in (note, out["diagnostic"]) if d)
     if out["diagnostic"]:                  # the JSON names every actuator; the terminal summarises a long list
         lines.append(out["diagnostic"] if shown is None else
                      "; ".join(d for d in [note, shown] + notes[1:] if d))
     _emit(out, as_json, "\n".join(lines))
+
+
+def _f06_comparison(study, m):
+    """The deck's REAL EIGENVALUES table against the computed modes (``[model] f06``), or None."""
+    path = getattr(getattr(study.model, "spec", None), "f06", None)
+    if path is None:
+        return None
+    import numpy as np
+
+    from .model.f06 import compare_modes, read_real_eigenvalues
+
+    w2 = np.asarray(m.omega, float) ** 2
+    if m.n_rigid and m.rigid_omega2 is not None:
+        w2[:m.n_rigid] = m.rigid_omega2                  # the rigid modes' ω² as solved: compared absolutely
+    try:
+        return compare_modes(w2, read_real_eigenvalues(path, field="model.f06"))
+    except InputError as err:
+        raise err.with_file(study.name) from None
 
 
 @app.command()

@@ -219,15 +219,18 @@ def modal_analysis(model, count: int, sign_dofs=None, solver: str = "auto", fiel
 def rigid_tolerance(K, matrix_rtol: float = 0.0):
     """The |ω²| below which a mode of K (mass-normalised shapes φ) cannot be told from a rigid-body mode.
 
-    τ(φ) = ε_K · |φ|ᵀ|K||φ| + ε · ‖K‖_∞ · ‖φ‖²
+    τ(φ) = ε_K · |φ|ᵀ|K||φ|  (+ ε · ‖K‖_∞ · ‖φ‖²  for matrices computed elsewhere)
 
     The first term is what rounding the entries of K by ε_K relative (|δK_ij| ≤ ε_K |K_ij|) can move
     ω² = φᵀKφ by: the stiffness the shape engages times ε_K, with ε_K = max(``RIGID_RTOL``,
     ``matrix_rtol``) — the rounding of the matrices as given (a DMIG punch keeps 10 digits: ε_K = 5e-10;
-    an OP4 or Matrix Market file 16–17).  The second is the backward error of the eigen-solution: a
-    backward-stable solver returns exact eigenpairs of K + δK with ‖δK‖ ≲ ε‖K‖, which moves ω² by
-    ε‖K‖‖φ‖².  On pyyeti's NX Nastran Craig–Bampton system (54 DOFs, ‖K‖ = 5.6e9) the six rigid ω²
-    (±2.4e-8) are within 0.04 of the second term, the first elastic one (113.9) is 1e8 above it.
+    an OP4 or Matrix Market file 16–17).  A model cmsoc assembles has exactly that rounding.  Matrices
+    read from a file (``matrix_rtol`` > 0) were computed by another program — a Craig–Bampton reduction
+    K_bb − K_bi K_ii⁻¹ K_ib, an assembly — whose rounding is absolute, about ε‖K‖ in every entry, small
+    ones included; it moves ω² by up to ε‖K‖‖φ‖², the second term.  On pyyeti's NX Nastran
+    Craig–Bampton system (54 DOFs, ‖K‖ = 5.6e9, stored with 16 digits) the six rigid ω² (±2.4e-8) are
+    within 0.04 of it, the first elastic one (113.9) 1e8 above it; its 10-digit punch has rigid ω² up
+    to 2.2e-3 against a first term of 0.03.
 
     Parameters
     ----------
@@ -243,7 +246,7 @@ def rigid_tolerance(K, matrix_rtol: float = 0.0):
     """
     absK = abs(K)
     eps_k = max(RIGID_RTOL, float(matrix_rtol))
-    norm_k = float(absK.sum(axis=1).max()) if K.nnz else 0.0
+    norm_k = float(absK.sum(axis=1).max()) if K.nnz and matrix_rtol > 0 else 0.0
     return lambda phi: (eps_k * np.einsum("ij,ij->j", np.abs(phi), absK @ np.abs(phi))
                         + EPS * norm_k * np.einsum("ij,ij->j", phi, phi))
 

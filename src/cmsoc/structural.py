@@ -392,12 +392,20 @@ def actuator_set(model, modes, actuators, n_modes: int, rtol: float = RTOL) -> S
     return result
 
 
-def rigid_body_note(model, rigid) -> str:
-    """What zero-frequency modes mean: a free body (no supports) or a rigid-body DOF of a lumped model."""
+def rigid_body_note(model, rigid, modes=None) -> str:
+    """What zero-frequency modes mean: a free body (no supports) or a rigid-body DOF of a lumped model;
+    with ``modes`` for an imported model, the tolerance they were told apart by."""
     which = ", ".join(str(i + 1) for i in rigid)
     note = f"mode(s) {which} are rigid-body (zero-frequency) modes"
+    rtol = getattr(modes, "matrix_rtol", 0.0)
+    if modes is not None and rtol > 0 and modes.rigid_omega2 is not None and len(modes.rigid_omega2):
+        note += (f" (|ω²| ≤ {float(np.abs(modes.rigid_omega2).max()):.1e} within the tolerance {modes.rigid_tol:.1e} "
+                 f"of matrices whose entries are rounded to {rtol:.0e} relative)")
     if getattr(model, "mesh", None) is not None and not getattr(model, "supported", True):
-        note += ": the structure has no supports (add [[supports]] unless it is meant to float freely)"
+        if getattr(model, "kind", "") == "nastran":
+            note += ": the structure is free in them (add SPCs unless it is meant to float freely)"
+        else:
+            note += ": the structure has no supports (add [[supports]] unless it is meant to float freely)"
     return note
 
 

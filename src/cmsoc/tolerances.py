@@ -93,6 +93,19 @@ MODES_MEMORY_LIMIT = 8 * 2**30
 PEAK_SEARCH_SAMPLES = 2_000_000
 SCHEDULER_TIMEOUT = 10.0
 THREADED_FROM_DOFS = 500
+# -- Nastran decks (cmsoc.model.nastran, cmsoc.model.f06) ----------------------------------------------
+# A DOF of the g-set is empty (no mass, no stiffness: Nastran's AUTOSPC) when its reduced diagonal is at most
+# EMPTY_RTOL of the largest diagonal of its kind (translations, rotations, scalar points).
+EMPTY_RTOL = 1e-12
+# A rigid-body motion survives the constraints when its least-squares residual in range(T) is below this
+# (relative to the motion's norm).
+RIGID_MOTION_RTOL = 1e-8
+# A vector is parallel to a bar when |x × v| ≤ PARALLEL_RTOL |v|.
+PARALLEL_RTOL = 1e-9
+# An f06 eigenvalue is a rigid mode's (printed rounding noise) when |λ| ≤ F06_RIGID_RTOL × the first elastic
+# one: the f06 prints ω² to 7 digits, rigid ones as ±1e-7 where the elastic ones are 1e5 (notes.md).
+F06_RIGID_RTOL = 1e-6
+
 # An output whose peak over a trajectory is within STILL_RTOL of ‖row‖·‖x(0)‖ does not move (its samples are
 # the rounding of the modal coordinates, ~1e-15): it gets no settling time (cmsoc.control.output_settling_time).
 STILL_RTOL = 1e-9

@@ -81,6 +81,7 @@ class FEModel:
     rigid_body_limit: int | None = None       # max zero modes without supports
     title: str = ""
     sections: Mapping[str, Section] | None = None     # frames: the sections by name (yield stress, buckling)
+    notes: tuple[str, ...] = ()               # what an import read and did not build (SUPORT, ignored cards)
     spec: object | None = None                # the spec it was built from (cmsoc.model.spec; a scenario scales it)
     matrix_rtol: float = 0.0                  # relative rounding of the entries of M, K as given (imports: the
                                               # file's digits, 5e-10 for a 10-digit punch); 0: built by cmsoc

@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import InputError
 from .base import FEModel
 from .build import build_model
+from .rounding import FLOAT64_RTOL
 from .spec import ElementSpec, FrameSpec, LumpedSpec, Material, PointMassSpec, SectionSpec, SupportSpec
 
 
@@ -86,12 +87,12 @@ def frame_from_arrays(coords, elements, *, materials: Mapping[str, Material], se
 
 
 def model_from_matrices(mass, stiffness, dofs: Sequence[str] | None = None, damping=None, title: str = "",
-                        matrix_rtol: float = 0.0) -> FEModel:
+                        matrix_rtol: float = FLOAT64_RTOL) -> FEModel:
     """A model from M, K (and C) over named DOFs (dense arrays or scipy sparse matrices).
 
-    ``matrix_rtol`` is the relative rounding of the entries (e.g. 5e-10 for matrices printed with 10
-    digits): a free structure's rigid-body eigenvalues within it count as zero
-    (:func:`cmsoc.modal.rigid_tolerance`).
+    ``matrix_rtol`` is the relative rounding of the entries: by default that of float64 matrices computed
+    by another program (1.1e-16; 5e-10 for matrices printed with 10 digits; 0 for exact ones): a free
+    structure's rigid-body eigenvalues within it count as zero (:func:`cmsoc.modal.rigid_tolerance`).
     """
     return build_model(LumpedSpec(mass, stiffness, damping, None if dofs is None else tuple(dofs), title=title,
                                   kind="matrices", matrix_rtol=matrix_rtol))

@@ -13,13 +13,15 @@ member candidates, capacities, strokes and pictures work as for a frame.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
 from .base import TRANSLATIONS, FEModel, check_matrices
 from .readers import DOF_NAMES, SCALAR
-from .rounding import digits_rtol
+from .rounding import FLOAT64_RTOL, digits_rtol
 from .spec import AnsysSpec, NastranSpec
 
 
@@ -27,16 +29,49 @@ def build_nastran_model(spec: NastranSpec) -> FEModel:
     """The model of a Nastran deck (see the module docstring)."""
     from . import nastran
 
+    for key in ("bdf", "f06", "matrices", "uset", "dofs"):
+        path = getattr(spec, key)
+        if path is not None and not path.is_file():
+            raise InputError(f"model.{key}", f"file not found: {path}")
+    deck = nastran.read_deck(spec.bdf, field="model.bdf")
     if spec.matrices is None:
-        return nastran.build_nastran(spec.bdf, title=spec.title)
+        nastran.check_deck(deck, "model.bdf")
+        model = nastran.assemble_deck(deck, spec.title, "model.bdf")
+        return dataclasses.replace(model, notes=deck_notes(deck))
     from .nastran_matrices import read_nastran_matrices
-
-    deck = nastran.read_deck(spec.bdf, field="model.bdf", allow_unsupported=True)
+                                                                  # the deck gives geometry only: shells allowed
     mesh, sections = nastran.deck_geometry(deck)
     mats = read_nastran_matrices(spec.matrices, mass=spec.mass, stiffness=spec.stiffness, uset=spec.uset,
                                  dofs=spec.dofs, field="model.matrices")
-    return dof_model(mats.mass, mats.stiffness, mats.dofs, mesh, sections=sections, kind="nastran",
-                     title=spec.title, matrix_rtol=digits_rtol(mats.digits), field="model.matrices", source=mats.source)
+    have = set(mats.dofs)
+    held = lambda n: all((mesh.label(n), d) in have for d in TRANSLATIONS)
+    members = tuple(ln for ln in mesh.lines if held(ln.nodes[0]) and held(ln.nodes[-1]))
+    notes = deck_notes(deck) + (f"M and K: {mats.source}; the bulk data gives the geometry and "
+                                f"{len(members)} of its {len(mesh.lines)} line elements as members (those whose "
+                                "end grids keep their translations in the matrices)",)
+    model = dof_model(mats.mass, mats.stiffness, mats.dofs, dataclasses.replace(mesh, lines=members),
+                      sections=sections, kind="nastran", title=spec.title, matrix_rtol=digits_rtol(mats.digits),
+                      field="model.matrices", source=mats.source)
+    return dataclasses.replace(model, notes=notes)
+
+
+def deck_notes(deck) -> tuple[str, ...]:
+    """What a deck holds that the model does not build: SUPORT (reference DOFs of a free body, read and
+    reported, never a support) and the cards that enter neither M nor K (aero, loads, case data)."""
+    out = []
+    if deck.suport:
+        dofs = ", ".join(f"grid {g} components {c}" for g, c in deck.suport[:8]) + \
+            (", ..." if len(deck.suport) > 8 else "")
+        out.append(f"SUPORT read ({dofs}): Nastran's reference DOFs of a free body, not a support — the model is "
+                   "free in them")
+    if deck.unsupported:
+        out.append("not built (M and K are given): " + ", ".join(f"{t} ({n})" for t, n in
+                                                                 sorted(deck.unsupported.items())))
+    if deck.ignored:
+        shown = sorted(deck.ignored.items())
+        out.append("ignored (no mass or stiffness): " + ", ".join(f"{t} ({n})" for t, n in shown[:10])
+                   + (f" and {len(shown) - 10} more card types" if len(shown) > 10 else ""))
+    return tuple(out)
 
 
 def build_ansys_model(spec: AnsysSpec) -> FEModel:
@@ -47,11 +82,11 @@ def build_ansys_model(spec: AnsysSpec) -> FEModel:
     mats = read_ansys_full(spec.full, field="model.full")
     labels = [f"{node}.{dof}" for node, dof in mats.dofs]
     return build_lumped(mats.mass, mats.stiffness, None, labels, title=spec.title, kind="ansys",
-                        field="model", matrix_rtol=getattr(mats, "rtol", 0.0))
+                        field="model", matrix_rtol=FLOAT64_RTOL)          # binary float64, computed by ANSYS
 
 
 def dof_model(M, K, pairs, mesh, *, sections=None, kind: str, title: str = "", matrix_rtol: float = 0.0,
-              field: str = "model", source: str = "") -> FEModel:
+              field: str = "model", source: str = "", supported: bool = False) -> FEModel:
     """M, K over the DOFs ``pairs`` ((node id, dof) each; dof one of ux .. rz or ``"s"`` for a scalar
     point) on the nodes of ``mesh``: node DOFs absent from ``pairs`` are fixed, scalar points follow
     the node DOFs of the full vector.
@@ -81,5 +116,5 @@ def dof_model(M, K, pairs, mesh, *, sections=None, kind: str, title: str = "", m
     translational = np.concatenate([np.tile(np.array([d in TRANSLATIONS for d in node_dofs]), mesh.n_nodes),
                                     np.zeros(len(scalars), bool)])
     return FEModel(kind=kind, mass=M, stiffness=K, full_dof_labels=full_labels, transform=T, dof_owner=owner,
-                   mesh=mesh, node_dofs=node_dofs, translational=translational, supported=n < n_full,
-                   rigid_body_limit=None, title=title, sections=sections, matrix_rtol=matrix_rtol)
+                   mesh=mesh, node_dofs=node_dofs, translational=translational, supported=supported,
+                   rigid_body_limit=6, title=title, sections=sections, matrix_rtol=matrix_rtol)
