@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from cmsoc.config import load_study, study_from_dict  # noqa: E402
-from cmsoc.modal import _Condensed, _shift, modal_analysis  # noqa: E402
+from cmsoc.modal import Condensation as _Condensed, _shift, modal_analysis  # noqa: E402
 from cmsoc.threads import single_threaded_blas  # noqa: E402
 from timing import best_of  # noqa: E402
 
