@@ -13,7 +13,6 @@ import cmsoc
 from cmsoc.capacity import member_capacity
 from cmsoc.errors import InputError
 from cmsoc.scenarios import scenario_model
-from helpers import CONFIGS
 
 SRC = Path(cmsoc.__file__).parent
 UPPER = ("config", "config_model", "settings", "cases", "report", "cli", "scenarios")
@@ -84,14 +83,22 @@ def test_a_frame_from_arrays_goes_through_scenarios_search_and_capacities():
     result = cmsoc.run_search(study, with_control=False)
     assert all(g.status == "exhaustive" for g in result.groups)
     # a member's capacity from the spec's material and section, by hand: σ_y·A and π²EI/L²
-    diag = next(a for a in result.candidates_of(2) if a.name == "1-6") if hasattr(result, "candidates_of") else None
     from cmsoc.actuators import between
-    act = between(model, "d", "1", "6")
-    cap = member_capacity(model, act)
+    cap = member_capacity(model, between(model, "d", "1", "6"))
     L = math.hypot(1.0, 1.5)
+    assert cap.member == "1-6" and cap.length == pytest.approx(L, rel=1e-15)
     assert cap.yield_force == pytest.approx(3.55e8 * 1.117e-3, rel=1e-15)
     assert cap.buckling_force == pytest.approx(math.pi**2 * 2.1e11 * 7.3e-7 / L**2, rel=1e-14)
-    assert diag is None or diag.name == "1-6"
+    # and through the search with the control stage: every checked set's capacity is its member's
+    checked = cmsoc.run_search(dataclasses.replace(study, search=dataclasses.replace(search, force_limit="capacity",
+                                                                                       robust="nominal")))
+    rows = [r for g in checked.groups for r in g.to_dict()["top"]]
+    assert rows
+    for r in rows:
+        for name, cap in r["capacity"].items():
+            a = study.model.mesh.coords[[int(n) - 1 for n in name.split("-")]]
+            length = float(np.linalg.norm(a[1] - a[0]))
+            assert cap == pytest.approx(min(3.55e8 * 1.117e-3, math.pi**2 * 2.1e11 * 7.3e-7 / length**2), rel=1e-14)
 
 
 def test_specs_check_themselves():
@@ -125,3 +132,25 @@ def test_the_shipped_frame_builds_from_its_spec_again(frame):
     assert abs(again.stiffness - frame.model.stiffness).max() == 0
     scaled = dataclasses.replace(frame.model.spec).scaled("sections", "member", "area", 2.0, "x")
     assert scaled.sections["member"].area == 2 * frame.model.spec.sections["member"].area
+
+
+def test_no_import_circle_in_the_package():
+    """Every cmsoc module's imports of other cmsoc modules (function-level ones included) form no circle."""
+    mods = {}
+    for p in SRC.rglob("*.py"):
+        name = ".".join(p.relative_to(SRC.parent).with_suffix("").parts)
+        mods[name.removesuffix(".__init__")] = p
+    edges = {m: {t for t in _imports(p) if t in mods and t != m} for m, p in mods.items()}
+    state: dict[str, int] = {}
+
+    def visit(m, path):
+        state[m] = 1
+        for t in edges[m]:
+            if state.get(t) == 1:
+                raise AssertionError("import circle: " + " -> ".join(path[path.index(t):] + [t]))
+            if t not in state:
+                visit(t, path + [t])
+        state[m] = 2
+    for m in sorted(mods):
+        if m not in state:
+            visit(m, [m])

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .choices import MODEL_TYPES
-from .config import Table, check
+from .tables import Table, check
 from .errors import InputError
 from .model.matrices import MatrixFiles
 from .model.readers import FORMATS as MATRIX_FORMATS
