@@ -42,6 +42,22 @@ def test_state_space_hand_off_to_python_control(gantry, case):
     assert np.allclose(np.sort_complex(E), np.sort_complex(cc.law.poles), rtol=0, atol=1e-10 * scale)
 
 
+@pytest.mark.parametrize("coordinates", ["modal", "dof"])
+def test_to_control_on_a_frame_whose_dof_names_have_dots(coordinates):
+    """python-control refuses '.' in a signal's name; a frame's outputs ("27.ux") arrive as "27_ux", the
+    poles unchanged (1e-12)."""
+    control = pytest.importorskip("control")
+    frame = cmsoc.load_study(ROOT / "configs" / "frame.toml")
+    ss = cmsoc.state_space(frame, "case1", coordinates=coordinates)
+    sys_ = ss.to_control()
+    assert isinstance(sys_, control.StateSpace)
+    assert sys_.output_labels == [ss.control_names("outputs")[o] for o in ss.outputs]
+    assert all("." not in lab for lab in sys_.output_labels + sys_.state_labels + sys_.input_labels)
+    assert "27_ux" in sys_.output_labels or coordinates == "modal" and not ss.outputs
+    scale = np.abs(ss.poles).max()
+    assert np.allclose(np.sort_complex(sys_.poles()), np.sort_complex(ss.poles), rtol=0, atol=1e-12 * scale)
+
+
 def test_state_space_dof_coordinates_and_bad_arguments(gantry):
     frame = cmsoc.load_study(ROOT / "configs" / "frame.toml")
     dof = cmsoc.state_space(frame, "case1", coordinates="dof")

@@ -55,14 +55,31 @@ class StateSpace:
 
     def to_control(self):
         """The system as a python-control ``StateSpace`` (``pip install control``), with the state,
-        input and output names: margins, Bode plots, ``c2d`` and the rest of python-control apply."""
+        input and output names: margins, Bode plots, ``c2d`` and the rest of python-control apply.
+
+        python-control keeps the dot for ``subsystem.signal`` and refuses it in a signal's name, so a
+        DOF name ``"27.ux"`` becomes ``"27_ux"`` there (:meth:`control_names` gives the mapping)."""
         try:
             import control
         except ImportError:
             from .errors import InputError
             raise InputError("to_control", "needs python-control: pip install control") from None
-        return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.inputs),
-                          outputs=list(self.outputs))
+        names = {key: list(self.control_names(key).values()) for key in ("states", "inputs", "outputs")}
+        return control.ss(self.A, self.B, self.C, self.D, **names)
+
+    def control_names(self, which: str = "outputs") -> dict[str, str]:
+        """cmsoc's name -> the name in :meth:`to_control` for ``which`` ("states", "inputs", "outputs"):
+        dots replaced by underscores, made unique with a numeric suffix where that collides."""
+        out, seen = {}, set()
+        for name in getattr(self, which):
+            new = base = str(name).replace(".", "_")
+            k = 1
+            while new in seen:
+                k += 1
+                new = f"{base}_{k}"
+            seen.add(new)
+            out[name] = new
+        return out
 
     def _repr_html_(self) -> str:
         n, m, p = self.A.shape[0], self.B.shape[1], self.C.shape[0]
