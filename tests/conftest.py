@@ -103,3 +103,16 @@ def pytest_xdist_auto_num_workers(config):
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     quick = "not slow" in (config.getoption("markexpr", "") or "")
     return cores if quick else 2 * cores
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _checkout_stays_clean():
+    """No test leaves its output in the checkout: the folders under reports/ are the same after the run
+    (a search run in-process without --out writes reports/<config stem> of the working folder)."""
+    from helpers import ROOT
+
+    reports = ROOT / "reports"
+    before = {p.name for p in reports.iterdir()} if reports.is_dir() else set()
+    yield
+    after = {p.name for p in reports.iterdir()} if reports.is_dir() else set()
+    assert after <= before, f"the tests left {sorted(after - before)} in {reports}"

@@ -227,7 +227,8 @@ def test_search_command_prints_and_writes_the_catalogue_and_the_robust_compariso
                   ('case = "beam"', ""), ("actuators = [1]", "actuators = [2]"), ("modes = 2\nactuators", "modes = 3\nactuators"),
                   append='\n[[scenarios]]\nname = "heavy"\nscale = { mass = 1.1 }\n')
     path = write_config(tmp_path, text)
-    code, out, err = run_cli(capsys, "search", path, "--method", "branch_and_bound", "--json", "--top", "2")
+    code, out, err = run_cli(capsys, "search", path, "--method", "branch_and_bound", "--json", "--top", "2",
+                             "--out", tmp_path / "report")     # not the default reports/ of the working folder
     assert code == 0, err
     g = parse_json(out)["groups"][0]
     assert g["robust"] == "worst over 2 models" and g["engine"] == "in-process" and g["gap_nats"] == 0.0
