@@ -126,3 +126,24 @@ def test_dense_and_sparse_shift_invert_agree(read):
     mu = sla.eigsh(read.stiffness.tocsc(), k=10, M=read.mass.tocsc(), sigma=sigma, which="LM",
                    return_eigenvectors=False)
     np.testing.assert_allclose(np.sort(mu), w2, rtol=1e-9)
+
+
+def test_a_full_file_with_the_runs_nodes_has_a_mesh(read, full_path, tmp_path):
+    """type = "ansys" with a nodes file for the file's node numbers (id,x,y,z; here placed on a line, as
+    the geometry does not enter M and K): DOF references and point forces by node work, the constrained
+    DOFs are fixed, and the modes are those of the bare matrices."""
+    import cmsoc
+
+    ids = sorted({int(n) for n, _ in read.dofs} | {int(n) for n, _ in read.constrained})
+    nodes = tmp_path / "nodes.csv"
+    nodes.write_text("".join(f"{n},{0.01 * n},0.0,0.0\n" for n in ids), encoding="utf-8")
+    bare = cmsoc.study_from_dict({"model": {"type": "ansys", "full": str(full_path)}})
+    meshed = cmsoc.study_from_dict({"model": {"type": "ansys", "full": str(full_path), "nodes": str(nodes)},
+                                    "actuators": {"tip": {"node": ids[4], "direction": [0.0, 1.0, 0.0]}}})
+    assert meshed.model.mesh is not None and meshed.model.mesh.n_nodes == len(ids) and meshed.model.supported
+    np.testing.assert_allclose(cmsoc.modal_analysis(meshed.model, 4).omega,
+                               cmsoc.modal_analysis(bare.model, 4).omega, rtol=1e-12)
+    assert meshed.model.full_dof(f"{ids[4]}.uy", "x") >= 0
+    with pytest.raises(InputError) as e:
+        cmsoc.study_from_dict({"model": {"type": "ansys", "full": str(full_path), "elements": str(nodes)}})
+    assert e.value.field == "model.elements"

@@ -48,7 +48,7 @@ def model_spec(top: Table, path: Path, title: str) -> ModelSpec:
                            stiffness=mt.get("stiffness", "str", "KAA"), uset=rel("uset"), dofs=rel("dofs"),
                            f06=rel("f06"), title=title)
     elif kind == "ansys":
-        spec = AnsysSpec(full=rel("full", True), title=title)
+        spec = AnsysSpec(full=rel("full", True), nodes=rel("nodes"), elements=rel("elements"), title=title)
     else:
         spec = BeamSpec(mt.get("length", "positive", 1.0), mt.get("EI", "positive", 1.0),
                         mt.get("mass_per_length", "positive", 1.0), title=title)

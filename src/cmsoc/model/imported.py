@@ -75,11 +75,28 @@ def deck_notes(deck) -> tuple[str, ...]:
 
 
 def build_ansys_model(spec: AnsysSpec) -> FEModel:
-    """The model of an ANSYS ``.full`` file: M, K over the DOFs it keeps, labelled ``<node>.<dof>``."""
+    """The model of an ANSYS ``.full`` file: M, K over the DOFs it keeps, labelled ``<node>.<dof>``; with
+    the run's ``nodes`` (and ``elements``) a model with a mesh, the constrained DOFs fixed."""
     from .ansys import read_ansys_full
     from .lumped import build_lumped
 
+    for key in ("full", "nodes", "elements"):
+        path = getattr(spec, key)
+        if path is not None and not path.is_file():
+            raise InputError(f"model.{key}", f"file not found: {path}")
+    if spec.elements is not None and spec.nodes is None:
+        raise InputError("model.elements", 'elements need nodes = "nodes.csv" (id,x,y,z a line)')
     mats = read_ansys_full(spec.full, field="model.full")
+    if spec.nodes is not None:
+        from .mesh import mesh_elements
+        from .readers import read_elements, read_nodes
+
+        elems = read_elements(spec.elements, "model.elements") if spec.elements is not None else []
+        mesh = mesh_elements(read_nodes(spec.nodes, "model.nodes"), [(n, i, j, "") for n, i, j in elems],
+                             field="model.elements", nodes_field="model.nodes")
+        return dof_model(mats.mass, mats.stiffness, list(mats.dofs), mesh, kind="ansys", title=spec.title,
+                         matrix_rtol=FLOAT64_RTOL, field="model.full", source=spec.full.name,
+                         supported=bool(getattr(mats, "constrained", ())))
     labels = [f"{node}.{dof}" for node, dof in mats.dofs]
     return build_lumped(mats.mass, mats.stiffness, None, labels, title=spec.title, kind="ansys",
                         field="model", matrix_rtol=FLOAT64_RTOL)          # binary float64, computed by ANSYS

@@ -386,9 +386,12 @@ class NastranSpec:
 
 @dataclass(frozen=True)
 class AnsysSpec:
-    """An ANSYS ``.full`` file (M, K and its DOF map, through ansys-mapdl-reader)."""
+    """An ANSYS ``.full`` file (M, K and its DOF map, through ansys-mapdl-reader); optionally the run's
+    ``nodes`` (``id,x,y,z`` lines, e.g. NLIST written as CSV) and ``elements`` (``name,node_i,node_j``)."""
 
     full: Path
+    nodes: Path | None = None
+    elements: Path | None = None
     title: str = ""
 
 
