@@ -37,6 +37,25 @@ against an f06) J = b h³ (1/3 − 0.21 h/b (1 − h⁴/(12 b⁴))) with h ≤ b
 the properties at end A and end B (intermediate stations are refused), interpolated along the element
 as TAPER (see :data:`TAPER`) for the flexibility integrals; the mass per length linearly.
 
+Assumed, not checked against an f06
+-----------------------------------
+The features below are checked by exact equivalences (``tests/test_nastran_equivalences.py``: CD, CP,
+G0, offsets against RBE2s, pins against hinges and closed forms, CELAS against CROD, CMASS and CONM1
+against CONM2, CONM2 offsets and CID, RBE2 CM 123 against a native tie, SPCADD, coupled rod mass); what
+those cannot tell is Nastran's convention, assumed as follows:
+
+* CBAR/CBEAM offsets: the element mass (lumped or coupled) sits at the element ends, the offset points,
+  and is carried to the grids by the same rigid transform as the stiffness.
+* Pin flags act on the element-system DOFs at the element ends (after the offsets); a component released
+  at both ends (PA = PB = 4) leaves the element without that stiffness (Nastran may refuse such flags).
+* CMASS1/CMASS2 between two components: m·[[1, −1], [−1, 1]] on them, as a CELAS.
+* CONM2 with a cylindrical or spherical CID: X and Iij along that system's axes at the grid (QRG CONM2:
+  "defined by a local Cartesian system similar to the method in which displacement coordinate systems
+  are defined"); CONM1's matrix likewise.  CONM2 I21, I31, I32 enter as −I21 … (QRG CONM2).
+* CROD coupled mass: (ρA + NSM)L/6·[[2, 1], [1, 2]] on every translation, not only the axial one.
+* CBEAM: torsional inertia from I1 + I2 (not J); coupled mass as CBAR's (NX axial [5/12, 1/12]) plus
+  torsion (see :mod:`cmsoc.model.nastran_elements`).
+
 DOFs
 ----
 Full DOFs: 6 per GRID in ascending id, ``"<gid>.ux"`` ... ``"<gid>.rz"`` in the **basic** system, then
@@ -491,7 +510,8 @@ def _point_masses(model) -> tuple[PointMass, ...]:
             out.append(PointMass(int(eid), "CONM2", int(e.nid), int(e.cid), float(e.mass),
                                  np.asarray(e.X, float), np.asarray(e.I, float)))
         elif e.type == "CONM1":
-            out.append(PointMass(int(eid), "CONM1", int(e.nid), int(e.cid), matrix=np.asarray(e.mass_matrix, float)))
+            low = np.tril(np.asarray(e.mass_matrix, float))        # pyNastran fills the lower triangle only
+            out.append(PointMass(int(eid), "CONM1", int(e.nid), int(e.cid), matrix=low + np.tril(low, -1).T))
     return tuple(out)
 
 

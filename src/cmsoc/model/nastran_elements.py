@@ -25,18 +25,22 @@ pyNastran's blank PBAR value 1e8, Nastran's "infinite") leaves shear flexibility
 on K1/K2; PBEAM: K = 0.0 means no shear flexibility).  For a tapered CBEAM the integrals are evaluated
 by Gauss–Legendre quadrature over the property variation given by the caller.
 
-Pin flags (PA, PB: released local DOFs) are condensed statically, K' = K_kk − K_kr K_rr⁻¹ K_rk, the
-released rows and columns zero.  Offsets WA, WB (basic) are rigid: u_end = u_grid + θ_grid × w.
+Pin flags (PA, PB: released local DOFs at the element ends, i.e. after the offsets) are condensed
+statically, K' = K_kk − K_kr K_rr⁺ K_rk, the released rows and columns zero; K_rr⁺ is the pseudo-inverse,
+so a component released at both ends (PA = PB = 4) leaves the element without that stiffness instead of
+failing.  Offsets WA, WB (basic) are rigid: u_end = u_grid + θ_grid × w.
 
 Mass (the conventions found against the f06 tables, see ``reference/notes.md`` "Fourth-wave leads"):
 
 * lumped (default, PARAM COUPMASS ≤ 0): (ρA + NSM)·L/2 on the three translations of each end;
-  CBEAM also ρ·J·L/2 of torsional inertia (about the element axis) at each end.  No mass on the
-  other rotations.
+  CBEAM also ρ·(I1 + I2)·L/2 of torsional inertia (about the element axis) at each end — the polar
+  moment; the f06 decks' CBEAMs are ROD/TUBE sections, where J = I1 + I2, so the f06 does not tell
+  the polar moment from J.  No mass on the other rotations.
 * coupled (COUPMASS 1), CBAR: axial (ρA + NSM)·L·[[5/12, 1/12], [1/12, 5/12]]; bending in both planes
   the cubic consistent (ρA + NSM)·L/420·[[156, 22L, 54, −13L], ...] without rotary inertia; no
   torsional inertia.  CBEAM coupled (not checked against an f06): the same plus torsion
-  ρJL/6·[[2, 1], [1, 2]].
+  ρ(I1 + I2)L/6·[[2, 1], [1, 2]]; it differs from the textbook consistent mass (cmsoc's frame3d)
+  in the axial block only, by ρAL/12·[[1, −1], [−1, 1]].
 * rods (CROD, CONROD, CTUBE): lumped (ρA + NSM)·L/2 on every translation of each end; coupled
   (ρA + NSM)·L/6·[[2, 1], [1, 2]] on every translation.  Stiffness EA/L (axial), GJ/L (torsion).
 
@@ -53,6 +57,10 @@ from .frame2d import BEND_M, BEND_POWERS, put
 # Gauss–Legendre points for the flexibility integrals (exact for uniform sections with 2; tapered
 # sections: the integrand 1/EI(x) is rational, 12 points give ~1e-14 relative on the shared decks' tapers).
 GAUSS_POINTS = 3
+# Eigenvalues of the released block K_rr below this fraction of its largest are zero (a mechanism inside the
+# element, condense_pins): rounding leaves ~1e-16; a genuine stiffness ratio (GJ/L against EA/L of a wire) is
+# above 1e-8.
+PIN_SINGULAR_RTOL = 1e-10
 # pyNastran's value for a blank PBAR K1/K2 (Nastran: infinite shear stiffness).
 PYNASTRAN_BLANK_SHEAR = 1.0e8
 # Coupled axial mass of the CBAR (NX, matched to pyyeti_full's f06): mean of lumped and consistent.
@@ -150,12 +158,21 @@ def flexibility_stiffness(L: np.ndarray, xi: np.ndarray, wts: np.ndarray, EA, GJ
 
 
 def condense_pins(k: np.ndarray, released: np.ndarray) -> np.ndarray:
-    """Static condensation of released local DOFs: ``released`` (n, 12) bool (PA, PB flags)."""
+    """Static condensation of released local DOFs: ``released`` (n, 12) bool (PA, PB flags).
+
+    K_rr may be singular: the same axial or torsional component released at both ends (PA = PB = 4), or a
+    released DOF of a part without stiffness (I2 = 0).  The released DOFs then take the motion of least
+    energy, K' = K_kk − K_kr K_rr⁺ K_rk (pseudo-inverse; exact for the positive semi-definite K): the
+    element has no stiffness in that combination (PA = PB = 4: no torsion)."""
     out = k.copy()
     for e in np.flatnonzero(released.any(axis=1)):
         r = np.flatnonzero(released[e])
         c = np.flatnonzero(~released[e])
-        kk = k[e][np.ix_(c, c)] - k[e][np.ix_(c, r)] @ np.linalg.solve(k[e][np.ix_(r, r)], k[e][np.ix_(r, c)])
+        w, q = np.linalg.eigh(k[e][np.ix_(r, r)])
+        keep = w > PIN_SINGULAR_RTOL * max(float(np.abs(w).max()), 1e-300)
+        krr_pinv = (q[:, keep] / w[keep]) @ q[:, keep].T
+        kk = k[e][np.ix_(c, c)] - k[e][np.ix_(c, r)] @ krr_pinv @ k[e][np.ix_(r, c)]
+        kk = 0.5 * (kk + kk.T)
         out[e] = 0.0
         out[e][np.ix_(c, c)] = kk
     return out
