@@ -121,3 +121,42 @@ def test_search_frame_is_tidy_and_results_render_as_tables():
                 cmsoc.verify_case(frame, frame.case("verify2")), cmsoc.state_space(frame, "case1")):
         html = obj._repr_html_()
         assert "<table" in html and "</table>" in html
+
+
+@pytest.mark.parametrize("loop", ["closed", "open"])
+@pytest.mark.parametrize("coordinates", ["modal", "dof"])
+def test_to_control_on_an_imported_model_with_scalar_points(loop, coordinates, tmp_path):
+    """An imported chain whose DOFs are "1.ux", "2.ux" and a scalar point "10.s" (npz and a DOF list):
+    the names arrive in python-control as "1_ux" / "10_s"; the closed loop's poles equal control_case's."""
+    import scipy.sparse as sp
+    control = pytest.importorskip("control")
+    K = sp.csr_matrix(np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]]) * 1e4)
+    M = sp.csr_matrix(np.diag([1.0, 1.0, 0.5]))
+    sp.save_npz(tmp_path / "K.npz", K)
+    sp.save_npz(tmp_path / "M.npz", M)
+    (tmp_path / "dofs.txt").write_text("1.ux\n2.ux\n10.s\n", encoding="utf-8")
+    study = cmsoc.study_from_dict({
+        "model": {"type": "matrices", "mass": "M.npz", "stiffness": "K.npz", "dofs": "dofs.txt"},
+        "actuators": {"F1": {"vector": {"1.ux": 1.0, "2.ux": -1.0}}, "F2": {"vector": {"10.s": 1.0}}},
+        "cases": [{"name": "c", "actuators": ["F1", "F2"], "modes": 3, "initial_modal": [0.01, 0.01, 0.01],
+                   "outputs": ["2.ux", "10.s"]}]}, tmp_path / "chain.toml")
+    cc = cmsoc.control_case(study, study.case("c"))
+    ss = cmsoc.state_space(study, "c", loop=loop, coordinates=coordinates)
+    sys_ = ss.to_control()
+    labels = sys_.output_labels + sys_.state_labels + sys_.input_labels
+    assert all("." not in lab for lab in labels) and {"2_ux", "10_s"} <= set(sys_.output_labels)
+    assert coordinates == "modal" or "10_s" in sys_.state_labels
+    if loop == "closed":
+        scale = np.abs(cc.law.poles).max()
+        assert np.allclose(np.sort_complex(sys_.poles()), np.sort_complex(cc.law.poles), rtol=0, atol=1e-10 * scale)
+
+
+@pytest.mark.slow
+def test_to_control_on_the_mast():
+    control = pytest.importorskip("control")
+    mast = cmsoc.load_study(ROOT / "configs" / "mast.toml")
+    cc = cmsoc.control_case(mast, mast.case("case1"))
+    sys_ = cmsoc.state_space(mast, "case1").to_control()
+    assert isinstance(sys_, control.StateSpace) and all("." not in lab for lab in sys_.output_labels)
+    scale = np.abs(cc.law.poles).max()
+    assert np.allclose(np.sort_complex(sys_.poles()), np.sort_complex(cc.law.poles), rtol=0, atol=1e-10 * scale)
