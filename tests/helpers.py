@@ -190,3 +190,16 @@ def damage_row(b, kind: str, i: int, j: int, *, n_a: int = 0, rng=None) -> None:
         b[i] = rng.integers(-2, 3, b.shape[1])
     else:
         raise ValueError(kind)
+
+
+def dense_omega2(model) -> np.ndarray:
+    """ω² of the dense reduced M, K with the massless DOFs condensed statically (an independent route to
+    cmsoc.modal: scipy's eigh on the condensed pencil)."""
+    import scipy.linalg as sl
+
+    K, M = model.stiffness.toarray(), model.mass.toarray()
+    s = model.massless
+    m = np.setdiff1d(np.arange(model.n_dof), s)
+    if len(s):
+        K = K[np.ix_(m, m)] - K[np.ix_(m, s)] @ np.linalg.solve(K[np.ix_(s, s)], K[np.ix_(s, m)])
+    return sl.eigh(K, M[np.ix_(m, m)], eigvals_only=True)

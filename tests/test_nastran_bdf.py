@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.linalg as sl
 
 from cmsoc.actuators import between
 from cmsoc.capacity import member_capacity
@@ -20,7 +19,7 @@ from cmsoc.model.frame import PointMass, Support, build_frame
 from cmsoc.model.mesh import mesh_elements
 from cmsoc.model.nastran import build_nastran, read_deck
 from cmsoc.model.section import Section
-from helpers import shared_data
+from helpers import dense_omega2, shared_data
 
 # The f06 prints 7 significant digits of ω²: a match claims 1e-6 relative.
 F06_RTOL = 1e-6
@@ -38,14 +37,7 @@ DECKS = {   # name: (deck, f06, f06 modes, rigid modes)
 }
 
 
-def omega2(model) -> np.ndarray:
-    """ω² of the dense reduced M, K with the massless DOFs condensed statically."""
-    K, M = model.stiffness.toarray(), model.mass.toarray()
-    s = model.massless
-    m = np.setdiff1d(np.arange(model.n_dof), s)
-    if len(s):
-        K = K[np.ix_(m, m)] - K[np.ix_(m, s)] @ np.linalg.solve(K[np.ix_(s, s)], K[np.ix_(s, m)])
-    return sl.eigh(K, M[np.ix_(m, m)], eigvals_only=True)
+omega2 = dense_omega2
 
 
 @pytest.mark.parametrize("name", sorted(DECKS))

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.linalg as sl
+
+from helpers import dense_omega2
 
 from cmsoc.model import frame3d, nastran
 from cmsoc.model.frame import PointMass, Support, Tie, build_frame
@@ -154,14 +155,7 @@ def frame(cd=None, x_in_cd=True, bars=None, rho=RHO, extra=(), spc="SPC1,1,12345
     return cards + props(rho) + ([spc] if spc else []) + list(extra)
 
 
-def omega2(model) -> np.ndarray:
-    """ω² of the dense reduced M, K with the massless DOFs condensed statically."""
-    K, M = model.stiffness.toarray(), model.mass.toarray()
-    s = model.massless
-    m = np.setdiff1d(np.arange(model.n_dof), s)
-    if len(s):
-        K = K[np.ix_(m, m)] - K[np.ix_(m, s)] @ np.linalg.solve(K[np.ix_(s, s)], K[np.ix_(s, m)])
-    return sl.eigh(K, M[np.ix_(m, m)], eigvals_only=True)
+omega2 = dense_omega2
 
 
 def assert_same_omega(a, b, rtol=OMEGA):

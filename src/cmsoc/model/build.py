@@ -25,7 +25,7 @@ from .beam import SimplySupportedBeam
 from .frame import PointMass, RigidBody, Section, Support, Tie, build_frame
 from .lumped import build_lumped
 from .matrices import build_matrices
-from .mesh import LineSpec as MeshLine, Mesh, mesh_elements, mesh_lines
+from .mesh import Mesh, mesh_elements, mesh_lines
 from .spec import (NODE_DOFS, AnsysSpec, BeamSpec, FrameSpec, LumpedSpec, MatricesSpec, ModelSpec, NastranSpec,
                    _dofs)
 
@@ -216,12 +216,11 @@ def _mesh(spec: FrameSpec) -> Mesh:
         close = np.flatnonzero(np.linalg.norm(pts[i + 1:] - pts[i], axis=1) <= GEOMETRY_RTOL * size)
         if close.size:
             raise InputError(f"keypoints.{names[i + 1 + close[0]]}", f"coincides with keypoint {names[i]!r}")
-    lines = [MeshLine(ln.start, ln.end, ln.section, ln.divisions) for ln in spec.lines]
-    _check_mesh_size(spec.kind, lines, len(keypoints))
-    return mesh_lines(keypoints, lines)
+    _check_mesh_size(spec.kind, spec.lines, len(keypoints))
+    return mesh_lines(keypoints, list(spec.lines))
 
 
-def _check_mesh_size(kind: str, specs: list[MeshLine], n_keypoints: int) -> None:
+def _check_mesh_size(kind: str, specs, n_keypoints: int) -> None:
     """Refuse, before meshing, a mesh whose DOFs exceed MAX_DOFS, quoting the numbers."""
     nd = 3 if kind == "frame2d" else 6
     nodes = n_keypoints + sum(s.divisions - 1 for s in specs)

@@ -15,14 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
-
-
-@dataclass(frozen=True)
-class LineSpec:
-    start: str
-    end: str
-    section: str
-    divisions: int = 1
+from .spec import LineSpec  # noqa: F401  (a line to mesh: keypoints, section, divisions)
 
 
 @dataclass(frozen=True)
