@@ -295,7 +295,6 @@ def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.nda
     """
     nd = len(node_dofs)
     n_full = n_nodes * nd
-    fixed = np.asarray(fixed, dtype=bool)
     idx = {name: k for k, name in enumerate(node_dofs)}
     depends: dict[int, list[tuple[int, float]]] = {}
     for s, (m, r) in slaves.items():
@@ -303,14 +302,29 @@ def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.nda
             depends[(s - 1) * nd + idx[dof_s]] = [((m - 1) * nd + idx[dof_m], w) for dof_m, w in combo if w != 0.0]
     for j, k in (ties or {}).items():
         depends[j] = [(k, 1.0)]
+    return linear_constraints(n_full, np.asarray(fixed, dtype=bool), depends)
+
+
+def linear_constraints(n_full: int, fixed: np.ndarray, depends: Mapping[int, Sequence[tuple[int, float]]]):
+    """T (n_full × n_independent) with q_full = T q and the full index of each independent DOF.
+
+    Independent DOFs map to themselves, ``fixed`` ones to zero rows, and ``depends[j] = [(k, w), ...]``
+    (u_j = Σ_k w u_k: a rigid link's row, a tie, a Nastran RBE2/RBAR row) is resolved through chains of
+    dependencies to independent DOFs; fixed DOFs drop out of the rows that name them.
+
+    Raises
+    ------
+    ValueError
+        A cycle of dependencies (the caller names the field).
+    """
     dependent = np.zeros(n_full, dtype=bool)
     dependent[list(depends)] = True
-    independent = ~fixed & ~dependent
+    independent = ~np.asarray(fixed, dtype=bool) & ~dependent
     col = -np.ones(n_full, dtype=np.int64)
     col[independent] = np.arange(int(independent.sum()))
     resolved: dict[int, dict[int, float]] = {}
 
-    def resolve(j: int, path: tuple[int, ...]) -> dict[int, float]:
+    def resolve(j: int, path: frozenset) -> dict[int, float]:
         if j not in depends:
             return {j: 1.0} if independent[j] else {}
         if j in resolved:
@@ -319,14 +333,14 @@ def constraint_transform(n_nodes: int, node_dofs: tuple[str, ...], fixed: np.nda
             raise ValueError(f"DOF {j} depends on itself")
         out: dict[int, float] = {}
         for k, w in depends[j]:
-            for kk, ww in resolve(k, path + (j,)).items():
+            for kk, ww in resolve(k, path | {j}).items():
                 out[kk] = out.get(kk, 0.0) + w * ww
         resolved[j] = out
         return out
 
     rows, cols, vals = [np.flatnonzero(independent)], [col[independent]], [np.ones(int(independent.sum()))]
     for j in depends:
-        terms = [(k, w) for k, w in resolve(j, ()).items() if w != 0.0]
+        terms = [(k, w) for k, w in resolve(j, frozenset()).items() if w != 0.0]
         if terms:
             rows.append(np.full(len(terms), j))
             cols.append(col[[k for k, _ in terms]])

@@ -82,7 +82,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from ..tolerances import EMPTY_RTOL, MAX_DOFS, PARALLEL_RTOL, RIGID_MOTION_RTOL
 from . import nastran_elements as ne
-from .base import FEModel, assemble, check_magnitude
+from .base import FEModel, assemble, check_magnitude, linear_constraints
 from .mesh import Mesh, mesh_elements
 from .section import Section
 
@@ -949,48 +949,12 @@ def _constraints(deck: NastranDeck, index, field: str):
 
 
 def constraint_matrix(n: int, fixed: np.ndarray, depends: Mapping[int, list[tuple[int, float]]]):
-    """T (n × n_independent) and the independent indices: independent DOFs map to themselves, fixed to
-    zero rows, ``depends[j] = [(k, w), ...]`` (u_j = Σ w u_k) resolved through chains to independent DOFs.
-
-    This is :func:`cmsoc.model.base.constraint_transform` without the node structure (which could be
-    written on top of it: its rigid links and ties are such ``depends`` rows).
-
-    Raises
-    ------
-    InputError
-        A cycle of dependencies.
-    """
-    dependent = np.zeros(n, bool)
-    dependent[list(depends)] = True
-    independent = ~fixed & ~dependent
-    col = -np.ones(n, dtype=np.int64)
-    col[independent] = np.arange(int(independent.sum()))
-    resolved: dict[int, dict[int, float]] = {}
-
-    def resolve(j: int, path: frozenset) -> dict[int, float]:
-        if j not in depends:
-            return {j: 1.0} if independent[j] else {}
-        if j in resolved:
-            return resolved[j]
-        if j in path:
-            raise InputError("model.bdf", "the rigid elements make a DOF depend on itself (a cycle)")
-        out: dict[int, float] = {}
-        for k, w in depends[j]:
-            for kk, ww in resolve(k, path | {j}).items():
-                out[kk] = out.get(kk, 0.0) + w * ww
-        resolved[j] = out
-        return out
-
-    rows, cols, vals = [np.flatnonzero(independent)], [col[independent]], [np.ones(int(independent.sum()))]
-    for j in depends:
-        terms = [(k, w) for k, w in resolve(j, frozenset()).items() if w != 0.0]
-        if terms:
-            rows.append(np.full(len(terms), j))
-            cols.append(col[[k for k, _ in terms]])
-            vals.append(np.array([w for _, w in terms]))
-    T = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(n, int(independent.sum()))).tocsr()
-    return T, np.flatnonzero(independent)
+    """T (n × n_independent) and the independent indices (:func:`cmsoc.model.base.linear_constraints`);
+    a cycle of rigid elements is an InputError naming the deck."""
+    try:
+        return linear_constraints(n, fixed, depends)
+    except ValueError:
+        raise InputError("model.bdf", "the rigid elements make a DOF depend on itself (a cycle)") from None
 
 
 def _not_empty(K: sp.csr_matrix, M: sp.csr_matrix, owner: np.ndarray, n_grid: int) -> np.ndarray:
