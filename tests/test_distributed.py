@@ -131,7 +131,7 @@ def test_checkpoint_of_another_problem_is_refused(cluster, tmp_path):
     b, _ = problem(40, 5, 0, False)
     exhaustive_distributed(Scorer(b, 2), Tally(top_k=5), DaskOptions(scheduler=cluster, n_chunks=3, checkpoint=ck))
     other = b.copy()
-    other[0, 0] += 1e-9
+    other[0, 0] += 1e-4 * abs(b).max()       # a real change (rounding-level noise is the same problem: 24 bits)
     for scorer, tally, n_chunks in ((Scorer(other, 2), Tally(top_k=5), 3), (Scorer(b, 2), Tally(top_k=6), 3),
                                     (Scorer(b, 2), Tally(top_k=5), 1)):
         with pytest.raises(InputError, match="checkpoint of another problem") as err:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 import sys
 from contextlib import contextmanager
 from enum import Enum
@@ -176,12 +177,27 @@ def _save(figs: dict, folder: Path, prefix: str) -> None:
         close(figs)
 
 
+def _dangling_link(folder: Path) -> str | None:
+    """Why ``folder`` (or a folder above it) is a symbolic link to nothing, or None: writing there would
+    create the link's target, a path outside the output the option names."""
+    path = Path(folder)
+    for p in (path, *path.parents):
+        try:
+            if p.is_symlink() and not p.exists():
+                target = os.readlink(p)
+                return (f"{p} is a symbolic link to {target}, which does not exist; cmsoc does not create a link's "
+                        "target: give a folder, or a link to an existing folder")
+        except (OSError, ValueError):
+            return None                      # folder_problem says what is wrong with such a path
+    return None
+
+
 def _check_plots(config: Path, plots: Path | None) -> None:
     """Refuse an unusable --plots folder before any work is done."""
     if plots is None:
         return
     from .report.files import folder_problem
-    problem = folder_problem(plots)
+    problem = _dangling_link(plots) or folder_problem(plots)
     if problem:
         raise InputError("--plots", problem, file=config.name)
 
@@ -193,7 +209,7 @@ def _check_report_folder(config: Path, folder: Path) -> None:
     """The report folder is replaced as a whole: refuse one that holds other files (they would be lost),
     or that cannot be created or written, before any work is done."""
     from .report.files import folder_problem
-    problem = folder_problem(folder, REPORT_FILES, "report files")
+    problem = _dangling_link(folder) or folder_problem(folder, REPORT_FILES, "report files")
     if problem:
         raise InputError("--out", problem, file=config.name)
 
@@ -512,7 +528,7 @@ def export(config: Path = ConfigArg,
         raise InputError("--out", "must name a folder, got ''", file=config.name)
     folder = Path(out)
     from .report.files import folder_problem
-    problem = folder_problem(folder, None, "exported files")
+    problem = _dangling_link(folder) or folder_problem(folder, None, "exported files")
     if problem:
         raise InputError("--out", problem, file=config.name)
     _refuse_overwriting_inputs(config, folder, export_texts(study.model))
@@ -558,7 +574,15 @@ def _refuse_overwriting_inputs(config: Path, folder: Path, texts: dict) -> None:
 
 
 def _usage_message(err, args: list[str]) -> str:
-    """A click usage error (bad option value: click lists the allowed ones) naming the config file."""
+    """A click usage error (bad option value: click lists the allowed ones) naming the config file; a
+    command name that is none of ours is named as such, with the closest command (not blamed on the file)."""
+    command = next((a for a in args if not a.startswith("-")), None)
+    names = sorted(_command().commands) if hasattr(_command(), "commands") else []
+    if command is not None and names and command not in names and args and args[0] == command:
+        import difflib
+        close = difflib.get_close_matches(command, names, n=1, cutoff=0.5)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        return f"no such command '{command}': {hint}(the commands: {', '.join(names)})"
     config = next((a for a in args[1:] if not a.startswith("-") and a.endswith(".toml")), None)
     text = getattr(err, "format_message", lambda: str(err))()
     return f"{Path(config).name}: {text}" if config else text

@@ -232,3 +232,48 @@ ESTIMATE_AFTER = 2.0
 # floating-point paths (two strokes of the thesis frame differ by one unit in the 16th digit), so without
 # it the run's rounding would pick the recommendation.
 DECISION_TIE_RTOL = 1e-9
+
+# -- checkpoints (cmsoc.placement.distributed, cmsoc.placement.bnb_dask) ------------------------------------
+# The fingerprint of a checkpoint hashes the participation rounded to FINGERPRINT_BITS bits relative to its
+# largest entry (2⁻²⁴ ≈ 6e-8): the same problem computed with another BLAS kernel (OPENBLAS_CORETYPE), whose
+# entries differ in the last bits (~1e-15 of the largest), hashes alike; a changed model does not.
+FINGERPRINT_BITS = 24
+# A stored κ (or score) is the set's own when it equals the set's rescored value to this (relative): the
+# checkpoint's values are rescored on resume, and another BLAS kernel changes them in the last bits only.
+CHECKPOINT_RTOL = 1e-9
+
+
+def rounded_bytes(a) -> bytes:
+    """``a`` quantised to FINGERPRINT_BITS bits of its largest |entry| (its shape and scale's exponent
+    included), for fingerprints that do not depend on the last bits of a computation."""
+    a = np.ascontiguousarray(a, np.float64)
+    top = float(np.max(np.abs(a))) if a.size else 0.0
+    if not np.isfinite(top) or top == 0.0:
+        return repr((a.shape, top)).encode()
+    exp = int(np.frexp(top)[1])
+    q = np.rint(np.ldexp(a, FINGERPRINT_BITS - exp)).astype(np.int64)
+    q[q == 0] = 0                                            # −0 and +0 alike
+    return repr((a.shape, exp)).encode() + q.tobytes()
+
+# -- maneuvers (cmsoc.maneuver) --------------------------------------------------------------------------
+# The exact maneuver's propagator steps a block over N = span·‖M‖/θ anchors, formed on demand from the √N
+# powers of one step's exponential: up to PROPAGATOR_MAX_STEPS anchors as long as the powers take at most
+# PROPAGATOR_MEMORY (else every sample takes its own expm); samples are evaluated PROPAGATOR_BATCH at a time.
+PROPAGATOR_MAX_STEPS = 10**10
+PROPAGATOR_MEMORY = 128 * 2**20
+PROPAGATOR_BATCH = 4096
+# The exact solution of a maneuver that misses rest at t_f by more than MANEUVER_TERMINAL_LIMIT (relative to
+# ‖x(0)‖) is no answer: the horizon is far too short for the boundary-value problem to be solved in floating
+# point (t_f = 2e-8 s on the gantry: it missed rest by 1.5 and reported 1.5e17 N) — refused, naming the horizon.
+MANEUVER_TERMINAL_LIMIT = 1e-3
+# The exact maneuver's collocation cross-check resolves at most this many periods of the fastest mode over the
+# horizon (its 400 intervals, 2 per period); a longer horizon skips it with a note (10 modes over 10⁴ s: IPOPT
+# ran for minutes on a mesh that could not resolve the motion).  Its IPOPT run gets COLLOCATION_CHECK_SECONDS.
+COLLOCATION_CHECK_PERIODS = 200
+COLLOCATION_CHECK_SECONDS = 20.0
+
+# -- verification transients (cmsoc.verify) ----------------------------------------------------------------
+# The modal route evaluates its closed forms TRANSIENT_BLOCK samples at a time: only the results (the modal
+# states, the outputs, the passive outputs) grow with the samples, as the estimate before the run counts them
+# (the exponentials e^{λt} of every sample at once took as much again: dt = 1e-7 passed the guard, then 3 GiB).
+TRANSIENT_BLOCK = 65_536

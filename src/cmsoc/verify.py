@@ -32,7 +32,7 @@ import scipy.sparse.linalg as sla
 
 from .control import modal_sensor_matrix
 from .errors import InputError, SolverError
-from .tolerances import COUPLING_RTOL, DEFECTIVE_LOAD_STEP, TINY
+from .tolerances import COUPLING_RTOL, DEFECTIVE_LOAD_STEP, TINY, TRANSIENT_BLOCK
 
 
 # -- forces ---------------------------------------------------------------------------
@@ -209,12 +209,16 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
     if np.any(np.abs(den) <= 1e-12 * np.maximum(np.abs(lam) ** 2, omega[:, None] ** 2)):
         raise SolverError("a forcing exponent coincides with an open-loop modal pole (resonance)")
     coef = f_amp / den                                   # particular: η_p = Re Σ coef e^{λt}
-    ep = np.exp(np.outer(t, lam))                        # (n_t, K)
-    eta_p = np.real(ep @ coef.T)
-    vel_p = np.real(ep @ (coef * lam).T)
     xp0 = np.concatenate([np.real(coef.sum(axis=1)), np.real((coef * lam).sum(axis=1))])
-    eta_h, vel_h = free_response(omega, delta, x0 - xp0, t)
-    return ModalResponse(t, np.hstack([eta_p + eta_h, vel_p + vel_h]))
+    n = len(omega)
+    out = np.empty((len(t), 2 * n))
+    for lo in range(0, len(t), TRANSIENT_BLOCK):         # blocks of samples: the temporaries stay small
+        tb = t[lo:lo + TRANSIENT_BLOCK]
+        ep = np.exp(np.outer(tb, lam))                   # (block, K)
+        eta_h, vel_h = free_response(omega, delta, x0 - xp0, tb)
+        out[lo:lo + len(tb), :n] = np.real(ep @ coef.T) + eta_h
+        out[lo:lo + len(tb), n:] = np.real(ep @ (coef * lam).T) + vel_h
+    return ModalResponse(t, out)
 
 
 def free_response(omega: np.ndarray, delta: np.ndarray, x0: np.ndarray, t: np.ndarray):
@@ -541,15 +545,20 @@ def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np
     if run.method == "modal":
         times = np.arange(0.0, run.t_end + 0.5 * run.dt, run.dt) if isinstance(force, ExponentialForce) else None
         final = modal_transient(model.omega, model.delta, model.phiB, x0, force, times)
-        times, outputs = final.times, final.eta @ out_rows.T
+        times, outputs = final.times, np.empty((len(final.times), out_rows.shape[0]))
+        for lo in range(0, len(times), TRANSIENT_BLOCK):
+            outputs[lo:lo + TRANSIENT_BLOCK] = final.eta[lo:lo + TRANSIENT_BLOCK] @ out_rows.T
     else:
         u0 = model.shapes @ x0[:n] if u0 is None else u0
         nm = newmark(model.system, force, u0, model.shapes @ x0[n:], run.dt, run.t_end, run.hht_alpha, progress)
         times, outputs = nm.times, nm.outputs
         u, v = nm.final
         final = ModalResponse(times[-1:], np.concatenate([model.coordinates(u), model.coordinates(v)])[None])
-    eta_free, _ = free_response(model.omega, model.delta, x0, times)
-    return Transient(times, outputs, eta_free @ out_rows.T, final)
+    passive = np.empty((len(times), out_rows.shape[0]))
+    for lo in range(0, len(times), TRANSIENT_BLOCK):      # the passive response block by block
+        eta_free, _ = free_response(model.omega, model.delta, x0, times[lo:lo + TRANSIENT_BLOCK])
+        passive[lo:lo + len(eta_free)] = eta_free @ out_rows.T
+    return Transient(times, outputs, passive, final)
 
 
 def ideal_feedback(n_controlled: int, n_v: int) -> np.ndarray:

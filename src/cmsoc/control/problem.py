@@ -62,6 +62,21 @@ class ModalProblem:
         return np.diag(np.concatenate([self.Qd, self.Qv]))
 
 
+def normalised_weights(problem: "ModalProblem") -> tuple["ModalProblem", float]:
+    """The same problem with Qd, Qv and R divided by c = max R, and c.
+
+    (Q, R) and (Q/c, R/c) have the same optimal control and trajectory, their costs differ by the
+    factor c: solving with R of order 1 keeps S = B R⁻¹Bᵀ and the Hamiltonian in range (R = 1e-20 put
+    1e20 into H, and R = 1e-150 overflowed its balancing to inf).
+    """
+    import dataclasses
+
+    c = float(np.max(problem.R)) if np.size(problem.R) else 1.0
+    if not np.isfinite(c) or c <= 0 or c == 1.0:
+        return problem, 1.0
+    return dataclasses.replace(problem, Qd=problem.Qd / c, Qv=problem.Qv / c, R=problem.R / c), c
+
+
 def energy_weights(omega: np.ndarray, potential: float, kinetic: float, effort: float):
     """Diagonal weights Qd = aΩ, Qv = bI, R = cΩ⁻¹ that make (3.7) equal to (2.8).
 

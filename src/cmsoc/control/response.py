@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as la
 
 from ..errors import ControlError
-from ..tolerances import PEAK_SEARCH_SAMPLES, STILL_RTOL
+from ..tolerances import PEAK_SEARCH_SAMPLES, STILL_RTOL, TRANSIENT_BLOCK
 from .problem import ControlLaw, ModalProblem
 
 
@@ -123,9 +123,15 @@ class Flow:
     def states(self, t) -> np.ndarray:
         """(len(t), 2n_m)"""
         t = np.atleast_1d(np.asarray(t, float))
-        if self.diagonal:
-            return np.real(np.exp(np.outer(t, self.lam)) * self.c @ self.V.T)
-        return np.einsum("tij,j->ti", la.expm(t[:, None, None] * self.A[None]), self.x0)
+        out = np.empty((len(t), len(self.x0)))
+        step = TRANSIENT_BLOCK if self.diagonal else max(1, TRANSIENT_BLOCK // max(1, len(self.x0)) ** 2)
+        for lo in range(0, len(t), step):                # blocks of samples: the temporaries stay small
+            tb = t[lo:lo + step]
+            if self.diagonal:
+                out[lo:lo + len(tb)] = np.real(np.exp(np.outer(tb, self.lam)) * self.c @ self.V.T)
+            else:
+                out[lo:lo + len(tb)] = np.einsum("tij,j->ti", la.expm(tb[:, None, None] * self.A[None]), self.x0)
+        return out
 
     def linear(self, C: np.ndarray):
         """Coefficients a (rows of C·x) and rates: (C x)(t) = Re Σ_k a_k e^{λ_k t}; None if defective."""

@@ -14,12 +14,13 @@ log(e₁/e₂)/log(N₂/N₁) of the error.
 
 from __future__ import annotations
 
+import time
 from contextlib import contextmanager
 
 import numpy as np
 
 from .. import interrupts
-from ..control.problem import ModalProblem
+from ..control.problem import ModalProblem, normalised_weights
 from ..errors import SolverError
 from .solution import ManeuverSolution, agreement, peak_abs_exact
 
@@ -50,7 +51,7 @@ def _quiet_stderr():
 
 
 def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals: int = 40,
-                         degree: int = 3) -> ManeuverSolution:
+                         degree: int = 3, max_seconds: float | None = None) -> ManeuverSolution:
     r"""Legendre–Gauss collocation with CasADi's Opti stack and IPOPT (an independent check).
 
     On N intervals of length h = t_f/N the state is a polynomial of degree d through
@@ -69,6 +70,8 @@ def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, 
         As :func:`exact_maneuver`.
     intervals, degree : int
         N and d.
+    max_seconds : float, optional
+        IPOPT's CPU-time budget (``max_cpu_time``); exceeded, a SolverError.
 
     Returns
     -------
@@ -77,6 +80,7 @@ def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, 
     """
     import casadi as ca
 
+    problem, scale = normalised_weights(problem)      # (Q/c, R/c): the same maneuver, the cost × c
     n, n_a = problem.n_modes, problem.n_actuators
     N, d = int(intervals), int(degree)
     A = problem.state_matrix
@@ -116,7 +120,8 @@ def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, 
     opti.minimize(J)
     opti.solver("ipopt", {"print_time": 0, "expand": True},
                 {"print_level": 0, "sb": "yes", "tol": 1e-12, "acceptable_tol": 1e-10, "max_iter": 500,
-                 "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes"})
+                 "hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes",
+                 **({} if max_seconds is None else {"max_cpu_time": float(max_seconds)})})
     try:
         with _quiet_stderr():               # CasADi's own warnings (e.g. an interrupt) go to fd 2 directly
             sol = opti.solve()
@@ -139,12 +144,13 @@ def collocation_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, 
     times = np.append(times, horizon)
     xs = np.vstack([xs, xk[:, -1]])
     fs = np.vstack([fs, L[-1] @ uc[:, :, -1]])
-    return ManeuverSolution("collocation", horizon, times, xs, fs, float(sol.value(J)),
+    return ManeuverSolution("collocation", horizon, times, xs, fs, float(sol.value(J)) * scale,
                             info={"intervals": N, "degree": d, "iterations": int(sol.stats()["iter_count"])})
 
 
 def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolution, tol: float = 1e-4,
-                      degree: int = 3, max_intervals: int = 400, start: int | None = None) -> dict:
+                      degree: int = 3, max_intervals: int = 400, start: int | None = None,
+                      max_seconds: float | None = None) -> dict:
     r"""Cross-check an exact maneuver by collocation on as few intervals as the error estimate allows.
 
     Degree-3 Legendre collocation has a peak-force error e(N) ≈ C N⁻³ (and a cost
@@ -168,6 +174,8 @@ def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolu
         Target relative peak-force agreement.
     degree, max_intervals, start : int
         Collocation degree, the largest mesh, the coarse mesh.
+    max_seconds : float, optional
+        IPOPT's CPU-time budget for the check's solves together (a SolverError when spent).
 
     Returns
     -------
@@ -182,8 +190,14 @@ def collocation_check(problem: ModalProblem, x0: np.ndarray, exact: ManeuverSolu
     n = min(n, max_intervals)
     pk = peak_abs_exact(exact)
     history = []
+    t0 = time.process_time()
     for _ in range(3):
-        co = collocation_maneuver(problem, x0, T, n, degree)
+        left = None if max_seconds is None else max_seconds - (time.process_time() - t0)
+        if left is not None and left <= 0:
+            if history:
+                break
+            raise SolverError(f"the collocation check ran out of its {max_seconds:g} s")
+        co = collocation_maneuver(problem, x0, T, n, degree, max_seconds=left)
         a = agreement(exact, co, pk)
         history.append((n, a))
         e = a["peak_force_rel"]

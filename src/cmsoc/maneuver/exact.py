@@ -32,8 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from ..control.problem import ModalProblem, _orthonormal_input, hamiltonian
+from ..control.problem import ModalProblem, _orthonormal_input, hamiltonian, normalised_weights
 from ..errors import SolverError
+from ..tolerances import PROPAGATOR_BATCH, PROPAGATOR_MAX_STEPS, PROPAGATOR_MEMORY
 from .solution import ManeuverSolution, peak_abs_exact
 
 
@@ -69,27 +70,32 @@ class _Propagator:
     theta, order : float, int
         Step bound ‖M_b‖₁Δ ≤ θ and Taylor degree K.
     max_steps : int
-        Above this many steps (an extremely stiff block) every sample takes its own expm.
+        Above this many steps, or when the √N powers of E would take more than PROPAGATOR_MEMORY (an
+        extremely stiff block), every sample takes its own expm.
     """
 
-    def __init__(self, M, c, span: float, theta: float = 0.5, order: int = 12, max_steps: int = 200_000):
+    def __init__(self, M, c, span: float, theta: float = 0.5, order: int = 12,
+                 max_steps: int = PROPAGATOR_MAX_STEPS):
         M = np.asarray(M)
         c = np.asarray(c)
         self.M, self.c, self.span = M, c, float(span)
         self.k = k = M.shape[0]
         self.dtype = np.result_type(M, c, float)
+        self.order = order
         if k == 0:
             return
         Mb, (s, _) = la.matrix_balance(M, permute=False, separate=True)
         self.scale = s.astype(float)
+        self.Mb = Mb
         norm = float(np.abs(Mb).sum(axis=0).max())
         steps = max(1, int(np.ceil(self.span * norm / theta)))
-        self.dense = steps <= max_steps and self.span > 0
+        m = max(1, int(np.ceil(np.sqrt(steps + 1))))
+        self.dense = (steps <= max_steps and self.span > 0
+                      and m * k * k * np.dtype(self.dtype).itemsize <= PROPAGATOR_MEMORY)
         if not self.dense:
             return
         self.steps, self.h = steps, self.span / steps
         n_anchor = steps + 1
-        m = max(1, int(np.ceil(np.sqrt(n_anchor))))
         n_big = int(np.ceil(n_anchor / m))
         E = la.expm(Mb * self.h)
         P = np.empty((m, k, k), self.dtype)
@@ -102,12 +108,9 @@ class _Propagator:
             Em = la.expm(Mb * (m * self.h))
             for q in range(1, n_big):
                 big[q] = Em @ big[q - 1]
-        W = np.einsum("jab,qb->qja", P, big).reshape(-1, k)[:n_anchor]
-        D = np.empty((n_anchor, order + 1, k), self.dtype)      # Taylor coefficients M_b^j y_b / j!
-        D[:, 0] = W
-        for j in range(1, order + 1):
-            D[:, j] = D[:, j - 1] @ Mb.T / j
-        self.D = D
+        # the anchors y_b(iΔ) = P[i mod m] big[i div m] are formed for the samples that need them only:
+        # memory ~ √N (k² + k), not N (K + 1) k (a horizon of 10⁴ s on 10 modes: 6·10⁶ anchors)
+        self.P, self.big, self.m = P, big, m
 
     def __call__(self, s) -> np.ndarray:
         """y(s) for an array of s, shape (len s, k)."""
@@ -118,13 +121,19 @@ class _Propagator:
         inside = (s >= -1e-12 * self.span) & (s <= self.span * (1 + 1e-12)) if self.dense else np.zeros(len(s), bool)
         if np.any(inside):
             si = np.clip(s[inside], 0.0, self.span)
-            i = np.clip(np.rint(si / self.h).astype(int), 0, self.steps)
+            i = np.clip(np.rint(si / self.h).astype(np.int64), 0, self.steps)
             tau = (si - i * self.h)[:, None]
-            D = self.D
-            y = D[i, -1]
-            for j in range(D.shape[1] - 2, -1, -1):
-                y = y * tau + D[i, j]
-            out[inside] = y * self.scale
+            MbT = self.Mb.T
+            for lo in range(0, len(i), PROPAGATOR_BATCH):          # batches: (batch, k, k) gathered at a time
+                ii, tt = i[lo:lo + PROPAGATOR_BATCH], tau[lo:lo + PROPAGATOR_BATCH]
+                anchor = np.einsum("tab,tb->ta", self.P[ii % self.m], self.big[ii // self.m])
+                terms = [anchor]
+                for j in range(1, self.order + 1):                    # Taylor coefficients M_b^j y_b / j!
+                    terms.append(terms[-1] @ MbT / j)
+                y = terms[-1]
+                for j in range(self.order - 1, -1, -1):
+                    y = y * tt + terms[j]
+                out[np.flatnonzero(inside)[lo:lo + PROPAGATOR_BATCH]] = y * self.scale
         if not np.all(inside):
             so = s[~inside]
             out[~inside] = np.einsum("tij,j->ti", la.expm(so[:, None, None] * self.M[None]), self.c)
@@ -141,10 +150,13 @@ class _Split:
     Rw: np.ndarray
     hyperbolic: bool
     parts: tuple
+    weight_scale: float = 1.0        # c of :func:`normalised_weights`: the split is of (Q/c, R/c), the cost × c
 
 
 def _split(problem: ModalProblem) -> _Split:
-    """Riccati solutions P₊, P₋ (no imaginary-axis roots) or the stable/centre/anti-stable Schur split."""
+    """Riccati solutions P₊, P₋ (no imaginary-axis roots) or the stable/centre/anti-stable Schur split
+    (of the problem with its weights normalised, :func:`normalised_weights`)."""
+    problem, c = normalised_weights(problem)
     n = problem.n_modes
     _, Rb, Bw, Rw = _orthonormal_input(problem)
     A, Q = problem.state_matrix, problem.state_weight
@@ -162,7 +174,7 @@ def _split(problem: ModalProblem) -> _Split:
             parts = tuple(_block_diagonal(H, tol=1e-8 * scale)[1])
     except (np.linalg.LinAlgError, ValueError) as err:
         raise SolverError(f"splitting the Hamiltonian of the maneuver failed: {err}") from None
-    return _Split(n, Rb, Bw, Rw, hyperbolic, parts)
+    return _Split(n, Rb, Bw, Rw, hyperbolic, parts, c)
 
 
 def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001) -> ManeuverSolution:
@@ -251,7 +263,8 @@ def _exact(sp: _Split, x0: np.ndarray, T: float, n_points: int) -> ManeuverSolut
     info["terminal_error"] = float(np.linalg.norm(x_end) / max(np.linalg.norm(x0), 1e-300))
     times = np.linspace(0.0, T, n_points)
     xs, fs_ = evaluate(times)
-    return ManeuverSolution("exact", T, times, xs, fs_, float(0.5 * x0 @ p_start), info=info, evaluate=evaluate)
+    cost = float(0.5 * x0 @ p_start) * sp.weight_scale
+    return ManeuverSolution("exact", T, times, xs, fs_, cost, info=info, evaluate=evaluate)
 
 
 def _block_diagonal(H: np.ndarray, tol: float):

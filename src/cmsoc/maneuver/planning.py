@@ -18,8 +18,8 @@ import numpy as np
 
 from ..control.problem import ModalProblem
 from ..errors import InputError, SolverError
-from ..tolerances import (COLLOCATION_BYTES_PER_VARIABLE, MANEUVER_MEMORY_LIMIT, QP_BYTES_PER_VARIABLE,
-                          gib)
+from ..tolerances import (COLLOCATION_BYTES_PER_VARIABLE, COLLOCATION_CHECK_PERIODS, COLLOCATION_CHECK_SECONDS,
+                          MANEUVER_MEMORY_LIMIT, MANEUVER_TERMINAL_LIMIT, QP_BYTES_PER_VARIABLE, RESIDUAL_WARN, gib)
 from .collocation import collocation_check, collocation_maneuver
 from .exact import exact_maneuver, horizon_sweep
 from .horizon import shortest_horizon
@@ -90,8 +90,14 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
     diag: list[str] = []
     try:
         exact = exact_maneuver(problem, x0, horizon)
-        if exact.info["terminal_error"] > 1e-8:
-            diag.append(f"the exact solution misses rest at t_f by {exact.info['terminal_error']:.1e} (relative): "
+        miss = exact.info["terminal_error"]
+        if not miss <= MANEUVER_TERMINAL_LIMIT or not np.isfinite(exact.cost) or exact.cost < 0:
+            if method == "exact":            # the answer itself would be wrong: refused
+                raise InputError("maneuver.horizon", _too_short(problem, horizon, miss, exact.cost))
+            diag.append(f"no exact reference: {_too_short(problem, horizon, miss, exact.cost)}")
+            exact = None                     # only the reference of the checks: dropped, and said
+        elif miss > RESIDUAL_WARN:
+            diag.append(f"the exact solution misses rest at t_f by {miss:.1e} (relative): "
                         "badly conditioned horizon, results inaccurate")
     except (np.linalg.LinAlgError, SolverError) as err:
         exact = None
@@ -107,9 +113,14 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
     checks: dict = {}
     feasible, shortest, sol = True, None, exact
     if method == "exact":
-        if exact is not None:
+        periods = horizon * w_max / (2 * np.pi)
+        if exact is not None and periods > COLLOCATION_CHECK_PERIODS:
+            diag.append(f"collocation check skipped: t_f spans {periods:,.0f} periods of the fastest mode, more than "
+                        f"its 400 intervals resolve (--method collocation with [maneuver] nodes runs one)")
+        elif exact is not None:
             try:
-                a = checks["collocation"] = collocation_check(problem, x0, exact, max_intervals=min(intervals, 400))
+                a = checks["collocation"] = collocation_check(problem, x0, exact, max_intervals=min(intervals, 400),
+                                                              max_seconds=COLLOCATION_CHECK_SECONDS)
                 if a["peak_force_rel"] > 1e-3:
                     diag.append(f"collocation check on {a['intervals']} intervals differs by {a['peak_force_rel']:.1e} "
                                 "in peak force (mesh too coarse for the horizon; --method collocation with "
@@ -152,6 +163,19 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
                         cost=cost, agreement=checks, feasible=feasible, shortest_horizon=shortest,
                         sweep=horizon_sweep(problem, x0, horizon, rows) if sweep and exact is not None else None,
                         diagnostics=tuple(diag))
+
+
+def _too_short(problem, horizon: float, miss: float, cost: float) -> str:
+    """Why an exact maneuver that misses rest (or has a negative cost) is refused: the horizon, named."""
+    w_max = float(problem.omega.max()) if problem.n_modes else 0.0
+    ratio = ""
+    if w_max > 0:
+        period = 2 * np.pi / w_max
+        ratio = f", {period / horizon:.3g} times shorter than the fastest period ({period:.3g} s)"
+    what = (f"misses rest at t_f by {miss:.1e} (relative)" if not miss <= MANEUVER_TERMINAL_LIMIT
+            else f"has the cost {cost:.3g}, which cannot be below 0")
+    return (f"t_f = {horizon:g} s is too short to compute the maneuver to rest{ratio}: the boundary-value problem "
+            f"is singular to rounding and its exact solution {what}; give a longer horizon")
 
 
 def _check_grid_size(method: str, intervals: int, problem, given: bool) -> None:

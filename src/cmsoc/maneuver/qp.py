@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from ..control.problem import ModalProblem
+from ..control.problem import ModalProblem, normalised_weights
 from ..errors import InputError
 from .solution import ManeuverSolution
 
@@ -97,6 +97,7 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
     ----------
     .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3.1, eqs. (3.6a), (3.6b), (3.7); §4.2
     """
+    problem, scale = normalised_weights(problem)      # (Q/c, R/c): the same maneuver, the cost × c
     n, n_a = problem.n_modes, problem.n_actuators
     A = problem.state_matrix
     Bx = np.vstack([np.zeros((n, n_a)), problem.B_hat])
@@ -115,7 +116,7 @@ def qp_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, intervals
     if status not in ("optimal", "optimal_inaccurate"):
         return ManeuverSolution("qp", horizon, times, np.full((intervals + 1, 2 * n), np.nan),
                                 np.full((intervals + 1, n_a), np.nan), float("nan"), status=status)
-    return ManeuverSolution("qp", horizon, times, X, U, value, status=status, info={"intervals": intervals})
+    return ManeuverSolution("qp", horizon, times, X, U, value * scale, status=status, info={"intervals": intervals})
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,10 +24,13 @@ the tasks' (each admits at least the band of the final best), cut to the final b
 
 Resuming.  With a checkpoint file, every finished task's outcome (best set and value, status,
 bound, counts, catalogue) is added to it — JSON, rewritten atomically, with the problem's
-fingerprint (every model's participation matrix, n_a, the objective, require/exclude, the
+fingerprint (every model's participation matrix rounded to 24 bits of its largest entry, so another
+BLAS kernel's last bits are the same problem; n_a, the objective, require/exclude, the
 catalogue's band and cap, the task list) and a SHA-256 checksum of the content.  ``resume``
 skips the tasks already done of the same problem and refuses another problem's file, or a
-damaged one, with InputError naming the file.
+damaged one, with InputError naming the file; the content is checked too, not only its checksum
+(counts ≥ 0 and within the subtree's sets, sets in range and in their subtree, each best value
+rescored and equal to the set's own).
 
 The cluster is the exhaustive route's (:mod:`.distributed`): a local cluster of ``workers``
 processes by default, or an existing scheduler.
@@ -46,6 +49,7 @@ import numpy as np
 
 from ..atomic import atomic_write_bytes
 from ..errors import InputError
+from ..tolerances import CHECKPOINT_RTOL, rounded_bytes
 from .bnb import BnBOptions, BnBProgress, BnBResult, branch_and_bound, root_children
 from .scoring import Scores
 from .tally import concat, empty_scores
@@ -151,7 +155,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     opts = BnBOptions() if options is None else options
     t0 = time.perf_counter()
     if scorer is None:
-        scorer = _scorer(P, n_a)
+        scorer = _scorer(P, n_a, objective)
     try:
         from distributed import Client, LocalCluster, Variable, as_completed
     except ImportError:
@@ -172,7 +176,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     path = Path(checkpoint) if checkpoint is not None else None
     done: dict[int, _Outcome] = {}
     if path is not None and resume and (path.exists() or path.is_symlink()):
-        done = _load(path, key, len(tasks))
+        done = _load(path, key, tasks, scorer, objective)
     resumed = len(done)
     best = _Best(scorer, objective)
     for o in done.values():
@@ -240,10 +244,12 @@ def tree_of_tasks(P, n_a: int, opts: BnBOptions, scorer) -> str:
     return "cluster" if free >= 3 and smooth_candidates(b[allowed, :n_a]) else "member"
 
 
-def _scorer(P, n_a: int):
+def _scorer(P, n_a: int, objective: str):
+    """The scorer of ``P``; several models: their worst case *for the objective* (the model of the
+    largest κ for ``kappa``: with the largest score's model a set's κ could come out below its nominal κ)."""
     if isinstance(P, (list, tuple)):
         from .robust import RobustScorer
-        return RobustScorer(P, n_a)
+        return RobustScorer(P, n_a, objective)
     from .scoring import Scorer
     return Scorer(np.asarray(P, float), n_a)
 
@@ -404,9 +410,7 @@ def _progress(done: dict[int, _Outcome], total: int, best: _Best, t0: float) -> 
 def _fingerprint(P, n_a: int, objective: str, opts: BnBOptions, tasks) -> str:
     h = hashlib.sha256(f"{_FORMAT} {_VERSION}\n".encode())
     for b in (P if isinstance(P, (list, tuple)) else [P]):
-        b = np.ascontiguousarray(b, np.float64)
-        h.update(repr(b.shape).encode())
-        h.update(b.tobytes())
+        h.update(rounded_bytes(b))              # rounded: another BLAS kernel's last bits are the same problem
     h.update(repr((n_a, objective, sorted(opts.require), sorted(opts.exclude), opts.near_optimal,
                    opts.near_optimal_max, opts.metric)).encode())
     h.update(repr([(t[0], t[1], t[3]) for t in tasks]).encode())
@@ -423,9 +427,10 @@ def _save(path: Path, key: str, tasks, done: dict[int, _Outcome]) -> None:
         raise InputError("--out", f"cannot write the checkpoint {path}: {err.strerror or err}") from None
 
 
-def _load(path: Path, key: str, n_tasks: int) -> dict[int, _Outcome]:
+def _load(path: Path, key: str, tasks, scorer, objective: str) -> dict[int, _Outcome]:
     """The finished tasks of ``path`` (InputError ``--resume`` naming the file when it is not an
-    intact checkpoint of this problem)."""
+    intact checkpoint of this problem, or its content is not consistent: :func:`_consistent`)."""
+    n_tasks = len(tasks)
     afresh = "delete it, or run without --resume to start afresh"
     try:
         body = json.loads(Path(path).read_text())
@@ -451,6 +456,40 @@ def _load(path: Path, key: str, n_tasks: int) -> dict[int, _Outcome]:
             if not 0 <= o.index < n_tasks or o.index in out or o.status not in ("proven_optimal", "time_limit"):
                 raise ValueError(f"task {o.index}")
             out[o.index] = o
-        return out
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, OverflowError) as err:
         raise InputError("--resume", f"{path} is not a valid checkpoint ({err}); {afresh}") from None
+    for o in out.values():
+        why = _consistent(o, tasks[o.index], scorer, objective)
+        if why:
+            raise InputError("--resume", f"{path} is not a valid checkpoint: task {o.index} {why}; {afresh}")
+    return out
+
+
+def _consistent(o: _Outcome, task, scorer, objective: str) -> str | None:
+    """Why a task's stored outcome cannot be this subtree's (None when it can): counts below 0 or beyond
+    the subtree's sets, a best set that is not n_a increasing candidates of the subtree, a best value that
+    is not the set's own rescored value, a bound above the best value."""
+    require, exclude, _, leaves = task
+    n, n_a = scorer.n_cand, scorer.n_a
+    counts = {"nodes": o.nodes, "pruned": o.pruned, "scored": o.scored, "n_new": o.n_new}
+    neg = [f"{k} {v}" for k, v in counts.items() if v < 0]
+    if neg:
+        return f"has negative counts ({', '.join(neg)})"
+    if o.pruned + o.scored > leaves or o.n_new > o.scored:
+        return (f"counts {o.pruned:,} pruned + {o.scored:,} scored ({o.n_new:,} new) sets, more than its "
+                f"{leaves:,} sets")
+    for s in ((o.best_set,) if o.best_set is not None else ()) + tuple(o.near):
+        if len(s) != n_a or any(not 0 <= x < n for x in s) or any(b <= a for a, b in zip(s, s[1:])):
+            return f"holds a set ({' '.join(map(str, s))}) that is not {n_a} increasing indices of the {n} candidates"
+    if o.best_set is None:
+        return None if o.best_value == np.inf else f"has a best value {o.best_value} without a best set"
+    if not set(require) <= set(o.best_set) or set(exclude) & set(o.best_set):
+        return f"has a best set ({' '.join(map(str, o.best_set))}) outside its subtree"
+    mine = float(_values(scorer(np.array([o.best_set], dtype=np.int64)), objective)[0])
+    if not abs(mine - o.best_value) <= CHECKPOINT_RTOL * max(abs(mine), 1.0):
+        what = "κ" if objective == "kappa" else "score"
+        return (f"stores {what} {o.best_value:.10g} for its best set {' '.join(map(str, o.best_set))}, whose {what} "
+                f"is {mine:.10g}")
+    if o.bound > mine * (1 + CHECKPOINT_RTOL) + CHECKPOINT_RTOL:
+        return f"has a bound {o.bound:.10g} above its best value {mine:.10g}"
+    return None

@@ -81,6 +81,7 @@ import numpy as np
 from ..errors import InputError
 from ..atomic import atomic_write_bytes
 from ..settings import short
+from ..tolerances import CHECKPOINT_RTOL, rounded_bytes
 from .enumerate import (EnumerationOptions, PrefixChunk, PrefixSummary, Tally, chunk_plan, exhaustive,
                         exhaustive_chunk, merge_chunks, sample_hint)
 from .scoring import Scorer, Scores
@@ -163,7 +164,7 @@ def exhaustive_distributed(scorer: Scorer, tally: Tally, options: DaskOptions | 
     if path is not None:
         _check_checkpoint_folder(path, resume)
         if resume and (path.exists() or path.is_symlink()):
-            done = load_checkpoint(path, key, plan, about)
+            done = load_checkpoint(path, key, plan, about, scorer)
     if progress and done:
         progress(_done_sets(done), total)
     todo = [p for p in plan if p.index not in done]
@@ -434,12 +435,13 @@ def _local_cluster(LocalCluster, workers: int, scratch: str):
 
 # -- fingerprint and checkpoint file --------------------------------------------------------
 def fingerprint(scorer: Scorer, tally: Tally, plan: list[PrefixChunk], mirror: np.ndarray | None) -> str:
-    """Hash of what determines the chunks' summaries: the participation matrix, n_a, rtol, the
-    mirror map, top_k, seed, sample size and the chunk plan."""
+    """Hash of what determines the chunks' summaries: the participation matrix (rounded,
+    :func:`~cmsoc.tolerances.rounded_bytes`), n_a, rtol, the mirror map, top_k, seed, sample size and
+    the chunk plan."""
     h = hashlib.sha256(f"{_FORMAT} {_VERSION}\n".encode())
     b = np.ascontiguousarray(scorer.b, np.float64)
     h.update(repr((b.shape, scorer.n_a, float(scorer.rtol), tally.top_k, tally.seed, tally.sample_size)).encode())
-    h.update(b.tobytes())
+    h.update(rounded_bytes(b))                     # rounded: another BLAS kernel's last bits are the same problem
     h.update(b"mirror:" + (b"none" if mirror is None else np.ascontiguousarray(mirror, np.int64).tobytes()))
     h.update(repr([(p.first, p.stop, p.target, p.fraction) for p in plan]).encode())
     return h.hexdigest()
@@ -505,11 +507,13 @@ def _check_checkpoint_folder(path: Path, resume: bool) -> None:
                                 "(the exhaustive route on Dask keeps its checkpoints there)")
 
 
-def load_checkpoint(path: Path, key: str, plan: list[PrefixChunk], about: dict | None = None) -> dict[int, PrefixSummary]:
+def load_checkpoint(path: Path, key: str, plan: list[PrefixChunk], about: dict | None = None,
+                    scorer: Scorer | None = None) -> dict[int, PrefixSummary]:
     """The finished chunks of ``path``, the whole file validated first; InputError (``--resume``)
     naming the file when it is not an intact checkpoint of this problem and plan: unreadable,
     another format version, a checksum that does not match, another problem's fingerprint, or
-    arrays missing, of the wrong type or shape, out of range, not finite or not adding up."""
+    arrays missing, of the wrong type or shape, out of range, not finite or not adding up; with
+    ``scorer``, every stored set's λ and κ are rescored and must be its own (CHECKPOINT_RTOL)."""
     path = Path(path)
     meta, arrays = _read_checkpoint(path)
     afresh = "delete it, or run without --resume to start afresh"
@@ -523,7 +527,7 @@ def load_checkpoint(path: Path, key: str, plan: list[PrefixChunk], about: dict |
         raise InputError("--resume", f"{path} is the checkpoint of another problem or chunk plan "
                          f"({_difference(meta.get('problem', {}), about or {})}); delete it or run without resuming")
     try:
-        return _summaries(meta, arrays, plan)
+        return _summaries(meta, arrays, plan, scorer)
     except _Damaged as err:
         raise InputError("--resume", f"{path} is not a valid checkpoint: {err}; {afresh}") from None
 
@@ -552,7 +556,8 @@ class _Damaged(Exception):
     """Why the content of a checkpoint (checksum and fingerprint correct) cannot be used."""
 
 
-def _summaries(meta: dict, arrays: dict[str, np.ndarray], plan: list[PrefixChunk]) -> dict[int, PrefixSummary]:
+def _summaries(meta: dict, arrays: dict[str, np.ndarray], plan: list[PrefixChunk],
+               scorer: Scorer | None = None) -> dict[int, PrefixSummary]:
     """The chunks' summaries, each array checked (:class:`_Damaged` says what is wrong)."""
     done = meta.get("done")
     if not isinstance(done, list) or not all(type(i) is int for i in done):
@@ -566,14 +571,14 @@ def _summaries(meta: dict, arrays: dict[str, np.ndarray], plan: list[PrefixChunk
     stray = sorted(set(arrays) - names)
     if stray:
         raise _Damaged(f"array {stray[0]} belongs to no finished chunk")
-    return {i: _summary(arrays, plan[i]) for i in done}
+    return {i: _summary(arrays, plan[i], scorer) for i in done}
 
 
 _ARRAYS = ("counts", "degenerate_examples", *(f"{k}_{f}" for k in _KINDS for f in _SCORES), "sample_sets",
            "sample_keys", "sample_counts")
 
 
-def _summary(arrays: dict[str, np.ndarray], c: PrefixChunk) -> PrefixSummary:
+def _summary(arrays: dict[str, np.ndarray], c: PrefixChunk, scorer: Scorer | None = None) -> PrefixSummary:
     """One chunk's summary from its arrays, checked against the chunk: types, shapes, candidate
     indices (sorted rows in 0..n_cand−1), finite positive λ and κ of usable sets, counts that add up
     to the chunk's sets, best κ no larger than any top or front set's, sample keys in [0, 1)."""
@@ -618,6 +623,10 @@ def _summary(arrays: dict[str, np.ndarray], c: PrefixChunk) -> PrefixSummary:
     least = min((float(x.kappa.min()) for x in (sc["front"], sc["top"]) if len(x.sets)), default=None)
     if least is not None and (best is None or best.kappa[0] > least):
         raise _Damaged(f"{where}: its best κ is not the least κ of its sets")
+    if scorer is not None:                   # every stored set's λ and κ its own (κ halved throughout was accepted)
+        for name in _KINDS:
+            if len(sc[name].sets):
+                _rescored(scorer, sc[name].sets, sc[name].lam, sc[name].kappa, f"{where}: its {name}")
     sample = sets("sample_sets")
     keys = get("sample_keys", np.float64, len(sample))
     counts = get("sample_counts", np.int64, c.stop - c.first)
@@ -625,6 +634,19 @@ def _summary(arrays: dict[str, np.ndarray], c: PrefixChunk) -> PrefixSummary:
             or int(counts.sum()) != len(sample):
         raise _Damaged(f"{where}: its plot sample ({len(sample)} sets) does not fit the chunk")
     return PrefixSummary(c, n, n_mir, n_deg, examples, sc["front"], sc["top"], best, sample, keys, counts)
+
+
+def _rescored(scorer: Scorer, sets: np.ndarray, lam: np.ndarray, kappa: np.ndarray, where: str) -> None:
+    """The stored λ and κ of ``sets`` are theirs: rescored, equal to CHECKPOINT_RTOL (else :class:`_Damaged`)."""
+    if sets.max() >= scorer.n_cand:
+        raise _Damaged(f"{where} holds a candidate beyond the problem's {scorer.n_cand}")
+    got = scorer(sets)
+    for what, mine, theirs in (("κ", got.kappa, kappa), ("λ", got.lam, lam)):
+        bad = got.degenerate | ~(np.abs(mine - theirs) <= CHECKPOINT_RTOL * np.abs(mine))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise _Damaged(f"{where} holds set {' '.join(str(int(x)) for x in sets[i])} with {what} {theirs[i]:.10g}, "
+                           f"but the set's {what} is {mine[i]:.10g}")
 
 
 def _difference(theirs: dict, ours: dict) -> str:
