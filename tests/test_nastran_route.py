@@ -182,3 +182,36 @@ def test_bad_input_names_the_file_and_field(tmp_path):
         cmsoc.study_from_dict({"model": {"type": "nastran", "bdf": str(CONFIGS / "nastran_truss.bdf"),
                                          "colour": "red"}})
     assert e.value.field == "model.colour"
+
+
+@pytest.mark.slow
+def test_en1993_resistances_of_the_decks_tubes(tmp_path, capsys):
+    """[model] sections gives what a deck cannot (the buckling curve); EN 1993-1-1 §6.3.1 by hand for the
+    PTUBE 1 longeron (OD 40, t 3 mm, L = 1 m, S240-like aluminium here only as numbers, curve a, γ_M1 = 1.1):
+    N_cr = π²EI/L², λ̄ = √(A f_y/N_cr), Φ = ½(1 + α(λ̄ − 0.2) + λ̄²), χ = 1/(Φ + √(Φ² − λ̄²)), N_b,Rd = χ A f_y/γ_M1;
+    the compressive peak (max F_a) against it, the tensile one against A f_y/γ_M0."""
+    from cmsoc.cli import main
+    text = (CONFIGS / "nastran_truss.toml").read_text(encoding="utf-8")
+    text = text.replace('bdf = "nastran_truss.bdf"', f'bdf = "{CONFIGS / "nastran_truss.bdf"}"\n'
+                                                     'sections = { all = { buckling_curve = "a" } }')
+    text = text.replace('force_limit = "capacity"', 'force_limit = "capacity"\ncapacity_code = "en1993"\n'
+                                                    'gamma_m = [1.0, 1.1]')
+    cfg = tmp_path / "en.toml"
+    cfg.write_text(text, encoding="utf-8")
+    assert main(["search", str(cfg), "--out", str(tmp_path / "out"), "--json", "--quiet"]) == 0
+    group = next(g for g in json.loads(capsys.readouterr().out)["groups"] if g["n_actuators"] == 1)
+    row = next(r for r in group["top"] if r["actuators"] == ["L1"])
+    D, t, L, E, fy = 0.04, 0.003, 1.0, 7.0e10, 2.4e8
+    A, I = math.pi * (D**2 - (D - 2 * t) ** 2) / 4, math.pi * (D**4 - (D - 2 * t) ** 4) / 64
+    ncr = math.pi**2 * E * I / L**2
+    lam = math.sqrt(A * fy / ncr)
+    phi = 0.5 * (1 + 0.21 * (lam - 0.2) + lam**2)
+    chi = 1 / (phi + math.sqrt(phi**2 - lam**2))
+    check = row["capacity_check"]["L1"]
+    assert check["code"] == "en1993" and check["figures"]["chi"] == pytest.approx(chi, rel=1e-12)
+    assert check["compression"]["resistance"] == pytest.approx(chi * A * fy / 1.1, rel=1e-12)
+    assert check["tension"]["resistance"] == pytest.approx(A * fy, rel=1e-12)
+    assert check["compression"]["governs"] == "buckling" and check["tension"]["governs"] == "yield"
+    assert check["tension"]["peak"] <= row["peak_forces"]["L1"] * (1 + 1e-12)
+    assert max(check["tension"]["peak"], check["compression"]["peak"]) == pytest.approx(row["peak_forces"]["L1"],
+                                                                                          rel=1e-12)

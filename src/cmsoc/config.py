@@ -78,17 +78,70 @@ def load_study(path: str | Path) -> Study:
         raise InputError(None, f"cannot read the configuration file ({err.strerror or err})",
                          file=label if len(label) < 120 else label[:117] + "...") from None
     try:
-        raw = tomllib.loads(text.decode("utf-8"))
+        decoded = text.decode("utf-8")
+    except UnicodeDecodeError as err:   # a ValueError too: before the number's branch below
+        raise InputError(None, _not_utf8(text, err), file=label) from None
+    try:
+        raw = tomllib.loads(decoded)
     except tomllib.TOMLDecodeError as err:
         raise InputError(None, f"malformed TOML: {err}", file=label) from None
     except ValueError as err:           # tomllib's int() of a number of more than 4,300 digits
-        raise InputError(None, f"a number the TOML reader cannot convert ({str(err).split(';')[0]})",
-                         file=label) from None
-    except UnicodeDecodeError:
-        raise InputError(None, "not a UTF-8 text file", file=label) from None
+        field, where = _long_number(decoded)
+        raise InputError(field, f"a number the TOML reader cannot convert{where} "
+                                f"({str(err).split(';')[0]})", file=label) from None
     except RecursionError:
         raise InputError(None, "malformed TOML: nested too deeply", file=label) from None
+    empty = _empty_key(raw)
+    if empty is not None:
+        raise InputError(empty or None, ("" if empty else "the top level ") + 'holds an empty key ("" = ...): a quoted key with nothing between the quotes; '
+                                        "remove it or give the key its name", file=label)
     return study_from_dict(raw, path)
+
+
+def _empty_key(table, where: str = "", depth: int = 0) -> str | None:
+    """The table (dotted, "" for the top level) holding an empty key, or None (arrays of tables included)."""
+    if depth > 50:
+        return None
+    if isinstance(table, dict):
+        if "" in table:
+            return where
+        for k, v in table.items():
+            found = _empty_key(v, f"{where}.{k}" if where else str(k), depth + 1)
+            if found is not None:
+                return found
+    elif isinstance(table, list):
+        for i, v in enumerate(table):
+            found = _empty_key(v, f"{where}[{i}]", depth + 1)
+            if found is not None:
+                return found
+    return None
+
+
+def _not_utf8(text: bytes, err: UnicodeDecodeError) -> str:
+    """What a file that does not decode as UTF-8 is: binary (NUL bytes) or text in another encoding, and where."""
+    line = text.count(b"\n", 0, err.start) + 1
+    column = err.start - (text.rfind(b"\n", 0, err.start) + 1) + 1
+    byte = text[err.start:err.start + 1].hex()
+    kind = ("a binary file, not a TOML configuration" if b"\x00" in text[:4096] else
+            "text in another encoding than UTF-8: save it as UTF-8")
+    return f"not a UTF-8 text file (byte 0x{byte} at line {line}, column {column}): {kind}"
+
+
+def _long_number(text: str) -> tuple[str | None, str]:
+    """The key (``table.key``) and line of the first value with more digits than Python converts, for the
+    message of tomllib's ValueError; (None, "") when it cannot be found."""
+    import re
+
+    table = ""
+    for n, line in enumerate(text.splitlines(), 1):
+        head = re.match(r"\s*\[\[?\s*([^\]]+?)\s*\]\]?", line)
+        if head:
+            table = head.group(1).replace('"', "")
+        if re.search(r"\d{4000,}", line.replace("_", "")):
+            key = line.split("=", 1)[0].strip().strip('"') if "=" in line else ""
+            name = ".".join(x for x in (table, key) if x) or None
+            return name, f" at line {n}"
+    return None, ""
 
 
 def study_from_dict(raw: Mapping[str, Any], path: str | Path = "study") -> Study:
@@ -148,7 +201,7 @@ def _build(raw: dict, path: Path) -> Study:
         ct.finish(set(CONTROL_KEYS))
     cases = _cases(top.get("cases", "list", []), actuators, control, model)
     names = {c.name for c in cases}
-    search = _search(top.table("search", None), model, names)
+    search = _search(top.table("search", None), model, names, _actuator_types(top.table("actuator_types", None)))
     maneuver = _maneuver(top.table("maneuver", None), model, names)
     verification = _verification(top.table("verification", None), model, names)
     scenarios = _scenarios(top.get("scenarios", "list", []))
@@ -372,7 +425,23 @@ def _defaults(cls) -> dict:
     return {f.name: f.default for f in fields(cls) if f.default is not MISSING}
 
 
-def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
+def _actuator_types(t: Table | None) -> dict:
+    """``[actuator_types.<name>]``: force [N], stroke [m], cost (:class:`~cmsoc.settings.ActuatorType`)."""
+    from .settings import ActuatorType
+
+    if t is None:
+        return {}
+    out = {}
+    for name in list(t.data):
+        e = t.table(name)
+        out[name] = ActuatorType(name=name, force=e.get("force", "positive", None),
+                                 stroke=e.get("stroke", "positive", None), cost=e.get("cost", "nonnegative", None))
+        e.finish()
+    t.finish()
+    return out
+
+
+def _search(t: Table | None, model, cases: set[str], actuator_types: dict | None = None) -> SearchSettings | None:
     if t is None:
         return None
     D = _defaults(SearchSettings)
@@ -407,7 +476,15 @@ def _search(t: Table | None, model, cases: set[str]) -> SearchSettings | None:
         require_stable=t.get("require_stable", "any", D["require_stable"]), decide=t.get("decide", "str", D["decide"]),
         check_top=t.get("check_top", "int", None), robust=t.get("robust", "str", D["robust"]),
         near_optimal=t.get("near_optimal", "number", None),
-        near_optimal_max=t.get("near_optimal_max", "int", D["near_optimal_max"]))
+        near_optimal_max=t.get("near_optimal_max", "int", D["near_optimal_max"]),
+        capacity_code=t.get("capacity_code", "str", D["capacity_code"]), gamma_m=t.get("gamma_m", "any", D["gamma_m"]),
+        actuator=t.get("actuator", "any", ()), actuator_types=actuator_types or {}, tune=t.get("tune", "str", D["tune"]))
+    if not t.has("load") and given["case"] is None and not cases:
+        given["load"] = "none"        # a study without a case: objective only, said in every output
+    if isinstance(given["actuator"], list):
+        given["actuator"] = tuple(check(given["actuator"], "strings", t.field("actuator")))
+    elif not isinstance(given["actuator"], (str, tuple)):
+        raise InputError(t.field("actuator"), "must be an actuator type's name or a list of them")
     out = SearchSettings(**given)
     if t.has("near_optimal_max") and out.near_optimal is None:
         raise InputError(t.field("near_optimal_max"), "applies with near_optimal = ε (the catalogue it caps)")

@@ -46,7 +46,7 @@ def model_spec(top: Table, path: Path, title: str) -> ModelSpec:
     elif kind == "nastran":
         spec = NastranSpec(bdf=rel("bdf", True), matrices=rel("matrices"), mass=mt.get("mass", "str", "MAA"),
                            stiffness=mt.get("stiffness", "str", "KAA"), uset=rel("uset"), dofs=rel("dofs"),
-                           f06=rel("f06"), title=title)
+                           f06=rel("f06"), sections=mt.get("sections", "table", {}), title=title)
     elif kind == "ansys":
         spec = AnsysSpec(full=rel("full", True), nodes=rel("nodes"), elements=rel("elements"), title=title)
     else:
@@ -94,9 +94,10 @@ def _frame(kind: str, top: Table, title: str) -> FrameSpec:
                     raise InputError(t.field("orientation"), "must be a non-zero vector of 3 numbers")
                 orient = tuple(o)
         buckling = t.get("buckling_length_factor", "positive", 1.0)
+        curve = t.get("buckling_curve", "str", None)
         t.finish()
         sections[name] = SectionSpec(mat, area=area, Iz=Iz, Iy=Iy, J=J, diameter=d, orientation=orient,
-                                     buckling_length_factor=buckling, field=f"sections.{name}")
+                                     buckling_length_factor=buckling, buckling_curve=curve, field=f"sections.{name}")
     secs.finish()
 
     explicit = top.has("nodes") or top.has("elements")

@@ -101,6 +101,14 @@ class ControlCase:
         """The closed-loop flow, decomposed once (peaks, states, forces, settling all use it)."""
         return self.closed_loop_flow or ctl.Flow(self.law.closed_loop, self.x0)
 
+    @cached_property
+    def signed_peak_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """(max_t F_a(t), max_t −F_a(t)) per actuator [N], each ≥ 0: for a member actuator (F_a > 0 pushes
+        its ends apart) the peak compressive and the peak tensile force; the larger is ``peak_forces``."""
+        from .capacity import peak_signed
+
+        return peak_signed(self.flow, -self.law.gains, self.peak_forces)
+
     # time histories, closed form on any grid
     def states(self, t) -> np.ndarray:
         return self.flow.states(t)

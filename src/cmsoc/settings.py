@@ -450,6 +450,35 @@ def _host_name(host: str) -> bool:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ActuatorType:
+    """``[actuator_types.<name>]``: one actuator of a catalogue: its peak force [N] (push and pull), its
+    stroke [m] (optional) and its cost (optional, for ``decide = "cost"``)."""
+
+    name: str
+    force: float | None = None
+    stroke: float | None = None
+    cost: float | None = None
+
+    def __post_init__(self):
+        where = f"actuator_types.{self.name}"
+        if self.force is None:
+            raise InputError(f"{where}.force", "missing: an actuator type needs its peak force [N]")
+        _set(self, "force", number(self.force, f"{where}.force", "positive"))
+        _optional(self, "stroke", number, f"{where}.stroke", "positive")
+        _optional(self, "cost", number, f"{where}.cost", "nonnegative")
+
+
+def _gamma_m(v: Any, where: str = "search.gamma_m") -> tuple[float, float]:
+    """[γ_M0, γ_M1]: two positive numbers."""
+    vals = numbers_(v, where) if isinstance(v, (list, tuple)) else ()
+    if len(vals) != 2:
+        raise InputError(where, f"must be two numbers [γ_M0, γ_M1], got {short(v)}")
+    if not all(x > 0 for x in vals):
+        raise InputError(where, f"the partial factors must be positive, got {short(v)}")
+    return (float(vals[0]), float(vals[1]))
+
+
+@dataclass(frozen=True, kw_only=True)
 class SearchSettings:
     """``[search]``: the placement search."""
 
@@ -484,8 +513,14 @@ class SearchSettings:
     robust: str = "nominal"           # nominal | worst (a set's κ, score: its worst over the model and [[scenarios]])
     near_optimal: float | None = None  # ε: list every set with κ ≤ (1+ε)κ* (objective kappa) or score ≤ score* + ε
     near_optimal_max: int = 10_000    # at most this many sets in the near-optimal catalogue
+    capacity_code: str = "euler"      # euler | en1993 | aisc360: how a member's axial resistance is found
+    gamma_m: tuple[float, float] = (1.0, 1.0)    # γ_M0, γ_M1 (en1993)
+    actuator: tuple[str, ...] = ()    # actuator types every candidate may get, first (cheapest) first
+    actuator_types: Mapping[str, ActuatorType] = field(default_factory=dict)   # [actuator_types] catalogue
+    tune: str = "none"                # none | effort: scale the effort weight to the largest utilisation 1
 
     def __post_init__(self):
+        self._check_design()
         cand = self.candidates
         if isinstance(cand, str):
             if cand not in CANDIDATE_KINDS:
@@ -552,6 +587,50 @@ class SearchSettings:
             raise InputError("search.near_optimal_max", f"{cap:,} sets exceed the limit of {NEAR_OPTIMAL_LIMIT:,} "
                                                         "a near-optimal catalogue may hold")
         _set(self, "near_optimal_max", cap)
+        self._check_load_none()
+
+    def _check_design(self) -> None:
+        """capacity_code, gamma_m, actuator types and tune (issue 30)."""
+        from .choices import CAPACITY_CODES, TUNE_KINDS
+
+        one_of(self.capacity_code, CAPACITY_CODES, "search.capacity_code")
+        _set(self, "gamma_m", _gamma_m(self.gamma_m))
+        types = self.actuator_types
+        if not isinstance(types, Mapping):
+            raise InputError("actuator_types", "must be a table of actuator types")
+        for key, t in types.items():
+            _instance(t, ActuatorType, f"actuator_types.{key}")
+        _set(self, "actuator_types", dict(types))
+        act = (self.actuator,) if isinstance(self.actuator, str) else self.actuator
+        act = strings(act, "search.actuator")
+        for j, name in enumerate(act):
+            if name not in types:
+                known = ", ".join(types) or "none defined"
+                raise InputError("search.actuator" + (f"[{j}]" if len(act) > 1 else ""),
+                                 f"unknown actuator type {name!r} (the [actuator_types] are: {known})")
+        if len(set(act)) != len(act):
+            raise InputError("search.actuator", "a type is listed twice")
+        _set(self, "actuator", act)
+        one_of(self.tune, TUNE_KINDS, "search.tune")
+
+    def _check_load_none(self) -> None:
+        if self.tune == "effort":
+            if self.load == "none":
+                raise InputError("search.tune", 'tune = "effort" scales the forces to their limits, but load = '
+                                                '"none" states no load: give case = "<name>" or load = "envelope" '
+                                                "with energy = <J>")
+            if self.force_limit is None and self.stroke_limit is None and not self.actuator:
+                raise InputError("search.tune", 'tune = "effort" needs a limit to design to: force_limit, '
+                                                'stroke_limit, or actuator = "<type>"')
+        if self.load == "none":
+            given = [k for k in ("force_limit", "stroke_limit", "settling_time_max", "check_top")
+                     if getattr(self, k) is not None] + (["require_stable"] if self.require_stable else []) \
+                + (["actuator"] if self.actuator else []) + (["decide"] if self.decide != "score" else [])
+            if given:
+                raise InputError(f"search.{given[0]}", f'needs the control stage, but load = "none" (the default '
+                                                       "for a study without a case) states no load: give "
+                                                       'case = "<name>" (a case with an initial state) or '
+                                                       'load = "envelope" with energy = <J>')
 
     @property
     def candidates_kind(self) -> str:

@@ -158,7 +158,8 @@ def build_frame_spec(spec: FrameSpec) -> FEModel:
         p = sec.properties(kind)
         sections[name] = Section(E=mat.E, density=mat.density, area=p["area"], Iz=p["Iz"], Iy=p.get("Iy", 0.0),
                                  J=p.get("J", 0.0), G=G or 0.0, orientation=sec.orientation if dim == 3 else None,
-                                 yield_stress=mat.yield_stress, buckling_length_factor=sec.buckling_length_factor)
+                                 yield_stress=mat.yield_stress, buckling_length_factor=sec.buckling_length_factor,
+                                 buckling_curve=sec.buckling_curve)
     mesh = _mesh(spec)
     node_dofs = NODE_DOFS[kind]
     supports = []

@@ -37,10 +37,11 @@ def build_nastran_model(spec: NastranSpec) -> FEModel:
     if spec.matrices is None:
         nastran.check_deck(deck, "model.bdf")
         model = nastran.assemble_deck(deck, spec.title, "model.bdf")
-        return dataclasses.replace(model, notes=deck_notes(deck))
+        return dataclasses.replace(model, notes=deck_notes(deck), sections=_with_section_data(model.sections, spec))
     from .nastran_matrices import read_nastran_matrices
                                                                   # the deck gives geometry only: shells allowed
     mesh, sections = nastran.deck_geometry(deck)
+    sections = _with_section_data(sections, spec)
     mats = read_nastran_matrices(spec.matrices, mass=spec.mass, stiffness=spec.stiffness, uset=spec.uset,
                                  dofs=spec.dofs, field="model.matrices")
     have = set(mats.dofs)
@@ -72,6 +73,22 @@ def deck_notes(deck) -> tuple[str, ...]:
         out.append("ignored (no mass or stiffness): " + ", ".join(f"{t} ({n})" for t, n in shown[:10])
                    + (f" and {len(shown) - 10} more card types" if len(shown) > 10 else ""))
     return tuple(out)
+
+
+def _with_section_data(sections, spec: NastranSpec):
+    """The deck's sections with ``[model] sections`` applied (``"all"`` first, then by name)."""
+    if not spec.sections:
+        return sections
+    unknown = sorted(set(spec.sections) - set(sections or {}) - {"all"})
+    if unknown:
+        shown = ", ".join(list(sections or {})[:8])
+        raise InputError(f"model.sections.{unknown[0]}", f"the deck has no section {unknown[0]!r} (its sections: "
+                                                         f"{shown or 'none'})")
+    out = {}
+    for name, sec in sections.items():
+        data = {**spec.sections.get("all", {}), **spec.sections.get(name, {})}
+        out[name] = dataclasses.replace(sec, **data) if data else sec
+    return out
 
 
 def build_ansys_model(spec: AnsysSpec) -> FEModel:

@@ -10,7 +10,8 @@ class Section:
     """Material and section of a beam element: E [Pa], density [kg/m³], area [m²],
     Iz, Iy [m⁴] (bending about the local z and y axes), J [m⁴] (torsion), G [Pa],
     the orientation vector of the local y axis (frame3d), the yield stress [Pa] of the
-    material (None: not given) and the buckling length factor (effective length / length)."""
+    material (None: not given), the buckling length factor (effective length / length) and the
+    EN 1993-1-1 buckling curve (a0 | a | b | c | d, Table 6.2; None: not given)."""
 
     E: float
     density: float
@@ -22,3 +23,4 @@ class Section:
     orientation: tuple[float, float, float] | None = None
     yield_stress: float | None = None
     buckling_length_factor: float = 1.0
+    buckling_curve: str | None = None

@@ -33,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -142,6 +142,7 @@ class SectionSpec:
     diameter: float | None = None
     orientation: tuple[float, float, float] | None = None
     buckling_length_factor: float = 1.0
+    buckling_curve: str | None = None          # EN 1993-1-1 Table 6.2: a0 | a | b | c | d
     field: str = "sections"
 
     def __post_init__(self):
@@ -151,6 +152,12 @@ class SectionSpec:
             _set(self, key, _optional(getattr(self, key), f"{self.field}.{key}"))
         _set(self, "buckling_length_factor",
              _number(self.buckling_length_factor, f"{self.field}.buckling_length_factor", "positive"))
+        if self.buckling_curve is not None:
+            from ..choices import BUCKLING_CURVES
+
+            if self.buckling_curve not in BUCKLING_CURVES:
+                raise InputError(f"{self.field}.buckling_curve", f"unknown buckling curve {self.buckling_curve!r} "
+                                                                 f"({', '.join(BUCKLING_CURVES)}: EN 1993-1-1 Table 6.2)")
         if self.orientation is not None:
             o = tuple(_number(x, f"{self.field}.orientation") for x in self.orientation) \
                 if isinstance(self.orientation, (list, tuple, np.ndarray)) else ()
@@ -381,7 +388,31 @@ class NastranSpec:
     uset: Path | None = None
     dofs: Path | None = None
     f06: Path | None = None
+    sections: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     title: str = ""
+
+    def __post_init__(self):
+        """``sections``: what a deck cannot say of its sections, by name (``P<pid>``, ``CONROD<eid>``, or
+        ``"all"``): ``buckling_curve`` (EN 1993-1-1) and ``buckling_length_factor``."""
+        from ..choices import BUCKLING_CURVES
+
+        if not isinstance(self.sections, Mapping):
+            raise InputError("model.sections", "must be a table of section names")
+        for name, entry in self.sections.items():
+            where = f"model.sections.{name}"
+            if not isinstance(entry, Mapping):
+                raise InputError(where, "must be a table (buckling_curve, buckling_length_factor)")
+            for key, value in entry.items():
+                if key == "buckling_curve":
+                    if value not in BUCKLING_CURVES:
+                        raise InputError(f"{where}.{key}", f"unknown buckling curve {value!r} "
+                                                           f"({', '.join(BUCKLING_CURVES)}: EN 1993-1-1 Table 6.2)")
+                elif key == "buckling_length_factor":
+                    _number(value, f"{where}.{key}", "positive")
+                else:
+                    raise InputError(f"{where}.{key}", "unknown key (expected one of: buckling_curve, "
+                                                       "buckling_length_factor)")
+        _set(self, "sections", {str(k): dict(v) for k, v in self.sections.items()})
 
 
 @dataclass(frozen=True)

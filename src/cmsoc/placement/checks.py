@@ -20,11 +20,12 @@ are checked against (:func:`cmsoc.placement.decision.check_limits`).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..capacity import MemberCapacity, member_capacity
+from ..capacity import AxialCheck, MemberCapacity, member_capacity
 from ..errors import InputError
 from .decision import Limits, Spillover, check_limits
 
@@ -33,12 +34,14 @@ from .decision import Limits, Spillover, check_limits
 class Load:
     """Which initial state the checked sets' forces and strokes belong to."""
 
-    kind: str                       # "case" | "envelope"
+    kind: str                       # "case" | "envelope" | "none"
     case: str | None = None         # the reference case
     energy: float | None = None     # J, envelope
     source: str = ""                # case: "initial_modal" | "initial_displacement" | "initial_velocity"
 
     def words(self) -> str:
+        if self.kind == "none":
+            return NO_LOAD_WORDS
         if self.kind == "envelope":
             return (f"envelope: the worst initial modal state of energy {self.energy:g} J "
                     "(½Σ(ω_k²η_k² + η̇_k²); every force and stroke at its own worst state)")
@@ -50,13 +53,30 @@ class Load:
         return {"kind": self.kind, "case": self.case, "energy": self.energy, "text": self.words()}
 
 
+NO_LOAD_WORDS = ('no load was stated: objective only (λ, κ, score), no control stage, no forces; to check '
+                 'forces, strokes and limits give [search] case = "<name>" (a case with an initial state) or '
+                 'load = "envelope" with energy = <J>')
+
+
 def stated_load(study, settings) -> Load:
-    """The load of ``[search]`` (checked before any work: a case must give an initial state)."""
+    """The load of ``[search]`` (checked before any work: a case must give an initial state).
+
+    ``load = "none"``, and ``load = "case"`` without a case in a study that has none: no load (the
+    objective only; :data:`NO_LOAD_WORDS` in every output)."""
+    if settings.load == "none":
+        return Load("none")
     if settings.load == "envelope":
         return Load("envelope", settings.case, settings.energy)
+    if settings.case is None and not study.cases:
+        try:                                  # the limits need a load: refused naming the field
+            dataclasses.replace(settings, load="none")
+        except InputError as err:
+            raise err.with_file(study.name) from None
+        return Load("none")
     if settings.case is None:
         raise InputError("search.case", 'load = "case" needs a reference case with an initial state: give '
-                                        'case = "<name>", or load = "envelope" with energy = <J>', file=study.name)
+                                        'case = "<name>", load = "envelope" with energy = <J>, or load = "none" '
+                                        "(the objective only)", file=study.name)
     base = study.case(settings.case)
     source = ("initial_modal" if base.initial_modal is not None else
               "initial_displacement" if base.initial_displacement is not None else
@@ -84,7 +104,7 @@ def check_coverage(study, settings, load: Load, n_m: int) -> None:
 
 def candidate_capacities(model, c, settings) -> tuple[list[MemberCapacity | None], list[float | None]]:
     """Each candidate's member capacity (None where it has none) and the force it is checked against."""
-    caps = [member_capacity(model, a) for a in c.actuators]
+    caps = [member_capacity(model, a, settings.capacity_code, settings.gamma_m) for a in c.actuators]
     f = settings.force_limit
     if f == "capacity":
         missing = [c.names[i] for i, cap in enumerate(caps) if cap is None]
@@ -93,7 +113,7 @@ def candidate_capacities(model, c, settings) -> tuple[list[MemberCapacity | None
             raise InputError("search.force_limit", f'"capacity" needs a member capacity for every candidate; '
                                                    f"{len(missing)} have none ({shown}): give the material a "
                                                    "yield_stress, use member actuators, or a force limit in N")
-        limits = [cap.capacity for cap in caps]
+        limits = [cap.capacity for cap in caps]     # euler: the symmetric figure; a code: see AxialCheck
     else:
         limits = [None if f is None else float(f)] * len(caps)
     return caps, limits
@@ -108,6 +128,42 @@ class CheckSetup:
     capacities: tuple                 # per candidate: MemberCapacity or None
     force_limits: tuple               # per candidate: N or None
     sensors: bool                     # the reference case has sensors: close the sensor loop
+    code: str = "euler"               # capacity_code
+    types: tuple = ()                 # ActuatorType, in the order tried (search.actuator)
+    tune: str = "none"                # none | effort
+
+
+def setup_for(study, settings, load: Load, c, base) -> CheckSetup:
+    """The :class:`CheckSetup` of one group's candidates (capacities by the code, the actuator types)."""
+    caps, limits = candidate_capacities(study.model, c, settings)
+    types = tuple(settings.actuator_types[name] for name in settings.actuator)
+    return CheckSetup(load, Limits.of(settings), tuple(caps), tuple(limits), base.sensors is not None,
+                      settings.capacity_code, types, settings.tune)
+
+
+def check_sensors(study, base, settings, n_m: int) -> None:
+    """With ``require_stable``: the reference case's sensors must observe every modal state of the
+    n_m controlled modes (C̃ = [C_dΦ 0; 0 C_vΦ] of rank 2n_m, (A.6)): too few sensors, or sensors that
+    see a mode nowhere, are refused before any work (the gains G of (A.7) would exist for no set)."""
+    if not settings.require_stable or base.sensors is None or not study.model.has_dofs:
+        return
+    from ..control import modal_sensor_matrix
+    from ..cases import sensor_rows
+    from ..tolerances import relative_rank
+
+    s = base.sensors
+    field = f"{base.field}.sensors" if getattr(base, "field", None) else "search.require_stable"
+    if len(s.position) < n_m or len(s.velocity) < n_m:
+        raise InputError(field, f"{len(s.position)} position and {len(s.velocity)} velocity sensors cannot "
+                                f"observe the {n_m} controlled modes of the group (each needs at least n_m = {n_m}, "
+                                "(A.6)): add sensors, or drop require_stable", file=study.name)
+    rows = sensor_rows(study, base)
+    C = modal_sensor_matrix(*rows, study.modes_upto(n_m).shapes[:, :n_m])
+    rank = relative_rank(C, normalise_columns=False)
+    if rank < 2 * n_m:
+        raise InputError(field, f"the sensors observe rank {rank} of the {2 * n_m} modal states of the {n_m} "
+                                "controlled modes (a mode they do not see): add or move sensors, or drop "
+                                "require_stable", file=study.name)
 
 
 def case_for(base, row, n_m: int, load: Load):
@@ -125,30 +181,164 @@ def case_for(base, row, n_m: int, load: Load):
 
 
 def check_set(study, base, c, row, setup: CheckSetup):
-    """The set of ``row`` through the control stage under the load: (ControlCase, Check)."""
-    from ..cases import control_case, sensor_spillover
+    """The set of ``row`` through the control stage under the load: (ControlCase, Check).
 
+    With actuator types, the first type (in ``search.actuator`` order) whose rating and stroke every
+    limit admits is the set's; none: the one closest to its limits.  With ``tune = "effort"`` the
+    effort weight is scaled per type so that the largest utilisation is 1 (:func:`tune_effort`)."""
     n_m = c.participation.shape[1]
     acts = [c.actuators[i] for i in row.indices]
     case = case_for(base, row, n_m, setup.load)
-    cc = control_case(study, case, cross_check=False, actuators=acts)
-    caps = [setup.capacities[i].capacity if setup.capacities[i] is not None else None for i in row.indices]
+    types = setup.types or (None,)
+    if setup.tune == "effort":
+        tried = [tune_effort(study, case, c, row, acts, setup, t) for t in types]
+    else:
+        cc = _control(study, case, acts)
+        tried = [(cc, _figures(study, case, c, row, acts, setup, cc, t)) for t in types]
+    for cc, chk in tried:
+        if chk.feasible:
+            return cc, chk
+    solved = [(cc, chk) for cc, chk in tried if chk.solved]
+    if not solved:
+        return tried[0]
+    return min(solved, key=lambda p: p[1].worst)
+
+
+def _control(study, case, acts):
+    from ..cases import control_case
+
+    return control_case(study, case, cross_check=False, actuators=acts)
+
+
+def _figures(study, case, c, row, acts, setup: CheckSetup, cc, atype=None, tuned=None):
+    """The Check of one set (its control case ``cc``) with actuator type ``atype`` (or none)."""
+    from ..cases import sensor_spillover
+
+    n_m = c.participation.shape[1]
+    caps = [setup.capacities[i] for i in row.indices]
+    cap_values = [cap.capacity if cap is not None else None for cap in caps]
     flim = [setup.force_limits[i] for i in row.indices]
+    limits = setup.limits
+    if atype is not None and atype.stroke is not None:
+        limits = dataclasses.replace(limits, stroke=atype.stroke if limits.stroke is None
+                                     else min(limits.stroke, atype.stroke))
+    extra = dict(actuator_type=None if atype is None else atype.name,
+                 type_cost=None if atype is None or atype.cost is None else atype.cost * len(acts), tuned=tuned)
     if cc.law is None:
-        return cc, check_limits(row.actuators, setup.limits, solved=False, capacities=caps, force_limits=flim,
-                                diagnostic=cc.diagnostic)
+        return check_limits(row.actuators, limits, solved=False, capacities=cap_values, force_limits=flim,
+                            diagnostic=cc.diagnostic, **extra)
     if setup.load.kind == "envelope":
         peaks, strokes, cost = envelope_figures(cc, study.modes_upto(n_m).omega[:n_m], setup.load.energy)
+        push = pull = np.asarray(peaks, float)          # the ellipsoid is symmetric: both senses reach the peak
     else:
         peaks, strokes, cost = cc.peak_forces, cc.peak_strokes, cc.cost
+        push, pull = cc.signed_peak_forces
+    axial = tuple(AxialCheck(a, float(p), float(q), member=cap, member_limit=limits.force_capacity,
+                             rating=None if atype is None else atype.force,
+                             actuator_type=None if atype is None else atype.name,
+                             force_limit=limits.force, code=setup.code)
+                  for a, p, q, cap in zip(row.actuators, push, pull, caps))
+    directional = setup.code != "euler" or atype is not None
     spill = None
     if setup.sensors:
         loop, n_v, note = sensor_spillover(study, case, cc, acts)
         spill = Spillover(None if loop is None else bool(loop.stable),
                           None if loop is None else float(loop.max_real_part), n_v, note)
-    return cc, check_limits(row.actuators, setup.limits, solved=True, peak_forces=peaks, strokes=strokes,
-                            capacities=caps, force_limits=flim, t_ef=cc.t_ef, cost=cost, spillover=spill,
-                            diagnostic=cc.diagnostic)
+    return check_limits(row.actuators, limits, solved=True, peak_forces=peaks, strokes=strokes,
+                        capacities=cap_values, force_limits=flim, t_ef=cc.t_ef, cost=cost, spillover=spill,
+                        diagnostic=cc.diagnostic, axial=axial, directional=directional, **extra)
+
+
+# -- design to the limit ---------------------------------------------------------------------------
+TUNE_SCALE_RANGE = (1e-8, 1e8)        # the effort weight's scale is sought in this range (relative to the case's)
+TUNE_RTOL = 1e-3                      # the tuned largest utilisation lies in [1 − TUNE_RTOL, 1] (the safe side)
+TUNE_MAX_STEPS = 80
+
+
+def scaled_case(case, scale: float):
+    """The case with its effort weight multiplied by ``scale`` (R → scale·R, or weights.effort)."""
+    ctl = case.control
+    if ctl.explicit_weights:
+        ctl = dataclasses.replace(ctl, R=tuple(scale * r for r in ctl.R))
+    else:
+        ctl = dataclasses.replace(ctl, weights=dataclasses.replace(ctl.weights, effort=scale * ctl.weights.effort))
+    return dataclasses.replace(case, control=ctl)
+
+
+def design_utilisation(chk) -> float:
+    """The largest utilisation that tuning drives to 1: force (member, rating, force limit) and stroke."""
+    if not chk.solved:
+        return math.inf
+    return max((v for k, v in chk.utilisation.items() if k in ("force", "stroke")), default=0.0)
+
+
+def tune_effort(study, case, c, row, acts, setup: CheckSetup, atype=None):
+    """Scale the effort weight so that the set's largest utilisation is 1 (to TUNE_RTOL): a bracket in
+    log(scale) from 1 outwards by decades, then bisection in log(scale), one control stage (one Riccati
+    solution) per step.  Returns (ControlCase, Check) at the tuned scale, its ``tuned`` {effort_scale,
+    t_ef, cost, steps, reason}; a set that cannot reach 1 keeps the scale at the end of the range and
+    says why."""
+    lo_s, hi_s = TUNE_SCALE_RANGE
+    steps = 0
+
+    def at(scale):
+        nonlocal steps
+        steps += 1
+        sc = scaled_case(case, scale)
+        cc = _control(study, sc, acts)
+        return cc, _figures(study, sc, c, row, acts, setup, cc, atype), sc
+
+    def done(cc, chk, sc, scale, reason=None):
+        u = design_utilisation(chk)
+        tuned = {"effort_scale": scale, "t_ef": chk.t_ef, "cost": chk.cost, "actuator_cost": chk.type_cost,
+                 "utilisation": u if math.isfinite(u) else None, "steps": steps, "reached": reason is None,
+                 "reason": reason}
+        return cc, dataclasses.replace(chk, tuned=tuned)
+
+    s = 1.0
+    cc, chk, sc = at(s)
+    u = design_utilisation(chk)
+    if 1.0 - TUNE_RTOL <= u <= 1.0:
+        return done(cc, chk, sc, s)
+    # bracket: u decreases as the effort weight grows (smaller gains, smaller forces and strokes)
+    lo = hi = None                   # lo: a scale with u > 1; hi: a scale with u < 1
+    if u > 1.0:
+        lo = (s, cc, chk, sc)
+        while s < hi_s:
+            s = min(s * 10.0, hi_s)
+            cc, chk, sc = at(s)
+            if design_utilisation(chk) <= 1.0:
+                hi = (s, cc, chk, sc)
+                break
+            lo = (s, cc, chk, sc)
+        if hi is None:
+            return done(cc, chk, sc, s, f"never within its limits: at {hi_s:g} × the effort weight the largest "
+                                        f"utilisation is still {design_utilisation(chk):.3g}")
+    else:
+        hi = (s, cc, chk, sc)
+        while s > lo_s:
+            s = max(s / 10.0, lo_s)
+            cc, chk, sc = at(s)
+            if design_utilisation(chk) > 1.0:
+                lo = (s, cc, chk, sc)
+                break
+            hi = (s, cc, chk, sc)
+        if lo is None:
+            return done(cc, chk, sc, s, f"within its limits even at {lo_s:g} × the effort weight (largest "
+                                        f"utilisation {design_utilisation(chk):.3g}): the limits do not bind")
+    for _ in range(TUNE_MAX_STEPS):
+        mid = math.sqrt(lo[0] * hi[0])
+        cc, chk, sc = at(mid)
+        u = design_utilisation(chk)
+        if 1.0 - TUNE_RTOL <= u <= 1.0:
+            return done(cc, chk, sc, mid)
+        if u > 1.0:
+            lo = (mid, cc, chk, sc)
+        else:
+            hi = (mid, cc, chk, sc)
+    s, cc, chk, sc = hi                 # the utilisation jumps across 1 (not continuous in the scale)
+    return done(cc, chk, sc, s, f"the largest utilisation jumps across 1 near {s:.6g} × the effort weight "
+                                f"({design_utilisation(chk):.4g} there): kept on the safe side")
 
 
 def envelope_figures(cc, omega: np.ndarray, energy: float):

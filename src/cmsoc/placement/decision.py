@@ -21,7 +21,13 @@ the criterion ``decide`` picks the recommended set.
   peak force, the least t_ef, the least cost J, the least largest stroke, ties
   broken by the objective's order.
 * **Closest** — when no checked set is feasible: the solved set with the least
-  largest utilisation (sets that fail ``require_stable`` after every stable one).
+  largest utilisation; with ``require_stable`` an unstable sensor loop ranks above
+  any utilisation (every stable set first; among unstable ones the least max Re λ).
+* **Code resistances, actuator types, tuning** (issue 30) — with ``capacity_code``
+  en1993 / aisc360 or an actuator type, each actuator's peak compressive and peak
+  tensile force are checked each against its own limit (:class:`cmsoc.capacity.AxialCheck`);
+  ``decide = "cost"`` takes the catalogue's cost where the types give one; with
+  ``tune = "effort"`` every checked set is judged at its limit (t_ef there).
 
 What this promises: the recommended set is the best of the N checked sets by
 the criterion within the limits — nothing about the sets that were not
@@ -116,6 +122,10 @@ class Check:
     diagnostic: str | None = None
     stroke_limit: float | None = None                 # m, for the per-actuator utilisation
     force_limits: tuple[float | None, ...] | None = None  # N, per actuator: what the peak force is checked against
+    axial: tuple | None = None                        # per actuator: capacity.AxialCheck (compression, tension)
+    actuator_type: str | None = None                  # the actuator type the set gets (search.actuator)
+    type_cost: float | None = None                    # the catalogue's cost of the set (n_a × the type's cost)
+    tuned: dict | None = None                         # tune = "effort": {effort_scale, t_ef, cost, reached, reason}
 
     @property
     def feasible(self) -> bool:
@@ -132,6 +142,24 @@ class Check:
         if not self.solved:
             return math.inf
         return max((v for k, v in self.utilisation.items() if k != "capacity"), default=0.0)
+
+    @property
+    def instability(self) -> float | None:
+        """max Re λ [s⁻¹] of the sensor loop where stability is required and it is unstable (∞: it cannot
+        be closed); None where it is stable or not required."""
+        if not self.unstable:
+            return None
+        s = self.spillover
+        return math.inf if s is None or s.stable is None or s.max_real is None else s.max_real
+
+    @property
+    def reason(self) -> str | None:
+        """Why the set is infeasible, in words (None when it is feasible)."""
+        if self.feasible:
+            return None
+        if not self.solved:
+            return "the control stage has no solution" + (f" ({self.diagnostic})" if self.diagnostic else "")
+        return "outside the limits: " + "; ".join(self.violations)
 
     @property
     def peak_force(self) -> float | None:
@@ -170,12 +198,32 @@ class Check:
                 "utilisation": dict(self.utilisation) or None,
                 "utilisation_per_actuator": self.utilisation_by_actuator(), "feasible": self.feasible,
                 "violations": list(self.violations),
-                "spillover": self.spillover.to_dict() if self.spillover is not None else None}
+                "spillover": self.spillover.to_dict() if self.spillover is not None else None,
+                **self._design_dict()}
+
+    def _design_dict(self) -> dict:
+        """The fourth wave's figures (issue 30), only where they exist: the axial check per actuator,
+        the actuator type, the tuned effort, the reason an infeasible set fails, its instability."""
+        out = {}
+        if self.axial is not None and any(a is not None for a in self.axial):
+            out[CAPACITY_CHECK_KEY] = {a: (c.to_dict() if c is not None else None)
+                                       for a, c in zip(self.actuators, self.axial)}
+        if self.actuator_type is not None:
+            out["actuator_type"] = self.actuator_type
+            out["actuator_cost"] = self.type_cost
+        if self.tuned is not None:
+            out["tuned"] = dict(self.tuned)
+        if not self.feasible:
+            out["infeasible_reason"] = self.reason
+        if self.instability is not None:
+            out["instability"] = self.instability
+        return out
 
 
 def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak_forces=None, strokes=None,
                  force_limits=None, capacities=None, t_ef=None, cost=None, spillover: Spillover | None = None,
-                 diagnostic: str | None = None) -> Check:
+                 diagnostic: str | None = None, axial=None, directional: bool = False, actuator_type=None,
+                 type_cost=None, tuned=None) -> Check:
     """Compare one set's control-stage figures with the limits.
 
     Parameters
@@ -194,6 +242,13 @@ def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak
         the force limit with ``force_limit = "capacity"``).
     t_ef, cost : float, optional
     spillover : Spillover, optional
+    axial : sequence of capacity.AxialCheck, optional
+        Per actuator: its peak compressive and tensile forces against their own limits (reported).
+    directional : bool
+        Check the peak forces by ``axial`` (each sense against its own limit: a code's resistances, an
+        actuator type's rating) instead of the largest |F_a| against ``force_limits``.
+    actuator_type, type_cost, tuned : optional
+        Carried on the Check (the type chosen, the catalogue's cost, the tuned effort).
 
     Returns
     -------
@@ -208,7 +263,25 @@ def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak
     util, bad = {}, []
     if not solved:
         bad.append("no control-stage solution")
-    if solved and peak_forces is not None:
+    if solved and peak_forces is not None and directional and axial is not None:
+        member = [c.member_utilisation() for c in axial if c is not None and c.member is not None]
+        if member:
+            util["capacity"] = max(member)
+        ratios = [(c.utilisation, c, a) for a, c in zip(acts, axial) if c is not None and c.utilisation is not None]
+        if ratios:
+            util["force"] = max(r[0] for r in ratios)
+            over = [r for r in ratios if r[0] > 1.0]
+            if over:
+                _, c, a = max(over, key=lambda r: r[0])
+                sense = c.governing
+                lim, why = c.limit(sense)
+                peak = c.compression_peak if sense == "compression" else c.tension_peak
+                bad.append(f"{'compressive' if sense == 'compression' else 'tensile'} peak force {peak:.4g} N of "
+                           f"{a} exceeds {_limit_words(why, c)} {lim:.4g} N")
+        caps = tuple(None if c is None or c.member is None else
+                     getattr(c.member, c.governing or "compression") for c in axial)
+        flim = tuple(None if c is None or c.governing is None else c.limit(c.governing)[0] for c in axial)
+    elif solved and peak_forces is not None:
         if caps is not None and any(c for c in caps):
             util["capacity"] = max(f / c for f, c in zip(peak_forces, caps) if c)
         if flim is not None and any(c for c in flim):
@@ -236,7 +309,18 @@ def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak
             bad.append(f"spillover: the sensor loop is unstable on the {spillover.n_modes}-mode model "
                        f"(max Re λ = {spillover.max_real:.3g} s⁻¹)")
     return Check(acts, solved, peak_forces, strokes, caps, t_ef, cost, spillover, util, tuple(bad), diagnostic,
-                 limits.stroke, flim)
+                 limits.stroke, flim, None if axial is None else tuple(axial), actuator_type, type_cost, tuned)
+
+
+CAPACITY_CHECK_KEY = "capacity_check"     # the JSON key of the per-actuator axial check (compression, tension,
+                                          # governs, code); "capacity" stays {actuator: N} as the report reads it
+
+
+def _limit_words(why: str | None, c) -> str:
+    code = {"en1993": " (EN 1993-1-1)", "aisc360": " (AISC 360-16)"}.get(c.code, "")
+    return {"buckling": f"its member's buckling resistance{code}", "yield": f"its member's yield resistance{code}",
+            "actuator": f"the rating of actuator type {c.actuator_type}",
+            "force_limit": "the force limit"}.get(why, "its limit")
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,7 +363,8 @@ def criterion_value(row, criterion: str, objective: str) -> float | None:
         return row.score
     if c is None or not c.solved:
         return None
-    return {"peak_force": c.peak_force, "settling_time": c.t_ef, "cost": c.cost, "stroke": c.stroke}[criterion]
+    cost = c.type_cost if c.type_cost is not None else c.cost      # actuator types: the catalogue's cost
+    return {"peak_force": c.peak_force, "settling_time": c.t_ef, "cost": cost, "stroke": c.stroke}[criterion]
 
 
 def _first_within(scored):
@@ -330,8 +415,13 @@ def decide(rows: Sequence, criterion: str, limits: Limits, load: str, objective:
     if rec is None:
         solved = [r for r in rows if r.check is not None and r.check.solved]
         if solved:
-            stable = [r for r in solved if not r.check.unstable] or solved
-            closest = _first_within([(r.check.worst, order[id(r)], r) for r in stable])
+            stable = [r for r in solved if not r.check.unstable]
+            if stable:                           # any stable set is closer than every unstable one
+                closest = _first_within([(r.check.worst, order[id(r)], r) for r in stable])
+            else:                                # the least unstable (max Re λ), then the least utilisation
+                least = min(r.check.instability for r in solved)
+                closest = _first_within([(r.check.worst, order[id(r)], r) for r in solved
+                                         if r.check.instability == least])
     alternatives = []
     if rec is not None:
         for crit in ("peak_force", "settling_time", "cost", "stroke"):
@@ -346,6 +436,10 @@ def decide(rows: Sequence, criterion: str, limits: Limits, load: str, objective:
         shown = f" ({value:.4g} {unit})" if unit and value is not None else ""
         reason = (f"{CRITERION_WORDS[criterion]}{shown} among the {len(feasible)} feasible of the {n_checked} "
                   f"checked sets")
+    elif closest is not None and closest.check.unstable:
+        reason = (f"no checked set is within the limits, and none has a stable sensor loop; "
+                  f"{' '.join(closest.actuators)} is the least unstable (max Re λ = {closest.check.instability:.3g} "
+                  f"s⁻¹; largest utilisation {closest.check.worst:.3g})")
     elif closest is not None:
         reason = (f"no checked set is within the limits; {' '.join(closest.actuators)} has the least largest "
                   f"utilisation ({closest.check.worst:.3g})")

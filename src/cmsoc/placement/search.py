@@ -12,10 +12,11 @@ from typing import Callable
 
 import numpy as np
 
+from ..capacity import CODE_WORDS
 from ..errors import InputError
 from ..settings import Case, Study
 from .candidates import Candidates, build_candidates
-from .checks import CheckSetup, candidate_capacities, check_coverage, check_set, stated_load
+from .checks import NO_LOAD_WORDS, CheckSetup, check_coverage, check_sensors, check_set, setup_for, stated_load
 from .decision import Limits, decide
 from .methods import METHODS, GroupProblem, admit, choose_method
 from .result import GroupResult, NearOptimal, RobustComparison, SearchResult, SetRow
@@ -58,8 +59,11 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
             raise err.with_file(study.name) from None
     base = _reference_case(study, cfg.case)
     setups = {}
+    load = stated_load(study, cfg) if with_control else None
+    if load is not None and load.kind == "none":     # the objective only: no control stage, said in every output
+        with_control = False
+        ctx = dataclasses.replace(ctx, with_control=False, no_load=True)
     if with_control:                         # the load and the limits, checked before any work
-        load = stated_load(study, cfg)
         if cfg.require_stable and base.sensors is None:
             raise InputError("search.require_stable", f"the reference case {cfg.case or '(none)'} has no sensors: "
                                                       "give the case sensors = {position = [...], velocity = [...]}",
@@ -67,8 +71,8 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
         try:
             for n_m, c in cands.items():
                 check_coverage(study, cfg, load, n_m)
-                caps, limits = candidate_capacities(study.model, c, cfg)
-                setups[n_m] = CheckSetup(load, Limits.of(cfg), tuple(caps), tuple(limits), base.sensors is not None)
+                check_sensors(study, base, cfg, n_m)
+                setups[n_m] = setup_for(study, cfg, load, c, base)
         except InputError as err:
             raise err.with_file(study.name) from None
     groups, skipped = [], []
@@ -137,6 +141,7 @@ class _Context:
     with_control: bool = True
     run: _Run = _Run()
     models: dict = dataclasses.field(default_factory=dict)     # n_m -> the scenarios' ScenarioModes (robust)
+    no_load: bool = False                    # load = "none": the objective only (said in every group's notes)
 
 
 def checked_count(cfg) -> int:
@@ -195,6 +200,8 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
         notes += more
     else:
         top_rows = top_rows[:cfg.top]
+        if ctx.no_load:
+            notes.append(NO_LOAD_WORDS)
     best_k = rows(tally.best_kappa)[0] if tally.best_kappa is not None else None
     by_score = rows(tally.top)[0] if tally.top is not None and len(tally.top.sets) else None
     best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
@@ -255,7 +262,10 @@ def _checked(study, base, c: Candidates, rows: list[SetRow], cfg, setup: CheckSe
         if r.check.feasible:
             k += 1
             checked[i] = dataclasses.replace(r, rank=k)
-    decision = decide(checked, cfg.decide, setup.limits, setup.load.words())
+    criterion = cfg.decide
+    if setup.tune == "effort" and criterion == "score":   # at its limit, a set is judged by what it achieves
+        criterion = "settling_time"
+    decision = decide(checked, criterion, setup.limits, setup.load.words())
     feasible = [r for r in checked if r.check.feasible]
     top = feasible[:cfg.top]
     if decision.recommended is not None and all(r is not decision.recommended for r in top):
@@ -265,6 +275,21 @@ def _checked(study, base, c: Candidates, rows: list[SetRow], cfg, setup: CheckSe
     if setup.limits.any or over:
         notes.append(f"{len(feasible)} of the {len(checked)} checked sets are within the limits "
                      f"({setup.limits.words()}); the others are listed as infeasible with their numbers")
+    if setup.tune == "effort":
+        reached = sum(1 for r in checked if r.check.tuned and r.check.tuned.get("reached"))
+        notes.append(f'tune = "effort": each checked set\'s effort weight is scaled so that its largest utilisation '
+                     f"(force, member, stroke) is 1 (to 1e-3); {reached} of the {len(checked)} reach it, the others "
+                     "say why; the sets are ranked by " + ("t_ef at their limit, then the order of the objective"
+                                                           if criterion == "settling_time" else
+                                                           f"{criterion} at their limit"))
+    if setup.types:
+        names = ", ".join(t.name for t in setup.types)
+        notes.append(f"actuator types tried in this order: {names}; each set gets the first whose force and stroke "
+                     "every limit admits")
+    if setup.code != "euler":
+        notes.append(f"member resistances by {CODE_WORDS[setup.code]}: a compressive peak against buckling, a "
+                     "tensile one against yield" + (" (γ_M0, γ_M1 = " + ", ".join(f"{g:g}" for g in cfg.gamma_m)
+                                                    + ")" if setup.code == "en1993" else " (φ_c = φ_t = 0.9)"))
     if decision.recommended is None and decision.closest is not None:
         notes.append(f"no checked set is within the limits: the closest is {' '.join(decision.closest.actuators)} "
                      f"(largest utilisation {decision.closest.check.worst:.3g}; {'; '.join(decision.closest.check.violations)})")
