@@ -6,6 +6,8 @@ from itertools import combinations
 from math import comb
 
 import numpy as np
+import re
+
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -229,7 +231,10 @@ def test_search_cli_json_and_reports(tmp_path, capsys):
     for name in ("ranking.csv", "report.md", "report.html", "pareto.png", "beam_lambda_kappa.png"):
         assert (tmp_path / name).stat().st_size > 200
     page = (tmp_path / "report.html").read_text()
-    assert "data:image/png;base64," in page and "http" not in page        # self-contained
+    assert "data:image/png;base64," in page                               # self-contained: nothing is loaded
+    markup = re.sub(r"<script[^>]*>.*?</script>", "", page, flags=re.S)   # (plotly.js itself names URLs it never loads)
+    assert not re.search(r"""(?:src|href)\s*=\s*["']?(?:https?:)?//""", markup), "an external resource"
+    assert not re.search(r"<script[^>]+src=", page), "a script loaded from elsewhere"
     assert not list(tmp_path.glob(".*.tmp"))
 
 

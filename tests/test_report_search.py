@@ -20,12 +20,12 @@ def test_summary_first_with_units(mast_report):
     lines = md.splitlines()
     assert lines[2] == "## Decision summary"
     assert lines[4].startswith("| modes n_m | actuators n_a | recommended set | where: member ends")
-    for unit in ("length [m]", "t_ef [s]", "peak force per actuator [N]"):
-        assert unit in lines[4]
+    for unit in ("length [m]", "t_ef [s]", "peak force per actuator [kN]", "stroke per actuator [mm]", "governs"):
+        assert unit in lines[4]                                  # units for reading (the CSV and JSON stay SI)
     assert md.index("## Decision summary") < md.index("## 2 modes, 1 actuator")
     row = lines[6].split(" | ")
     assert row[0] == "| 2" and row[1] == "1"                     # integers as integers
-    assert "% of the limit 1500 N" in lines[6]                               # against the force limit
+    assert "% of the limit 1.5 kN" in lines[6]                               # against the force limit
     assert FULLY_ACTUATED in md
     for raw in ("abs_log_lambda", "abs log lambda", "log_kappa", "score_vs_cost", "proven_optimal", "peak_force,"):
         assert raw not in md

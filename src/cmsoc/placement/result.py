@@ -395,20 +395,57 @@ class SearchResult:
         out = [f"groups not formed (n_a > n_m): {'; '.join(self.skipped)}"] if self.skipped else []
         return out + sorted({n for c in self.candidates.values() for n in c.notes})
 
-    def to_frame(self):
-        """One row per ranked set of every group (tidy): n_modes, n_actuators, status, rank, actuators (a
-        list), λ, κ, score, t_ef, slowest mode, peak force [N] (the largest of the set's), cost J, feasible."""
+    def to_frame(self, kind: str = "checked"):
+        """A tidy frame.
+
+        ``kind="checked"`` (the default): one row per set checked in the control stage, of every group —
+        the feasible ranked sets first (``rank`` 1, 2, …), then those outside the limits (``rank`` empty) —
+        with n_modes, n_actuators, status, kind ("top" | "infeasible"), rank, actuators (a list), λ, κ,
+        score, t_ef [s], slowest mode, cost J, feasible, violations (a list of sentences),
+        largest_utilisation, governs (the limit with the largest utilisation: "force", "stroke",
+        "settling_time"; "spillover" or "no solution" where that is what fails), peak_force [N] and
+        stroke [m] (the largest of the set's), and per actuator ``peak_forces`` {actuator: N},
+        ``strokes`` {actuator: m} and ``utilisation`` {actuator: {"force"|"capacity"|"stroke": ratio}}.
+        Its rows are ranking.csv's ``top`` and ``infeasible`` rows, in the same order with the same numbers.
+
+        ``kind="sets"``: every scored set the search kept (the sample of the Pareto plot; all of them for
+        an exhaustive search of a small group): n_modes, n_actuators, actuators, λ, κ, score, degenerate."""
         import pandas as pd
 
+        if kind == "sets":
+            rows = []
+            for g in self.groups:
+                if g.sample is None:
+                    continue
+                names = self.candidates[g.n_modes].names
+                score = g.sample.score
+                for i, s in enumerate(np.asarray(g.sample.sets)):
+                    rows.append({"n_modes": g.n_modes, "n_actuators": g.n_actuators,
+                                 "actuators": [names[j] for j in s], "lambda": _finite(g.sample.lam[i]),
+                                 "kappa": _finite(g.sample.kappa[i]), "score": _finite(score[i]),
+                                 "degenerate": bool(g.sample.degenerate[i])})
+            return pd.DataFrame(rows, columns=["n_modes", "n_actuators", "actuators", "lambda", "kappa", "score",
+                                               "degenerate"])
+        if kind != "checked":
+            from ..errors import InputError
+            raise InputError("kind", f'to_frame(kind={kind!r}): give "checked" or "sets"')
         rows = []
         for g in self.groups:
-            for r in g.to_dict()["top"]:
-                rows.append({"n_modes": g.n_modes, "n_actuators": g.n_actuators, "status": g.status,
-                             "rank": r.get("rank"), "actuators": list(r["actuators"])}
-                            | {k: r.get(k) for k in FRAME_COLUMNS}
-                            | {"peak_force": max(r["peak_forces"].values()) if r.get("peak_forces") else None})
-        columns = ["n_modes", "n_actuators", "status", "rank", "actuators", *FRAME_COLUMNS, "peak_force"]
-        return pd.DataFrame(rows, columns=columns)
+            d = g.to_dict()
+            for set_kind in ("top", "infeasible"):
+                for r in d[set_kind]:
+                    rows.append({"n_modes": g.n_modes, "n_actuators": g.n_actuators, "status": g.status,
+                                 "kind": set_kind, "rank": r.get("rank"), "actuators": list(r["actuators"])}
+                                | {k: r.get(k) for k in FRAME_COLUMNS} | set_record(r)
+                                | {"violations": list(r.get("violations") or []),
+                                   "peak_forces": r.get("peak_forces"), "strokes": r.get("stroke"),
+                                   "utilisation": r.get("utilisation_per_actuator")})
+        columns = ["n_modes", "n_actuators", "status", "kind", "rank", "actuators", *FRAME_COLUMNS, "peak_force",
+                   "stroke", "largest_utilisation", "governs", "violations", "peak_forces", "strokes", "utilisation"]
+        table = pd.DataFrame(rows, columns=columns)
+        for col in ("rank", "slowest_mode"):
+            table[col] = table[col].astype("Int64")          # integers, blank where undefined (as in ranking.csv)
+        return table
 
     def _repr_html_(self) -> str:
         from ..notebook import frame_html
@@ -419,3 +456,34 @@ class SearchResult:
 
 
 FRAME_COLUMNS = ("lambda", "kappa", "score", "t_ef", "slowest_mode", "cost", "feasible")
+
+
+def _finite(v):
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def governs(r: dict) -> str | None:
+    """Which limit governs a checked set (its plain dict): the one with the largest utilisation —
+    "force" (the force limit or the member's capacity), "stroke", "settling_time" —, or, where no
+    numeric limit is the one that fails, "spillover" or "no solution"; None where nothing is limited."""
+    violations = r.get("violations") or []
+    if any(v.startswith("no control-stage solution") for v in violations):
+        return "no solution"
+    util = {k: v for k, v in (r.get("utilisation") or {}).items() if k != "capacity" and v is not None}
+    if util:
+        key = max(util, key=util.get)
+        if util[key] <= 1.0 and any(v.startswith("spillover") for v in violations):
+            return "spillover"
+        return key
+    return "spillover" if any(v.startswith("spillover") for v in violations) else None
+
+
+def set_record(r: dict) -> dict:
+    """The summary numbers of a checked set (its plain dict), as ranking.csv and :meth:`SearchResult.to_frame`
+    give them: peak_force [N] and stroke [m] (the largest over the actuators), largest_utilisation, governs."""
+    return {"peak_force": max(r["peak_forces"].values()) if r.get("peak_forces") else None,
+            "stroke": max(r["stroke"].values()) if r.get("stroke") else None,
+            "largest_utilisation": max((v for k, v in (r.get("utilisation") or {}).items() if k != "capacity"),
+                                       default=None),
+            "governs": governs(r)}

@@ -56,6 +56,12 @@ def fixed_layout(fig, dpi: float):
     engine, old_dpi = fig.get_layout_engine(), fig.dpi
     fig.set_dpi(dpi)
     crop = "tight"
+    if getattr(fig, "_cmsoc_fixed", False) and engine is None:
+        try:                            # laid out by hand (3-D pictures): drawn as it is, nothing measured
+            yield None
+        finally:
+            fig.set_dpi(old_dpi)
+        return
     try:
         if engine is not None and getattr(engine, "adjust_compatible", False):
             engine.execute(fig)

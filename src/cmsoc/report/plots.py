@@ -37,10 +37,14 @@ KAPPA_UNIT_NOTE = ("κ in kg^(n_a/2): B̂ = ΦᵀB of mass-normalised modes is i
                    "κ = 1/|det B̂[first n_a rows]|; λ is dimensionless")
 
 
-def plain_log_ticks(ax, axis: str = "y") -> None:
+SUPERSCRIPTS = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def plain_log_ticks(ax, axis: str = "y", mathtext: bool = True) -> None:
     """Tick labels of a log axis as plain numbers ('2', '0.5', '300') rather than '2×10⁰': decades
-    from 10⁻³ to 10⁴ are written out, beyond them matplotlib's 10ⁿ labels stay."""
-    from matplotlib.ticker import FuncFormatter
+    from 10⁻³ to 10⁴ are written out, beyond them matplotlib's 10ⁿ labels stay (``mathtext=False``:
+    as plain text with superscript digits, '10⁵', which is drawn without laying out mathtext)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
     def label(v, _pos=None):
         if not np.isfinite(v) or v <= 0:
@@ -49,11 +53,35 @@ def plain_log_ticks(ax, axis: str = "y") -> None:
             return f"{v:.4g}"
         e = int(np.floor(np.log10(v) + 1e-9))
         m = v / 10.0 ** e
-        return f"$10^{{{e}}}$" if abs(m - 1) < 1e-6 else f"${m:.2g}\\times10^{{{e}}}$"
+        if mathtext:
+            return f"$10^{{{e}}}$" if abs(m - 1) < 1e-6 else f"${m:.2g}\\times10^{{{e}}}$"
+        power = "10" + str(e).translate(SUPERSCRIPTS)          # plain text: no mathtext to lay out
+        return power if abs(m - 1) < 1e-6 else f"{m:.2g}×{power}"
 
     target = ax.yaxis if axis == "y" else ax.xaxis
+    target.set_major_locator(LogLocator(numticks=8))            # at most 8 decades labelled
     target.set_major_formatter(FuncFormatter(label))
+    target.set_minor_locator(_FewMinor(subs=(2.0, 5.0)))      # 2 and 5 of each decade, over a few decades only
     target.set_minor_formatter(FuncFormatter(lambda v, pos: label(v) if _few_decades(target) else ""))
+
+
+def _minor_locator_class():
+    from matplotlib.ticker import LogLocator
+
+    class FewMinor(LogLocator):
+        """Minor ticks of a log axis at 2 and 5 of each decade where it spans at most three decades; none
+        beyond (unlabelled there, and each tick is drawn at a cost)."""
+
+        def __call__(self):
+            lo, hi = sorted(self.axis.get_view_interval())
+            if lo <= 0 or hi / lo > 1e3:
+                return []
+            return super().__call__()
+    return FewMinor
+
+
+def _FewMinor(**kw):
+    return _minor_locator_class()(**kw)
 
 
 def _few_decades(axis) -> bool:
@@ -268,14 +296,14 @@ def pareto_figure(g, top_labels: int = 5):
         ok = np.isfinite(kap) & (kap > 0) & ~np.asarray(g.sample.degenerate)
         if full:
             kap = np.sort(kap[ok])
-            ax.scatter(np.arange(1, len(kap) + 1), kap, s=4, c="0.7",
+            ax.scatter(np.arange(1, len(kap) + 1), kap, s=4, c="0.7", rasterized=True,
                        label=f"sets by κ ({len(kap):,} of {g.n_evaluated:,} shown)")
             if len(kap):
                 ax.set_xscale("log")
         else:
             lam = np.asarray(g.sample.lam, float)
             ok &= np.isfinite(lam) & (lam > 0)
-            ax.scatter(np.abs(np.log(lam[ok])), kap[ok], s=4, c="0.7",
+            ax.scatter(np.abs(np.log(lam[ok])), kap[ok], s=4, c="0.7", rasterized=True,
                        label=f"sets ({int(ok.sum()):,} of {g.n_evaluated:,} shown)")
         drawn = bool(ok.any())
     if not full:
@@ -292,18 +320,18 @@ def pareto_figure(g, top_labels: int = 5):
     ylabel = f"effort parameter κ [{kunit}] (small is good)"
     if drawn:
         ax.set_yscale("log")
-        plain_log_ticks(ax, "y")
+        plain_log_ticks(ax, "y", mathtext=False)
         if full and ax.get_xscale() == "log":
-            plain_log_ticks(ax, "x")
+            plain_log_ticks(ax, "x", mathtext=False)
     else:
         ax.text(0.5, 0.5, "every set is degenerate", ha="center", transform=ax.transAxes)
     ax.set_ylabel(ylabel)
     if full:
         ax.set_xlabel("rank by κ [–] (fully actuated: λ undefined)")
-        ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: κ of every set by rank")
+        ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: κ of every set by rank", y=1.0)
         ax_top.set_xlabel("rank by κ [–]")
         ax_top.set_ylabel(f"κ [{kunit}]")
-        ax_top.set_title(f"the top {len(top)} sets")
+        ax_top.set_title(f"the top {len(top)} sets", y=1.0)
         ax_top.set_xticks([r.rank for r in top] or [1])
         ax_top.set_xlim(0.5, max([r.rank for r in top] or [1]) + 0.5)
         if top:
@@ -315,9 +343,19 @@ def pareto_figure(g, top_labels: int = 5):
             ax_top.legend(fontsize=7, loc="best")
     else:
         ax.set_xlabel("|ln λ| [–]  (0: ideal rate parameter λ = 1)")
-        ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: |ln λ| vs κ")
+        ax.set_title(f"n_m = {g.n_modes}, n_a = {g.n_actuators}: |ln λ| vs κ", y=1.0)   # y: no search for overlaps
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, loc="best")
+        # a fixed place (a search for the best one tests every one of thousands of points): fully actuated,
+        # κ grows with the rank and the upper left is free; else the good sets lie low, near |ln λ| = 0
+        ax.legend(fontsize=7, loc="upper left" if full else "upper right", framealpha=0.85)
     ax.grid(alpha=0.3, which="both")
-    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
+    # a fixed layout: the tight layout of log axes measures every minor tick label (0.5 s a figure), and
+    # the axis labels at fixed places (placing them by the tick labels' boxes measures those too)
+    fig.subplots_adjust(left=0.1 if full else 0.13, right=0.98, bottom=0.11, top=0.92, wspace=0.3)
+    ax.xaxis.set_label_coords(0.5, -0.075)
+    ax.yaxis.set_label_coords(-0.1 if full else -0.11, 0.5)
+    if full:                                # the top sets' panel: linear κ, tick labels up to 6 digits wide
+        ax_top.xaxis.set_label_coords(0.5, -0.075)
+        ax_top.yaxis.set_label_coords(-0.19, 0.5)
+    fig._cmsoc_fixed = True
     return fig

@@ -20,7 +20,8 @@ import numpy as np  # noqa: E402
 
 from .files import atomic_write_text  # noqa: E402
 from .plots import pareto_figure, subplots  # noqa: E402,F401
-from .search_view import SearchView, forces, group_geometry, strokes, alternatives  # noqa: E402,F401
+from .search_view import SearchView, forces, group_geometry, infeasible_reasons, strokes, alternatives  # noqa: E402,F401
+from .interactive import kn, mm, ms  # noqa: E402
 from .structure import format_location, structure_figure  # noqa: E402
 
 
@@ -54,8 +55,8 @@ CORRELATION_NAMES = {"score_vs_cost": "score vs cost J", "abs_log_lambda_vs_t_ef
                      "log_kappa_vs_peak_force": "ln κ vs largest peak force"}
 
 SUMMARY_HEADER = ["modes n_m", "actuators n_a", "recommended set", "where: member ends (x, y[, z]) [m]", "length [m]",
-                  "λ [–]", "κ [kg^(n_a/2)]", "t_ef [s]", "peak force per actuator [N]", "stroke per actuator [m]",
-                  "cost J (3.7) [J·s]", "load", "search and decision"]
+                  "λ [–]", "κ [kg^(n_a/2)]", "t_ef [s]", "peak force per actuator [kN]", "stroke per actuator [mm]",
+                  "cost J (3.7) [J·s]", "largest utilisation [–]", "governs", "load"]
 
 
 def search_dict(result, model=None, named=None) -> dict:
@@ -77,29 +78,65 @@ def _lengths(acts, geo) -> str:
     return "; ".join(f"{a} {geo[a]['length']:.4g}" for a in acts if a in geo) if geo else "–"
 
 
-def _summary_table(rows: list[dict], geometry: dict) -> list[list]:
+def _summary_table(rows: list[dict], geometry: dict, governing: dict) -> list[list]:
     out = []
     for s in rows:
         geo = geometry.get(s["n_modes"], {})
         who = " ".join(s["actuators"]) or "–"
         if s["role"] == "closest":
             who = f"none feasible; closest: {who}"
-        status = f"{STATUS[s['status']]}: {s['status_text']}"
-        if s["decision_text"]:
-            status += f". Decision: {s['decision_text']}"
-        if s["violations"]:
-            status += f" (over: {'; '.join(s['violations'])})"
         out.append([int(s["n_modes"]), int(s["n_actuators"]), who, _where(s["actuators"], geo),
                     _lengths(s["actuators"], geo), "– (fully actuated)" if s["fully_actuated"] else s["lambda"],
-                    s["kappa"], s["t_ef"], forces(s["peak_forces"], s["capacity"], s["force_limits"]), strokes(s["stroke"]),
-                    s["cost"],
-                    s["load"] or "–", status])
+                    s["kappa"], s["t_ef"], forces_kn(s["peak_forces"], s["capacity"], s["force_limits"]),
+                    strokes_mm(s["stroke"]), s["cost"], _largest(s), governing.get(s["n_modes"], {}).get(
+                        s["n_actuators"], "–"), s["load"] or "–"])
     return out
 
 
-SET_HEADER = ["actuators", "where: member ends [m]", "length [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]", "t_ef [s]",
-              "slowest mode", "peak force per actuator [N]", "stroke per actuator [m]", "cost J (3.7) [J·s]",
-              "largest utilisation [–]", "spillover"]
+def _largest(r: dict):
+    return max((v for k, v in (r.get("utilisation") or {}).items() if k != "capacity"), default=None)
+
+
+def _ms(v):
+    return None if v is None else float(v) * 1e3
+
+
+ALTERNATIVE_WORDS = {"peak_force": ("least peak force", kn), "settling_time": ("fastest", ms), "cost": ("least cost",
+                     lambda v: f"{v:.3g} J·s"), "stroke": ("least stroke", mm)}
+
+
+def readable_alternatives(s: dict) -> str:
+    """'least peak force B (0.964 kN); fastest s0-s1 (766 ms)': the best set by each other criterion."""
+    return "; ".join(f"{ALTERNATIVE_WORDS[a['criterion']][0]} {' '.join(a['actuators'])} "
+                     f"({ALTERNATIVE_WORDS[a['criterion']][1](a['value'])})" for a in s["alternatives"]
+                     if a["criterion"] in ALTERNATIVE_WORDS and a.get("value") is not None)
+
+
+def forces_kn(peaks: dict | None, capacity: dict | None = None, limits: dict | None = None) -> str:
+    """'C 1.47 kN (116 % of its capacity 1.27 kN)': :func:`.search_view.forces` in kN, for people."""
+    if not peaks:
+        return "–"
+    cap, lim = capacity or {}, limits or {}
+
+    def against(a, v):
+        parts = []
+        if lim.get(a) and lim.get(a) != cap.get(a):
+            parts.append(f"{100 * v / lim[a]:.0f} % of the limit {lim[a] / 1e3:.4g} kN")
+        if cap.get(a):
+            parts.append(f"{100 * v / cap[a]:.0f} % of its capacity {cap[a] / 1e3:.4g} kN")
+        return f" ({'; '.join(parts)})" if parts else ""
+    return ", ".join(f"{a} {v / 1e3:.3g} kN{against(a, v)}" for a, v in peaks.items())
+
+
+def strokes_mm(values: dict | None) -> str:
+    if not values:
+        return "–"
+    return ", ".join(f"{a} {v * 1e3:.3g} mm" for a, v in values.items())
+
+
+SET_HEADER = ["actuators", "where: member ends [m]", "length [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]",
+              "t_ef [s]", "slowest mode", "peak force per actuator [kN]", "stroke per actuator [mm]",
+              "cost J (3.7) [J·s]", "largest utilisation [–]", "spillover"]
 
 
 def _row_cells(r: dict, geo) -> list:
@@ -108,21 +145,29 @@ def _row_cells(r: dict, geo) -> list:
     sp = r.get("spillover")
     spill = "–" if not sp else ("cannot be closed" if sp["stable"] is None else
                                 f"{'stable' if sp['stable'] else 'UNSTABLE'} (max Re λ {sp['max_real']:.3g} s⁻¹)")
-    return [" ".join(acts), _where(acts, geo), _lengths(acts, geo), r["lambda"], r["kappa"], r["score"], r.get("t_ef"),
-            r.get("slowest_mode"), forces(r.get("peak_forces"), r.get("capacity"), r.get("force_limits")),
-            strokes(r.get("stroke")),
+    return [" ".join(acts), _where(acts, geo), _lengths(acts, geo), r["lambda"], r["kappa"], r["score"],
+            r.get("t_ef"), r.get("slowest_mode"),
+            forces_kn(r.get("peak_forces"), r.get("capacity"), r.get("force_limits")), strokes_mm(r.get("stroke")),
             r.get("cost"), util, spill]
+
+
+INFEASIBLE_PER_REASON = 3        # the first few sets shown of each reason; every one is in ranking.csv
 
 
 def write_search_report(result, out: Path, study=None, view: SearchView | None = None) -> list[Path]:
     """ranking.csv, report.md, report.html and the figures (pareto.png, structure.png, ...) in ``out``.
 
     ``study`` (the searched :class:`~cmsoc.config.Study`) gives the geometry (where the actuators go,
-    the structure pictures); ``view`` is the :class:`SearchView` when the caller has built it already."""
+    the structure pictures); ``view`` is the :class:`SearchView` when the caller has built it already.
+    report.html opens with the decision as a picture per group (:func:`.decision.decision_card`) and
+    carries interactive figures (plotly, inlined once); report.md the same numbers with PNG figures."""
+    from .decision import decision_card, governing_words
     from .document import Document
+    from .interactive import figure_html, front_figure, structure_plot
 
     out = Path(out)
     model = study.model if study is not None else None
+    drawable = model is not None and getattr(model, "mesh", None) is not None
     if view is None:
         view = SearchView.build(result, model, study.actuators if study is not None else None)
     geometry = view.geometry
@@ -130,21 +175,40 @@ def write_search_report(result, out: Path, study=None, view: SearchView | None =
     doc = Document(f"Placement search: {result.title or 'untitled'}")
     doc.heading("Decision summary")
     rows = view.summary
-    doc.table(SUMMARY_HEADER, _summary_table(rows, geometry), id="summary")
-    doc.text("One row per group of n_m controlled modes and n_a actuators: the recommended set — the best of the "
-             "sets checked in the control stage by the decision criterion, within the limits (when none is within "
-             "them, the closest: the least largest utilisation) — where its actuators go (the coordinates of their "
-             "two ends), the settling time t_ef of its slowest controlled mode, the largest force and stroke of "
-             "each actuator under the stated load (against the member's capacity where it is known), the cost J, "
-             "and two statements kept apart: what the search proved about its objective, and what the "
-             "recommendation is.")
+    governing = {}
+    for g, s, d in zip(result.groups, rows, view.json["groups"]):
+        governing.setdefault(g.n_modes, {})[g.n_actuators] = governing_words(s, model, result.candidates[g.n_modes])
+    cards = []
+    for g, s, d in zip(result.groups, rows, view.json["groups"]):
+        pic = ""
+        chosen = d["recommended"] or d["closest"] or None
+        if drawable:
+            pic = figure_html("structure", structure_plot(model, result.candidates[g.n_modes], chosen,
+                                                          geometry.get(g.n_modes, {}), height=360, legend=False,
+                                                          title=f"where {' '.join(s['actuators']) or '–'} goes"),
+                              height=360, key=g.key)
+        cards.append(decision_card(g, s, pic, governing[g.n_modes][g.n_actuators], result.n_candidates,
+                                   readable_alternatives(s)))
+    doc.raw("".join(cards))
+    doc.table(SUMMARY_HEADER, _summary_table(rows, geometry, governing), id="summary")
+    doc.raw("", "One row per group of n_m controlled modes and n_a actuators: the recommended set — the best of "
+                "the sets checked in the control stage by the decision criterion, within the limits (when none is "
+                "within them, the closest: the least largest utilisation) — where its actuators go (the "
+                "coordinates of their two ends), the settling time t_ef of its slowest controlled mode, the "
+                "largest force and stroke of each actuator under the stated load (against the member's capacity "
+                "where it is known), the cost J, its largest utilisation and the limit that governs.")
     for s in rows:
-        for alt in alternatives(s):
-            doc.text(f"n_m = {s['n_modes']}, n_a = {s['n_actuators']}: {alt[1:-1]}.")
+        doc.raw("", f"n_m = {s['n_modes']}, n_a = {s['n_actuators']}: proven — {s['status_text']}; "
+                    f"recommended — {s['decision_text'] or 'no control stage'}.")
+    for s in rows:
+        if readable_alternatives(s):
+            doc.raw("", f"n_m = {s['n_modes']}, n_a = {s['n_actuators']}: best by other criteria — "
+                        f"{readable_alternatives(s)}.")
     if any(s["fully_actuated"] for s in rows):
         doc.text(FULLY_ACTUATED)
     doc.text(f"{result.n_candidates} candidates ({_candidates_kind(result.candidates_kind)}), "
-             f"{result.n_evaluated:,} sets evaluated.")
+             f"{result.n_evaluated:,} sets evaluated. Forces in kN and strokes in mm here; "
+             "ranking.csv and the JSON are in SI units (N, m, s).")
     if result.skipped:
         doc.text(f"Groups not formed (more actuators than modes): {'; '.join(result.skipped)}.")
     for g, d in zip(result.groups, view.json["groups"]):
@@ -156,14 +220,24 @@ def write_search_report(result, out: Path, study=None, view: SearchView | None =
             doc.text(line)
         if g.fully_actuated:
             doc.text(FULLY_ACTUATED)
+        doc.figure("pareto" if single else f"pareto_{g.key}", pareto_figure(g),
+                   f"λ vs κ, n_m = {g.n_modes}, n_a = {g.n_actuators}: every checked set coloured by its largest "
+                   "utilisation (hover for its forces and limits), the recommended set starred",
+                   html_text=figure_html("front", front_figure(g, d, result.candidates[g.n_modes].names),
+                                         height=460, key=g.key))
         if d["top"]:
             doc.text("Checked sets within the limits, ranked by score, each through the control stage under the "
                      f"load ({d['load']}):")
             doc.table(["rank"] + SET_HEADER, [[r.get("rank")] + _row_cells(r, geo) for r in d["top"]])
         if d["infeasible"]:
-            doc.text("Checked sets outside the limits (not ranked), with their numbers:")
-            doc.table(SET_HEADER + ["over"], [_row_cells(r, geo) + ["; ".join(r.get("violations") or [])]
-                                              for r in d["infeasible"]])
+            reasons = infeasible_reasons(d["infeasible"])
+            doc.text(f"{len(d['infeasible'])} checked sets outside the limits (not ranked), by reason — the first "
+                     f"{INFEASIBLE_PER_REASON} of each with their numbers, every one in ranking.csv:")
+            for reason, sets in reasons:
+                rest = len(sets) - INFEASIBLE_PER_REASON
+                doc.text(f"**{len(sets)} set{'s' if len(sets) != 1 else ''}: {reason}**"
+                         + (f" ({rest} more in ranking.csv)" if rest > 0 else ""))
+                doc.table(SET_HEADER, [_row_cells(r, geo) for r in sets[:INFEASIBLE_PER_REASON]])
         if g.reference:
             best = g.top[0] if g.top else g.best
             doc.text("Configured cases beside the best ranked set (structural stage; rank among the ranked sets):")
@@ -182,7 +256,16 @@ def write_search_report(result, out: Path, study=None, view: SearchView | None =
             doc.table(["actuators", "where: member ends [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]"],
                       [[" ".join(r.actuators), _where(r.actuators, geo), r.lam, r.kappa, r.score]
                        for r in sorted(g.pareto, key=lambda r: abs(np.log(r.lam)) if r.lam else 0.0)])
-        if model is not None and getattr(model, "mesh", None) is not None:
+        if drawable and g.near is not None and g.near.count:
+            counts = {}
+            for r in g.near.sets:
+                for a in r.actuators:
+                    counts[a] = counts.get(a, 0) + 1
+            doc.raw(figure_html("recurrence", structure_plot(
+                model, result.candidates[g.n_modes], None, geo, recurrence=counts, height=420,
+                title=f"near-optimal catalogue: how often each candidate recurs in the {g.near.count:,} sets"),
+                height=420, key=g.key))
+        if drawable:
             chosen = list(g.chosen.actuators) if g.chosen is not None else []
             role = "recommended" if g.decision is None or g.decision.recommended is not None else "closest"
             doc.figure("structure" if single else f"structure_{g.key}",
@@ -190,13 +273,11 @@ def write_search_report(result, out: Path, study=None, view: SearchView | None =
                                         title=f"n_m = {g.n_modes}, n_a = {g.n_actuators}: {role} set "
                                               f"{' '.join(chosen) or '–'}"),
                        f"Where the {role} set of n_m = {g.n_modes}, n_a = {g.n_actuators} goes: "
-                       f"{' '.join(chosen) or '–'} (every candidate drawn faint)")
-        doc.figure("pareto" if single else f"pareto_{g.key}", pareto_figure(g),
-                   f"λ vs κ, n_m = {g.n_modes}, n_a = {g.n_actuators}")
+                       f"{' '.join(chosen) or '–'} (every candidate drawn faint)", html_text="")
         if g.profile is not None:
             doc.figure("beam_lambda_kappa" if single else f"beam_{g.key}", beam_figure(result, g),
                        "λ and κ against x/L (cf. Figure 3-3)")
-    written = [atomic_write_text(out / "ranking.csv", view.ranking_table().to_csv(index=False))]
+    written = [atomic_write_text(out / "ranking.csv", view.ranking_csv())]
     return written + doc.write(out)
 
 

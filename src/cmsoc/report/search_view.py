@@ -18,6 +18,7 @@ from functools import cached_property
 import numpy as np
 
 from ..jsonout import plain
+from ..placement.result import set_record
 from ..units import COST_UNIT, kappa_unit
 from .structure import actuator_geometry, format_location
 
@@ -40,7 +41,11 @@ class SearchView:
 
     @classmethod
     def build(cls, result, model=None, named=None) -> "SearchView":
-        return cls(result, group_geometry(result, model, named))
+        """The view of ``result`` with its geometry; its JSON and summary are made here, once (every
+        rendering reads them: the terminal, ``--json``, ranking.csv and the report)."""
+        view = cls(result, group_geometry(result, model, named))
+        view.summary                        # noqa: B018  (cached: also makes the JSON)
+        return view
 
     @cached_property
     def json(self) -> dict:
@@ -74,12 +79,38 @@ class SearchView:
 
     # -- ranking.csv --------------------------------------------------------------------
     def ranking_table(self):
-        """ranking.csv: one row per checked (top and infeasible), Pareto-front and configured-case set
-        of every group.  ``recommended`` marks the group's recommended (or closest) set; dict columns
-        (``peak_forces_N``, ``stroke_m``, ``capacity_N``, ``utilisation``, ``locations_m``,
-        ``length_m``) are JSON."""
+        """ranking.csv as a frame: one row per checked (top and infeasible), Pareto-front and
+        configured-case set of every group.  ``recommended`` marks the group's recommended (or closest)
+        set; dict columns (``peak_forces_N``, ``stroke_m``, ``capacity_N``, ``utilisation``,
+        ``locations_m``, ``length_m``) are JSON."""
         import pandas as pd
 
+        table = pd.DataFrame(self.ranking_rows())
+        for col in ("rank", "slowest_mode"):
+            if col in table:
+                table[col] = table[col].astype("Int64")          # integers, blank where undefined
+        return table
+
+    def ranking_csv(self) -> str:
+        """ranking.csv's text: :meth:`ranking_table` as ``to_csv(index=False)`` writes it, without pandas
+        (its import is a third of a small report's time)."""
+        import csv
+        import io
+
+        rows = self.ranking_rows()
+        buf = io.StringIO()
+        if not rows:
+            return "\n"
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(list(rows[0]))
+        cell = lambda v: "" if v is None or (isinstance(v, float) and v != v) else repr(v) if isinstance(v, float) \
+            else str(v)
+        for r in rows:
+            w.writerow([cell(v) for v in r.values()])
+        return buf.getvalue()
+
+    def ranking_rows(self) -> list[dict]:
+        """The rows of ranking.csv, plain."""
         rows = []
         dumps = lambda v: json.dumps(v) if v else None
         for g, d in zip(self.result.groups, self.json["groups"]):
@@ -88,6 +119,7 @@ class SearchView:
             pick = tuple(chosen["actuators"]) if chosen else None
 
             def add(kind, r, name=""):
+                rec = set_record(r)
                 rows.append({
                     "n_modes": g.n_modes, "n_actuators": g.n_actuators, "kind": kind, "rank": r.get("rank"),
                     "case": name, "actuators": " ".join(r["actuators"]),
@@ -97,11 +129,8 @@ class SearchView:
                                             if a in (c.aliases or {})),
                     "lambda": r["lambda"], "kappa": r["kappa"], "score": r["score"], "t_ef": r.get("t_ef"),
                     "slowest_mode": r.get("slowest_mode"),
-                    "peak_force": max(r["peak_forces"].values()) if r.get("peak_forces") else None,
-                    "stroke": max(r["stroke"].values()) if r.get("stroke") else None,
-                    "cost": r.get("cost"),
-                    "largest_utilisation": max((v for k, v in (r.get("utilisation") or {}).items()
-                                                if k != "capacity"), default=None),
+                    "peak_force": rec["peak_force"], "stroke": rec["stroke"], "cost": r.get("cost"),
+                    "largest_utilisation": rec["largest_utilisation"], "governs": rec["governs"],
                     "violations": "; ".join(r.get("violations") or []),
                     "spillover_stable": (r.get("spillover") or {}).get("stable"),
                     "peak_forces_N": dumps(r.get("peak_forces")), "stroke_m": dumps(r.get("stroke")),
@@ -116,11 +145,7 @@ class SearchView:
                 add("pareto", r)
             for r in d["cases"]:
                 add("case", r, r["name"])
-        table = pd.DataFrame(rows)
-        for col in ("rank", "slowest_mode"):
-            if col in table:
-                table[col] = table[col].astype("Int64")          # integers, blank where undefined
-        return table
+        return rows
 
     # -- the terminal -------------------------------------------------------------------
     def terminal(self, folder, label: str) -> list[str]:
@@ -237,3 +262,34 @@ def strokes(values: dict | None) -> str:
     if not values:
         return "-"
     return ", ".join(f"{a} {v:.3g} m" for a, v in values.items())
+
+
+REASONS = (                      # (pattern of a violation, the reason it is grouped under)
+    (r"^peak force .* exceeds its member capacity", "peak force above the member's capacity"),
+    (r"^peak force .* exceeds the force limit", "peak force above the force limit"),
+    (r"^stroke .* exceeds", "stroke above the limit"),
+    (r"^t_ef .* exceeds", "settling time t_ef above the limit"),
+    (r"^spillover: the sensor loop is unstable", "spillover: the sensor loop is unstable"),
+    (r"^spillover: the sensor loop cannot be closed", "spillover: the sensor loop cannot be closed"),
+    (r"^no control-stage solution", "no control-stage solution"),
+)
+
+
+def reason_of(violation: str) -> str:
+    """The reason a violation is grouped under: its sentence without the set's own numbers."""
+    import re
+
+    for pattern, reason in REASONS:
+        if re.search(pattern, violation):
+            return reason
+    return re.sub(r"[-+]?\d[\d.,]*(e[-+]?\d+)?", "#", violation)
+
+
+def infeasible_reasons(rows: list[dict]) -> list[tuple[str, list[dict]]]:
+    """The checked sets outside the limits grouped by their reasons (a set over two limits is under
+    both, joined by " and "), the largest group first, each group's sets in the objective's order."""
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        key = " and ".join(dict.fromkeys(reason_of(v) for v in (r.get("violations") or []))) or "outside the limits"
+        groups.setdefault(key, []).append(r)
+    return sorted(groups.items(), key=lambda kv: -len(kv[1]))

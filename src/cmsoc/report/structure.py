@@ -45,15 +45,66 @@ def format_location(geo: dict | None, digits: int = 3) -> str:
     return "–".join(fmt(p) for p in geo["locations"])
 
 
+# -- what a drawing costs ------------------------------------------------------
+FIGURE_MAX_SEGMENTS = 200_000      # lines (elements, candidates, actuators) one structure picture draws at most
+FIGURE_MIN_RESOLUTION = 1e-9       # the structure's extent relative to its largest coordinate, at least
+
+
+def drawing_work(coords, n_segments: int, field: str = "model") -> int:
+    """The work of one structure or mode-shape picture, estimated before anything is drawn: the
+    segments it draws.  Refused (:class:`~cmsoc.errors.InputError` naming ``field``, with the number)
+    when there are more than :data:`FIGURE_MAX_SEGMENTS`, when a coordinate is not finite, or when
+    the structure's extent is below :data:`FIGURE_MIN_RESOLUTION` of its largest coordinate (its
+    nodes 1e150 from the origin: the axes would be laid out over numbers that floating point cannot
+    tell apart, and the drawing's tick and clip loops run for minutes)."""
+    from ..errors import InputError
+
+    x = np.asarray(coords, float)
+    if n_segments > FIGURE_MAX_SEGMENTS:
+        raise InputError(field, f"a picture of the structure would draw {n_segments:,} lines, more than the "
+                                f"{FIGURE_MAX_SEGMENTS:,} a figure is drawn with: leave out --plots, or draw "
+                                "fewer candidates")
+    if not x.size:
+        return n_segments
+    if not np.all(np.isfinite(x)):
+        raise InputError(field, "a node coordinate is not finite: the structure cannot be drawn")
+    size = float(np.max(np.abs(x)))
+    extent = float(np.max(x.max(axis=0) - x.min(axis=0)))
+    if size > 0 and extent < FIGURE_MIN_RESOLUTION * size:
+        raise InputError(field, f"the structure spans {extent:.3g} m at coordinates up to {size:.3g} m (a ratio "
+                                f"{extent / size:.3g}, below the {FIGURE_MIN_RESOLUTION:g} a picture resolves): "
+                                "its figures are not drawn; move the origin near the structure, or leave out "
+                                "--plots")
+    return n_segments
+
+
 # -- drawing -------------------------------------------------------------------
+FIXED_3D = (0.0, 0.12, 0.6, 0.78)  # a 3-D picture's axes in figure fractions (legend to the right, title above)
+
+
 def _axes(dim: int, figsize=(7, 5.5)):
+    """A figure and its axes.  3-D axes get a fixed place (:data:`FIXED_3D`) and the figure is marked
+    ``_cmsoc_fixed``: no tight layout and no tight crop, whose bounding boxes of 3-D axes are what
+    made a report slow (each measures every tick label of the three axes, several times)."""
     fig = Figure(figsize=figsize)
     if dim == 3:
         import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)
-        ax = fig.add_subplot(projection="3d")
+        fig.set_size_inches(figsize[0] * 1.25, figsize[1])
+        ax = fig.add_axes(FIXED_3D, projection="3d")
+        fig._cmsoc_fixed = True
     else:
         ax = fig.add_subplot()
     return fig, ax
+
+
+def _finish(fig, ax, dim: int) -> None:
+    """The legend and the layout of a mode shape: 3-D beside the fixed axes; 2-D beside the axes with a
+    tight layout."""
+    if dim == 3:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), borderaxespad=0.0)
+    else:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
 
 
 def _label_axes(ax, dim: int) -> None:
@@ -163,21 +214,29 @@ def structure_figure(model, candidates=None, chosen=(), title: str = "", geometr
     actuators (thick, one colour each, labelled with name and length).
 
     ``chosen``: actuator names (or Actuator objects) to highlight.  ``candidates``: a
-    :class:`~cmsoc.placement.candidates.Candidates` or a sequence of actuators."""
+    :class:`~cmsoc.placement.candidates.Candidates` or a sequence of actuators.
+
+    What does not change from one chosen set to the next (the elements, the candidates, the
+    supports, the axes with their ticks) is drawn once per structure and resolution and reused as an
+    image under the chosen set (:class:`_Base`): a report with a picture per group draws the axes
+    once.  The layout is fixed (:func:`_place`): no tight layout, no crop to measure."""
     mesh = model.mesh
     if mesh is None:
         raise ValueError("the model has no mesh: nothing to draw")
     dim = mesh.dim
-    fig, ax = _axes(dim)
-    _draw_segments(ax, _segments(mesh.coords, mesh.elements), dim, colors="0.35", linewidths=0.9,
-                   label=f"structure ({len(mesh.elements)} elements)")
     acts = list(getattr(candidates, "actuators", candidates) or [])
-    geo = geometry if geometry is not None else actuator_geometry(acts, model)
     pairs = [a.nodes for a in acts if a.kind == "between" and len(a.nodes) == 2]
-    if pairs:
-        _draw_segments(ax, _segments(mesh.coords, pairs), dim, colors="C0", linewidths=0.6,
-                       alpha=0.12 if len(pairs) > 60 else 0.3, label=f"candidates ({len(pairs)})")
-    _supports(ax, model, dim)
+    drawing_work(mesh.coords, len(mesh.elements) + len(pairs) + len(chosen))
+    geo = geometry if geometry is not None else actuator_geometry(acts, model)
+    fig, ax = _axes(dim)
+    stretched = _fit(ax, mesh.coords, dim)
+    _label_axes(ax, dim)
+    _place(fig, ax, dim)
+    ax.set_axis_off()                              # the axes are in the base image
+    ax.patch.set_visible(False)
+    fig.add_artist(_Base(lambda: _base_figure(model, pairs, dim), _base_key(mesh, pairs)))
+    proxies = _base_handles(model, mesh, pairs, dim)
+    _supports(ax, model, dim)                      # on the picture itself: each kind is a legend entry
     for k, a in enumerate(chosen):
         name = a if isinstance(a, str) else a.name
         g = geo.get(name)
@@ -189,12 +248,108 @@ def structure_figure(model, candidates=None, chosen=(), title: str = "", geometr
         ax.scatter(*p.T, s=18, c=f"C{(k + 1) % 10}", zorder=7)
         mid = p.mean(axis=0)
         ax.text(*mid, f" {name}", fontsize=9, fontweight="bold", color=f"C{(k + 1) % 10}", zorder=8)
-    stretched = _fit(ax, mesh.coords, dim)
-    _label_axes(ax, dim)
-    ax.set_title((title or "structure and actuators") + ("\n(horizontal axes stretched)" if stretched else ""))
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0) if dim == 2 else (0.0, 1.0))
-    fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
+    ax.set_title((title or "structure and actuators") + ("\n(horizontal axes stretched)" if stretched else ""), y=1.0,
+                 loc="center" if dim == 3 else "left")      # 2-D: from the axes' left edge, room to the right
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(proxies + handles, [h.get_label() for h in proxies] + labels, fontsize=7, loc="upper left",
+              bbox_to_anchor=(1.0 if dim == 3 else 1.03, 1.0), borderaxespad=0.0)
     return fig
+
+
+def _place(fig, ax, dim: int) -> None:
+    """A structure picture's fixed layout: 3-D as :func:`_axes` made it; 2-D the axes as wide as the
+    structure's aspect asks (2 to 7 in at 4.4 in high), the legend beside them."""
+    if dim == 3:
+        return
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    width = float(np.clip(4.4 * (x1 - x0) / ((y1 - y0) or 1.0), 2.0, 7.0))
+    total = 0.85 + width + 3.3
+    fig.set_size_inches(total, 5.5)
+    ax.set_position((0.85 / total, 0.1, width / total, 0.8))
+    fig._cmsoc_fixed = True
+
+
+def _draw_base(ax, model, pairs, dim: int) -> None:
+    """What every picture of one structure shares: its elements and the candidates."""
+    mesh = model.mesh
+    _draw_segments(ax, _segments(mesh.coords, mesh.elements), dim, colors="0.35", linewidths=0.9,
+                   label=f"structure ({len(mesh.elements)} elements)")
+    if pairs:
+        _draw_segments(ax, _segments(mesh.coords, pairs), dim, colors="C0", linewidths=0.6,
+                       alpha=0.12 if len(pairs) > 60 else 0.3, label=f"candidates ({len(pairs)})")
+
+
+def _base_figure(model, pairs, dim: int):
+    """The base of a 3-D structure picture: the same axes, limits and labels as the picture, no title,
+    no legend (the picture's legend names these artists through proxies)."""
+    fig, ax = _axes(dim)
+    _draw_base(ax, model, pairs, dim)
+    _fit(ax, model.mesh.coords, dim)
+    _label_axes(ax, dim)
+    _place(fig, ax, dim)
+    return fig
+
+
+def _base_handles(model, mesh, pairs, dim: int) -> list:
+    """Legend entries for the base image's artists (drawn nowhere)."""
+    from matplotlib.lines import Line2D
+
+    out = [Line2D([], [], color="0.35", lw=0.9, label=f"structure ({len(mesh.elements)} elements)")]
+    if pairs:
+        out.append(Line2D([], [], color="C0", lw=0.8, alpha=0.5,
+                          label=f"candidates ({len(pairs)})"))
+    return out
+
+
+def _base_key(mesh, pairs) -> str:
+    import hashlib
+
+    h = hashlib.sha1(np.ascontiguousarray(mesh.coords, float).tobytes())
+    h.update(np.ascontiguousarray(mesh.elements, np.int64).tobytes())
+    h.update(np.asarray(pairs, np.int64).tobytes())
+    h.update(str(mesh.dim).encode())
+    return h.hexdigest()
+
+
+_BASES: dict = {}              # (structure key, dpi, width, height) -> RGBA image of the base; a few kept
+BASES_KEPT = 4
+
+from matplotlib.artist import Artist  # noqa: E402
+
+
+class _Base(Artist):
+    """The unchanging part of a 3-D structure picture as an image, drawn once per structure,
+    resolution and size (at the resolution the picture is saved at) and placed under it."""
+
+    zorder = -1
+
+    def __init__(self, build, key: str):
+        super().__init__()
+        self._build, self._key = build, key
+
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        fig = self.get_figure(root=True) if hasattr(self, "get_figure") else self.figure
+        dpi = float(fig.dpi)
+        w, h = (int(round(v)) for v in fig.bbox.size)
+        key = (self._key, dpi, w, h)
+        img = _BASES.get(key)
+        if img is None:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+            base = self._build()
+            base.set_dpi(dpi)
+            canvas = FigureCanvasAgg(base)
+            canvas.draw()
+            img = np.asarray(canvas.buffer_rgba()).copy()
+            base.clear()
+            if len(_BASES) >= BASES_KEPT:
+                _BASES.pop(next(iter(_BASES)))
+            _BASES[key] = img
+        gc = renderer.new_gc()
+        renderer.draw_image(gc, 0, 0, img[::-1])
+        gc.restore()
 
 
 def _node_displacements(model, shape: np.ndarray) -> np.ndarray:
@@ -244,12 +399,15 @@ def mode_shape_figures(model, modes, count: int | None = None, actuators=(), sca
         return figs
     dim = mesh.dim
     size = mesh.size
-    segs0 = _segments(mesh.coords, mesh.elements)
     pairs = [a.nodes for a in actuators if getattr(a, "kind", None) == "between" and len(a.nodes) == 2]
+    drawing_work(mesh.coords, 2 * len(mesh.elements) + len(pairs))
+    segs0 = _segments(mesh.coords, mesh.elements)
     for i in range(count):
         u = _node_displacements(model, modes.shapes[:, i])
         umax = float(np.max(np.linalg.norm(u, axis=1)))
         factor = scale * size / umax if umax > 0 else 0.0
+        if not np.isfinite(factor):            # a shape too small to scale up to the picture: drawn undeformed
+            factor = 0.0
         xd = mesh.coords + factor * u
         fig, ax = _axes(dim, figsize=(6.5, 5.5))
         _draw_segments(ax, segs0, dim, colors="0.7", linewidths=0.8, linestyles="--", label="undeformed")
@@ -266,7 +424,10 @@ def mode_shape_figures(model, modes, count: int | None = None, actuators=(), sca
         w = modes.omega[i]
         ax.set_title((f"{title}: " if title else "") + f"mode {i + 1}, ω = {w:.4g} rad/s ({w / 2 / np.pi:.4g} Hz)"
                      + ("\n(horizontal axes stretched)" if stretched else ""))
-        ax.legend(fontsize=7, loc="upper left")
-        fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
+        if dim == 3:
+            _finish(fig, ax, dim)
+        else:
+            ax.legend(fontsize=7, loc="upper left")
+            fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
         figs[f"mode_{i + 1}"] = fig
     return figs
