@@ -210,3 +210,30 @@ def test_data63_s5_to_7_proven_and_s10_beats_best_known():
     assert r.status == "proven_optimal"
     assert r.value > -18.3032657 + 4e-3
     assert abs(np.linalg.slogdet(C[np.ix_(r.indices, r.indices)])[1] - r.value) < 1e-9
+
+
+def test_select_with_the_entropy_objective_is_the_engine():
+    """cmsoc.select(C, s, objective="entropy"): the certified MESP engine behind the public API, against a
+    brute force over every subset; bad covariances are refused naming the argument."""
+    import itertools
+
+    import cmsoc
+    from cmsoc.errors import InputError
+
+    rng = np.random.default_rng(3)
+    F = rng.normal(size=(12, 5))
+    C = F @ F.T + 0.1 * np.eye(12)
+    best = max(itertools.combinations(range(12), 4), key=lambda S: np.linalg.slogdet(C[np.ix_(S, S)])[1])
+    for method in ("auto", "exhaustive", "branch_and_bound"):
+        s = cmsoc.select(C, 4, objective="entropy", method=method)
+        assert s.proven and s.indices == best and s.objective == "entropy"
+        assert s.value == pytest.approx(np.linalg.slogdet(C[np.ix_(best, best)])[1], abs=1e-9)
+    t = cmsoc.select(C, 4, objective="entropy", require=[0], exclude=[best[0]] if best[0] != 0 else [1])
+    assert 0 in t.indices and t.proven
+    for bad, field in ((C[:, :5], "basis"), (C + np.triu(np.ones((12, 12)), 1), "basis"), (-C, "basis")):
+        with pytest.raises(InputError) as e:
+            cmsoc.select(bad, 3, objective="entropy")
+        assert e.value.field == field
+    with pytest.raises(InputError) as e:
+        cmsoc.select(C, 13, objective="entropy")
+    assert e.value.field == "k"

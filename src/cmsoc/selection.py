@@ -17,6 +17,11 @@ columns the modes.  Two objectives:
   vanishing minor of k consecutive columns, so Ā cannot be normalised) are never chosen.
   Engine: :func:`cmsoc.placement.bnb.branch_and_bound`, or enumeration.  At k = n both objectives
   choose the same set, log det = −2 ln κ.
+* ``entropy`` (``basis`` a covariance C, n × n, symmetric positive semi-definite; 1 ≤ k ≤ n):
+  maximum-entropy sampling, maximise log det C[S, S] over the k × k principal submatrices — the
+  classic benchmark of this family (the κ objective is it on B̂ᵀB̂ with k = n_a).  Engine:
+  :func:`cmsoc.engine.solve_mesp` (the factorization bound DDFact with its dual certificate, its
+  complementary form, linx; variable fixing; best-first tree), or enumeration.
 
 Statuses, as in the search: ``exhaustive`` (every set scored), ``proven_optimal`` (branch and
 bound closed), ``time_limit`` (stopped: ``bound`` still bounds every set).  ``gap``: for
@@ -43,7 +48,7 @@ from .placement.dopt import EXHAUSTIVE_LIMIT, d_optimal, subset_chunks
 
 __all__ = ["Selection", "select", "OBJECTIVES", "METHODS"]
 
-OBJECTIVES = ("logdet", "kappa")
+OBJECTIVES = ("logdet", "kappa", "entropy")
 METHODS = ("auto", "exhaustive", "branch_and_bound")
 ENUMERATION_MAX = 20 * EXHAUSTIVE_LIMIT    # sets ``method="exhaustive"`` accepts (≈ 10–20 s at n = 8)
 
@@ -57,7 +62,8 @@ class Selection:
     indices : tuple of int
         The chosen rows of ``basis``, ascending.
     value : float
-        ``logdet``: log det(B_SᵀB_S) [nats]; ``kappa``: κ = 1/|det B_S[:, :k]|.
+        ``logdet``: log det(B_SᵀB_S) [nats]; ``kappa``: κ = 1/|det B_S[:, :k]|; ``entropy``:
+        log det C[S, S] [nats].
     status : str
         ``exhaustive``, ``proven_optimal`` or ``time_limit``.
     bound : float
@@ -132,8 +138,9 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
     k : int
         Rows to choose: n ≤ k ≤ m for ``logdet``, 1 ≤ k ≤ n for ``kappa`` (both: at most the rows
         not excluded).
-    objective : {"logdet", "kappa"}
-        Maximise log det(B_SᵀB_S), or minimise κ = 1/|det B_S[:, :k]| (module docstring).
+    objective : {"logdet", "kappa", "entropy"}
+        Maximise log det(B_SᵀB_S), minimise κ = 1/|det B_S[:, :k]|, or maximise log det C[S, S] of a
+        covariance ``basis`` = C (module docstring).
     method : {"auto", "exhaustive", "branch_and_bound"}
         ``auto``: enumeration when the space has at most ``EXHAUSTIVE_LIMIT`` sets, else branch
         and bound.
@@ -176,6 +183,8 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
     both = sorted(set(req) & set(exc))
     if both:
         raise InputError("require", f"rows both required and excluded: {both}")
+    if objective == "entropy":
+        return _entropy(B, k, req, exc, time_limit, method, t0)
     k = _k(k, n, m - len(exc), objective)
     if len(req) > k:
         raise InputError("require", f"{len(req)} rows required, more than k = {k}")
@@ -187,6 +196,38 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
     if objective == "logdet":
         return _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0)
     return _kappa(B, k, req, exc, time_limit, enumerate_, n_sets, t0)
+
+
+def _entropy(C, k, req, exc, time_limit, method, t0) -> Selection:
+    """Maximum-entropy sampling on the covariance ``C`` (:func:`cmsoc.engine.solve_mesp`)."""
+    from .engine import solve_mesp
+    from .tolerances import SYMMETRY_RTOL
+
+    m, n = C.shape
+    if m != n:
+        raise InputError("basis", f"objective 'entropy' takes a covariance matrix: square, got {m} × {n}")
+    scale = float(np.abs(C).max()) if C.size else 0.0
+    if np.abs(C - C.T).max(initial=0.0) > SYMMETRY_RTOL * max(scale, 1e-300):
+        raise InputError("basis", "objective 'entropy' takes a covariance matrix: it is not symmetric")
+    if n and float(np.linalg.eigvalsh(C)[0]) < -1e3 * np.finfo(float).eps * n * max(scale, 1e-300):
+        raise InputError("basis", "objective 'entropy' takes a covariance matrix: it is not positive semi-definite")
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= int(k) <= n - len(exc):
+        raise InputError("k", f"must be an integer in 1..{n - len(exc)} (the rows not excluded), got {k!r}")
+    k = int(k)
+    if len(req) > k:
+        raise InputError("require", f"{len(req)} rows required, more than k = {k}")
+    n_sets = comb(n - len(exc) - len(req), k - len(req))
+    limit = {"exhaustive": ENUMERATION_MAX, "branch_and_bound": 0}.get(method, EXHAUSTIVE_LIMIT)
+    if method == "exhaustive" and n_sets > ENUMERATION_MAX:
+        raise InputError("method", f"{n_sets} sets are too many to enumerate (at most {ENUMERATION_MAX}): "
+                                   "use 'branch_and_bound' or 'auto'")
+    try:
+        r = solve_mesp(C, k, require=req, exclude=exc, time_limit=time_limit, exhaustive_limit=limit)
+    except ValueError as err:
+        raise InputError("basis", str(err)) from None
+    return Selection(tuple(r.indices), r.value, r.status, r.bound, r.gap, "entropy", k,
+                     "exhaustive" if r.status == "exhaustive" else "mesp", n_sets, r.nodes,
+                     time.perf_counter() - t0)
 
 
 def _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:
