@@ -170,7 +170,6 @@ def test_mast_report_in_browser(mast_report, tmp_path):
     study, result, folder = mast_report
     got = _check_in_browser(result, folder, tmp_path, "structure_nm2_na2.png")
     assert "Governs: force limit 1.5 kN" in got["card_text"], got["card_text"]     # the fixture's 1500 N, in kN
-    screenshot(folder / "report.html", tmp_path)
 
 
 @pytest.mark.slow

@@ -114,18 +114,7 @@ def readable_alternatives(s: dict) -> str:
 
 def forces_kn(peaks: dict | None, capacity: dict | None = None, limits: dict | None = None) -> str:
     """'C 1.47 kN (116 % of its capacity 1.27 kN)': :func:`.search_view.forces` in kN, for people."""
-    if not peaks:
-        return "–"
-    cap, lim = capacity or {}, limits or {}
-
-    def against(a, v):
-        parts = []
-        if lim.get(a) and lim.get(a) != cap.get(a):
-            parts.append(f"{100 * v / lim[a]:.0f} % of the limit {lim[a] / 1e3:.4g} kN")
-        if cap.get(a):
-            parts.append(f"{100 * v / cap[a]:.0f} % of its capacity {cap[a] / 1e3:.4g} kN")
-        return f" ({'; '.join(parts)})" if parts else ""
-    return ", ".join(f"{a} {v / 1e3:.3g} kN{against(a, v)}" for a, v in peaks.items())
+    return forces(peaks, capacity, limits, unit="kN", scale=1e-3, digits=".3g", empty="–")
 
 
 def strokes_mm(values: dict | None) -> str:

@@ -241,21 +241,22 @@ def _unit(v, unit: str) -> str:
     return text if text == "-" or not unit else f"{text} {unit}"
 
 
-def forces(peaks: dict | None, capacity: dict | None = None, limits: dict | None = None) -> str:
+def forces(peaks: dict | None, capacity: dict | None = None, limits: dict | None = None, unit: str = "N",
+           scale: float = 1.0, digits: str = ".4g", empty: str = "-") -> str:
     """'C 1474 N (116 % of its capacity 1266 N)': each actuator's peak force, against the force limit
-    it is checked against and its member's capacity where they are known."""
+    it is checked against and its member's capacity where they are known (in ``unit`` = N × ``scale``)."""
     if not peaks:
-        return "-"
+        return empty
     cap, lim = capacity or {}, limits or {}
 
     def against(a, v):
         parts = []
         if lim.get(a) and lim.get(a) != cap.get(a):
-            parts.append(f"{100 * v / lim[a]:.0f} % of the limit {lim[a]:.4g} N")
+            parts.append(f"{100 * v / lim[a]:.0f} % of the limit {lim[a] * scale:.4g} {unit}")
         if cap.get(a):
-            parts.append(f"{100 * v / cap[a]:.0f} % of its capacity {cap[a]:.4g} N")
+            parts.append(f"{100 * v / cap[a]:.0f} % of its capacity {cap[a] * scale:.4g} {unit}")
         return f" ({'; '.join(parts)})" if parts else ""
-    return ", ".join(f"{a} {v:.4g} N{against(a, v)}" for a, v in peaks.items())
+    return ", ".join(f"{a} {v * scale:{digits}} {unit}{against(a, v)}" for a, v in peaks.items())
 
 
 def strokes(values: dict | None) -> str:
