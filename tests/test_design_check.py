@@ -390,3 +390,102 @@ def test_tune_effort_reaches_the_limit_and_agrees_with_a_bisection(tmp_path):
     if g.decision.recommended is not None and len(tef) > 1:
         assert g.decision.recommended.actuators == min(tef, key=tef.get)
     assert json.dumps(res.to_dict()["groups"][0]["top"][0]["tuned"])
+
+
+# -- robust forces (robust = "worst") ------------------------------------------------------------------------
+SCENARIOS = """
+[[scenarios]]
+name = "heavy"
+scale = { "materials.steel.density" = 1.3 }
+[[scenarios]]
+name = "soft chords"
+scale = { "sections.chs.area" = 0.8, "materials.steel.E" = 0.9 }
+"""
+
+
+def test_robust_forces_are_the_worst_over_the_models_one_by_one(tmp_path):
+    """With robust = "worst" every checked set's peak force (and stroke, t_ef, cost) is the largest of the
+    per-model figures computed one by one with cmsoc.control_case on each scenario's model (1e-9); the
+    nominal figures stay alongside and every output says "worst over K models"."""
+    from cmsoc.scenarios import scenario_model
+
+    study = truss(tmp_path, 'case = "ref"\nrobust = "worst"\ncheck_top = 4\n' + SCENARIOS)
+    res = cmsoc.run_search(study)
+    g = res.groups[0]
+    checked = list(g.checked)
+    assert len(checked) >= 2
+    base = study.case("ref")
+    models = [study] + [dataclasses.replace(study, model=scenario_model(study, sc)) for sc in study.scenarios]
+    worst_not_nominal = 0
+    for r in checked:
+        acts = [res.candidates[2].actuators[i] for i in r.indices]
+        case = dataclasses.replace(base, name="x", actuators=r.actuators)
+        ccs = [cmsoc.control_case(st, case, actuators=acts) for st in models]
+        peaks = [max(cc.peak_forces) for cc in ccs]
+        strokes = [max(cc.peak_strokes) for cc in ccs]
+        assert r.check.peak_force == pytest.approx(max(peaks), rel=1e-9, abs=0)
+        assert r.check.stroke == pytest.approx(max(strokes), rel=1e-9, abs=0)
+        assert r.check.t_ef == pytest.approx(max(cc.t_ef for cc in ccs), rel=1e-9)
+        assert r.check.cost == pytest.approx(max(cc.cost for cc in ccs), rel=1e-9)
+        rb = r.check.robust
+        assert rb["models"] == 3 and rb["labels"] == ["nominal", "heavy", "soft chords"]
+        assert "worst over 3 models" in rb["words"]
+        assert max(rb["nominal"]["peak_forces"].values()) == pytest.approx(peaks[0], rel=1e-9, abs=0)
+        assert [m["peak_force"] for m in rb["per_model"]] == pytest.approx(peaks, rel=1e-9, abs=0)
+        worst_not_nominal += int(np.argmax(peaks) != 0)
+    assert worst_not_nominal                   # the worst case is not merely the nominal model
+    d = res.to_dict()["groups"][0]
+    for row in d["top"] + d["infeasible"]:
+        assert row["robust_check"]["models"] == 3 and row["robust_check"]["nominal"]["peak_forces"]
+    assert any("worst over 3 models" in n for n in g.notes)
+
+
+# -- actuator types: the larger type when the smaller's rating is exceeded; decide = "cost" ------------------
+# At the truss's default weights the checked sets' peak forces are 5.38e5 N (b-c) to 2.41e6 N (b-f); a small
+# type rated 5.5e5 N fits b-c only, the large one (5e6 N) every set.
+TYPES_RATED = """
+[actuator_types.small]
+force = 5.5e5
+stroke = 1e-2
+cost = 1.0
+[actuator_types.large]
+force = 5e6
+stroke = 1e-2
+cost = 3.0
+"""
+
+
+def test_a_set_over_the_small_rating_gets_the_large_type_and_cost_picks_the_cheapest(tmp_path):
+    study = truss(tmp_path, 'case = "ref"\nactuator = ["small", "large"]\ndecide = "cost"\ncheck_top = 6\n'
+                  + TYPES_RATED)
+    res = cmsoc.run_search(study)
+    g = res.groups[0]
+    checked = list(g.checked)
+    kinds = {}
+    for r in checked:
+        assert r.check.feasible, r.check.reason
+        want = "small" if r.check.peak_force <= 5.5e5 else "large"
+        assert r.check.actuator_type == want and r.check.type_cost == {"small": 1.0, "large": 3.0}[want]
+        kinds[r.actuators] = want
+    assert set(kinds.values()) == {"small", "large"}          # both happen: the test is not vacuous
+    assert kinds[checked[0].actuators] == "large"             # the objective's best needs the large type ...
+    rec = g.decision.recommended                              # ... so the cheapest set is another one
+    assert rec is not None and rec.check.type_cost == min(r.check.type_cost for r in checked)
+    first_cheapest = next(r for r in checked if r.check.type_cost == rec.check.type_cost)
+    assert rec.actuators == first_cheapest.actuators and rec.actuators != checked[0].actuators
+    assert g.decision.value == pytest.approx(1.0)
+
+
+def test_a_set_over_the_only_types_rating_is_infeasible_naming_the_rating(tmp_path):
+    study = truss(tmp_path, 'case = "ref"\nactuator = "small"\ncheck_top = 6\n' + TYPES_RATED)
+    res = cmsoc.run_search(study)
+    checked = list(res.groups[0].checked)
+    over = [r for r in checked if r.check.peak_force > 5.5e5]
+    assert over and len(over) < len(checked)
+    for r in checked:
+        assert r.check.feasible == (r.check.peak_force <= 5.5e5)
+    for r in over:
+        assert "rating of actuator type small" in r.check.reason and "5.5e+05 N" in r.check.reason, r.check.reason
+        assert any(c.limit(c.governing)[1] == "actuator" for c in r.check.axial)
+    d = res.to_dict()["groups"][0]
+    assert all("rating of actuator type small" in row["infeasible_reason"] for row in d["infeasible"])

@@ -131,6 +131,11 @@ class CheckSetup:
     code: str = "euler"               # capacity_code
     types: tuple = ()                 # ActuatorType, in the order tried (search.actuator)
     tune: str = "none"                # none | effort
+    models: tuple = ()                # robust = "worst": ((label, Study), ...), the nominal first; () nominal only
+
+    @property
+    def robust(self) -> bool:
+        return len(self.models) > 1
 
 
 def setup_for(study, settings, load: Load, c, base) -> CheckSetup:
@@ -138,7 +143,24 @@ def setup_for(study, settings, load: Load, c, base) -> CheckSetup:
     caps, limits = candidate_capacities(study.model, c, settings)
     types = tuple(settings.actuator_types[name] for name in settings.actuator)
     return CheckSetup(load, Limits.of(settings), tuple(caps), tuple(limits), base.sensors is not None,
-                      settings.capacity_code, types, settings.tune)
+                      settings.capacity_code, types, settings.tune, robust_models(study, settings))
+
+
+def robust_models(study, settings) -> tuple:
+    """With ``robust = "worst"``: (("nominal", study), (scenario name, the study on the scenario's model), ...),
+    each scenario study built once (its modes solved once, shared by every group); otherwise ()."""
+    if getattr(settings, "robust", None) != "worst" or not study.scenarios:
+        return ()
+    from ..scenarios import scenario_model
+
+    out = [("nominal", study)]
+    for sc in study.scenarios:
+        key = ("study", sc.name, tuple(sc.scale.items()))
+        cache = study._scenario_cache
+        if key not in cache:
+            cache[key] = dataclasses.replace(study, model=scenario_model(study, sc))
+        out.append((sc.name, cache[key]))
+    return tuple(out)
 
 
 def check_sensors(study, base, settings, n_m: int) -> None:
@@ -193,8 +215,8 @@ def check_set(study, base, c, row, setup: CheckSetup):
     if setup.tune == "effort":
         tried = [tune_effort(study, case, c, row, acts, setup, t) for t in types]
     else:
-        cc = _control(study, case, acts)
-        tried = [(cc, _figures(study, case, c, row, acts, setup, cc, t)) for t in types]
+        ccs = _controls(study, case, acts, setup)
+        tried = [(ccs[0][2], _figures(study, case, c, row, acts, setup, ccs, t)) for t in types]
     for cc, chk in tried:
         if chk.feasible:
             return cc, chk
@@ -210,10 +232,79 @@ def _control(study, case, acts):
     return control_case(study, case, cross_check=False, actuators=acts)
 
 
-def _figures(study, case, c, row, acts, setup: CheckSetup, cc, atype=None, tuned=None):
-    """The Check of one set (its control case ``cc``) with actuator type ``atype`` (or none)."""
+def _controls(study, case, acts, setup: CheckSetup) -> list:
+    """The control stage of the set in every model: [(label, study, ControlCase)], the nominal first
+    (robust = "worst": the nominal and every scenario model; otherwise the nominal only)."""
+    models = setup.models or (("nominal", study),)
+    return [(label, st, _control(st, case, acts)) for label, st in models]
+
+
+def _raw_figures(study, case, acts, setup: CheckSetup, cc, n_m: int) -> dict:
+    """One model's figures of a solved control case: peaks, strokes, cost, push/pull, t_ef, spillover."""
     from ..cases import sensor_spillover
 
+    if setup.load.kind == "envelope":
+        peaks, strokes, cost = envelope_figures(cc, study.modes_upto(n_m).omega[:n_m], setup.load.energy)
+        push = pull = np.asarray(peaks, float)          # the ellipsoid is symmetric: both senses reach the peak
+    else:
+        peaks, strokes, cost = cc.peak_forces, cc.peak_strokes, cc.cost
+        push, pull = cc.signed_peak_forces
+    spill = None
+    if setup.sensors:
+        loop, n_v, note = sensor_spillover(study, case, cc, acts)
+        spill = Spillover(None if loop is None else bool(loop.stable),
+                          None if loop is None else float(loop.max_real_part), n_v, note)
+    return {"peaks": np.asarray(peaks, float), "strokes": np.asarray(strokes, float), "cost": float(cost),
+            "push": np.asarray(push, float), "pull": np.asarray(pull, float), "t_ef": cc.t_ef, "spill": spill}
+
+
+def _worst_spillover(spills: list) -> Spillover | None:
+    """The worst sensor loop over the models: one that cannot be closed, else the largest max Re λ."""
+    labelled = [(lab, sp) for lab, sp in spills if sp is not None]
+    if not labelled:
+        return None
+    bad = [(lab, sp) for lab, sp in labelled if sp.stable is None or sp.max_real is None]
+    lab, sp = bad[0] if bad else max(labelled, key=lambda p: p[1].max_real)
+    note = f"the worst of {len(spills)} models: {lab}" + (f"; {sp.note}" if sp.note else "")
+    return dataclasses.replace(sp, note=note)
+
+
+def _worst_figures(raws: list) -> dict:
+    """The worst over the models [(label, raw)]: per actuator the largest peak, stroke, push and pull; the
+    largest t_ef and cost; the worst spillover."""
+    out = {k: np.max(np.vstack([r[k] for _, r in raws]), axis=0) for k in ("peaks", "strokes", "push", "pull")}
+    out["cost"] = max(r["cost"] for _, r in raws)
+    tefs = [r["t_ef"] for _, r in raws]
+    out["t_ef"] = None if any(t is None for t in tefs) else max(tefs)
+    out["spill"] = _worst_spillover([(lab, r["spill"]) for lab, r in raws])
+    return out
+
+
+def _robust_dict(raws: list, nominal_check) -> dict:
+    """The robust_check field: K, the labels, the nominal figures, and each model's largest figures."""
+    r0 = raws[0][1]
+    acts = nominal_check.actuators
+    per = lambda v: {a: float(x) for a, x in zip(acts, v)}
+    nominal = {"peak_forces": per(r0["peaks"]), "strokes": per(r0["strokes"]), "t_ef": r0["t_ef"],
+               "cost": r0["cost"], "utilisation": dict(nominal_check.utilisation) or None,
+               "feasible": nominal_check.feasible, "violations": list(nominal_check.violations),
+               "spillover": None if r0["spill"] is None else r0["spill"].to_dict()}
+    models = [{"label": lab, "peak_force": float(np.max(r["peaks"])), "stroke": float(np.max(r["strokes"])),
+               "t_ef": r["t_ef"], "cost": r["cost"],
+               "max_real": None if r["spill"] is None else r["spill"].max_real} for lab, r in raws]
+    return {"models": len(raws), "labels": [lab for lab, _ in raws], "words": robust_words(len(raws)),
+            "nominal": nominal, "per_model": models}
+
+
+def robust_words(k: int) -> str:
+    return (f"worst over {k} models (the nominal and {k - 1} scenario{'s' if k > 2 else ''}): forces, strokes, "
+            "utilisations, t_ef, cost and spillover")
+
+
+def _figures(study, case, c, row, acts, setup: CheckSetup, ccs, atype=None, tuned=None):
+    """The Check of one set (its control cases ``ccs`` = [(label, study, ControlCase)], the nominal first)
+    with actuator type ``atype`` (or none).  Several models: every figure is the worst over them, the
+    nominal's kept in ``robust``."""
     n_m = c.participation.shape[1]
     caps = [setup.capacities[i] for i in row.indices]
     cap_values = [cap.capacity if cap is not None else None for cap in caps]
@@ -224,29 +315,31 @@ def _figures(study, case, c, row, acts, setup: CheckSetup, cc, atype=None, tuned
                                      else min(limits.stroke, atype.stroke))
     extra = dict(actuator_type=None if atype is None else atype.name,
                  type_cost=None if atype is None or atype.cost is None else atype.cost * len(acts), tuned=tuned)
-    if cc.law is None:
+    unsolved = [(lab, cc) for lab, _, cc in ccs if cc.law is None]
+    if unsolved:
+        lab, cc = unsolved[0]
+        diag = cc.diagnostic if len(ccs) == 1 else f"in model {lab}: {cc.diagnostic or 'no solution'}"
         return check_limits(row.actuators, limits, solved=False, capacities=cap_values, force_limits=flim,
-                            diagnostic=cc.diagnostic, **extra)
-    if setup.load.kind == "envelope":
-        peaks, strokes, cost = envelope_figures(cc, study.modes_upto(n_m).omega[:n_m], setup.load.energy)
-        push = pull = np.asarray(peaks, float)          # the ellipsoid is symmetric: both senses reach the peak
-    else:
-        peaks, strokes, cost = cc.peak_forces, cc.peak_strokes, cc.cost
-        push, pull = cc.signed_peak_forces
-    axial = tuple(AxialCheck(a, float(p), float(q), member=cap, member_limit=limits.force_capacity,
-                             rating=None if atype is None else atype.force,
-                             actuator_type=None if atype is None else atype.name,
-                             force_limit=limits.force, code=setup.code)
-                  for a, p, q, cap in zip(row.actuators, push, pull, caps))
-    directional = setup.code != "euler" or atype is not None
-    spill = None
-    if setup.sensors:
-        loop, n_v, note = sensor_spillover(study, case, cc, acts)
-        spill = Spillover(None if loop is None else bool(loop.stable),
-                          None if loop is None else float(loop.max_real_part), n_v, note)
-    return check_limits(row.actuators, limits, solved=True, peak_forces=peaks, strokes=strokes,
-                        capacities=cap_values, force_limits=flim, t_ef=cc.t_ef, cost=cost, spillover=spill,
-                        diagnostic=cc.diagnostic, axial=axial, directional=directional, **extra)
+                            diagnostic=diag, **extra)
+    raws = [(lab, _raw_figures(st, case, acts, setup, cc, n_m)) for lab, st, cc in ccs]
+    diagnostic = ccs[0][2].diagnostic
+
+    def build(f, robust=None):
+        axial = tuple(AxialCheck(a, float(p), float(q), member=cap, member_limit=limits.force_capacity,
+                                 rating=None if atype is None else atype.force,
+                                 actuator_type=None if atype is None else atype.name,
+                                 force_limit=limits.force, code=setup.code)
+                      for a, p, q, cap in zip(row.actuators, f["push"], f["pull"], caps))
+        directional = setup.code != "euler" or atype is not None
+        return check_limits(row.actuators, limits, solved=True, peak_forces=f["peaks"], strokes=f["strokes"],
+                            capacities=cap_values, force_limits=flim, t_ef=f["t_ef"], cost=f["cost"],
+                            spillover=f["spill"], diagnostic=diagnostic, axial=axial, directional=directional,
+                            robust=robust, **extra)
+
+    if len(raws) == 1:
+        return build(raws[0][1])
+    nominal = build(raws[0][1])
+    return build(_worst_figures(raws), _robust_dict(raws, nominal))
 
 
 # -- design to the limit ---------------------------------------------------------------------------
@@ -285,8 +378,8 @@ def tune_effort(study, case, c, row, acts, setup: CheckSetup, atype=None):
         nonlocal steps
         steps += 1
         sc = scaled_case(case, scale)
-        cc = _control(study, sc, acts)
-        return cc, _figures(study, sc, c, row, acts, setup, cc, atype), sc
+        ccs = _controls(study, sc, acts, setup)
+        return ccs[0][2], _figures(study, sc, c, row, acts, setup, ccs, atype), sc
 
     def done(cc, chk, sc, scale, reason=None):
         u = design_utilisation(chk)

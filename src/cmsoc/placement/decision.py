@@ -126,6 +126,7 @@ class Check:
     actuator_type: str | None = None                  # the actuator type the set gets (search.actuator)
     type_cost: float | None = None                    # the catalogue's cost of the set (n_a × the type's cost)
     tuned: dict | None = None                         # tune = "effort": {effort_scale, t_ef, cost, reached, reason}
+    robust: dict | None = None                        # robust = "worst": {models, labels, words, nominal, per_model}
 
     @property
     def feasible(self) -> bool:
@@ -213,6 +214,8 @@ class Check:
             out["actuator_cost"] = self.type_cost
         if self.tuned is not None:
             out["tuned"] = dict(self.tuned)
+        if self.robust is not None:
+            out[ROBUST_CHECK_KEY] = dict(self.robust)
         if not self.feasible:
             out["infeasible_reason"] = self.reason
         if self.instability is not None:
@@ -223,7 +226,7 @@ class Check:
 def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak_forces=None, strokes=None,
                  force_limits=None, capacities=None, t_ef=None, cost=None, spillover: Spillover | None = None,
                  diagnostic: str | None = None, axial=None, directional: bool = False, actuator_type=None,
-                 type_cost=None, tuned=None) -> Check:
+                 type_cost=None, tuned=None, robust=None) -> Check:
     """Compare one set's control-stage figures with the limits.
 
     Parameters
@@ -249,6 +252,9 @@ def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak
         actuator type's rating) instead of the largest |F_a| against ``force_limits``.
     actuator_type, type_cost, tuned : optional
         Carried on the Check (the type chosen, the catalogue's cost, the tuned effort).
+    robust : dict, optional
+        robust = "worst": the figures given are the worst over several models; this says so (K, the
+        labels, the nominal figures, each model's largest), reported as ``robust_check``.
 
     Returns
     -------
@@ -309,7 +315,11 @@ def check_limits(actuators: Sequence[str], limits: Limits, *, solved: bool, peak
             bad.append(f"spillover: the sensor loop is unstable on the {spillover.n_modes}-mode model "
                        f"(max Re λ = {spillover.max_real:.3g} s⁻¹)")
     return Check(acts, solved, peak_forces, strokes, caps, t_ef, cost, spillover, util, tuple(bad), diagnostic,
-                 limits.stroke, flim, None if axial is None else tuple(axial), actuator_type, type_cost, tuned)
+                 limits.stroke, flim, None if axial is None else tuple(axial), actuator_type, type_cost, tuned,
+                 robust)
+
+
+ROBUST_CHECK_KEY = "robust_check"         # the JSON key of a checked set's robust figures (robust = "worst")
 
 
 CAPACITY_CHECK_KEY = "capacity_check"     # the JSON key of the per-actuator axial check (compression, tension,

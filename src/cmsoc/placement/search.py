@@ -16,7 +16,8 @@ from ..capacity import CODE_WORDS
 from ..errors import InputError
 from ..settings import Case, Study
 from .candidates import Candidates, build_candidates
-from .checks import NO_LOAD_WORDS, CheckSetup, check_coverage, check_sensors, check_set, setup_for, stated_load
+from .checks import (NO_LOAD_WORDS, CheckSetup, check_coverage, check_sensors, check_set, robust_words, setup_for,
+                     stated_load)
 from .decision import Limits, decide
 from .methods import METHODS, GroupProblem, admit, choose_method
 from .result import GroupResult, NearOptimal, RobustComparison, SearchResult, SetRow
@@ -282,6 +283,12 @@ def _checked(study, base, c: Candidates, rows: list[SetRow], cfg, setup: CheckSe
                      "say why; the sets are ranked by " + ("t_ef at their limit, then the order of the objective"
                                                            if criterion == "settling_time" else
                                                            f"{criterion} at their limit"))
+    if setup.robust:
+        labels = ", ".join(lab for lab, _ in setup.models)
+        notes.append(f'robust = "worst": every checked set went through the control stage in each of the '
+                     f"{len(setup.models)} models ({labels}); its forces, strokes, utilisations, t_ef, cost and "
+                     f"spillover are the {robust_words(len(setup.models)).split(':')[0]}, the limits checked "
+                     "against them; the nominal figures are kept alongside (robust_check.nominal)")
     if setup.types:
         names = ", ".join(t.name for t in setup.types)
         notes.append(f"actuator types tried in this order: {names}; each set gets the first whose force and stroke "
