@@ -215,3 +215,12 @@ def test_en1993_resistances_of_the_decks_tubes(tmp_path, capsys):
     assert check["tension"]["peak"] <= row["peak_forces"]["L1"] * (1 + 1e-12)
     assert max(check["tension"]["peak"], check["compression"]["peak"]) == pytest.approx(row["peak_forces"]["L1"],
                                                                                           rel=1e-12)
+
+
+@pytest.mark.slow
+def test_the_terminal_gives_each_infeasible_rows_reason(tmp_path, capsys):
+    """#30: a checked set outside its limits is not just an 'x': its row says why, in words."""
+    from cmsoc.cli import main
+    assert main(["search", str(CONFIGS / "nastran_truss.toml"), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("x ")]
+    assert rows and all(" — peak force above the member's capacity" in ln for ln in rows), rows

@@ -195,10 +195,12 @@ class SearchView:
             for t in d["top"] + shown:
                 util = max((v for k, v in (t.get("utilisation") or {}).items() if k != "capacity"), default=None)
                 rank = t.get("rank") if t.get("rank") is not None else "x"
+                why = ("  — " + " and ".join(dict.fromkeys(reason_of(v) for v in t.get("violations") or ()))
+                       if rank == "x" and t.get("violations") else "")
                 lines.append(f"  {rank:>4} {_num(t['lambda']):>10} {_num(t['kappa']):>14} {_num(t.get('t_ef')):>9} "
                              f"{_num(max(t['peak_forces'].values()) if t.get('peak_forces') else None):>10} "
                              f"{_num(max(t['stroke'].values()) if t.get('stroke') else None):>10} "
-                             f"{_num(util, '.2f'):>6}  {' '.join(t['actuators'])}")
+                             f"{_num(util, '.2f'):>6}  {' '.join(t['actuators'])}{why}")
             if d["infeasible"]:
                 more = len(d["infeasible"]) - len(shown)
                 lines.append("  (x: outside the limits, not ranked" + (f"; {more} more in ranking.csv and report.md)"
@@ -268,6 +270,11 @@ def strokes(values: dict | None) -> str:
 REASONS = (                      # (pattern of a violation, the reason it is grouped under)
     (r"^peak force .* exceeds its member capacity", "peak force above the member's capacity"),
     (r"^peak force .* exceeds the force limit", "peak force above the force limit"),
+    (r"^compressive peak force .* exceeds its member's buckling", "compressive peak above the member's buckling resistance"),
+    (r"^compressive peak force .* exceeds its member's yield", "compressive peak above the member's yield resistance"),
+    (r"^tensile peak force .* exceeds its member's yield", "tensile peak above the member's yield resistance"),
+    (r"peak force .* exceeds the rating of actuator type", "peak force above the actuator type's rating"),
+    (r"peak force .* exceeds the force limit", "peak force above the force limit"),
     (r"^stroke .* exceeds", "stroke above the limit"),
     (r"^t_ef .* exceeds", "settling time t_ef above the limit"),
     (r"^spillover: the sensor loop is unstable", "spillover: the sensor loop is unstable"),
