@@ -62,6 +62,20 @@ MODES_MEMORY_LIMIT 8 GiB     the mode shapes Φ (n_dof × count, float64) and
                              here (a third of a 24 GiB workstation)
 PEAK_SEARCH_SAMPLES 2e6      samples at most in the closed loop's peak-force
                              search (a pole with α → 0 would ask for 50/α s)
+RIGID_RTOL        1e-15      a mode is rigid when |ω²| ≤ ε_K·|φ|ᵀ|K||φ| (+ the
+                             backward error of matrices from a file), ε_K =
+                             max(RIGID_RTOL, the file's rounding): modal.rigid_tolerance
+STILL_RTOL        1e-9       an output whose peak is below this × ‖row‖·‖x(0)‖
+                             does not move (no settling time of rounding noise)
+EMPTY_RTOL        1e-12      a Nastran g-set DOF with neither mass nor stiffness
+                             (diagonal below this × the largest of its kind)
+PARALLEL_RTOL     1e-9       a bar's orientation vector parallel to its axis
+RIGID_MOTION_RTOL 1e-8       a rigid-body motion survives a deck's constraints
+F06_RIGID_RTOL    1e-6       an f06 eigenvalue within this × the first elastic
+                             one is a rigid mode's printed noise
+FINGERPRINT_BITS, CHECKPOINT_RTOL, PROPAGATOR_*, MANEUVER_TERMINAL_LIMIT,
+COLLOCATION_CHECK_*, TRANSIENT_BLOCK: checkpoints, propagators, maneuvers and
+                             transients (each explained where it is defined below)
 ================  =========  ==================================================
 """
 
