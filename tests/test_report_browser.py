@@ -150,6 +150,16 @@ def _check_in_browser(result, out: Path, tmp: Path, structure: str) -> dict:
     for f in got["figures"]:
         assert f["traces"] >= 2 and f["drawn"] >= 1, f              # drawn: traces in the DOM (SVG or WebGL)
     assert all(f["points"] > 0 for f in got["figures"] if f["kind"] == "front"), got["figures"]
+    # the control-stage responses of each group's chosen set (forces and η against t), where it has a solution
+    responses = {f["id"]: f for f in got["figures"] if f["kind"] == "response"}
+    for g in result.groups:
+        cc = g.chosen.control if g.chosen is not None else None
+        if cc is None or cc.law is None:
+            assert f"response-{g.key}" not in responses
+            continue
+        f = responses.get(f"response-{g.key}")
+        assert f is not None, (g.key, sorted(responses))
+        assert f["traces"] == g.n_actuators + g.n_modes and f["drawn"] >= f["traces"], f
     star = got["star_set"]
     chosen = result.groups[0].chosen
     assert star == " ".join(chosen.actuators)

@@ -4,6 +4,7 @@ figures' work estimated before drawing."""
 
 import json
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -104,3 +105,47 @@ def test_ranking_csv_is_what_pandas_writes(mast_report):
     with np.printoptions(legacy=False):        # pandas writes numpy floats by str(), which a legacy mode shortens
         assert view.ranking_csv() == view.ranking_table().to_csv(index=False)
     assert (folder / "ranking.csv").read_text() == view.ranking_csv()
+
+
+def test_response_figure_follows_the_load(frame, tmp_path):
+    """report.html draws the chosen set's control-stage responses (forces in kN, η against t over 1.5·t_ef) per
+    group: under load = "case" from the case's state; under load = "envelope" from the reference case's state,
+    said in the title; without a reference case, a note in its place."""
+    from cmsoc.placement.search import run_search
+    from cmsoc.report.interactive import RESPONSE_SAMPLES, RESPONSE_SPAN
+    from cmsoc.report.search_report import write_search_report
+
+    from helpers import with_search
+
+    def figures(study, name):
+        result = run_search(study)
+        write_search_report(result, tmp_path / name, study=study)
+        page = (tmp_path / name / "report.html").read_text(encoding="utf-8")
+        figs = [json.loads(m) for m in re.findall(
+            r'data-figure="response"[^>]*></div><script type="application/json" class="cmsoc-figure-data">(.*?)</script>',
+            page, re.S)]
+        return result, page, figs
+
+    base = with_search(frame, modes=(3,), actuators=(2,), top=2)
+    result, _, figs = figures(base, "case")
+    g = result.groups[0]
+    cc = g.chosen.control
+    assert len(figs) == 1
+    fig = figs[0]
+    assert len(fig["data"]) == g.n_actuators + g.n_modes
+    t = np.asarray(fig["data"][0]["x"])
+    assert len(t) <= RESPONSE_SAMPLES[1] and math.isclose(t[-1], RESPONSE_SPAN * cc.t_ef, rel_tol=1e-5)
+    forces = -cc.states(t) @ cc.law.gains.T / 1e3
+    err = np.abs(np.asarray(fig["data"][0]["y"]) - forces[:, 0]).max()
+    assert err <= 1e-3 * np.abs(forces[:, 0]).max(), err
+    assert all("kN" in d["hovertemplate"] for d in fig["data"][:g.n_actuators])
+    assert all("m·√kg" in d["hovertemplate"] for d in fig["data"][g.n_actuators:])
+    assert "its initial state" in fig["layout"]["title"]["text"]
+
+    energy = 0.5 * float(cc.x0 @ cc.x0)
+    _, _, figs = figures(with_search(base, load="envelope", energy=energy), "envelope")
+    assert len(figs) == 1 and f"{base.search.case}'s initial state" in figs[0]["layout"]["title"]["text"]
+    assert "envelope" in figs[0]["layout"]["title"]["text"]
+
+    _, page, figs = figures(with_search(base, load="envelope", energy=energy, case=None), "no-case")
+    assert figs == [] and "No response figure" in page

@@ -318,3 +318,71 @@ def structure_plot(model, candidates, chosen: dict | None, geo: dict, *, recurre
                            "zeroline": False, "constrain": "domain"}
         layout["margin"].update({"l": 50, "b": 40})
     return {"data": data, "layout": layout}
+
+
+# -- the control-stage responses of the chosen set ------------------------------------------
+RESPONSE_SAMPLES = (400, 1200)    # samples over 1.5·t_ef, at least / at most (≈ 25 per period of the fastest pole)
+RESPONSE_SPAN = 1.5               # the time axis: 0 … RESPONSE_SPAN · t_ef
+
+
+def _sampled_states(flow, t: np.ndarray) -> np.ndarray:
+    """x(t) on the uniform grid ``t``: the closed form Σ_k V_k c_k e^{λ_k t} (one vectorised product), or for a
+    defective closed loop one matrix exponential of the step, applied sample after sample."""
+    if flow.diagonal:
+        return flow.states(t)
+    import scipy.linalg as la
+
+    step = la.expm(flow.A * (t[1] - t[0]))
+    x = np.empty((len(t), len(flow.x0)))
+    x[0] = flow.x0
+    for k in range(1, len(t)):
+        x[k] = step @ x[k - 1]
+    return x
+
+
+def _rounded(v: np.ndarray, digits: int = 5) -> np.ndarray:
+    """``digits`` significant digits of the largest value (a smaller page, nothing seen lost)."""
+    top = float(np.max(np.abs(v))) if v.size else 0.0
+    if not top > 0 or not math.isfinite(top):
+        return v
+    return np.round(v, max(0, digits - 1 - int(math.floor(math.log10(top)))))
+
+
+def response_figure(cc, flow=None, title: str = "") -> dict | None:
+    """The control-stage responses of a solved set over 0 … 1.5·t_ef on one time grid: the actuator forces
+    F_a(t) = −G x(t) [kN] above, the modal coordinates η(t) [m·√kg] below, a legend entry per trace and the
+    units in the hover.  ``flow`` replaces the case's own closed-loop flow (another initial state).  None for
+    a set without a control law or a finite t_ef."""
+    if cc is None or cc.law is None or not cc.t_ef or not math.isfinite(cc.t_ef):
+        return None
+    flow = flow if flow is not None else cc.flow
+    lam = np.asarray(flow.lam)
+    t_end = RESPONSE_SPAN * cc.t_ef
+    periods = float(np.abs(lam.imag).max(initial=0.0)) * t_end / (2 * np.pi)
+    n = int(min(RESPONSE_SAMPLES[1], max(RESPONSE_SAMPLES[0], 25 * periods)))
+    t = np.linspace(0.0, t_end, n)
+    x = _sampled_states(flow, t)
+    n_m = x.shape[1] // 2
+    F = -x @ np.asarray(cc.law.gains).T / 1e3                       # kN
+    ts = _rounded(t, 6)
+    data = []
+    for j, a in enumerate(cc.structural.actuators):
+        data.append({"type": "scatter", "mode": "lines", "name": f"F_a {a} [kN]", "x": ts, "y": _rounded(F[:, j]),
+                     "xaxis": "x", "yaxis": "y", "legendgroup": "forces", "line": {"width": 1.6},
+                     "hovertemplate": f"{html.escape(a)}: %{{y:.4g}} kN at t = %{{x:.4g}} s<extra></extra>"})
+    for i in range(n_m):
+        data.append({"type": "scatter", "mode": "lines", "name": f"η{i + 1} [m·√kg]", "x": ts,
+                     "y": _rounded(x[:, i]), "xaxis": "x2", "yaxis": "y2", "legendgroup": "modes",
+                     "line": {"width": 1.2, "dash": "solid"},
+                     "hovertemplate": f"η{i + 1}: %{{y:.4g}} m·√kg at t = %{{x:.4g}} s<extra></extra>"})
+    line = {"type": "line", "xref": "x", "yref": "paper", "x0": cc.t_ef, "x1": cc.t_ef, "y0": 0, "y1": 1,
+            "line": {"color": "#999999", "width": 1, "dash": "dot"}}
+    return {"data": data, "layout": {
+        "title": {"text": title or f"control-stage responses of {' '.join(cc.structural.actuators)}", "x": 0.02,
+                  "font": {"size": 14}},
+        "xaxis": {"anchor": "y", "matches": "x2", "showticklabels": False, "domain": [0, 1]},
+        "yaxis": {"title": {"text": "F_a [kN]"}, "domain": [0.55, 1], "zeroline": True},
+        "xaxis2": {"anchor": "y2", "title": {"text": "t [s]  (dotted: t_ef)"}, "domain": [0, 1]},
+        "yaxis2": {"title": {"text": "η [m·√kg]"}, "domain": [0, 0.45], "zeroline": True},
+        "shapes": [line], "hovermode": "closest", "legend": {"font": {"size": 11}},
+        "plot_bgcolor": "white", "paper_bgcolor": "white"}}

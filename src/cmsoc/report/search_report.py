@@ -14,6 +14,7 @@ decides which one to recommend.
 
 from __future__ import annotations
 
+import html
 from pathlib import Path
 
 import numpy as np  # noqa: E402
@@ -245,6 +246,9 @@ def write_search_report(result, out: Path, study=None, view: SearchView | None =
             doc.table(["actuators", "where: member ends [m]", "λ [–]", "κ [kg^(n_a/2)]", "score [–]"],
                       [[" ".join(r.actuators), _where(r.actuators, geo), r.lam, r.kappa, r.score]
                        for r in sorted(g.pareto, key=lambda r: abs(np.log(r.lam)) if r.lam else 0.0)])
+        resp = _response_block(g, study)
+        if resp:
+            doc.raw(resp)
         if drawable and g.near is not None and g.near.count:
             counts = {}
             for r in g.near.sets:
@@ -268,6 +272,63 @@ def write_search_report(result, out: Path, study=None, view: SearchView | None =
                        "λ and κ against x/L (cf. Figure 3-3)")
     written = [atomic_write_text(out / "ranking.csv", view.ranking_csv())]
     return written + doc.write(out)
+
+
+def _response_block(g, study) -> str:
+    """The control-stage responses of the group's chosen set as an interactive figure (kind "response"),
+    under the stated load: ``case`` — the set's control case, started from the reference case's state;
+    ``envelope`` — the forces are the envelope's, so the trajectory drawn is of the reference case's state
+    (said in the title), or a note where there is no reference case.  "" without a control solution."""
+    from .interactive import figure_html, response_figure
+
+    row = g.chosen
+    cc = getattr(row, "control", None) if row is not None else None
+    if cc is None or cc.law is None:
+        return ""
+    role = "recommended" if g.decision is None or g.decision.recommended is not None else "closest"
+    acts = " ".join(row.actuators)
+    settings = getattr(study, "search", None) if study is not None else None
+    envelope = (settings.load == "envelope") if settings is not None else bool(
+        g.decision is not None and str(g.decision.load).startswith("envelope"))
+    flow, title = None, f"control-stage responses of the {role} set {acts} (n_m = {g.n_modes}): case "
+    if not envelope:
+        title += f"{getattr(settings, 'case', None) or cc.name}, its initial state"
+    else:
+        flow = _reference_flow(study, settings, cc, g.n_modes)
+        if flow is None:
+            return (f"<p class=\"note\">No response figure of the {role} set {html.escape(acts)}: the load is the "
+                    "energy envelope (every force at its own worst initial state) and no reference case gives an "
+                    "initial state to draw a trajectory of.</p>")
+        title += (f"{settings.case}'s initial state (the forces checked are the envelope's, each at its own worst "
+                  "state)")
+    fig = response_figure(cc, flow, title)
+    return "" if fig is None else figure_html("response", fig, height=480, key=g.key)
+
+
+def _reference_flow(study, settings, cc, n_m: int):
+    """The closed loop of ``cc`` started from the reference case's initial state cut to n_m (one
+    decomposition), or None when there is no reference case with a state for every controlled mode."""
+    import dataclasses
+
+    from .. import control as ctl
+    from ..cases import initial_state
+    from ..errors import InputError
+
+    if study is None or settings is None or settings.case is None:
+        return None
+    try:
+        base = study.case(settings.case)
+    except InputError:                     # a case that is not there: no figure, a note
+        return None
+    if not any(getattr(base, k) is not None for k in ("initial_modal", "initial_displacement", "initial_velocity",
+                                                       "initial_modal_velocity")):
+        return None
+    cut = {k: tuple(getattr(base, k)[:n_m]) for k in ("initial_modal", "initial_modal_velocity")
+           if getattr(base, k) is not None}
+    if any(len(v) < n_m for v in cut.values()):
+        return None
+    x0, _ = initial_state(study, dataclasses.replace(base, modes=n_m, **cut))
+    return ctl.Flow(cc.law.closed_loop, np.asarray(x0, float))
 
 
 FULLY_ACTUATED = ("Fully actuated groups (as many actuators as modes): the control weights act on the modal "
