@@ -325,16 +325,13 @@ def test_too_few_sensors_are_refused_up_front(tmp_path):
 
 
 # -- actuator types and tuning -------------------------------------------------------------------------------
-TYPES = """
-[actuator_types.small]
-force = 50.0
-stroke = 1e-2
-cost = 1.0
-[actuator_types.big]
-force = 5e5
-stroke = 1e-2
-cost = 3.0
-"""
+def catalogue(**types: tuple[float, float]) -> str:
+    """``[actuator_types.<name>]`` tables: name = (force [N], cost), each with a 1e-2 m stroke."""
+    return "".join(f"\n[actuator_types.{name}]\nforce = {force!r}\nstroke = 1e-2\ncost = {cost!r}\n"
+                   for name, (force, cost) in types.items())
+
+
+TYPES = catalogue(small=(50.0, 1.0), big=(5e5, 3.0))
 
 
 def test_actuator_types_first_that_fits(tmp_path):
@@ -443,16 +440,7 @@ def test_robust_forces_are_the_worst_over_the_models_one_by_one(tmp_path):
 # -- actuator types: the larger type when the smaller's rating is exceeded; decide = "cost" ------------------
 # At the truss's default weights the checked sets' peak forces are 5.38e5 N (b-c) to 2.41e6 N (b-f); a small
 # type rated 5.5e5 N fits b-c only, the large one (5e6 N) every set.
-TYPES_RATED = """
-[actuator_types.small]
-force = 5.5e5
-stroke = 1e-2
-cost = 1.0
-[actuator_types.large]
-force = 5e6
-stroke = 1e-2
-cost = 3.0
-"""
+TYPES_RATED = catalogue(small=(5.5e5, 1.0), large=(5e6, 3.0))
 
 
 def test_a_set_over_the_small_rating_gets_the_large_type_and_cost_picks_the_cheapest(tmp_path):
