@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-import scipy.sparse as sp
-
 from ..errors import InputError
-from .base import TRANSLATIONS, FEModel, check_matrices
+from .base import TRANSLATIONS, FEModel
+from .matrices import node_dof_model
 from .readers import DOF_NAMES, SCALAR
 from .rounding import FLOAT64_RTOL, digits_rtol
 from .spec import AnsysSpec, NastranSpec
@@ -130,25 +128,10 @@ def dof_model(M, K, pairs, mesh, *, sections=None, kind: str, title: str = "", m
     InputError
         A DOF of a node the mesh does not have (naming ``field``), matrices that fail the checks.
     """
-    node_dofs = DOF_NAMES
-    nd = len(node_dofs)
-    index = {lab: k for k, lab in enumerate(mesh.node_labels)}
-    unknown = [p for p in pairs if p[1] != SCALAR and p[0] not in index]
+    known = set(mesh.node_labels)
+    unknown = [p for p in pairs if p[1] != SCALAR and p[0] not in known]
     if unknown:
         raise InputError(field, f"{source or 'the matrices'}: DOF {unknown[0][0]}.{unknown[0][1]} belongs to node "
                                 f"{unknown[0][0]}, which the bulk data does not define")
-    scalars = [node for node, dof in pairs if dof == SCALAR]
-    n, n_full = len(pairs), mesh.n_nodes * nd + len(scalars)
-    extra = {node: mesh.n_nodes * nd + k for k, node in enumerate(scalars)}
-    owner = np.array([extra[node] if dof == SCALAR else index[node] * nd + node_dofs.index(dof)
-                      for node, dof in pairs], dtype=np.int64)
-    T = sp.csr_matrix((np.ones(n), (owner, np.arange(n))), shape=(n_full, n))
-    full_labels = (tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
-                   + tuple(f"{node}.{SCALAR}" for node in scalars))
-    M, K = sp.csr_matrix(M, dtype=float), sp.csr_matrix(K, dtype=float)
-    check_matrices(M, K, [full_labels[i] for i in owner], field=field, matrix_rtol=matrix_rtol)
-    translational = np.concatenate([np.tile(np.array([d in TRANSLATIONS for d in node_dofs]), mesh.n_nodes),
-                                    np.zeros(len(scalars), bool)])
-    return FEModel(kind=kind, mass=M, stiffness=K, full_dof_labels=full_labels, transform=T, dof_owner=owner,
-                   mesh=mesh, node_dofs=node_dofs, translational=translational, supported=supported,
-                   rigid_body_limit=6, title=title, sections=sections, matrix_rtol=matrix_rtol)
+    return node_dof_model(M, K, pairs, mesh, DOF_NAMES, kind=kind, title=title, matrix_rtol=matrix_rtol, field=field,
+                          supported=supported, rigid_body_limit=6, sections=sections)

@@ -250,13 +250,25 @@ def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title
         raise InputError(err.field, f"{src.name}: {err.message}") from None
     present = {d for _, d in pairs}
     node_dofs = tuple(d for d in readers.DOF_NAMES if d in present or d in TRANSLATIONS[:mesh.dim])
-    nd = len(node_dofs)
-    index = {lab: k for k, lab in enumerate(mesh.node_labels)}
-    unknown = [p for p in pairs if p[1] != readers.SCALAR and p[0] not in index]
+    known = set(mesh.node_labels)
+    unknown = [p for p in pairs if p[1] != readers.SCALAR and p[0] not in known]
     if unknown:
         raise InputError("model.dofs", f"node {unknown[0][0]!r} of the DOF map is not in {nodes_path.name}")
-    # scalar points belong to no node: their DOFs follow the node DOFs of the full vector
+    return node_dof_model(mats["mass"], mats["stiffness"], pairs, mesh, node_dofs, kind="matrices",
+                          damping=mats.get("damping"), title=title,
+                          matrix_rtol=matrix_rtol, supported=None)
+
+
+def node_dof_model(M, K, pairs, mesh, node_dofs, *, kind: str, damping=None, title: str = "",
+                   matrix_rtol: float = 0.0, field: str = "model", supported: bool | None = None,
+                   rigid_body_limit: int | None = None, sections=None) -> FEModel:
+    """M, K (and C) over the DOFs ``pairs`` ((node id, dof) each, dof one of ``node_dofs`` or ``"s"`` for a
+    scalar point) on the nodes of ``mesh`` (every pair's node in it): the full vector has ``node_dofs`` per
+    node, then the scalar points; node DOFs absent from ``pairs`` map to nothing (fixed, or reduced out).
+    ``supported`` None: supported when some node DOF is absent."""
     scalars = [node for node, dof in pairs if dof == readers.SCALAR]
+    nd = len(node_dofs)
+    index = {lab: k for k, lab in enumerate(mesh.node_labels)}
     n, n_full = len(pairs), mesh.n_nodes * nd + len(scalars)
     extra = {node: mesh.n_nodes * nd + k for k, node in enumerate(scalars)}
     owner = np.array([extra[node] if dof == readers.SCALAR else index[node] * nd + node_dofs.index(dof)
@@ -264,12 +276,13 @@ def _node_model(mats, pairs, nodes_path: Path, elements_path: Path | None, title
     T = sp.csr_matrix((np.ones(n), (owner, np.arange(n))), shape=(n_full, n))
     full_labels = (tuple(f"{lab}.{d}" for lab in mesh.node_labels for d in node_dofs)
                    + tuple(f"{node}.{readers.SCALAR}" for node in scalars))
-    M, K, C = mats["mass"], mats["stiffness"], mats.get("damping")
-    check_matrices(M, K, [full_labels[i] for i in owner], matrix_rtol=matrix_rtol)
-    if C is not None and C.shape != M.shape:
-        raise InputError("model.damping", f"matrix is {C.shape[0]}x{C.shape[1]}, expected {n}x{n}")
-    return FEModel(kind="matrices", mass=M, stiffness=K, damping=C, full_dof_labels=full_labels, transform=T,
-                   dof_owner=owner, mesh=mesh, node_dofs=node_dofs,
+    M, K = sp.csr_matrix(M, dtype=float), sp.csr_matrix(K, dtype=float)
+    check_matrices(M, K, [full_labels[i] for i in owner], field=field, matrix_rtol=matrix_rtol)
+    if damping is not None and damping.shape != M.shape:
+        raise InputError(f"{field}.damping", f"matrix is {damping.shape[0]}x{damping.shape[1]}, expected {n}x{n}")
+    return FEModel(kind=kind, mass=M, stiffness=K, damping=damping, full_dof_labels=full_labels, transform=T,
+                   dof_owner=owner, mesh=mesh, node_dofs=tuple(node_dofs),
                    translational=np.concatenate([np.tile(np.array([d in TRANSLATIONS for d in node_dofs]),
                                                          mesh.n_nodes), np.zeros(len(scalars), bool)]),
-                   supported=n < n_full, title=title, matrix_rtol=matrix_rtol)
+                   supported=n < n_full if supported is None else supported, rigid_body_limit=rigid_body_limit,
+                   title=title, sections=sections, matrix_rtol=matrix_rtol)
