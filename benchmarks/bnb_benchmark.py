@@ -44,6 +44,7 @@ from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_de
 from cmsoc.placement.enumerate import Tally
 from cmsoc.placement.optimiser import local_search
 from cmsoc.placement.scoring import Scorer
+from cmsoc.analysis import analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,7 +54,7 @@ def mast(n_m: int) -> np.ndarray:
     from cmsoc.placement.candidates import build_candidates
 
     study = load_study(ROOT / "configs" / "mast.toml")
-    return build_candidates(study.model, study.compute_modes(n_m), "members", study.actuators, n_m).participation
+    return build_candidates(study.model, analysis(study).compute_modes(n_m), "members", study.actuators, n_m).participation
 
 
 def beam(n: int, n_m: int) -> np.ndarray:
@@ -120,7 +121,7 @@ TECHNIQUES = {          # name: (options, ClusterTree attributes, incumbent from
 
 def techniques(n: int, n_a: int, time_limit: float, names) -> None:
     """The beam with n candidates, n_a = n_m, κ: each technique's best κ, bound, gap and time."""
-    from cmsoc.placement.bnb_tree import ClusterTree
+    from cmsoc.engine.volume import ClusterBranching as ClusterTree
 
     b = beam(n, n_a)
     scorer = Scorer(b, n_a)

@@ -27,7 +27,7 @@ from math import comb
 
 import numpy as np
 
-from cmsoc.placement.distributed import DaskOptions, default_chunks, exhaustive_distributed
+from cmsoc.placement.exhaustive_dask import DaskOptions, default_chunks, exhaustive_distributed
 from cmsoc.placement.enumerate import Tally, exhaustive
 from cmsoc.placement.scoring import Scorer
 from cmsoc.threads import single_threaded_blas

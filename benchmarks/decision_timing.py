@@ -19,6 +19,7 @@ from cmsoc.config import load_study
 from cmsoc.placement import checks
 from cmsoc.placement.search import run_search
 from cmsoc.threads import single_threaded_blas
+from cmsoc.analysis import analysis
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -62,7 +63,7 @@ def main():
     mast = load_study(CONFIGS / "mast.toml")
     run(mast, "mast, load = case (case6), capacity")
     eta = np.array(mast.case("case6").initial_modal)
-    w = mast.modes_upto(3).omega[:3]
+    w = analysis(mast).modes_upto(3).omega[:3]
     energy = 0.5 * float(np.sum(w**2 * eta**2))
     env = dataclasses.replace(mast, search=dataclasses.replace(mast.search, load="envelope", energy=energy))
     run(env, f"mast, load = envelope ({energy:.3g} J), capacity")

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from cmsoc.placement.bound import kappa_lower_bound
+from cmsoc.engine.relaxation import kappa_lower_bound
 
 SIZES = [(12, 1, 1), (12, 2, 1), (12, 3, 2), (141, 4, 2), (141, 6, 0), (1000, 5, 3), (5000, 6, 0), (20000, 8, 0)]
 

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import cmsoc
+from cmsoc.analysis import analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +49,7 @@ def translations(study, modes: int, rows: int | None):
     tr = np.array([i for i, lab in enumerate(labels) if lab.rsplit(".", 1)[-1] in ("ux", "uy", "uz")])
     if rows is not None and rows < len(tr):
         tr = tr[np.round(np.linspace(0, len(tr) - 1, rows)).astype(int)]
-    return study.modes_upto(modes).shapes[tr, :modes]
+    return analysis(study).modes_upto(modes).shapes[tr, :modes]
 
 
 def bases(modes: int, rows: int):

@@ -32,6 +32,7 @@ import numpy as np
 from _common import ROOT, out_dir
 import cmsoc
 from cmsoc.report.document import Document
+from cmsoc.analysis import analysis
 
 DATA = ROOT.parent / "shared" / "data" / "benchmarks" / "ohtori20"
 N_STOREYS = 20
@@ -86,7 +87,7 @@ def search(study: cmsoc.Study):
 
 
 def periods(study: cmsoc.Study, count: int = 6) -> np.ndarray:
-    return 2.0 * np.pi / study.modes.omega[:count]
+    return 2.0 * np.pi / analysis(study).modes.omega[:count]
 
 
 def run(out=None):

@@ -18,6 +18,7 @@ from cmsoc.placement.search import run_search
 from cmsoc.report.document import Document
 from cmsoc.report.search_report import beam_figure, pareto_figure
 from cmsoc.structural import structural_stage
+from cmsoc.analysis import analysis
 
 
 def run(out=None):
@@ -30,13 +31,13 @@ def run(out=None):
              f"modes φ_i = s·sin(iπx/L), s = sqrt(2/(ρA L)) = {s:.4g} here: λ is unchanged, κ is divided by s.")
     rows = []
     for x in (0.25, 1 / 3, 0.4, 2 / 3, 0.75):
-        r = structural_stage(modal_input_matrix(beam, study.modes, [beam_position(beam, "b", x)], 2))
+        r = structural_stage(modal_input_matrix(beam, analysis(study).modes, [beam_position(beam, "b", x)], 2))
         lam_t, kap_t = float(th.beam_rate_parameter(x)), float(th.beam_effort_parameter(x))
         rows.append((f"λ at x/L = {x:.4g}", lam_t, r.rate_parameter, "§3.2.2 closed form"))
         rows.append((f"κ·s at x/L = {x:.4g}", kap_t, r.effort_parameter * s, "mass normalisation factor s removed"))
     doc.heading("λ and κ against the closed forms")
     doc.comparison(rows)
-    r = structural_stage(modal_input_matrix(beam, study.modes, [beam_position(beam, "mid", 0.5)], 2))
+    r = structural_stage(modal_input_matrix(beam, analysis(study).modes, [beam_position(beam, "mid", 0.5)], 2))
     doc.text(f"At the midpoint the actuator does not see mode 2: cmsoc reports λ undefined (null) with the "
              f"diagnostic “{r.diagnostic}”, and κ = {r.effort_parameter:.4g} (its minimum), as Figure 3-3 shows.")
     x = np.linspace(0.005, 0.995, 397)

@@ -13,11 +13,12 @@ from cmsoc.cases import control_case, output_matrix, structural_case
 from cmsoc.config import load_study
 from cmsoc.report.document import Document
 from cmsoc.report.plots import control_figures
+from cmsoc.analysis import analysis
 
 
 def run(out=None):
     study = load_study(CONFIGS / "frame.toml")
-    m, modes = study.model, study.modes
+    m, modes = study.model, analysis(study).modes
     doc = Document("Chapter 5 — the three-level plane frame (with Appendix A)")
     doc.text("Model from the ANSYS input of Appendix C.7: 40 nodes, BEAM3-equivalent elements (5 per member), the "
              "rigid 1 kg top member as one stiff element, both base keypoints fixed; 114 free DOFs. Mode signs as in "

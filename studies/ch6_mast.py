@@ -18,12 +18,13 @@ from cmsoc.modal import strain_energy_percent
 from cmsoc.placement.search import run_search
 from cmsoc.report.document import Document
 from cmsoc.report.search_report import pareto_figure
+from cmsoc.analysis import analysis
 
 
 def run(out=None):
     study = load_study(CONFIGS / "mast.toml")
     m = study.model
-    modes = study.modes
+    modes = analysis(study).modes
     doc = Document("Chapter 6 — the mast")
     doc.text("configs/mast.toml: 141 members of 4 mm steel rod (2 elements each), three chords on an isosceles "
              "triangle (140 mm base along y, 100 mm height), twelve 140 mm bays and two 70 mm half-bays, a rigid "

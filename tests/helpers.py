@@ -68,11 +68,9 @@ def write_config(tmp_path: Path, text: str, name: str = NAME) -> Path:
 def with_search(study, **changes):
     """The study with fields of its [search] settings replaced.  It shares the original's modes (the
     same model and sign rule: the same modes), which dataclasses.replace alone would compute again."""
-    new = dataclasses.replace(study, search=dataclasses.replace(study.search, **changes))
-    vars(new)["_mode_cache"] = study._mode_cache
-    if "_scenario_cache" in vars(study):
-        vars(new)["_scenario_cache"] = study._scenario_cache
-    return new
+    from cmsoc.analysis import share_analysis
+
+    return share_analysis(dataclasses.replace(study, search=dataclasses.replace(study.search, **changes)), study)
 
 
 # -- the command line in process ------------------------------------------------------------------

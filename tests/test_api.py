@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import cmsoc
+from cmsoc.analysis import analysis
 
 
 def test_version_and_all():
@@ -51,7 +52,7 @@ def test_study_built_in_python_gives_dataframes():
     df = c.to_frame()
     assert list(df["mode"]) == [1, 2] and (df["alpha"] > 0).all()
     assert c.to_dict()["poles"][0]["alpha"] == pytest.approx(df["alpha"][0])
-    assert study.modes.to_frame()["omega"][1] == pytest.approx(np.sqrt(2 * 9.8), rel=1e-9)   # ω² = 2g/L
+    assert analysis(study).modes.to_frame()["omega"][1] == pytest.approx(np.sqrt(2 * 9.8), rel=1e-9)   # ω² = 2g/L
 
 
 def test_settings_objects_are_frozen(gantry):

@@ -22,6 +22,7 @@ import pytest
 import scipy.linalg as sl
 
 from helpers import ROOT, shared_data
+from cmsoc.analysis import analysis
 
 T1_PRINTED = "3.7954"          # s, the dense solution quoted for these matrices (5 digits)
 
@@ -60,16 +61,16 @@ def study(bench):
 
 def test_first_period(study):
     assert study.model.n_dof == 296
-    T1 = 2 * math.pi / study.modes.omega[0]
+    T1 = 2 * math.pi / analysis(study).modes.omega[0]
     assert f"{T1:.5g}" == T1_PRINTED
-    assert study.modes.n_condensed == 0 and study.modes.n_rigid == 0
+    assert analysis(study).modes.n_condensed == 0 and analysis(study).modes.n_rigid == 0
 
 
 def test_six_periods_against_dense_eigh(study, matrices):
     M, K = matrices
     np.testing.assert_array_equal(study.model.mass.toarray(), M)
     np.testing.assert_array_equal(study.model.stiffness.toarray(), K)
-    T = 2 * np.pi / study.modes.omega[:6]
+    T = 2 * np.pi / analysis(study).modes.omega[:6]
     mu = sl.eigh(M, K, eigvals_only=True)[::-1][:6]          # 1/ω², largest first: the low modes, accurate
     np.testing.assert_allclose(T, 2 * np.pi * np.sqrt(mu), rtol=1e-8)
     # the rotations condensed as if massless (the well-conditioned problem a plain eigh solves): the
@@ -95,7 +96,7 @@ def test_dof_layout(bench, study, matrices):
     others = np.delete(d, floors)
     assert others.max() < 0.25 * d[floors].min()             # the single-node ux/uy masses are ≤ 5.8e4 kg
     assert not np.any(M - np.diag(d))                        # lumped
-    phi = study.modes.shapes[:, 0]
+    phi = analysis(study).modes.shapes[:, 0]
     sway = phi[floors]
     assert np.all(np.diff(sway) > 0)                          # monotone from storey 1 to the roof
     assert d[floors] @ sway ** 2 > 0.99                       # 99.9 % of mode 1's (unit) mass is floor sway

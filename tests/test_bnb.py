@@ -12,6 +12,7 @@ from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_de
 from cmsoc.placement.scoring import Scorer
 
 from helpers import damage_row
+from cmsoc.analysis import analysis
 
 
 def objective_values(scorer: Scorer, sets: np.ndarray, objective: str) -> np.ndarray:
@@ -167,7 +168,7 @@ def mast6(mast):
     """The participations of the shipped mast's 141 members in its first 6 modes."""
     from cmsoc.placement.candidates import build_candidates
 
-    return build_candidates(mast.model, mast.compute_modes(6), "members", mast.actuators, 6).participation
+    return build_candidates(mast.model, analysis(mast).compute_modes(6), "members", mast.actuators, 6).participation
 
 
 def robust_values(P, n_a, objective, sets):

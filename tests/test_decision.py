@@ -14,6 +14,7 @@ from cmsoc.placement.decision import Limits, check_limits, decide
 from cmsoc.placement.search import run_search
 
 from helpers import CONFIGS, run_cli, with_search
+from cmsoc.analysis import analysis
 
 STEEL_YIELD = 2.35e8            # Pa, S235: the yield_stress of configs/mast.toml's steel
 
@@ -75,7 +76,7 @@ def test_envelope_scales_with_sqrt_energy_and_bounds_the_case(frame):
     base = with_search(frame, actuators=(1, 2), top=4, check_top=4)
     case = run_search(base)
     eta = np.array(frame.case("case1").initial_modal)
-    omega = frame.modes_upto(3).omega[:3]
+    omega = analysis(frame).modes_upto(3).omega[:3]
     e0 = 0.5 * float(np.sum(omega**2 * eta**2))                  # η̇(0) = 0
     env = run_search(with_search(base, load="envelope", energy=e0))
     env4 = run_search(with_search(base, load="envelope", energy=4 * e0))
@@ -101,7 +102,7 @@ def test_stroke_is_the_elongation_of_the_actuator(frame):
     a = frame.actuators["F1"]
     t = np.linspace(0, 3 * cc.t_ef, 20001)
     eta = cc.states(t)[:, :3]
-    q = eta @ frame.modes_upto(3).shapes[:, :3].T
+    q = eta @ analysis(frame).modes_upto(3).shapes[:, :3].T
     b = frame.model.input_matrix([a])[:, 0]
     sampled = np.abs(q @ b).max()
     assert cc.peak_strokes[0] == pytest.approx(sampled, rel=1e-6)
@@ -124,7 +125,7 @@ def test_shipped_mast_members_have_their_capacity(mast):
     mesh = mast.model.mesh
     assert mast.search.force_limit == "capacity"
     from cmsoc.placement.candidates import build_candidates
-    c = build_candidates(mast.model, mast.modes_upto(3), "members", mast.actuators, 3, mast.search)
+    c = build_candidates(mast.model, analysis(mast).modes_upto(3), "members", mast.actuators, 3, mast.search)
     for a in c.actuators:
         cap = member_capacity(mast.model, a)
         line = next(ln for ln in mesh.lines if {ln.nodes[0], ln.nodes[-1]} == set(a.nodes))
@@ -171,7 +172,7 @@ def test_shipped_mast_search_answers_with_capacity(mast, tmp_path, capsys, monke
 
 def _candidates(study):
     from cmsoc.placement.candidates import build_candidates
-    return build_candidates(study.model, study.modes_upto(3), "members", study.actuators, 3, study.search).actuators
+    return build_candidates(study.model, analysis(study).modes_upto(3), "members", study.actuators, 3, study.search).actuators
 
 
 def _same_set_everywhere(d, folder, capsys, argv, text=None):

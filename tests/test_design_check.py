@@ -318,9 +318,8 @@ def test_closest_ranks_instability_above_utilisation():
 
 def test_too_few_sensors_are_refused_up_front(tmp_path):
     cases = CASE.replace("modes = 2\n", 'modes = 2\nsensors = { position = ["f.uy"], velocity = ["f.uy"] }\n')
-    study = truss(tmp_path, 'case = "ref"\nrequire_stable = true\n', cases=cases)
-    with pytest.raises(InputError) as e:
-        cmsoc.run_search(study)
+    with pytest.raises(InputError) as e:           # when the study is loaded, before any search
+        truss(tmp_path, 'case = "ref"\nrequire_stable = true\n', cases=cases)
     assert e.value.field.endswith("sensors") and "2 controlled modes" in str(e.value)
 
 
@@ -404,7 +403,7 @@ def test_robust_forces_are_the_worst_over_the_models_one_by_one(tmp_path):
     """With robust = "worst" every checked set's peak force (and stroke, t_ef, cost) is the largest of the
     per-model figures computed one by one with cmsoc.control_case on each scenario's model (1e-9); the
     nominal figures stay alongside and every output says "worst over K models"."""
-    from cmsoc.scenarios import scenario_model
+    from cmsoc.placement.scenarios import scenario_model
 
     study = truss(tmp_path, 'case = "ref"\nrobust = "worst"\ncheck_top = 4\n' + SCENARIOS)
     res = cmsoc.run_search(study)

@@ -1,4 +1,4 @@
-"""The exhaustive route on Dask (cmsoc.placement.distributed): real local clusters, no mocks (the tests
+"""The exhaustive route on Dask (cmsoc.placement.exhaustive_dask): real local clusters, no mocks (the tests
 that start one are end to end: marked slow).
 
 Every distributed tally must equal the in-process ``exhaustive`` tally exactly: counts,
@@ -17,7 +17,7 @@ from cmsoc.placement.enumerate import Tally, chunk_plan, exhaustive, exhaustive_
 from cmsoc.placement.scoring import Scorer
 
 distributed = pytest.importorskip("distributed")
-from cmsoc.placement.distributed import DaskOptions, exhaustive_distributed  # noqa: E402
+from cmsoc.placement.exhaustive_dask import DaskOptions, exhaustive_distributed  # noqa: E402
 
 
 def assert_same(a: Tally, b: Tally):

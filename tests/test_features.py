@@ -9,6 +9,7 @@ import pytest
 from cmsoc.cases import control_case, modal_problem
 from cmsoc.cli import main
 from cmsoc.config import load_study
+from cmsoc.analysis import analysis
 
 SHAFT = """
 title = "shaft with a tip disc"
@@ -47,7 +48,7 @@ outputs = ["b.ux", "b.uy"]
 name = "twist"
 actuators = ["P", "T"]
 modes = 3
-sensors = { position = ["b.ux"], velocity = ["b.ux"] }
+sensors = { position = ["b.ux", "b.uy", "b.uz"], velocity = ["b.ux", "b.uy", "b.uz"] }
 """
 
 
@@ -63,7 +64,7 @@ def test_tip_disc_torsion_and_rotary_inertia(shaft):
     G = 210e9 / 2.6
     J = np.pi * 0.02**4 / 32
     target = np.sqrt(G * J / (1.0 * 0.5))
-    omega = shaft.compute_modes(12).omega
+    omega = analysis(shaft).compute_modes(12).omega
     assert omega[np.argmin(abs(omega - target))] == pytest.approx(target, rel=2e-3)
 
 
@@ -116,6 +117,6 @@ def test_member_actuator_strain_energy(tmp_path, capsys):
 def test_xy_path_plot(tmp_path, capsys):
     """`control --plots` (end to end) writes the xy path of a point's two outputs."""
     p = tmp_path / "shaft.toml"
-    p.write_text(SHAFT.replace('sensors = { position = ["b.ux"], velocity = ["b.ux"] }', ""))
+    p.write_text(SHAFT.replace('sensors = { position = ["b.ux", "b.uy", "b.uz"], velocity = ["b.ux", "b.uy", "b.uz"] }', ""))
     assert main(["control", str(p), "--plots", str(tmp_path / "plots"), "--t-end", "0.5"]) == 0
     assert (tmp_path / "plots" / "twist_path_b.png").stat().st_size > 1000

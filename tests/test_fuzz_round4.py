@@ -105,8 +105,9 @@ def test_bnb_checkpoint_content_is_checked_not_only_its_checksum(tmp_path, edit,
 # -- exhaustive (Dask) checkpoints: stored κ rescored ------------------------------------------------
 def test_exhaustive_checkpoint_with_every_kappa_halved_is_refused():
     """κ halved in the front, the top and the best together kept "best κ ≤ every κ" and was accepted."""
-    from cmsoc.placement import distributed as dist
-    from cmsoc.placement.distributed import _Damaged, _rescored
+    from cmsoc.placement import exhaustive_dask as dist
+    from cmsoc.engine.checkpoint import Damaged as _Damaged
+    from cmsoc.placement.exhaustive_dask import _rescored
 
     scorer = Scorer(B, 2)
     sets = np.array([[0, 1], [2, 5]])

@@ -14,6 +14,7 @@ import pytest
 from cmsoc.config import load_study
 from cmsoc.errors import InputError
 from cmsoc.structural import actuator_set
+from cmsoc.analysis import analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data" / "import"
@@ -38,7 +39,7 @@ def explicit_frame_toml(frame) -> str:
 
 def structural(study, name):
     c = study.case(name)
-    return actuator_set(study.model, study.modes, study.actuator_list(c.actuators), c.modes)
+    return actuator_set(study.model, analysis(study).modes, study.actuator_list(c.actuators), c.modes)
 
 
 def assert_same_cases(a, b, cases=TABLE_CASES):
@@ -57,7 +58,7 @@ def test_explicit_nodes_elements_equal_keypoint_lines(frame, tmp_path):
     cfg.write_text(explicit_frame_toml(frame))
     study = load_study(cfg)
     assert study.model.mesh.n_nodes == 40 and len(study.model.mesh.lines) == 41
-    np.testing.assert_allclose(study.modes.omega, frame.modes.omega, rtol=RTOL)
+    np.testing.assert_allclose(analysis(study).modes.omega, frame.modes.omega, rtol=RTOL)
     assert_same_cases(study, frame)
     assert study.model.dof_labels == frame.model.dof_labels
 
@@ -191,14 +192,14 @@ def chain_config(tmp_path, mass, stiffness, extra=""):
 
 
 def check_chain(study):
-    np.testing.assert_allclose(study.modes.omega, OMEGA_CHAIN, rtol=1e-12)
+    np.testing.assert_allclose(analysis(study).modes.omega, OMEGA_CHAIN, rtol=1e-12)
     m = study.model
     assert m.dof_labels == ("1.ux", "2.ux") and m.node_dofs == ("ux", "uy")
     np.testing.assert_allclose(m.stiffness.toarray(), K_CHAIN, rtol=1e-12)
     # the actuator between 1 and 2 pushes node 2 along +x, node 1 along -x
     np.testing.assert_allclose(m.input_matrix([study.actuators["A"]]).ravel(), [-1.0, 1.0])
     from cmsoc.placement.candidates import build_candidates
-    assert build_candidates(m, study.modes, "members", study.actuators, 2).names == ("S1", "A")
+    assert build_candidates(m, analysis(study).modes, "members", study.actuators, 2).names == ("S1", "A")
 
 
 @pytest.mark.parametrize("fmt", ["auto", "abaqus"])

@@ -1,10 +1,8 @@
 """Typed model specs: a frame from plain data (no TOML, no tables) through scenarios, search and capacity
-checks; the spec route equals the TOML route; model/ and the numerical modules import no configuration."""
+checks; the spec route equals the TOML route (the layers' imports: tests/test_architecture.py)."""
 
-import ast
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,32 +10,9 @@ import pytest
 import cmsoc
 from cmsoc.capacity import member_capacity
 from cmsoc.errors import InputError
-from cmsoc.scenarios import scenario_model
+from cmsoc.placement.scenarios import scenario_model
+from cmsoc.analysis import analysis
 
-SRC = Path(cmsoc.__file__).parent
-UPPER = ("config", "config_model", "settings", "cases", "report", "cli", "scenarios")
-
-
-def _imports(path: Path) -> set[str]:
-    """The cmsoc modules ``path`` imports (absolute names, relative imports resolved)."""
-    pkg = path.relative_to(SRC.parent).with_suffix("").parts[:-1]
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom):
-            base = list(pkg[:len(pkg) - node.level + 1]) if node.level else []
-            mod = ".".join(base + ([node.module] if node.module else []))
-            out.add(mod)
-            out.update(f"{mod}.{a.name}" for a in node.names)
-        elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-    return out
-
-
-@pytest.mark.parametrize("path", sorted((SRC / "model").glob("*.py")) + [SRC / "modal.py", SRC / "structural.py"],
-                         ids=lambda p: p.name)
-def test_the_model_layer_imports_no_configuration(path):
-    bad = {m for m in _imports(path) for up in UPPER if m == f"cmsoc.{up}" or m.startswith(f"cmsoc.{up}.")}
-    assert not bad, f"{path.name} imports {sorted(bad)}"
 
 
 def _truss(scale_E: float = 1.0):
@@ -79,7 +54,7 @@ def test_a_frame_from_arrays_goes_through_scenarios_search_and_capacities():
     study = cmsoc.Study(model=model, cases=(case,), search=search, scenarios=(stiffer,), mode_count=4)
     # the scenario scales the spec: E × 1.21 scales K, so ω × 1.1 exactly
     sm = scenario_model(study, stiffer)
-    np.testing.assert_allclose(cmsoc.modal_analysis(sm, 4).omega, study.modes.omega[:4] * 1.1, rtol=1e-12)
+    np.testing.assert_allclose(cmsoc.modal_analysis(sm, 4).omega, analysis(study).modes.omega[:4] * 1.1, rtol=1e-12)
     result = cmsoc.run_search(study, with_control=False)
     assert all(g.status == "exhaustive" for g in result.groups)
     # a member's capacity from the spec's material and section, by hand: σ_y·A and π²EI/L²
@@ -134,23 +109,3 @@ def test_the_shipped_frame_builds_from_its_spec_again(frame):
     assert scaled.sections["member"].area == 2 * frame.model.spec.sections["member"].area
 
 
-def test_no_import_circle_in_the_package():
-    """Every cmsoc module's imports of other cmsoc modules (function-level ones included) form no circle."""
-    mods = {}
-    for p in SRC.rglob("*.py"):
-        name = ".".join(p.relative_to(SRC.parent).with_suffix("").parts)
-        mods[name.removesuffix(".__init__")] = p
-    edges = {m: {t for t in _imports(p) if t in mods and t != m} for m, p in mods.items()}
-    state: dict[str, int] = {}
-
-    def visit(m, path):
-        state[m] = 1
-        for t in edges[m]:
-            if state.get(t) == 1:
-                raise AssertionError("import circle: " + " -> ".join(path[path.index(t):] + [t]))
-            if t not in state:
-                visit(t, path + [t])
-        state[m] = 2
-    for m in sorted(mods):
-        if m not in state:
-            visit(m, [m])

@@ -11,6 +11,7 @@ from cmsoc.model.frame import PointMass, RigidBody, Section, Support, build_fram
 from cmsoc.model.lumped import build_lumped
 from cmsoc.model.matrices import MatrixFiles, build_matrices
 from cmsoc.model.mesh import LineSpec, mesh_lines
+from cmsoc.analysis import analysis
 
 BETA_L = (1.8751, 4.6941, 7.8548)       # clamped-free beam roots, cos βL cosh βL = −1 (5 digits)
 E, RHO, L = 210e9, 7850.0, 2.0
@@ -167,7 +168,7 @@ def test_matrices_config_relative_paths(frame, tmp_path):
                    '[actuators]\nP = { vector = { "27.ux" = 1.0 } }\n'
                    '[[cases]]\nname = "c"\nactuators = ["P"]\nmodes = 3\n')
     study = load_study(cfg)
-    np.testing.assert_allclose(study.modes.omega, frame.modes.omega[:3], rtol=1e-10)
+    np.testing.assert_allclose(analysis(study).modes.omega, frame.modes.omega[:3], rtol=1e-10)
 
 
 def test_lumped_rigid_body_modes_allowed():

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from cmsoc import thesis as th
 from cmsoc.config import Symmetry
-from cmsoc.placement.bound import kappa_lower_bound
+from cmsoc.engine.relaxation import kappa_lower_bound
 from cmsoc.placement.candidates import CandidateOptions, build_candidates, canonical
 from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
 from cmsoc.placement.optimiser import local_search
@@ -102,7 +102,7 @@ def test_kappa_bound_routes_agree(n_a, extra, m, seed):
     (the reference route) agree: each overstates t* (of the scaled problem) by at most
     1e-6·max(1, |t*|) (our gap tolerance; cvxpy's safety margin), so ln κ = −U/2 differs by at
     most 1e-6·max(1, |t*|); and the certificate U(X) ≥ t* for an arbitrary X ≻ 0."""
-    from cmsoc.placement.bound import dual_bound
+    from cmsoc.engine.relaxation import dual_bound
 
     rng = np.random.default_rng(seed)
     b = rng.standard_normal((m, n_a + extra)) * rng.uniform(0.1, 10)

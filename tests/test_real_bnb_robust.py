@@ -9,6 +9,7 @@ import pytest
 
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound
 from cmsoc.placement.scoring import Scorer
+from cmsoc.analysis import analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = '''
@@ -30,12 +31,12 @@ scale = { "sections.member.Iz" = 0.8 }
 def frame_models(tmp_path_factory):
     from cmsoc.config import load_study
     from cmsoc.placement.candidates import build_candidates
-    from cmsoc.scenarios import scenario_participations
+    from cmsoc.placement.scenarios import scenario_participations
 
     path = tmp_path_factory.mktemp("robust") / "frame.toml"
     path.write_text((ROOT / "configs" / "frame.toml").read_text() + SCENARIOS)
     study = load_study(path)
-    cands = build_candidates(study.model, study.compute_modes(3), "node_pairs", study.actuators, 3)
+    cands = build_candidates(study.model, analysis(study).compute_modes(3), "node_pairs", study.actuators, 3)
     return [cands.participation] + [s.participation for s in scenario_participations(study, 3, cands)]
 
 

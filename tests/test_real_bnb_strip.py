@@ -14,6 +14,7 @@ import pytest
 
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound
 from cmsoc.placement.scoring import Scorer
+from cmsoc.analysis import analysis
 
 STRIP = '''title = "simply supported aluminium strip"
 [model]
@@ -52,7 +53,7 @@ def strip(tmp: Path, divisions: int, n_m: int):
     path.write_text(STRIP.format(divisions=divisions, n_m=n_m))
     study = load_study(path)
     model = study.model
-    modes = study.compute_modes(n_m)
+    modes = analysis(study).compute_modes(n_m)
     rz = [model.node_dof(n, "rz") for n in range(1, len(model.mesh.coords) + 1)]
     x = model.mesh.coords[:, 0]
     P = model.transform[rz].toarray() @ modes.shapes[:, :n_m]

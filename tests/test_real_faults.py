@@ -25,8 +25,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import cmsoc.tolerances
 from cmsoc.errors import InputError
-from cmsoc.placement import distributed as dist
-from cmsoc.placement.distributed import DaskOptions, exhaustive_distributed
+from cmsoc.engine import checkpoint as dist        # the one checkpoint module (its checksum)
+from cmsoc.placement.exhaustive_dask import DaskOptions, exhaustive_distributed
 from cmsoc.placement.enumerate import EnumerationOptions, Tally, exhaustive
 from cmsoc.placement.methods import METHODS, GroupProblem
 from cmsoc.placement.scoring import Scorer
@@ -398,7 +398,7 @@ def bnb_count(b: np.ndarray, n_a: int, time_limit, objective="score", mirror=Non
     """(sets counted as evaluated, sets of the space) of the branch_and_bound method, as the group
     reports them (tally.n_evaluated + the certificate's n_scored)."""
     opts = SearchSettings(modes=(b.shape[1],), actuators=(n_a,), objective=objective, top=3)
-    problem = GroupProblem(Scorer(b, n_a), n_a, opts, time_limit, tuple(require), mirror)
+    problem = GroupProblem(Scorer(b, n_a), n_a, opts.method_role, time_limit, tuple(require), mirror)
     tally = Tally(top_k=3)
     cert = METHODS["branch_and_bound"](problem, tally)
     return tally.n_evaluated + cert.n_scored, problem.n_sets

@@ -1,5 +1,6 @@
 """Seeded fuzz of the command line over every model format, every subcommand, option and path
-mutations and config mutations (the breadth the fuzz report of test_fuzz.py asked for).
+mutations and config mutations (the breadth the fuzz report of test_fuzz.py asked for), with the mutation
+classes of issue #34.
 
 Nine models, each built once per module (when first used): the spring chain of ``helpers.chain_model`` as Matrix Market
 with a ``node,dof`` map, as ``.npz``, as Abaqus ``*MATRIX GENERATE`` files, as a Nastran DMIG punch
@@ -12,14 +13,29 @@ One ``random.Random(SEED)`` draws (model, command, mutation) for every run of :f
 the cheap commands.  Each run is in process (``helpers.run_cli``) in a folder of its own, with ``TMPDIR``
 pointed at a folder that must stay empty.
 
+The mutations of issue #34: a config that is not UTF-8 text (latin-1 and cp1252 bytes, NUL, ESC, a lone
+surrogate, random bytes, UTF-16, a byte-order mark) and model files with a latin-1 byte or a NUL in a line;
+5,000-digit integers in the config and as option values; empty keys and empty strings; [search] with a huge
+check_top over [[scenarios]] (robust = "worst"), decide = "cost", near_optimal with large ε; tiny maneuver
+horizons (in [maneuver] and --horizon); tiny effort weights; ``--workers`` above the search's one group;
+outputs (--out, --plots, the checkpoint of --resume) that are dangling symbolic links, a link out of the
+run's folder and a link to itself.
+
 The contract checked on every run: exit 0 or 2, never a traceback or "internal error"; exit 2 prints one
-``error:`` line of at most 400 characters naming the config file (and nothing on stdout); ``--json``
-with exit 0 prints one JSON object without NaN (``search``: every group's n_evaluated ≤ n_sets);
+``error:`` line of at most 400 characters naming the config file (after any plausibility ``warning:`` lines,
+which name it too), without an empty part in the field it names, control characters or Python's own words
+(an exception's name, "codec can't decode"), and nothing on stdout; ``--json`` with exit 0 prints one JSON
+object without NaN, with no negative cost or peak force (``search``: every group's n_evaluated ≤ n_sets,
+and in a robust search no set's worst-case κ below its nominal κ);
 nothing written outside the run's folder, nothing left in $TMPDIR, no temporary ``.*.old`` / ``.*.new``
-(or other hidden) leftovers, a link to an output folder stays a link, an existing file named as an output
-folder is kept.  Violations found in the tool are listed in :data:`KNOWN`, each with a run that must still
-show it (a strict xfail), so a fix shows up as a failure that asks for the entry to be removed.  A search
-on an unreachable Dask scheduler, with a connect budget of 1 s, is a test of its own.
+(or other hidden) leftovers, every link stays the link it was and no dangling link's target is created, an
+existing file named as an output folder is kept; every run ends within RUN_BUDGET (the hang guard: a run
+still going then is interrupted and reported).  Violations found in the tool are listed in :data:`KNOWN`,
+each with a run that must still show it (a strict xfail), so a fix shows up as a failure that asks for the
+entry to be removed.  Two causes found by this fuzz run in a process of their own (what an in-process run
+could not survive while they failed): a NUL byte in a Matrix Market file (it crashed scipy's reader) and a
+search with 64 local workers (it hung).  A search on an unreachable Dask scheduler, with a connect budget of
+1 s, is a test of its own.
 """
 
 from __future__ import annotations
@@ -30,6 +46,7 @@ import random
 import re
 import shutil
 import tempfile
+import unicodedata
 from collections import Counter
 from pathlib import Path
 
@@ -39,7 +56,7 @@ import pytest
 from helpers import CONFIGS, DATA, NAME, ROOT, chain_model, parse_json, run_cli
 
 SEED = 20240611
-N_RUNS = 300
+N_RUNS = 500
 COMMANDS = ("modes", "structural", "control", "verify", "maneuver", "export", "search")
 # after the runs that cover every (model, command) and every mutation value, the draws favour the commands
 # that cost milliseconds: a maneuver's collocation check costs 0.1-0.3 s, a search's report figure 0.5 s
@@ -268,31 +285,61 @@ OPTION_KINDS = {
     "verify": ("case", "plots", "dt", "t-end", "load-step", "method", "modes"),
     "maneuver": ("case", "plots", "horizon", "method"),
     "export": ("out",),
-    "search": ("out", "method", "top", "time-limit", "resume", "scheduler"),
+    "search": ("out", "method", "top", "time-limit", "resume", "scheduler", "workers"),
 }
 OPTION_KINDS_ALL = tuple(dict.fromkeys(k for c in COMMANDS for k in OPTION_KINDS[c]))
-CONFIG_KINDS = ("none", "huge", "tiny", "bigint", "longstr", "emptykey", "unknownkey")
-FILE_KINDS = ("missing", "garbage", "truncated", "folder")
+CONFIG_KINDS = ("none", "huge", "tiny", "bigint", "longstr", "emptykey", "emptystr", "unknownkey", "bytes",
+                "searchkeys", "tinyhorizon", "tinyweights")
+FILE_KINDS = ("missing", "garbage", "truncated", "folder", "nonutf8", "nul")
+# the config mutations that only one stage reads (the others load the file and ignore the value)
+CONFIG_COMMANDS = {"searchkeys": ("search",), "tinyhorizon": ("maneuver",),
+                   "tinyweights": ("control", "maneuver")}   # (verify and search: control's stage again)
 METHODS = {"verify": ("modal", "newmark", "euler"), "maneuver": ("exact", "collocation", "qp", "shooting"),
            "search": ("auto", "exhaustive", "branch_and_bound", "local", "genetic")}
-TARGETS = ("", "/dev/null/x", "a" * 300, "afile", "afile/sub", "new/deeper/out", "link")
+# Output targets: "link" is a link to a folder; "dangling" a link to does/not/exist, "up" a dangling link to
+# a folder beside the run's, "loop" a link to itself: none of their targets may be created (made by execute).
+TARGETS = ("", "/dev/null/x", "a" * 300, "afile", "afile/sub", "new/deeper/out", "link",
+           "dangling", "dangling/sub", "up", "loop")
 WRITTEN = ("new/deeper/out", "link")        # targets that can be written: --plots only where no figure is drawn
-COUNTS = (0, -1, 10 ** 6, "x", "9" * 400, 2)
+LINKS = {"link": "real", "dangling": "does/not/exist", "up": "../{run}.outside/out", "loop": "loop"}
+BIG = "9" * 5000                # 5,000 digits: beyond Python's 4,300-digit limit of int(str)
+COUNTS = (0, -1, 10 ** 6, "x", "9" * 400, BIG, 2)
 STEPS = (0, -1, 1e-12, 1e12, "nan", 0.05)
-VALUES = {"count": COUNTS, "modes": COUNTS, "top": (0, -1, "x", 10 ** 6),        # --top: a report each success
+# [search] keys added (and with "scen": robust = "worst" over one [[scenarios]] of the model, see SCALE):
+# a huge check_top over scenarios, decide = "cost", near_optimal with large epsilons
+SEARCH_KEYS = {"scen*top": 'robust = "worst"\ncheck_top = 1000000',
+               "scen*bigtop": f'robust = "worst"\ncheck_top = {BIG}',
+               "decide=cost": 'decide = "cost"\ncheck_top = 1000000',
+               "near=1e6": "near_optimal = 1e6\nnear_optimal_max = 1000000",
+               "near=1e150": "near_optimal = 1e150", "near=1e300": "near_optimal = 1e300",
+               "near*bnb": 'near_optimal = 1000.0\nmethod = "branch_and_bound"'}
+SCALE = {"portal": '"materials.steel.E" = 1.05', "frame3d": '"materials.steel.E" = 1.05', "gantry": '"mass" = 1.1'}
+# the bytes a "bytes" mutation puts into a string of the config (cp1252: into a comment); binary, utf16 and
+# bom replace or prefix the whole file
+BYTES = {"latin1": "café".encode("latin-1"), "cp1252": "\u201cquoted\u201d".encode("cp1252"), "nul": b"\x00",
+         "esc": b"\x1b[31m", "surrogate": b"\xed\xa0\x80"}
+VALUES = {"count": COUNTS, "modes": COUNTS, "top": (0, -1, "x", 10 ** 6, BIG),   # --top: a report each success
           "case": ("nope", "", "c" * 500),                                          # and the model's CASES
           "t-end": STEPS, "dt": STEPS, "load-step": STEPS, "time-limit": (0, -1, "nan", 1e-12),
-          "horizon": (1e-9, -1, 0.5),                                               # 1e9: below
+          "horizon": (1e-9, 2e-8, 1e-6, -1, 0.5),                                   # 1e9: below
           "route": ("riccati", "operator", "newton"), "plots": TARGETS, "out": TARGETS,
-          "resume": ("bytes", "empty", "npz", "file"),
+          "resume": ("bytes", "empty", "npz", "file", "dangling"),
           "scheduler": ("tcp://", "tls://x:1", "ucx://x:1", "tcp://x:99999"),
-          "huge": ("1e300", "-1e300", "1e12"), "tiny": ("1e-300", "1e-12"), "bigint": ("9" * 5000,),
-          "longstr": ("x" * 5000,), "emptykey": ('"" = 1',), "unknownkey": ("colour = 1",), "none": (None,)}
+          "workers": (0, -1, 2, BIG),            # 2: more local workers than the search's one group (and 2-3 sets)
+          "huge": ("1e300", "-1e300", "1e12"), "tiny": ("1e-300", "1e-12"),
+          "bigint": (BIG, "-" + BIG, BIG + ".5", "1" + "0" * 4300),
+          "longstr": ("x" * 5000,), "emptystr": ("",), "emptykey": ('"" = 1', '"" = { "" = 1 }', '[""]'),
+          "unknownkey": ("colour = 1",), "none": (None,),
+          "bytes": tuple(BYTES) + ("binary", "utf16", "bom"), "searchkeys": tuple(SEARCH_KEYS),
+          "tinyhorizon": ("2e-8", "1e-6", "1e-3"),                                # [maneuver] horizon
+          "tinyweights": ("1e-150", "1e-100", "1e-60", "1e-30", "1e-20")}         # the effort weight (gantry: R)
+# (effort = 1e-12 is solved, with poles near 1e7 s⁻¹: control then costs 1-2 s on the chain, a fuzz run too many)
 # --horizon 1e9 costs 3 s on seven of the models, 24 s on the gantry and 49 s on the frame3d: not in the
 # plan (the long-horizon regression is tests/test_real_inputs.py::test_long_horizon_maneuver_has_no_closed_form).  --horizon 1e-9 costs
 # IPOPT 1-3 s: covered once, not drawn again.
-COSTLY = (("horizon", 1e-9),)
-PER_COMMAND = ("out", "t-end")      # every value once per command that has the option; the others once
+# --workers 2 starts a local Dask cluster (1-3 s): covered once too.
+COSTLY = (("horizon", 1e-9), ("workers", 2))
+PER_COMMAND = ("out", "t-end", "tinyweights")   # every value once per command it applies to; the others once
 FAMILIES = {"option": 5, "config": 4, "file": 2}     # weights of the random draws' mutation families
 
 
@@ -334,6 +381,8 @@ def universe(kind: str) -> tuple:
 def applies(model: str, command: str, kind: str, value) -> bool:
     """Whether mutation (kind, value) can be tried on ``model`` with ``command`` (and is not too slow)."""
     if family(kind) == "option" and kind not in OPTION_KINDS[command] or family(kind) == "file" and not FILES[model]:
+        return False
+    if command not in CONFIG_COMMANDS.get(kind, (command,)):
         return False
     if kind == "method":
         return value in METHODS.get(command, ())
@@ -387,6 +436,7 @@ def plan(n: int = N_RUNS, seed: int = SEED) -> list[Run]:
 NUMBER = re.compile(r"(?<=[=\[,])(\s*)([-+]?\d[\d_]*(?:\.\d+)?(?:[eE][-+]?\d+)?)(?=\s*[,\]}#\n])")
 STRING = re.compile(r'"([^"\n]*)"')
 HEADER = re.compile(r"^\[.*$", re.MULTILINE)
+HORIZON = re.compile(r"(\[maneuver\]\n(?:[^\[\n]*\n)*?horizon = )([^\s#]+)")
 
 
 def _pick(matches: list, where: float):
@@ -401,21 +451,67 @@ def mutate_text(text: str, run: Run) -> tuple[str, str]:
         at = _pick([0] + [m.end() + 1 for m in HEADER.finditer(text)], run.where)
         after = text[:at].rstrip("\n").rsplit("\n", 1)[-1] if at else "(top)"
         return text[:at] + f"{run.value}\n" + text[at:], f"{run.value!r} inserted after {after!r}"
-    if run.kind == "longstr":
+    if run.kind in ("longstr", "emptystr"):
         m = _pick(list(STRING.finditer(text)), run.where)
-        return text[:m.start(1)] + run.value + text[m.end(1):], f"string {m.group(0)!r} -> {len(run.value)} x's"
+        return text[:m.start(1)] + run.value + text[m.end(1):], f"string {m.group(0)!r} -> {len(run.value)} x's" \
+            if run.value else f"string {m.group(0)!r} -> \"\""
+    if run.kind == "searchkeys":
+        scale = SCALE.get(run.model, '"stiffness" = 1.1')          # matrices models
+        scenario = f'\n[[scenarios]]\nname = "perturbed"\nscale = {{ {scale} }}\n'
+        added = SEARCH_KEYS[run.value]
+        text = text.replace("[search]\n", f"[search]\n{added}\n", 1)
+        return text + (scenario if run.value.startswith("scen") else ""), f"[search] {added!r}" + (
+            f" and {scenario.strip()!r}" if run.value.startswith("scen") else "")
+    if run.kind == "tinyhorizon":
+        return HORIZON.sub(lambda m: m.group(1) + run.value, text, count=1), f"[maneuver] horizon = {run.value}"
+    if run.kind == "tinyweights":
+        if "R = [1.0, 1.0]" in text:                    # the gantry's cases give Qd, Qv and R
+            return text.replace("R = [1.0, 1.0]", f"R = [{run.value}, {run.value}]"), f"every R = [{run.value}, ...]"
+        weights = f"weights = {{ potential = 1.0, kinetic = 1.0, effort = {run.value} }}"
+        return text.replace("[control]\n", f"[control]\n{weights}\n", 1), f"[control] {weights}"
     m = _pick(list(NUMBER.finditer(text)), run.where)
     line = text.count("\n", 0, m.start()) + 1
     new = run.value if len(run.value) < 20 else f"{run.value[0]}*{len(run.value)}"
     return text[:m.start(2)] + run.value + text[m.end(2):], f"line {line}: number {m.group(2)} -> {new}"
 
 
+def mutate_bytes(text: str, run: Run) -> tuple[bytes, str]:
+    """The config's bytes with ``run``'s "bytes" mutation (a file that is not UTF-8 text), and what was done."""
+    data = text.encode("utf-8")
+    if run.value == "binary":
+        return random.Random(run.index).randbytes(300), "300 random bytes"
+    if run.value == "utf16":
+        return text.encode("utf-16"), "the config in UTF-16 (with its byte-order mark)"
+    if run.value == "bom":
+        return b"\xef\xbb\xbf" + data, "a UTF-8 byte-order mark first"
+    if run.value == "cp1252":                   # a Windows editor's curly quotes in a comment after a header
+        m = _pick(list(HEADER.finditer(text)), run.where)
+        at = len(text[:m.end() + 1].encode("utf-8"))
+        return data[:at] + b"# " + BYTES["cp1252"] + b"\n" + data[at:], f"a cp1252 comment after {m.group(0)!r}"
+    m = _pick(list(STRING.finditer(text)), run.where)
+    at = len(text[:m.start(1)].encode("utf-8"))
+    return data[:at] + BYTES[run.value] + data[at:], f"{BYTES[run.value]!r} put into string {m.group(0)!r}"
+
+
+# File mutations an in-process run could not survive (a crash of a library): none since a NUL byte in a Matrix
+# Market file, which crashed scipy 1.17's reader on signal 11, is refused before it is read
+# (test_a_nul_byte_in_a_matrix_market_file).
+CRASHES: set = set()
+
+
 def mutate_file(folder: Path, run: Run) -> str:
     """Damage one of the model's files in the run's copy; what was done."""
-    name = _pick(FILES[run.model], run.where)
+    name = _pick([f for f in FILES[run.model] if (run.kind, f) not in CRASHES], run.where)
     path = folder / name
     data = path.read_bytes()
     path.unlink()
+    if run.kind in ("nonutf8", "nul"):          # a latin-1 "é" or a NUL byte in the middle of one line
+        lines = data.split(b"\n")
+        k = _pick(range(len(lines)), run.where * len(FILES[run.model]) % 1)
+        half = len(lines[k]) // 2
+        lines[k] = lines[k][:half] + (b"\xe9" if run.kind == "nonutf8" else b"\x00") + lines[k][half:]
+        path.write_bytes(b"\n".join(lines))
+        return f"{name}, line {k + 1}: {run.kind}"
     if run.kind == "garbage":
         path.write_bytes(random.Random(run.index).randbytes(300))
     elif run.kind == "truncated":
@@ -429,6 +525,9 @@ def _resume(folder: Path, out: Path, variant: str) -> str:
     """A garbage checkpoint where `search --resume` looks for it (beside the report folder ``out``)."""
     ck = folder / out.parent / f".{out.name}.checkpoint"
     ck.parent.mkdir(parents=True, exist_ok=True)
+    if variant == "dangling":
+        ck.symlink_to("gone.checkpoint")
+        return f"{ck.name} a link to gone.checkpoint, which does not exist"
     if variant == "file":
         ck.write_bytes(b"not a folder\n")
         return f"{ck.name} a file"
@@ -522,24 +621,128 @@ def _hidden(folder: Path) -> set[str]:
 
 
 LONG_LINE = ": 'error: ' and a message cut at 400"        # how contract() words a KNOWN violation
+# A run's time budget, the hang guard: issue #34's "a clear exit 2 (or a result) within 30 s".  The slowest
+# planned runs (IPOPT at --horizon 1e-9, a search on a local Dask cluster) take 1-3 s on an idle 2-core machine
+# and were measured at 10 s on one with a load of 11-18.  A run still going at the budget is interrupted
+# (SIGALRM: where Python code runs next) and reported.
+RUN_BUDGET = 30.0
+# Python's own words in an error line: the message is the interpreter's, not one in the user's terms
+PYTHON_WORDS = re.compile(r"codec can't (?:de|en)code|not supported between instances of|object has no attribute|"
+                          r"invalid literal for|object is not (?:subscriptable|iterable|callable)|NoneType|"
+                          r"\b[A-Z][A-Za-z]*(?:Error|Exception)\b")
 
 
-def contract(run: Run, code: int, out: str, err: str, folder: Path, hidden_before: set[str]) -> list[str]:
-    """What the run broke of the contract (see the module docstring); [] when nothing."""
+class OverBudget(BaseException):
+    """Raised into a run at RUN_BUDGET (a BaseException: the CLI's last line of defence does not catch it)."""
+
+
+def timed_cli(capsys, argv: list[str]) -> tuple[int | None, str, str, float]:
+    """``helpers.run_cli`` under the hang guard: (status, or None when interrupted at RUN_BUDGET; stdout;
+    stderr; seconds).  Without SIGALRM (another OS, not the main thread) the time is only measured."""
+    import signal
+    import threading
+    import time
+
+    guard = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+
+    def alarm(signum, frame):
+        raise OverBudget(f"over {RUN_BUDGET} s")
+
+    old = signal.signal(signal.SIGALRM, alarm) if guard else None
+    if guard:
+        signal.setitimer(signal.ITIMER_REAL, RUN_BUDGET)
+    t0 = time.monotonic()
+    try:
+        code, out, err = run_cli(capsys, *argv)
+    except OverBudget:
+        cap = capsys.readouterr()
+        code, out, err = None, cap.out, cap.err
+    finally:
+        if guard:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+    return code, out, err, time.monotonic() - t0
+
+
+def _links(folder: Path) -> dict[str, tuple[str, bool]]:
+    """The symbolic links in ``folder`` and in its reports/ (where execute and _resume make them): each
+    one's target and whether that exists."""
+    places = [p for p in (folder, folder / "reports") if p.is_dir() and not p.is_symlink()]
+    return {str(p.relative_to(folder)): (os.readlink(p), p.exists())
+            for place in places for p in place.iterdir() if p.is_symlink()}
+
+
+def _field(line: str) -> str | None:
+    """The field an error line names after the file (``error: FILE: FIELD: message``), if it names one."""
+    rest = line[len(f"error: {NAME}: "):] if line.startswith(f"error: {NAME}: ") else ""
+    field, sep, _ = rest.partition(": ")
+    return field if sep and " " not in field else None
+
+
+def _negative(doc, path: str = "") -> list[str]:
+    """The costs and peak forces below 0 in a JSON document (both are non-negative by definition: J is an
+    integral of a positive semi-definite form, a peak an absolute value)."""
+    if isinstance(doc, list):
+        return [w for i, v in enumerate(doc) for w in _negative(v, f"{path}[{i}]")]
+    if not isinstance(doc, dict):
+        return []
+    bad = [f"{path}.{k} = {v:.4g}" for k, v in doc.items()
+           if k in ("cost", "peak_force") and isinstance(v, (int, float)) and v < 0]
+    bad += [f"{path}.{k}.{a} = {v:.4g}" for k, d in doc.items() if k == "peak_forces" and isinstance(d, dict)
+            for a, v in d.items() if isinstance(v, (int, float)) and v < 0]
+    return bad + [w for k, v in doc.items() for w in _negative(v, f"{path}.{k}")]
+
+
+ROBUST_RTOL = 1e-9     # κ of one set, worst over the models vs nominal: rounding is ~1e-15, the issue's miss 1 %
+
+
+def _robust_below_nominal(doc: dict) -> list[str]:
+    """The sets of a robust search ("worst" over the nominal model and the scenarios) whose worst-case κ is
+    below their own nominal κ, which the worst case includes: (the robust best, its nominal figures) and
+    (the nominal best's worst case, the nominal best) of each group's robust_comparison."""
+    bad = []
+    for g in doc.get("groups", []):
+        rc = g.get("robust_comparison") or {}
+        for worst, nominal in ((g.get("best"), rc.get("robust_best_nominal")),
+                               (rc.get("nominal_best_worst"), rc.get("nominal_best"))):
+            if worst and nominal and worst.get("actuators") == nominal.get("actuators") and \
+                    worst["kappa"] < nominal["kappa"] * (1 - ROBUST_RTOL):
+                bad.append(f"{worst['actuators']}: {worst['kappa']:.6g} < {nominal['kappa']:.6g}")
+    return bad
+
+
+def contract(run: Run, code: int | None, out: str, err: str, folder: Path, hidden_before: set[str],
+             links: dict[str, tuple[str, bool]], seconds: float) -> list[str]:
+    """What the run broke of the contract (see the module docstring); [] when nothing.  ``links``: the
+    links of the run's folder before the run; ``code`` None: interrupted at RUN_BUDGET."""
     why = []
-    if code not in (0, 2):
+    if code is None or seconds > RUN_BUDGET:
+        why.append(f"over the {RUN_BUDGET:g} s budget of a run (a hang): "
+                   + ("interrupted" if code is None else f"{seconds:.1f} s"))
+    if code not in (0, 2, None):
         why.append(f"exit {code}")
     if "Traceback" in err + out or "internal error" in err + out:
-        why.append("traceback / internal error")
+        kind = re.search(r"internal error \((\w+)", err + out)
+        why.append("traceback / internal error" + (f" ({kind.group(1)})" if kind else ""))
+    warnings = [w for w in err.splitlines() if w.startswith("warning: ")]      # plausibility: any number
+    if any(len(w) > 400 or not w.startswith(f"warning: {NAME}: ") for w in warnings):
+        why.append(f"a warning line over 400 characters or not naming {NAME}")
     if code == 2:
-        lines = err.strip("\n").splitlines()
+        lines = [w for w in err.strip("\n").splitlines() if not w.startswith("warning: ")]
+        field = _field(lines[0]).removesuffix("...") if lines and _field(lines[0]) else None
         if len(lines) != 1 or not lines[0].startswith("error:"):
-            why.append(f"stderr is {len(lines)} lines, not one 'error:' line")
+            why.append(f"stderr is {len(lines)} lines (besides warnings), not one 'error:' line")
         elif len(lines[0]) > 400:
             why.append(f"the error line is {len(lines[0])} characters long" +
                        (LONG_LINE if len(lines[0]) - len("error: ") <= 400 else ""))
         elif NAME not in lines[0]:
             why.append(f"the error line does not name {NAME}")
+        elif field is not None and re.search(r"^\.|\.\.|\.$|\.\[|\[\]", field):
+            why.append(f"the error line names a field with an empty part ({field})")
+        elif any(unicodedata.category(c) in ("Cc", "Cs") for c in lines[0]):
+            why.append("the error line holds control characters or lone surrogates")
+        elif PYTHON_WORDS.search(lines[0]):
+            why.append(f"the error line is in Python's words ({PYTHON_WORDS.search(lines[0]).group(0)})")
         if out:
             why.append("exit 2 with output on stdout")
     if code == 0 and run.as_json:
@@ -548,13 +751,21 @@ def contract(run: Run, code: int, out: str, err: str, folder: Path, hidden_befor
             bad = [g for g in doc.get("groups", []) if run.command == "search" and g["n_evaluated"] > g["n_sets"]]
             if bad:
                 why.append(f"n_evaluated > n_sets in {[(g['n_modes'], g['n_actuators']) for g in bad]}")
+            if _negative(doc):
+                why.append(f"a negative cost or peak force: {', '.join(_negative(doc)[:3])}")
+            if _robust_below_nominal(doc):
+                why.append(f"a worst-case κ below the same set's nominal κ: {_robust_below_nominal(doc)[0]}")
         except (ValueError, AssertionError) as e:
             why.append(f"invalid JSON ({str(e)[:100]})")
     leftovers = sorted(_hidden(folder) - hidden_before)
     if leftovers:
         why.append(f"temporary leftovers {leftovers[:4]}")
-    if not (folder / "link").is_symlink():
-        why.append("the link to a folder is no longer a link")
+    now = _links(folder)
+    for name, (target, existed) in links.items():
+        if name not in now or now[name][0] != target:
+            why.append(f"the link {name} is no longer a link to {target}")
+        elif not existed and now[name][1]:
+            why.append(f"the target of the dangling link {name} was created ({target})")
     if (folder / "afile").read_bytes() != b"keep me\n":
         why.append("an existing file named as an output folder was changed")
     return why
@@ -567,8 +778,8 @@ class KnownViolation(AssertionError):
 @dataclasses.dataclass(frozen=True)
 class Known:
     """A contract violation of the tool: the problems it shows as (a regex over contract()'s words), the
-    runs it shows in (None: any command; a regex over Run.label), a run of this module's models that
-    shows it, and a command line that shows it on a shipped config."""
+    runs it shows in (None: any command; a regex over Run.label; None: any model), a run of this module's
+    models that shows it, and a command line that shows it (on a shipped config where one does)."""
 
     problem: str
     command: str | None
@@ -576,15 +787,46 @@ class Known:
     example: Run
     repro: str
     slow: bool = False          # the example takes seconds: a slow test
+    model: str | None = None
 
     def explains(self, run: Run, problem: str) -> bool:
         return (re.fullmatch(self.problem, problem) is not None and self.command in (None, run.command)
-                and (self.label is None or re.fullmatch(self.label, run.label) is not None))
+                and (self.label is None or re.fullmatch(self.label, run.label) is not None)
+                and self.model in (None, run.model))
+
+
+def internal(error: str) -> str:
+    """How contract() words an internal error of type ``error`` (the exit status and the error line)."""
+    return rf"exit 1|traceback / internal error \({error}\)"
 
 
 # Contract violations found by this fuzz (the tool is not changed here): the runs that show them pass, and
 # test_known_violations_still_happen (strict xfail) fails as soon as one is fixed: then remove its entry.
-KNOWN: dict[str, Known] = {}
+KNOWN: dict[str, Known] = {
+    # the exact maneuver's boundary-value solve (maneuver/exact.py, _exact: la.solve) is given infs/NaNs
+    # when the energy-form effort weight is tiny (1e-30 ... 1e-150 on the chain models and the frames)
+    "maneuver: tiny effort weight, NaN in the exact solve": Known(
+        internal("ValueError"), "maneuver", r"tinyweights=1e-(150|100|60|30)",
+        Run(0, "mtx", "maneuver", "tinyweights", "1e-60", 0.0, False, False),
+        "configs/frame.toml with effort = 1e-60 in [control] weights: cmsoc-place maneuver frame.toml "
+        "--case maneuver1 -> internal error (ValueError: array must not contain infs or NaNs)"),
+    # with effort = 1e-150 on the frame3d the exact route's propagator (exact.py, _Propagator.__init__) gets a
+    # step count too large for a float and np.sqrt fails on the Python int
+    "maneuver: effort weight 1e-150, a Python int in np.sqrt": Known(
+        internal("TypeError"), "maneuver", r"tinyweights=1e-150",
+        Run(0, "frame3d", "maneuver", "tinyweights", "1e-150", 0.0, False, False),
+        "the fuzz's frame3d with weights = { potential = 1.0, kinetic = 1.0, effort = 1e-150 } in [control]: "
+        "cmsoc-place maneuver -> internal error (TypeError: loop of ufunc does not support argument 0 of type "
+        "int which has no callable sqrt method)"),
+    # the DMIG reader wraps pyyeti's exception as it is: "malformed DMIG punch file (UnicodeDecodeError: 'utf-8'
+    # codec can't decode byte 0xe9 ...)", "(ValueError: not enough values to unpack (expected 2, got 0))",
+    # "(TypeError: unsupported operand type(s) for +: 'int' and 'str')"
+    "DMIG punch file: the reader's messages in Python's words": Known(
+        r"the error line is in Python's words \(.*\)", None, r"nonutf8|nul|garbage|truncated", model="dmig",
+        example=Run(0, "dmig", "modes", "nonutf8", None, 0.0, False, False),
+        repro="a DMIG punch file with a latin-1 byte (0xe9) in its first line: cmsoc-place modes -> error: "
+              "...: model.mass: model.pch: malformed DMIG punch file (UnicodeDecodeError: 'utf-8' codec ..."),
+}
 # Fixed since the fuzz found them: error lines of 407 characters (errors.MESSAGE_LIMIT now leaves room for the
 # CLI's "error: "; tests/test_real_inputs.py::test_error_lines_stay_short), and an internal error of
 # `maneuver` over long horizons (the closed-form basis overflowed; test_long_horizon_maneuver_has_no_closed_form).
@@ -597,22 +839,26 @@ def _describe(run: Run, argv: list[str], mutation: str, folder: Path) -> str:
             f"{mutation}\n  cd {folder} && cmsoc-place {args}")
 
 
-def execute(run: Run, model: Model, folder: Path, capsys, monkeypatch) -> tuple[str, list[str], str]:
-    """Run ``run`` in ``folder`` (created: the model's files, its mutated config, a file and a link to a
-    folder to aim outputs at): what it is, what it broke of the contract, its stderr."""
+def execute(run: Run, model: Model, folder: Path, capsys, monkeypatch) -> tuple[str, list[str], str, float]:
+    """Run ``run`` in ``folder`` (created: the model's files, its mutated config, a file and the LINKS to
+    aim outputs at): what it is, what it broke of the contract, its stderr, its time."""
     shutil.copytree(model.folder, folder)
-    text, mutation = mutate_text(model.text, run) if run.kind in CONFIG_KINDS else (model.text, "")
-    (folder / NAME).write_text(text, encoding="utf-8")
+    text, mutation = mutate_text(model.text, run) if run.kind in CONFIG_KINDS and run.kind != "bytes" else \
+        (model.text, "")
+    data, mutation = mutate_bytes(text, run) if run.kind == "bytes" else (text.encode("utf-8"), mutation)
+    (folder / NAME).write_bytes(data)
     if run.kind in FILE_KINDS:
         mutation = mutate_file(folder, run)
     (folder / "afile").write_bytes(b"keep me\n")
     (folder / "real").mkdir()
-    (folder / "link").symlink_to("real")
+    for name, target in LINKS.items():
+        (folder / name).symlink_to(target.format(run=folder.name))
     argv, what = arguments(run, folder)
-    hidden = _hidden(folder)
+    hidden, links = _hidden(folder), _links(folder)
     monkeypatch.chdir(folder)
-    code, out, err = run_cli(capsys, *argv)
-    return _describe(run, argv, mutation or what, folder), contract(run, code, out, err, folder, hidden), err
+    code, out, err, seconds = timed_cli(capsys, argv)
+    why = contract(run, code, out, err, folder, hidden, links, seconds)
+    return _describe(run, argv, mutation or what, folder), why, err, seconds
 
 
 def _isolated(tmp_path: Path, monkeypatch) -> tuple[Path, Path]:
@@ -626,8 +872,10 @@ def _isolated(tmp_path: Path, monkeypatch) -> tuple[Path, Path]:
     return tmpdir, runs
 
 
-def run_plan(runs: list[Run], models: Models, tmp_path: Path, capsys, monkeypatch) -> Counter:
-    """Run ``runs``, asserting the contract but for the KNOWN violations; the outcomes and KNOWN counts."""
+def run_plan(runs: list[Run], models: Models, tmp_path: Path, capsys, monkeypatch,
+             times: dict[int, float] | None = None) -> Counter:
+    """Run ``runs``, asserting the contract but for the KNOWN violations; the outcomes and KNOWN counts
+    (and each run's seconds in ``times``, by its index)."""
     for name in MODELS:
         models[name]                            # noqa: B018  (built before the guard takes its snapshot)
     tmpdir, folder_of_runs = _isolated(tmp_path, monkeypatch)
@@ -637,8 +885,10 @@ def run_plan(runs: list[Run], models: Models, tmp_path: Path, capsys, monkeypatc
     for run in runs:
         folder = folder_of_runs / f"r{run.index:03d}"
         done.add(folder.name)
-        what, why, err = execute(run, models[run.model], folder, capsys, monkeypatch)
+        what, why, err, seconds = execute(run, models[run.model], folder, capsys, monkeypatch)
         why += guard.check(done)
+        if times is not None:
+            times[run.index] = seconds
         outcomes[run.command] += 1
         explained = {w: {name for name, k in KNOWN.items() if k.explains(run, w)} for w in why}
         outcomes.update(set().union(*explained.values()))
@@ -653,9 +903,9 @@ def run_plan(runs: list[Run], models: Models, tmp_path: Path, capsys, monkeypatc
 
 # -- the tests ----------------------------------------------------------------------------------------
 def test_plan_covers_every_model_command_and_mutation():
-    """At least 300 runs, every (model, command) pair, every value of every mutation kind; seeded."""
+    """At least 500 runs, every (model, command) pair, every value of every mutation kind; seeded."""
     runs = plan()
-    assert len(runs) == N_RUNS >= 300
+    assert len(runs) == N_RUNS >= 500
     assert {(r.model, r.command) for r in runs} == {(m, c) for m in MODELS for c in COMMANDS}
     every = {(k, v) for k in OPTION_KINDS_ALL + CONFIG_KINDS + FILE_KINDS for v in universe(k)}
     assert {(r.kind, r.value) for r in runs} == every
@@ -666,12 +916,19 @@ def test_plan_covers_every_model_command_and_mutation():
 def test_real_fuzz_cli_contract(models, tmp_path, capsys, monkeypatch):
     """The plan's runs through the command line, each against the contract; prints the outcomes."""
     runs = plan()
-    outcomes = run_plan(runs, models, tmp_path, capsys, monkeypatch)
-    assert sum(outcomes[c] for c in COMMANDS) == len(runs) >= 300
-    counts = ", ".join(f"{c} {outcomes[c]}" for c in COMMANDS)
+    times: dict[int, float] = {}
+    outcomes = run_plan(runs, models, tmp_path, capsys, monkeypatch, times)
+    assert sum(outcomes[c] for c in COMMANDS) == len(runs) >= 500
+    spent = Counter()
+    for i, t in times.items():
+        spent[runs[i].command] += t
+    counts = ", ".join(f"{c} {outcomes[c]} ({spent[c]:.1f} s)" for c in COMMANDS)
     known = "".join(f"\n  KNOWN, {outcomes[k]} runs: {k}" for k in KNOWN)
+    slow = ", ".join(f"{runs[i].command} {runs[i].model} {runs[i].label} {t:.1f} s"
+                     for i, t in sorted(times.items(), key=lambda it: -it[1])[:3])
     with capsys.disabled():
-        print(f"\nreal fuzz: {len(runs)} runs (seed {SEED}): {counts}{known}")
+        print(f"\nreal fuzz: {len(runs)} runs (seed {SEED}) in {sum(times.values()):.1f} s: {counts}{known}"
+              f"\n  slowest: {slow}")
 
 
 @pytest.mark.parametrize("name", [pytest.param(k, marks=[pytest.mark.slow] if KNOWN[k].slow else []) for k in KNOWN])
@@ -680,12 +937,73 @@ def test_known_violations_still_happen(name, models, tmp_path, capsys, monkeypat
     """Each KNOWN violation, on its example run: it breaks the contract in the known way only."""
     known = KNOWN[name]
     _, runs = _isolated(tmp_path, monkeypatch)
-    what, why, err = execute(known.example, models[known.example.model], runs / "r", capsys, monkeypatch)
+    what, why, err, _ = execute(known.example, models[known.example.model], runs / "r", capsys, monkeypatch)
     monkeypatch.chdir(tmp_path)
     other = [w for w in why if not re.fullmatch(known.problem, w)]
     assert not other, f"{what}\n  broke: {'; '.join(other)}\n  stderr: {err[-700:]}"
     if why:
         raise KnownViolation(f"{name}: {what}: {'; '.join(why)}\n  reproduce: {known.repro}")
+
+
+@pytest.mark.parametrize("err, broke", [
+    ("error: mutant.toml: actuators.A1.vector.\"\": holds an empty key\n", None),
+    ("warning: mutant.toml: materials.steel.E: E = 2.95e+04 looks like MPa\nerror: mutant.toml: --case: unknown\n", None),
+    (f"error: mutant.toml: actuators.A2.vector.{'x' * 100}...: not a DOF reference\n", None),
+    ("error: mutant.toml: actuators.: holds an empty key\n", "names a field with an empty part"),
+    ("error: mutant.toml: cases[].name: must be a non-empty string\n", "names a field with an empty part"),
+    ("error: mutant.toml: model.mass: unknown DOF '\x1b[31m'\n", "control characters"),
+    ("error: mutant.toml: model.mass: M.mtx: 'utf-8' codec can't decode byte 0xe9\n", "Python's words"),
+    ("error: mutant.toml: model.mass: model.pch: malformed (ValueError: not enough values)\n", "Python's words"),
+    ("warning: other.toml: E looks like MPa\nerror: mutant.toml: --case: unknown\n", "a warning line"),
+    ("warning: mutant.toml: E\nerror: mutant.toml: --case: unknown\nerror: mutant.toml: again\n", "stderr is 2"),
+])
+def test_the_contract_reads_error_lines(err, broke, tmp_path):
+    """The error-line clauses of contract() on stderr texts of exit 2: plausibility warnings before the
+    line are fine, a field cut with "..." and a quoted empty key are fine; an empty part of a field, control
+    characters, Python's own words and warnings that do not name the config are not."""
+    (tmp_path / "afile").write_bytes(b"keep me\n")
+    why = contract(Run(0, "mtx", "modes", "none", None, 0.0, False, False), 2, "", err, tmp_path, set(), {}, 0.1)
+    assert (why == [] if broke is None else len(why) == 1 and broke in why[0]), why
+
+
+def test_the_contract_sees_links_changed_and_targets_created(tmp_path):
+    """A link replaced by a folder, a dangling link's target created, a link removed: each a violation."""
+    (tmp_path / "afile").write_bytes(b"keep me\n")
+    (tmp_path / "real").mkdir()
+    for name, target in LINKS.items():
+        (tmp_path / name).symlink_to(target.format(run=tmp_path.name))
+    links = _links(tmp_path)
+    run = Run(0, "mtx", "modes", "none", None, 0.0, False, False)
+    assert contract(run, 0, "", "", tmp_path, set(), links, 0.1) == []
+    (tmp_path / "does" / "not" / "exist").mkdir(parents=True)
+    (tmp_path / "link").unlink()
+    (tmp_path / "link").mkdir()
+    (tmp_path / "loop").unlink()
+    assert sorted(contract(run, 0, "", "", tmp_path, set(), links, 0.1)) == [
+        "the link link is no longer a link to real", "the link loop is no longer a link to loop",
+        "the target of the dangling link dangling was created (does/not/exist)"]
+
+
+def test_the_hang_guard_interrupts_a_run(models, tmp_path, capsys, monkeypatch):
+    """A run still going at RUN_BUDGET is interrupted and reported as over it (here a config reader that
+    sleeps 10 s, under a budget of 0.2 s), and the alarm is gone for the next run."""
+    import time
+
+    import cmsoc.config
+    _, runs = _isolated(tmp_path, monkeypatch)
+    monkeypatch.setitem(globals(), "RUN_BUDGET", 0.2)
+    read = cmsoc.config.load_study
+    monkeypatch.setattr(cmsoc.config, "load_study", lambda *args, **kwargs: time.sleep(10))
+    what, why, err, seconds = execute(Run(0, "gantry", "modes", "none", None, 0.0, False, False), models["gantry"],
+                                      runs / "r0", capsys, monkeypatch)
+    assert seconds < 5 and why == ["over the 0.2 s budget of a run (a hang): interrupted"], f"{what}: {why}"
+    monkeypatch.setattr(cmsoc.config, "load_study", read)
+    monkeypatch.setitem(globals(), "RUN_BUDGET", 30.0)
+    what, why, err, seconds = execute(Run(1, "gantry", "modes", "none", None, 0.0, False, False), models["gantry"],
+                                      runs / "r1", capsys, monkeypatch)
+    time.sleep(0.3)                                 # an alarm left set would fire here, after 0.2 s
+    monkeypatch.chdir(tmp_path)
+    assert not why, f"{what}: {why}\n{err}"
 
 
 @pytest.mark.slow
@@ -700,9 +1018,86 @@ def test_search_on_an_unreachable_scheduler(address, models, tmp_path, capsys, m
     _, runs = _isolated(tmp_path, monkeypatch)
     run = Run(0, "mtx", "search", "scheduler", address, 0.0, True, True)
     t0 = time.monotonic()
-    what, why, err = execute(run, models["mtx"], runs / "r", capsys, monkeypatch)
+    what, why, err, _ = execute(run, models["mtx"], runs / "r", capsys, monkeypatch)
     seconds = time.monotonic() - t0
     monkeypatch.chdir(tmp_path)
     assert not why, f"{what}\n  broke: {'; '.join(why)}\n  stderr: {err[-700:]}"
     assert "--scheduler" in err and seconds < 30, f"{what}: {seconds:.1f} s for a budget of 1 s\n{err}"
     assert os.listdir(tmp_path / "TMPDIR") == []
+
+
+# -- what an in-process run cannot survive: in a process of its own -----------------------------------
+def _subprocess_run(model: Model, folder: Path) -> Path:
+    """The model's files and config (NAME) in ``folder``, for a command run as a subprocess."""
+    shutil.copytree(model.folder, folder)
+    (folder / NAME).write_text(model.text, encoding="utf-8")
+    return folder
+
+
+@pytest.mark.slow
+def test_a_nul_byte_in_a_matrix_market_file(models, tmp_path):
+    """`modes` of the Matrix Market model whose M.mtx has a NUL byte after the first entry's value (a file
+    damaged in transfer): exit 2 naming the file and model.mass.  In a process of its own: that byte ended
+    the process on signal 11 in scipy.io.mmread before the reader refused non-ASCII data lines."""
+    import subprocess
+    import sys
+
+    from helpers import subprocess_env
+    folder = _subprocess_run(models["mtx"], tmp_path / "r")
+    lines = (folder / "M.mtx").read_bytes().split(b"\n")
+    size = next(i for i, line in enumerate(lines) if line and not line.startswith(b"%"))     # "4 4 4"
+    lines[size + 1] += b"\x00"                                                                # "1 1 1\0"
+    (folder / "M.mtx").write_bytes(b"\n".join(lines))
+    proc = subprocess.run([sys.executable, "-m", "cmsoc.cli", "modes", NAME], cwd=folder, env=subprocess_env(),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, f"exit {proc.returncode} (a signal when negative)\n{proc.stderr[-700:]}"
+    assert proc.stderr.count("error:") == 1 and "model.mass" in proc.stderr and "M.mtx" in proc.stderr, proc.stderr
+
+
+WORKERS = 64        # local Dask workers asked of a search with one group of two sets
+
+
+@pytest.mark.slow
+def test_search_with_more_local_workers_than_cores_ends_in_time(models, tmp_path):
+    """`search --workers 64` of the Matrix Market model (one group, two sets: --workers far above the
+    groups, the sets and the cores): a result or exit 2 within RUN_BUDGET.  Every worker was started as a
+    process of its own: on 2 cores 16 workers took 55 s and 64 did not end in 90 s (then "Timed out trying to
+    connect" after 320 s); more local workers than cores are now refused with the count.  The run is stopped as soon as more than 2 × cores + 4 processes run
+    below it (a nanny and a worker per Dask worker, the resource tracker): that many is what makes it hang.
+    Stopped by SIGTERM to its process group (the resource tracker ignores it and then removes the
+    semaphores the others leave), SIGKILL after 5 s."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    from helpers import subprocess_env
+    folder = _subprocess_run(models["mtx"], tmp_path / "r")
+    limit = 2 * (os.cpu_count() or 1) + 4
+    proc = subprocess.Popen([sys.executable, "-m", "cmsoc.cli", "search", NAME, "--quiet", "--json", "--workers",
+                             str(WORKERS)], cwd=folder, env=subprocess_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    t0, most = time.monotonic(), 0
+    try:
+        while proc.poll() is None and time.monotonic() - t0 < RUN_BUDGET and most <= limit:
+            try:
+                most = max(most, len(psutil.Process(proc.pid).children(recursive=True)))
+            except psutil.Error:            # it ended between poll() and here
+                pass
+            time.sleep(0.1)
+        seconds = time.monotonic() - t0
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            if proc.poll() is not None:
+                break
+            os.killpg(proc.pid, sig)        # the session started for it: its Dask processes too
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                pass
+        _, err = proc.communicate()
+    assert most <= limit, f"{most} processes below `search --workers {WORKERS}` on {os.cpu_count()} cores " \
+                          f"after {seconds:.1f} s"
+    assert proc.returncode in (0, 2) and seconds < RUN_BUDGET, \
+        f"exit {proc.returncode} after {seconds:.1f} s (budget {RUN_BUDGET:g} s)\n{err[-700:]}"

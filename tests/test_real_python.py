@@ -14,6 +14,7 @@ import pytest
 
 import cmsoc
 from cmsoc.errors import InputError
+from cmsoc.analysis import analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,7 +92,7 @@ initial_modal = [1.0]
     open_ = cmsoc.state_space(study, "one", loop="open", coordinates="dof")
     assert open_.A.shape == (2 * n_mass,) * 2
     omega = np.sort(np.abs(np.linalg.eigvals(open_.A).imag))[::2]
-    modes = study.modes_upto(n_mass)
+    modes = analysis(study).modes_upto(n_mass)
     assert np.allclose(omega, np.sort(modes.omega[:n_mass]), rtol=1e-8)
     closed = cmsoc.state_space(study, "one", coordinates="dof")
     cc = cmsoc.control_case(study, study.case("one"))

@@ -24,8 +24,9 @@ from cmsoc.config import Scenario, SearchSettings, load_study, study_from_dict
 from cmsoc.errors import InputError
 from cmsoc.mac import MAC_MIN, mac_matrix, match_modes, matching_window
 from cmsoc.placement.candidates import build_candidates
-from cmsoc.scenarios import scenario_model, scenario_modes, scenario_participations
+from cmsoc.placement.scenarios import scenario_model, scenario_modes, scenario_participations
 from helpers import BEAM, FRAME, FRAME_LINE2, assert_bad_input, chain_model, run_cli, write_config
+from cmsoc.analysis import analysis
 
 RTOL = 1e-9
 # The search of configs/frame.toml (the frozen frame copy has none): node pairs, mirror images skipped and
@@ -193,7 +194,7 @@ def frame_scenarios():
 
 def _nominal(study, n_m):
     cfg = study.search
-    return build_candidates(study.model, study.modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
+    return build_candidates(study.model, analysis(study).modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
 
 
 def test_factors_of_one_reproduce_the_nominal_participation(frame_scenarios):
@@ -235,7 +236,7 @@ def test_matrices_and_beam_models_scale_their_whole_matrices(tmp_path):
     study = load_study(path)
     nom = _nominal(study, 3).participation
     k, m, both = scenario_participations(study, 3)
-    w = study.modes.omega[:3]
+    w = analysis(study).modes.omega[:3]
     np.testing.assert_allclose(k.omega, 2 * w, rtol=RTOL)
     np.testing.assert_allclose(m.omega, w / 2, rtol=RTOL)
     np.testing.assert_allclose(both.omega, w, rtol=RTOL)
@@ -291,7 +292,7 @@ candidates = ["FX", "FY"]
 '''
     study = study_from_dict(tomllib.loads(text + _toml_scenarios(("heavy", {"point_masses.0.mass": 4.0}))), "tip.toml")
     exact = np.sqrt([3 * E * I / (L**3 * m), E * A / (L * m)])
-    np.testing.assert_allclose(study.modes_upto(2).omega[:2], exact, rtol=RTOL)
+    np.testing.assert_allclose(analysis(study).modes_upto(2).omega[:2], exact, rtol=RTOL)
     (heavy,) = scenario_participations(study, 2)
     np.testing.assert_allclose(heavy.omega, exact / 2, rtol=RTOL)
     nominal = _nominal(study, 2).participation           # φ at the tip = 1/√m: |B̂| = diag(1/√m)
@@ -360,7 +361,7 @@ def test_mac_matching_recovers_two_modes_that_swap_order():
     raw = tomllib.loads(_two_columns())
     raw["scenarios"] = [{"name": "a stiffer", "scale": {"sections.a.Iz": 1.44}}]
     study = study_from_dict(raw, "two.toml")
-    w = study.modes.omega[:2]
+    w = analysis(study).modes.omega[:2]
     assert w[1] / w[0] == pytest.approx(math.sqrt(1.2), rel=1e-9)
     (sm,) = scenario_participations(study, 2)
     np.testing.assert_array_equal(sm.order, [1, 0])
@@ -395,7 +396,7 @@ def test_rigid_modes_of_a_free_frame_are_matched_as_a_subspace():
     raw = tomllib.loads(text)
     raw["scenarios"] = [{"name": "dense a", "scale": {"sections.a.area": 1.3}}]
     study = study_from_dict(raw, "free.toml")
-    assert study.modes_upto(5).n_rigid == 3
+    assert analysis(study).modes_upto(5).n_rigid == 3
     modes, match = scenario_modes(study, study.scenarios[0], 5)
     assert match.mac[:3].min() > 0.998 and modes.n_rigid == 3
     np.testing.assert_array_equal(modes.omega[:3], 0.0)

@@ -21,6 +21,7 @@ from cmsoc.placement.search import run_search
 from cmsoc.settings import Scenario
 
 from helpers import CONFIGS, with_search
+from cmsoc.analysis import analysis, share_analysis
 
 
 def _values(s, objective):
@@ -103,7 +104,7 @@ def test_worst_case_of_a_heavier_beam_is_its_kappa_scaled_in_closed_form(beam60)
     study = dataclasses.replace(with_search(beam60, method="exhaustive", objective="kappa"),
                                 scenarios=(Scenario(name="heavy", scale={"mass": s}),))
     study = dataclasses.replace(study, search=dataclasses.replace(study.search, robust="worst"))
-    vars(study)["_mode_cache"] = beam60._mode_cache
+    share_analysis(study, beam60)
     for g in run_search(study, with_control=False).groups:
         rc = g.robust
         assert g.to_dict()["robust"] == "worst over 2 models" and rc.scenarios == ("heavy",)
@@ -118,7 +119,7 @@ def test_robust_frame_over_its_779_node_pairs_equals_a_brute_force():
     properties, n_a = 2 over its 779 node pairs (303,031 pairs): the worst-case optimum of the exhaustive
     route (score) and of branch and bound (κ) equals a brute force of 2 × 2 minors in each model (every
     method × objective pairing is tests/test_real_bnb_robust.py's, at the engine)."""
-    from cmsoc.scenarios import scenario_participations
+    from cmsoc.placement.scenarios import scenario_participations
 
     raw = tomllib.loads((CONFIGS / "frame.toml").read_text())
     raw["search"].update(actuators=[2], robust="worst", top=3, merge_equivalent=False)
@@ -183,7 +184,7 @@ def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_pro
     there = run_search(base, with_control=False, checkpoint=tmp_path).groups[0]
     from cmsoc.placement.candidates import build_candidates
 
-    P = build_candidates(mast.model, mast.modes_upto(6), "members", mast.actuators, 6, base.search).participation
+    P = build_candidates(mast.model, analysis(mast).modes_upto(6), "members", mast.actuators, 6, base.search).participation
     here = branch_and_bound(P, 6, "kappa", BnBOptions(near_optimal=0.2))    # in-process, the same candidates
     assert here.status == there.status == "proven_optimal" and P.shape == (141, 6)
     assert there.best.kappa == here.best_value and there.best.indices == here.best_set
@@ -198,7 +199,7 @@ def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_pro
 
 def test_a_task_that_fails_on_the_cluster_names_the_cluster_and_what_to_do():
     from cmsoc.errors import InputError
-    from cmsoc.placement.distributed import cluster_failures, remote_result
+    from cmsoc.placement.dask_cluster import cluster_failures, remote_result
 
     class Failed:
         def result(self):
@@ -246,7 +247,7 @@ def test_search_command_prints_and_writes_the_catalogue_and_the_robust_compariso
 def test_checkpoint_rewrites_are_throttled_and_flushed():
     """A checkpoint that grows with every finished chunk is rewritten at most every CHECKPOINT_SECONDS
     (not once per chunk: chunks² bytes), and what is pending is written by flush."""
-    from cmsoc.placement.distributed import Throttled
+    from cmsoc.engine.checkpoint import Throttled
 
     writes = []
     save = Throttled(lambda: writes.append(len(writes)))

@@ -18,8 +18,10 @@ from scipy.linalg import qr
 
 import cmsoc
 from cmsoc.errors import InputError
-from cmsoc.placement import dopt
+from cmsoc.engine import dopt
+from cmsoc.engine.tree import Tree
 from cmsoc.placement.bnb import branch_and_bound
+from cmsoc.analysis import analysis
 
 LOGDET_TOL = 1e-9          # nats, × max(1, |log det|): the two routes' rounding (module docstring)
 
@@ -168,16 +170,19 @@ def test_bound_holds_for_every_set_and_the_time_limit_is_honest():
     tree_nodes = dopt.d_optimal(B, 6, method="branch_and_bound", enum_leaves=1).nodes
     assert tree_nodes >= 4
     for stop_after in (0, 1, 2, tree_nodes // 2, tree_nodes):
-        tree = dopt._Tree(W, req, free, 6, enum_leaves=1)
-        tree.warm_start()
+        best = dopt._Best(W)
+        root = dopt._warm_start(W, req, free, 6, best)
+        tree = Tree(dopt._RowBranching(W, req, free, 6, root, enum_leaves=1), best)
         open_bound = tree.search(stop=lambda: tree.nodes >= stop_after)      # −∞ when complete
-        assert max(open_bound, tree.best.value) + off >= top - LOGDET_TOL
+        assert max(open_bound, best.value) + off >= top - LOGDET_TOL
         assert (open_bound > -np.inf) == (stop_after < tree_nodes)
-        assert tree.best.value + off <= top + LOGDET_TOL
-    cluster = dopt._ClusterTree(W, req, free, 6, dopt._Best(W), enum_leaves=1)
+        assert best.value + off <= top + LOGDET_TOL
+    best = dopt._Best(W)
+    cluster = Tree(dopt._ClusterBranching(W, req, free, 6, (dopt._feasible(np.ones(len(free)), 6), np.inf),
+                                          enum_leaves=1), best, best_first=True)
     for stop_after in (1, 2, 5):                     # best first: the open bound only falls
         bound = cluster.search(stop=lambda: cluster.nodes >= stop_after)
-        assert max(bound, cluster.best.value) + off >= top - LOGDET_TOL
+        assert max(bound, best.value) + off >= top - LOGDET_TOL
     for branching in ("rows", "cluster", "auto"):    # a time limit stops after the first node
         r = dopt.d_optimal(B, 6, method="branch_and_bound", enum_leaves=1, time_limit=1e-9, branching=branching)
         assert r.status == "time_limit" and r.bound >= top - LOGDET_TOL and r.gap == pytest.approx(r.bound - r.value)
@@ -240,7 +245,7 @@ def test_singular_after_exclusion_names_exclude():
 
 
 @pytest.mark.parametrize("basis", [np.zeros(5), np.zeros((0, 3)), [[1.0, np.nan]], [[1.0, np.inf]], "rows",
-                                   [[1, 2], [3]], np.zeros((6, 3))])
+                                   [[1, 2], [3]], np.zeros((6, 3)), np.ones((6, 3)) * 1j])
 def test_bad_basis_names_the_basis(basis):
     with pytest.raises(InputError) as err:
         cmsoc.select(basis, 3)
@@ -313,7 +318,7 @@ def mode_shape_basis(study, n_modes, n_rows):
     labels = study.model.dof_labels
     tr = np.array([i for i, lab in enumerate(labels) if lab.rsplit(".", 1)[-1] in ("ux", "uy", "uz")])
     pick = tr[np.round(np.linspace(0, len(tr) - 1, n_rows)).astype(int)] if n_rows < len(tr) else tr
-    return study.modes_upto(n_modes).shapes[pick, :n_modes]
+    return analysis(study).modes_upto(n_modes).shapes[pick, :n_modes]
 
 
 @pytest.mark.slow

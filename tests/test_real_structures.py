@@ -22,6 +22,7 @@ from cmsoc.config import load_study, study_from_dict
 from cmsoc.errors import InputError
 from cmsoc.modal import modal_analysis, strain_energy_percent
 from helpers import run_cli as run
+from cmsoc.analysis import analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / "tests" / "data" / "real"
@@ -130,7 +131,7 @@ def test_tiny_densities_are_not_mechanisms_and_match_massless_members(density):
     the members' share of the mass (≤ 1e-6 relative in ω² at density 1e-6, 1e-10 below)."""
     tiny = study_from_dict(_frame(density=density), "tiny.toml")
     zero = study_from_dict(_frame(density=0.0), "zero.toml")
-    a, b = tiny.compute_modes(4), zero.compute_modes(4)
+    a, b = analysis(tiny).compute_modes(4), analysis(zero).compute_modes(4)
     assert a.n_rigid == 0 and b.n_rigid == 0 and b.n_condensed > 0
     tol = 1e-6 if density > 1e-10 else 1e-10
     assert np.allclose(a.omega ** 2, b.omega ** 2, rtol=tol, atol=0)
@@ -142,10 +143,10 @@ def test_fine_mesh_is_not_a_mechanism():
     first frequency equals the coarse mesh's to the 4 digits the thesis prints (27.56 rad/s); the free
     version has exactly 3 rigid modes."""
     fine = study_from_dict(_frame(divisions=400), "fine.toml")
-    m = fine.compute_modes(4)
+    m = analysis(fine).compute_modes(4)
     assert m.n_rigid == 0 and m.solver == "lanczos"
     assert m.omega[0] == pytest.approx(27.565, rel=2e-4)
-    free = study_from_dict(_frame(divisions=100, free=True), "free.toml").compute_modes(6)
+    free = analysis(study_from_dict(_frame(divisions=100, free=True), "free.toml")).compute_modes(6)
     assert free.n_rigid == 3 and free.omega[3] > 1.0
 
 
@@ -157,7 +158,7 @@ def test_supported_mechanism_still_found():
     raw["keypoints"]["k10"] = [3.0, 1.0]
     raw["lines"].append({"from": "k9", "to": "k10", "section": "member", "divisions": 2})
     with pytest.raises(InputError, match="mechanism"):
-        study_from_dict(raw, "loose.toml").compute_modes(4)
+        analysis(study_from_dict(raw, "loose.toml")).compute_modes(4)
 
 
 # -- 3. massless DOFs, 5. directional masses: closed forms ------------------------------------------
@@ -179,12 +180,12 @@ def test_massless_cantilever_with_directional_tip_mass_closed_form():
     E, A, I, L, m = 2.0e11, 1e-4, 1e-8, 1.5, 2.0
     one = study_from_dict(_cantilever(["ux"]), "c.toml")
     assert one.model.max_modes == 1
-    modes = one.compute_modes(1)
+    modes = analysis(one).compute_modes(1)
     assert modes.omega[0] ** 2 == pytest.approx(3 * E * I / (L ** 3 * m), rel=1e-10)
     assert modes.n_condensed == one.model.n_dof - 1
     with pytest.raises(InputError, match=r"carry mass \(1 of the 9 free DOFs\)"):
-        one.compute_modes(2)
-    both = study_from_dict(_cantilever(None), "c2.toml").compute_modes(2)
+        analysis(one).compute_modes(2)
+    both = analysis(study_from_dict(_cantilever(None), "c2.toml")).compute_modes(2)
     assert both.omega ** 2 == pytest.approx([3 * E * I / (L ** 3 * m), E * A / (L * m)], rel=1e-10)
 
 
@@ -200,7 +201,7 @@ def test_portal_frame_periods_against_sap2000():
     """7 periods of the tied, massless portal frame within the rounding of the SAP2000 values the
     verification script prints (4 decimals); 42 massless DOFs condensed, 7 modes at most."""
     study = load_study(PORTAL)
-    modes = study.modes
+    modes = analysis(study).modes
     assert modes.count == 7 and modes.n_condensed == 42 and study.model.max_modes == 7
     periods = 2 * np.pi / modes.omega
     assert np.all(np.abs(periods - SAP2000_PERIODS) <= SAP2000_ROUNDING)
@@ -260,7 +261,7 @@ def test_x_only_masses_without_ties_against_opensees(tmp_path):
     path = tmp_path / "portal_untied.toml"
     path.write_text(text)
     study = load_study(path)
-    ours = study.compute_modes(7).omega ** 2
+    ours = analysis(study).compute_modes(7).omega ** 2
     theirs = _opensees_portal(ties=False, other_mass=0.0, solver=("-fullGenLapack",))
     assert np.allclose(ours, theirs, rtol=1e-8, atol=0)
 
@@ -407,7 +408,7 @@ def test_export_then_modes_round_trip(tmp_path, capsys):
     code, out, err = run(capsys, "modes", tmp_path / "exp" / "model.toml", "--json", "--count", "6")
     assert code == 0, err
     got = np.array([m["omega"] for m in json.loads(out)["modes"]])
-    want = load_study(src).compute_modes(6).omega
+    want = analysis(load_study(src)).compute_modes(6).omega
     assert np.allclose(got, want, rtol=1e-10, atol=0)
     assert "no element matrices" in json.loads(out)["diagnostic"]
 
@@ -423,7 +424,7 @@ def test_imported_model_with_elements_and_member_actuator(tmp_path, capsys):
     assert code == 0, err
     native = load_study(src)
     imported = load_study(cfg)
-    m_n, m_i = native.compute_modes(4), imported.compute_modes(4)
+    m_n, m_i = analysis(native).compute_modes(4), analysis(imported).compute_modes(4)
     b_n = native.model.modal_input_matrix(m_n, [native.actuators["F2"]])
     b_i = imported.model.modal_input_matrix(m_i, [imported.actuators["F2"]])
     assert np.allclose(np.abs(b_n), np.abs(b_i), rtol=1e-9, atol=1e-12)
@@ -433,7 +434,7 @@ def test_free_truss_has_no_negative_strain_energy_share():
     """A free frame: the rigid modes hold no strain energy (share 0, not ±rounding), the elastic shares lie
     in [0, 100] and add up to 100 over all members."""
     study = study_from_dict(_frame(free=True), "free.toml")
-    modes = study.compute_modes(6)
+    modes = analysis(study).compute_modes(6)
     assert modes.n_rigid == 3
     lines = {f"l{k}": ln.elements for k, ln in enumerate(study.model.mesh.lines)}
     shares = strain_energy_percent(study.model, modes, lines)

@@ -12,6 +12,7 @@ from cmsoc.report.search_report import beam_figure, pareto_figure
 from cmsoc.report.structure import mode_shape_figures, structure_figure
 
 from helpers import with_search
+from cmsoc.analysis import analysis
 
 UNIT = re.compile(r"\[[^\]]+\]")
 # dimensionless labels allowed without a bracketed unit (listed explicitly)
@@ -82,7 +83,7 @@ def test_search_and_structure_figures(frame, beam, tmp_path):
         _check(f, f"structure {g.key}")
         f.savefig(tmp_path / f"structure_{g.key}.png")
     named = [s.actuators[a] for a in ("F1", "F2")]
-    figs = mode_shape_figures(s.model, s.modes_upto(3), 3, named)
+    figs = mode_shape_figures(s.model, analysis(s).modes_upto(3), 3, named)
     assert list(figs) == ["mode_1", "mode_2", "mode_3"]
     for k, f in figs.items():
         _check(f, k)
@@ -91,17 +92,17 @@ def test_search_and_structure_figures(frame, beam, tmp_path):
         _check(pareto_figure(g), "beam pareto")
         if g.n_actuators == 1:
             _check(beam_figure(rb, g), "beam λ κ")
-    for k, f in mode_shape_figures(beam.model, beam.modes_upto(2), 2).items():
+    for k, f in mode_shape_figures(beam.model, analysis(beam).modes_upto(2), 2).items():
         _check(f, f"beam {k}")
 
 
 def test_structure_3d_mast(mast):
     from cmsoc.placement.candidates import build_candidates
-    c = build_candidates(mast.model, mast.modes_upto(2), "members", mast.actuators, 2, mast.search)
+    c = build_candidates(mast.model, analysis(mast).modes_upto(2), "members", mast.actuators, 2, mast.search)
     f = structure_figure(mast.model, c, ["C", "B"])
     _check(f, "mast structure")
     assert f.axes[0].name == "3d"
-    figs = mode_shape_figures(mast.model, mast.modes_upto(2), 2, [mast.actuators["C"]])
+    figs = mode_shape_figures(mast.model, analysis(mast).modes_upto(2), 2, [mast.actuators["C"]])
     for k, fig in figs.items():
         _check(fig, f"mast {k}")
 

@@ -11,6 +11,7 @@ from cmsoc import verify as vf
 from cmsoc.actuators import input_matrix
 from cmsoc.cases import control_case, verify_case
 from helpers import CONFIGS
+from cmsoc.analysis import analysis
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +47,7 @@ def test_exact_and_piecewise_linear_integrations_agree(frame, verify2):
     """Two independent integrations of the modal equations: closed form for the exponential force
     and the exact linear-load propagator for the same force sampled finely."""
     cc = control_case(frame, verify2)
-    modes = frame.compute_modes(6)
+    modes = analysis(frame).compute_modes(6)
     phiB = modes.shapes.T @ input_matrix(frame.model, frame.actuator_list(["F2"]))
     x0 = np.zeros(12)
     x0[:2] = cc.x0[:2]
@@ -74,7 +75,7 @@ def test_newmark_converges_as_dt_squared(frame, verify2):
     the same model (all 114 modes): the error in the modal coordinates of modes 1–4 falls as Δt²."""
     cc = control_case(frame, verify2)
     m = frame.model
-    modes = frame.compute_modes(m.n_dof)
+    modes = analysis(frame).compute_modes(m.n_dof)
     phi = modes.shapes
     B = input_matrix(m, frame.actuator_list(["F2"]))
     F = vf.control_force(cc.flow, cc.law.gains)
@@ -121,7 +122,7 @@ def test_four_modes_plus_static_correction_match_all_modes(frame, verify2):
     np.testing.assert_array_equal(m4.times, full.times)
     m = frame.model
     B = input_matrix(m, frame.actuator_list(list(appc.actuators)))
-    modes = frame.compute_modes(4)
+    modes = analysis(frame).compute_modes(4)
     phi, omega = modes.shapes[:, :4], modes.omega[:4]
     row = m.dof_vector("7.ux", "7.ux")
     KinvB = spsolve(m.stiffness.tocsc(), B).reshape(B.shape)
@@ -170,7 +171,7 @@ def test_collocated_feedback_stays_stable(frame):
     """Collocated rate feedback through the actuator's own elongation rate, F = −k bᵀq̇, on the
     10-mode model with no passive damping: dissipative, so every mode the actuator sees is damped."""
     m = frame.model
-    modes = frame.compute_modes(10)
+    modes = analysis(frame).compute_modes(10)
     b = input_matrix(m, frame.actuator_list(["F2"]))
     phiB = modes.shapes.T @ b
     C = np.hstack([np.zeros((1, 10)), phiB.T])            # y = bᵀq̇ = (Φᵀb)ᵀ η̇
@@ -274,7 +275,7 @@ def test_hht_alpha_agrees_and_damps_high_modes(frame, verify2):
 
     m = frame.model
     k, dt, n, w = 40, 1e-4, 200, 20                      # mode 41, 200 steps, windows of 20 steps
-    modes = frame.compute_modes(k + 1)
+    modes = analysis(frame).compute_modes(k + 1)
     phi, omega = modes.shapes[:, k], modes.omega[k]
     assert omega * dt > 1.0                              # a mode the step does not resolve
     zero_force = np.zeros((m.n_dof, 1))

@@ -13,7 +13,8 @@ import dataclasses
 import numpy as np
 
 from . import control as ctl
-from .config import Case, ManeuverSettings, Study, VerificationSettings
+from .analysis import analysis
+from .settings import Case, ManeuverSettings, Study, VerificationSettings
 from .errors import ControlError, InputError, SolverError
 from .modal import modal_damping_of, modes_within
 from .results import ControlCase, ManeuverCase, VerificationCase
@@ -30,22 +31,58 @@ def _actuators(study: Study, case: Case, actuators):
 
 
 def structural_case(study: Study, case: Case, actuators=None) -> StructuralResult:
-    """Structural stage of a case; ``actuators`` (resolved) replaces the case's named ones."""
-    return actuator_set(study.model, study.modes_upto(case.modes), _actuators(study, case, actuators), case.modes)
+    """Structural stage of a case (:func:`cmsoc.structural.actuator_set` over its n_m modes).
+
+    Parameters
+    ----------
+    study : Study
+        The study (its model and modes: :func:`cmsoc.analysis.analysis`).
+    case : Case
+        The case (one of ``study.cases``, or made for the purpose).
+    actuators : sequence of Actuator, optional
+        Resolved actuators (:mod:`cmsoc.actuators`) that replace the case's named ones (the
+        placement search's candidate sets); None: ``case.actuators``.
+
+    Returns
+    -------
+    StructuralResult
+    """
+    return actuator_set(study.model, analysis(study).modes_upto(case.modes), _actuators(study, case, actuators), case.modes)
 
 
 def damping(study: Study, case: Case, n: int):
     """Damping of the first ``n`` modes of a case (:func:`cmsoc.modal.modal_damping_of`: the one precedence
     of the stages — rayleigh, damping_ratio, the model's C, none)."""
     r = case.control.rayleigh
-    return modal_damping_of(study.model, study.modes_upto(n), n, (r.alpha, r.beta) if r is not None else None,
+    return modal_damping_of(study.model, analysis(study).modes_upto(n), n, (r.alpha, r.beta) if r is not None else None,
                             case.control.damping_ratio)
 
 
 def modal_problem(study: Study, case: Case, actuators=None) -> ctl.ModalProblem:
-    """Weights (explicit or energy form (2.8)), damping and B̂ for a case."""
+    """Weights (explicit or energy form (2.8)), damping and B̂ for a case.
+
+    Parameters
+    ----------
+    study : Study
+        The study (its model and modes: :func:`cmsoc.analysis.analysis`).
+    case : Case
+        The case (one of ``study.cases``, or made for the purpose).
+    actuators : sequence of Actuator, optional
+        Resolved actuators (:mod:`cmsoc.actuators`) that replace the case's named ones (the
+        placement search's candidate sets); None: ``case.actuators``.
+
+    Returns
+    -------
+    ModalProblem
+        ω, B̂, Qd, Qv, R and Δ of the case's first n_m modes.
+
+    Raises
+    ------
+    InputError
+        Naming ``<case>.weights`` when the energy form meets a rigid-body mode.
+    """
     n = case.modes
-    modes = study.modes_upto(n)
+    modes = analysis(study).modes_upto(n)
     omega = modes.omega[:n]
     c = case.control
     if c.explicit_weights:
@@ -60,13 +97,28 @@ def modal_problem(study: Study, case: Case, actuators=None) -> ctl.ModalProblem:
 
 
 def initial_state(study: Study, case: Case) -> tuple[np.ndarray, str | None]:
-    """x0 = (η(0), η̇(0)); from q(0), q̇(0) by (3.6a) η = ΦᵀMq.  Default η(0) = 1, η̇(0) = 0."""
+    """x0 = (η(0), η̇(0)); from q(0), q̇(0) by (3.6a) η = ΦᵀMq.  Default η(0) = 1, η̇(0) = 0.
+
+    Parameters
+    ----------
+    study : Study
+        The study (its model and modes: :func:`cmsoc.analysis.analysis`).
+    case : Case
+        The case (one of ``study.cases``, or made for the purpose).
+
+    Returns
+    -------
+    x0 : (2 n_m,) ndarray
+        The initial modal state.
+    note : str or None
+        Says that η(0) = (1, …, 1) was assumed when the case gives no initial displacement.
+    """
     n = case.modes
 
     def coordinates(modal, nodal):
         if modal is not None:
             return np.asarray(modal, float)
-        return None if nodal is None else study.model.modal_coordinates(nodal, study.modes_upto(n).shapes[:, :n])
+        return None if nodal is None else study.model.modal_coordinates(nodal, analysis(study).modes_upto(n).shapes[:, :n])
 
     eta = coordinates(case.initial_modal, case.initial_displacement)
     vel = coordinates(case.initial_modal_velocity, case.initial_velocity)
@@ -78,9 +130,30 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
                  actuators=None) -> ControlCase:
     """Solve a case by route ``"riccati"`` (b) or ``"operator"`` (a); the other route cross-checks the poles.
 
-    ``actuators`` (resolved :class:`~cmsoc.actuators.Actuator` objects) replaces the case's
-    named actuators; the placement search uses it for candidate sets.  A problem without a
-    solution returns a result with ``law = None`` and a diagnostic, never raises.
+    A problem without a solution returns a result with ``law = None`` and a diagnostic, never raises.
+
+    Parameters
+    ----------
+    study : Study
+        The study (its model and modes: :func:`cmsoc.analysis.analysis`).
+    case : Case
+        The case (one of ``study.cases``, or made for the purpose).
+    route : {"riccati", "operator"}
+        Route (b), the algebraic Riccati equation, or the thesis' route (a).
+    cross_check : bool
+        Solve by the other route too and compare the closed-loop poles (``route_agreement``).
+    actuators : sequence of Actuator, optional
+        Resolved actuators (:mod:`cmsoc.actuators`) that replace the case's named ones (the
+        placement search's candidate sets); None: ``case.actuators``.
+
+    Returns
+    -------
+    ControlCase
+
+    Raises
+    ------
+    InputError
+        Naming ``route`` when it is neither route.
     """
     if route not in ctl.ROUTES:
         raise InputError("route", f"unknown route {route!r} ({', '.join(ctl.ROUTES)})", file=study.name)
@@ -103,7 +176,7 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     if not model.has_dofs:
         diag.append(f"an {model.kind} model has no DOF space: gains G_d, G_v are not defined (modal gains are)")
     else:
-        PhiTM = (model.mass @ study.modes_upto(case.modes).shapes[:, :case.modes]).T          # Φᵀ M
+        PhiTM = (model.mass @ analysis(study).modes_upto(case.modes).shapes[:, :case.modes]).T          # Φᵀ M
         extra["dof_gains"] = (law.gd @ PhiTM, law.gv @ PhiTM)
         extra["dof_labels"] = tuple(model.dof_labels)
         if case.sensors is not None:
@@ -134,7 +207,7 @@ def sensor_rows(study: Study, case: Case) -> tuple[np.ndarray, np.ndarray] | Non
 
 def sensor_matrix(study: Study, case: Case) -> np.ndarray:
     """C̃ of (A.1) on the case's n_m modes (:func:`cmsoc.control.modal_sensor_matrix`)."""
-    return ctl.modal_sensor_matrix(*sensor_rows(study, case), study.modes_upto(case.modes).shapes[:, :case.modes])
+    return ctl.modal_sensor_matrix(*sensor_rows(study, case), analysis(study).modes_upto(case.modes).shapes[:, :case.modes])
 
 
 def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np.ndarray]:
@@ -142,7 +215,7 @@ def output_matrix(study: Study, case: Case, outputs=None) -> tuple[list[str], np
     outputs = list(outputs if outputs is not None else case.control.outputs)
     if not study.model.has_dofs:
         return [], np.zeros((0, 2 * case.modes))
-    return outputs, study.model.state_rows(outputs, study.modes_upto(case.modes).shapes[:, :case.modes])
+    return outputs, study.model.state_rows(outputs, analysis(study).modes_upto(case.modes).shapes[:, :case.modes])
 
 
 # -- verification stage ---------------------------------------------------------------
@@ -151,10 +224,24 @@ def verify_case(study: Study, case: Case, settings: VerificationSettings | None 
     """Apply the control stage's forces F_a(t) to the model with n_v ≥ n_m modes
     (``method = "modal"``, exact integration) or to the full model (``"newmark"``).
 
-    ``settings`` defaults to the study's ``[verification]``; keyword ``overrides``
-    replace single fields (``verify_case(study, case, modes=4, method="newmark")``).
-    Errors name the settings field (``verification.dt``).  ``progress(steps_done, n_steps)`` follows
-    a Newmark run.
+    Errors name the settings field (``verification.dt``).
+
+    Parameters
+    ----------
+    study : Study
+        The study (its model and modes: :func:`cmsoc.analysis.analysis`).
+    case : Case
+        The case (one of ``study.cases``, or made for the purpose).
+    settings : VerificationSettings, optional
+        None: the study's ``[verification]``, else the defaults.
+    progress : callable, optional
+        ``progress(steps_done, n_steps)``, called as a Newmark run advances.
+    **overrides
+        Fields of ``settings`` replaced (``verify_case(study, case, modes=4, method="newmark")``).
+
+    Returns
+    -------
+    VerificationCase
     """
     s = settings if settings is not None else (study.verification or VerificationSettings())
     s = dataclasses.replace(s, **overrides) if overrides else s
@@ -201,7 +288,7 @@ def sensor_spillover(study: Study, case: Case, cc: ControlCase, actuators=None, 
     system = vf.SecondOrderSystem(M=model.mass, K=model.stiffness, C=damp.matrix, rows=np.zeros((0, model.n_dof)),
                                   B=model.input_matrix(_actuators(study, case, actuators)),
                                   sensors=sensor_rows(study, case))
-    modes = study.modes_upto(n_v)
+    modes = analysis(study).modes_upto(n_v)
     mm, _ = vf.modal_model(system, modes.omega[:n_v], modes.shapes[:, :n_v], damp)
     loop, _, _ = vf.spillover(mm, cc.law.gains, n_m, cc.sensor_gains)
     return loop, n_v, None
@@ -211,7 +298,7 @@ def default_verification_modes(study: Study, n_m: int) -> int:
     """n_v when none is given (:func:`cmsoc.modal.modes_within`); the eigenproblem is solved for
     four times the study's largest n_m, so one solution serves every case."""
     largest = max([n_m] + [c.modes for c in study.cases])
-    return modes_within(study.modes_upto, n_m, study.model.max_modes, 4 * largest)
+    return modes_within(analysis(study).modes_upto, n_m, study.model.max_modes, 4 * largest)
 
 
 def _check_transient_size(s: VerificationSettings, n_v: int, n_out: int, file: str) -> None:
@@ -247,7 +334,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) ->
     q_static = None
     if s.initial_loads:
         q_static = model.static_deflection(s.initial_loads, "verification.initial_loads")
-        eta0 = study.modes_upto(n_m).shapes[:, :n_m].T @ (model.mass @ q_static)
+        eta0 = analysis(study).modes_upto(n_m).shapes[:, :n_m].T @ (model.mass @ q_static)
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
         diag.append("initial state: static deformation under verification.initial_loads (F_dist); its components "
                     "in modes beyond n_m are kept in the verification model; Newmark starts from it exactly")
@@ -263,7 +350,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) ->
     system = vf.SecondOrderSystem(M=model.mass, K=model.stiffness, C=damp.matrix, rows=model.dof_rows(s.outputs),
                                   B=model.input_matrix(study.actuator_list(case.actuators)),
                                   sensors=sensor_rows(study, case))
-    modes = study.modes_upto(n_v)
+    modes = analysis(study).modes_upto(n_v)
     mm, notes = vf.modal_model(system, modes.omega[:n_v], modes.shapes[:, :n_v], damp)
     diag += notes
     if q_static is not None:
@@ -283,7 +370,7 @@ def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) ->
     err, peak = np.abs(run.outputs - control_resp), np.abs(control_resp).max()
     full = None
     if cc.sensor_gains is not None and model.n_dof <= FULL_SPILLOVER_LIMIT:     # every mode, when small
-        every = study.modes_upto(model.max_modes)
+        every = analysis(study).modes_upto(model.max_modes)
         full, _ = vf.modal_model(system, every.omega, every.shapes, damping(study, case, model.max_modes))
     loop, loop_full, notes = vf.spillover(mm, cc.law.gains, n_m, cc.sensor_gains, full)
     return VerificationCase(name=case.name, method=s.method,
@@ -300,8 +387,31 @@ def maneuver_case(study: Study, case: Case | None = None, settings: ManeuverSett
                   sweep: bool = False, **overrides) -> ManeuverCase:
     """The finite-horizon maneuver of ``[maneuver]`` (or of ``case`` with its ``horizon``).
 
-    ``settings`` defaults to the study's ``[maneuver]``; keyword ``overrides``
-    replace single fields (``maneuver_case(study, horizon=6.0, method="qp")``).
+    Parameters
+    ----------
+    study : Study
+        The study.
+    case : Case, optional
+        The case maneuvered; None: the one ``settings.case`` names.
+    settings : ManeuverSettings, optional
+        None: the study's ``[maneuver]``, else the defaults.
+    sweep : bool
+        Also sweep the exact maneuver's peak force and outputs over t_f from horizon/2 to
+        2·horizon (``ManeuverCase.sweep``).
+    **overrides
+        Fields of ``settings`` replaced (``maneuver_case(study, horizon=6.0, method="qp")``); the
+        horizon is ``horizon`` given here, else the case's, else the settings'.
+
+    Returns
+    -------
+    ManeuverCase
+        A maneuver that cannot be computed is returned infeasible, with the reason.
+
+    Raises
+    ------
+    InputError
+        Naming ``maneuver.case`` or ``maneuver.horizon`` when either is missing, and
+        ``<case>.actuators`` when the case's actuators are dependent.
     """
     from . import maneuver as mv
 

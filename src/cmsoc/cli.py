@@ -8,7 +8,8 @@ Start-up is kept light: this module imports typer only; each subcommand
 imports the stages it needs (numpy, scipy, matplotlib, clarabel, casadi, pandas
 load only where they are used).  Command-line flags replace settings with
 :func:`dataclasses.replace`; an error about a setting the user gave as a flag
-names the flag.
+names the flag.  Each command builds one view of its result (:mod:`cmsoc.report.views`) and prints its
+``lines()`` or, with ``--json``, its ``to_dict()``: no result is formatted here.
 
 Every number printed carries its unit or is a dimensionless quantity named as such (λ, residuals,
 relative differences, utilisations, indices): κ in kg^(n_a/2) and J in J·s, derived in
@@ -71,62 +72,16 @@ PlotsOpt = typer.Option(None, "--plots", help="write PNG and SVG figures to DIR"
 QuietOpt = typer.Option(False, "--quiet", help="no progress bar")
 
 
-def _emit(obj: dict, as_json: bool, table: str) -> None:
+def _emit(view, as_json: bool) -> None:
+    """Print ``view`` (a :mod:`cmsoc.report.views` object): its ``to_dict()`` as one JSON object with
+    ``--json``, else its ``lines()``."""
     from .interrupts import check
     check()                          # an interrupt a library swallowed: no result is printed
     if as_json:
         from .jsonout import dumps
-        sys.stdout.write(dumps(obj) + "\n")
+        sys.stdout.write(dumps(view.to_dict()) + "\n")
     else:
-        sys.stdout.write(table.rstrip() + "\n")
-
-
-def _num(v) -> str:
-    return "-" if v is None else f"{v:.4g}"
-
-
-NAMES_SHOWN = 8          # a diagnostic lists at most this many actuator names; longer lists are counted by kind
-
-
-def _skipped_line(names: list[str], actuators: dict) -> str:
-    """'400 vector actuators: no strain-energy share (not members of the model: V1, V2, V3, …, V400)';
-    with several kinds '403 actuators (400 vector, 3 between): …'."""
-    kinds: dict[str, int] = {}
-    for n in names:
-        kind = getattr(actuators.get(n), "kind", "other")
-        kinds[kind] = kinds.get(kind, 0) + 1
-    counted = (f"{len(names)} {next(iter(kinds))} actuators" if len(kinds) == 1 else
-               f"{len(names)} actuators (" + ", ".join(f"{k} {kind}" for kind, k in
-                                                       sorted(kinds.items(), key=lambda kv: -kv[1])) + ")")
-    return (f"{counted}: no strain-energy share (not members of the model: "
-            f"{', '.join(names[:3])}, …, {names[-1]})")
-
-
-def _explicit_weights_note(cases) -> list[str]:
-    """The unit of J where a case gives Qd, Qv, R as numbers (the energy form fixes their units)."""
-    if not any(c.control.explicit_weights for c in cases):
-        return []
-    return ["(J in J·s reads explicit weights in the units of the energy form (2.8): Qd in s⁻², Qv dimensionless, "
-            "R in s²)"]
-
-
-def _verify_error(r) -> str:
-    """'max |verification − control stage| 0.005049 m at 7.ux, 15.32 % of the control stage's largest
-    |output| 0.03296 m (at 38.uy)': the error, where, and what it is relative to."""
-    from .report.plots import unit
-
-    if r.max_abs_error is None or not len(r.times):
-        return f"no transient (outputs {', '.join(r.outputs)})"
-    import numpy as np
-
-    err = np.abs(np.asarray(r.response) - np.asarray(r.control_response)).max(axis=0)
-    peak = np.abs(np.asarray(r.control_response)).max(axis=0)
-    at, top = r.outputs[int(np.argmax(err))], r.outputs[int(np.argmax(peak))]
-    text = f"max |verification − control stage| {_num(r.max_abs_error)} {unit(at)[1:-1]} at {at}"
-    if r.max_rel_error is None:
-        return text + " (the control stage's outputs stay at 0)"
-    return (text + f", {100 * r.max_rel_error:.4g} % of the control stage's largest |output| "
-                   f"{_num(float(peak.max()))} {unit(top)[1:-1]} (at {top})")
+        sys.stdout.write("\n".join(view.lines()).rstrip() + "\n")
 
 
 def _positive(config: Path, **flags) -> None:
@@ -151,10 +106,12 @@ def _flags(given: dict[str, str], file: str | None = None):
 
 def _load(config: Path):
     from .config import load_study
+    from .model.plausibility import printed
     from .threads import single_threaded_blas
 
     single_threaded_blas()          # small dense problems: threads cost more than they give
-    return load_study(config)
+    with printed():                 # implausible values (a unit mistake): "warning: <file>: <field>: ..." once each
+        return load_study(config)
 
 
 def _cases(study, config: Path, name: str | None, default: str | None = None):
@@ -237,56 +194,21 @@ def modes(config: Path = ConfigArg, count: Optional[int] = typer.Option(None, "-
     _check_plots(config, plots)
     if count is not None and count < 1:
         raise InputError("--count", f"must be a positive integer, got {count}", file=config.name)
-    m = study.compute_modes(count, field="--count") if count is not None else study.modes
+    from .analysis import analysis
+
+    an = analysis(study)
+    m = an.compute_modes(count, field="--count") if count is not None else an.modes
     if plots is not None:
         from .report.structure import mode_shape_figures
         with _plot_folder(config, plots) as folder:
             _save(mode_shape_figures(study.model, m, m.count, list(study.actuators.values()), title=study.title),
                   folder, "modes")
+    from .report.views import ModesView
+
     shares, skipped = member_strain_energy(study.model, m, study.actuators)
-    model = study.model
-    notes = []
-    if skipped:
-        notes.append(f"not members of the model, no strain-energy share: {', '.join(skipped)}")
-    shown = _skipped_line(skipped, study.actuators) if len(skipped) > NAMES_SHOWN else None
-    if model.has_dofs and model.mesh is not None and getattr(model, "element_stiffness", None) is None:
-        notes.append("no strain-energy shares: the imported model has no element matrices")
-    if m.n_condensed:
-        notes.append(f"{m.n_condensed} of the {model.n_dof} DOFs carry no mass and are condensed statically: "
-                     f"at most {model.n_dof - m.n_condensed} modes")
-    notes += list(getattr(model, "notes", ()))
-    residuals = m.residuals if m.residuals is not None else [0.0] * m.count
-    f06 = _f06_comparison(study, m)
-    out = {"title": study.title, "n_dof": model.n_dof, "n_massless": m.n_condensed, "solver": m.solver,
-           "n_rigid": m.n_rigid, "residual": m.residual,
-           "rigid": ({"tolerance_omega2": m.rigid_tol, "matrix_rtol": m.matrix_rtol,
-                      "omega2": [float(w) for w in m.rigid_omega2]} if m.n_rigid and m.rigid_omega2 is not None
-                     else None),
-           "f06": f06.to_dict() if f06 is not None else None,
-           "modes": [{"index": i + 1, "omega": w, "frequency_hz": f, "residual": float(r),
-                      "route": m.route[i] if m.route else m.solver}
-                     for i, (w, f, r) in enumerate(zip(m.omega, m.frequency_hz, residuals))],
-           "strain_energy": shares,
-           "diagnostic": "; ".join(notes) or None}
-    lines = [f"{study.title or config.name}: {out['n_dof'] or 'analytic'} DOFs, {m.count} modes "
-             f"({m.solver}, max residual {m.residual:.1e})",
-             f"{'mode':>4} {'omega [rad/s]':>14} {'f [Hz]':>10} {'residual':>9}"]
-    lines += [f"{i + 1:>4} {w:>14.4f} {f:>10.4f} {r:>9.1e}"
-              for i, (w, f, r) in enumerate(zip(m.omega, m.frequency_hz, residuals))]
-    if shares:
-        lines.append("strain energy [% of mode]: " + "  ".join(f"m{i + 1}" for i in range(m.count)))
-        lines += [f"  {n:<10} " + "  ".join(f"{p:.4g}" for p in v) for n, v in shares.items()]
-    if f06 is not None:
-        lines += f06.lines()
-    note = None
-    if m.n_rigid:
-        from .structural import rigid_body_note
-        note = rigid_body_note(study.model, range(m.n_rigid), m)
-        out["diagnostic"] = "; ".join(d for d in (note, out["diagnostic"]) if d)
-    if out["diagnostic"]:                  # the JSON names every actuator; the terminal summarises a long list
-        lines.append(out["diagnostic"] if shown is None else
-                     "; ".join(d for d in [note, shown] + notes[1:] if d))
-    _emit(out, as_json, "\n".join(lines))
+    view = ModesView.build(study.model, m, study.actuators, shares, skipped, _f06_comparison(study, m),
+                           title=study.title, label=config.name)
+    _emit(view, as_json)
 
 
 def _f06_comparison(study, m):
@@ -311,21 +233,11 @@ def _f06_comparison(study, m):
 def structural(config: Path = ConfigArg, case: Optional[str] = CaseOpt, as_json: bool = JsonOpt):
     """λ, κ, B̂, Ā and B̄a of each case's actuator set (structural stage, §3.2)."""
     from .cases import structural_case
-    from .results import structural_dict
+    from .report.views import StructuralView
 
     study = _load(config)
-    results = [(c, structural_case(study, c)) for c in _cases(study, config, case)]
-    out = {"cases": [structural_dict(c.name, r) for c, r in results]}
-    lines = [f"{'case':<10} {'n_m':>3} {'n_a':>3} {'lambda':>12} {'kappa [kg^(n_a/2)]':>18}  actuators / diagnostic"]
-    fmt = lambda v, w: f"{v:{w}.4g}" if v is not None else f"{'-':>{w}}"
-    for c, r in results:
-        lines.append(f"{c.name:<10} {r.n_modes:>3} {r.n_actuators:>3} {fmt(r.rate_parameter, 12)} "
-                     f"{fmt(r.effort_parameter, 18)}  {' '.join(r.actuators)}" + (f"  [{r.diagnostic}]" if r.diagnostic else ""))
-    n_as = sorted({r.n_actuators for _, r in results if r.effort_parameter is not None})
-    if n_as:
-        from .report.plots import KAPPA_UNIT_NOTE, kappa_unit
-        lines.append(KAPPA_UNIT_NOTE + "; here " + ", ".join(f"n_a = {n}: {kappa_unit(n)}" for n in n_as))
-    _emit(out, as_json, "\n".join(lines))
+    results = [(c.name, structural_case(study, c)) for c in _cases(study, config, case)]
+    _emit(StructuralView(tuple(results)), as_json)
 
 
 @app.command()
@@ -350,25 +262,8 @@ def control(config: Path = ConfigArg, case: Optional[str] = CaseOpt, plots: Opti
                     names, rows = output_matrix(study, c)
                     horizon = t_end or c.control.t_end or min(1.5 * (r.t_ef or 1.0), 1e3)
                     _save(control_figures(r, horizon, names, rows), folder, c.name)
-    lines = []
-    for _, r in results:
-        lines.append(f"{r.name}: " + ("  ".join(f"mode {p.mode}: α={p.alpha:.4g} s⁻¹ β={p.beta:.4g} rad/s"
-                                                for p in r.poles) or "no solution"))
-        if r.law is not None:
-            if r.output_settling:
-                lines.append("  3 % settling of the outputs (read off the trajectory): " + ", ".join(
-                    f"{o} {_num(v)} s" if v is not None else f"{o} does not move"
-                    for o, v in r.output_settling.items()) + f"  (3.5/α_min: {r.t_ef:.4g} s)")
-            lines.append(f"  t_ef = {r.t_ef:.4g} s   J = {r.cost:.4g} J·s   peak |F|: " +
-                         ", ".join(f"{a} = {f:.4g} N" for a, f in zip(r.structural.actuators, r.peak_forces)) +
-                         "   peak stroke: " + ", ".join(f"{a} = {e:.4g} m" for a, e in
-                                                     zip(r.structural.actuators, r.peak_strokes)) +
-                         (f"   (routes agree to {r.route_agreement:.1e} relative)" if r.route_agreement is not None
-                          else ""))
-        if r.diagnostic:
-            lines.append(f"  [{r.diagnostic}]")
-    lines += _explicit_weights_note(c for c, r in results if r.law is not None)
-    _emit({"cases": [r.to_dict() for _, r in results]}, as_json, "\n".join(lines))
+    from .report.views import ControlView
+    _emit(ControlView.build(results), as_json)
 
 
 @app.command()
@@ -406,7 +301,7 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
     with _flags(names | {"--resume": "--resume"}, config.name), Progress(quiet) as bar:
         result = run_search(study, progress=bar, checkpoint=folder.parent / f".{folder.name}.checkpoint" if resume or
                             study.search.scheduler or study.search.workers > 1 else None, resume=resume)
-    from .placement.distributed import discard_checkpoints
+    from .engine.checkpoint import discard_checkpoints
     from .report.files import replaced_folder
     from .report.search_view import SearchView
 
@@ -418,8 +313,8 @@ def search(config: Path = ConfigArg, top: Optional[int] = typer.Option(None, "--
         raise InputError("--out", f"cannot write the report to {folder}: {err.strerror or err}",
                          file=config.name) from None
     discard_checkpoints(folder.parent / f".{folder.name}.checkpoint")     # the run completed: they have served
-    payload = dict(view.json, report=str(folder))
-    _emit(payload, as_json, "\n".join(view.terminal(folder, config.name)))
+    from .report.views import SearchCommandView
+    _emit(SearchCommandView(view, folder, config.name), as_json)
 
 
 @app.command()
@@ -456,19 +351,8 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
             for r in each(results, "figures", "cases", quiet):
                 if len(r.times):
                     _save(verification_figures(r), folder, r.name)
-    lines = []
-    for r in results:
-        lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; {_verify_error(r)}")
-        for mode, f, amp in r.residual_modes:
-            lines.append(f"  residual mode {mode}: {f:.4g} Hz, amplitude {amp:.3g} m·√kg (modal)")
-        if r.closed_loop is not None:
-            status = ("stable" if r.closed_loop.stable else
-                      "marginally stable (undamped residual modes)" if r.closed_loop.marginal else "UNSTABLE")
-            lines.append(f"  closed loop ({r.n_modes_model} modes): {status}, max Re = "
-                         f"{r.closed_loop.max_real_part:.4g} s⁻¹")
-        if r.diagnostic:
-            lines.append(f"  [{r.diagnostic}]")
-    _emit({"cases": [r.to_dict() for r in results]}, as_json, "\n".join(lines))
+    from .report.views import VerifyView
+    _emit(VerifyView(tuple(results)), as_json)
 
 
 @app.command()
@@ -493,24 +377,9 @@ def maneuver(config: Path = ConfigArg, case: Optional[str] = typer.Option(None, 
         with _plot_folder(config, plots) as folder:
             _save(maneuver_figures(r, force_limit=settings.force_limit, output_limits=settings.output_limits),
                   folder, r.name)
-    lines = [f"{r.name}: {r.method} maneuver to rest at t_f = {r.horizon:g} s" + ("" if r.feasible else ": INFEASIBLE")]
-    if r.peak_forces is not None:
-        from .report.plots import unit
-        lines.append("  peak |F|: " + ", ".join(f"{a} = {v:.4g} N" for a, v in zip(r.actuators, r.peak_forces)) +
-                     f"   J = {r.cost:.6g} J·s")
-        if len(r.outputs):
-            lines.append("  max |output|: " + ", ".join(f"{o} = {v:.4g} {unit(o)[1:-1]}"
-                                                        for o, v in zip(r.outputs, r.max_abs_outputs)))
-    for k, a in (r.agreement or {}).items():
-        cost_rel = "-" if a["cost_rel"] is None else f"{a['cost_rel']:.1e}"
-        lines.append(f"  vs {k} ({a['intervals']} intervals): peak force {a['peak_force_rel']:.1e}, cost {cost_rel} (relative)")
-    if r.shortest_horizon is not None:
-        lines.append(f"  shortest feasible t_f for the limits: {r.shortest_horizon:.4g} s")
-    if r.diagnostic:
-        lines.append(f"  [{r.diagnostic}]")
-    if r.peak_forces is not None:
-        lines += _explicit_weights_note([study.case(r.name)])
-    _emit(r.to_dict(), as_json, "\n".join(lines))
+    from .report.views import ManeuverView
+    _emit(ManeuverView(r, explicit_weights=r.peak_forces is not None and study.case(r.name).control.explicit_weights),
+          as_json)
 
 
 @app.command()
@@ -536,11 +405,8 @@ def export(config: Path = ConfigArg,
         files = export_model(study.model, folder)
     except OSError as err:
         raise InputError("--out", f"cannot write {folder} ({err.strerror or err})", file=config.name) from None
-    m = study.model
-    obj = {"title": study.title, "out": str(folder), "files": [str(f) for f in files], "n_dof": m.n_dof,
-           "n_nodes": m.mesh.n_nodes if m.mesh is not None else None}
-    _emit(obj, as_json, f"{config.name}: {m.n_dof} DOFs exported to {folder}: " + ", ".join(f.name for f in files)
-          + f"\nuse it with the [model] table of {folder / 'model.toml'}")
+    from .report.views import ExportView
+    _emit(ExportView.build(study.model, folder, files, title=study.title, label=config.name), as_json)
 
 
 MODEL_FILE_KEYS = ("mass", "stiffness", "damping", "dofs", "nodes", "elements")
@@ -578,13 +444,15 @@ def _usage_message(err, args: list[str]) -> str:
     command name that is none of ours is named as such, with the closest command (not blamed on the file)."""
     command = next((a for a in args if not a.startswith("-")), None)
     names = sorted(_command().commands) if hasattr(_command(), "commands") else []
-    if command is not None and names and command not in names and args and args[0] == command:
+    if command is not None and names and command not in names:
         import difflib
         close = difflib.get_close_matches(command, names, n=1, cutoff=0.5)
         hint = f"did you mean '{close[0]}'? " if close else ""
         return f"no such command '{command}': {hint}(the commands: {', '.join(names)})"
-    config = next((a for a in args[1:] if not a.startswith("-") and a.endswith(".toml")), None)
     text = getattr(err, "format_message", lambda: str(err))()
+    if args and args[0].startswith("-") and command in names:      # an option before the command: not the file's
+        return f"{text}: options follow the command (cmsoc-place {command} {args[0]} ...)"
+    config = next((a for a in args[1:] if not a.startswith("-") and a.endswith(".toml")), None)
     return f"{Path(config).name}: {text}" if config else text
 
 

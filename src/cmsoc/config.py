@@ -147,17 +147,40 @@ def _long_number(text: str) -> tuple[str | None, str]:
 def study_from_dict(raw: Mapping[str, Any], path: str | Path = "study") -> Study:
     """Build a :class:`Study` from the tables of a configuration (as :func:`tomllib.loads` gives them).
 
-    ``path`` names the study in messages; relative file names of a
-    ``matrices`` model are resolved against its folder.
+    Values no real material or member has (E in MPa, an area in cm²) are reported as
+    :class:`~cmsoc.model.plausibility.ImplausibleInputWarning` naming the
+    file and the field (never an error; :mod:`cmsoc.model.plausibility`).
+
+    Parameters
+    ----------
+    raw : mapping
+        The configuration's tables, in the format of ``docs/config.md``.
+    path : str or Path
+        Names the study in messages; relative file names of an imported model (``matrices``,
+        ``nastran``, ``ansys``) are resolved against its folder.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    InputError
+        Naming the file and the field of the first problem found.
     """
+    from .model import plausibility
+
     path = Path(path)
     try:
         _check_integers(raw, "")
-        return _build(dict(raw), path)
+        with plausibility.collected() as found:      # the model's implausible values, told with the file
+            study = _build(dict(raw), path)
     except InputError as err:
         raise err.with_file(path.name) from None
     except RecursionError:
         raise InputError(None, "a value is nested too deeply", file=path.name) from None
+    plausibility.report(f.with_file(path.name) for f in found)
+    return study
 
 
 def _check_integers(value, where: str) -> None:
@@ -219,9 +242,9 @@ def _build(raw: dict, path: Path) -> Study:
                   actuators=actuators, control=control, cases=tuple(cases), search=search, maneuver=maneuver,
                   verification=verification, scenarios=scenarios, tables=raw)
     if scenarios:                     # each scenario's model built once now, so a key the model lacks is refused here
-        from .scenarios import scenario_model
+        from .analysis import analysis
         for sc in scenarios:
-            scenario_model(study, sc)
+            analysis(study).scenario_model(sc)
     return study
 
 

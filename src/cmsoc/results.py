@@ -39,16 +39,58 @@ def structural_dict(name: str, r: StructuralResult) -> dict:
                   "B_hat": r.B_hat, "A_bar": r.A_bar, "B_a_bar": r.B_a_bar, "diagnostic": r.diagnostic})
 
 
-def structural_frame(results: dict[str, StructuralResult]):
-    """One row per case: n_m, n_a, λ, κ, actuators, diagnostic."""
-    return _frame([{"case": name, "n_modes": r.n_modes, "n_actuators": r.n_actuators, "lambda": r.rate_parameter,
-                    "kappa": r.effort_parameter, "actuators": " ".join(r.actuators), "diagnostic": r.diagnostic}
-                   for name, r in results.items()])
-
-
 @dataclass(frozen=True, eq=False, kw_only=True)
 class ControlCase:
-    """Everything the control stage reports for one case (§3.3)."""
+    """Everything the control stage reports for one case (§3.3).
+
+    A set without a solution (dependent actuators, no stabilising control) has ``law = None``
+    and its reasons in ``diagnostics``; the arrays of a solution are then None.
+
+    Attributes
+    ----------
+    name : str
+        The case's name.
+    structural : StructuralResult
+        The structural stage of the case's actuator set.
+    problem : ModalProblem or None
+        The weights, damping and B̂ solved (:func:`cmsoc.modal_problem`); None when not formed.
+    law : ControlLaw or None
+        The control law: its gains [g_d g_v] (n_a × 2n_m), modal gains, closed loop and route.
+    x0 : (2 n_m,) ndarray
+        The initial state (η(0), η̇(0)) (:func:`cmsoc.initial_state`).
+    poles : tuple of Pole
+        Per controlled mode, its closed-loop pole −α ± iβ [1/s] (3 % settling time 3.5/α [s]).
+    peak_forces : (n_a,) ndarray or None
+        max_{t ≥ 0} |F_a(t)| of each actuator [N], from the closed-form trajectory.
+    peak_times : (n_a,) ndarray or None
+        When each peak force occurs [s].
+    peak_strokes : (n_a,) ndarray or None
+        Peak elongation b_jᵀq of each actuator [m] (:func:`cmsoc.cases.stroke_rows`).
+    cost : float or None
+        J of (3.7) from ``x0``.
+    dof_gains : tuple of (ndarray, ndarray) or None
+        G_d, G_v (3.22), each n_a × n_dof: F_a = −(G_d q + G_v q̇); None for a model without DOFs.
+    dof_labels : tuple of str or None
+        The columns of G_d, G_v (``"27.ux"``).
+    sensor_gains : (n_a, n_s) ndarray or None
+        G of (A.7), F_a = −G y for the case's sensor readings y; None without sensors or when they
+        do not observe the modal state.
+    observability_rank : int or None
+        The rank of C̃ (A.1) of the case's sensors (None without sensors).
+    observability_condition : float or None
+        σ_max/σ_min of C̃ (None when rank-deficient).
+    route_agreement : float or None
+        The largest relative difference of the closed-loop poles of route (a) ``"operator"`` and
+        route (b) ``"riccati"`` (None without the cross-check).
+    outputs : tuple of str
+        The case's output DOFs.
+    output_rows : (n_out, 2 n_m) ndarray or None
+        Their rows over x = (η, η̇): q = Φη at each output.
+    diagnostics : tuple of str
+        What the stage noticed, in words (joined: :attr:`diagnostic`).
+    closed_loop_flow : Flow or None
+        The closed-loop flow from ``x0`` the stage already decomposed (:attr:`flow` uses it).
+    """
 
     name: str
     structural: StructuralResult
@@ -58,16 +100,16 @@ class ControlCase:
     poles: tuple[ctl.Pole, ...] = ()
     peak_forces: np.ndarray | None = None
     peak_times: np.ndarray | None = None
-    peak_strokes: np.ndarray | None = None                     # m: peak elongation b_jᵀq of each actuator
+    peak_strokes: np.ndarray | None = None
     cost: float | None = None
-    dof_gains: tuple[np.ndarray, np.ndarray] | None = None     # G_d, G_v (3.22), n_a × n_dof
-    dof_labels: tuple[str, ...] | None = None                  # the columns of G_d, G_v ("27.ux")
-    sensor_gains: np.ndarray | None = None                     # G (A.7)
+    dof_gains: tuple[np.ndarray, np.ndarray] | None = None
+    dof_labels: tuple[str, ...] | None = None
+    sensor_gains: np.ndarray | None = None
     observability_rank: int | None = None
     observability_condition: float | None = None
-    route_agreement: float | None = None                       # max relative pole difference (a) vs (b)
-    outputs: tuple[str, ...] = ()                              # output DOFs of the case
-    output_rows: np.ndarray | None = None                      # their rows over x = (η, η̇)
+    route_agreement: float | None = None
+    outputs: tuple[str, ...] = ()
+    output_rows: np.ndarray | None = None
     diagnostics: tuple[str, ...] = ()
 
     @property
@@ -94,7 +136,7 @@ class ControlCase:
             return None
         return {o: ctl.output_settling_time(self.flow, row) for o, row in zip(self.outputs, self.output_rows)}
 
-    closed_loop_flow: ctl.Flow | None = None                   # the flow the stage already decomposed
+    closed_loop_flow: ctl.Flow | None = None
 
     @cached_property
     def flow(self) -> ctl.Flow:
@@ -163,21 +205,57 @@ class ControlCase:
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class VerificationCase:
-    """The verification stage of one case: the control forces on the n_v-mode or full model."""
+    """The verification stage of one case: the control forces on the n_v-mode or full model.
+
+    Attributes
+    ----------
+    name : str
+        The case's name.
+    method : str
+        ``"modal"`` or ``"newmark"``.
+    n_modes_model : int
+        The modes of the verification model: n_v (``modal``), every mode of the model (``newmark``).
+    outputs : tuple of str
+        The output DOFs compared.
+    times : (n_t,) ndarray
+        The sample times [s].
+    control_response : (n_t, n_out) ndarray
+        The control stage's displacements at the outputs, q = Φ_nm η [m, rad].
+    response : (n_t, n_out) ndarray
+        The verification model's displacements under the control forces [m, rad].
+    passive_response : (n_t, n_out) ndarray or None
+        The same initial state without control (Figure 5-11's thin line).
+    max_abs_error : float or None
+        max |response − control_response| over the times and outputs [m, rad].
+    max_rel_error : float or None
+        ``max_abs_error`` over the largest |control_response| (None when that is 0).
+    residual_modes : tuple of (int, float, float)
+        (mode, f [Hz], free-vibration amplitude √(η² + (η̇/ω)²) at t_end) of each residual mode
+        n_m+1 … n_v: the spillover left in them.
+    closed_loop : ClosedLoop or None
+        The control law closed on the n_v-mode model (:func:`cmsoc.verify.spillover`): its
+        eigenvalues and stability.
+    closed_loop_full : ClosedLoop or None
+        The same on the full model (small models with sensors).
+    control : ControlCase or None
+        The control stage of the case.
+    diagnostics : tuple of str
+        What the stage noticed, in words.
+    """
 
     name: str
     method: str
     n_modes_model: int
     outputs: tuple[str, ...]
     times: np.ndarray
-    control_response: np.ndarray        # (n_t, n_out): the control stage, q = Φ_nm η
-    response: np.ndarray                # (n_t, n_out): the verification model under the control forces
-    passive_response: np.ndarray | None = None  # same initial state, no control (Figure 5-11's thin line)
+    control_response: np.ndarray
+    response: np.ndarray
+    passive_response: np.ndarray | None = None
     max_abs_error: float | None = None
     max_rel_error: float | None = None
-    residual_modes: tuple[tuple[int, float, float], ...] = ()   # (mode, f [Hz], free-vibration amplitude)
-    closed_loop: object | None = None       # verify.ClosedLoop on the n_v-mode model
-    closed_loop_full: object | None = None  # on the full model (small models with sensors)
+    residual_modes: tuple[tuple[int, float, float], ...] = ()
+    closed_loop: object | None = None
+    closed_loop_full: object | None = None
     control: ControlCase | None = None
     diagnostics: tuple[str, ...] = ()
 
@@ -231,13 +309,53 @@ def _loop_dict(loop):
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class ManeuverCase:
-    """A finite-horizon maneuver to rest at t_f (§4.2) and its checks."""
+    """A finite-horizon maneuver to rest at t_f (§4.2) and its checks.
+
+    Attributes
+    ----------
+    name : str
+        The case's name.
+    horizon : float
+        t_f [s].
+    method : str
+        ``"exact"``, ``"collocation"`` or ``"qp"``.
+    solution : ManeuverSolution or None
+        The maneuver by ``method``; None when infeasible or not computed.
+    exact : ManeuverSolution or None
+        The exact solution, the reference of the checks (None when it failed).
+    outputs : tuple of str
+        The case's output DOFs.
+    output_rows : (n_out, 2 n_m) ndarray
+        Their rows over x = (η, η̇).
+    actuators : tuple of str
+        The case's actuators.
+    peak_forces : (n_a,) ndarray or None
+        max_t |F_a(t)| of each actuator over [0, t_f] [N].
+    max_abs_outputs : (n_out,) ndarray or None
+        max_t |q(t)| at each output.
+    cost : float or None
+        J of (3.7) over [0, t_f].
+    agreement : dict
+        The cross-checks by the method checked against (``"collocation"``, ``"exact"``): relative
+        differences of the peak forces and the cost.
+    feasible : bool
+        False when the QP finds no maneuver within the limits, or the maneuver could not be computed.
+    shortest_horizon : float or None
+        The shortest feasible t_f for the limits [s] (``qp`` with limits only).
+    sweep : dict or None
+        Peak force and outputs of the exact maneuver for t_f from horizon/2 to 2·horizon
+        (:func:`cmsoc.maneuver.horizon_sweep`; with ``sweep=True``).
+    diagnostics : tuple of str
+        What the stage noticed, in words.
+    problem : ModalProblem or None
+        The modal problem solved.
+    """
 
     name: str
     horizon: float
     method: str
-    solution: object                      # maneuver.ManeuverSolution (None when infeasible)
-    exact: object | None                  # the exact solution (reference for the checks)
+    solution: object
+    exact: object | None
     outputs: tuple[str, ...]
     output_rows: np.ndarray
     actuators: tuple[str, ...]
@@ -249,7 +367,7 @@ class ManeuverCase:
     shortest_horizon: float | None = None
     sweep: dict | None = None
     diagnostics: tuple[str, ...] = ()
-    problem: ctl.ModalProblem | None = None       # the modal problem solved
+    problem: ctl.ModalProblem | None = None
 
     @property
     def diagnostic(self) -> str | None:

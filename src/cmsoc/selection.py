@@ -10,7 +10,7 @@ columns the modes.  Two objectives:
 * ``logdet`` (k ≥ n): maximise f(S) = log det(B_Sᵀ B_S) over the sets S of k rows — D-optimal
   sensor placement: for y = B_S η + noise (iid), the least-squares estimate of the n modal
   coordinates η has the error ellipsoid of volume ∝ det(B_SᵀB_S)^{−1/2}.  At k = n,
-  f = 2 ln|det B_S|.  Engine: :mod:`cmsoc.placement.dopt` (branch and bound on the log-det
+  f = 2 ln|det B_S|.  Engine: :mod:`cmsoc.engine.dopt` (branch and bound on the log-det
   relaxation's dual certificate), or enumeration.
 * ``kappa`` (k ≤ n): minimise κ = 1/|det B_S[:, :k]| (3.5b), the effort parameter of the placement
   search, on the first k columns, as the search computes it: sets it counts as degenerate (a
@@ -44,7 +44,8 @@ from math import comb
 import numpy as np
 
 from .errors import InputError
-from .placement.dopt import EXHAUSTIVE_LIMIT, d_optimal, subset_chunks
+from .engine.subsets import combination_chunks
+from .engine.dopt import EXHAUSTIVE_LIMIT, d_optimal
 
 __all__ = ["Selection", "select", "OBJECTIVES", "METHODS"]
 
@@ -270,7 +271,7 @@ def _kappa_exhaustive(B, k, req, exc):
     free = np.array([i for i in range(len(B)) if i not in set(exc) | set(req)], dtype=np.int64)
     best, best_set = np.inf, None
     r = k - len(req)
-    for chunk in subset_chunks(len(free), r):
+    for chunk in combination_chunks(len(free), r, 1 << 14):
         sets = np.sort(np.hstack([np.broadcast_to(np.array(req, np.int64), (len(chunk), len(req))), free[chunk]]),
                        axis=1)
         s = scorer(sets)
@@ -287,9 +288,14 @@ def _kappa_exhaustive(B, k, req, exc):
 
 def _basis(basis) -> np.ndarray:
     try:
-        B = np.array(basis, dtype=float)
+        if np.iscomplexobj(np.asarray(basis)):
+            complex_ = True
+        else:
+            complex_, B = False, np.array(basis, dtype=float)
     except (TypeError, ValueError):
         raise InputError("basis", "must be a 2-D array of numbers (rows: candidates, columns: modes)") from None
+    if complex_:
+        raise InputError("basis", "has complex entries: the basis must be real (mode shapes of an undamped model)")
     if B.ndim != 2 or not B.size:
         raise InputError("basis", f"must be a non-empty 2-D array (rows: candidates, columns: modes), "
                                   f"got shape {B.shape}")
@@ -334,11 +340,11 @@ def _k(k, n: int, m_allowed: int, objective: str) -> int:
     if isinstance(k, bool) or not isinstance(k, numbers.Integral):
         raise InputError("k", f"must be an integer, got {k!r}")
     k = int(k)
-    lo, hi = (n, m_allowed) if objective == "logdet" else (1, min(n, m_allowed))
+    many = objective == "logdet"                 # log det takes k ≥ n rows, κ at most n
+    lo, hi = (n, m_allowed) if many else (1, min(n, m_allowed))
     if not lo <= k <= hi:
-        why = (f"log det(B_SᵀB_S) needs k ≥ n = {n} columns (objective 'kappa' takes fewer)"
-               if objective == "logdet" and k < n else
-               f"κ takes 1 ≤ k ≤ n = {n} columns (objective 'logdet' takes more)" if objective == "kappa" and k > n
+        why = (f"log det(B_SᵀB_S) needs k ≥ n = {n} columns (objective 'kappa' takes fewer)" if many and k < n else
+               f"κ takes 1 ≤ k ≤ n = {n} columns (objective 'logdet' takes more)" if not many and k > n
                else f"only {m_allowed} rows may be chosen")
         raise InputError("k", f"must be in {lo}..{hi}, got {k}: {why}")
     return k

@@ -12,8 +12,8 @@ a field the user gave as a flag to the flag (``--top``).
 Only checks of the settings themselves live here (values, ranges, and the
 consistency of one object's fields).  Checks that need the model (that a DOF,
 a node or a section exists) stay in the reader.  This module imports neither
-the modal analysis nor any model builder (:meth:`Study.compute_modes` imports
-the modal analysis when it first runs).
+the modal analysis nor any model builder, and a :class:`Study` holds no computed
+state (its modes: :mod:`cmsoc.analysis`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Mapping
 
@@ -39,7 +38,7 @@ if TYPE_CHECKING:
 __all__ = ["Weights", "Rayleigh", "ControlSettings", "Sensors", "Case", "VerificationSettings", "ManeuverSettings",
            "Symmetry", "SearchSettings", "Scenario", "Study", "MODEL_TYPES", "MANEUVER_METHODS", "VERIFICATION_METHODS",
            "SEARCH_METHODS", "SEARCH_METHOD_ALIASES", "SEARCH_OBJECTIVES", "SEARCH_LOADS", "DECISION_CRITERIA",
-           "CANDIDATE_KINDS", "CONTROL_ROUTES", "ROBUST_KINDS", "NEAR_OPTIMAL_LIMIT", "SCENARIO_TABLES"]
+           "CANDIDATE_KINDS", "CONTROL_ROUTES", "ROBUST_KINDS", "NEAR_OPTIMAL_LIMIT", "SCENARIO_TABLES", "CandidateRole", "MethodRole", "ExecutionRole", "DecisionRole", "SEARCH_ROLES"]
 
 # The largest near-optimal catalogue a search may be asked to keep (search.near_optimal_max): each set is
 # n_a indices and its scores, and the JSON lists every one, so a million sets (~100 MB of JSON) is the most
@@ -159,7 +158,19 @@ def _instance(v: Any, cls, where: str, optional: bool = False) -> None:
 # -- settings ---------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True)
 class Weights:
-    """Energy-form weights (2.8): Qd = a·Ω, Qv = b·I, R = c·Ω⁻¹."""
+    """Energy-form weights (2.8): Qd = a·Ω, Qv = b·I, R = c·Ω⁻¹ (Ω = diag ωᵢ²); ``control.weights``.
+
+    Parameters
+    ----------
+    potential : float
+        a, the weight of the potential energy, ≥ 0 (``weights.potential``; default 1).
+    kinetic : float
+        b, the weight of the kinetic energy, ≥ 0 (``weights.kinetic``; default 1).
+    effort : float
+        c, the weight of the modal controls, > 0 so that R is positive definite
+        (``weights.effort``; default 1).  The thesis' MAPLE worksheet uses Rᵢᵢ = 1/(c ωᵢ²)
+        instead: ``effort = 1/c`` reproduces it (docs/config.md, "R convention").
+    """
 
     potential: float = 1.0
     kinetic: float = 1.0
@@ -176,7 +187,15 @@ class Weights:
 
 @dataclass(frozen=True, kw_only=True)
 class Rayleigh:
-    """Rayleigh damping C = α M + β K, i.e. Δ_ii = α + β ω_i²."""
+    """Rayleigh damping C = α M + β K, i.e. Δ_ii = α + β ω_i²; ``control.rayleigh``.
+
+    Parameters
+    ----------
+    alpha : float
+        α [1/s], the mass-proportional part, ≥ 0 (``rayleigh.alpha``; default 0).
+    beta : float
+        β [s], the stiffness-proportional part, ≥ 0 (``rayleigh.beta``; default 0).
+    """
 
     alpha: float = 0.0
     beta: float = 0.0
@@ -197,6 +216,26 @@ class ControlSettings:
 
     Errors name ``control.<key>``; the reader renames them to the case
     (``cases[2].R``) when the case gave the key.
+
+    Parameters
+    ----------
+    weights : Weights
+        The energy form (2.8) (``control.weights``); used unless ``Qd``, ``Qv``, ``R`` are given.
+    Qd, Qv, R : tuple of float, optional
+        Explicit diagonal weights of (3.7), one per mode (a case uses the first n_m and needs at
+        least n_m): Qd, Qv ≥ 0, R > 0 (R weights the modal controls U = B̂F_a, not the actuators).
+        All three or none.
+    damping_ratio : float or tuple of float, optional
+        Passive modal damping ratio ζ ≥ 0, one for every mode or one per mode: Δᵢᵢ = 2ζᵢωᵢ
+        (``control.damping_ratio``).  Excludes ``rayleigh``.
+    rayleigh : Rayleigh, optional
+        Passive Rayleigh damping (``control.rayleigh``).
+    outputs : tuple of str
+        Output DOFs (DOF references, ``"27.ux"``) drawn by ``control --plots`` and compared by the
+        verification stage when ``[verification].outputs`` is not given (``control.outputs``).
+    t_end : float, optional
+        Time span [s], > 0, of the ``control --plots`` figures, and the verification's duration when
+        ``[verification].t_end`` is not given (``control.t_end``); None: 1.5·t_ef for the figures.
     """
 
     weights: Weights = Weights()
@@ -243,7 +282,18 @@ class ControlSettings:
 
 @dataclass(frozen=True, kw_only=True)
 class Sensors:
-    """Sensor DOFs of a case (Appendix A): displacement and velocity sensors."""
+    """Sensor DOFs of a case (Appendix A): displacement and velocity sensors; ``cases[i].sensors``.
+
+    They give C̃ of (A.1), one row per position sensor then one per velocity sensor, in the listed
+    order; the sensor gains G of (A.7) need at least n_m distinct DOFs in each list.
+
+    Parameters
+    ----------
+    position : tuple of str
+        DOF references measured as displacements (``sensors.position``).
+    velocity : tuple of str
+        DOF references measured as velocities (``sensors.velocity``).
+    """
 
     position: tuple[str, ...] = ()
     velocity: tuple[str, ...] = ()
@@ -257,7 +307,34 @@ class Sensors:
 class Case:
     """One ``[[cases]]`` entry: an actuator set, n_m, initial state, control settings.
 
-    Errors name ``<field>.<key>`` (``cases[2].modes``)."""
+    Errors name ``<field>.<key>`` (``cases[2].modes``).
+
+    Parameters
+    ----------
+    name : str
+        The case's name (non-empty), used by ``--case`` and the ``case`` keys of other sections.
+    actuators : tuple of str
+        The actuator set: names of the study's actuators, none listed twice.
+    modes : int
+        n_m ≥ 1: the first n_m modes are controlled.
+    control : ControlSettings
+        ``[control]`` merged with the case's own control keys.
+    initial_modal : tuple of float, optional
+        η(0), exactly n_m values.  Excludes ``initial_displacement``; without either,
+        η(0) = (1, …, 1) is assumed (and said).
+    initial_modal_velocity : tuple of float, optional
+        η̇(0), exactly n_m values; default zero.  Excludes ``initial_velocity``.
+    initial_displacement : mapping of str to float, optional
+        q(0) as ``{DOF: value}`` [m, rad], projected on the case's modes by (3.6a), η(0) = ΦᵀM q(0).
+    initial_velocity : mapping of str to float, optional
+        q̇(0) as ``{DOF: value}`` [m/s, rad/s], projected as η̇(0) = ΦᵀM q̇(0).
+    sensors : Sensors, optional
+        The measured DOFs (at least n_m distinct DOFs in each list); None: no sensor gains.
+    horizon : float, optional
+        t_f [s], > 0, of this case's maneuver; it replaces ``[maneuver].horizon``.
+    field : str
+        Where the case came from, for messages (``"cases[2]"``).
+    """
 
     name: str
     actuators: tuple[str, ...]
@@ -269,7 +346,7 @@ class Case:
     initial_velocity: Mapping[str, float] | None = None
     sensors: Sensors | None = None
     horizon: float | None = None
-    field: str = "control"            # where the case came from, for messages ("cases[2]")
+    field: str = "control"
 
     def __post_init__(self):
         at = lambda key: f"{self.field}.{key}"
@@ -300,17 +377,61 @@ class Case:
         _optional(self, "initial_displacement", _dof_numbers, at("initial_displacement"))
         _optional(self, "initial_velocity", _dof_numbers, at("initial_velocity"))
         _instance(self.sensors, Sensors, at("sensors"), optional=True)
+        if self.sensors is not None:
+            _enough_sensors(self.sensors, n_m, at("sensors"), f"case {short(self.name, 40)}")
         _optional(self, "horizon", number, at("horizon"), "positive")
+
+
+def _enough_sensors(s: Sensors, n_m: int, where: str, whose: str) -> None:
+    """The sensor gains G of (A.7) need C̃ = [C_dΦ 0; 0 C_vΦ] (A.1) of full column rank 2n_m
+    (:func:`cmsoc.control.sensors.observability`): C_dΦ and C_vΦ each of rank n_m, so at least n_m
+    position and n_m velocity sensors on distinct DOFs.  Fewer observe no model's modes: refused when
+    the study is built, before any work (a set of enough sensors that still misses a mode is the control
+    stage's diagnostic, which needs the modes)."""
+    n_p, n_v = len(set(s.position)), len(set(s.velocity))
+    if n_p >= n_m and n_v >= n_m:
+        return
+    distinct = " on distinct DOFs" if (n_p, n_v) != (len(s.position), len(s.velocity)) else ""
+    raise InputError(where, f"{n_p} position and {n_v} velocity sensors{distinct} cannot observe the "
+                            f"{n_m} controlled modes of {whose}: the observer (A.6) needs at least {n_m} of each "
+                            f"(C̃ of rank 2n_m = {2 * n_m}); add sensors or control fewer modes")
 
 
 @dataclass(frozen=True, kw_only=True)
 class VerificationSettings:
-    """``[verification]``: the transient check of the control stage (§3.4, Appendix C)."""
+    """``[verification]``: the transient check of the control stage (§3.4, Appendix C).
 
-    modes: int | None = None          # n_v; None: chosen by the stage (more than n_m)
-    method: str = "modal"             # modal | newmark
-    dt: float = 1e-4                  # [s]
-    t_end: float | None = None        # [s]; None: the case's control t_end, else FALLBACK_T_END
+    Parameters
+    ----------
+    modes : int, optional
+        n_v, the modes of the verification model, n_m ≤ n_v ≤ n_dof (checked by the stage);
+        None: chosen by the stage (every mode up to 3·ω_{n_m}, at least n_m + 2, at most the
+        model's modes).
+    method : str
+        ``"modal"`` (each modal equation integrated exactly) or ``"newmark"`` (Newmark average
+        acceleration, or HHT-α, on the full model).
+    dt : float
+        Time step Δt [s], > 0: the output grid of ``modal``, the integration step of ``newmark``.
+    t_end : float, optional
+        Duration [s], > 0; None: the case's control ``t_end``, else ``FALLBACK_T_END`` (0.4 s).
+    case : str, optional
+        The case to verify; None: ``verify --case`` names it, else every case runs.
+    load_step : float or tuple of (float, float), optional
+        Sample the force at this step h [s] and interpolate linearly in between (Figure C-4), or a
+        schedule of ``(h, until)`` pairs; None: the exact force.
+    hht_alpha : float
+        α of HHT-α, −⅓ ≤ α ≤ 0 (``newmark`` only; 0: plain Newmark).
+    initial_loads : mapping of str to float, optional
+        Nodal loads F_dist [N] by DOF reference: the initial state is then the static deformation
+        q0 = K⁻¹F_dist at rest (replacing the case's initial state).
+    outputs : tuple of str
+        The DOFs whose displacements are compared; empty: the case's control ``outputs``.
+    """
+
+    modes: int | None = None
+    method: str = "modal"
+    dt: float = 1e-4
+    t_end: float | None = None
     case: str | None = None
     load_step: float | tuple[tuple[float, float], ...] | None = None
     hht_alpha: float = 0.0
@@ -360,14 +481,32 @@ class VerificationSettings:
 
 @dataclass(frozen=True, kw_only=True)
 class ManeuverSettings:
-    """``[maneuver]``: the finite-horizon maneuver of §4.2."""
+    """``[maneuver]``: the finite-horizon maneuver of §4.2.
 
-    horizon: float | None = None      # t_f [s]
+    Parameters
+    ----------
+    horizon : float, optional
+        t_f [s], > 0; a case's own ``horizon`` replaces it.
+    case : str, optional
+        The case that gives the actuators, modes, weights, damping, x(0) and outputs.
+    method : str
+        ``"exact"`` (the two-point boundary value problem, with a collocation check),
+        ``"collocation"`` (CasADi direct collocation) or ``"qp"`` (a QP on a grid, with the limits).
+    force_limit : float, optional
+        F_max [N], > 0: |F_a| ≤ F_max for every actuator (``qp`` only).
+    output_limits : mapping of str to float, optional
+        ``{DOF: limit}``, limits > 0 in the DOFs' units: |q| ≤ limit at the grid points (``qp`` only).
+    nodes : int, optional
+        N, the intervals of ``collocation``, ``qp`` and the collocation check; None: from the
+        horizon, max(100, ⌈20·t_f·ω_max/2π⌉).
+    """
+
+    horizon: float | None = None
     case: str | None = None
-    method: str = "exact"             # exact | collocation | qp
-    force_limit: float | None = None  # [N], qp only
+    method: str = "exact"
+    force_limit: float | None = None
     output_limits: Mapping[str, float] | None = None
-    nodes: int | None = None          # collocation / QP intervals; None: from the horizon
+    nodes: int | None = None
 
     def __post_init__(self):
         _optional(self, "horizon", number, "maneuver.horizon", "positive")
@@ -380,7 +519,15 @@ class ManeuverSettings:
 
 @dataclass(frozen=True, kw_only=True)
 class Symmetry:
-    """A mirror plane ``axis = at`` for the search's mirror-image skipping."""
+    """A mirror plane ``axis = at`` for the search's mirror-image skipping (``search.symmetry``).
+
+    Parameters
+    ----------
+    axis : str
+        ``"x"``, ``"y"`` or ``"z"``: the coordinate the plane is normal to.
+    at : float
+        The plane's coordinate [m].
+    """
 
     axis: str
     at: float
@@ -452,7 +599,19 @@ def _host_name(host: str) -> bool:
 @dataclass(frozen=True, kw_only=True)
 class ActuatorType:
     """``[actuator_types.<name>]``: one actuator of a catalogue: its peak force [N] (push and pull), its
-    stroke [m] (optional) and its cost (optional, for ``decide = "cost"``)."""
+    stroke [m] (optional) and its cost (optional, for ``decide = "cost"``).
+
+    Parameters
+    ----------
+    name : str
+        The type's name (the table's key), as ``search.actuator`` names it.
+    force : float
+        Peak force [N], > 0, push and pull (required).
+    stroke : float, optional
+        Largest elongation [m], > 0.
+    cost : float, optional
+        The type's cost, ≥ 0 (``decide = "cost"`` ranks sets by their catalogue cost).
+    """
 
     name: str
     force: float | None = None
@@ -480,7 +639,103 @@ def _gamma_m(v: Any, where: str = "search.gamma_m") -> tuple[float, float]:
 
 @dataclass(frozen=True, kw_only=True)
 class SearchSettings:
-    """``[search]``: the placement search."""
+    """``[search]``: the placement search (docs/config.md, ``[search]``; the method: docs/search.md).
+
+    Each field is the TOML key of the same name (``search.<key>`` in messages).
+
+    Parameters
+    ----------
+    modes : tuple of int
+        n_m: the mode counts, each searched separately (positive integers; default (3,)).
+    actuators : tuple of int
+        n_a: the actuator counts; each (n_m, n_a) pair is a group, ranked and bounded on its own
+        (default (1,)).
+    candidates : str or tuple of str
+        What can be an actuator: ``"members"``, ``"node_pairs"``, ``"keypoint_pairs"``,
+        ``"positions"`` (ss_beam), or names of the study's actuators.
+    max_length : float, optional
+        ``members``, ``node_pairs``, ``keypoint_pairs`` only: members / pairs at most this long [m].
+    sections : tuple of str, optional
+        ``members`` only: the lines of these sections; None: every line.
+    positions : int
+        ``positions`` only: N equally spaced interior points x = iL/(N+1) (at most MAX_CANDIDATES).
+    top : int
+        K: the feasible checked sets per group ranked in the tables (the recommended set is always
+        shown).
+    case : str, optional
+        The reference case: its control settings, sensors and (``load = "case"``) initial state
+        serve every checked set.
+    exhaustive_limit : int
+        The most sets per group that ``method = "auto"`` enumerates (else branch and bound).
+    seed : int
+        Seed (≥ 0) of the local search and of the plot sample: the same seed, the same result.
+    chunk_size : int
+        Sets scored per chunk of the exhaustive search (bounds its memory).
+    symmetry : Symmetry, optional
+        A mirror plane of the structure: a set whose mirror image is a lexicographically smaller
+        set is skipped (not checked: give it only for a symmetric structure).
+    method : str
+        ``"auto"``, ``"exhaustive"``, ``"branch_and_bound"`` or ``"local"`` (the multi-start swap
+        heuristic; the reader also takes the first wave's ``"optimiser"``).
+    merge_equivalent : bool
+        Search one candidate of each class of equal (up to sign) participation rows.
+    objective : str
+        ``"score"`` (s = |ln λ| + ln κ) or ``"kappa"`` (least κ): what the best set and the bound
+        refer to.
+    time_limit : float, optional
+        Seconds per group for branch and bound, > 0; reached, the group reports its proven bound
+        and gap.
+    exclude : tuple of str
+        Candidate names never used.
+    require : tuple of str
+        Candidate names every set contains (at most min(n_a), none also in ``exclude``).
+    force_limit : float or str, optional
+        The largest peak force per actuator of the control stage [N], > 0, or ``"capacity"``: each
+        actuator's member capacity (``capacity_code``).  Sets over it are infeasible.
+    scheduler : str, optional
+        A Dask scheduler's address ``tcp://host:port`` for the exhaustive route.
+    workers : int
+        Local Dask worker processes for the exhaustive route (1: in process).
+    load : str
+        The load the forces and strokes belong to: ``"case"`` (the reference case's initial state),
+        ``"envelope"`` (the worst initial state of mechanical energy ``energy``) or ``"none"`` (the
+        objective only, no control stage; the reader's default for a study without cases).
+    energy : float, optional
+        The envelope's impact energy [J], > 0; required with ``load = "envelope"``, refused otherwise.
+    stroke_limit : float, optional
+        The largest peak elongation of an actuator [m], > 0.
+    settling_time_max : float, optional
+        The largest slowest settling time t_ef = 3.5/α_min allowed [s], > 0.
+    require_stable : bool
+        Sets whose sensor feedback (the reference case's ``sensors``, (A.7)) is unstable on the
+        residual modes of the verification model are infeasible.
+    decide : str
+        The criterion that picks the recommended set among the feasible checked sets:
+        ``"score"``, ``"peak_force"``, ``"settling_time"``, ``"cost"`` or ``"stroke"``.
+    check_top : int, optional
+        How many of the best sets by the objective go through the control stage; None: ``top``
+        without limits and with ``decide = "score"``, else min(max(5·top, top + 20), 200).
+    robust : str
+        ``"nominal"`` (the model as given) or ``"worst"``: a set's κ (and score) is its worst over
+        the nominal model and every ``[[scenarios]]`` model.
+    near_optimal : float, optional
+        ε ≥ 0: also list every set with κ ≤ (1 + ε)·κ* (``objective = "kappa"``) or
+        score ≤ score* + ε [nats] (``objective = "score"``).
+    near_optimal_max : int
+        The most sets the near-optimal catalogue keeps (at most NEAR_OPTIMAL_LIMIT).
+    capacity_code : str
+        How a member's axial resistance is found: ``"euler"``, ``"en1993"`` or ``"aisc360"``.
+    gamma_m : tuple of (float, float)
+        The partial factors (γ_M0, γ_M1) of ``en1993``, each > 0.
+    actuator : tuple of str
+        Actuator types (``actuator_types`` names) every candidate may get, first (cheapest) first:
+        each set gets the first that satisfies every limit.
+    actuator_types : mapping of str to ActuatorType
+        The ``[actuator_types]`` catalogue.
+    tune : str
+        ``"none"``, or ``"effort"``: each checked set's effort weight is scaled so that its largest
+        utilisation is 1 (needs a limit and a load).
+    """
 
     modes: tuple[int, ...] = (3,)
     actuators: tuple[int, ...] = (1,)
@@ -494,30 +749,30 @@ class SearchSettings:
     seed: int = 0
     chunk_size: int = 1 << 20
     symmetry: Symmetry | None = None
-    method: str = "auto"              # auto | exhaustive | branch_and_bound | local
+    method: str = "auto"
     merge_equivalent: bool = False
-    objective: str = "score"          # score = |ln λ| + ln κ | kappa
-    time_limit: float | None = None   # [s] per group (branch and bound)
-    exclude: tuple[str, ...] = ()     # candidate names never used
-    require: tuple[str, ...] = ()     # candidates every set contains
-    force_limit: float | str | None = None  # [N] per actuator on the control stage's peak forces, or "capacity"
-    scheduler: str | None = None      # Dask scheduler address for the exhaustive route
-    workers: int = 1                  # local Dask worker processes (1: in-process)
-    load: str = "case"                # case (the reference case's initial state) | envelope (an impact energy)
-    energy: float | None = None       # [J] the envelope's impact energy (load = "envelope" only)
-    stroke_limit: float | None = None         # [m] per actuator
-    settling_time_max: float | None = None    # [s]
-    require_stable: bool = False      # drop sets whose verification closed loop is not stable
-    decide: str = "score"             # the decision criterion among the checked sets
-    check_top: int | None = None      # sets checked by the decision; None: chosen by the search
-    robust: str = "nominal"           # nominal | worst (a set's κ, score: its worst over the model and [[scenarios]])
-    near_optimal: float | None = None  # ε: list every set with κ ≤ (1+ε)κ* (objective kappa) or score ≤ score* + ε
-    near_optimal_max: int = 10_000    # at most this many sets in the near-optimal catalogue
-    capacity_code: str = "euler"      # euler | en1993 | aisc360: how a member's axial resistance is found
-    gamma_m: tuple[float, float] = (1.0, 1.0)    # γ_M0, γ_M1 (en1993)
-    actuator: tuple[str, ...] = ()    # actuator types every candidate may get, first (cheapest) first
-    actuator_types: Mapping[str, ActuatorType] = field(default_factory=dict)   # [actuator_types] catalogue
-    tune: str = "none"                # none | effort: scale the effort weight to the largest utilisation 1
+    objective: str = "score"
+    time_limit: float | None = None
+    exclude: tuple[str, ...] = ()
+    require: tuple[str, ...] = ()
+    force_limit: float | str | None = None
+    scheduler: str | None = None
+    workers: int = 1
+    load: str = "case"
+    energy: float | None = None
+    stroke_limit: float | None = None
+    settling_time_max: float | None = None
+    require_stable: bool = False
+    decide: str = "score"
+    check_top: int | None = None
+    robust: str = "nominal"
+    near_optimal: float | None = None
+    near_optimal_max: int = 10_000
+    capacity_code: str = "euler"
+    gamma_m: tuple[float, float] = (1.0, 1.0)
+    actuator: tuple[str, ...] = ()
+    actuator_types: Mapping[str, ActuatorType] = field(default_factory=dict)
+    tune: str = "none"
 
     def __post_init__(self):
         self._check_design()
@@ -627,7 +882,7 @@ class SearchSettings:
                      if getattr(self, k) is not None] + (["require_stable"] if self.require_stable else []) \
                 + (["actuator"] if self.actuator else []) + (["decide"] if self.decide != "score" else [])
             if given:
-                raise InputError(f"search.{given[0]}", f'needs the control stage, but load = "none" (the default '
+                raise InputError(f"search.{given[0]}", 'needs the control stage, but load = "none" (the default '
                                                        "for a study without a case) states no load: give "
                                                        'case = "<name>" (a case with an initial state) or '
                                                        'load = "envelope" with energy = <J>')
@@ -635,6 +890,200 @@ class SearchSettings:
     @property
     def candidates_kind(self) -> str:
         return self.candidates if isinstance(self.candidates, str) else "list"
+
+    def role(self, cls):
+        """This table's part for one role (:data:`SEARCH_ROLES`): the fields of ``cls``, as set here."""
+        from dataclasses import fields
+
+        return cls(**{f.name: getattr(self, f.name) for f in fields(cls)})
+
+    @property
+    def candidate_role(self) -> CandidateRole:
+        return self.role(CandidateRole)
+
+    @property
+    def method_role(self) -> MethodRole:
+        return self.role(MethodRole)
+
+    @property
+    def execution(self) -> ExecutionRole:
+        return self.role(ExecutionRole)
+
+    @property
+    def decision(self) -> DecisionRole:
+        return self.role(DecisionRole)
+
+
+# -- [search] by role ---------------------------------------------------------------------------------
+# The [search] table stays flat (its keys are the users'); the code that uses it takes only its role's part:
+# the candidates, the search (method, limits, objective), its execution and the decision.
+
+@dataclass(frozen=True, kw_only=True)
+class _SearchRole:
+    """A role's part of ``[search]``: its fields are the SearchSettings fields of the same names, checked by
+    SearchSettings (the other keys at their defaults) however the role is built."""
+
+    def __post_init__(self):
+        from dataclasses import fields
+
+        checked = SearchSettings(**{f.name: getattr(self, f.name) for f in fields(self)})
+        for f in fields(self):
+            _set(self, f.name, getattr(checked, f.name))
+
+
+@dataclass(frozen=True, kw_only=True)
+class CandidateRole(_SearchRole):
+    """Which candidate actuators a search ranks (:mod:`cmsoc.placement.candidates`).
+
+    Parameters
+    ----------
+    candidates : str or tuple of str
+        ``search.candidates``: a kind or a list of actuator names.
+    max_length : float or None
+        ``search.max_length`` [m].
+    sections : tuple of str or None
+        ``search.sections``.
+    positions : int
+        ``search.positions`` (ss_beam).
+    symmetry : Symmetry or None
+        ``search.symmetry``.
+    merge_equivalent : bool
+        ``search.merge_equivalent``.
+    exclude, require : tuple of str
+        ``search.exclude``, ``search.require``.
+    """
+
+    candidates: str | tuple[str, ...] = "members"
+    max_length: float | None = None
+    sections: tuple[str, ...] | None = None
+    positions: int = 99
+    symmetry: Symmetry | None = None
+    merge_equivalent: bool = False
+    exclude: tuple[str, ...] = ()
+    require: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class MethodRole(_SearchRole):
+    """How a search runs and what it proves: the groups, the method, its limits and the objective — all
+    the search methods read (:class:`cmsoc.placement.methods.GroupProblem`).
+
+    Parameters
+    ----------
+    modes, actuators : tuple of int
+        ``search.modes`` (n_m) and ``search.actuators`` (n_a): the groups.
+    method : str
+        ``search.method``.
+    objective : str
+        ``search.objective`` (:mod:`cmsoc.placement.objective`).
+    time_limit : float or None
+        ``search.time_limit`` [s].
+    exhaustive_limit, chunk_size, seed : int
+        ``search.exhaustive_limit``, ``search.chunk_size``, ``search.seed``.
+    near_optimal : float or None
+        ``search.near_optimal``.
+    near_optimal_max : int
+        ``search.near_optimal_max``.
+    top : int
+        ``search.top``: the sets ranked.
+    check_top : int or None
+        ``search.check_top``: the sets kept for the control stage (the decision's), which the methods'
+        tally must hold.
+    robust : str
+        ``search.robust``: the nominal model or the worst case over the scenarios.
+    """
+
+    modes: tuple[int, ...] = (3,)
+    actuators: tuple[int, ...] = (1,)
+    method: str = "auto"
+    objective: str = "score"
+    time_limit: float | None = None
+    exhaustive_limit: int = 5_000_000
+    chunk_size: int = 1 << 20
+    seed: int = 0
+    near_optimal: float | None = None
+    near_optimal_max: int = 10_000
+    top: int = 10
+    check_top: int | None = None
+    robust: str = "nominal"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExecutionRole(_SearchRole):
+    """Where a search runs: in-process, on local Dask workers or on a scheduler.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        ``search.scheduler``: a Dask scheduler's address.
+    workers : int
+        ``search.workers`` / ``--workers``: local worker processes (1: in-process).
+    """
+
+    scheduler: str | None = None
+    workers: int = 1
+
+    @property
+    def distributed(self) -> bool:
+        """A scheduler or more than one local worker: the Dask routes."""
+        return self.scheduler is not None or self.workers > 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class DecisionRole(_SearchRole):
+    """What the best sets are checked against and how one is recommended (:mod:`cmsoc.placement.checks`,
+    :mod:`cmsoc.placement.decision`).
+
+    Parameters
+    ----------
+    case : str or None
+        ``search.case``: the reference case (the load's initial state, weights, sensors).
+    load : str
+        ``search.load``.
+    energy : float or None
+        ``search.energy`` [J].
+    force_limit : float or str or None
+        ``search.force_limit`` [N] or ``"capacity"``.
+    stroke_limit, settling_time_max : float or None
+        ``search.stroke_limit`` [m], ``search.settling_time_max`` [s].
+    require_stable : bool
+        ``search.require_stable``.
+    decide : str
+        ``search.decide``.
+    check_top : int or None
+        ``search.check_top``.
+    capacity_code : str
+        ``search.capacity_code``.
+    gamma_m : tuple of float
+        ``search.gamma_m``.
+    actuator : tuple of str
+        ``search.actuator``.
+    actuator_types : mapping of str to ActuatorType
+        ``[actuator_types]``.
+    tune : str
+        ``search.tune``.
+    robust : str
+        ``search.robust`` (the robust check of the forces).
+    """
+
+    case: str | None = None
+    load: str = "case"
+    energy: float | None = None
+    force_limit: float | str | None = None
+    stroke_limit: float | None = None
+    settling_time_max: float | None = None
+    require_stable: bool = False
+    decide: str = "score"
+    check_top: int | None = None
+    capacity_code: str = "euler"
+    gamma_m: tuple[float, float] = (1.0, 1.0)
+    actuator: tuple[str, ...] = ()
+    actuator_types: Mapping[str, ActuatorType] = field(default_factory=dict)
+    tune: str = "none"
+    robust: str = "nominal"
+
+
+SEARCH_ROLES = (CandidateRole, MethodRole, ExecutionRole, DecisionRole)
 
 
 def scale_key(key: Any, where: str) -> tuple[str, str, str]:
@@ -663,11 +1112,25 @@ class Scenario:
     ``"point_masses.0.mass"``, or ``"stiffness"`` / ``"mass"`` of a matrices, lumped or ss_beam model) to
     its factor (positive, finite).  Errors name ``<field>.scale."<key>"`` (``scenarios[1].scale."sections.top.area"``);
     that the property exists in the model is checked where the scenario's model is built
-    (:func:`cmsoc.model.build.scenario_model`)."""
+    (:func:`cmsoc.scenarios.scenario_model`).
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (non-empty, unique in the study); reports and errors use it.
+    scale : mapping of str to float
+        Property -> factor (> 0, finite), at least one (``scenarios[i].scale``).
+    field : str
+        Where the scenario came from, for messages (``"scenarios[1]"``).
+    """
 
     name: str
     scale: Mapping[str, float]
-    field: str = "scenarios"          # where the scenario came from, for messages ("scenarios[1]")
+    field: str = "scenarios"
+
+    def parts(self) -> dict:
+        """Each scale key split as :func:`scale_key` does: {key: (table, name, property)}."""
+        return {k: scale_key(k, f"{self.field}.scale") for k in self.scale}
 
     def __post_init__(self):
         text(self.field, "scenarios")
@@ -690,8 +1153,41 @@ class Study:
 
     Build it with :func:`~cmsoc.config.load_study` (a TOML file),
     :func:`~cmsoc.config.study_from_dict` (the same tables in Python), or
-    directly.  Modes are computed once, on first use, for the largest count
-    any stage asks for (:meth:`modes_upto`).
+    directly.  It is data only: its modes and its scenarios' models are its
+    :func:`cmsoc.analysis.analysis` (computed once, shared by the stages).
+
+    Parameters
+    ----------
+    model : StructureModel
+        The structure (:func:`cmsoc.build_model`, :func:`cmsoc.frame_from_arrays`,
+        :func:`cmsoc.model_from_matrices`).
+    actuators : mapping of str to Actuator
+        The named actuators (``[actuators]``).
+    cases : tuple of Case
+        The ``[[cases]]``.
+    control : ControlSettings
+        ``[control]``: the defaults every case starts from.
+    search : SearchSettings, optional
+        ``[search]``; None: no placement search.
+    maneuver : ManeuverSettings, optional
+        ``[maneuver]``.
+    verification : VerificationSettings, optional
+        ``[verification]``; None: the stage's defaults.
+    title : str
+        The configuration's ``title`` (empty: the file name is shown).
+    path : Path
+        The configuration file; its name is what errors are reported against (:attr:`name`).
+    mode_count : int
+        The modes computed, ≥ 1 (default 6): the reader takes the largest of ``modes.count``, every
+        case's ``modes``, the search's and the verification's, capped at the model's modes.
+    sign_dofs : tuple of str, optional
+        ``modes.sign_dofs``: entry i makes mode i positive at that DOF (a leading ``-``: negative);
+        None: the default sign rule.
+    scenarios : tuple of Scenario
+        The ``[[scenarios]]`` of robust placement (names unique).
+    tables : mapping of str to Any, optional
+        The configuration's tables as read, read-only (a scenario rebuilds the model from a copy);
+        None: a model built in Python.
     """
 
     model: StructureModel
@@ -706,8 +1202,7 @@ class Study:
     mode_count: int = 6
     sign_dofs: tuple[str, ...] | None = None
     scenarios: tuple[Scenario, ...] = ()
-    tables: Mapping[str, Any] | None = None   # the configuration's tables as read (read-only: a scenario rebuilds
-                                              # the model from a copy); None: a model built in Python
+    tables: Mapping[str, Any] | None = None
 
     def __post_init__(self):
         for key, cls in (("control", ControlSettings), ("search", SearchSettings), ("maneuver", ManeuverSettings),
@@ -724,6 +1219,10 @@ class Study:
                 raise InputError(f"{sc.field}.name", f"duplicate scenario name {sc.name!r}")
             seen.add(sc.name)
         _set(self, "scenarios", scenarios)
+        ref = next((c for c in self.cases if self.search is not None and c.name == self.search.case), None)
+        if ref is not None and ref.sensors is not None:       # the search's groups close the loop on its sensors
+            _enough_sensors(ref.sensors, max(self.search.modes), f"{ref.field}.sensors",
+                            f"the search's groups (search.modes; reference case {short(ref.name, 40)})")
         if self.search is not None and self.search.robust == "worst" and not scenarios:
             raise InputError("search.robust", 'robust = "worst" needs [[scenarios]] (the perturbed models to take '
                                               "the worst over)")
@@ -733,46 +1232,13 @@ class Study:
         """The file name errors are reported against."""
         return self.path.name
 
-    @cached_property
-    def _mode_cache(self) -> dict:
-        return {}
-
-    @cached_property
-    def _scenario_cache(self) -> dict:
-        """Each scenario's model and modes, built once (:mod:`cmsoc.scenarios`)."""
-        return {}
-
     @property
     def modes(self) -> Modes:
-        """The first ``mode_count`` modes (computed once)."""
-        return self.modes_upto(self.mode_count).head(self.mode_count)
+        """The first ``mode_count`` modes — a view of ``cmsoc.analysis.analysis(study).modes`` (computed once,
+        kept by the analysis, not by the study)."""
+        from .analysis import analysis
 
-    def modes_upto(self, count: int, field: str = "modes.count") -> Modes:
-        """At least ``count`` modes (at most the model's DOFs), computed once and kept, so
-        the stages share one solution.
-
-        A request for more modes than computed so far solves the eigenproblem
-        again for the larger count and keeps that; callers that need exactly
-        ``count`` modes check ``.count``.
-        """
-        cache = self._mode_cache
-        cap = self.model.max_modes
-        count = min(count, cap) if cap is not None else count
-        best = cache.get("modes")
-        if best is not None and best.count >= count:
-            return best
-        modes = self.compute_modes(max(count, self.mode_count) if cap is None else
-                                   min(max(count, self.mode_count), cap), field)
-        cache["modes"] = modes
-        return modes
-
-    def compute_modes(self, count: int, field: str = "modes.count") -> Modes:
-        """Solve for exactly ``count`` modes (not cached)."""
-        from .modal import modal_analysis
-        try:
-            return modal_analysis(self.model, count, self.sign_dofs, field=field)
-        except InputError as err:
-            raise err.with_file(self.name) from None
+        return analysis(self).modes
 
     def case(self, name: str) -> Case:
         for c in self.cases:

@@ -30,11 +30,30 @@ from dataclasses import dataclass, field
 import numpy as np
 
 DOF_LIMIT = 2000            # DOF-coordinate matrices are dense: small models only
+# The dense arrays of the DOF systems, in n_dof² float64 each: M, K, C (3), M⁻¹K and M⁻¹C (2), A of the
+# open and of the closed loop, order 2·n_dof (4 + 4): 13·n_dof²·8 bytes (0.4 GiB at DOF_LIMIT; the 5,982
+# DOFs the fuzz asked for, 3.5 GiB, ended in a MemoryError).
+DOF_ARRAYS = 13
 
 
 @dataclass(frozen=True, eq=False)
 class StateSpace:
-    """ẋ = A x + B u, y = C x + D u, with names for the states, inputs and outputs."""
+    """ẋ = A x + B u, y = C x + D u, with names for the states, inputs and outputs.
+
+    Attributes
+    ----------
+    A : (n, n) array
+        State matrix.
+    B : (n, m) array
+        Input matrix.
+    C : (p, n) array
+        Output matrix.
+    D : (p, m) array
+        Feed-through.
+    states, inputs, outputs : tuple of str
+        The names of the n states, m inputs and p outputs (cmsoc's: DOF names keep their dot,
+        :meth:`control_names` gives python-control's).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -136,31 +155,61 @@ def state_space(study, case, loop: str = "closed", coordinates: str = "modal") -
     Raises
     ------
     InputError
-        An unknown ``loop`` or ``coordinates``, a case without a control law, or DOF coordinates the
-        model cannot have.
+        ``study`` not a study, ``case`` neither one of its cases nor a case name, an unknown ``loop`` or
+        ``coordinates``, a case without a control law, or DOF coordinates the model cannot have (no DOFs,
+        more than ``DOF_LIMIT`` of them: refused before anything is allocated).
     """
     from .errors import InputError
-    if loop not in LOOPS:
-        raise InputError("loop", f"must be one of {', '.join(LOOPS)}, got {loop!r}")
-    if coordinates not in COORDINATES:
-        raise InputError("coordinates", f"must be one of {', '.join(COORDINATES)}, got {coordinates!r}")
-    css = case_state_space(study, case, dof=coordinates == "dof")
+    if not isinstance(loop, str) or loop not in LOOPS:
+        raise InputError("loop", f"must be one of {', '.join(LOOPS)}, got {_shown(loop)}")
+    if not isinstance(coordinates, str) or coordinates not in COORDINATES:
+        raise InputError("coordinates", f"must be one of {', '.join(COORDINATES)}, got {_shown(coordinates)}")
+    css = case_state_space(study, case, dof=coordinates == "dof", dof_field="coordinates")
     if coordinates == "modal":
         return css.modal_closed if loop == "closed" else css.modal_open
     return css.dof_closed if loop == "closed" else css.dof_open
 
 
-def case_state_space(study, case, control=None, dof: bool | None = None) -> CaseStateSpace:
-    """The state-space systems of ``case`` (a :class:`~cmsoc.config.Case` or its name) through the
-    control stage (``control``: its :class:`~cmsoc.results.ControlCase`, computed when not given).
+def case_state_space(study, case, control=None, dof: bool | None = None,
+                     dof_field: str = "dof") -> CaseStateSpace:
+    """The state-space systems of ``case`` (a :class:`~cmsoc.config.Case` of ``study`` or its name)
+    through the control stage (``control``: its :class:`~cmsoc.results.ControlCase`, computed when not
+    given).
 
-    ``dof``: also in DOF coordinates (default: for finite-element models with at most
-    ``DOF_LIMIT`` independent DOFs)."""
+    Parameters
+    ----------
+    study : Study
+    case : Case or str
+        One of ``study``'s cases, or its name.
+    control : ControlCase, optional
+        The case's control stage, when already computed.
+    dof : bool, optional
+        Also in DOF coordinates (default: for finite-element models with at most ``DOF_LIMIT``
+        independent DOFs); ``dof=True`` beyond is refused before the control stage runs or anything is
+        allocated.
+    dof_field : str
+        The argument an error about the DOF coordinates names (``state_space`` passes ``"coordinates"``).
+
+    Returns
+    -------
+    CaseStateSpace
+
+    Raises
+    ------
+    InputError
+        ``study`` is not a :class:`~cmsoc.config.Study`; ``case`` is not one of its cases (None, a number,
+        an unknown name, a case of another study); no control law; DOF coordinates refused."""
     from .cases import control_case, damping, output_matrix
     from .errors import InputError
 
-    if isinstance(case, str):
-        case = study.case(case)
+    case = _study_case(study, case)
+    model = study.model
+    if dof and model.has_dofs and model.n_dof > DOF_LIMIT:
+        from .tolerances import gib
+        n = model.n_dof
+        raise InputError(dof_field, f"DOF coordinates of the model's {n:,} DOFs are dense matrices of about "
+                                    f"{gib(DOF_ARRAYS * 8.0 * n * n)} (A of order {2 * n:,}), above the limit "
+                                    f"of {DOF_LIMIT:,} DOFs: use the modal coordinates", file=study.name)
     cc = control if control is not None else control_case(study, case, cross_check=False)
     if cc.law is None:
         raise InputError(f"cases.{case.name}", f"no control law to export: {cc.diagnostic or 'not solved'}",
@@ -179,7 +228,6 @@ def case_state_space(study, case, control=None, dof: bool | None = None) -> Case
     modal_open = StateSpace(A, B, np.vstack([Cq, np.zeros((n_a, 2 * n))]), D, states, acts, outs)
     modal_closed = StateSpace(law.closed_loop, B, np.vstack([Cq, -K]), D, states, acts, outs)
     notes: list[str] = []
-    model = study.model
     use_dof = dof if dof is not None else (model.has_dofs and model.n_dof <= DOF_LIMIT)
     if not use_dof:
         return CaseStateSpace(case.name, modal_open, modal_closed, notes=tuple(notes))
@@ -191,7 +239,9 @@ def case_state_space(study, case, control=None, dof: bool | None = None) -> Case
     if damp.matrix is not None:
         Cd = _dense(damp.matrix)
     elif np.any(damp.delta):
-        phi = study.modes_upto(n).shapes[:, :n]
+        from .analysis import analysis
+
+        phi = analysis(study).modes_upto(n).shapes[:, :n]
         MP = M @ phi
         Cd = MP @ damp.delta @ MP.T
         notes.append("modal damping_ratio: C = MΦΔΦᵀM on the controlled modes, the other modes undamped")
@@ -218,6 +268,46 @@ def case_state_space(study, case, control=None, dof: bool | None = None) -> Case
     Cq_closed = Cqd - cond.Dq @ G
     dof_closed = StateSpace(Ad - Bd @ G, Bd, np.vstack([Cq_closed, -G]), Dd, dstates, acts, outs)
     return CaseStateSpace(case.name, modal_open, modal_closed, dof_open, dof_closed, tuple(notes))
+
+
+def _shown(value) -> str:
+    """A value of the wrong kind for a message: its repr, cut, and its type."""
+    text = repr(value)
+    text = text if len(text) <= 60 else text[:57] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def _study_case(study, case):
+    """``case`` as one of ``study``'s cases: the case itself (the same object, or an equal one), or the
+    case of that name.  Anything else is an InputError naming the argument: a study that is not one,
+    None, a number, an unknown name, a case of another study."""
+    from .config import Study
+    from .errors import InputError
+
+    if not isinstance(study, Study):
+        raise InputError("study", f"must be a study (cmsoc.load_study(path)), got {_shown(study)}")
+    if isinstance(case, str):
+        try:
+            return study.case(case)
+        except InputError as err:
+            raise InputError("case", err.message, file=study.name) from None
+    names = ", ".join(c.name for c in study.cases) or "none"
+    if not hasattr(case, "name") or not hasattr(case, "actuators") or not hasattr(case, "modes"):
+        raise InputError("case", f"must be a case of the study or its name (cases: {names}), got {_shown(case)}",
+                         file=study.name)
+    for own in study.cases:
+        if own is case:
+            return own
+    for own in study.cases:
+        try:
+            same = bool(own == case)
+        except (TypeError, ValueError):          # fields that do not compare as a whole
+            same = False
+        if same:
+            return own
+    raise InputError("case", f"case {str(case.name)[:60]!r} is not a case of this study (another study's, or a "
+                             f"changed copy; cases: {names}): give the case of this study or its name",
+                     file=study.name)
 
 
 @dataclass(frozen=True, eq=False)

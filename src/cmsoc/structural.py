@@ -39,14 +39,40 @@ RTOL = RANK_RTOL          # the one relative tolerance for ranks and minors (cms
 
 @dataclass(frozen=True, eq=False)
 class StructuralResult:
-    """Structural-stage quantities of one actuator set."""
+    """Structural-stage quantities of one actuator set.
+
+    Each quantity that is undefined for the set is None, with the reason in ``diagnostics``
+    (never inf or nan).
+
+    Attributes
+    ----------
+    actuators : tuple of str
+        The actuators' names.
+    B_hat : (n_m, n_a) ndarray or None
+        B̂ = ΦᵀB (2.9b); None when it cannot be formed (n_m beyond the modes available).
+    A_bar : (n_c, n_m) ndarray or None
+        Ā, the normalised banded constraints (3.3), n_c = n_m − n_a (no rows when n_m = n_a).
+    B_a_bar : (n_a, n_a) ndarray or None
+        B̄a = B̂[:n_a]⁻¹, the pseudo-transfer matrix (3.4).
+    rate_parameter : float or None
+        λ = |det Ā_r| (3.5a); None when n_m = n_a, or when Ā is undefined (a vanishing minor, a
+        mode no actuator sees).
+    effort_parameter : float or None
+        κ = |det B̄a| (3.5b), in the actuators' force units.
+    diagnostics : tuple of str
+        Why a quantity is None, and notes (rigid-body modes, repeated frequencies).
+    n_modes : int
+        n_m, the modes retained.
+    n_actuators : int
+        n_a, the actuators of the set.
+    """
 
     actuators: tuple[str, ...]
-    B_hat: np.ndarray | None           # (n_m, n_a); None when it cannot be formed
-    A_bar: np.ndarray | None           # (n_c, n_m) normalised banded constraints (3.3)
-    B_a_bar: np.ndarray | None         # (n_a, n_a) pseudo-transfer matrix (3.4)
-    rate_parameter: float | None       # λ (3.5a)
-    effort_parameter: float | None     # κ (3.5b)
+    B_hat: np.ndarray | None
+    A_bar: np.ndarray | None
+    B_a_bar: np.ndarray | None
+    rate_parameter: float | None
+    effort_parameter: float | None
     diagnostics: tuple[str, ...] = ()
 
     n_modes: int = 0

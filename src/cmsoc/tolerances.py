@@ -26,8 +26,9 @@ IMAG_AXIS_RTOL    1e-9       a Hamiltonian root with |Re| ≤ this × |λ|max li
                              on the imaginary axis
 DENSE_EIG_LIMIT   3000       DOFs up to which M and K are checked by a dense
                              eigenvalue computation
-FULL_SPILLOVER_LIMIT 2000    DOFs up to which the closed loop is also formed on
-                             the full model (all modes)
+FULL_SPILLOVER_LIMIT 600     DOFs up to which the closed loop is also formed on
+                             the full model (all modes): a dense eigen-
+                             decomposition of order 2·n_dof (measured below)
 MAX_CANDIDATES    1,000,000   search candidates (node pairs, positions) beyond which
                              the search refuses with the count (give max_length)
 RELAXATION_CANDIDATES 20,000  candidates up to which the convex κ bound is computed
@@ -76,6 +77,9 @@ F06_RIGID_RTOL    1e-6       an f06 eigenvalue within this × the first elastic
 FINGERPRINT_BITS, CHECKPOINT_RTOL, PROPAGATOR_*, MANEUVER_TERMINAL_LIMIT,
 COLLOCATION_CHECK_*, TRANSIENT_BLOCK: checkpoints, propagators, maneuvers and
                              transients (each explained where it is defined below)
+RICCATI_*, MAX_LINE_DIVISIONS, LOCAL_NEIGHBOURHOOD, LOCAL_MAX_SCORED: the control
+                             stage's work estimate, the divisions of one line, the
+                             local search's neighbourhood and budget (measured below)
 ================  =========  ==================================================
 """
 
@@ -94,7 +98,10 @@ RESIDUAL_WARN = 1e-8
 COUPLING_RTOL = 1e-9
 IMAG_AXIS_RTOL = 1e-9
 DENSE_EIG_LIMIT = 3000
-FULL_SPILLOVER_LIMIT = 2000
+# FULL_SPILLOVER_LIMIT: the sensor loop closed on every mode is a dense eigen-decomposition (with vectors, for
+# the residual poles' modes) of order 2·n_dof.  Measured, one BLAS thread: 5.8 s at 600 DOFs, 22 s at 1,000,
+# 72 s at 1,500 (≈ 2.7e-9 s × (2·n_dof)³; 2,000 DOFs, the former limit, ~3 min).
+FULL_SPILLOVER_LIMIT = 600
 VERIFY_FREQUENCY_FACTOR = 3.0
 DEFECTIVE_LOAD_STEP = 1e-4
 PARETO_RTOL = 1e-9
@@ -209,11 +216,14 @@ EIG_RTOL = 1e-12
 # exceeds EIG_RTOL: one more dense solve, only for such spectra (fine meshes, stiff parts).
 SHIFT_RATIO = 1e3
 
-# TRANSIENT_MEMORY_LIMIT: the arrays of one verification transient (times × (modal states, complex, the
-# outputs and the control-stage response)) must fit here; the work is estimated from t_end/dt and
-# t_end/load_step and refused with the number before anything is allocated (a third of the 8 GiB a
-# small machine gives one run; 1e6 samples of 10 modes take ~0.2 GiB).
-TRANSIENT_MEMORY_LIMIT = 2 * 2**30
+# TRANSIENT_MEMORY_LIMIT: the arrays of one verification transient (cmsoc.verify.transient_bytes: the times,
+# the response, the passive response, the control stage's response and the error on the same grid, and for a
+# sampled force its samples and stepped modal states) must fit here; the work is estimated from t_end/dt and
+# t_end/load_step and refused with the number before anything is allocated.  With the ~0.2 GiB the process's
+# libraries take, a verification stays under 1 GiB (issue #34's bound: the chain's dt = 1e-7, 1e7 samples of
+# 4 modes, passed the former 2 GiB guard and peaked at 1.8 GiB after 30 s).  1e6 samples of 10 modes and 3
+# outputs take ~0.15 GiB.
+TRANSIENT_MEMORY_LIMIT = 768 * 2**20
 # MANEUVER_MEMORY_LIMIT: a collocation or QP maneuver's grid is refused before it is built when its
 # estimated memory exceeds this.  Measured on the gantry (n = 2 modes, 1 actuator): CasADi collocation of
 # degree 3 takes ~6 KB per decision variable (4,710 intervals: 0.59 GB, 13 s); the QP with its
@@ -247,7 +257,7 @@ ESTIMATE_AFTER = 2.0
 # it the run's rounding would pick the recommendation.
 DECISION_TIE_RTOL = 1e-9
 
-# -- checkpoints (cmsoc.placement.distributed, cmsoc.placement.bnb_dask) ------------------------------------
+# -- checkpoints (cmsoc.engine.checkpoint, for cmsoc.placement.exhaustive_dask and bnb_dask) ----------------
 # The fingerprint of a checkpoint hashes the participation rounded to FINGERPRINT_BITS bits relative to its
 # largest entry (2⁻²⁴ ≈ 6e-8): the same problem computed with another BLAS kernel (OPENBLAS_CORETYPE), whose
 # entries differ in the last bits (~1e-15 of the largest), hashes alike; a changed model does not.
@@ -291,3 +301,40 @@ COLLOCATION_CHECK_SECONDS = 20.0
 # states, the outputs, the passive outputs) grow with the samples, as the estimate before the run counts them
 # (the exponentials e^{λt} of every sample at once took as much again: dt = 1e-7 passed the guard, then 3 GiB).
 TRANSIENT_BLOCK = 65_536
+
+# -- the control stage's size (cmsoc.control) -----------------------------------------------------------
+# RICCATI_SECONDS_PER_ORDER3: [s] the control stage's dense solution of n_m modes and n_a actuators costs about
+# this × N³, N = 4·n_m + n_a the order of the extended Hamiltonian pencil that scipy's solve_continuous_are
+# orders by QZ (with the Hamiltonian's eigenvalues of check_solvable, order 4·n_m, before it).  Measured on the
+# 2-core development machine, one BLAS thread (the command line's), random modal problems n_a = 2:
+# n_m = 100: 0.84 s (1.3e-8·N³), 150: 2.2 s (9.9e-9), 200: 5.8 s (1.1e-8), 300: 29.7 s (1.7e-8: N = 1,202
+# leaves the cache); n_m = 600 (N = 2,402) then takes ~4 min, the fuzz's "over 120 s unannounced".  The
+# upper end is taken, so that the estimate errs long.
+RICCATI_SECONDS_PER_ORDER3 = 1.7e-8
+# RICCATI_TIME_LIMIT: [s] a control-stage solution estimated above this is refused before it starts, with the
+# estimate (n_m ≈ 360 modes with 2 actuators); one estimated above RICCATI_NOTE_SECONDS runs and says so in
+# its notes (route (a)'s pencil has the same order 4·n_m and is estimated alike).
+RICCATI_TIME_LIMIT = 60.0
+RICCATI_NOTE_SECONDS = 5.0
+
+# -- meshing (cmsoc.model.mesh) -------------------------------------------------------------------------------
+# MAX_LINE_DIVISIONS: elements one [[lines]] entry is meshed into at most.  A line's element stiffness grows as
+# divisions³ (bending, 12EI/L_e³) while its first bending mode does not, so K's rounding (ε·‖K‖) swamps the
+# low modes: a simply supported 10 m steel line (frame2d) has ω₁ off by 6e-6 (relative) at 1,000 elements,
+# 2.3e-4 at 3,000, 1.1e-3 at 6,000, and from 8,000 on the modal analysis finds zero-frequency modes and calls
+# the supported line a mechanism (150,000: "the model is a mechanism", after 18 s); the RIGID_RTOL note
+# above puts the edge at ~3,500 elements a member.  Refused before meshing, as a size limit.
+MAX_LINE_DIVISIONS = 4000
+
+# -- the placement search's local search (cmsoc.placement.optimiser) --------------------------------------------
+# LOCAL_NEIGHBOURHOOD: swap sets one descent step scores at most.  The whole swap neighbourhood has
+# n_a·(n_cand − n_a) sets (the frame's 779 node pairs, n_a = 2: 1,554); beyond this a seeded sample of the
+# candidates outside the set is swapped in (a million beam positions, n_a = 2: 2e6 sets a step, 5 s a step
+# to build, score and remember, and the set of seen sets grew to 3 GiB in 59 s).
+LOCAL_NEIGHBOURHOOD = 50_000
+# LOCAL_MAX_SCORED: scorings (repeats included) of one local search, all its starts together; it stops there
+# with the best it has (its result is heuristic either way).  It bounds the time (0.3 µs a set at n_m = 2,
+# n_a = 2; 6 µs at 10 modes, 5 actuators: 1.5–30 s) and the memory of the seen sets it counts once (8 bytes a
+# set: 40 MiB at most).  Without the sampled neighbourhood the worst case was restarts·steps·n_a·(n − n_a):
+# 4.2 million at the mast's 141 candidates and n_a = 10 — the same order.
+LOCAL_MAX_SCORED = 5_000_000

@@ -32,7 +32,19 @@ import scipy.sparse.linalg as sla
 
 from .control import modal_sensor_matrix
 from .errors import InputError, SolverError
-from .tolerances import COUPLING_RTOL, DEFECTIVE_LOAD_STEP, TINY, TRANSIENT_BLOCK
+from .tolerances import (COUPLING_RTOL, DEFECTIVE_LOAD_STEP, PROPAGATOR_MEMORY, TINY, TRANSIENT_BLOCK,
+                         TRANSIENT_MEMORY_LIMIT, gib)
+
+# Steps (or sample offsets) count as equal when they differ by at most UNIFORM_RTOL of the step plus
+# UNIFORM_ULPS roundings of the time reached: a grid t_j = j·Δt or t + h·(1, 2, …) differs from uniform by
+# the rounding of its products only (~1e-16·t, i.e. 2e-9·h after 1e7 steps), which the propagator of the
+# exact step does not add to.
+UNIFORM_RTOL = 1e-9
+UNIFORM_ULPS = 64
+# Runs of fewer equal steps than RUN_MIN are stepped one by one (an irregular grid: a maneuver's times).
+RUN_MIN = 16
+# Newmark evaluates the force for this many bytes of f_k = B F_a(t_k) at a time.
+FORCE_BLOCK_BYTES = 8 * 2**20
 
 
 # -- forces ---------------------------------------------------------------------------
@@ -172,6 +184,14 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
     form on ``times`` (particular + free solution); a :class:`SampledForce`
     exactly for its piecewise-linear shape, reported at its sample times.
 
+    The closed form is a sum of exponentials Re Σ_k w_k e^{μ_k t} (the forcing rates λ_k and each mode's
+    free roots; a repeated root's e^{st}(A + Bt) on its own), evaluated on a uniform grid through one
+    propagator: e^{μ(t₀ + jΔt)} = e^{μt₀}·e^{μjΔt}, the factors e^{μjΔt} of a block formed once, so a
+    block of samples is one matrix product (:class:`ExponentialSum`).  A piecewise-linear force is
+    stepped by the exact propagator of each run of equal steps, in the complex Schur form of each
+    mode's 2×2 step, as first-order recurrences (``scipy.signal.lfilter``) rather than a Python loop
+    over the steps.
+
     Parameters
     ----------
     omega : (n_v,) array
@@ -203,6 +223,117 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
     if isinstance(force, SampledForce):
         return _piecewise_linear(omega, delta, phiB, x0, force)
     t = np.atleast_1d(np.asarray(times, float))
+    response = forced_response(omega, delta, phiB, x0, force)
+    return ModalResponse(t, response.evaluate(t))
+
+
+@dataclass(frozen=True, eq=False)
+class ExponentialSum:
+    """y(t) = Re Σ_k w[k] e^{μ_k t} (rows of ``weights``, one column per output), plus the modes with a
+    repeated root, e^{st}(A + Bt), mapped by ``repeated_rows``: a modal response in closed form.
+
+    :meth:`evaluate` works in blocks of samples: on a uniform grid each block is
+    Re(P · diag(e^{μt₀}) · w) with P = e^{μ·jΔt} (block × K) formed once, two real matrix products and
+    no transcendental function per sample; other grids take e^{μt} per sample.  Only the result grows
+    with the samples.
+    """
+
+    rates: np.ndarray                   # (K,) complex μ_k
+    weights: np.ndarray                 # (K, r) complex
+    omega_repeated: np.ndarray          # (n_r,) the modes with a repeated root
+    delta_repeated: np.ndarray
+    x0_repeated: np.ndarray             # (2 n_r,) their free (η, η̇) at t = 0
+    repeated_rows: np.ndarray           # (2 n_r, r): their (η, η̇) -> the outputs
+
+    def rows(self, R: np.ndarray) -> ExponentialSum:
+        """The same response seen through ``R`` (r → R.shape[1] outputs: y ↦ y @ R)."""
+        return ExponentialSum(self.rates, self.weights @ R, self.omega_repeated, self.delta_repeated,
+                              self.x0_repeated, self.repeated_rows @ R)
+
+    def evaluate(self, t: np.ndarray) -> np.ndarray:
+        """y at the times ``t``: (len t, r)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        out = np.empty((len(t), self.weights.shape[1]))
+        K = len(self.rates)
+        block = int(min(TRANSIENT_BLOCK, max(256, PROPAGATOR_MEMORY // (16 * max(K, 1)))))
+        step = float(t[1] - t[0]) if len(t) > 1 else 0.0
+        offsets = step * np.arange(min(block, len(t)))
+        P = np.exp(np.outer(offsets, self.rates)) if K and step > 0 else None
+        Pr, Pi = (np.ascontiguousarray(P.real), np.ascontiguousarray(P.imag)) if P is not None else (None, None)
+        for lo in range(0, len(t), block):
+            tb = t[lo:lo + block]
+            L = len(tb)
+            if K == 0:
+                out[lo:lo + L] = 0.0
+            elif Pr is not None and np.all(np.abs((tb - tb[0]) - offsets[:L]) <= _slack(step, tb[-1])):
+                w = np.exp(self.rates * tb[0])[:, None] * self.weights          # the block's phase
+                np.matmul(Pr[:L], w.real, out=out[lo:lo + L])
+                out[lo:lo + L] -= Pi[:L] @ w.imag
+            else:                                                            # not a uniform grid
+                out[lo:lo + L] = np.real(np.exp(np.outer(tb, self.rates)) @ self.weights)
+            if len(self.omega_repeated):
+                eta, vel = free_response(self.omega_repeated, self.delta_repeated, self.x0_repeated, tb)
+                out[lo:lo + L] += np.hstack([eta, vel]) @ self.repeated_rows
+        return out
+
+
+def _slack(step: float, t: float) -> float:
+    """How far a sample may lie from the uniform grid of ``step`` around time ``t`` (rounding only)."""
+    return UNIFORM_RTOL * abs(step) + UNIFORM_ULPS * np.finfo(float).eps * abs(t)
+
+
+def free_exponentials(omega: np.ndarray, delta: np.ndarray, x0: np.ndarray) -> ExponentialSum:
+    """The free response η̈ + Δη̇ + ω²η = 0 from x0 = (η(0), η̇(0)) as an :class:`ExponentialSum` of the
+    states (η, η̇) (2n columns): per mode the roots s = −Δ/2 ± √((Δ/2)² − ω²) of :func:`free_response`,
+    under-damped 2·Re(c e^{st}), c = (η̇₀ − s̄η₀)/(s − s̄), over-damped c₁e^{s₁t} + c₂e^{s₂t}; repeated
+    roots (critical damping, undamped rigid modes) keep free_response's e^{st}(A + Bt)."""
+    omega, delta = np.asarray(omega, float), np.asarray(delta, float)
+    n = len(omega)
+    e0, v0 = x0[:n].astype(float), x0[n:].astype(float)
+    disc = (delta / 2) ** 2 - omega**2
+    sig = -delta / 2
+    scale = np.maximum(omega**2, (delta / 2) ** 2)
+    rep = np.abs(disc) <= 1e-12 * np.maximum(scale, 1e-300)           # as free_response
+    under = np.flatnonzero((disc < 0) & ~rep)
+    over = np.flatnonzero((disc > 0) & ~rep)
+    rates, cols, coef = [], [], []
+    if len(under):
+        s = sig[under] + 1j * np.sqrt(-disc[under])
+        c = (v0[under] - np.conj(s) * e0[under]) / (s - np.conj(s))
+        rates.append(s), cols.append(under), coef.append(2.0 * c)
+    if len(over):
+        r = np.sqrt(disc[over])
+        s1, s2 = sig[over] + r, sig[over] - r
+        c1 = (v0[over] - s2 * e0[over]) / (s1 - s2)
+        rates += [s1 + 0j, s2 + 0j]
+        cols += [over, over]
+        coef += [c1 + 0j, (e0[over] - c1) + 0j]
+    mu = np.concatenate(rates) if rates else np.zeros(0, complex)
+    col = np.concatenate(cols) if cols else np.zeros(0, int)
+    c = np.concatenate(coef) if coef else np.zeros(0, complex)
+    W = np.zeros((len(mu), 2 * n), complex)
+    W[np.arange(len(mu)), col] = c                   # η_i = Re Σ c e^{st}
+    W[np.arange(len(mu)), n + col] = c * mu          # η̇_i = Re Σ c s e^{st}
+    rp = np.flatnonzero(rep)
+    rows = np.zeros((2 * len(rp), 2 * n))
+    rows[np.arange(len(rp)), rp] = 1.0
+    rows[len(rp) + np.arange(len(rp)), n + rp] = 1.0
+    return ExponentialSum(mu, W, omega[rp], delta[rp], np.concatenate([e0[rp], v0[rp]]), rows)
+
+
+def forced_response(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: np.ndarray,
+                    force: ExponentialForce) -> ExponentialSum:
+    """The modal states (η, η̇) under the closed-form force F_a = Re Σ_k a_k e^{λ_k t} from x0, as an
+    :class:`ExponentialSum`: the particular solution η_p = Re Σ_k f_k/(λ_k² + Δλ_k + ω²) e^{λ_k t}
+    (f = Φᵀ B a) plus the free response from x0 − x_p(0).
+
+    Raises
+    ------
+    SolverError
+        A forcing exponent λ_k coincides with an open-loop pole of a mode (resonance).
+    """
+    omega, delta = np.asarray(omega, float), np.asarray(delta, float)
+    n = len(omega)
     f_amp = phiB @ force.amplitudes                     # (n_v, K): modal force amplitudes
     lam = force.rates
     den = lam[None, :] ** 2 + delta[:, None] * lam[None, :] + (omega**2)[:, None]
@@ -210,15 +341,12 @@ def modal_transient(omega: np.ndarray, delta: np.ndarray, phiB: np.ndarray, x0: 
         raise SolverError("a forcing exponent coincides with an open-loop modal pole (resonance)")
     coef = f_amp / den                                   # particular: η_p = Re Σ coef e^{λt}
     xp0 = np.concatenate([np.real(coef.sum(axis=1)), np.real((coef * lam).sum(axis=1))])
-    n = len(omega)
-    out = np.empty((len(t), 2 * n))
-    for lo in range(0, len(t), TRANSIENT_BLOCK):         # blocks of samples: the temporaries stay small
-        tb = t[lo:lo + TRANSIENT_BLOCK]
-        ep = np.exp(np.outer(tb, lam))                   # (block, K)
-        eta_h, vel_h = free_response(omega, delta, x0 - xp0, tb)
-        out[lo:lo + len(tb), :n] = np.real(ep @ coef.T) + eta_h
-        out[lo:lo + len(tb), n:] = np.real(ep @ (coef * lam).T) + vel_h
-    return ModalResponse(t, out)
+    particular = ExponentialSum(np.asarray(lam, complex), np.hstack([coef.T, (coef * lam).T]),
+                                np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 2 * n)))
+    free = free_exponentials(omega, delta, x0 - xp0)
+    return ExponentialSum(np.concatenate([particular.rates, free.rates]),
+                          np.vstack([particular.weights, free.weights]), free.omega_repeated,
+                          free.delta_repeated, free.x0_repeated, free.repeated_rows)
 
 
 def free_response(omega: np.ndarray, delta: np.ndarray, x0: np.ndarray, t: np.ndarray):
@@ -282,23 +410,65 @@ def free_response(omega: np.ndarray, delta: np.ndarray, x0: np.ndarray, t: np.nd
 
 
 def _piecewise_linear(omega, delta, phiB, x0, force: SampledForce) -> ModalResponse:
-    """x_{j+1} = E x_j + Γ0 f_j + Γ1 f_{j+1}, exact for a force linear within each step."""
+    """x_{j+1} = E x_j + Γ0 f_j + Γ1 f_{j+1}, exact for a force linear within each step.
+
+    The steps are taken in runs of equal length h (a load step, each part of a schedule), one
+    propagator E, Γ0, Γ1 per run (:func:`_propagators`).  A run of at least ``RUN_MIN`` steps is stepped
+    mode by mode in the complex Schur form E = U T Uᴴ (T = [[μ₁, τ], [0, μ₂]], U unitary, so nothing is
+    amplified): y = Uᴴx obeys y₂' = μ₂y₂ + w₂, y₁' = μ₁y₁ + τy₂ + w₁, two first-order recurrences that
+    ``scipy.signal.lfilter`` runs in compiled code, TRANSIENT_BLOCK samples at a time; shorter runs (an
+    irregular grid) step one by one.
+    """
     n = len(omega)
-    times = force.times
-    f = force.values @ phiB.T                                    # (n_s, n_v) modal forces
+    times = np.asarray(force.times, float)
+    n_s = len(times)
+    states = np.empty((n_s, 2 * n))
+    states[0] = x0
     h_all = np.diff(times)
-    eta, vel = np.empty((len(times), n)), np.empty((len(times), n))
-    eta[0], vel[0] = x0[:n], x0[n:]
-    cache: dict[float, tuple] = {}
-    for j, h in enumerate(h_all):
-        key = round(float(h), 15)
-        if key not in cache:
-            cache[key] = _propagators(omega, delta, float(h))
-        E, G0, G1 = cache[key]
-        x = np.stack([eta[j], vel[j]], axis=1)                   # (n, 2)
-        nxt = np.einsum("nij,nj->ni", E, x) + G0 * f[j][:, None] + G1 * f[j + 1][:, None]
-        eta[j + 1], vel[j + 1] = nxt[:, 0], nxt[:, 1]
-    return ModalResponse(times, np.hstack([eta, vel]))
+    j = 0
+    while j < len(h_all):
+        h = h_all[j]
+        end = j + 1
+        while end < len(h_all) and abs(h_all[end] - h) <= _slack(h, times[end + 1]):
+            end += 1
+        span = float(times[end] - times[j])             # the run's exact span: h as the mean of its steps
+        steps = end - j
+        E, G0, G1 = _propagators(omega, delta, span / steps)
+        if steps >= RUN_MIN:
+            _run_filtered(E, G0, G1, phiB, force.values, states, j, end)
+        else:
+            for k in range(j, end):
+                x = np.stack([states[k, :n], states[k, n:]], axis=1)                # (n, 2)
+                f0, f1 = phiB @ force.values[k], phiB @ force.values[k + 1]
+                nxt = np.einsum("nij,nj->ni", E, x) + G0 * f0[:, None] + G1 * f1[:, None]
+                states[k + 1, :n], states[k + 1, n:] = nxt[:, 0], nxt[:, 1]
+        j = end
+    return ModalResponse(times, states)
+
+
+def _run_filtered(E, G0, G1, phiB, values, states, start: int, end: int) -> None:
+    """States start+1 … end of a run of equal steps (propagator E, Γ0, Γ1 per mode), into ``states``."""
+    from scipy.signal import lfilter
+
+    n = E.shape[0]
+    for i in range(n):
+        T, U = la.schur(E[i], output="complex")
+        mu1, mu2, tau = T[0, 0], T[1, 1], T[0, 1]
+        Uh = U.conj().T
+        g0, g1 = Uh @ G0[i], Uh @ G1[i]
+        y = Uh @ np.array([states[start, i], states[start, n + i]], complex)
+        b = phiB[i]
+        for lo in range(start, end, TRANSIENT_BLOCK):
+            hi = min(lo + TRANSIENT_BLOCK, end)
+            f = values[lo:hi + 1] @ b                                  # modal force at the samples lo … hi
+            w1 = g0[0] * f[:-1] + g1[0] * f[1:]
+            w2 = g0[1] * f[:-1] + g1[1] * f[1:]
+            y2 = lfilter([1.0], [1.0, -mu2], w2, zi=[mu2 * y[1]])[0]         # y₂ at lo+1 … hi
+            y2_prev = np.concatenate([[y[1]], y2[:-1]])                       # y₂ at lo … hi−1
+            y1 = lfilter([1.0], [1.0, -mu1], w1 + tau * y2_prev, zi=[mu1 * y[0]])[0]
+            states[lo + 1:hi + 1, i] = np.real(U[0, 0] * y1 + U[0, 1] * y2)
+            states[lo + 1:hi + 1, n + i] = np.real(U[1, 0] * y1 + U[1, 1] * y2)
+            y = np.array([y1[-1], y2[-1]])
 
 
 def _propagators(omega, delta, h):
@@ -366,9 +536,9 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
 
     M a_{n+1} + (1+α)(C v + K u)_{n+1} − α(C v + K u)_n = (1+α) f_{n+1} − α f_n,
     f = B F_a(t), γ = ½ − α, β = ¼(1 − α)².  The matrix M + (1+α)(γΔt C + βΔt² K)
-    is factorised once (SuperLU); each step costs two sparse products and a solve.
-    This is the direct integration of (2.1) that the thesis' verification stage
-    does in ANSYS.
+    is factorised once (SuperLU); each step costs two sparse products and a solve (the force is
+    evaluated for a block of steps at once, :class:`_ForceBlocks`).  This is the direct integration
+    of (2.1) that the thesis' verification stage does in ANSYS.
 
     Parameters
     ----------
@@ -416,9 +586,9 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     initial_acceleration = _initial_acceleration(M, K)
     t1 = time.perf_counter()
     times = dt * np.arange(n_steps + 1)
-    f = lambda t: B @ force(t)[0]
+    f = _ForceBlocks(force, times, B).at            # f_k = B F_a(t_k), a block of steps at a time
     u, v = u0.astype(float).copy(), v0.astype(float).copy()
-    fn = f(0.0)
+    fn = f(0)
     a = initial_acceleration(fn - C @ v - K @ u)
     out = np.empty((n_steps + 1, output_rows.shape[0]))
     out[0] = output_rows @ u
@@ -428,7 +598,7 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     for k in range(n_steps):
         if progress is not None and k % every == 0:
             progress(k, n_steps)
-        fn1 = f(times[k + 1])
+        fn1 = f(k + 1)
         u_t = u + dt * v + dt**2 * (0.5 - beta) * a
         v_t = v + dt * (1 - gamma) * a
         rhs = (1 + alpha) * (fn1 - internal(u_t, v_t))
@@ -444,6 +614,31 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
         progress(n_steps, n_steps)
     t2 = time.perf_counter()
     return NewmarkResponse(times, out, (u, v), t1 - t0, t2 - t1)
+
+
+class _ForceBlocks:
+    """f_k = B F_a(t_k) of Newmark's steps, evaluated for FORCE_BLOCK_BYTES of them at a time: the force
+    (a closed form, or samples) costs one vectorised call per block instead of one per step (10–20 µs a
+    step, a third of a small model's step)."""
+
+    def __init__(self, force, times: np.ndarray, B: np.ndarray):
+        self.force, self.times, self.B = force, times, np.asarray(B)
+        self.size = int(max(1, min(len(times), FORCE_BLOCK_BYTES // (8 * max(self.B.shape[0], 1)))))
+        self.lo, self.block = 0, np.zeros((0, self.B.shape[0]))
+
+    def at(self, k: int) -> np.ndarray:
+        if not self.lo <= k < self.lo + len(self.block):
+            self.lo = k
+            tb = self.times[k:k + self.size]
+            try:
+                F = np.asarray(self.force(tb), float)
+            except (TypeError, ValueError):
+                F = None
+            if F is None or F.shape != (len(tb), self.B.shape[1]):   # a callable of one time: a step at a time
+                self.size, tb = 1, tb[:1]
+                F = np.asarray(self.force(float(tb[0])), float).reshape(1, self.B.shape[1])
+            self.block = F @ self.B.T                   # (steps, n_dof)
+        return self.block[k - self.lo]
 
 
 # -- the verification run --------------------------------------------------------------
@@ -502,13 +697,17 @@ class Transient:
 
 
 def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np.ndarray | None = None,
-              progress=None) -> Transient:
+              progress=None, controlled: int | None = None) -> Transient:
     """The response of ``model`` to ``force`` from the modal state ``x0`` (2 n_v).
 
-    ``"modal"``: :func:`modal_transient` (exact, no time-step error).  ``"newmark"``:
-    :func:`newmark` on the full system from u0 (default Φ_v η(0)) and Φ_v η̇(0); its final
-    state is projected on the n_v modes by η = Φ_vᵀ M u (3.6a).  The passive response
-    (same x0, no control) is returned alongside.
+    ``"modal"``: the exact modal superposition of :func:`modal_transient`, evaluated at the outputs only
+    (the closed form's :class:`ExponentialSum` seen through the output rows; a sampled force's states
+    are stepped, then reduced to the outputs), so what grows with the samples is the times, the outputs
+    and the passive outputs.  ``"newmark"``: :func:`newmark` on the full system from u0 (default Φ_v η(0))
+    and Φ_v η̇(0); its final state is projected on the n_v modes by η = Φ_vᵀ M u (3.6a).  The passive
+    response (same x0, no control) is returned alongside.  The memory of the run (and of the
+    control-stage response the caller forms on the same grid) is estimated before anything is allocated
+    (:func:`check_transient_size`).
 
     Parameters
     ----------
@@ -524,17 +723,21 @@ def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np
         Initial displacement for ``"newmark"`` (e.g. a static K⁻¹F_dist).
     progress : callable, optional
         ``progress(steps_done, n_steps)`` of :func:`newmark` (the modal route is one vectorised step).
+    controlled : int, optional
+        n_m, for the estimate of the control stage's response on the grid (default n_v, an upper bound).
 
     Returns
     -------
     Transient
+        ``final`` holds the modal state at t_end only.
 
     Raises
     ------
     SolverError
         Resonance in :func:`modal_transient`.
     InputError
-        Invalid HHT α in :func:`newmark`.
+        Invalid HHT α in :func:`newmark`; the estimated memory above ``TRANSIENT_MEMORY_LIMIT``
+        (``verification.dt``, ``verification.t_end`` or ``verification.load_step``).
 
     References
     ----------
@@ -542,23 +745,92 @@ def transient(model: ModalModel, x0: np.ndarray, force, run: Integration, u0: np
     """
     n = len(model.omega)
     out_rows = model.system.rows @ model.shapes
-    if run.method == "modal":
-        times = np.arange(0.0, run.t_end + 0.5 * run.dt, run.dt) if isinstance(force, ExponentialForce) else None
-        final = modal_transient(model.omega, model.delta, model.phiB, x0, force, times)
-        times, outputs = final.times, np.empty((len(final.times), out_rows.shape[0]))
+    n_out = out_rows.shape[0]
+    sampled = run.method == "modal" and isinstance(force, SampledForce)
+    samples = len(force.times) if sampled else int(round(run.t_end / run.dt)) + 1
+    n_a = force.values.shape[1] if isinstance(force, SampledForce) else len(force.amplitudes)
+    check_transient_size(samples, n, n if controlled is None else controlled, n_out, n_a, sampled=sampled,
+                         dt=run.dt, t_end=run.t_end)
+    R = np.vstack([out_rows.T, np.zeros((n, n_out))])            # (η, η̇) -> the outputs
+    if run.method == "modal" and not sampled:
+        times = np.arange(0.0, run.t_end + 0.5 * run.dt, run.dt)
+        response = forced_response(model.omega, model.delta, model.phiB, x0, force)
+        outputs = response.rows(R).evaluate(times)
+        final = ModalResponse(times[-1:], response.evaluate(times[-1:]))
+    elif run.method == "modal":
+        stepped = _piecewise_linear(model.omega, model.delta, model.phiB, x0, force)
+        times, outputs = stepped.times, np.empty((len(stepped.times), n_out))
         for lo in range(0, len(times), TRANSIENT_BLOCK):
-            outputs[lo:lo + TRANSIENT_BLOCK] = final.eta[lo:lo + TRANSIENT_BLOCK] @ out_rows.T
+            outputs[lo:lo + TRANSIENT_BLOCK] = stepped.eta[lo:lo + TRANSIENT_BLOCK] @ out_rows.T
+        final = ModalResponse(times[-1:], stepped.states[-1:].copy())
+        del stepped                                              # the states of every sample: not kept
     else:
         u0 = model.shapes @ x0[:n] if u0 is None else u0
         nm = newmark(model.system, force, u0, model.shapes @ x0[n:], run.dt, run.t_end, run.hht_alpha, progress)
         times, outputs = nm.times, nm.outputs
         u, v = nm.final
         final = ModalResponse(times[-1:], np.concatenate([model.coordinates(u), model.coordinates(v)])[None])
-    passive = np.empty((len(times), out_rows.shape[0]))
-    for lo in range(0, len(times), TRANSIENT_BLOCK):      # the passive response block by block
-        eta_free, _ = free_response(model.omega, model.delta, x0, times[lo:lo + TRANSIENT_BLOCK])
-        passive[lo:lo + len(eta_free)] = eta_free @ out_rows.T
+    passive = free_exponentials(model.omega, model.delta, x0).rows(R).evaluate(times)
     return Transient(times, outputs, passive, final)
+
+
+def transient_bytes(samples: float, n_v: int, n_m: int, n_out: int, n_a: int = 0, sampled: bool = False) -> float:
+    """The peak memory [bytes] of one case's verification transient on ``samples`` samples, estimated
+    before anything is allocated: float64 words per sample, counted from what the stage holds at once.
+
+    * the results: the times (1), the response and the passive response (n_out each);
+    * the control stage's response on the same grid, which the caller forms: its states (2·n_m, a
+      temporary) and the outputs they give (n_out), and the error |response − control| (n_out, with
+      one temporary: 2·n_out);
+    * a sampled force (``load_step``): its samples (n_a) and the n_v modal states stepped at every
+      sample (2·n_v), reduced to the outputs afterwards.
+
+    The modal route's closed form is evaluated in blocks (its temporaries do not grow with the samples);
+    Newmark's factorisation grows with the model, not the samples, and is not counted.
+    """
+    words = 1 + 5 * n_out + 2 * n_m + ((n_a + 2 * n_v) if sampled else 0)
+    return 8.0 * float(samples) * words
+
+
+def stored_bytes(samples: float, n_out: int) -> float:
+    """What a finished case keeps [bytes] (a VerificationCase): its times, response, control-stage response
+    and passive response — 1 + 3·n_out float64 words per sample.  A command that keeps every case before
+    it prints or plots them holds the sum of these beside the running case's :func:`transient_bytes`."""
+    return 8.0 * float(samples) * (1 + 3 * n_out)
+
+
+def check_transient_size(samples: float, n_v: int, n_m: int, n_out: int, n_a: int = 0, *, sampled: bool = False,
+                         dt: float, t_end: float, kept: float = 0.0, kept_cases: int = 0) -> float:
+    """Refuse, with the numbers, a verification transient whose :func:`transient_bytes` (plus ``kept``
+    bytes of ``kept_cases`` earlier cases still held, :func:`stored_bytes`) exceed
+    ``TRANSIENT_MEMORY_LIMIT``.  The field named is ``verification.load_step`` for a sampled force,
+    ``verification.dt`` when dt is below its default, else ``verification.t_end``.
+
+    Returns
+    -------
+    float
+        The estimate [bytes] of this case.
+
+    Raises
+    ------
+    InputError
+        The estimate above the limit.
+    """
+    need = transient_bytes(samples, n_v, n_m, n_out, n_a, sampled)
+    if need + kept <= TRANSIENT_MEMORY_LIMIT:
+        return need
+    from .config import VerificationSettings
+
+    count = f"{samples:,.0f}" if samples < 1e15 else f"{samples:.3g}"
+    size = gib(need + kept) if need + kept < 2.0**30 * 1e12 else f"{(need + kept) / 2**30:.3g} GiB"
+    others = f" with the {kept_cases} case(s) before it ({gib(kept)})" if kept_cases and kept > 0 else ""
+    if sampled:
+        field, grid, fix = "verification.load_step", "in load steps", "give a larger load_step"
+    else:
+        field = "verification.dt" if dt < VerificationSettings().dt else "verification.t_end"
+        grid, fix = f"at dt = {dt:g} s", "give a larger dt or a shorter t_end"
+    raise InputError(field, f"t_end = {t_end:g} s {grid} is {count} samples of {n_v} modes and {n_out} output(s): "
+                            f"about {size}{others}, more than the limit of {gib(TRANSIENT_MEMORY_LIMIT)}; {fix}")
 
 
 def ideal_feedback(n_controlled: int, n_v: int) -> np.ndarray:
@@ -667,7 +939,8 @@ def spillover(model: ModalModel, gains: np.ndarray, n_controlled: int, sensor_ga
     n_v = len(model.omega)
     if sensor_gains is not None:
         loop = close(model, model.sensor_matrix, sensor_gains)
-        whole = None if full is None else close(full, full.sensor_matrix, sensor_gains)
+        whole = None if full is None else loop if _same_modes(full, model) else close(full, full.sensor_matrix,
+                                                                                        sensor_gains)
         unstable = not loop.stable and not loop.marginal
         return loop, whole, [f"closed loop with the sensors is unstable on the {n_v}-mode model: spillover "
                              f"(max Re λ = {loop.max_real_part:.3g} s⁻¹)"] if unstable else []
@@ -678,6 +951,14 @@ def spillover(model: ModalModel, gains: np.ndarray, n_controlled: int, sensor_ga
            if model.system.sensors is not None else "no sensors given")
     return loop, None, [f"{why}: closed loop with ideal feedback of the controlled modal states (no observation "
                         "spillover); residual modes keep their passive damping"]
+
+
+def _same_modes(a: ModalModel, b: ModalModel) -> bool:
+    """The two modal models are the same (n_v = every mode): the full model's loop is then the n_v-mode
+    loop, not decomposed twice (an eigen-decomposition of order 2·n_dof: 5.8 s at 600 DOFs)."""
+    return (a.system is b.system and a.omega.shape == b.omega.shape and a.shapes.shape == b.shapes.shape
+            and np.array_equal(a.omega, b.omega) and np.array_equal(a.delta, b.delta)
+            and np.array_equal(a.shapes, b.shapes))
 
 
 def residual_amplitudes(response: ModalResponse, omega: np.ndarray, n_controlled: int):

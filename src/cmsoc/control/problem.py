@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg as la
 
 from ..errors import ControlError, InputError
-from ..tolerances import IMAG_AXIS_RTOL
+from ..tolerances import IMAG_AXIS_RTOL, RICCATI_SECONDS_PER_ORDER3, RICCATI_TIME_LIMIT
 
 
 # -- the modal problem ----------------------------------------------------------
@@ -228,3 +228,50 @@ def check_solvable(problem: ModalProblem) -> None:
     if np.any(close):
         raise ControlError(f"{int(close.sum())} root(s) of (3.17) on the imaginary axis (e.g. {ev[close][0]:.4g}): "
                            "an undamped mode is uncontrollable or unweighted, no stabilising optimal control exists")
+
+
+# -- the size of the dense solution -------------------------------------------------------------------
+def solution_seconds(n_modes: int, n_actuators: int) -> float:
+    """The estimated seconds of the control stage's dense solution of ``n_modes`` modes and
+    ``n_actuators`` actuators (either route), before it starts.
+
+    Both routes order a dense pencil by QZ/Schur: route (b)'s extended Hamiltonian pencil has the order
+    N = 4·n_m + n_a (scipy's ``solve_continuous_are``, after the Hamiltonian's eigenvalues of
+    :func:`check_solvable`), route (a)'s the order 4·n_m.  Their cost grows as N³:
+    ``RICCATI_SECONDS_PER_ORDER3`` × N³, the constant measured on one BLAS thread (tolerances.py).
+    """
+    order = 4 * int(n_modes) + int(n_actuators)
+    return RICCATI_SECONDS_PER_ORDER3 * float(order) ** 3
+
+
+def check_size(problem: ModalProblem, field: str = "modes") -> float:
+    """Refuse, before it starts, a control-stage solution estimated above ``RICCATI_TIME_LIMIT``.
+
+    Returns
+    -------
+    float
+        The estimate [s] (:func:`solution_seconds`).
+
+    Raises
+    ------
+    InputError
+        Naming ``field`` (the case's ``modes``), with the order of the pencil, the estimate and the limit.
+    """
+    n, m = problem.n_modes, problem.n_actuators
+    seconds = solution_seconds(n, m)
+    if seconds > RICCATI_TIME_LIMIT:
+        raise InputError(field, f"the control stage of n_m = {n:,} modes and {m:,} actuator(s) orders a dense "
+                                f"Hamiltonian pencil of order {4 * n + m:,}: about {_duration(seconds)} on one "
+                                f"core (~{RICCATI_SECONDS_PER_ORDER3:.2g} s × order³), more than the limit of "
+                                f"{RICCATI_TIME_LIMIT:g} s; control fewer modes")
+    return seconds
+
+
+def _duration(seconds: float) -> str:
+    """'45 s', '4.0 min', '2.5 h', '3.1e+04 h': an estimate in the unit that reads."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    hours = seconds / 3600
+    return f"{hours:.1f} h" if hours < 1e4 else f"{hours:.2g} h"

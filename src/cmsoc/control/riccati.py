@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as la
 
-from .problem import ControlLaw, ModalProblem, _orthonormal_input, check_solvable
+from .problem import ControlLaw, ModalProblem, _orthonormal_input, check_size, check_solvable
 
 
 def riccati_route(problem: ModalProblem) -> ControlLaw:
@@ -42,11 +42,15 @@ def riccati_route(problem: ModalProblem) -> ControlLaw:
     ------
     ControlError
         A root of (3.17) lies on the imaginary axis (:func:`check_solvable`).
+    InputError
+        The dense solution is estimated above ``RICCATI_TIME_LIMIT`` (:func:`check_size`): refused
+        before any of it is computed.
 
     References
     ----------
     .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §2.2, eq. (2.9b); §3.3.1, eq. (3.7); Appendix B, eq. (A.2)
     """
+    check_size(problem)
     check_solvable(problem)
     Qb, Rb, Bw, Rw = _orthonormal_input(problem)
     A = problem.state_matrix

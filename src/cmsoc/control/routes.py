@@ -17,9 +17,10 @@ import numpy as np
 
 from ..choices import CONTROL_ROUTES as ROUTES  # the one list of the routes
 from ..errors import ControlError, InputError
-from ..tolerances import CROSS_CHECK_MAX_MODES, IMAG_AXIS_RTOL, RESIDUAL_WARN, ROUTE_AGREEMENT
+from ..tolerances import (CROSS_CHECK_MAX_MODES, IMAG_AXIS_RTOL, RESIDUAL_WARN, RICCATI_NOTE_SECONDS,
+                          ROUTE_AGREEMENT)
 from .pencil import operator_route
-from .problem import ControlLaw, ModalProblem
+from .problem import ControlLaw, ModalProblem, check_size
 from .response import pole_mismatch
 from .riccati import riccati_route
 
@@ -52,12 +53,15 @@ def solve(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarray | Non
     ControlError
         The problem has no stabilising optimal control (see :func:`check_solvable`).
     InputError
-        Unknown ``route``.
+        Unknown ``route``, or a dense solution estimated above ``RICCATI_TIME_LIMIT``
+        (:func:`~cmsoc.control.problem.check_size`, field ``modes``): refused before it starts.
 
     References
     ----------
     .. [thesis] see cmsoc.thesis (the reference thesis, full citation there), §3.3, eqs. (3.7), (3.15)–(3.20); Appendix B, eq. (A.2)
     """
+    if route in ROUTES:
+        check_size(problem)
     if route == "riccati":
         return check_stable(riccati_route(problem))
     if route == "operator":
@@ -96,13 +100,20 @@ def solve_checked(problem: ModalProblem, route: str = "riccati", A_bar: np.ndarr
     ------
     ControlError
         No stabilising optimal control, or route (a) asked for without Ā, B̄a.
+    InputError
+        The dense solution is estimated above ``RICCATI_TIME_LIMIT`` (field ``modes``).
     """
     operator_ok = B_a_bar is not None and (problem.n_modes == problem.n_actuators or A_bar is not None)
     if route == "operator" and not operator_ok:
         raise ControlError("route (a) needs a normalisable Ā and B̄a (see the structural diagnostics); "
                            "route riccati does not")
+    seconds = check_size(problem)
     law = solve(problem, route, A_bar, B_a_bar)
     agreement, notes = None, []
+    if seconds > RICCATI_NOTE_SECONDS:
+        notes.append(f"n_m = {problem.n_modes} modes: the dense solution (a pencil of order "
+                     f"{4 * problem.n_modes + problem.n_actuators:,}) was estimated at {seconds:.0f} s before it "
+                     "started")
     if cross_check and operator_ok and problem.n_modes > CROSS_CHECK_MAX_MODES:
         notes.append(f"cross-check by the other route skipped: n_m = {problem.n_modes} > {CROSS_CHECK_MAX_MODES} "
                      "(route (a)'s pencil of order 4·n_m costs (4·n_m)³ and its QZ sort dominates); poles from "

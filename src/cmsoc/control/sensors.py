@@ -2,7 +2,10 @@
 
 Position sensors y = C_d q and velocity sensors y = C_v q̇ see the modal state
 N = (η, η̇) through C̃ = [C_dΦ 0; 0 C_vΦ] (A.1) (:func:`modal_sensor_matrix`).
-When C̃ has full column rank 2n_m the state is N = (C̃ᵀC̃)⁻¹C̃ᵀy (A.6), and
+When C̃ has full column rank 2n_m the state is N = (C̃ᵀC̃)⁻¹C̃ᵀy (A.6) — C̃ is block diagonal,
+so C_dΦ and C_vΦ must each have rank n_m: at least n_m position and n_m velocity sensors on distinct
+DOFs (fewer are refused when the case is built, :class:`cmsoc.settings.Case`; enough that still miss a
+mode are :func:`observability`'s diagnostic) — and
 F_a = −Gy (3.22) reproduces F_a = −[g_d g_v] N (A.2) with the sensor gains
 
     G = [g_d g_v](C̃ᵀC̃)⁻¹C̃ᵀ     (A.7)

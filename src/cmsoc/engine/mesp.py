@@ -21,8 +21,6 @@
 
 from __future__ import annotations
 
-import heapq
-import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -30,7 +28,9 @@ from math import comb
 
 import numpy as np
 
+from .subsets import subsets
 from .bounds import DDFact, Linx, ascend, project_capped_simplex
+from .tree import Children, Tree
 
 __all__ = ["MespResult", "solve_mesp", "log_det", "SINGULAR_RTOL", "BOUNDS"]
 
@@ -43,18 +43,35 @@ _EPS = np.finfo(float).eps
 class MespResult:
     """What :func:`solve_mesp` found and proved.
 
-    indices : sorted tuple of the chosen indices.
-    value : ldet C[S, S] [nats], recomputed from C (−inf for a singular set).
-    bound : an upper bound on ldet C[T, T] of every feasible T (|T| = s, require ⊆ T, T ∩ exclude = ∅).
-    gap : bound − value [nats] (0 when proven).
-    status : ``exhaustive`` | ``proven_optimal`` | ``time_limit``.
-    nodes : branch-and-bound nodes evaluated (0 for enumeration).
-    seconds : wall time.
-    root_bounds : each bound at the root [nats] (the node's own bound is the smallest).
-    pruned_by : nodes closed by each means — ``ddfact``, ``comp``, ``linx`` (that bound fell below the
-        incumbent), ``fixing`` (contradictory fixings), ``singular`` (required block singular), ``enumerated``
-        (small node scored set by set), ``leaf``.
-    fixed : indices fixed by the duals (to 1 and to 0) over the whole search.
+    Attributes
+    ----------
+    indices : tuple of int
+        The chosen set S, sorted.
+    value : float
+        ldet C[S, S] [nats], recomputed from C (−inf for a singular set).
+    bound : float
+        An upper bound on ldet C[T, T] of every feasible T (|T| = s, require ⊆ T, T ∩ exclude = ∅)
+        [nats].
+    gap : float
+        bound − value [nats] (0 when proven).
+    status : str
+        ``exhaustive`` | ``proven_optimal`` | ``time_limit``.
+    nodes : int
+        Branch-and-bound nodes evaluated (0 for enumeration).
+    seconds : float
+        Wall time [s].
+    root_bounds : dict
+        Each bound at the root [nats] (the node's own bound is the smallest).
+    pruned_by : dict
+        Nodes closed by each means — ``ddfact``, ``comp``, ``linx`` (that bound fell below the
+        incumbent), ``fixing`` (contradictory fixings), ``singular`` (required block singular),
+        ``enumerated`` (small node scored set by set), ``leaf``.
+    fixed : int
+        Indices fixed by the duals (to 1 and to 0) over the whole search.
+    n : int
+        The order of C (the candidates).
+    s : int
+        The size of the sets.
     """
 
     indices: tuple
@@ -72,7 +89,19 @@ class MespResult:
 
 
 def log_det(C: np.ndarray, S, *, _lmax: float | None = None) -> float:
-    """ldet C[S, S] in nats; −inf if its smallest eigenvalue is ≤ SINGULAR_RTOL·λ_max(C)."""
+    """ldet C[S, S] in nats; −inf if its smallest eigenvalue is ≤ SINGULAR_RTOL·λ_max(C).
+
+    Parameters
+    ----------
+    C : (n, n) ndarray
+        A symmetric positive semi-definite matrix (a covariance).
+    S : iterable of int
+        The indices of the principal submatrix; empty: 0.
+
+    Returns
+    -------
+    float
+    """
     S = list(S)
     if not S:
         return 0.0
@@ -169,105 +198,118 @@ class _Search:
         S = _local_search(self.C, S, set(S) - set(R), allowed, self.tau, passes)
         self.offer(S)
 
-    def time_up(self):
-        return (self.deadline is not None and time.perf_counter() > self.deadline) or (
-            self.node_limit is not None and self.nodes >= self.node_limit)
-
     # node evaluation
     def evaluate(self, R, E, xw, root=False):
-        """Bound a node; returns (bound, R, E, x) for an open node, or None when it is closed."""
-        C, n, tol = self.C, self.n, self.tol
-        _round = -1
-        while True:                      # each round of fixing shrinks the free set
-            _round += 1
-            Rs, Es = set(R), set(E)
-            free = [i for i in range(n) if i not in Rs and i not in Es]
-            sp = self.s - len(R)
-            if sp < 0 or sp > len(free):
-                self.pruned["fixing"] += 1
+        """Bound a node; returns (bound, R, E, x) for an open node, or None when it is closed.  Each
+        round of dual fixing shrinks the free set and bounds the node again."""
+        rnd = 0
+        while True:
+            sub = self._conditioned(R, E, root)
+            if sub is None:
                 return None
-            if sp == 0 or sp == len(free):
-                self.offer(list(R) + (free if sp else []))
-                self.pruned["leaf"] += 1
+            free, sp, Cp, const = sub
+            found = self._bounds(R, E, Cp, sp, free, xw, const, root, rnd)
+            if found is None:
                 return None
-            if R:
-                CRR = C[np.ix_(R, R)]
-                if np.linalg.eigvalsh(CRR)[0] <= self.tau:
-                    self.pruned["singular"] += 1
-                    return None
-                L = np.linalg.cholesky(CRR)
-                W = np.linalg.solve(L, C[np.ix_(R, free)])
-                Cp = C[np.ix_(free, free)] - W.T @ W
-                const = 2.0 * float(np.sum(np.log(np.diag(L))))
-            else:
-                Cp = C[np.ix_(free, free)]
-                const = 0.0
-            Cp = 0.5 * (Cp + Cp.T)
-            nf = len(free)
-            if comb(nf, sp) <= 40 and not root:
-                for T in itertools.combinations(free, sp):
-                    self.offer(list(R) + list(T))
-                self.pruned["enumerated"] += 1
-                return None
-            target = self.best_val - const + tol
-            x0 = xw[free] if xw is not None else np.full(nf, sp / nf)
-            results = {}
-            ub_min, by = math.inf, None
-            order = self.order if not root else self.bounds
-            for name in order:
-                iters = self.iters_root if root else (self.iters_node if _round == 0 else self.iters_node // 3)
-                r = self._bound(name, Cp, sp, x0, target, iters, root)
-                if r is None:
-                    continue
-                ub, x, ub0, ub1, off = r
-                ub += off
-                ub0 = ub0 + off
-                ub1 = ub1 + off
-                results[name] = (ub, x, ub0, ub1)
-                if ub < ub_min:
-                    ub_min, by = ub, name
-                if ub_min < target and not root:
-                    break
-            if root:
-                self.root_bounds = {k: v[0] + const for k, v in results.items()}
-                best_root = min(v[0] for v in results.values())
-                self.order = sorted((k for k in results if results[k][0] <= best_root + self.node_margin),
-                                    key=lambda k: results[k][0])
-            if ub_min < target:
-                self.pruned[by] += 1
-                return None
-            # primal point for branching / rounding (from the DDFact side when present)
-            xs = results.get("ddfact", results.get("linx", results.get(by)))[1]
-            xfull = np.zeros(n)
-            xfull[list(R)] = 1.0
-            xfull[free] = xs
-            # rounding + local search
-            top = [free[i] for i in np.argsort(-xs)[:sp]]
-            allowed = [i for i in range(n) if i not in Es]
-            self.improve_from(list(R) + top, R, allowed, passes=50 if root else 8)
-            target = self.best_val - const + tol
-            if ub_min < target:
-                self.pruned["incumbent"] += 1
-                return None
-            # dual-based fixing
-            fin, fout = set(), set()
-            for name, (ub, x, ub0, ub1) in results.items():
-                i0 = np.nonzero(ub0 < target)[0]
-                i1 = np.nonzero(ub1 < target)[0]
-                if name == "comp":
-                    i0, i1 = i1, i0
-                fin.update(free[i] for i in i0)
-                fout.update(free[i] for i in i1)
+            ub_min, results, xfull = found
+            fin, fout = self._fixings(results, free, self.best_val - const + self.tol)
             if fin & fout:
                 self.pruned["fixing"] += 1
                 return None
             if not fin and not fout:
                 return (const + ub_min, tuple(R), tuple(E), xfull)
             self.fixed += len(fin) + len(fout)
-            R = tuple(sorted(Rs | fin))
-            E = tuple(sorted(Es | fout))
-            xw = xfull
-            root = False
+            R, E = tuple(sorted(set(R) | fin)), tuple(sorted(set(E) | fout))
+            xw, root, rnd = xfull, False, rnd + 1
+
+    def _conditioned(self, R, E, root):
+        """The node's free indices, sets still to choose, and C conditioned on R (Schur complement)
+        with the constant ldet C[R, R]; None when the node closes here (its sets scored or none)."""
+        C, n = self.C, self.n
+        Rs, Es = set(R), set(E)
+        free = [i for i in range(n) if i not in Rs and i not in Es]
+        sp = self.s - len(R)
+        if sp < 0 or sp > len(free):
+            self.pruned["fixing"] += 1
+            return None
+        if sp == 0 or sp == len(free):
+            self.offer(list(R) + (free if sp else []))
+            self.pruned["leaf"] += 1
+            return None
+        const = 0.0
+        Cp = C[np.ix_(free, free)]
+        if R:
+            CRR = C[np.ix_(R, R)]
+            if np.linalg.eigvalsh(CRR)[0] <= self.tau:
+                self.pruned["singular"] += 1
+                return None
+            L = np.linalg.cholesky(CRR)
+            W = np.linalg.solve(L, C[np.ix_(R, free)])
+            Cp = Cp - W.T @ W
+            const = 2.0 * float(np.sum(np.log(np.diag(L))))
+        Cp = 0.5 * (Cp + Cp.T)
+        if comb(len(free), sp) <= 40 and not root:
+            for T in subsets(len(free), sp):
+                self.offer(list(R) + [free[i] for i in T])
+            self.pruned["enumerated"] += 1
+            return None
+        return free, sp, Cp, const
+
+    def _bounds(self, R, E, Cp, sp, free, xw, const, root, rnd):
+        """The node's bounds (each in turn until one prunes), the incumbent improved from the rounded
+        relaxation: (least bound, each bound's (ub, x, ub0, ub1), the full primal point), or None."""
+        n = self.n
+        target = self.best_val - const + self.tol
+        x0 = xw[free] if xw is not None else np.full(len(free), sp / len(free))
+        results, ub_min, by = {}, math.inf, None
+        for name in (self.bounds if root else self.order):
+            iters = self.iters_root if root else (self.iters_node if rnd == 0 else self.iters_node // 3)
+            r = self._bound(name, Cp, sp, x0, target, iters, root)
+            if r is None:
+                continue
+            ub, x, ub0, ub1, off = r
+            results[name] = (ub + off, x, ub0 + off, ub1 + off)
+            if ub + off < ub_min:
+                ub_min, by = ub + off, name
+            if ub_min < target and not root:
+                break
+        if root:
+            self._rank_bounds(results, const)
+        if ub_min < target:
+            self.pruned[by] += 1
+            return None
+        xs = results.get("ddfact", results.get("linx", results.get(by)))[1]   # DDFact's primal point first
+        xfull = np.zeros(n)
+        xfull[list(R)] = 1.0
+        xfull[free] = xs
+        top = [free[i] for i in np.argsort(-xs)[:sp]]
+        Es = set(E)
+        self.improve_from(list(R) + top, R, [i for i in range(n) if i not in Es], passes=50 if root else 8)
+        if ub_min < self.best_val - const + self.tol:
+            self.pruned["incumbent"] += 1
+            return None
+        return ub_min, results, xfull
+
+    def _rank_bounds(self, results, const):
+        """At the root: record each bound and keep, for the nodes, those within ``node_margin`` of the
+        best, strongest first."""
+        self.root_bounds = {k: v[0] + const for k, v in results.items()}
+        best_root = min(v[0] for v in results.values())
+        self.order = sorted((k for k in results if results[k][0] <= best_root + self.node_margin),
+                            key=lambda k: results[k][0])
+
+    @staticmethod
+    def _fixings(results, free, target):
+        """Indices every better set must hold (``fin``) or avoid (``fout``): each bound's dual with one
+        coordinate forced to 0 or 1 (complementary DDFact's sides swapped)."""
+        fin, fout = set(), set()
+        for name, (ub, x, ub0, ub1) in results.items():
+            i0, i1 = np.nonzero(ub0 < target)[0], np.nonzero(ub1 < target)[0]
+            if name == "comp":
+                i0, i1 = i1, i0
+            fin.update(free[i] for i in i0)
+            fout.update(free[i] for i in i1)
+        return fin, fout
 
     def _bound(self, name, Cp, sp, x0, target, iters, root):
         nf = Cp.shape[0]
@@ -332,7 +374,36 @@ class _Search:
         lg = min(cache, key=cache.get)
         return math.exp(lg)
 
+    # the tree driver's incumbent and branching
+    def admits(self, bounds):
+        """A node of this bound may hold a set better than the incumbent by more than ``tol``."""
+        return bounds > self.best_val + self.tol
+
+    def root(self, tree) -> Children | None:
+        self.nodes = 1
+        node = self.evaluate(self.R0, self.E0, None, root=True)
+        self.root_bound = node[0] if node is not None else self.best_val
+        return None if node is None else Children(np.array([node[0]]), np.ones(1, np.int64), [node])
+
+    def expand(self, tree, child) -> Children | None:
+        """Branch on the free index whose relaxation weight is nearest ½: in, then out."""
+        ch, k = child
+        b, R, E, x = ch.data[k]
+        out = set(R) | set(E)
+        free = [i for i in range(self.n) if i not in out]
+        i = free[int(np.argmin(np.abs(x[free] - 0.5)))]
+        kids = []
+        for cR, cE in ((tuple(sorted(R + (i,))), E), (R, tuple(sorted(E + (i,))))):
+            self.nodes += 1
+            c = self.evaluate(cR, cE, x)
+            if c is not None:
+                kids.append((min(c[0], b), *c[1:]))
+        if not kids:
+            return None
+        return Children(np.array([c[0] for c in kids]), np.ones(len(kids), np.int64), kids)
+
     def run(self):
+        """Warm start, then the driver's best-first tree: (status, bound)."""
         n = self.n
         allowed = [i for i in range(n) if i not in set(self.E0)]
         free0 = [i for i in allowed if i not in set(self.R0)]
@@ -340,35 +411,12 @@ class _Search:
         self.offer(S)
         self.improve_from(S, self.R0, allowed)
         self.root_bounds = {}
-        heap = []
-        cnt = itertools.count()
-        self.nodes = 1
-        node = self.evaluate(self.R0, self.E0, None, root=True)
-        self.root_bound = node[0] if node is not None else self.best_val
-        if node is not None:
-            heapq.heappush(heap, (-node[0], next(cnt), node))
-        stopped = False
-        while heap:
-            negb, _, (b, R, E, x) = heap[0]
-            if b <= self.best_val + self.tol:
-                heapq.heappop(heap)
-                self.pruned["incumbent"] += 1
-                continue
-            if self.time_up():
-                stopped = True
-                break
-            heapq.heappop(heap)
-            free = [i for i in range(n) if i not in set(R) and i not in set(E)]
-            xf = x[free]
-            i = free[int(np.argmin(np.abs(xf - 0.5)))]
-            for child in ((tuple(sorted(R + (i,))), E), (R, tuple(sorted(E + (i,))))):
-                self.nodes += 1
-                c = self.evaluate(child[0], child[1], x)
-                if c is not None:
-                    heapq.heappush(heap, (-min(c[0], b), next(cnt), (min(c[0], b), *c[1:])))
-        if stopped:
-            bound = max(self.best_val, max(-h[0] for h in heap))
-            return "time_limit", bound
+        tree = Tree(self, self, best_first=True)
+        stop = None if self.node_limit is None else (lambda: self.nodes >= self.node_limit)
+        open_bound = tree.search(self.deadline, stop=stop)
+        self.pruned["incumbent"] += int(tree.pruned)
+        if open_bound > -math.inf:
+            return "time_limit", max(self.best_val, open_bound)
         return "proven_optimal", self.best_val
 
 
@@ -402,10 +450,42 @@ def solve_mesp(C, s, *, require=(), exclude=(), time_limit=None, node_limit=None
                iters_root=400, iters_node=40) -> MespResult:
     """Maximum-entropy sampling: the s-subset S (require ⊆ S, S ∩ exclude = ∅) maximising ldet C[S, S].
 
-    ``bounds``: which of ``ddfact``, ``comp`` (complementary DDFact), ``linx`` to use (each node tries them in
-    the order of their root strength and stops at the first that prunes).  ``exhaustive_limit``: search
-    spaces of at most this many sets are enumerated (status ``exhaustive``); 0 forces branch and bound.
-    ``tol`` [nats]: a node is closed when its bound is within ``tol`` of the incumbent.
+    Parameters
+    ----------
+    C : (n, n) array_like
+        A symmetric positive semi-definite matrix (a covariance), finite.
+    s : int
+        The size of the set, 0 ≤ s ≤ n.
+    require : iterable of int
+        Indices every set contains.
+    exclude : iterable of int
+        Indices no set contains (none also in ``require``).
+    time_limit : float, optional
+        Seconds of branch and bound; reached, the status is ``time_limit`` with a valid ``bound``.
+    node_limit : int, optional
+        Branch-and-bound nodes; reached, as ``time_limit``.
+    bounds : tuple of str
+        Which of ``ddfact``, ``comp`` (complementary DDFact), ``linx`` to use (each node tries them in
+        the order of their root strength and stops at the first that prunes).
+    exhaustive_limit : int
+        Search spaces of at most this many sets are enumerated (status ``exhaustive``); 0 forces
+        branch and bound.
+    tol : float
+        [nats]: a node is closed when its bound is within ``tol`` of the incumbent.
+    iters_root : int
+        Iterations of each bound's relaxation at the root.
+    iters_node : int
+        Iterations of each bound's relaxation at a node (a third of them in later rounds).
+
+    Returns
+    -------
+    MespResult
+
+    Raises
+    ------
+    ValueError
+        C not square, symmetric and finite; s or an index out of range; ``require`` and ``exclude``
+        overlapping or leaving no set; an unknown bound.
     """
     t0 = time.perf_counter()
     C, s, R, E = _check(C, s, require, exclude)
@@ -429,8 +509,8 @@ def solve_mesp(C, s, *, require=(), exclude=(), time_limit=None, node_limit=None
     if nsets <= max(exhaustive_limit, 1) or sp == 0 or sp == len(free):
         lmax = float(np.linalg.eigvalsh(C)[-1]) if n else 0.0
         best, bestS = -math.inf, None
-        for T in itertools.combinations(free, sp):
-            S = R + list(T)
+        for T in subsets(len(free), sp):
+            S = R + [free[i] for i in T]
             v = log_det(C, S, _lmax=lmax)
             if bestS is None or v > best:
                 best, bestS = v, S

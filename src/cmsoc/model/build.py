@@ -20,6 +20,7 @@ import numpy as np
 from ..choices import SCENARIO_MATRIX_KEYS
 from ..errors import InputError
 from ..tolerances import BYTES_PER_DOF, GEOMETRY_RTOL, MAX_DOFS, TINY, gib
+from . import plausibility
 from .base import FEModel, StructureModel, check_magnitude
 from .beam import SimplySupportedBeam
 from .frame import PointMass, RigidBody, Section, Support, Tie, build_frame
@@ -32,12 +33,16 @@ from .spec import (NODE_DOFS, AnsysSpec, BeamSpec, FrameSpec, LumpedSpec, Matric
 SCALE_TABLES = ("materials", "sections", "point_masses")     # the spec tables a scenario scales
 
 
-def build_model(spec: ModelSpec) -> StructureModel:
+def build_model(spec: ModelSpec, *, check: bool = True) -> StructureModel:
     """The structural model a spec describes.
 
     Parameters
     ----------
     spec : FrameSpec, LumpedSpec, MatricesSpec, NastranSpec, AnsysSpec or BeamSpec
+    check : bool
+        Report the implausible materials and sections of a frame or a Nastran deck (a value in the wrong
+        unit: :mod:`cmsoc.model.plausibility`; warnings, never errors).  A scenario's scaled model is
+        built without (its nominal model has said it).
 
     Returns
     -------
@@ -52,14 +57,17 @@ def build_model(spec: ModelSpec) -> StructureModel:
     """
     if isinstance(spec, FrameSpec):
         model = build_frame_spec(spec)
+        if check:
+            plausibility.report(plausibility.check_frame(spec, model.mesh))
     elif isinstance(spec, LumpedSpec):
+        _refuse_complex(spec)
         model = build_lumped(spec.mass, spec.stiffness, spec.damping, spec.dofs, title=spec.title, kind=spec.kind,
                              matrix_rtol=spec.matrix_rtol)
     elif isinstance(spec, MatricesSpec):
         model = build_matrices(spec.files, title=spec.title)
     elif isinstance(spec, NastranSpec):
         from .imported import build_nastran_model
-        model = build_nastran_model(spec)
+        model = build_nastran_model(spec, check=check)
     elif isinstance(spec, AnsysSpec):
         from .imported import build_ansys_model
         model = build_ansys_model(spec)
@@ -68,6 +76,24 @@ def build_model(spec: ModelSpec) -> StructureModel:
     else:
         raise InputError("model", f"not a model spec: {type(spec).__name__}")
     return dataclasses.replace(model, spec=spec)
+
+
+def _refuse_complex(spec: LumpedSpec) -> None:
+    """M, K and C of a lumped spec must be real: complex arrays (dense or sparse) are refused naming the
+    matrix, never cast to their real part."""
+    import scipy.sparse as sp
+
+    for key in ("mass", "stiffness", "damping"):
+        a = getattr(spec, key)
+        if a is None:
+            continue
+        try:
+            complex_ = np.iscomplexobj(a.data if sp.issparse(a) else a)
+        except (TypeError, ValueError):          # a ragged list: build_lumped says what is wrong with it
+            complex_ = False
+        if complex_:
+            raise InputError(f"model.{key}", "complex entries: M, K and C must be real (the imaginary part is "
+                                             "not dropped silently)")
 
 
 # -- scenarios: the model with named properties scaled ---------------------------
@@ -127,7 +153,7 @@ def scaled_model(model: StructureModel, scale: Mapping[str, float], field: str, 
                 raise
             raise InputError(where, f"the scaled model is refused: {err}") from None
     try:
-        scaled = build_model(spec)
+        scaled = build_model(spec, check=False)
     except InputError as err:
         raise InputError(where, f"the scaled model is refused: {err}") from None
     if scaled.dof_labels != model.dof_labels:       # the same mesh and constraints: the same DOFs

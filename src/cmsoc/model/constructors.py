@@ -2,6 +2,10 @@
 
 Both build the typed spec (:mod:`cmsoc.model.spec`) and hand it to
 :func:`cmsoc.model.build.build_model`, so the model keeps its spec and a scenario can scale it.
+A frame's materials and sections are checked against real materials (E in MPa, an area in cm²:
+:mod:`cmsoc.model.plausibility`): each implausible value is an
+:class:`~cmsoc.model.plausibility.ImplausibleInputWarning` (never an error; ``check=False`` skips
+them), and :func:`cmsoc.model.plausibility.check_model` returns the findings of any model on request.
 
 >>> import numpy as np, cmsoc
 >>> truss = cmsoc.frame_from_arrays(
@@ -29,7 +33,7 @@ from .spec import ElementSpec, FrameSpec, LumpedSpec, Material, PointMassSpec, S
 def frame_from_arrays(coords, elements, *, materials: Mapping[str, Material], sections: Mapping[str, SectionSpec],
                       element_sections: Sequence[str] | None = None, supports: Mapping[int, object] | None = None,
                       point_masses: Mapping[int, float] | None = None, node_ids: Sequence[str] | None = None,
-                      element_names: Sequence[str] | None = None, title: str = "") -> FEModel:
+                      element_names: Sequence[str] | None = None, title: str = "", check: bool = True) -> FEModel:
     """A plane (coordinates (n, 2)) or space (n, 3) frame with one member per element.
 
     Parameters
@@ -49,6 +53,10 @@ def frame_from_arrays(coords, elements, *, materials: Mapping[str, Material], se
     node_ids, element_names : sequence of str, optional
         The nodes' ids and the members' names (default ``"<i>-<j>"``).
     title : str
+        The model's title.
+    check : bool
+        Warn of materials and sections no real structure has (a likely unit mistake:
+        :class:`~cmsoc.model.plausibility.ImplausibleInputWarning`, never an error).
 
     Returns
     -------
@@ -56,6 +64,8 @@ def frame_from_arrays(coords, elements, *, materials: Mapping[str, Material], se
         Built from a :class:`~cmsoc.model.spec.FrameSpec`, so scenarios, member candidates and
         capacities work as for a frame read from a configuration.
     """
+    if np.iscomplexobj(coords):
+        raise InputError("coords", "complex coordinates: node coordinates must be real")
     x = np.asarray(coords, dtype=float)
     conn = np.asarray(elements)
     if x.ndim != 2 or x.shape[1] not in (2, 3) or not len(x):
@@ -83,16 +93,38 @@ def frame_from_arrays(coords, elements, *, materials: Mapping[str, Material], se
         point_masses=tuple(PointMassSpec(ids[k], m, field=f"point_masses[{i}]")
                            for i, (k, m) in enumerate((point_masses or {}).items())),
         title=title)
-    return build_model(spec)
+    return build_model(spec, check=check)
 
 
 def model_from_matrices(mass, stiffness, dofs: Sequence[str] | None = None, damping=None, title: str = "",
                         matrix_rtol: float = FLOAT64_RTOL) -> FEModel:
     """A model from M, K (and C) over named DOFs (dense arrays or scipy sparse matrices).
 
-    ``matrix_rtol`` is the relative rounding of the entries: by default that of float64 matrices computed
-    by another program (1.1e-16; 5e-10 for matrices printed with 10 digits; 0 for exact ones): a free
-    structure's rigid-body eigenvalues within it count as zero (:func:`cmsoc.modal.rigid_tolerance`).
+    Complex matrices are refused (an :class:`~cmsoc.errors.InputError` naming ``model.mass``,
+    ``model.stiffness`` or ``model.damping``), never cast to their real part.
+
+    Parameters
+    ----------
+    mass : array_like or sparse matrix
+        M, symmetric, positive definite on the DOFs that carry mass (massless DOFs, zero rows, are
+        condensed statically).
+    stiffness : array_like or sparse matrix
+        K of the same size, symmetric and positive semi-definite (rigid-body modes allowed).
+    dofs : sequence of str, optional
+        One unique name per row; None: ``"0"``, ``"1"``, ….
+    damping : array_like or sparse matrix, optional
+        C of the same size.
+    title : str
+        The model's title.
+    matrix_rtol : float
+        The relative rounding of the entries: by default that of float64 matrices computed by another
+        program (1.1e-16; 5e-10 for matrices printed with 10 digits; 0 for exact ones).  A free
+        structure's rigid-body eigenvalues within it count as zero (:func:`cmsoc.modal.rigid_tolerance`).
+
+    Returns
+    -------
+    FEModel
+        Of kind ``"matrices"``, built from a :class:`~cmsoc.model.spec.LumpedSpec`.
     """
     return build_model(LumpedSpec(mass, stiffness, damping, None if dofs is None else tuple(dofs), title=title,
                                   kind="matrices", matrix_rtol=matrix_rtol))

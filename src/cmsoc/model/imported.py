@@ -23,18 +23,22 @@ from .rounding import FLOAT64_RTOL, digits_rtol
 from .spec import AnsysSpec, NastranSpec
 
 
-def build_nastran_model(spec: NastranSpec) -> FEModel:
-    """The model of a Nastran deck (see the module docstring)."""
-    from . import nastran
+def build_nastran_model(spec: NastranSpec, check: bool = True) -> FEModel:
+    """The model of a Nastran deck (see the module docstring).  With ``check`` the deck's MAT1 and line
+    properties are compared with real materials and the deck's lengths, with or without ``matrices``
+    (:func:`~cmsoc.model.plausibility.check_deck`: warnings of a likely unit mistake, never errors)."""
+    from . import nastran, plausibility
 
     for key in ("bdf", "f06", "matrices", "uset", "dofs"):
         path = getattr(spec, key)
         if path is not None and not path.is_file():
             raise InputError(f"model.{key}", f"file not found: {path}")
     deck = nastran.read_deck(spec.bdf, field="model.bdf")
+    findings = plausibility.check_deck(deck) if check else ()
     if spec.matrices is None:
         nastran.check_deck(deck, "model.bdf")
         model = nastran.assemble_deck(deck, spec.title, "model.bdf")
+        plausibility.report(findings)
         return dataclasses.replace(model, notes=deck_notes(deck), sections=_with_section_data(model.sections, spec))
     from .nastran_matrices import read_nastran_matrices
                                                                   # the deck gives geometry only: shells allowed
@@ -51,6 +55,7 @@ def build_nastran_model(spec: NastranSpec) -> FEModel:
     model = dof_model(mats.mass, mats.stiffness, mats.dofs, dataclasses.replace(mesh, lines=members),
                       sections=sections, kind="nastran", title=spec.title, matrix_rtol=digits_rtol(mats.digits),
                       field="model.matrices", source=mats.source)
+    plausibility.report(findings)
     return dataclasses.replace(model, notes=notes)
 
 

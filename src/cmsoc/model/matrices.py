@@ -50,6 +50,7 @@ def read_matrix(path: Path, field: str) -> sp.csr_matrix:
     name = _name(path)
     try:
         if path.suffix == ".mtx":
+            _check_ascii(path, field, name)
             rows, cols, _, _, kind, _ = scipy.io.mminfo(str(path))
             if kind in ("complex", "pattern"):
                 raise InputError(field, f"{name}: a {kind} Matrix Market file; M, K and C must be real")
@@ -71,6 +72,25 @@ def read_matrix(path: Path, field: str) -> sp.csr_matrix:
         text = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise InputError(field, f"cannot read {name}: {text[:120]}") from None
     raise InputError(field, f"unknown matrix format {path.suffix[:20]!r} (use .mtx or .npz)")
+
+
+def _check_ascii(path: Path, field: str, name: str) -> None:
+    """A Matrix Market file is ASCII text: a byte outside printable ASCII, tab and line ends on any line but
+    a ``%`` comment is refused, naming its line (scipy's reader crashes on a NUL and silently cuts a
+    number at another byte: ``4\xe900.0`` read as 4)."""
+    data = np.fromfile(str(path), dtype=np.uint8)
+    bad = np.flatnonzero((data > 126) | ((data < 32) & (data != 9) & (data != 10) & (data != 13)))
+    if not len(bad):
+        return
+    raw = data.tobytes()
+    for pos in bad:
+        start = raw.rfind(b"\n", 0, int(pos)) + 1
+        if raw[start:start + 1] == b"%":                 # a comment may hold any UTF-8 text
+            continue
+        line = raw.count(b"\n", 0, int(pos)) + 1
+        what = "a NUL byte" if data[pos] == 0 else f"byte 0x{int(data[pos]):02x}"
+        raise InputError(field, f"{name}: {what} at line {line}, column {int(pos) - start + 1}: a Matrix Market "
+                                "file is ASCII text (a binary file, or text damaged or in another encoding)")
 
 
 def _check_npz_shape(path: Path, field: str, name: str) -> None:
@@ -101,19 +121,6 @@ def _real(a, field: str, name: str) -> sp.csr_matrix:
     if not sp.issparse(a) and np.ndim(a) != 2:
         raise InputError(field, f"{name}: expected a 2-D matrix, got an array of shape {np.shape(a)}")
     return sp.csr_matrix(a, dtype=float)
-
-
-def read_labels(path: Path, field: str) -> list[str]:
-    _check_file(path, field)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError:
-        raise InputError(field, f"{_name(path)}: not a UTF-8 text file (one DOF label per line)") from None
-    except OSError as err:
-        raise InputError(field, f"cannot read {_name(path)}: {err.strerror or err}") from None
-    if "\x00" in text:
-        raise InputError(field, f"{_name(path)}: contains NUL bytes (UTF-16?); save it as UTF-8 text")
-    return [ln.strip() for ln in text.splitlines() if ln.strip()]
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -15,6 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InputError
+from ..tolerances import MAX_LINE_DIVISIONS
 from .spec import LineSpec  # noqa: F401  (a line to mesh: keypoints, section, divisions)
 
 
@@ -134,6 +135,12 @@ def mesh_lines(keypoints: dict[str, np.ndarray], lines: list[LineSpec],
                 raise InputError(where, f"unknown keypoint {end!r}")
         if spec.divisions < 1:
             raise InputError(f"{where}.divisions", f"must be a positive integer, got {spec.divisions}")
+        if spec.divisions > MAX_LINE_DIVISIONS:
+            raise InputError(f"{where}.divisions", f"{spec.divisions:,} elements on one line is above the size "
+                                                   f"limit of {MAX_LINE_DIVISIONS:,}: element stiffness grows as "
+                                                   "divisions³, so floating point no longer resolves the line's "
+                                                   "lowest modes (at 8,000 a supported line looks like a "
+                                                   "mechanism); use fewer divisions")
         a, b = keypoints[spec.start], keypoints[spec.end]
         length = float(np.linalg.norm(b - a))
         scale = max(float(np.linalg.norm(a)), float(np.linalg.norm(b)), 1.0)

@@ -173,6 +173,7 @@ def detect_format_quiet(path: Path) -> str | None:
 
 
 def _read_mm(path: Path, field: str, role: str) -> MatrixFile:
+    _check_mm_size(path, field)
     try:
         A = scipy.io.mmread(str(path))
     except Exception as err:        # scipy's messages: malformed header, bad entry
@@ -182,7 +183,68 @@ def _read_mm(path: Path, field: str, role: str) -> MatrixFile:
     return MatrixFile(sp.csr_matrix(A, dtype=float), "matrix_market")
 
 
+def _check_mm_size(path: Path, field: str) -> None:
+    """Refuse a Matrix Market file by its header, before anything is allocated, whatever its name (``.dat``
+    as ``.mtx``): more rows or columns than :data:`~cmsoc.tolerances.MAX_DOFS`, a dense (``array``) body
+    or coordinate entries of more than :data:`~cmsoc.tolerances.MODES_MEMORY_LIMIT`, or more entries than
+    the file can hold (a coordinate entry takes at least 6 bytes: ``1 1 1`` and its line end)."""
+    try:
+        rows, cols, entries, layout, kind, symmetry = scipy.io.mminfo(str(path))
+    except Exception as err:        # noqa: BLE001  scipy's messages: malformed header
+        raise _err(field, path, f"malformed Matrix Market header ({str(err)[:120]})") from None
+    if kind in ("complex", "pattern"):
+        raise _err(field, path, f"a {kind} Matrix Market file; M, K and C must be real")
+    if max(rows, cols) > MAX_DOFS:
+        raise _err(field, path, f"{rows:,} × {cols:,} is above the limit of {MAX_DOFS:,} DOFs")
+    if layout == "array":
+        need = 8.0 * rows * cols
+        if need > MODES_MEMORY_LIMIT:
+            raise _err(field, path, f"a dense {rows:,} × {cols:,} matrix needs {need / 2**30:.1f} GiB (limit "
+                                    f"{MODES_MEMORY_LIMIT / 2**30:.0f} GiB); export it sparse (coordinate)")
+        return
+    size = path.stat().st_size
+    if entries > size // 6:
+        raise _err(field, path, f"the header declares {entries:,} entries, more than a file of {size:,} bytes "
+                                "can hold (truncated?)")
+    need = 24.0 * entries * (1 if symmetry == "general" else 2)         # (row, column, value) each, mirrored
+    if need > MODES_MEMORY_LIMIT:
+        raise _err(field, path, f"{entries:,} entries need {need / 2**30:.1f} GiB (limit "
+                                f"{MODES_MEMORY_LIMIT / 2**30:.0f} GiB)")
+
+
+def _check_npz_size(path: Path, field: str) -> None:
+    """Refuse an npz above :data:`~cmsoc.tolerances.MAX_DOFS` from its stored shape before it is loaded: a
+    sparse file's ``shape`` array (a COO file of one entry declaring 1e8 × 1e8 would allocate its CSR row
+    pointers), or the header of a single dense array (compressed, a file of kilobytes can declare GiBs),
+    whose float64 entries must also fit :data:`~cmsoc.tolerances.MODES_MEMORY_LIMIT`."""
+    dense = False
+    try:
+        with zipfile.ZipFile(str(path)) as z:
+            names = z.namelist()
+            if "shape.npy" in names:
+                with z.open("shape.npy") as fh:
+                    shape = tuple(int(v) for v in np.lib.format.read_array(fh, allow_pickle=False))
+            elif len(names) == 1 and names[0].endswith(".npy"):
+                with z.open(names[0]) as fh:
+                    major, _ = np.lib.format.read_magic(fh)
+                    header = (np.lib.format.read_array_header_1_0 if major == 1 else
+                              np.lib.format.read_array_header_2_0)
+                    shape, dense = tuple(int(d) for d in header(fh)[0]), True
+            else:
+                return
+    except Exception:               # noqa: BLE001  not an npz we can read: the readers below say what it is
+        return
+    dims = " × ".join(f"{d:,}" for d in shape)
+    if shape and max(shape) > MAX_DOFS:
+        raise _err(field, path, f"{dims} is above the limit of {MAX_DOFS:,} DOFs")
+    need = 8.0 * float(np.prod([float(d) for d in shape])) if dense else 0.0
+    if need > MODES_MEMORY_LIMIT:
+        raise _err(field, path, f"a dense {dims} matrix needs {need / 2**30:.1f} GiB (limit "
+                                f"{MODES_MEMORY_LIMIT / 2**30:.0f} GiB); save it sparse (scipy.sparse.save_npz)")
+
+
 def _read_npz(path: Path, field: str, role: str) -> MatrixFile:
+    _check_npz_size(path, field)
     try:
         return MatrixFile(sp.load_npz(str(path)).tocsr().astype(float), "npz")
     except (ValueError, KeyError, zipfile.BadZipFile, OSError):
@@ -329,6 +391,8 @@ def _read_hb(path: Path, field: str, role: str) -> MatrixFile:
     except (IndexError, ValueError):
         raise _err(field, path, "malformed Harwell-Boeing header (lines 1-4)") from None
     rhscrd = rest[0] if rest else 0
+    if max(nrow, ncol) > MAX_DOFS:
+        raise _err(field, path, f"{nrow:,} × {ncol:,} is above the limit of {MAX_DOFS:,} DOFs", 3)
     if mxtype[0] != "R" or mxtype[2] != "A":
         raise _err(field, path, f"matrix type {mxtype}: only real assembled matrices (RUA, RSA) are supported", 3)
     if mxtype[1] not in "SU":

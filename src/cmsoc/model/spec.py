@@ -98,8 +98,23 @@ def _dofs(dofs: Any, allowed, where: str, what: str = "DOFs") -> tuple[str, ...]
 # -- frames ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Material:
-    """E [Pa], density [kg/m³] (0: massless members, condensed statically), the shear modulus G [Pa]
-    or Poisson's ratio ν (G = E/(2(1 + ν))), the yield stress [Pa] (None: not given)."""
+    """A ``[materials.<name>]`` entry: the elastic constants, the density and the yield stress.
+
+    Parameters
+    ----------
+    E : float
+        Young's modulus [Pa], > 0.
+    density : float
+        ρ [kg/m³], ≥ 0 (0: massless members, whose DOFs without mass are condensed statically).
+    G : float, optional
+        Shear modulus [Pa], > 0; frame3d needs G or ``nu`` (torsion).  Given both, G is used.
+    nu : float, optional
+        Poisson's ratio ν, −1 < ν < 0.5: G = E/(2(1 + ν)) when G is not given.
+    yield_stress : float, optional
+        σ_y [Pa], > 0: the members of this material get an axial capacity; None: not given.
+    field : str
+        Where the entry came from, for messages (``"materials.al"``).
+    """
 
     E: float
     density: float
@@ -129,10 +144,37 @@ class Material:
 
 @dataclass(frozen=True)
 class SectionSpec:
-    """A member's section: its material's name, the area [m²], Iz and (frame3d) Iy [m⁴] of bending about
-    the local z and y axes, the torsion constant J [m⁴] — or a solid circle's ``diameter`` [m], whose
-    properties an explicit value overrides; frame3d: the orientation vector of the local y axis; the
-    buckling length factor (effective length / length, default 1)."""
+    """A ``[sections.<name>]`` entry: a member's section.
+
+    Either the properties, or a solid circle's ``diameter`` (A = πd²/4, Iz = Iy = πd⁴/64,
+    J = πd⁴/32), whose properties an explicit value overrides.
+
+    Parameters
+    ----------
+    material : str
+        The name of its material (a key of the frame's ``materials``).
+    area : float, optional
+        Cross-section area A [m²], > 0.
+    Iz : float, optional
+        Second moment of area [m⁴], > 0: frame2d bending; frame3d bending in the local x–y plane.
+    Iy : float, optional
+        Second moment of area [m⁴], > 0, for bending in the local x–z plane (frame3d).
+    J : float, optional
+        Torsion constant [m⁴], > 0 (frame3d).
+    diameter : float, optional
+        d [m], > 0, of a solid circular section.
+    orientation : tuple of (float, float, float), optional
+        frame3d: a non-zero vector in the local x–y plane (local z = x × orientation); None: the
+        global z axis, or global x for elements (nearly) parallel to z.
+    buckling_length_factor : float
+        K, > 0, of the Euler load π²EI/(K·L)² of its members (effective length / length; default 1,
+        pin-ended).
+    buckling_curve : str, optional
+        The EN 1993-1-1 Table 6.2 buckling curve, ``"a0"``, ``"a"``, ``"b"``, ``"c"`` or ``"d"``
+        (needed by members checked with ``capacity_code = "en1993"``).
+    field : str
+        Where the entry came from, for messages (``"sections.top"``).
+    """
 
     material: str
     area: float | None = None
@@ -142,7 +184,7 @@ class SectionSpec:
     diameter: float | None = None
     orientation: tuple[float, float, float] | None = None
     buckling_length_factor: float = 1.0
-    buckling_curve: str | None = None          # EN 1993-1-1 Table 6.2: a0 | a | b | c | d
+    buckling_curve: str | None = None
     field: str = "sections"
 
     def __post_init__(self):
@@ -183,8 +225,19 @@ class SectionSpec:
 
 @dataclass(frozen=True)
 class ElementSpec:
-    """A two-node member between ``nodes`` (references) of section ``section``; ``name`` its candidate name
-    (default ``"<i>-<j>"``)."""
+    """An ``[[elements]]`` entry: one two-node element, one member.
+
+    Parameters
+    ----------
+    nodes : tuple of (node reference, node reference)
+        Its two nodes (ids of the frame's ``nodes``).
+    section : str
+        The name of its section.
+    name : str
+        Its member (candidate) name; empty: ``"<i>-<j>"`` from the node ids.
+    field : str
+        Where the entry came from, for messages (``"elements[3]"``).
+    """
 
     nodes: tuple[Any, Any]
     section: str
@@ -194,7 +247,22 @@ class ElementSpec:
 
 @dataclass(frozen=True)
 class LineSpec:
-    """A line from keypoint ``start`` to ``end`` meshed into ``divisions`` elements (ANSYS ``lmesh``)."""
+    """A ``[[lines]]`` entry: a member from keypoint ``start`` to ``end`` meshed into ``divisions``
+    equal elements (ANSYS ``lmesh`` numbering).
+
+    Parameters
+    ----------
+    start : str
+        The first keypoint's name (``from`` in TOML).
+    end : str
+        The second keypoint's name (``to``).
+    section : str
+        The name of its section.
+    divisions : int
+        The number of elements, ≥ 1.
+    field : str
+        Where the entry came from, for messages (``"lines[2]"``).
+    """
 
     start: str
     end: str
@@ -205,7 +273,17 @@ class LineSpec:
 
 @dataclass(frozen=True)
 class SupportSpec:
-    """The ``dofs`` (``"all"`` or names) of each of ``nodes`` fixed."""
+    """A ``[[supports]]`` entry: the ``dofs`` of each of ``nodes`` fixed (q = 0).
+
+    Parameters
+    ----------
+    nodes : tuple of node references
+        Ids, keypoint names or coordinates.
+    dofs : str or tuple of str
+        ``"all"``, or DOF names of the frame (``"ux"``, ``"uy"``, ``"rz"``, ...).
+    field : str
+        Where the entry came from, for messages (``"supports[0]"``).
+    """
 
     nodes: tuple[Any, ...]
     dofs: Any = "all"
@@ -219,8 +297,21 @@ class SupportSpec:
 
 @dataclass(frozen=True)
 class PointMassSpec:
-    """A point mass [kg] at ``node``, with rotary inertia (frame2d: (Izz,); frame3d: (Ixx, Iyy, Izz)
-    [kg·m²]); ``dofs`` the translations it acts on (empty: every one)."""
+    """A ``[[point_masses]]`` entry: a point mass at a node, with rotary inertia.
+
+    Parameters
+    ----------
+    node : node reference
+        An id, a keypoint name or coordinates.
+    mass : float
+        [kg], ≥ 0.
+    inertia : tuple of float
+        Rotary inertia [kg·m²], each ≥ 0: frame2d (Izz,), frame3d (Ixx, Iyy, Izz); empty: zero.
+    dofs : tuple of str
+        The translations it acts on (``"ux"``, ``"uy"``, ``"uz"``); empty: every translation.
+    field : str
+        Where the entry came from, for messages (``"point_masses[0]"``).
+    """
 
     node: Any
     mass: float
@@ -238,7 +329,18 @@ class PointMassSpec:
 
 @dataclass(frozen=True)
 class TieSpec:
-    """Equal DOFs (OpenSees' equalDOF): the ``dofs`` of ``nodes[1:]`` follow ``nodes[0]``'s."""
+    """A ``[[ties]]`` entry, equal DOFs (OpenSees' equalDOF): the ``dofs`` of ``nodes[1:]`` follow
+    ``nodes[0]``'s.
+
+    Parameters
+    ----------
+    nodes : tuple of node references
+        At least two; the first node's DOFs are kept.
+    dofs : tuple of str
+        Distinct DOF names of the frame.
+    field : str
+        Where the entry came from, for messages (``"ties[0]"``).
+    """
 
     nodes: tuple[Any, ...]
     dofs: tuple[str, ...]
@@ -253,7 +355,18 @@ class TieSpec:
 
 @dataclass(frozen=True)
 class RigidBodySpec:
-    """The ``nodes`` follow ``master`` as a rigid body (small rotations)."""
+    """A ``[[rigid_bodies]]`` entry: the ``nodes`` follow ``master`` as a rigid body (small rotations):
+    u_s = u_m + θ_m × (x_s − x_m), θ_s = θ_m.
+
+    Parameters
+    ----------
+    master : node reference
+        The master node (an id, a keypoint name or coordinates).
+    nodes : tuple of node references
+        The slave nodes.
+    field : str
+        Where the entry came from, for messages (``"rigid_bodies[0]"``).
+    """
 
     master: Any
     nodes: tuple[Any, ...]
@@ -268,7 +381,35 @@ class RigidBodySpec:
 class FrameSpec:
     """A plane (``frame2d``) or space (``frame3d``) frame: materials and sections by name, and either
     explicit ``nodes`` (id -> coordinates) with ``elements``, or ``keypoints`` with ``lines`` (meshed);
-    supports, point masses, ties and rigid bodies."""
+    supports, point masses, ties and rigid bodies.
+
+    Parameters
+    ----------
+    kind : str
+        ``"frame2d"`` (x–y; DOFs ux uy rz) or ``"frame3d"`` (DOFs ux uy uz rx ry rz); ``model.type``.
+    materials : mapping of str to Material
+        ``[materials]`` by name.
+    sections : mapping of str to SectionSpec
+        ``[sections]`` by name; each names a material of ``materials``.
+    nodes : mapping of str to tuple of float, optional
+        ``[nodes]``: node id -> coordinates [m] (2 or 3), with ``elements``.
+    elements : tuple of ElementSpec
+        ``[[elements]]`` between ``nodes``.
+    keypoints : mapping of str to tuple of float, optional
+        ``[keypoints]``: name -> coordinates [m], with ``lines`` (instead of nodes and elements).
+    lines : tuple of LineSpec
+        ``[[lines]]`` between ``keypoints``, meshed.
+    supports : tuple of SupportSpec
+        ``[[supports]]``.
+    point_masses : tuple of PointMassSpec
+        ``[[point_masses]]``.
+    ties : tuple of TieSpec
+        ``[[ties]]``.
+    rigid_bodies : tuple of RigidBodySpec
+        ``[[rigid_bodies]]``.
+    title : str
+        The model's title (the configuration's ``title``).
+    """
 
     kind: str
     materials: Mapping[str, Material]
@@ -350,7 +491,30 @@ class FrameSpec:
 # -- matrices and imports --------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class LumpedSpec:
-    """M, K (and C) given as arrays over the DOFs ``dofs`` (names; default "0", "1", ...)."""
+    """M, K (and C) given as arrays over the DOFs ``dofs``: ``model.type = "lumped"``, or
+    :func:`cmsoc.model_from_matrices`.
+
+    Parameters
+    ----------
+    mass : array_like or sparse matrix
+        M (SI: kg; kg·m² on rotations), square and symmetric, positive definite on the DOFs that carry mass (a DOF without
+        mass has a zero row and is condensed statically); ``model.mass``.
+    stiffness : array_like or sparse matrix
+        K (SI: N/m; N·m/rad on rotations) of the same size, symmetric and positive semi-definite; may be singular
+        (rigid-body modes).
+    damping : array_like or sparse matrix, optional
+        C of the same size.
+    dofs : tuple of str, optional
+        One unique label per row; None: ``"0"``, ``"1"``, ….
+    title : str
+        The model's title.
+    kind : str
+        The model's kind as messages name it: ``"lumped"`` or ``"matrices"`` (from
+        :func:`cmsoc.model_from_matrices`).
+    matrix_rtol : float
+        The relative rounding of the entries as given (0: exact); a free structure's rigid-body
+        eigenvalues within it count as zero (:func:`cmsoc.modal.rigid_tolerance`).
+    """
 
     mass: Any
     stiffness: Any
@@ -358,12 +522,27 @@ class LumpedSpec:
     dofs: tuple[str, ...] | None = None
     title: str = ""
     kind: str = "lumped"
-    matrix_rtol: float = 0.0          # the relative rounding of the entries as given (0: exact)
+    matrix_rtol: float = 0.0
 
 
 @dataclass(frozen=True)
 class BeamSpec:
-    """The analytic simply supported Euler–Bernoulli beam (§3.2.2)."""
+    """The analytic simply supported Euler–Bernoulli beam (§3.2.2): ``model.type = "ss_beam"``.
+
+    Its modes are φᵢ(x) = s·sin(iπx/L), mass-normalised (s = √(2/(ρA·L))), with
+    ωᵢ = (iπ/L)²·√(EI/ρA).
+
+    Parameters
+    ----------
+    length : float
+        L [m], > 0 (``model.length``).
+    EI : float
+        Bending stiffness [N·m²], > 0 (``model.EI``).
+    mass_per_length : float
+        ρA [kg/m], > 0 (``model.mass_per_length``).
+    title : str
+        The model's title.
+    """
 
     length: float = 1.0
     EI: float = 1.0
@@ -379,7 +558,33 @@ class BeamSpec:
 class NastranSpec:
     """A Nastran bulk-data deck (``bdf``) the tool assembles itself, or whose exact matrices are given
     (``matrices``: an OP4 or OP2 with ``mass`` / ``stiffness`` by name, the DOF order from ``uset``, an
-    OP2 with the USET table, or a ``dofs`` file); ``f06`` a run's REAL EIGENVALUES table to compare."""
+    OP2 with the USET table, or a ``dofs`` file); ``f06`` a run's REAL EIGENVALUES table to compare.
+
+    The keys of ``model.type = "nastran"`` (docs/import.md).
+
+    Parameters
+    ----------
+    bdf : Path
+        The bulk-data deck (INCLUDE files followed).
+    matrices : Path, optional
+        An OP4 (or OP2) with Nastran's exact M and K; None: cmsoc assembles them from the deck.
+    mass : str
+        The mass matrix's name in ``matrices`` (default ``"MAA"``; ``"MGG"``: the g-set).
+    stiffness : str
+        The stiffness matrix's name in ``matrices`` (default ``"KAA"``).
+    uset : Path, optional
+        The OP2 with the USET table giving the matrices' DOF order (default: the ``.op2`` beside
+        the ``.op4``).
+    dofs : Path, optional
+        Or the DOF order as ``grid,dof`` lines.
+    f06 : Path, optional
+        The run's ``.f06``, whose REAL EIGENVALUES table ``modes`` compares.
+    sections : mapping of str to mapping
+        What a deck cannot say of its sections, by name (``P<pid>``, ``CONROD<eid>`` or ``"all"``):
+        ``buckling_curve`` (EN 1993-1-1) and ``buckling_length_factor``.
+    title : str
+        The model's title.
+    """
 
     bdf: Path
     matrices: Path | None = None
@@ -418,7 +623,19 @@ class NastranSpec:
 @dataclass(frozen=True)
 class AnsysSpec:
     """An ANSYS ``.full`` file (M, K and its DOF map, through ansys-mapdl-reader); optionally the run's
-    ``nodes`` (``id,x,y,z`` lines, e.g. NLIST written as CSV) and ``elements`` (``name,node_i,node_j``)."""
+    ``nodes`` (``id,x,y,z`` lines, e.g. NLIST written as CSV) and ``elements`` (``name,node_i,node_j``).
+
+    Parameters
+    ----------
+    full : Path
+        The ``.full`` file; constrained DOFs dropped, DOFs named ``"<node>.ux"`` … ``"<node>.rz"``.
+    nodes : Path, optional
+        The run's nodes, ``id,x,y,z`` a line: a mesh (node references, ``between``).
+    elements : Path, optional
+        ``name,node_i,node_j`` a line (needs ``nodes``): member candidates.
+    title : str
+        The model's title.
+    """
 
     full: Path
     nodes: Path | None = None
@@ -428,7 +645,16 @@ class AnsysSpec:
 
 @dataclass(frozen=True)
 class MatricesSpec:
-    """Imported matrix files (:class:`cmsoc.model.matrices.MatrixFiles`)."""
+    """Imported matrix files: ``model.type = "matrices"``.
+
+    Parameters
+    ----------
+    files : MatrixFiles
+        The files (M, K, optionally C, the DOF map, nodes, elements) and their ``format``
+        (:class:`cmsoc.model.matrices.MatrixFiles`).
+    title : str
+        The model's title.
+    """
 
     files: Any
     title: str = ""

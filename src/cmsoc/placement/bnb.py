@@ -20,7 +20,7 @@ objective from below; a subtree whose bound cannot reach the incumbent is
 pruned, and the search is complete (status ``proven_optimal``) when every
 subtree is pruned or scored.  The pieces, each with its derivation:
 
-* :mod:`.bnb_tree` — the nodes (F, A), how a node branches so that every leaf
+* :mod:`cmsoc.engine.volume` — the nodes (F, A), how a node branches so that every leaf
   lies in exactly one child (``pruned + scored`` = the size of the search
   space), the depth-first search and the open bound at the time limit; and
   cluster branching (``branching="cluster"``): nodes that fix how many members
@@ -28,7 +28,7 @@ subtree is pruned or scored.  The pieces, each with its derivation:
   that keeps those counts, searched best first — on smooth candidates (a strip
   of 400 positions, n_a = n_m = 8) it proves in seconds what member branching
   leaves at a 50 % gap;
-* :mod:`.bnb_bounds` — the projected-norm (Hadamard) bound, the metric bound
+* :mod:`cmsoc.engine.volume_bounds` — the projected-norm (Hadamard) bound, the metric bound
   of the log-det relaxation, the score bound of both windows, and their
   floating-point inflation;
 * :mod:`.incumbent` — the best set so far (ties: the lexicographically
@@ -46,7 +46,7 @@ as require/exclude pairs, every set in exactly one of them.
 The values reported are :class:`~cmsoc.placement.scoring.Scorer`'s, bit for bit
 as on the exhaustive route; since the margins let every set within rounding of
 the optimum be scored, the value found equals the exhaustive optimum.
-Optionally the log-det relaxation's dual certificate (:mod:`cmsoc.placement.bound`)
+Optionally the log-det relaxation's dual certificate (:mod:`cmsoc.engine.relaxation`)
 joins the reported κ bound when the time limit stops the search.
 """
 
@@ -59,9 +59,12 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from .bnb_tree import ClusterTree, Space, Tree
-from .bound import kappa_lower_bound, relaxation_weights
-from .incumbent import Incumbent, qr_greedy, swap_descent
+from ..engine.tree import Tree
+from ..engine.volume import ClusterBranching, MemberBranching, Space
+from ..engine.relaxation import kappa_lower_bound, relaxation_weights
+from ..engine.volume import qr_greedy
+from .incumbent import Incumbent, swap_descent
+from .objective import objective as as_objective
 from .robust import RobustScorer, as_models
 from .scoring import Scorer, Scores
 
@@ -128,9 +131,7 @@ class BnBResult:
         (ln κ = −½ log det B̂_topᵀB̂_top), or score_best − score_bound (the score is a sum of logs)."""
         if self.proven:
             return 0.0
-        if self.objective == "kappa":
-            return float(np.log1p(self.gap)) if np.isfinite(self.gap) else float("inf")
-        return float(self.gap)
+        return as_objective(self.objective).gap_nats(self.gap)
 
     @property
     def proven(self) -> bool:
@@ -217,9 +218,9 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         Use the relaxation-metric bound besides the plain projected-norm one
         (False: the Hadamard bound alone, for comparison; ``member`` branching only).
     branching : {"auto", "member", "cluster"}
-        ``member``: depth first on one candidate at a time (:class:`~.bnb_tree.Tree`);
+        ``member``: depth first on one candidate at a time (:class:`~cmsoc.engine.volume.MemberBranching`);
         ``cluster``: best first on how many members fall in each interval of neighbouring
-        candidates (by index; :class:`~.bnb_tree.ClusterTree`) — far stronger where
+        candidates (by index; :class:`~cmsoc.engine.volume.ClusterBranching`) — far stronger where
         neighbours are nearly collinear (smooth fields: strips, plates, fine beams);
         ``auto``: member branching; but when consecutive candidates are nearly collinear
         (:func:`smooth_candidates`) and at least 3 members are free, cluster branching if the
@@ -233,8 +234,7 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     -------
     BnBResult
     """
-    if objective not in ("kappa", "score"):
-        raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
+    obj = as_objective(objective)          # ValueError unless kappa or score
     opts = BnBOptions() if options is None else options
     if opts.branching not in ("auto", "member", "cluster"):
         raise ValueError(f"branching must be 'auto', 'member' or 'cluster', got {opts.branching!r}")
@@ -243,7 +243,7 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     models, scorer = _models(P, n_a, objective, scorer)
     b = models[0]
     t0 = time.perf_counter()
-    space = Space.of(models, n_a, objective, scorer, opts.require, opts.exclude)
+    space = Space.of(models, n_a, obj.windows(b.shape[1], n_a), scorer.idle, opts.require, opts.exclude)
     best = Incumbent(scorer, objective, space.scale, opts.known, within=opts.near_optimal,
                      within_max=opts.near_optimal_max)
     if opts.warm_start:
@@ -252,8 +252,12 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     start_set, start_f = best.best_set, best.best_f
     switch = opts.branching == "auto" and space.r >= 3 and smooth_candidates(b[space.allowed, :n_a])
 
-    def tree_of(cluster: bool):
-        tree = ClusterTree(space, best, leaf_limit=opts.cluster_leaves) if cluster else Tree(space, best, opts.metric)
+    def tree_of(cluster: bool) -> Tree:
+        if cluster:
+            cb = ClusterBranching(space, leaf_limit=opts.cluster_leaves)
+            tree = Tree(cb, best, best_first=True, max_open=cb.max_open, max_bytes=cb.max_bytes)
+        else:
+            tree = Tree(MemberBranching(space, opts.metric), best)
         if progress or opts.on_tick:
             tree.tick = _Reporter(tree, progress, opts.progress_every, t0, opts.on_tick)
         return tree
@@ -262,7 +266,7 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     t_tree = time.perf_counter()
     deadline = None if opts.time_limit is None else t_tree + opts.time_limit
     relax = None
-    if opts.relaxation and objective == "kappa":
+    if opts.relaxation and obj.has_relaxation_bound:
         kb = kappa_lower_bound(b, n_a)
         relax = np.log(kb.kappa_bound) if kb.kappa_bound else None
     if switch:      # the member tree for a moment (easy problems end there), then cluster branching
@@ -339,24 +343,25 @@ def root_children(P, n_a: int, objective: str = "kappa", *, require: Iterable[in
         excluded candidates (sorted tuples), a lower bound on its objective over its sets in
         reported units (κ, or the score; ∞ when it holds no usable set) and its number of sets.
     """
-    if objective not in ("kappa", "score"):
-        raise ValueError(f"objective must be 'kappa' or 'score', got {objective!r}")
+    as_objective(objective)                # ValueError unless kappa or score
     if depth not in (1, 2):
         raise ValueError(f"depth must be 1 or 2, got {depth!r}")
     models, scorer = _models(P, n_a, objective, scorer)
-    space = Space.of(models, n_a, objective, scorer, require, exclude)
-    tree = Tree(space, Incumbent(scorer, objective, space.scale))
-    root, cap = tree.start()
+    space = Space.of(models, n_a, as_objective(objective).windows(models[0].shape[1], n_a), scorer.idle, require,
+                     exclude)
+    branching, inc = MemberBranching(space), Incumbent(scorer, objective, space.scale)
+    root, cap = branching.start()
     exc = tuple(sorted({int(i) for i in exclude}))
     if root.r == 0:
-        return [(space.require, exc, tree.incumbent.value(-cap if np.isfinite(cap) else -np.inf), 1)]
+        return [(space.require, exc, inc.value(-cap if np.isfinite(cap) else -np.inf), 1)]
     idle = [i for i in space.free if i not in set(space.allowed.tolist())]
     out: list = []
-    _split(tree, root, cap, exc, idle, depth, out)
+    _split(branching, inc, root, cap, exc, idle, depth, out)
     return out
 
 
-def _split(tree: Tree, node, cap: float, exc: tuple, idle: list, depth: int, out: list) -> None:
+def _split(tree: MemberBranching, inc: Incumbent, node, cap: float, exc: tuple, idle: list, depth: int,
+           out: list) -> None:
     """Append the children of ``node`` (excluded ``exc``, idle free candidates ``idle``) to ``out``."""
     node, n2s, vals = tree.children(node, cap)
     order = [int(i) for i in node.idx] + idle
@@ -368,10 +373,10 @@ def _split(tree: Tree, node, cap: float, exc: tuple, idle: list, depth: int, out
             continue
         ex = tuple(sorted(exc + tuple(order[:i])))
         if depth > 1 and k >= 2 and i < len(order) - len(idle):
-            _split(tree, tree.child(node, n2s, i), vals[i], ex, idle, depth - 1, out)
+            _split(tree, inc, tree.child(node, n2s, i), vals[i], ex, idle, depth - 1, out)
             continue
         req = tuple(sorted(node.fixed + (a,)))
-        out.append((req, ex, tree.incumbent.value(-vals[i]), leaves))
+        out.append((req, ex, inc.value(-vals[i]), leaves))
 
 
 class _Reporter:
@@ -396,8 +401,8 @@ def _progress(tree: Tree, elapsed: float) -> BnBProgress:
     inc = tree.incumbent
     ob = tree.open_bound()
     bound = inc.value(min(inc.best_f, -ob)) if ob < np.inf else float("nan")
-    return BnBProgress(tree.nodes, int(tree.pruned), int(tree.scored), tree.space.total, inc.value(inc.best_f), elapsed,
-                       bound)
+    return BnBProgress(tree.nodes, int(tree.pruned), int(tree.scored), tree.branching.space.total,
+                       inc.value(inc.best_f), elapsed, bound)
 
 
 def _result(tree: Tree, open_bound: float, relax, elapsed: float, start_set, start_f: float) -> BnBResult:
@@ -411,15 +416,13 @@ def _result(tree: Tree, open_bound: float, relax, elapsed: float, start_set, sta
     best_v, bound_v = inc.value(inc.best_f), inc.value(lb_f)
     if status == "proven_optimal":
         bound_v, gap = best_v, 0.0
-    elif inc.objective == "kappa":
-        gap = best_v / bound_v - 1.0 if np.isfinite(best_v) and bound_v > 0 else np.inf
     else:
-        gap = best_v - bound_v if np.isfinite(best_v) else np.inf
+        gap = inc.obj.gap(best_v, bound_v)
     near = inc.near.sets() if inc.near is not None else None
     complete = inc.near is not None and status == "proven_optimal" and not inc.near.overflow
     return BnBResult(inc.objective, inc.best_set, best_v, bound_v, status, float(gap), tree.nodes,
-                     int(tree.pruned), int(tree.scored), tree.space.total, elapsed, inc.best_row,
+                     int(tree.pruned), int(tree.scored), tree.branching.space.total, elapsed, inc.best_row,
                      start_set, inc.value(start_f), inc.n_new, near, complete,
-                     "cluster" if isinstance(tree, ClusterTree) else "member")
+                     "cluster" if tree.best_first else "member")
 
 

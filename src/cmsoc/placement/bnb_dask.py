@@ -23,23 +23,22 @@ pruned + scored = the size of the space when proven.  The near-optimal catalogue
 the tasks' (each admits at least the band of the final best), cut to the final band and cap.
 
 Resuming.  With a checkpoint file, every finished task's outcome (best set and value, status,
-bound, counts, catalogue) is added to it — JSON, rewritten atomically, with the problem's
-fingerprint (every model's participation matrix rounded to 24 bits of its largest entry, so another
-BLAS kernel's last bits are the same problem; n_a, the objective, require/exclude, the
+bound, counts, catalogue) is added to it, in the one checkpoint format of the distributed routes
+(:mod:`cmsoc.engine.checkpoint`: here JSON text without arrays, rewritten atomically), with the
+problem's fingerprint (every model's participation matrix rounded to 24 bits of its largest entry,
+so another BLAS kernel's last bits are the same problem; n_a, the objective, require/exclude, the
 catalogue's band and cap, the task list) and a SHA-256 checksum of the content.  ``resume``
 skips the tasks already done of the same problem and refuses another problem's file, or a
 damaged one, with InputError naming the file; the content is checked too, not only its checksum
-(counts ≥ 0 and within the subtree's sets, sets in range and in their subtree, each best value
-rescored and equal to the set's own).
+(no task twice or beyond the list, counts ≥ 0 and within the subtree's sets, sets in range and in
+their subtree, each best value rescored and equal to the set's own, a bound not above it).
 
-The cluster is the exhaustive route's (:mod:`.distributed`): a local cluster of ``workers``
+The cluster is the exhaustive route's (:mod:`.dask_cluster`): a local cluster of ``workers``
 processes by default, or an existing scheduler.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,10 +46,12 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..atomic import atomic_write_bytes
-from ..errors import InputError
-from ..tolerances import CHECKPOINT_RTOL, rounded_bytes
+from ..engine import checkpoint as ck
+from ..engine.checkpoint import Damaged
+from ..tolerances import CHECKPOINT_RTOL
 from .bnb import BnBOptions, BnBProgress, BnBResult, branch_and_bound, root_children
+from .objective import objective as as_objective
+from .dask_cluster import dask_client, gather, import_distributed
 from .scoring import Scores
 from .tally import concat, empty_scores
 
@@ -60,8 +61,8 @@ SHARE_SECONDS = 0.5         # how often a task reads (and maybe writes) the shar
 TASK_DEPTH = 1              # depth of the subtrees (2 where the root has fewer children than batches)
 BATCHES_PER_WORKER = 4      # batches per worker: the subtrees dealt round robin into them
 TASKS_PER_WORKER = 8        # subtrees per worker: the first children one by one, then "the rest" as one
-_FORMAT = "cmsoc-bnb-checkpoint"
-_VERSION = 1
+ROUTE = ck.Route("cmsoc-bnb-checkpoint", 1, "branch-and-bound", arrays=False,
+                 defined_by="participation, objective, require/exclude or near-optimal band")
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,7 +132,7 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
         (give ``known`` here: a picklable mask function).
     scheduler, workers, connect_timeout
         An existing scheduler's address, or a local cluster of ``workers`` processes (as the
-        exhaustive route, :mod:`.distributed`).
+        exhaustive route, :mod:`.dask_cluster`).
     checkpoint, resume
         The tasks' checkpoint file; ``resume`` skips the tasks it holds (module docstring).
     incumbent : sequences of int, optional
@@ -149,85 +150,107 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     -------
     DaskBnB
     """
-    from .distributed import Throttled, _client, cluster_failures, remote_result
-    from .. import tolerances
-
     opts = BnBOptions() if options is None else options
     t0 = time.perf_counter()
     if scorer is None:
         scorer = _scorer(P, n_a, objective)
-    try:
-        from distributed import Client, LocalCluster, Variable, as_completed
-    except ImportError:
-        from .distributed import MISSING_DASK
-        raise InputError("search.scheduler" if scheduler is not None else "--workers", MISSING_DASK) from None
-    if scheduler is not None:
-        from ..settings import scheduler_address
-        scheduler_address(scheduler)
+    import_distributed(scheduler)
+    tasks = _tasks(P, n_a, objective, opts, scorer, workers, depth)
+    total = sum(t[3] for t in tasks)
+    key, about = _fingerprint(P, n_a, objective, opts, tasks), _about(P, n_a, objective, opts, tasks)
+    path = Path(checkpoint) if checkpoint is not None else None
+    done = _resumed(path, resume, key, tasks, scorer, objective, about)
+    resumed = len(done)
+    best = _first_best(P, n_a, objective, opts, scorer, done, incumbent)
+    branching = tree_of_tasks(P, n_a, opts, scorer)           # decided once for every task
+    deadline = None if opts.time_limit is None else time.time() + opts.time_limit
+    job = _Job(_Problem(P, scorer), n_a, objective, tasks, key, known, deadline,
+               {"near_optimal": opts.near_optimal, "near_optimal_max": opts.near_optimal_max,
+                "metric": opts.metric, "branching": branching})
+    todo = [i for i in range(len(tasks)) if i not in done]
+    n_workers = workers
+    if todo:
+        save = None if path is None else ck.Throttled(
+            lambda: _save(path, key, tasks, {i: x for i, x in done.items() if x.started}, about))
+        report = None if progress is None else (lambda: progress(_progress(done, total, best, t0)))
+        n_workers = _run_tasks(job, todo, done, best, (scheduler, workers, connect_timeout), save, report)
+    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0, branching)
+    if progress:
+        progress(_progress(done, total, best, t0))
+    return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
+
+
+def _tasks(P, n_a: int, objective: str, opts: BnBOptions, scorer, workers: int, depth: int) -> list:
+    """The subtrees sent as tasks: the root's children to ``depth`` (one level deeper where they are
+    fewer than TASKS_PER_WORKER per worker), the weak later ones together (:func:`_with_rest`)."""
     tasks = root_children(P, n_a, objective, require=tuple(opts.require), exclude=tuple(opts.exclude),
                           scorer=scorer, depth=depth)
     want = TASKS_PER_WORKER * max(workers, 1)
     if len(tasks) < want and depth == TASK_DEPTH:
         tasks = root_children(P, n_a, objective, require=tuple(opts.require), exclude=tuple(opts.exclude),
                               scorer=scorer, depth=depth + 1)
-    tasks = _with_rest(tasks, want, tuple(opts.require))
-    total = sum(t[3] for t in tasks)
-    key = _fingerprint(P, n_a, objective, opts, tasks)
-    path = Path(checkpoint) if checkpoint is not None else None
-    done: dict[int, _Outcome] = {}
-    if path is not None and resume and (path.exists() or path.is_symlink()):
-        done = _load(path, key, tasks, scorer, objective)
-    resumed = len(done)
+    return _with_rest(tasks, want, tuple(opts.require))
+
+
+def _first_best(P, n_a: int, objective: str, opts: BnBOptions, scorer, done: dict, incumbent) -> _Best:
+    """The best set known before any task runs: the resumed tasks' best, the given incumbents and the
+    in-process warm start (QR pivoting + swap descent), which seeds every task."""
     best = _Best(scorer, objective)
     for o in done.values():
         best.offer(o.best_set)
     for s in (incumbent or ()):
         best.offer(tuple(int(x) for x in s))
-    if opts.warm_start:                      # the in-process warm start (QR pivoting + swap descent) seeds them all
+    if opts.warm_start:
         start = branch_and_bound(P, n_a, objective, BnBOptions(time_limit=0.0, require=opts.require,
                                                                exclude=opts.exclude, metric=False), scorer=scorer)
         best.offer(start.best_set)
-    branching = tree_of_tasks(P, n_a, opts, scorer)           # decided once for every task
-    deadline = None if opts.time_limit is None else time.time() + opts.time_limit
-    todo = [i for i in range(len(tasks)) if i not in done]
-    n_workers = workers
-    timeout = tolerances.SCHEDULER_TIMEOUT if connect_timeout is None else connect_timeout
-    if todo:
-        with cluster_failures(scheduler), _client(Client, LocalCluster, scheduler, max(workers, 1), timeout) as client:
-            n_workers = len(client.scheduler_info().get("workers", {})) or workers
-            name = f"cmsoc-bnb-{key[:16]}-{time.time_ns()}"
-            shared = Variable(name, client=client)
-            shared.set(list(best.set) if best.set is not None else None)
-            remote = client.scatter(_Problem(P, scorer), broadcast=True, hash=False)
-            settings = {"near_optimal": opts.near_optimal, "near_optimal_max": opts.near_optimal_max,
-                        "metric": opts.metric, "branching": branching}
-            batches = _batches(todo, BATCHES_PER_WORKER * max(n_workers, 1))
-            futures = [client.submit(_batch, remote, n_a, objective, settings,
-                                     [(i, tasks[i][0], tasks[i][1]) for i in batch], deadline, name, known,
-                                     pure=False, priority=len(batches) - k) for k, batch in enumerate(batches)]
-            save = Throttled(lambda: _save(path, key, tasks, {i: x for i, x in done.items() if x.started})
-                             if path is not None else None)
-            try:
-                for fut in as_completed(futures, loop=client.loop):
-                    outs = remote_result(fut, scheduler)
-                    fut.release()
-                    for o in outs:
-                        done[o.index] = o
-                        if best.offer(o.best_set):
-                            shared.set(list(best.set))
-                    save()
-                    if progress:
-                        progress(_progress(done, total, best, t0))
-            finally:
-                save.flush()
-            try:
-                shared.delete()
-            except Exception:                  # noqa: BLE001 - the cluster may be closing
-                pass
-    res = _combine(tasks, done, best, objective, opts, scorer, total, time.perf_counter() - t0, branching)
-    if progress:
-        progress(_progress(done, total, best, t0))
-    return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
+    return best
+
+
+@dataclass(frozen=True, eq=False)
+class _Job:
+    """What the tasks of one run share: the problem, its subtrees, the fingerprint (in the shared
+    variable's name), the ``known`` mask, the deadline and the tasks' ``settings``."""
+
+    problem: _Problem
+    n_a: int
+    objective: str
+    tasks: list
+    key: str
+    known: object
+    deadline: float | None
+    settings: dict
+
+
+def _run_tasks(job: _Job, todo: list[int], done: dict, best: _Best, where: tuple, save, report) -> int:
+    """The subtrees of ``todo`` in batches on the cluster (``where``: scheduler, workers, connect
+    timeout); every outcome into ``done`` as it comes, every better best set published to the tasks.
+    Returns the number of workers the cluster had."""
+    from distributed import Variable
+
+    scheduler, workers, timeout = where
+    with dask_client(scheduler, max(workers, 1), timeout) as client:
+        n_workers = len(client.scheduler_info().get("workers", {})) or workers
+        shared = Variable(f"cmsoc-bnb-{job.key[:16]}-{time.time_ns()}", client=client)
+        shared.set(list(best.set) if best.set is not None else None)
+        remote = client.scatter(job.problem, broadcast=True, hash=False)
+        batches = _batches(todo, BATCHES_PER_WORKER * max(n_workers, 1))
+        futures = [client.submit(_batch, remote, job.n_a, job.objective, job.settings,
+                                 [(i, job.tasks[i][0], job.tasks[i][1]) for i in batch], job.deadline, shared.name,
+                                 job.known, pure=False, priority=len(batches) - k) for k, batch in enumerate(batches)]
+
+        def take(outs: list[_Outcome]) -> None:
+            for o in outs:
+                done[o.index] = o
+                if best.offer(o.best_set):
+                    shared.set(list(best.set))
+
+        gather(client, futures, scheduler, take, save, report)
+        try:
+            shared.delete()
+        except Exception:                      # noqa: BLE001 - the cluster may be closing
+            pass
+    return n_workers
 
 
 def tree_of_tasks(P, n_a: int, opts: BnBOptions, scorer) -> str:
@@ -279,9 +302,7 @@ class _Best:
 
 def _values(s: Scores, objective: str) -> np.ndarray:
     """The reported values (∞ where unusable), as the incumbent compares them."""
-    if objective == "score":
-        return np.where(np.isfinite(s.score), s.score, np.inf)
-    return np.where(s.degenerate | ~np.isfinite(s.kappa), np.inf, s.kappa)
+    return as_objective(objective).values(s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -372,12 +393,7 @@ def _combine(tasks, done: dict[int, _Outcome], best: _Best, objective: str, opts
         elif o.status != "proven_optimal":
             bounds.append(o.bound)
     bound = best.value if proven else float(min(bounds))
-    if proven:
-        gap = 0.0
-    elif objective == "kappa":
-        gap = best.value / bound - 1.0 if np.isfinite(best.value) and bound > 0 else np.inf
-    else:
-        gap = best.value - bound if np.isfinite(best.value) else np.inf
+    gap = 0.0 if proven else as_objective(objective).gap(best.value, bound)
     near, complete = None, False
     if opts.near_optimal is not None:
         near, complete = _near(done, best, objective, opts, scorer, proven)
@@ -408,67 +424,76 @@ def _progress(done: dict[int, _Outcome], total: int, best: _Best, t0: float) -> 
 
 # -- checkpoint ------------------------------------------------------------------------------------
 def _fingerprint(P, n_a: int, objective: str, opts: BnBOptions, tasks) -> str:
-    h = hashlib.sha256(f"{_FORMAT} {_VERSION}\n".encode())
-    for b in (P if isinstance(P, (list, tuple)) else [P]):
-        h.update(rounded_bytes(b))              # rounded: another BLAS kernel's last bits are the same problem
-    h.update(repr((n_a, objective, sorted(opts.require), sorted(opts.exclude), opts.near_optimal,
-                   opts.near_optimal_max, opts.metric)).encode())
-    h.update(repr([(t[0], t[1], t[3]) for t in tasks]).encode())
-    return h.hexdigest()
+    """Hash of what determines the tasks' outcomes (:func:`cmsoc.engine.checkpoint.fingerprint`): every
+    model's participation (rounded), n_a, the objective, require/exclude, the catalogue's band and cap,
+    the metric and the task list."""
+    models = P if isinstance(P, (list, tuple)) else [P]
+    return ck.fingerprint(ROUTE, *(np.asarray(b) for b in models),
+                          (n_a, objective, sorted(opts.require), sorted(opts.exclude), opts.near_optimal,
+                           opts.near_optimal_max, opts.metric),
+                          [(t[0], t[1], t[3]) for t in tasks])
 
 
-def _save(path: Path, key: str, tasks, done: dict[int, _Outcome]) -> None:
-    body = {"format": _FORMAT, "version": _VERSION, "fingerprint": key, "n_tasks": len(tasks),
-            "done": [done[i].to_json() for i in sorted(done)]}
-    body["checksum"] = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
-    try:
-        atomic_write_bytes(path, json.dumps(body).encode())
-    except OSError as err:
-        raise InputError("--out", f"cannot write the checkpoint {path}: {err.strerror or err}") from None
+def _about(P, n_a: int, objective: str, opts: BnBOptions, tasks) -> dict:
+    """The problem in words, for the message that refuses another problem's checkpoint."""
+    models = P if isinstance(P, (list, tuple)) else [P]
+    n_cand, n_m = np.shape(models[0])[:2] if np.ndim(models[0]) >= 2 else (len(models[0]), 0)
+    return {"n_cand": int(n_cand), "n_m": int(n_m), "n_models": len(models), "n_a": n_a, "objective": objective,
+            "require": sorted(int(x) for x in opts.require), "exclude": sorted(int(x) for x in opts.exclude),
+            "n_tasks": len(tasks)}
 
 
-def _load(path: Path, key: str, tasks, scorer, objective: str) -> dict[int, _Outcome]:
+def _save(path: Path, key: str, tasks, done: dict[int, _Outcome], about: dict | None = None) -> None:
+    """The finished tasks' outcomes to ``path`` (:func:`cmsoc.engine.checkpoint.save`)."""
+    ck.save(path, ROUTE, key, {"n_tasks": len(tasks), "done": [done[i].to_json() for i in sorted(done)]},
+            problem=about)
+
+
+def _resumed(path: Path | None, resume: bool, key: str, tasks, scorer, objective: str,
+             about: dict) -> dict[int, _Outcome]:
+    """The tasks of the checkpoint when resuming (none else); the checkpoint's path checked."""
+    if path is None:
+        return {}
+    ck.check_folder(path, resume, ROUTE)
+    if resume and (path.exists() or path.is_symlink()):
+        return _load(path, key, tasks, scorer, objective, about)
+    return {}
+
+
+def _load(path: Path, key: str, tasks, scorer, objective: str, about: dict | None = None) -> dict[int, _Outcome]:
     """The finished tasks of ``path`` (InputError ``--resume`` naming the file when it is not an
-    intact checkpoint of this problem, or its content is not consistent: :func:`_consistent`)."""
-    n_tasks = len(tasks)
-    afresh = "delete it, or run without --resume to start afresh"
+    intact checkpoint of this problem, :func:`cmsoc.engine.checkpoint.load`, or its content is not
+    consistent: :func:`_outcomes`)."""
+    return ck.load(path, ROUTE, key, lambda c: _outcomes(c.payload, tasks, scorer, objective), about)
+
+
+def _outcomes(payload: dict, tasks, scorer, objective: str) -> dict[int, _Outcome]:
+    """The tasks' outcomes, each checked (:class:`~cmsoc.engine.checkpoint.Damaged` says what is wrong):
+    readable, of the task list, no task twice, a known status, consistent (:func:`_consistent`)."""
+    n_tasks, records = len(tasks), payload.get("done")
+    if payload.get("n_tasks") != n_tasks:
+        raise Damaged(f"it holds the outcomes of {payload.get('n_tasks')!r:.20} tasks, the problem has {n_tasks}")
+    if not isinstance(records, list):
+        raise Damaged("its list of finished tasks is not a list")
     try:
-        body = json.loads(Path(path).read_text())
-        if not isinstance(body, dict) or body.get("format") != _FORMAT:
-            raise ValueError("not a branch-and-bound checkpoint")
-    except (OSError, ValueError, UnicodeDecodeError) as err:
-        raise InputError("--resume", f"{path} is not a cmsoc branch-and-bound checkpoint "
-                                     f"({str(err).splitlines()[0] if str(err) else type(err).__name__}); {afresh}") \
-            from None
-    if body.get("version") != _VERSION:
-        raise InputError("--resume", f"{path} was written by another version of cmsoc; {afresh}")
-    mine = hashlib.sha256(json.dumps({k: v for k, v in body.items() if k != "checksum"}, sort_keys=True)
-                          .encode()).hexdigest()
-    if body.get("checksum") != mine:
-        raise InputError("--resume", f"{path} does not match its checksum: it was changed or damaged after it "
-                                     f"was written; {afresh}")
-    if body.get("fingerprint") != key or body.get("n_tasks") != n_tasks:
-        raise InputError("--resume", f"{path} is the checkpoint of another problem; delete it or run without resuming")
-    try:
-        out = {}
-        for d in body["done"]:
-            o = _Outcome.of_json(d)
-            if not 0 <= o.index < n_tasks or o.index in out or o.status not in ("proven_optimal", "time_limit"):
-                raise ValueError(f"task {o.index}")
-            out[o.index] = o
+        outs = [_Outcome.of_json(d) for d in records]
     except (KeyError, TypeError, ValueError, OverflowError) as err:
-        raise InputError("--resume", f"{path} is not a valid checkpoint ({err}); {afresh}") from None
-    for o in out.values():
+        raise Damaged(f"a finished task's outcome cannot be read ({type(err).__name__}: {err})") from None
+    ck.check_done([o.index for o in outs], n_tasks, "task")
+    for o in outs:
+        if o.status not in ("proven_optimal", "time_limit"):
+            raise Damaged(f"task {o.index} has the status {o.status!r:.40}, not proven_optimal or time_limit")
         why = _consistent(o, tasks[o.index], scorer, objective)
         if why:
-            raise InputError("--resume", f"{path} is not a valid checkpoint: task {o.index} {why}; {afresh}")
-    return out
+            raise Damaged(f"task {o.index} {why}")
+    return {o.index: o for o in outs}
 
 
 def _consistent(o: _Outcome, task, scorer, objective: str) -> str | None:
     """Why a task's stored outcome cannot be this subtree's (None when it can): counts below 0 or beyond
     the subtree's sets, a best set that is not n_a increasing candidates of the subtree, a best value that
-    is not the set's own rescored value, a bound above the best value."""
+    is not the set's own rescored value (:func:`cmsoc.engine.checkpoint.differs`), a bound above the best
+    value."""
     require, exclude, _, leaves = task
     n, n_a = scorer.n_cand, scorer.n_a
     counts = {"nodes": o.nodes, "pruned": o.pruned, "scored": o.scored, "n_new": o.n_new}
@@ -486,8 +511,8 @@ def _consistent(o: _Outcome, task, scorer, objective: str) -> str | None:
     if not set(require) <= set(o.best_set) or set(exclude) & set(o.best_set):
         return f"has a best set ({' '.join(map(str, o.best_set))}) outside its subtree"
     mine = float(_values(scorer(np.array([o.best_set], dtype=np.int64)), objective)[0])
-    if not abs(mine - o.best_value) <= CHECKPOINT_RTOL * max(abs(mine), 1.0):
-        what = "κ" if objective == "kappa" else "score"
+    if ck.differs(mine, o.best_value, floor=1.0):
+        what = as_objective(objective).symbol
         return (f"stores {what} {o.best_value:.10g} for its best set {' '.join(map(str, o.best_set))}, whose {what} "
                 f"is {mine:.10g}")
     if o.bound > mine * (1 + CHECKPOINT_RTOL) + CHECKPOINT_RTOL:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis import analysis
 from ..capacity import AxialCheck, MemberCapacity, member_capacity
 from ..errors import InputError
 from .decision import Limits, Spillover, check_limits
@@ -151,15 +152,13 @@ def robust_models(study, settings) -> tuple:
     each scenario study built once (its modes solved once, shared by every group); otherwise ()."""
     if getattr(settings, "robust", None) != "worst" or not study.scenarios:
         return ()
-    from ..scenarios import scenario_model
+    from .scenarios import scenario_model
 
     out = [("nominal", study)]
+    an = analysis(study)
     for sc in study.scenarios:
-        key = ("study", sc.name, tuple(sc.scale.items()))
-        cache = study._scenario_cache
-        if key not in cache:
-            cache[key] = dataclasses.replace(study, model=scenario_model(study, sc))
-        out.append((sc.name, cache[key]))
+        out.append((sc.name, an.remember(("study", sc.name, tuple(sc.scale.items())),
+                                         lambda sc=sc: dataclasses.replace(study, model=scenario_model(study, sc)))))
     return tuple(out)
 
 
@@ -180,7 +179,7 @@ def check_sensors(study, base, settings, n_m: int) -> None:
                                 f"observe the {n_m} controlled modes of the group (each needs at least n_m = {n_m}, "
                                 "(A.6)): add sensors, or drop require_stable", file=study.name)
     rows = sensor_rows(study, base)
-    C = modal_sensor_matrix(*rows, study.modes_upto(n_m).shapes[:, :n_m])
+    C = modal_sensor_matrix(*rows, analysis(study).modes_upto(n_m).shapes[:, :n_m])
     rank = relative_rank(C, normalise_columns=False)
     if rank < 2 * n_m:
         raise InputError(field, f"the sensors observe rank {rank} of the {2 * n_m} modal states of the {n_m} "
@@ -244,7 +243,7 @@ def _raw_figures(study, case, acts, setup: CheckSetup, cc, n_m: int) -> dict:
     from ..cases import sensor_spillover
 
     if setup.load.kind == "envelope":
-        peaks, strokes, cost = envelope_figures(cc, study.modes_upto(n_m).omega[:n_m], setup.load.energy)
+        peaks, strokes, cost = envelope_figures(cc, analysis(study).modes_upto(n_m).omega[:n_m], setup.load.energy)
         push = pull = np.asarray(peaks, float)          # the ellipsoid is symmetric: both senses reach the peak
     else:
         peaks, strokes, cost = cc.peak_forces, cc.peak_strokes, cc.cost
@@ -419,6 +418,12 @@ def tune_effort(study, case, c, row, acts, setup: CheckSetup, atype=None):
         if lo is None:
             return done(cc, chk, sc, s, f"within its limits even at {lo_s:g} × the effort weight (largest "
                                         f"utilisation {design_utilisation(chk):.3g}): the limits do not bind")
+    return _bisect(at, done, lo, hi)
+
+
+def _bisect(at, done, lo, hi):
+    """tune_effort's bisection in log(scale) between ``lo`` (u > 1) and ``hi`` (u < 1), each (scale,
+    ControlCase, Check, case): at most TUNE_MAX_STEPS control stages."""
     for _ in range(TUNE_MAX_STEPS):
         mid = math.sqrt(lo[0] * hi[0])
         cc, chk, sc = at(mid)

@@ -62,7 +62,7 @@ class Limits:
 
     @classmethod
     def of(cls, settings) -> "Limits":
-        """The limits of a :class:`~cmsoc.settings.SearchSettings`."""
+        """The limits of a :class:`~cmsoc.settings.DecisionRole` (or the whole SearchSettings)."""
         f = settings.force_limit
         return cls(force=None if f is None or f == "capacity" else float(f), force_capacity=f == "capacity",
                    stroke=settings.stroke_limit, settling_time=settings.settling_time_max,

@@ -1,11 +1,11 @@
 """The exhaustive route: every n_a-subset scored, in blocks or chunks, into a :class:`Tally`;
-and its chunk API for parallel and distributed runs (:mod:`cmsoc.placement.distributed`).
+and its chunk API for parallel and distributed runs (:mod:`cmsoc.placement.exhaustive_dask`).
 
 Memory stays bounded by a few blocks whatever C(n_cand, n_a): blocks are scored on
 worker threads at most ``workers`` ahead and merged in enumeration order, and the
 tally keeps only what the report needs (:mod:`.tally`).  The pieces:
 
-* :mod:`.combinatorics` — which sets a block or a chunk covers (lexicographic chunks,
+* :mod:`cmsoc.engine.subsets` — which sets a block or a chunk covers (lexicographic chunks,
   colexicographic prefix blocks);
 * :mod:`.kernel` — scoring one block by prefix cofactors, filtered against the tally;
 * :mod:`.tally` — the front, top-K, best κ, counts and plot sample, merged exactly.
@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from .combinatorics import combination_chunks, materialise, plan_sets, prefix_blocks, prefix_plan
+from ..engine.subsets import combination_chunks, materialise, plan_sets, prefix_blocks, prefix_plan
 from .kernel import BLOCK, Block, RunningFilter, prefix_setup, score_block
 from .scoring import Scorer, Scores
 from .tally import ChunkSummary, Tally, empty_scores, pareto_mask, ranked, reduce_exact, summarise

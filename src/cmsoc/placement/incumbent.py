@@ -37,7 +37,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..engine.volume import qr_greedy
 from .near import NearCatalogue
+from .objective import objective as as_objective
 from .scoring import Scorer, Scores
 
 __all__ = ["Incumbent", "qr_greedy", "swap_descent"]
@@ -60,7 +62,8 @@ class Incumbent:
     def __init__(self, scorer: Scorer, objective: str, scale: Sequence[float],
                  known: Callable[[np.ndarray], np.ndarray] | None = None, *, within: float | None = None,
                  within_max: int = 10_000):
-        self.scorer, self.objective, self.scale = scorer, objective, list(scale)
+        self.scorer, self.objective, self.scale = scorer, str(objective), list(scale)
+        self.obj = as_objective(objective)
         self.near = None if within is None else NearCatalogue(objective, within, within_max)
         self.best_f = np.inf          # internal objective: ln κ or the score
         self.best_v = np.inf          # the value reported: κ or the score
@@ -72,18 +75,17 @@ class Incumbent:
         self.outside_v = np.inf       # the best value of sets outside the space (bounds only: offer_outside)
         self._outside_row: Scores | None = None
 
+    def admits(self, bounds):
+        """Whether subtrees of these bounds (val, elementwise) may hold a set better than the
+        incumbent: bound ≥ ``need`` (the tree driver's pruning test, :mod:`cmsoc.engine.tree`)."""
+        return bounds >= self.need
+
     def f(self, s: Scores) -> np.ndarray:
         """The internal objective of scored sets (∞ where unusable)."""
-        if self.objective == "score":
-            return s.score
-        with np.errstate(divide="ignore", invalid="ignore"):
-            f = np.log(s.kappa)
-        return np.where(s.degenerate | ~np.isfinite(f), np.inf, f)
+        return self.obj.internal(s)
 
     def _reported(self, s: Scores) -> np.ndarray:
-        if self.objective == "score":
-            return s.score
-        return np.where(s.degenerate | ~np.isfinite(s.kappa), np.inf, s.kappa)
+        return self.obj.values(s)
 
     def offer(self, sets: np.ndarray, leaves: bool = False) -> None:
         """Score ``sets`` (sorted rows) and update the incumbent; ``leaves``: the tree's (each
@@ -140,8 +142,8 @@ class Incumbent:
         ref = self.best_v if inside else self.outside_v
         lim = ref if self.near is None else max(ref, self.near.admission)     # the value a set must reach
         top = 1.0 / float(s.kappa[0])
-        if self.objective == "kappa" or len(self.scale) == 1:
-            top = min(top, 1.0 / lim if self.objective == "kappa" else float(np.exp(-lim)))  # one window: s = ln κ
+        if self.obj.ratio or len(self.scale) == 1:          # one window decides (the score with one: ln κ)
+            top = min(top, self.obj.volume(lim))
             v = top * (1 - _REL_MARGIN) - _ABS_MARGIN * self.scale[0]
             self.need = np.log(v) if v > 0 else FLOOR
             return
@@ -153,11 +155,9 @@ class Incumbent:
     def value(self, f: float) -> float:
         """The reported value (κ or the score) of the internal objective ``f``; the incumbent's own
         κ bit for bit as the scorer computed it."""
-        if self.objective == "kappa":
-            if self.best_row is not None and f == self.best_f:
-                return float(self.best_row.kappa[0])          # bit-identical to the scorer
-            return float(np.exp(f)) if np.isfinite(f) else (np.inf if f > 0 else 0.0)
-        return float(f)
+        if self.best_row is not None and f == self.best_f:
+            return float(self.obj.of(self.best_row)[0])      # bit-identical to the scorer
+        return float(self.obj.reported(f))
 
     def warm_start(self, windows: list[np.ndarray], require: Sequence[int], allowed: np.ndarray, r: int) -> None:
         """Offer the QR-pivoting starts of every window (required members projected out) and their
@@ -203,31 +203,6 @@ def _project_out(X: np.ndarray, F: np.ndarray) -> np.ndarray:
     keep = np.abs(np.diag(rr)) > 1e-12 * (np.abs(rr).max() or 1.0)
     q = q[:, keep]
     return X - (X @ q) @ q.T
-
-
-def qr_greedy(W: np.ndarray, r: int) -> np.ndarray:
-    """Greedy maximum volume: the first ``r`` pivots of QR with column pivoting.
-
-    Parameters
-    ----------
-    W : ndarray, (n_cand, d)
-        One row per candidate.
-    r : int
-        Number of rows to choose.
-
-    Returns
-    -------
-    ndarray of int
-        Row indices, in pivot order.
-    """
-    from scipy.linalg import qr
-
-    _, _, piv = qr(np.asarray(W, float).T, mode="economic", pivoting=True)
-    if len(piv) >= r:
-        return piv[:r]
-    rest = np.setdiff1d(np.arange(len(W)), piv)          # d < r: pad with the largest remaining rows
-    nrm = np.linalg.norm(W[rest], axis=1)
-    return np.concatenate([piv, rest[np.argsort(-nrm)][: r - len(piv)]])
 
 
 def swap_descent(scorer: Scorer, start: np.ndarray, f: Callable[[Scores], np.ndarray] | None = None,

@@ -58,7 +58,7 @@ from math import comb
 import numpy as np
 
 from ..tolerances import PARETO_RTOL
-from .combinatorics import block_sets, lex_order
+from ..engine.subsets import block_sets, lex_order
 from .scoring import Scorer, Scores, rounding_bound
 from .tally import Tally, empty_scores, log_axes, reduce_exact
 

@@ -16,7 +16,7 @@ exhaustive        every set scored: the tally's best is f*, ``bound`` = f*
 proven_optimal    branch and bound closed: likewise, ``bound`` = f*
 time_limit        branch and bound stopped: bound ≤ f* ≤ best, ``gap`` between
 heuristic         local search: no claim on f*; for κ the convex relaxation's
-                  bound (:func:`~cmsoc.placement.bound.kappa_lower_bound`)
+                  bound (:func:`~cmsoc.engine.relaxation.kappa_lower_bound`)
 ================  ==========================================================
 
 :data:`METHODS` is the one table of them, keyed by the names of
@@ -24,7 +24,7 @@ heuristic         local search: no claim on f*; for κ the convex relaxation's
 :func:`choose_method` resolves it by the size of the space).  The exhaustive
 method has three routes, each with the same protocol: in-process
 (:func:`~cmsoc.placement.enumerate.exhaustive`), on Dask
-(:mod:`cmsoc.placement.distributed`: a scheduler, local workers or a resumed
+(:mod:`cmsoc.placement.exhaustive_dask`: a scheduler, local workers or a resumed
 checkpoint) and, when candidates are required, the remaining candidates'
 subsets scored with them.
 """
@@ -43,11 +43,12 @@ import numpy as np
 
 from ..choices import SEARCH_METHODS
 from ..errors import InputError
-from ..settings import SearchSettings
+from ..settings import ExecutionRole, MethodRole
 from ..tolerances import CHECK_SECONDS, ESTIMATE_AFTER, MAX_CHECKED_SETS, RELAXATION_CANDIDATES
-from .bound import KappaBound, kappa_lower_bound
-from .combinatorics import combination_chunks
+from ..engine.relaxation import KappaBound, kappa_lower_bound
+from ..engine.subsets import combination_chunks
 from .enumerate import EnumerationOptions, exhaustive
+from .objective import objective as as_objective
 from .optimiser import local_search
 from .scoring import Scorer, Scores
 from .tally import Tally, concat, row_keys
@@ -64,11 +65,13 @@ class GroupProblem:
     settings (``options``), the ``time_limit`` of branch and bound, the required candidates'
     indices, the mirror map (None: mirror images not skipped), and how to report: the group's
     ``label`` and the search's ``progress(label, done, total)`` (with ``note(text)`` when it has
-    one); ``checkpoint``/``resume``: the exhaustive run's checkpoint file."""
+    one); ``checkpoint``/``resume``: the exhaustive run's checkpoint file.  The methods read the
+    search's role of ``[search]`` only (``options``: method, limits, objective) and where it runs
+    (``execution``)."""
 
     scorer: Scorer
     n_a: int
-    options: SearchSettings
+    options: MethodRole
     time_limit: float | None = None
     require: tuple[int, ...] = ()
     mirror: np.ndarray | None = None
@@ -77,6 +80,7 @@ class GroupProblem:
     checkpoint: Path | None = None
     resume: bool = False
     models: tuple[np.ndarray, ...] | None = None    # robust: the nominal's and every scenario's participation
+    execution: ExecutionRole = ExecutionRole()
 
     @property
     def n_sets(self) -> int:
@@ -147,10 +151,9 @@ def choose_method(method: str, n_sets: int, exhaustive_limit: int) -> str:
 
 def _optimum(problem: GroupProblem, tally: Tally, otherwise: float | None = None) -> float | None:
     """The tally's best value of the objective, when it is the optimum (``otherwise`` without one)."""
-    if problem.options.objective == "kappa":
-        best = tally.best_kappa.kappa if tally.best_kappa is not None else ()
-    else:
-        best = tally.top.score if tally.top is not None else ()
+    obj = as_objective(problem.options.objective)
+    rows = obj.best_rows(tally)
+    best = obj.of(rows) if rows is not None else ()
     if not len(best):
         return otherwise
     return float(best[0]) if np.isfinite(best[0]) else None
@@ -185,8 +188,7 @@ def exhaustive_method(problem: GroupProblem, tally: Tally) -> Certificate:
 
 def _distributed(problem: GroupProblem) -> bool:
     """Whether the problem runs on Dask: a scheduler, more than one local worker, or a resumed run."""
-    cfg = problem.options
-    return cfg.scheduler is not None or cfg.workers > 1 or problem.resume
+    return problem.execution.distributed or problem.resume
 
 
 def _with_catalogue(problem: GroupProblem, tally: Tally, cert: Certificate) -> Certificate:
@@ -207,11 +209,11 @@ def exhaustive_in_process(problem: GroupProblem, tally: Tally) -> Certificate:
 
 def exhaustive_dask(problem: GroupProblem, tally: Tally) -> Certificate:
     """The prefix enumeration in chunks on a Dask cluster (with a checkpoint, resumable)."""
-    from .distributed import DaskOptions, exhaustive_distributed
+    from .exhaustive_dask import DaskOptions, exhaustive_distributed
 
-    cfg = problem.options
-    opts = DaskOptions(scheduler=cfg.scheduler, workers=max(cfg.workers, 1), checkpoint=problem.checkpoint,
-                       resume=problem.resume, chunk=cfg.chunk_size)
+    run = problem.execution
+    opts = DaskOptions(scheduler=run.scheduler, workers=max(run.workers, 1), checkpoint=problem.checkpoint,
+                       resume=problem.resume, chunk=problem.options.chunk_size)
     exhaustive_distributed(problem.scorer, tally, opts, mirror=problem.mirror, progress=problem.report)
     return _every_set_scored(problem, tally)
 
@@ -333,8 +335,9 @@ def branch_and_bound_method(problem: GroupProblem, tally: Tally) -> Certificate:
 def _seeds(tally: Tally, objective: str) -> list | None:
     """The tally's best sets (the local search's, or the exhaustive optimum) as incumbents."""
     rows = [list(row) for row in tally.top.sets[:5]] if tally.top is not None else []
-    if objective == "kappa" and tally.best_kappa is not None:
-        rows.insert(0, list(tally.best_kappa.sets[0]))
+    best = as_objective(objective).best_rows(tally)
+    if best is not tally.top and best is not None:       # κ: the least-κ set first
+        rows.insert(0, list(best.sets[0]))
     return rows or None
 
 
@@ -347,15 +350,14 @@ def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
     P = list(problem.models) if problem.models is not None else scorer.b
     opts = BnBOptions(time_limit=time_limit, require=problem.require, known=known, near_optimal=cfg.near_optimal,
                       near_optimal_max=cfg.near_optimal_max)
-    name = "κ" if cfg.objective == "kappa" else "score"
+    obj = as_objective(cfg.objective)
 
     def progress(p) -> None:
         report(p.pruned + p.scored, p.total)
         gap = ""
         if np.isfinite(p.bound) and np.isfinite(p.best_value):
-            gap = (f", gap {p.best_value / p.bound - 1:.2%}" if cfg.objective == "kappa" and p.bound > 0 else
-                   f", gap {p.best_value - p.bound:.3g}")
-        problem.detail(f"{p.nodes:,} nodes, best {name} {p.best_value:.5g}{gap}")
+            gap = obj.progress_gap(p.best_value, p.bound)
+        problem.detail(f"{p.nodes:,} nodes, best {obj.symbol} {p.best_value:.5g}{gap}")
 
     progress = progress if report else None
     notes: tuple[str, ...] = ()
@@ -363,8 +365,9 @@ def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
         from .bnb_dask import branch_and_bound_distributed, tree_of_tasks
 
         if tree_of_tasks(P, problem.n_a, opts, scorer) != "cluster":
-            out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=cfg.scheduler,
-                                               workers=max(cfg.workers, 1), incumbent=seeds, scorer=scorer,
+            run = problem.execution
+            out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=run.scheduler,
+                                               workers=max(run.workers, 1), incumbent=seeds, scorer=scorer,
                                                known=known, checkpoint=_bnb_checkpoint(problem),
                                                resume=problem.resume, progress=progress)
             return out.result, out.engine, notes
@@ -439,7 +442,7 @@ def local_method(problem: GroupProblem, tally: Tally) -> Certificate:
         local_search(problem.scorer, tally, seed=problem.options.seed, mirror=problem.mirror)
     if problem.report:
         problem.report(tally.n_evaluated, tally.n_evaluated)
-    bound = problem.relaxation.kappa_bound if problem.options.objective == "kappa" else None
+    bound = problem.relaxation.kappa_bound if as_objective(problem.options.objective).has_relaxation_bound else None
     cert = Certificate("heuristic", bound)
     if problem.options.near_optimal is not None:          # within the band of the best found, among those scored
         cert = dataclasses.replace(cert, near=_scored_within(problem, tally))
@@ -455,8 +458,7 @@ def _scored_within(problem: GroupProblem, tally: Tally) -> Scores | None:
         return None
     rows = tally.top if tally.best_kappa is None else concat(tally.top, tally.best_kappa)
     cat = NearCatalogue(cfg.objective, cfg.near_optimal, cfg.near_optimal_max)
-    v = rows.score if cfg.objective == "score" else np.where(rows.degenerate, np.inf, rows.kappa)
-    v = np.where(np.isfinite(v), v, np.inf)
+    v = as_objective(cfg.objective).values(rows)
     cat.add(rows, v, float(v.min()) if len(v) else np.inf)
     return cat.sets()
 

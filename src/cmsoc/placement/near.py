@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .objective import objective as as_objective
 from .scoring import Scores
 from .tally import concat, row_keys, take
 
@@ -57,7 +58,7 @@ class NearCatalogue:
 
     def band(self, best: float) -> float:
         """The largest value within ε of ``best``: (1 + ε)·best (κ) or best + ε (score)."""
-        return best * (1.0 + self.within) if self.objective == "kappa" else best + self.within
+        return as_objective(self.objective).band(best, self.within)
 
     @property
     def admission(self) -> float:

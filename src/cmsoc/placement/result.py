@@ -18,16 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..results import ControlCase
-from .bound import KappaBound
+from ..engine.relaxation import KappaBound
 from .decision import Check, Decision
+from .objective import objective as as_objective
 from .scoring import Scores
-
-OBJECTIVE_WORDS = {"score": "score |ln λ| + ln κ", "kappa": "κ"}
-STATUS_WORDS = {"exhaustive": "exhaustive (every set scored)",
-                "proven_optimal": "proven optimal (branch and bound closed)",
-                "time_limit": "stopped at the time limit",
-                "heuristic": "heuristic (local search, no claim)"}
-
 
 @dataclass(frozen=True)
 class SetRow:
@@ -116,7 +110,7 @@ class NearOptimal:
 
     def statement(self, objective: str) -> str:
         """How many sets are within the band, whether that is all of them, and which candidates recur."""
-        band = f"κ ≤ (1 + {self.within:g})·κ*" if objective == "kappa" else f"score ≤ score* + {self.within:g}"
+        band = as_objective(objective).band_words(self.within)
         whole = ("complete: branch and bound proved there are no others" if self.complete else
                  "not proven complete (the cap near_optimal_max was reached, or the search did not close)")
         recur = ", ".join(f"{name} ({n:,} of {self.count:,})" for name, n in self.recurring(5))
@@ -157,7 +151,7 @@ class RobustComparison:
     def _value(self, r: SetRow | None) -> float | None:
         if r is None:
             return None
-        return r.kappa if self.objective == "kappa" else r.score
+        return as_objective(self.objective).of(r)
 
     @property
     def nominal_cost(self) -> float | None:
@@ -166,15 +160,14 @@ class RobustComparison:
         a, b = self._value(self.robust_nominal), self._value(self.nominal)
         if a is None or b is None:
             return None
-        return a / b - 1.0 if self.objective == "kappa" else a - b
+        return as_objective(self.objective).cost(a, b)
 
     def statement(self) -> str:
         """The worst-case optimum next to the nominal one, and what the robust choice costs nominally."""
-        from ..units import kappa_unit
-
-        name = "κ" if self.objective == "kappa" else "score"
+        obj = as_objective(self.objective)
+        name = obj.symbol
         n_a = len(self.nominal.actuators) if self.nominal is not None else 0
-        unit = f" {kappa_unit(n_a)}" if self.objective == "kappa" else ""
+        unit = f" {obj.unit(n_a)}" if obj.unit(n_a) else ""
         acts = lambda r: " ".join(r.actuators) if r is not None else "–"
         fmt = lambda v: "–" if v is None else f"{v:.4g}{unit}"
         cost = self.nominal_cost
@@ -184,7 +177,7 @@ class RobustComparison:
                 self.robust_nominal.indices == self.nominal.indices:
             price = "the robust choice is the nominal optimum itself: it costs nothing nominally"
         else:
-            price = (f"the robust choice costs {_pct(cost)} in nominal κ" if self.objective == "kappa" else
+            price = (f"the robust choice costs {_pct(cost)} in nominal κ" if obj.ratio else
                      f"the robust choice costs {cost:.3g} in the nominal score")
         return (f"worst case over the nominal model and {len(self.scenarios)} scenario"
                 f"{'s' if len(self.scenarios) != 1 else ''} ({', '.join(self.scenarios)}; modes matched by MAC ≥ "
@@ -243,9 +236,10 @@ class GroupResult:
             return 0.0 if self.best is not None else None
         if self.best is None or self.objective_bound is None:
             return None
-        if self.objective == "kappa":
-            return self.best.kappa / self.objective_bound - 1.0 if self.objective_bound > 0 else None
-        return float(self.best.score - self.objective_bound)
+        obj = as_objective(self.objective)
+        if obj.ratio and not self.objective_bound > 0:
+            return None
+        return float(obj.gap(obj.of(self.best), self.objective_bound))
 
     @property
     def gap_nats(self) -> float | None:
@@ -254,7 +248,7 @@ class GroupResult:
         g = self.gap
         if g is None:
             return None
-        return float(np.log1p(g)) if self.objective == "kappa" else g
+        return as_objective(self.objective).gap_nats(g)
 
     def gap_words(self) -> str:
         """What the gap means: κ sets the scale of the forces, so no set has a κ below
@@ -262,7 +256,7 @@ class GroupResult:
         g = self.gap
         if g is None or not np.isfinite(g):
             return "no finite bound"
-        if self.objective == "kappa":
+        if as_objective(self.objective).ratio:
             return (f"gap {_pct(g)} in κ ({np.log1p(g):.3g} nats): κ sets the scale of the actuator forces, "
                     f"so no set can need forces below {1 / (1 + g):.1%} of this set's (by κ)")
         return (f"gap {g:.3g} in the score (nats, a factor e^{g:.3g} = {np.exp(g):.3g} in λ or κ): no set's score "
@@ -291,7 +285,7 @@ class GroupResult:
 
     def objective_statement(self) -> str:
         """What was proven about the objective (the first of the two statements)."""
-        obj = OBJECTIVE_WORDS.get(self.objective, self.objective)
+        obj = as_objective(self.objective).title
         best = " ".join(self.best.actuators) if self.best else "–"
         if self.best is None and self.status in ("exhaustive", "proven_optimal"):
             return f"every set scored: none controls the {self.n_modes} retained modes (every set is degenerate)"
@@ -350,12 +344,30 @@ def _pct(v) -> str:
 
 @dataclass(frozen=True, eq=False)
 class SearchResult:
+    """The placement search of a study (:func:`cmsoc.run_search`), group by group.
+
+    Attributes
+    ----------
+    title : str
+        The study's title.
+    candidates_kind : str
+        ``"members"``, ``"node_pairs"``, ``"keypoint_pairs"``, ``"positions"`` or ``"list"``.
+    n_candidates : int
+        The candidates of the first n_m searched.
+    groups : tuple of GroupResult
+        One per (n_m, n_a) group searched.
+    candidates : dict
+        n_m -> the Candidates of that mode count.
+    skipped : tuple of str
+        The (n_m, n_a) groups not formed (n_a above n_m or above the number of candidates).
+    """
+
     title: str
     candidates_kind: str
     n_candidates: int
     groups: tuple[GroupResult, ...]
-    candidates: dict                         # n_m -> Candidates
-    skipped: tuple[str, ...] = ()            # (n_m, n_a) groups not formed (n_a > n_m)
+    candidates: dict
+    skipped: tuple[str, ...] = ()
 
     @property
     def n_evaluated(self) -> int:

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..structural import RTOL
+from .objective import objective as as_objective
 from .scoring import Scorer, Scores
 
 __all__ = ["RobustScorer", "as_models"]
@@ -86,14 +87,16 @@ class RobustScorer:
     """
 
     def __init__(self, models: Sequence[np.ndarray], n_a: int, objective: str = "score", rtol: float = RTOL):
-        if objective not in ("kappa", "score"):
-            raise InputError("robust.objective", f"must be 'kappa' or 'score', got {objective!r}")
+        try:
+            self.obj = as_objective(objective)
+        except ValueError:
+            raise InputError("robust.objective", f"must be 'kappa' or 'score', got {objective!r}") from None
         models = as_models(list(models))
         self.scorers = [Scorer(p, n_a, rtol) for p in models]
         nominal = self.scorers[0]
         self.b, self.n_cand, self.n_m, self.n_a, self.n_c, self.rtol = (nominal.b, nominal.n_cand, nominal.n_m,
                                                                        n_a, nominal.n_c, rtol)
-        self.objective = objective
+        self.objective = str(objective)
         self.idle = np.any([s.idle for s in self.scorers], axis=0)
 
     @property
@@ -107,10 +110,7 @@ class RobustScorer:
     def __call__(self, sets: np.ndarray) -> Scores:
         rows = self.per_model(sets)
         deg = np.any([s.degenerate for s in rows], axis=0)
-        if self.objective == "kappa":
-            v = np.stack([np.where(np.isfinite(s.kappa), s.kappa, np.inf) for s in rows])
-        else:
-            v = np.stack([s.score for s in rows])
+        v = np.stack([self.obj.per_model(s) for s in rows])
         worst = np.argmax(v, axis=0)                 # the first model among equal worst values
         pick = np.arange(len(worst))
         lam = np.stack([s.lam for s in rows])[worst, pick]

@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..analysis import analysis
 from ..capacity import CODE_WORDS
 from ..errors import InputError
 from ..settings import Case, Study
@@ -20,6 +21,7 @@ from .checks import (NO_LOAD_WORDS, CheckSetup, check_coverage, check_sensors, c
                      stated_load)
 from .decision import Limits, decide
 from .methods import METHODS, GroupProblem, admit, choose_method
+from .objective import objective as as_objective
 from .result import GroupResult, NearOptimal, RobustComparison, SearchResult, SetRow
 from .scoring import Scorer, Scores
 from .tally import Tally
@@ -30,29 +32,47 @@ __all__ = ["run_search", "SearchResult", "GroupResult", "SetRow", "choose_method
 def run_search(study: Study, top: int | None = None, progress: Callable[[str, int, int], None] | None = None,
                method: str | None = None, with_control: bool = True, checkpoint=None,
                resume: bool = False) -> SearchResult:
-    """Score every (or the optimiser's) actuator set of each (n_m, n_a) group of ``[search]``."""
+    """Score every (or the optimiser's) actuator set of each (n_m, n_a) group of ``[search]``.
+
+    Parameters
+    ----------
+    study : Study
+        A study with ``[search]`` settings.
+    top : int, optional
+        Replaces ``search.top`` (``search --top``).
+    progress : callable, optional
+        ``progress(label, done, total)``, the group's label (``"n_m=3 n_a=2"``) and its sets done so
+        far; an object with ``note(text)`` also receives the estimate of a long run, and one with
+        ``detail(label, text)`` branch and bound's nodes and best value.
+    method : str, optional
+        Replaces ``search.method`` (``search --method``).
+    with_control : bool
+        False: the objective only, no control stage for the best sets (as ``load = "none"``).
+    checkpoint : Path, optional
+        The folder of the Dask routes' checkpoint files, one per group (exhaustive:
+        ``checkpoint_nm<n_m>_na<n_a>.npz``; branch and bound: ``bnb_checkpoint_nm<n_m>_na<n_a>.json``);
+        None: no checkpoint.
+    resume : bool
+        Continue an interrupted run from the checkpoint files (``search --resume``).
+
+    Returns
+    -------
+    SearchResult
+
+    Raises
+    ------
+    InputError
+        Naming the file and the field: no ``[search]``, more modes than the model has, an unknown
+        candidate, a load or limit the stage cannot check, no group that can be formed.
+    """
     cfg = study.search
     if cfg is None:
         raise InputError("search", "the configuration has no [search] section", file=study.name)
     cfg = dataclasses.replace(cfg, top=top or cfg.top, method=method or cfg.method)
     ctx = _Context(progress, with_control, _Run(checkpoint, resume))
-    n_max = max(cfg.modes)
-    cap = study.model.max_modes
-    if cap is not None and n_max > cap:
-        raise InputError("search.modes", f"{n_max} modes requested, the model has {cap}", file=study.name)
-    modes = study.modes_upto(n_max)
-    try:
-        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg)
-                 for n in cfg.modes}
-    except InputError as err:
-        raise err.with_file(study.name) from None
-    if cfg.exclude:
-        try:
-            cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude")) for n, c in cands.items()}
-        except InputError as err:
-            raise err.with_file(study.name) from None
+    cands = _candidates(study, cfg)
     if cfg.robust == "worst":                # the scenarios' participation of the same candidates, modes matched
-        from ..scenarios import scenario_participations
+        from .scenarios import scenario_participations
 
         try:
             ctx = dataclasses.replace(ctx, models={n: scenario_participations(study, n, c) for n, c in cands.items()})
@@ -60,7 +80,8 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
             raise err.with_file(study.name) from None
     base = _reference_case(study, cfg.case)
     setups = {}
-    load = stated_load(study, cfg) if with_control else None
+    decision = cfg.decision                  # the role of [search] the control stage's checks read
+    load = stated_load(study, decision) if with_control else None
     if load is not None and load.kind == "none":     # the objective only: no control stage, said in every output
         with_control = False
         ctx = dataclasses.replace(ctx, with_control=False, no_load=True)
@@ -71,9 +92,9 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
                              file=study.name)
         try:
             for n_m, c in cands.items():
-                check_coverage(study, cfg, load, n_m)
-                check_sensors(study, base, cfg, n_m)
-                setups[n_m] = setup_for(study, cfg, load, c, base)
+                check_coverage(study, decision, load, n_m)
+                check_sensors(study, base, decision, n_m)
+                setups[n_m] = setup_for(study, decision, load, c, base)
         except InputError as err:
             raise err.with_file(study.name) from None
     groups, skipped = [], []
@@ -94,6 +115,23 @@ def run_search(study: Study, top: int | None = None, progress: Callable[[str, in
 
 
 CHECK_CAP = 200                 # by default at most this many sets go through the control stage per group
+
+
+def _candidates(study: Study, cfg) -> dict:
+    """n_m -> the search's candidates for that many modes, ``exclude`` dropped (errors name the file)."""
+    n_max = max(cfg.modes)
+    cap = study.model.max_modes
+    if cap is not None and n_max > cap:
+        raise InputError("search.modes", f"{n_max} modes requested, the model has {cap}", file=study.name)
+    modes = analysis(study).modes_upto(n_max)
+    try:
+        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg)
+                 for n in cfg.modes}
+        if cfg.exclude:
+            cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude")) for n, c in cands.items()}
+    except InputError as err:
+        raise err.with_file(study.name) from None
+    return cands
 
 
 def _without(c: Candidates, drop: list[int]) -> Candidates:
@@ -159,35 +197,15 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
            setup: CheckSetup | None = None) -> GroupResult:
     import time
 
-    progress, with_control, run = ctx.progress, ctx.with_control, ctx.run
+    with_control = ctx.with_control
 
     n_m = c.participation.shape[1]
     t0 = time.perf_counter()
-    req = _names_to_indices(c, cfg.require, "require")
-    scorer = Scorer(c.participation, n_a)
     models = ctx.models.get(n_m)
-    if models is not None:                   # robust = "worst": a set's κ (score) is its worst over the models
-        from .robust import RobustScorer
-
-        scorer = RobustScorer([c.participation, *(m.participation for m in models)], n_a, cfg.objective)
     n_check = checked_count(cfg)
     tally = Tally(top_k=max(n_check, cfg.top), seed=cfg.seed)
-    notes: list[str] = []
-    if req and c.mirror is not None:
-        notes.append("mirror images are not skipped when candidates are required")
-    if c.unseen_rigid:
-        which = ", ".join(str(i + 1) for i in c.unseen_rigid)
-        notes.append(f"mode(s) {which} are rigid-body modes that no candidate can move (internal forces do no work "
-                     "in a rigid motion): no set controls the retained modes, so none is ranked; the structure "
-                     "floats freely: add supports, or candidates that act against the ground")
-    mirror = c.mirror if not req else None
-    if models is not None and mirror is not None:
-        mirror = None
-        notes.append("mirror images are not skipped in the worst case: the scenarios need not be symmetric")
-    problem = GroupProblem(scorer, n_a, cfg, cfg.time_limit, tuple(req), mirror,
-                           f"n_m={n_m} n_a={n_a}", progress,
-                           None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
-                           run.resume, None if models is None else tuple(m.b for m in scorer.scorers))
+    problem, notes = _problem(c, n_a, cfg, ctx, models)
+    scorer = problem.scorer
     use = choose_method(cfg.method, problem.n_sets, cfg.exhaustive_limit)
     admit(problem, tally)                    # too many sets for the control stage: refused before any work
     cert = METHODS[use](problem, tally)
@@ -204,8 +222,10 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
         if ctx.no_load:
             notes.append(NO_LOAD_WORDS)
     best_k = rows(tally.best_kappa)[0] if tally.best_kappa is not None else None
-    by_score = rows(tally.top)[0] if tally.top is not None and len(tally.top.sets) else None
-    best = best_k if cfg.objective == "kappa" else (dataclasses.replace(by_score, rank=1) if by_score else None)
+    ranked = as_objective(cfg.objective).best_rows(tally)
+    best = rows(ranked)[0] if ranked is not None and len(ranked.sets) else None
+    if best is not None and ranked is tally.top:          # the top list's first: rank 1 of the table
+        best = dataclasses.replace(best, rank=1)
     reference = _reference_rows(study, c, scorer, n_m, n_a, tally)
     near = None
     if cfg.near_optimal is not None:
@@ -224,6 +244,37 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
                        engine=cert.engine, near=near, robust=robust, branching=cert.branching)
 
 
+def _problem(c: Candidates, n_a: int, cfg, ctx: _Context, models) -> tuple[GroupProblem, list[str]]:
+    """The group's problem (its scorer: the worst case over ``models`` when given) and the notes on
+    how it is posed (required candidates and mirror images, rigid modes no candidate moves)."""
+    n_m = c.participation.shape[1]
+    req = _names_to_indices(c, cfg.require, "require")
+    scorer = Scorer(c.participation, n_a)
+    if models is not None:                   # robust = "worst": a set's κ (score) is its worst over the models
+        from .robust import RobustScorer
+
+        scorer = RobustScorer([c.participation, *(m.participation for m in models)], n_a, cfg.objective)
+    notes: list[str] = []
+    if req and c.mirror is not None:
+        notes.append("mirror images are not skipped when candidates are required")
+    if c.unseen_rigid:
+        which = ", ".join(str(i + 1) for i in c.unseen_rigid)
+        notes.append(f"mode(s) {which} are rigid-body modes that no candidate can move (internal forces do no work "
+                     "in a rigid motion): no set controls the retained modes, so none is ranked; the structure "
+                     "floats freely: add supports, or candidates that act against the ground")
+    mirror = c.mirror if not req else None
+    if models is not None and mirror is not None:
+        mirror = None
+        notes.append("mirror images are not skipped in the worst case: the scenarios need not be symmetric")
+    run = ctx.run
+    problem = GroupProblem(scorer, n_a, cfg.method_role, cfg.time_limit, tuple(req), mirror,
+                           f"n_m={n_m} n_a={n_a}", ctx.progress,
+                           None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
+                           run.resume, None if models is None else tuple(m.b for m in scorer.scorers),
+                           cfg.execution)
+    return problem, notes
+
+
 def _nominal_comparison(problem: GroupProblem, c: Candidates, models, method: str,
                         best: SetRow | None) -> RobustComparison:
     """The nominal model's optimum by the same method (no catalogue, no control stage), next to the
@@ -235,7 +286,7 @@ def _nominal_comparison(problem: GroupProblem, c: Candidates, models, method: st
     tally = Tally(top_k=1, seed=cfg.seed)
     cert = METHODS[method](nom, tally)
     full = problem.n_a == c.participation.shape[1]
-    source = tally.best_kappa if cfg.objective == "kappa" else tally.top
+    source = as_objective(cfg.objective).best_rows(tally)
     nom_best = _rows(c, source, full)[0] if source is not None and len(source.sets) else None
     at = lambda scorer, r: None if r is None else _rows(c, scorer(np.array([r.indices])), full)[0]
     return RobustComparison(tuple(m.name for m in models), nom_best, cert.status, at(nominal, best),

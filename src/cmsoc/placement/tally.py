@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..tolerances import PARETO_RTOL
-from .combinatorics import lex_order
+from ..engine.subsets import lex_order
 from .scoring import Scorer, Scores
 
 __all__ = ["ChunkSummary", "Tally", "concat", "empty_scores", "log_axes", "pareto_mask", "ranked", "reduce_exact",

@@ -189,7 +189,8 @@ def front_figure(g, d: dict, names: list[str]) -> dict:
         x_of = lambda r: abs(math.log(r["lambda"])) if r.get("lambda") else None
     for feasible, symbol, name in ((True, "circle", "checked, within the limits"),
                                    (False, "x", "checked, outside the limits")):
-        rows = [r for r in checked if bool(r.get("feasible", True)) == feasible and r.get("kappa")]
+        rows = [r for r in checked if r.get("kappa")]                      # sets with a κ, of this kind
+        rows = [r for r in rows if bool(r.get("feasible", True)) is feasible]
         if not rows:
             continue
         util = [largest_utilisation(r) for r in rows]
@@ -256,7 +257,6 @@ def structure_plot(model, candidates, chosen: dict | None, geo: dict, *, recurre
         data.append(dict(type=kind, mode="lines", name=f"candidates ({len(pairs)})", hoverinfo="skip",
                          opacity=0.25 if dim == 2 else 0.3, line={"color": "#6baed6", "width": 1},
                          **_lines(mesh.coords, pairs, dim)))
-    names = {a.name: a for a in acts}
 
     def mid(name):
         g = geo.get(name)

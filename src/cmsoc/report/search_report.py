@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np  # noqa: E402
 
+from ..placement.objective import objective as as_objective  # noqa: E402
 from .files import atomic_write_text  # noqa: E402
 from .plots import pareto_figure, subplots  # noqa: E402,F401
 from .search_view import SearchView, forces, group_geometry, infeasible_reasons, strokes, alternatives  # noqa: E402,F401
@@ -351,7 +352,7 @@ BOUND_STATUS = {"optimal": "solved", "optimal_inaccurate": "solved inaccurately"
 
 def _group_lines(g, d: dict) -> list[str]:
     """The group's statements and figures, one paragraph each (rendered from the result)."""
-    objective = "κ" if g.objective == "kappa" else "score |ln λ| + ln κ"
+    objective = as_objective(g.objective).title
     method = {"exhaustive": "enumeration", "branch_and_bound": "branch and bound", "local": "local search"}.get(
         g.method, g.method)
     best = g.best

@@ -18,6 +18,7 @@ from functools import cached_property
 import numpy as np
 
 from ..jsonout import plain
+from ..placement.objective import objective as as_objective
 from ..placement.result import set_record
 from ..units import COST_UNIT, kappa_unit
 from .structure import actuator_geometry, format_location
@@ -212,11 +213,7 @@ class SearchView:
 
 def _gap(g) -> str:
     """The gap at the time limit: in % of κ (and nats), or the score's difference."""
-    if g.gap is None or not np.isfinite(g.gap):
-        return "gap unbounded"
-    if g.objective == "kappa":
-        return f"gap {g.gap:.2%} in κ ({g.gap_nats:.3g} nats)"
-    return f"gap {g.gap:.3g} in the score"
+    return as_objective(g.objective).gap_short(g.gap, g.gap_nats)
 
 
 INFEASIBLE_SHOWN = 5             # the terminal lists the first few infeasible sets; the files list them all

@@ -31,12 +31,6 @@ def actuator_geometry(actuators, model) -> dict:
     return out
 
 
-def candidates_geometry(candidates, model) -> dict:
-    """:func:`actuator_geometry` of every candidate, also under the names merged into each
-    (``merge_equivalent``: the equivalent candidates keep their own ends)."""
-    return actuator_geometry(candidates.actuators, model)
-
-
 def format_location(geo: dict | None, digits: int = 3) -> str:
     """'(0, 0.2)–(0.1, 0.3)' for one actuator's geometry entry; '–' when there is none."""
     if not geo:

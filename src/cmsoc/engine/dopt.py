@@ -77,12 +77,12 @@ projected off the required ones) up to n rows, then the row of largest leverage 
 search (one out, one in: the determinant ratio (1 − ℓ_j)(1 + ℓ_i) + ℓ_ij² for all pairs at once).
 
 Small spaces (C(|D ∖ R|, k − |R|) ≤ ``EXHAUSTIVE_LIMIT``) are enumerated instead (status
-``exhaustive``), the sets unranked in colexicographic order (:func:`subset_chunks`).
+``exhaustive``), the sets in lexicographic order (:func:`~.subsets.combination_chunks`).
 
 Count-interval branching.  The relaxation is weak where many candidates are nearly equal and k
 is a little above n: on the beam's 8 modes at 300 points its root bound lies 0.30 nats above the
 optimum (k = 10; up to 0.39 at k = 12) and 272 of the 300 rows survive fixing; branching on
-one row changes nothing there (a neighbour takes its weight).  :class:`_ClusterTree` branches on
+one row changes nothing there (a neighbour takes its weight).  :class:`_ClusterBranching` branches on
 how many members each interval of neighbouring rows holds instead (its docstring), best first.
 ``branching="auto"`` runs the row tree alone for ``PROBE`` seconds and then, unfinished, both
 trees in turns of ``SLICE`` seconds on one incumbent: the first to finish proves the optimum,
@@ -91,20 +91,20 @@ and either's open bound bounds every set (the smaller is reported).
 
 from __future__ import annotations
 
-import heapq
 import time
 from dataclasses import dataclass
 from math import comb
-from typing import Callable, Iterable
+from typing import Iterable
 
 import numpy as np
 
 from ..errors import InputError
 from ..tolerances import RANK_RTOL
-from .combinatorics import colex_unrank
-from .incumbent import qr_greedy
+from .tree import Children, Tree
+from .subsets import combination_chunks, subsets
+from .volume import qr_greedy
 
-__all__ = ["DOptResult", "d_optimal", "exhaustive_logdet", "logdet_sets", "subset_chunks", "EXHAUSTIVE_LIMIT"]
+__all__ = ["DOptResult", "d_optimal", "exhaustive_logdet", "logdet_sets", "EXHAUSTIVE_LIMIT"]
 
 EXHAUSTIVE_LIMIT = 200_000   # sets up to which "auto" enumerates (≈ 0.5 s for k = 12, n = 8)
 ENUM_LEAVES = 2_000          # a node with at most this many leaves is scored whole (one batch)
@@ -146,17 +146,6 @@ class DOptResult:
     start_value: float = -np.inf
 
 
-def subset_chunks(n: int, r: int, chunk: int = CHUNK):
-    """Every r-subset of range(n), rows ascending, in chunks of at most ``chunk`` (colexicographic
-    order: unranked by the combinatorial number system, no Python loop over the sets)."""
-    if r == 0:
-        yield np.empty((1, 0), np.int64)
-        return
-    total = comb(n, r)
-    for start in range(0, total, chunk):
-        yield colex_unrank(np.arange(start, min(start + chunk, total), dtype=np.int64), r, n)
-
-
 def logdet_sets(W: np.ndarray, sets: np.ndarray) -> np.ndarray:
     """log det(W_Sᵀ W_S) of every row of ``sets`` (−∞ where singular), vectorised over the sets.
 
@@ -182,6 +171,10 @@ class _Best:
         self.value = -np.inf
         self.set: tuple[int, ...] | None = None
         self.need = -np.inf
+
+    def admits(self, bounds):
+        """Subtrees of these bounds may hold a better set (the tree driver's test)."""
+        return bounds >= self.need
 
     def offer(self, sets: np.ndarray) -> None:
         if not len(sets):
@@ -412,7 +405,7 @@ def exhaustive_logdet(B: np.ndarray, k: int, require: Iterable[int] = (), exclud
     W, off, req, free = _space(B, k, require, exclude)
     best = _Best(W)
     r = k - len(req)
-    for chunk in subset_chunks(len(free), r):
+    for chunk in combination_chunks(len(free), r, CHUNK):
         best.offer(np.hstack([np.broadcast_to(np.array(req, np.int64), (len(chunk), len(req))), free[chunk]]))
     return best.set, best.value + off, comb(len(free), r)
 
@@ -482,142 +475,156 @@ def d_optimal(B: np.ndarray, k: int, *, require: Iterable[int] = (), exclude: It
     if method == "exhaustive" or (method == "auto" and total <= EXHAUSTIVE_LIMIT):
         S, v, _ = exhaustive_logdet(B, k, require, exclude)
         return DOptResult(S, v, v, "exhaustive", 0.0, 0, 0, total, total, time.perf_counter() - t0, v)
-    tree = _Tree(W, req, free, r, enum_leaves)
-    tree.warm_start()
-    start = tree.best.value
+    best = _Best(W)
+    root = _warm_start(W, req, free, r, best)
+    start = best.value
     t1 = time.perf_counter()
     deadline = None if time_limit is None else t1 + time_limit
-    rows, cluster = tree, None
-    if branching == "cluster" and rows.root is not None:
-        cluster = tree = _ClusterTree(W, req, free, r, rows.best, enum_leaves)
-        open_bound = cluster.search(deadline, z0=rows.root[0], ub=rows.root[1])
+    rows = Tree(_RowBranching(W, req, free, r, root, enum_leaves), best)
+    if branching == "cluster" and root is not None:
+        tree = Tree(_ClusterBranching(W, req, free, r, root, enum_leaves), best, best_first=True)
+        open_bound = tree.search(deadline, at_least=1)
     else:
-        open_bound = rows.search(deadline if branching == "rows" else _earlier(deadline, t1 + PROBE))
+        tree = rows
+        open_bound = rows.search(deadline if branching == "rows" else _earlier(deadline, t1 + PROBE), at_least=1)
     if branching == "auto" and open_bound > -np.inf and not _past(deadline):
-        # the row tree did not finish: count-interval branching, in turns of SLICE s with the row tree
-        cluster = _ClusterTree(W, req, free, r, rows.best, enum_leaves)
-        bounds = {"rows": open_bound}
-        while True:
-            bounds["cluster"] = cluster.search(_earlier(deadline, time.perf_counter() + SLICE), z0=rows.root[0],
-                                               ub=rows.root[1])
-            if bounds["cluster"] == -np.inf or _past(deadline):
-                break
-            bounds["rows"] = rows.search(_earlier(deadline, time.perf_counter() + SLICE))
-            if bounds["rows"] == -np.inf or _past(deadline):
-                break
-        open_bound = min(bounds.values())                # each bounds the whole space
-        if bounds["rows"] != -np.inf:
-            tree = cluster                               # its counts (complete unless stopped)
-    nodes = rows.nodes + (cluster.nodes if cluster is not None else 0)
-    best = tree.best
+        tree, open_bound = _alternate(rows, Tree(_ClusterBranching(W, req, free, r, root, enum_leaves), best,
+                                                 best_first=True), deadline, open_bound)
+    nodes = rows.nodes + (tree.nodes if tree is not rows else 0)
     status = "proven_optimal" if open_bound == -np.inf else "time_limit"
     bound = best.value if status == "proven_optimal" else max(best.value, open_bound)
     return DOptResult(best.set, best.value + off, bound + off, status, float(bound - best.value), nodes,
                       tree.pruned, tree.scored, total, time.perf_counter() - t0, start + off)
 
 
-class _Tree:
-    """The depth-first search over (F, A, r) nodes of one whitened problem (module docstring)."""
+def _alternate(rows: Tree, cluster: Tree, deadline: float | None, open_bound: float) -> tuple[Tree, float]:
+    """The row tree did not finish: count-interval branching, in turns of ``SLICE`` s with the row
+    tree, on one incumbent; the tree whose counts stand (the cluster tree's unless the row tree
+    finished) and the least open bound (each bounds the whole space)."""
+    bounds = {"rows": open_bound}
+    while True:
+        bounds["cluster"] = cluster.search(_earlier(deadline, time.perf_counter() + SLICE), at_least=1)
+        if bounds["cluster"] == -np.inf or _past(deadline):
+            break
+        bounds["rows"] = rows.search(_earlier(deadline, time.perf_counter() + SLICE), at_least=1)
+        if bounds["rows"] == -np.inf or _past(deadline):
+            break
+    return (cluster if bounds["rows"] != -np.inf else rows), min(bounds.values())
 
-    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, enum_leaves: int = ENUM_LEAVES):
+
+def _warm_start(W: np.ndarray, req: tuple, free: np.ndarray, r: int, best: _Best):
+    """Offer the greedy set and the root relaxation's rounding, each improved by swaps; the root
+    relaxation (z, U, base, lev) — (weights, ∞, None, None) when there is nothing to relax, None
+    when no row is free."""
+    k = len(req) + r
+    allowed = np.concatenate([np.array(req, np.int64), free])
+    starts = [_greedy(W, k, req, allowed)]
+    root = (_feasible(np.ones(len(free)), r), np.inf, None, None) if len(free) else None
+    if len(free) > r > 0:
+        root = _relax(W[list(req)], W[free], r, _feasible(np.ones(len(free)), r), None, ROOT_STEPS)
+        z = root[0]
+        starts.append(np.sort(np.concatenate([req, free[np.argsort(-z, kind="stable")[:r]]])).astype(np.int64))
+    for s0 in starts:
+        best.offer(s0[None])
+        best.offer(_swap_search(W, s0, req, allowed)[None])
+    return root
+
+
+class _RowBranching:
+    """Row branching (in / out) over (F, A, r) nodes of one whitened problem for the tree driver,
+    depth first, the "in" child first (module docstring): a node's relaxation, the dual fixing of
+    rows, the rounding offered, then the row of the largest weight branched on."""
+
+    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, root, enum_leaves: int = ENUM_LEAVES):
         self.W, self.req, self.free, self.r, self.enum_leaves = W, req, free, r, enum_leaves
-        self.best = _Best(W)
-        self.nodes = self.pruned = self.scored = 0
-        self.root = (_feasible(np.ones(len(free)), r), np.inf, None, None) if len(free) else None
-        self.stack: list | None = None
+        self.root_relaxation = root
 
-    def warm_start(self) -> None:
-        W, req, free = self.W, self.req, self.free
-        k = len(req) + self.r
-        allowed = np.concatenate([np.array(req, np.int64), free])
-        starts = [_greedy(W, k, req, allowed)]
-        if len(free) > self.r > 0:
-            z, U, base, lev = _relax(W[list(req)], W[free], self.r, _feasible(np.ones(len(free)), self.r), None,
-                                     ROOT_STEPS)
-            self.root = (z, U, base, lev)
-            starts.append(np.sort(np.concatenate([req, free[np.argsort(-z, kind="stable")[:self.r]]])).astype(np.int64))
-        for s0 in starts:
-            self.best.offer(s0[None])
-            self.best.offer(_swap_search(W, s0, req, allowed)[None])
+    def root(self, tree) -> Children | None:
+        F = np.array(self.req, np.int64)
+        if self.root_relaxation is None:             # nothing free: the one set of the required rows
+            self._leaves(tree, F, self.free, 0, None, None)
+            return None
+        z, U, base, lev = self.root_relaxation
+        tree.nodes += 1
+        return self._node(tree, F, self.free, self.r, z, U, base, lev)
 
-    def search(self, deadline: float | None = None, stop: Callable[[], bool] | None = None) -> float:
-        """Depth first until ``deadline`` (a ``perf_counter`` time) or ``stop()``; the open bound
-        (−∞: every leaf resolved).  A second call resumes where the first stopped."""
-        if self.root is None:                        # nothing free: the one set of the required rows
-            if self.stack is None:
-                self._leaves(np.array(self.req, np.int64), self.free, 0, None, None)
-                self.stack = []
-            return -np.inf
-        if self.stack is None:
-            z, U, base, lev = self.root
-            self.stack = [(np.array(self.req, np.int64), self.free, self.r, z, U, base, lev)]
-        stack, done = self.stack, 0
-        while stack:                                 # at least one node per call past the deadline
-            if (stop is not None and stop()) or (done and _past(deadline)):
-                return max(entry[4] for entry in stack)
-            done += 1
-            self._node(stack, *stack.pop())
-        return -np.inf
+    def expand(self, tree, child) -> Children | None:
+        ch, i = child
+        F, A, r, z, base, lev = ch.data[i]
+        return self._node(tree, F, A, r, z, float(ch.bounds[i]), base, lev)
 
-    def _leaves(self, F: np.ndarray, A: np.ndarray, r: int, base: float | None, lev: np.ndarray | None) -> None:
+    def _leaves(self, tree, F: np.ndarray, A: np.ndarray, r: int, base: float | None, lev: np.ndarray | None) -> None:
         """Score the leaves F ∪ R, R ⊆ A, |R| = r, that the bound base + Σ_R ℓ_i cannot prune."""
-        pos = np.concatenate(list(subset_chunks(len(A), r)))
+        pos = subsets(len(A), r)
+        best = tree.incumbent
         if lev is not None and r:
-            keep = base + lev[pos].sum(axis=1) >= self.best.need
-            self.pruned += int(len(pos) - keep.sum())
+            keep = base + lev[pos].sum(axis=1) >= best.need
+            tree.count(pruned=int(len(pos) - keep.sum()))
             pos = pos[keep]
         sets = A[pos]
-        self.scored += len(sets)
-        self.best.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))
+        tree.count(scored=len(sets))
+        best.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))
 
-    def _node(self, stack: list, F: np.ndarray, A: np.ndarray, r: int, z: np.ndarray, ub: float,
-              base: float | None, lev: np.ndarray | None) -> None:
-        self.nodes += 1
-        W = self.W
+    def _node(self, tree, F: np.ndarray, A: np.ndarray, r: int, z: np.ndarray, ub: float,
+              base: float | None, lev: np.ndarray | None) -> Children | None:
+        best = tree.incumbent
         while True:
             leaves = comb(len(A), r)
-            if not ub >= self.best.need:
-                self.pruned += leaves
-                return
+            if not ub >= best.need:
+                tree.count(pruned=leaves)
+                return None
             if r == 0 or len(A) == r or leaves <= self.enum_leaves:
-                self._leaves(F, A, r, base, lev)
-                return
-            z, U, base, lev = _relax(W[F], W[A], r, _feasible(z, r), self.best.need)
-            ub = min(ub, U)
-            if lev is None or not ub >= self.best.need:
-                self.pruned += leaves
-                return
-            order = np.argsort(-lev, kind="stable")
-            self.best.offer(np.concatenate([F, A[order[:r]]])[None])       # the rounded relaxation
-            top = np.zeros(len(A), bool)
-            top[order[:r]] = True
-            lr, lr1 = lev[order[r - 1]], lev[order[r]]
-            u_in = np.minimum(ub, np.where(top, U, U - lr + lev))
-            u_out = np.minimum(ub, np.where(top, U - lev + lr1, U))
-            out = u_in < self.best.need
-            inn = u_out < self.best.need
-            if inn.sum() > r:                        # more rows needed than places: every leaf pruned
-                self.pruned += leaves
-                return
-            if not (out.any() or inn.any()):
+                self._leaves(tree, F, A, r, base, lev)
+                return None
+            fixed = self._fix(tree, F, A, r, z, ub)
+            if fixed is None:
+                return None
+            F, A, r, z, ub, base, lev, u_in, u_out, done = fixed
+            if done:
                 break
-            keep = ~(out | inn)
-            F = np.concatenate([F, A[inn]])
-            base += float(lev[inn].sum())
-            r2 = r - int(inn.sum())
-            self.pruned += leaves - comb(int(keep.sum()), r2)
-            A, z, lev, r = A[keep], z[keep], lev[keep], r2
-            if len(A) < r:
-                return
         j = int(np.lexsort((-lev, -z))[0])          # the largest weight (ties: leverage)
         rest = np.arange(len(A)) != j
-        stack.append((F, A[rest], r, z[rest], float(u_out[j]), base, lev[rest]))
-        stack.append((np.concatenate([F, A[j:j + 1]]), A[rest], r - 1, z[rest], float(u_in[j]),
-                      base + float(lev[j]), lev[rest]))
+        kids = [(np.concatenate([F, A[j:j + 1]]), A[rest], r - 1, z[rest], base + float(lev[j]), lev[rest]),
+                (F, A[rest], r, z[rest], base, lev[rest])]
+        return Children(np.array([u_in[j], u_out[j]], dtype=float),
+                        np.array([comb(len(A) - 1, r - 1), comb(len(A) - 1, r)], dtype=object), kids)
+
+    def _fix(self, tree, F, A, r, z, ub):
+        """One round of a node's relaxation and dual fixing: None when every leaf is pruned, else the
+        node after fixing, its children's bounds per row (in, out) and whether nothing was fixed."""
+        best, W = tree.incumbent, self.W
+        leaves = comb(len(A), r)
+        z, U, base, lev = _relax(W[F], W[A], r, _feasible(z, r), best.need)
+        ub = min(ub, U)
+        if lev is None or not ub >= best.need:
+            tree.count(pruned=leaves)
+            return None
+        order = np.argsort(-lev, kind="stable")
+        best.offer(np.concatenate([F, A[order[:r]]])[None])       # the rounded relaxation
+        top = np.zeros(len(A), bool)
+        top[order[:r]] = True
+        lr, lr1 = lev[order[r - 1]], lev[order[r]]
+        u_in = np.minimum(ub, np.where(top, U, U - lr + lev))
+        u_out = np.minimum(ub, np.where(top, U - lev + lr1, U))
+        out = u_in < best.need
+        inn = u_out < best.need
+        if inn.sum() > r:                        # more rows needed than places: every leaf pruned
+            tree.count(pruned=leaves)
+            return None
+        if not (out.any() or inn.any()):
+            return F, A, r, z, ub, base, lev, u_in, u_out, True
+        keep = ~(out | inn)
+        F = np.concatenate([F, A[inn]])
+        base += float(lev[inn].sum())
+        r2 = r - int(inn.sum())
+        tree.count(pruned=leaves - comb(int(keep.sum()), r2))
+        if int(keep.sum()) < r2:
+            return None
+        return F, A[keep], r2, z[keep], ub, base, lev[keep], None, None, False
 
 
-class _ClusterTree:
-    """Depth-first branch and bound on member counts of intervals of neighbouring free rows.
+class _ClusterBranching:
+    """Branching on member counts of intervals of neighbouring free rows.
 
     A node is a list of intervals (lo, hi, c) of the free rows in index order (neighbouring DOFs
     of a line of nodes are neighbouring rows) with counts c; its leaves are the sets R ∪ S with
@@ -635,84 +642,68 @@ class _ClusterTree:
     plain relaxation 0.32.
     """
 
-    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, best: _Best,
-                 enum_leaves: int = ENUM_LEAVES):
-        self.W, self.req, self.free, self.r, self.best = W, np.array(req, np.int64), free, r, best
+    def __init__(self, W: np.ndarray, req: tuple, free: np.ndarray, r: int, root, enum_leaves: int = ENUM_LEAVES):
+        self.W, self.req, self.free, self.r = W, np.array(req, np.int64), free, r
         self.enum_leaves = enum_leaves
-        self.nodes = self.pruned = self.scored = 0
-        self.heap: list | None = None
-        self.counter = 1
+        self.z0, self.ub0 = root[0], root[1]          # the root relaxation's weights and bound
 
-    def search(self, deadline: float | None = None, stop: Callable[[], bool] | None = None,
-               z0: np.ndarray | None = None, ub: float = np.inf) -> float:
-        """Best first (the open node of the largest bound next) until ``deadline`` or ``stop()``; the
-        open bound, which only falls (−∞: every leaf resolved).  A second call resumes."""
-        if self.heap is None:
-            z = _feasible(np.ones(len(self.free)), self.r) if z0 is None else z0
-            self.heap = [(-ub, 0, ((0, len(self.free), self.r),), z)]
-        heap, done = self.heap, 0
-        while heap:                                  # at least one node per call past the deadline
-            if (stop is not None and stop()) or (done and _past(deadline)):
-                return -heap[0][0]
-            done += 1
-            nub, _, intervals, z = heapq.heappop(heap)
-            self._node(heap, intervals, z, -nub)
-        return -np.inf
+    def root(self, tree) -> Children:
+        """The root as the one open child, with the row tree's root bound."""
+        return Children(np.array([self.ub0], dtype=float), np.array([comb(len(self.free), self.r)], dtype=object),
+                        [(((0, len(self.free), self.r),), self.z0)])
 
-    def _node(self, stack: list, intervals: tuple, z: np.ndarray, ub: float) -> None:
-        self.nodes += 1
+    def expand(self, tree, child) -> Children | None:
+        ch, i = child
+        intervals, z = ch.data[i]
+        return self._node(tree, intervals, z, float(ch.bounds[i]))
+
+    def _node(self, tree, intervals: tuple, z: np.ndarray, ub: float) -> Children | None:
+        best = tree.incumbent
         leaves = 1
         for lo, hi, c in intervals:
             leaves *= comb(hi - lo, c)
-        if not ub >= self.best.need:
-            self.pruned += leaves
-            return
         whole = [np.arange(lo, hi) for lo, hi, c in intervals if c == hi - lo]
         part = [(lo, hi, c) for lo, hi, c in intervals if 0 < c < hi - lo]
         F = np.concatenate([self.req, *(self.free[w] for w in whole)]).astype(np.int64)
         if not part or leaves <= self.enum_leaves:
-            self._leaves(F, part, leaves)
-            return
+            self._leaves(tree, F, part, leaves)
+            return None
         idx = np.concatenate([np.arange(lo, hi) for lo, hi, c in part])
         starts = np.cumsum([0] + [hi - lo for lo, hi, c in part[:-1]])
         counts = _Counts(starts, np.array([c for lo, hi, c in part]))
-        zA, U, base, lev = _relax(self.W[F], self.W[self.free[idx]], counts, counts.feasible(z[idx]),
-                                  self.best.need)
+        zA, U, base, lev = _relax(self.W[F], self.W[self.free[idx]], counts, counts.feasible(z[idx]), best.need)
         ub = min(ub, U)
-        if lev is None or not ub >= self.best.need:
-            self.pruned += leaves
-            return
+        if lev is None or not ub >= best.need:
+            tree.count(pruned=leaves)
+            return None
         z = z.copy()
         z[idx] = zA
-        tops = []
-        for (lo, hi, c), a in zip(part, starts):
-            seg = lev[a:a + hi - lo]
-            tops.append(np.sort(seg)[::-1][:c].sum())
+        tops = [np.sort(lev[a:a + hi - lo])[::-1][:c].sum() for (lo, hi, c), a in zip(part, starts)]
         rounded = [self.free[lo + np.argsort(-lev[a:a + hi - lo], kind="stable")[:c]]
                    for (lo, hi, c), a in zip(part, starts)]
-        self.best.offer(np.concatenate([F, *rounded])[None])
+        best.offer(np.concatenate([F, *rounded])[None])
+        return self._split(intervals, part, starts, lev, tops, z, U, ub, leaves)
+
+    def _split(self, intervals, part, starts, lev, tops, z, U, ub, leaves) -> Children:
+        """The children of the longest split interval halved, their bounds at the parent's X."""
         j = max(range(len(part)), key=lambda i: part[i][1] - part[i][0])
         lo, hi, c = part[j]
         seg = lev[starts[j]:starts[j] + hi - lo]
         mid = (lo + hi) // 2
         s1, s2 = np.sort(seg[:mid - lo])[::-1], np.sort(seg[mid - lo:])[::-1]
         rest = [iv for iv in intervals if iv != part[j]]
-        children = []
+        bounds, counts, data = [], [], []
         for c1 in range(max(0, c - (hi - mid)), min(c, mid - lo) + 1):
-            u = U - tops[j] + s1[:c1].sum() + s2[:c - c1].sum()
-            if u >= self.best.need:
-                children.append((u, (*rest, (lo, mid, c1), (mid, hi, c - c1))))
-            else:
-                self.pruned += comb(mid - lo, c1) * comb(hi - mid, c - c1) * (leaves // comb(hi - lo, c))
-        for u, iv in children:                                 # best first: the largest bound next
-            heapq.heappush(stack, (-float(min(u, ub)), self.counter, tuple(sorted(iv)), z))
-            self.counter += 1
+            bounds.append(min(float(U - tops[j] + s1[:c1].sum() + s2[:c - c1].sum()), ub))
+            counts.append(comb(mid - lo, c1) * comb(hi - mid, c - c1) * (leaves // comb(hi - lo, c)))
+            data.append((tuple(sorted((*rest, (lo, mid, c1), (mid, hi, c - c1)))), z))
+        return Children(np.array(bounds), np.array(counts, dtype=object), data)
 
-    def _leaves(self, F: np.ndarray, part: list, leaves: int) -> None:
+    def _leaves(self, tree, F: np.ndarray, part: list, leaves: int) -> None:
         """Score every leaf: the product of each interval's c-subsets."""
         sets = np.empty((1, 0), np.int64)
         for lo, hi, c in part:
-            sub = self.free[lo + np.concatenate(list(subset_chunks(hi - lo, c)))]
+            sub = self.free[lo + subsets(hi - lo, c)]
             sets = np.hstack([np.repeat(sets, len(sub), axis=0), np.tile(sub, (len(sets), 1))])
-        self.scored += leaves
-        self.best.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))
+        tree.count(scored=leaves)
+        tree.incumbent.offer(np.hstack([np.broadcast_to(F, (len(sets), len(F))), sets]))

@@ -33,11 +33,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .mac import MAC_MIN, ModeMatch, match_modes, matching_window
-from .modal import Modes, modal_analysis
-from .model.base import StructureModel
-from .settings import Scenario, Study, scale_key
+from ..analysis import analysis
+from ..errors import InputError
+from ..mac import MAC_MIN, ModeMatch, match_modes, matching_window
+from ..modal import Modes, modal_analysis
+from ..model.base import StructureModel
+from ..settings import Scenario, Study
 
 __all__ = ["ScenarioModes", "scenario_model", "scenario_modes", "scenario_participations", "matching_window",
            "MAC_MIN", "SCENARIO_DENSE_LIMIT", "EQUIVALENCE_RTOL"]
@@ -99,18 +100,7 @@ def scenario_model(study: Study, scenario: Scenario) -> StructureModel:
         Naming the study's file and ``scenarios[i].scale."<key>"``: a key the model does not have, or a
         scaled model the builder refuses.
     """
-    from .model.build import scaled_model
-
-    key = ("model", scenario.name, tuple(scenario.scale.items()))
-    cache = study._scenario_cache
-    if key not in cache:
-        try:
-            where = f"{scenario.field}.scale"
-            parts = {k: scale_key(k, where) for k in scenario.scale}
-            cache[key] = scaled_model(study.model, scenario.scale, scenario.field, parts)
-        except InputError as err:
-            raise err.with_file(study.name) from None
-    return cache[key]
+    return analysis(study).scenario_model(scenario)
 
 
 def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, ModeMatch | None]:
@@ -137,15 +127,17 @@ def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, M
         :data:`~cmsoc.mac.MAC_MIN` (the scenario changes that mode's shape too much for "its κ in the same
         modes" to mean anything), or a scenario model the modal analysis refuses.
     """
-    key = ("modes", scenario.name, tuple(scenario.scale.items()), n_m)
-    cache = study._scenario_cache
-    if key in cache:
-        return cache[key]
+    return analysis(study).remember(("modes", scenario.name, tuple(scenario.scale.items()), n_m),
+                                    lambda: _matched_modes(study, scenario, n_m))
+
+
+def _matched_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, ModeMatch | None]:
+    """scenario_modes, computed (its docstring)."""
     model = scenario_model(study, scenario)
     cap = study.model.max_modes
     if cap is not None and n_m > cap:
         raise InputError("search.modes", f"{n_m} modes requested, the model has {cap}", file=study.name)
-    nominal = study.modes_upto(n_m)
+    nominal = analysis(study).modes_upto(n_m)
     window = matching_window(n_m, cap if cap is not None else 2 * n_m + 2)
     try:
         big = model.n_dof is not None and model.n_dof > SCENARIO_DENSE_LIMIT and window < model.max_modes - 1
@@ -155,9 +147,7 @@ def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, M
         raise InputError(f"{scenario.field}.scale", f"scenario {scenario.name!r}: {err.message}",
                          file=study.name) from None
     if nominal.shapes is None:                      # ss_beam: uniform scaling keeps the shapes and their order
-        out = (own.head(n_m), None)
-        cache[key] = out
-        return out
+        return own.head(n_m), None
     match = match_modes(nominal.shapes[:, :n_m], own.shapes, study.model.mass, own.omega,
                         nominal.repeated_groups(n_m))
     i = match.worst()
@@ -176,8 +166,7 @@ def scenario_modes(study: Study, scenario: Scenario, n_m: int) -> tuple[Modes, M
                   orthogonality=own.orthogonality, residuals=res,
                   route=tuple(own.route[j] for j in match.order) if own.route else (),
                   n_condensed=own.n_condensed)
-    cache[key] = (modes, match)
-    return cache[key]
+    return modes, match
 
 
 def scenario_participations(study: Study, n_m: int, candidates=None) -> tuple[ScenarioModes, ...]:
@@ -222,13 +211,13 @@ def scenario_participations(study: Study, n_m: int, candidates=None) -> tuple[Sc
 def _nominal_candidates(study: Study, n_m: int):
     """The nominal search's candidates for ``n_m`` modes and the indices of those ``search.exclude`` leaves (a
     merged candidate goes with its class), as :func:`cmsoc.placement.search.run_search` forms them."""
-    from .placement.candidates import build_candidates
+    from .candidates import build_candidates
 
     cfg = study.search
     if cfg is None:
         raise InputError("search", "the configuration has no [search] section", file=study.name)
     try:
-        c = build_candidates(study.model, study.modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
+        c = build_candidates(study.model, analysis(study).modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
     except InputError as err:
         raise err.with_file(study.name) from None
     drop = set(cfg.exclude)
@@ -263,13 +252,12 @@ def _check_equivalences(study: Study, scenario: Scenario, n_m: int, c, b: np.nda
 
 def _unmerged(study: Study, n_m: int) -> dict:
     """Every candidate's actuator by name before merging (the merged classes' other members), built once."""
-    from .placement.candidates import CandidateOptions, build_candidates
+    from .candidates import CandidateOptions, build_candidates
 
-    key = ("unmerged", n_m)
-    cache = study._scenario_cache
-    if key not in cache:
+    def build() -> dict:
         cfg = study.search
         opts = CandidateOptions(sections=cfg.sections, max_length=cfg.max_length, positions=cfg.positions)
-        c = build_candidates(study.model, study.modes_upto(n_m), cfg.candidates, study.actuators, n_m, opts)
-        cache[key] = dict(zip(c.names, c.actuators))
-    return cache[key]
+        c = build_candidates(study.model, analysis(study).modes_upto(n_m), cfg.candidates, study.actuators, n_m, opts)
+        return dict(zip(c.names, c.actuators))
+
+    return analysis(study).remember(("unmerged", n_m), build)

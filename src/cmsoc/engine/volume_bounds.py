@@ -37,11 +37,11 @@ the r-dimensional complement and ℓ_j = p_jᵀ M⁻¹ p_j,
 
 so vol(F)² det M times the r largest ℓ_j bounds every leaf — M = I is the
 bound above, and M = X* = Σ z*_j p_j p_jᵀ, the optimum of the log-det
-relaxation (0 ≤ z ≤ 1, Σ z = r; see :mod:`cmsoc.placement.bound`), makes it
+relaxation (0 ≤ z ≤ 1, Σ z = r; see :mod:`cmsoc.engine.relaxation`), makes it
 as tight as that relaxation (by its optimality conditions) — on the mast a
 factor ≈ 1.3 above the optimum volume where Hadamard's is ≈ 270.  The bound
 is valid for *every* M, so M needs no exact solver: the weights come from a
-Frank–Wolfe run at the root (:func:`~cmsoc.placement.bound.relaxation_weights`),
+Frank–Wolfe run at the root (:func:`~cmsoc.engine.relaxation.relaxation_weights`),
 refined by a few steps at each node on its projected candidates, with a small
 ridge c·I (det M then counts only the complement: det(Y + cI)/c^{|F|}).  For all
 children at once, with H = P M⁻¹ Pᵀ the compression of M to p_i⊥ has
@@ -61,7 +61,7 @@ Then min(a, b) ≤ min(ln U^t, ln U^b, ½ ln U^j) and
 Both the plain and the metric bound serve, per window and jointly.  At
 r = 2 both windows' leaf volumes are exact, so s itself is screened.
 
-The cluster bound (:func:`cluster_bound`, cluster branching in :mod:`.bnb_tree`).  A node
+The cluster bound (:func:`cluster_bound`, cluster branching in :mod:`.volume`).  A node
 fixes F and how many members c_I fall in each interval I of neighbouring candidates.  In any
 metric M ≻ 0 (d × d, unprojected), Hadamard gives for every leaf S
 
@@ -103,7 +103,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bound import relaxation_weights
+from .relaxation import relaxation_weights
 
 __all__ = ["child_bounds", "hadamard_screen", "inflation", "metric_child_bounds", "pair_screen", "pair_values",
            "projected_squares", "root_bound", "single_bounds", "topk", "cluster_bound", "cluster_margin", "segment_top"]
@@ -336,54 +336,16 @@ def cluster_bound(Ws: list, Fs: list, starts: np.ndarray, seg: np.ndarray, count
     zs : list of ndarray
         The final weights per window.
     """
-    from scipy.linalg.lapack import dtrtri
-
     nw, d = len(Ws), Ws[0].shape[1]
     uniform = (counts / np.diff(np.append(starts, len(seg))))[seg]
     z_out, best, logs = [], [], []
     for w in range(nw):
-        W, F = Ws[w], Fs[w]
-        z = uniform.copy() if zs is None else zs[w].astype(float)
-        with np.errstate(divide="ignore"):          # M = I: Hadamard, Π of the largest squared norms
-            l0 = np.log(np.einsum("ij,ij->i", W, W))
-            lf0 = float(np.log(np.einsum("ij,ij->i", F, F)).sum())
-        top = segment_top(l0, starts, seg, counts)
-        bw, lw = [float(l0[top].sum()) + lf0], [(0.0, l0, lf0)]
-        FF = F.T @ F
-        for _ in range(iters):
-            Y = (W.T * z) @ W + FF
-            tr = float(np.trace(Y))
-            if not tr > 0:
-                break
-            M = Y + (CLUSTER_RIDGE * tr / d) * np.eye(d)
-            try:
-                L = np.linalg.cholesky(M)
-            except np.linalg.LinAlgError:
-                break
-            Li = dtrtri(L, lower=1)[0]                   # L⁻¹ (its error is within the margin's d ε cond(M))
-            T = W @ Li.T
-            with np.errstate(divide="ignore"):
-                lev = np.einsum("ij,ij->i", T, T)
-                ll = np.log(lev)
-                Tf = F @ Li.T
-                lf = float(np.log(np.einsum("ij,ij->i", Tf, Tf)).sum())
-            logdet = 2 * float(np.log(np.diag(L)).sum())
-            top = segment_top(lev, starts, seg, counts)
-            bw.append(logdet + float(ll[top].sum()) + lf)
-            lw.append((logdet, ll, lf))
-            s = np.zeros(len(z))
-            s[top] = 1.0                                 # the linear step: the largest leverages per segment
-            A = Li @ ((W.T * (s - z)) @ W) @ Li.T
-            mu = np.linalg.eigvalsh((A + A.T) / 2)
-            gam = _GRID[np.argmax(np.log1p(np.outer(_GRID, mu)).sum(axis=1))] if mu.sum() > 0 else 0.0
-            if gam <= 0:
-                break
-            z = (1 - gam) * z + gam * s
+        z, bw, lw = _cluster_window(Ws[w], Fs[w], uniform.copy() if zs is None else zs[w].astype(float),
+                                    starts, seg, counts, iters)
         z_out.append(z)
         best.append(min(bw))
         logs.append(lw)
-    n_lev = int(counts.sum()) + len(Fs[0])
-    mg = cluster_margin(d, n_lev)
+    mg = cluster_margin(d, int(counts.sum()) + len(Fs[0]))
     vals = [0.5 * (b + mg) for b in best]
 
     def joint(w: int) -> float:                          # |D_t D_b| ≤ … the same members in both windows
@@ -395,12 +357,63 @@ def cluster_bound(Ws: list, Fs: list, starts: np.ndarray, seg: np.ndarray, count
 
     v = float(_combined(vals, joint, g))
     if nw > g:                       # several models: the same members in all of them, averaged
-        hs, ts = [], []
-        for w in range(0, nw, g):
-            terms = [logs[w + t][-1] for t in range(g)]
-            hs.append(sum(dt + ft for dt, _, ft in terms))
-            ts.append(sum(lt for _, lt, _ in terms))
-        tm = np.mean(ts, axis=0)
-        with np.errstate(invalid="ignore"):
-            v = min(v, float((np.mean(hs) + tm[segment_top(tm, starts, seg, counts)].sum() + g * mg) / (2 * g)))
+        v = min(v, _models_averaged(logs, starts, seg, counts, g, mg))
     return (np.inf if np.isnan(v) else v), z_out
+
+
+def _cluster_window(W: np.ndarray, F: np.ndarray, z: np.ndarray, starts, seg, counts, iters: int):
+    """Frank–Wolfe on one window from weights ``z``: the final weights, the bound 2 ln vol of every
+    metric visited (M = I first: Hadamard) and each metric's (log det M, ln ℓ of the candidates,
+    Σ ln ℓ of the fixed members)."""
+    from scipy.linalg.lapack import dtrtri
+
+    d = W.shape[1]
+    with np.errstate(divide="ignore"):          # M = I: Hadamard, Π of the largest squared norms
+        l0 = np.log(np.einsum("ij,ij->i", W, W))
+        lf0 = float(np.log(np.einsum("ij,ij->i", F, F)).sum())
+    top = segment_top(l0, starts, seg, counts)
+    bw, lw = [float(l0[top].sum()) + lf0], [(0.0, l0, lf0)]
+    FF = F.T @ F
+    for _ in range(iters):
+        Y = (W.T * z) @ W + FF
+        tr = float(np.trace(Y))
+        if not tr > 0:
+            break
+        M = Y + (CLUSTER_RIDGE * tr / d) * np.eye(d)
+        try:
+            L = np.linalg.cholesky(M)
+        except np.linalg.LinAlgError:
+            break
+        Li = dtrtri(L, lower=1)[0]                   # L⁻¹ (its error is within the margin's d ε cond(M))
+        T = W @ Li.T
+        with np.errstate(divide="ignore"):
+            lev = np.einsum("ij,ij->i", T, T)
+            ll = np.log(lev)
+            Tf = F @ Li.T
+            lf = float(np.log(np.einsum("ij,ij->i", Tf, Tf)).sum())
+        logdet = 2 * float(np.log(np.diag(L)).sum())
+        top = segment_top(lev, starts, seg, counts)
+        bw.append(logdet + float(ll[top].sum()) + lf)
+        lw.append((logdet, ll, lf))
+        s = np.zeros(len(z))
+        s[top] = 1.0                                 # the linear step: the largest leverages per segment
+        A = Li @ ((W.T * (s - z)) @ W) @ Li.T
+        mu = np.linalg.eigvalsh((A + A.T) / 2)
+        gam = _GRID[np.argmax(np.log1p(np.outer(_GRID, mu)).sum(axis=1))] if mu.sum() > 0 else 0.0
+        if gam <= 0:
+            break
+        z = (1 - gam) * z + gam * s
+    return z, bw, lw
+
+
+def _models_averaged(logs: list, starts, seg, counts, g: int, mg: float) -> float:
+    """The worst case over models bounded by the models' last metrics averaged (the same members in
+    all of them): (mean of the constant terms + the top of the mean ln ℓ + g·margin) / 2g."""
+    hs, ts = [], []
+    for w in range(0, len(logs), g):
+        terms = [logs[w + t][-1] for t in range(g)]
+        hs.append(sum(dt + ft for dt, _, ft in terms))
+        ts.append(sum(lt for _, lt, _ in terms))
+    tm = np.mean(ts, axis=0)
+    with np.errstate(invalid="ignore"):
+        return float((np.mean(hs) + tm[segment_top(tm, starts, seg, counts)].sum() + g * mg) / (2 * g))

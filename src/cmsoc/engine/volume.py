@@ -2,13 +2,13 @@
 and the searches that bound, prune and score — member branching, depth first (:class:`Tree`,
 below), and cluster branching, best first (:class:`ClusterTree`, its derivation in its
 docstring).  Several models (the worst case, :mod:`cmsoc.placement.robust`) only add windows:
-the windows of every model are projected alike, and :mod:`.bnb_bounds` takes the least of the
+the windows of every model are projected alike, and :mod:`.volume_bounds` takes the least of the
 models' bounds.
 
 A node is (F, A): the fixed members F and the allowed candidates A; its leaves
 are the sets F ∪ R, R ⊆ A, |R| = r = n_a − |F|.  Required candidates are fixed
 at the root (projected out of every window, :meth:`Space.root`); idle
-candidates (:attr:`Scorer.idle`) are left out of A, their sets counted as
+candidates (``idle``, e.g. :attr:`cmsoc.placement.scoring.Scorer.idle`) are left out of A, their sets counted as
 pruned.
 
 Branching.  Expanding a node sorts A by inflated projected norm (largest first;
@@ -22,7 +22,7 @@ are the leaves a pruned child covers, so ``pruned + scored`` is exactly the
 size of the search space.  A child's candidates are projected off its new
 member p_i (one rank-one update per window); its volume factor
 vol(F ∪ {a_i}) = vol(F) · ‖p_i‖ (inflated).  Children are bounded all at once
-(:mod:`.bnb_bounds`): first the cheap Hadamard screen, then for the survivors
+(:mod:`.volume_bounds`): first the cheap Hadamard screen, then for the survivors
 the bound with their candidates projected off the child's member, then (with
 the relaxation's weights, r ≥ 3) the metric bound; a child keeps the least of
 its bounds and of its parent's (its leaves are the parent's too).  At r = 2
@@ -39,20 +39,19 @@ below it can reach more, so min(f_best, −open bound) is a valid lower bound.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from math import comb
-from typing import Callable, Iterable
+from typing import Iterable
 
 import numpy as np
 
-from .bnb_bounds import (child_bounds, cluster_bound, hadamard_screen, inflation, metric_child_bounds, pair_screen,
+from .volume_bounds import (child_bounds, cluster_bound, hadamard_screen, inflation, metric_child_bounds, pair_screen,
                          pair_values, projected_squares, root_bound, single_bounds)
-from .bound import relaxation_weights
-from .incumbent import Incumbent
-from .scoring import Scorer
+from .tree import Children
+from .relaxation import relaxation_weights
+from .subsets import subsets
 
-__all__ = ["Node", "Space", "Tree"]
+__all__ = ["ClusterBranching", "MemberBranching", "Node", "Space", "qr_greedy"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,10 +75,13 @@ class Space:
     free: tuple = ()             # every candidate neither required nor excluded (idle ones too)
 
     @classmethod
-    def of(cls, b, n_a: int, objective: str, scorer: Scorer, require: Iterable[int] = (),
+    def of(cls, b, n_a: int, windows: int, idle: np.ndarray, require: Iterable[int] = (),
            exclude: Iterable[int] = ()) -> Space:
         """The space of ``b`` (n_cand, n_m), or of the models ``b`` (a list of them, the nominal
-        first: the worst case), the arguments checked (ValueError)."""
+        first: the worst case), bounded on ``windows`` window minors per model (1: the top
+        window, κ; 2: top and bottom, the score with n_m > n_a), ``idle`` the candidates that
+        cannot help any set (e.g. the scorer's, :attr:`cmsoc.placement.scoring.Scorer.idle`), the
+        arguments checked (ValueError)."""
         models = b if isinstance(b, list) else [b]
         b = models[0]
         n_cand, n_m = b.shape
@@ -94,14 +96,16 @@ class Space:
             raise ValueError(f"candidates both required and excluded: {sorted(set(req) & exc)}")
         if len(req) > n_a:
             raise ValueError(f"{len(req)} candidates required, n_a = {n_a}")
-        g = 2 if objective == "score" and n_m > n_a else 1
+        if windows not in (1, 2) or (windows == 2 and n_m == n_a):
+            raise ValueError(f"windows must be 1, or 2 when n_m > n_a; got {windows} at n_m = {n_m}, n_a = {n_a}")
+        g = windows
         windows = [w for bm in models for w in ([bm[:, :n_a], bm[:, n_m - n_a:]] if g == 2 else [bm[:, :n_a]])]
         norms = [np.linalg.norm(w, axis=1) for w in windows]
         vmax = [float(np.prod(np.sort(nr)[::-1][:n_a])) for nr in norms]
         scale = [max(vmax[t::g]) for t in range(g)]
         free = [i for i in range(n_cand) if i not in exc and i not in set(req)]
         r = n_a - len(req)
-        allowed = np.array([i for i in free if not scorer.idle[i]], dtype=np.int64)
+        allowed = np.array([i for i in free if not idle[i]], dtype=np.int64)
         total = comb(len(free), r)
         return cls(b, n_a, windows, norms, scale, req, allowed, r, total, total - comb(len(allowed), r), g,
                    tuple(free))
@@ -140,38 +144,22 @@ class Node:
     r: int
 
 
-@dataclass(eq=False)
-class _Frame:
-    """An expanded node on the depth-first stack (candidates sorted): its children's bounds and
-    leaf counts, the children left after pruning (``live``) and the next one to visit (``pos``)."""
-
-    node: Node
-    n2s: list
-    vals: np.ndarray
-    leaves: np.ndarray
-    live: np.ndarray
-    pos: int = 0
-
-
-class Tree:
-    """The depth-first search of one :class:`Space`, leaves offered to ``incumbent``; ``tick`` is
-    called after every node visited (progress reports).  Counts nodes, pruned and scored sets."""
+class MemberBranching:
+    """Member branching of one :class:`Space` for the tree driver (:class:`cmsoc.engine.tree.Tree`,
+    depth first): a node's children fix one more candidate each, in sorted order (module docstring);
+    leaves offered to the driver's incumbent.  ``start``, ``children`` and ``child`` serve the split
+    into subproblems (:func:`cmsoc.placement.bnb.root_children`) too."""
 
     node_iters = 3           # Frank–Wolfe steps refining a node's metric from the root's weights
 
-    def __init__(self, space: Space, incumbent: Incumbent, metric: bool = True,
-                 tick: Callable[[], None] | None = None):
-        self.space, self.incumbent, self.use_metric, self.tick = space, incumbent, metric, tick
+    def __init__(self, space: Space, metric: bool = True):
+        self.space, self.use_metric = space, metric
         self.infl = inflation(space.n_a)
-        self.pruned = space.idle_sets
-        self.scored = 0
-        self.nodes = 0
         n = len(space.b) + 1
         big = comb(n, min(space.n_a, n // 2)) >= 2 ** 62
         self.binom = np.array([[comb(i, k) for k in range(space.n_a + 1)] for i in range(n)],
                               dtype=object if big else np.int64)
         self.zw = None
-        self._stack: list | None = None      # the depth-first stack, kept so that a search can resume
 
     def start(self) -> tuple[Node, float]:
         """The root node and its own bound (val), the relaxation's weights set up for the metric bound."""
@@ -182,31 +170,29 @@ class Tree:
         zs = None if self.zw is None else [z[root.idx] for z in self.zw]
         return root, root_bound(root.lv, root.Ps, root.wn, self.infl, root.r, zs, len(root.fixed), self.space.g)
 
-    def search(self, deadline: float | None) -> float:
-        """Search the tree (until ``deadline``, a ``perf_counter`` time); the open bound (val):
-        −∞ when every subtree was resolved.  Called again, it resumes where the deadline stopped it."""
-        if self._stack is not None:
-            return self._depth_first(self._stack, deadline)
+    def root(self, tree) -> Children | None:
+        """The root's children (the driver's ``root``); small roots (r ≤ 1) resolved here."""
+        tree.count(pruned=self.space.idle_sets)
         root, cap = self.start()
-        r = root.r
-        if r == 0:
-            self.incumbent.offer(np.array([sorted(root.fixed)], dtype=np.int64), leaves=True)   # the one leaf
-            self.scored = 1
-            self.pruned = 0
-            return -np.inf
-        if len(root.idx) < r:
-            return -np.inf
-        if r == 1:
+        inc = tree.incumbent
+        if root.r == 0:
+            inc.offer(np.array([sorted(root.fixed)], dtype=np.int64), leaves=True)   # the one leaf
+            tree.count(scored=1)
+            return None
+        if len(root.idx) < root.r:
+            return None
+        if root.r == 1:
             v = single_bounds(root.lv, root.Ps, root.wn, self.infl, self.space.g)
-            self._leaves(root.fixed, root.idx[np.flatnonzero(v >= self.incumbent.need)], len(root.idx))
-            return -np.inf
-        frame = self._expand(root, cap)
-        self._stack = [] if frame is None else [frame]
-        return self._depth_first(self._stack, deadline)
+            self._leaves(tree, root.fixed, root.idx[np.flatnonzero(v >= inc.need)], len(root.idx))
+            return None
+        tree.nodes += 1                                   # the root's expansion
+        return self._expand(tree, root, cap)
 
-    def open_bound(self) -> float:
-        """The largest bound (val) of a subtree still open: −∞ once complete (∞ before the search)."""
-        return np.inf if self._stack is None else _open_bound(self._stack)
+    def expand(self, tree, child) -> Children | None:
+        """Child i of an expanded node, materialised and expanded (the driver's ``expand``)."""
+        ch, i = child
+        node, n2s = ch.data
+        return self._expand(tree, self.child(node, n2s, i), ch.bounds[i])
 
     def children(self, node: Node, cap: float = np.inf) -> tuple[Node, list | None, np.ndarray]:
         """Every child of ``node`` (r ≥ 1), none pruned nor scored: the node with its candidates in
@@ -231,27 +217,6 @@ class Tree:
             zw.append(z)
         return zw
 
-    def _depth_first(self, stack: list, deadline: float | None) -> float:
-        while stack:
-            fr = stack[-1]
-            if fr.pos >= len(fr.live):
-                stack.pop()
-                continue
-            i = fr.live[fr.pos]
-            fr.pos += 1
-            if not fr.vals[i] >= self.incumbent.need:
-                self.pruned += fr.leaves[i]
-                continue
-            if deadline is not None and time.perf_counter() > deadline:
-                fr.pos -= 1
-                return _open_bound(stack)
-            c = self._expand(self.child(fr.node, fr.n2s, i), fr.vals[i])
-            if c is not None:
-                stack.append(c)
-            if self.tick:
-                self.tick()
-        return -np.inf
-
     def child(self, node: Node, n2s: list, i: int) -> Node:
         """Child i of a sorted node (``n2s``: its squared projected norms): member ``idx[i]`` fixed,
         the candidates after it projected off it."""
@@ -269,23 +234,15 @@ class Tree:
         return Node(node.fixed + (int(node.idx[i]),), lv2, node.idx[i + 1:], Ps2, [x[i + 1:] for x in node.wn],
                     node.r - 1)
 
-    def _expand(self, node: Node, cap: float = np.inf) -> _Frame | None:
-        """Expand a node with r ≥ 2 members to choose: score its leaves (r = 2) or return a frame of
-        its children and their bounds (r ≥ 3; None when every child is pruned)."""
-        self.nodes += 1
-        need = self.incumbent.need
-        node, n2s, vals, pairs = self._bound(node, cap, need)
+    def _expand(self, tree, node: Node, cap: float = np.inf) -> Children | None:
+        """Expand a node with r ≥ 2 members to choose: score its leaves (r = 2) or return its
+        children and their bounds (r ≥ 3)."""
+        node, n2s, vals, pairs = self._bound(node, cap, tree.incumbent.need)
         if pairs is not None:
-            self._pair_leaves(node, *pairs)
+            self._pair_leaves(tree, node, *pairs)
             return None
         m, k = len(node.idx), node.r - 1
-        leaves = self.binom[m - 1 - np.arange(m), k]
-        keep = vals >= need
-        self.pruned += leaves[~keep].sum()
-        live = np.flatnonzero(keep)
-        if not len(live):
-            return None
-        return _Frame(node, n2s, vals, leaves, live)
+        return Children(vals, self.binom[m - 1 - np.arange(m), k], (node, n2s))
 
     def _bound(self, node: Node, cap: float, need: float, values: bool = False):
         """The node (r ≥ 2) sorted, its squared projected norms and its children's bounds (val;
@@ -328,7 +285,7 @@ class Tree:
         n2s, nrms, infl, s_up = ([x[order] for x in y] for y in (n2s, nrms, infl, s_up))
         return node, n2s, nrms, infl, s_up, key[order]
 
-    def _pair_leaves(self, node: Node, live: np.ndarray, sel: np.ndarray) -> None:
+    def _pair_leaves(self, tree, node: Node, live: np.ndarray, sel: np.ndarray) -> None:
         """r = 2: the leaves {a_i, a_j} of the rows that passed the screen and may beat the incumbent
         (``sel``) go to the scorer."""
         m = len(node.idx)
@@ -337,40 +294,28 @@ class Tree:
         if len(node.fixed):
             sets[:, :len(node.fixed)] = node.fixed
         sets[:, -2], sets[:, -1] = node.idx[live[ii]], node.idx[jj]
-        self.scored += len(ii)
-        self.pruned += m * (m - 1) // 2 - len(ii)
-        self.incumbent.offer(np.sort(sets, axis=1), leaves=True)
+        tree.count(scored=len(ii), pruned=m * (m - 1) // 2 - len(ii))
+        tree.incumbent.offer(np.sort(sets, axis=1), leaves=True)
 
-    def _leaves(self, F, chosen, m):
+    def _leaves(self, tree, F, chosen, m):
         sets = np.empty((len(chosen), self.space.n_a), dtype=np.int64)
         if len(F):
             sets[:, :len(F)] = F
         sets[:, -1] = chosen
-        self.scored += len(chosen)
-        self.pruned += m - len(chosen)
-        self.incumbent.offer(np.sort(sets, axis=1), leaves=True)
+        tree.count(scored=len(chosen), pruned=m - len(chosen))
+        tree.incumbent.offer(np.sort(sets, axis=1), leaves=True)
 
 
-def _open_bound(stack: list) -> float:
-    """The largest bound of a child not yet visited (val)."""
-    best = -np.inf
-    for fr in stack:
-        rest = fr.live[fr.pos:]
-        if len(rest):
-            best = max(best, float(np.max(fr.vals[rest])))
-    return best
-
-
-class ClusterTree:
-    """Best-first branch and bound on member counts of intervals of neighbouring candidates
-    (``branching="cluster"``, :mod:`cmsoc.placement.bnb`); the interface of :class:`Tree`.
+class ClusterBranching:
+    """Cluster branching for the tree driver (best first): member counts of intervals of
+    neighbouring candidates (``branching="cluster"``, :mod:`cmsoc.placement.bnb`).
 
     A node is a list of intervals I of the allowed candidates (in index order: neighbours on a
     strip or a line of nodes are neighbouring indices), each with a count c_I ≥ 1; its leaves are
     the sets F ∪ R (F required) with exactly c_I members of R in each I and none elsewhere —
     Π C(|I|, c_I) of them.  Branching halves the largest interval not taken whole, I = I₁ ∪ I₂,
     into the children c₁ = |R ∩ I₁| = max(0, c_I − |I₂|) … min(c_I, |I₁|): every leaf lies in
-    exactly one child.  A node's bound (:func:`~.bnb_bounds.cluster_bound`) is the metric bound
+    exactly one child.  A node's bound (:func:`~.volume_bounds.cluster_bound`) is the metric bound
     with the counts kept — vol(S)² ≤ det M · Π_{j∈S} ℓ_j(M) ≤ det M · Π_f ℓ_f · Π_I (the c_I
     largest ℓ_j in I) for every M ≻ 0 — with M the weights of the relaxation that keeps the
     counts (Frank–Wolfe, its linear step the c_I largest leverages per interval), started from
@@ -379,13 +324,12 @@ class ClusterTree:
     cos-participation strip the bound of the optimum's counts over intervals of 25 of 400
     candidates is within 0.4 % of the optimum volume, the root's 60 % above it.
 
-    Search: best first (the open node of the largest bound next), so the least upper bound over
-    the open nodes — the bound reported at the time limit — only falls; beyond ``max_open`` open
-    nodes or ``max_bytes`` of their stored weights (4 bytes per candidate of a node: at most
-    ~1 GB with the pending depth-first ones) new nodes are searched depth first, which keeps
-    at most depth × (n_a + 1) of them.  A node of at most
-    ``leaf_limit`` leaves (default 2048) is enumerated and its sets scored.  Pruning as in :class:`Tree`: a node
-    whose bound is below the incumbent's threshold, when created or when popped.
+    Search (the driver's best first): the open node of the largest bound next, so the least upper
+    bound over the open nodes — the bound reported at the time limit — only falls; beyond
+    ``max_open`` open nodes or ``max_bytes`` of their stored weights (4 bytes per candidate of a
+    node: at most ~1 GB with the pending depth-first ones) new nodes are searched depth first,
+    which keeps at most depth × (n_a + 1) of them.  A node of at most ``leaf_limit`` leaves
+    (default 2048) is enumerated and its sets scored.
     """
 
     iters = 3                # Frank–Wolfe steps per child, from the parent's weights (3–5 fastest measured)
@@ -393,57 +337,29 @@ class ClusterTree:
     max_open = 200_000       # open nodes kept best first ...
     max_bytes = 256 << 20    # ... and the bytes of their stored weights (float32, the node's candidates)
 
-    def __init__(self, space: Space, incumbent: Incumbent, tick: Callable[[], None] | None = None,
-                 leaf_limit: int = 2048):
-        self.space, self.incumbent, self.tick, self.leaf_limit = space, incumbent, tick, leaf_limit
-        self.pruned = space.idle_sets
-        self.scored = 0
-        self.nodes = 0
+    def __init__(self, space: Space, leaf_limit: int = 2048):
+        self.space, self.leaf_limit = space, leaf_limit
         self.req = np.array(space.require, dtype=np.int64)
         self.Ws = [w[space.allowed] for w in space.windows]
         self.Fs = [w[self.req] for w in space.windows]
-        self._seq = 0
-        self._bytes = 0
-        self._heap: list = []        # open nodes, best first: (−bound, sequence, leaves, node, weights)
-        self._dive: list = []        # open nodes searched depth first (beyond max_open / max_bytes)
-        self._started = False
 
-    def open_bound(self) -> float:
-        """The largest bound (val) of a node still open: −∞ once complete (∞ before the search)."""
-        if not self._started:
-            return np.inf
-        return max([-e[0] for e in self._dive] + ([-self._heap[0][0]] if self._heap else []), default=-np.inf)
-
-    def search(self, deadline: float | None) -> float:
-        """Search (until ``deadline``); the open bound (val): −∞ when every node was resolved."""
-        import heapq
-
+    def root(self, tree) -> Children | None:
+        """The root as the one open child (the driver's ``root``), or its sets scored."""
+        tree.count(pruned=self.space.idle_sets)
         r, m = self.space.r, len(self.space.allowed)
         if r == 0:
-            self.incumbent.offer(self.req[None].copy(), leaves=True)
-            self.scored, self.pruned = 1, 0
-            return -np.inf
+            tree.incumbent.offer(self.req[None].copy(), leaves=True)
+            tree.count(scored=1)
+            return None
         if m < r:
-            return -np.inf
-        self._started = True
-        heap, dive = self._heap, self._dive
-        self._push(heap, dive, ((0, m, r),), None, np.inf, self.root_iters)
-        while heap or dive:
-            if deadline is not None and time.perf_counter() > deadline:
-                return self.open_bound()
-            entry = dive.pop() if dive else heapq.heappop(heap)
-            val, node, zs = -entry[0], entry[3], entry[4]
-            self._bytes -= sum(z.nbytes for z in zs)
-            if not val >= self.incumbent.need:
-                self.pruned += entry[2]
-                continue
-            self.nodes += 1
-            self._expand(heap, dive, node, zs, val)
-            if self.tick:
-                self.tick()
-        return -np.inf
+            return None
+        return self._children(tree, [((0, m, r),)], None, np.inf, self.root_iters)
 
-    def _expand(self, heap: list, dive: list, node: tuple, zs, cap: float) -> None:
+    def expand(self, tree, child) -> Children | None:
+        """The children of an open node (the driver's ``expand``): its largest split interval halved."""
+        ch, i = child
+        node, zs = ch.data[i]
+        ch.data[i] = None                               # its weights are not needed again
         sizes = [hi - lo if c < hi - lo else 0 for lo, hi, c in node]
         k = int(np.argmax(sizes))
         lo, hi, c = node[k]
@@ -454,20 +370,33 @@ class ClusterTree:
             zfull = [np.zeros(len(self.space.allowed)) for _ in zs]
             for zf, z in zip(zfull, zs):
                 zf[act] = z
-        for c1 in range(max(0, c - (hi - mid)), min(c, mid - lo) + 1):
-            part = tuple(iv for iv in ((lo, mid, c1), (mid, hi, c - c1)) if iv[2] > 0)
-            self._push(heap, dive, node[:k] + part + node[k + 1:], zfull, cap, self.iters)
+        kids = [node[:k] + tuple(iv for iv in ((lo, mid, c1), (mid, hi, c - c1)) if iv[2] > 0) + node[k + 1:]
+                for c1 in range(max(0, c - (hi - mid)), min(c, mid - lo) + 1)]
+        return self._children(tree, kids, zfull, ch.bounds[i], self.iters)
 
-    def _push(self, heap: list, dive: list, node: tuple, zfull, cap: float, iters: int) -> None:
-        """Score a small node's sets, or bound it and keep it open unless pruned."""
-        import heapq
+    def _children(self, tree, nodes: list, zfull, cap: float, iters: int) -> Children | None:
+        """Score the small nodes' sets; bound the others (at most ``cap``) as open children."""
+        bounds, leaves, data, nbytes = [], [], [], []
+        for node in nodes:
+            n_leaves = 1
+            for lo, hi, c in node:
+                n_leaves *= comb(hi - lo, c)
+            if n_leaves <= self.leaf_limit:
+                self._leaves(tree, node, n_leaves)
+                continue
+            val, z = self._bound(node, zfull, iters)
+            z = [x.astype(np.float32) for x in z]
+            bounds.append(min(val, cap))
+            leaves.append(n_leaves)
+            data.append((node, z))
+            nbytes.append(sum(x.nbytes for x in z))
+        if not bounds:
+            return None
+        return Children(np.array(bounds), np.array(leaves, dtype=object if max(leaves) >= 2 ** 62 else np.int64),
+                        data, nbytes=np.array(nbytes))
 
-        leaves = 1
-        for lo, hi, c in node:
-            leaves *= comb(hi - lo, c)
-        if leaves <= self.leaf_limit:
-            self._leaves(node, leaves)
-            return
+    def _bound(self, node: tuple, zfull, iters: int):
+        """The cluster bound of a node (val) and its relaxation's weights."""
         act = _members(node)
         sizes = np.array([hi - lo for lo, hi, _ in node])
         starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
@@ -476,29 +405,16 @@ class ClusterTree:
         zs = None
         if zfull is not None:
             zs = [_fill(zf[act], starts, seg, counts) for zf in zfull]
-        val, z = cluster_bound([W[act] for W in self.Ws], self.Fs, starts, seg, counts, zs, iters, self.space.g)
-        val = min(val, cap)
-        if not val >= self.incumbent.need:
-            self.pruned += leaves
-            return
-        self._seq += 1
-        entry = (-val, self._seq, leaves, node, [x.astype(np.float32) for x in z])
-        self._bytes += sum(x.nbytes for x in entry[4])
-        if len(heap) + len(dive) < self.max_open and self._bytes < self.max_bytes:
-            heapq.heappush(heap, entry)
-        else:
-            dive.append(entry)
+        return cluster_bound([W[act] for W in self.Ws], self.Fs, starts, seg, counts, zs, iters, self.space.g)
 
-    def _leaves(self, node: tuple, leaves: int) -> None:
-        from itertools import combinations
-
-        parts = [np.array(list(combinations(range(lo, hi), c)), dtype=np.int64).reshape(-1, c) for lo, hi, c in node]
+    def _leaves(self, tree, node: tuple, leaves: int) -> None:
+        parts = [subsets(hi - lo, c) + lo for lo, hi, c in node]
         pos = parts[0]
         for p in parts[1:]:
             pos = np.hstack([np.repeat(pos, len(p), axis=0), np.tile(p, (len(pos), 1))])
         sets = np.hstack([np.broadcast_to(self.req, (len(pos), len(self.req))), self.space.allowed[pos]])
-        self.scored += leaves
-        self.incumbent.offer(np.sort(sets, axis=1), leaves=True)
+        tree.count(scored=leaves)
+        tree.incumbent.offer(np.sort(sets, axis=1), leaves=True)
 
 
 def _members(node: tuple) -> np.ndarray:
@@ -514,3 +430,28 @@ def _fill(z: np.ndarray, starts: np.ndarray, seg: np.ndarray, counts: np.ndarray
         tot = np.add.reduceat(z, starts)
         z = np.minimum(z * (counts / tot)[seg], 1.0)
     return z
+
+
+def qr_greedy(W: np.ndarray, r: int) -> np.ndarray:
+    """Greedy maximum volume: the first ``r`` pivots of QR with column pivoting.
+
+    Parameters
+    ----------
+    W : ndarray, (n_cand, d)
+        One row per candidate.
+    r : int
+        Number of rows to choose.
+
+    Returns
+    -------
+    ndarray of int
+        Row indices, in pivot order.
+    """
+    from scipy.linalg import qr
+
+    _, _, piv = qr(np.asarray(W, float).T, mode="economic", pivoting=True)
+    if len(piv) >= r:
+        return piv[:r]
+    rest = np.setdiff1d(np.arange(len(W)), piv)          # d < r: pad with the largest remaining rows
+    nrm = np.linalg.norm(W[rest], axis=1)
+    return np.concatenate([piv, rest[np.argsort(-nrm)][: r - len(piv)]])
