@@ -11,6 +11,9 @@ model in a transient analysis, compared with the control stage, and spillover.
 * :func:`newmark` — direct integration of the full model M ü + C u̇ + K u = B F_a(t):
   Newmark average acceleration (HHT-α optional), the sparse factorisation done
   once, output DOFs stored per step.
+* :func:`transient_bytes`, :func:`check_transient_size` — the memory a transient will hold (results,
+  the control stage's response on the same grid, a sampled force's states), estimated and refused
+  with the numbers before anything is allocated; :func:`stored_bytes` what a finished case keeps.
 * :func:`closed_loop_spillover` — the control stage's gains fed back through
   sensors on the n_v-mode model (or the full model): eigenvalues, stability,
   the least damped residual pole; :func:`spillover` chooses the feedback

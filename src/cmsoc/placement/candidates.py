@@ -58,7 +58,7 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
     """The candidates of ``spec`` (a kind or a list of names) and their modal participation.
 
     ``options`` is a :class:`CandidateOptions` or any object with its attributes (the
-    validated :class:`~cmsoc.config.SearchSettings`).
+    validated :class:`~cmsoc.settings.CandidateRole` of a search).
     """
     sections, max_length, positions = options.sections, options.max_length, options.positions
     notes: list[str] = []

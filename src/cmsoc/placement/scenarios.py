@@ -217,7 +217,8 @@ def _nominal_candidates(study: Study, n_m: int):
     if cfg is None:
         raise InputError("search", "the configuration has no [search] section", file=study.name)
     try:
-        c = build_candidates(study.model, analysis(study).modes_upto(n_m), cfg.candidates, study.actuators, n_m, cfg)
+        c = build_candidates(study.model, analysis(study).modes_upto(n_m), cfg.candidates, study.actuators, n_m,
+                             cfg.candidate_role)
     except InputError as err:
         raise err.with_file(study.name) from None
     drop = set(cfg.exclude)

@@ -125,7 +125,7 @@ def _candidates(study: Study, cfg) -> dict:
         raise InputError("search.modes", f"{n_max} modes requested, the model has {cap}", file=study.name)
     modes = analysis(study).modes_upto(n_max)
     try:
-        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg)
+        cands = {n: build_candidates(study.model, modes, cfg.candidates, study.actuators, n, cfg.candidate_role)
                  for n in cfg.modes}
         if cfg.exclude:
             cands = {n: _without(c, _names_to_indices(c, cfg.exclude, "exclude")) for n, c in cands.items()}
