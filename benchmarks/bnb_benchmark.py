@@ -13,7 +13,7 @@ k cos(kπx), smooth and strongly correlated: a hard case for the bound), or
 
 * QR — QR with column pivoting on the leading window (greedy maximum volume),
 * swap — steepest swap descent from QR (cmsoc.placement.bnb.swap_descent),
-* LS — the project's multi-start swap local search (cmsoc.placement.optimiser,
+* LS — the project's multi-start swap local search (cmsoc.placement.local_search,
   its best κ / best score),
 * BnB — branch and bound (warm start QR + swap), its status, proven bound and gap,
   nodes and seconds,
@@ -42,7 +42,7 @@ import numpy as np
 
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
 from cmsoc.placement.enumerate import Tally
-from cmsoc.placement.optimiser import local_search
+from cmsoc.placement.local_search import local_search
 from cmsoc.placement.scoring import Scorer
 from cmsoc.analysis import analysis
 

@@ -17,7 +17,7 @@ from cmsoc.config import Symmetry
 from cmsoc.engine.relaxation import kappa_lower_bound
 from cmsoc.placement.candidates import CandidateOptions, build_candidates, canonical
 from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
-from cmsoc.placement.optimiser import local_search
+from cmsoc.placement.local_search import local_search
 from cmsoc.placement.scoring import Scorer
 from cmsoc.placement.search import run_search
 from cmsoc.structural import structural_stage

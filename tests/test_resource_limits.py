@@ -222,7 +222,7 @@ def test_the_full_model_loop_is_not_decomposed_twice(frame):
 def test_seen_sets_count_each_set_once_exact_and_hashed():
     """Exact keys (n^{n_a} < 2⁶³) and hashed ones (beyond): the first of equal rows is new, a row met before
     is not, across calls and the merges of the sorted runs."""
-    from cmsoc.placement.optimiser import SeenSets
+    from cmsoc.placement.local_search import SeenSets
 
     rng = np.random.default_rng(0)
     for n, k in ((1000, 3), (10**6, 4)):
@@ -242,7 +242,7 @@ def test_a_million_positions_local_search_is_bounded():
     """A million candidates, n_a = 2 (the fuzz's beam `positions = 1e6`: 3 GiB in 59 s): each step scores a
     sample of the 2e6-set neighbourhood, the search stops at its budget, each set is tallied once, and the
     memory stays small.  A budget of 400,000 scorings keeps the test fast; the default is LOCAL_MAX_SCORED."""
-    from cmsoc.placement.optimiser import local_search
+    from cmsoc.placement.local_search import local_search
     from cmsoc.placement.scoring import Scorer
     from cmsoc.placement.tally import Tally
 

@@ -21,7 +21,7 @@ from cmsoc.jsonout import dumps
 from cmsoc.modal import Modes
 from cmsoc.report.views import (EXPLICIT_WEIGHTS_NOTE, NAMES_SHOWN, ControlView, ExportView, ManeuverView, ModesView,
                                 SearchCommandView, StructuralView, VerifyView, verification_error)
-from cmsoc.results import ManeuverCase, VerificationCase, structural_dict
+from cmsoc.stage_results import ManeuverCase, VerificationCase, structural_dict
 from helpers import CONFIGS, ROOT, parse_json, run_cli
 
 SIG4 = 5e-4          # a number printed with 4 significant digits ('.4g') is within half a unit of its 4th digit

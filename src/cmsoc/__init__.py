@@ -50,8 +50,8 @@ _API = {
     # the numerical core
     "modal_analysis": "modal", "structural_stage": "structural", "actuator_set": "structural",
     # results and errors
-    "StructuralResult": "structural", "ControlCase": "results", "VerificationCase": "results",
-    "ManeuverCase": "results", "SearchResult": "placement.search",
+    "StructuralResult": "structural", "ControlCase": "stage_results", "VerificationCase": "stage_results",
+    "ManeuverCase": "stage_results", "SearchResult": "placement.search",
     "CmsocError": "errors", "InputError": "errors", "SolverError": "errors", "ControlError": "errors",
 }
 

@@ -3,7 +3,7 @@
 
 Notebooks and the command line call these functions; they read settings
 objects only (never raw configuration tables) and return the result types of
-:mod:`cmsoc.results`.  Damping precedence has its one home in :func:`damping`.
+:mod:`cmsoc.stage_results`.  Damping precedence has its one home in :func:`damping`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from .analysis import analysis
 from .settings import Case, ManeuverSettings, Study, VerificationSettings
 from .errors import ControlError, InputError, SolverError
 from .modal import modal_damping_of, modes_within
-from .results import ControlCase, ManeuverCase, VerificationCase
+from .stage_results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
 from .tolerances import (FULL_SPILLOVER_LIMIT, TRANSIENT_MEMORY_LIMIT, VERIFY_FREQUENCY_FACTOR, gib,
                          relative_rank)

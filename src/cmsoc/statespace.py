@@ -173,7 +173,7 @@ def state_space(study, case, loop: str = "closed", coordinates: str = "modal") -
 def case_state_space(study, case, control=None, dof: bool | None = None,
                      dof_field: str = "dof") -> CaseStateSpace:
     """The state-space systems of ``case`` (a :class:`~cmsoc.config.Case` of ``study`` or its name)
-    through the control stage (``control``: its :class:`~cmsoc.results.ControlCase`, computed when not
+    through the control stage (``control``: its :class:`~cmsoc.stage_results.ControlCase`, computed when not
     given).
 
     Parameters

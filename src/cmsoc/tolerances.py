@@ -326,7 +326,7 @@ RICCATI_NOTE_SECONDS = 5.0
 # above puts the edge at ~3,500 elements a member.  Refused before meshing, as a size limit.
 MAX_LINE_DIVISIONS = 4000
 
-# -- the placement search's local search (cmsoc.placement.optimiser) --------------------------------------------
+# -- the placement search's local search (cmsoc.placement.local_search) --------------------------------------------
 # LOCAL_NEIGHBOURHOOD: swap sets one descent step scores at most.  The whole swap neighbourhood has
 # n_a·(n_cand − n_a) sets (the frame's 779 node pairs, n_a = 2: 1,554); beyond this a seeded sample of the
 # candidates outside the set is swapped in (a million beam positions, n_a = 2: 2e6 sets a step, 5 s a step

@@ -49,7 +49,7 @@ from ..engine.relaxation import KappaBound, kappa_lower_bound
 from ..engine.subsets import combination_chunks
 from .enumerate import EnumerationOptions, exhaustive
 from .objective import objective as as_objective
-from .optimiser import local_search
+from .local_search import local_search
 from .scoring import Scorer, Scores
 from .tally import Tally, concat, row_keys
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..results import ControlCase
+from ..stage_results import ControlCase
 from ..engine.relaxation import KappaBound
 from .decision import Check, Decision
 from .objective import objective as as_objective

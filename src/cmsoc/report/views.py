@@ -141,8 +141,8 @@ class StructuralView:
     cases: tuple                          # (case name, structural.StructuralResult) per case
 
     def to_dict(self) -> dict:
-        """``structural --json``: one :func:`cmsoc.results.structural_dict` per case."""
-        from ..results import structural_dict
+        """``structural --json``: one :func:`cmsoc.stage_results.structural_dict` per case."""
+        from ..stage_results import structural_dict
         return {"cases": [structural_dict(name, r) for name, r in self.cases]}
 
     def lines(self) -> list[str]:
@@ -169,7 +169,7 @@ class ControlView:
 
     @classmethod
     def build(cls, pairs) -> ControlView:
-        """The view of ``pairs`` of (case, :class:`~cmsoc.results.ControlCase`)."""
+        """The view of ``pairs`` of (case, :class:`~cmsoc.stage_results.ControlCase`)."""
         pairs = list(pairs)
         return cls(tuple(r for _, r in pairs),
                    any(c.control.explicit_weights for c, r in pairs if r.law is not None))
