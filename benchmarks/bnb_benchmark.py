@@ -40,8 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
-from cmsoc.placement.enumerate import Tally
+from cmsoc.placement.bnb import BnBOptions, branch_and_bound
+from cmsoc.engine.volume import qr_greedy
+from cmsoc.placement.incumbent import swap_descent
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.local_search import local_search
 from cmsoc.placement.scoring import Scorer
 from cmsoc.analysis import analysis

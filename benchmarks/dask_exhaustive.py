@@ -28,7 +28,8 @@ from math import comb
 import numpy as np
 
 from cmsoc.placement.exhaustive_dask import DaskOptions, default_chunks, exhaustive_distributed
-from cmsoc.placement.enumerate import Tally, exhaustive
+from cmsoc.placement.enumerate import exhaustive
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.scoring import Scorer
 from cmsoc.threads import single_threaded_blas
 from timing import best_of

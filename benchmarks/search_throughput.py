@@ -42,7 +42,9 @@ from math import ceil, comb
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from cmsoc.placement.enumerate import EnumerationOptions, Tally, combination_chunks, exhaustive, summarise
+from cmsoc.placement.enumerate import EnumerationOptions, exhaustive, summarise
+from cmsoc.engine.subsets import combination_chunks
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.scoring import Scorer
 
 N = 300

@@ -8,7 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cmsoc.placement.bnb import BnBOptions, branch_and_bound, qr_greedy, swap_descent
+from cmsoc.placement.bnb import BnBOptions, branch_and_bound
+from cmsoc.engine.volume import qr_greedy
+from cmsoc.placement.incumbent import swap_descent
 from cmsoc.placement.scoring import Scorer
 
 from helpers import damage_row

@@ -18,7 +18,8 @@ from cmsoc.engine import checkpoint as ck
 from cmsoc.errors import InputError
 from cmsoc.placement import bnb_dask, exhaustive_dask
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound, root_children
-from cmsoc.placement.enumerate import Tally, chunk_plan, exhaustive_chunk, merge_chunks
+from cmsoc.placement.enumerate import chunk_plan, exhaustive_chunk, merge_chunks
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.scoring import Scorer
 from helpers import DATA
 

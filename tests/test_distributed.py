@@ -13,7 +13,8 @@ import pytest
 
 from cmsoc.errors import InputError
 from cmsoc.placement.candidates import build_candidates
-from cmsoc.placement.enumerate import Tally, chunk_plan, exhaustive, exhaustive_chunk, merge_chunks, sample_hint
+from cmsoc.placement.enumerate import chunk_plan, exhaustive, exhaustive_chunk, merge_chunks, sample_hint
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.scoring import Scorer
 
 distributed = pytest.importorskip("distributed")

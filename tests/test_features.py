@@ -90,7 +90,7 @@ def test_damping_forms(shaft):
     np.testing.assert_allclose(np.diag(p.Delta), 2 * np.array([0.01, 0.02, 0.03]) * shaft.modes.omega[:3])
     import dataclasses
 
-    from cmsoc.config import Rayleigh
+    from cmsoc.settings import Rayleigh
     control = dataclasses.replace(case.control, rayleigh=Rayleigh(alpha=0.5, beta=1e-4), damping_ratio=None)
     p2 = modal_problem(shaft, dataclasses.replace(case, control=control))
     np.testing.assert_allclose(np.diag(p2.Delta), 0.5 + 1e-4 * shaft.modes.omega[:3] ** 2)

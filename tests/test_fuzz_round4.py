@@ -11,7 +11,6 @@ import pytest
 from cmsoc.errors import InputError
 from cmsoc.placement import bnb_dask
 from cmsoc.placement.bnb import BnBOptions, branch_and_bound, root_children
-from cmsoc.placement.robust import RobustScorer
 from cmsoc.placement.scoring import Scorer
 
 

@@ -13,10 +13,12 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from cmsoc import thesis as th
-from cmsoc.config import Symmetry
+from cmsoc.settings import Symmetry
 from cmsoc.engine.relaxation import kappa_lower_bound
 from cmsoc.placement.candidates import CandidateOptions, build_candidates, canonical
-from cmsoc.placement.enumerate import Tally, combination_chunks, exhaustive, pareto_mask
+from cmsoc.placement.enumerate import exhaustive, pareto_mask
+from cmsoc.engine.subsets import combination_chunks
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.local_search import local_search
 from cmsoc.placement.scoring import Scorer
 from cmsoc.placement.search import run_search

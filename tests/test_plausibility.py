@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import cmsoc
-from cmsoc.config import Case, Sensors, load_study, study_from_dict
+from cmsoc.config import Case, Sensors, load_study
 from cmsoc.errors import InputError
 from cmsoc.model import plausibility as pl
 from cmsoc.model.plausibility import ImplausibleInputWarning, check_material, check_model

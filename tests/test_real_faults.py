@@ -27,7 +27,8 @@ import cmsoc.tolerances
 from cmsoc.errors import InputError
 from cmsoc.engine import checkpoint as dist        # the one checkpoint module (its checksum)
 from cmsoc.placement.exhaustive_dask import DaskOptions, exhaustive_distributed
-from cmsoc.placement.enumerate import EnumerationOptions, Tally, exhaustive
+from cmsoc.placement.enumerate import EnumerationOptions, exhaustive
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.methods import METHODS, GroupProblem
 from cmsoc.placement.scoring import Scorer
 from cmsoc.placement.search import run_search

@@ -8,7 +8,6 @@ SAP2000 periods printed there, or a closed form.
 
 from __future__ import annotations
 
-import io
 import json
 import re
 from pathlib import Path

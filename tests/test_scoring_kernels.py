@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cmsoc.placement.candidates import canonical
-from cmsoc.placement.enumerate import EnumerationOptions, Tally, exhaustive, pareto_mask
+from cmsoc.placement.enumerate import EnumerationOptions, exhaustive, pareto_mask
+from cmsoc.placement.tally import Tally
 from cmsoc.placement.scoring import Scorer, rounding_bound
 
 from helpers import damage_row

@@ -13,8 +13,9 @@ import sys
 import pytest
 
 from cmsoc import InputError
-from cmsoc.config import (Case, ControlSettings, ManeuverSettings, Rayleigh, SearchSettings, Symmetry,
-                          VerificationSettings, Weights, load_study, study_from_dict)
+from cmsoc.config import load_study, study_from_dict
+from cmsoc.settings import (Case, ControlSettings, ManeuverSettings, Rayleigh, SearchSettings, Symmetry,
+                            VerificationSettings, Weights)
 from helpers import CONFIGS
 
 FRAME_TEXT = (CONFIGS / "frame.toml").read_text(encoding="utf-8")

@@ -33,9 +33,9 @@ __version__ = "0.2.0"
 
 _API = {
     # configuration and settings
-    "load_study": "config", "study_from_dict": "config", "Study": "config", "Case": "config",
-    "ControlSettings": "config", "Weights": "config", "Rayleigh": "config", "Sensors": "config",
-    "VerificationSettings": "config", "ManeuverSettings": "config", "SearchSettings": "config",
+    "load_study": "config", "study_from_dict": "config", "Study": "settings", "Case": "settings",
+    "ControlSettings": "settings", "Weights": "settings", "Rayleigh": "settings", "Sensors": "settings",
+    "VerificationSettings": "settings", "ManeuverSettings": "settings", "SearchSettings": "settings",
     # models from typed specs (no TOML needed)
     **{name: "model.spec" for name in ("FrameSpec", "Material", "SectionSpec", "ElementSpec", "LineSpec",
                                        "SupportSpec", "PointMassSpec", "TieSpec", "RigidBodySpec", "LumpedSpec",

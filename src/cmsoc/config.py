@@ -11,8 +11,8 @@ raises :class:`~cmsoc.errors.InputError` naming the file and the field, e.g.
 
 A :class:`Study` can also be built in Python: :func:`study_from_dict` takes
 the same tables as the TOML file, and every settings class can be made
-directly (``ControlSettings(weights=Weights(effort=10.0))``).  The settings
-names are re-exported here (``from cmsoc.config import Study, SearchSettings``).
+directly (``ControlSettings(weights=Weights(effort=10.0))``); they live in
+:mod:`cmsoc.settings`.
 """
 
 from __future__ import annotations
@@ -25,13 +25,10 @@ from typing import Any, Mapping
 from . import actuators as act
 from .errors import InputError
 from .tolerances import MAGNITUDE_LIMIT
-from .settings import (CANDIDATE_KINDS, CONTROL_ROUTES, DECISION_CRITERIA, MANEUVER_METHODS,  # noqa: F401
-                       MODEL_TYPES, SEARCH_LOADS, SEARCH_METHOD_ALIASES, SEARCH_METHODS, SEARCH_OBJECTIVES,
-                       ROBUST_KINDS, SYMMETRY_AXES, VERIFICATION_METHODS, Case, ControlSettings, ManeuverSettings,
-                       Rayleigh, Scenario, SearchSettings, Sensors, Study, Symmetry, VerificationSettings, Weights,
-                       integer, number, numbers_, short, strings, text)
+from .settings import (SEARCH_METHOD_ALIASES, SYMMETRY_AXES, Case, ControlSettings, ManeuverSettings,
+                       Rayleigh, Scenario, SearchSettings, Sensors, Study, Symmetry, VerificationSettings, Weights)
 
-from .tables import Table, check  # noqa: E402,F401  (the TOML table reader, shared with config_model)
+from .tables import Table, check  # noqa: E402  (the TOML table reader, shared with config_model)
 
 
 def _built(make, path: str | None = None, rename: Mapping[str, str] | None = None):

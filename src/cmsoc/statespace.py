@@ -281,7 +281,7 @@ def _study_case(study, case):
     """``case`` as one of ``study``'s cases: the case itself (the same object, or an equal one), or the
     case of that name.  Anything else is an InputError naming the argument: a study that is not one,
     None, a number, an unknown name, a case of another study."""
-    from .config import Study
+    from .settings import Study
     from .errors import InputError
 
     if not isinstance(study, Study):

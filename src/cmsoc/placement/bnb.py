@@ -61,9 +61,8 @@ import numpy as np
 
 from ..engine.tree import Tree
 from ..engine.volume import ClusterBranching, MemberBranching, Space
-from ..engine.relaxation import kappa_lower_bound, relaxation_weights
-from ..engine.volume import qr_greedy
-from .incumbent import Incumbent, swap_descent
+from ..engine.relaxation import kappa_lower_bound
+from .incumbent import Incumbent
 from .objective import objective as as_objective
 from .robust import RobustScorer, as_models
 from .scoring import Scorer, Scores
@@ -71,8 +70,7 @@ from .scoring import Scorer, Scores
 SMOOTH_COS = 0.95      # branching "auto": cluster branching when consecutive candidates are this collinear ...
 AUTO_PROBE = 1.0       # ... and the member tree has not finished in this many seconds
 
-__all__ = ["BnBOptions", "BnBProgress", "BnBResult", "RobustScorer", "branch_and_bound", "qr_greedy",
-           "relaxation_weights", "root_children", "smooth_candidates", "swap_descent"]
+__all__ = ["BnBOptions", "BnBProgress", "BnBResult", "branch_and_bound", "root_children", "smooth_candidates"]
 
 
 @dataclass(frozen=True)

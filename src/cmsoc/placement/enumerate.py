@@ -37,9 +37,8 @@ from .tally import ChunkSummary, Tally, empty_scores, pareto_mask, ranked, reduc
 
 WARM_FROM = 1 << 20          # enumerations of this many sets or more start from a sample's filters (16,384 sets)
 
-__all__ = ["BLOCK", "ChunkSummary", "EnumerationOptions", "PrefixChunk", "PrefixSummary", "Tally", "chunk_plan",
-           "combination_chunks", "exhaustive", "exhaustive_chunk", "merge_chunks", "pareto_mask", "sample_hint",
-           "summarise"]
+__all__ = ["BLOCK", "ChunkSummary", "EnumerationOptions", "PrefixChunk", "PrefixSummary", "chunk_plan", "exhaustive",
+           "exhaustive_chunk", "merge_chunks", "pareto_mask", "sample_hint", "summarise"]
 
 
 @dataclass(frozen=True, kw_only=True)
