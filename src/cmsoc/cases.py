@@ -19,8 +19,7 @@ from .errors import ControlError, InputError, SolverError
 from .modal import modal_damping_of, modes_within
 from .stage_results import ControlCase, ManeuverCase, VerificationCase
 from .structural import StructuralResult, actuator_set
-from .tolerances import (FULL_SPILLOVER_LIMIT, TRANSIENT_MEMORY_LIMIT, VERIFY_FREQUENCY_FACTOR, gib,
-                         relative_rank)
+from .tolerances import FULL_SPILLOVER_LIMIT, VERIFY_FREQUENCY_FACTOR, relative_rank
 
 __all__ = ["structural_case", "modal_problem", "initial_state", "damping", "control_case", "verify_case",
            "maneuver_case", "output_matrix", "sensor_matrix", "sensor_rows", "stroke_rows", "sensor_spillover"]
@@ -153,7 +152,8 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     Raises
     ------
     InputError
-        Naming ``route`` when it is neither route.
+        Naming ``route`` when it is neither route, and ``<case>.modes`` (with the file) when the dense
+        solution is estimated beyond ``RICCATI_TIME_LIMIT`` (:func:`cmsoc.control.problem.check_size`).
     """
     if route not in ctl.ROUTES:
         raise InputError("route", f"unknown route {route!r} ({', '.join(ctl.ROUTES)})", file=study.name)
@@ -165,6 +165,9 @@ def control_case(study: Study, case: Case, route: str = "riccati", cross_check: 
     problem = modal_problem(study, case, actuators)
     try:
         law, agreement, notes = ctl.solve_checked(problem, route, st.A_bar, st.B_a_bar, cross_check)
+    except InputError as err:           # a solution too large to start (control.problem.check_size): the case's n_m
+        field = f"{case.field}.modes" if err.field == "modes" else err.field
+        raise InputError(field, err.message, file=err.file or study.name) from None
     except (ControlError, np.linalg.LinAlgError) as err:
         return ControlCase(name=case.name, structural=st, problem=problem, x0=x0, diagnostics=tuple(diag + [str(err)]))
     diag += notes
@@ -301,29 +304,23 @@ def default_verification_modes(study: Study, n_m: int) -> int:
     return modes_within(analysis(study).modes_upto, n_m, study.model.max_modes, 4 * largest)
 
 
-def _check_transient_size(s: VerificationSettings, n_v: int, n_out: int, file: str) -> None:
-    """Refuse, with the numbers, a transient whose sample arrays would not fit TRANSIENT_MEMORY_LIMIT:
-    round(t_end/dt) + 1 samples of 2·n_v complex modal states and 3 outputs each (the response, the
-    control stage's, the passive one), and as many force samples per load step.  The field named is
-    dt when it is below its default, else t_end."""
-    count = lambda x: f"{x:,.0f}" if x < 1e15 else f"{x:.3g}"
-    size = lambda b: gib(b) if b < 2.0**30 * 1e12 else f"{b / 2**30:.3g} GiB"
-    samples = s.t_end / s.dt + 1
-    need = samples * 8.0 * (4 * n_v + 3 * n_out + 2)
-    if need > TRANSIENT_MEMORY_LIMIT:
-        field = "verification.dt" if s.dt < VerificationSettings().dt else "verification.t_end"
-        raise InputError(field, f"t_end = {s.t_end:g} s at dt = {s.dt:g} s is {count(samples)} samples of {n_v} "
-                                f"modes: about {size(need)}, more than the limit of {gib(TRANSIENT_MEMORY_LIMIT)}; "
-                                "give a larger dt or a shorter t_end", file=file)
-    step = s.load_step if isinstance(s.load_step, (int, float)) and not isinstance(s.load_step, bool) else None
-    if step is not None and step > 0:
-        samples = s.t_end / step + 1
-        need = samples * 8.0 * (4 * n_v + 4)
-        if need > TRANSIENT_MEMORY_LIMIT:
-            raise InputError("verification.load_step", f"t_end = {s.t_end:g} s at load_step = {step:g} s is "
-                                                       f"{count(samples)} force samples: about {size(need)}, more "
-                                                       f"than the limit of {gib(TRANSIENT_MEMORY_LIMIT)}; give a "
-                                                       "larger load_step", file=file)
+def _check_transient_size(s: VerificationSettings, n_v: int, n_m: int, n_out: int, n_a: int, load_step,
+                          file: str) -> None:
+    """Refuse, with the numbers and before any of it is allocated, a transient whose memory
+    (:func:`cmsoc.verify.check_transient_size`) exceeds TRANSIENT_MEMORY_LIMIT: the dt grid, t_end/dt + 1
+    samples, unless the modal route reports at the load steps instead; and the grid of a force sampled at
+    ``load_step`` (its samples and the modal states stepped at each, :func:`cmsoc.verify.load_step_samples`).
+    For Newmark the load-step grid's words are an upper bound (it steps no modal states)."""
+    from . import verify as vf
+
+    try:
+        if load_step is None or s.method != "modal":
+            vf.check_transient_size(s.t_end / s.dt + 1.0, n_v, n_m, n_out, n_a, dt=s.dt, t_end=s.t_end)
+        if load_step is not None:
+            vf.check_transient_size(float(vf.load_step_samples(s.t_end, load_step)), n_v, n_m, n_out, n_a,
+                                    sampled=True, dt=s.dt, t_end=s.t_end, step_given=load_step == s.load_step)
+    except InputError as err:
+        raise err.with_file(file) from None
 
 
 def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) -> VerificationCase:
@@ -338,11 +335,15 @@ def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) ->
         case = dataclasses.replace(case, initial_modal=tuple(eta0), initial_displacement=None)
         diag.append("initial state: static deformation under verification.initial_loads (F_dist); its components "
                     "in modes beyond n_m are kept in the verification model; Newmark starts from it exactly")
-    _check_transient_size(s, n_v, len(s.outputs), study.name)
+    n_out, n_a = len(s.outputs), len(case.actuators)
+    _check_transient_size(s, n_v, n_m, n_out, n_a, s.load_step, study.name)
     cc = control_case(study, case)
     diag += [d for d in cc.diagnostics if d not in diag]
     if cc.law is None:
         return VerificationCase.failed(case.name, s.method, n_v, s.outputs, cc, diag or ["no control-stage solution"])
+    step = vf.force_load_step(cc.flow.diagonal, s.dt, s.load_step)
+    if step != s.load_step:                 # a defective closed loop: its force is sampled (at most Δt apart)
+        _check_transient_size(s, n_v, n_m, n_out, n_a, step, study.name)
     damp = damping(study, case, n_v)
     if s.method == "newmark" and damp.source == "damping_ratio" and np.any(damp.delta > 0):
         raise InputError("control.damping_ratio", "Newmark integrates the full model and needs a damping matrix: "
@@ -362,7 +363,8 @@ def _verify(study: Study, case: Case, s: VerificationSettings, progress=None) ->
     diag += notes
     try:
         run = vf.transient(mm, x0, force, vf.Integration(method=s.method, dt=s.dt, t_end=s.t_end,
-                                                         hht_alpha=s.hht_alpha), q_static, progress)
+                                                         hht_alpha=s.hht_alpha), q_static, progress,
+                           controlled=n_m)
     except (SolverError, np.linalg.LinAlgError) as err:      # degenerate physics: a diagnostic, not a crash
         return VerificationCase.failed(case.name, s.method, n_v, s.outputs, cc,
                                        diag + [f"the transient could not be computed: {err}"])

@@ -338,21 +338,29 @@ def verify(config: Path = ConfigArg, case: Optional[str] = CaseOpt,
     with _flags(flagged, config.name):        # VerificationSettings checks the flags' values as the file's
         settings = dataclasses.replace(study.verification or VerificationSettings(), **given)
     _check_plots(config, plots)
-    with _flags(flagged, config.name):
-        from .progress import Progress, each
-        with Progress(quiet, unit="steps", transient=True) as steps:
-            results = [verify_case(study, c, settings, progress=steps.task(f"{c.name}: Newmark")
-                                   if settings.method == "newmark" else None) for c in each(
-                _cases(study, config, case, (study.verification or VerificationSettings()).case),
-                f"verification ({settings.method})", "cases", quiet)]
-    if plots is not None:
-        from .report.plots import verification_figures
-        with _plot_folder(config, plots) as folder:
-            for r in each(results, "figures", "cases", quiet):
-                if len(r.times):
-                    _save(verification_figures(r), folder, r.name)
+    cases = _cases(study, config, case, (study.verification or VerificationSettings()).case)
+    from .progress import Progress, each
     from .report.views import VerifyView
-    _emit(VerifyView(tuple(results)), as_json)
+
+    def verified(folder: Path | None):
+        """One case at a time: verified, its figures saved, then only what the view prints is kept
+        (VerifyView.summarised drops the histories), so the memory is one case's, not every case's."""
+        with _flags(flagged, config.name), Progress(quiet, unit="steps", transient=True) as steps:
+            for c in each(cases, f"verification ({settings.method})", "cases", quiet):
+                r = verify_case(study, c, settings, progress=steps.task(f"{c.name}: Newmark")
+                                if settings.method == "newmark" else None)
+                if folder is not None and len(r.times):
+                    from .report.plots import verification_figures
+                    _save(verification_figures(r), folder, r.name)
+                yield r
+                del r                     # not held while the next case is verified
+
+    if plots is None:
+        view = VerifyView.summarised(verified(None))
+    else:
+        with _plot_folder(config, plots) as folder:
+            view = VerifyView.summarised(verified(folder))
+    _emit(view, as_json)
 
 
 @app.command()

@@ -140,6 +140,28 @@ def load_step_grid(t_end: float, steps) -> np.ndarray:
     return np.array(times)
 
 
+def load_step_samples(t_end: float, steps) -> int:
+    """The number of times :func:`load_step_grid` gives for ``t_end`` and ``steps``, counted without
+    building the grid (the size estimate before work must not allocate what it estimates)."""
+    if np.isscalar(steps):
+        steps = [(float(steps), t_end)]
+    count, t = 1, 0.0
+    for h, until in steps:
+        n = int(round((min(until, t_end) - t) / h))
+        if n >= 1:
+            count, t = count + n, t + h * n               # the grid's last time, as load_step_grid forms it
+    return count + 1 if t < t_end - 1e-12 else count
+
+
+def force_load_step(diagonal: bool, dt: float, load_step=None):
+    """The load step the control stage's force is sampled at: ``load_step`` when one is given, else for a
+    defective closed loop (``diagonal`` False: repeated roots, no closed form) min(Δt, DEFECTIVE_LOAD_STEP),
+    else None (the closed form)."""
+    if load_step is None and not diagonal:
+        return min(dt, DEFECTIVE_LOAD_STEP)
+    return load_step
+
+
 def sample(force, t_end: float, steps) -> SampledForce:
     times = load_step_grid(t_end, steps)
     return SampledForce(times, force(times))
@@ -160,7 +182,7 @@ def applied_force(flow, gains: np.ndarray, t_end: float, dt: float, load_step=No
     """
     notes = []
     if load_step is None and not flow.diagonal:
-        load_step = min(dt, DEFECTIVE_LOAD_STEP)
+        load_step = force_load_step(False, dt)
         notes.append(f"closed loop has repeated roots: the force is sampled at load step {load_step:g} s")
     if load_step is None:
         return control_force(flow, gains), notes
@@ -803,11 +825,14 @@ def stored_bytes(samples: float, n_out: int) -> float:
 
 
 def check_transient_size(samples: float, n_v: int, n_m: int, n_out: int, n_a: int = 0, *, sampled: bool = False,
-                         dt: float, t_end: float, kept: float = 0.0, kept_cases: int = 0) -> float:
+                         dt: float, t_end: float, kept: float = 0.0, kept_cases: int = 0,
+                         step_given: bool = True) -> float:
     """Refuse, with the numbers, a verification transient whose :func:`transient_bytes` (plus ``kept``
     bytes of ``kept_cases`` earlier cases still held, :func:`stored_bytes`) exceed
-    ``TRANSIENT_MEMORY_LIMIT``.  The field named is ``verification.load_step`` for a sampled force,
-    ``verification.dt`` when dt is below its default, else ``verification.t_end``.
+    ``TRANSIENT_MEMORY_LIMIT``.  The field named is ``verification.load_step`` for a force sampled at a
+    load step the user gave, else ``verification.dt`` when dt is below its default, else
+    ``verification.t_end`` (``step_given`` False: a defective closed loop's force, sampled at
+    :func:`force_load_step`, min(Δt, DEFECTIVE_LOAD_STEP)).
 
     Returns
     -------
@@ -827,8 +852,12 @@ def check_transient_size(samples: float, n_v: int, n_m: int, n_out: int, n_a: in
     count = f"{samples:,.0f}" if samples < 1e15 else f"{samples:.3g}"
     size = gib(need + kept) if need + kept < 2.0**30 * 1e12 else f"{(need + kept) / 2**30:.3g} GiB"
     others = f" with the {kept_cases} case(s) before it ({gib(kept)})" if kept_cases and kept > 0 else ""
-    if sampled:
+    if sampled and step_given:
         field, grid, fix = "verification.load_step", "in load steps", "give a larger load_step"
+    elif sampled:
+        field = "verification.dt" if dt < VerificationSettings().dt else "verification.t_end"
+        grid = "in load steps of min(dt, DEFECTIVE_LOAD_STEP)"
+        fix = "the closed loop has repeated roots, so its force is sampled: give a larger dt or a shorter t_end"
     else:
         field = "verification.dt" if dt < VerificationSettings().dt else "verification.t_end"
         grid, fix = f"at dt = {dt:g} s", "give a larger dt or a shorter t_end"

@@ -88,12 +88,13 @@ class _Propagator:
         self.scale = s.astype(float)
         self.Mb = Mb
         norm = float(np.abs(Mb).sum(axis=0).max())
-        steps = max(1, int(np.ceil(self.span * norm / theta)))
-        m = max(1, int(np.ceil(np.sqrt(steps + 1))))
-        self.dense = (steps <= max_steps and self.span > 0
-                      and m * k * k * np.dtype(self.dtype).itemsize <= PROPAGATOR_MEMORY)
+        want = max(1.0, float(np.ceil(self.span * norm / theta)))     # a float: span·‖M_b‖ may exceed any int
+        m_want = float(np.ceil(np.sqrt(want + 1.0)))
+        self.dense = bool(want <= max_steps and self.span > 0
+                          and m_want * k * k * np.dtype(self.dtype).itemsize <= PROPAGATOR_MEMORY)
         if not self.dense:
             return
+        steps, m = int(want), int(m_want)
         self.steps, self.h = steps, self.span / steps
         n_anchor = steps + 1
         n_big = int(np.ceil(n_anchor / m))
@@ -161,7 +162,10 @@ def _split(problem: ModalProblem) -> _Split:
     _, Rb, Bw, Rw = _orthonormal_input(problem)
     A, Q = problem.state_matrix, problem.state_weight
     H = hamiltonian(problem)
+    if not np.all(np.isfinite(H)):
+        raise SolverError(_spread_message(problem, None))
     ev = la.eigvals(H)
+    _check_spread(problem, ev)
     scale = max(np.abs(ev).max(), 1.0)
     hyperbolic = bool(np.abs(ev.real).min() > 1e-8 * scale)
     try:
@@ -175,6 +179,50 @@ def _split(problem: ModalProblem) -> _Split:
     except (np.linalg.LinAlgError, ValueError) as err:
         raise SolverError(f"splitting the Hamiltonian of the maneuver failed: {err}") from None
     return _Split(n, Rb, Bw, Rw, hyperbolic, parts, c)
+
+
+# SPREAD_LIMIT: the Hamiltonian's fastest root may outrun the slow scale s (the structure's fastest rate, the
+# spectral radius of A, or the slowest root of H when that is faster) by this factor at most.  A tiny effort
+# weight R against the state weights makes a root |λ| ≈ √(Qv/R) (energy form: ω√(b/c)), and the slow roots
+# of H are then computed with a relative error of about ε·(|λ|max/s)², ε = 2.2e-16: measured on a 2-DOF chain
+# (one actuator, the energy form, c = 1e-6 ... 1e-14), the control stage's routes (a) and (b) disagreed on
+# the poles by 2.6e-11, 6.3e-9, 1.1e-5, 2.5e-4, 9.2e-3 at spreads 7e2, 7e3, 7e4, 7e5, 7e6 — ε·spread² within a
+# factor 10.  The split behind the exact maneuver then goes wrong: at a spread of 2.2e7 its hyperbolicity test
+# (1e-8·|λ|max) took the slow roots for centre roots and the "solution" met x(t_f) = 0 with a negative cost;
+# at 7e7 the stabilising Riccati solution was unstable; beyond, expm overflowed to NaN.  2e6 keeps
+# ε·spread² ≤ 1e-3 = MANEUVER_TERMINAL_LIMIT (the 2-DOF chain down to c ≈ 2e-13).  The horizon plays no
+# part: each hyperbolic part is propagated from the end where it decays, so |λ|·t_f ≫ 700 is harmless.
+SPREAD_LIMIT = 2e6
+
+
+def _slow_scale(problem: ModalProblem, ev: np.ndarray) -> float:
+    """The rate the maneuver must still resolve: the structure's fastest (spectral radius of the state
+    matrix A: ω_max, or the damping of an overdamped mode), or H's slowest root when that is faster."""
+    rates = np.abs(la.eigvals(problem.state_matrix)) if problem.n_modes else np.zeros(1)
+    return max(float(rates.max()), float(np.abs(ev).min()))
+
+
+def _check_spread(problem: ModalProblem, ev: np.ndarray) -> None:
+    """Refuse (SolverError) a Hamiltonian whose roots span more than SPREAD_LIMIT: its slow roots, and
+    every split of it, would be rounding (a tiny effort weight against the state weights)."""
+    top = float(np.abs(ev).max()) if ev.size else 0.0
+    slow = _slow_scale(problem, ev)
+    if not np.isfinite(top) or (slow > 0 and top > SPREAD_LIMIT * slow):
+        raise SolverError(_spread_message(problem, (top, slow)))
+
+
+def _spread_message(problem: ModalProblem, roots) -> str:
+    """Why the weights are refused, in the user's terms: the effort weight against the state weights."""
+    what = "the effort weight is too small against the state weights"
+    fix = "raise the effort weight (weights.effort, or R) or lower the state weights"
+    if roots is None or not np.isfinite(roots[0]):
+        return f"{what} (smallest R = {float(np.min(problem.R)):.3g}): the Hamiltonian overflows float64; {fix}"
+    top, slow = roots
+    ratio = top / slow
+    return (f"{what}: the optimal control's fastest root (|λ| ≈ {top:.2g} 1/s) is {ratio:.2g} times the "
+            f"structure's fastest rate ({slow:.3g} 1/s), and float64 resolves the slower roots only to "
+            f"ε·ratio² ≈ {np.finfo(float).eps * ratio ** 2:.0e} (relative; a ratio of {SPREAD_LIMIT:.0e} at most): "
+            f"{fix}, the ratio falls as 1/√R (R ≳ {(ratio / SPREAD_LIMIT) ** 2:.1g} times larger)")
 
 
 def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001) -> ManeuverSolution:

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
+from ..tolerances import EMPTY_RTOL
 from . import frame2d, frame3d
 from .base import FEModel, assemble, check_magnitude, constraint_transform
 from .section import Section  # noqa: F401  (re-exported)
@@ -117,7 +118,7 @@ def build_frame(kind: str, mesh: Mesh, sections: dict[str, Section], supports=()
     Kr = (T.T @ K @ T).tocsr()
     Mr = (T.T @ M @ T).tocsr()
     labels = tuple(f"{mesh.label(n + 1)}.{d}" for n in range(mesh.n_nodes) for d in mod.NODE_DOFS)
-    _check_connected(Kr, Mr, [labels[i] for i in owner])
+    _check_connected(Kr, [labels[i] for i in owner], np.tile(np.array(mod.TRANSLATIONAL), mesh.n_nodes)[owner])
     return FEModel(kind=kind, mass=Mr, stiffness=Kr, full_dof_labels=labels, transform=T, dof_owner=owner,
                    mesh=mesh, node_dofs=mod.NODE_DOFS,
                    translational=np.tile(np.array(mod.TRANSLATIONAL), mesh.n_nodes),
@@ -164,13 +165,24 @@ def _point_mass_matrix(mod, n_nodes: int, point_masses) -> sp.csr_matrix:
     return sp.coo_matrix((vals, (rows, rows)), shape=(n, n)).tocsr()
 
 
-def _check_connected(K: sp.csr_matrix, M: sp.csr_matrix, labels) -> None:
-    """A DOF with neither stiffness nor mass is a mechanism the solver cannot see."""
-    dk = K.diagonal()
+def _check_connected(K: sp.csr_matrix, labels, translational: np.ndarray) -> None:
+    """A DOF without stiffness is a mechanism the solver cannot see.
+
+    A DOF's stiffness diagonal counts as zero at :data:`~cmsoc.tolerances.EMPTY_RTOL` of the largest diagonal
+    of *its kind* (translations, rotations), as the Nastran route's empty-DOF check: the two kinds have
+    different units (N/m against N·m/rad), so one maximum for both made the verdict depend on the units and
+    the element length (a 0.5 mm line in 3,000 elements has K_rz/K_uy ≈ L_e²/3 ≈ 1e-14, and its rotations
+    were called loose).
+    """
+    dk = np.abs(K.diagonal())
     if dk.size == 0:
         raise InputError("supports", "every DOF is supported: the model has no free DOFs")
-    scale = max(float(np.abs(dk).max()), 1e-300)
-    loose = np.flatnonzero(np.abs(dk) <= 1e-14 * scale)
-    if loose.size:
-        raise InputError("model", f"mechanism: DOF {labels[loose[0]]} has no stiffness "
+    translational = np.asarray(translational, bool)
+    loose = np.zeros(dk.size, bool)
+    for kind in (translational, ~translational):
+        if kind.any():
+            loose[kind] = dk[kind] <= EMPTY_RTOL * max(float(dk[kind].max()), 1e-300)
+    if loose.any():
+        first = int(np.flatnonzero(loose)[0])
+        raise InputError("model", f"mechanism: DOF {labels[first]} has no stiffness "
                                   "(a node on no element and in no rigid body, or a free hinge)")

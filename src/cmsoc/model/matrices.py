@@ -58,7 +58,7 @@ def read_matrix(path: Path, field: str) -> sp.csr_matrix:
                 raise InputError(field, f"{name}: {rows:,} × {cols:,} is above the limit of {MAX_DOFS:,} DOFs")
             return _real(scipy.io.mmread(str(path)), field, name)
         if path.suffix == ".npz":
-            _check_npz_shape(path, field, name)
+            readers.check_npz_size(path, field)
             try:
                 return _real(sp.load_npz(str(path)), field, name)
             except (ValueError, KeyError):
@@ -91,27 +91,6 @@ def _check_ascii(path: Path, field: str, name: str) -> None:
         what = "a NUL byte" if data[pos] == 0 else f"byte 0x{int(data[pos]):02x}"
         raise InputError(field, f"{name}: {what} at line {line}, column {int(pos) - start + 1}: a Matrix Market "
                                 "file is ASCII text (a binary file, or text damaged or in another encoding)")
-
-
-def _check_npz_shape(path: Path, field: str, name: str) -> None:
-    """Refuse an npz matrix above MAX_DOFS from its stored shape, before anything is allocated (a sparse
-    file's ``shape`` array, or the header of a single dense array)."""
-    import zipfile
-    with zipfile.ZipFile(str(path)) as z:
-        names = z.namelist()
-        if "shape.npy" in names:
-            with z.open("shape.npy") as fh:
-                shape = tuple(int(v) for v in np.lib.format.read_array(fh, allow_pickle=False))
-        elif len(names) == 1 and names[0].endswith(".npy"):
-            with z.open(names[0]) as fh:
-                major, _ = np.lib.format.read_magic(fh)
-                read = np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
-                shape = read(fh)[0]
-        else:
-            return
-    if shape and max(shape) > MAX_DOFS:
-        dims = " × ".join(f"{d:,}" for d in shape)
-        raise InputError(field, f"{name}: {dims} is above the limit of {MAX_DOFS:,} DOFs")
 
 
 def _real(a, field: str, name: str) -> sp.csr_matrix:

@@ -34,6 +34,7 @@ file and, for a malformed entry, its line.
 
 from __future__ import annotations
 
+import io
 import re
 import warnings
 import zipfile
@@ -69,12 +70,24 @@ def _err(field: str, path: Path, message: str, line: int | None = None) -> Input
 
 
 def _text(path: Path, field: str) -> str:
+    """The file's text; one that is not UTF-8 is refused naming the line and column of its first bad byte."""
     try:
-        return path.read_text(encoding="utf-8", errors="strict")
-    except UnicodeDecodeError:
-        raise _err(field, path, "not a UTF-8 text file") from None
+        data = path.read_bytes()
     except OSError as err:
         raise _err(field, path, f"cannot read ({err.strerror or err})") from None
+    try:
+        return data.decode("utf-8", errors="strict")
+    except UnicodeDecodeError as err:
+        line, column = _position(data, err.start)
+        kind = "a binary file" if b"\x00" in data[:4096] else "text in another encoding: save it as UTF-8"
+        raise _err(field, path, f"not a UTF-8 text file (byte 0x{data[err.start]:02x} at column {column}): "
+                                f"{kind}", line) from None
+
+
+def _position(data, start: int) -> tuple[int, int]:
+    """(line, column), both from 1, of character or byte ``start`` of ``data`` (str or bytes)."""
+    nl = b"\n" if isinstance(data, bytes) else "\n"
+    return data.count(nl, 0, start) + 1, start - (data.rfind(nl, 0, start) + 1) + 1
 
 
 # -- detection ---------------------------------------------------------------
@@ -212,11 +225,12 @@ def _check_mm_size(path: Path, field: str) -> None:
                                 f"{MODES_MEMORY_LIMIT / 2**30:.0f} GiB)")
 
 
-def _check_npz_size(path: Path, field: str) -> None:
+def check_npz_size(path: Path, field: str) -> None:
     """Refuse an npz above :data:`~cmsoc.tolerances.MAX_DOFS` from its stored shape before it is loaded: a
     sparse file's ``shape`` array (a COO file of one entry declaring 1e8 × 1e8 would allocate its CSR row
     pointers), or the header of a single dense array (compressed, a file of kilobytes can declare GiBs),
-    whose float64 entries must also fit :data:`~cmsoc.tolerances.MODES_MEMORY_LIMIT`."""
+    whose float64 entries must also fit :data:`~cmsoc.tolerances.MODES_MEMORY_LIMIT`.  Both routes to an
+    npz (:func:`read_matrix_file` and :func:`cmsoc.model.matrices.read_matrix`) check it here."""
     dense = False
     try:
         with zipfile.ZipFile(str(path)) as z:
@@ -244,7 +258,7 @@ def _check_npz_size(path: Path, field: str) -> None:
 
 
 def _read_npz(path: Path, field: str, role: str) -> MatrixFile:
-    _check_npz_size(path, field)
+    check_npz_size(path, field)
     try:
         return MatrixFile(sp.load_npz(str(path)).tocsr().astype(float), "npz")
     except (ValueError, KeyError, zipfile.BadZipFile, OSError):
@@ -319,21 +333,30 @@ def _symmetric_from_entries(i, j, v, n, field, path, lines) -> sp.csr_matrix:
 
 
 def _read_dmig(path: Path, field: str, role: str) -> MatrixFile:
+    """A DMIG punch file, read by pyyeti once :func:`_dmig_cards` has checked it: every problem pyyeti
+    would meet as a Python exception (a byte that is not text, a card with too few fields, a blank or a
+    word where a number belongs) is named here by its line and card."""
     try:
         from pyyeti.nastran import bulk
     except ImportError:
         raise _err(field, path, "reading Nastran DMIG needs pyyeti: pip install 'cmsoc[nastran]'") from None
-    try:
-        found = bulk.rddmig(str(path), square=True)
-    except Exception as err:
-        raise _err(field, path, f"malformed DMIG punch file ({type(err).__name__}: {err})") from None
-    if not found:
+    text = _punch_text(path, field)
+    if not _dmig_cards(text, field, path, bulk):
         raise _err(field, path, "no DMIG matrix found")
+    try:
+        found = bulk.rddmig(io.StringIO(text), square=True)      # a text handle: read as a punch, no INCLUDEs
+    except Exception:               # noqa: BLE001  what the checks above do not know: said without pyyeti's words
+        raise _err(field, path, "malformed DMIG punch file: pyyeti cannot assemble its matrices from the cards "
+                                "(their fields passed the checks of header and column cards)") from None
     names = list(found)
+    letter = {"mass": "M", "stiffness": "K", "damping": "B"}.get(role, "")
     if len(names) == 1:
         name = names[0]
+        other = {"M": "mass", "K": "stiffness", "B": "damping"}.get(name[:1].upper())
+        if letter and other is not None and other != role:        # a file of K only given as the mass, say
+            raise _err(field, path, f"holds only DMIG {name.upper()}, by its name the {other} matrix, not the "
+                                    f"{role} (a DMIG name starting with M / K / B is the mass / stiffness / damping)")
     else:
-        letter = {"mass": "M", "stiffness": "K", "damping": "B"}.get(role, "")
         hits = [n for n in names if n.upper().startswith(letter)] if letter else []
         if len(hits) != 1:
             raise _err(field, path, f"holds DMIG matrices {', '.join(names)}: cannot tell which is the {role} "
@@ -347,6 +370,177 @@ def _read_dmig(path: Path, field: str, role: str) -> MatrixFile:
         dofs.append((str(int(grid)), _dof_name(int(comp), field, path, None)))   # component 0: a scalar point
     A = sp.csr_matrix(np.asarray(df.to_numpy(), dtype=float))
     return MatrixFile(A, "nastran_dmig", tuple(dofs))
+
+
+# A control character other than tab and the line ends (NUL, ESC, form feed...): a punch file is text
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
+_DMIG_FORMS = {1: "square", 2: "rectangular", 6: "symmetric", 9: "rectangular"}
+
+
+def _punch_text(path: Path, field: str) -> str:
+    """A punch file's text: UTF-8 (ASCII, as Nastran writes it) without control characters."""
+    text = _text(path, field)
+    bad = _CONTROL.search(text)
+    if bad is not None:
+        line, column = _position(text, bad.start())
+        code = ord(bad.group())
+        what = "a NUL byte" if code == 0 else f"the control character 0x{code:02x}"
+        raise _err(field, path, f"{what} at column {column}: a DMIG punch file is text (a binary file, or "
+                                "damaged text)", line)
+    return text
+
+
+@dataclass(frozen=True)
+class _Card:
+    """A DMIG card as pyyeti's ``rdcards`` reads it: its fields after the card name (a blank is ""), the
+    line of its first field and the fields a line holds (8: small field and free field; 4: large field),
+    so that field k lies on line ``line + k // per_line``."""
+
+    fields: list
+    line: int
+    per_line: int
+
+    def line_of(self, k: int) -> int:
+        return self.line + k // self.per_line
+
+
+def _dmig_cards(text: str, field: str, path: Path, bulk) -> list[_Card]:
+    """The DMIG cards of a punch file, checked as pyyeti's ``rddmig`` needs them.
+
+    Each matrix is a header card (NAME, 0, IFO, TIN, TOUT, POLAR, -, NCOL) followed by its column cards
+    (NAME, GJ, CJ, -, then G, C, value for each row entry).  Refused, naming the line: an INCLUDE (not
+    followed), a card without a name, a matrix whose first card is not its header, a header with too few
+    fields or of another form or type (complex), a second header, a header without columns, a matrix
+    given in two places, and in a column card a field missing, blank or not a number where a grid, a
+    component (0..6) or a finite value belongs.
+    """
+    starts = []
+    for k, raw in enumerate(text.split("\n"), start=1):          # the lines rdcards takes as card starts
+        line = raw.expandtabs()
+        low = line.lower()
+        if low.startswith("include"):
+            raise _err(field, path, "an INCLUDE in a DMIG punch file is not followed: give the included "
+                                    "DMIG cards in the file itself", k)
+        if low.startswith("dmig"):
+            large = "," not in line and "*" in line[:72].rstrip()[:8]
+            starts.append((k, 4 if large else 8))
+    if not starts:
+        return []
+    try:
+        raw_cards = bulk.rdcards(io.StringIO(text), name="dmig", return_var="list", blank="")
+    except Exception:               # noqa: BLE001  pyyeti's words: the line is the first card's
+        raise _err(field, path, "malformed DMIG punch file: its cards cannot be split into fields",
+                   starts[0][0]) from None
+    if len(raw_cards) != len(starts):
+        raise _err(field, path, f"malformed DMIG punch file: {len(starts)} lines start a DMIG card, "
+                                f"{len(raw_cards)} cards were read")
+    cards = [_Card(list(c), k, per) for c, (k, per) in zip(raw_cards, starts)]
+    seen: dict[str, int] = {}
+    i = 0
+    while i < len(cards):
+        head = cards[i]
+        name = _dmig_name(head, field, path)
+        key = name.lower()
+        if key in seen:
+            raise _err(field, path, f"DMIG {name} again (its header card is at line {seen[key]}): a matrix's "
+                                    "column cards must follow its header card", head.line)
+        seen[key] = head.line
+        form = _dmig_header(head, name, field, path)
+        j = i + 1
+        while j < len(cards) and isinstance(cards[j].fields[0], str) and cards[j].fields[0].lower() == key:
+            _dmig_column(cards[j], name, form, head.line, field, path)
+            j += 1
+        if j == i + 1:
+            raise _err(field, path, f"DMIG {name} has a header card but no column cards (a truncated file?)",
+                       head.line)
+        i = j
+    return cards
+
+
+def _dmig_name(card: _Card, field: str, path: Path) -> str:
+    name = card.fields[0] if card.fields else ""
+    if not isinstance(name, str) or not name:
+        got = "nothing" if name == "" else repr(name)
+        raise _err(field, path, f"a DMIG card without a matrix name: its field 2 holds {got}, a name such as "
+                                "KAAX expected", card.line)
+    return name
+
+
+def _dmig_header(card: _Card, name: str, field: str, path: Path) -> int:
+    """The form IFO of a header card, its fields checked."""
+    f = card.fields
+    first = f[1] if len(f) > 1 else ""
+    if isinstance(first, int) and first > 0:
+        raise _err(field, path, f"the first DMIG {name} card is a column card (GJ = {first}): the header card "
+                                f"(DMIG, {name}, 0, IFO, TIN, ...) must come first", card.line)
+    if first == "":
+        raise _err(field, path, f"the first DMIG {name} card has too few fields: its header card (DMIG, {name}, 0, "
+                                "IFO, TIN, ...) expected", card.line)
+    if first != 0:
+        raise _err(field, path, f"the first DMIG {name} card has {first!r} in field 3: its header card (DMIG, "
+                                f"{name}, 0, IFO, TIN, ...) expected", card.line)
+    if len(f) < 4 or f[2] == "" or f[3] == "":
+        raise _err(field, path, f"the DMIG {name} header card has too few fields: after {name} and 0 it needs "
+                                "the form IFO (1, 2, 6 or 9) and the type TIN (1 or 2: real)", card.line)
+    form, kind = f[2], f[3]
+    if form not in _DMIG_FORMS or not isinstance(form, int):
+        raise _err(field, path, f"the DMIG {name} header card has the form IFO = {form!r}: 1 (square), 6 "
+                                "(symmetric), 2 or 9 (rectangular) expected", card.line_of(2))
+    if kind in (3, 4) and isinstance(kind, int):
+        raise _err(field, path, f"DMIG {name} is complex (TIN = {kind}): M, K and C must be real", card.line_of(3))
+    if kind not in (1, 2) or not isinstance(kind, int):
+        raise _err(field, path, f"the DMIG {name} header card has the type TIN = {kind!r}: 1 or 2 (real) expected",
+                   card.line_of(3))
+    ncol = f[7] if len(f) > 7 else ""
+    if form == 9 and not (isinstance(ncol, int) and ncol > 0):
+        raise _err(field, path, f"DMIG {name} has the form IFO = 9 but no column count NCOL (field 9)",
+                   card.line_of(7))
+    return form
+
+
+def _dmig_column(card: _Card, name: str, form: int, header: int, field: str, path: Path) -> None:
+    """A column card's fields: GJ, CJ, a blank, then (G, C, value[, blank]) for each row entry."""
+    f = card.fields
+    if len(f) < 3 or f[1] == "" or f[2] == "":
+        raise _err(field, path, f"a DMIG {name} column card has too few fields: it needs the grid GJ and the "
+                                "component CJ of its column", card.line)
+    gj, cj = f[1], f[2]
+    if gj == 0:
+        raise _err(field, path, f"a second DMIG {name} header card (the first at line {header}): one header "
+                                "card a matrix", card.line)
+    _dmig_id(gj, f"the grid GJ of a DMIG {name} column card", card.line_of(1), form == 9, field, path)
+    _dmig_component(cj, f"DMIG {name} column {gj}", card.line_of(2), form == 9, field, path)
+    if len(f) > 3 and f[3] != "":
+        raise _err(field, path, f"the field after CJ of the DMIG {name} column {gj}-{cj} holds {f[3]!r}: it is "
+                                "blank, the row entries (G, C, value) follow it", card.line_of(3))
+    column = f"DMIG {name} column {gj}-{cj}"
+    for k in range(4, len(f), 4):
+        entry = f[k:k + 3]
+        what = f"row entry {(k - 4) // 4 + 1} of {column}"
+        if len(entry) < 3 or "" in entry:
+            missing = [w for w, v in zip(("grid G", "component C", "value"), entry + [""] * 3) if v == ""]
+            raise _err(field, path, f"{what} has no {' and no '.join(missing)} (grid, component and value "
+                                    "expected; a truncated card?)", card.line_of(k + len(entry) if len(entry) < 3
+                                                                                 else k + entry.index("")))
+        g, c, value = entry
+        _dmig_id(g, f"the grid G of {what}", card.line_of(k), False, field, path)
+        _dmig_component(c, what, card.line_of(k + 1), False, field, path)
+        if isinstance(value, str) or not np.isfinite(value):
+            raise _err(field, path, f"the value of {what} is {value!r}: a finite number expected",
+                       card.line_of(k + 2))
+
+
+def _dmig_id(value, what: str, line: int, column_number: bool, field: str, path: Path) -> None:
+    if not isinstance(value, int) or value <= 0:
+        noun = "column number" if column_number else "grid or scalar point number"
+        raise _err(field, path, f"{what} is {value!r}: a positive {noun} expected", line)
+
+
+def _dmig_component(value, what: str, line: int, rectangular: bool, field: str, path: Path) -> None:
+    if not isinstance(value, int):
+        raise _err(field, path, f"the component of {what} is {value!r}: 0 (a scalar point) to 6 expected", line)
+    if not rectangular:
+        _dof_name(value, field, path, line)
 
 
 _FORTRAN = re.compile(r"\(\s*(?:\d+P\s*,?\s*)?(\d*)\s*([IEDFG])\s*(\d+)(?:\.\d+)?\s*\)", re.IGNORECASE)

@@ -164,20 +164,65 @@ def close(figs) -> None:
         f.clear()
 
 
+# A series longer than 2 × ENVELOPE_BINS samples is drawn as the min/max envelope of at most this many runs
+# (:func:`envelope`); shorter ones (the shipped configs' 4,001 samples) as they are.
+ENVELOPE_BINS = 2500
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray]:
+    """A long series reduced for drawing: its samples split into at most ``bins`` runs of consecutive
+    samples (k = ⌈n/bins⌉ each, the last one shorter), each run replaced by its smallest and its largest
+    sample, in time order, at their own times.
+
+    A figure 7 inches wide has 840 pixel columns at the 120 dpi it is saved at (2,100 at 300 dpi), so
+    the line through these ≤ 5,000 points covers the pixels the full series would (each column is crossed
+    from its run's min to its max), while drawing it and its SVG stay small
+    (``verify --dt 1e-7``: 4 million samples a line took minutes and GiBs).  Every run keeps its exact
+    extremes, so no peak is lost: the envelope's max and min are the series' own, at the same times.  A
+    series of at most 2·``bins`` samples is returned as it is.
+
+    Returns
+    -------
+    t, y : (m,) ndarrays
+        m ≤ 2·bins samples of the series (all of them when it is short).
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    n = len(y)
+    if n <= 2 * bins:
+        return t, y
+    k = -(-n // bins)                                  # samples a run
+    full = n // k
+    runs = y[:full * k].reshape(full, k)
+    idx = [np.stack([runs.argmin(axis=1), runs.argmax(axis=1)], axis=1) + (k * np.arange(full))[:, None]]
+    if full * k < n:                                   # the shorter last run
+        tail = y[full * k:]
+        idx.append(np.array([[full * k + tail.argmin(), full * k + tail.argmax()]]))
+    idx = np.sort(np.concatenate(idx), axis=1).ravel()          # each run's two in time order
+    return t[idx], y[idx]
+
+
 def verification_figures(vc):
-    """Figures 5-10/5-11/C-6 style: each output DOF, verification vs control stage (and passive)."""
+    """Figures 5-10/5-11/C-6 style: each output DOF, verification vs control stage (and passive).
+
+    Each line is drawn as its :func:`envelope` (at most 5,000 points, the exact extremes of every run
+    kept), however many samples the verification took; the differences are formed from the full
+    series first."""
     figs = {}
     n = len(vc.outputs)
+    t = vc.times
     fig, axes = subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         if vc.passive_response is not None:
-            ax.plot(vc.times, vc.passive_response[:, j], lw=0.6, c="0.6", label="no control")
-        ax.plot(vc.times, vc.control_response[:, j], lw=1.6, c="C1", label=f"control stage ({vc.control.problem.n_modes} modes)")
-        ax.plot(vc.times, vc.response[:, j], lw=0.9, c="C0", ls="--",
+            ax.plot(*envelope(t, vc.passive_response[:, j]), lw=0.6, c="0.6", label="no control")
+        ax.plot(*envelope(t, vc.control_response[:, j]), lw=1.6, c="C1",
+                label=f"control stage ({vc.control.problem.n_modes} modes)")
+        ax.plot(*envelope(t, vc.response[:, j]), lw=0.9, c="C0", ls="--",
                 label=f"verification ({vc.method}, {vc.n_modes_model} modes)")
         ax.set_ylabel(with_unit(vc.outputs[j]))
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
+    # "best" given explicitly: matplotlib warns on stderr when an implicit "best" takes over 1 s (it tests
+    # every point of every line); on the envelopes it tests at most 3 × 5,000 points a panel, in milliseconds
+    axes[0, 0].legend(fontsize=7, loc="best")
     axes[0, 0].set_title(f"{vc.name}: verification stage")
     axes[-1, 0].set_xlabel("t [s]")
     fig.set_layout_engine("tight")      # laid out when drawn: unused figures cost nothing
@@ -195,7 +240,7 @@ def verification_figures(vc):
             ax.set_yticks([])
             ax.set_xlim(vc.times[0], vc.times[-1])
         else:
-            ax.plot(vc.times, d, lw=0.8)
+            ax.plot(*envelope(t, d), lw=0.8)
         ax.set_ylabel(f"Δ {with_unit(vc.outputs[j])}")
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(f"{vc.name}: verification − control stage (spillover, sampling)")

@@ -221,9 +221,28 @@ def verification_error(r) -> str:
 
 @dataclass(frozen=True, eq=False)
 class VerifyView:
-    """``verify``: each case's error against the control stage, residual modes and closed loop."""
+    """``verify``: each case's error against the control stage, residual modes and closed loop.
 
-    cases: tuple                          # results.VerificationCase per case
+    Neither the text nor the JSON needs the time histories but for the error line (where the error is
+    largest, against which output): :meth:`summarised` forms that line while a case's histories exist and
+    keeps the case without them, so a command holds one case's histories at a time (4 million samples a
+    case at ``--dt 1e-7``: every case held at once took 2–3 GiB).
+    """
+
+    cases: tuple                          # results.VerificationCase per case (without histories: summarised)
+    errors: tuple = ()                    # verification_error of each case, formed before its histories went
+
+    @classmethod
+    def summarised(cls, results) -> VerifyView:
+        """The view of ``results`` (any iterable, consumed one case at a time, e.g. a generator that
+        verifies and plots each case): each case's error line is formed, then the case is kept without its
+        times, responses and passive response (the JSON and the other lines read none of them)."""
+        cases, errors = [], []
+        for r in results:
+            errors.append(verification_error(r))
+            cases.append(_without_histories(r))
+            del r                         # not held while the iterable computes the next case
+        return cls(tuple(cases), tuple(errors))
 
     def to_dict(self) -> dict:
         """``verify --json``: each case's own ``to_dict()``."""
@@ -231,8 +250,9 @@ class VerifyView:
 
     def lines(self) -> list[str]:
         lines = []
-        for r in self.cases:
-            lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; {verification_error(r)}")
+        for k, r in enumerate(self.cases):
+            error = self.errors[k] if self.errors else verification_error(r)
+            lines.append(f"{r.name}: {r.method}, {r.n_modes_model} modes; {error}")
             for mode, f, amp in r.residual_modes:
                 lines.append(f"  residual mode {mode}: {f:.4g} Hz, amplitude {amp:.3g} m·√kg (modal)")
             if r.closed_loop is not None:
@@ -243,6 +263,15 @@ class VerifyView:
             if r.diagnostic:
                 lines.append(f"  [{r.diagnostic}]")
         return lines
+
+
+def _without_histories(r):
+    """``r`` (a VerificationCase) with empty times and responses: what a summarised view keeps."""
+    from dataclasses import replace
+
+    empty = np.zeros((0, len(r.outputs)))
+    return replace(r, times=np.zeros(0), control_response=empty, response=empty,
+                   passive_response=None if r.passive_response is None else empty)
 
 
 # -- maneuver -------------------------------------------------------------------------------------
