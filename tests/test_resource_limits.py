@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +29,7 @@ from cmsoc import verify as vf
 from cmsoc.control.problem import solution_seconds
 from cmsoc.errors import InputError
 from cmsoc.tolerances import LOCAL_MAX_SCORED, RICCATI_TIME_LIMIT, TRANSIENT_MEMORY_LIMIT
-from helpers import assert_bad_input, chain_model, run_cli
+from helpers import assert_bad_input, chain_model, parse_json, run_cli
 
 
 # -- the control stage's size ------------------------------------------------------------------------
@@ -73,9 +74,8 @@ def test_the_control_command_refuses_a_400_mode_case_naming_the_modes(tmp_path, 
     start = time.perf_counter()
     code, out, err = run_cli(capsys, "control", path, "--case", "c2")
     assert time.perf_counter() - start < 20
-    # the field is the control stage's "modes"; cases.control_case is to name the case and the file
-    # (cases[i].modes, mutant.toml) when it passes the refusal on
-    assert_bad_input(code, out, err, "modes", f"n_m = {n} modes", "limit of 60 s")
+    # the control stage's "modes" passed on by cases.control_case as the case's field, with the file
+    assert_bad_input(code, out, err, "error: mutant.toml: cases[1].modes: ", f"n_m = {n} modes", "limit of 60 s")
 
 
 # -- the verification stage ----------------------------------------------------------------------------
@@ -138,14 +138,15 @@ def test_the_load_step_recurrence_in_runs_equals_the_step_by_step_loop():
 
 def test_a_million_load_steps_take_seconds_not_a_minute():
     """The 600-DOF chain's --load-step 1e-5 over 10 s (1e6 steps) took 55 s in a Python loop a step.  Now
-    4e5 steps of 4 modes take a fraction of a second (the loop: ≥ 10 µs a step, ≥ 4 s)."""
+    4e5 steps of 4 modes take 0.5 s on an idle 2-core machine (the loop: ≥ 10 µs a step, ≥ 4 s); the
+    bound leaves room for a loaded machine (2 s was exceeded under a full parallel run)."""
     omega, delta = np.array([1.0, 7.0, 20.0, 45.0]), np.array([0.02, 0.1, 0.0, 0.9])
     phiB = np.random.default_rng(2).normal(size=(4, 1))
     times = vf.load_step_grid(4.0, 1e-5)
     force = vf.SampledForce(times, np.sin(3.0 * times)[:, None])
     start = time.perf_counter()
     r = vf.modal_transient(omega, delta, phiB, np.ones(8), force)
-    assert time.perf_counter() - start < 2.0
+    assert time.perf_counter() - start < 4.0
     assert r.states.shape == (400_001, 8) and np.all(np.isfinite(r.states))
 
 
@@ -216,6 +217,120 @@ def test_the_full_model_loop_is_not_decomposed_twice(frame):
 
     r = verify_case(frame, frame.case("spill2"), modes=frame.model.max_modes, method="modal", outputs=["7.ux"])
     assert r.closed_loop_full is r.closed_loop
+
+
+# -- verify: every case, one at a time; figures of long series (issue #34's last verify reproduction) --------
+def _chain_of_cases(tmp_path, count: int = 4, dt: float = 5e-6) -> Path:
+    """The spring chain with no [verification] case (every case runs), ``count`` cases of 3 modes and
+    1/dt + 1 samples each."""
+    cases = "".join(f'[[cases]]\nname = "k{i}"\nactuators = ["A1", "A2"]\nmodes = 3\n' for i in range(count - 2))
+    path = chain_model(tmp_path, extra=f"dt = {dt}\nt_end = 1.0\n{cases}")
+    path.write_text(path.read_text(encoding="utf-8").replace('[verification]\ncase = "c2"\n', "[verification]\n"),
+                    encoding="utf-8")
+    return path
+
+
+def test_every_case_is_verified_one_at_a_time(tmp_path, capsys):
+    """`verify` of every case holds one case's histories at a time: at dt = 1e-7 the frame's nine cases of
+    4 million samples took 2.0 GB (3.1 GB with --plots) held together, now 0.6 GB.  Four cases of 200,001
+    samples: the traced peak stays within one case's transient (transient_bytes) and one case's stored
+    histories (plus the blocks' temporaries, ~5 MiB), below the three cases' histories the former command
+    held beside the fourth's transient."""
+    path = _chain_of_cases(tmp_path)
+    run_cli(capsys, "verify", path, "--dt", "1e-3", "--quiet")          # imports and caches before tracing
+    tracemalloc.start()
+    code, out, err = run_cli(capsys, "verify", path, "--quiet", "--json")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert code == 0, err
+    cases = parse_json(out)["cases"]
+    assert [c["name"] for c in cases] == ["c1", "c2", "k0", "k1"]
+    assert all(c["max_abs_error"] is not None for c in cases)
+    samples, n_v = 200_001, 4                     # 1/dt + 1; the chain's 4 modes (n_v's default, at most the DOFs)
+    one_case = vf.transient_bytes(samples, n_v, 3, 2) + vf.stored_bytes(samples, 2)
+    held_before = 3 * vf.stored_bytes(samples, 2) + vf.transient_bytes(samples, n_v, 3, 2)
+    assert peak <= one_case + 8 * 2**20 < held_before, (peak / 2**20, one_case / 2**20, held_before / 2**20)
+
+
+def test_the_summarised_view_prints_what_the_full_results_print(frame):
+    """VerifyView.summarised forms each error line while the histories exist and keeps the cases without
+    them: its text and JSON are the full results' exactly."""
+    from cmsoc.cases import verify_case
+    from cmsoc.report.views import VerifyView
+
+    results = [verify_case(frame, frame.case(name), dt=1e-3) for name in ("verify2", "spill2")]
+    full, kept = VerifyView(tuple(results)), VerifyView.summarised(iter(results))
+    assert kept.lines() == full.lines() and kept.to_dict() == full.to_dict()
+    assert all(len(r.times) == 0 and r.response.shape == (0, 2) for r in kept.cases)
+    assert all(len(r.times) == 401 for r in results)                  # the results themselves untouched
+
+
+def test_an_envelope_keeps_every_runs_extremes_exactly():
+    """A long series (1,000,003 samples: the last run shorter) with one spike up and one down: at most 2·bins
+    points, in time order, each run's min and max exactly (so the series' own extremes at their times);
+    a short series is drawn as it is."""
+    from cmsoc.report.plots import ENVELOPE_BINS, envelope
+
+    rng = np.random.default_rng(5)
+    n = 1_000_003
+    t = np.linspace(0.0, 1.0, n)
+    y = np.sin(40 * t) + 0.01 * rng.standard_normal(n)
+    y[123_457], y[876_543] = 7.0, -3.0
+    te, ye = envelope(t, y)
+    assert len(te) <= 2 * ENVELOPE_BINS and np.all(np.diff(te) >= 0)
+    assert ye.max() == 7.0 and te[np.argmax(ye)] == t[123_457]
+    assert ye.min() == -3.0 and te[np.argmin(ye)] == t[876_543]
+    k = -(-n // ENVELOPE_BINS)
+    runs = [y[lo:lo + k] for lo in range(0, n, k)]
+    assert len(te) == 2 * len(runs)
+    np.testing.assert_array_equal(ye[0::2].clip(max=ye[1::2]), [r.min() for r in runs])     # each pair: min, max
+    np.testing.assert_array_equal(np.maximum(ye[0::2], ye[1::2]), [r.max() for r in runs])
+    short = np.arange(2 * ENVELOPE_BINS, dtype=float)
+    assert envelope(short, short)[1] is short
+
+
+def test_verify_figures_are_envelopes_with_a_placed_legend(tmp_path, capsys):
+    """--plots of 100,001 samples: the figures written, each line at most 2·ENVELOPE_BINS points, the
+    legend's place given (matplotlib warns on stderr when its default "best" is slow: it was, for every
+    case at 4 million points), and nothing on stderr."""
+    import cmsoc
+    from cmsoc.cases import verify_case
+    from cmsoc.report.plots import ENVELOPE_BINS, verification_figures
+
+    path = _chain_of_cases(tmp_path, count=2, dt=1e-5)
+    code, _, err = run_cli(capsys, "verify", path, "--case", "c1", "--quiet", "--plots", tmp_path / "figs")
+    assert code == 0 and err == "", err
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == [
+        f"c1_{k}.{e}" for k in ("verification", "verification_difference") for e in ("png", "svg")]
+    study = cmsoc.load_study(path)
+    r = verify_case(study, study.case("c1"))
+    assert len(r.times) == 100_001
+    figs = verification_figures(r)
+    lines = [line for fig in figs.values() for ax in fig.axes for line in ax.get_lines()]
+    assert len(lines) == 8 and all(len(line.get_xdata()) <= 2 * ENVELOPE_BINS for line in lines)
+    legend = figs["verification"].axes[0].get_legend()
+    assert legend is not None and not legend._loc_used_default
+
+
+def test_the_load_step_count_is_the_grids_length_without_the_grid():
+    """The estimate before work counts the load-step grid's samples without building it: one step, a
+    schedule, a step that does not divide t_end, a schedule that ends before t_end."""
+    for t_end, steps in ((1.0, 1e-3), (0.6, [(1e-4, 0.1), (1e-3, 0.5)]), (1.0, 0.3), (1.0, [(0.01, 0.25)]),
+                         (0.4, [(1e-4, 0.05), (1e-3, 0.4)])):
+        assert vf.load_step_samples(t_end, steps) == len(vf.load_step_grid(t_end, steps))
+    assert vf.load_step_samples(10.0, 1e-12) == 10**13 + 1                   # counted, not allocated
+
+
+def test_a_defective_loops_sampled_force_is_refused_naming_dt():
+    """A closed loop with repeated roots has its force sampled at min(dt, DEFECTIVE_LOAD_STEP): a grid too
+    large is the time step's (or t_end's) doing, not a load step the user gave."""
+    args = (4e6 + 1, 40, 3, 2, 1)
+    with pytest.raises(InputError) as err:
+        vf.check_transient_size(*args, sampled=True, dt=1e-7, t_end=0.4, step_given=False)
+    assert err.value.field == "verification.dt" and "repeated roots" in err.value.message
+    with pytest.raises(InputError) as err:
+        vf.check_transient_size(*args, sampled=True, dt=1e-7, t_end=0.4)
+    assert err.value.field == "verification.load_step"
 
 
 # -- the local search -------------------------------------------------------------------------------------

@@ -856,7 +856,7 @@ def check_transient_size(samples: float, n_v: int, n_m: int, n_out: int, n_a: in
         field, grid, fix = "verification.load_step", "in load steps", "give a larger load_step"
     elif sampled:
         field = "verification.dt" if dt < VerificationSettings().dt else "verification.t_end"
-        grid = "in load steps of min(dt, DEFECTIVE_LOAD_STEP)"
+        grid = f"in load steps of {force_load_step(False, dt):g} s"
         fix = "the closed loop has repeated roots, so its force is sampled: give a larger dt or a shorter t_end"
     else:
         field = "verification.dt" if dt < VerificationSettings().dt else "verification.t_end"
