@@ -803,29 +803,8 @@ def internal(error: str) -> str:
 # Contract violations found by this fuzz (the tool is not changed here): the runs that show them pass, and
 # test_known_violations_still_happen (strict xfail) fails as soon as one is fixed: then remove its entry.
 KNOWN: dict[str, Known] = {
-    # the exact maneuver's boundary-value solve (maneuver/exact.py, _exact: la.solve) is given infs/NaNs
-    # when the energy-form effort weight is tiny (1e-30 ... 1e-150 on the chain models and the frames)
-    "maneuver: tiny effort weight, NaN in the exact solve": Known(
-        internal("ValueError"), "maneuver", r"tinyweights=1e-(150|100|60|30)",
-        Run(0, "mtx", "maneuver", "tinyweights", "1e-60", 0.0, False, False),
-        "configs/frame.toml with effort = 1e-60 in [control] weights: cmsoc-place maneuver frame.toml "
-        "--case maneuver1 -> internal error (ValueError: array must not contain infs or NaNs)"),
-    # with effort = 1e-150 on the frame3d the exact route's propagator (exact.py, _Propagator.__init__) gets a
-    # step count too large for a float and np.sqrt fails on the Python int
-    "maneuver: effort weight 1e-150, a Python int in np.sqrt": Known(
-        internal("TypeError"), "maneuver", r"tinyweights=1e-150",
-        Run(0, "frame3d", "maneuver", "tinyweights", "1e-150", 0.0, False, False),
-        "the fuzz's frame3d with weights = { potential = 1.0, kinetic = 1.0, effort = 1e-150 } in [control]: "
-        "cmsoc-place maneuver -> internal error (TypeError: loop of ufunc does not support argument 0 of type "
-        "int which has no callable sqrt method)"),
-    # the DMIG reader wraps pyyeti's exception as it is: "malformed DMIG punch file (UnicodeDecodeError: 'utf-8'
-    # codec can't decode byte 0xe9 ...)", "(ValueError: not enough values to unpack (expected 2, got 0))",
-    # "(TypeError: unsupported operand type(s) for +: 'int' and 'str')"
-    "DMIG punch file: the reader's messages in Python's words": Known(
-        r"the error line is in Python's words \(.*\)", None, r"nonutf8|nul|garbage|truncated", model="dmig",
-        example=Run(0, "dmig", "modes", "nonutf8", None, 0.0, False, False),
-        repro="a DMIG punch file with a latin-1 byte (0xe9) in its first line: cmsoc-place modes -> error: "
-              "...: model.mass: model.pch: malformed DMIG punch file (UnicodeDecodeError: 'utf-8' codec ..."),
+    # (none open.  Fixed since: tiny effort weights in maneuvers (NaN in the exact solve, a Python int in the
+    # propagator's np.sqrt) and the DMIG reader's messages in Python's words: tests/test_fuzz_causes.py)
 }
 # Fixed since the fuzz found them: error lines of 407 characters (errors.MESSAGE_LIMIT now leaves room for the
 # CLI's "error: "; tests/test_real_inputs.py::test_error_lines_stay_short), and an internal error of

@@ -315,6 +315,23 @@ RICCATI_SECONDS_PER_ORDER3 = 1.7e-8
 # estimate (n_m ≈ 360 modes with 2 actuators); one estimated above RICCATI_NOTE_SECONDS runs and says so in
 # its notes (route (a)'s pencil has the same order 4·n_m and is estimated alike).
 RICCATI_TIME_LIMIT = 60.0
+# NEWMARK_TIME_LIMIT: [s] a Newmark/HHT run whose first NEWMARK_PROBE_STEPS steps, timed, extrapolate to more than
+# this is refused there (naming verification.dt, with the estimate): a step costs ~29 µs on the thesis frame (228
+# DOFs) and 16 ms on the 100,800-DOF tower, so --dt 1e-7 on the frame (4e6 steps) asked for 115 s unannounced.
+NEWMARK_TIME_LIMIT = 60.0
+# SPREAD_LIMIT: the Hamiltonian's fastest root may outrun the slow scale s (the structure's fastest rate, the
+# spectral radius of A, or the slowest root of H when that is faster) by this factor at most.  A tiny effort
+# weight R against the state weights makes a root |λ| ≈ √(Qv/R) (energy form: ω√(b/c)), and the slow roots
+# of H are then computed with a relative error of about ε·(|λ|max/s)², ε = 2.2e-16: measured on a 2-DOF chain
+# (one actuator, the energy form, c = 1e-6 ... 1e-14), the control stage's routes (a) and (b) disagreed on
+# the poles by 2.6e-11, 6.3e-9, 1.1e-5, 2.5e-4, 9.2e-3 at spreads 7e2, 7e3, 7e4, 7e5, 7e6 — ε·spread² within a
+# factor 10.  The split behind the exact maneuver then goes wrong: at a spread of 2.2e7 its hyperbolicity test
+# (1e-8·|λ|max) took the slow roots for centre roots and the "solution" met x(t_f) = 0 with a negative cost;
+# at 7e7 the stabilising Riccati solution was unstable; beyond, expm overflowed to NaN.  2e6 keeps
+# ε·spread² ≤ 1e-3 = MANEUVER_TERMINAL_LIMIT (the 2-DOF chain down to c ≈ 2e-13).  The horizon plays no
+# part: each hyperbolic part is propagated from the end where it decays, so |λ|·t_f ≫ 700 is harmless.
+SPREAD_LIMIT = 2e6
+NEWMARK_PROBE_STEPS = 256
 RICCATI_NOTE_SECONDS = 5.0
 
 # -- meshing (cmsoc.model.mesh) -------------------------------------------------------------------------------

@@ -36,7 +36,7 @@ import scipy.sparse.linalg as sla
 from .control import modal_sensor_matrix
 from .errors import InputError, SolverError
 from .tolerances import (COUPLING_RTOL, DEFECTIVE_LOAD_STEP, PROPAGATOR_MEMORY, TINY, TRANSIENT_BLOCK,
-                         TRANSIENT_MEMORY_LIMIT, gib)
+                         TRANSIENT_MEMORY_LIMIT, NEWMARK_PROBE_STEPS, NEWMARK_TIME_LIMIT, gib)
 
 # Steps (or sample offsets) count as equal when they differ by at most UNIFORM_RTOL of the step plus
 # UNIFORM_ULPS roundings of the time reached: a grid t_j = j·Δt or t + h·(1, 2, …) differs from uniform by
@@ -611,7 +611,8 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     initial_acceleration = _initial_acceleration(M, K)
     t1 = time.perf_counter()
     times = dt * np.arange(n_steps + 1)
-    f = _ForceBlocks(force, times, B).at            # f_k = B F_a(t_k), a block of steps at a time
+    blocks = _ForceBlocks(force, times, B)
+    f = blocks.at                                   # f_k = B F_a(t_k), a block of steps at a time
     u, v = u0.astype(float).copy(), v0.astype(float).copy()
     fn = f(0)
     a = initial_acceleration(fn - C @ v - K @ u)
@@ -620,9 +621,16 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
     internal = lambda uu, vv: K @ uu + C @ vv if damped else K @ uu
     r_old = internal(u, v) if alpha else None
     every = max(1, n_steps // 200)
+    probe, t_first = min(NEWMARK_PROBE_STEPS, n_steps), None
     for k in range(n_steps):
         if progress is not None and k % every == 0:
             progress(k, n_steps)
+        if k == 1:
+            t_first = time.perf_counter()           # step 0 evaluated the first block of forces
+        elif k == probe:
+            now = time.perf_counter()
+            _check_newmark_time((now - t_first) / (k - 1), t_first - t1, -(-n_steps // blocks.size), n_steps,
+                                M.shape[0])
         fn1 = f(k + 1)
         u_t = u + dt * v + dt**2 * (0.5 - beta) * a
         v_t = v + dt * (1 - gamma) * a
@@ -639,6 +647,17 @@ def newmark(system: SecondOrderSystem, force, u0: np.ndarray, v0: np.ndarray, dt
         progress(n_steps, n_steps)
     t2 = time.perf_counter()
     return NewmarkResponse(times, out, (u, v), t1 - t0, t2 - t1)
+
+
+def _check_newmark_time(per_step: float, per_block: float, n_blocks: int, n_steps: int, n_dof: int) -> None:
+    """Refuse a Newmark/HHT run estimated, from its first steps timed (``per_step`` s a step, ``per_block`` s for
+    a block of forces), above NEWMARK_TIME_LIMIT: an InputError naming verification.dt with the estimate."""
+    seconds = per_step * n_steps + per_block * n_blocks
+    if seconds > NEWMARK_TIME_LIMIT:
+        raise InputError("verification.dt", f"Newmark/HHT over {n_steps:,} steps of {n_dof:,} DOFs would take about "
+                                            f"{seconds:,.0f} s ({per_step * 1e6:,.0f} µs a step, measured on its first "
+                                            f"steps), more than the limit of {NEWMARK_TIME_LIMIT:g} s: give a larger "
+                                            "dt or a shorter t_end, or method = \"modal\" (exact, no time step)")
 
 
 class _ForceBlocks:

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from ..errors import ControlError, InputError
-from ..tolerances import IMAG_AXIS_RTOL, RICCATI_SECONDS_PER_ORDER3, RICCATI_TIME_LIMIT
+from ..errors import ControlError, InputError, SolverError
+from ..tolerances import IMAG_AXIS_RTOL, RICCATI_SECONDS_PER_ORDER3, RICCATI_TIME_LIMIT, SPREAD_LIMIT
 
 
 # -- the modal problem ----------------------------------------------------------
@@ -191,6 +191,55 @@ def hamiltonian(problem: ModalProblem) -> np.ndarray:
     return np.block([[A, -S], [-problem.state_weight, -A.T]])
 
 
+def _slow_scale(problem: ModalProblem, ev: np.ndarray) -> tuple[float, str]:
+    """The rate the maneuver must still resolve, and what it is: the structure's fastest (the spectral
+    radius of the state matrix A: ω_max, or the damping of an overdamped mode), or H's slowest root when
+    that is faster."""
+    rates = np.abs(la.eigvals(problem.state_matrix)) if problem.n_modes else np.zeros(1)
+    structure, slowest = float(rates.max()), float(np.abs(ev).min()) if ev.size else 0.0
+    return (structure, "the structure's fastest rate") if structure >= slowest else (slowest, "its slowest root")
+
+
+def check_spread(problem: ModalProblem, error: type = SolverError) -> np.ndarray:
+    """The Hamiltonian's eigenvalues (of the weights normalised); SolverError when they span more than
+    SPREAD_LIMIT (or overflow).
+
+    A tiny effort weight against the state weights: the slow roots, every split of the Hamiltonian and
+    every method's answer would be rounding.  The control stage asks it in :func:`check_solvable` (a
+    ControlError); :func:`~cmsoc.maneuver.planning.plan` asks it before any
+    method (and hands the eigenvalues to :func:`~cmsoc.maneuver.exact.exact_maneuver`), which with
+    :func:`~cmsoc.maneuver.exact.horizon_sweep` checks through its split otherwise.
+    """
+    problem, _ = normalised_weights(problem)
+    return _spread_checked(problem, hamiltonian(problem), error)
+
+
+def _spread_checked(problem: ModalProblem, H: np.ndarray, error: type = SolverError) -> np.ndarray:
+    """The eigenvalues of H (of the problem with normalised weights), its spread checked."""
+    if not np.all(np.isfinite(H)):
+        raise error(_spread_message(None))
+    ev = la.eigvals(H)
+    top = float(np.abs(ev).max()) if ev.size else 0.0
+    slow, what = _slow_scale(problem, ev)
+    if not np.isfinite(top) or (slow > 0 and top > SPREAD_LIMIT * slow):
+        raise error(_spread_message((top, slow, what)))
+    return ev
+
+
+def _spread_message(roots) -> str:
+    """Why the weights are refused, in the user's terms: the effort weight against the state weights."""
+    what = "the effort weight is too small against the state weights"
+    fix = "raise the effort weight (weights.effort, or R) or lower the state weights"
+    if roots is None or not np.isfinite(roots[0]):
+        return f"{what}: the maneuver's Hamiltonian overflows float64; {fix}"
+    top, slow, scale = roots
+    ratio = top / slow
+    return (f"{what}: the optimal control's fastest root (|λ| ≈ {top:.2g} 1/s) is {ratio:.2g} times "
+            f"{scale} ({slow:.3g} 1/s), and float64 resolves the slower roots only to ε·ratio² ≈ "
+            f"{np.finfo(float).eps * ratio ** 2:.0e} (relative; a ratio of {SPREAD_LIMIT:.0e} at most): {fix}, "
+            f"the ratio falls as 1/√R (R ≳ {(ratio / SPREAD_LIMIT) ** 2:.1g} times larger)")
+
+
 def check_solvable(problem: ModalProblem) -> None:
     """Raise ControlError if a root of (3.17) lies on the imaginary axis.
 
@@ -222,7 +271,7 @@ def check_solvable(problem: ModalProblem) -> None:
     if unweighted_rigid:
         raise ControlError(f"rigid-body mode(s) {', '.join(map(str, unweighted_rigid))} have Qd = 0: the optimal "
                            "time-invariant control leaves them at a pole r = 0 (give Qd > 0)")
-    ev = la.eigvals(hamiltonian(problem))
+    ev = check_spread(problem, ControlError)        # a tiny effort weight: the roots are rounding
     scale = max(np.abs(ev).max(), 1.0)
     close = np.abs(ev.real) <= IMAG_AXIS_RTOL * scale
     if np.any(close):

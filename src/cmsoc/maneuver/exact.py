@@ -23,6 +23,10 @@ part (polynomial growth at most) across the horizon (:class:`_Propagator`).  The
 coefficients follow from x(0) = x0, x(t_f) = 0; the cost is J = ½ x0ᵀp(0) and the
 terminal error ‖x(t_f)‖/‖x0‖ is reported.  The split (:func:`_split`) does not depend
 on t_f, so :func:`horizon_sweep` makes it once for all its horizons.
+
+Weights whose Hamiltonian roots span more than float64 resolves (a tiny effort weight
+against the state weights: :data:`SPREAD_LIMIT`) are refused first, by :func:`check_spread`,
+with a :class:`~cmsoc.errors.SolverError` that names the ratio and the factor R lacks.
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from ..control.problem import ModalProblem, _orthonormal_input, hamiltonian, normalised_weights
+from ..control.problem import (SPREAD_LIMIT, ModalProblem, _orthonormal_input, _spread_checked, check_spread,  # noqa: F401
+                               hamiltonian, normalised_weights)
 from ..errors import SolverError
 from ..tolerances import PROPAGATOR_BATCH, PROPAGATOR_MAX_STEPS, PROPAGATOR_MEMORY
 from .solution import ManeuverSolution, peak_abs_exact
@@ -154,18 +159,16 @@ class _Split:
     weight_scale: float = 1.0        # c of :func:`normalised_weights`: the split is of (Q/c, R/c), the cost × c
 
 
-def _split(problem: ModalProblem) -> _Split:
+def _split(problem: ModalProblem, eigenvalues: np.ndarray | None = None) -> _Split:
     """Riccati solutions P₊, P₋ (no imaginary-axis roots) or the stable/centre/anti-stable Schur split
-    (of the problem with its weights normalised, :func:`normalised_weights`)."""
+    (of the problem with its weights normalised, :func:`normalised_weights`); ``eigenvalues``: the
+    Hamiltonian's, from :func:`check_spread`, not computed (and checked) again."""
     problem, c = normalised_weights(problem)
     n = problem.n_modes
     _, Rb, Bw, Rw = _orthonormal_input(problem)
     A, Q = problem.state_matrix, problem.state_weight
     H = hamiltonian(problem)
-    if not np.all(np.isfinite(H)):
-        raise SolverError(_spread_message(problem, None))
-    ev = la.eigvals(H)
-    _check_spread(problem, ev)
+    ev = _spread_checked(problem, H) if eigenvalues is None else np.asarray(eigenvalues)
     scale = max(np.abs(ev).max(), 1.0)
     hyperbolic = bool(np.abs(ev.real).min() > 1e-8 * scale)
     try:
@@ -181,51 +184,8 @@ def _split(problem: ModalProblem) -> _Split:
     return _Split(n, Rb, Bw, Rw, hyperbolic, parts, c)
 
 
-# SPREAD_LIMIT: the Hamiltonian's fastest root may outrun the slow scale s (the structure's fastest rate, the
-# spectral radius of A, or the slowest root of H when that is faster) by this factor at most.  A tiny effort
-# weight R against the state weights makes a root |λ| ≈ √(Qv/R) (energy form: ω√(b/c)), and the slow roots
-# of H are then computed with a relative error of about ε·(|λ|max/s)², ε = 2.2e-16: measured on a 2-DOF chain
-# (one actuator, the energy form, c = 1e-6 ... 1e-14), the control stage's routes (a) and (b) disagreed on
-# the poles by 2.6e-11, 6.3e-9, 1.1e-5, 2.5e-4, 9.2e-3 at spreads 7e2, 7e3, 7e4, 7e5, 7e6 — ε·spread² within a
-# factor 10.  The split behind the exact maneuver then goes wrong: at a spread of 2.2e7 its hyperbolicity test
-# (1e-8·|λ|max) took the slow roots for centre roots and the "solution" met x(t_f) = 0 with a negative cost;
-# at 7e7 the stabilising Riccati solution was unstable; beyond, expm overflowed to NaN.  2e6 keeps
-# ε·spread² ≤ 1e-3 = MANEUVER_TERMINAL_LIMIT (the 2-DOF chain down to c ≈ 2e-13).  The horizon plays no
-# part: each hyperbolic part is propagated from the end where it decays, so |λ|·t_f ≫ 700 is harmless.
-SPREAD_LIMIT = 2e6
-
-
-def _slow_scale(problem: ModalProblem, ev: np.ndarray) -> float:
-    """The rate the maneuver must still resolve: the structure's fastest (spectral radius of the state
-    matrix A: ω_max, or the damping of an overdamped mode), or H's slowest root when that is faster."""
-    rates = np.abs(la.eigvals(problem.state_matrix)) if problem.n_modes else np.zeros(1)
-    return max(float(rates.max()), float(np.abs(ev).min()))
-
-
-def _check_spread(problem: ModalProblem, ev: np.ndarray) -> None:
-    """Refuse (SolverError) a Hamiltonian whose roots span more than SPREAD_LIMIT: its slow roots, and
-    every split of it, would be rounding (a tiny effort weight against the state weights)."""
-    top = float(np.abs(ev).max()) if ev.size else 0.0
-    slow = _slow_scale(problem, ev)
-    if not np.isfinite(top) or (slow > 0 and top > SPREAD_LIMIT * slow):
-        raise SolverError(_spread_message(problem, (top, slow)))
-
-
-def _spread_message(problem: ModalProblem, roots) -> str:
-    """Why the weights are refused, in the user's terms: the effort weight against the state weights."""
-    what = "the effort weight is too small against the state weights"
-    fix = "raise the effort weight (weights.effort, or R) or lower the state weights"
-    if roots is None or not np.isfinite(roots[0]):
-        return f"{what} (smallest R = {float(np.min(problem.R)):.3g}): the Hamiltonian overflows float64; {fix}"
-    top, slow = roots
-    ratio = top / slow
-    return (f"{what}: the optimal control's fastest root (|λ| ≈ {top:.2g} 1/s) is {ratio:.2g} times the "
-            f"structure's fastest rate ({slow:.3g} 1/s), and float64 resolves the slower roots only to "
-            f"ε·ratio² ≈ {np.finfo(float).eps * ratio ** 2:.0e} (relative; a ratio of {SPREAD_LIMIT:.0e} at most): "
-            f"{fix}, the ratio falls as 1/√R (R ≳ {(ratio / SPREAD_LIMIT) ** 2:.1g} times larger)")
-
-
-def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001) -> ManeuverSolution:
+def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_points: int = 2001, *,
+                   eigenvalues: np.ndarray | None = None) -> ManeuverSolution:
     r"""The minimum-effort maneuver from x(0) = x0 to x(t_f) = 0, solved exactly (the TPBVP).
 
     With z = (x, p), ż = Hz (H the Hamiltonian), the solution is split into the
@@ -250,6 +210,8 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
         t_f > 0.
     n_points : int
         Samples of the uniform grid stored in the solution.
+    eigenvalues : array, optional
+        The Hamiltonian's eigenvalues as :func:`check_spread` returned them (not computed again).
 
     Returns
     -------
@@ -257,8 +219,15 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
         ``evaluate(t) -> (states, forces)`` anywhere in [0, t_f]; ``cost`` J = ½x0ᵀp(0);
         ``info`` has the route, the terminal error ‖x(t_f)‖/‖x0‖ and (Schur route) the
         condition number of the boundary-condition matrix.
+
+    Raises
+    ------
+    SolverError
+        The weights make the Hamiltonian's roots span more than float64 resolves
+        (:func:`check_spread`: a tiny effort weight), the split fails, or the boundary
+        conditions cannot be met.
     """
-    return _exact(_split(problem), np.asarray(x0, float), float(horizon), n_points)
+    return _exact(_split(problem, eigenvalues), np.asarray(x0, float), float(horizon), n_points)
 
 
 def _exact(sp: _Split, x0: np.ndarray, T: float, n_points: int) -> ManeuverSolution:
@@ -269,7 +238,7 @@ def _exact(sp: _Split, x0: np.ndarray, T: float, n_points: int) -> ManeuverSolut
             Pp, Pm, Ap, Am = sp.parts
             I = np.eye(top)
             E1, E2 = la.expm(Ap * T), la.expm(-Am * T)
-            ab = la.solve(np.block([[I, E2], [E1, I]]), np.concatenate([x0, np.zeros(top)]))
+            ab = la.solve(_finite(np.block([[I, E2], [E1, I]]), T), np.concatenate([x0, np.zeros(top)]))
             a, b = ab[:top], ab[top:]
             info["route"] = "stable/anti-stable manifolds"
             fa, fb = _Propagator(Ap, a, T), _Propagator(-Am, b, T)      # e^{A₋(t−t_f)} = e^{−A₋(t_f−t)}
@@ -287,7 +256,7 @@ def _exact(sp: _Split, x0: np.ndarray, T: float, n_points: int) -> ManeuverSolut
             M0 = np.hstack([Vs[:top], Vc[:top], Vu[:top] @ Eu])          # x(0)
             MT = np.hstack([Vs[:top] @ Es, Vc[:top] @ Ec, Vu[:top]])       # x(T)
             Mbc = np.vstack([M0, MT])
-            coef = la.solve(Mbc, np.concatenate([x0, np.zeros(top)]).astype(complex))
+            coef = la.solve(_finite(Mbc, T), np.concatenate([x0, np.zeros(top)]).astype(complex))
             cs, cc, cu = coef[:ks], coef[ks:ks + kc], coef[ks + kc:]
             info["route"] = "stable/centre/anti-stable split (ordered Schur)"
             info["condition"] = float(np.linalg.cond(Mbc))
@@ -313,6 +282,14 @@ def _exact(sp: _Split, x0: np.ndarray, T: float, n_points: int) -> ManeuverSolut
     xs, fs_ = evaluate(times)
     cost = float(0.5 * x0 @ p_start) * sp.weight_scale
     return ManeuverSolution("exact", T, times, xs, fs_, cost, info=info, evaluate=evaluate)
+
+
+def _finite(Mbc: np.ndarray, T: float) -> np.ndarray:
+    """The boundary-condition matrix, refused (SolverError) when an exponential overflowed in it."""
+    if not np.all(np.isfinite(Mbc)):
+        raise SolverError(f"the maneuver's boundary conditions overflow float64 over t_f = {T:g} s (a part of "
+                          "the solution that grows across the horizon): no exact solution")
+    return Mbc
 
 
 def _block_diagonal(H: np.ndarray, tol: float):

@@ -21,7 +21,7 @@ from ..errors import InputError, SolverError
 from ..tolerances import (COLLOCATION_BYTES_PER_VARIABLE, COLLOCATION_CHECK_PERIODS, COLLOCATION_CHECK_SECONDS,
                           MANEUVER_MEMORY_LIMIT, MANEUVER_TERMINAL_LIMIT, QP_BYTES_PER_VARIABLE, RESIDUAL_WARN, gib)
 from .collocation import collocation_check, collocation_maneuver
-from .exact import exact_maneuver, horizon_sweep
+from .exact import check_spread, exact_maneuver, horizon_sweep
 from .horizon import shortest_horizon
 from .qp import qp_maneuver
 from .solution import ManeuverSolution, agreement, peak_abs_exact
@@ -78,7 +78,9 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
     ManeuverPlan
         Failures of the exact solution, of the checks and of the horizon search
         are reported in ``diagnostics`` (never raised); ``solution`` is None
-        when the QP is infeasible.
+        when the QP is infeasible, and for every method when the weights make the
+        Hamiltonian's roots span more than float64 resolves
+        (:func:`~cmsoc.maneuver.exact.check_spread`: a tiny effort weight).
 
     References
     ----------
@@ -87,9 +89,15 @@ def plan(problem: ModalProblem, x0: np.ndarray, request: Request, output_rows: n
     horizon, method, intervals, sweep = request.horizon, request.method, request.intervals, request.sweep
     force_limit, limit_rows, limit_values = request.force_limit, request.limit_rows, request.limit_values
     rows = np.zeros((0, 2 * problem.n_modes)) if output_rows is None else output_rows
+    try:
+        roots = check_spread(problem)   # weights float64 cannot resolve: no method has an answer (IPOPT and
+    except SolverError as err:          # the QP fail on them as well, in their own words)
+        return ManeuverPlan(solution=None, exact=None, peak_forces=None, max_abs_outputs=None, cost=None,
+                            agreement={}, feasible=True, shortest_horizon=None, sweep=None,
+                            diagnostics=(f"no {method} maneuver: {err}",))
     diag: list[str] = []
     try:
-        exact = exact_maneuver(problem, x0, horizon)
+        exact = exact_maneuver(problem, x0, horizon, eigenvalues=roots)
         miss = exact.info["terminal_error"]
         if not miss <= MANEUVER_TERMINAL_LIMIT or not np.isfinite(exact.cost) or exact.cost < 0:
             if method == "exact":            # the answer itself would be wrong: refused

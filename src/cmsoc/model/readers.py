@@ -11,8 +11,9 @@ file's extension):
                     1..6 = ux uy uz rx ry rz (plane models 1, 2, 6).  Carries
                     its own DOF map.
 ``nastran_dmig``    a Nastran punch file of DMIG entries (``PARAM,EXTOUT,DMIGPCH``),
-                    read by pyyeti (``pip install cmsoc[nastran]``).  Carries
-                    its own DOF map (grid, component).
+                    read by pyyeti (``pip install cmsoc[nastran]``) once its text
+                    and cards are checked (a problem is named by line and card).
+                    Carries its own DOF map (grid, component).
 ``harwell_boeing``  Harwell–Boeing ``RUA`` / ``RSA`` (ANSYS ``HBMAT``); the DOF
                     map is ANSYS' mapping file, given as ``dofs``.
 ``text``            a dense matrix as whitespace-separated numbers, one row a
