@@ -487,3 +487,21 @@ def test_a_line_at_the_division_limit_meshes():
 
     mesh = mesh_lines({"a": np.zeros(2), "b": np.array([10.0, 0.0])}, [LineSpec("a", "b", "s", 4000)])
     assert mesh.elements.shape == (4000, 2)
+
+
+def test_a_newmark_run_estimated_past_the_limit_is_refused_from_its_first_steps(monkeypatch):
+    """`verify --method newmark --dt 1e-7` of the thesis frame (4e6 steps) ran 115 s unannounced: its first
+    NEWMARK_PROBE_STEPS steps are timed and the run, extrapolated past NEWMARK_TIME_LIMIT, refused there with
+    the estimate (here with the limit lowered, on a short run, so that the test takes milliseconds)."""
+    import scipy.sparse as sp
+
+    monkeypatch.setattr(vf, "NEWMARK_TIME_LIMIT", 1e-6)
+    M = sp.identity(3, format="csr")
+    K = sp.csr_matrix(np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]]))
+    system = vf.SecondOrderSystem(M=M, K=K, B=np.zeros((3, 1)), rows=np.eye(3))
+    force = lambda t: np.zeros((np.size(t), 1)) if np.ndim(t) else np.zeros((1, 1))
+    with pytest.raises(InputError) as err:
+        vf.newmark(system, force, np.ones(3), np.zeros(3), 1e-3, 10.0)
+    assert err.value.field == "verification.dt" and "10,000 steps of 3 DOFs would take about" in err.value.message
+    monkeypatch.setattr(vf, "NEWMARK_TIME_LIMIT", 120.0)
+    assert vf.newmark(system, force, np.ones(3), np.zeros(3), 1e-3, 10.0).outputs.shape == (10_001, 3)

@@ -316,9 +316,11 @@ RICCATI_SECONDS_PER_ORDER3 = 1.7e-8
 # its notes (route (a)'s pencil has the same order 4·n_m and is estimated alike).
 RICCATI_TIME_LIMIT = 60.0
 # NEWMARK_TIME_LIMIT: [s] a Newmark/HHT run whose first NEWMARK_PROBE_STEPS steps, timed, extrapolate to more than
-# this is refused there (naming verification.dt, with the estimate): a step costs ~29 µs on the thesis frame (228
-# DOFs) and 16 ms on the 100,800-DOF tower, so --dt 1e-7 on the frame (4e6 steps) asked for 115 s unannounced.
-NEWMARK_TIME_LIMIT = 60.0
+# this is refused there (naming verification.dt, with the estimate): a step costs ~29 µs on the thesis frame (114
+# DOFs) and 16–25 ms on the 100,800-DOF tower, so --dt 1e-7 on the frame (4e6 steps) asked for 115 s unannounced
+# (estimated 230 s from its first steps: the estimate errs high by up to 2×, the first steps being the slowest);
+# 120 s keeps the tower's 1,000 steps (estimated 64 s, 18–25 s run) and refuses the frame's 4e6.
+NEWMARK_TIME_LIMIT = 120.0
 # SPREAD_LIMIT: the Hamiltonian's fastest root may outrun the slow scale s (the structure's fastest rate, the
 # spectral radius of A, or the slowest root of H when that is faster) by this factor at most.  A tiny effort
 # weight R against the state weights makes a root |λ| ≈ √(Qv/R) (energy form: ω√(b/c)), and the slow roots
