@@ -27,6 +27,15 @@ def test_import_is_light():
     assert out.strip() == "[]"
 
 
+def test_help_loads_no_numerics():
+    """`cmsoc-place --help` runs the CLI's main (its warning filters included) without numpy or scipy: the
+    start-up the README quotes (a LinAlgWarning filter imported scipy.linalg there: 0.3 s of a 0.35 s start)."""
+    code = ("import sys\nfrom cmsoc.cli import main\nmain(['--help'])\n"
+            "print([m for m in ('numpy', 'scipy', 'matplotlib') if m in sys.modules], file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr[-500:]
+
+
 @pytest.mark.slow
 def test_no_backend_switch_on_import():
     """Importing the plotting module does not switch a notebook user's matplotlib backend."""

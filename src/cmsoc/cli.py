@@ -481,13 +481,8 @@ def _quiet_numerical_warnings() -> None:
     warnings of numpy/scipy and matplotlib's layout remarks are left out (the stages report what they
     mean as diagnostics: a badly conditioned horizon, a residual, an inaccurate route)."""
     import warnings
-    warnings.simplefilter("ignore", RuntimeWarning)
-    warnings.filterwarnings("ignore", category=UserWarning, module="matplotlib")
-    try:
-        from scipy.linalg import LinAlgWarning
-        warnings.simplefilter("ignore", LinAlgWarning)
-    except ImportError:              # an old scipy
-        pass
+    warnings.simplefilter("ignore", RuntimeWarning)      # scipy's LinAlgWarning among them (a subclass):
+    warnings.filterwarnings("ignore", category=UserWarning, module="matplotlib")    # no scipy import here
 
 
 def main(argv: list[str] | None = None) -> int:
