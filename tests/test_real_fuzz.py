@@ -912,7 +912,7 @@ def test_real_fuzz_cli_contract(models, tmp_path, capsys, monkeypatch):
 
 @pytest.mark.parametrize("name", [pytest.param(k, marks=[pytest.mark.slow] if KNOWN[k].slow else []) for k in KNOWN])
 @pytest.mark.xfail(strict=True, raises=KnownViolation, reason="a contract violation of the tool, see KNOWN")
-def test_known_violations_still_happen(name, models, tmp_path, capsys, monkeypatch):
+def _known_violations_still_happen(name, models, tmp_path, capsys, monkeypatch):
     """Each KNOWN violation, on its example run: it breaks the contract in the known way only."""
     known = KNOWN[name]
     _, runs = _isolated(tmp_path, monkeypatch)
@@ -922,6 +922,10 @@ def test_known_violations_still_happen(name, models, tmp_path, capsys, monkeypat
     assert not other, f"{what}\n  broke: {'; '.join(other)}\n  stderr: {err[-700:]}"
     if why:
         raise KnownViolation(f"{name}: {what}: {'; '.join(why)}\n  reproduce: {known.repro}")
+
+
+if KNOWN:          # every violation found so far is fixed: the test comes back with the next one the fuzz finds
+    test_known_violations_still_happen = _known_violations_still_happen
 
 
 @pytest.mark.parametrize("err, broke", [
