@@ -1112,7 +1112,7 @@ class Scenario:
     ``"point_masses.0.mass"``, or ``"stiffness"`` / ``"mass"`` of a matrices, lumped or ss_beam model) to
     its factor (positive, finite).  Errors name ``<field>.scale."<key>"`` (``scenarios[1].scale."sections.top.area"``);
     that the property exists in the model is checked where the scenario's model is built
-    (:func:`cmsoc.scenarios.scenario_model`).
+    (:func:`cmsoc.placement.scenarios.scenario_model`).
 
     Parameters
     ----------
