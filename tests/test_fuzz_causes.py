@@ -25,7 +25,9 @@ from cmsoc.control import ModalProblem
 from cmsoc.control.problem import energy_weights
 from cmsoc.errors import InputError, SolverError
 from cmsoc.maneuver import Request, exact_maneuver, plan
-from cmsoc.maneuver.exact import SPREAD_LIMIT, _Propagator, check_spread
+from cmsoc.control.problem import check_spread
+from cmsoc.maneuver.exact import _Propagator
+from cmsoc.tolerances import SPREAD_LIMIT
 from cmsoc.model import readers
 from cmsoc.model.matrices import read_matrix
 from cmsoc.tolerances import MAX_DOFS, MODES_MEMORY_LIMIT

@@ -108,10 +108,6 @@ class Tree:
         self.scored += scored
         self.pruned += pruned
 
-    @property
-    def started(self) -> bool:
-        return self._started
-
     def open_bound(self) -> float:
         """The largest bound (val) of a child still open: −∞ once complete (∞ before the search)."""
         if not self._started:

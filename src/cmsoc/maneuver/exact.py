@@ -25,7 +25,8 @@ terminal error ‖x(t_f)‖/‖x0‖ is reported.  The split (:func:`_split`) do
 on t_f, so :func:`horizon_sweep` makes it once for all its horizons.
 
 Weights whose Hamiltonian roots span more than float64 resolves (a tiny effort weight
-against the state weights: :data:`SPREAD_LIMIT`) are refused first, by :func:`check_spread`,
+against the state weights: :data:`~cmsoc.tolerances.SPREAD_LIMIT`) are refused first, by
+:func:`~cmsoc.control.problem.check_spread`,
 with a :class:`~cmsoc.errors.SolverError` that names the ratio and the factor R lacks.
 """
 
@@ -36,8 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from ..control.problem import (SPREAD_LIMIT, ModalProblem, _orthonormal_input, _spread_checked, check_spread,  # noqa: F401
-                               hamiltonian, normalised_weights)
+from ..control.problem import ModalProblem, _orthonormal_input, _spread_checked, hamiltonian, normalised_weights
 from ..errors import SolverError
 from ..tolerances import PROPAGATOR_BATCH, PROPAGATOR_MAX_STEPS, PROPAGATOR_MEMORY
 from .solution import ManeuverSolution, peak_abs_exact
@@ -162,7 +162,7 @@ class _Split:
 def _split(problem: ModalProblem, eigenvalues: np.ndarray | None = None) -> _Split:
     """Riccati solutions P₊, P₋ (no imaginary-axis roots) or the stable/centre/anti-stable Schur split
     (of the problem with its weights normalised, :func:`normalised_weights`); ``eigenvalues``: the
-    Hamiltonian's, from :func:`check_spread`, not computed (and checked) again."""
+    Hamiltonian's, from :func:`~cmsoc.control.problem.check_spread`, not computed (and checked) again."""
     problem, c = normalised_weights(problem)
     n = problem.n_modes
     _, Rb, Bw, Rw = _orthonormal_input(problem)
@@ -211,7 +211,7 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
     n_points : int
         Samples of the uniform grid stored in the solution.
     eigenvalues : array, optional
-        The Hamiltonian's eigenvalues as :func:`check_spread` returned them (not computed again).
+        The Hamiltonian's eigenvalues as :func:`~cmsoc.control.problem.check_spread` returned them (not computed again).
 
     Returns
     -------
@@ -224,7 +224,7 @@ def exact_maneuver(problem: ModalProblem, x0: np.ndarray, horizon: float, n_poin
     ------
     SolverError
         The weights make the Hamiltonian's roots span more than float64 resolves
-        (:func:`check_spread`: a tiny effort weight), the split fails, or the boundary
+        (:func:`~cmsoc.control.problem.check_spread`: a tiny effort weight), the split fails, or the boundary
         conditions cannot be met.
     """
     return _exact(_split(problem, eigenvalues), np.asarray(x0, float), float(horizon), n_points)

@@ -21,7 +21,8 @@ from ..errors import InputError, SolverError
 from ..tolerances import (COLLOCATION_BYTES_PER_VARIABLE, COLLOCATION_CHECK_PERIODS, COLLOCATION_CHECK_SECONDS,
                           MANEUVER_MEMORY_LIMIT, MANEUVER_TERMINAL_LIMIT, QP_BYTES_PER_VARIABLE, RESIDUAL_WARN, gib)
 from .collocation import collocation_check, collocation_maneuver
-from .exact import check_spread, exact_maneuver, horizon_sweep
+from ..control.problem import check_spread
+from .exact import exact_maneuver, horizon_sweep
 from .horizon import shortest_horizon
 from .qp import qp_maneuver
 from .solution import ManeuverSolution, agreement, peak_abs_exact

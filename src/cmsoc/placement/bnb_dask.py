@@ -290,7 +290,7 @@ class _Best:
         if s is None:
             return False
         row = self.scorer(np.array([sorted(s)], dtype=np.int64))
-        v = float(_values(row, self.objective)[0])
+        v = float(as_objective(self.objective).values(row)[0])
         if not np.isfinite(v):
             return False
         s = tuple(int(x) for x in row.sets[0])
@@ -298,11 +298,6 @@ class _Best:
             self.set, self.value, self.row = s, v, row
             return True
         return False
-
-
-def _values(s: Scores, objective: str) -> np.ndarray:
-    """The reported values (∞ where unusable), as the incumbent compares them."""
-    return as_objective(objective).values(s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -411,7 +406,7 @@ def _near(done: dict[int, _Outcome], best: _Best, objective: str, opts: BnBOptio
     rows = [r for o in done.values() for r in o.near]
     n_a = scorer.n_a
     s = scorer(np.array(sorted(set(rows)), dtype=np.int64).reshape(-1, n_a)) if rows else empty_scores(n_a)
-    cat.add(concat(None, s), _values(s, objective), best.value)
+    cat.add(concat(None, s), as_objective(objective).values(s), best.value)
     overflow = cat.overflow or any(o.near_overflow for o in done.values())
     return cat.sets(), proven and not overflow
 
@@ -510,7 +505,7 @@ def _consistent(o: _Outcome, task, scorer, objective: str) -> str | None:
         return None if o.best_value == np.inf else f"has a best value {o.best_value} without a best set"
     if not set(require) <= set(o.best_set) or set(exclude) & set(o.best_set):
         return f"has a best set ({' '.join(map(str, o.best_set))}) outside its subtree"
-    mine = float(_values(scorer(np.array([o.best_set], dtype=np.int64)), objective)[0])
+    mine = float(as_objective(objective).values(scorer(np.array([o.best_set], dtype=np.int64)))[0])
     if ck.differs(mine, o.best_value, floor=1.0):
         what = as_objective(objective).symbol
         return (f"stores {what} {o.best_value:.10g} for its best set {' '.join(map(str, o.best_set))}, whose {what} "

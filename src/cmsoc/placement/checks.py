@@ -393,32 +393,32 @@ def tune_effort(study, case, c, row, acts, setup: CheckSetup, atype=None):
     if 1.0 - TUNE_RTOL <= u <= 1.0:
         return done(cc, chk, sc, s)
     # bracket: u decreases as the effort weight grows (smaller gains, smaller forces and strokes)
-    lo = hi = None                   # lo: a scale with u > 1; hi: a scale with u < 1
-    if u > 1.0:
-        lo = (s, cc, chk, sc)
-        while s < hi_s:
-            s = min(s * 10.0, hi_s)
-            cc, chk, sc = at(s)
-            if design_utilisation(chk) <= 1.0:
-                hi = (s, cc, chk, sc)
-                break
-            lo = (s, cc, chk, sc)
+    start = (s, cc, chk, sc)
+    if u > 1.0:                      # lo: a scale with u > 1; hi: a scale with u < 1
+        lo, hi = _decades(at, start, hi_s, lambda v: v <= 1.0)
         if hi is None:
-            return done(cc, chk, sc, s, f"never within its limits: at {hi_s:g} × the effort weight the largest "
-                                        f"utilisation is still {design_utilisation(chk):.3g}")
+            return done(*lo[1:], lo[0], f"never within its limits: at {hi_s:g} × the effort weight the largest "
+                                        f"utilisation is still {design_utilisation(lo[2]):.3g}")
     else:
-        hi = (s, cc, chk, sc)
-        while s > lo_s:
-            s = max(s / 10.0, lo_s)
-            cc, chk, sc = at(s)
-            if design_utilisation(chk) > 1.0:
-                lo = (s, cc, chk, sc)
-                break
-            hi = (s, cc, chk, sc)
+        hi, lo = _decades(at, start, lo_s, lambda v: v > 1.0)
         if lo is None:
-            return done(cc, chk, sc, s, f"within its limits even at {lo_s:g} × the effort weight (largest "
-                                        f"utilisation {design_utilisation(chk):.3g}): the limits do not bind")
+            return done(*hi[1:], hi[0], f"within its limits even at {lo_s:g} × the effort weight (largest "
+                                        f"utilisation {design_utilisation(hi[2]):.3g}): the limits do not bind")
     return _bisect(at, done, lo, hi)
+
+
+def _decades(at, start, end: float, crossed):
+    """From ``start`` (scale, ControlCase, Check, case) a decade at a time towards ``end`` (up or down), until
+    the utilisation has ``crossed`` 1: (the last point before, the first after — None when ``end`` is reached
+    first)."""
+    last, s = start, start[0]
+    while s != end:
+        s = min(s * 10.0, end) if end > s else max(s / 10.0, end)
+        point = (s, *at(s))
+        if crossed(design_utilisation(point[2])):
+            return last, point
+        last = point
+    return last, None
 
 
 def _bisect(at, done, lo, hi):
