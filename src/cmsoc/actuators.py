@@ -29,7 +29,7 @@ class Actuator:
     kind: str                               # between | point | vector | position
     dofs: tuple[int, ...] = ()              # full DOF indices
     weights: tuple[float, ...] = ()
-    nodes: tuple[int, ...] = ()             # between: the two end nodes
+    nodes: tuple[int, ...] = ()             # between: the two end nodes; point: its node
     position: float | None = None           # ss_beam
 
 
@@ -109,7 +109,7 @@ def point_force(model: FEModel, name: str, node, direction, field: str = "") -> 
         raise InputError(f"{field}.direction", f"must be a non-zero vector of {dim} numbers")
     d = d / np.linalg.norm(d)
     dofs = [_translation(model, n, t, field) for t in ("ux", "uy", "uz")[:dim]]
-    return Actuator(name, "point", tuple(dofs), tuple(d.tolist()))
+    return Actuator(name, "point", tuple(dofs), tuple(d.tolist()), (n,))
 
 
 def _finite(x) -> bool:

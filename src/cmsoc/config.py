@@ -461,6 +461,24 @@ def _actuator_types(t: Table | None) -> dict:
     return out
 
 
+def _search_regions(t: Table) -> tuple:
+    """``[[search.regions]]``: name, candidates, max or exact (:class:`~cmsoc.settings.SearchRegion`)."""
+    from .settings import SearchRegion
+
+    items = t.get("regions", "any", [])
+    if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
+        raise InputError(t.field("regions"), "must be a list of tables [[search.regions]] with name, candidates "
+                                             "and max or exact")
+    out = []
+    for r, name in _named(items, f"{t.path}.regions", "region"):
+        region = _built(lambda: SearchRegion(name=name, candidates=tuple(r.get("candidates", "strings")),
+                                             max=r.get("max", "int", None), exact=r.get("exact", "int", None),
+                                             field=r.path))
+        r.finish()
+        out.append(region)
+    return tuple(out)
+
+
 def _search(t: Table | None, model, cases: set[str], actuator_types: dict | None = None) -> SearchSettings | None:
     if t is None:
         return None
@@ -498,7 +516,9 @@ def _search(t: Table | None, model, cases: set[str], actuator_types: dict | None
         near_optimal=t.get("near_optimal", "number", None),
         near_optimal_max=t.get("near_optimal_max", "int", D["near_optimal_max"]),
         capacity_code=t.get("capacity_code", "str", D["capacity_code"]), gamma_m=t.get("gamma_m", "any", D["gamma_m"]),
-        actuator=t.get("actuator", "any", ()), actuator_types=actuator_types or {}, tune=t.get("tune", "str", D["tune"]))
+        actuator=t.get("actuator", "any", ()), actuator_types=actuator_types or {}, tune=t.get("tune", "str", D["tune"]),
+        bundles=t.get("bundles", "str", D["bundles"]), regions=_search_regions(t),
+        min_distance=t.get("min_distance", "number", None))
     if not t.has("load") and given["case"] is None and not cases:
         given["load"] = "none"        # a study without a case: objective only, said in every output
     if isinstance(given["actuator"], list):
@@ -514,7 +534,7 @@ def _search(t: Table | None, model, cases: set[str], actuator_types: dict | None
         raise InputError(t.field("positions"), f"applies to candidates = positions, not {kind!r}")
     if kind == "positions" and model.has_dofs:
         raise InputError(t.field("candidates"), "positions are candidates of an ss_beam model only")
-    if kind in ("members", "node_pairs", "keypoint_pairs") and model.mesh is None:
+    if kind in ("members", "node_pairs", "keypoint_pairs", "translations") and model.mesh is None:
         raise InputError(t.field("candidates"), f"{kind} needs a model with nodes (frame2d, frame3d, "
                                                 "or matrices with nodes = ...)")
     if symmetry is not None and model.mesh is not None and SYMMETRY_AXES.index(symmetry.axis) >= model.mesh.dim:

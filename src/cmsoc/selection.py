@@ -128,7 +128,8 @@ class Selection:
 
 
 def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_limit: float | None = None,
-           require=(), exclude=()) -> Selection:
+           require=(), exclude=(), *, groups=None, regions=None, min_distance: float | None = None,
+           coordinates=None) -> Selection:
     """The best k rows of a candidate × mode matrix, with a proof (or a proven gap).
 
     Parameters
@@ -149,7 +150,20 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
         Seconds for the branch and bound (the warm start not counted); stopped, the result has
         status ``time_limit`` and a valid bound.
     require, exclude : iterable of int
-        Rows in, or out of, every set (disjoint; at most k required).
+        Rows in, or out of, every set (disjoint; at most k required; with ``groups``, whole groups).
+    groups : list of lists of int, optional
+        Rows chosen or dropped together (a triaxial sensor's three rows; disjoint); k counts rows.
+    regions : mapping, optional
+        ``{name: (rows, max_count)}``, or ``{name: {"rows": [...], "max": n}}`` / ``{"exact": n}``: at
+        most (exactly) that many chosen rows among ``rows``.
+    min_distance : float, optional
+        No two chosen rows of different groups closer than this, by ``coordinates`` (m × d).
+    coordinates : array_like, optional
+        Each row's point, for ``min_distance``.
+
+    With any of ``groups``, ``regions``, ``min_distance`` every objective is searched over the
+    sets obeying them by :func:`cmsoc.engine.rules.search_rules` (the same statuses and proofs;
+    ``method`` ``"rules"``) or by enumeration of those sets.
 
     Returns
     -------
@@ -184,6 +198,9 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
     both = sorted(set(req) & set(exc))
     if both:
         raise InputError("require", f"rows both required and excluded: {both}")
+    if groups is not None or regions is not None or min_distance is not None:
+        rules = _rules(m, groups, regions, min_distance, coordinates)
+        return _ruled(B, k, objective, method, time_limit, req, exc, rules, t0)
     if objective == "entropy":
         return _entropy(B, k, req, exc, time_limit, method, t0)
     k = _k(k, n, m - len(exc), objective)
@@ -199,9 +216,8 @@ def select(basis, k: int, objective: str = "logdet", method: str = "auto", time_
     return _kappa(B, k, req, exc, time_limit, enumerate_, n_sets, t0)
 
 
-def _entropy(C, k, req, exc, time_limit, method, t0) -> Selection:
-    """Maximum-entropy sampling on the covariance ``C`` (:func:`cmsoc.engine.solve_mesp`)."""
-    from .engine import solve_mesp
+def _covariance(C) -> None:
+    """InputError unless ``C`` (the basis of objective 'entropy') is a covariance matrix."""
     from .tolerances import SYMMETRY_RTOL
 
     m, n = C.shape
@@ -212,6 +228,14 @@ def _entropy(C, k, req, exc, time_limit, method, t0) -> Selection:
         raise InputError("basis", "objective 'entropy' takes a covariance matrix: it is not symmetric")
     if n and float(np.linalg.eigvalsh(C)[0]) < -1e3 * np.finfo(float).eps * n * max(scale, 1e-300):
         raise InputError("basis", "objective 'entropy' takes a covariance matrix: it is not positive semi-definite")
+
+
+def _entropy(C, k, req, exc, time_limit, method, t0) -> Selection:
+    """Maximum-entropy sampling on the covariance ``C`` (:func:`cmsoc.engine.solve_mesp`)."""
+    from .engine import solve_mesp
+
+    _covariance(C)
+    n = C.shape[0]
     if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= int(k) <= n - len(exc):
         raise InputError("k", f"must be an integer in 1..{n - len(exc)} (the rows not excluded), got {k!r}")
     k = int(k)
@@ -229,6 +253,99 @@ def _entropy(C, k, req, exc, time_limit, method, t0) -> Selection:
     return Selection(tuple(r.indices), r.value, r.status, r.bound, r.gap, "entropy", k,
                      "exhaustive" if r.status == "exhaustive" else "mesp", n_sets, r.nodes,
                      time.perf_counter() - t0)
+
+
+def _rules(m: int, groups, regions, min_distance, coordinates):
+    """The :class:`~cmsoc.engine.rules.Rules` of the arguments (InputError naming the one at fault)."""
+    from .engine.rules import Region, Rules
+
+    try:
+        gs = [] if groups is None else [list(_rows(g, m, "groups")) for g in groups]
+    except TypeError:
+        raise InputError("groups", f"must be a list of lists of row indices, got {groups!r}") from None
+    regs = []
+    if regions is not None:
+        if not hasattr(regions, "items"):
+            raise InputError("regions", "must be a mapping {name: (rows, max_count)}")
+        for name, spec in regions.items():
+            if isinstance(spec, dict):
+                unknown = set(spec) - {"rows", "max", "exact"}
+                if unknown or ("max" in spec) == ("exact" in spec) or "rows" not in spec:
+                    raise InputError(f"regions.{name}", 'must be {"rows": [...], "max": n} or {"rows": [...], '
+                                                        '"exact": n}')
+                rows, count, exact = spec["rows"], spec.get("max", spec.get("exact")), "exact" in spec
+            elif isinstance(spec, (tuple, list)) and len(spec) == 2:
+                (rows, count), exact = spec, False
+            else:
+                raise InputError(f"regions.{name}", "must be (rows, max_count) or a mapping with rows and max / exact")
+            if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 0:
+                raise InputError(f"regions.{name}", f"the count must be an integer ≥ 0, got {count!r}")
+            regs.append(Region(str(name), _rows(rows, m, f"regions.{name}"), int(count), exact))
+    if min_distance is not None and (isinstance(min_distance, bool) or not isinstance(min_distance, numbers.Real)):
+        raise InputError("min_distance", f"must be a positive number, got {min_distance!r}")
+    try:
+        return Rules.of(m, gs, regs, min_distance, coordinates)
+    except ValueError as err:
+        field = "groups" if "group" in str(err) or "two groups" in str(err) else \
+            "coordinates" if "coordinates" in str(err) else "min_distance"
+        raise InputError(field, str(err)) from None
+
+
+def _ruled(B, k, objective, method, time_limit, req, exc, rules, t0) -> Selection:
+    """Every objective over the sets obeying the rules (:func:`cmsoc.engine.rules.search_rules`)."""
+    from .engine.rules import _space, search_rules
+    from .engine.rule_objectives import Entropy, LogDet
+
+    m, n = B.shape
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral):
+        raise InputError("k", f"must be an integer, got {k!r}")
+    k = int(k)
+    if objective == "entropy":
+        _covariance(B)
+        if not 1 <= k <= m:
+            raise InputError("k", f"must be in 1..{m}, got {k}")
+        obj = Entropy(B)
+    else:
+        k = _k(k, n, m - len(exc), objective)
+        if objective == "logdet":
+            obj = LogDet(B, np.setdiff1d(np.arange(m), exc), "exclude" if exc else "basis")
+        else:
+            from .placement.ruled import VolumeObjective
+            from .placement.scoring import Scorer
+
+            obj = VolumeObjective(Scorer(B, k), "kappa")
+    try:
+        _, free, r = _space(rules, k, req, exc)
+    except ValueError as err:
+        raise InputError("require", str(err)) from None
+    n_sets = rules.count(free, r)
+    enumerate_ = method == "exhaustive" or (method == "auto" and n_sets <= EXHAUSTIVE_LIMIT)
+    if enumerate_ and n_sets > ENUMERATION_MAX:
+        raise InputError("method", f"{n_sets} sets are too many to enumerate (at most {ENUMERATION_MAX}): "
+                                   "use 'branch_and_bound' or 'auto'")
+    res = search_rules(obj, rules, k, require=req, exclude=exc, time_limit=time_limit, exhaustive=enumerate_)
+    if res.best_set is None and res.status != "time_limit":
+        which = "regions" if rules.regions else "min_distance" if rules.conflict is not None else "groups"
+        raise InputError(which, f"no set of {k} rows obeys the groups, regions and spacing")
+    return _ruled_selection(B, k, objective, res, n_sets, enumerate_, getattr(obj, "offset", 0.0), t0)
+
+
+def _ruled_selection(B, k, objective, res, n_sets, enumerated, offset, t0) -> Selection:
+    method = "exhaustive" if enumerated else "rules"
+    if objective not in ("logdet", "entropy"):                 # κ: the val is −ln κ
+        value = float(np.exp(-res.value)) if res.best_set is not None else float("inf")
+        bound = value if res.status != "time_limit" else float(np.exp(-res.bound))
+        gap = value / bound - 1.0 if bound > 0 and np.isfinite(value) else float("inf")
+    else:
+        value, bound = res.value + offset, res.bound + offset
+        gap = bound - value if res.status == "time_limit" else 0.0
+        bound = value if res.status != "time_limit" else bound
+    lev = ()
+    if objective == "logdet" and res.best_set is not None:
+        q = np.linalg.qr(B[np.array(res.best_set, dtype=np.int64)])[0]
+        lev = tuple(float(v) for v in np.einsum("ij,ij->i", q, q))
+    return Selection(tuple(res.best_set or ()), value, res.status, bound, 0.0 if res.status != "time_limit" else gap,
+                     objective, k, method, n_sets, res.nodes, time.perf_counter() - t0, lev)
 
 
 def _logdet(B, k, req, exc, time_limit, enumerate_, n_sets, t0) -> Selection:

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 __all__ = ["Weights", "Rayleigh", "ControlSettings", "Sensors", "Case", "VerificationSettings", "ManeuverSettings",
            "Symmetry", "SearchSettings", "Scenario", "Study", "MODEL_TYPES", "MANEUVER_METHODS", "VERIFICATION_METHODS",
            "SEARCH_METHODS", "SEARCH_METHOD_ALIASES", "SEARCH_OBJECTIVES", "SEARCH_LOADS", "DECISION_CRITERIA",
-           "CANDIDATE_KINDS", "CONTROL_ROUTES", "ROBUST_KINDS", "NEAR_OPTIMAL_LIMIT", "SCENARIO_TABLES", "CandidateRole", "MethodRole", "ExecutionRole", "DecisionRole", "SEARCH_ROLES"]
+           "CANDIDATE_KINDS", "CONTROL_ROUTES", "ROBUST_KINDS", "NEAR_OPTIMAL_LIMIT", "SCENARIO_TABLES", "CandidateRole", "SearchRegion", "MethodRole", "ExecutionRole", "DecisionRole", "SEARCH_ROLES"]
 
 # The largest near-optimal catalogue a search may be asked to keep (search.near_optimal_max): each set is
 # n_a indices and its scores, and the JSON lists every one, so a million sets (~100 MB of JSON) is the most
@@ -538,6 +538,75 @@ class Symmetry:
         _set(self, "at", number(self.at, "search.symmetry.at"))
 
 
+@dataclass(frozen=True, kw_only=True)
+class SearchRegion:
+    """One ``[[search.regions]]`` table: at most ``max`` (or exactly ``exact``) of the chosen actuators
+    among ``candidates`` (python-sensors' "at most / exactly k per region").
+
+    Parameters
+    ----------
+    name : str
+        The region's name (unique among the regions).
+    candidates : tuple of str
+        Candidate names (checked against the search's candidates when they are built).
+    max : int, optional
+        At most this many chosen in the region (≥ 0).
+    exact : int, optional
+        Exactly this many (≥ 0); exactly one of ``max`` and ``exact``.
+    field : str
+        The TOML path for messages (``search.regions[i]``).
+    """
+
+    name: str
+    candidates: tuple[str, ...]
+    max: int | None = None
+    exact: int | None = None
+    field: str = "search.regions"
+
+    def __post_init__(self):
+        _set(self, "name", text(self.name, f"{self.field}.name"))
+        names = strings(self.candidates, f"{self.field}.candidates")
+        if not names:
+            raise InputError(f"{self.field}.candidates", "must list at least one candidate")
+        if len(set(names)) != len(names):
+            raise InputError(f"{self.field}.candidates", "a candidate is listed twice")
+        _set(self, "candidates", names)
+        if (self.max is None) == (self.exact is None):
+            raise InputError(f"{self.field}", "give exactly one of max = n (at most n chosen here) and exact = n")
+        key = "max" if self.exact is None else "exact"
+        n = integer(getattr(self, key), f"{self.field}.{key}")
+        if n < 0:
+            raise InputError(f"{self.field}.{key}", f"must not be negative, got {n}")
+        _set(self, key, n)
+
+    @property
+    def count(self) -> int:
+        """The count: ``max`` or ``exact``."""
+        return self.max if self.exact is None else self.exact
+
+
+def _regions(v: Any) -> tuple[SearchRegion, ...]:
+    """``search.regions``: SearchRegion objects (or mappings of their fields), names unique."""
+    if isinstance(v, (str, bytes, Mapping)) or not hasattr(v, "__iter__"):
+        raise InputError("search.regions", "must be a list of tables { name, candidates, max | exact }")
+    out = []
+    for i, item in enumerate(v):
+        if isinstance(item, Mapping):
+            unknown = sorted(set(item) - {"name", "candidates", "max", "exact"})
+            if unknown:
+                raise InputError(f"search.regions[{i}].{unknown[0]}", "unknown key (name, candidates, max, exact)")
+            if "name" not in item or "candidates" not in item:
+                raise InputError(f"search.regions[{i}]", "needs name and candidates")
+            item = SearchRegion(**item, field=f"search.regions[{i}]")
+        _instance(item, SearchRegion, f"search.regions[{i}]")
+        out.append(item)
+    names = [r.name for r in out]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise InputError(f"search.regions[{i}].name", f"duplicate region name {name!r}")
+    return tuple(out)
+
+
 def _positive_ints(v: Any, where: str) -> tuple[int, ...]:
     """``search.modes`` / ``search.actuators``: a non-empty tuple of positive integers."""
     if isinstance(v, numbers.Integral) and not isinstance(v, bool):
@@ -735,6 +804,14 @@ class SearchSettings:
     tune : str
         ``"none"``, or ``"effort"``: each checked set's effort weight is scaled so that its largest
         utilisation is 1 (needs a limit and a load).
+    bundles : str
+        ``"none"``, or ``"node"``: the candidates at one node (its translations) are chosen or dropped
+        together, a bundle counting as many actuators as it has (:mod:`cmsoc.engine.rules`).
+    regions : tuple of SearchRegion
+        ``[[search.regions]]``: at most / exactly so many chosen among given candidates.
+    min_distance : float, optional
+        [m]: no two chosen candidates (of different bundles) closer than this (members and pairs
+        by their midpoints, point actuators by their node, beam positions by x).
     """
 
     modes: tuple[int, ...] = (3,)
@@ -773,9 +850,13 @@ class SearchSettings:
     actuator: tuple[str, ...] = ()
     actuator_types: Mapping[str, ActuatorType] = field(default_factory=dict)
     tune: str = "none"
+    bundles: str = "none"
+    regions: tuple[SearchRegion, ...] = ()
+    min_distance: float | None = None
 
     def __post_init__(self):
         self._check_design()
+        self._check_rules()
         cand = self.candidates
         if isinstance(cand, str):
             if cand not in CANDIDATE_KINDS:
@@ -868,6 +949,17 @@ class SearchSettings:
         _set(self, "actuator", act)
         one_of(self.tune, TUNE_KINDS, "search.tune")
 
+    def _check_rules(self) -> None:
+        """bundles, regions, min_distance (issue 32): the candidates' names are checked when built."""
+        from .choices import BUNDLE_KINDS
+
+        one_of(self.bundles, BUNDLE_KINDS, "search.bundles")
+        if self.bundles == "node" and self.candidates_kind in ("members", "node_pairs", "keypoint_pairs", "positions"):
+            raise InputError("search.bundles", "'node' bundles the translations of a node: candidates = \"translations\" "
+                                               f"(or a list of point actuators), not {self.candidates_kind!r}")
+        _set(self, "regions", _regions(self.regions))
+        _optional(self, "min_distance", number, "search.min_distance", "positive")
+
     def _check_load_none(self) -> None:
         if self.tune == "effort":
             if self.load == "none":
@@ -951,6 +1043,12 @@ class CandidateRole(_SearchRole):
         ``search.merge_equivalent``.
     exclude, require : tuple of str
         ``search.exclude``, ``search.require``.
+    bundles : str
+        ``search.bundles``.
+    regions : tuple of SearchRegion
+        ``search.regions``.
+    min_distance : float or None
+        ``search.min_distance`` [m].
     """
 
     candidates: str | tuple[str, ...] = "members"
@@ -961,6 +1059,9 @@ class CandidateRole(_SearchRole):
     merge_equivalent: bool = False
     exclude: tuple[str, ...] = ()
     require: tuple[str, ...] = ()
+    bundles: str = "none"
+    regions: tuple[SearchRegion, ...] = ()
+    min_distance: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)

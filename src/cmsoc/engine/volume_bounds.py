@@ -235,15 +235,19 @@ def _ridged_cholesky(Pm: np.ndarray, z: np.ndarray, r: int):
 
 
 def root_bound(lv: np.ndarray, Ps: list, wn: list, infl: float, r: int, zs: list | None = None,
-               n_fixed: int = 0, g: int = 1) -> float:
+               n_fixed: int = 0, g: int = 1, top=None) -> float:
     """The root's own bound (val): plain Hadamard and, with the weights ``zs`` (per window, of the
-    root's candidates), the metric one; ``n_fixed`` members fixed (projected out)."""
+    root's candidates), the metric one; ``n_fixed`` members fixed (projected out).  Each bound is
+    ln vol(F) plus a sum over the leaf's members: ``top(x)`` bounds that sum over the leaves (default
+    the r largest x; bundles and regions: :meth:`cmsoc.engine.rules.Rules.top`)."""
+    if top is None:
+        top = lambda x: np.sort(x)[::-1][:r].sum()      # noqa: E731
     nw = len(Ps)
     with np.errstate(divide="ignore"):
         logs = [np.log(np.linalg.norm(p, axis=1) + infl * x) for p, x in zip(Ps, wn)]
-        had = [lv[w] + np.sort(logs[w])[::-1][:r].sum() for w in range(nw)]
+        had = [lv[w] + top(logs[w]) for w in range(nw)]
         v = float(_combined(had, lambda w: 0.5 * (lv[w] + lv[w + 1] +
-                                                  np.sort(logs[w] + logs[w + 1])[::-1][:r].sum()), g))
+                                                  top(logs[w] + logs[w + 1])), g))
     if zs is None:
         return float(v)
     mets = []
@@ -255,9 +259,9 @@ def root_bound(lv: np.ndarray, Ps: list, wn: list, infl: float, r: int, zs: list
         T = np.linalg.solve(Lc, Ps[w].T)
         with np.errstate(divide="ignore"):
             mets.append((lv[w] + 0.5 * logdet, 0.5 * np.log(np.einsum("ij,ij->j", T, T))))
-    m_v = [hd + np.sort(lv_)[::-1][:r].sum() for hd, lv_ in mets]
+    m_v = [hd + top(lv_) for hd, lv_ in mets]
     mv = float(_combined(m_v, lambda w: 0.5 * (mets[w][0] + mets[w + 1][0] +
-                                               np.sort(mets[w][1] + mets[w + 1][1])[::-1][:r].sum()), g))
+                                               top(mets[w][1] + mets[w + 1][1])), g))
     return float(min(v, mv + _METRIC_MARGIN * (1 + abs(mv)) if np.isfinite(mv) else mv))   # −∞: no volume below
 
 

@@ -3,7 +3,8 @@
 Kinds (``[search] candidates``): ``members`` (every line as an axial actuator
 between its end nodes, optionally only lines of ``sections``),
 ``node_pairs`` / ``keypoint_pairs`` (every pair of distinct nodes/keypoints,
-not both fully fixed, optionally within ``max_length``), ``positions``
+not both fully fixed, optionally within ``max_length``), ``translations`` (a point
+force along every free translation of every node), ``positions``
 (``positions = N`` equally spaced interior points of an ss_beam), or a list of
 actuator names from ``[actuators]``.  A candidate that coincides with a named
 actuator (same nodes, same beam position) takes its name, so reports speak the
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..actuators import Actuator, between, beam_position, modal_input_matrix
+from ..actuators import Actuator, between, beam_position, modal_input_matrix, point_force
 from ..errors import InputError
 from ..modal import Modes
 from ..structural import unseen_rigid_modes
@@ -80,9 +81,13 @@ def build_candidates(model, modes: Modes, spec, named: dict[str, Actuator], n_mo
         acts, n_coincident = _node_candidates(model, spec, sections, max_length)
         if n_coincident:
             notes.append(f"{n_coincident} pairs of coincident nodes skipped (rigid links, hinges: no length)")
+    elif spec == "translations":
+        if model.mesh is None:
+            raise InputError(field, "translations needs a model with nodes (frame2d, frame3d, nastran, ...)")
+        acts = _translation_candidates(model, field)
     else:
         raise InputError(field, f"unknown candidates {spec!r} (members, node_pairs, keypoint_pairs, positions, "
-                                "or a list of actuator names)")
+                                "translations, or a list of actuator names)")
     if not acts:
         raise InputError(field, "no candidates (check sections / max_length)")
     acts = [_rename(a, named) for a in acts]
@@ -209,6 +214,35 @@ def _node_candidates(model: FEModel, spec, sections, max_length):
     out = [between(model, f"{labels[a]}-{labels[b]}", mesh.label(a), mesh.label(b), "search.candidates")
            for a, b in nodes[ij]]
     return out, int(coincident.sum())
+
+
+def _translation_candidates(model: FEModel, field: str) -> list[Actuator]:
+    """A point force along each translation of every node that is free to move along it, named
+    ``<node>.ux`` (``[search] bundles = "node"`` keeps a node's together)."""
+    mesh = model.mesh
+    moving = np.asarray(abs(model.transform).sum(axis=1)).ravel() > 0
+    dofs = [t for t in ("ux", "uy", "uz")[:mesh.dim] if t in model.node_dofs]
+    if not dofs:
+        raise InputError(field, f"the model has no translational DOFs (node DOFs: {', '.join(model.node_dofs)})")
+    pairs = [(n, j) for n in range(1, mesh.n_nodes + 1) for j, t in enumerate(dofs) if moving[model.node_dof(n, t)]]
+    if len(pairs) > MAX_CANDIDATES:
+        raise InputError(field, f"{len(pairs):,} free translations exceed the limit of {MAX_CANDIDATES:,} candidates")
+    eye = np.eye(mesh.dim)
+    return [point_force(model, f"{mesh.label(n)}.{dofs[j]}", mesh.label(n), eye[("ux", "uy", "uz").index(dofs[j])],
+                        field) for n, j in pairs]
+
+
+def coordinates(model, c: Candidates, field: str = "search.min_distance") -> np.ndarray:
+    """Each candidate's point [m] for spacing: a pair's midpoint, a point force's node, a beam
+    position's x (as a 1-D coordinate); InputError naming ``field`` for an explicit DOF vector."""
+    if c.positions is not None:
+        return np.asarray(c.positions, dtype=float)[:, None]
+    out = []
+    for a in c.actuators:
+        if not a.nodes or model.mesh is None:
+            raise InputError(field, f"candidate {a.name!r} has no position (an explicit DOF vector)")
+        out.append(model.mesh.coords[np.asarray(a.nodes) - 1].mean(axis=0))
+    return np.array(out)
 
 
 def _free_nodes(model: FEModel) -> np.ndarray:

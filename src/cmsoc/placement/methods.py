@@ -46,6 +46,7 @@ from ..errors import InputError
 from ..settings import ExecutionRole, MethodRole
 from ..tolerances import CHECK_SECONDS, ESTIMATE_AFTER, MAX_CHECKED_SETS, RELAXATION_CANDIDATES
 from ..engine.relaxation import KappaBound, kappa_lower_bound
+from ..engine.rules import Rules
 from ..engine.subsets import combination_chunks
 from .enumerate import EnumerationOptions, exhaustive
 from .objective import objective as as_objective
@@ -81,10 +82,17 @@ class GroupProblem:
     resume: bool = False
     models: tuple[np.ndarray, ...] | None = None    # robust: the nominal's and every scenario's participation
     execution: ExecutionRole = ExecutionRole()
+    rules: Rules | None = None           # bundles, regions, spacing (:mod:`.ruled`); None: every n_a-subset
 
     @property
     def n_sets(self) -> int:
-        """Sets in the search space (those holding every required candidate)."""
+        """Sets in the search space (those holding every required candidate; with rules, the unions of
+        whole bundles of n_a candidates, regions and spacing not applied)."""
+        if self.rules is not None:
+            from ..engine.rules import _space
+
+            _, free, r = _space(self.rules, self.n_a, self.require, ())
+            return self.rules.count(free, r)
         return comb(self.scorer.n_cand - len(self.require), self.n_a - len(self.require))
 
     @property
@@ -468,5 +476,6 @@ METHODS: dict[str, SearchMethod] = {
     "branch_and_bound": branch_and_bound_method,
     "local": local_method,
 }
+
 if set(METHODS) | {"auto"} != set(SEARCH_METHODS):
     raise ImportError(f"search methods {sorted(METHODS)} do not match cmsoc.choices.SEARCH_METHODS {SEARCH_METHODS}")

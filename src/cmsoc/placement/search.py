@@ -20,7 +20,8 @@ from .candidates import Candidates, build_candidates
 from .checks import (NO_LOAD_WORDS, CheckSetup, check_coverage, check_sensors, check_set, robust_words, setup_for,
                      stated_load)
 from .decision import Limits, decide
-from .methods import METHODS, GroupProblem, admit, choose_method
+from .methods import GroupProblem, admit, choose_method
+from .ruled import method_of, rules_of
 from .objective import objective as as_objective
 from .result import GroupResult, NearOptimal, RobustComparison, SearchResult, SetRow
 from .scoring import Scorer, Scores
@@ -204,11 +205,11 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     models = ctx.models.get(n_m)
     n_check = checked_count(cfg)
     tally = Tally(top_k=max(n_check, cfg.top), seed=cfg.seed)
-    problem, notes = _problem(c, n_a, cfg, ctx, models)
+    problem, notes = _problem(c, n_a, cfg, ctx, models, study.model)
     scorer = problem.scorer
     use = choose_method(cfg.method, problem.n_sets, cfg.exhaustive_limit)
     admit(problem, tally)                    # too many sets for the control stage: refused before any work
-    cert = METHODS[use](problem, tally)
+    cert = method_of(problem, use)(problem, tally)
     notes += cert.notes
     rows = lambda s: _rows(c, s, n_m == n_a)
     top_rows = [dataclasses.replace(r, rank=i + 1) for i, r in enumerate(rows(tally.top) if tally.top is not None else [])]
@@ -234,7 +235,9 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
     robust = None
     if models is not None:
         robust = _nominal_comparison(problem, c, models, use, best)
-    return GroupResult(n_m, n_a, use, comb(len(c), n_a), tally.n_evaluated + cert.n_scored, tally.n_degenerate,
+    space = comb(len(c), n_a) if problem.rules is None else problem.rules.count(np.arange(len(problem.rules.units)),
+                                                                               n_a)
+    return GroupResult(n_m, n_a, use, space, tally.n_evaluated + cert.n_scored, tally.n_degenerate,
                        tally.n_mirrored, tuple(tuple(c.names[i] for i in s) for s in tally.degenerate_examples),
                        tuple(rows(tally.front)) if tally.front is not None else (), tuple(top_rows), best_k,
                        problem.relaxation, tally.sample, tuple(reference), _correlations(top_rows),
@@ -244,9 +247,10 @@ def _group(study, c: Candidates, n_a, cfg, base, ctx: _Context = _Context(),
                        engine=cert.engine, near=near, robust=robust, branching=cert.branching)
 
 
-def _problem(c: Candidates, n_a: int, cfg, ctx: _Context, models) -> tuple[GroupProblem, list[str]]:
-    """The group's problem (its scorer: the worst case over ``models`` when given) and the notes on
-    how it is posed (required candidates and mirror images, rigid modes no candidate moves)."""
+def _problem(c: Candidates, n_a: int, cfg, ctx: _Context, models, model=None) -> tuple[GroupProblem, list[str]]:
+    """The group's problem (its scorer: the worst case over ``models`` when given; the rules of
+    bundles, regions and spacing, :mod:`.ruled`) and the notes on how it is posed (required
+    candidates and mirror images, rigid modes no candidate moves)."""
     n_m = c.participation.shape[1]
     req = _names_to_indices(c, cfg.require, "require")
     scorer = Scorer(c.participation, n_a)
@@ -266,12 +270,16 @@ def _problem(c: Candidates, n_a: int, cfg, ctx: _Context, models) -> tuple[Group
     if models is not None and mirror is not None:
         mirror = None
         notes.append("mirror images are not skipped in the worst case: the scenarios need not be symmetric")
+    rules = rules_of(model, c, cfg.candidate_role, lambda names, key: _names_to_indices(c, names, key))
+    if rules is not None and mirror is not None:
+        mirror = None
+        notes.append("mirror images are not skipped with bundles, regions or spacing")
     run = ctx.run
     problem = GroupProblem(scorer, n_a, cfg.method_role, cfg.time_limit, tuple(req), mirror,
                            f"n_m={n_m} n_a={n_a}", ctx.progress,
                            None if run.checkpoint is None else run.checkpoint / f"checkpoint_nm{n_m}_na{n_a}.npz",
                            run.resume, None if models is None else tuple(m.b for m in scorer.scorers),
-                           cfg.execution)
+                           cfg.execution, rules)
     return problem, notes
 
 
@@ -284,7 +292,7 @@ def _nominal_comparison(problem: GroupProblem, c: Candidates, models, method: st
     nom = dataclasses.replace(problem, scorer=nominal, options=cfg, models=None, progress=None, checkpoint=None,
                               resume=False, mirror=c.mirror if not problem.require else None)
     tally = Tally(top_k=1, seed=cfg.seed)
-    cert = METHODS[method](nom, tally)
+    cert = method_of(nom, method)(nom, tally)
     full = problem.n_a == c.participation.shape[1]
     source = as_objective(cfg.objective).best_rows(tally)
     nom_best = _rows(c, source, full)[0] if source is not None and len(source.sets) else None
