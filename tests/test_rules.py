@@ -189,6 +189,22 @@ def test_bundles_make_the_bound_stronger_and_the_tree_smaller():
     assert cmsoc.select(B, 12).value == pytest.approx(alone.value + LogDet(B, np.arange(60)).offset, abs=1e-9)
 
 
+def test_worst_case_over_models_equals_brute_force():
+    """robust = "worst" with rules: a set's κ (score) is its worst over the models, the bound the
+    least of the models' (the same Space as branch and bound without rules)."""
+    from cmsoc.placement.robust import RobustScorer
+
+    rng = np.random.default_rng(8)
+    P = rng.normal(size=(10, 4))
+    models = [P, P + 0.1 * rng.normal(size=P.shape)]
+    args = ([[0, 1], [2, 3]], [Region("a", (4, 5, 6), 1)], None, None)
+    rules = Rules.of(10, args[0], args[1])
+    for objective, k in (("kappa", 3), ("score", 3), ("kappa", 4)):
+        obj = VolumeObjective(RobustScorer(models, k, objective), objective)
+        expect = _brute(obj, 10, k, args)
+        _check(search_rules(obj, rules, k, leaf_limit=1), expect, objective)
+
+
 def test_unit_swaps_stay_admissible_and_below_the_optimum():
     rng = np.random.default_rng(5)
     n = 12

@@ -361,5 +361,11 @@ if set(RULED_METHODS) != set(METHODS):
 
 
 def method_of(problem, name: str):
-    """The search method ``name`` for this problem: over the admissible sets when it has rules."""
-    return (RULED_METHODS if problem.rules is not None else METHODS)[name]
+    """The search method ``name`` for this problem: over the admissible sets when it has rules (a
+    resumed run refused: the rules' Dask route keeps no checkpoint, its subtrees run whole)."""
+    if problem.rules is None:
+        return METHODS[name]
+    if problem.resume:
+        raise InputError("--resume", "a search with bundles, regions or min_distance keeps no checkpoint (its Dask "
+                                     "route runs every subtree whole): run it without --resume")
+    return RULED_METHODS[name]
