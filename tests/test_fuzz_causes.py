@@ -352,3 +352,22 @@ def test_mechanism_check_compares_each_kind_with_its_own(stiffness, loose):
     else:
         with pytest.raises(InputError, match=rf"mechanism: DOF {re.escape(loose)} has no stiffness"):
             _check_connected(K, labels, kinds)
+
+
+# -- a Matrix Market comment that is not UTF-8 (fuzz run 88 of the plan with issue 32's mutations) -------
+@pytest.mark.parametrize("comment, ok", [("% written by café".encode("latin-1"), False),
+                                         ("% written by café".encode("utf-8"), True)])
+def test_matrix_market_comment_must_be_utf8(tmp_path, comment, ok):
+    """scipy's reader decodes the comment lines: a latin-1 byte there is refused naming its line and
+    column, in the user's words (before: the codec's message); a UTF-8 comment still reads."""
+    from cmsoc.errors import InputError
+    from cmsoc.model.matrices import read_matrix
+
+    path = tmp_path / "K.mtx"
+    path.write_bytes(b"%%MatrixMarket matrix coordinate real symmetric\n" + comment + b"\n2 2 2\n1 1 2.0\n2 2 3.0\n")
+    if ok:
+        assert read_matrix(path, "model.stiffness").toarray().tolist() == [[2.0, 0.0], [0.0, 3.0]]
+        return
+    with pytest.raises(InputError, match=r"K\.mtx: byte 0xe9 at line 2, column 17: a comment that is not UTF-8") as e:
+        read_matrix(path, "model.stiffness")
+    assert e.value.field == "model.stiffness" and "codec" not in str(e.value)

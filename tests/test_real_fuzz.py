@@ -312,7 +312,14 @@ SEARCH_KEYS = {"scen*top": 'robust = "worst"\ncheck_top = 1000000',
                "decide=cost": 'decide = "cost"\ncheck_top = 1000000',
                "near=1e6": "near_optimal = 1e6\nnear_optimal_max = 1000000",
                "near=1e150": "near_optimal = 1e150", "near=1e300": "near_optimal = 1e300",
-               "near*bnb": 'near_optimal = 1000.0\nmethod = "branch_and_bound"'}
+               "near*bnb": 'near_optimal = 1000.0\nmethod = "branch_and_bound"',
+               # bundles, regions and spacing (issue 32): tiny and huge spacings, regions of unknown
+               # candidates or of a 5,000-digit count, node bundles on candidates that are not point forces
+               "md=tiny": "min_distance = 1e-150", "md=huge": "min_distance = 1e6",
+               "md*bnb": 'min_distance = 1e6\nmethod = "branch_and_bound"',
+               "region=nope": 'regions = [{ name = "r", candidates = ["nope"], max = 1 }]',
+               "region=big": f'regions = [{{ name = "r", candidates = ["nope"], exact = {BIG} }}]',
+               "bundles": 'bundles = "node"'}
 SCALE = {"portal": '"materials.steel.E" = 1.05', "frame3d": '"materials.steel.E" = 1.05', "gantry": '"mass" = 1.1'}
 # the bytes a "bytes" mutation puts into a string of the config (cp1252: into a comment); binary, utf16 and
 # bom replace or prefix the whole file

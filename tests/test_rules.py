@@ -401,3 +401,22 @@ def test_search_region_needs_max_or_exact(tmp_path, capsys):
     p = _beam(tmp_path, "exhaustive")
     p.write_text(p.read_text().replace("max = 1", "exact = 1\nmax = 1"))
     assert_bad_input(*run_cli(capsys, "search", p, "--out", tmp_path / "r"), "search.regions[0]", "exactly one of")
+
+
+@pytest.mark.parametrize("method", ["exhaustive", "branch_and_bound", "local"])
+def test_search_without_an_admissible_set_is_refused(tmp_path, capsys, method):
+    """min_distance beyond the beam: no two positions may be chosen, so no set of three exists — an
+    error naming the key (exhaustive and branch and bound prove it, the local search says it may be so)."""
+    p = _beam(tmp_path, method, extra="min_distance = 10")
+    err = assert_bad_input(*run_cli(capsys, "search", p, "--out", tmp_path / "r"), "search.min_distance", "n_a = 3")
+    assert ("none of the" in err) == (method != "local")
+    assert not (tmp_path / "r").exists()
+
+
+def test_search_bundles_that_cannot_make_n_a_are_refused(tmp_path, capsys):
+    text = open("configs/frame.toml").read()
+    i, j = text.index("[search]"), text.index("[verification]")
+    p = tmp_path / "frame_odd.toml"
+    p.write_text(text[:i] + '[search]\nmodes = 4\nactuators = [3]\ncandidates = "translations"\nbundles = "node"\n'
+                 'load = "none"\nmethod = "exhaustive"\n\n' + text[j:])
+    assert_bad_input(*run_cli(capsys, "search", p, "--out", tmp_path / "r"), "search.bundles", "bundle sizes: 2")

@@ -77,7 +77,8 @@ def read_matrix(path: Path, field: str) -> sp.csr_matrix:
 def _check_ascii(path: Path, field: str, name: str) -> None:
     """A Matrix Market file is ASCII text: a byte outside printable ASCII, tab and line ends on any line but
     a ``%`` comment is refused, naming its line (scipy's reader crashes on a NUL and silently cuts a
-    number at another byte: ``4\xe900.0`` read as 4)."""
+    number at another byte: ``4\xe900.0`` read as 4), and so is a comment that is not UTF-8 (scipy's
+    reader decodes it)."""
     data = np.fromfile(str(path), dtype=np.uint8)
     bad = np.flatnonzero((data > 126) | ((data < 32) & (data != 9) & (data != 10) & (data != 13)))
     if not len(bad):
@@ -85,8 +86,16 @@ def _check_ascii(path: Path, field: str, name: str) -> None:
     raw = data.tobytes()
     for pos in bad:
         start = raw.rfind(b"\n", 0, int(pos)) + 1
-        if raw[start:start + 1] == b"%":                 # a comment may hold any UTF-8 text
-            continue
+        if raw[start:start + 1] == b"%":                 # a comment may hold any UTF-8 text, but only that
+            end = raw.find(b"\n", int(pos))
+            try:
+                raw[start:end if end >= 0 else len(raw)].decode("utf-8")
+                continue
+            except UnicodeDecodeError as err:
+                line = raw.count(b"\n", 0, start) + 1
+                raise InputError(field, f"{name}: byte 0x{raw[start + err.start]:02x} at line {line}, column "
+                                        f"{err.start + 1}: a comment that is not UTF-8 text (a file in another "
+                                        "encoding, or damaged)") from None
         line = raw.count(b"\n", 0, int(pos)) + 1
         what = "a NUL byte" if data[pos] == 0 else f"byte 0x{int(data[pos]):02x}"
         raise InputError(field, f"{name}: {what} at line {line}, column {int(pos) - start + 1}: a Matrix Market "

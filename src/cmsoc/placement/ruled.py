@@ -146,7 +146,19 @@ def ruled_exhaustive(problem, tally):
         done, screened = done + len(rows) + out, screened + out
         if report:
             report(done, total)
+    if done == screened:
+        _none_admissible(problem, total)
     return _exhaustive_certificate(problem, tally, screened)
+
+
+def _none_admissible(problem, total: int) -> None:
+    """InputError: no set of the group obeys the rules (proven: every union of whole bundles checked)."""
+    rules = problem.rules
+    key = "min_distance" if rules.conflict is not None else "regions" if rules.regions else "bundles"
+    what = (f"none of the {total:,} unions of whole bundles of n_a = {problem.n_a} obeys the regions and the spacing"
+            if total else f"no union of whole bundles has n_a = {problem.n_a} actuators (bundle sizes: "
+                          f"{', '.join(str(int(x)) for x in sorted(set(rules.sizes.tolist())))})")
+    raise InputError(f"search.{key}", f"group n_m = {problem.scorer.n_m}, n_a = {problem.n_a}: {what}")
 
 
 def _exhaustive_certificate(problem, tally, screened: int, engine: str = "in-process"):
@@ -168,9 +180,10 @@ def _free(rules: Rules, problem):
     return free, r
 
 
-def ruled_local(problem, tally, record: bool = True):
+def ruled_local(problem, tally, record: bool | None = True):
     """Unit swaps from the greedy start and seeded random admissible starts; every set scored joins
-    the tally once.  Returns (certificate, the best sets found, the keys of the sets scored)."""
+    the tally once.  Returns (certificate, the best sets found, the keys of the sets scored); finding
+    none is an InputError, unless ``record`` is None (branch and bound then finds out)."""
     rules = problem.rules
     obj = VolumeObjective(problem.scorer, problem.options.objective)
     seen: dict = {}
@@ -191,11 +204,14 @@ def ruled_local(problem, tally, record: bool = True):
     for S in {s for s in starts if s is not None}:
         unit_swaps(Recording(), rules, S, require=problem.require)
     if not seen:
-        raise InputError("search.regions" if rules.regions else "search.min_distance",
-                         "the local search found no set that obeys the bundles, regions and spacing (none may exist: "
-                         "use method = \"branch_and_bound\" to find out)")
+        if not record:
+            return Certificate("heuristic"), [], np.empty(0, np.int64)
+        key = "min_distance" if rules.conflict is not None else "regions" if rules.regions else "bundles"
+        raise InputError(f"search.{key}", f"group n_m = {problem.scorer.n_m}, n_a = {problem.n_a}: the local search "
+                                          "found no set that obeys the bundles, regions and spacing (none may exist: "
+                                          "method = \"branch_and_bound\" finds out)")
     sets = np.array(sorted(seen), dtype=np.int64)
-    if record:
+    if record is not False:
         tally.add(problem.scorer(sets))
     bound = problem.relaxation.kappa_bound if obj.obj.has_relaxation_bound else None
     best = sorted(seen.items(), key=lambda kv: (-kv[1], kv[0]))[:4]
@@ -205,13 +221,15 @@ def ruled_local(problem, tally, record: bool = True):
 def ruled_bnb(problem, tally):
     """The local search (top-K, front, warm start), then branch and bound over the admissible sets;
     the sets it scores that the local search had not are counted (``n_scored``)."""
-    _, seeds, seen = ruled_local(problem, tally)
+    _, seeds, seen = ruled_local(problem, tally, record=None)
     if problem.execution.distributed:
         return _ruled_dask(problem, tally, False, seeds)
     obj = _Counting(VolumeObjective(problem.scorer, problem.options.objective))
     band, keep = _band(problem)
     res = search_rules(obj, problem.rules, problem.n_a, require=problem.require, time_limit=problem.time_limit,
                        start=seeds, band=band, keep=keep)
+    if res.best_set is None and res.status != "time_limit":
+        _none_admissible(problem, res.total)
     cert = _finish(problem, tally, res)
     return dataclasses.replace(cert, n_scored=obj.new(seen))
 
@@ -331,8 +349,13 @@ def _ruled_dask(problem, tally, exhaustive: bool, seeds):
             for c in summaries:
                 tally.merge(c)
             screened += n_out
+        if not tally.n_evaluated:
+            _none_admissible(problem, problem.n_sets)
         return _exhaustive_certificate(problem, tally, screened, engine)
-    return _finish(problem, tally, _combined(problem, [x for x in results if x is not None], band, keep), engine)
+    res = _combined(problem, [x for x in results if x is not None], band, keep)
+    if res.best_set is None and res.status != "time_limit":
+        _none_admissible(problem, problem.n_sets)
+    return _finish(problem, tally, res, engine)
 
 
 def _combined(problem, results, band, keep):
