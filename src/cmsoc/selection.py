@@ -293,7 +293,7 @@ def _rules(m: int, groups, regions, min_distance, coordinates):
 
 def _ruled(B, k, objective, method, time_limit, req, exc, rules, t0) -> Selection:
     """Every objective over the sets obeying the rules (:func:`cmsoc.engine.rules.search_rules`)."""
-    from .engine.rules import _space, search_rules
+    from .engine.rules import space_of, search_rules
     from .engine.rule_objectives import Entropy, LogDet
 
     m, n = B.shape
@@ -315,7 +315,7 @@ def _ruled(B, k, objective, method, time_limit, req, exc, rules, t0) -> Selectio
 
             obj = VolumeObjective(Scorer(B, k), "kappa")
     try:
-        _, free, r = _space(rules, k, req, exc)
+        _, free, r = space_of(rules, k, req, exc)
     except ValueError as err:
         raise InputError("require", str(err)) from None
     n_sets = rules.count(free, r)

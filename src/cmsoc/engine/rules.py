@@ -66,7 +66,8 @@ import numpy as np
 from .subsets import combination_chunks, subsets
 from .tree import Children, Tree
 
-__all__ = ["Region", "Rules", "RuleObjective", "RuleResult", "admissible_sets", "search_rules", "unit_swaps"]
+__all__ = ["Region", "Rules", "RuleIncumbent", "RuleObjective", "RuleResult", "admissible_sets", "greedy_start",
+           "search_rules", "space_of", "unit_swaps"]
 
 ROUND_MARGIN = 1e-9      # prune below the incumbent less this × max(1, |value|) [val]: rounding ties are scored
 LEAF_LIMIT = 2_000       # a node with at most this many completions is enumerated (one batch)
@@ -315,13 +316,13 @@ def admissible_sets(rules: Rules, k: int, require: Iterable[int] = (), exclude: 
                     chunk: int = CHUNK) -> Iterator[tuple[np.ndarray, int]]:
     """Every admissible set of k rows holding ``require`` and none of ``exclude`` (each expanded to
     its whole units), in batches: (sets (N, k) sorted rows, sets of the batch the rules screened)."""
-    fixed, free, r = _space(rules, k, require, exclude)
+    fixed, free, r = space_of(rules, k, require, exclude)
     for rows in _expanded(rules, fixed, free, r, chunk):
         ok = rules.admissible(rows)
         yield rows[ok], int((~ok).sum())
 
 
-def _space(rules: Rules, k: int, require, exclude) -> tuple[np.ndarray, np.ndarray, int]:
+def space_of(rules: Rules, k: int, require, exclude) -> tuple[np.ndarray, np.ndarray, int]:
     """(required units, free units, rows still to choose); ValueError when no set can exist."""
     req = rules.units_of_rows(require)
     exc = rules.units_of_rows(exclude)
@@ -358,7 +359,7 @@ class RuleResult:
     near_complete: bool = False
 
 
-class _Best:
+class RuleIncumbent:
     """The incumbent: the best val and its set (ties: the lexicographically smallest); with a
     ``band`` > 0 also every set scored within ``band`` of the best (at most ``keep`` of them)."""
 
@@ -420,7 +421,7 @@ class RuleBranching:
 
     objective: RuleObjective
     rules: Rules
-    best: _Best
+    best: RuleIncumbent
     root_node: _Node
     leaf_limit: int = LEAF_LIMIT
     screened: int = 0
@@ -580,9 +581,9 @@ def search_rules(objective: RuleObjective, rules: Rules, k: int, *, require: Ite
     RuleResult
     """
     t0 = time.perf_counter()
-    fixed, free, r = _space(rules, k, require, exclude)
+    fixed, free, r = space_of(rules, k, require, exclude)
     total = rules.count(free, r)
-    best = _Best(band, keep)
+    best = RuleIncumbent(band, keep)
     if exhaustive:
         scored = screened = 0
         for rows, out in admissible_sets(rules, k, require, exclude):
@@ -662,7 +663,7 @@ def greedy_start(rules: Rules, k: int, weights: np.ndarray, *, require: Iterable
                  exclude: Iterable[int] = ()) -> tuple[int, ...] | None:
     """An admissible set by unit weight (the sum of ``weights`` over a unit's rows per row, largest
     first), skipping units that break a rule; None when this order finds none."""
-    fixed, free, r = _space(rules, k, require, exclude)
+    fixed, free, r = space_of(rules, k, require, exclude)
     G = np.array([weights[rules.units[u]].sum() / rules.sizes[u] for u in free])
     chosen = list(int(u) for u in fixed)
     for u in free[np.argsort(-G, kind="stable")]:

@@ -89,9 +89,9 @@ class GroupProblem:
         """Sets in the search space (those holding every required candidate; with rules, the unions of
         whole bundles of n_a candidates, regions and spacing not applied)."""
         if self.rules is not None:
-            from ..engine.rules import _space
+            from ..engine.rules import space_of
 
-            _, free, r = _space(self.rules, self.n_a, self.require, ())
+            _, free, r = space_of(self.rules, self.n_a, self.require, ())
             return self.rules.count(free, r)
         return comb(self.scorer.n_cand - len(self.require), self.n_a - len(self.require))
 

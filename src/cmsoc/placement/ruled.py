@@ -174,9 +174,9 @@ def _exhaustive_certificate(problem, tally, screened: int, engine: str = "in-pro
 
 
 def _free(rules: Rules, problem):
-    from ..engine.rules import _space
+    from ..engine.rules import space_of
 
-    _, free, r = _space(rules, problem.n_a, problem.require, ())
+    _, free, r = space_of(rules, problem.n_a, problem.require, ())
     return free, r
 
 
@@ -360,9 +360,9 @@ def _ruled_dask(problem, tally, exhaustive: bool, seeds):
 
 def _combined(problem, results, band, keep):
     """The subtrees' results as one: the best (ties by set), counts added, the largest open bound."""
-    from ..engine.rules import RuleResult, _Best
+    from ..engine.rules import RuleResult, RuleIncumbent
 
-    best = _Best(band, keep)
+    best = RuleIncumbent(band, keep)
     for res in results:
         if res.best_set is not None:
             best.offer(np.array([res.best_set]), np.array([res.value]))
