@@ -9,6 +9,13 @@ linx / DDFact / complementary DDFact), never copied into the project; without th
 so and exits 0.  Per s it prints our value, the best-known value and their difference (+: ours is higher),
 the status, the final gap [nats], our root bound against the published one, the bound that pruned most,
 nodes and time.
+
+    PYTHONPATH=src python benchmarks/mesp.py --instances 124 --s 30 --time-limit 120 --workers 1 2
+
+``--workers``: each s also on a local Dask cluster of that many workers (the best-first tree scaled
+out, :mod:`cmsoc.engine.scale_out`), one line per count: the same columns, "same" when the set and
+value equal the in-process ones bit for bit, the cluster's start, the tasks and the pickled bytes
+of the part (scattered once) and of a task's nodes (median / largest).
 """
 
 from __future__ import annotations
@@ -38,12 +45,28 @@ def load(n: int) -> np.ndarray:
     return np.asarray(scipy.io.loadmat(str(DATA / f"data{n}.mat"))["C"], dtype=float)
 
 
+def on_dask(C: np.ndarray, s: int, ref, workers: int, time_limit: float) -> None:
+    """s on a local Dask cluster of ``workers`` workers, against the in-process result ``ref``."""
+    from cmsoc.engine.scale_out import ScaleOut
+    from cmsoc.placement.dask_cluster import dask_client
+
+    runner = ScaleOut(lambda: dask_client(None, workers), workers=workers, measure=True)
+    r = solve_mesp(C, s, time_limit=time_limit, scale_out=runner)
+    st = runner.stats
+    same = "same" if (r.indices == ref.indices and r.value == ref.value) else "DIFFERS"
+    kb = (f"{np.median(st.task_bytes) / 1024:.1f}/{max(st.task_bytes) / 1024:.1f}" if st.task_bytes else "-")
+    print(f"{'':>4} {s:>3} {r.value:>12.6f} {same:>12} {'':>9} {r.status:>14} {r.gap:>8.4f}  dask {workers} "
+          f"worker(s): {r.seconds:.2f} s (start {st.start_seconds:.2f} s), {st.tasks} tasks, {r.nodes} nodes, "
+          f"part {st.part_bytes / 1024:.0f} kB, task {kb} kB", flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few s per instance")
     ap.add_argument("--time-limit", type=float, default=10.0, help="seconds per s")
     ap.add_argument("--instances", type=int, nargs="*", default=[63, 90, 124])
     ap.add_argument("--s", type=int, nargs="*", default=None, help="these s only")
+    ap.add_argument("--workers", type=int, nargs="*", default=[], help="also on Dask with these local workers")
     args = ap.parse_args()
     if not DATA.is_dir():
         print(f"MESP data folder {DATA} not present (../shared/data/mesp beside the checkout); nothing to run")
@@ -78,6 +101,8 @@ def main() -> int:
             print(f"{n:>4} {s:>3} {r.value:>12.6f} {lb:>12.6f} {r.value - lb:>+9.2e} {r.status:>14} "
                   f"{r.gap:>8.4f} {root:>11.5f} {pr:>11.5f} {root - pr:>+8.4f} {pruner:>7} {r.nodes:>6} "
                   f"{r.seconds:>6.2f}", flush=True)
+            for w in args.workers:
+                on_dask(C, s, r, w, args.time_limit)
         print(f"n = {n}: {proven}/{len(ss)} proven, {tot:.1f} s in all")
     return 0
 

@@ -175,13 +175,21 @@ def test_the_gap_at_the_time_limit_is_in_kappa_and_in_nats_and_says_what_it_mean
 
 # -- branch and bound on Dask ---------------------------------------------------------------------
 @pytest.mark.slow
-def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_process(mast, tmp_path):
+def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_process(mast, tmp_path, monkeypatch):
     """Issue 20's acceptance: `search --method branch_and_bound --workers 2` on the mast (n_m = n_a = 6):
     proven_optimal, the same κ bit for bit as in-process, the same near-optimal catalogue, the engine says
-    Dask; and resumable."""
+    Dask; and resumable.  (Since issue 32 a tree that closes within the 0.5 s in-process probe starts no
+    cluster, as the mast does: the probe is switched off here to run the checkpointed Dask route.)"""
+    import cmsoc.engine.scale_out as scale_out
+
     base = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa", top=1,
                        workers=2, near_optimal=0.2)
+    quick = run_search(base, with_control=False, checkpoint=tmp_path / "probe").groups[0]
+    assert quick.engine == "in-process" and any("before Dask took any task" in n for n in quick.notes)
+    assert not list((tmp_path / "probe").glob("bnb_checkpoint_*.json"))
+    monkeypatch.setattr(scale_out, "PROBE_SECONDS", 0.0)
     there = run_search(base, with_control=False, checkpoint=tmp_path).groups[0]
+    assert there.best.kappa == quick.best.kappa and there.best.indices == quick.best.indices
     from cmsoc.placement.candidates import build_candidates
 
     P = build_candidates(mast.model, analysis(mast).modes_upto(6), "members", mast.actuators, 6, base.search).participation
@@ -261,10 +269,15 @@ def test_checkpoint_rewrites_are_throttled_and_flushed():
 
 
 @pytest.mark.slow
-def test_smooth_candidates_on_workers_run_in_process_and_say_why(beam60):
-    """Cluster branching is not split into Dask tasks: with --workers on smooth candidates the search
-    runs in-process (no cluster is started) and the group says so."""
+def test_smooth_candidates_on_workers_say_how_they_ran(beam60):
+    """Cluster branching is scaled out on Dask since issue 32 (engine/scale_out): with --workers on smooth
+    candidates the search gives the in-process optimum, and says it closed within the in-process probe
+    (no cluster started) or ran on the workers."""
+    one = run_search(with_search(beam60, method="branch_and_bound", objective="kappa", actuators=(4,)),
+                     with_control=False).groups[0]
     g = run_search(with_search(beam60, method="branch_and_bound", objective="kappa", actuators=(4,), workers=2),
                    with_control=False).groups[0]
-    assert g.status == "proven_optimal" and g.engine == "in-process" and g.branching in ("member", "cluster")
-    assert any("cluster branching is not split into Dask tasks" in n for n in g.notes)
+    assert g.status == one.status == "proven_optimal" and g.branching in ("member", "cluster")
+    assert g.best.kappa == one.best.kappa and g.best.indices == one.best.indices
+    assert g.engine == "dask: 2 workers" or (g.engine == "in-process" and any("before Dask took any task" in n
+                                                                              for n in g.notes))

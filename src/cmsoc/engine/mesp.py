@@ -21,6 +21,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass, field
@@ -186,6 +187,16 @@ class _Search:
         self.gammas = {}
         self.order = list(bounds)
         self.node_margin = 0.15     # nodes use the bounds within this many nats of the best at the root
+        self.scale_out = None       # a ScaleOut (:mod:`.scale_out`): the tree's open nodes as Dask tasks
+
+    def fresh(self) -> _Search:
+        """A search of the same problem and root (bounds' order, linx's γ) without incumbent or counts,
+        sharing the arrays: one scale-out task's branching and incumbent (:class:`_MespPart`)."""
+        other = copy.copy(self)
+        other.best_val, other.best_set, other.nodes, other.fixed = -math.inf, None, 0, 0
+        other.pruned = {k: 0 for k in self.pruned}
+        other.deadline = other.node_limit = other.scale_out = None
+        return other
 
     # incumbent
     def offer(self, S):
@@ -413,11 +424,59 @@ class _Search:
         self.root_bounds = {}
         tree = Tree(self, self, best_first=True)
         stop = None if self.node_limit is None else (lambda: self.nodes >= self.node_limit)
-        open_bound = tree.search(self.deadline, stop=stop)
+        if self.scale_out is None:
+            open_bound = tree.search(self.deadline, stop=stop)
+        else:
+            open_bound = self.scale_out.run(tree, self.deadline, stop=stop)
         self.pruned["incumbent"] += int(tree.pruned)
         if open_bound > -math.inf:
             return "time_limit", max(self.best_val, open_bound)
         return "proven_optimal", self.best_val
+
+
+class _MespPart:
+    """MESP as a scale-out part (:class:`.scale_out.Part`): the search after its root, shipped once;
+    a task's branching and incumbent are a :meth:`_Search.fresh` copy primed with the best (value,
+    set) known.  Its harvest: the task's best and its own counters (nodes, fixings, pruned by)."""
+
+    def __init__(self, search: _Search):
+        self.search = search.fresh()
+
+    def task(self):
+        s = self.search.fresh()
+        return s, s
+
+    def prime(self, inc: _Search, best) -> None:
+        val, S = best
+        if S is not None:
+            inc.best_val, inc.best_set = val, list(S)
+
+    def harvest(self, branching, inc: _Search):
+        return inc.best_set, inc.nodes, inc.fixed, {k: v for k, v in inc.pruned.items() if v}
+
+
+class _MespHost:
+    """The driver's side: the best (value, set) to ship, the tasks' sets rescored and counters added."""
+
+    def __init__(self, search: _Search):
+        self.search = search
+
+    def best(self):
+        return self.search.best_val, self.search.best_set
+
+    def absorb(self, found) -> None:
+        S, nodes, fixed, pruned = found
+        if S is not None:
+            self.search.offer(S)
+        self.search.nodes += nodes
+        self.search.fixed += fixed
+        for k, v in pruned.items():
+            self.search.pruned[k] += v
+
+
+def _mesp_part(tree: Tree):
+    """The part and host of a MESP tree (its branching the driver's :class:`_Search`)."""
+    return _MespPart(tree.branching), _MespHost(tree.branching)
 
 
 def _check(C, s, require, exclude):
@@ -447,7 +506,7 @@ def _check(C, s, require, exclude):
 
 def solve_mesp(C, s, *, require=(), exclude=(), time_limit=None, node_limit=None,
                bounds=BOUNDS, exhaustive_limit=2000, tol=1e-9,
-               iters_root=400, iters_node=40) -> MespResult:
+               iters_root=400, iters_node=40, scale_out=None) -> MespResult:
     """Maximum-entropy sampling: the s-subset S (require ⊆ S, S ∩ exclude = ∅) maximising ldet C[S, S].
 
     Parameters
@@ -476,6 +535,9 @@ def solve_mesp(C, s, *, require=(), exclude=(), time_limit=None, node_limit=None
         Iterations of each bound's relaxation at the root.
     iters_node : int
         Iterations of each bound's relaxation at a node (a third of them in later rounds).
+    scale_out : cmsoc.engine.scale_out.ScaleOut, optional
+        Search the best-first tree on a Dask cluster (its ``part_of`` set here when None): the same
+        set and value as in-process (:mod:`.scale_out`).
 
     Returns
     -------
@@ -525,6 +587,10 @@ def solve_mesp(C, s, *, require=(), exclude=(), time_limit=None, node_limit=None
         return done(R + free[:sp], "proven_optimal", -math.inf)
     deadline = None if time_limit is None else t0 + float(time_limit)
     srch = _Search(Cs, s, R, E, bounds, tol, deadline, node_limit, iters_root, iters_node)
+    if scale_out is not None:
+        if scale_out.part_of is None:
+            scale_out.part_of = _mesp_part
+        srch.scale_out = scale_out
     status, bound = srch.run()
     off = s * math.log(alpha)
     root = {k: v + off for k, v in srch.root_bounds.items()}

@@ -38,6 +38,15 @@ Stopping.  :meth:`Tree.search` stops at a ``perf_counter`` deadline, at ``stop()
 and returns the open bound: the largest bound of a child not yet resolved — no unresolved leaf can
 exceed it, so max(incumbent, open bound) bounds the whole space; −∞ when the tree is complete.  A
 second call resumes where the first stopped.
+
+Moving open children (the scale-out driver, :mod:`.scale_out`).  :meth:`Tree.export` takes every
+open child out of the tree as groups — depth first: per expanded node, its :class:`Children` with
+``order`` the children not yet visited (the node's data shared by them); best first: each open
+child alone, ``data = [data[i]]`` (a best-first branching keeps child i's own data at
+``data[i]``, as the cluster branching and MESP's do) — and :meth:`Tree.seed` starts another tree
+(of a copy of the branching, on a worker) from such groups instead of the root.  Seeded groups are
+pruned as new children are; ``elsewhere`` is the largest bound of children held outside the tree
+(in tasks), counted in the open bound.  Neither changes a search that does not call them.
 """
 
 from __future__ import annotations
@@ -49,7 +58,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["Children", "Tree"]
+__all__ = ["Children", "Tree", "leaf_sum"]
 
 
 @dataclass(eq=False)
@@ -69,6 +78,16 @@ class Children:
     nbytes: Any = 0
     live: np.ndarray | None = None      # set by the driver: the admitted children, in visiting order
     pos: int = 0                        # depth first: the next of ``live`` to visit
+
+
+def leaf_sum(leaves, idx) -> int:
+    """The leaves of children ``idx`` as a Python int: counts of int64 arrays summed in int64 only
+    where the sum cannot pass 2⁶³ (past 1,999 candidates at n_a = 8 the cluster tree's counts mix
+    int64 and Python ints: an int64 running total overflowed, OverflowError)."""
+    a = np.asarray(leaves)[idx]
+    if a.dtype != object and len(a) and int(a.max()) < (2 ** 63 - 1) // len(a):
+        return int(a.sum())
+    return sum(int(x) for x in a)
 
 
 class Tree:
@@ -102,6 +121,7 @@ class Tree:
         self._bytes = 0
         self._last = None            # best first: the entry _next took, and whether from the dive
         self._started = False
+        self.elsewhere = -np.inf     # the largest bound of open children held outside the tree (scale-out)
 
     def count(self, scored: int = 0, pruned: int = 0) -> None:
         """Leaves a branching scored or screened out itself."""
@@ -112,7 +132,7 @@ class Tree:
         """The largest bound (val) of a child still open: −∞ once complete (∞ before the search)."""
         if not self._started:
             return np.inf
-        best = -np.inf
+        best = float(self.elsewhere)
         for ch in self._stack:
             rest = ch.live[ch.pos:]
             if len(rest):
@@ -145,6 +165,33 @@ class Tree:
             if self.tick:
                 self.tick()
 
+    def n_open(self) -> int:
+        """How many children are open (admitted, not yet expanded)."""
+        return (sum(len(ch.live) - ch.pos for ch in self._stack) + len(self._heap) + len(self._dive))
+
+    def export(self) -> list[Children]:
+        """Every open child taken out of the tree, as groups (module docstring), best bounds first for
+        best first, the next-visited first for depth first; the tree is left without open children."""
+        groups = []
+        for ch in reversed(self._stack):
+            rest = ch.live[ch.pos:]
+            if len(rest):
+                groups.append(Children(ch.bounds, ch.leaves, ch.data, order=np.array(rest), nbytes=ch.nbytes))
+        entries = sorted(self._heap) + sorted(self._dive)
+        for _, _, ch, i, nb in entries:
+            groups.append(Children(ch.bounds[i:i + 1].copy(), np.asarray(ch.leaves)[i:i + 1].copy(), [ch.data[i]],
+                                   nbytes=np.array([nb])))
+        self._stack, self._heap, self._dive, self._bytes = [], [], [], 0
+        self._started = True
+        return groups
+
+    def seed(self, groups: list[Children]) -> None:
+        """Start from these open children (groups of :meth:`export`, the first searched first depth
+        first) instead of the branching's root; they are pruned as new children are."""
+        self._started = True
+        for ch in (reversed(groups) if not self.best_first else groups):
+            self._add(ch)
+
     # -- internals ------------------------------------------------------------------------------------
     def _stopping(self, deadline, stop, node_limit) -> bool:
         return ((deadline is not None and time.perf_counter() > deadline) or (stop is not None and stop())
@@ -160,8 +207,7 @@ class Tree:
         keep = np.asarray(self.incumbent.admits(bounds[order]), dtype=bool)
         leaves = ch.leaves
         if not keep.all():
-            out = order[~keep]
-            self.pruned += np.asarray(leaves)[out].sum() if len(out) > 1 else leaves[out[0]]
+            self.pruned += leaf_sum(leaves, order[~keep])
         ch.live = order[keep]
         ch.pos = 0
         if not len(ch.live):
@@ -200,7 +246,7 @@ class Tree:
                 self._last = (entry, dive)
             if self.incumbent.admits(ch.bounds[i]):
                 return ch, i
-            self.pruned += ch.leaves[i]
+            self.pruned += int(ch.leaves[i])
 
     def _put_back(self, nxt) -> None:
         ch, i = nxt

@@ -158,7 +158,8 @@ class BnBOptions:
 def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
                      incumbent: Sequence[int] | Iterable[Sequence[int]] | None = None,
                      progress: Callable[[BnBProgress], None] | None = None,
-                     scorer: Scorer | None = None) -> BnBResult:
+                     scorer: Scorer | None = None,
+                     search: Callable[[Tree, float | None], float] | None = None) -> BnBResult:
     """Best set of ``n_a`` candidates for κ or the score, proven by branch and bound.
 
     Parameters
@@ -187,6 +188,10 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
         The scorer of (n_cand, n_m) rows and n_a (built when not given; for several models a
         :class:`~.robust.RobustScorer` of the same objective).  A RobustScorer given with one
         array ``P`` (its nominal) brings its models: the search is then the worst case's.
+    search : callable, optional
+        ``search(tree, deadline)`` → the open bound, in place of ``tree.search(deadline)`` for the
+        tree that decides the result (e.g. :meth:`cmsoc.engine.scale_out.ScaleOut.run`: its open
+        children as Dask tasks, :mod:`.bnb_dask`); ``auto``'s member probe stays in-process.
 
     Other Parameters
     ----------------
@@ -267,15 +272,16 @@ def branch_and_bound(P: np.ndarray, n_a: int, objective: str = "kappa", options:
     if opts.relaxation and obj.has_relaxation_bound:
         kb = kappa_lower_bound(b, n_a)
         relax = np.log(kb.kappa_bound) if kb.kappa_bound else None
+    run = search or (lambda t, d: t.search(d))
     if switch:      # the member tree for a moment (easy problems end there), then cluster branching
         probe = t_tree + AUTO_PROBE
         open_bound = tree.search(probe if deadline is None else min(probe, deadline))
         if open_bound > -np.inf and (deadline is None or time.perf_counter() < deadline):
             best.n_new = 0          # the cluster tree scores its own leaves, each once
             tree = tree_of(True)
-            open_bound = tree.search(deadline)
+            open_bound = run(tree, deadline)
     else:
-        open_bound = tree.search(deadline)          # −∞ … : max "val" over unresolved subtrees
+        open_bound = run(tree, deadline)            # −∞ … : max "val" over unresolved subtrees
     elapsed = time.perf_counter() - t0
     if progress:
         progress(_progress(tree, elapsed))

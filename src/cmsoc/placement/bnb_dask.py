@@ -35,10 +35,21 @@ their subtree, each best value rescored and equal to the set's own, a bound not 
 
 The cluster is the exhaustive route's (:mod:`.dask_cluster`): a local cluster of ``workers``
 processes by default, or an existing scheduler.
+
+Two routes.  Without a checkpoint (``checkpoint=None``, no ``resume``), and for cluster branching
+always, the search is the in-process one scaled out (:func:`scale_out_bnb`,
+:mod:`cmsoc.engine.scale_out`): the tree :func:`~cmsoc.placement.bnb.branch_and_bound` builds —
+cluster branching best first on smooth candidates, the member tree depth first otherwise — probed
+in-process, then its open children handed out as tasks, re-split every time slice; a problem that
+closes within the probe starts no cluster.  That route keeps no checkpoint (the result's ``notes``
+say so when one was asked for).  The member tree with a checkpoint: the subtrees above (the
+checkpoint's unit: one subtree, one outcome; resumable).
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,16 +62,18 @@ from ..engine.checkpoint import Damaged
 from ..tolerances import CHECKPOINT_RTOL
 from .bnb import BnBOptions, BnBProgress, BnBResult, branch_and_bound, root_children
 from .objective import objective as as_objective
-from .dask_cluster import dask_client, gather, import_distributed
+from .dask_cluster import _check_local_workers, dask_client, gather, import_distributed, remote_result
 from .scoring import Scores
 from .tally import concat, empty_scores
 
-__all__ = ["branch_and_bound_distributed", "DaskBnB", "SHARE_SECONDS", "tree_of_tasks"]
+__all__ = ["branch_and_bound_distributed", "DaskBnB", "SHARE_SECONDS", "scale_out_bnb", "tree_of_tasks"]
 
 SHARE_SECONDS = 0.5         # how often a task reads (and maybe writes) the shared best set
 TASK_DEPTH = 1              # depth of the subtrees (2 where the root has fewer children than batches)
 BATCHES_PER_WORKER = 4      # batches per worker: the subtrees dealt round robin into them
 TASKS_PER_WORKER = 8        # subtrees per worker: the first children one by one, then "the rest" as one
+NO_CHECKPOINT_NOTE = ("branch and bound (cluster branching) scaled out on Dask keeps no checkpoint: its open nodes "
+                      "are not saved, so a stopped run starts again (--resume does not apply to it)")
 ROUTE = ck.Route("cmsoc-bnb-checkpoint", 1, "branch-and-bound", arrays=False,
                  defined_by="participation, objective, require/exclude or near-optimal band")
 
@@ -74,6 +87,8 @@ class DaskBnB:
     engine: str
     n_tasks: int
     resumed: int
+    stats: object = None            # the scale-out route's ScaleOutStats (cmsoc.engine.scale_out)
+    notes: tuple = ()               # for the report: e.g. that no checkpoint was kept
 
 
 @dataclass(frozen=True)
@@ -134,7 +149,9 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
         An existing scheduler's address, or a local cluster of ``workers`` processes (as the
         exhaustive route, :mod:`.dask_cluster`).
     checkpoint, resume
-        The tasks' checkpoint file; ``resume`` skips the tasks it holds (module docstring).
+        The tasks' checkpoint file; ``resume`` skips the tasks it holds (module docstring).  Without
+        either, and for cluster branching always (no checkpoint kept: the result's ``notes`` say so),
+        the tree is scaled out instead (:func:`scale_out_bnb`).
     incumbent : sequences of int, optional
         Known good sets (e.g. the local search's best): the best of them is shared first.
     scorer : optional
@@ -151,6 +168,15 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     DaskBnB
     """
     opts = BnBOptions() if options is None else options
+    kept = checkpoint is not None or resume
+    if kept and not resume and _decided(P, n_a, objective, opts, scorer) != "cluster":
+        probed = _probe(P, n_a, objective, opts, incumbent, scorer, known, scheduler, workers)
+        if probed is not None:
+            return probed
+    if not kept or _decided(P, n_a, objective, opts, scorer) == "cluster":
+        out = scale_out_bnb(P, n_a, objective, opts, scheduler=scheduler, workers=workers, incumbent=incumbent,
+                            scorer=scorer, known=known, progress=progress, connect_timeout=connect_timeout)
+        return dataclasses.replace(out, notes=out.notes or (NO_CHECKPOINT_NOTE,)) if kept else out
     t0 = time.perf_counter()
     if scorer is None:
         scorer = _scorer(P, n_a, objective)
@@ -178,6 +204,143 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     if progress:
         progress(_progress(done, total, best, t0))
     return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
+
+
+PROBE_NOTE = ("branch and bound closed in-process before Dask took any task (its in-process probe is the first "
+              "{:g} s): the problem is too small to split")
+
+
+def _probe(P, n_a, objective, opts, incumbent, scorer, known, scheduler, workers) -> DaskBnB | None:
+    """The checkpointed member route's in-process probe (as the scale-out's): a tree that closes within
+    PROBE_SECONDS starts no cluster and keeps no checkpoint (None: it did not close)."""
+    from ..engine.scale_out import PROBE_SECONDS
+
+    import_distributed(scheduler)
+    if scheduler is None:
+        _check_local_workers(workers)            # refused before any search, as the scale-out route does
+    limit = PROBE_SECONDS if opts.time_limit is None else min(PROBE_SECONDS, opts.time_limit)
+    if not limit > 0:
+        return None
+    probe = dataclasses.replace(opts, time_limit=limit, known=known if known is not None else opts.known)
+    res = branch_and_bound(P, n_a, objective, probe, incumbent=incumbent, scorer=scorer)
+    if not res.proven:
+        return None
+    return DaskBnB(res, "in-process", 0, 0, notes=(PROBE_NOTE.format(PROBE_SECONDS),))
+
+
+def scale_out_bnb(P, n_a: int, objective: str = "kappa", options: BnBOptions | None = None, *,
+                  scheduler: str | None = None, workers: int = 2, incumbent=None, scorer=None, known=None,
+                  progress: Callable[[BnBProgress], None] | None = None, connect_timeout: float | None = None,
+                  measure: bool = False, client=None, **tuning) -> DaskBnB:
+    """:func:`~cmsoc.placement.bnb.branch_and_bound` with its tree scaled out (module docstring): the
+    same tree, branching and result, its open children searched as Dask tasks.
+
+    Parameters are :func:`branch_and_bound_distributed`'s (no checkpoint); ``client``: a
+    ``distributed.Client`` of the caller's to use (then ``scheduler`` and ``workers`` only size the
+    frontier); ``measure`` records the pickled sizes of the tasks (the result's ``stats``); ``tuning``: ``probe``, ``per_worker``,
+    ``slice_seconds`` of :class:`~cmsoc.engine.scale_out.ScaleOut`.  The engine is ``"dask: N
+    workers"``, or ``"in-process"`` with a note when the tree closed within the probe (no cluster
+    started); ``n_tasks`` counts the tasks submitted.
+    """
+    from ..engine.scale_out import ScaleOut
+
+    opts = BnBOptions() if options is None else options
+    import_distributed(scheduler)
+    if scheduler is None and client is None:
+        _check_local_workers(workers)            # refused before any search, not after the probe
+    if known is not None:
+        opts = dataclasses.replace(opts, known=known)
+    if opts.branching == "auto":
+        opts = dataclasses.replace(opts, branching=_auto_branching(P, n_a, objective, opts, scorer))
+    connect = (lambda: contextlib.nullcontext(client)) if client is not None else \
+        (lambda: dask_client(scheduler, max(workers, 1), connect_timeout))
+    runner = ScaleOut(connect, _kappa_part,
+                      workers=workers, measure=measure, result=lambda fut: remote_result(fut, scheduler), **tuning)
+    res = branch_and_bound(P, n_a, objective, opts, incumbent=incumbent, scorer=scorer, progress=progress,
+                           search=runner.run)
+    st = runner.stats
+    if st.in_process:
+        return DaskBnB(res, "in-process", st.tasks, 0, st, (PROBE_NOTE.format(runner.probe),))
+    return DaskBnB(res, f"dask: {st.workers} worker{'s' if st.workers != 1 else ''}", st.tasks, 0, st)
+
+
+def _decided(P, n_a: int, objective: str, opts: BnBOptions, scorer) -> str:
+    """The tree the scale-out route searches: ``opts.branching``, ``auto`` decided (:func:`_auto_branching`)."""
+    return _auto_branching(P, n_a, objective, opts, scorer) if opts.branching == "auto" else opts.branching
+
+
+def _auto_branching(P, n_a: int, objective: str, opts: BnBOptions, scorer) -> str:
+    """``auto`` decided at once: cluster branching where ``branch_and_bound`` would switch to it after
+    its member probe (at least 3 members free, smooth candidates), member branching elsewhere — the
+    scale-out's own probe (in-process) still ends easy problems early, and the AUTO_PROBE second of
+    the member tree is not spent first."""
+    from .bnb import smooth_candidates
+
+    if scorer is None:
+        scorer = _scorer(P, n_a, objective)
+    b = np.asarray(P[0] if isinstance(P, (list, tuple)) else P, float)
+    allowed = np.setdiff1d(np.flatnonzero(~np.asarray(scorer.idle)), list(opts.exclude) + list(opts.require))
+    free = n_a - len(set(opts.require))
+    return "cluster" if free >= 3 and smooth_candidates(b[allowed, :n_a]) else "member"
+
+
+@dataclass(frozen=True, eq=False)
+class _KappaPart:
+    """κ and the score as a scale-out part (:class:`cmsoc.engine.scale_out.Part`): the driver's
+    branching (its space's arrays; the member tree's root weights) and what builds a task's
+    incumbent; primed with the best set known (outside the task: it prunes, it is never the task's
+    result); its harvest the task's best set, its new leaves and its near-optimal catalogue."""
+
+    branching: object
+    scorer: object
+    objective: str
+    scale: list
+    known: object
+    within: float | None
+    within_max: int
+
+    def task(self):
+        from .incumbent import Incumbent
+
+        return self.branching, Incumbent(self.scorer, self.objective, self.scale, self.known, within=self.within,
+                                         within_max=self.within_max)
+
+    def prime(self, inc, best) -> None:
+        if best is not None:
+            inc.offer_outside(np.array([best], dtype=np.int64))
+
+    def harvest(self, branching, inc):
+        rows = [] if inc.near is None or inc.near.sets() is None else [tuple(r) for r in inc.near.sets().sets]
+        return inc.best_set, inc.n_new, rows, inc.near is not None and inc.near.overflow
+
+
+class _KappaHost:
+    """The driver's side: its incumbent gets every task's best set and catalogue (the in-process tie
+    rule decides), and counts their new leaves."""
+
+    def __init__(self, inc):
+        self.inc = inc
+
+    def best(self):
+        return self.inc.best_set
+
+    def absorb(self, found) -> None:
+        best, n_new, rows, overflow = found
+        self.inc.n_new += n_new
+        sets = list(rows) + ([best] if best is not None else [])
+        if sets:
+            self.inc.offer(np.sort(np.array(sets, dtype=np.int64), axis=1))
+        if overflow:
+            self.inc.near.overflow = True
+
+
+def _kappa_part(tree):
+    """The part and host of a κ / score tree (:func:`branch_and_bound`'s)."""
+    inc = tree.incumbent
+    near = inc.near
+    part = _KappaPart(tree.branching, inc.scorer, inc.objective, inc.scale, inc.known,
+                      None if near is None else near.within, 10_000 if near is None else near.cap)
+    return part, _KappaHost(inc)
 
 
 def _tasks(P, n_a: int, objective: str, opts: BnBOptions, scorer, workers: int, depth: int) -> list:

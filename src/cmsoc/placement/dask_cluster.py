@@ -155,24 +155,13 @@ class cluster_failures:
         return False
 
 
-_MALLOC_TUNED = False
-
-
 def tune_malloc() -> None:
     """On a worker, glibc only, once per process: arrays < 32 MiB from the heap, trimmed beyond 64 MiB
-    free (the nanny's MALLOC_TRIM_THRESHOLD_=65536 makes every block's arrays fresh mmaps: 3× slower)."""
-    global _MALLOC_TUNED
-    if _MALLOC_TUNED:
-        return
-    _MALLOC_TUNED = True
-    try:
-        import ctypes
+    free (the nanny's MALLOC_TRIM_THRESHOLD_=65536 makes every block's arrays fresh mmaps: 3× slower);
+    one implementation, :func:`cmsoc.engine.scale_out.tune_malloc` (the scale-out's tasks call it)."""
+    from ..engine.scale_out import tune_malloc as tune
 
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(-3, 32 << 20)             # M_MMAP_THRESHOLD
-        libc.mallopt(-1, 64 << 20)             # M_TRIM_THRESHOLD
-    except (OSError, AttributeError):          # not glibc: keep the allocator's defaults
-        pass
+    tune()
 
 
 class _client:
@@ -321,11 +310,13 @@ def _check_local_workers(workers: int) -> None:
 
 def _local_cluster(LocalCluster, workers: int, scratch: str):
     """``workers`` processes of one thread; the scheduler's and the workers' scratch space in
-    ``scratch`` (Dask's default is ``$TMPDIR/dask-scratch-space``, left behind)."""
+    ``scratch`` (Dask's default is ``$TMPDIR/dask-scratch-space``, left behind).  The workers'
+    statistical profiler is off: sampling the task's stack every 10 ms made MESP's Python-heavy
+    node evaluations 10–25 % slower on a worker than in-process (n = 124, s = 30: 14.3 s against 11.6 s)."""
     import dask
     from distributed.system import MEMORY_LIMIT
 
-    with dask.config.set({"temporary-directory": scratch}):
+    with dask.config.set({"temporary-directory": scratch, "distributed.worker.profile.enabled": False}):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                             silence_logs=logging.ERROR, memory_limit=min(WORKER_MEMORY, MEMORY_LIMIT // workers),
                             local_directory=scratch,

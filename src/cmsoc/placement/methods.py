@@ -370,23 +370,16 @@ def _run_bnb(problem: GroupProblem, seeds, known, time_limit):
     progress = progress if report else None
     notes: tuple[str, ...] = ()
     if _distributed(problem):
-        from .bnb_dask import branch_and_bound_distributed, tree_of_tasks
+        from .bnb_dask import branch_and_bound_distributed
 
-        if tree_of_tasks(P, problem.n_a, opts, scorer) != "cluster":
-            run = problem.execution
-            out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=run.scheduler,
-                                               workers=max(run.workers, 1), incumbent=seeds, scorer=scorer,
-                                               known=known, checkpoint=_bnb_checkpoint(problem),
-                                               resume=problem.resume, progress=progress)
-            return out.result, out.engine, notes
-        notes = (DASK_CLUSTER_NOTE,)
+        run = problem.execution
+        out = branch_and_bound_distributed(P, problem.n_a, cfg.objective, opts, scheduler=run.scheduler,
+                                           workers=max(run.workers, 1), incumbent=seeds, scorer=scorer,
+                                           known=known, checkpoint=_bnb_checkpoint(problem),
+                                           resume=problem.resume, progress=progress)
+        return out.result, out.engine, notes + out.notes
     return branch_and_bound(P, problem.n_a, cfg.objective, opts, incumbent=seeds, scorer=scorer,
                             progress=progress), "in-process", notes
-
-
-DASK_CLUSTER_NOTE = ("branch and bound ran in-process, not on Dask: the candidates are smooth, and cluster branching "
-                     "is not split into Dask tasks (split into the member tree's subtrees it was 6–10 times slower "
-                     "on 1–2 workers: benchmarks/bnb_dask.py --problem beam)")
 
 
 def _bnb_checkpoint(problem: GroupProblem) -> Path | None:
