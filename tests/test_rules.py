@@ -369,16 +369,23 @@ def test_search_bundles_node_translations_every_method(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["exhaustive", "branch_and_bound"])
-def test_search_rules_on_dask_equal_in_process(tmp_path, capsys, method):
-    local = _groups(run_cli(capsys, "search", _beam(tmp_path, method), *_OUT(tmp_path))[1])[0]
-    p = _beam(tmp_path, method, extra="min_distance = 0.2\nworkers = 2")
-    code, out, err = run_cli(capsys, "search", p, *_OUT(tmp_path))
-    assert code == 0, err
-    dask = _groups(out)[0]
-    assert dask["engine"].startswith("dask: 2 workers")
-    assert dask["best"]["actuators"] == local["best"]["actuators"]
-    assert dask["best"]["kappa"] == local["best"]["kappa"] and dask["status"] == local["status"]
+def test_search_rules_on_dask_equal_in_process(tmp_path, capsys):
+    """Exhaustive and branch and bound with regions and spacing on a 2-worker cluster (started once, here;
+    the search gets its address): the in-process set, value and status."""
+    distributed = pytest.importorskip("distributed")
+    import logging
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=logging.ERROR) as c:
+        for method in ("exhaustive", "branch_and_bound"):
+            local = _groups(run_cli(capsys, "search", _beam(tmp_path, method), *_OUT(tmp_path))[1])[0]
+            p = _beam(tmp_path, method, extra=f'min_distance = 0.2\nscheduler = "{c.scheduler_address}"')
+            code, out, err = run_cli(capsys, "search", p, *_OUT(tmp_path))
+            assert code == 0, err
+            dask = _groups(out)[0]
+            assert dask["engine"] == f"dask: 2 workers, {dask['engine'].split(', ')[1]}" and "tasks" in dask["engine"]
+            assert dask["best"]["actuators"] == local["best"]["actuators"]
+            assert dask["best"]["kappa"] == local["best"]["kappa"] and dask["status"] == local["status"]
 
 
 @pytest.mark.parametrize("extra, field", [

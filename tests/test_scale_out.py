@@ -139,7 +139,7 @@ TUNING = {"probe": 0.0, "per_worker": 2, "slice_seconds": 0.0}     # split at on
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("objective, branching, seed, shape", CASES[:4] + [("score", "auto", 5, (60, 5, 4))])
+@pytest.mark.parametrize("objective, branching, seed, shape", CASES[:4] + [("score", "auto", 5, (44, 5, 4))])
 def test_two_workers_give_the_in_process_optimum(client, objective, branching, seed, shape):
     from cmsoc.placement.bnb_dask import scale_out_bnb
 

@@ -334,8 +334,9 @@ def _ruled_dask(problem, tally, exhaustive: bool, seeds):
     workers = max(run.workers, 1)
     parts = _split(problem)
     band, keep = _band(problem)
-    engine = f"dask: {workers} workers, {len(parts)} tasks"
     with dask_client(run.scheduler, workers) as client:
+        n = len(client.scheduler_info().get("workers", {})) or workers
+        engine = f"dask: {n} worker{'s' if n != 1 else ''}, {len(parts)} tasks"
         if exhaustive:
             futs = [client.submit(_exhaustive_task, problem.scorer, problem.rules, problem.n_a, req, exc, tally.top_k,
                                   problem.options.seed, pure=False) for req, exc in parts]
