@@ -370,22 +370,43 @@ def test_search_bundles_node_translations_every_method(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_search_rules_on_dask_equal_in_process(tmp_path, capsys):
-    """Exhaustive and branch and bound with regions and spacing on a 2-worker cluster (started once, here;
-    the search gets its address): the in-process set, value and status."""
-    distributed = pytest.importorskip("distributed")
+    """On a 2-worker cluster (started once, here): the search's exhaustive and branch-and-bound routes
+    with regions and spacing give the in-process set, value and status; and the unit tree scaled out
+    (engine/scale_out: probe off, slices of 10 ms, so open nodes really travel and come back) gives
+    the in-process optimum on every objective, every set counted once."""
+    import contextlib
     import logging
 
+    distributed = pytest.importorskip("distributed")
+    from cmsoc.engine.scale_out import ScaleOut
+
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=logging.ERROR) as c:
+                                  silence_logs=logging.ERROR) as c, distributed.Client(c) as client:
         for method in ("exhaustive", "branch_and_bound"):
             local = _groups(run_cli(capsys, "search", _beam(tmp_path, method), *_OUT(tmp_path))[1])[0]
             p = _beam(tmp_path, method, extra=f'min_distance = 0.2\nscheduler = "{c.scheduler_address}"')
             code, out, err = run_cli(capsys, "search", p, *_OUT(tmp_path))
             assert code == 0, err
             dask = _groups(out)[0]
-            assert dask["engine"] == f"dask: 2 workers, {dask['engine'].split(', ')[1]}" and "tasks" in dask["engine"]
+            assert dask["engine"].startswith("dask: 2 workers") or (
+                dask["engine"] == "in-process" and any("before Dask took any task" in n for n in dask["notes"]))
             assert dask["best"]["actuators"] == local["best"]["actuators"]
             assert dask["best"]["kappa"] == local["best"]["kappa"] and dask["status"] == local["status"]
+        rng = np.random.default_rng(21)
+        n = 40
+        B = rng.normal(size=(n, 4))
+        rules = Rules.of(n, [[3 * i, 3 * i + 1, 3 * i + 2] for i in range(10)],
+                         [Region("left", tuple(range(20)), 4)], 0.15, rng.uniform(size=(n, 2)))
+        for k, obj in ((6, LogDet(B, np.arange(n))), (4, VolumeObjective(Scorer(B, 4), "kappa")),
+                       (6, Entropy(B @ B.T + 0.3 * np.eye(n)))):
+            here = search_rules(obj, rules, k, leaf_limit=4)
+            runner = ScaleOut(lambda: contextlib.nullcontext(client), workers=2, probe=0.0, per_worker=2,
+                              slice_seconds=0.01)
+            there = search_rules(obj, rules, k, leaf_limit=4, scale_out=runner)
+            assert not runner.stats.in_process and runner.stats.tasks >= 2
+            assert there.status == here.status == "proven_optimal"
+            assert there.best_set == here.best_set and there.value == here.value
+            assert there.pruned + there.scored == there.total == here.total
 
 
 @pytest.mark.parametrize("extra, field", [

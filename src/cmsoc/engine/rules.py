@@ -422,7 +422,7 @@ class RuleBranching:
     objective: RuleObjective
     rules: Rules
     best: RuleIncumbent
-    root_node: _Node
+    root_node: _Node | None = None      # None: a scale-out task's branching (seeded with open nodes)
     leaf_limit: int = LEAF_LIMIT
     screened: int = 0
 
@@ -549,7 +549,7 @@ def _expanded(rules: Rules, fixed, free: np.ndarray, r: int, chunk: int = CHUNK)
 def search_rules(objective: RuleObjective, rules: Rules, k: int, *, require: Iterable[int] = (),
                  exclude: Iterable[int] = (), time_limit: float | None = None, exhaustive: bool = False,
                  start: Iterable[Iterable[int]] = (), leaf_limit: int = LEAF_LIMIT, band: float = 0.0,
-                 keep: int = 0) -> RuleResult:
+                 keep: int = 0, scale_out=None) -> RuleResult:
     """The admissible set of k rows (``require`` in, ``exclude`` out, each as whole units) with the
     largest val, proven by branch and bound (module docstring) or by enumeration (``exhaustive``).
 
@@ -575,6 +575,8 @@ def search_rules(objective: RuleObjective, rules: Rules, k: int, *, require: Ite
         With ``band`` > 0, also every admissible set within ``band`` (val) of the optimum, at most
         ``keep`` of them (the result's ``near``, best first, and ``near_complete``: proven to hold
         every such set).
+    scale_out : cmsoc.engine.scale_out.ScaleOut, optional
+        Search the tree on Dask along its open nodes (:mod:`.scale_out`; the same result).
 
     Returns
     -------
@@ -607,13 +609,65 @@ def search_rules(objective: RuleObjective, rules: Rules, k: int, *, require: Ite
     tree = Tree(br, best)
     tree.count(pruned=br.screened)
     deadline = None if time_limit is None else time.perf_counter() + time_limit
-    open_bound = tree.search(deadline)
+    if scale_out is not None:
+        scale_out.part_of = _rule_part
+        open_bound = scale_out.run(tree, deadline)
+    else:
+        open_bound = tree.search(deadline)
     status = "proven_optimal" if open_bound == -math.inf else "time_limit"
     bound = best.value if status == "proven_optimal" else max(best.value, open_bound)
     near = tuple(best.catalogue()) if band > 0 else ()
     return RuleResult(best.set, best.value, bound, status, tree.nodes, tree.pruned, tree.scored, total,
                       br.screened, time.perf_counter() - t0, near,
                       band > 0 and status == "proven_optimal" and not best.overflow)
+
+
+class _RulePart:
+    """The rules' tree as a scale-out part (:class:`.scale_out.Part`): the objective and the rules,
+    shipped once; a task's branching a fresh :class:`RuleBranching` on a fresh incumbent (the same
+    band), primed with the best (value, set) known; its harvest the task's best, its catalogue and
+    the sets its rules screened."""
+
+    def __init__(self, branching: RuleBranching):
+        self.objective, self.rules, self.leaf_limit = branching.objective, branching.rules, branching.leaf_limit
+        self.band, self.keep = branching.best.band, branching.best.keep
+
+    def task(self):
+        best = RuleIncumbent(self.band, self.keep)
+        return RuleBranching(self.objective, self.rules, best, None, self.leaf_limit), best
+
+    def prime(self, inc: RuleIncumbent, best) -> None:
+        val, S = best
+        if S is not None:
+            inc.value, inc.set = val, S
+
+    def harvest(self, branching: RuleBranching, inc: RuleIncumbent):
+        return inc.value, inc.set, dict(inc.near), branching.screened
+
+
+class _RuleHost:
+    """The driver's side: the tasks' best sets and catalogues offered to its incumbent (the tie rule
+    decides), their screened counts added."""
+
+    def __init__(self, branching: RuleBranching):
+        self.branching = branching
+
+    def best(self):
+        return self.branching.best.value, self.branching.best.set
+
+    def absorb(self, found) -> None:
+        val, S, near, screened = found
+        best = self.branching.best
+        if S is not None:
+            best.offer(np.array([S]), np.array([val]))
+        if near:
+            best.offer(np.array(list(near)), np.array(list(near.values())))
+        self.branching.screened += screened
+
+
+def _rule_part(tree: Tree):
+    """The part and host of a rules tree (its branching the driver's :class:`RuleBranching`)."""
+    return _RulePart(tree.branching), _RuleHost(tree.branching)
 
 
 def _compatible(rules: Rules, fixed: np.ndarray, free: np.ndarray, counts: np.ndarray, caps: np.ndarray) -> np.ndarray:

@@ -20,9 +20,9 @@ the admissible sets only:
 * local — unit swaps (:func:`~cmsoc.engine.rules.unit_swaps`) from the greedy start and seeded random
   admissible starts; every set scored joins the tally (no proof; for κ the convex relaxation's
   bound over all sets, which holds over the admissible ones too);
-* Dask — the same tree split into subtrees by the first units of the root order (each in or out),
-  one task each (exhaustive or branch and bound), on the search's cluster; the best set is the
-  least value, ties by set (lexicographically), as in process.
+* Dask — branch and bound scaled out along the in-process unit tree (:mod:`cmsoc.engine.scale_out`:
+  its open nodes as tasks, re-split every slice; the same set and value as in process); exhaustive
+  as one task per subtree, the first units of the root order each in or out.
 """
 
 from __future__ import annotations
@@ -287,15 +287,6 @@ def _subtrees(rules: Rules, problem, order: np.ndarray, n_tasks: int) -> list[tu
     return out
 
 
-def _task(scorer, objective, rules, k, require, exclude, time_limit, band, keep, start):
-    """One subtree's branch and bound on a worker (None when no set of it has k rows)."""
-    try:
-        return search_rules(VolumeObjective(scorer, objective), rules, k, require=require, exclude=exclude,
-                            time_limit=time_limit, band=band, keep=keep, start=start)
-    except ValueError:
-        return None
-
-
 def _exhaustive_task(scorer, rules, k, require, exclude, top_k, seed):
     """One subtree's admissible sets on a worker, as tally summaries (and the sets screened)."""
     from .tally import summarise
@@ -327,56 +318,58 @@ def _split(problem) -> list[tuple[list, list]]:
 
 
 def _ruled_dask(problem, tally, exhaustive: bool, seeds):
-    """The rules' tree split into subtrees, one Dask task each (module docstring)."""
+    """On Dask: exhaustive as one task per subtree of the rules' tree (each scores its admissible sets
+    into summaries); branch and bound scaled out along the in-process tree (:mod:`cmsoc.engine.scale_out`)."""
+    if not exhaustive:
+        return _ruled_scale_out(problem, tally, seeds)
     from .dask_cluster import dask_client
 
     run = problem.execution
     workers = max(run.workers, 1)
     parts = _split(problem)
-    band, keep = _band(problem)
     with dask_client(run.scheduler, workers) as client:
         n = len(client.scheduler_info().get("workers", {})) or workers
         engine = f"dask: {n} worker{'s' if n != 1 else ''}, {len(parts)} tasks"
-        if exhaustive:
-            futs = [client.submit(_exhaustive_task, problem.scorer, problem.rules, problem.n_a, req, exc, tally.top_k,
-                                  problem.options.seed, pure=False) for req, exc in parts]
-        else:
-            futs = [client.submit(_task, problem.scorer, problem.options.objective, problem.rules, problem.n_a, req,
-                                  exc, problem.time_limit, band, keep, seeds, pure=False) for req, exc in parts]
+        futs = [client.submit(_exhaustive_task, problem.scorer, problem.rules, problem.n_a, req, exc, tally.top_k,
+                              problem.options.seed, pure=False) for req, exc in parts]
         results = [f.result() for f in futs]
-    if exhaustive:
-        screened = 0
-        for summaries, n_out in results:
-            for c in summaries:
-                tally.merge(c)
-            screened += n_out
-        if not tally.n_evaluated:
-            _none_admissible(problem, problem.n_sets)
-        return _exhaustive_certificate(problem, tally, screened, engine)
-    res = _combined(problem, [x for x in results if x is not None], band, keep)
-    if res.best_set is None and res.status != "time_limit":
+    screened = 0
+    for summaries, n_out in results:
+        for c in summaries:
+            tally.merge(c)
+        screened += n_out
+    if not tally.n_evaluated:
         _none_admissible(problem, problem.n_sets)
-    return _finish(problem, tally, res, engine)
+    return _exhaustive_certificate(problem, tally, screened, engine)
 
 
-def _combined(problem, results, band, keep):
-    """The subtrees' results as one: the best (ties by set), counts added, the largest open bound."""
-    from ..engine.rules import RuleResult, RuleIncumbent
+def _ruled_scale_out(problem, tally, seeds):
+    """Branch and bound over the admissible sets, its tree's open nodes as Dask tasks (the same result
+    as in-process; a tree that closes within the in-process probe starts no cluster)."""
+    from ..engine.scale_out import ScaleOut
+    from .dask_cluster import _check_local_workers, dask_client, import_distributed, remote_result
 
-    best = RuleIncumbent(band, keep)
-    for res in results:
-        if res.best_set is not None:
-            best.offer(np.array([res.best_set]), np.array([res.value]))
-        for S, v in res.near:
-            best.offer(np.array([S]), np.array([v]))
-    stopped = [res for res in results if res.status == "time_limit"]
-    status = "time_limit" if stopped else "proven_optimal"
-    bound = max([best.value, *(res.bound for res in stopped)])
-    total = sum(res.total for res in results)
-    return RuleResult(best.set, best.value, bound, status, sum(res.nodes for res in results),
-                      sum(res.pruned for res in results), sum(res.scored for res in results), total,
-                      sum(res.screened for res in results), 0.0, tuple(best.catalogue()) if band else (),
-                      bool(band) and not stopped and not best.overflow)
+    run = problem.execution
+    workers = max(run.workers, 1)
+    import_distributed(run.scheduler)
+    if run.scheduler is None:
+        _check_local_workers(workers)
+    runner = ScaleOut(lambda: dask_client(run.scheduler, workers), workers=workers,
+                      result=lambda fut: remote_result(fut, run.scheduler))
+    band, keep = _band(problem)
+    res = search_rules(VolumeObjective(problem.scorer, problem.options.objective), problem.rules, problem.n_a,
+                       require=problem.require, time_limit=problem.time_limit, start=seeds, band=band, keep=keep,
+                       scale_out=runner)
+    if res.best_set is None and res.status != "time_limit":
+        _none_admissible(problem, res.total)
+    st = runner.stats
+    engine = "in-process" if st.in_process else f"dask: {st.workers} worker{'s' if st.workers != 1 else ''}"
+    cert = _finish(problem, tally, res, engine)
+    if st.in_process:
+        from .bnb_dask import PROBE_NOTE
+
+        cert = dataclasses.replace(cert, notes=cert.notes + (PROBE_NOTE.format(runner.probe),))
+    return cert
 
 
 RULED_METHODS = {"exhaustive": ruled_exhaustive_method, "branch_and_bound": ruled_bnb, "local": ruled_local_method}
