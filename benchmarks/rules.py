@@ -7,7 +7,7 @@ Run: PYTHONPATH=src python benchmarks/rules.py [--bundles 8] [--modes 6] [--time
    ``--bundles`` of them on ``--modes`` modes, by ``cmsoc.select(..., groups=...)`` — status, log det,
    nodes, wall time — next to the unconstrained D-optimal rows of the same count (the bundles' price),
    and the root bound with and without the bundles (T_U against T, module docstring of engine/rules).
-2. The placement search with rules on the mast: members at least 0.3 m apart (κ, n_m = 6, n_a = 4,
+2. The placement search with rules on the mast: members at least 0.3 m apart (κ, n_m = 6, n_a = 4 and 6,
    branch and bound) and point forces bundled by node (κ, n_m = n_a = 6).
 3. ``--brute`` seeded random problems (n ≤ 11 rows, groups of 2–3, up to two regions, spacing) per
    objective: the unit tree and the enumeration against itertools brute force — how many agree.
@@ -72,6 +72,8 @@ def search_rules_on_mast() -> None:
     assert old in text, "configs/mast.toml's [search] table changed: update this benchmark"
     cases = {"members, min_distance = 0.3 m, n_m = 6, n_a = 4":
              '[search]\ncandidates = "members"\nmodes = [6]\nactuators = [4]\nmin_distance = 0.3\n',
+             "members, min_distance = 0.3 m, n_m = 6, n_a = 6":
+             '[search]\ncandidates = "members"\nmodes = [6]\nactuators = [6]\nmin_distance = 0.3\n',
              "point forces bundled by node, n_m = n_a = 6":
              '[search]\ncandidates = "translations"\nbundles = "node"\nmodes = [6]\nactuators = [6]\n'}
     from cmsoc.config import study_from_dict

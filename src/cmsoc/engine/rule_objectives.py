@@ -39,7 +39,7 @@ class LogDet:
     def values(self, sets: np.ndarray) -> np.ndarray:
         return logdet_sets(self.W, sets)
 
-    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top):
+    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top, need: float = -math.inf, units: int = 0):
         WF, WA = self.W[fixed], self.W[free]
         if len(fixed) + len(free) < self.W.shape[1] or r > len(free):
             return -math.inf, None
@@ -69,7 +69,7 @@ class Entropy:
         ok = w[:, 0] > SINGULAR_RTOL * self.lmax
         return np.where(ok, np.log(np.where(ok[:, None], w, 1.0)).sum(axis=1), -np.inf)
 
-    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top):
+    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top, need: float = -math.inf, units: int = 0):
         C = self.C
         const = 0.0
         Cp = C[np.ix_(free, free)]

@@ -89,15 +89,18 @@ class RuleObjective(Protocol):
     """What :func:`search_rules` needs of an objective ("val": larger is better).
 
     ``values(sets)``: the val of each row set (N, k), sorted rows; −inf for a set that cannot be
-    chosen (singular, degenerate).  ``bound(fixed, free, r, top)``: (ub, g) — ub ≥ val(fixed ∪ R)
-    for every R ⊆ free of r rows whose sum bound ``top(g')`` the caller solves (``top`` maps
-    per-row weights over ``free`` to the largest admissible sum, module docstring), and g the
-    per-row weights of ``free`` used for the unit order (None when not separable).
+    chosen (singular, degenerate).  ``bound(fixed, free, r, top, need)``: (ub, g) — ub ≥
+    val(fixed ∪ R) for every R ⊆ free of r rows whose sum bound ``top(g')`` the caller solves
+    (``top`` maps per-row weights over ``free`` to the largest admissible sum, module docstring),
+    and g the per-row weights of ``free`` used for the unit order (None when not separable);
+    ``need`` the pruning threshold (a bound below it prunes: a cheaper bound may be returned then),
+    ``units`` how many units at least are still to choose (a costly bound may not pay for few).
     """
 
     def values(self, sets: np.ndarray) -> np.ndarray: ...
 
-    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top) -> tuple[float, np.ndarray | None]: ...
+    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top, need: float = -math.inf,
+              units: int = 0) -> tuple[float, np.ndarray | None]: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -369,6 +372,11 @@ class RuleIncumbent:
         self.near: dict = {}
         self.overflow = False
 
+    def threshold(self) -> float:
+        """The bound below which a subtree is pruned (−∞ before any set)."""
+        v = self.value - self.band
+        return v - ROUND_MARGIN * max(1.0, abs(v)) if math.isfinite(v) else -math.inf
+
     def admits(self, bounds):
         v = self.value - self.band
         return np.asarray(bounds) >= v - ROUND_MARGIN * max(1.0, abs(v)) if math.isfinite(v) else \
@@ -520,7 +528,8 @@ class RuleBranching:
             G = np.bincount(unit_pos, weights=np.asarray(g, dtype=float), minlength=len(node.free))
             return rules.top(node.free, G, node.r)
 
-        return self.objective.bound(fixed, rules.rows_of(node.free), node.r, top)
+        units = -(-node.r // int(rules.sizes[node.free].max(initial=1)))      # at least this many units to choose
+        return self.objective.bound(fixed, rules.rows_of(node.free), node.r, top, self.best.threshold(), units)
 
     def _enumerate(self, tree, node: _Node, n_leaves: int) -> None:
         """Every completion of the node checked against the rules, the admissible ones scored."""

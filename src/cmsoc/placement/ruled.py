@@ -35,6 +35,7 @@ import numpy as np
 
 from ..engine.rules import Region, Rules, admissible_sets, greedy_start, search_rules, unit_swaps
 from ..engine.volume import Space
+from ..engine.relaxation import relaxation_weights
 from ..engine.volume_bounds import inflation, root_bound
 from ..errors import InputError
 from .methods import METHODS, Certificate, _optimum, _scored_within
@@ -44,7 +45,10 @@ from .objective import objective as as_objective
 __all__ = ["VolumeObjective", "rules_of", "RULED_METHODS", "method_of"]
 
 RESTARTS = 8            # local search: random admissible starts besides the greedy one
-SPLIT_TASKS = 4         # Dask: subtrees per worker (2^d ≥ this × workers, d units fixed in or out)
+SPLIT_TASKS = 4         # Dask exhaustive: subtrees per worker (2^d ≥ this × workers, d units fixed in or out)
+METRIC_STEPS = 30       # Frank–Wolfe steps of a node's metric (any weights give a valid bound)
+METRIC_UNITS = 3        # ... computed where at least this many units are still to choose (as member branching:
+                        # r ≥ 3; two bundles left: 2.6 s against 1.0 s on the mast's point forces)
 
 
 def rules_of(model, c, role, index: Callable[[list, str], list[int]]) -> Rules | None:
@@ -73,8 +77,9 @@ def rules_of(model, c, role, index: Callable[[list, str], list[int]]) -> Rules |
 
 class VolumeObjective:
     """κ or the score of sets of ``scorer.n_a`` candidates as a rule objective: val = −ln κ, or
-    −score (−∞ where degenerate); the bound the volume bounds' Hadamard form with its member sums
-    bounded by the rules (module docstring)."""
+    −score (−∞ where degenerate); the bound the least of the volume bounds' Hadamard and metric forms
+    (the metric of the node's log-det relaxation weights, a few Frank–Wolfe steps: any weights are
+    valid), their member sums bounded by the rules (module docstring)."""
 
     def __init__(self, scorer, objective: str):
         self.scorer, self.obj = scorer, as_objective(objective)
@@ -88,7 +93,7 @@ class VolumeObjective:
         f = self.obj.internal(self.scorer(np.asarray(sets, dtype=np.int64)))
         return np.where(np.isfinite(f), -f, -np.inf)
 
-    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top):
+    def bound(self, fixed: np.ndarray, free: np.ndarray, r: int, top, need: float = -math.inf, units: int = 3):
         out = np.setdiff1d(np.arange(len(self.idle)), np.concatenate([fixed, free]))
         space = Space.of(self.models, self.n_a, self.windows, self.idle, fixed, out)
         node = space.root()
@@ -96,7 +101,11 @@ class VolumeObjective:
         ub = root_bound(node.lv, node.Ps, node.wn, infl, r, None, len(fixed), space.g, top=top)
         with np.errstate(divide="ignore"):
             g = np.log(np.linalg.norm(node.Ps[0], axis=1) + infl * node.wn[0])
-        return float(ub), np.where(np.isfinite(g), g, -1e300)
+        g = np.where(np.isfinite(g), g, -1e300)
+        if ub < need or units < METRIC_UNITS or len(free) <= r:
+            return float(ub), g                     # Hadamard prunes, or too few units left to pay for the metric
+        zs = [relaxation_weights(Pm, r, METRIC_STEPS) for Pm in node.Ps]
+        return float(root_bound(node.lv, node.Ps, node.wn, infl, r, zs, len(fixed), space.g, top=top)), g
 
     def reported(self, val: float) -> float:
         """The objective's value (κ, or the score) of a val."""
@@ -237,6 +246,8 @@ def ruled_bnb(problem, tally):
 class _Counting:
     """A rule objective that keeps the keys of the sets it scores (to count them once)."""
 
+
+
     def __init__(self, objective):
         self.objective, self.keys = objective, []
 
@@ -244,8 +255,8 @@ class _Counting:
         self.keys.append(row_keys(np.asarray(sets, dtype=np.int64)))
         return self.objective.values(sets)
 
-    def bound(self, fixed, free, r, top):
-        return self.objective.bound(fixed, free, r, top)
+    def bound(self, fixed, free, r, top, need=-math.inf, units=3):
+        return self.objective.bound(fixed, free, r, top, need, units)
 
     def new(self, known: np.ndarray) -> int:
         """The distinct sets scored that are not among ``known`` (keys)."""
