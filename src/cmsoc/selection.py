@@ -73,9 +73,11 @@ class Selection:
     gap : float
         ``logdet``: bound − value [nats]; ``kappa``: κ/κ_bound − 1.  0 when proven.
     objective, k, method : the problem and the engine that solved it
-        (``exhaustive``, ``branch_and_bound`` for κ, ``d_optimal`` for log det).
+        (``exhaustive``, ``branch_and_bound`` for κ, ``d_optimal`` for log det, ``mesp`` for entropy,
+        ``rules`` for any objective with groups, regions or spacing).
     n_sets : int
-        Size of the search space (sets holding ``require``, none of ``exclude``).
+        Size of the search space (sets holding ``require``, none of ``exclude``; with groups, the
+        unions of whole groups of k rows, regions and spacing not applied).
     nodes : int
         Branch-and-bound nodes (0 for enumeration).
     elapsed : float
