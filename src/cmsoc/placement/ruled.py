@@ -114,7 +114,6 @@ class VolumeObjective:
 
 def _certificate(problem, res, notes=(), engine="in-process", near=None, tally=None):
     """The certificate of a rules search: a proven optimum's bound is the tally's best value itself."""
-
     obj = VolumeObjective(problem.scorer, problem.options.objective)
     best, bound = obj.reported(res.value), obj.reported(res.bound)
     proven = res.status in ("exhaustive", "proven_optimal")
