@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import functools
 import itertools
 import time
 from pathlib import Path
@@ -51,7 +52,13 @@ def _imports(path: Path) -> set[str]:
 
 
 MODULES = _modules()
-EDGES = {m: {t for t in _imports(p) if t in MODULES and t != m} for m, p in MODULES.items()}
+
+
+@functools.cache
+def edges() -> dict[str, set[str]]:
+    """Module → the cmsoc modules it imports: parsed once, when a test first asks (at collection it cost
+    every pytest-xdist worker 1 s of CPU, also the workers that run none of these tests)."""
+    return {m: {t for t in _imports(p) if t in MODULES and t != m} for m, p in MODULES.items()}
 
 
 def _top(module: str) -> str:
@@ -85,14 +92,14 @@ def _circle(edges: dict[str, set[str]]) -> list[str] | None:
 
 
 def test_no_import_circle_between_modules():
-    assert _circle(EDGES) is None, "import circle: " + " -> ".join(_circle(EDGES))
+    assert _circle(edges()) is None, "import circle: " + " -> ".join(_circle(edges()))
 
 
 def test_no_import_circle_between_the_top_level_files_and_folders():
     """As the issue measured the package: src/cmsoc's files and folders as nodes, an import of any module of
     one from any module of another as an edge."""
     tops: dict[str, set[str]] = {}
-    for m, ts in EDGES.items():
+    for m, ts in edges().items():
         for t in ts:
             a, b = _top(m), _top(t)
             if a and b and a != b:
@@ -102,7 +109,7 @@ def test_no_import_circle_between_the_top_level_files_and_folders():
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if _top(m) in NUMERICAL))
 def test_the_numerical_layer_imports_no_configuration(module):
-    bad = {t for t in EDGES[module] if _top(t) in APPLICATION}
+    bad = {t for t in edges()[module] if _top(t) in APPLICATION}
     assert not bad, f"{module} imports {sorted(bad)}"
 
 

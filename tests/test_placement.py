@@ -9,7 +9,7 @@ import numpy as np
 import re
 
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import example, assume, given, settings
 from hypothesis import strategies as st
 
 from cmsoc import thesis as th
@@ -99,6 +99,7 @@ def test_kappa_bound_is_a_lower_bound(n_a, extra, seed):
 @pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 6), st.integers(0, 3), st.integers(12, 200), st.integers(0, 2**32 - 1))
+@example(6, 0, 12, 1201)        # the barrier method stopped at a gap of 7e-6 (its decrement test was too loose)
 def test_kappa_bound_routes_agree(n_a, extra, m, seed):
     """The dual certificate of the barrier method and the relaxation solved by cvxpy + Clarabel
     (the reference route) agree: each overstates t* (of the scaled problem) by at most

@@ -185,8 +185,11 @@ def test_branch_and_bound_on_two_dask_workers_proves_the_masts_optimum_as_in_pro
     base = with_search(mast, modes=(6,), actuators=(6,), method="branch_and_bound", objective="kappa", top=1,
                        workers=2, near_optimal=0.2)
     quick = run_search(base, with_control=False, checkpoint=tmp_path / "probe").groups[0]
-    assert quick.engine == "in-process" and any("before Dask took any task" in n for n in quick.notes)
-    assert not list((tmp_path / "probe").glob("bnb_checkpoint_*.json"))
+    if quick.engine == "in-process":          # closed within the probe (0.1 s idle; a loaded machine may need longer)
+        assert any("before Dask took any task" in n for n in quick.notes)
+        assert not list((tmp_path / "probe").glob("bnb_checkpoint_*.json"))
+    else:
+        assert quick.engine == "dask: 2 workers"
     monkeypatch.setattr(scale_out, "PROBE_SECONDS", 0.0)
     there = run_search(base, with_control=False, checkpoint=tmp_path).groups[0]
     assert there.best.kappa == quick.best.kappa and there.best.indices == quick.best.indices

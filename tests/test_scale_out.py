@@ -210,6 +210,7 @@ def test_a_checkpointed_cluster_run_is_scaled_out_and_says_it_keeps_no_checkpoin
     P = strip(60, 4, 8)
     ck = tmp_path / "bnb_checkpoint.json"
     here = branch_and_bound(P, 4, "kappa", BnBOptions(branching="cluster"))
+    monkeypatch.setattr(scale_out, "PROBE_SECONDS", 5.0)          # this tree closes in 0.1 s; 5 s under any load
     probed = branch_and_bound_distributed(P, 4, "kappa", BnBOptions(branching="member"), checkpoint=ck,
                                           scheduler=client.scheduler.address)
     assert probed.notes == (PROBE_NOTE.format(scale_out.PROBE_SECONDS),) and not ck.exists()

@@ -39,6 +39,9 @@ DUAL_MARGIN = 1e-9       # relative widening of U(X) for rounding in log det and
 GAP_RTOL = 1e-6          # the relaxation is solved when U − f ≤ GAP_RTOL·max(1, |f|)
 AT_BOUND = 1e-10         # a relaxed weight this close to 0 or 1 is fixed there
 MAX_ITER = 300          # Newton steps of the barrier method
+DECREMENT_TOL = 1e-12    # a Newton decrement below this: centred for μ (μ is lowered).  The gap left by a decrement δ
+                         # is ~√δ (δ ~ spread² of the leverages): 1e-9 left 7e-6 on a 12 × 6 case (GAP_RTOL 1e-6);
+                         # 1e-16 is below rounding and stalls
 
 
 @dataclass(frozen=True)
@@ -228,7 +231,7 @@ def _barrier_weights(W: np.ndarray, r: int) -> np.ndarray:
         Mg, M1 = solve(np.column_stack([g, free.astype(float)])).T
         step = Mg - (Mg.sum() / M1.sum()) * M1                  # Newton direction with Σ step = 0
         decrement = float(step @ g)
-        if decrement <= 1e-9:                                   # centred for this μ: follow the path
+        if decrement <= DECREMENT_TOL:                          # centred for this μ: follow the path
             mu *= 0.1
             continue
         with np.errstate(divide="ignore", invalid="ignore"):   # the largest step inside 0 < z < 1
