@@ -101,6 +101,7 @@ def _check(res, expect, name):
     assert set(res.best_set) == set(S) or abs(res.value - v) <= TIE * max(1, abs(v)), name
 
 
+@pytest.mark.slow
 @given(problems(), st.integers(1, 6), st.sampled_from([1, 8, 2000]))
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_every_objective_equals_brute_force(problem, k, leaf_limit):
