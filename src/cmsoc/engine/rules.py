@@ -172,8 +172,8 @@ class Rules:
 
     def units_of_rows(self, rows: Iterable[int]) -> np.ndarray:
         """The units holding any of ``rows`` (ascending)."""
-        return np.unique(self.unit_of[np.asarray(list(rows), dtype=np.int64)]) if len(list(rows)) else \
-            np.empty(0, dtype=np.int64)
+        rows = np.asarray(list(rows), dtype=np.int64)
+        return np.unique(self.unit_of[rows]) if len(rows) else np.empty(0, dtype=np.int64)
 
     def rows_of(self, units) -> np.ndarray:
         """The rows of ``units``, ascending."""
@@ -702,17 +702,12 @@ def unit_swaps(objective: RuleObjective, rules: Rules, start: Iterable[int], *, 
     val = float(objective.values(S)[0])
     seen = 1
     for _ in range(steps):
-        outs = [u for u in cur if u not in req]
-        ins = [u for u in range(len(rules.units)) if u not in exc and u not in cur]
-        cands = [sorted({*cur} - {a} | {b}) for a, b in ((a, b) for a in outs for b in ins
-                                                         if rules.sizes[a] == rules.sizes[b])]
-        if not cands:
+        sets = _swaps(rules, cur, req, exc)
+        if not len(sets):
             break
-        sets = np.stack([rules.rows_of(c) for c in cands])
-        ok = rules.admissible(sets)
-        if not ok.any():
+        sets = sets[rules.admissible(sets)]
+        if not len(sets):
             break
-        sets = sets[ok]
         vals = objective.values(sets)
         seen += len(sets)
         j = int(np.argmax(vals))
@@ -720,6 +715,23 @@ def unit_swaps(objective: RuleObjective, rules: Rules, start: Iterable[int], *, 
             break
         val, cur = float(vals[j]), sorted(set(rules.units_of_rows(sets[j]).tolist()))
     return tuple(int(i) for i in rules.rows_of(cur)), val, seen
+
+
+def _swaps(rules: Rules, cur: list, req: set, exc: set) -> np.ndarray:
+    """Every set of one swap from the units ``cur``: a chosen unit (not required) out, a free unit of
+    the same size (not excluded) in — sorted rows, one block of numpy per unit out."""
+    free = np.setdiff1d(np.arange(len(rules.units)), np.array(sorted(set(cur) | exc), dtype=np.int64))
+    blocks = []
+    for a in cur:
+        if a in req:
+            continue
+        s = int(rules.sizes[a])
+        ins = free[rules.sizes[free] == s]
+        if not len(ins):
+            continue
+        keep = rules.rows_of([u for u in cur if u != a])
+        blocks.append(np.sort(np.hstack([np.broadcast_to(keep, (len(ins), len(keep))), rules.table[ins, :s]]), axis=1))
+    return np.vstack(blocks) if blocks else np.empty((0, 0), dtype=np.int64)
 
 
 def greedy_start(rules: Rules, k: int, weights: np.ndarray, *, require: Iterable[int] = (),
