@@ -327,8 +327,7 @@ def _ruled(B, k, objective, method, time_limit, req, exc, rules, t0) -> Selectio
                                    "use 'branch_and_bound' or 'auto'")
     res = search_rules(obj, rules, k, require=req, exclude=exc, time_limit=time_limit, exhaustive=enumerate_)
     if res.best_set is None and res.status != "time_limit":
-        which = "regions" if rules.regions else "min_distance" if rules.conflict is not None else "groups"
-        raise InputError(which, f"no set of {k} rows obeys the groups, regions and spacing")
+        raise InputError(rules.binding, f"no set of {k} rows obeys the groups, regions and spacing")
     return _ruled_selection(B, k, objective, res, n_sets, enumerate_, getattr(obj, "offset", 0.0), t0)
 
 

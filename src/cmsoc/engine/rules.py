@@ -67,7 +67,7 @@ from .subsets import combination_chunks, subsets
 from .tree import Children, Tree
 
 __all__ = ["Region", "Rules", "RuleIncumbent", "RuleObjective", "RuleResult", "admissible_sets", "greedy_start",
-           "search_rules", "space_of", "unit_swaps"]
+           "root_order", "search_rules", "space_of", "unit_swaps"]
 
 ROUND_MARGIN = 1e-9      # prune below the incumbent less this × max(1, |value|) [val]: rounding ties are scored
 LEAF_LIMIT = 2_000       # a node with at most this many completions is enumerated (one batch)
@@ -164,6 +164,11 @@ class Rules:
         for j, u in enumerate(self.units):
             t[j, :len(u)] = u
         return t
+
+    @property
+    def binding(self) -> str:
+        """The rule to name when no set obeys them all: ``min_distance``, else ``regions``, else ``groups``."""
+        return "min_distance" if self.conflict is not None else "regions" if self.regions else "groups"
 
     @property
     def trivial(self) -> bool:
@@ -607,14 +612,12 @@ def search_rules(objective: RuleObjective, rules: Rules, k: int, *, require: Ite
         S = np.array(sorted(int(i) for i in S), dtype=np.int64)[None, :]
         if S.shape[1] == k and rules.admissible(S)[0] and set(rules.rows_of(fixed)) <= set(S[0].tolist()):
             best.offer(S, objective.values(S))
-    counts = rules.region_of[:, rules.rows_of(fixed)].sum(axis=1) if rules.regions else np.zeros(0, np.int64)
-    caps = np.array([g.count for g in rules.regions], dtype=np.int64)
-    if (counts > caps).any() or (rules.conflict is not None and rules.conflict[np.ix_(fixed, fixed)].any()):
+    node = _root(rules, fixed, free, r)
+    if node is None:                                    # the required units break a rule themselves
         return RuleResult(None, -math.inf, -math.inf, "proven_optimal", 0, total, 0, total, total,
                           time.perf_counter() - t0)
-    free = _compatible(rules, fixed, free, counts, caps)
-    br = RuleBranching(objective, rules, best, _Node(tuple(int(u) for u in fixed), free, r, counts), leaf_limit)
-    br.screened = total - rules.count(free, r)
+    br = RuleBranching(objective, rules, best, node, leaf_limit)
+    br.screened = total - rules.count(node.free, r)
     tree = Tree(br, best)
     tree.count(pruned=br.screened)
     deadline = None if time_limit is None else time.perf_counter() + time_limit
@@ -677,6 +680,28 @@ class _RuleHost:
 def _rule_part(tree: Tree):
     """The part and host of a rules tree (its branching the driver's :class:`RuleBranching`)."""
     return _RulePart(tree.branching), _RuleHost(tree.branching)
+
+
+def _root(rules: Rules, fixed: np.ndarray, free: np.ndarray, r: int) -> _Node | None:
+    """The root node: the required units fixed, the free units compatible with them (None: the
+    required units themselves break a region or the spacing)."""
+    counts = rules.region_of[:, rules.rows_of(fixed)].sum(axis=1) if rules.regions else np.zeros(0, np.int64)
+    caps = np.array([g.count for g in rules.regions], dtype=np.int64)
+    if (counts > caps).any() or (rules.conflict is not None and rules.conflict[np.ix_(fixed, fixed)].any()):
+        return None
+    return _Node(tuple(int(u) for u in fixed), _compatible(rules, fixed, free, counts, caps), r, counts)
+
+
+def root_order(objective: RuleObjective, rules: Rules, k: int, *, require: Iterable[int] = (),
+               exclude: Iterable[int] = ()) -> np.ndarray:
+    """The free units in the order the unit tree branches on them (:meth:`RuleBranching.root`: by
+    the root bound's weight per row, largest first)."""
+    fixed, free, r = space_of(rules, k, require, exclude)
+    node = _root(rules, fixed, free, r)
+    if node is None:
+        return free
+    RuleBranching(objective, rules, RuleIncumbent(), node).root(None)
+    return node.free
 
 
 def _compatible(rules: Rules, fixed: np.ndarray, free: np.ndarray, counts: np.ndarray, caps: np.ndarray) -> np.ndarray:

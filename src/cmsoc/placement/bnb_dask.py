@@ -48,7 +48,6 @@ checkpoint's unit: one subtree, one outcome; resumable).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -62,7 +61,8 @@ from ..engine.checkpoint import Damaged
 from ..tolerances import CHECKPOINT_RTOL
 from .bnb import BnBOptions, BnBProgress, BnBResult, branch_and_bound, root_children
 from .objective import objective as as_objective
-from .dask_cluster import _check_local_workers, dask_client, gather, import_distributed, remote_result
+from .dask_cluster import (PROBE_NOTE, _check_local_workers, dask_client, gather, import_distributed,
+                           scale_out_runner, scale_out_words)
 from .scoring import Scores
 from .tally import concat, empty_scores
 
@@ -206,9 +206,6 @@ def branch_and_bound_distributed(P, n_a: int, objective: str = "kappa", options:
     return DaskBnB(res, f"dask: {n_workers} worker{'s' if n_workers != 1 else ''}", len(tasks), resumed)
 
 
-PROBE_NOTE = ("branch and bound closed in-process before Dask took any task (its in-process probe is the first "
-              "{:g} s): the problem is too small to split")
-
 
 def _probe(P, n_a, objective, opts, incumbent, scorer, known, scheduler, workers) -> DaskBnB | None:
     """The checkpointed member route's in-process probe (as the scale-out's): a tree that closes within
@@ -242,26 +239,17 @@ def scale_out_bnb(P, n_a: int, objective: str = "kappa", options: BnBOptions | N
     workers"``, or ``"in-process"`` with a note when the tree closed within the probe (no cluster
     started); ``n_tasks`` counts the tasks submitted.
     """
-    from ..engine.scale_out import ScaleOut
-
     opts = BnBOptions() if options is None else options
-    import_distributed(scheduler)
-    if scheduler is None and client is None:
-        _check_local_workers(workers)            # refused before any search, not after the probe
+    runner = scale_out_runner(scheduler, workers, connect_timeout, client, measure=measure, **tuning)
+    runner.part_of = _kappa_part
     if known is not None:
         opts = dataclasses.replace(opts, known=known)
     if opts.branching == "auto":
         opts = dataclasses.replace(opts, branching=_auto_branching(P, n_a, objective, opts, scorer))
-    connect = (lambda: contextlib.nullcontext(client)) if client is not None else \
-        (lambda: dask_client(scheduler, max(workers, 1), connect_timeout))
-    runner = ScaleOut(connect, _kappa_part,
-                      workers=workers, measure=measure, result=lambda fut: remote_result(fut, scheduler), **tuning)
     res = branch_and_bound(P, n_a, objective, opts, incumbent=incumbent, scorer=scorer, progress=progress,
                            search=runner.run)
-    st = runner.stats
-    if st.in_process:
-        return DaskBnB(res, "in-process", st.tasks, 0, st, (PROBE_NOTE.format(runner.probe),))
-    return DaskBnB(res, f"dask: {st.workers} worker{'s' if st.workers != 1 else ''}", st.tasks, 0, st)
+    engine, notes = scale_out_words(runner)
+    return DaskBnB(res, engine, runner.stats.tasks, 0, runner.stats, notes)
 
 
 def _decided(P, n_a: int, objective: str, opts: BnBOptions, scorer) -> str:

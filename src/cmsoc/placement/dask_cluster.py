@@ -322,3 +322,33 @@ def _local_cluster(LocalCluster, workers: int, scratch: str):
                             local_directory=scratch,
                             scheduler_kwargs={"dashboard_address": ":0"})     # no dashboard; its HTTP server
                                                                               # on a free port, not 8787
+
+
+PROBE_NOTE = ("branch and bound closed in-process before Dask took any task (its in-process probe is the first "
+              "{:g} s): the problem is too small to split")
+
+
+def scale_out_runner(scheduler: str | None, workers: int, timeout: float | None = None, client=None, **tuning):
+    """The :class:`~cmsoc.engine.scale_out.ScaleOut` of the search's cluster: ``client`` (a caller's),
+    or the scheduler at ``scheduler``, or a local cluster of ``workers`` processes (refused at once
+    beyond the cores, before any search); a worker's failure in the cluster's words.  ``tuning``:
+    ScaleOut's probe, per_worker, slice_seconds, measure."""
+    import contextlib
+
+    from ..engine.scale_out import ScaleOut
+
+    import_distributed(scheduler)
+    if scheduler is None and client is None:
+        _check_local_workers(workers)
+    connect = (lambda: contextlib.nullcontext(client)) if client is not None else \
+        (lambda: dask_client(scheduler, max(workers, 1), timeout))
+    return ScaleOut(connect, workers=workers, result=lambda fut: remote_result(fut, scheduler), **tuning)
+
+
+def scale_out_words(runner) -> tuple[str, tuple[str, ...]]:
+    """The engine a scale-out search reports (``dask: N workers``, or ``in-process``) and its notes
+    (a tree that closed before any task ran says so)."""
+    st = runner.stats
+    if st.in_process:
+        return "in-process", (PROBE_NOTE.format(runner.probe),)
+    return f"dask: {st.workers} worker{'s' if st.workers != 1 else ''}", ()

@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..engine.rules import Region, Rules, admissible_sets, greedy_start, search_rules, unit_swaps
+from ..engine.rules import Region, Rules, admissible_sets, greedy_start, root_order, search_rules, unit_swaps
 from ..engine.volume import Space
 from ..engine.relaxation import relaxation_weights
 from ..engine.volume_bounds import inflation, root_bound
@@ -44,6 +44,7 @@ from .objective import objective as as_objective
 
 __all__ = ["VolumeObjective", "rules_of", "RULED_METHODS", "method_of"]
 
+_KEYS = {"min_distance": "min_distance", "regions": "regions", "groups": "bundles"}   # the rules' [search] keys
 RESTARTS = 8            # local search: random admissible starts besides the greedy one
 SPLIT_TASKS = 4         # Dask exhaustive: subtrees per worker (2^d ≥ this × workers, d units fixed in or out)
 METRIC_STEPS = 30       # Frank–Wolfe steps of a node's metric (any weights give a valid bound)
@@ -162,7 +163,7 @@ def ruled_exhaustive(problem, tally):
 def _none_admissible(problem, total: int) -> None:
     """InputError: no set of the group obeys the rules (proven: every union of whole bundles checked)."""
     rules = problem.rules
-    key = "min_distance" if rules.conflict is not None else "regions" if rules.regions else "bundles"
+    key = _KEYS[rules.binding]
     what = (f"none of the {total:,} unions of whole bundles of n_a = {problem.n_a} obeys the regions and the spacing"
             if total else f"no union of whole bundles has n_a = {problem.n_a} actuators (bundle sizes: "
                           f"{', '.join(str(int(x)) for x in sorted(set(rules.sizes.tolist())))})")
@@ -214,7 +215,7 @@ def ruled_local(problem, tally, record: bool | None = True):
     if not seen:
         if not record:
             return Certificate("heuristic"), [], np.empty(0, np.int64)
-        key = "min_distance" if rules.conflict is not None else "regions" if rules.regions else "bundles"
+        key = _KEYS[rules.binding]
         raise InputError(f"search.{key}", f"group n_m = {problem.scorer.n_m}, n_a = {problem.n_a}: the local search "
                                           "found no set that obeys the bundles, regions and spacing (none may exist: "
                                           "method = \"branch_and_bound\" finds out)")
@@ -313,18 +314,10 @@ def _exhaustive_task(scorer, rules, k, require, exclude, top_k, seed):
 
 
 def _split(problem) -> list[tuple[list, list]]:
-    """The subtrees of the problem's rules tree, by the root order of the units."""
-    rules = problem.rules
-    obj = VolumeObjective(problem.scorer, problem.options.objective)
-    free, r = _free(rules, problem)
-    rows = rules.rows_of(free)
-    pos = np.searchsorted(free, rules.unit_of[rows])
-    fixed = rules.rows_of(rules.units_of_rows(problem.require))
-    top = lambda x: rules.top(free, np.bincount(pos, weights=x, minlength=len(free)), r)    # noqa: E731
-    _, g = obj.bound(fixed, rows, r, top) if r else (0.0, np.zeros(len(rows)))
-    G = np.bincount(pos, weights=g, minlength=len(free))
-    order = free[np.argsort(-G / rules.sizes[free], kind="stable")]
-    return _subtrees(rules, problem, order, SPLIT_TASKS * max(problem.execution.workers, 1))
+    """The subtrees of the problem's rules tree, by the root order of its units."""
+    order = root_order(VolumeObjective(problem.scorer, problem.options.objective), problem.rules, problem.n_a,
+                       require=problem.require)
+    return _subtrees(problem.rules, problem, order, SPLIT_TASKS * max(problem.execution.workers, 1))
 
 
 def _ruled_dask(problem, tally, exhaustive: bool, seeds):
@@ -356,30 +349,19 @@ def _ruled_dask(problem, tally, exhaustive: bool, seeds):
 def _ruled_scale_out(problem, tally, seeds):
     """Branch and bound over the admissible sets, its tree's open nodes as Dask tasks (the same result
     as in-process; a tree that closes within the in-process probe starts no cluster)."""
-    from ..engine.scale_out import ScaleOut
-    from .dask_cluster import _check_local_workers, dask_client, import_distributed, remote_result
+    from .dask_cluster import scale_out_runner, scale_out_words
 
     run = problem.execution
-    workers = max(run.workers, 1)
-    import_distributed(run.scheduler)
-    if run.scheduler is None:
-        _check_local_workers(workers)
-    runner = ScaleOut(lambda: dask_client(run.scheduler, workers), workers=workers,
-                      result=lambda fut: remote_result(fut, run.scheduler))
+    runner = scale_out_runner(run.scheduler, max(run.workers, 1))
     band, keep = _band(problem)
     res = search_rules(VolumeObjective(problem.scorer, problem.options.objective), problem.rules, problem.n_a,
                        require=problem.require, time_limit=problem.time_limit, start=seeds, band=band, keep=keep,
                        scale_out=runner)
     if res.best_set is None and res.status != "time_limit":
         _none_admissible(problem, res.total)
-    st = runner.stats
-    engine = "in-process" if st.in_process else f"dask: {st.workers} worker{'s' if st.workers != 1 else ''}"
+    engine, notes = scale_out_words(runner)
     cert = _finish(problem, tally, res, engine)
-    if st.in_process:
-        from .bnb_dask import PROBE_NOTE
-
-        cert = dataclasses.replace(cert, notes=cert.notes + (PROBE_NOTE.format(runner.probe),))
-    return cert
+    return dataclasses.replace(cert, notes=cert.notes + notes)
 
 
 RULED_METHODS = {"exhaustive": ruled_exhaustive_method, "branch_and_bound": ruled_bnb, "local": ruled_local_method}
